@@ -1,0 +1,44 @@
+# piezo-smc: `make run` regenerates results/, `make test` runs the test suite.
+# Both install what is missing first (Debian packages for ngspice, then a .venv).
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+DEBS   := ngspice libngspice0 libngspice0-dev
+SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+STAMP  := $(VENV)/.installed
+
+.PHONY: run test install system-deps bench netlists clean
+
+run: install
+	$(VENV)/bin/piezo-smc run
+
+test: install
+	$(PY) -m pytest
+
+bench: install
+	$(PY) scripts/benchmark.py
+
+netlists: install
+	$(VENV)/bin/piezo-smc netlists
+
+install: system-deps $(STAMP)
+
+# Install the Debian packages only when one is missing (dpkg-query answers quickly).
+system-deps:
+	@missing=""; for p in $(DEBS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test,cluster]'
+	touch $(STAMP)
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

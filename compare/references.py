@@ -1,0 +1,155 @@
+"""Reference trajectories x_d(t) [m] of the paper's experiments, and a parser for user ones.
+
+Every reference starts at rest at its lowest value (plus `offset`), so the stage
+starts from x = 0 without a step: the sine is ``pp/2 (1 - cos 2 pi f t)``.
+All are callables on arrays of times [s] returning metres.
+
+`parse_reference("sine:pp=20e-6,f=10")` builds one from the CLI's text (SI values).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+class ReferenceError(ValueError):
+    """A reference specification is malformed; the message says how to write it."""
+
+
+@dataclass(frozen=True)
+class Sine:
+    """``offset + pp/2 (1 - cos(2 pi f t))``: pp [m], f [Hz], offset [m]."""
+
+    pp: float
+    f: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.f
+
+    def __call__(self, t):
+        return self.offset + 0.5 * self.pp * (1.0 - np.cos(2 * np.pi * self.f * np.asarray(t, float)))
+
+
+@dataclass(frozen=True)
+class Triangle:
+    """Symmetric triangle from `offset` up to `offset + pp` and back, frequency f [Hz]."""
+
+    pp: float
+    f: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.f
+
+    def __call__(self, t):
+        phase = (np.asarray(t, float) * self.f) % 1.0
+        return self.offset + self.pp * (1.0 - np.abs(2.0 * phase - 1.0))
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """One sinusoidal pulse (Fig. 9): ``pp/2 (1 - cos(2 pi (t - start)/period))`` on
+    [start, start + period], `offset` elsewhere. pp [m], period [s], start [s]."""
+
+    pp: float
+    period: float = 1.0
+    start: float = 0.5
+    offset: float = 0.0
+
+    def __call__(self, t):
+        t = np.asarray(t, float)
+        inside = (t >= self.start) & (t <= self.start + self.period)
+        wave = 0.5 * self.pp * (1.0 - np.cos(2 * np.pi * (t - self.start) / self.period))
+        return self.offset + np.where(inside, wave, 0.0)
+
+
+#: Synthetic ECG beat as a sum of Gaussians (the static shape of McSharry et al.,
+#: IEEE TBME 50(3) 2003, Table 1): (amplitude, centre, width) with centre and width in
+#: fractions of the beat period, relative to the R peak.
+ECG_WAVES = (
+    (0.12, -0.20, 0.025),   # P
+    (-0.10, -0.035, 0.010),  # Q
+    (1.00, 0.0, 0.010),     # R
+    (-0.20, 0.035, 0.010),  # S
+    (0.30, 0.30, 0.040),    # T
+)
+
+
+def _ecg(phase):
+    return sum(a * np.exp(-0.5 * ((phase - mu) / s) ** 2) for a, mu, s in ECG_WAVES)
+
+
+_ECG_GRID = _ecg(np.linspace(-0.5, 0.5, 100001))
+_ECG_RANGE = (float(_ECG_GRID.min()), float(_ECG_GRID.max()))
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    """Human-heartbeat-like reference (Fig. 11): a periodic sum of Gaussians scaled to pp [m].
+
+    f is the heart rate [Hz]; the first R peak is at 0.5/f. The lowest point of a
+    beat is `offset`; a raised-cosine ramp over the first `ramp` [s] brings the
+    baseline in from x = 0, so the start-up window must cover it.
+    """
+
+    pp: float
+    f: float = 1.0
+    offset: float = 0.0
+    ramp: float = 0.2
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.f
+
+    @staticmethod
+    def _shape(phase):
+        """Beat shape at phase in [-0.5, 0.5) of a beat (R at 0), min 0, max 1."""
+        return (_ecg(phase) - _ECG_RANGE[0]) / (_ECG_RANGE[1] - _ECG_RANGE[0])
+
+    def __call__(self, t):
+        t = np.asarray(t, float)
+        phase = (t * self.f) % 1.0 - 0.5
+        ramp = np.where(t < self.ramp, 0.5 * (1 - np.cos(np.pi * np.clip(t / self.ramp, 0, 1))), 1.0)
+        return self.offset + self.pp * self._shape(phase) * ramp
+
+
+KINDS = {"sine": Sine, "triangle": Triangle, "pulse": Pulse, "heartbeat": Heartbeat}
+
+USAGE = ("write KIND:key=value,... with KIND one of sine, triangle, pulse, heartbeat and SI values, "
+         "e.g. sine:pp=20e-6,f=10")
+
+
+def parse_reference(text: str):
+    """Build a reference from ``KIND:key=value,...`` (e.g. ``sine:pp=20e-6,f=10``)."""
+    kind, _, body = text.partition(":")
+    cls = KINDS.get(kind.strip().lower())
+    if cls is None:
+        raise ReferenceError(f"--reference {text!r}: unknown kind {kind!r}; {USAGE}")
+    names = [f.name for f in fields(cls)]
+    values = {}
+    for item in filter(None, (s.strip() for s in body.split(","))):
+        key, eq, raw = item.partition("=")
+        if not eq or key.strip() not in names:
+            raise ReferenceError(f"--reference {text!r}: bad item {item!r}; {kind} takes {', '.join(names)}")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise ReferenceError(f"--reference {text!r}: {key.strip()}={raw!r} is not a number") from None
+        if not math.isfinite(value):
+            raise ReferenceError(f"--reference {text!r}: {key.strip()} must be finite")
+        values[key.strip()] = value
+    if "pp" not in values:
+        raise ReferenceError(f"--reference {text!r}: pp (peak-to-peak amplitude [m]) is required; {USAGE}")
+    for key in ("pp", "f", "period", "ramp"):
+        if key in values and values[key] <= 0:
+            raise ReferenceError(f"--reference {text!r}: {key} must be > 0")
+    if values["pp"] > 1e-3:
+        raise ReferenceError(f"--reference {text!r}: pp={values['pp']} m is beyond any piezo stroke; "
+                             "values are SI (20 um is 20e-6)")
+    return cls(**values)

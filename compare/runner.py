@@ -1,0 +1,124 @@
+"""Run (experiment, realization) pairs, locally in a process pool, and turn them into rows.
+
+A realization is a function ``simulate(reference, duration, plant, spec, **options)
+-> TrackingResult``; they are imported lazily so that an ideal-only run never
+loads PySpice.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+from compare.experiments import Experiment
+from compare.metrics import tracking_metrics
+from laws.result import TrackingResult
+from laws.smc_dob import DesignSpec
+from plants.pea import PlantParams
+
+#: realization name -> "module:function"
+REALIZATIONS = {
+    "ideal": "laws.ideal:simulate_ideal",
+    "analog": "circuits.closed_loop:simulate_analog",
+    "dsp": "discrete.loop:simulate_dsp",
+}
+
+
+class SimulationFailed(RuntimeError):
+    """A realization could not produce a result (the message says which and why)."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One simulation to run; picklable so it can cross to a worker process."""
+
+    experiment: Experiment
+    realization: str
+    plant: PlantParams = PlantParams()
+    spec: DesignSpec = DesignSpec()
+    options: dict[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+    @property
+    def key(self) -> str:
+        return f"{self.experiment.name}/{self.realization}{self.label}"
+
+
+def realization(name: str):
+    """The simulate function of realization `name`."""
+    try:
+        module, func = REALIZATIONS[name].split(":")
+    except KeyError:
+        raise ValueError(f"unknown realization {name!r}; choose from {', '.join(REALIZATIONS)}") from None
+    return getattr(importlib.import_module(module), func)
+
+
+def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult]:
+    """Simulate one task; return its summary row and its traces."""
+    exp = task.experiment
+    start = time.perf_counter()
+    try:
+        result = realization(task.realization)(exp.reference, exp.duration, task.plant, task.spec,
+                                               **task.options)
+    except (ValueError, OSError, RuntimeError) as exc:
+        raise SimulationFailed(f"{task.key}: {exc}") from exc
+    wall = time.perf_counter() - start
+    return row(task, result, wall), result
+
+
+def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
+    """The summary.json row of one run (SI units; None where the paper has no figure)."""
+    exp = task.experiment
+    m = tracking_metrics(result.time, result.reference, result.error, exp.startup)
+    true = tracking_metrics(result.time, result.reference, result.true_error, exp.startup)
+    paper_pp, paper_pct = exp.paper_figures(task.realization)
+    return {
+        "experiment": exp.name,
+        "realization": task.realization + task.label,
+        "reference_pp_m": m.reference_pp,
+        "error_pp_m": m.error_pp,
+        "error_pct": m.error_pct,
+        "paper_error_pp_m": paper_pp,
+        "paper_error_pct": paper_pct,
+        "error_rms_m": m.error_rms,
+        "error_max_abs_m": m.error_max_abs,
+        "true_error_pp_m": true.error_pp,
+        "startup_s": exp.startup,
+        "duration_s": exp.duration,
+        "wall_s": wall,
+        "solver": result.metadata.get("solver", ""),
+    }
+
+
+def default_jobs() -> int:
+    """Worker processes: one per available core."""
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+
+def run_tasks(tasks: Iterable[Task], jobs: int = 1, progress: bool = True
+              ) -> list[tuple[Task, dict[str, Any], TrackingResult]]:
+    """Run `tasks` on `jobs` processes (1: in this process) with a progress bar; keep task order."""
+    tasks = list(tasks)
+    from tqdm import tqdm
+    bar = tqdm(total=len(tasks), desc="simulating", unit="run", disable=not progress, leave=False)
+    done: dict[int, tuple[dict, TrackingResult]] = {}
+    try:
+        if jobs <= 1 or len(tasks) <= 1:
+            for i, t in enumerate(tasks):
+                bar.set_postfix_str(t.key)
+                done[i] = run_task(t)
+                bar.update()
+        else:
+            with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+                futures = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
+                for fut in as_completed(futures):
+                    done[futures[fut]] = fut.result()
+                    bar.set_postfix_str(tasks[futures[fut]].key)
+                    bar.update()
+    finally:
+        bar.close()
+    return [(t, *done[i]) for i, t in enumerate(tasks)]

@@ -1,0 +1,123 @@
+"""The ideal continuous-time closed loop: plant + SMC/DOB law, the baseline.
+
+The law is the continuous state-space system of `laws.smc_dob.controller`
+(practical differentiators included, nothing else idealized away); the plant is
+`plants.pea`. Both are integrated together by fixed-step RK4 (default 1 us: the
+fastest pole, the differentiators' 2 pi 20 kHz, gives w h = 0.13, well inside RK4's
+stability region; halving the step changes the pp error by far less than 1 nm,
+see tests). The sensor noise sequence is the same one the other realizations see.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Callable
+
+import numba
+import numpy as np
+
+from laws.result import OUTPUT_STEP, TrackingResult
+from laws.smc_dob import DesignSpec, SmcDobGains, controller, design
+from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_sequence, plant_rhs
+
+Reference = Callable[[np.ndarray], np.ndarray]
+
+
+@numba.njit(cache=True)
+def _noise_at(noise, rate, t):
+    pos = t * rate
+    i = int(pos)
+    f = pos - i
+    return noise[i] * (1.0 - f) + noise[i + 1] * f
+
+
+@numba.njit(cache=True)
+def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out):
+    """Joint derivative of [plant state, law state] into `out`; returns the control u [V]."""
+    npl = N_STATES
+    nc = A.shape[0]
+    xm = s[4] + _noise_at(noise, rate, t)
+    u = D[0, 0] * xd + D[0, 1] * xm
+    for j in range(nc):
+        u += C[0, j] * s[npl + j]
+    plant_rhs(s, u, 0.0, p, plant_out)
+    for j in range(npl):
+        out[j] = plant_out[j]
+    for i in range(nc):
+        acc = B[i, 0] * xd + B[i, 1] * xm
+        for j in range(nc):
+            acc += A[i, j] * s[npl + j]
+        out[npl + i] = acc
+    return u
+
+
+@numba.njit(cache=True)
+def _axpy(out, s, a, k):
+    for j in range(s.shape[0]):
+        out[j] = s[j] + a * k[j]
+
+
+@numba.njit(cache=True)
+def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
+    n = s0.shape[0]
+    s = s0.copy()
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    po = np.empty(N_STATES)
+    n_out = n_steps // out_every + 1
+    rec = np.empty((n_out, 4))  # x, xm, u, xd
+    r = 0
+    for i in range(n_steps + 1):
+        t = i * dt
+        if i % out_every == 0:
+            u = _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, k1, po)
+            rec[r, 0] = s[0]
+            rec[r, 1] = s[4] + _noise_at(noise, rate, t)
+            rec[r, 2] = u
+            rec[r, 3] = xd_half[2 * i]
+            r += 1
+        if i == n_steps:
+            break
+        _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, k1, po)
+        _axpy(tmp, s, 0.5 * dt, k1)
+        _loop_rhs(tmp, t + 0.5 * dt, xd_half[2 * i + 1], A, B, C, D, p, noise, rate, k2, po)
+        _axpy(tmp, s, 0.5 * dt, k2)
+        _loop_rhs(tmp, t + 0.5 * dt, xd_half[2 * i + 1], A, B, C, D, p, noise, rate, k3, po)
+        _axpy(tmp, s, dt, k3)
+        _loop_rhs(tmp, t + dt, xd_half[2 * i + 2], A, B, C, D, p, noise, rate, k4, po)
+        for j in range(n):
+            s[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    return rec[:r]
+
+
+def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
+                   spec: DesignSpec = DesignSpec(), gains: SmcDobGains | None = None,
+                   step: float = 1e-6) -> TrackingResult:
+    """Closed loop from rest over [0, duration] [s]; traces on the `OUTPUT_STEP` grid.
+
+    `reference` maps times [s] to x_d [m]; `step` [s] must divide `OUTPUT_STEP`.
+    """
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    out_every = round(OUTPUT_STEP / step)
+    if out_every < 1 or not math.isclose(out_every * step, OUTPUT_STEP, rel_tol=1e-9):
+        raise ValueError(f"step {step!r} s must divide the output step {OUTPUT_STEP} s")
+    gains = design(plant, spec) if gains is None else gains
+    law = controller(gains)
+    n_steps = round(duration / step)
+    xd_half = np.asarray(reference(np.arange(2 * n_steps + 1) * (step / 2)), dtype=float)
+    noise = noise_sequence(plant.sensor, duration + step)
+    s0 = np.zeros(N_STATES + law.nstates)
+    A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    start = _time.perf_counter()
+    rec = _simulate(s0, A, B, C, D, plant.packed(), xd_half, noise, NOISE_RATE, step, n_steps, out_every)
+    wall = _time.perf_counter() - start
+    t = np.arange(rec.shape[0]) * OUTPUT_STEP
+    return TrackingResult(
+        time=t, reference=rec[:, 3], position=rec[:, 0], measured=rec[:, 1], control=rec[:, 2],
+        metadata={"realization": "ideal", "solver": f"fixed-step RK4 (numba {numba.__version__})",
+                  "step_s": step, "wall_s": wall, "gains": gains.__dict__.copy()})

@@ -1,0 +1,56 @@
+"""The one result type every realization (ideal, analog, DSP) returns."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Common output grid of every realization [s]: 100 kHz, fine enough that the
+#: pp of the sensor noise is read the same way everywhere.
+OUTPUT_STEP = 1e-5
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """Traces of one closed-loop run on the uniform grid `time`.
+
+    Attributes
+    ----------
+    time : ndarray  [s]
+    reference : ndarray  x_d [m]
+    position : ndarray  true stage position x [m]
+    measured : ndarray  sensor reading x_s + noise [m] (what the paper's scope shows)
+    control : ndarray  controller output u at the HV-amplifier input [V]
+    metadata : dict  realization, solver and version, step, gains, parameters
+    """
+
+    time: np.ndarray
+    reference: np.ndarray
+    position: np.ndarray
+    measured: np.ndarray
+    control: np.ndarray
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Measured tracking error x_d - x_meas [m], the paper's error channel."""
+        return self.reference - self.measured
+
+    @property
+    def true_error(self) -> np.ndarray:
+        """Actual tracking error x_d - x [m] (no sensor noise or lag)."""
+        return self.reference - self.position
+
+    def to_csv(self, path: str | Path, every: int = 10) -> None:
+        """Write every `every`-th sample as CSV in SI units (header names the units)."""
+        sl = slice(None, None, every)
+        with Path(path).open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["time_s", "reference_m", "position_m", "measured_m", "error_m", "control_V"])
+            for row in zip(self.time[sl], self.reference[sl], self.position[sl], self.measured[sl],
+                           self.error[sl], self.control[sl]):
+                w.writerow([f"{v:.9g}" for v in row])

@@ -1,0 +1,109 @@
+"""Validated parameter dataclasses and their TOML loading.
+
+Every parameter of the suite lives in one frozen dataclass field with its
+default, unit and source. A field's constraint is declared in its metadata::
+
+    mass: float = param(0.05, "kg", "> 0", "chosen: flexure stage ...")
+
+`from_mapping` builds a dataclass from a (TOML) mapping, refusing unknown keys,
+wrong types, NaN and values outside the constraint with a `ParameterError`
+whose message names the field, e.g. ``stage.mass: must be > 0, got -1.0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping, TypeVar
+
+T = TypeVar("T")
+
+_CHECKS = {
+    "> 0": (lambda v: v > 0, "must be > 0"),
+    ">= 0": (lambda v: v >= 0, "must be >= 0"),
+    "0..1": (lambda v: 0 <= v <= 1, "must be between 0 and 1"),
+    "any": (lambda v: True, ""),
+}
+
+
+class ParameterError(ValueError):
+    """A parameter value or file is unusable; the message names the field."""
+
+
+def param(default: Any, unit: str, check: str = "> 0", source: str = "") -> Any:
+    """A dataclass field with a unit, a constraint ('> 0', '>= 0', '0..1', 'any') and a source."""
+    if check not in _CHECKS:
+        raise ValueError(f"unknown check {check!r}")
+    return dataclasses.field(default=default, metadata={"unit": unit, "check": check, "source": source})
+
+
+def validate(obj: Any, prefix: str = "") -> None:
+    """Check every numeric field of a dataclass (recursively) against its constraint."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(value):
+            validate(value, name + ".")
+            continue
+        check = f.metadata.get("check")
+        if check is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{name}: must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ParameterError(f"{name}: must be finite, got {value!r}")
+        ok, message = _CHECKS[check]
+        if not ok(value):
+            raise ParameterError(f"{name}: {message}, got {value!r}")
+
+
+def from_mapping(cls: type[T], mapping: Mapping[str, Any], prefix: str = "") -> T:
+    """Build dataclass `cls` from defaults overridden by `mapping`; validate the result."""
+    if not isinstance(mapping, Mapping):
+        raise ParameterError(f"{prefix.rstrip('.') or 'parameters'}: must be a table, got {mapping!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        raise ParameterError(
+            f"{prefix}{unknown[0]}: unknown parameter; known here: {', '.join(sorted(fields))}"
+        )
+    values = {}
+    defaults = cls()
+    for name, value in mapping.items():
+        default = getattr(defaults, name)
+        if dataclasses.is_dataclass(default):
+            value = from_mapping(type(default), value, f"{prefix}{name}.")
+        elif isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        values[name] = value
+    obj = dataclasses.replace(defaults, **values)
+    validate(obj, prefix)
+    return obj
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file; any I/O or syntax problem becomes a one-line `ParameterError`."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: parameter file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: malformed TOML: {exc}") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+def describe(obj: Any, prefix: str = "") -> list[tuple[str, Any, str, str]]:
+    """(name, value, unit, source) for every field, recursively: for reports and --help."""
+    rows = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            rows += describe(value, f"{prefix}{f.name}.")
+        else:
+            rows.append((prefix + f.name, value, f.metadata.get("unit", ""), f.metadata.get("source", "")))
+    return rows

@@ -1,0 +1,209 @@
+"""The piezoelectric (PEA) stage of Yannier & Sabanovic, its HV amplifier and its sensor.
+
+Stage (paper Eq. 10)::
+
+    m x'' + c x' + k x = T (v - h) - F_ext
+    h' = A v' - B |v'| h - G v' |h|          (Bouc-Wen, h in volts)
+
+with ``v`` the piezo voltage from the high-voltage amplifier::
+
+    v' = clip(w_a (clip(G_hv u, rails) - v), +-slew)
+
+and the strain-gauge amplifier ``x_s' = w_s (x - x_s)``, read as
+``x_meas = x_s + n(t)`` (band-limited white noise, seeded).
+
+State vector (the order used by every kernel): ``[x, x', h, v, x_s]``
+in [m, m/s, V, V, m].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numba
+import numpy as np
+
+from plants.config import ParameterError, from_mapping, param, read_toml
+
+#: Sample rate of the generated sensor-noise sequence [Hz]; noise is linearly
+#: interpolated between samples by every realization, so all see the same n(t).
+NOISE_RATE = 200e3
+
+N_STATES = 5
+X, XDOT, H, V, XS = range(N_STATES)
+
+
+@dataclass(frozen=True)
+class StageParams:
+    """Flexure-amplified piezo stage, Eq. 10, with Bouc-Wen hysteresis."""
+
+    stiffness: float = param(
+        3.0e5, "N/m", "> 0",
+        "chosen: 0.3 N/um, a 100 um flexure-amplified stage class (e.g. PI P-621.1); the paper gives no values")
+    resonance_hz: float = param(
+        800.0, "Hz", "> 0", "chosen: unloaded first resonance of that stage class")
+    damping_ratio: float = param(
+        0.05, "1", "> 0", "chosen: lightly damped flexure (typ. 0.02-0.1)")
+    gain: float = param(
+        1.0773e-6, "m/V", "> 0",
+        "Flores & Rakotondrabe, IEEE L-CSS 2023: Bouc-Wen d_p = T/k = 1.0773 um/V")
+    bw_alpha: float = param(0.40648, "1", "0..1", "Flores & Rakotondrabe 2023: Bouc-Wen A")
+    bw_beta: float = param(0.00833, "1/V", ">= 0", "Flores & Rakotondrabe 2023: Bouc-Wen B")
+    bw_gamma: float = param(0.00833, "1/V", ">= 0", "Flores & Rakotondrabe 2023: Bouc-Wen Gamma")
+
+    @property
+    def mass(self) -> float:
+        """Effective mass m = k / w_n^2 [kg]."""
+        return self.stiffness / (2 * math.pi * self.resonance_hz) ** 2
+
+    @property
+    def damping(self) -> float:
+        """Effective damping c = 2 zeta sqrt(k m) [N s/m]."""
+        return 2 * self.damping_ratio * math.sqrt(self.stiffness * self.mass)
+
+    @property
+    def transformation_ratio(self) -> float:
+        """Electromechanical transformation ratio T = d_p k [N/V]."""
+        return self.gain * self.stiffness
+
+
+@dataclass(frozen=True)
+class AmplifierParams:
+    """High-voltage amplifier (an MP108 stage; the paper: 'limited with a low pass filter')."""
+
+    gain: float = param(10.0, "V/V", "> 0", "chosen: +-10 V controller output to the piezo range")
+    bandwidth_hz: float = param(
+        3.0e3, "Hz", "> 0",
+        "chosen: first-order roll-off that keeps the MP108 stable into the piezo capacitance, above the stage resonance")
+    slew_rate: float = param(
+        5.0e6, "V/s", "> 0", "chosen: MP108 10 A output current into ~2 uF of piezo (I/C)")
+    rail_low: float = param(-20.0, "V", "any", "chosen: usual -20 V .. +120 V piezo drive range")
+    rail_high: float = param(120.0, "V", "any", "chosen: usual -20 V .. +120 V piezo drive range")
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Strain gauge with SCM5B38 wide-band strain-gauge amplifier."""
+
+    sensitivity: float = param(55.68e3, "V/m", "> 0", "paper Sec. IV.1: 55.68 mV/um (17.96 um/V)")
+    bandwidth_hz: float = param(10.0e3, "Hz", "> 0", "SCM5B38 wide-band versions: 10 kHz (-3 dB)")
+    noise_rms: float = param(
+        6.0e-9, "m", ">= 0",
+        "calibrated on yannier-fig8 (analog, 35.69 um sine, 50 nm pp) - see docs/calibration.md")
+    noise_seed: float = param(1, "1", ">= 0", "seed of the noise generator (reproducible runs)")
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Everything between controller output [V] and measured position [m]."""
+
+    stage: StageParams = field(default_factory=StageParams)
+    amplifier: AmplifierParams = field(default_factory=AmplifierParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+
+    def __post_init__(self) -> None:
+        if not self.amplifier.rail_low < self.amplifier.rail_high:
+            raise ParameterError(
+                f"amplifier.rail_low: must be below rail_high, got {self.amplifier.rail_low} >= {self.amplifier.rail_high}")
+
+    def packed(self) -> np.ndarray:
+        """The parameters as the float array the numba kernels take."""
+        s, a, n = self.stage, self.amplifier, self.sensor
+        return np.array([
+            s.mass, s.damping, s.stiffness, s.transformation_ratio,
+            s.bw_alpha, s.bw_beta, s.bw_gamma,
+            a.gain, 2 * math.pi * a.bandwidth_hz, a.slew_rate, a.rail_low, a.rail_high,
+            2 * math.pi * n.bandwidth_hz,
+        ])
+
+    def without_hysteresis(self) -> "PlantParams":
+        """The same plant with the Bouc-Wen term switched off (for tests and budgets)."""
+        from dataclasses import replace
+        return replace(self, stage=replace(self.stage, bw_alpha=0.0, bw_beta=0.0, bw_gamma=0.0))
+
+
+def plant_params(mapping: Mapping[str, Any] | None = None) -> PlantParams:
+    """Default plant, overridden by a mapping with tables ``stage``, ``amplifier``, ``sensor``."""
+    return from_mapping(PlantParams, mapping or {})
+
+
+def load_plant(path: str | Path) -> PlantParams:
+    """The plant tables of a TOML parameter file (other top-level tables are left to their owners)."""
+    data = read_toml(path)
+    return plant_params({k: v for k, v in data.items() if k in ("stage", "amplifier", "sensor")})
+
+
+@numba.njit(cache=True)
+def plant_rhs(s, u, f_ext, p, out):
+    """Time derivative of the plant state `s` for controller output `u` [V] and force `f_ext` [N]."""
+    m, c, k, T = p[0], p[1], p[2], p[3]
+    alpha, beta, gamma = p[4], p[5], p[6]
+    g_hv, w_a, slew, lo, hi, w_s = p[7], p[8], p[9], p[10], p[11], p[12]
+    target = min(max(g_hv * u, lo), hi)
+    vdot = min(max(w_a * (target - s[3]), -slew), slew)
+    h = s[2]
+    out[0] = s[1]
+    out[1] = (T * (s[3] - h) - c * s[1] - k * s[0] - f_ext) / m
+    out[2] = alpha * vdot - beta * abs(vdot) * h - gamma * vdot * abs(h)
+    out[3] = vdot
+    out[4] = w_s * (s[0] - s[4])
+
+
+@numba.njit(cache=True)
+def _open_loop(s0, u, f_ext, substeps, dt, p, out_every):
+    n = u.shape[0]
+    s = s0.copy()
+    k1 = np.empty(N_STATES)
+    k2 = np.empty(N_STATES)
+    k3 = np.empty(N_STATES)
+    k4 = np.empty(N_STATES)
+    tmp = np.empty(N_STATES)
+    rec = np.empty((n // out_every + 1, N_STATES))
+    r = 0
+    for i in range(n):
+        if i % out_every == 0:
+            rec[r] = s
+            r += 1
+        for _ in range(substeps):
+            plant_rhs(s, u[i], f_ext[i], p, k1)
+            tmp[:] = s + 0.5 * dt * k1
+            plant_rhs(tmp, u[i], f_ext[i], p, k2)
+            tmp[:] = s + 0.5 * dt * k2
+            plant_rhs(tmp, u[i], f_ext[i], p, k3)
+            tmp[:] = s + dt * k3
+            plant_rhs(tmp, u[i], f_ext[i], p, k4)
+            s += dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return rec[:r]
+
+
+def simulate_open_loop(params: PlantParams, u: np.ndarray, dt_u: float, step: float = 1e-6,
+                       f_ext: np.ndarray | None = None) -> np.ndarray:
+    """Drive the plant from rest with controller voltages `u` [V], held for `dt_u` [s] each.
+
+    Fixed-step RK4 at `step` [s] (rounded so that it divides `dt_u`). Returns the
+    state at the start of every hold, shape (len(u), 5), noise-free.
+    """
+    u = np.asarray(u, dtype=float)
+    substeps = max(1, round(dt_u / step))
+    f = np.zeros_like(u) if f_ext is None else np.asarray(f_ext, dtype=float)
+    return _open_loop(np.zeros(N_STATES), u, f, substeps, dt_u / substeps, params.packed(), 1)
+
+
+def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RATE) -> np.ndarray:
+    """Seeded sensor noise [m] on the grid k/rate, k = 0..ceil(duration*rate)+1.
+
+    White Gaussian samples passed through a first-order low-pass at the sensor
+    bandwidth (the strain-gauge amplifier's own), then scaled to `noise_rms`.
+    """
+    n = int(math.ceil(duration * rate)) + 2
+    if sensor.noise_rms == 0:
+        return np.zeros(n)
+    rng = np.random.default_rng(int(sensor.noise_seed))
+    white = rng.standard_normal(n + 2000)
+    a = math.exp(-2 * math.pi * sensor.bandwidth_hz / rate)
+    from scipy.signal import lfilter
+    colored = lfilter([1 - a], [1, -a], white)[2000:]          # drop the filter's start-up
+    return sensor.noise_rms * colored / np.std(colored)

@@ -1,0 +1,393 @@
+"""Piezo-VCM dual-stage positioner of Liu et al. (Precision Engineering 29 (2005) 411-422).
+
+Three bodies per actuator side and one table (paper Eq. 1-7):
+
+* VCM shaft ``m1`` driven by the coil force ``Fv = Kv Iv`` and damped by ``cv``;
+* hammer ``m2`` joined to the shaft by the PZT stack, a spring/damper
+  ``(ks, cs)`` whose rest length grows by ``xi_s V`` (so ``Fp = ks xi_s``, Eq. 4);
+* Kelvin-Voigt contact ``Fc = kc delta + cc delta_dot`` (Eq. 5) between hammer and
+  table, unilateral (no pull, ``Fc >= 0``);
+* table ``M`` with the continuous friction model (Eq. 6-7)
+  ``Ft = mu(v) Fn sgn(v) + sigma2 v``, ``mu(v) = mu_k + (mu_s - mu_k) exp(-(v/v_s)^2)``;
+* VCM coil ``Vin = R1 Iv + L1 dIv/dt + Km xi1_dot`` (Eq. 3).
+
+The device has two such actuators (Fig. 9, Fig. 15): the *forward* one pushes the
+table towards +x, the *backward* one (on the opposite side) towards -x.  Each
+actuator uses its own coordinate, positive towards the table.
+
+Integrator
+----------
+The PZT mode (about 9 kHz) and the hammer-table contact mode (about 10-30 kHz) are
+stiff and lightly damped, and the friction has a discontinuity at v = 0.  We use a
+fixed-step semi-implicit (symplectic) Euler scheme at ``dt = 1e-7 s`` by default
+(omega_max dt ~ 0.006, i.e. ~1000 steps per period of the fastest mode) with an
+exact stick/slip decision at every step (Karnopp-style): a stuck table stays stuck
+while the applied force is within the static friction ``mu_s Fn``; a sliding table
+that would reverse within a step is stopped and re-decided.  The coil current is
+updated implicitly in ``R1``.  Compared with LSODA plus a smoothed ``sgn`` this keeps
+the true stiction (a smoothed sign lets the table creep under any force below
+breakaway, which would erase the nanometre steps of Fig. 14), costs a fixed
+amount of work per simulated second, and needs no event handling at pulse edges.
+Convergence in ``dt`` is tested in ``tests/test_liu_plant.py`` and plotted by the
+``liu-fig14`` experiment.
+
+All quantities SI (m, s, V, N, A).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace, fields
+
+import numba
+import numpy as np
+
+#: Standard gravity used by the paper for the table weight [m/s^2]: 0.881 kg * 9.8 = 8.634 N (Table 2).
+G_PAPER = 9.8
+
+#: Default integrator step [s] (see module docstring; convergence in tests/test_liu_plant.py).
+DT_DEFAULT = 1e-7
+
+
+@dataclass(frozen=True)
+class VCMPlantParams:
+    """Physical parameters of the piezo-VCM positioner, SI units.
+
+    Attributes (source in brackets after the unit)
+    ----------
+    m_total : float  [kg]  63e-3 (Table 1: identified total moving mass of the VCM, shaft + PZT + hammer)
+    m_hammer : float  [kg]  10e-3 (choice: split not given; hammer + half the PZT stack.
+        A 5 x 5 x 20 mm PZT (Tokin) weighs ~3.9 g at 7.8 g/cm^3; a small steel hammer ~8 g)
+    c_v : float  [N s/m]  1.778 (Table 1)
+    L1 : float  [H]  94e-3 (Table 1)
+    R1 : float  [ohm]  3.657 (Table 1)
+    Kv : float  [N/A]  4.029 (Table 1)
+    Km : float  [V s/m]  4.029 (Table 1)
+    xi_per_volt : float  [m/V]  1.24e-7 (Table 2 / Eq. 4)
+    M : float  [kg]  0.881 (Table 2; Section 4 "mass of 881 g")
+    ks : float  [N/m]  27.7e6 (Table 2)
+    kc : float  [N/m]  7.48e6 (Table 2)
+    cs : float  [N s/m]  0.550 (Table 2)
+    cc : float  [N s/m]  0.280 (Table 2)
+    mu_s : float  [-]  0.30 (Table 2)
+    mu_k : float  [-]  0.25 (Table 2)
+    Fn : float  [N]  8.634 (Table 2; equals the table weight 0.881 kg * 9.8 m/s^2, i.e. *no* preload)
+    v_s : float  [m/s]  1.0e-3 (Table 2, "vs")
+    sigma2 : float  [N s/m]  0.400 (Table 2, printed "delta2"; the viscous friction coefficient of Eq. 6)
+    gap_forward : float  [m]  50e-6 (choice: initial hammer-table gap, forward side; paper: "a gap ... smaller
+        than the stroke of VCM", value not given)
+    gap_backward : float  [m]  500e-6 (choice: initial gap on the backward side at x = 0, so that the gap is
+        50 um again when the table sits at the 450 um target)
+    """
+
+    m_total: float = 63e-3
+    m_hammer: float = 10e-3
+    c_v: float = 1.778
+    L1: float = 94e-3
+    R1: float = 3.657
+    Kv: float = 4.029
+    Km: float = 4.029
+    xi_per_volt: float = 1.24e-7
+    M: float = 0.881
+    ks: float = 27.7e6
+    kc: float = 7.48e6
+    cs: float = 0.550
+    cc: float = 0.280
+    mu_s: float = 0.30
+    mu_k: float = 0.25
+    Fn: float = 8.634
+    v_s: float = 1.0e-3
+    sigma2: float = 0.400
+    gap_forward: float = 50e-6
+    gap_backward: float = 500e-6
+
+    @property
+    def m_shaft(self) -> float:
+        """VCM moving-shaft mass m1 [kg] = m_total - m_hammer."""
+        return self.m_total - self.m_hammer
+
+    def with_preload(self, preload: float) -> "VCMPlantParams":
+        """Same plant with a spring preload added to the normal force.
+
+        Parameters
+        ----------
+        preload : float  [N]  e.g. 12 N, the Fig. 14 text ("a preload Fn = 12 N")
+        """
+        return replace(self, Fn=self.M * G_PAPER + preload)
+
+    def static_friction(self) -> float:
+        """Breakaway friction mu_s Fn [N]."""
+        return self.mu_s * self.Fn
+
+    def to_array(self) -> np.ndarray:
+        """Parameter vector for the numba kernel (order fixed by `_advance`)."""
+        return np.array([self.m_shaft, self.m_hammer, self.M, self.c_v, self.L1, self.R1, self.Kv,
+                         self.Km, self.ks, self.cs, self.kc, self.cc, self.xi_per_volt, self.mu_s,
+                         self.mu_k, self.Fn, self.v_s, self.sigma2, self.gap_forward,
+                         self.gap_backward], dtype=np.float64)
+
+    def source_table(self) -> list[tuple[str, float, str]]:
+        """(name, value SI, source) for the report."""
+        src = {"m_total": "Table 1", "m_hammer": "choice (split not given)", "c_v": "Table 1",
+               "L1": "Table 1", "R1": "Table 1", "Kv": "Table 1", "Km": "Table 1",
+               "xi_per_volt": "Table 2 / Eq. 4", "M": "Table 2", "ks": "Table 2", "kc": "Table 2",
+               "cs": "Table 2", "cc": "Table 2", "mu_s": "Table 2", "mu_k": "Table 2",
+               "Fn": "Table 2" if abs(self.Fn - 8.634) < 1e-9 else "table weight + preload (Fig. 14 text)",
+               "v_s": "Table 2", "sigma2": "Table 2 ('delta2')",
+               "gap_forward": "choice", "gap_backward": "choice"}
+        return [(f.name, getattr(self, f.name), src[f.name]) for f in fields(self)]
+
+
+#: The paper's plant: Table 1 + Table 2 (Fn = table weight only).
+TABLE_PLANT = VCMPlantParams()
+#: The Fig. 14 text's condition: 12 N spring preload on top of the weight (Fn = 20.634 N).
+PRELOAD_PLANT = TABLE_PLANT.with_preload(12.0)
+
+
+# --------------------------------------------------------------------------- friction
+def friction_coefficient(v: float | np.ndarray, p: VCMPlantParams) -> np.ndarray:
+    """Continuous friction coefficient mu(v) of Eq. 7 [-].
+
+    Parameters
+    ----------
+    v : float or ndarray  table velocity [m/s]
+    p : VCMPlantParams
+    """
+    v = np.asarray(v, dtype=float)
+    return p.mu_k + (p.mu_s - p.mu_k) * np.exp(-(np.abs(v) / p.v_s) ** 2)
+
+
+def friction_force(v: float | np.ndarray, p: VCMPlantParams) -> np.ndarray:
+    """Sliding friction Ft(v) of Eq. 6 [N] (opposes motion; value 0 at v = 0, where stiction decides).
+
+    Parameters
+    ----------
+    v : float or ndarray  table velocity [m/s]
+    """
+    v = np.asarray(v, dtype=float)
+    return friction_coefficient(v, p) * p.Fn * np.sign(v) + p.sigma2 * v
+
+
+# --------------------------------------------------------------------------- rigid VCM (design model)
+def vcm_rigid_matrices(p: VCMPlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Linear VCM of Eq. 2-3 with the hammer free (no contact), shaft + hammer rigid.
+
+    States ``[xi1 [m], xi1_dot [m/s], Iv [A]]``; inputs ``[Vin [V], F_load [N]]`` where
+    ``F_load`` opposes the motion (the paper's Fc = Ft).
+
+    Returns
+    -------
+    A : ndarray (3, 3)
+    B : ndarray (3, 2)
+    C : ndarray (3, 3)  identity
+    """
+    m = p.m_total
+    A = np.array([[0.0, 1.0, 0.0],
+                  [0.0, -p.c_v / m, p.Kv / m],
+                  [0.0, -p.Km / p.L1, -p.R1 / p.L1]])
+    B = np.array([[0.0, 0.0],
+                  [0.0, -1.0 / m],
+                  [1.0 / p.L1, 0.0]])
+    return A, B, np.eye(3)
+
+
+def zoh_discretize(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization (Ad, Bd) over one sample ``T`` [s]."""
+    from scipy.linalg import expm
+
+    n, m = A.shape[0], B.shape[1]
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = A
+    big[:n, n:] = B
+    e = expm(big * T)
+    return e[:n, :n], e[:n, n:]
+
+
+# --------------------------------------------------------------------------- three-body kernel
+#: State vector layout of the full plant.
+STATE_NAMES = ("s1_f", "u1_f", "s2_f", "u2_f", "I_f", "s1_b", "u1_b", "s2_b", "u2_b", "I_b",
+               "x", "v", "stuck")
+N_STATE = len(STATE_NAMES)
+#: Input vector layout: VCM voltages [V], PZT voltages [V], external force on the table [N] (+x).
+INPUT_NAMES = ("V_vcm_f", "V_pzt_f", "V_vcm_b", "V_pzt_b", "F_ext")
+
+
+@numba.njit(cache=True)
+def _contact(delta, ddelta, kc, cc):
+    if delta <= 0.0:
+        return 0.0
+    f = kc * delta + cc * ddelta
+    return f if f > 0.0 else 0.0
+
+
+@numba.njit(cache=True)
+def _advance(y, u, prm, dt, nsteps, rec, every):
+    """Advance the state ``y`` (in place) by ``nsteps`` steps of ``dt`` with inputs ``u`` held.
+
+    If ``every > 0`` the state is written into ``rec`` every ``every`` steps.
+    Returns the number of rows written.
+    """
+    m1 = prm[0]; m2 = prm[1]; M = prm[2]; cv = prm[3]; L = prm[4]; R = prm[5]
+    Kv = prm[6]; Km = prm[7]; ks = prm[8]; cs = prm[9]; kc = prm[10]; cc = prm[11]
+    xiV = prm[12]; mus = prm[13]; muk = prm[14]; Fn = prm[15]; vs = prm[16]; sig2 = prm[17]
+    gf = prm[18]; gb = prm[19]
+    Vf = u[0]; Pf = u[1]; Vb = u[2]; Pb = u[3]; Fext = u[4]
+    s1f = y[0]; u1f = y[1]; s2f = y[2]; u2f = y[3]; If = y[4]
+    s1b = y[5]; u1b = y[6]; s2b = y[7]; u2b = y[8]; Ib = y[9]
+    x = y[10]; v = y[11]; stuck = y[12]
+    ef = xiV * Pf
+    eb = xiV * Pb
+    fs_static = mus * Fn
+    a_L = dt / L
+    den = 1.0 + dt * R / L
+    nrec = 0
+    for k in range(nsteps):
+        # forces at the start of the step
+        Fsf = ks * (s2f - s1f - ef) + cs * (u2f - u1f)
+        Fsb = ks * (s2b - s1b - eb) + cs * (u2b - u1b)
+        Fcf = _contact(s2f - x - gf, u2f - v, kc, cc)
+        Fcb = _contact(s2b + x - gb, u2b + v, kc, cc)
+        # actuator velocities (semi-implicit: velocities first, positions with new velocities)
+        u1f += dt * (-cv * u1f + Fsf + Kv * If) / m1
+        u2f += dt * (-Fsf - Fcf) / m2
+        u1b += dt * (-cv * u1b + Fsb + Kv * Ib) / m1
+        u2b += dt * (-Fsb - Fcb) / m2
+        # table with exact stick/slip decision
+        Fapp = Fcf - Fcb + Fext
+        if stuck > 0.5:
+            if Fapp > fs_static:
+                stuck = 0.0
+                v = dt * (Fapp - fs_static) / M
+            elif Fapp < -fs_static:
+                stuck = 0.0
+                v = dt * (Fapp + fs_static) / M
+            else:
+                v = 0.0
+        else:
+            mu = muk + (mus - muk) * np.exp(-(v / vs) * (v / vs))
+            sg = 1.0 if v > 0.0 else -1.0
+            vn = v + dt * (Fapp - sg * mu * Fn - sig2 * v) / M
+            if vn * sg <= 0.0:
+                vn = 0.0
+                stuck = 1.0
+            v = vn
+        # coil currents (implicit in R)
+        If = (If + a_L * (Vf - Km * u1f)) / den
+        Ib = (Ib + a_L * (Vb - Km * u1b)) / den
+        # positions
+        s1f += dt * u1f
+        s2f += dt * u2f
+        s1b += dt * u1b
+        s2b += dt * u2b
+        x += dt * v
+        if every > 0 and (k + 1) % every == 0 and nrec < rec.shape[0]:
+            rec[nrec, 0] = s1f; rec[nrec, 1] = u1f; rec[nrec, 2] = s2f; rec[nrec, 3] = u2f
+            rec[nrec, 4] = If; rec[nrec, 5] = s1b; rec[nrec, 6] = u1b; rec[nrec, 7] = s2b
+            rec[nrec, 8] = u2b; rec[nrec, 9] = Ib; rec[nrec, 10] = x; rec[nrec, 11] = v
+            rec[nrec, 12] = stuck
+            nrec += 1
+    y[0] = s1f; y[1] = u1f; y[2] = s2f; y[3] = u2f; y[4] = If
+    y[5] = s1b; y[6] = u1b; y[7] = s2b; y[8] = u2b; y[9] = Ib
+    y[10] = x; y[11] = v; y[12] = stuck
+    return nrec
+
+
+_NO_REC = np.zeros((0, N_STATE))
+
+
+class ThreeBodyPlant:
+    """The full two-sided piezo-VCM positioner, advanced with held inputs.
+
+    Parameters
+    ----------
+    params : VCMPlantParams
+    dt : float  [s]  integrator step (default `DT_DEFAULT`)
+
+    Notes
+    -----
+    Initial state: everything at rest at 0, hammers at their gaps, table stuck at x = 0.
+    `contact_state` places the forward hammer in static equilibrium against the table
+    under a held VCM voltage (used by the Fig. 14 staircase).
+    """
+
+    def __init__(self, params: VCMPlantParams, dt: float = DT_DEFAULT):
+        self.params = params
+        self.dt = float(dt)
+        self._prm = params.to_array()
+        self.y = np.zeros(N_STATE)
+        self.y[12] = 1.0
+        self.t = 0.0
+
+    def contact_state(self, v_vcm: float, x0: float = 0.0) -> None:
+        """Set the forward actuator in static contact with a stuck table at ``x0``.
+
+        Parameters
+        ----------
+        v_vcm : float  [V]  held forward VCM voltage; the static thrust Kv v_vcm / R1 is
+            carried by the PZT spring and the contact spring.
+        x0 : float  [m]  table position
+        """
+        p = self.params
+        F = p.Kv * v_vcm / p.R1
+        s2 = x0 + p.gap_forward + F / p.kc
+        s1 = s2 + F / p.ks
+        self.y[:] = 0.0
+        self.y[0], self.y[2], self.y[4] = s1, s2, v_vcm / p.R1
+        self.y[10] = x0
+        self.y[12] = 1.0
+
+    def advance(self, u: np.ndarray, duration: float, record_every: int = 0) -> np.ndarray:
+        """Advance by ``duration`` [s] with the input vector ``u`` held (see `INPUT_NAMES`).
+
+        Returns the recorded states (rows every ``record_every`` steps) or an empty array.
+        """
+        n = int(round(duration / self.dt))
+        u = np.asarray(u, dtype=np.float64)
+        if record_every > 0:
+            rec = np.zeros((n // record_every, N_STATE))
+            k = _advance(self.y, u, self._prm, self.dt, n, rec, record_every)
+            self.t += n * self.dt
+            return rec[:k]
+        _advance(self.y, u, self._prm, self.dt, n, _NO_REC, 0)
+        self.t += n * self.dt
+        return _NO_REC
+
+    @property
+    def x(self) -> float:
+        """Table position [m]."""
+        return float(self.y[10])
+
+    @property
+    def v(self) -> float:
+        """Table velocity [m/s]."""
+        return float(self.y[11])
+
+    def contact_forces(self) -> tuple[float, float]:
+        """Current contact forces (forward, backward) [N]."""
+        p, y = self.params, self.y
+        ff = max(0.0, p.kc * (y[2] - y[10] - p.gap_forward) + p.cc * (y[3] - y[11])) \
+            if y[2] - y[10] - p.gap_forward > 0 else 0.0
+        fb = max(0.0, p.kc * (y[7] + y[10] - p.gap_backward) + p.cc * (y[8] + y[11])) \
+            if y[7] + y[10] - p.gap_backward > 0 else 0.0
+        return ff, fb
+
+
+def single_pulse_step(params: VCMPlantParams, v_pzt: float, v_vcm: float = 2.0,
+                      pulse_width: float = 1e-3, settle: float = 0.03,
+                      dt: float = DT_DEFAULT) -> float:
+    """Table displacement [m] caused by one rectangular PZT pulse under a held VCM voltage.
+
+    Parameters
+    ----------
+    params : VCMPlantParams
+    v_pzt : float  [V]  pulse amplitude
+    v_vcm : float  [V]  held VCM voltage (2 V in Fig. 14)
+    pulse_width : float  [s]  pulse duration (one DAC sample in Eq. 36)
+    settle : float  [s]  time simulated after the pulse starts
+    dt : float  [s]  integrator step
+    """
+    pl = ThreeBodyPlant(params, dt)
+    pl.contact_state(v_vcm)
+    x0 = pl.x
+    pl.advance(np.array([v_vcm, v_pzt, 0.0, 0.0, 0.0]), pulse_width)
+    pl.advance(np.array([v_vcm, 0.0, 0.0, 0.0, 0.0]), settle - pulse_width)
+    return pl.x - x0
