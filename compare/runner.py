@@ -18,6 +18,7 @@ from compare.experiments import Experiment
 from compare.metrics import tracking_metrics
 from laws.result import TrackingResult
 from laws.smc_dob import DesignSpec
+from plants.config import ParameterError
 from plants.pea import PlantParams
 
 #: realization name -> "module:function"
@@ -64,6 +65,8 @@ def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult]:
     try:
         result = realization(task.realization)(exp.reference, exp.duration, task.plant, task.spec,
                                                **task.options)
+    except ParameterError:
+        raise
     except (ValueError, OSError, RuntimeError) as exc:
         raise SimulationFailed(f"{task.key}: {exc}") from exc
     wall = time.perf_counter() - start

@@ -1,0 +1,79 @@
+"""The command-line contract: --version, run, exit codes, atomic results."""
+
+import json
+
+import pytest
+
+from compare.cli import main
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.startswith("piezo-smc ")
+
+
+def test_run_ideal_writes_summary(tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main(["run", "--realizations", "ideal", "--experiments", "yannier-fig6", "--out", str(out),
+                 "--quiet", "--jobs", "1"]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert set(doc) >= {"version", "ngspice", "rows"}
+    (row,) = doc["rows"]
+    for key in ("experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct",
+                "paper_error_pp_m", "paper_error_pct"):
+        assert key in row
+    assert row["experiment"] == "yannier-fig6" and row["realization"] == "ideal"
+    assert row["paper_error_pp_m"] is None          # the paper measured fig6 on the DSP only
+    assert row["reference_pp_m"] == pytest.approx(4.5e-6, rel=1e-4)
+    assert (out / "summary.md").read_text().count("yannier-fig6") == 1
+    assert "yannier-fig6" in capsys.readouterr().out      # the table is printed at the end
+
+
+def _one_line_error(capsys, argv):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return code, err
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["run", "--experiments", "yannier-fig99"], "unknown experiment"),
+    (["run", "--reference", "sine:pp=abc"], "not a number"),
+    (["run", "--reference", "wobble:pp=1e-6"], "unknown kind"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, text):
+    code, err = _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")])
+    assert code == 2 and text in err
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("toml, text", [
+    ("[stage]\nstiffness = -3e5\n", "stage.stiffness: must be > 0"),
+    ("[amplifier]\ngain = 0\n", "amplifier.gain: must be > 0"),
+    ("[sensor]\nnoise_rms = nan\n", "sensor.noise_rms: must be finite"),
+    ("[stage]\nmass = 0.01\n", "stage.mass: unknown parameter"),
+    ("[plant]\nx = 1\n", "unknown table [plant]"),
+    ("[design\n", "malformed TOML"),
+])
+def test_bad_params_file_exits_2(tmp_path, capsys, toml, text):
+    path = tmp_path / "p.toml"
+    path.write_text(toml)
+    code, err = _one_line_error(capsys, ["run", "--params", str(path), "--out", str(tmp_path / "r")])
+    assert code == 2 and text in err
+
+
+def test_unwritable_output_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, err = _one_line_error(capsys, ["run", "--experiments", "yannier-fig6", "--out", str(blocker / "res")])
+    assert code == 2 and "cannot write output folder" in err
+
+
+def test_usage_errors_exit_2(capsys):
+    for argv in (["run", "--sample-rate", "0"], ["run", "--jobs", "-1"], ["frobnicate"],
+                 ["run", "--realizations", "spice"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2

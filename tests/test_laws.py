@@ -1,0 +1,105 @@
+"""The SMC + DOB law: its algebra, its design, and the ideal closed loop."""
+
+import dataclasses
+
+import control
+import numpy as np
+import pytest
+
+from compare.experiments import EXPERIMENTS
+from compare.metrics import tracking_metrics
+from laws.ideal import simulate_ideal
+from laws.smc_dob import DesignSpec, blocks, controller, design, design_spec, loop_poles
+from plants.config import ParameterError
+from plants.pea import simulate_open_loop
+
+
+def test_gain_K_is_the_inverse_nominal_input_gain(plant):
+    g = design(plant)
+    s = plant.stage
+    assert g.K == pytest.approx(s.mass / (s.transformation_ratio * plant.amplifier.gain))
+
+
+def test_eq20_is_a_pi_on_phi(plant):
+    """u_smc = u_tilde + K phi with u_tilde = u_smc/(tau s + 1) is K (1 + 1/(tau s)) phi."""
+    g = design(plant)
+    tau = blocks(g)["tau_filter"]
+    smc = g.K * control.feedback(control.tf([1.0], [1.0]), tau, sign=+1)   # u_smc = K phi + u_tilde
+    pi = control.tf([g.K * g.tau, g.K], [g.tau, 0])
+    w = np.logspace(0, 5, 50)
+    assert np.allclose(smc(1j * w), pi(1j * w), rtol=1e-9)
+
+
+def test_controller_matches_the_law_by_hand(plant):
+    """The wired state-space law equals the closed-form transfer functions from (xd, xm) to u."""
+    g = design(plant)
+    law = controller(g)
+    s = 1j * np.logspace(0, 5, 40)
+    F = s / (1 + s / g.w_d)
+    Q = g.g / (s + g.g)
+    phi_e = g.D * g.C + (g.D + g.C) * F + F**2
+    smc = g.K * (1 + 1 / (g.tau * s)) * phi_e          # u_smc per unit e
+    # u = u_smc + Q (u - K F^2 xm)  =>  u = (u_smc - Q K F^2 xm) / (1 - Q)
+    u_xd = smc / (1 - Q)
+    u_xm = (-smc - Q * g.K * F**2) / (1 - Q)
+    resp = law(s)  # shape (1, 2, n)
+    assert np.allclose(resp[0, 0], u_xd, rtol=1e-6)
+    assert np.allclose(resp[0, 1], u_xm, rtol=1e-6)
+
+
+def test_default_design_is_stable_for_both_linearizations(plant):
+    g = design(plant)
+    for slope in (0.0, plant.stage.bw_alpha):
+        assert loop_poles(plant, g, slope).real.max() < -100.0   # slowest pole faster than 16 Hz
+
+
+def test_design_spec_validation():
+    with pytest.raises(ParameterError, match="design.tau: must be > 0"):
+        design_spec({"tau": 0})
+    with pytest.raises(ParameterError, match="design.gain: unknown parameter"):
+        design_spec({"gain": 1})
+
+
+@pytest.fixture(scope="module")
+def fig8_quiet(quiet_plant):
+    exp = EXPERIMENTS["yannier-fig8"]
+    return exp, simulate_ideal(exp.reference, exp.duration, quiet_plant)
+
+
+def test_ideal_loop_tracks_far_below_the_open_loop_hysteresis_error(quiet_plant, fig8_quiet):
+    """Noise-free ideal loop on the 35.69 um 1 Hz sine: pp error < 1 % of the open-loop error.
+
+    Open loop: the same sine driven through the inverse static gain G_hv T/k; its
+    error is the hysteresis (several um). The loop must cut it by more than 100x.
+    """
+    exp, res = fig8_quiet
+    closed = tracking_metrics(res.time, res.reference, res.true_error, exp.startup)
+    dt = 1e-4
+    t = np.arange(0, exp.duration, dt)
+    xd = exp.reference(t)
+    u = xd / (quiet_plant.amplifier.gain * quiet_plant.stage.gain)
+    x = simulate_open_loop(quiet_plant, u, dt, step=1e-5)[:, 0]
+    opened = tracking_metrics(t, xd, xd - x, exp.startup)
+    assert opened.error_pp > 1e-6
+    assert closed.error_pp < 0.01 * opened.error_pp
+    assert closed.error_pp < 5e-9          # the law's deterministic error on this sine, noise-free
+
+
+def test_ideal_loop_is_converged_in_its_step(quiet_plant, fig8_quiet):
+    """Doubling the RK4 step (1 -> 2 us) moves the error trace by < 0.05 nm."""
+    exp, fine = fig8_quiet
+    coarse = simulate_ideal(exp.reference, exp.duration, quiet_plant, step=2e-6)
+    assert np.max(np.abs(coarse.true_error - fine.true_error)) < 0.05e-9
+
+
+def test_ideal_loop_with_noise_is_reproducible(plant):
+    exp = EXPERIMENTS["yannier-fig6"]
+    a = simulate_ideal(exp.reference, 0.2, plant)
+    b = simulate_ideal(exp.reference, 0.2, plant)
+    assert np.array_equal(a.measured, b.measured)
+    assert a.metadata["realization"] == "ideal"
+
+
+def test_ideal_loop_rejects_bad_step(plant):
+    with pytest.raises(ValueError, match="must divide"):
+        simulate_ideal(EXPERIMENTS["yannier-fig6"].reference, 0.1, plant, step=3e-6)

@@ -1,0 +1,114 @@
+"""The PEA plant against its own parameter set: static gain, first resonance, hysteresis."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from plants.config import ParameterError
+from plants.pea import PlantParams, load_plant, noise_sequence, plant_params, simulate_open_loop
+
+
+def test_static_gain_without_hysteresis(plant):
+    """1 V held for 50 ms (40 periods of the slowest pole) settles at G_hv * T / k."""
+    lin = plant.without_hysteresis()
+    states = simulate_open_loop(lin, np.ones(500), 1e-4)
+    expected = plant.amplifier.gain * plant.stage.gain
+    assert states[-1, 0] == pytest.approx(expected, rel=1e-3)      # 0.1 %: residual ringing < 1e-4
+    assert states[-1, 4] == pytest.approx(expected, rel=1e-3)      # the sensor reads the same
+
+
+def test_first_resonance_rings_at_the_damped_frequency(plant):
+    """A small step rings at f_n sqrt(1 - zeta^2); zero crossings give it within 1 %.
+
+    The HV amplifier (3 kHz) and the sensor do not shift the mechanical mode
+    noticeably at 800 Hz: 1 % covers their phase lag at the crossings.
+    """
+    lin = plant.without_hysteresis()
+    dt = 1e-6
+    x = simulate_open_loop(lin, np.full(20000, 0.1), dt)[:, 0]
+    ring = x - 0.1 * plant.amplifier.gain * plant.stage.gain
+    t = np.arange(len(x)) * dt
+    crossings = t[1:][np.diff(np.sign(ring)) != 0]
+    crossings = crossings[crossings > 1e-3][:10]
+    f_measured = 0.5 / np.mean(np.diff(crossings))
+    s = plant.stage
+    assert f_measured == pytest.approx(s.resonance_hz * math.sqrt(1 - s.damping_ratio**2), rel=0.01)
+
+
+def _quasi_static_loop(stage, v_max, n=4000):
+    """Bouc-Wen solved in v alone (dh/dv), no dynamics: x(v) on the up and down branches."""
+    def dh(direction):
+        return lambda v, h: [stage.bw_alpha - stage.bw_beta * direction * h[0] - stage.bw_gamma * abs(h[0])]
+    v_up = np.linspace(0, v_max, n)
+    h = 0.0
+    branches = []
+    for cycle in range(2):
+        up = solve_ivp(dh(+1), (0, v_max), [h], t_eval=v_up, rtol=1e-10, atol=1e-12).y[0]
+        down = solve_ivp(dh(-1), (v_max, 0), [up[-1]], t_eval=v_up[::-1], rtol=1e-10, atol=1e-12).y[0]
+        h = down[-1]
+        branches = (stage.gain * (v_up - up), stage.gain * (v_up[::-1] - down)[::-1])
+    return v_up, branches
+
+
+def test_hysteresis_width_of_a_quasi_static_triangle(plant):
+    """0.1 Hz triangle over the full 0-100 V stroke: the dynamic plant's loop width equals
+    the quasi-static Bouc-Wen loop within 0.2 % of stroke (0.1 Hz is 8000x below
+    resonance), and lies in the 10-15 % band that the paper and Flores (~11 %) give."""
+    dt = 1e-4
+    t = np.arange(0, 20, dt)
+    u = 10.0 * (1 - np.abs(((t * 0.1) % 1) * 2 - 1))        # 0..10 V -> 0..100 V piezo
+    s = simulate_open_loop(plant, u, dt, step=1e-5)
+    second = t >= 10
+    v, x = s[second, 3], s[second, 0]
+    rising = np.gradient(v) > 0
+    grid = np.linspace(2, 98, 300)
+    x_up = np.interp(grid, v[rising], x[rising])
+    order = np.argsort(v[~rising])
+    x_down = np.interp(grid, v[~rising][order], x[~rising][order])
+    stroke = np.ptp(x)
+    width = np.max(x_down - x_up) / stroke
+
+    vq, (xq_up, xq_down) = _quasi_static_loop(plant.stage, 100.0)
+    width_q = np.max(np.interp(grid, vq, xq_down) - np.interp(grid, vq, xq_up)) / np.ptp(xq_up)
+    assert width == pytest.approx(width_q, abs=0.002)
+    assert 0.10 <= width <= 0.15
+
+
+def test_noise_sequence_is_seeded_and_scaled(plant):
+    a = noise_sequence(plant.sensor, 0.1)
+    b = noise_sequence(plant.sensor, 0.1)
+    assert np.array_equal(a, b)
+    assert np.std(a) == pytest.approx(plant.sensor.noise_rms, rel=1e-9)
+
+
+@pytest.mark.parametrize("mapping, field", [
+    ({"stage": {"stiffness": -1.0}}, "stage.stiffness: must be > 0"),
+    ({"amplifier": {"gain": 0}}, "amplifier.gain: must be > 0"),
+    ({"sensor": {"bandwidth_hz": float("nan")}}, "sensor.bandwidth_hz: must be finite"),
+    ({"stage": {"mass": 0.01}}, "stage.mass: unknown parameter"),
+    ({"stage": {"gain": "big"}}, "stage.gain: must be a number"),
+    ({"amplifier": {"rail_low": 200.0}}, "amplifier.rail_low: must be below rail_high"),
+    ({"stage": 3}, "stage: must be a table"),
+])
+def test_bad_parameters_name_the_field(mapping, field):
+    with pytest.raises(ParameterError) as info:
+        plant_params(mapping)
+    assert str(info.value).startswith(field)
+    assert "\n" not in str(info.value)
+
+
+def test_toml_overrides_defaults(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text("[stage]\nresonance_hz = 1200\n[sensor]\nnoise_rms = 0\n")
+    p = load_plant(path)
+    assert p.stage.resonance_hz == 1200.0 and p.sensor.noise_rms == 0.0
+    assert p.amplifier == PlantParams().amplifier
+
+
+def test_malformed_toml_is_one_line(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[stage\nstiffness = 1\n")
+    with pytest.raises(ParameterError, match="malformed TOML"):
+        load_plant(path)
