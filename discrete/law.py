@@ -1,0 +1,296 @@
+"""The SMC + DOB law discretized at the DSP's sample period, its stability, and the retune rule.
+
+Block mapping per ``method`` (T = sample period [s]; the wiring and static gains
+are `laws.smc_dob.controller`'s, only the dynamic blocks change)::
+
+    method     differentiators (e', e'', s x, s^2 x)      tau-filter 1/(tau s+1), g-filter g/(s+g)
+    euler      backward difference (z-1)/(T z)            forward Euler  s -> (z-1)/T
+    backward   backward difference (z-1)/(T z)            backward Euler s -> (z-1)/(T z)
+    tustin     Tustin of s/(1+s/w_d) (keeps w_d)          Tustin         s -> (2/T)(z-1)/(z+1)
+
+``euler`` is the paper's "discretization based on Euler's method": the
+derivatives must be backward (a forward difference is not causal), the two
+first-order filters are plain forward-Euler updates. The DSP differentiators
+carry no w_d pole (that pole belongs to the op-amp circuit), except under
+``tustin``, where a pure Tustin differentiator would put an undamped pole at
+z = -1; there the practical differentiator of the design is mapped instead.
+
+Stability is judged on the loop linearized as in `laws.smc_dob.loop_poles`
+(hysteresis h = a v, a = 0 and a = Bouc-Wen A bracket the small-signal gain),
+with the plant sampled by zero-order hold and the compute delay (in samples,
+may be fractional) modelled exactly. See `retune` for the rule used when the
+analog gains are unstable at the sample rate. Plain `DesignSpec`s work
+everywhere; a retuned spec is a `DspSpec` (one more field, the factor on K).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from functools import lru_cache
+
+import control
+import numpy as np
+import scipy.linalg
+
+from laws.smc_dob import DesignSpec, SmcDobGains, controller, design, linear_plant
+from plants.config import ParameterError, param
+from plants.pea import PlantParams
+
+METHODS = ("euler", "backward", "tustin")
+
+
+def check_rate(sample_rate: float) -> float:
+    """Sample period [s] of `sample_rate` [Hz]; a `ParameterError` names the setting when unusable."""
+    if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float)) \
+            or not math.isfinite(sample_rate) or sample_rate <= 0:
+        raise ParameterError(f"sample_rate: must be a number > 0 [Hz], got {sample_rate!r}")
+    return 1.0 / float(sample_rate)
+
+
+def check_method(method: str) -> str:
+    if method not in METHODS:
+        raise ParameterError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
+    return method
+
+
+def check_delay(delay: float) -> float:
+    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or not math.isfinite(delay) or delay < 0:
+        raise ParameterError(f"delay: must be a number of samples >= 0, got {delay!r}")
+    return float(delay)
+
+
+def first_order(tau: float, T: float, method: str) -> control.TransferFunction:
+    """1 / (tau s + 1) discretized by `method` ('euler' forward, 'backward', 'tustin'); tau [s], T [s]."""
+    if method == "euler":                       # tau (z-1)/T + 1
+        a = T / tau
+        return control.tf([a], [1.0, a - 1.0], T)
+    if method == "backward":                    # tau (z-1)/(T z) + 1  ->  T z / ((tau+T) z - tau)
+        return control.tf([T / (tau + T), 0.0], [1.0, -tau / (tau + T)], T)
+    if method == "tustin":                      # T (z+1) / ((2 tau + T) z + (T - 2 tau))
+        d = 2 * tau + T
+        return control.tf([T / d, T / d], [1.0, (T - 2 * tau) / d], T)
+    raise ParameterError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+def differentiator(T: float, method: str, w_d: float) -> control.TransferFunction:
+    """The DSP's derivative: (z-1)/(T z), or under 'tustin' the Tustin map of s/(1+s/w_d)."""
+    if method in ("euler", "backward"):
+        return control.tf([1.0 / T, -1.0 / T], [1.0, 0.0], T)
+    if method == "tustin":                      # (2/T)(z-1) / ((z+1) + (2/(T w_d))(z-1))
+        q = 2.0 / (T * w_d)
+        return control.tf([2.0 / T / (1 + q), -2.0 / T / (1 + q)], [1.0, (1 - q) / (1 + q)], T)
+    raise ParameterError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+def discrete_blocks(gains: SmcDobGains, T: float, method: str = "euler") -> dict[str, control.TransferFunction]:
+    """The law's dynamic blocks as difference equations with sample period `T` [s]."""
+    check_method(method)
+    return {
+        "differentiator": differentiator(T, method, gains.w_d),
+        "tau_filter": first_order(gains.tau, T, method),
+        "observer_filter": first_order(1.0 / gains.g, T, method),
+    }
+
+
+def discrete_law(gains: SmcDobGains, T: float, method: str = "euler") -> control.StateSpace:
+    """The whole discrete law, inputs ``xd, xm`` [m], output ``u`` [V], dt = `T`.
+
+    The wiring is `laws.smc_dob.controller`'s. Under 'backward' and 'tustin' the
+    two first-order filters have a direct term, which closes algebraic loops
+    (u_smc -> u_tilde -> u_smc, u -> u_hat -> u) that python-control's
+    `interconnect` refuses; then the same wiring (its connection maps, taken
+    from a placeholder build) is closed here by solving the loop equations.
+    """
+    parts = discrete_blocks(gains, T, method)
+    try:
+        return controller(gains, parts=parts)
+    except RuntimeError:                          # "algebraic loop detected"
+        return _assemble(gains, parts, T)
+
+
+def _assemble(gains: SmcDobGains, parts, T: float) -> control.StateSpace:
+    """`controller`'s wiring with `parts`, algebraic loops solved: y = (I - D M)^-1 (C x + D N w)."""
+    z1 = lambda k: control.tf([k], [1.0, 0.0], T)          # strictly proper, tagged by C B = k
+    tags = {"differentiator": 1.0, "tau_filter": 2.0, "observer_filter": 3.0}
+    ic = controller(gains, parts={name: z1(k) for name, k in tags.items()})
+    by_tag = {k: name for name, k in tags.items()}
+    subs = []
+    for sub in ic.syslist:
+        if sub.nstates == 1 and sub.ninputs == 1 and not np.any(sub.D):
+            tag = float(np.round((np.asarray(sub.C) @ np.asarray(sub.B))[0, 0]))
+            subs.append(control.ss(parts[by_tag[tag]]))
+        else:
+            subs.append(sub)
+    A = scipy.linalg.block_diag(*[np.asarray(s.A).reshape(s.nstates, s.nstates) for s in subs])
+    B = scipy.linalg.block_diag(*[np.asarray(s.B).reshape(s.nstates, s.ninputs) for s in subs])
+    C = scipy.linalg.block_diag(*[np.asarray(s.C).reshape(s.noutputs, s.nstates) for s in subs])
+    D = scipy.linalg.block_diag(*[np.asarray(s.D) for s in subs])
+    M, N = ic.connect_map, ic.input_map
+    ny = M.shape[1]
+    L = np.linalg.inv(np.eye(ny) - D @ M)
+    Cy, Dy = L @ C, L @ D @ N
+    Cu, Du = M @ Cy, M @ Dy + N
+    O1, O2 = ic.output_map[:, :ny], ic.output_map[:, ny:]
+    return control.ss(A + B @ Cu, B @ Du, O1 @ Cy + O2 @ Cu, O1 @ Dy + O2 @ Du, T,
+                      inputs=["xd", "xm"], outputs=["u"], name="smc_dob")
+
+
+def sampled_plant(lin: control.StateSpace, T: float, delay: float) -> control.StateSpace:
+    """ZOH-sampled plant whose input is the control computed at tick k, applied `delay` samples later.
+
+    With delay = n + f (0 <= f < 1), over [t_k, t_k + f T) the held input is
+    u_{k-n-1} and over [t_k + f T, t_{k+1}) it is u_{k-n}. State: plant state
+    plus the n + 1 past controls.
+    """
+    A, B, C = np.asarray(lin.A), np.asarray(lin.B), np.asarray(lin.C)
+    nx = A.shape[0]
+    n = int(math.floor(delay + 1e-12))
+    f = delay - n
+    if f < 1e-12:
+        f = 0.0
+
+    def phi_gamma(h):
+        M = np.zeros((nx + 1, nx + 1))
+        M[:nx, :nx] = A * h
+        M[:nx, nx:] = B * h
+        E = scipy.linalg.expm(M)
+        return E[:nx, :nx], E[:nx, nx:]
+
+    Phi, _ = phi_gamma(T)
+    Phi_late, G_late = phi_gamma((1 - f) * T)      # the part after the switch (new input)
+    _, G_early = phi_gamma(f * T)                  # the part before it (old input)
+    G_early = Phi_late @ G_early
+    m = n + 1                                      # past controls w_i = u_{k-i}, i = 1..m
+    N = nx + m
+    Ad = np.zeros((N, N))
+    Bd = np.zeros((N, 1))
+    Ad[:nx, :nx] = Phi
+    if n == 0:
+        Bd[:nx] += G_late
+    else:
+        Ad[:nx, nx + n - 1:nx + n] += G_late
+    Ad[:nx, nx + m - 1:nx + m] += G_early
+    Bd[nx, 0] = 1.0
+    for i in range(1, m):
+        Ad[nx + i, nx + i - 1] = 1.0
+    Cd = np.zeros((1, N))
+    Cd[0, :nx] = C[0]
+    return control.ss(Ad, Bd, Cd, np.zeros((1, 1)), T)
+
+
+def closed_loop_poles(plant: PlantParams, gains: SmcDobGains, sample_rate: float, method: str = "euler",
+                      delay: float = 1.0, hysteresis_slope: float = 0.0, gain_factor: float = 1.0
+                      ) -> np.ndarray:
+    """z-plane poles of the sampled loop (law `method`, compute `delay` [samples]).
+
+    `gain_factor` multiplies the plant gain (a loop-gain margin check).
+    """
+    T = check_rate(sample_rate)
+    law = discrete_law(gains, T, check_method(method))
+    lin = gain_factor * linear_plant(plant, hysteresis_slope)
+    P = sampled_plant(control.ss(lin), T, check_delay(delay))
+    Ly = control.ss(law.A, law.B[:, 1:2], law.C, law.D[:, 1:2], T)   # u = Ly xm (+ xd part)
+    loop = control.feedback(P, Ly, sign=+1)
+    return np.asarray(control.poles(loop))
+
+
+def max_pole_radius(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                    delay: float = 1.0, gain_margin: float = 1.0) -> float:
+    """Largest |z| over both hysteresis brackets (a = 0, a = A) and plant gains 1 and `gain_margin`."""
+    return _max_radius(plant, spec, float(sample_rate), method, float(delay), float(gain_margin))
+
+
+@lru_cache(maxsize=512)
+def _max_radius(plant, spec, sample_rate, method, delay, gain_margin):
+    gains = gains_for(plant, spec)
+    r = 0.0
+    for a in (0.0, plant.stage.bw_alpha):
+        for k in {1.0, gain_margin}:
+            p = closed_loop_poles(plant, gains, sample_rate, method, delay, a, k)
+            r = max(r, float(np.max(np.abs(p))))
+    return r
+
+
+def is_stable(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+              delay: float = 1.0, gain_margin: float = 1.0) -> bool:
+    """Whether the linearized sampled loop is stable (all |z| < 1) for a = 0 and a = A.
+
+    With `gain_margin` > 1 it must also stay stable with the plant gain multiplied by it.
+    """
+    return max_pole_radius(plant, spec, sample_rate, method, delay, gain_margin) < 1.0
+
+
+#: Loop-gain margin of the retune rule: stable with the plant gain x1 and x2 (6 dB).
+RETUNE_GAIN_MARGIN = 2.0
+
+
+@dataclass(frozen=True)
+class DspSpec(DesignSpec):
+    """A `DesignSpec` with a factor on the law gain K = m_N / (T_N G_hv).
+
+    `laws.smc_dob.design` takes K from the plant; a sampled loop needs a lower K
+    (the high-frequency loop gain of K e'' is ~1 whatever the bandwidths), so
+    the retune carries it here. `gains_for` applies it; `laws.smc_dob.design`
+    alone would ignore it.
+    """
+
+    gain_scale: float = param(1.0, "1", "> 0", "retune: factor on K = m_N/(T_N G_hv) (1 = the analog design)")
+
+
+def gains_for(plant: PlantParams, spec: DesignSpec) -> SmcDobGains:
+    """`laws.smc_dob.design`, with K x `spec.gain_scale` when `spec` carries one."""
+    g = design(plant, spec)
+    k = getattr(spec, "gain_scale", 1.0)
+    return g if k == 1.0 else replace(g, K=g.K * k)
+
+
+def scaled_spec(spec: DesignSpec, factor: float) -> DspSpec:
+    """`spec` with every gain x `factor`: K, C, D, g x factor and tau / factor.
+
+    The differentiator pole w_d is left alone (only the 'tustin' mapping uses it).
+    """
+    base = {f.name: getattr(spec, f.name) for f in fields(DesignSpec)}
+    k = getattr(spec, "gain_scale", 1.0)
+    return DspSpec(**{**base, "surface_hz": spec.surface_hz * factor, "reaching_hz": spec.reaching_hz * factor,
+                      "observer_hz": spec.observer_hz * factor, "tau": spec.tau / factor},
+                   gain_scale=k * factor)
+
+
+def retune(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+           delay: float = 1.0, gain_margin: float = RETUNE_GAIN_MARGIN) -> DesignSpec:
+    """The highest gains of the `spec` family that the sampled loop carries with a 6 dB gain margin.
+
+    Rule: multiply every gain of the design by one factor lambda in (0, 1]
+    (K, C, D, g x lambda, tau / lambda; the analog pole pattern and the ratio of
+    the law's terms are kept) and take the largest lambda for which the
+    linearized sampled loop (hysteresis slope a = 0 and a = Bouc-Wen A, ZOH,
+    compute `delay`) is stable with the plant gain multiplied by 1 and by
+    `gain_margin` (default 2, i.e. 6 dB). lambda: geometric grid 1, 0.8, 0.64 ...
+    down to 1e-3, then bisection to 0.5 %. Returns `spec` unchanged when
+    lambda = 1 passes, else a `DspSpec` (K factor in `gain_scale`).
+    """
+    check_rate(sample_rate)
+
+    def ok(lam):
+        return is_stable(plant, scaled_spec(spec, lam), sample_rate, method, delay, gain_margin)
+
+    if ok(1.0):
+        return spec
+    hi, lam = 1.0, 1.0
+    while True:
+        lam *= 0.8
+        if lam < 1e-3:
+            raise ParameterError(
+                f"sample_rate: no stable retune of the design at {sample_rate!r} Hz (method {method}, delay {delay})")
+        if ok(lam):
+            lo = lam
+            break
+        hi = lam
+    while hi / lo > 1.005:
+        mid = math.sqrt(lo * hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return scaled_spec(spec, lo)

@@ -1,0 +1,355 @@
+"""The sampled-data loop: DSP law at the sample rate, plant integrated finely between samples.
+
+Schedule of one sample period k (T = 1/sample_rate, t_k = k T)::
+
+    t_k          sensor x_s + n(t_k) -> volts (55.68 mV/um) -> ADC -> metres
+                 x_d(t_k) computed in software (exact, no converter)
+                 law difference equations -> u_k -> DAC code
+    t_k + d T    DAC output changes to u_k (d = `delay` samples; 1 = the usual
+                 DSP schedule: the value computed at tick k is written at tick k+1)
+    [t_k, t_k+1) plant of `plants.pea` integrated by fixed-step RK4 at `plant_step`,
+                 the DAC output held (zero-order hold) as the HV-amplifier input
+
+The sensor noise is `plants.pea.noise_sequence` at `NOISE_RATE`, linearly
+interpolated, added to x_s (the same n(t) as every realization). Traces are
+recorded at the plant sub-steps that fall on the `OUTPUT_STEP` grid: true
+position x, measured x_s + n(t) (the analog sensor reading the scope shows, not
+the ADC codes), control = the DAC output then held.
+
+Plant step: the largest T/m <= `plant_step` that also divides `OUTPUT_STEP`
+(default 2 us: 50 sub-steps per 100 us sample, 5 per output step; the pp error
+changes by < 0.1 nm when it is halved, see tests and docs/dsp.md). When no sub-step
+of T divides `OUTPUT_STEP` (e.g. 30 kHz), the step is T/ceil(T/plant_step), every
+sub-step is recorded and the traces are linearly interpolated onto the output
+grid (the control zero-order); metadata says "interpolated". A duration that is
+not a whole number of periods is run for ceil(duration/T) periods and cut.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Callable
+
+import numba
+import numpy as np
+
+from discrete.converters import ADC, DAC, Converter, packed, quantize
+from discrete.law import check_delay, check_method, check_rate, discrete_law, gains_for, is_stable, retune
+from laws.result import OUTPUT_STEP, TrackingResult
+from laws.smc_dob import DesignSpec
+from plants.config import ParameterError
+from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_sequence, plant_rhs
+
+Reference = Callable[[np.ndarray], np.ndarray]
+
+#: Default compute delay [samples]: sample at t_k, write the DAC at t_{k+1}.
+DEFAULT_DELAY = 1.0
+INTEGRATORS = ("exact", "rk4")
+#: Default plant step [s] per integrator (see the module docstring).
+DEFAULT_PLANT_STEP = {"exact": 10e-6, "rk4": 2e-6}
+_SOLVER = {"exact": "exact-linear (ZOH/FOH) + exact Bouc-Wen steps", "rk4": "fixed-step RK4"}
+_DEFAULT_ADC = ADC()
+_DEFAULT_DAC = DAC()
+
+
+@numba.njit(cache=True)
+def _noise_at(noise, rate, t):
+    pos = t * rate
+    i = int(pos)
+    f = pos - i
+    return noise[i] * (1.0 - f) + noise[i + 1] * f
+
+
+@numba.njit(cache=True)
+def _convert(v, conv):
+    """Quantized value of `v` by a packed converter (conv[0] == 0: ideal)."""
+    if conv[0] == 0.0:
+        return v
+    return conv[1] + quantize(v, conv[1], conv[2], conv[3], conv[4] != 0.0) * conv[2]
+
+
+#: `plants.pea.plant_rhs` itself (its Python source), compiled to be inlined in the loop.
+_rhs = numba.njit(inline="always")(plant_rhs.py_func)
+
+
+@numba.njit(cache=True, inline="always")
+def _rk4(s, u, h, p, k1, k2, k3, k4, tmp):
+    _rhs(s, u, 0.0, p, k1)
+    for j in range(N_STATES):
+        tmp[j] = s[j] + 0.5 * h * k1[j]
+    _rhs(tmp, u, 0.0, p, k2)
+    for j in range(N_STATES):
+        tmp[j] = s[j] + 0.5 * h * k2[j]
+    _rhs(tmp, u, 0.0, p, k3)
+    for j in range(N_STATES):
+        tmp[j] = s[j] + h * k3[j]
+    _rhs(tmp, u, 0.0, p, k4)
+    for j in range(N_STATES):
+        s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@numba.njit(cache=True)
+def _bw_advance(h, v0, v1, alpha, beta, gamma):
+    """Bouc-Wen h after v moves monotonically from v0 to v1 [V] (exact: dh/dv = A - c h).
+
+    With sigma = sign(v1 - v0): h' = v'(A - sigma B h - G |h|), so dh/dv = A - c h
+    with c = sigma B + G sign(h), piecewise constant; split where h crosses 0.
+    """
+    rem = v1 - v0
+    if rem == 0.0:
+        return h
+    sigma = 1.0 if rem > 0.0 else -1.0
+    for _ in range(4):
+        sh = (1.0 if h > 0.0 else -1.0) if h != 0.0 else sigma
+        c = sigma * beta + gamma * sh
+        if c == 0.0:
+            hn = h + alpha * rem
+        else:
+            hin = alpha / c
+            hn = hin + (h - hin) * math.exp(-c * rem)
+        if h != 0.0 and hn * h < 0.0:         # crosses zero: advance to h = 0, continue
+            if c == 0.0:
+                sz = -h / alpha
+            else:
+                sz = -math.log(-hin / (h - hin)) / c
+            rem -= sz
+            h = 0.0
+            continue
+        return hn
+    return h
+
+
+@numba.njit(cache=True)
+def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noise, rate, q0):
+    """`n` sub-steps of `hs` [s] with u held, by the exact linear map (ZOH target, FOH h) and
+    exact Bouc-Wen, recording from global sub-step `i`; returns the record count r."""
+    target = min(max(p[7] * u, p[10]), p[11])
+    for j in range(n):
+        if (i + j) % out_every == 0 and i + j <= n_total:
+            rec[r, 0] = s[0]
+            rec[r, 1] = s[4] + _noise_at(noise, rate, (i + j) * hs)
+            rec[r, 2] = u
+            r += 1
+        v0 = s[3]
+        v1 = target + (v0 - target) * e_a
+        h0 = s[2]
+        h1 = _bw_advance(h0, v0, v1, p[4], p[5], p[6])
+        q0[0] = s[0]
+        q0[1] = s[1]
+        q0[2] = s[3]
+        q0[3] = s[4]
+        slope = (h1 - h0) / hs
+        for a in range(4):
+            acc = G[a, 0] * target + G[a, 1] * h0 + G[a, 2] * slope
+            for b in range(4):
+                acc += Phi[a, b] * q0[b]
+            if a == 0:
+                s[0] = acc
+            elif a == 1:
+                s[1] = acc
+            elif a == 2:
+                s[3] = acc
+            else:
+                s[4] = acc
+        s[2] = h1
+    return r
+
+
+def exact_maps(plant: PlantParams, hs: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """(Phi 4x4, Gamma 4x3, exp(-w_a hs)) of the linear part [x, x', v, x_s] over one sub-step `hs` [s].
+
+    Inputs held as: target (ZOH), h = h0 + slope t (FOH): columns target, h0, slope.
+    """
+    import scipy.linalg
+    st, amp, sen = plant.stage, plant.amplifier, plant.sensor
+    m, c, k, Tr = st.mass, st.damping, st.stiffness, st.transformation_ratio
+    w_a, w_s = 2 * math.pi * amp.bandwidth_hz, 2 * math.pi * sen.bandwidth_hz
+    M = np.zeros((7, 7))                       # [x, x', v, x_s, target, h, slope]
+    M[0, 1] = 1.0
+    M[1, 0], M[1, 1], M[1, 2], M[1, 5] = -k / m, -c / m, Tr / m, -Tr / m
+    M[2, 2], M[2, 4] = -w_a, w_a
+    M[3, 0], M[3, 3] = w_s, -w_s
+    M[5, 6] = 1.0
+    E = scipy.linalg.expm(M * hs)
+    return np.ascontiguousarray(E[:4, :4]), np.ascontiguousarray(E[:4, 4:7]), math.exp(-w_a * hs)
+
+
+@numba.njit(cache=True)
+def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, out_every,
+              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a):
+    """Run `n_samples` periods; record every `out_every`-th of the first `n_total` + 1 sub-steps.
+
+    Returns rows (x, x_s + n, u_held). `switch` = sub-step index at which the
+    DAC takes the value computed `n_delay` ticks earlier (fractional delay).
+    """
+    h = T / substeps
+    nc = A.shape[0]
+    s = np.zeros(N_STATES)
+    xc = np.zeros(nc)
+    xn = np.zeros(nc)
+    k1 = np.empty(N_STATES)
+    k2 = np.empty(N_STATES)
+    k3 = np.empty(N_STATES)
+    k4 = np.empty(N_STATES)
+    tmp = np.empty(N_STATES)
+    uh = np.zeros(n_samples)                 # DAC values computed at each tick
+    q0 = np.empty(4)
+    rec = np.empty((n_total // out_every + 1, 3))
+    r = 0
+    i = 0
+    for k in range(n_samples):
+        t = k * T
+        v = (s[4] + _noise_at(noise, rate, t)) * sensitivity
+        xm = _convert(v, adc) / sensitivity
+        xdk = xd[k]
+        u = D[0, 0] * xdk + D[0, 1] * xm
+        for a in range(nc):
+            u += C[0, a] * xc[a]
+        for a in range(nc):
+            acc = B[a, 0] * xdk + B[a, 1] * xm
+            for b in range(nc):
+                acc += A[a, b] * xc[b]
+            xn[a] = acc
+        for a in range(nc):
+            xc[a] = xn[a]
+        uh[k] = _convert(u, dac)
+        new = uh[k - n_delay] if k - n_delay >= 0 else 0.0
+        old = uh[k - n_delay - 1] if k - n_delay - 1 >= 0 else 0.0
+        if exact:
+            # no slew limit in this period: |w_a (target - v)| only shrinks while u is held
+            t_old = min(max(p[7] * old, p[10]), p[11])
+            t_new = min(max(p[7] * new, p[10]), p[11])
+            if abs(p[8] * (t_old - s[3])) <= p[9] and abs(p[8] * (t_new - s[3])) <= 0.5 * p[9]:
+                if switch > 0:
+                    r = _exact_steps(s, old, h, switch, p, Phi, G, e_a, i, out_every, n_total, rec, r,
+                                     noise, rate, q0)
+                    i += switch
+                r = _exact_steps(s, new, h, substeps - switch, p, Phi, G, e_a, i, out_every, n_total, rec,
+                                 r, noise, rate, q0)
+                i += substeps - switch
+                continue
+        for j in range(substeps):
+            u_applied = new if j >= switch else old
+            if i % out_every == 0 and i <= n_total:
+                ti = i * h
+                rec[r, 0] = s[0]
+                rec[r, 1] = s[4] + _noise_at(noise, rate, ti)
+                rec[r, 2] = u_applied
+                r += 1
+            _rk4(s, u_applied, h, p, k1, k2, k3, k4, tmp)
+            i += 1
+    if i % out_every == 0 and i <= n_total:
+        rec[r, 0] = s[0]
+        rec[r, 1] = s[4] + _noise_at(noise, rate, i * h)
+        rec[r, 2] = uh[n_samples - 1 - n_delay] if n_samples - 1 - n_delay >= 0 else 0.0
+        r += 1
+    return rec[:r]
+
+
+def plant_substeps(T: float, plant_step: float) -> tuple[int, bool]:
+    """(sub-steps per period, whether the sub-step divides `OUTPUT_STEP`) for period `T` [s]."""
+    m0 = max(1, math.ceil(T / plant_step * (1 - 1e-9)))
+    for m in range(m0, m0 + 64):
+        h = T / m
+        q = OUTPUT_STEP / h
+        if abs(q - round(q)) < 1e-6 and round(q) >= 1:
+            return m, True
+    return m0, False
+
+
+def resolve_gains(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str, delay: float,
+                  gains: str | None) -> tuple[str, DesignSpec]:
+    """('same' | 'retuned', spec used). None/'auto': 'same' if stable at this rate, else 'retuned'."""
+    if gains in (None, "auto"):
+        gains = "same" if is_stable(plant, spec, sample_rate, method, delay) else "retuned"
+    if gains == "same":
+        return "same", spec
+    if gains == "retuned":
+        return "retuned", retune(plant, spec, sample_rate, method, delay)
+    raise ParameterError(f"gains: must be 'same', 'retuned' or 'auto', got {gains!r}")
+
+
+def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
+                 spec: DesignSpec = DesignSpec(), *, sample_rate: float = 10e3, method: str = "euler",
+                 adc: Converter | None = _DEFAULT_ADC, dac: Converter | None = _DEFAULT_DAC,
+                 delay: float = DEFAULT_DELAY, gains: str | None = None,
+                 plant_step: float | None = None, integrator: str = "exact") -> TrackingResult:
+    """The DSP realization over [0, `duration`] [s]; traces on the `OUTPUT_STEP` grid.
+
+    Parameters
+    ----------
+    reference : callable  t [s] -> x_d [m]
+    sample_rate : float  [Hz], default 10 kHz (the paper's)
+    method : 'euler' (paper), 'backward', 'tustin'; see `discrete.law`
+    adc, dac : Converter or None  None = ideal (no quantization or saturation)
+    delay : float  [samples] from sampling to DAC update, default 1; 0 = instant
+    gains : 'same' (the analog design), 'retuned' (`discrete.law.retune`) or
+        None/'auto' (default): 'same' when that loop is stable at this rate and
+        delay, else 'retuned'
+    plant_step : float  [s] upper bound of the plant step between samples; default
+        10 us for 'exact', 2 us for 'rk4'
+    integrator : 'exact' (default: exact linear map + exact Bouc-Wen per sub-step, the
+        RK4 fallback when the slew limit is active) or 'rk4' (`plants.pea.plant_rhs`
+        by fixed-step RK4 everywhere, the reference it is checked against)
+    """
+    T = check_rate(sample_rate)
+    check_method(method)
+    delay = check_delay(delay)
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if integrator not in INTEGRATORS:
+        raise ParameterError(f"integrator: must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+    if plant_step is None:
+        plant_step = DEFAULT_PLANT_STEP[integrator]
+    if not (isinstance(plant_step, (int, float)) and math.isfinite(plant_step) and plant_step > 0):
+        raise ParameterError(f"plant_step: must be a number > 0 [s], got {plant_step!r}")
+    for name, conv in (("adc", adc), ("dac", dac)):
+        if conv is not None and not isinstance(conv, Converter):
+            raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
+    mode, used = resolve_gains(plant, spec, sample_rate, method, delay, gains)
+    g = gains_for(plant, used)
+    law = discrete_law(g, T, method)
+    substeps, aligned = plant_substeps(T, plant_step)
+    h = T / substeps
+    n_samples = max(1, math.ceil(duration / T * (1 - 1e-12)))
+    n_total = round(duration / h) if aligned else n_samples * substeps
+    out_every = round(OUTPUT_STEP / h) if aligned else 1
+    n_delay = int(math.floor(delay + 1e-12))
+    switch = min(substeps, round((delay - n_delay) * substeps))
+    xd = np.asarray(reference(np.arange(n_samples) * T), dtype=float)
+    noise = noise_sequence(plant.sensor, n_samples * T + T)
+    A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    Phi, Gam, e_a = exact_maps(plant, h)
+    start = _time.perf_counter()
+    rec = _simulate(plant.packed(), A, B, C, D, xd, noise, NOISE_RATE, T, substeps, n_samples, n_total,
+                    out_every, packed(adc), packed(dac), plant.sensor.sensitivity, n_delay, switch,
+                    integrator == "exact", Phi, Gam, e_a)
+    wall = _time.perf_counter() - start
+    n_out = int(math.floor(duration / OUTPUT_STEP * (1 + 1e-12))) + 1
+    t = np.arange(n_out) * OUTPUT_STEP
+    if aligned:
+        rec = rec[:n_out]
+        x, xm, u = rec[:, 0], rec[:, 1], rec[:, 2]
+    else:
+        tf = np.arange(rec.shape[0]) * h
+        x = np.interp(t, tf, rec[:, 0])
+        xm = np.interp(t, tf, rec[:, 1])
+        u = rec[np.clip(np.searchsorted(tf, t, side="right") - 1, 0, rec.shape[0] - 1), 2]
+    return TrackingResult(
+        time=t[:len(x)], reference=np.asarray(reference(t[:len(x)]), dtype=float), position=x, measured=xm,
+        control=u,
+        metadata={
+            "realization": "dsp",
+            "solver": (f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us "
+                       f"(numba {numba.__version__})"),
+            "sample_rate_hz": float(sample_rate), "method": method, "delay_samples": delay,
+            "gains_mode": mode, "gains": g.__dict__.copy(),
+            "gain_scale": float(getattr(used, "gain_scale", 1.0)),
+            "spec": {k: getattr(used, k) for k in used.__dataclass_fields__},
+            "adc_bits": None if adc is None else adc.bits, "dac_bits": None if dac is None else dac.bits,
+            "adc": None if adc is None else adc.__dict__.copy(), "dac": None if dac is None else dac.__dict__.copy(),
+            "plant_step_s": h, "substeps": substeps,
+            "output_grid": "sub-steps on the grid" if aligned else "interpolated",
+            "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
+        })
