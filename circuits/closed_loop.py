@@ -1,0 +1,128 @@
+"""The assembled analog controller (Fig. 2 + Fig. 4) around the ngspice plant: closed-loop transient.
+
+Inputs are sensor volts: ``xd = S x_d`` and ``xm = S (x_s + n)`` with the seeded
+noise `plants.pea.noise_sequence`. In the PySpice run both come from one
+XSPICE ``filesource`` (a text file at `NOISE_RATE` samples/s, linearly
+interpolated, no breakpoints); measured on a 2 s run it is faster than an
+external-source callback (see docs/analog.md). The standalone decks of
+`netlists/` use ngspice's ``trnoise`` instead (same rms, 5 us steps; a
+different realization of the noise) or none.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time as _time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from circuits import ngspice
+from circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
+from circuits.opamps import OPAMPS, opamp as get_opamp
+from circuits.plant_circuit import plant_subckt
+from laws.result import OUTPUT_STEP, TrackingResult
+from laws.smc_dob import DesignSpec, SmcDobGains, design
+from plants.pea import NOISE_RATE, PlantParams, noise_sequence
+
+#: Default transient max step [s] (see scripts/bench_analog.py for its effect on the error).
+MAX_STEP = 10e-6
+#: ngspice tolerances of the closed-loop transient.
+TRAN_OPTIONS = ".options reltol=1e-3 chgtol=1e-3"
+
+Reference = Callable[[np.ndarray], np.ndarray]
+
+
+def controller_netlist(blocks: list[Block], opamp_name: str) -> str:
+    """Op-amp model, every block's subcircuit and ``smc_dob xd xm u`` wiring them."""
+    oa = get_opamp(opamp_name)
+    text = [oa.subckt()]
+    for b in blocks:
+        text.append(b.subckt(oa.subckt_name))
+    text.append(".subckt smc_dob xd xm u")
+    text.append("* Fig. 2 controller + Fig. 4 observer; node signs in circuits/blocks.py")
+    for b in blocks:
+        conn, out = WIRING[b.name]
+        text.append(f"X{b.name} {' '.join(conn[i] for i in b.inputs)} {out} {b.name}")
+    text.append(".ends")
+    return "\n".join(text)
+
+
+def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str, duration: float,
+                        max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
+                        title: str = "piezo-smc analog closed loop") -> str:
+    """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz."""
+    blocks = controller_blocks(plant, gains, cs)
+    return "\n".join([
+        f"* {title}",
+        controller_netlist(blocks, opamp_name),
+        plant_subckt(plant),
+        source,
+        "Xplant u xs xum pea_plant",
+        "Bxm xm 0 V=v(xs)+v(nz)",
+        "Xctl xd xm u smc_dob",
+        TRAN_OPTIONS,
+        f".tran {max_step:.6g} {duration:.6g} 0 {max_step:.6g} uic",
+    ])
+
+
+def file_source(path: Path) -> str:
+    return "\n".join([
+        "a_src %v([xd nz]) src_file",
+        f'.model src_file filesource (file="{path}" amploffset=[0 0] amplscale=[1 1] '
+        "timeoffset=0 timescale=1 timerelative=false amplstep=false)"])
+
+
+def write_source_file(path: Path, reference: Reference, duration: float, plant: PlantParams) -> None:
+    """time [s], xd [V], noise [V] at NOISE_RATE, sensor volts."""
+    noise = noise_sequence(plant.sensor, duration + 2 * OUTPUT_STEP)
+    t = np.arange(len(noise)) / NOISE_RATE
+    S = plant.sensor.sensitivity
+    data = np.column_stack([t, S * np.asarray(reference(t), float), S * noise])
+    np.savetxt(path, data, fmt="%.10g")
+
+
+def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
+                    spec: DesignSpec = DesignSpec(), *, opamp: str = "tl07x",
+                    max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec()) -> TrackingResult:
+    """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
+
+    reference : callable  t [s] -> x_d [m];  duration [s];  opamp : one of `OPAMPS`;
+    max_step : transient max step [s]. Traces on the `OUTPUT_STEP` grid from 0 to `duration`.
+    """
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (max_step > 0 and math.isfinite(max_step)):
+        raise ValueError(f"max_step must be a positive number of seconds, got {max_step!r}")
+    if opamp not in OPAMPS:
+        raise ValueError(f"unknown op-amp {opamp!r}; choose from {', '.join(OPAMPS)}")
+    gains = design(plant, spec)
+    S = plant.sensor.sensitivity
+    with tempfile.TemporaryDirectory(prefix="piezo-smc-") as tmp:
+        src = Path(tmp) / "sources.txt"
+        write_source_file(src, reference, duration, plant)
+        deck = Path(tmp) / "closed_loop.cir"
+        text = closed_loop_netlist(plant, gains, opamp, duration, max_step, file_source(src))
+        text += "\n.save v(xd) v(xm) v(xum) v(u)\n.end\n"
+        deck.write_text(text)
+        start = _time.perf_counter()
+        vec = ngspice.run(text, ["time", "v(xd)", "v(xm)", "v(xum)", "v(u)"], deck=str(deck))
+        wall = _time.perf_counter() - start
+    t = vec["time"]
+    if t[-1] < duration * (1 - 1e-9):
+        raise ngspice.NgspiceError(f"{deck.name}: ngspice stopped at t = {t[-1]:.6g} s of {duration:g} s")
+    grid = np.arange(round(duration / OUTPUT_STEP) + 1) * OUTPUT_STEP
+    grid = grid[grid <= t[-1]]
+
+    def at(v):
+        return np.interp(grid, t, v)
+
+    return TrackingResult(
+        time=grid, reference=np.asarray(reference(grid), float), position=at(vec["v(xum)"]) * 1e-6,
+        measured=at(vec["v(xm)"]) / S, control=at(vec["v(u)"]),
+        metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
+                  "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
+                  "tran_options": TRAN_OPTIONS, "noise": "filesource, noise_sequence at NOISE_RATE",
+                  "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

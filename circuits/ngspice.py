@@ -1,0 +1,187 @@
+"""The one place that adapts PySpice 1.5 to ngspice 39 (shared library).
+
+Everything else in `circuits/` hands this module plain netlist text and gets
+numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
+
+- PySpice warns "Unsupported Ngspice version 39": harmless, silenced here.
+- PySpice's ``exec_command`` raises `NgSpiceCommandError` on *any* stderr line,
+  including notes such as ``Note: ... dc value used for op``. Commands are sent
+  through the raw ``ngSpice_Command`` instead and ngspice's own output is
+  classified here (`_is_error`): only real errors become `NgspiceError`.
+- Vectors are read with ``ngGet_Vec_Info`` and copied with ``np.frombuffer``
+  (the binary ``np.fromstring`` is gone from numpy 2).
+- ``libngspice.so`` comes only with Debian's ``libngspice0-dev``; ``spinit`` and
+  the XSPICE code models (``filesource`` is used for the noise input) only with
+  the ``ngspice`` package. A missing library is a one-line `NgspiceError`
+  saying how to install it.
+- An external source is written ``Vname n+ n- external`` (``dc 0 external``
+  crashed libngspice 39); its callback arrives at rejected time points too.
+
+One ngspice instance per process (the shared library is not re-entrant);
+`compare.runner` uses processes for parallel runs.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+INSTALL_HINT = "install it with 'apt-get install ngspice libngspice0-dev' (or 'make install')"
+
+_lock = threading.Lock()
+_instance = None
+_version: str | None = None
+
+#: ngspice output lines that mean a run failed (anything else - notes, warnings,
+#: progress - is kept for messages but is not an error).
+_ERROR_PATTERNS = re.compile(
+    r"(^\s*(error|fatal)\b|timestep too small|singular matrix|simulation\(s\) aborted|"
+    r"doanalyses|no such vector|could not find|unknown subckt|unable to find definition|"
+    r"cannot open|can't open|cannot compute)", re.IGNORECASE)
+_HARMLESS = re.compile(r"^\s*(note:|warning:|circuit:|\*|$)", re.IGNORECASE)
+
+
+class NgspiceError(RuntimeError):
+    """ngspice is missing or a run failed; the message is one line (deck + ngspice's words)."""
+
+
+def _is_error(line: str) -> bool:
+    """True for an ngspice output line that reports a failure (notes are not errors)."""
+    line = line.strip()
+    if _HARMLESS.match(line) and "timestep too small" not in line.lower():
+        return False
+    return bool(_ERROR_PATTERNS.search(line))
+
+
+def _shared():
+    """The process's PySpice shared ngspice, created on first use."""
+    global _instance, _version
+    with _lock:
+        if _instance is not None:
+            return _instance
+        logging.getLogger("PySpice").setLevel(logging.CRITICAL)   # "Unsupported Ngspice version 39"
+        try:
+            from PySpice.Spice.NgSpice.Shared import NgSpiceShared
+        except ImportError as exc:
+            raise NgspiceError(f"PySpice is not importable ({exc}); run 'make install'") from None
+
+        class _Shared(NgSpiceShared):
+            """Collects ngspice's output lines and serves the external sources."""
+
+            def __init__(self):
+                self.lines: list[str] = []
+                self.vsrc: dict[str, Callable[[float], float]] = {}
+                super().__init__(ngspice_id=0, send_data=False)
+
+            def send_char(self, message, ngspice_id):
+                prefix, _, content = message.partition(" ")
+                self.lines.append(content if prefix in ("stdout", "stderr") else message)
+                return 0
+
+            def get_vsrc_data(self, voltage, time, node, ngspice_id):
+                f = self.vsrc.get(node.lower())
+                voltage[0] = f(time) if f is not None else 0.0
+                return 0
+
+        try:
+            inst = _Shared()
+        except OSError as exc:
+            raise NgspiceError(f"libngspice.so could not be loaded ({exc}); {INSTALL_HINT}") from None
+        _instance = inst
+        out = _command("version -f", deck="(version)")
+        m = re.search(r"ngspice-(\S+)", out)
+        _version = m.group(1) if m else str(inst.ngspice_version)
+        return inst
+
+
+def _command(cmd: str, deck: str) -> str:
+    """Send one command; return its output; raise `NgspiceError` on a reported error."""
+    inst = _instance
+    inst.lines = []
+    rc = inst._ngspice_shared.ngSpice_Command(cmd.encode("ascii"))
+    text = "\n".join(inst.lines)
+    errors = [ln.strip() for ln in inst.lines if _is_error(ln)]
+    if rc or errors:
+        msg = errors[0] if errors else f"ngSpice_Command({cmd!r}) returned {rc}"
+        raise NgspiceError(f"{deck}: ngspice: {msg}")
+    return text
+
+
+def version() -> str:
+    """ngspice's version string, e.g. '39' (from the shared library)."""
+    _shared()
+    return _version or "unknown"
+
+
+def solver_name() -> str:
+    """What to record as the solver of a run."""
+    import PySpice
+    return f"ngspice {version()} via PySpice {PySpice.__version__} shared"
+
+
+def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
+        sources: dict[str, Callable[[float], float]] | None = None) -> dict[str, np.ndarray]:
+    """Load `netlist` (its analysis card included), run it, return the named vectors.
+
+    `vectors` are ngspice names (``time``, ``frequency``, ``v(out)``); complex
+    vectors come back complex. `sources` maps an external source's name
+    (lower case, e.g. ``vnoise``) to a function of time [s] -> volts.
+    `deck` names the netlist in error messages.
+    """
+    inst = _shared()
+    from PySpice.Spice.NgSpice.Shared import ffi
+    inst.vsrc = {k.lower(): v for k, v in (sources or {}).items()}
+    lines = [ln for ln in netlist.splitlines() if ln.strip()]
+    if lines and lines[-1].strip().lower() != ".end":
+        lines.append(".end")
+    keep = [ffi.new("char[]", ln.encode("utf8")) for ln in lines] + [ffi.NULL]
+    inst.lines = []
+    rc = inst._ngspice_shared.ngSpice_Circ(ffi.new("char *[]", keep))
+    errors = [ln.strip() for ln in inst.lines if _is_error(ln)]
+    if rc or errors:
+        raise NgspiceError(f"{deck}: ngspice: {errors[0] if errors else f'ngSpice_Circ returned {rc}'}")
+    try:
+        _command("run", deck)
+        plot = ffi.string(inst._ngspice_shared.ngSpice_CurPlot()).decode()
+        result = {}
+        for name in vectors:
+            info = inst._ngspice_shared.ngGet_Vec_Info(f"{plot}.{name}".encode())
+            if info == ffi.NULL:
+                raise NgspiceError(f"{deck}: ngspice: no vector {name!r} in plot {plot}")
+            n = info.v_length
+            if info.v_compdata != ffi.NULL:
+                raw = np.frombuffer(ffi.buffer(info.v_compdata, n * 16), dtype=np.float64).copy()
+                result[name] = raw[0::2] + 1j * raw[1::2]
+            else:
+                result[name] = np.frombuffer(ffi.buffer(info.v_realdata, n * 8), dtype=np.float64).copy()
+        if "time" in result and len(result["time"]) < 2:
+            raise NgspiceError(f"{deck}: ngspice: transient stopped at the start")
+        return result
+    finally:
+        inst.vsrc = {}
+        try:
+            _command("destroy all", deck)
+            _command("remcirc", deck)
+        except NgspiceError:
+            pass
+
+
+def run_batch(deck: Path, timeout: float = 600.0) -> str:
+    """Run a deck file with the ``ngspice -b`` executable (as a user would); return its output."""
+    exe = shutil.which("ngspice")
+    if exe is None:
+        raise NgspiceError(f"{deck}: the ngspice executable is missing; {INSTALL_HINT}")
+    proc = subprocess.run([exe, "-b", str(deck)], capture_output=True, text=True, timeout=timeout,
+                          cwd=Path(deck).parent)
+    out = proc.stdout + proc.stderr
+    errors = [ln.strip() for ln in out.splitlines() if _is_error(ln)]
+    if proc.returncode or errors:
+        raise NgspiceError(f"{deck}: ngspice: {errors[0] if errors else f'exit code {proc.returncode}'}")
+    return out

@@ -1,0 +1,169 @@
+"""`piezo-smc verify`: bill of materials, an ngspice `.ac` per block against its ideal
+transfer function, and a seeded Monte Carlo over component tolerances.
+
+Band and tolerances (`BAND_HZ`, `TOL_MAG`, `TOL_DEG`): the control band is 1 Hz
+to 2 kHz (it holds the loop's poles, 300-700 Hz, and the observer's 2 kHz); a
+block passes if, at every frequency of the band, its simulated response H
+satisfies |H/H_ideal - 1| <= TOL_MAG and |arg(H/H_ideal)| <= TOL_DEG. The ideal
+TF is the law's block with the design gains (the differentiators' explicit
+feedback pole included, see circuits/blocks.py). TOL_MAG = 1 % covers the
+E96/E12 rounding of the gains (worst in-band BOM error 0.53 %, phi summer;
+the RC-pole roundings of 0.6-1.3 % move poles far outside the band or, for
+tau, change |H| by < 0.2 %); TOL_DEG = 1 deg is the TL07x differentiator's
+finite-GBW lag at the band edge, f NG/GBW = 2 kHz * 26 / 3 MHz = 1 deg
+(measured 0.08 deg: the closed-loop pole is set by the noise gain at f, not its HF value).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from typing import TextIO
+
+import numpy as np
+
+from circuits import ngspice
+from circuits.blocks import Block, CircuitSpec, controller_blocks
+from circuits.opamps import OPAMPS, opamp as get_opamp
+from circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
+from laws.smc_dob import DesignSpec, design
+from plants.pea import PlantParams
+
+BAND_HZ = (1.0, 2.0e3)
+POINTS_PER_DECADE = 10
+TOL_MAG = 0.01
+TOL_DEG = 1.0
+#: Monte Carlo component tolerances (uniform within +-): 1 % resistors, 5 % capacitors.
+MC_TOL = {"R": 0.01, "C": 0.05}
+
+__all__ = ["verify", "OPAMPS", "ac_check", "ac_netlist", "BAND_HZ", "TOL_MAG", "TOL_DEG"]
+
+
+@dataclass(frozen=True)
+class AcResult:
+    block: str
+    input: str
+    mag_err: float      # worst |H/H_ideal - 1| in band
+    phase_err: float    # worst |arg(H/H_ideal)| in band [deg]
+
+    @property
+    def ok(self) -> bool:
+        return self.mag_err <= TOL_MAG and self.phase_err <= TOL_DEG
+
+
+def ac_netlist(block: Block, opamp_name: str) -> str:
+    """An .ac bench: one copy of `block` per input, that input driven with ac 1, the others grounded."""
+    oa = get_opamp(opamp_name)
+    lines = [f"* .ac bench of {block.name}: {block.title}", oa.subckt(), block.subckt(oa.subckt_name)]
+    for inp in block.inputs:
+        nodes = [f"{inp}_{i}" if i == inp else "0" for i in block.inputs]
+        lines.append(f"V{inp} {inp}_{inp} 0 dc 0 ac 1")
+        lines.append(f"X{inp} {' '.join(nodes)} out_{inp} {block.name}")
+    lines.append(f".ac dec {POINTS_PER_DECADE} {BAND_HZ[0]:g} {BAND_HZ[1]:g}")
+    return "\n".join(lines)
+
+
+def _compare(name, inputs, ideal, vec) -> list[AcResult]:
+    f = vec["frequency"].real
+    out = []
+    for inp in inputs:
+        h = vec[f"v(out_{inp})"]
+        hi = np.array([complex(ideal[inp](2j * math.pi * fk)) for fk in f])
+        r = h / hi
+        out.append(AcResult(name, inp, float(np.max(np.abs(r - 1))), float(np.max(np.abs(np.degrees(np.angle(r)))))))
+    return out
+
+
+def ac_check(block: Block, opamp_name: str) -> list[AcResult]:
+    """Simulate `block`'s bench and compare with its ideal TFs over `BAND_HZ`."""
+    vec = ngspice.run(ac_netlist(block, opamp_name), ["frequency"] + [f"v(out_{i})" for i in block.inputs],
+                      deck=f"{block.name}.ac")
+    return _compare(block.name, block.inputs, block.ideal, vec)
+
+
+def plant_ac_checks(plant: PlantParams) -> list[AcResult]:
+    """HV amplifier and strain-gauge amplifier (behavioural) against their first-order TFs."""
+    import control
+    a, n = plant.amplifier, plant.sensor
+    wa, ws = 2 * math.pi * a.bandwidth_hz, 2 * math.pi * n.bandwidth_hz
+    text = "\n".join([
+        "* .ac bench of the HV amplifier and the strain-gauge amplifier",
+        hv_amp_subckt(plant), strain_gauge_subckt(plant),
+        "Vu u 0 dc 0 ac 1", "Xhv u out_u vd hv_amp",
+        "Vx x 0 dc 0 ac 1", "Xsg x out_x strain_gauge",
+        f".ac dec {POINTS_PER_DECADE} {BAND_HZ[0]:g} {BAND_HZ[1]:g}"])
+    vec = ngspice.run(text, ["frequency", "v(out_u)", "v(out_x)"], deck="plant_amplifiers.ac")
+    hv = _compare("hv_amplifier", ["u"], {"u": control.tf([a.gain * wa], [1, wa])}, vec)
+    sg = _compare("strain_gauge", ["x"], {"x": control.tf([n.sensitivity * 1e-6 * ws], [1, ws])}, vec)
+    return hv + sg
+
+
+def monte_carlo(blocks: list[Block], n: int, seed: int) -> dict[str, list[tuple[str, float, float, float, float]]]:
+    """Per block and BOM quantity: (quantity, mean, std, min, max) of the relative error [1]."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for b in blocks:
+        nominal = b.values()
+        samples = []
+        for _ in range(n):
+            vals = {ref: v * (1 + rng.uniform(-1, 1) * MC_TOL[ref[0]]) for ref, v in nominal.items()}
+            samples.append([g.realized / g.target - 1 for g in b.gains(vals)])
+        arr = np.array(samples)
+        out[b.name] = [(g.quantity, float(arr[:, i].mean()), float(arr[:, i].std()), float(arr[:, i].min()),
+                        float(arr[:, i].max())) for i, g in enumerate(b.bom())]
+    return out
+
+
+def _eng(v: float, unit: str) -> str:
+    for exp, pre in ((1e6, "M"), (1e3, "k"), (1, ""), (1e-3, "m"), (1e-6, "u"), (1e-9, "n"), (1e-12, "p")):
+        if abs(v) >= exp * 0.9999:
+            return f"{v / exp:.4g} {pre}{unit}"
+    return f"{v:.4g} {unit}"
+
+
+def print_bom(blocks: list[Block], out: TextIO) -> None:
+    print("Bill of materials (E96 resistors 1 %, E12 capacitors)", file=out)
+    n_r = n_c = 0
+    for b in blocks:
+        parts = ", ".join(f"{p.ref}={_eng(p.value, 'ohm' if p.kind == 'R' else 'F')}" for p in b.parts)
+        n_r += sum(p.kind == "R" for p in b.parts)
+        n_c += sum(p.kind == "C" for p in b.parts)
+        print(f"  {b.name:14s} {parts}", file=out)
+        for g in b.bom():
+            print(f"  {'':14s}   {g.quantity:24s} target {g.target:+.6g} realized {g.realized:+.6g} {g.unit:4s} "
+                  f"error {100 * g.error:+.3f} %", file=out)
+    print(f"  totals: {len(blocks)} op-amps, {n_r} resistors, {n_c} capacitors", file=out)
+
+
+def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), opamp: str = "tl07x",
+           monte_carlo: int = 0, seed: int = 1, out: TextIO = sys.stdout,
+           circuit: CircuitSpec = CircuitSpec()) -> bool:
+    """Print BOM, per-block .ac table and (if `monte_carlo` > 0) the MC spread; True if all blocks pass."""
+    if opamp not in OPAMPS:
+        raise ValueError(f"unknown op-amp {opamp!r}; choose from {', '.join(OPAMPS)}")
+    blocks = controller_blocks(plant, design(plant, spec), circuit)
+    print_bom(blocks, out)
+    print(f"\n.ac per block, ngspice {ngspice.version()}, op-amp {opamp}: band {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz, "
+          f"tolerance |H/H_ideal - 1| <= {100 * TOL_MAG:g} %, phase <= {TOL_DEG:g} deg", file=out)
+    results = []
+    for b in blocks:
+        results += ac_check(b, opamp)
+    results += plant_ac_checks(plant)
+    print(f"  {'block':14s} {'input':6s} {'mag err %':>10s} {'phase deg':>10s}  result", file=out)
+    for r in results:
+        print(f"  {r.block:14s} {r.input:6s} {100 * r.mag_err:10.4f} {r.phase_err:10.4f}  {'ok' if r.ok else 'FAIL'}",
+              file=out)
+    ok = all(r.ok for r in results)
+    if monte_carlo:
+        mc = globals()["monte_carlo"](blocks, monte_carlo, seed)
+        print(f"\nMonte Carlo: {monte_carlo} samples, seed {seed}, R +-{100 * MC_TOL['R']:g} %, "
+              f"C +-{100 * MC_TOL['C']:g} % (uniform); relative error of each quantity", file=out)
+        print(f"  {'block':14s} {'quantity':24s} {'mean %':>8s} {'std %':>8s} {'min %':>8s} {'max %':>8s}", file=out)
+        for name, rows in mc.items():
+            for q, mean, std, lo, hi in rows:
+                print(f"  {name:14s} {q:24s} {100 * mean:8.3f} {100 * std:8.3f} {100 * lo:8.3f} {100 * hi:8.3f}",
+                      file=out)
+    print(f"\nverify: {'PASS' if ok else 'FAIL'} ({sum(r.ok for r in results)}/{len(results)} block inputs "
+          f"within tolerance)", file=out)
+    return ok
