@@ -278,7 +278,11 @@ def regressors(data: dict[str, np.ndarray], fs: float, cutoff: float = 20.0
     from scipy.signal import butter, sosfiltfilt
 
     sos = butter(4, cutoff, fs=fs, output="sos")
-    Vf = sosfiltfilt(sos, data["V"])
+    # the DAC holds V(k) over [kT, (k+1)T): the voltage centred on the sample instant kT is the
+    # mean of V(k-1) and V(k) (without this the half-sample delay biases L1 by a few %)
+    V = np.asarray(data["V"], dtype=float)
+    Vc = np.concatenate(([V[0]], 0.5 * (V[1:] + V[:-1])))
+    Vf = sosfiltfilt(sos, Vc)
     If = sosfiltfilt(sos, data["I_meas"])
     xf = sosfiltfilt(sos, data["x_meas"])
     T = 1.0 / fs

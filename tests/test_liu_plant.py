@@ -1,0 +1,73 @@
+"""Tests of the piezo-VCM three-body plant (plants/vcm.py)."""
+
+import numpy as np
+import pytest
+
+from plants.vcm import (PRELOAD_PLANT, TABLE_PLANT, ThreeBodyPlant, friction_force,
+                        single_pulse_step, vcm_rigid_matrices)
+
+
+def test_table_values_and_split():
+    p = TABLE_PLANT
+    assert p.m_total == pytest.approx(63e-3)          # Table 1
+    assert p.m_shaft + p.m_hammer == pytest.approx(p.m_total)
+    assert p.Fn == pytest.approx(p.M * 9.8, rel=1e-4)  # Table 2 Fn is the weight
+    assert PRELOAD_PLANT.Fn == pytest.approx(p.Fn + 12.0, rel=1e-4)
+    assert all(src for _, _, src in p.source_table())
+
+
+def test_friction_model_limits():
+    p = TABLE_PLANT
+    # Eq. 7: mu -> mu_s at low speed, mu_k well above v_s; Eq. 6 adds sigma2 v
+    assert friction_force(1e-9, p) == pytest.approx(p.mu_s * p.Fn, rel=1e-6)
+    assert friction_force(0.1, p) == pytest.approx(p.mu_k * p.Fn + p.sigma2 * 0.1, rel=1e-9)
+    assert friction_force(-0.1, p) == pytest.approx(-(p.mu_k * p.Fn + p.sigma2 * 0.1), rel=1e-9)
+
+
+def test_stuck_below_breakaway_and_contact_equilibrium():
+    """A held 2 V (2.2 N < mu_s Fn = 2.59 N) must not move a stuck table at all."""
+    pl = ThreeBodyPlant(TABLE_PLANT)
+    pl.contact_state(2.0)
+    x0 = pl.x
+    pl.advance(np.array([2.0, 0.0, 0.0, 0.0, 0.0]), 0.01)
+    assert pl.x == x0 and pl.y[12] == 1.0
+    ff, _ = pl.contact_forces()
+    # contact carries the VCM thrust Kv V/R1 within 1 % after 10 ms (light ringing only)
+    assert ff == pytest.approx(TABLE_PLANT.Kv * 2 / TABLE_PLANT.R1, rel=0.01)
+
+
+def test_breakaway_above_static_friction():
+    pl = ThreeBodyPlant(TABLE_PLANT)
+    pl.contact_state(0.0)
+    pl.advance(np.array([0.0, 0.0, 0.0, 0.0, 1.1 * TABLE_PLANT.static_friction()]), 0.01)
+    # net 0.26 N on 0.881 kg for 10 ms: ~ 0.5 a t^2 = 15 um (friction drops to mu_k: more)
+    assert pl.x > 10e-6
+
+
+def test_free_vcm_matches_linear_model():
+    """Hammer out of contact: the three-body VCM side follows the rigid linear model (Eq. 2-3)."""
+    from plants.vcm import zoh_discretize
+    p = TABLE_PLANT
+    pl = ThreeBodyPlant(p, dt=2e-7)
+    A, B, _ = vcm_rigid_matrices(p)
+    Ad, Bd = zoh_discretize(A, B, 0.02)
+    s = Ad @ np.zeros(3) + Bd @ np.array([0.05, 0.0])
+    pl.advance(np.array([0.05, 0.0, 0.0, 0.0, 0.0]), 0.02)
+    # the PZT mode (9 kHz) is not excited by a 0.05 V step: agreement within 0.5 %
+    assert pl.y[0] == pytest.approx(s[0], rel=5e-3)
+    assert pl.y[4] == pytest.approx(s[2], rel=5e-3)
+    assert pl.x == 0.0
+
+
+def test_integrator_convergence():
+    """Single-pulse step converges in dt: 1e-7 s within 1 nm of 2.5e-8 s (observed ~0.1 nm)."""
+    ref = single_pulse_step(TABLE_PLANT, 7.5, settle=0.03, dt=2.5e-8)
+    s1 = single_pulse_step(TABLE_PLANT, 7.5, settle=0.03, dt=1e-7)
+    s4 = single_pulse_step(TABLE_PLANT, 7.5, settle=0.03, dt=4e-7)
+    assert ref > 1e-6
+    assert abs(s1 - ref) < 1e-9
+    assert abs(s4 - ref) >= abs(s1 - ref) - 1e-12
+
+
+def test_preload_steps_smaller():
+    assert single_pulse_step(PRELOAD_PLANT, 7.5) < 0.2 * single_pulse_step(TABLE_PLANT, 7.5)
