@@ -63,9 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "realizations and write DIR/summary.json, DIR/summary.md and per-run CSV traces. "
                     "The folder is replaced only when every run succeeded.")
     run.add_argument("--realizations", type=_realizations, default=None, metavar="LIST",
-                     help="comma-separated: ideal,analog,dsp (default: all available)")
+                     help="comma-separated: ideal,analog,dsp (default: all three)")
     run.add_argument("--experiments", nargs="+", metavar="NAME_OR_GLOB",
-                     help=f"experiment names or globs (default: all): {', '.join(ex.EXPERIMENTS)}")
+                     help=f"experiment names or globs (default: all): {', '.join(ex.EXPERIMENTS)}, "
+                          "liu-fig11, liu-fig13, liu-fig14, liu-fig15")
     run.add_argument("--reference", metavar="KIND:key=value,...",
                      help="your own reference instead of the paper's, SI values, "
                           "e.g. sine:pp=20e-6,f=10 (kinds: sine, triangle, pulse, heartbeat)")
@@ -75,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="DSP sample rate [Hz] (default 10000, the paper's)")
     run.add_argument("--jobs", type=_positive(int), metavar="N", help="worker processes (default: one per core)")
     run.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
+    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit (see `piezo-smc verify --help`)")
+    run.add_argument("--liu-set", metavar="NAME", help="parameter set / interpretation for the liu-* experiments")
+    run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
     return parser
@@ -93,34 +97,41 @@ def _load_params(path: Path | None):
     return load_plant(path), load_design(path)
 
 
+def _liu_names() -> list[str]:
+    from compare import liu
+    return list(liu.EXPERIMENTS)
+
+
+def _options(args) -> dict[str, dict]:
+    options: dict[str, dict] = {}
+    if getattr(args, "sample_rate", None) is not None:
+        options["dsp"] = {"sample_rate": args.sample_rate}
+    if getattr(args, "opamp", None) is not None:
+        options["analog"] = {"opamp": args.opamp}
+    return options
+
+
 def cmd_run(args) -> int:
-    from compare.report import atomic_dir, check_writable, markdown_table, write_json
-    from compare.runner import Task, default_jobs, run_tasks
+    from compare.comparison import Plan, run_plan
+    from compare.executors import LocalExecutor
+    from compare.report import atomic_dir, check_writable
 
     plant, spec = _load_params(args.params)
+    liu_known = _liu_names()
     if args.reference:
-        experiments = [ex.custom(parse_reference(args.reference))]
+        experiments, liu = [ex.custom(parse_reference(args.reference))], []
     else:
-        experiments = [ex.EXPERIMENTS[n] for n in ex.select(args.experiments, list(ex.EXPERIMENTS))]
-    realizations = args.realizations or ["ideal"]
-    options = {}
-    if args.sample_rate is not None:
-        options["dsp"] = {"sample_rate": args.sample_rate}
+        names = ex.select(args.experiments, list(ex.EXPERIMENTS) + liu_known)
+        experiments = [ex.EXPERIMENTS[n] for n in names if n in ex.EXPERIMENTS]
+        liu = [n for n in names if n in liu_known]
+    plan = Plan(experiments, args.realizations or ["ideal", "analog", "dsp"], plant, spec, _options(args),
+                liu=liu, liu_set=args.liu_set, budget=not args.no_budget and not args.reference)
     check_writable(args.out)
-
-    tasks = [Task(e, r, plant, spec, options.get(r, {})) for e in experiments for r in realizations]
-    outcome = run_tasks(tasks, jobs=args.jobs or default_jobs(), progress=not args.quiet)
-    rows = [r for _, r, _ in outcome]
+    executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
-        traces = stage / "traces"
-        traces.mkdir()
-        for task, _, result in outcome:
-            result.to_csv(traces / f"{task.experiment.name}_{task.realization}.csv")
-        write_json(stage / "summary.json", rows, ngspice=None)
-        table = markdown_table(rows)
-        (stage / "summary.md").write_text("# piezo-smc summary\n\npp tracking error after the start-up window; "
-                                          "paper figures as printed.\n\n" + table)
+        table = run_plan(plan, stage, executor)
     print(table, end="")
+    print(f"written: {args.out}/summary.md, summary.json, report.html, figures/, traces/")
     return EXIT_OK
 
 

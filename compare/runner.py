@@ -8,9 +8,7 @@ loads PySpice.
 from __future__ import annotations
 
 import importlib
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
@@ -97,31 +95,10 @@ def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
     }
 
 
-def default_jobs() -> int:
-    """Worker processes: one per available core."""
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-
-
-def run_tasks(tasks: Iterable[Task], jobs: int = 1, progress: bool = True
-              ) -> list[tuple[Task, dict[str, Any], TrackingResult]]:
-    """Run `tasks` on `jobs` processes (1: in this process) with a progress bar; keep task order."""
+def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str, Any], TrackingResult]]:
+    """Run `tasks` on `executor` (default: local processes, one per core); keep task order."""
+    from compare.executors import LocalExecutor
     tasks = list(tasks)
-    from tqdm import tqdm
-    bar = tqdm(total=len(tasks), desc="simulating", unit="run", disable=not progress, leave=False)
-    done: dict[int, tuple[dict, TrackingResult]] = {}
-    try:
-        if jobs <= 1 or len(tasks) <= 1:
-            for i, t in enumerate(tasks):
-                bar.set_postfix_str(t.key)
-                done[i] = run_task(t)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
-                futures = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
-                for fut in as_completed(futures):
-                    done[futures[fut]] = fut.result()
-                    bar.set_postfix_str(tasks[futures[fut]].key)
-                    bar.update()
-    finally:
-        bar.close()
-    return [(t, *done[i]) for i, t in enumerate(tasks)]
+    executor = executor or LocalExecutor()
+    done = executor.map(run_task, tasks, label=lambda t: t.key)
+    return [(t, row_, result) for t, (row_, result) in zip(tasks, done)]

@@ -1,0 +1,89 @@
+"""Error budget: the error with one impairment removed at a time — *why* a realization is worse.
+
+DSP (on the paper's DSP experiments): ideal ADC, ideal DAC, no compute delay,
+100 kHz instead of 10 kHz. Analog (on yannier-fig8): ideal op-amps instead of the
+macromodel, a 10x faster HV amplifier, a noise-free sensor. Each variant is a
+`Task` with a label; the first of each group is the realization as built.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from compare.experiments import EXPERIMENTS
+from compare.runner import Task
+from laws.smc_dob import DesignSpec
+from plants.pea import PlantParams
+
+DSP_EXPERIMENTS = ("yannier-fig6", "yannier-fig7")
+ANALOG_EXPERIMENTS = ("yannier-fig8",)
+
+
+def _amp(plant: PlantParams, factor: float) -> PlantParams:
+    amp = plant.amplifier
+    return dataclasses.replace(plant, amplifier=dataclasses.replace(amp, bandwidth_hz=amp.bandwidth_hz * factor))
+
+
+def _quiet(plant: PlantParams) -> PlantParams:
+    return dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, noise_rms=0.0))
+
+
+def dsp_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
+    """(label, plant, options) for the DSP budget; `options` are the run's DSP options."""
+    return [
+        ("as built", plant, dict(options)),
+        ("ideal ADC", plant, {**options, "adc": None}),
+        ("ideal DAC", plant, {**options, "dac": None}),
+        ("no compute delay", plant, {**options, "delay": 0}),
+        ("100 kHz sampling", plant, {**options, "sample_rate": 100e3}),
+        ("noise-free sensor", _quiet(plant), dict(options)),
+    ]
+
+
+def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
+    """(label, plant, options) for the analog budget."""
+    return [
+        ("as built", plant, dict(options)),
+        ("ideal op-amps", plant, {**options, "opamp": "ideal"}),
+        ("HV amplifier 10x bandwidth", _amp(plant, 10.0), dict(options)),
+        ("noise-free sensor", _quiet(plant), dict(options)),
+    ]
+
+
+def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
+                 options: dict[str, dict[str, Any]]) -> list[Task]:
+    """All budget runs for the realizations being run."""
+    tasks = []
+    groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
+    for real, (names, variants) in groups.items():
+        if real not in realizations:
+            continue
+        for name in names:
+            for label, p, opts in variants(plant, options.get(real, {})):
+                tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, label=f" [{label}]"))
+    return tasks
+
+
+def budget_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Budget rows annotated with the change against 'as built' [m]."""
+    base = {(r["experiment"], r["realization"].split(" [")[0]): r["error_pp_m"]
+            for r in rows if r["realization"].endswith("[as built]")}
+    out = []
+    for r in rows:
+        real, _, label = r["realization"].partition(" [")
+        ref = base.get((r["experiment"], real))
+        out.append({**r, "realization": real, "variant": label.rstrip("]"),
+                    "change_vs_built_m": None if ref is None else r["error_pp_m"] - ref})
+    return out
+
+
+def budget_markdown(rows: list[dict[str, Any]]) -> str:
+    """One table: experiment, realization, variant, pp error [nm], change [nm]."""
+    lines = ["| experiment | realization | variant | pp error [nm] | error [%] | change vs as built [nm] |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        change = r["change_vs_built_m"]
+        lines.append(f"| {r['experiment']} | {r['realization']} | {r['variant']} | {r['error_pp_m'] * 1e9:.1f} | "
+                     f"{r['error_pct']:.3g} | {'-' if change is None else f'{change * 1e9:+.1f}'} |")
+    return "\n".join(lines) + "\n"
