@@ -17,9 +17,14 @@ position x, measured x_s + n(t) (the analog sensor reading the scope shows, not
 the ADC codes), control = the DAC output then held.
 
 Plant step: the largest T/m <= `plant_step` that also divides `OUTPUT_STEP`
-(default 2 us: 50 sub-steps per 100 us sample, 5 per output step; the pp error
-changes by < 0.1 nm when it is halved, see tests and docs/dsp.md). When no sub-step
-of T divides `OUTPUT_STEP` (e.g. 30 kHz), the step is T/ceil(T/plant_step), every
+(default 10 us: 10 sub-steps per 100 us sample, one per output point). The
+default integrator is exact for the linear part (amplifier, stage, sensor; the
+held target ZOH, the hysteresis h first-order-hold within a sub-step) and exact
+for Bouc-Wen (v is monotone while u is held, so dh/dv = A - c h is solved in
+closed form); it falls back to RK4 on `plants.pea.plant_rhs` in a period where
+the slew limit could act. Against RK4 at 1 us (itself converged to 0.01 nm) it
+agrees within 0.05 nm (measured 0.011 nm), see tests. When no sub-step
+of T divides `OUTPUT_STEP` (e.g. 7 kHz), the step is T/ceil(T/plant_step), every
 sub-step is recorded and the traces are linearly interpolated onto the output
 grid (the control zero-order); metadata says "interpolated". A duration that is
 not a whole number of periods is run for ceil(duration/T) periods and cut.

@@ -1,0 +1,97 @@
+"""The sampled-data DSP loop: against the ideal baseline, integrator convergence, interface."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from compare.experiments import EXPERIMENTS
+from compare.metrics import tracking_metrics
+from discrete.converters import ADC
+from discrete.loop import simulate_dsp
+from laws.ideal import simulate_ideal
+from laws.result import OUTPUT_STEP
+from plants.config import ParameterError
+from plants.pea import PlantParams
+
+FIG8 = EXPERIMENTS["yannier-fig8"]
+QUIET = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_rms=0.0))
+
+
+def pp(r, e):
+    return tracking_metrics(r.time, r.reference, r.error, e.startup).error_pp
+
+
+def test_200khz_ideal_converters_no_delay_approach_ideal_loop():
+    """Noise-free, 200 kHz, ideal ADC/DAC, delay 0: position within 0.05 nm of the ideal loop.
+
+    (Measured 0.0004 nm; the ideal loop's 20 kHz differentiator filter vs the DSP's
+    pure differences is the remaining difference.)
+    """
+    ri = simulate_ideal(FIG8.reference, FIG8.duration, QUIET)
+    rd = simulate_dsp(FIG8.reference, FIG8.duration, QUIET, sample_rate=200e3, adc=None, dac=None, delay=0)
+    assert rd.metadata["gains_mode"] == "same"
+    assert np.max(np.abs(ri.position - rd.position)) < 0.05e-9
+    assert abs(pp(ri, FIG8) - pp(rd, FIG8)) < 0.05e-9
+
+
+def test_exact_integrator_matches_rk4_reference():
+    """Smooth loop (ideal converters): 10 us exact-linear steps vs RK4 at 1 us, within 0.05 nm."""
+    kw = dict(adc=None, dac=None, gains="retuned")
+    a = simulate_dsp(FIG8.reference, FIG8.duration, **kw)
+    b = simulate_dsp(FIG8.reference, FIG8.duration, integrator="rk4", plant_step=1e-6, **kw)
+    c = simulate_dsp(FIG8.reference, FIG8.duration, integrator="rk4", plant_step=0.5e-6, **kw)
+    assert np.max(np.abs(b.position - c.position)) < 0.01e-9          # RK4 itself converged
+    assert np.max(np.abs(a.position - b.position)) < 0.05e-9
+
+
+def test_result_grid_and_metadata():
+    r = simulate_dsp(FIG8.reference, 0.05)
+    assert r.time[0] == 0 and r.time[-1] == pytest.approx(0.05) and np.allclose(np.diff(r.time), OUTPUT_STEP)
+    m = r.metadata
+    assert m["realization"] == "dsp" and m["sample_rate_hz"] == 10e3 and m["method"] == "euler"
+    assert m["delay_samples"] == 1.0 and m["gains_mode"] == "retuned" and m["adc_bits"] == 16
+    assert m["dac_bits"] == 12 and "K" in m["gains"] and m["output_grid"] == "sub-steps on the grid"
+
+
+def test_dac_output_is_held_and_on_codes():
+    r = simulate_dsp(FIG8.reference, 0.05)
+    u = r.control
+    lsb = 20 / 4096
+    np.testing.assert_allclose((u + 10) / lsb, np.round((u + 10) / lsb), atol=1e-6)
+    # held over each 100 us period: changes only at sample instants (every 10th output point)
+    changes = np.nonzero(np.diff(u))[0] + 1
+    assert np.all(changes % 10 == 0)
+
+
+def test_one_sample_delay_shifts_the_drive_by_one_period():
+    """Same gains for both: the first nonzero DAC value appears one sample (100 us) later."""
+    ref = lambda t: 1e-6 * np.ones_like(t)
+    a = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=0, gains="same")
+    b = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=1, gains="same")
+    ia, ib = np.argmax(a.control != 0), np.argmax(b.control != 0)
+    assert (ib - ia) * OUTPUT_STEP == pytest.approx(1e-4)
+    np.testing.assert_allclose(a.control[ia:ia + 10], b.control[ib:ib + 10], rtol=1e-12)
+
+
+def test_uneven_sample_rate_interpolates():
+    r = simulate_dsp(FIG8.reference, 0.01, sample_rate=7e3, gains="retuned")
+    assert r.metadata["output_grid"] == "interpolated" and len(r.time) == 1001
+
+
+def test_paper_dsp_cases_run_with_finite_error():
+    e = EXPERIMENTS["yannier-fig6"]
+    r = simulate_dsp(e.reference, e.duration)
+    assert 20e-9 < pp(r, e) < 2e-6                                    # stable; measured ~200 nm
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(sample_rate=0), "sample_rate"), (dict(sample_rate=-5.0), "sample_rate"),
+    (dict(delay=-1), "delay"), (dict(method="zoh"), "method"), (dict(gains="best"), "gains"),
+    (dict(plant_step=0), "plant_step"), (dict(adc="16bit"), "adc"),
+])
+def test_bad_settings(kwargs, name):
+    with pytest.raises(ParameterError, match=name):
+        simulate_dsp(FIG8.reference, 0.01, **kwargs)
+    with pytest.raises(ParameterError, match="adc.bits"):
+        ADC(bits=0)
