@@ -451,8 +451,7 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
                          t_total_s=rel(ev["t_done"]),
                          t_fine_s=None if ev["t_done"] is None or ev["t_fine"] is None else ev["t_done"] - ev["t_fine"],
                          paper_t_contact_s=pc[0], paper_t_rough_s=pc[1], paper_t_fine_s=pc[2],
-                         paper_t_total_s=pc[3], max_overshoot_m=float(np.max(j and -(tr.x[seg] - ev["reference"])
-                                                                           or (tr.x[seg] - ev["reference"]))),
+                         paper_t_total_s=pc[3], max_overshoot_m=float(np.max((1 if j == 0 else -1) * (tr.x[seg] - ev["reference"]))),
                          wall_s=wall))
     fig = _fig15(out_dir, tr, s)
     md = ["### liu-fig15 -- dual switching controller (IVSC + IFC)", "",

@@ -372,9 +372,9 @@ class IFCController:
         if d.adapt and self._last_pred is not None and self._last_pos is not None:
             moved = max(position - self._last_pos, 0.0)
             ratio = moved / self._last_pred
-            # measured/predicted step ratio; a pulse that did not move the table lowers the gain by
-            # 1.5 only (the amplitude grows by ~22 %), so the breakaway threshold is approached gently
-            self.gain = float(min(max(ratio, self.gain / 1.5), 4.0 * self.gain))
+            # measured/predicted step ratio, at most a factor 4 change per pulse (a pulse that did
+            # not move the table doubles the next amplitude)
+            self.gain = float(min(max(ratio, 0.25 * self.gain), 4.0 * self.gain))
         if error <= 0.0:
             self._last_pred = None
             return 0.0
