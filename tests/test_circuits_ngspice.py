@@ -29,13 +29,18 @@ def test_bad_deck_is_one_line_error():
 
 @pytest.mark.ngspice
 def test_run_after_error_still_works():
-    vec = ngspice.run("rc\nV1 a 0 1\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-5 5e-3\n", ["time", "v(b)"], deck="rc.cir")
+    vec = ngspice.run("rc\nV1 a 0 1\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-5 5e-3 uic\n", ["time", "v(b)"], deck="rc.cir")
     assert vec["v(b)"][-1] == pytest.approx(1 - 2.718281828 ** -5, abs=2e-3)
 
 
-def test_missing_library_message(monkeypatch):
-    monkeypatch.setattr(ngspice, "_instance", None)
-    from PySpice.Spice.NgSpice import Shared
-    monkeypatch.setattr(Shared.NgSpiceShared, "LIBRARY_PATH", "libngspice_missing{}.so")
-    with pytest.raises(ngspice.NgspiceError, match="apt-get install ngspice libngspice0-dev"):
-        ngspice._shared()
+def test_missing_library_message():
+    # A fresh process: PySpice's cffi declarations can be loaded only once per process.
+    import subprocess
+    import sys
+    code = ("from PySpice.Spice.NgSpice import Shared\n"
+            "Shared.NgSpiceShared.LIBRARY_PATH = 'libngspice_missing{}.so'\n"
+            "from circuits import ngspice\n"
+            "try:\n    ngspice.version()\nexcept ngspice.NgspiceError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout
+    assert "libngspice.so could not be loaded" in out and "apt-get install ngspice libngspice0-dev" in out
+    assert len(out.strip().splitlines()) == 1
