@@ -24,6 +24,9 @@ code ("dsp") and as an ideal continuous loop ("ideal"). Units are SI throughout
 (metres, seconds, volts): 20 um is 20e-6."""
 
 
+NETLIST_DIR = Path(__file__).resolve().parents[1] / "netlists"
+
+
 class UsageError(ValueError):
     """Bad command-line input (exit 2)."""
 
@@ -38,6 +41,16 @@ def _positive(kind):
             raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
         return value
     return parse
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+    if not values or any(not (v > 0 and v < float("inf")) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: every value must be a positive number")
+    return values
 
 
 def _realizations(text: str) -> list[str]:
@@ -81,6 +94,61 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+
+    params_help = "TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults"
+    verify = sub.add_parser(
+        "verify", help="bill of materials + ngspice .ac of every circuit block against its ideal transfer function",
+        description="Size every op-amp block from the law's gains (E-series parts), print the bill of "
+                    "materials, run an ngspice .ac per block and compare magnitude and phase with the block's "
+                    "ideal transfer function over the control band. Exit 1 if any block misses its tolerance.")
+    verify.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    verify.add_argument("--opamp", default="tl07x", metavar="NAME", help="op-amp model (default tl07x)")
+    verify.add_argument("--monte-carlo", type=_positive(int), default=None, metavar="N",
+                        help="also N seeded Monte Carlo draws over component tolerances (1 %% R, 5 %% C)")
+    verify.add_argument("--seed", type=int, default=1, help="Monte Carlo seed (default 1)")
+    verify.set_defaults(func=cmd_verify)
+
+    nets = sub.add_parser(
+        "netlists", help="regenerate the checked-in SPICE decks (or --check that they are current)",
+        description="Write every block deck and closed-loop deck into DIR; each runs standalone with "
+                    "`ngspice -b`. With --check, write nothing and exit 1 if any deck is missing or stale.")
+    nets.add_argument("--check", action="store_true", help="only compare; exit 1 when stale")
+    nets.add_argument("--dir", type=Path, default=NETLIST_DIR, metavar="DIR", help=f"default {NETLIST_DIR}")
+    nets.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    nets.set_defaults(func=cmd_netlists)
+
+    sweep = sub.add_parser(
+        "sweep", help="error vs reference frequency (analog, DSP) and vs DSP sample rate",
+        description="A 10.8 um pp sine swept in frequency on both realizations, and the DSP swept in sample "
+                    "rate at 1 Hz against the analog circuit's error: where does the DSP meet the circuit? "
+                    "Points run on local processes, or on a Dask cluster with --scheduler.")
+    sweep.add_argument("--frequencies", type=_floats, default=None, metavar="HZ,...",
+                       help="reference frequencies [Hz] (default 1,5,20,50,100,200)")
+    sweep.add_argument("--sample-rates", type=_floats, default=None, metavar="HZ,...",
+                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000)")
+    sweep.add_argument("--realizations", type=_realizations, default=["analog", "dsp"], metavar="LIST",
+                       help="comma-separated (default analog,dsp)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sweep.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    sweep.add_argument("--jobs", type=_positive(int), metavar="N", help="local worker processes")
+    sweep.add_argument("--out", type=Path, default=Path("results-sweep"), metavar="DIR",
+                       help="output folder (default results-sweep)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=cmd_sweep)
+
+    cal = sub.add_parser(
+        "calibrate", help="recompute the one calibrated value (sensor noise) on yannier-fig8",
+        description="Bisect sensor.noise_rms until the analog circuit's pp error on yannier-fig8 equals the "
+                    "paper's 50 nm. Prints the value; it does not edit any file (the frozen value lives in "
+                    "plants/pea.py).")
+    cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    cal.add_argument("--realization", default="analog", choices=["analog", "ideal", "dsp"])
+    cal.set_defaults(func=cmd_calibrate)
+
+    par = sub.add_parser("params", help="list every parameter with its value, unit and source",
+                         description="Every plant and design parameter with value, unit and source or reason.")
+    par.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    par.set_defaults(func=cmd_params)
     return parser
 
 
@@ -132,6 +200,72 @@ def cmd_run(args) -> int:
         table = run_plan(plan, stage, executor)
     print(table, end="")
     print(f"written: {args.out}/summary.md, summary.json, report.html, figures/, traces/")
+    return EXIT_OK
+
+
+def cmd_verify(args) -> int:
+    from circuits.verify import verify
+    plant, spec = _load_params(args.params)
+    return EXIT_OK if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0,
+                             seed=args.seed) else EXIT_FAILED
+
+
+def cmd_netlists(args) -> int:
+    from circuits.netlist_files import stale_netlists, write_netlists
+    plant, spec = _load_params(args.params)
+    if args.check:
+        stale = stale_netlists(args.dir, plant, spec)
+        if stale:
+            print(f"piezo-smc: stale netlists in {args.dir}: {', '.join(stale)}; run 'piezo-smc netlists'",
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f"netlists in {args.dir} are current")
+        return EXIT_OK
+    try:
+        paths = write_netlists(args.dir, plant, spec)
+    except OSError as exc:
+        raise OutputError(f"cannot write netlists into {args.dir}: {exc.strerror or exc}") from None
+    print(f"wrote {len(paths)} decks into {args.dir}")
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    from compare import sweep as sw
+    from compare.executors import DaskExecutor, LocalExecutor
+    from compare.report import atomic_dir, check_writable
+    plant, spec = _load_params(args.params)
+    plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
+                   args.realizations, plant, spec, {})
+    check_writable(args.out)
+    if args.scheduler:
+        try:
+            executor = DaskExecutor(args.scheduler, progress=not args.quiet)
+        except ConnectionError as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        executor = LocalExecutor(args.jobs, progress=not args.quiet)
+    with atomic_dir(args.out) as stage:
+        text = sw.run_sweep(plan, executor, stage)
+    print(text, end="")
+    return EXIT_OK
+
+
+def cmd_calibrate(args) -> int:
+    from compare.calibration import calibrate
+    plant, spec = _load_params(args.params)
+    value = calibrate(plant, spec, realization=args.realization)
+    print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
+          f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
+    return EXIT_OK
+
+
+def cmd_params(args) -> int:
+    from plants.config import describe
+    plant, spec = _load_params(args.params)
+    rows = describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+    width = max(len(r[0]) for r in rows)
+    for name, value, unit, source in rows:
+        print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {source}")
     return EXIT_OK
 
 

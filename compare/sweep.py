@@ -9,11 +9,14 @@ circuit's error at 1 Hz as the line to meet.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from compare.experiments import Experiment
+from compare.figures import sweep_figure
 from compare.references import Sine
-from compare.runner import Task
+from compare.report import write_json
+from compare.runner import Task, run_tasks
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
 
@@ -45,3 +48,38 @@ def plan(frequencies, sample_rates, realizations, plant: PlantParams, spec: Desi
         rates = [Task(sine_experiment(1.0), "dsp", plant, spec,
                       {**options.get("dsp", {}), "sample_rate": fs}, label=f"@{fs:g}Sps") for fs in sample_rates]
     return SweepPlan(freq, rates)
+
+
+def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
+    """Run both sweeps into `stage` (sweep.json, two figures); return a text table."""
+    tasks = plan_.frequency_tasks + plan_.rate_tasks
+    outcome = run_tasks(tasks, executor)
+    rows = [{**row, "frequency_hz": t.experiment.reference.f,
+             "sample_rate_hz": t.options.get("sample_rate")} for t, row, _ in outcome]
+    freq_rows, rate_rows = rows[:len(plan_.frequency_tasks)], rows[len(plan_.frequency_tasks):]
+    write_json(stage / "sweep.json", rows, None)
+    lines = ["| sweep | realization | frequency [Hz] | sample rate [Hz] | pp error [nm] | error [%] | wall [s] |",
+             "|---|---|---|---|---|---|---|"]
+    for kind, rs in (("frequency", freq_rows), ("sample rate", rate_rows)):
+        for r in rs:
+            fs = f"{r['sample_rate_hz']:g}" if r["sample_rate_hz"] else "-"
+            lines.append(f"| {kind} | {r['realization'].split('@')[0]} | {r['frequency_hz']:g} | {fs} | "
+                         f"{r['error_pp_m'] * 1e9:.1f} | {r['error_pct']:.3g} | {r['wall_s']:.2f} |")
+    by_real: dict[str, list[float]] = {}
+    freqs = sorted({r["frequency_hz"] for r in freq_rows})
+    for r in freq_rows:
+        by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
+    if freq_rows:
+        sweep_figure(freqs, by_real, "reference frequency [Hz]",
+                     f"{SWEEP_PP * 1e6:g} um pp sine: error vs frequency", stage / "sweep_frequency.png")
+    if rate_rows:
+        rates = [r["sample_rate_hz"] for r in rate_rows]
+        series = {"dsp": [r["error_pct"] for r in rate_rows]}
+        analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
+        if analog:
+            series["analog (1 Hz)"] = [analog["error_pct"]] * len(rates)
+        sweep_figure(rates, series, "DSP sample rate [Hz]", f"{SWEEP_PP * 1e6:g} um pp 1 Hz sine: DSP vs analog",
+                     stage / "sweep_sample_rate.png")
+    table = "\n".join(lines) + "\n"
+    (stage / "sweep.md").write_text("# piezo-smc sweep\n\n" + table)
+    return table

@@ -19,14 +19,14 @@ Stability is judged on the loop linearized as in `laws.smc_dob.loop_poles`
 (hysteresis h = a v, a = 0 and a = Bouc-Wen A bracket the small-signal gain),
 with the plant sampled by zero-order hold and the compute delay (in samples,
 may be fractional) modelled exactly. See `retune` for the rule used when the
-analog gains are unstable at the sample rate. Plain `DesignSpec`s work
-everywhere; a retuned spec is a `DspSpec` (one more field, the factor on K).
+analog gains are unstable at the sample rate; a retuned spec carries its
+factor on K in `DesignSpec.gain_scale`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import replace
 from functools import lru_cache
 
 import control
@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from laws.smc_dob import DesignSpec, SmcDobGains, controller, design, linear_plant
-from plants.config import ParameterError, param
+from plants.config import ParameterError
 from plants.pea import PlantParams
 
 METHODS = ("euler", "backward", "tustin")
@@ -203,7 +203,7 @@ def max_pole_radius(plant: PlantParams, spec: DesignSpec, sample_rate: float, me
 
 @lru_cache(maxsize=512)
 def _max_radius(plant, spec, sample_rate, method, delay, gain_margin):
-    gains = gains_for(plant, spec)
+    gains = design(plant, spec)
     r = 0.0
     for a in (0.0, plant.stage.bw_alpha):
         for k in {1.0, gain_margin}:
@@ -225,36 +225,14 @@ def is_stable(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: 
 RETUNE_GAIN_MARGIN = 2.0
 
 
-@dataclass(frozen=True)
-class DspSpec(DesignSpec):
-    """A `DesignSpec` with a factor on the law gain K = m_N / (T_N G_hv).
-
-    `laws.smc_dob.design` takes K from the plant; a sampled loop needs a lower K
-    (the high-frequency loop gain of K e'' is ~1 whatever the bandwidths), so
-    the retune carries it here. `gains_for` applies it; `laws.smc_dob.design`
-    alone would ignore it.
-    """
-
-    gain_scale: float = param(1.0, "1", "> 0", "retune: factor on K = m_N/(T_N G_hv) (1 = the analog design)")
-
-
-def gains_for(plant: PlantParams, spec: DesignSpec) -> SmcDobGains:
-    """`laws.smc_dob.design`, with K x `spec.gain_scale` when `spec` carries one."""
-    g = design(plant, spec)
-    k = getattr(spec, "gain_scale", 1.0)
-    return g if k == 1.0 else replace(g, K=g.K * k)
-
-
-def scaled_spec(spec: DesignSpec, factor: float) -> DspSpec:
+def scaled_spec(spec: DesignSpec, factor: float) -> DesignSpec:
     """`spec` with every gain x `factor`: K, C, D, g x factor and tau / factor.
 
     The differentiator pole w_d is left alone (only the 'tustin' mapping uses it).
     """
-    base = {f.name: getattr(spec, f.name) for f in fields(DesignSpec)}
-    k = getattr(spec, "gain_scale", 1.0)
-    return DspSpec(**{**base, "surface_hz": spec.surface_hz * factor, "reaching_hz": spec.reaching_hz * factor,
-                      "observer_hz": spec.observer_hz * factor, "tau": spec.tau / factor},
-                   gain_scale=k * factor)
+    return replace(spec, surface_hz=spec.surface_hz * factor, reaching_hz=spec.reaching_hz * factor,
+                   observer_hz=spec.observer_hz * factor, tau=spec.tau / factor,
+                   gain_scale=spec.gain_scale * factor)
 
 
 def retune(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
@@ -268,7 +246,7 @@ def retune(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str
     compute `delay`) is stable with the plant gain multiplied by 1 and by
     `gain_margin` (default 2, i.e. 6 dB). lambda: geometric grid 1, 0.8, 0.64 ...
     down to 1e-3, then bisection to 0.5 %. Returns `spec` unchanged when
-    lambda = 1 passes, else a `DspSpec` (K factor in `gain_scale`).
+    lambda = 1 passes, else the scaled spec (K factor in `gain_scale`).
     """
     check_rate(sample_rate)
 

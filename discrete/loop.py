@@ -40,9 +40,9 @@ import numba
 import numpy as np
 
 from discrete.converters import ADC, DAC, Converter, packed, quantize
-from discrete.law import check_delay, check_method, check_rate, discrete_law, gains_for, is_stable, retune
+from discrete.law import check_delay, check_method, check_rate, discrete_law, is_stable, retune
 from laws.result import OUTPUT_STEP, TrackingResult
-from laws.smc_dob import DesignSpec
+from laws.smc_dob import DesignSpec, design
 from plants.config import ParameterError
 from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_sequence, plant_rhs
 
@@ -313,7 +313,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
         if conv is not None and not isinstance(conv, Converter):
             raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
     mode, used = resolve_gains(plant, spec, sample_rate, method, delay, gains)
-    g = gains_for(plant, used)
+    g = design(plant, used)
     law = discrete_law(g, T, method)
     substeps, aligned = plant_substeps(T, plant_step)
     h = T / substeps
@@ -350,7 +350,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
                        f"(numba {numba.__version__})"),
             "sample_rate_hz": float(sample_rate), "method": method, "delay_samples": delay,
             "gains_mode": mode, "gains": g.__dict__.copy(),
-            "gain_scale": float(getattr(used, "gain_scale", 1.0)),
+            "gain_scale": used.gain_scale,
             "spec": {k: getattr(used, k) for k in used.__dataclass_fields__},
             "adc_bits": None if adc is None else adc.bits, "dac_bits": None if dac is None else dac.bits,
             "adc": None if adc is None else adc.__dict__.copy(), "dac": None if dac is None else dac.__dict__.copy(),

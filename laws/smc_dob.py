@@ -50,6 +50,8 @@ class DesignSpec:
         "closed-loop pole sits at -700 1/s and the noise-free 35.69 um sine error below 1 nm")
     differentiator_hz: float = param(
         20.0e3, "Hz", "> 0", "chosen: pole of each practical differentiator, 2x the sensor bandwidth")
+    gain_scale: float = param(
+        1.0, "1", "> 0", "factor on K = m_N/(T_N G_hv): 1 is the analog design; the DSP retune lowers it")
 
 
 @dataclass(frozen=True)
@@ -75,9 +77,9 @@ def load_design(path) -> DesignSpec:
 
 
 def design(plant: PlantParams, spec: DesignSpec = DesignSpec()) -> SmcDobGains:
-    """Gains from the nominal plant and the chosen figures: K = m_N / (T_N G_hv)."""
+    """Gains from the nominal plant and the chosen figures: K = gain_scale m_N / (T_N G_hv)."""
     two_pi = 2 * math.pi
-    K = plant.stage.mass / (plant.stage.transformation_ratio * plant.amplifier.gain)
+    K = spec.gain_scale * plant.stage.mass / (plant.stage.transformation_ratio * plant.amplifier.gain)
     return SmcDobGains(C=two_pi * spec.surface_hz, D=two_pi * spec.reaching_hz, K=K,
                        tau=spec.tau, g=two_pi * spec.observer_hz, w_d=two_pi * spec.differentiator_hz)
 
