@@ -1,20 +1,21 @@
 """The assembled analog controller (Fig. 2 + Fig. 4) around the ngspice plant: closed-loop transient.
 
 Inputs are sensor volts: ``xd = S x_d`` and ``xm = S (x_s + n)`` with the seeded
-noise `plants.pea.noise_sequence`. In the PySpice run both come from one
-XSPICE ``filesource`` (a text file at `NOISE_RATE` samples/s, linearly
-interpolated, no breakpoints); measured on a 2 s run it is faster than an
-external-source callback (see docs/analog.md). The standalone decks of
-`netlists/` use ngspice's ``trnoise`` instead (same rms, 5 us steps; a
-different realization of the noise) or none.
+noise `plants.pea.noise_sequence`. In the PySpice run both come from external
+voltage sources (``Vxd xd 0 external``, ``Vnz nz 0 external``) whose callbacks
+evaluate the reference and the linearly interpolated noise at whatever time
+ngspice asks. A PWL or XSPICE ``filesource`` puts a breakpoint at every noise
+sample, after which ngspice cuts its step: measured on 0.2 s of yannier-fig8,
+162 000 time points (8.1 s) with the filesource against 32 500 (2.4 s) with the
+callbacks (scripts/bench_analog.py). The standalone decks of `netlists/` use
+ngspice's ``trnoise`` instead (same rms; a different realization of the noise)
+or none.
 """
 
 from __future__ import annotations
 
 import math
-import tempfile
 import time as _time
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -68,20 +69,20 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
     ])
 
 
-def file_source(path: Path) -> str:
-    return "\n".join([
-        "a_src %v([xd nz]) src_file",
-        f'.model src_file filesource (file="{path}" amploffset=[0 0] amplscale=[1 1] '
-        "timeoffset=0 timescale=1 timerelative=false amplstep=false)"])
+EXTERNAL_SOURCES = "Vxd xd 0 external\nVnz nz 0 external"
 
 
-def write_source_file(path: Path, reference: Reference, duration: float, plant: PlantParams) -> None:
-    """time [s], xd [V], noise [V] at NOISE_RATE, sensor volts."""
-    noise = noise_sequence(plant.sensor, duration + 2 * OUTPUT_STEP)
-    t = np.arange(len(noise)) / NOISE_RATE
-    S = plant.sensor.sensitivity
-    data = np.column_stack([t, S * np.asarray(reference(t), float), S * noise])
-    np.savetxt(path, data, fmt="%.10g")
+def _interpolator(values: np.ndarray, rate: float) -> Callable[[float], float]:
+    """A fast scalar linear interpolation of `values` sampled at `rate` [Hz] (ngspice callback)."""
+    data = values.tolist()
+    last = len(data) - 2
+
+    def at(t: float) -> float:
+        x = max(t, 0.0) * rate
+        i = min(int(x), last)
+        f = x - i
+        return data[i] + (data[i + 1] - data[i]) * f
+    return at
 
 
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
@@ -100,19 +101,20 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         raise ValueError(f"unknown op-amp {opamp!r}; choose from {', '.join(OPAMPS)}")
     gains = design(plant, spec)
     S = plant.sensor.sensitivity
-    with tempfile.TemporaryDirectory(prefix="piezo-smc-") as tmp:
-        src = Path(tmp) / "sources.txt"
-        write_source_file(src, reference, duration, plant)
-        deck = Path(tmp) / "closed_loop.cir"
-        text = closed_loop_netlist(plant, gains, opamp, duration, max_step, file_source(src))
-        text += "\n.save v(xd) v(xm) v(xum) v(u)\n.end\n"
-        deck.write_text(text)
-        start = _time.perf_counter()
-        vec = ngspice.run(text, ["time", "v(xd)", "v(xm)", "v(xum)", "v(u)"], deck=str(deck))
-        wall = _time.perf_counter() - start
+    # reference on a grid 10x finer than the noise, so its interpolation error is < 1e-4 of pp at 200 Hz
+    ref_rate = 10 * NOISE_RATE
+    t_ref = np.arange(math.ceil(duration * ref_rate) + 2) / ref_rate
+    sources = {"vxd": _interpolator(S * np.asarray(reference(t_ref), float), ref_rate),
+               "vnz": _interpolator(S * noise_sequence(plant.sensor, duration + 2 / NOISE_RATE), NOISE_RATE)}
+    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit)
+    text += "\n.save v(xd) v(xm) v(xum) v(u)\n.end\n"
+    deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
+    start = _time.perf_counter()
+    vec = ngspice.run(text, ["time", "v(xd)", "v(xm)", "v(xum)", "v(u)"], deck=deck, sources=sources)
+    wall = _time.perf_counter() - start
     t = vec["time"]
     if t[-1] < duration * (1 - 1e-9):
-        raise ngspice.NgspiceError(f"{deck.name}: ngspice stopped at t = {t[-1]:.6g} s of {duration:g} s")
+        raise ngspice.NgspiceError(f"{deck}: ngspice stopped at t = {t[-1]:.6g} s of {duration:g} s")
     grid = np.arange(round(duration / OUTPUT_STEP) + 1) * OUTPUT_STEP
     grid = grid[grid <= t[-1]]
 
@@ -124,5 +126,5 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         measured=at(vec["v(xm)"]) / S, control=at(vec["v(u)"]),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
                   "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
-                  "tran_options": TRAN_OPTIONS, "noise": "filesource, noise_sequence at NOISE_RATE",
+                  "tran_options": TRAN_OPTIONS, "noise": "external source, noise_sequence at NOISE_RATE",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

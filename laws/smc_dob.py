@@ -14,9 +14,11 @@ plant from controller volts to acceleration, which is also the observer's
 ``m/T_N`` scaling. Eq. 20 with the positive ``u_tilde`` feedback is exactly
 ``u_smc = K (1 + 1/(tau s)) phi``, a PI on ``phi``.
 
-Every derivative is a *practical* differentiator ``s / (1 + s/w_d)`` (the op-amp
-circuit's input-R / feedback-C poles, both at ``w_d``): that filter belongs to
-the law, so the ideal loop, the circuit and the AC checks share it.
+Every derivative is a *practical* differentiator ``s / (1 + s/w_d)``: the pole
+of the op-amp differentiator's input R in series with its C belongs to the law,
+so the ideal loop and the circuit share it. (The circuit adds a feedback-C pole
+at 10 w_d for op-amp stability; its AC check includes it, see
+`circuits.blocks`; at the 2 kHz edge of the control band it is a 0.6 deg lag.)
 
 `controller` wires the blocks into one state-space system with inputs
 ``(xd, xm)`` and output ``u``. The DSP realization passes discrete blocks to the

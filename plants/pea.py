@@ -28,9 +28,11 @@ import numpy as np
 
 from plants.config import ParameterError, from_mapping, param, read_toml
 
-#: Sample rate of the generated sensor-noise sequence [Hz]; noise is linearly
-#: interpolated between samples by every realization, so all see the same n(t).
-NOISE_RATE = 200e3
+#: Sample rate of the generated sensor-noise sequence [Hz]: 5x the sensor's
+#: 10 kHz bandwidth. Every realization interpolates it linearly, so all see the
+#: same n(t). (Each sample is a kink that ngspice must step through; 200 kHz
+#: made the analog run 2x slower for no change in the noise's band.)
+NOISE_RATE = 50e3
 
 N_STATES = 5
 X, XDOT, H, V, XS = range(N_STATES)
