@@ -1,0 +1,64 @@
+"""The comparison's plumbing: results folder, report, atomic replacement, executors, sweep."""
+
+import dataclasses
+import json
+
+import pytest
+
+from compare.comparison import Plan, run_plan
+from compare.executors import DaskExecutor, LocalExecutor
+from compare.experiments import EXPERIMENTS
+from compare.report import atomic_dir
+from compare.runner import Task, run_tasks
+from compare.sweep import plan as sweep_plan, run_sweep
+from laws.smc_dob import DesignSpec
+from plants.pea import PlantParams
+
+SHORT = dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.3, startup=0.1)
+
+
+def test_run_plan_writes_every_artefact(tmp_path):
+    out = tmp_path / "res"
+    with atomic_dir(out) as stage:
+        table = run_plan(Plan([SHORT], ["ideal"], budget=False), stage, LocalExecutor(1, progress=False))
+    assert "yannier-fig6" in table
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["rows"][0]["realization"] == "ideal" and doc["budget"] == []
+    html = (out / "report.html").read_text()
+    assert "data:image/png;base64," in html and "<table>" in html
+    assert (out / "figures" / "yannier-fig6_ideal.png").stat().st_size > 10_000
+    assert (out / "traces" / "yannier-fig6_ideal.csv").read_text().startswith("time_s,reference_m")
+
+
+def test_failed_run_leaves_old_results(tmp_path):
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "summary.json").write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_dir(out) as stage:
+            (stage / "summary.json").write_text("half")
+            raise RuntimeError("simulation failed")
+    assert (out / "summary.json").read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]          # no staging folder left
+
+
+def test_local_pool_keeps_order():
+    tasks = [Task(dataclasses.replace(SHORT, duration=0.05, startup=0.01), "ideal", label=f"#{i}") for i in range(3)]
+    rows = [r for _, r, _ in run_tasks(tasks, LocalExecutor(2, progress=False))]
+    assert [r["realization"] for r in rows] == ["ideal#0", "ideal#1", "ideal#2"]
+
+
+def test_sweep_on_a_dask_local_cluster(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        plan = sweep_plan([50.0, 200.0], [], ["ideal"], PlantParams(), DesignSpec(), {})
+        text = run_sweep(plan, DaskExecutor(cluster.scheduler_address, progress=False), tmp_path)
+    sweep = json.loads((tmp_path / "sweep.json").read_text())
+    assert [r["frequency_hz"] for r in sweep["rows"]] == [50.0, 200.0]
+    assert (tmp_path / "sweep_frequency.png").exists() and "| frequency | ideal | 50 |" in text
+
+
+def test_unreachable_scheduler_is_one_line():
+    with pytest.raises(ConnectionError, match="cannot reach the Dask scheduler"):
+        DaskExecutor("tcp://127.0.0.1:1", progress=False)
