@@ -44,7 +44,7 @@ from discrete.law import check_delay, check_method, check_rate, discrete_law, is
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, design
 from plants.config import ParameterError
-from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_sequence, plant_rhs
+from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
@@ -56,14 +56,6 @@ DEFAULT_PLANT_STEP = {"exact": 10e-6, "rk4": 2e-6}
 _SOLVER = {"exact": "exact-linear (ZOH/FOH) + exact Bouc-Wen steps", "rk4": "fixed-step RK4"}
 _DEFAULT_ADC = ADC()
 _DEFAULT_DAC = DAC()
-
-
-@numba.njit(cache=True)
-def _noise_at(noise, rate, t):
-    pos = t * rate
-    i = int(pos)
-    f = pos - i
-    return noise[i] * (1.0 - f) + noise[i + 1] * f
 
 
 @numba.njit(cache=True)
@@ -133,7 +125,7 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
     for j in range(n):
         if (i + j) % out_every == 0 and i + j <= n_total:
             rec[r, 0] = s[0]
-            rec[r, 1] = s[4] + _noise_at(noise, rate, (i + j) * hs)
+            rec[r, 1] = s[4] + noise_at(noise, rate, (i + j) * hs)
             rec[r, 2] = u
             r += 1
         v0 = s[3]
@@ -205,7 +197,7 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
     i = 0
     for k in range(n_samples):
         t = k * T
-        v = (s[4] + _noise_at(noise, rate, t)) * sensitivity
+        v = (s[4] + noise_at(noise, rate, t)) * sensitivity
         xm = _convert(v, adc) / sensitivity
         xdk = xd[k]
         u = D[0, 0] * xdk + D[0, 1] * xm
@@ -239,14 +231,14 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
             if i % out_every == 0 and i <= n_total:
                 ti = i * h
                 rec[r, 0] = s[0]
-                rec[r, 1] = s[4] + _noise_at(noise, rate, ti)
+                rec[r, 1] = s[4] + noise_at(noise, rate, ti)
                 rec[r, 2] = u_applied
                 r += 1
             _rk4(s, u_applied, h, p, k1, k2, k3, k4, tmp)
             i += 1
     if i % out_every == 0 and i <= n_total:
         rec[r, 0] = s[0]
-        rec[r, 1] = s[4] + _noise_at(noise, rate, i * h)
+        rec[r, 1] = s[4] + noise_at(noise, rate, i * h)
         rec[r, 2] = uh[n_samples - 1 - n_delay] if n_samples - 1 - n_delay >= 0 else 0.0
         r += 1
     return rec[:r]

@@ -19,17 +19,9 @@ import numpy as np
 
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, SmcDobGains, controller, design
-from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_sequence, plant_rhs
+from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
 
 Reference = Callable[[np.ndarray], np.ndarray]
-
-
-@numba.njit(cache=True)
-def _noise_at(noise, rate, t):
-    pos = t * rate
-    i = int(pos)
-    f = pos - i
-    return noise[i] * (1.0 - f) + noise[i + 1] * f
 
 
 @numba.njit(cache=True)
@@ -37,7 +29,7 @@ def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out):
     """Joint derivative of [plant state, law state] into `out`; returns the control u [V]."""
     npl = N_STATES
     nc = A.shape[0]
-    xm = s[4] + _noise_at(noise, rate, t)
+    xm = s[4] + noise_at(noise, rate, t)
     u = D[0, 0] * xd + D[0, 1] * xm
     for j in range(nc):
         u += C[0, j] * s[npl + j]
@@ -76,7 +68,7 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
         if i % out_every == 0:
             u = _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, k1, po)
             rec[r, 0] = s[0]
-            rec[r, 1] = s[4] + _noise_at(noise, rate, t)
+            rec[r, 1] = s[4] + noise_at(noise, rate, t)
             rec[r, 2] = u
             rec[r, 3] = xd_half[2 * i]
             r += 1

@@ -194,6 +194,15 @@ def simulate_open_loop(params: PlantParams, u: np.ndarray, dt_u: float, step: fl
     return _open_loop(np.zeros(N_STATES), u, f, substeps, dt_u / substeps, params.packed(), 1)
 
 
+@numba.njit(cache=True)
+def noise_at(noise, rate, t):
+    """`noise` sampled at `rate` [Hz], linearly interpolated at time `t` [s] (every realization's n(t))."""
+    pos = t * rate
+    i = int(pos)
+    f = pos - i
+    return noise[i] * (1.0 - f) + noise[i + 1] * f
+
+
 def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RATE) -> np.ndarray:
     """Seeded sensor noise [m] on the grid k/rate, k = 0..ceil(duration*rate)+1.
 
