@@ -1,7 +1,9 @@
 """Error budget: the error with one impairment removed at a time — *why* a realization is worse.
 
 DSP (on the paper's DSP experiments): ideal ADC, ideal DAC, no compute delay,
-100 kHz instead of 10 kHz. Analog (on yannier-fig8): ideal op-amps instead of the
+100 kHz instead of 10 kHz (for both, the gains are re-chosen by the DSP's rule:
+the circuit's own when they are stable there, else the retune), a noise-free
+sensor, and the circuit's gains without the retune (unstable at 10 kHz). Analog (on yannier-fig8): ideal op-amps instead of the
 macromodel, a 10x faster HV amplifier, a noise-free sensor. Each variant is a
 `Task` with a label; the first of each group is the realization as built.
 """
@@ -35,9 +37,10 @@ def dsp_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str,
         ("as built", plant, dict(options)),
         ("ideal ADC", plant, {**options, "adc": None}),
         ("ideal DAC", plant, {**options, "dac": None}),
-        ("no compute delay", plant, {**options, "delay": 0}),
-        ("100 kHz sampling", plant, {**options, "sample_rate": 100e3}),
+        ("no compute delay (gains re-chosen)", plant, {**options, "delay": 0}),
+        ("100 kHz sampling (gains re-chosen)", plant, {**options, "sample_rate": 100e3}),
         ("noise-free sensor", _quiet(plant), dict(options)),
+        ("circuit's gains, unretuned", plant, {**options, "gains": "same"}),
     ]
 
 

@@ -92,7 +92,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
             rows += o.rows
             figures += [(f"{o.experiment}: {p.stem}", p) for p in o.figures]
 
-    table = markdown_table(rows) if rows else ""
+    yannier = [r for r in rows if r["experiment"] in {e.name for e in plan.experiments}]
+    table = markdown_table(yannier) if yannier else ""
     sections = [f"# piezo-smc {package_version()}: analog vs DSP\n",
                 "pp tracking error after each experiment's start-up window (measured position, as the "
                 "paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
