@@ -170,6 +170,18 @@ def _liu_names() -> list[str]:
     return list(liu.EXPERIMENTS)
 
 
+def _check_choices(args) -> None:
+    """Names that only a deep layer would refuse, refused here with exit 2 before anything runs."""
+    if getattr(args, "opamp", None) is not None:
+        from circuits.opamps import OPAMPS
+        if args.opamp not in OPAMPS:
+            raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)}")
+    if getattr(args, "liu_set", None) is not None:
+        from compare.liu import PAPER_SETS
+        if args.liu_set not in PAPER_SETS:
+            raise UsageError(f"--liu-set {args.liu_set!r}: unknown parameter set; choose from {', '.join(PAPER_SETS)}")
+
+
 def _options(args) -> dict[str, dict]:
     options: dict[str, dict] = {}
     if getattr(args, "sample_rate", None) is not None:
@@ -184,6 +196,7 @@ def cmd_run(args) -> int:
     from compare.executors import LocalExecutor
     from compare.report import atomic_dir, check_writable
 
+    _check_choices(args)
     plant, spec = _load_params(args.params)
     liu_known = _liu_names()
     if args.reference:
@@ -205,6 +218,7 @@ def cmd_run(args) -> int:
 
 def cmd_verify(args) -> int:
     from circuits.verify import verify
+    _check_choices(args)
     plant, spec = _load_params(args.params)
     return EXIT_OK if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0,
                              seed=args.seed) else EXIT_FAILED
@@ -278,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError) as exc:
         print(f"piezo-smc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except SimulationFailed as exc:
+    except (SimulationFailed, RuntimeError) as exc:      # NgspiceError is a RuntimeError
         print(f"piezo-smc: simulation failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:

@@ -42,6 +42,8 @@ def _one_line_error(capsys, argv):
     (["run", "--experiments", "yannier-fig99"], "unknown experiment"),
     (["run", "--reference", "sine:pp=abc"], "not a number"),
     (["run", "--reference", "wobble:pp=1e-6"], "unknown kind"),
+    (["run", "--opamp", "lm741"], "unknown op-amp model"),
+    (["run", "--liu-set", "nope"], "unknown parameter set"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, text):
     code, err = _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")])
@@ -71,9 +73,21 @@ def test_unwritable_output_exits_2(tmp_path, capsys):
     assert code == 2 and "cannot write output folder" in err
 
 
+def test_verify_unknown_opamp_exits_2(capsys):
+    code, err = _one_line_error(capsys, ["verify", "--opamp", "nope"])
+    assert code == 2 and "unknown op-amp model" in err
+
+
+def test_params_lists_sources(capsys):
+    assert main(["params"]) == 0
+    out = capsys.readouterr().out
+    assert "sensor.noise_rms" in out and "calibrated on yannier-fig8" in out and "design.tau" in out
+
+
 def test_usage_errors_exit_2(capsys):
     for argv in (["run", "--sample-rate", "0"], ["run", "--jobs", "-1"], ["frobnicate"],
-                 ["run", "--realizations", "spice"]):
+                 ["run", "--realizations", "spice"], ["sweep", "--frequencies", "1,-5"],
+                 ["sweep", "--sample-rates", "abc"]):
         with pytest.raises(SystemExit) as info:
             main(argv)
         assert info.value.code == 2
