@@ -71,10 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     run = sub.add_parser(
-        "run", help="simulate experiments and write results/ (traces, summary.json, summary.md)",
-        description="Simulate the paper's experiments (or your own --reference) on the chosen "
-                    "realizations and write DIR/summary.json, DIR/summary.md and per-run CSV traces. "
-                    "The folder is replaced only when every run succeeded.")
+        "run", help="simulate experiments and write results/ (summary, report, figures, traces)",
+        description="Simulate the papers' experiments (or your own --reference) on the chosen "
+                    "realizations, with the error budget, and write DIR/summary.json, DIR/summary.md, "
+                    "DIR/report.html, DIR/figures/*.png and DIR/traces/*.csv; print the table at the end. "
+                    "The folder is replaced only when every run succeeded. Runs go in parallel, one "
+                    "process per core, with a progress bar.")
     run.add_argument("--realizations", type=_realizations, default=None, metavar="LIST",
                      help="comma-separated: ideal,analog,dsp (default: all three)")
     run.add_argument("--experiments", nargs="+", metavar="NAME_OR_GLOB",
@@ -89,8 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="DSP sample rate [Hz] (default 10000, the paper's)")
     run.add_argument("--jobs", type=_positive(int), metavar="N", help="worker processes (default: one per core)")
     run.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
-    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit (see `piezo-smc verify --help`)")
-    run.add_argument("--liu-set", metavar="NAME", help="parameter set / interpretation for the liu-* experiments")
+    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit: ideal, tl07x (default), op27")
+    run.add_argument("--liu-set", metavar="NAME", help="named parameter set (interpretation of the paper) for the liu-* experiments; "
+                          "default 'stated' (see docs/liu.md)")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
