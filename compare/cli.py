@@ -277,11 +277,19 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_params(args) -> int:
+    from laws.smc_dob import DesignSpec
     from plants.config import describe
-    plant, spec = _load_params(args.params)
-    rows = describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+    from plants.pea import PlantParams
+
+    def table(plant, spec):
+        return describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+
+    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec())}
+    rows = table(*_load_params(args.params))
     width = max(len(r[0]) for r in rows)
     for name, value, unit, source in rows:
+        if value != defaults[name]:
+            source = f"from {args.params} (default {defaults[name]:g})"
         print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {source}")
     return EXIT_OK
 
@@ -298,6 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     except (SimulationFailed, RuntimeError) as exc:      # NgspiceError is a RuntimeError
         print(f"piezo-smc: simulation failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except BrokenPipeError:                                # e.g. `piezo-smc params | head`
+        sys.stderr.close()
+        return EXIT_OK
     except KeyboardInterrupt:
         print("piezo-smc: interrupted; results/ left as it was", file=sys.stderr)
         return 130
