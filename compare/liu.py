@@ -23,7 +23,7 @@ import numpy as np
 from discrete.vcm_loop import (DualConfig, SampledConfig, identification_data, regressors,
                                run_dual, run_ivsc_design_model, run_staircase, simulate_vcm)
 from laws.vcm_control import (IFCDesign, IVSCDesign, gains_from_poles, identify_vcm, ifc_c,
-                              ifc_step, model_coefficients, pearson, plant_model_coefficients,
+                              ifc_step, ifc_threshold, model_coefficients, pearson, plant_model_coefficients,
                               poles_from_gains)
 from plants.vcm import (PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams, single_pulse_step,
                         vcm_rigid_matrices)
@@ -70,19 +70,29 @@ def _fig15_design(p: VCMPlantParams, gains: tuple[float, float, float],
     """Rough IVSC for the loaded plant (suite's design, see docs/liu.md).
 
     Coefficients of Eq. 16 with the moving mass shaft + hammer + table (what X1 = x means
-    during rough positioning), phi4 from Eq. 24 for the static friction (x1.2), phi1..3 = 0,
-    boundary layer delta0 = 1e-3 m/s^2, delta1 = 0.
+    during rough positioning).  The disturbance d of Eq. 16 is the friction ``R1 Ft / (m L1)``;
+    its nominal kinetic part (mu_k Fn, Table 2) goes into Ueq as the feed-forward
+    ``u_ff = R1 mu_k Fn / Kv``, and phi4 covers the uncertain rest by Eq. 24:
+    ``|phi4| = 1.2 R1 (mu_s - mu_k) Fn / Kv``.  phi1..3 = 0, delta0 = 1e-3 m/s^2, delta1 = 0.
+    (With phi4 sized for the whole static friction and no feed-forward the rough stage
+    stick-slips in 17-25 um jumps, larger than the 10 um switching window.)
     """
     a2, a3, b = coeffs if coeffs is not None else plant_model_coefficients(p, p.m_total + p.M)
-    phi4 = -1.2 * p.R1 * p.static_friction() / p.Kv
+    u_ff = p.R1 * p.mu_k * p.Fn / p.Kv
+    phi4 = -1.2 * p.R1 * (p.mu_s - p.mu_k) * p.Fn / p.Kv
     c1, c2, KI = gains
-    return IVSCDesign(a2, a3, b, c1, c2, KI, (0.0, 0.0, 0.0, phi4), 1e-3, 0.0)
+    return IVSCDesign(a2, a3, b, c1, c2, KI, (0.0, 0.0, 0.0, phi4), 1e-3, 0.0, u_ff=u_ff)
 
 
 def _ifc(p: VCMPlantParams, v_hold: float) -> IFCDesign:
+    """IFC of the suite: Eq. 34-35 as the initial step law, threshold V0 from the breakaway
+    force, the law re-learned after each pulse, aim 0.4 of the remaining error (0.5 overshot
+    in `stated`), at most 2 um per pulse, 0.1 V ratchet above a pulse that did not move."""
     Fv = p.Kv * v_hold / p.R1
+    v0 = ifc_threshold(p.static_friction(), Fv, p.ks, p.kc, p.xi_per_volt)
     return IFCDesign(c=ifc_c(p.m_shaft, p.m_hammer + p.M, p.static_friction(), Fv), ks=p.ks,
-                     xi_per_volt=p.xi_per_volt, v_hold=v_hold, aim=0.3)
+                     xi_per_volt=p.xi_per_volt, v_hold=v_hold, aim=0.4, v0=v0, step_max=2e-6,
+                     ratchet=0.1)
 
 
 def _build_sets() -> dict[str, LiuSet]:

@@ -376,6 +376,8 @@ class DualConfig:
     retract_t: float = 0.03
     rest_gate: float = 0.005
     correct_overshoot: bool = False
+    brake_v: float = 0.0
+    hold_ramp: float = 0.05
 
 
 def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: SampledConfig,
@@ -453,10 +455,23 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
         else:
             if ev["t_fine"] is None:
                 ev["t_fine"] = t
+                ev["t_settled"] = None
                 since_pulse = ns_period
-            U = ifc.v_hold
             at_rest = k >= lag and abs(y - rec["y"][k - lag]) <= 1.5 * cfg.sensor_lsb
-            if mode == "fine":
+            # entry of the fine stage: brake (VCM at brake_v) until the table rests, then raise
+            # the thrust to the hold value along a smooth ramp (no hammer strike, no kick)
+            if ev["t_settled"] is None and (at_rest or dual.rest_gate <= 0):
+                ev["t_settled"] = t
+            if ev["t_settled"] is None:
+                U = dual.brake_v
+                ramping = True
+            else:
+                q = 1.0 if dual.hold_ramp <= 0 else min(1.0, (t - ev["t_settled"]) / dual.hold_ramp)
+                U = dual.brake_v + (ifc.v_hold - dual.brake_v) * q * q * (3.0 - 2.0 * q)
+                ramping = q < 1.0
+            if mode == "fine" and ramping:
+                pass
+            elif mode == "fine":
                 if since_pulse >= ns_period and (at_rest or dual.rest_gate <= 0):
                     vpzt = ifc_ctl.next_pulse(rs - ys, ys)
                     since_pulse = 0

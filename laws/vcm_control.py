@@ -331,8 +331,16 @@ class IFCDesign:
     aim : float  [-]  fraction of the remaining error each pulse aims at (choice, < 1 against overshoot)
     v_max : float  [V]  PZT pulse limit (12 V, the Fig. 14 range)
     v_min : float  [V]  smallest pulse issued
-    adapt : bool  re-estimate the step gain from each measured step (suite's addition;
+    adapt : bool  re-estimate the step law from each measured step (suite's addition;
         the paper uses the fixed c of Eq. 35)
+    v0 : float  [V]  initial estimate of the threshold amplitude below which a pulse does not
+        break the table loose (0 = the paper's Eq. 34 without threshold)
+    step_max : float  [m]  largest step a single pulse aims at (the step law is only learned
+        near the amplitudes actually used; a first pulse from Eq. 33 alone can be far off)
+    lsb : float  [m]  sensor resolution; measured steps below 2 lsb do not update the gain
+    ratchet : float  [V]  after a pulse that did not move the table, the next amplitude exceeds
+        it by at most this much (near the threshold the step grows like (V - V0)^2, so the law
+        learned on larger steps is unreliable there; cf. the 0.13 V increments of Fig. 14)
     """
 
     c: float
@@ -344,10 +352,42 @@ class IFCDesign:
     v_max: float = 12.0
     v_min: float = 0.05
     adapt: bool = True
+    v0: float = 0.0
+    step_max: float = np.inf
+    lsb: float = 10e-9
+    ratchet: float = np.inf
+    fit_v0: bool = False
+
+
+def ifc_threshold(Fs: float, Fv: float, ks: float, kc: float, xi_per_volt: float,
+                  amplification: float = 2.0) -> float:
+    """Pulse amplitude [V] at which the contact force first reaches the breakaway friction.
+
+    The PZT extension ``xi V`` compresses the PZT and contact springs in series, adding
+    ``k_ser xi V`` (``k_ser = ks kc/(ks + kc)``) times the dynamic amplification of a step on a
+    lightly damped spring (2) to the held thrust ``Fv``; the table breaks loose when that
+    reaches ``Fs = mu_s Fn``.  Eq. 33 has no such threshold (energy balance of a free impact).
+
+    Parameters
+    ----------
+    Fs : float  [N]  static friction
+    Fv : float  [N]  held VCM thrust
+    ks, kc : float  [N/m]
+    xi_per_volt : float  [m/V]
+    amplification : float  [-]  peak/static contact force of the pulse (2 undamped, 1 overdamped)
+    """
+    k_ser = ks * kc / (ks + kc)
+    return max(Fs - Fv, 0.0) / (amplification * k_ser * xi_per_volt)
 
 
 class IFCController:
-    """Pulse-amplitude logic of the IFC: inverse of Eq. 34 with optional gain adaptation.
+    """Pulse-amplitude logic of the IFC: inverse of Eq. 34 with an online-learned step law.
+
+    Step law ``x = g (V - V0)^2`` for ``V > V0`` (0 below): with ``V0 = 0`` and
+    ``g = c ks xi^2 / 2`` this is exactly Eq. 34-35, the initial model.  With ``adapt`` the
+    controller learns ``(g, V0)`` from the measured steps: a pulse that left the table where it
+    was raises ``V0`` to its amplitude; from the last moved pulses ``sqrt(step) = sqrt(g)(V - V0)``
+    is fitted (one pulse: g only; two or more with different amplitudes: g and V0).
 
     Parameters
     ----------
@@ -356,9 +396,46 @@ class IFCController:
 
     def __init__(self, design: IFCDesign):
         self.d = design
-        self.gain = 1.0          # measured/predicted step ratio
-        self._last_pred: float | None = None
+        self.g = 0.5 * design.c * design.ks * design.xi_per_volt ** 2    # [m/V^2]
+        self.v0 = float(design.v0)
+        self.v_nomove = 0.0                 # largest amplitude that left the table in place [V]
+        self.moved: list[tuple[float, float]] = []   # (V [V], step [m]) of visible steps
+        self._last_V: float | None = None
         self._last_pos: float | None = None
+
+    @property
+    def gain(self) -> float:
+        """Current g relative to Eq. 34-35's (1 = the paper's c) [-]."""
+        return self.g / (0.5 * self.d.c * self.d.ks * self.d.xi_per_volt ** 2)
+
+    def predict(self, V: float) -> float:
+        """Predicted step [m] of a pulse of amplitude ``V`` [V]."""
+        return self.g * max(V - self.v0, 0.0) ** 2
+
+    def _learn(self, V: float, step: float) -> None:
+        d = self.d
+        if step < 0.5 * d.lsb:          # no visible motion: the threshold is at least V
+            self.v_nomove = max(self.v_nomove, V)
+            self.v0 = max(self.v0, V)
+            return
+        if step < 2.0 * d.lsb:          # one sensor code: too coarse to fit, keep the law
+            return
+        self.moved.append((V, step))
+        pts = self.moved[-3:]
+        Vs = np.array([p[0] for p in pts])
+        rs = np.sqrt(np.array([p[1] for p in pts]))
+        if self.d.fit_v0 and len(pts) >= 2 and np.ptp(Vs) > 0.05 * np.max(Vs):
+            a, b = np.polyfit(Vs, rs, 1)
+            if a > 0:
+                v0 = -b / a
+                lo = self.v_nomove
+                hi = 0.95 * float(np.min(Vs))
+                self.v0 = float(min(max(v0, lo, 0.0), hi))
+        if V > self.v0:
+            self.g = float(step / (V - self.v0) ** 2)
+        else:
+            self.v0 = max(self.v_nomove, 0.5 * V)
+            self.g = float(step / (V - self.v0) ** 2)
 
     def next_pulse(self, error: float, position: float) -> float:
         """Pulse amplitude [V] for the remaining ``error`` = r - x [m] (in the actuator's direction).
@@ -369,19 +446,17 @@ class IFCController:
         position : float  [m]  measured position in the actuator's coordinate
         """
         d = self.d
-        if d.adapt and self._last_pred is not None and self._last_pos is not None:
-            moved = max(position - self._last_pos, 0.0)
-            ratio = moved / self._last_pred
-            # measured/predicted step ratio, at most a factor 4 change per pulse (a pulse that did
-            # not move the table doubles the next amplitude)
-            self.gain = float(min(max(ratio, 0.25 * self.gain), 4.0 * self.gain))
+        if d.adapt and self._last_V is not None and self._last_pos is not None:
+            self._learn(self._last_V, max(position - self._last_pos, 0.0))
         if error <= 0.0:
-            self._last_pred = None
+            self._last_V = None
             return 0.0
-        want = d.aim * error
-        V = ifc_inverse(want / self.gain, d.c, d.ks, d.xi_per_volt)
+        want = min(d.aim * error, d.step_max)
+        V = self.v0 + float(np.sqrt(want / self.g))
+        if self.v_nomove > 0.0:
+            V = min(V, self.v_nomove + d.ratchet)
         V = min(max(V, d.v_min), d.v_max)
-        self._last_pred = float(ifc_step(V, d.c, d.ks, d.xi_per_volt)) * self.gain
+        self._last_V = V
         self._last_pos = position
         return V
 

@@ -76,14 +76,14 @@ def test_fig14_quick(tmp_path):
     assert r["conv_error_dt1e7_m"] < 1e-9
 
 
-def test_fig15_quick_preload(tmp_path):
-    out = liu.run_fig15(tmp_path, "preload-12N", quick=True)
+def test_fig15_quick_stated_within_10nm(tmp_path):
+    """Default set, forward move: rough IVSC to 10 um, IFC to within one sensor code of 10 nm."""
+    out = liu.run_fig15(tmp_path, quick=True)
     r = out.rows[0]
     assert r["direction"] == "forward"
-    # contact before the rough stage ends; rough stage within 10 um in under 1 s
     assert r["t_contact_s"] is not None and r["t_rough_s"] is not None and r["t_rough_s"] < 1.0
-    # the fine stage brings the table within 100 nm (paper: 10 nm; see docs/liu.md)
-    assert abs(r["final_error_m"]) < 100e-9
+    assert r["within_10nm"] and abs(r["final_error_m"]) <= 10e-9
+    assert r["t_total_s"] is not None and r["t_total_s"] < 2.0
 
 
 def test_audit_lists_known_issues():

@@ -94,3 +94,24 @@ def test_dual_switch_sequence():
     assert sw.update(450e-6, 430e-6) == "fine"   # latched
     assert sw.update(450e-6, 449.995e-6) == "done"
     assert sw.update(200e-6, 449.995e-6) == "rough"
+
+
+def test_ifc_threshold_and_ratchet():
+    """Below the learned threshold no step is predicted; after a pulse that did not move the
+    table the next amplitude rises by at most the ratchet."""
+    from laws.vcm_control import ifc_threshold
+    p = TABLE_PLANT
+    Fv = p.Kv * 1.8 / p.R1
+    v0 = ifc_threshold(p.static_friction(), Fv, p.ks, p.kc, p.xi_per_volt)
+    # (mu_s Fn - Fv) / (2 k_ser xi) = 0.61 N / (2 * 5.89e6 * 1.24e-7) = 0.42 V
+    assert v0 == pytest.approx(0.416, abs=0.01)
+    c = ifc_c(p.m_shaft, p.m_hammer + p.M, p.static_friction(), Fv)
+    ctl = IFCController(IFCDesign(c=c, ks=p.ks, xi_per_volt=p.xi_per_volt, aim=0.4, v0=v0,
+                                  ratchet=0.1))
+    assert ctl.predict(0.9 * v0) == 0.0
+    v1 = ctl.next_pulse(30e-9, 0.0)
+    v2 = ctl.next_pulse(30e-9, 0.0)          # no motion seen
+    assert ctl.v0 == pytest.approx(v1) and v1 < v2 <= v1 + 0.1 + 1e-12
+    v3 = ctl.next_pulse(10e-9, 20e-9)        # moved 20 nm: g re-learned from it
+    assert ctl.g == pytest.approx(20e-9 / (v2 - v1) ** 2)
+    assert v3 < v2
