@@ -25,7 +25,7 @@ from discrete.vcm_loop import (DualConfig, SampledConfig, identification_data, r
 from laws.vcm_control import (IFCDesign, IVSCDesign, gains_from_poles, identify_vcm, ifc_c,
                               ifc_step, ifc_threshold, model_coefficients, pearson, plant_model_coefficients,
                               poles_from_gains)
-from plants.vcm import (PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams, single_pulse_step,
+from plants.vcm import (DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams, single_pulse_step,
                         vcm_rigid_matrices)
 
 # --------------------------------------------------------------------------- printed numbers
@@ -55,6 +55,7 @@ class LiuSet:
     fig13 : IVSCDesign  IVSC on the rigid-VCM design model (Fig. 13)
     fig15 : IVSCDesign  rough IVSC of the dual controller on the full plant (Fig. 15)
     ifc : IFCDesign
+    dual : DualConfig  switching/settling settings of the Fig. 15 run
     """
 
     name: str
@@ -63,6 +64,7 @@ class LiuSet:
     fig13: IVSCDesign
     fig15: IVSCDesign
     ifc: IFCDesign
+    dual: DualConfig = DualConfig()
 
 
 def _fig15_design(p: VCMPlantParams, gains: tuple[float, float, float],
@@ -125,7 +127,12 @@ def _build_sets() -> dict[str, LiuSet]:
                _fig15_design(p, stated), _ifc(p, v_hold_w)),
         LiuSet("preload-12N", "as 'stated' on the plant with the 12 N preload of the Fig. 14 text "
                "(Fn = 20.634 N), IFC hold 2 V (2.2 N, as printed)", PRELOAD_PLANT, fig13,
-               _fig15_design(PRELOAD_PLANT, stated), _ifc(PRELOAD_PLANT, 2.0)),
+               _fig15_design(PRELOAD_PLANT, stated), _ifc(PRELOAD_PLANT, 2.0),
+               DualConfig(correct_overshoot=True)),
+        LiuSet("damping-ratio", "as 'stated' on the plant with Table 2's cs = 0.550, cc = 0.280 read "
+               "as damping ratios (cs = 531, cc = 153 N s/m instead of Q ~ 1000), IFC hold 2 V "
+               "(2.2 N, as printed)", DAMPED_PLANT, fig13,
+               _fig15_design(DAMPED_PLANT, stated), _ifc(DAMPED_PLANT, 2.0)),
     ]
     return {s.name: s for s in sets}
 
@@ -441,8 +448,8 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg = SampledConfig(dt_plant=2e-7)
     steps = [(0.0, 450e-6), (2.0, 200e-6)]
-    t_end = 2.0 if quick else 4.0
-    tr = run_dual(s.plant, s.fig15, s.ifc, cfg, steps if not quick else steps[:1], t_end, DualConfig())
+    t_end = 2.0 if quick else 5.0
+    tr = run_dual(s.plant, s.fig15, s.ifc, cfg, steps if not quick else steps[:1], t_end, s.dual)
     wall = time.perf_counter() - t0
     rows = []
     paper = {0: (PAPER["t_contact_s"], PAPER["t_rough_s"], PAPER["t_fine_s"], PAPER["t_total_s"])}
@@ -461,21 +468,25 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
                          t_total_s=rel(ev["t_done"]),
                          t_fine_s=None if ev["t_done"] is None or ev["t_fine"] is None else ev["t_done"] - ev["t_fine"],
                          paper_t_contact_s=pc[0], paper_t_rough_s=pc[1], paper_t_fine_s=pc[2],
-                         paper_t_total_s=pc[3], max_overshoot_m=float(np.max((1 if j == 0 else -1) * (tr.x[seg] - ev["reference"]))),
+                         paper_t_total_s=pc[3], handovers=int(ev.get("handovers", 0)),
+                         n_pulses=int(np.count_nonzero(tr.extra["V_pzt"][seg])), max_overshoot_m=float(np.max((1 if j == 0 else -1) * (tr.x[seg] - ev["reference"]))),
                          wall_s=wall))
     fig = _fig15(out_dir, tr, s)
     md = ["### liu-fig15 -- dual switching controller (IVSC + IFC)", "",
-          f"Set `{s.name}`; rough IVSC designed on the loaded plant (shaft + hammer + table, phi4 from "
-          "Eq. 24 for the static friction), switch at 10 um, IFC pulses every 0.1 s once the table "
-          "is at rest, target +-10 nm.", "",
-          "| move | contact [s] | rough (to 10 um) [s] | fine [s] | total [s] | final error [nm] | within 10 nm |",
-          "|---|---|---|---|---|---|---|",
+          f"Set `{s.name}`; rough IVSC designed on the loaded plant (shaft + hammer + table, kinetic "
+          "friction as feed-forward in Ueq, phi4 from Eq. 24 for static minus kinetic friction), switch "
+          "at 10 um; fine stage: VCM at 0 V until the table rests, hold thrust ramped in over 50 ms, "
+          "IFC pulses every 0.1 s once the table is at rest (step law of Eq. 34 with a breakaway "
+          "threshold, re-learned after each pulse), target +-10 nm. Opposite-actuator correction "
+          f"of an overshoot: {'on' if s.dual.correct_overshoot else 'off'}.", "",
+          "| move | contact [s] | rough (to 10 um) [s] | fine [s] | total [s] | pulses | handovers | final error [nm] | within 10 nm |",
+          "|---|---|---|---|---|---|---|---|---|",
           f"| paper, forward | {PAPER['t_contact_s']} | {PAPER['t_rough_s']} | {PAPER['t_fine_s']} | "
-          f"{PAPER['t_total_s']} | +-10 | yes |"]
+          f"{PAPER['t_total_s']} | | | +-10 | yes |"]
     for r in rows:
         md.append(f"| {r['direction']} to {r['reference_m']*1e6:.0f} um | {_fmt(r['t_contact_s'])} | "
                   f"{_fmt(r['t_rough_s'])} | {_fmt(r['t_fine_s'])} | {_fmt(r['t_total_s'])} | "
-                  f"{r['final_error_m']*1e9:.4g} | {r['within_10nm']} |")
+                  f"{r['n_pulses']} | {r['handovers']} | {r['final_error_m']*1e9:.4g} | {r['within_10nm']} |")
     md += ["", f"Wall time {wall:.1f} s.", ""]
     return LiuOutcome("liu-fig15", rows, [fig], "\n".join(md))
 
@@ -557,6 +568,9 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
     total_w = float(np.sum(ifc_step(amps, ifc_c(p.m_shaft, p.m_hammer + p.M, p.static_friction(), Fv2),
                                     p.ks, p.xi_per_volt)))
     sim_step = single_pulse_step(s.plant, 7.5, settle=0.05)
+    sim_step_damped = single_pulse_step(DAMPED_PLANT, 7.5, settle=0.05)
+    zeta_s = p.cs / (2 * np.sqrt(p.ks * p.m_shaft * p.m_hammer / p.m_total))
+    zeta_c = p.cc / (2 * np.sqrt(p.kc * p.m_hammer))
     rows = [
         ("a2 [1/s^2] (after Eq. 29)", "1.1006e4", f"{a2:.4g} (Table 1 in Eq. 16)", False,
          "printed value does not follow from Table 1"),
@@ -579,12 +593,18 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
         ("VCM thrust at 2 V [N]", "2.2", f"{Fv2:.4g}", True, "Kv V/R1"),
         ("Eq. 30 Ft >= Fv with 2.2 N", "holds", f"mu_k Fn = {p.mu_k*p.Fn:.4g} N (weight) / "
          f"{PRELOAD_PLANT.mu_k*PRELOAD_PLANT.Fn:.4g} N (12 N preload)", False,
-         "violated while sliding with Table 2's Fn; table keeps sliding under 2.2 N"),
+         "violated while sliding fast with Table 2's Fn: mu(v) Fn < 2.2 N above v = 1.5 mm/s, so the "
+         "hold must only be applied once the table is slow or at rest (fine-stage entry brakes at 0 V)"),
         ("step at 7-8 V [um], Eq. 33", "1.84", f"{eq33['weight'][0]*1e6:.3g}-{eq33['weight'][1]*1e6:.3g} (Fn weight); "
          f"{eq33['preload'][0]*1e6:.3g}-{eq33['preload'][1]*1e6:.3g} (12 N preload)", True,
          f"matches only with Fn = weight (m1 = shaft 53 g; with m1 = 63 g: {eq33_63[0]*1e6:.3g}-{eq33_63[1]*1e6:.3g})"),
-        ("step at 7.5 V [um], three-body simulation", "1.84", f"{sim_step*1e6:.3g} (set '{s.name}')",
-         abs(sim_step - 1.84e-6) < 0.5e-6, "lightly damped PZT/contact modes re-strike the table"),
+        ("step at 7.5 V [um], three-body simulation", "1.84", f"{sim_step*1e6:.3g} (set '{s.name}'); "
+         f"{sim_step_damped*1e6:.3g} (cs, cc as damping ratios)",
+         abs(sim_step - 1.84e-6) < 0.5e-6, "Table 2 damping: the PZT/contact modes ring and re-strike the "
+         "table; as damping ratios the impact loses energy that Eq. 32 keeps"),
+        ("cs, cc [N s/m] as damping ratios", "0.550, 0.280", f"zeta_s = {zeta_s:.2g}, zeta_c = {zeta_c:.2g}",
+         False, "Q ~ 1000 for a PZT stack and a steel contact is implausible (stack Q ~ 10-100, "
+         "restitution 0.5-0.9); set 'damping-ratio' reads them as ratios"),
         ("staircase total [um], Eq. 33 summed", "~200", f"{total_w*1e6:.4g} (Fn weight)", abs(total_w - 200e-6) < 60e-6,
          "92 pulses 0.13..11.96 V"),
         ("chirp rate [Hz/s]", "0.0725", f"{2.9/40:.4g}", True, "(3.8 - 0.9)/40"),

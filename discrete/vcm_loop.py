@@ -378,6 +378,9 @@ class DualConfig:
     correct_overshoot: bool = False
     brake_v: float = 0.0
     hold_ramp: float = 0.05
+    approach_v: float = 0.006
+    approach_timeout: float = 0.3
+    max_handovers: int = 2
 
 
 def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: SampledConfig,
@@ -438,26 +441,40 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
         # in the active actuator's coordinate
         ys, rs = side * y, side * r
         mode = sw.update(rs, ys)
-        if mode != "rough" and rs - ys < -dual.tol and dual.correct_overshoot:
-            # overshoot: hand over to the opposite actuator (Fig. 1(5)), straight to the fine stage
-            retract_until[side] = t + dual.retract_t
+        at_rest = k >= lag and abs(y - rec["y"][k - lag]) <= 1.5 * cfg.sensor_lsb
+        if (dual.correct_overshoot and mode != "rough" and rs - ys < -dual.tol and at_rest
+                and ev.get("t_settled") is not None and since_pulse >= ns_period // 2
+                and ev.get("handovers", 0) < dual.max_handovers):
+            # overshoot with the table at rest: hand over to the opposite actuator (Fig. 1(5)).
+            # Its hammer first closes the gap softly (approach_v, a few mm/s, until the coil
+            # current reaches 80 % of the stall value approach_v/R1, i.e. the shaft has stopped
+            # on the table), then the hold thrust is ramped in and the IFC starts afresh.
             side = -side
             ys, rs = side * y, side * r
             ifc_ctl = IFCController(ifc)
             sw.mode = "fine"
             mode = "fine"
-            since_pulse = 0
+            since_pulse = ns_period
             ev["handovers"] = ev.get("handovers", 0) + 1
+            ev["t_settled"] = None
+            ev["approach_from"] = t
         U = ueq = du = 0.0
         vpzt = 0.0
         if mode == "rough":
             U, ueq, du, _ = ivsc.step(ys, rs)
+        elif ev.get("approach_from") is not None:
+            U = dual.approach_v
+            I_act = pl.y[4] if side > 0 else pl.y[9]
+            if (t - ev["approach_from"] > 0.01 and I_act >= 0.8 * dual.approach_v / plant.R1) or \
+                    t - ev["approach_from"] > dual.approach_timeout:
+                ev["approach_from"] = None
+                ev["t_settled"] = t
+                ev["ramp_from_v"] = dual.approach_v
         else:
             if ev["t_fine"] is None:
                 ev["t_fine"] = t
                 ev["t_settled"] = None
                 since_pulse = ns_period
-            at_rest = k >= lag and abs(y - rec["y"][k - lag]) <= 1.5 * cfg.sensor_lsb
             # entry of the fine stage: brake (VCM at brake_v) until the table rests, then raise
             # the thrust to the hold value along a smooth ramp (no hammer strike, no kick)
             if ev["t_settled"] is None and (at_rest or dual.rest_gate <= 0):
@@ -467,7 +484,8 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
                 ramping = True
             else:
                 q = 1.0 if dual.hold_ramp <= 0 else min(1.0, (t - ev["t_settled"]) / dual.hold_ramp)
-                U = dual.brake_v + (ifc.v_hold - dual.brake_v) * q * q * (3.0 - 2.0 * q)
+                u0 = ev.get("ramp_from_v", dual.brake_v)
+                U = u0 + (ifc.v_hold - u0) * q * q * (3.0 - 2.0 * q)
                 ramping = q < 1.0
             if mode == "fine" and ramping:
                 pass

@@ -433,8 +433,8 @@ class IFCController:
                 self.v0 = float(min(max(v0, lo, 0.0), hi))
         if V > self.v0:
             self.g = float(step / (V - self.v0) ** 2)
-        else:
-            self.v0 = max(self.v_nomove, 0.5 * V)
+        else:                           # moved below the threshold estimate: lower it
+            self.v0 = min(max(self.v_nomove, 0.5 * V), 0.9 * V)
             self.g = float(step / (V - self.v0) ** 2)
 
     def next_pulse(self, error: float, position: float) -> float:

@@ -114,6 +114,24 @@ class VCMPlantParams:
         """
         return replace(self, Fn=self.M * G_PAPER + preload)
 
+    def with_damping_ratios(self, zeta_s: float = 0.550, zeta_c: float = 0.280) -> "VCMPlantParams":
+        """Same plant with Table 2's cs, cc read as damping *ratios* (dimensionless).
+
+        As N s/m the printed 0.550 and 0.280 give damping ratios of 5e-4 (Q ~ 1000) for the PZT
+        and the steel-steel contact, far below a multilayer stack (Q ~ 10-100) or an impact
+        with a restitution coefficient of 0.5-0.9 (zeta ~ 0.03-0.2).  Read as ratios:
+        ``cs = 2 zeta_s sqrt(ks m1 m2/(m1 + m2))`` (shaft and hammer at the stack's ends),
+        ``cc = 2 zeta_c sqrt(kc m2)`` (hammer on the stuck, 90x heavier table).
+        The same order results from reading the unit as N s/mm (550, 280 N s/m).
+
+        Parameters
+        ----------
+        zeta_s, zeta_c : float  [-]  PZT and contact damping ratios
+        """
+        m1, m2 = self.m_shaft, self.m_hammer
+        return replace(self, cs=2 * zeta_s * np.sqrt(self.ks * m1 * m2 / (m1 + m2)),
+                       cc=2 * zeta_c * np.sqrt(self.kc * m2))
+
     def static_friction(self) -> float:
         """Breakaway friction mu_s Fn [N]."""
         return self.mu_s * self.Fn
@@ -130,7 +148,9 @@ class VCMPlantParams:
         src = {"m_total": "Table 1", "m_hammer": "choice (split not given)", "c_v": "Table 1",
                "L1": "Table 1", "R1": "Table 1", "Kv": "Table 1", "Km": "Table 1",
                "xi_per_volt": "Table 2 / Eq. 4", "M": "Table 2", "ks": "Table 2", "kc": "Table 2",
-               "cs": "Table 2", "cc": "Table 2", "mu_s": "Table 2", "mu_k": "Table 2",
+               "cs": "Table 2" if abs(self.cs - 0.55) < 1e-9 else "Table 2 0.550 read as damping ratio",
+               "cc": "Table 2" if abs(self.cc - 0.28) < 1e-9 else "Table 2 0.280 read as damping ratio",
+               "mu_s": "Table 2", "mu_k": "Table 2",
                "Fn": "Table 2" if abs(self.Fn - 8.634) < 1e-9 else "table weight + preload (Fig. 14 text)",
                "v_s": "Table 2", "sigma2": "Table 2 ('delta2')",
                "gap_forward": "choice", "gap_backward": "choice"}
@@ -141,6 +161,8 @@ class VCMPlantParams:
 TABLE_PLANT = VCMPlantParams()
 #: The Fig. 14 text's condition: 12 N spring preload on top of the weight (Fn = 20.634 N).
 PRELOAD_PLANT = TABLE_PLANT.with_preload(12.0)
+#: Table 2's cs = 0.550, cc = 0.280 read as damping ratios (cs = 531 N s/m, cc = 152 N s/m).
+DAMPED_PLANT = TABLE_PLANT.with_damping_ratios()
 
 
 # --------------------------------------------------------------------------- friction

@@ -71,3 +71,15 @@ def test_integrator_convergence():
 
 def test_preload_steps_smaller():
     assert single_pulse_step(PRELOAD_PLANT, 7.5) < 0.2 * single_pulse_step(TABLE_PLANT, 7.5)
+
+
+def test_damping_ratio_reading():
+    """Table 2's cs, cc read as damping ratios: 0.55 / 0.28 of the PZT and contact modes; the
+    impact then loses energy and a 7.5 V step falls well below the undamped one."""
+    from plants.vcm import DAMPED_PLANT
+    p = DAMPED_PLANT
+    m_red = p.m_shaft * p.m_hammer / p.m_total
+    assert p.cs / (2 * np.sqrt(p.ks * m_red)) == pytest.approx(0.55)
+    assert p.cc / (2 * np.sqrt(p.kc * p.m_hammer)) == pytest.approx(0.28)
+    assert TABLE_PLANT.cs / (2 * np.sqrt(TABLE_PLANT.ks * m_red)) < 1e-3     # as printed: Q ~ 1000
+    assert single_pulse_step(p, 7.5) < 0.3 * single_pulse_step(TABLE_PLANT, 7.5)
