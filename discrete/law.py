@@ -26,7 +26,7 @@ factor on K in `DesignSpec.gain_scale`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import control
@@ -221,8 +221,127 @@ def is_stable(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: 
     return max_pole_radius(plant, spec, sample_rate, method, delay, gain_margin) < 1.0
 
 
-#: Loop-gain margin of the retune rule: stable with the plant gain x1 and x2 (6 dB).
+# --------------------------------------------------------------------------- loop polynomials
+# The search of `retune` evaluates thousands of loops; building each law by `interconnect`
+# (~11 ms) would dominate. The same loop as a characteristic polynomial (~0.3 ms): the
+# x_m -> u transfer of the wiring in closed form from the block polynomials, times the
+# ZOH/delay plant. Tested equal (pole sets) to `closed_loop_poles` for every method.
+
+def _tf_poly(tf: control.TransferFunction) -> tuple[np.ndarray, np.ndarray]:
+    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)), "f")
+    return (num if num.size else np.zeros(1)), np.atleast_1d(np.asarray(tf.den[0][0], dtype=float))
+
+
+def law_polynomials(gains: SmcDobGains, T: float, method: str = "euler") -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) in z of the law's x_m -> u transfer [V/m] (x_d = 0), `controller`'s wiring.
+
+    With Dz = dn/dd (differentiator), F_tau = tn/td, F_g = gn/gd::
+
+        phi   = -(C D + (C+D) Dz + Dz^2) x_m        u_smc = K phi / (1 - F_tau)
+        u     = (u_smc - F_g K Dz^2 x_m) / (1 - F_g)
+        u/x_m = -K [Phi_n td gd + gn dn^2 (td - tn)] / [dd^2 (td - tn)(gd - gn)]
+
+    where Phi_n = C D dd^2 + (C+D) dn dd + dn^2.
+    """
+    b = discrete_blocks(gains, T, method)
+    dn, dd = _tf_poly(b["differentiator"])
+    tn, td = _tf_poly(b["tau_filter"])
+    gn, gd = _tf_poly(b["observer_filter"])
+    pm, pa = np.polymul, np.polyadd
+    G = gains
+    phi_n = pa(pa(G.C * G.D * pm(dd, dd), (G.C + G.D) * pm(dn, dd)), pm(dn, dn))
+    num = pa(pm(pm(phi_n, td), gd), pm(pm(gn, pm(dn, dn)), pa(td, -tn)))
+    den = pm(pm(pm(dd, dd), pa(td, -tn)), pa(gd, -gn))
+    return -G.K * num, den
+
+
+@lru_cache(maxsize=256)
+def _plant_polynomials(plant: PlantParams, hysteresis_slope: float, gain_factor: float, T: float,
+                       delay: float) -> tuple[np.ndarray, np.ndarray]:
+    import scipy.signal
+    P = sampled_plant(control.ss(gain_factor * linear_plant(plant, hysteresis_slope)), T, delay)
+    num, den = scipy.signal.ss2tf(np.asarray(P.A), np.asarray(P.B), np.asarray(P.C), np.asarray(P.D))
+    return np.trim_zeros(np.asarray(num[0], dtype=float), "f"), np.asarray(den, dtype=float)
+
+
+def loop_poles_fast(plant: PlantParams, gains: SmcDobGains, sample_rate: float, method: str = "euler",
+                    delay: float = 1.0, hysteresis_slope: float = 0.0, gain_factor: float = 1.0) -> np.ndarray:
+    """`closed_loop_poles` from the characteristic polynomial den_P den_L - num_P num_L.
+
+    The law's e-chain differentiators (not in the x_m -> u transfer, poles of dd) are
+    appended, so the pole set is `closed_loop_poles`'s (up to extra poles at z = 0).
+    """
+    T = check_rate(sample_rate)
+    check_method(method)
+    Np, Dp = _plant_polynomials(plant, float(hysteresis_slope), float(gain_factor), T, check_delay(delay))
+    Nl, Dl = law_polynomials(gains, T, method)
+    char = np.polyadd(np.polymul(Dp, Dl), -np.polymul(Np, Nl))
+    dd = _tf_poly(differentiator(T, method, gains.w_d))[1]
+    return np.concatenate([np.roots(char), np.roots(dd), np.roots(dd)])
+
+
+def decay_rates(poles: np.ndarray, sample_rate: float) -> np.ndarray:
+    """Decay rate -ln|z| fs [1/s] of each z-plane pole (inf for z = 0)."""
+    r = np.abs(np.asarray(poles))
+    with np.errstate(divide="ignore"):
+        return -np.log(r) * float(sample_rate)
+
+
+def slowest_decay(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                  delay: float = 1.0) -> float:
+    """Slowest decay rate [1/s] of the sampled loop at the nominal plant gain, over a = 0 and a = A.
+
+    The smallest -ln|z| fs over all closed-loop poles: the envelope of the slowest
+    transient is exp(-rate t). Negative when unstable.
+    """
+    gains = design(plant, spec)
+    return float(min(np.min(decay_rates(loop_poles_fast(plant, gains, sample_rate, method, delay, a), sample_rate))
+                     for a in (0.0, plant.stage.bw_alpha)))
+
+
+def slowest_mode(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                 delay: float = 1.0) -> tuple[float, float]:
+    """(decay rate [1/s], frequency [Hz]) of the slowest closed-loop pole, nominal gain, a = 0 and a = A."""
+    gains = design(plant, spec)
+    best = (math.inf, 0.0)
+    for a in (0.0, plant.stage.bw_alpha):
+        p = loop_poles_fast(plant, gains, sample_rate, method, delay, a)
+        d = decay_rates(p, sample_rate)
+        i = int(np.argmin(d))
+        if d[i] < best[0]:
+            best = (float(d[i]), float(abs(np.angle(p[i]))) * sample_rate / (2 * math.pi))
+    return best
+
+
+def margins_met(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                delay: float = 1.0, gain_margin: float = 1.0, delay_margin: float = 0.0) -> bool:
+    """Stable (all |z| < 1) for a = 0 and a = A with plant gain x1 and x `gain_margin`, and with
+    `delay_margin` more samples of delay at the nominal gain (the polynomial path; `is_stable`'s
+    state-space path checks the gain part of it independently)."""
+    gains = design(plant, spec)
+    cases = [(delay, k) for k in {1.0, float(gain_margin)}]
+    if delay_margin > 0:
+        cases.append((delay + delay_margin, 1.0))
+    for a in (0.0, plant.stage.bw_alpha):
+        for d, k in cases:
+            if np.max(np.abs(loop_poles_fast(plant, gains, sample_rate, method, d, a, k))) >= 1.0:
+                return False
+    return True
+
+
+# --------------------------------------------------------------------------- retune rules
+#: Loop-gain margin of the retune rules: stable with the plant gain x1 and x2 (6 dB).
 RETUNE_GAIN_MARGIN = 2.0
+#: Delay margin of the `retune` rule [samples]: also stable with half a sample more compute delay.
+RETUNE_DELAY_MARGIN = 0.5
+#: The `retune` grid: each bandwidth figure lowered (tau raised) in steps of sqrt(2) ...
+RETUNE_STEP = math.sqrt(2.0)
+#: ... by at most this many steps (2^-6 = 1/64 of the design's value).
+RETUNE_STEPS = 12
+#: Lowest K factor (gain_scale multiplier) the rules try; below it the rate is declared unusable.
+RETUNE_MIN_K = 1e-3
+#: The bandwidth figures of the `retune` family, in lattice-index order; tau is the one that rises.
+RETUNE_FIGURES = ("surface_hz", "reaching_hz", "observer_hz", "tau")
 
 
 def scaled_spec(spec: DesignSpec, factor: float) -> DesignSpec:
@@ -235,18 +354,39 @@ def scaled_spec(spec: DesignSpec, factor: float) -> DesignSpec:
                    gain_scale=spec.gain_scale * factor)
 
 
-def retune(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
-           delay: float = 1.0, gain_margin: float = RETUNE_GAIN_MARGIN) -> DesignSpec:
-    """The highest gains of the `spec` family that the sampled loop carries with a 6 dB gain margin.
+def lattice_spec(spec: DesignSpec, index: tuple[int, int, int, int], k: float = 1.0) -> DesignSpec:
+    """The `retune` family member: surface_hz, reaching_hz, observer_hz / sqrt(2)^i, tau x sqrt(2)^i,
+    gain_scale x `k` (index = (i_surface, i_reaching, i_observer, i_tau))."""
+    i_s, i_r, i_o, i_t = index
+    q = RETUNE_STEP
+    return replace(spec, surface_hz=spec.surface_hz / q ** i_s, reaching_hz=spec.reaching_hz / q ** i_r,
+                   observer_hz=spec.observer_hz / q ** i_o, tau=spec.tau * q ** i_t,
+                   gain_scale=spec.gain_scale * k)
 
-    Rule: multiply every gain of the design by one factor lambda in (0, 1]
-    (K, C, D, g x lambda, tau / lambda; the analog pole pattern and the ratio of
-    the law's terms are kept) and take the largest lambda for which the
-    linearized sampled loop (hysteresis slope a = 0 and a = Bouc-Wen A, ZOH,
-    compute `delay`) is stable with the plant gain multiplied by 1 and by
-    `gain_margin` (default 2, i.e. 6 dB). lambda: geometric grid 1, 0.8, 0.64 ...
-    down to 1e-3, then bisection to 0.5 %. Returns `spec` unchanged when
-    lambda = 1 passes, else the scaled spec (K factor in `gain_scale`).
+
+def largest_k(ok, lo: float = RETUNE_MIN_K, hi: float = 1.0, rel: float = 1.01) -> float | None:
+    """Largest factor in [lo, hi] with ok(factor), by geometric bisection to `rel`; None if ok(lo) fails."""
+    if ok(hi):
+        return hi
+    if not ok(lo):
+        return None
+    while hi / lo > rel:
+        mid = math.sqrt(lo * hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def retune_uniform(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                   delay: float = 1.0, gain_margin: float = RETUNE_GAIN_MARGIN) -> DesignSpec:
+    """The earlier rule: one factor lambda on every gain (`scaled_spec`), the largest with the gain margin.
+
+    lambda: geometric grid 1, 0.8, 0.64 ... down to 1e-3, then bisection to 0.5 %;
+    stable (state-space path, `is_stable`) for a = 0 and a = A with the plant gain x1
+    and x `gain_margin`. Kept for comparison: it leaves a slow, lightly damped mode
+    (see docs/dsp.md).
     """
     check_rate(sample_rate)
 
@@ -272,3 +412,84 @@ def retune(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str
         else:
             hi = mid
     return scaled_spec(spec, lo)
+
+
+@dataclass(frozen=True)
+class RetuneSearch:
+    """What `retune_search` found: the lattice point, its K factor and slowest decay, every point visited."""
+
+    index: tuple[int, int, int, int]
+    k: float
+    decay: float                                    # [1/s], nominal gain, a = 0 and a = A
+    spec: DesignSpec
+    visited: dict                                   # index -> (k or None, decay or -inf)
+
+
+def retune_search(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                  delay: float = 1.0, gain_margin: float = RETUNE_GAIN_MARGIN,
+                  delay_margin: float = RETUNE_DELAY_MARGIN) -> RetuneSearch:
+    """The `retune` search (see there); returns the chosen point and the points it evaluated."""
+    check_rate(sample_rate)
+    check_method(method)
+    check_delay(delay)
+    visited: dict = {}
+
+    def value(index):
+        if index not in visited:
+            k = largest_k(lambda k: margins_met(plant, lattice_spec(spec, index, k), sample_rate, method, delay,
+                                                gain_margin, delay_margin))
+            d = -math.inf if k is None else slowest_decay(plant, lattice_spec(spec, index, k), sample_rate,
+                                                          method, delay)
+            visited[index] = (k, d)
+        return visited[index][1]
+
+    here = (0, 0, 0, 0)
+    value(here)
+    while True:
+        best, best_val = here, value(here)
+        for axis in range(4):
+            for step in (1, -1):
+                n = list(here)
+                n[axis] += step
+                n = tuple(n)
+                if 0 <= n[axis] <= RETUNE_STEPS and value(n) > best_val * (1 + 1e-6) + 1e-12:
+                    best, best_val = n, value(n)
+        if best == here:
+            break
+        here = best
+    k, d = visited[here]
+    if k is None:
+        raise ParameterError(
+            f"sample_rate: no stable retune of the design at {sample_rate!r} Hz (method {method}, delay {delay})")
+    return RetuneSearch(here, k, d, lattice_spec(spec, here, k), visited)
+
+
+@lru_cache(maxsize=64)
+def retune(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+           delay: float = 1.0, gain_margin: float = RETUNE_GAIN_MARGIN,
+           delay_margin: float = RETUNE_DELAY_MARGIN) -> DesignSpec:
+    """The spec the sampled loop carries: fastest slowest mode with a 6 dB gain and 0.5-sample delay margin.
+
+    Returns `spec` itself when it already has the margins (`margins_met`). Otherwise:
+
+    Family: the bandwidth figures lowered independently on a sqrt(2) lattice,
+    surface_hz, reaching_hz, observer_hz / sqrt(2)^i and tau x sqrt(2)^i,
+    i = 0 .. 12 each (never above the design's bandwidths, down to 1/64), and K
+    lowered by a continuous factor k in [1e-3, 1] (gain_scale x k; the
+    observer's m/T_N scaling is the same K).
+
+    Margins: the linearized sampled loop (hysteresis slope a = 0 and a = A, ZOH,
+    compute `delay`) stable with the plant gain x1 and x `gain_margin` (6 dB),
+    and at the nominal gain with `delay` + `delay_margin` samples.
+
+    Rule: at each lattice point k is the largest with the margins (bisection to
+    1 %); choose the lattice point whose loop has the fastest slowest mode, i.e.
+    maximizes min over poles and a in {0, A} of -ln|z| fs at the nominal gain.
+    The search is an ascent on the lattice from the design (all i = 0): move to
+    the best of the 8 neighbours while it improves; the result has no better
+    neighbour (a local maximum; a full scan of the coarse grid, every second
+    lattice point, found no better point at 10 kHz: `scripts/bench_dsp.py --scan`).
+    """
+    if margins_met(plant, spec, sample_rate, method, delay, gain_margin, delay_margin):
+        return spec
+    return retune_search(plant, spec, sample_rate, method, delay, gain_margin, delay_margin).spec

@@ -40,7 +40,7 @@ import numba
 import numpy as np
 
 from discrete.converters import ADC, DAC, Converter, packed, quantize
-from discrete.law import check_delay, check_method, check_rate, discrete_law, is_stable, retune
+from discrete.law import check_delay, check_method, check_rate, discrete_law, is_stable, retune, retune_uniform
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, design
 from plants.config import ParameterError
@@ -257,14 +257,20 @@ def plant_substeps(T: float, plant_step: float) -> tuple[int, bool]:
 
 def resolve_gains(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str, delay: float,
                   gains: str | None) -> tuple[str, DesignSpec]:
-    """('same' | 'retuned', spec used). None/'auto': 'same' if stable at this rate, else 'retuned'."""
+    """('same' | 'retuned' | 'uniform', spec used). None/'auto': 'same' if stable at this rate, else 'retuned'.
+
+    'retuned' is `discrete.law.retune` (the rule of docs/dsp.md); 'uniform' is the
+    earlier one-factor rule `discrete.law.retune_uniform`, kept for comparison.
+    """
     if gains in (None, "auto"):
         gains = "same" if is_stable(plant, spec, sample_rate, method, delay) else "retuned"
     if gains == "same":
         return "same", spec
     if gains == "retuned":
         return "retuned", retune(plant, spec, sample_rate, method, delay)
-    raise ParameterError(f"gains: must be 'same', 'retuned' or 'auto', got {gains!r}")
+    if gains == "uniform":
+        return "uniform", retune_uniform(plant, spec, sample_rate, method, delay)
+    raise ParameterError(f"gains: must be 'same', 'retuned', 'uniform' or 'auto', got {gains!r}")
 
 
 def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
@@ -281,9 +287,9 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     method : 'euler' (paper), 'backward', 'tustin'; see `discrete.law`
     adc, dac : Converter or None  None = ideal (no quantization or saturation)
     delay : float  [samples] from sampling to DAC update, default 1; 0 = instant
-    gains : 'same' (the analog design), 'retuned' (`discrete.law.retune`) or
-        None/'auto' (default): 'same' when that loop is stable at this rate and
-        delay, else 'retuned'
+    gains : 'same' (the analog design), 'retuned' (`discrete.law.retune`), 'uniform'
+        (`discrete.law.retune_uniform`, the earlier one-factor rule) or None/'auto'
+        (default): 'same' when that loop is stable at this rate and delay, else 'retuned'
     plant_step : float  [s] upper bound of the plant step between samples; default
         10 us for 'exact', 2 us for 'rk4'
     integrator : 'exact' (default: exact linear map + exact Bouc-Wen per sub-step, the
