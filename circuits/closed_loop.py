@@ -29,7 +29,7 @@ from laws.smc_dob import DesignSpec, SmcDobGains, design
 from plants.pea import NOISE_RATE, PlantParams, noise_sequence
 
 #: Default transient max step [s] (see scripts/bench_analog.py for its effect on the error).
-MAX_STEP = 10e-6
+MAX_STEP = 20e-6
 #: ngspice tolerances of the closed-loop transient.
 TRAN_OPTIONS = ".options reltol=1e-3 chgtol=1e-3"
 
@@ -62,7 +62,7 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
         plant_subckt(plant),
         source,
         "Xplant u xs xum pea_plant",
-        "Bxm xm 0 V=v(xs)+v(nz)",
+        "Exm xm xs nz 0 1",
         "Xctl xd xm u smc_dob",
         TRAN_OPTIONS,
         f".tran {max_step:.6g} {duration:.6g} 0 {max_step:.6g} uic",
@@ -70,19 +70,6 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
 
 
 EXTERNAL_SOURCES = "Vxd xd 0 external\nVnz nz 0 external"
-
-
-def _interpolator(values: np.ndarray, rate: float) -> Callable[[float], float]:
-    """A fast scalar linear interpolation of `values` sampled at `rate` [Hz] (ngspice callback)."""
-    data = values.tolist()
-    last = len(data) - 2
-
-    def at(t: float) -> float:
-        x = max(t, 0.0) * rate
-        i = min(int(x), last)
-        f = x - i
-        return data[i] + (data[i + 1] - data[i]) * f
-    return at
 
 
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
@@ -104,13 +91,14 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     # reference on a grid 10x finer than the noise, so its interpolation error is < 1e-4 of pp at 200 Hz
     ref_rate = 10 * NOISE_RATE
     t_ref = np.arange(math.ceil(duration * ref_rate) + 2) / ref_rate
-    sources = {"vxd": _interpolator(S * np.asarray(reference(t_ref), float), ref_rate),
-               "vnz": _interpolator(S * noise_sequence(plant.sensor, duration + 2 / NOISE_RATE), NOISE_RATE)}
+    noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE)
+    sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
+               "vnz": ngspice.Table(S * noise, NOISE_RATE)}
     text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit)
-    text += "\n.save v(xd) v(xm) v(xum) v(u)\n.end\n"
+    text += "\n.save v(xs) v(xum) v(u)\n.end\n"
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
     start = _time.perf_counter()
-    vec = ngspice.run(text, ["time", "v(xd)", "v(xm)", "v(xum)", "v(u)"], deck=deck, sources=sources)
+    vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)"], deck=deck, sources=sources)
     wall = _time.perf_counter() - start
     t = vec["time"]
     if t[-1] < duration * (1 - 1e-9):
@@ -121,10 +109,15 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     def at(v):
         return np.interp(grid, t, v)
 
+    # measured = x_s + n(t) as in the circuit (node xm), with n(t) evaluated on the grid exactly
+    # (the linear interpolation of `plants.pea.noise_at`, vectorized). Interpolating v(xm) between
+    # ngspice's time points would cut the noise's corners (its extremes sit on the 20 us samples,
+    # which ngspice need not step on) and read the measured pp error ~2 nm low (0.4 s of fig8).
+    n_grid = np.interp(grid, np.arange(len(noise)) / NOISE_RATE, noise)
     return TrackingResult(
         time=grid, reference=np.asarray(reference(grid), float), position=at(vec["v(xum)"]) * 1e-6,
-        measured=at(vec["v(xm)"]) / S, control=at(vec["v(u)"]),
+        measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
                   "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
-                  "tran_options": TRAN_OPTIONS, "noise": "external source, noise_sequence at NOISE_RATE",
+                  "tran_options": TRAN_OPTIONS, "noise": "external source Vnz (noise_sequence at NOISE_RATE, linear); measured = v(xs) + noise_at",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

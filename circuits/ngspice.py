@@ -16,6 +16,11 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   saying how to install it.
 - An external source is written ``Vname n+ n- external`` (``dc 0 external``
   crashed libngspice 39); its callback arrives at rejected time points too.
+  ngspice calls it at every Newton iteration, so its cost matters: PySpice's
+  own callback (handle lookup, name decoding, logging, a Python function per
+  source) took 5.3 us per call; the callback registered here
+  (`_vsrc_callback`: the source's name pointer -> a linearly interpolated
+  table, evaluated inline) takes ~1 us (scripts/bench_analog.py).
 
 One ngspice instance per process (the shared library is not re-entrant);
 `compare.runner` uses processes for parallel runs.
@@ -60,6 +65,56 @@ def _is_error(line: str) -> bool:
     return bool(_ERROR_PATTERNS.search(line))
 
 
+class Table:
+    """An external source's waveform: `values` [V] sampled at `rate` [Hz] from t = 0, linearly
+    interpolated (held at t < 0, last segment extended past the end). `run`'s `sources` hold these."""
+
+    __slots__ = ("values", "rate", "last")
+
+    def __init__(self, values, rate: float):
+        self.values = [float(v) for v in values]
+        if len(self.values) < 2 or not rate > 0:
+            raise ValueError("a source table needs >= 2 samples and a positive rate")
+        self.rate = float(rate)
+        self.last = len(self.values) - 2
+
+    def __call__(self, t: float) -> float:
+        x = max(t, 0.0) * self.rate
+        i = min(int(x), self.last)
+        d = self.values
+        return d[i] + (d[i + 1] - d[i]) * (x - i)
+
+
+_tables: dict = {}        # source name pointer (cdata) or lower-case name -> Table or callable
+_keep: list = []          # cffi objects that must outlive the shared library's use of them
+
+
+def _vsrc_callback_factory(ffi):
+    tables = _tables
+    string = ffi.string
+
+    @ffi.callback("int (double *, double, char *, int, void *)")
+    def _vsrc_callback(voltage, t, name, ident, user):
+        f = tables.get(name)
+        if f is None:                         # first call from this source: look its name up once
+            f = tables.get(string(name).decode().lower(), 0.0)
+            tables[name] = f
+        if f.__class__ is Table:              # inline linear interpolation (the hot path)
+            x = t * f.rate if t > 0.0 else 0.0
+            i = int(x)
+            if i > f.last:
+                i = f.last
+            d = f.values
+            a = d[i]
+            voltage[0] = a + (d[i + 1] - a) * (x - i)
+        elif f == 0.0:
+            voltage[0] = 0.0
+        else:
+            voltage[0] = f(t)
+        return 0
+    return _vsrc_callback
+
+
 def _shared():
     """The process's PySpice shared ngspice, created on first use."""
     global _instance, _version
@@ -73,11 +128,10 @@ def _shared():
             raise NgspiceError(f"PySpice is not importable ({exc}); run 'make install'") from None
 
         class _Shared(NgSpiceShared):
-            """Collects ngspice's output lines and serves the external sources."""
+            """Collects ngspice's output lines (external sources: `_vsrc_callback`)."""
 
             def __init__(self):
                 self.lines: list[str] = []
-                self.vsrc: dict[str, Callable[[float], float]] = {}
                 super().__init__(ngspice_id=0, send_data=False)
 
             def send_char(self, message, ngspice_id):
@@ -85,16 +139,18 @@ def _shared():
                 self.lines.append(content if prefix in ("stdout", "stderr") else message)
                 return 0
 
-            def get_vsrc_data(self, voltage, time, node, ngspice_id):
-                f = self.vsrc.get(node.lower())
-                voltage[0] = f(time) if f is not None else 0.0
-                return 0
-
         try:
             inst = _Shared()
         except OSError as exc:
             raise NgspiceError(f"libngspice.so could not be loaded ({exc}); {INSTALL_HINT}") from None
         _instance = inst
+        from PySpice.Spice.NgSpice.Shared import ffi
+        cb = _vsrc_callback_factory(ffi)
+        _keep.append(cb)
+        rc = inst._ngspice_shared.ngSpice_Init_Sync(cb, inst._get_isrc_data_c, ffi.NULL, inst._ngspice_id,
+                                                    inst._self_c)
+        if rc:
+            raise NgspiceError(f"ngSpice_Init_Sync returned {rc}")
         out = _command("version -f", deck="(version)")
         m = re.search(r"ngspice-(\S+)", out)
         _version = m.group(1) if m else str(inst.ngspice_version)
@@ -127,17 +183,19 @@ def solver_name() -> str:
 
 
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
-        sources: dict[str, Callable[[float], float]] | None = None) -> dict[str, np.ndarray]:
+        sources: dict[str, "Table | Callable[[float], float]"] | None = None) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors.
 
     `vectors` are ngspice names (``time``, ``frequency``, ``v(out)``); complex
     vectors come back complex. `sources` maps an external source's name
-    (lower case, e.g. ``vnoise``) to a function of time [s] -> volts.
+    (lower case, e.g. ``vnoise``) to a `Table` (fast) or a function of time [s] -> volts;
+    a source missing from `sources` gives 0 V.
     `deck` names the netlist in error messages.
     """
     inst = _shared()
     from PySpice.Spice.NgSpice.Shared import ffi
-    inst.vsrc = {k.lower(): v for k, v in (sources or {}).items()}
+    _tables.clear()
+    _tables.update({k.lower(): v for k, v in (sources or {}).items()})
     lines = [ln for ln in netlist.splitlines() if ln.strip()]
     if lines and lines[-1].strip().lower() != ".end":
         lines.append(".end")
@@ -165,7 +223,7 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
             raise NgspiceError(f"{deck}: ngspice: transient stopped at the start")
         return result
     finally:
-        inst.vsrc = {}
+        _tables.clear()
         try:
             _command("destroy all", deck)
             _command("remcirc", deck)

@@ -5,7 +5,11 @@
     Rin  inp-inn differential input resistance
     G1   current Imax tanh(A0 vd / Imax) into R1 = 1 ohm || C1: open-loop gain A0
          with one pole at GBW/A0; the tanh limits dV1/dt to Imax/C1 = slew rate
-    B2   output clamp to the rails (smooth enough for Newton: min/max)
+    B2   output stage as its Norton equivalent: current clamp(v(n1), rails)/Rout into
+         ``out``, Rout from ``out`` to ground. The same source (clamped V1 behind Rout)
+         as a Thevenin B-source + series Rout, without its two extra unknowns per
+         op-amp (internal node and voltage-source branch): 60 instead of 86 equations
+         in the closed loop (scripts/bench_analog.py)
     Rout open-loop output resistance
 
 Parameter sets are typical values of public datasheets (see `source`).
@@ -52,8 +56,8 @@ class OpAmp:
             f"B1 0 n1 I={imax:.6g}*tanh({self.gain / imax:.6g}*v(inp,inn))",
             "R1 n1 0 1",
             f"C1 n1 0 {c1:.6g}",
-            f"B2 n2 0 V=min(max(v(n1),{self.rail_low:.6g}),{self.rail_high:.6g})",
-            f"Rout n2 out {self.r_out:.6g}",
+            f"B2 0 out I=min(max(v(n1),{self.rail_low:.6g}),{self.rail_high:.6g})*{1 / self.r_out:.6g}",
+            f"Rout out 0 {self.r_out:.6g}",
             ".ends"])
 
 

@@ -7,8 +7,10 @@ Three subcircuits, one per physical box, wired as ``pea_plant u xs xum``:
   h' = A v' - B |v'| h - G v' |h|
 - ``strain_gauge xum xs``: x_s' = w_s (x - x_s), output S x_s [V]
 
-States are 1 F capacitors charged by B-source currents (so a node's dV/dt is
-the current). Scaled so that node voltages are O(1..100): x and x_s in [um],
+States are 1 F capacitors charged by source currents (so a node's dV/dt is
+the current): B-sources where the law is nonlinear (amplifier clip and slew,
+Bouc-Wen), linear G-sources and resistors elsewhere (a B-source costs ~0.3 us per
+Newton iteration in ngspice 39, a G-source next to nothing). Scaled so that node voltages are O(1..100): x and x_s in [um],
 x' in [mm/s], v and h in [V]. Each state capacitor has a 1e12 ohm leak so the
 operating point is defined (time constant 3e4 years: no effect on a run).
 """
@@ -35,7 +37,7 @@ def hv_amp_subckt(plant: PlantParams) -> str:
         f"rails {a.rail_low:g}..{a.rail_high:g} V",
         f"Bvd vdot 0 V=min(max({_f(w_a)}*(min(max({_f(a.gain)}*v(u),{_f(a.rail_low)}),{_f(a.rail_high)})-v(v)),"
         f"{_f(-a.slew_rate)}),{_f(a.slew_rate)})",
-        "Bv 0 v I=v(vdot)",
+        "Gv 0 v vdot 0 1",
         "Cv v 0 1",
         f"Rv v 0 {LEAK:g}",
         ".ends"])
@@ -52,10 +54,13 @@ def stage_subckt(plant: PlantParams) -> str:
         f"Bh 0 h I={_f(s.bw_alpha)}*v(vdot)-{_f(s.bw_beta)}*abs(v(vdot))*v(h)-{_f(s.bw_gamma)}*v(vdot)*abs(v(h))",
         "Ch h 0 1",
         f"Rh h 0 {LEAK:g}",
-        f"Bw 0 w I={_f(1e3 / m)}*({_f(T)}*(v(v)-v(h))-{_f(c * 1e-3)}*v(w)-{_f(k * 1e-6)}*v(xum))",
+        f"* w' = (1e3/m) (T (v - h) - c 1e-3 w - k 1e-6 xum)",
+        f"Gwv 0 w v h {_f(1e3 / m * T)}",
+        f"Rwc w 0 {_f(1 / (1e3 / m * c * 1e-3))}",
+        f"Gwx w 0 xum 0 {_f(1e3 / m * k * 1e-6)}",
         "Cw w 0 1",
         f"Rw w 0 {LEAK:g}",
-        "Bx 0 xum I=1000*v(w)",
+        "Gx 0 xum w 0 1000",
         "Cx xum 0 1",
         f"Rx xum 0 {LEAK:g}",
         ".ends"])
@@ -68,7 +73,8 @@ def strain_gauge_subckt(plant: PlantParams) -> str:
         ".subckt strain_gauge xum xs",
         f"* strain-gauge amplifier (SCM5B38-like): {n.bandwidth_hz:g} Hz first order, "
         f"{n.sensitivity:g} V/m",
-        f"Bs 0 xsum I={_f(w_s)}*(v(xum)-v(xsum))",
+        f"Gs 0 xsum xum 0 {_f(w_s)}",
+        f"Rsw xsum 0 {_f(1 / w_s)}",
         "Cs xsum 0 1",
         f"Rs xsum 0 {LEAK:g}",
         f"Eo xs 0 xsum 0 {_f(n.sensitivity * 1e-6)}",

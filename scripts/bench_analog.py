@@ -1,37 +1,67 @@
-"""Benchmark of the analog closed loop: wall time of one 2 s transient (yannier-fig8) per
-max step, and the max step's effect on the pp error.
+"""Benchmark of the analog closed loop against the ideal loop: wall time (best of --repeat),
+ngspice time points, and the pp error (measured and true) of the analog and the ideal loop on
+the same input, noise-free and with the seeded sensor noise, per max step.
 
-    .venv/bin/python scripts/bench_analog.py [--steps 5e-6,10e-6,20e-6] [--opamp tl07x]
+    .venv/bin/python scripts/bench_analog.py [--duration 2] [--steps 20e-6] [--repeat 3]
+        [--opamp tl07x] [--experiment yannier-fig8] [--noise both|clean|noisy]
+
+Prints the load average too: the machine is shared, wall times scale with it.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from circuits import ngspice
 from circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, simulate_analog
 from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_metrics
+from laws.ideal import simulate_ideal
+from plants.pea import PlantParams
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--steps", default="5e-6,10e-6,20e-6", help="comma-separated max steps [s]")
+    p.add_argument("--steps", default=f"{MAX_STEP:g}", help="comma-separated max steps [s]")
+    p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the experiment's)")
+    p.add_argument("--repeat", type=int, default=3, help="runs per point; the best wall time is shown")
     p.add_argument("--opamp", default="tl07x")
     p.add_argument("--experiment", default="yannier-fig8")
+    p.add_argument("--noise", choices=("both", "clean", "noisy"), default="both")
     args = p.parse_args(argv)
     exp = EXPERIMENTS[args.experiment]
-    print(f"{exp.name}, {exp.duration:g} s simulated, op-amp {args.opamp}, {ngspice.solver_name()}, "
-          f"{TRAN_OPTIONS} (default max step {MAX_STEP:g} s)")
-    print(f"{'max step [s]':>12s} {'wall [s]':>9s} {'x real time':>11s} {'points':>8s} {'pp err [nm]':>11s} {'%':>7s}")
-    for step in (float(s) for s in args.steps.split(",")):
-        start = time.perf_counter()
-        r = simulate_analog(exp.reference, exp.duration, opamp=args.opamp, max_step=step)
-        wall = time.perf_counter() - start
-        m = tracking_metrics(r.time, r.reference, r.error, exp.startup)
-        print(f"{step:12.3g} {wall:9.2f} {wall / exp.duration:11.2f} {r.metadata['time_points']:8d} "
-              f"{m.error_pp * 1e9:11.2f} {m.error_pct:7.3f}", flush=True)
+    dur = args.duration or exp.duration
+    startup = min(exp.startup, dur / 2)
+    print(f"{exp.name}, {dur:g} s simulated, op-amp {args.opamp}, {ngspice.solver_name()}, {TRAN_OPTIONS}, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'noise':>5s} {'max step':>8s} {'wall [s]':>8s} {'x RT':>5s} {'points':>7s} "
+          f"{'meas pp [nm]':>13s} {'ideal':>6s} {'true pp [nm]':>13s} {'ideal':>6s} {'max|dx| [nm]':>12s}")
+    for noisy in {"both": (False, True), "clean": (False,), "noisy": (True,)}[args.noise]:
+        plant = PlantParams()
+        if not noisy:
+            plant = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
+        ideal = simulate_ideal(exp.reference, dur, plant)
+        mi = tracking_metrics(ideal.time, ideal.reference, ideal.error, startup)
+        ti = tracking_metrics(ideal.time, ideal.reference, ideal.true_error, startup)
+        for step in (float(s) for s in args.steps.split(",")):
+            walls = []
+            for _ in range(args.repeat):
+                start = time.perf_counter()
+                r = simulate_analog(exp.reference, dur, plant, opamp=args.opamp, max_step=step)
+                walls.append(time.perf_counter() - start)
+            m = tracking_metrics(r.time, r.reference, r.error, startup)
+            mt = tracking_metrics(r.time, r.reference, r.true_error, startup)
+            sel = r.time >= startup
+            dx = float(np.max(np.abs(r.position[sel] - ideal.position[sel])))
+            w = min(walls)
+            print(f"{'yes' if noisy else 'no':>5s} {step:8.3g} {w:8.2f} {w / dur:5.2f} {r.metadata['time_points']:7d} "
+                  f"{m.error_pp * 1e9:13.2f} {mi.error_pp * 1e9:6.2f} {mt.error_pp * 1e9:13.2f} {ti.error_pp * 1e9:6.2f} "
+                  f"{dx * 1e9:12.2f}", flush=True)
     return 0
 
 

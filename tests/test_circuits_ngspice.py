@@ -44,3 +44,27 @@ def test_missing_library_message():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout
     assert "libngspice.so could not be loaded" in out and "apt-get install ngspice libngspice0-dev" in out
     assert len(out.strip().splitlines()) == 1
+
+
+def test_table_interpolates_linearly_and_clamps():
+    tab = ngspice.Table([0.0, 1.0, -1.0], 10.0)            # samples at 0, 0.1, 0.2 s
+    assert tab(0.05) == pytest.approx(0.5)
+    assert tab(0.15) == pytest.approx(0.0)
+    assert tab(-1.0) == 0.0 and tab(0.2) == pytest.approx(-1.0)
+    with pytest.raises(ValueError):
+        ngspice.Table([1.0], 10.0)
+
+
+@pytest.mark.ngspice
+def test_external_sources_follow_their_tables():
+    # Two external sources (as in the closed loop) through a resistive divider: v(b) = (va + vb)/2
+    # at every time point, from the fast callback; a source without a table is 0 V.
+    import numpy as np
+    ta = ngspice.Table(np.sin(np.arange(1001) * 0.01), 1e4)
+    tb = ngspice.Table(np.arange(1001) * 1e-3, 1e4)
+    deck = "ext\nVa a 0 external\nVb b 0 external\nVc c 0 external\nR1 a m 1k\nR2 b m 1k\n.tran 1e-5 0.05 0 2e-5\n"
+    vec = ngspice.run(deck, ["time", "v(m)", "v(c)"], deck="ext.cir", sources={"va": ta, "Vb": tb})
+    t = vec["time"]
+    want = (np.array([ta(x) for x in t]) + np.array([tb(x) for x in t])) / 2
+    assert np.max(np.abs(vec["v(m)"] - want)) < 1e-9
+    assert np.all(vec["v(c)"] == 0.0)
