@@ -4,7 +4,8 @@ Inputs are sensor volts: ``xd = S x_d`` and ``xm = S (x_s + n)`` with the seeded
 noise `plants.pea.noise_sequence`. In the PySpice run both come from external
 voltage sources (``Vxd xd 0 external``, ``Vnz nz 0 external``) whose callbacks
 evaluate the reference and the linearly interpolated noise at whatever time
-ngspice asks. A PWL or XSPICE ``filesource`` puts a breakpoint at every noise
+ngspice asks (`circuits.ngspice.Table`, served by a lean cffi callback: ~2 us per
+call, ngspice asks once per Newton iteration). A PWL or XSPICE ``filesource`` puts a breakpoint at every noise
 sample, after which ngspice cuts its step: measured on 0.2 s of yannier-fig8,
 162 000 time points (8.1 s) with the filesource against 32 500 (2.4 s) with the
 callbacks (scripts/bench_analog.py). The standalone decks of `netlists/` use
@@ -28,7 +29,8 @@ from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, SmcDobGains, design
 from plants.pea import NOISE_RATE, PlantParams, noise_sequence
 
-#: Default transient max step [s] (see scripts/bench_analog.py for its effect on the error).
+#: Default transient max step [s]: sets the points noise-free (100 000 per 2 s; 10 us gives the
+#: same pp errors to 0.01 nm); with noise the truncation-error control sets them (docs/analog.md).
 MAX_STEP = 20e-6
 #: ngspice tolerances of the closed-loop transient.
 TRAN_OPTIONS = ".options reltol=1e-3 chgtol=1e-3"
