@@ -230,8 +230,9 @@ def cmd_verify(args) -> int:
 def cmd_netlists(args) -> int:
     from circuits.netlist_files import stale_netlists, write_netlists
     plant, spec = _load_params(args.params)
+    analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
     if args.check:
-        stale = stale_netlists(args.dir, plant, spec)
+        stale = stale_netlists(args.dir, plant, spec, analog)
         if stale:
             print(f"piezo-smc: stale netlists in {args.dir}: {', '.join(stale)}; run 'piezo-smc netlists'",
                   file=sys.stderr)
@@ -239,7 +240,7 @@ def cmd_netlists(args) -> int:
         print(f"netlists in {args.dir} are current")
         return EXIT_OK
     try:
-        paths = write_netlists(args.dir, plant, spec)
+        paths = write_netlists(args.dir, plant, spec, analog)
     except OSError as exc:
         raise OutputError(f"cannot write netlists into {args.dir}: {exc.strerror or exc}") from None
     print(f"wrote {len(paths)} decks into {args.dir}")
