@@ -329,6 +329,26 @@ def margins_met(plant: PlantParams, spec: DesignSpec, sample_rate: float, method
     return True
 
 
+def sensitivity_peak(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str = "euler",
+                     delay: float = 1.0, n_freq: int = 4000) -> float:
+    """Peak sensitivity M_s = max |1 / (1 - P L_y)| on the unit circle, a = 0 and a = A (nominal gain).
+
+    Log-spaced frequencies from 0.1 Hz to Nyquist. Meaningful for a stable loop only.
+    1/M_s is the shortest distance of the loop's Nyquist curve to -1 (M_s <= 2 would
+    guarantee 6 dB of gain margin and 29 deg of phase margin). Reported, not used by `retune`.
+    """
+    T = check_rate(sample_rate)
+    f = np.logspace(-1.0, math.log10(0.5 * float(sample_rate)), n_freq)[:-1]
+    z = np.exp(2j * math.pi * f * T)
+    Nl, Dl = law_polynomials(design(plant, spec), T, check_method(method))
+    Ly = np.polyval(Nl, z) / np.polyval(Dl, z)
+    peak = 0.0
+    for a in (0.0, plant.stage.bw_alpha):
+        Np, Dp = _plant_polynomials(plant, a, 1.0, T, check_delay(delay))
+        peak = max(peak, float(np.max(np.abs(1.0 / (1.0 - np.polyval(Np, z) / np.polyval(Dp, z) * Ly)))))
+    return peak
+
+
 # --------------------------------------------------------------------------- retune rules
 #: Loop-gain margin of the retune rules: stable with the plant gain x1 and x2 (6 dB).
 RETUNE_GAIN_MARGIN = 2.0

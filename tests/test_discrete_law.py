@@ -11,7 +11,7 @@ import math
 from discrete.law import (METHODS, RETUNE_STEPS, _assemble, closed_loop_poles, decay_rates, differentiator,
                           discrete_blocks, discrete_law, first_order, is_stable, largest_k, lattice_spec,
                           loop_poles_fast, margins_met, max_pole_radius, retune, retune_search, retune_uniform,
-                          sampled_plant, scaled_spec, slowest_decay, slowest_mode)
+                          sampled_plant, scaled_spec, sensitivity_peak, slowest_decay, slowest_mode)
 from laws.smc_dob import DesignSpec, design, linear_plant, loop_poles
 from plants.config import ParameterError
 from plants.pea import PlantParams
@@ -193,6 +193,23 @@ def test_retune_at_10khz_lowers_the_observer_and_k_and_speeds_up_the_slow_mode()
     assert RT.decay > 6 * uni
     d, f = slowest_mode(PLANT, RT.spec, 10e3)
     assert d == pytest.approx(RT.decay) and 20 < f < 50
+    # robustness no worse than the uniform rule's: peak sensitivity (both ~3.6, set by the 800 Hz resonance)
+    assert sensitivity_peak(PLANT, RT.spec, 10e3) <= sensitivity_peak(PLANT, retune_uniform(PLANT, SPEC, 10e3), 10e3)
+
+
+def test_sensitivity_peak_matches_the_state_space_loop():
+    """M_s from the polynomials equals |1/(1 - P L)| evaluated on the interconnected state-space parts."""
+    r = RT.spec
+    g = design(PLANT, r)
+    law = discrete_law(g, 1e-4)
+    f = np.logspace(-1, np.log10(5e3), 4000)[:-1]
+    w = 2 * np.pi * f
+    Ly = law[0, 1].frequency_response(w).complex.ravel()
+    ref = 0.0
+    for a in (0.0, A):
+        Pd = sampled_plant(control.ss(linear_plant(PLANT, a)), 1e-4, 1.0)
+        ref = max(ref, np.max(np.abs(1 / (1 - Pd.frequency_response(w).complex.ravel() * Ly))))
+    assert sensitivity_peak(PLANT, r, 10e3) == pytest.approx(ref, rel=1e-6)
 
 
 def test_same_gains_stable_at_200khz():
