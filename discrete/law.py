@@ -247,12 +247,18 @@ def law_polynomials(gains: SmcDobGains, T: float, method: str = "euler") -> tupl
     dn, dd = _tf_poly(b["differentiator"])
     tn, td = _tf_poly(b["tau_filter"])
     gn, gd = _tf_poly(b["observer_filter"])
-    pm, pa = np.polymul, np.polyadd
+    pm, pa = np.convolve, _polyadd
     G = gains
     phi_n = pa(pa(G.C * G.D * pm(dd, dd), (G.C + G.D) * pm(dn, dd)), pm(dn, dn))
     num = pa(pm(pm(phi_n, td), gd), pm(pm(gn, pm(dn, dn)), pa(td, -tn)))
     den = pm(pm(pm(dd, dd), pa(td, -tn)), pa(gd, -gn))
     return -G.K * num, den
+
+
+def _polyadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Sum of two coefficient arrays (highest power first) of any lengths."""
+    n = max(len(a), len(b))
+    return np.pad(a, (n - len(a), 0)) + np.pad(b, (n - len(b), 0))
 
 
 @lru_cache(maxsize=256)
@@ -272,12 +278,22 @@ def loop_poles_fast(plant: PlantParams, gains: SmcDobGains, sample_rate: float, 
     appended, so the pole set is `closed_loop_poles`'s (up to extra poles at z = 0).
     """
     T = check_rate(sample_rate)
-    check_method(method)
-    Np, Dp = _plant_polynomials(plant, float(hysteresis_slope), float(gain_factor), T, check_delay(delay))
+    return _loop_roots(plant, _law_parts(gains, T, check_method(method)), T, check_delay(delay),
+                       float(hysteresis_slope), float(gain_factor))
+
+
+def _law_parts(gains: SmcDobGains, T: float, method: str):
+    """(num, den, e-chain differentiator poles) of the law for `_loop_roots`."""
     Nl, Dl = law_polynomials(gains, T, method)
-    char = np.polyadd(np.polymul(Dp, Dl), -np.polymul(Np, Nl))
-    dd = _tf_poly(differentiator(T, method, gains.w_d))[1]
-    return np.concatenate([np.roots(char), np.roots(dd), np.roots(dd)])
+    dd_roots = np.roots(_tf_poly(differentiator(T, method, gains.w_d))[1])
+    return Nl, Dl, np.concatenate([dd_roots, dd_roots])
+
+
+def _loop_roots(plant, law_parts, T, delay, a, k):
+    Nl, Dl, extra = law_parts
+    Np, Dp = _plant_polynomials(plant, a, k, T, delay)
+    char = _polyadd(np.convolve(Dp, Dl), -np.convolve(Np, Nl))
+    return np.concatenate([np.roots(char), extra])
 
 
 def decay_rates(poles: np.ndarray, sample_rate: float) -> np.ndarray:
@@ -318,13 +334,14 @@ def margins_met(plant: PlantParams, spec: DesignSpec, sample_rate: float, method
     """Stable (all |z| < 1) for a = 0 and a = A with plant gain x1 and x `gain_margin`, and with
     `delay_margin` more samples of delay at the nominal gain (the polynomial path; `is_stable`'s
     state-space path checks the gain part of it independently)."""
-    gains = design(plant, spec)
-    cases = [(delay, k) for k in {1.0, float(gain_margin)}]
+    T = check_rate(sample_rate)
+    law = _law_parts(design(plant, spec), T, check_method(method))
+    cases = [(check_delay(delay), k) for k in {1.0, float(gain_margin)}]
     if delay_margin > 0:
         cases.append((delay + delay_margin, 1.0))
-    for a in (0.0, plant.stage.bw_alpha):
-        for d, k in cases:
-            if np.max(np.abs(loop_poles_fast(plant, gains, sample_rate, method, d, a, k))) >= 1.0:
+    for d, k in cases:
+        for a in (0.0, plant.stage.bw_alpha):
+            if np.max(np.abs(_loop_roots(plant, law, T, d, a, float(k)))) >= 1.0:
                 return False
     return True
 
