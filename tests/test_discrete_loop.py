@@ -74,6 +74,14 @@ def test_one_sample_delay_shifts_the_drive_by_one_period():
     np.testing.assert_allclose(a.control[ia:ia + 10], b.control[ib:ib + 10], rtol=1e-12)
 
 
+def test_uniform_gains_mode_is_the_one_factor_rule():
+    from discrete.law import retune_uniform
+    from laws.smc_dob import DesignSpec
+    r = simulate_dsp(FIG8.reference, 0.01, gains="uniform")
+    assert r.metadata["gains_mode"] == "uniform"
+    assert r.metadata["gain_scale"] == pytest.approx(retune_uniform(PlantParams(), DesignSpec(), 10e3).gain_scale)
+
+
 def test_uneven_sample_rate_interpolates():
     r = simulate_dsp(FIG8.reference, 0.01, sample_rate=7e3, gains="retuned")
     assert r.metadata["output_grid"] == "interpolated" and len(r.time) == 1001
@@ -82,7 +90,7 @@ def test_uneven_sample_rate_interpolates():
 def test_paper_dsp_cases_run_with_finite_error():
     e = EXPERIMENTS["yannier-fig6"]
     r = simulate_dsp(e.reference, e.duration)
-    assert 20e-9 < pp(r, e) < 2e-6                                    # stable; measured ~200 nm
+    assert 20e-9 < pp(r, e) < 2e-6                                    # stable; measured ~114 nm
 
 
 @pytest.mark.parametrize("kwargs, name", [
