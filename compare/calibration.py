@@ -59,7 +59,7 @@ def calibration_markdown(rows: list[dict[str, Any]]) -> str:
     """What was calibrated, on what, and how far the predictions land from the paper."""
     noise = PlantParams().sensor.noise_rms
     lines = ["## Calibration and predictions\n",
-             f"One value is calibrated: `sensor.noise_rms` = {noise * 1e9:.2f} nm RMS, on "
+             f"One value is calibrated: `sensor.noise_rms` = {noise * 1e9:.3f} nm RMS, on "
              f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, paper 50 nm pp), then frozen "
              "(`piezo-smc calibrate` recomputes it). Every other number is a documented choice or a source "
              "value (`piezo-smc params` lists them); the other five experiments are predictions:\n",

@@ -93,8 +93,8 @@ class SensorParams:
     sensitivity: float = param(55.68e3, "V/m", "> 0", "paper Sec. IV.1: 55.68 mV/um (17.96 um/V)")
     bandwidth_hz: float = param(10.0e3, "Hz", "> 0", "SCM5B38 wide-band versions: 10 kHz (-3 dB)")
     noise_rms: float = param(
-        5.0e-9, "m", ">= 0",
-        "calibrated on yannier-fig8 (analog circuit, 35.69 um sine): 50.2 nm pp vs the paper's 50 nm "
+        4.766e-9, "m", ">= 0",
+        "calibrated on yannier-fig8 (analog circuit, 35.69 um sine): 49.9 nm pp vs the paper's 50 nm "
         "(`piezo-smc calibrate`, docs/calibration.md); frozen")
     noise_seed: float = param(1, "1", ">= 0", "seed of the noise generator (reproducible runs)")
 
