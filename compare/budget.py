@@ -3,7 +3,8 @@
 DSP (on the paper's DSP experiments): ideal ADC, ideal DAC, no compute delay,
 100 kHz instead of 10 kHz (for both, the gains are re-chosen by the DSP's rule:
 the circuit's own when they are stable there, else the retune), a noise-free
-sensor, and the circuit's gains without the retune (unstable at 10 kHz). Analog (on yannier-fig8): ideal op-amps instead of the
+sensor, the circuit's gains without the retune (unstable at 10 kHz), and the
+earlier one-factor retune (every gain x lambda) that the current rule replaced. Analog (on yannier-fig8): ideal op-amps instead of the
 macromodel, a 10x faster HV amplifier, a noise-free sensor. Each variant is a
 `Task` with a label; the first of each group is the realization as built.
 """
@@ -41,6 +42,7 @@ def dsp_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str,
         ("100 kHz sampling (gains re-chosen)", plant, {**options, "sample_rate": 100e3}),
         ("noise-free sensor", _quiet(plant), dict(options)),
         ("circuit's gains, unretuned", plant, {**options, "gains": "same"}),
+        ("one-factor retune (all gains x lambda)", plant, {**options, "gains": "uniform"}),
     ]
 
 

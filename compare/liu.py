@@ -174,6 +174,14 @@ def _plt():
     return plt
 
 
+def _start(out_dir, parameter_set: str):
+    """(start time, set, output folder created, plant, sampled config) of one experiment."""
+    s = get_set(parameter_set)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return time.perf_counter(), s, out_dir, s.plant, SampledConfig()
+
+
 def _fmt(v, unit="", scale=1.0, nd=3):
     return "n/a" if v is None else f"{v * scale:.{nd}g}{unit}"
 
@@ -181,12 +189,7 @@ def _fmt(v, unit="", scale=1.0, nd=3):
 # =========================================================================== Fig. 11-12 RLS
 def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
     """RLS identification of the VCM from the 0.05 V, 0.9-3.8 Hz, 40 s chirp (Fig. 11-12)."""
-    t0 = time.perf_counter()
-    s = get_set(parameter_set)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    p = s.plant
-    cfg = SampledConfig()
+    t0, s, out_dir, p, cfg = _start(out_dir, parameter_set)
     duration = 10.0 if quick else 40.0
     truth = {"L1": p.L1, "R1": p.R1, "Km": p.Km, "m1": p.m_total, "cv": p.c_v}
     cases = {"noise-free": (0.0, 0.0), "noisy": (10e-9, 0.1e-3)}
@@ -355,12 +358,7 @@ def convergence_study(p: VCMPlantParams, volts=(0.52, 7.5), dts=(8e-7, 4e-7, 2e-
 
 def run_fig14(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
     """PZT pulses of growing amplitude (0.13 V per 0.1 s period) under 2 V on the VCM (Fig. 14)."""
-    t0 = time.perf_counter()
-    s = get_set(parameter_set)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    p = s.plant
-    cfg = SampledConfig()
+    t0, s, out_dir, p, cfg = _start(out_dir, parameter_set)
     k = np.arange(54, 62) if quick else np.arange(1, 93)
     amps = 0.13 * k
     st = run_staircase(p, amps, cfg, period=0.1, v_vcm=2.0)
