@@ -23,10 +23,14 @@ from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_metrics
 
 
-def _timed(fn, *args, **kw):
-    start = time.perf_counter()
-    out = fn(*args, **kw)
-    return out, time.perf_counter() - start
+def _timed(fn, *args, repeat: int = 1, **kw):
+    """(result, best wall time [s] of `repeat` calls)."""
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        out = fn(*args, **kw)
+        best = min(best, time.perf_counter() - start)
+    return out, best
 
 
 def main(argv=None) -> int:
@@ -40,13 +44,13 @@ def main(argv=None) -> int:
 
     from laws.ideal import simulate_ideal
     simulate_ideal(exp.reference, 0.01)                                   # compile (cached after)
-    res, wall = _timed(simulate_ideal, exp.reference, duration)
-    print(f"ideal  : {duration:g} s of yannier-fig8 in {wall:.2f} s wall ({duration / wall:.1f}x real time)")
+    res, wall = _timed(simulate_ideal, exp.reference, duration, repeat=3)
+    print(f"ideal  : {duration:g} s of yannier-fig8 in {wall:.2f} s wall (best of 3) ({duration / wall:.1f}x real time)")
 
     from discrete.loop import simulate_dsp
     simulate_dsp(exp.reference, 0.01)
-    res, wall = _timed(simulate_dsp, exp.reference, duration)
-    print(f"dsp    : {duration:g} s at 10 kHz in {wall:.3f} s wall ({duration / wall:.0f}x real time)")
+    res, wall = _timed(simulate_dsp, exp.reference, duration, repeat=5)
+    print(f"dsp    : {duration:g} s at 10 kHz in {wall:.3f} s wall (best of 5) ({duration / wall:.0f}x real time)")
 
     from circuits.closed_loop import MAX_STEP, simulate_analog
     res, wall = _timed(simulate_analog, exp.reference, duration)
