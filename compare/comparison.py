@@ -79,7 +79,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in budget_rows))
         variants = list(dict.fromkeys(r["variant"] for r in budget_rows))
         groups = {v: [next((r["error_pp_m"] * 1e9 for r in budget_rows
-                            if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), 0.0)
+                            if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
                       for lab in labels] for v in variants}
         figures.append(("error budget", bar_chart(labels, groups, "Error budget: pp error with one impairment removed",
                                                   "pp error [nm]", figs / "error_budget.png")))

@@ -73,19 +73,26 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     return path
 
 
-def bar_chart(labels: list[str], groups: dict[str, list[float]], title: str, ylabel: str, path: Path) -> Path:
-    """Grouped bars, one group per label (e.g. error budget: experiment x impairment removed)."""
+def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: str, ylabel: str,
+              path: Path) -> Path:
+    """Grouped bars on a log scale, one group per label (e.g. error budget: experiment x
+    impairment removed); None leaves a gap. Each bar carries its value."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.2), dpi=110)
+    fig, ax = plt.subplots(figsize=(10, 4.8), dpi=110)
     width = 0.8 / max(1, len(groups))
     x = np.arange(len(labels))
     for i, (name, values) in enumerate(groups.items()):
-        ax.bar(x + i * width - 0.4 + width / 2, values, width, label=name)
-    ax.set_xticks(x, labels, rotation=15)
+        xs = [xi + i * width - 0.4 + width / 2 for xi, v in zip(x, values) if v is not None]
+        vs = [v for v in values if v is not None]
+        bars = ax.bar(xs, vs, width, label=name)
+        ax.bar_label(bars, [f"{v:.3g}" for v in vs], fontsize=6, rotation=90, padding=2)
+    ax.set_yscale("log")
+    ax.set_ylim(top=ax.get_ylim()[1] * 20)                # room for the value labels
+    ax.set_xticks(x, labels)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.grid(axis="y", alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
