@@ -24,13 +24,29 @@ def package_version() -> str:
         return "0+unknown"
 
 
+#: Written into every results folder: only a folder holding it may be replaced.
+MARKER = ".piezo-smc-results"
+
+
+def check_replaceable(out: Path) -> None:
+    """Refuse an `out` that is a file, or a non-empty folder this tool did not write."""
+    out = Path(out)
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise OutputError(f"output {out} exists and is not a folder; choose another --out")
+    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists():
+        raise OutputError(f"output folder {out} holds files piezo-smc did not write; it would be replaced "
+                          "whole, so choose an empty or new --out")
+
+
 @contextmanager
 def atomic_dir(out: Path) -> Iterator[Path]:
     """Yield a fresh staging folder beside `out`; on success it replaces `out` whole.
 
-    On any exception the staging folder is removed and `out` is left as it was.
+    `out` must be missing, empty, or an earlier piezo-smc results folder (it holds
+    `MARKER`). On any exception the staging folder is removed and `out` is left as it was.
     """
     out = Path(out)
+    check_replaceable(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
@@ -38,6 +54,7 @@ def atomic_dir(out: Path) -> Iterator[Path]:
         raise OutputError(f"cannot write output folder {out}: {exc.strerror or exc}") from None
     try:
         yield stage
+        (stage / MARKER).write_text("written by piezo-smc; the folder is replaced whole on the next run\n")
         old = None
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")
@@ -52,9 +69,13 @@ def atomic_dir(out: Path) -> Iterator[Path]:
 
 def check_writable(out: Path) -> None:
     """Fail early (before any simulation) when `out` cannot be created or replaced."""
-    with atomic_dir(Path(out).with_name(Path(out).name + ".probe")):
-        pass
-    shutil.rmtree(Path(out).with_name(Path(out).name + ".probe"), ignore_errors=True)
+    out = Path(out)
+    check_replaceable(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(tempfile.mkdtemp(prefix=f".{out.name}.probe.", dir=out.parent))
+    except OSError as exc:
+        raise OutputError(f"cannot write output folder {out}: {exc.strerror or exc}") from None
 
 
 def write_json(path: Path, rows: list[dict[str, Any]], ngspice: str | None, extra: dict | None = None) -> None:

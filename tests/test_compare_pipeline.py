@@ -32,8 +32,8 @@ def test_run_plan_writes_every_artefact(tmp_path):
 
 def test_failed_run_leaves_old_results(tmp_path):
     out = tmp_path / "res"
-    out.mkdir()
-    (out / "summary.json").write_text("old")
+    with atomic_dir(out) as stage:
+        (stage / "summary.json").write_text("old")
     with pytest.raises(RuntimeError):
         with atomic_dir(out) as stage:
             (stage / "summary.json").write_text("half")
@@ -62,3 +62,29 @@ def test_sweep_on_a_dask_local_cluster(tmp_path):
 def test_unreachable_scheduler_is_one_line():
     with pytest.raises(ConnectionError, match="cannot reach the Dask scheduler"):
         DaskExecutor("tcp://127.0.0.1:1", progress=False)
+
+
+def test_output_never_replaces_foreign_files(tmp_path):
+    from compare.report import OutputError
+    user = tmp_path / "thesis"
+    user.mkdir()
+    (user / "thesis.tex").write_text("years of work")
+    with pytest.raises(OutputError, match="did not write"):
+        with atomic_dir(user):
+            pass
+    assert (user / "thesis.tex").read_text() == "years of work"
+    note = tmp_path / "notes.txt"
+    note.write_text("keep")
+    with pytest.raises(OutputError, match="not a folder"):
+        with atomic_dir(note):
+            pass
+    assert note.read_text() == "keep"
+
+
+def test_earlier_results_are_replaced(tmp_path):
+    out = tmp_path / "res"
+    for text in ("first", "second"):
+        with atomic_dir(out) as stage:
+            (stage / "summary.json").write_text(text)
+    assert (out / "summary.json").read_text() == "second"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
