@@ -57,14 +57,14 @@ def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[s
 
 
 def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
-                 options: dict[str, dict[str, Any]]) -> list[Task]:
-    """All budget runs for the realizations being run."""
+                 options: dict[str, dict[str, Any]], experiments: list[str]) -> list[Task]:
+    """The budget runs of the realizations and budget experiments (by name) being run."""
     tasks = []
     groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
     for real, (names, variants) in groups.items():
         if real not in realizations:
             continue
-        for name in names:
+        for name in (n for n in names if n in experiments):
             for label, p, opts in variants(plant, options.get(real, {})):
                 tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, label=f" [{label}]"))
     return tasks

@@ -62,7 +62,7 @@ def calibration_markdown(rows: list[dict[str, Any]]) -> str:
              f"One value is calibrated: `sensor.noise_rms` = {noise * 1e9:.3f} nm RMS, on "
              f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, paper 50 nm pp), then frozen "
              "(`piezo-smc calibrate` recomputes it). Every other number is a documented choice or a source "
-             "value (`piezo-smc params` lists them); the other five experiments are predictions:\n",
+             "value (`piezo-smc params` lists them); every other experiment is a prediction:\n",
              "| experiment | realization | paper [nm] | simulated [nm] | simulated / paper | role |",
              "|---|---|---|---|---|---|"]
     for r in rows:

@@ -7,6 +7,7 @@ references, experiment names, output folder).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -29,6 +30,13 @@ NETLIST_DIR = Path(__file__).resolve().parents[1] / "netlists"
 
 class UsageError(ValueError):
     """Bad command-line input (exit 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: what is wrong and where to read more."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def _positive(kind):
@@ -64,7 +72,7 @@ def _realizations(text: str) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="piezo-smc", description=DESCRIPTION,
+    parser = _Parser(prog="piezo-smc", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"piezo-smc {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -165,7 +173,11 @@ def _load_params(path: Path | None):
     unknown = sorted(set(read_toml(path)) - known)
     if unknown:
         raise ParameterError(f"{path}: unknown table [{unknown[0]}]; known: {', '.join(sorted(known))}")
-    return load_plant(path), load_design(path)
+    try:
+        return load_plant(path), load_design(path)
+    except ParameterError as exc:
+        message = str(exc)
+        raise ParameterError(message if message.startswith(str(path)) else f"{path}: {message}") from None
 
 
 def _liu_names() -> list[str]:
@@ -194,6 +206,19 @@ def _options(args) -> dict[str, dict]:
     return options
 
 
+def _warn_beyond_stroke(experiments, plant) -> None:
+    """A warning line when a reference leaves the stage's static range dp * rails."""
+    import numpy as np
+    lo = plant.stage.gain * plant.amplifier.rail_low
+    hi = plant.stage.gain * plant.amplifier.rail_high
+    for e in experiments:
+        x = e.reference(np.linspace(0, e.duration, 20001))
+        if x.min() < lo or x.max() > hi:
+            print(f"piezo-smc: warning: {e.name} spans {x.min() * 1e6:.1f}..{x.max() * 1e6:.1f} um, beyond the "
+                  f"stage's {lo * 1e6:.1f}..{hi * 1e6:.1f} um at the amplifier rails: expect saturation",
+                  file=sys.stderr)
+
+
 def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
     from compare.executors import LocalExecutor
@@ -202,14 +227,16 @@ def cmd_run(args) -> int:
     _check_choices(args)
     plant, spec = _load_params(args.params)
     liu_known = _liu_names()
-    if args.reference:
+    if args.reference is not None:
         experiments, liu = [ex.custom(parse_reference(args.reference))], []
     else:
         names = ex.select(args.experiments, list(ex.EXPERIMENTS) + liu_known)
         experiments = [ex.EXPERIMENTS[n] for n in names if n in ex.EXPERIMENTS]
         liu = [n for n in names if n in liu_known]
+    _warn_beyond_stroke(experiments, plant)
     plan = Plan(experiments, args.realizations or ["ideal", "analog", "dsp"], plant, spec, _options(args),
-                liu=liu, liu_set=args.liu_set, budget=not args.no_budget and not args.reference)
+                liu=liu, liu_set=args.liu_set, budget=not args.no_budget and args.reference is None,
+                params_file=None if args.params is None else str(args.params))
     check_writable(args.out)
     executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
@@ -295,9 +322,14 @@ def cmd_params(args) -> int:
     return EXIT_OK
 
 
+def _terminated(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminated)            # clean up the staging folder on `kill`
     from compare.runner import SimulationFailed
     try:
         return args.func(args)
@@ -311,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.close()
         return EXIT_OK
     except KeyboardInterrupt:
-        print("piezo-smc: interrupted; results/ left as it was", file=sys.stderr)
+        print("piezo-smc: interrupted; the output folder was left as it was", file=sys.stderr)
         return 130
 
 

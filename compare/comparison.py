@@ -33,6 +33,7 @@ class Plan:
     liu: list[str] = field(default_factory=list)
     liu_set: str | None = None
     budget: bool = True
+    params_file: str | None = None
 
 
 def ngspice_version() -> str | None:
@@ -56,7 +57,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the table printed at the end."""
     tasks = [Task(e, r, plan.plant, plan.spec, plan.options.get(r, {}))
              for e in plan.experiments for r in plan.realizations]
-    extra = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options) if plan.budget else []
+    names = [e.name for e in plan.experiments]
+    extra = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options, names) if plan.budget else []
     outcome = run_tasks(tasks + extra, executor)
     main, budget = outcome[:len(tasks)], outcome[len(tasks):]
 
@@ -98,6 +100,10 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                 "pp tracking error after each experiment's start-up window (measured position, as the "
                 "paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
                 "paper measured (fig6-7 DSP, fig8-11 analog).\n", table]
+    if plan.params_file:
+        sections.append(f"**Parameters from `{plan.params_file}`** (`piezo-smc params --params {plan.params_file}` "
+                        "lists them). The calibration was made with the defaults, so with other parameters every "
+                        "row, fig8 included, is a prediction.\n")
     sections.append(ratio_markdown(rows))
     sections.append(calibration_markdown(rows))
     sections.append(budget_md)
@@ -107,7 +113,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         sections.append(liu.audit_markdown(*([plan.liu_set] if plan.liu_set else [])))
     summary_md = "\n".join(s for s in sections if s)
     ngspice = ngspice_version() if "analog" in plan.realizations else None
-    write_json(stage / "summary.json", rows, ngspice, {"budget": budget_rows})
+    write_json(stage / "summary.json", rows, ngspice, {"params_file": plan.params_file, "budget": budget_rows})
     (stage / "summary.md").write_text(summary_md)
     write_html(stage / "report.html", "piezo-smc report", summary_md, figures)
     return table

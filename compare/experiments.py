@@ -10,7 +10,7 @@ import fnmatch
 from dataclasses import dataclass
 from typing import Callable
 
-from compare.references import Heartbeat, Pulse, Sine, Triangle
+from compare.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
 
 #: Evaluation starts after one full 1 Hz period: the hysteresis needs one cycle
 #: to settle on its loop, and the heartbeat's baseline ramp ends at 0.2 s.
@@ -79,9 +79,7 @@ def select(patterns: list[str] | None, known: list[str]) -> list[str]:
     return [k for k in known if k in chosen]
 
 
-def custom(reference, duration: float | None = None) -> Experiment:
-    """An experiment from a user's `--reference`: two periods, the first is start-up."""
-    period = getattr(reference, "period", 1.0)
-    duration = duration or 2 * period
+def custom(reference) -> Experiment:
+    """An experiment from a user's `--reference` (timing: `compare.references.run_length`)."""
     return Experiment("custom", "-", f"user reference {reference!r}", reference, "none", None, None,
-                      duration=duration, startup=min(period, duration / 2))
+                      duration=run_length(reference), startup=startup(reference))

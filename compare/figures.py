@@ -60,9 +60,13 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     ax.plot(t, (pos - mid) * 1e6 / pos_div + 1.5, color=CHANNEL_COLOURS["2"], lw=0.7)
     ax.plot(t, (err - 0.5 * (err.max() + err.min())) * 1e9 / err_div - 2.6, color=CHANNEL_COLOURS["3"], lw=0.6)
     ax.set_xticks([]), ax.set_yticks([])
-    scales = (f"1: reference {pos_div:g} um/div   2: position {pos_div:g} um/div   "
-              f"3: error {err_div:g} nm/div   time {t_div * 1e3:g} ms/div")
-    ax.text(0.01, 0.01, scales, transform=ax.transAxes, color="#d0d0d0", fontsize=7.5, family="monospace")
+    labels = ((f"1: reference {pos_div:g} um/div", CHANNEL_COLOURS["1"]),
+              (f"2: position {pos_div:g} um/div", CHANNEL_COLOURS["2"]),
+              (f"3: error {err_div:g} nm/div", CHANNEL_COLOURS["3"]),
+              (f"time {t_div * 1e3:g} ms/div", "#d0d0d0"))
+    for i, (text, colour) in enumerate(labels):
+        ax.text(0.01 + 0.25 * i, 0.01, text, transform=ax.transAxes, color=colour, fontsize=7.5,
+                family="monospace")
     paper = f"; paper {paper_error_pp * 1e9:.0f} nm pp" if paper_error_pp is not None else ""
     fig.suptitle(title, color="white", fontsize=11)
     ax.set_title(f"reference {ref_pp * 1e6:.2f} um pp, error {err_pp * 1e9:.1f} nm pp "

@@ -14,6 +14,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from laws.result import OUTPUT_STEP
+
 
 class ReferenceError(ValueError):
     """A reference specification is malformed; the message says how to write it."""
@@ -122,7 +124,14 @@ class Heartbeat:
 KINDS = {"sine": Sine, "triangle": Triangle, "pulse": Pulse, "heartbeat": Heartbeat}
 
 USAGE = ("write KIND:key=value,... with KIND one of sine, triangle, pulse, heartbeat and SI values, "
-         "e.g. sine:pp=20e-6,f=10")
+         "e.g. sine:pp=20e-6,f=10 (defaults: f=1 Hz, offset=0; pulse: period=1 s, start=0.5 s)")
+
+#: Highest reference frequency [Hz]: 20 points a period on the 10 us output grid.
+F_MAX = 1.0 / (20 * OUTPUT_STEP)
+#: Longest run a user reference may ask for [s] (two periods, or the pulse and a half).
+MAX_DURATION = 20.0
+#: Largest |offset| or pp [m]: beyond any piezo stroke (values are SI).
+MAX_AMPLITUDE = 1e-3
 
 
 def parse_reference(text: str):
@@ -133,10 +142,13 @@ def parse_reference(text: str):
         raise ReferenceError(f"--reference {text!r}: unknown kind {kind!r}; {USAGE}")
     names = [f.name for f in fields(cls)]
     values = {}
-    for item in filter(None, (s.strip() for s in body.split(","))):
+    items = [s.strip() for s in body.split(",")] if body.strip() else []
+    for item in items:
         key, eq, raw = item.partition("=")
         if not eq or key.strip() not in names:
             raise ReferenceError(f"--reference {text!r}: bad item {item!r}; {kind} takes {', '.join(names)}")
+        if key.strip() in values:
+            raise ReferenceError(f"--reference {text!r}: {key.strip()} is given twice")
         try:
             value = float(raw)
         except ValueError:
@@ -149,7 +161,37 @@ def parse_reference(text: str):
     for key in ("pp", "f", "period", "ramp"):
         if key in values and values[key] <= 0:
             raise ReferenceError(f"--reference {text!r}: {key} must be > 0")
-    if values["pp"] > 1e-3:
-        raise ReferenceError(f"--reference {text!r}: pp={values['pp']} m is beyond any piezo stroke; "
-                             "values are SI (20 um is 20e-6)")
-    return cls(**values)
+    for key in ("pp", "offset"):
+        if abs(values.get(key, 0.0)) > MAX_AMPLITUDE:
+            raise ReferenceError(f"--reference {text!r}: {key}={values[key]} m is beyond any piezo stroke; "
+                                 "values are SI (20 um is 20e-6)")
+    if "start" in values and values["start"] < 0:
+        raise ReferenceError(f"--reference {text!r}: start must be >= 0")
+    ref = cls(**values)
+    f = 1.0 / ref.period
+    if f > F_MAX:
+        raise ReferenceError(f"--reference {text!r}: frequency {f:g} Hz is above {F_MAX:g} Hz, "
+                             "which the 10 us output grid cannot resolve")
+    if run_length(ref) > MAX_DURATION:
+        raise ReferenceError(f"--reference {text!r}: the run would last {run_length(ref):g} s; "
+                             f"keep it under {MAX_DURATION:g} s (f >= {2 / MAX_DURATION:g} Hz)")
+    return ref
+
+
+#: Start-up before a user reference's evaluation window [s]: at least one period and
+#: 0.1 s, five time constants of the slowest mode of the retuned 10 kHz DSP loop (45 1/s).
+MIN_STARTUP = 0.1
+
+
+def startup(ref) -> float:
+    """Start-up window [s] of a user reference: before the pulse, else max(1 period, 0.1 s)."""
+    if isinstance(ref, Pulse):
+        return ref.start / 2
+    return max(ref.period, MIN_STARTUP)
+
+
+def run_length(ref) -> float:
+    """Run length [s] of a user reference: start-up plus one period (the pulse plus half a period)."""
+    if isinstance(ref, Pulse):
+        return ref.start + 1.5 * ref.period
+    return startup(ref) + ref.period

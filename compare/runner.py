@@ -8,6 +8,7 @@ loads PySpice.
 from __future__ import annotations
 
 import importlib
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
@@ -65,8 +66,10 @@ def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult]:
                                                **task.options)
     except ParameterError:
         raise
-    except (ValueError, OSError, RuntimeError) as exc:
+    except (ValueError, OSError, RuntimeError, FloatingPointError) as exc:
         raise SimulationFailed(f"{task.key}: {exc}") from exc
+    except MemoryError:
+        raise SimulationFailed(f"{task.key}: out of memory (the run is too long for this machine)") from None
     wall = time.perf_counter() - start
     return row(task, result, wall), result
 
@@ -77,7 +80,7 @@ def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
     m = tracking_metrics(result.time, result.reference, result.error, exp.startup)
     true = tracking_metrics(result.time, result.reference, result.true_error, exp.startup)
     paper_pp, paper_pct = exp.paper_figures(task.realization)
-    return {
+    out = {
         "experiment": exp.name,
         "realization": task.realization + task.label,
         "reference_pp_m": m.reference_pp,
@@ -93,6 +96,7 @@ def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
         "wall_s": wall,
         "solver": result.metadata.get("solver", ""),
     }
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
 
 
 def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str, Any], TrackingResult]]:

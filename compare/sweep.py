@@ -1,7 +1,7 @@
 """Sweeps: reference frequency (analog and DSP) and DSP sample rate — where does the DSP meet the circuit?
 
 Frequency sweep: a 10.8 um pp sine (the paper's Fig. 7 amplitude) at each
-frequency, evaluated over one period after a start-up of max(1 period, 20 ms).
+frequency, evaluated over one period after a start-up of max(1 period, 0.1 s).
 Sample-rate sweep: the same sine at 1 Hz on the DSP at each rate, with the analog
 circuit's error at 1 Hz as the line to meet.
 """
@@ -14,7 +14,7 @@ from typing import Any
 
 from compare.experiments import Experiment
 from compare.figures import sweep_figure
-from compare.references import Sine
+from compare.references import Sine, run_length, startup
 from compare.report import write_json
 from compare.runner import Task, run_tasks
 from laws.smc_dob import DesignSpec
@@ -26,10 +26,11 @@ DEFAULT_SAMPLE_RATES = (5e3, 10e3, 20e3, 50e3, 100e3, 200e3)
 
 
 def sine_experiment(f: float) -> Experiment:
-    """A 10.8 um pp sine at `f` [Hz], one evaluated period after start-up."""
-    startup = max(1.0 / f, 0.02)
+    """A 10.8 um pp sine at `f` [Hz], one evaluated period after the start-up of
+    `compare.references.startup` (>= 1 period and 0.1 s)."""
+    ref = Sine(SWEEP_PP, f)
     return Experiment(f"sine-{f:g}Hz", "-", f"sweep: {SWEEP_PP * 1e6:g} um pp sine at {f:g} Hz",
-                      Sine(SWEEP_PP, f), "none", None, None, duration=startup + 1.0 / f, startup=startup)
+                      ref, "none", None, None, duration=run_length(ref), startup=startup(ref))
 
 
 @dataclass(frozen=True)

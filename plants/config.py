@@ -24,6 +24,7 @@ _CHECKS = {
     "> 0": (lambda v: v > 0, "must be > 0"),
     ">= 0": (lambda v: v >= 0, "must be >= 0"),
     "0..1": (lambda v: 0 <= v <= 1, "must be between 0 and 1"),
+    "integer >= 0": (lambda v: v >= 0 and float(v).is_integer(), "must be a whole number >= 0"),
     "any": (lambda v: True, ""),
 }
 
@@ -33,7 +34,8 @@ class ParameterError(ValueError):
 
 
 def param(default: Any, unit: str, check: str = "> 0", source: str = "") -> Any:
-    """A dataclass field with a unit, a constraint ('> 0', '>= 0', '0..1', 'any') and a source."""
+    """A dataclass field with a unit, a constraint ('> 0', '>= 0', '0..1', 'integer >= 0', 'any')
+    and a source."""
     if check not in _CHECKS:
         raise ValueError(f"unknown check {check!r}")
     return dataclasses.field(default=default, metadata={"unit": unit, "check": check, "source": source})

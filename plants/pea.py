@@ -94,9 +94,9 @@ class SensorParams:
     bandwidth_hz: float = param(10.0e3, "Hz", "> 0", "SCM5B38 wide-band versions: 10 kHz (-3 dB)")
     noise_rms: float = param(
         4.766e-9, "m", ">= 0",
-        "calibrated on yannier-fig8 (analog circuit, 35.69 um sine): 49.9 nm pp vs the paper's 50 nm "
+        "calibrated on yannier-fig8 (analog circuit, 35.69 um sine) to the paper's 50 nm pp "
         "(`piezo-smc calibrate`, docs/calibration.md); frozen")
-    noise_seed: float = param(1, "1", ">= 0", "seed of the noise generator (reproducible runs)")
+    noise_seed: float = param(1, "1", "integer >= 0", "seed of the noise generator (reproducible runs)")
 
 
 @dataclass(frozen=True)

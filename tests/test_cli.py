@@ -85,9 +85,12 @@ def test_params_lists_sources(capsys):
 
 
 def test_usage_errors_exit_2(capsys):
+    """argparse's errors too are one line (with where to read more), exit 2."""
     for argv in (["run", "--sample-rate", "0"], ["run", "--jobs", "-1"], ["frobnicate"],
                  ["run", "--realizations", "spice"], ["sweep", "--frequencies", "1,-5"],
                  ["sweep", "--sample-rates", "abc"]):
         with pytest.raises(SystemExit) as info:
             main(argv)
         assert info.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--help" in err, err

@@ -42,13 +42,25 @@ def test_references_start_at_rest():
         assert ref(np.array([0.0]))[0] == 0.0
 
 
+def test_user_reference_timing():
+    """Start-up >= one period and 0.1 s (the retuned DSP's slowest mode, 45 1/s, x5), then one period."""
+    from compare.experiments import custom
+    e = custom(parse_reference("sine:pp=1e-6,f=50"))
+    assert e.startup == pytest.approx(0.1) and e.duration == pytest.approx(0.12)
+    p = custom(parse_reference("pulse:pp=1e-6,start=2,period=0.5"))
+    assert p.startup == 1.0 and p.duration == pytest.approx(2.75)
+
+
 def test_parse_reference_roundtrip():
     assert parse_reference("sine:pp=20e-6,f=10") == Sine(20e-6, 10.0)
     assert parse_reference("triangle: pp=1e-6 , f=2, offset=1e-6") == Triangle(1e-6, 2.0, 1e-6)
 
 
 @pytest.mark.parametrize("text", ["sine", "square:pp=1e-6", "sine:pp=abc", "sine:f=10", "sine:pp=1e-6,q=2",
-                                  "sine:pp=-1e-6", "sine:pp=1e-6,f=0", "sine:pp=20", "sine:pp=nan"])
+                                  "sine:pp=-1e-6", "sine:pp=1e-6,f=0", "sine:pp=20", "sine:pp=nan", "",
+                                  "sine:pp=1e-6,,f=10", "sine:pp=1e-6,pp=2e-6", "sine:pp=1e-6,offset=1",
+                                  "sine:pp=1e-6,f=1e5", "sine:pp=1e-6,f=1e-4", "pulse:pp=1e-6,start=50",
+                                  "pulse:pp=1e-6,start=-1"])
 def test_parse_reference_rejects_malformed(text):
     with pytest.raises(ReferenceError) as info:
         parse_reference(text)
