@@ -89,6 +89,8 @@ def budget_markdown(rows: list[dict[str, Any]]) -> str:
              "|---|---|---|---|---|---|"]
     for r in rows:
         change = r["change_vs_built_m"]
-        lines.append(f"| {r['experiment']} | {r['realization']} | {r['variant']} | {r['error_pp_m'] * 1e9:.1f} | "
+        lost = r["error_pp_m"] > r["reference_pp_m"]          # the error exceeds the motion itself
+        variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if lost else "")
+        lines.append(f"| {r['experiment']} | {r['realization']} | {variant} | {r['error_pp_m'] * 1e9:.1f} | "
                      f"{r['error_pct']:.3g} | {'-' if change is None else f'{change * 1e9:+.1f}'} |")
     return "\n".join(lines) + "\n"

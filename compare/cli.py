@@ -124,7 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Write every block deck and closed-loop deck into DIR; each runs standalone with "
                     "`ngspice -b`. With --check, write nothing and exit 1 if any deck is missing or stale.")
     nets.add_argument("--check", action="store_true", help="only compare; exit 1 when stale")
-    nets.add_argument("--dir", type=Path, default=NETLIST_DIR, metavar="DIR", help=f"default {NETLIST_DIR}")
+    nets.add_argument("--dir", type=Path, default=NETLIST_DIR, metavar="DIR",
+                      help="where the decks live (default: netlists/ of this checkout)")
     nets.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     nets.set_defaults(func=cmd_netlists)
 
@@ -153,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "paper's 50 nm. Prints the value; it does not edit any file (the frozen value lives in "
                     "plants/pea.py).")
     cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
-    cal.add_argument("--realization", default="analog", choices=["analog", "ideal", "dsp"])
+    cal.add_argument("--realization", default="analog", choices=["analog", "ideal", "dsp"],
+                     help="realization to calibrate on (default analog, the paper's for fig8)")
     cal.set_defaults(func=cmd_calibrate)
 
     par = sub.add_parser("params", help="list every parameter with its value, unit and source",
