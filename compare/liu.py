@@ -182,6 +182,16 @@ def _start(out_dir, parameter_set: str):
     return time.perf_counter(), s, out_dir, s.plant, SampledConfig()
 
 
+def _save(plt, fig, out_dir, name: str, title: str) -> Path:
+    """Title, lay out, write `out_dir/name.png` and close `fig`; return the path."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(out_dir) / f"{name}.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _fmt(v, unit="", scale=1.0, nd=3):
     return "n/a" if v is None else f"{v * scale:.{nd}g}{unit}"
 
@@ -256,12 +266,7 @@ def _fig11(out_dir, results, truth, fs):
     for a in ax.flat[:5]:
         a.legend(fontsize=7)
     a.legend(fontsize=7)
-    fig.suptitle("liu-fig11: RLS estimates of the VCM (cf. paper Fig. 11)")
-    fig.tight_layout()
-    path = Path(out_dir) / "liu-fig11.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out_dir, "liu-fig11", "liu-fig11: RLS estimates of the VCM (cf. paper Fig. 11)")
 
 
 # =========================================================================== Fig. 13 IVSC
@@ -341,12 +346,7 @@ def _fig13(out_dir, traces, s):
     for a in ax.flat:
         a.set_xlabel("t [s]")
         a.legend(fontsize=7)
-    fig.suptitle(f"liu-fig13: IVSC, set '{s.name}' (cf. paper Fig. 13)")
-    fig.tight_layout()
-    path = Path(out_dir) / "liu-fig13.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out_dir, "liu-fig13", f"liu-fig13: IVSC, set '{s.name}' (cf. paper Fig. 13)")
 
 
 # =========================================================================== Fig. 14 IFC staircase
@@ -429,12 +429,7 @@ def _fig14(out_dir, st, amps, steps, pred, conv, s):
     ax[1, 1].set_ylabel(f"|step(dt) - step({dts[-1]:g})| [nm]")
     ax[1, 1].legend(fontsize=7)
     ax[1, 1].set_title("integrator convergence")
-    fig.suptitle(f"liu-fig14: PZT impact staircase, set '{s.name}' (cf. paper Fig. 14)")
-    fig.tight_layout()
-    path = Path(out_dir) / "liu-fig14.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out_dir, "liu-fig14", f"liu-fig14: PZT impact staircase, set '{s.name}' (cf. paper Fig. 14)")
 
 
 # =========================================================================== Fig. 15 dual controller
@@ -508,12 +503,7 @@ def _fig15(out_dir, tr, s):
     ax[2].set_ylabel("measured error [nm] (clipped +-2 um)")
     for a in ax:
         a.set_xlabel("t [s]")
-    fig.suptitle(f"liu-fig15: dual switching controller, set '{s.name}' (cf. paper Fig. 15)")
-    fig.tight_layout()
-    path = Path(out_dir) / "liu-fig15.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out_dir, "liu-fig15", f"liu-fig15: dual switching controller, set '{s.name}' (cf. paper Fig. 15)")
 
 
 EXPERIMENTS: dict[str, Callable[..., LiuOutcome]] = {
