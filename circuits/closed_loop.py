@@ -32,6 +32,9 @@ from plants.pea import NOISE_RATE, PlantParams, noise_sequence
 #: Default transient max step [s]: sets the points noise-free (100 000 per 2 s; 10 us gives the
 #: same pp errors to 0.01 nm); with noise the truncation-error control sets them (docs/analog.md).
 MAX_STEP = 20e-6
+#: Accepted max steps [s]: below 0.1 us a 2 s run needs > 20 million points; above 1 ms the
+#: step is coarser than the loop (300 Hz surface, 2 kHz observer) and the reference.
+MAX_STEP_RANGE = (1e-7, 1e-3)
 #: ngspice tolerances of the closed-loop transient.
 TRAN_OPTIONS = ".options reltol=1e-3 chgtol=1e-3"
 
@@ -84,8 +87,9 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
-    if not (max_step > 0 and math.isfinite(max_step)):
-        raise ValueError(f"max_step must be a positive number of seconds, got {max_step!r}")
+    lo, hi = MAX_STEP_RANGE
+    if not (lo <= max_step <= hi):
+        raise ValueError(f"max_step must be between {lo:g} and {hi:g} s, got {max_step!r}")
     if opamp not in OPAMPS:
         raise ValueError(f"unknown op-amp {opamp!r}; choose from {', '.join(OPAMPS)}")
     gains = design(plant, spec)

@@ -100,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--jobs", type=_positive(int), metavar="N", help="worker processes (default: one per core)")
     run.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
     run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit: ideal, tl07x (default), op27")
+    run.add_argument("--max-step", type=_positive(float), metavar="SECONDS",
+                     help="analog: ngspice transient max step [s] between 1e-07 and 0.001 (default 2e-05; noise-free runs "
+                          "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
     run.add_argument("--liu-set", metavar="NAME", help="named parameter set (interpretation of the paper) for the liu-* experiments; "
                           "default 'stated' (see docs/liu.md)")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
@@ -193,6 +196,11 @@ def _check_choices(args) -> None:
         from circuits.opamps import OPAMPS
         if args.opamp not in OPAMPS:
             raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)}")
+    if getattr(args, "max_step", None) is not None:
+        from circuits.closed_loop import MAX_STEP_RANGE
+        lo, hi = MAX_STEP_RANGE
+        if not lo <= args.max_step <= hi:
+            raise UsageError(f"--max-step {args.max_step:g}: must be between {lo:g} and {hi:g} s")
     if getattr(args, "liu_set", None) is not None:
         from compare.liu import PAPER_SETS
         if args.liu_set not in PAPER_SETS:
@@ -204,7 +212,9 @@ def _options(args) -> dict[str, dict]:
     if getattr(args, "sample_rate", None) is not None:
         options["dsp"] = {"sample_rate": args.sample_rate}
     if getattr(args, "opamp", None) is not None:
-        options["analog"] = {"opamp": args.opamp}
+        options.setdefault("analog", {})["opamp"] = args.opamp
+    if getattr(args, "max_step", None) is not None:
+        options.setdefault("analog", {})["max_step"] = args.max_step
     return options
 
 

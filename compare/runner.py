@@ -13,6 +13,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
+import numpy as np
+
 from compare.experiments import Experiment
 from compare.metrics import tracking_metrics
 from laws.result import TrackingResult
@@ -95,8 +97,24 @@ def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
         "duration_s": exp.duration,
         "wall_s": wall,
         "solver": result.metadata.get("solver", ""),
+        "settings": _plain({k: v for k, v in result.metadata.items() if k not in ("realization", "solver")}),
     }
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
+    return _plain(out)
+
+
+def _plain(value):
+    """`value` with non-finite floats as None and numpy scalars as Python numbers (JSON-safe)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str, Any], TrackingResult]]:

@@ -38,14 +38,24 @@ from plants.config import ParameterError
 from plants.pea import PlantParams
 
 METHODS = ("euler", "backward", "tustin")
+#: Highest accepted sample rate [Hz]: a 2 s run is then 2 million samples, and the 16-bit
+#: ADC's LSB through the Euler second difference (LSB / T^2) already swamps the loop
+#: (yannier-fig6: 45 nm at 200 kHz, 2.6 um at 500 kHz; docs/dsp.md).
+MAX_SAMPLE_RATE = 1e6
 
 
 def check_rate(sample_rate: float) -> float:
     """Sample period [s] of `sample_rate` [Hz]; a `ParameterError` names the setting when unusable."""
     if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float)) \
-            or not math.isfinite(sample_rate) or sample_rate <= 0:
-        raise ParameterError(f"sample_rate: must be a number > 0 [Hz], got {sample_rate!r}")
+            or not math.isfinite(sample_rate) or not 0 < sample_rate <= MAX_SAMPLE_RATE:
+        raise ParameterError(f"sample_rate: must be a number in (0, {MAX_SAMPLE_RATE:g}] [Hz], got {sample_rate!r}")
     return 1.0 / float(sample_rate)
+
+
+def _no_retune(sample_rate: float, method: str, delay: float) -> ParameterError:
+    return ParameterError(
+        f"sample_rate: no stable retune of the design at {sample_rate!r} Hz (method {method}, delay {delay}); "
+        "raise the sample rate or lower the design's bandwidths")
 
 
 def check_method(method: str) -> str:
@@ -436,8 +446,7 @@ def retune_uniform(plant: PlantParams, spec: DesignSpec, sample_rate: float, met
     while True:
         lam *= 0.8
         if lam < 1e-3:
-            raise ParameterError(
-                f"sample_rate: no stable retune of the design at {sample_rate!r} Hz (method {method}, delay {delay})")
+            raise _no_retune(sample_rate, method, delay)
         if ok(lam):
             lo = lam
             break
@@ -496,8 +505,7 @@ def retune_search(plant: PlantParams, spec: DesignSpec, sample_rate: float, meth
         here = best
     k, d = visited[here]
     if k is None:
-        raise ParameterError(
-            f"sample_rate: no stable retune of the design at {sample_rate!r} Hz (method {method}, delay {delay})")
+        raise _no_retune(sample_rate, method, delay)
     return RetuneSearch(here, k, d, lattice_spec(spec, here, k), visited)
 
 

@@ -44,6 +44,9 @@ def _one_line_error(capsys, argv):
     (["run", "--reference", "wobble:pp=1e-6"], "unknown kind"),
     (["run", "--opamp", "lm741"], "unknown op-amp model"),
     (["run", "--liu-set", "nope"], "unknown parameter set"),
+    (["run", "--max-step", "0.01"], "must be between 1e-07 and 0.001 s"),
+    (["run", "--realizations", "dsp", "--sample-rate", "2e6", "--experiments", "yannier-fig6"],
+     "sample_rate: must be a number in (0, 1e+06]"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, text):
     code, err = _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")])
@@ -84,6 +87,15 @@ def test_params_lists_sources(capsys):
     assert "sensor.noise_rms" in out and "calibrated on yannier-fig8" in out and "design.tau" in out
 
 
+def test_max_step_help_names_the_default(capsys):
+    """The help text cannot import circuits (3 s); this keeps its default honest."""
+    from circuits.closed_loop import MAX_STEP, MAX_STEP_RANGE
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert f"default {MAX_STEP:g}" in out and f"between {MAX_STEP_RANGE[0]:g} and {MAX_STEP_RANGE[1]:g}" in out
+
+
 def test_usage_errors_exit_2(capsys):
     """argparse's errors too are one line (with where to read more), exit 2."""
     for argv in (["run", "--sample-rate", "0"], ["run", "--jobs", "-1"], ["frobnicate"],
@@ -94,3 +106,17 @@ def test_usage_errors_exit_2(capsys):
         assert info.value.code == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "--help" in err, err
+
+
+@pytest.mark.ngspice
+def test_analog_options_reach_the_run_and_are_recorded(tmp_path, capsys):
+    """--opamp and --max-step go to ngspice; summary.json says which were used."""
+    params = tmp_path / "quiet.toml"
+    params.write_text("[sensor]\nnoise_rms = 0.0\n")
+    out = tmp_path / "res"
+    assert main(["run", "--realizations", "analog", "--reference", "sine:pp=10e-6,f=20", "--params", str(params),
+                 "--opamp", "op27", "--max-step", "1e-4", "--no-budget", "--quiet", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    (row,) = json.loads((out / "summary.json").read_text())["rows"]
+    assert row["settings"]["opamp"] == "op27" and row["settings"]["max_step_s"] == 1e-4
+    assert row["settings"]["time_points"] < 1.05 * row["duration_s"] / 1e-4   # the max step sets the points
