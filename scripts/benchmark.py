@@ -4,7 +4,8 @@
 
 - ideal loop: wall time of a 2 s yannier-fig8 run (RK4 at 1 us)
 - analog: wall time of one 2 s closed-loop ngspice transient at the default max
-  step, and the max step's effect on the pp error (0.4 s windows)
+  step, the same without sensor noise at 20 and 100 us, and the max step's effect
+  on the pp error (0.4 s windows)
 - DSP: x real time of the 10 kHz loop with its plant sub-steps
 - one sweep point (analog 50 Hz sine)
 - with --full-run: the whole `piezo-smc run` into a temporary folder
@@ -17,10 +18,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_metrics
+from plants.pea import PlantParams
 
 
 def _timed(fn, *args, repeat: int = 1, **kw):
@@ -57,6 +60,12 @@ def main(argv=None) -> int:
     m = tracking_metrics(res.time, res.reference, res.error, startup)
     print(f"analog : {duration:g} s closed loop at max step {MAX_STEP * 1e6:g} us in {wall:.1f} s wall "
           f"({res.metadata['time_points']} time points), pp error {m.error_pp * 1e9:.1f} nm")
+    quiet = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_rms=0.0))
+    for step in (MAX_STEP, 100e-6):
+        r, w = _timed(simulate_analog, exp.reference, duration, quiet, max_step=step)
+        mm = tracking_metrics(r.time, r.reference, r.error, startup)
+        print(f"analog : the same without sensor noise at max step {step * 1e6:g} us: {w:.1f} s wall "
+              f"({duration / w:.2f}x real time, {r.metadata['time_points']} points), pp error {mm.error_pp * 1e9:.2f} nm")
     print("analog : max step vs pp error over 0.4 s (window after 0.2 s):")
     for step in (40e-6, 20e-6, 10e-6, 5e-6):
         r, w = _timed(simulate_analog, exp.reference, 0.4, max_step=step)
