@@ -16,25 +16,38 @@ from typing import Any, Callable
 from compare.experiments import EXPERIMENTS
 from compare.runner import Task, run_task
 from laws.smc_dob import DesignSpec
+from plants.config import ParameterError
 from plants.pea import PlantParams
 
 CALIBRATION_EXPERIMENT = "yannier-fig8"
 CALIBRATION_REALIZATION = "analog"
+#: What `calibrate` may fit to the paper's analog figure: the circuit, or the ideal loop as a
+#: 10x faster stand-in (the two agree within ~1 nm, docs/analog.md). The DSP is not one:
+#: the paper measured fig8 on the circuit.
+CALIBRATION_REALIZATIONS = ("analog", "ideal")
 CALIBRATED_FIELDS = ("sensor.noise_rms",)
+
+
+class CalibrationFailed(RuntimeError):
+    """The bisection cannot reach the paper's figure (the message says why)."""
 
 
 def calibrate(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(),
               realization: str = CALIBRATION_REALIZATION, experiment: str = CALIBRATION_EXPERIMENT,
               tolerance: float = 0.5e-9, bracket: tuple[float, float] = (0.0, 20e-9),
               report: Callable[[str], None] = print) -> float:
-    """The sensor noise RMS [m] that makes `realization` hit the paper's pp error on `experiment`.
+    """The sensor noise RMS [m] that makes `realization` hit the paper's analog pp error on `experiment`.
 
     Bisection until the pp error is within `tolerance` [m] of the paper's figure.
+    `realization` is one of `CALIBRATION_REALIZATIONS`.
     """
+    if realization not in CALIBRATION_REALIZATIONS:
+        raise ParameterError(f"realization: calibrate on one of {', '.join(CALIBRATION_REALIZATIONS)}, "
+                             f"got {realization!r} (the paper measured {experiment} on the analog circuit)")
     exp = EXPERIMENTS[experiment]
-    target, _ = exp.paper_figures(realization)
+    target, _ = exp.paper_figures(CALIBRATION_REALIZATION)
     if target is None:
-        raise ValueError(f"the paper gives no {realization} figure for {experiment}")
+        raise ParameterError(f"experiment: the paper gives no analog figure for {experiment}")
 
     def pp_error(noise: float) -> float:
         p = dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, noise_rms=noise))
@@ -45,8 +58,9 @@ def calibrate(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(
     lo, hi = bracket
     e_lo, e_hi = pp_error(lo), pp_error(hi)
     if not e_lo <= target <= e_hi:
-        raise ValueError(f"target {target * 1e9:.0f} nm is outside [{e_lo * 1e9:.1f}, {e_hi * 1e9:.1f}] nm "
-                         f"for noise in [{lo * 1e9:g}, {hi * 1e9:g}] nm")
+        raise CalibrationFailed(f"the paper's {target * 1e9:.0f} nm is outside [{e_lo * 1e9:.1f}, {e_hi * 1e9:.1f}] nm "
+                         f"for noise in [{lo * 1e9:g}, {hi * 1e9:g}] nm: "
+                                "these parameters cannot reach it by noise alone")
     while True:
         mid = 0.5 * (lo + hi)
         e = pp_error(mid)

@@ -157,8 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "paper's 50 nm. Prints the value; it does not edit any file (the frozen value lives in "
                     "plants/pea.py).")
     cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
-    cal.add_argument("--realization", default="analog", choices=["analog", "ideal", "dsp"],
-                     help="realization to calibrate on (default analog, the paper's for fig8)")
+    cal.add_argument("--realization", default="analog", choices=["analog", "ideal"],
+                     help="analog (default: the circuit the paper measured fig8 on) or ideal (the ideal "
+                          "loop as a 10x faster stand-in, within ~1 nm of the circuit)")
     cal.set_defaults(func=cmd_calibrate)
 
     par = sub.add_parser("params", help="list every parameter with its value, unit and source",

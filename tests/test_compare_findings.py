@@ -54,3 +54,21 @@ def test_dsp_prediction_within_a_factor_of_three(rows):
 def test_same_seed_same_numbers(rows):
     again, _ = run_task(Task(_short("yannier-fig6"), "dsp"))
     assert again["error_pp_m"] == rows["yannier-fig6", "dsp"]["error_pp_m"]
+
+
+def test_calibration_on_the_ideal_stand_in_lands_near_the_frozen_value():
+    """The ideal loop sits ~1 nm below the circuit, so its noise lands a few % above 4.766 nm."""
+    from compare.calibration import calibrate
+    from plants.pea import PlantParams
+    value = calibrate(realization="ideal", tolerance=1e-9, report=lambda line: None)
+    frozen = PlantParams().sensor.noise_rms
+    assert frozen <= value < 1.15 * frozen
+
+
+def test_calibration_refuses_the_dsp_and_unreachable_targets():
+    from compare.calibration import CalibrationFailed, calibrate
+    from plants.config import ParameterError
+    with pytest.raises(ParameterError, match="calibrate on one of analog, ideal"):
+        calibrate(realization="dsp")
+    with pytest.raises(CalibrationFailed, match="cannot reach it by noise alone"):
+        calibrate(realization="ideal", bracket=(0.0, 1e-9), report=lambda line: None)
