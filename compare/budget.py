@@ -15,6 +15,7 @@ import dataclasses
 from typing import Any
 
 from compare.experiments import EXPERIMENTS
+from compare.metrics import tracking_lost
 from compare.runner import Task
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
@@ -89,8 +90,7 @@ def budget_markdown(rows: list[dict[str, Any]]) -> str:
              "|---|---|---|---|---|---|"]
     for r in rows:
         change = r["change_vs_built_m"]
-        lost = r["error_pp_m"] > r["reference_pp_m"]          # the error exceeds the motion itself
-        variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if lost else "")
+        variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if tracking_lost(r) else "")
         lines.append(f"| {r['experiment']} | {r['realization']} | {variant} | {r['error_pp_m'] * 1e9:.1f} | "
-                     f"{r['error_pct']:.3g} | {'-' if change is None else f'{change * 1e9:+.1f}'} |")
+                     f"{r['error_pct']:#.3g} | {'-' if change is None else f'{change * 1e9:+.1f}'} |")
     return "\n".join(lines) + "\n"

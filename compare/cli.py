@@ -7,6 +7,7 @@ references, experiment names, output folder).
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -36,17 +37,21 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: what is wrong and where to read more."""
 
     def error(self, message):
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        self.exit(EXIT_USAGE, f"piezo-smc: error: {message} (see '{self.prog} --help')\n")
 
 
-def _positive(kind):
+def _positive(kind, minimum: float = 0.0, strict: bool = True):
+    """An argparse type: a finite `kind` (int or float) above `minimum` (or at it, if not `strict`)."""
+    what = "a whole number" if kind is int else "a number"
+    bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
+
     def parse(text):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not (math.isfinite(value) and (value > minimum if strict else value >= minimum)):
+            raise argparse.ArgumentTypeError(f"must be {what} {bound}, got {text}")
         return value
     return parse
 
@@ -119,7 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--opamp", default="tl07x", metavar="NAME", help="op-amp model (default tl07x)")
     verify.add_argument("--monte-carlo", type=_positive(int), default=None, metavar="N",
                         help="also N seeded Monte Carlo draws over component tolerances (1 %% R, 5 %% C)")
-    verify.add_argument("--seed", type=int, default=1, help="Monte Carlo seed (default 1)")
+    verify.add_argument("--seed", type=_positive(int, 0, strict=False), default=1,
+                        help="Monte Carlo seed, an integer >= 0 (default 1)")
     verify.set_defaults(func=cmd_verify)
 
     nets = sub.add_parser(
@@ -127,8 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Write every block deck and closed-loop deck into DIR; each runs standalone with "
                     "`ngspice -b`. With --check, write nothing and exit 1 if any deck is missing or stale.")
     nets.add_argument("--check", action="store_true", help="only compare; exit 1 when stale")
-    nets.add_argument("--dir", type=Path, default=NETLIST_DIR, metavar="DIR",
-                      help="where the decks live (default: netlists/ of this checkout)")
+    nets.add_argument("--dir", type=Path, default=None, metavar="DIR",
+                      help="where the decks live (default: netlists/ of this checkout, for the default "
+                           "parameters; with --params give a folder of your own)")
     nets.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     nets.set_defaults(func=cmd_netlists)
 
@@ -166,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Every plant and design parameter with value, unit and source or reason.")
     par.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     par.set_defaults(func=cmd_params)
+    for command in sub.choices.values():          # unknown options are reported by their command
+        command.set_defaults(command_parser=command)
     return parser
 
 
@@ -232,6 +241,16 @@ def _warn_beyond_stroke(experiments, plant) -> None:
                   file=sys.stderr)
 
 
+def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
+    """A warning line for each option that none of the selected runs uses."""
+    unused = [opt for opt, value, used in (
+        ("--opamp", args.opamp, "analog" in realizations), ("--max-step", args.max_step, "analog" in realizations),
+        ("--sample-rate", args.sample_rate, "dsp" in realizations), ("--liu-set", args.liu_set, liu))
+        if value is not None and not used]
+    for opt in unused:
+        print(f"piezo-smc: warning: {opt} is ignored: no selected run uses it", file=sys.stderr)
+
+
 def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
     from compare.executors import LocalExecutor
@@ -240,14 +259,18 @@ def cmd_run(args) -> int:
     _check_choices(args)
     plant, spec = _load_params(args.params)
     liu_known = _liu_names()
+    if args.reference is not None and args.experiments:
+        raise UsageError("--reference replaces the papers' experiments: give either --reference or --experiments")
     if args.reference is not None:
         experiments, liu = [ex.custom(parse_reference(args.reference))], []
     else:
         names = ex.select(args.experiments, list(ex.EXPERIMENTS) + liu_known)
         experiments = [ex.EXPERIMENTS[n] for n in names if n in ex.EXPERIMENTS]
         liu = [n for n in names if n in liu_known]
+    realizations = args.realizations or ["ideal", "analog", "dsp"]
+    _warn_unused_options(args, realizations if experiments else [], bool(liu))
     _warn_beyond_stroke(experiments, plant)
-    plan = Plan(experiments, args.realizations or ["ideal", "analog", "dsp"], plant, spec, _options(args),
+    plan = Plan(experiments, realizations, plant, spec, _options(args),
                 liu=liu, liu_set=args.liu_set, budget=not args.no_budget and args.reference is None,
                 params_file=None if args.params is None else str(args.params))
     check_writable(args.out)
@@ -271,19 +294,25 @@ def cmd_netlists(args) -> int:
     from circuits.netlist_files import stale_netlists, write_netlists
     plant, spec = _load_params(args.params)
     analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
+    if args.params is not None and args.dir is None:
+        raise UsageError("--params needs --dir: the checked-in netlists/ hold the default parameters' decks")
+    folder = NETLIST_DIR if args.dir is None else args.dir
     if args.check:
-        stale = stale_netlists(args.dir, plant, spec, analog)
+        if not folder.is_dir():
+            raise UsageError(f"--dir {folder}: no such folder")
+        stale = stale_netlists(folder, plant, spec, analog)
         if stale:
-            print(f"piezo-smc: stale netlists in {args.dir}: {', '.join(stale)}; run 'piezo-smc netlists'",
-                  file=sys.stderr)
+            again = " ".join(["piezo-smc netlists"] + ([] if args.dir is None else ["--dir", str(args.dir)])
+                             + ([] if args.params is None else ["--params", str(args.params)]))
+            print(f"piezo-smc: stale netlists in {folder}: {', '.join(stale)}; run '{again}'", file=sys.stderr)
             return EXIT_FAILED
-        print(f"netlists in {args.dir} are current")
+        print(f"netlists in {folder} are current")
         return EXIT_OK
     try:
-        paths = write_netlists(args.dir, plant, spec, analog)
+        paths = write_netlists(folder, plant, spec, analog)
     except OSError as exc:
-        raise OutputError(f"cannot write netlists into {args.dir}: {exc.strerror or exc}") from None
-    print(f"wrote {len(paths)} decks into {args.dir}")
+        raise OutputError(f"cannot write netlists into {folder}: {exc.strerror or exc}") from None
+    print(f"wrote {len(paths)} decks into {folder}")
     return EXIT_OK
 
 
@@ -341,7 +370,9 @@ def _terminated(signum, frame):
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     signal.signal(signal.SIGTERM, _terminated)            # clean up the staging folder on `kill`
     from compare.runner import SimulationFailed
     try:

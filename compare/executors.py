@@ -63,6 +63,9 @@ class DaskExecutor:
             self.client = Client(address, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConnectionError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+        except ValueError as exc:
+            raise ConnectionError(f"--scheduler {address!r} is not a scheduler address like "
+                                  f"tcp://10.0.0.5:8786 ({exc})") from None
         self.progress = progress
 
     def map(self, fn, items, label=str):

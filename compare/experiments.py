@@ -66,12 +66,12 @@ class UnknownExperiment(ValueError):
 
 
 def select(patterns: list[str] | None, known: list[str]) -> list[str]:
-    """Names in `known` matching any of `patterns` (names or globs), in `known` order."""
+    """Names in `known` matching any of `patterns` (names or globs, any case), in `known` order."""
     if not patterns:
         return list(known)
     chosen = []
     for pattern in patterns:
-        hits = fnmatch.filter(known, pattern)
+        hits = [k for k in known if fnmatch.fnmatchcase(k.lower(), pattern.strip().lower())]
         if not hits:
             raise UnknownExperiment(
                 f"unknown experiment {pattern!r}; known: {', '.join(known)} (globs like 'yannier-*' work)")

@@ -38,3 +38,10 @@ def tracking_metrics(time: np.ndarray, reference: np.ndarray, error: np.ndarray,
         error_rms=float(np.sqrt(np.mean(err**2))),
         error_max_abs=float(np.max(np.abs(err))),
     )
+
+
+def tracking_lost(row: dict) -> bool:
+    """True when a summary row's pp error exceeds the reference's own pp: the stage did not
+    track (loop unstable or saturated), so the figure is not a tracking error."""
+    err, ref = row.get("error_pp_m"), row.get("reference_pp_m")
+    return err is None or ref is None or err > ref

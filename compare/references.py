@@ -168,14 +168,19 @@ def parse_reference(text: str):
     if "start" in values and values["start"] < 0:
         raise ReferenceError(f"--reference {text!r}: start must be >= 0")
     ref = cls(**values)
+    check_timing(ref, f"--reference {text!r}")
+    return ref
+
+
+def check_timing(ref, what: str) -> None:
+    """A `ReferenceError` naming `what` when `ref` is too fast for the output grid or too long to run."""
     f = 1.0 / ref.period
     if f > F_MAX:
-        raise ReferenceError(f"--reference {text!r}: frequency {f:g} Hz is above {F_MAX:g} Hz, "
+        raise ReferenceError(f"{what}: frequency {f:g} Hz is above {F_MAX:g} Hz, "
                              "which the 10 us output grid cannot resolve")
     if run_length(ref) > MAX_DURATION:
-        raise ReferenceError(f"--reference {text!r}: the run would last {run_length(ref):g} s; "
+        raise ReferenceError(f"{what}: the run would last {run_length(ref):g} s; "
                              f"keep it under {MAX_DURATION:g} s (f >= {2 / MAX_DURATION:g} Hz)")
-    return ref
 
 
 #: Start-up before a user reference's evaluation window [s]: at least one period and
@@ -184,10 +189,11 @@ MIN_STARTUP = 0.1
 
 
 def startup(ref) -> float:
-    """Start-up window [s] of a user reference: before the pulse, else max(1 period, 0.1 s)."""
+    """Start-up window [s] of a user reference: before the pulse, else max(1 period, 0.1 s),
+    and the heartbeat's whole ramp."""
     if isinstance(ref, Pulse):
         return ref.start / 2
-    return max(ref.period, MIN_STARTUP)
+    return max(ref.period, MIN_STARTUP, ref.ramp if isinstance(ref, Heartbeat) else 0.0)
 
 
 def run_length(ref) -> float:

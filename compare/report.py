@@ -11,6 +11,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterator
 
+from compare.metrics import tracking_lost
+
 
 class OutputError(OSError):
     """The output folder cannot be written."""
@@ -55,6 +57,9 @@ def atomic_dir(out: Path) -> Iterator[Path]:
     try:
         yield stage
         (stage / MARKER).write_text("written by piezo-smc; the folder is replaced whole on the next run\n")
+        umask = os.umask(0)
+        os.umask(umask)
+        stage.chmod(0o777 & ~umask)          # mkdtemp makes it 0700; results are for colleagues too
         old = None
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")
@@ -95,7 +100,7 @@ def _nm(v: float | None) -> str:
 
 
 def _pct(v: float | None) -> str:
-    return "-" if v is None else f"{v:.3g}"
+    return "-" if v is None else f"{v:#.3g}"
 
 
 def _by(rows):
@@ -128,6 +133,7 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
         head += [f"{real} [nm]", f"{real} [%]"]
     head += ["sim/paper", "dsp/analog"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    any_lost = False
     for exp in experiments:
         first = next(r for r in rows if r["experiment"] == exp)
         paper = next((r for r in rows if r["experiment"] == exp and r["paper_error_pp_m"] is not None), None)
@@ -138,12 +144,17 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
                  "-" if printed is None else _pct(printed[1])]
         for real in realizations:
             r = by.get((exp, real))
-            cells += [_nm(r and r["error_pp_m"]), _pct(r and r["error_pct"])]
+            lost = r is not None and tracking_lost(r)
+            cells += [_nm(r and r["error_pp_m"]) + (" **no tracking**" if lost else ""), _pct(r and r["error_pct"])]
+            any_lost = any_lost or lost
         cells.append("-" if paper is None or paper["error_pp_m"] is None
                      else f"{paper['error_pp_m'] / paper['paper_error_pp_m']:.2f}")
         dsp, ana = by.get((exp, "dsp")), by.get((exp, "analog"))
         cells.append(f"{dsp['error_pct'] / ana['error_pct']:.1f}" if dsp and ana else "-")
         lines.append("| " + " | ".join(cells) + " |")
+    if any_lost:
+        lines.append("\n**no tracking**: the pp error exceeds the reference's own pp, so the loop was unstable or "
+                     "saturated and the figure is not a tracking error (check the parameters).")
     return "\n".join(lines) + "\n"
 
 

@@ -73,6 +73,10 @@ def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult]:
     except MemoryError:
         raise SimulationFailed(f"{task.key}: out of memory (the run is too long for this machine)") from None
     wall = time.perf_counter() - start
+    bad = ~(np.isfinite(result.position) & np.isfinite(result.measured) & np.isfinite(result.control))
+    if bad.any():
+        raise SimulationFailed(f"{task.key}: the simulation diverged (non-finite state from t = "
+                               f"{result.time[np.argmax(bad)]:.6g} s); check the parameters")
     return row(task, result, wall), result
 
 

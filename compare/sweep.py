@@ -14,7 +14,7 @@ from typing import Any
 
 from compare.experiments import Experiment
 from compare.figures import sweep_figure
-from compare.references import Sine, run_length, startup
+from compare.references import Sine, check_timing, run_length, startup
 from compare.report import write_json
 from compare.runner import Task, run_tasks
 from laws.smc_dob import DesignSpec
@@ -29,6 +29,7 @@ def sine_experiment(f: float) -> Experiment:
     """A 10.8 um pp sine at `f` [Hz], one evaluated period after the start-up of
     `compare.references.startup` (>= 1 period and 0.1 s)."""
     ref = Sine(SWEEP_PP, f)
+    check_timing(ref, f"--frequencies {f:g}")
     return Experiment(f"sine-{f:g}Hz", "-", f"sweep: {SWEEP_PP * 1e6:g} um pp sine at {f:g} Hz",
                       ref, "none", None, None, duration=run_length(ref), startup=startup(ref))
 
@@ -58,14 +59,15 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     rows = [{**row, "frequency_hz": t.experiment.reference.f,
              "sample_rate_hz": t.options.get("sample_rate")} for t, row, _ in outcome]
     freq_rows, rate_rows = rows[:len(plan_.frequency_tasks)], rows[len(plan_.frequency_tasks):]
-    write_json(stage / "sweep.json", rows, None)
+    ngspice = next((r["settings"]["ngspice"] for r in rows if "ngspice" in r.get("settings", {})), None)
+    write_json(stage / "sweep.json", rows, ngspice)
     lines = ["| sweep | realization | frequency [Hz] | sample rate [Hz] | pp error [nm] | error [%] | wall [s] |",
              "|---|---|---|---|---|---|---|"]
     for kind, rs in (("frequency", freq_rows), ("sample rate", rate_rows)):
         for r in rs:
             fs = f"{r['sample_rate_hz']:g}" if r["sample_rate_hz"] else "-"
             lines.append(f"| {kind} | {r['realization'].split('@')[0]} | {r['frequency_hz']:g} | {fs} | "
-                         f"{r['error_pp_m'] * 1e9:.1f} | {r['error_pct']:.3g} | {r['wall_s']:.2f} |")
+                         f"{r['error_pp_m'] * 1e9:.1f} | {r['error_pct']:#.3g} | {r['wall_s']:.2f} |")
     by_real: dict[str, list[float]] = {}
     freqs = sorted({r["frequency_hz"] for r in freq_rows})
     for r in freq_rows:

@@ -120,3 +120,37 @@ def test_analog_options_reach_the_run_and_are_recorded(tmp_path, capsys):
     (row,) = json.loads((out / "summary.json").read_text())["rows"]
     assert row["settings"]["opamp"] == "op27" and row["settings"]["max_step_s"] == 1e-4
     assert row["settings"]["time_points"] < 1.05 * row["duration_s"] / 1e-4   # the max step sets the points
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["run", "--reference", "sine:pp=1e-6", "--experiments", "liu-fig14"], "either --reference or --experiments"),
+    (["verify", "--monte-carlo", "3", "--seed", "-1"], "must be a whole number >= 0"),
+    (["run", "--jobs", "1.5"], "is not a whole number"),
+    (["run", "--bogus"], "see 'piezo-smc run --help'"),
+    (["sweep", "--frequencies", "1e9"], "above 5000 Hz"),
+    (["sweep", "--frequencies", "1e-6"], "keep it under 20 s"),
+    (["calibrate", "--realization", "dsp"], "invalid choice"),
+    (["netlists", "--check", "--dir", "/nonexistent/decks"], "no such folder"),
+    (["netlists", "--params", "examples/params.toml"], "--params needs --dir"),
+])
+def test_more_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, text):
+    try:
+        code, err = _one_line_error(capsys, argv + (["--out", str(tmp_path / "r")] if argv[0] in ("run", "sweep") else []))
+    except SystemExit as stop:                    # argparse's own errors
+        code, err = stop.code, capsys.readouterr().err
+        assert err.count("\n") == 1, err
+    assert code == 2 and text in err and err.startswith("piezo-smc: error: "), err
+    assert not (tmp_path / "r").exists()
+
+
+def test_params_file_not_utf8_exits_2(tmp_path, capsys):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b"[stage]\nstiffness = 300000  # 0.3 N/\xb5m\n")
+    code, err = _one_line_error(capsys, ["params", "--params", str(path)])
+    assert code == 2 and "not UTF-8 text" in err
+
+
+def test_experiment_names_ignore_case(tmp_path, capsys):
+    from compare.experiments import select
+    assert select(["YANNIER-FIG7", "Yannier-fig1*"], ["yannier-fig7", "yannier-fig10", "yannier-fig11"]) == [
+        "yannier-fig7", "yannier-fig10", "yannier-fig11"]

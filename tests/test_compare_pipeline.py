@@ -88,3 +88,35 @@ def test_earlier_results_are_replaced(tmp_path):
             (stage / "summary.json").write_text(text)
     assert (out / "summary.json").read_text() == "second"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def test_results_folder_follows_the_umask(tmp_path):
+    """mkdtemp stages at 0700; the finished folder is readable as the user's umask allows."""
+    import os
+    old = os.umask(0o022)
+    try:
+        with atomic_dir(tmp_path / "res") as stage:
+            (stage / "summary.json").write_text("{}")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "res").stat().st_mode & 0o777 == 0o755
+
+
+def test_a_diverged_run_fails_with_one_line():
+    from compare.runner import SimulationFailed, run_task
+    plant = PlantParams()
+    plant = dataclasses.replace(plant, stage=dataclasses.replace(plant.stage, resonance_hz=1e9))
+    exp = dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.01, startup=0.005)
+    with pytest.raises(SimulationFailed, match="diverged .* check the parameters"):
+        run_task(Task(exp, "ideal", plant))
+
+
+def test_table_marks_runs_that_did_not_track():
+    from compare.report import markdown_table
+    rows = [{"experiment": "custom", "realization": "dsp", "reference_pp_m": 10e-6, "error_pp_m": 0.8,
+             "error_pct": 8e6, "paper_error_pp_m": None, "paper_error_pct": None},
+            {"experiment": "custom", "realization": "ideal", "reference_pp_m": 10e-6, "error_pp_m": 50e-9,
+             "error_pct": 0.5, "paper_error_pp_m": None, "paper_error_pct": None}]
+    text = markdown_table(rows)
+    assert text.count("**no tracking**") == 2            # the dsp cell and the footnote
+    assert "| 50.0 | 0.500 |" in text                    # trailing zeros kept
