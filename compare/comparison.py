@@ -6,7 +6,7 @@ moves into place only when every run succeeded.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +59,13 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
              for e in plan.experiments for r in plan.realizations]
     names = [e.name for e in plan.experiments]
     extra = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options, names) if plan.budget else []
-    outcome = run_tasks(tasks + extra, executor)
-    main, budget = outcome[:len(tasks)], outcome[len(tasks):]
+    # a budget's "as built" run is a main-table run: reuse its row instead of simulating it twice
+    same = {i: tasks.index(replace(t, label="")) for i, t in enumerate(extra)
+            if replace(t, label="") in tasks}
+    outcome = run_tasks(tasks + [t for i, t in enumerate(extra) if i not in same], executor)
+    main, ran = outcome[:len(tasks)], iter(outcome[len(tasks):])
+    budget = [(t, {**main[same[i]][1], "realization": t.realization + t.label}, None) if i in same else next(ran)
+              for i, t in enumerate(extra)]
 
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()

@@ -120,3 +120,22 @@ def test_table_marks_runs_that_did_not_track():
     text = markdown_table(rows)
     assert text.count("**no tracking**") == 2            # the dsp cell and the footnote
     assert "| 50.0 | 0.500 |" in text                    # trailing zeros kept
+
+
+def test_budget_reuses_the_main_run_as_built(tmp_path):
+    """The 'as built' budget row is the main table's run, not a second simulation of it."""
+    seen = []
+
+    class Counting(LocalExecutor):
+        def map(self, fn, tasks, label=str):
+            tasks = list(tasks)
+            seen.extend(tasks)
+            return super().map(fn, tasks, label)
+
+    with atomic_dir(tmp_path / "res") as stage:
+        run_plan(Plan([EXPERIMENTS["yannier-fig6"]], ["dsp"]), stage, Counting(1, progress=False))
+    doc = json.loads((tmp_path / "res" / "summary.json").read_text())
+    built = next(r for r in doc["budget"] if r["variant"] == "as built")
+    assert built["error_pp_m"] == doc["rows"][0]["error_pp_m"] and built["change_vs_built_m"] == 0.0
+    assert sum(t.label == " [as built]" for t in seen) == 0
+    assert len(seen) == 1 + len(doc["budget"]) - 1
