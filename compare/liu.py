@@ -472,14 +472,16 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           "IFC pulses every 0.1 s once the table is at rest (step law of Eq. 34 with a breakaway "
           "threshold, re-learned after each pulse), target +-10 nm. Opposite-actuator correction "
           f"of an overshoot: {'on' if s.dual.correct_overshoot else 'off'}.", "",
-          "| move | contact [s] | rough (to 10 um) [s] | fine [s] | total [s] | pulses | handovers | final error [nm] | within 10 nm |",
+          "| move | contact [s] | rough (to 10 um) [s] | fine [s] | total [s] | pulses | handovers | "
+          "final error, measured (true) [nm] | within 10 nm (measured) |",
           "|---|---|---|---|---|---|---|---|---|",
           f"| paper, forward | {PAPER['t_contact_s']} | {PAPER['t_rough_s']} | {PAPER['t_fine_s']} | "
           f"{PAPER['t_total_s']} | | | +-10 | yes |"]
     for r in rows:
         md.append(f"| {r['direction']} to {r['reference_m']*1e6:.0f} um | {_fmt(r['t_contact_s'])} | "
                   f"{_fmt(r['t_rough_s'])} | {_fmt(r['t_fine_s'])} | {_fmt(r['t_total_s'])} | "
-                  f"{r['n_pulses']} | {r['handovers']} | {r['final_error_m']*1e9:.4g} | {r['within_10nm']} |")
+                  f"{r['n_pulses']} | {r['handovers']} | {r['final_error_m']*1e9:.4g} ({r['true_final_error_m']*1e9:.4g}) | "
+                  f"{'yes' if r['within_10nm'] else 'no'} |")
     md += ["", f"Wall time {wall:.1f} s.", ""]
     return LiuOutcome("liu-fig15", rows, [fig], "\n".join(md))
 
