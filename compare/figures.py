@@ -19,12 +19,20 @@ _STEPS = (1, 2, 5)
 
 
 def _per_div(span: float, divisions: float) -> float:
-    """The smallest 1-2-5 scale that fits `span` into `divisions`."""
-    if span <= 0:
+    """The smallest 1-2-5 scale that fits `span` into `divisions` (1 for an empty or broken span)."""
+    if not (np.isfinite(span) and span > 0):
         return 1.0
     raw = span / divisions
     decade = 10 ** np.floor(np.log10(raw))
-    return next(s * decade for s in (*_STEPS, 10) if s * decade >= raw)
+    return next(s * decade for s in (*_STEPS, 10) if s * decade >= raw * (1 - 1e-12))
+
+
+def _length(metres: float) -> str:
+    """A 1-2-5 scale [m] the way a scope prints it: 200 nm, 5 µm, 1 mm."""
+    for factor, unit in ((1e-3, "mm"), (1e-6, "µm"), (1e-9, "nm")):
+        if metres >= factor * (1 - 1e-9):
+            return f"{metres / factor:.4g} {unit}"
+    return f"{metres / 1e-9:.3g} nm"
 
 
 def _pyplot():
@@ -42,8 +50,8 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     t = result.time[sel] - result.time[sel][0]
     ref, pos, err = result.reference[sel], result.measured[sel], result.error[sel]
     ref_pp, err_pp = np.ptp(ref), np.ptp(err)
-    pos_div = _per_div(ref_pp * 1e6, 4.5)         # um/div: the reference spans <= 4.5 of 8 divisions
-    err_div = _per_div(err_pp * 1e9, 2.4)          # nm/div: the error spans <= 2.4 divisions
+    pos_div = _per_div(ref_pp, 4.5)               # [m/div]: the reference spans <= 4.5 of 8 divisions
+    err_div = _per_div(err_pp, 2.4)               # [m/div]: the error spans <= 2.4 divisions
     t_div = _per_div(t[-1], 10)
 
     fig, ax = plt.subplots(figsize=(8, 5.4), dpi=110)
@@ -56,20 +64,20 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     for y in range(-4, 5):
         ax.axhline(y, color="#3a3a3a", lw=0.6)
     mid = 0.5 * (ref.max() + ref.min())
-    ax.plot(t, (ref - mid) * 1e6 / pos_div + 1.5, color=CHANNEL_COLOURS["1"], lw=1.6)
-    ax.plot(t, (pos - mid) * 1e6 / pos_div + 1.5, color=CHANNEL_COLOURS["2"], lw=0.7)
-    ax.plot(t, (err - 0.5 * (err.max() + err.min())) * 1e9 / err_div - 2.6, color=CHANNEL_COLOURS["3"], lw=0.6)
+    ax.plot(t, (ref - mid) / pos_div + 1.5, color=CHANNEL_COLOURS["1"], lw=1.6)
+    ax.plot(t, (pos - mid) / pos_div + 1.5, color=CHANNEL_COLOURS["2"], lw=0.7)
+    ax.plot(t, (err - 0.5 * (err.max() + err.min())) / err_div - 2.6, color=CHANNEL_COLOURS["3"], lw=0.6)
     ax.set_xticks([]), ax.set_yticks([])
-    labels = ((f"1: reference {pos_div:g} um/div", CHANNEL_COLOURS["1"]),
-              (f"2: position {pos_div:g} um/div", CHANNEL_COLOURS["2"]),
-              (f"3: error {err_div:g} nm/div", CHANNEL_COLOURS["3"]),
+    labels = ((f"1: reference {_length(pos_div)}/div", CHANNEL_COLOURS["1"]),
+              (f"2: position {_length(pos_div)}/div", CHANNEL_COLOURS["2"]),
+              (f"3: error {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
               (f"time {t_div * 1e3:g} ms/div", "#d0d0d0"))
     for i, (text, colour) in enumerate(labels):
         ax.text(0.01 + 0.25 * i, 0.01, text, transform=ax.transAxes, color=colour, fontsize=7.5,
                 family="monospace")
     paper = f"; paper {paper_error_pp * 1e9:.0f} nm pp" if paper_error_pp is not None else ""
     fig.suptitle(title, color="white", fontsize=11)
-    ax.set_title(f"reference {ref_pp * 1e6:.2f} um pp, error {err_pp * 1e9:.1f} nm pp "
+    ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp, error {err_pp * 1e9:.1f} nm pp "
                  f"({100 * err_pp / ref_pp:.3g} %){paper}", color="#d0d0d0", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, facecolor=fig.get_facecolor())

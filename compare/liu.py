@@ -334,15 +334,15 @@ def _fig13(out_dir, traces, s):
             ax[1, 0].plot(tr.t, tr.u, label=lab + " U")
             ax[1, 0].plot(tr.t, tr.ueq, ls="--", label=lab + " Ueq")
         else:
-            ax[0, 1].plot(tr.t, tr.x * 1e6, label=lab)
+            ax[0, 1].plot(tr.t, tr.x * 1e3, label=lab)
             ax[1, 1].plot(tr.t, tr.u, label=lab + " U")
             ax[1, 1].plot(tr.t, tr.du, ls=":", label=lab + " dU")
     tr = traces[("model", 0.0)]
     ax[0, 0].plot(tr.t, tr.r * 1e6, "k:", lw=0.8, label="r")
-    ax[0, 0].set_ylabel("x [um]")
-    ax[0, 1].set_ylabel("x [um] (10 N at 0.5 s)")
-    ax[1, 0].set_ylabel("[V]")
-    ax[1, 1].set_ylabel("[V]")
+    ax[0, 0].set_ylabel("position x [µm]")
+    ax[0, 1].set_ylabel("position x [mm] (10 N from 0.5 s)")    # the 10 N case runs away: mm
+    ax[1, 0].set_ylabel("VCM voltage U, Ueq [V]")
+    ax[1, 1].set_ylabel("VCM voltage U, switching part dU [V]")
     for a in ax.flat:
         a.set_xlabel("t [s]")
         a.legend(fontsize=7)
