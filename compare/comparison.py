@@ -14,6 +14,7 @@ from compare import budget as bud
 from compare.calibration import calibration_markdown
 from compare.experiments import Experiment
 from compare.figures import bar_chart, scope_figure
+from compare.metrics import tracking_lost
 from compare.html import write_html
 from compare.report import markdown_table, package_version, ratio_markdown, write_json
 from compare.runner import Task, run_tasks
@@ -85,9 +86,11 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         budget_md = "## Error budget: one impairment removed at a time\n\n" + bud.budget_markdown(budget_rows)
         labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in budget_rows))
         variants = list(dict.fromkeys(r["variant"] for r in budget_rows))
-        groups = {v: [next((r["error_pp_m"] * 1e9 for r in budget_rows
-                            if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
-                      for lab in labels] for v in variants}
+        lost = {r["variant"] for r in budget_rows if tracking_lost(r)}
+        groups = {v + (" (no tracking: not drawn)" if v in lost else ""):
+                  [next((None if tracking_lost(r) else r["error_pp_m"] * 1e9 for r in budget_rows
+                         if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
+                   for lab in labels] for v in variants}
         figures.append(("error budget", bar_chart(labels, groups, "Error budget: pp error with one impairment removed",
                                                   "pp error [nm]", figs / "error_budget.png")))
 

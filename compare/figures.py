@@ -104,7 +104,7 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    ax.grid(axis="y", alpha=0.3, which="both")
+    ax.grid(axis="y", alpha=0.3, which="major")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
