@@ -33,7 +33,13 @@ MARKER = ".piezo-smc-results"
 def check_replaceable(out: Path) -> None:
     """Refuse an `out` that is a file, or a non-empty folder this tool did not write."""
     out = Path(out)
-    if out.is_symlink() or (out.exists() and not out.is_dir()):
+    blocking = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise OutputError(f"output {out}: {blocking} is a file, not a folder; choose another --out")
+    if out.is_symlink():
+        raise OutputError(f"output {out} is a symbolic link (to {os.readlink(out)}); the folder is replaced "
+                          "whole, so give the real folder or a new one as --out")
+    if out.exists() and not out.is_dir():
         raise OutputError(f"output {out} exists and is not a folder; choose another --out")
     if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists():
         raise OutputError(f"output folder {out} holds files piezo-smc did not write; it would be replaced "

@@ -74,14 +74,15 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
         by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
     if freq_rows:
         sweep_figure(freqs, by_real, "reference frequency [Hz]",
-                     f"{SWEEP_PP * 1e6:g} um pp sine: error vs frequency", stage / "sweep_frequency.png")
+                     f"{SWEEP_PP * 1e6:g} µm pp sine: error vs frequency", stage / "sweep_frequency.png")
     if rate_rows:
         rates = [r["sample_rate_hz"] for r in rate_rows]
         series = {"dsp": [r["error_pct"] for r in rate_rows]}
         analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
         if analog:
             series["analog (1 Hz)"] = [analog["error_pct"]] * len(rates)
-        sweep_figure(rates, series, "DSP sample rate [Hz]", f"{SWEEP_PP * 1e6:g} um pp 1 Hz sine: DSP vs analog",
+        versus = " vs analog" if analog else " (no analog 1 Hz run to compare)"
+        sweep_figure(rates, series, "DSP sample rate [Hz]", f"{SWEEP_PP * 1e6:g} µm pp 1 Hz sine: DSP{versus}",
                      stage / "sweep_sample_rate.png")
     table = "\n".join(lines) + "\n"
     (stage / "sweep.md").write_text("# piezo-smc sweep\n\n" + table)

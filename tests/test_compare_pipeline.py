@@ -79,6 +79,14 @@ def test_output_never_replaces_foreign_files(tmp_path):
         with atomic_dir(note):
             pass
     assert note.read_text() == "keep"
+    with pytest.raises(OutputError, match="notes.txt is a file, not a folder"):
+        with atomic_dir(note / "res"):
+            pass
+    (tmp_path / "link").symlink_to(user)
+    with pytest.raises(OutputError, match="is a symbolic link"):
+        with atomic_dir(tmp_path / "link"):
+            pass
+    assert (user / "thesis.tex").read_text() == "years of work"
 
 
 def test_earlier_results_are_replaced(tmp_path):
