@@ -229,16 +229,16 @@ def _options(args) -> dict[str, dict]:
 
 
 def _warn_beyond_stroke(experiments, plant) -> None:
-    """A warning line when a reference leaves the stage's static range dp * rails."""
+    """A warning line when a reference leaves the positions the stage reaches at the amplifier rails."""
     import numpy as np
-    lo = plant.stage.gain * plant.amplifier.rail_low
-    hi = plant.stage.gain * plant.amplifier.rail_high
+    from plants.pea import stroke
+    lo, hi = stroke(plant)
     for e in experiments:
         x = e.reference(np.linspace(0, e.duration, 20001))
         if x.min() < lo or x.max() > hi:
             print(f"piezo-smc: warning: {e.name} spans {x.min() * 1e6:.1f}..{x.max() * 1e6:.1f} um, beyond the "
-                  f"stage's {lo * 1e6:.1f}..{hi * 1e6:.1f} um at the amplifier rails: expect saturation",
-                  file=sys.stderr)
+                  f"{lo * 1e6:.1f}..{hi * 1e6:.1f} um the stage reaches at the amplifier rails (hysteresis "
+                  "included): expect saturation", file=sys.stderr)
 
 
 def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:

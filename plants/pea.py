@@ -195,6 +195,19 @@ def simulate_open_loop(params: PlantParams, u: np.ndarray, dt_u: float, step: fl
     return _open_loop(np.zeros(N_STATES), u, f, substeps, dt_u / substeps, params.packed(), 1)
 
 
+def stroke(params: PlantParams, cycle_s: float = 0.4) -> tuple[float, float]:
+    """(lowest, highest) position [m] the stage reaches on the amplifier's rails, hysteresis included:
+    the extremes of a slow full-rail cycle (0 -> top -> bottom -> top rail, `cycle_s` [s])."""
+    a = params.amplifier
+    lo, hi = a.rail_low / a.gain, a.rail_high / a.gain
+    n = 1000
+    u = np.concatenate([np.linspace(0.0, hi, n), np.linspace(hi, lo, 2 * n), np.linspace(lo, hi, 2 * n),
+                        np.full(n // 2, hi)])
+    x = simulate_open_loop(params, u, cycle_s / len(u), step=1e-5)[:, X]
+    settled = x[n:]                       # after the first rise: the major loop
+    return float(settled.min()), float(settled.max())
+
+
 @numba.njit(cache=True)
 def noise_at(noise, rate, t):
     """`noise` sampled at `rate` [Hz], linearly interpolated at time `t` [s] (every realization's n(t))."""

@@ -112,3 +112,16 @@ def test_malformed_toml_is_one_line(tmp_path):
     path.write_text("[stage\nstiffness = 1\n")
     with pytest.raises(ParameterError, match="malformed TOML"):
         load_plant(path)
+
+
+def test_stroke_at_the_rails():
+    """Without hysteresis the reach is dp x rails (static gain; within 1 %: the ramp's corners
+    ring the 800 Hz, zeta 0.05 resonance by ~0.3 um); the hysteresis loop takes some of it."""
+    from plants.pea import stroke
+    p = PlantParams()
+    lo_static, hi_static = (p.stage.gain * v for v in (p.amplifier.rail_low, p.amplifier.rail_high))
+    lo, hi = stroke(p.without_hysteresis())
+    assert lo == pytest.approx(lo_static, rel=1e-2) and hi == pytest.approx(hi_static, rel=1e-2)
+    lo, hi = stroke(p)
+    assert lo_static < lo < hi < hi_static
+    assert 0.6 < (hi - lo) / (hi_static - lo_static) < 0.9          # 0.73 with the default Bouc-Wen
