@@ -73,7 +73,7 @@ def test_unwritable_output_exits_2(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     code, err = _one_line_error(capsys, ["run", "--experiments", "yannier-fig6", "--out", str(blocker / "res")])
-    assert code == 2 and "cannot write output folder" in err
+    assert code == 2 and "file is a file, not a folder" in err
 
 
 def test_verify_unknown_opamp_exits_2(capsys):
