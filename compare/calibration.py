@@ -59,7 +59,7 @@ def calibrate(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(
     e_lo, e_hi = pp_error(lo), pp_error(hi)
     if not e_lo <= target <= e_hi:
         raise CalibrationFailed(f"the paper's {target * 1e9:.0f} nm is outside [{e_lo * 1e9:.1f}, {e_hi * 1e9:.1f}] nm "
-                         f"for noise in [{lo * 1e9:g}, {hi * 1e9:g}] nm: "
+                                f"for noise in [{lo * 1e9:g}, {hi * 1e9:g}] nm: "
                                 "these parameters cannot reach it by noise alone")
     while True:
         mid = 0.5 * (lo + hi)

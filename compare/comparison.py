@@ -61,8 +61,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     names = [e.name for e in plan.experiments]
     extra = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options, names) if plan.budget else []
     # a budget's "as built" run is a main-table run: reuse its row instead of simulating it twice
-    same = {i: tasks.index(replace(t, label="")) for i, t in enumerate(extra)
-            if replace(t, label="") in tasks}
+    unlabelled = [replace(t, label="") for t in extra]
+    same = {i: tasks.index(u) for i, u in enumerate(unlabelled) if u in tasks}
     outcome = run_tasks(tasks + [t for i, t in enumerate(extra) if i not in same], executor)
     main, ran = outcome[:len(tasks)], iter(outcome[len(tasks):])
     budget = [(t, {**main[same[i]][1], "realization": t.realization + t.label}, None) if i in same else next(ran)

@@ -101,7 +101,7 @@ def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
         "duration_s": exp.duration,
         "wall_s": wall,
         "solver": result.metadata.get("solver", ""),
-        "settings": _plain({k: v for k, v in result.metadata.items() if k not in ("realization", "solver")}),
+        "settings": {k: v for k, v in result.metadata.items() if k not in ("realization", "solver")},
     }
     return _plain(out)
 
