@@ -225,7 +225,7 @@ def controller_blocks(plant: PlantParams, gains: SmcDobGains, cs: CircuitSpec = 
     G = gains
     w_phi = [G.D * G.C * sc.Tp, (G.D + G.C) * sc.Tp / sc.Td, sc.Tp / (sc.Td * sc.Td)]
     k_volt = G.K / (sc.S * sc.Tp)           # K in V per (V/s^2) of sensor signal, phi scale Tp
-    k_dob = G.K / (sc.S * sc.Td * sc.Td)    # m/T_N in the same units, on x'' = Td^2 S x''
+    k_dob = G.K_obs / (sc.S * sc.Td * sc.Td)    # m/T_N in the same units, on x'' = Td^2 S x''
     return [
         subtractor(cs),
         differentiator("diff_e1", "first differentiator of e", G, cs),

@@ -27,7 +27,7 @@ from circuits.opamps import OPAMPS, opamp as get_opamp
 from circuits.plant_circuit import plant_subckt
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, SmcDobGains, design
-from plants.pea import NOISE_RATE, PlantParams, noise_sequence
+from plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values
 
 #: Default transient max step [s]: sets the points noise-free (100 000 per 2 s; 10 us gives the
 #: same pp errors to 0.01 nm); with noise the truncation-error control sets them (docs/analog.md).
@@ -99,7 +99,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     t_ref = np.arange(math.ceil(duration * ref_rate) + 2) / ref_rate
     noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE)
     sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
-               "vnz": ngspice.Table(S * noise, NOISE_RATE)}
+               "vnz": ngspice.Table(S * noise, NOISE_RATE)}            # the noise's cubic table, in volts
     text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit)
     text += "\n.save v(xs) v(xum) v(u)\n.end\n"
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
@@ -116,14 +116,13 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         return np.interp(grid, t, v)
 
     # measured = x_s + n(t) as in the circuit (node xm), with n(t) evaluated on the grid exactly
-    # (the linear interpolation of `plants.pea.noise_at`, vectorized). Interpolating v(xm) between
-    # ngspice's time points would cut the noise's corners (its extremes sit on the 20 us samples,
-    # which ngspice need not step on) and read the measured pp error ~2 nm low (0.4 s of fig8).
-    n_grid = np.interp(grid, np.arange(len(noise)) / NOISE_RATE, noise)
+    # (`plants.pea.noise_values`). Interpolating v(xm) between ngspice's time points would cut the
+    # noise's extremes (which ngspice need not step on) and read the measured pp error low.
+    n_grid = noise_values(noise, NOISE_RATE, grid)
     return TrackingResult(
         time=grid, reference=np.asarray(reference(grid), float), position=at(vec["v(xum)"]) * 1e-6,
         measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
                   "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
-                  "tran_options": TRAN_OPTIONS, "noise": "external source Vnz (noise_sequence at NOISE_RATE, linear); measured = v(xs) + noise_at",
+                  "tran_options": TRAN_OPTIONS, "noise": "external source Vnz (noise_sequence's C2 cubic table); measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

@@ -19,8 +19,8 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   ngspice calls it at every Newton iteration, so its cost matters: PySpice's
   own callback (handle lookup, name decoding, logging, a Python function per
   source) took 5.3 us per call; the callback registered here
-  (`_vsrc_callback`: the source's name pointer -> a linearly interpolated
-  table, evaluated inline) takes ~1 us (scripts/bench_analog.py).
+  (`_vsrc_callback`: the source's name pointer -> a `Table` of cubic
+  coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py).
 
 One ngspice instance per process (the shared library is not re-entrant);
 `compare.runner` uses processes for parallel runs.
@@ -66,23 +66,30 @@ def _is_error(line: str) -> bool:
 
 
 class Table:
-    """An external source's waveform: `values` [V] sampled at `rate` [Hz] from t = 0, linearly
-    interpolated (held at t < 0, last segment extended past the end). `run`'s `sources` hold these."""
+    """An external source's waveform from t = 0 at `rate` [Hz]: `values` [V] (1-D, linearly
+    interpolated) or a (n, 4) table of per-interval cubic coefficients (c0 + c1 f + c2 f^2 +
+    c3 f^3, f the fraction of the interval; `plants.pea.noise_table`). Held at t < 0, the last
+    interval extended past the end. `run`'s `sources` hold these."""
 
-    __slots__ = ("values", "rate", "last")
+    __slots__ = ("c0", "c1", "c2", "c3", "rate", "last")
 
     def __init__(self, values, rate: float):
-        self.values = [float(v) for v in values]
-        if len(self.values) < 2 or not rate > 0:
-            raise ValueError("a source table needs >= 2 samples and a positive rate")
+        v = np.asarray(values, dtype=float)
+        if v.ndim == 1:
+            if len(v) < 2:
+                raise ValueError("a source table needs >= 2 samples")
+            v = np.column_stack([v[:-1], np.diff(v), np.zeros(len(v) - 1), np.zeros(len(v) - 1)])
+        if v.ndim != 2 or v.shape[1] != 4 or len(v) < 1 or not rate > 0:
+            raise ValueError("a source table needs >= 2 samples (or a (n, 4) cubic table) and a positive rate")
+        self.c0, self.c1, self.c2, self.c3 = (v[:, k].tolist() for k in range(4))
         self.rate = float(rate)
-        self.last = len(self.values) - 2
+        self.last = len(self.c0) - 1
 
     def __call__(self, t: float) -> float:
         x = max(t, 0.0) * self.rate
         i = min(int(x), self.last)
-        d = self.values
-        return d[i] + (d[i + 1] - d[i]) * (x - i)
+        f = x - i
+        return self.c0[i] + f * (self.c1[i] + f * (self.c2[i] + f * self.c3[i]))
 
 
 _tables: dict = {}        # source name pointer (cdata) or lower-case name -> Table or callable
@@ -99,14 +106,13 @@ def _vsrc_callback_factory(ffi):
         if f is None:                         # first call from this source: look its name up once
             f = tables.get(string(name).decode().lower(), 0.0)
             tables[name] = f
-        if f.__class__ is Table:              # inline linear interpolation (the hot path)
+        if f.__class__ is Table:              # inline cubic of the interval (the hot path)
             x = t * f.rate if t > 0.0 else 0.0
             i = int(x)
             if i > f.last:
                 i = f.last
-            d = f.values
-            a = d[i]
-            voltage[0] = a + (d[i + 1] - a) * (x - i)
+            x -= i
+            voltage[0] = f.c0[i] + x * (f.c1[i] + x * (f.c2[i] + x * f.c3[i]))
         elif f == 0.0:
             voltage[0] = 0.0
         else:

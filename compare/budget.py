@@ -1,12 +1,13 @@
 """Error budget: the error with one impairment removed at a time — *why* a realization is worse.
 
-DSP (on the paper's DSP experiments): ideal ADC, ideal DAC, no compute delay,
-100 kHz instead of 10 kHz (for both, the gains are re-chosen by the DSP's rule:
-the circuit's own when they are stable there, else the retune), a noise-free
-sensor, the circuit's gains without the retune (unstable at 10 kHz), and the
-earlier one-factor retune (every gain x lambda) that the current rule replaced. Analog (on yannier-fig8): ideal op-amps instead of the
-macromodel, a 10x faster HV amplifier, a noise-free sensor. Each variant is a
-`Task` with a label; the first of each group is the realization as built.
+DSP (on the paper's DSP experiments): ideal ADC, ideal DAC, no compute delay and
+100 kHz instead of 10 kHz (for both, the design rule re-designs the loop, as it
+would for that platform), a noise-free sensor, and the circuit's design run as DSP
+code. Analog (on yannier-fig8): ideal op-amps instead of the macromodel, a 10x
+faster HV amplifier, a noise-free sensor, all with the circuit as designed. Each
+variant is a `Task` with a label; the first of each group is the realization as
+built. The budget is paired: every variant runs on noise seed 1, so the changes
+are not blurred by different noise draws (the main table has the ensembles).
 """
 
 from __future__ import annotations
@@ -34,32 +35,42 @@ def _quiet(plant: PlantParams) -> PlantParams:
 
 
 def dsp_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
-    """(label, plant, options) for the DSP budget; `options` are the run's DSP options."""
+    """(label, plant, options) for the DSP budget; `options` are the run's DSP options.
+
+    Every variant but "the circuit's gains" is designed by the rule for its own loop
+    (`compare.design`): "re-designed" says the rule's answer moved with the change."""
     return [
         ("as built", plant, dict(options)),
         ("ideal ADC", plant, {**options, "adc": None}),
         ("ideal DAC", plant, {**options, "dac": None}),
-        ("no compute delay (gains re-chosen)", plant, {**options, "delay": 0}),
-        ("100 kHz sampling (gains re-chosen)", plant, {**options, "sample_rate": 100e3}),
+        ("no compute delay (re-designed)", plant, {**options, "delay": 0.0}),
+        ("100 kHz sampling (re-designed)", plant, {**options, "sample_rate": 100e3}),
         ("noise-free sensor", _quiet(plant), dict(options)),
-        ("circuit's gains, unretuned", plant, {**options, "gains": "same"}),
-        ("one-factor retune (all gains x lambda)", plant, {**options, "gains": "uniform"}),
+        ("the circuit's gains (not designed for 10 kHz)", plant, {**options, "gains": CIRCUIT_GAINS}),
     ]
 
 
+#: Option value of the DSP variant that runs the circuit's design as given.
+CIRCUIT_GAINS = "circuit"
+
+
 def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
-    """(label, plant, options) for the analog budget."""
+    """(label, plant, options) for the analog budget (the circuit's design kept for every variant)."""
     return [
         ("as built", plant, dict(options)),
-        ("ideal op-amps", plant, {**options, "opamp": "ideal"}),
-        ("HV amplifier 10x bandwidth", _amp(plant, 10.0), dict(options)),
-        ("noise-free sensor", _quiet(plant), dict(options)),
+        ("ideal op-amps", plant, {**options, "opamp": "ideal", "gains": CIRCUIT_GAINS}),
+        ("HV amplifier 10x bandwidth", _amp(plant, 10.0), {**options, "gains": CIRCUIT_GAINS}),
+        ("noise-free sensor", _quiet(plant), {**options, "gains": CIRCUIT_GAINS}),
     ]
 
 
 def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
-                 options: dict[str, dict[str, Any]], experiments: list[str]) -> list[Task]:
-    """The budget runs of the realizations and budget experiments (by name) being run."""
+                 options: dict[str, dict[str, Any]], experiments: list[str], circuit_spec: DesignSpec) -> list[Task]:
+    """The budget runs of the realizations and budget experiments (by name) being run.
+
+    `circuit_spec` is the circuit's design (`compare.design.analog_design`), which the
+    variants marked `CIRCUIT_GAINS` run as given; the others are designed by the runner."""
+    from compare.design import FIXED
     tasks = []
     groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
     for real, (names, variants) in groups.items():
@@ -67,7 +78,10 @@ def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
             continue
         for name in (n for n in names if n in experiments):
             for label, p, opts in variants(plant, options.get(real, {})):
-                tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, label=f" [{label}]"))
+                fixed = opts.get("gains") == CIRCUIT_GAINS
+                opts = {**opts, "gains": FIXED} if fixed else opts
+                tasks.append(Task(EXPERIMENTS[name], real, p, circuit_spec if fixed else spec, opts,
+                                  label=f" [{label}]"))
     return tasks
 
 

@@ -110,6 +110,18 @@ def build_parser() -> argparse.ArgumentParser:
                           "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
     run.add_argument("--liu-set", metavar="NAME", help="named parameter set (interpretation of the paper) for the liu-* experiments; "
                           "default 'stated' (see docs/liu.md)")
+    run.add_argument("--seeds", type=_positive(int), default=None, metavar="N",
+                     help="noise seeds per noisy figure (default 8): every row is the mean over seeds 1..N, "
+                          "with its spread")
+    run.add_argument("--analog-seeds", type=_positive(int), default=None, metavar="K",
+                     help="seeds the analog circuit runs in ngspice (default 1); the rest of its ensemble comes "
+                          "from the ideal loop by control variate (K >= N: ngspice on every seed)")
+    run.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+                     help="DSP compute delay [samples] (default 0.22: the DS1102's latency, see "
+                          "`piezo-smc params`); the report also shows the DSP over 0..1 sample")
+    run.add_argument("--gains", choices=["rule", "fixed"], default="rule",
+                     help="rule (default): each realization designed by the design rule for its own loop "
+                          "(`piezo-smc design`); fixed: every realization runs the [design] table as given")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
@@ -169,6 +181,22 @@ def build_parser() -> argparse.ArgumentParser:
                           "loop as a 10x faster stand-in, within ~1 nm of the circuit)")
     cal.set_defaults(func=cmd_calibrate)
 
+    des = sub.add_parser(
+        "design", help="the design rule's gains for a realization, with margins and the binding constraint",
+        description="Apply the design rule (docs/design.md) to one realization's own loop model and print the "
+                    "chosen figures and gains, the margins of every case (both hysteresis brackets, loop gain x "
+                    "1/h, 1, h: stability, M_s, gain and phase margin, slowest mode) and which constraint "
+                    "stops a further gain increase. The rule uses the plant and the rule's two constants "
+                    "([rule] table) only, never an experiment's result.")
+    des.add_argument("--realization", choices=["analog", "dsp"], default="analog",
+                     help="analog (default: the circuit's loop, also the ideal loop's gains) or dsp")
+    des.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="dsp: sample rate [Hz] (default 10000)")
+    des.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+                     help="dsp: compute delay [samples] (default 0.22, the DS1102's latency)")
+    des.add_argument("--opamp", metavar="NAME", help="analog: op-amp model (default tl07x)")
+    des.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help + ", [rule]")
+    des.set_defaults(func=cmd_design)
+
     par = sub.add_parser("params", help="list every parameter with its value, unit and source",
                          description="Every plant and design parameter with value, unit and source or reason.")
     par.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
@@ -184,7 +212,7 @@ def _load_params(path: Path | None):
     if path is None:
         return PlantParams(), DesignSpec()
     from plants.config import read_toml
-    known = {"stage", "amplifier", "sensor", "design"}
+    known = {"stage", "amplifier", "sensor", "design", "rule"}
     unknown = sorted(set(read_toml(path)) - known)
     if unknown:
         raise ParameterError(f"{path}: unknown table [{unknown[0]}]; known: {', '.join(sorted(known))}")
@@ -193,6 +221,18 @@ def _load_params(path: Path | None):
     except ParameterError as exc:
         message = str(exc)
         raise ParameterError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+
+
+def _load_rule(path: Path | None):
+    """The design rule's constants: defaults, or the [rule] table of `path`."""
+    from laws.design_rule import design_rule
+    if path is None:
+        return design_rule()
+    from plants.config import read_toml
+    try:
+        return design_rule(read_toml(path).get("rule", {}))
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
 
 
 def _liu_names() -> list[str]:
@@ -225,6 +265,8 @@ def _options(args) -> dict[str, dict]:
         options.setdefault("analog", {})["opamp"] = args.opamp
     if getattr(args, "max_step", None) is not None:
         options.setdefault("analog", {})["max_step"] = args.max_step
+    if getattr(args, "delay", None) is not None:
+        options.setdefault("dsp", {})["delay"] = args.delay
     return options
 
 
@@ -253,6 +295,7 @@ def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
 
 def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
+    from compare.ensemble import ANALOG_SEEDS, SEEDS
     from compare.executors import LocalExecutor
     from compare.report import atomic_dir, check_writable
 
@@ -272,7 +315,9 @@ def cmd_run(args) -> int:
     _warn_beyond_stroke(experiments, plant)
     plan = Plan(experiments, realizations, plant, spec, _options(args),
                 liu=liu, liu_set=args.liu_set, budget=not args.no_budget and args.reference is None,
-                params_file=None if args.params is None else str(args.params))
+                params_file=None if args.params is None else str(args.params), rule=_load_rule(args.params),
+                seeds=args.seeds or SEEDS, analog_seeds=args.analog_seeds or ANALOG_SEEDS,
+                fixed_gains=args.gains == "fixed")
     check_writable(args.out)
     executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
@@ -346,16 +391,40 @@ def cmd_calibrate(args) -> int:
     return EXIT_OK
 
 
+def cmd_design(args) -> int:
+    from compare.design import analog_design, dsp_design
+    from compare.design import design_text
+    from discrete.platform import DEFAULT_DELAY
+    _check_choices(args)
+    plant, spec = _load_params(args.params)
+    rule = _load_rule(args.params)
+    if args.realization == "dsp":
+        if args.opamp is not None:
+            raise UsageError("--opamp is for --realization analog")
+        d = dsp_design(plant, spec, rule, args.sample_rate or 10e3, "euler",
+                       DEFAULT_DELAY if args.delay is None else args.delay)
+    else:
+        if args.sample_rate is not None or args.delay is not None:
+            raise UsageError("--sample-rate and --delay are for --realization dsp")
+        d = analog_design(plant, spec, rule, args.opamp or "tl07x")
+    print(design_text(d, plant), end="")
+    return EXIT_OK
+
+
 def cmd_params(args) -> int:
+    from discrete.platform import DS1102Timing
+    from laws.design_rule import DesignRule
     from laws.smc_dob import DesignSpec
     from plants.config import describe
     from plants.pea import PlantParams
 
-    def table(plant, spec):
-        return describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+    def table(plant, spec, rule):
+        return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+                + [("rule." + n, v, u, src) for n, v, u, src in describe(rule)]
+                + [("dsp_platform." + n, v, u, src) for n, v, u, src in describe(DS1102Timing())])
 
-    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec())}
-    rows = table(*_load_params(args.params))
+    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec(), DesignRule())}
+    rows = table(*_load_params(args.params), _load_rule(args.params))
     width = max(len(r[0]) for r in rows)
     for name, value, unit, source in rows:
         if value != defaults[name]:

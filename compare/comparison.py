@@ -17,7 +17,12 @@ from compare.figures import bar_chart, scope_figure
 from compare.metrics import tracking_lost
 from compare.html import write_html
 from compare.report import markdown_table, package_version, ratio_markdown, write_json
+from compare import ensemble as ens
+from compare.design import designed, prepare
+from compare.ensemble import ANALOG_SEEDS, SEEDS
 from compare.runner import Task, run_tasks
+from discrete.platform import DELAY_BAND
+from laws.design_rule import DesignRule
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
 
@@ -35,6 +40,10 @@ class Plan:
     liu_set: str | None = None
     budget: bool = True
     params_file: str | None = None
+    rule: DesignRule = field(default_factory=DesignRule)
+    seeds: int = SEEDS
+    analog_seeds: int = ANALOG_SEEDS
+    fixed_gains: bool = False          # True: every realization runs `spec` as given (no design rule)
 
 
 def ngspice_version() -> str | None:
@@ -54,33 +63,111 @@ def _liu_job(job: tuple[str, Path, str | None]):
     return liu.EXPERIMENTS[name](out, **kwargs)
 
 
+def _groups(plan: Plan) -> dict[tuple, list[Task]]:
+    """Every ensemble the plan needs: (experiment, realization[, delay]) -> its seeded tasks.
+
+    The first task of a main (experiment, realization) group keeps its traces. The ideal
+    ensemble is also run for an analog-only plan (the analog control variate needs it),
+    and the DSP once per delay of `DELAY_BAND` (the report's band)."""
+    groups: dict[tuple, list[Task]] = {}
+    n = plan.seeds if plan.plant.sensor.noise_rms > 0 else 1
+    for e in plan.experiments:
+        reals = list(plan.realizations)
+        if "analog" in reals and "ideal" not in reals:
+            reals.append("ideal*")                 # hidden: only for the control variate
+        for r in reals:
+            name = r.rstrip("*")
+            base = Task(e, name, plan.plant, plan.spec, dict(plan.options.get(name, {})))
+            count = min(plan.analog_seeds, n) if name == "analog" else n
+            groups[(e.name, r)] = [replace(ens.seeded(base, s), traces=(s == 1 and r == name))
+                                   for s in range(1, count + 1)]
+            if name == "dsp":
+                for d in DELAY_BAND:
+                    band = replace(base, options={**base.options, "delay": d})
+                    groups[(e.name, r, d)] = [replace(ens.seeded(band, s), traces=False) for s in range(1, n + 1)]
+    return groups
+
+
+def _resolve(plan: Plan, tasks: list[Task], executor) -> list[Task]:
+    """`tasks` with the specs of the design rule (or `plan.spec` as given with `fixed_gains`)."""
+    if plan.fixed_gains:
+        return [replace(t, spec=plan.spec, options={k: v for k, v in t.options.items() if k != "gains"})
+                for t in tasks]
+    analog = plan.options.get("analog", {})
+    prepare(tasks, plan.rule, analog, executor)
+    return [designed(t, plan.rule, analog) for t in tasks]
+
+
+_COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
+
+
+def _ident(task: Task) -> tuple:
+    """What makes two tasks the same simulation (labels and trace-keeping aside)."""
+    return (task.experiment.name, task.realization, task.plant, task.spec, repr(sorted(task.options.items())))
+
+
+def _simulate(plan: Plan, executor):
+    """Run the ensembles and the budget; return (main rows, traces, budget rows)."""
+    groups = _groups(plan)
+    keys = list(groups)
+    flat = _resolve(plan, [t for k in keys for t in groups[k]], executor)
+    it = iter(flat)
+    groups = {k: [next(it) for _ in groups[k]] for k in keys}
+    circuit = _resolve(plan, [Task(plan.experiments[0], "analog", plan.plant, plan.spec,
+                                   dict(plan.options.get("analog", {})))], executor)[0].spec \
+        if plan.experiments else plan.spec
+    extra = []
+    if plan.budget:
+        raw = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options,
+                               [e.name for e in plan.experiments], circuit)
+        extra = _resolve(plan, [replace(ens.seeded(t, 1), traces=False) for t in raw], executor)
+    unique: dict[tuple, Task] = {}
+    for t in flat + extra:                      # a budget's "as built" run is a main run: simulate it once
+        if _ident(t) not in unique or t.traces:
+            unique[_ident(t)] = t
+    todo = sorted(unique.values(), key=lambda t: _COST[t.realization])
+    result = {_ident(task): (row_, res) for task, row_, res in run_tasks(todo, executor)}
+
+    def rows_of(tasks):
+        return [result[_ident(t)][0] for t in tasks]
+
+    main, traces = [], []
+    for e in plan.experiments:
+        for r in plan.realizations:
+            tasks = groups[(e.name, r)]
+            rows = rows_of(tasks)
+            noisy = ens.is_noisy(tasks[0]) and len(tasks) > 1
+            if r == "analog":
+                ideal = rows_of(groups.get((e.name, "ideal")) or groups[(e.name, "ideal*")])
+                row_ = ens.control_variate(rows, ideal) if ens.is_noisy(tasks[0]) else ens.aggregate(rows, "noise-free: one run")
+            else:
+                row_ = ens.aggregate(rows, f"{r} on every seed ({len(rows)})" if noisy else "noise-free: one run")
+            if r == "dsp":
+                band = {d: ens.aggregate(rows_of(groups[(e.name, r, d)]), "") for d in DELAY_BAND}
+                row_["delay_band"] = {"delay_samples": list(DELAY_BAND),
+                                      "error_pp_m": [band[d]["error_pp_m"] for d in DELAY_BAND],
+                                      "error_pp_std_m": [band[d]["ensemble"]["error_pp_m"]["std"] for d in DELAY_BAND],
+                                      "error_pct": [band[d]["error_pct"] for d in DELAY_BAND]}
+            main.append(row_)
+            traces.append((tasks[0], result[_ident(tasks[0])][1]))
+    budget = [{**result[_ident(t)][0], "realization": t.realization + t.label} for t in extra]
+    return main, traces, budget
+
+
 def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the table printed at the end."""
-    tasks = [Task(e, r, plan.plant, plan.spec, plan.options.get(r, {}))
-             for e in plan.experiments for r in plan.realizations]
-    names = [e.name for e in plan.experiments]
-    extra = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options, names) if plan.budget else []
-    # a budget's "as built" run is a main-table run: reuse its row instead of simulating it twice
-    unlabelled = [replace(t, label="") for t in extra]
-    same = {i: tasks.index(u) for i, u in enumerate(unlabelled) if u in tasks}
-    outcome = run_tasks(tasks + [t for i, t in enumerate(extra) if i not in same], executor)
-    main, ran = outcome[:len(tasks)], iter(outcome[len(tasks):])
-    budget = [(t, {**main[same[i]][1], "realization": t.realization + t.label}, None) if i in same else next(ran)
-              for i, t in enumerate(extra)]
-
+    rows, main, budget = _simulate(plan, executor)
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
     figures: list[tuple[str, Path]] = []
-    for task, row, result in main:
+    for task, result in main:
         stem = f"{task.experiment.name}_{task.realization}"
         result.to_csv(traces / f"{stem}.csv")
         paper_pp, _ = task.experiment.paper_figures(task.realization)
         title = f"{task.experiment.name} ({task.experiment.figure}) - {task.realization}"
         figures.append((title, scope_figure(result, title, task.experiment.startup, figs / f"{stem}.png", paper_pp)))
-    rows = [row for _, row, _ in main]
-
-    budget_rows = bud.budget_rows([row for _, row, _ in budget])
+    budget_rows = bud.budget_rows(budget)
     budget_md = ""
     if budget_rows:
         budget_md = "## Error budget: one impairment removed at a time\n\n" + bud.budget_markdown(budget_rows)

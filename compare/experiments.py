@@ -12,11 +12,14 @@ from typing import Callable
 
 from compare.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
 
-#: Evaluation starts after one full 1 Hz period: the hysteresis needs one cycle
-#: to settle on its loop, and the heartbeat's baseline ramp ends at 0.2 s.
-STARTUP = 1.0
-#: Run length [s]: the start-up period plus one evaluated period.
-DURATION = 2.0
+#: Evaluation starts at 0.5 s, after the first reversal of each 1 Hz reference: from there
+#: the hysteresis is on its major loop (noise-free, the [0.5, 1.5] s window gives the pp of
+#: [1, 2] s within 0.1 nm on the sine and triangle, 1 nm true error on the heartbeat,
+#: docs/design.md), and the heartbeat's baseline ramp has ended (0.2 s). The pulse (Fig. 9)
+#: starts at rest at 0.5 s, so its window is the pulse itself.
+STARTUP = 0.5
+#: Run length [s]: the start-up plus one evaluated period; every window is 1 s long.
+DURATION = 1.5
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("yannier-fig8", "Fig. 8", "analog, 35.69 um pp 1 Hz sine", Sine(35.69e-6, 1.0),
                "analog", 50e-9, 0.14),
     Experiment("yannier-fig9", "Fig. 9", "analog, single sinusoidal pulse 35.60 um pp, period 1 s",
-               Pulse(35.60e-6, 1.0, start=0.5), "analog", 54e-9, 0.15, duration=2.0, startup=0.25),
+               Pulse(35.60e-6, 1.0, start=0.5), "analog", 54e-9, 0.15),
     Experiment("yannier-fig10", "Fig. 10", "analog, 35.60 um pp 1 Hz triangle", Triangle(35.60e-6, 1.0),
                "analog", 54e-9, 0.15),
     Experiment("yannier-fig11", "Fig. 11", "analog, human heartbeat 21.70 um pp", Heartbeat(21.70e-6, 1.0),

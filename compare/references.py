@@ -10,6 +10,7 @@ All are callables on arrays of times [s] returning metres.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -71,48 +72,60 @@ class Pulse:
         return self.offset + np.where(inside, wave, 0.0)
 
 
-#: Synthetic ECG beat as a sum of Gaussians (the static shape of McSharry et al.,
-#: IEEE TBME 50(3) 2003, Table 1): (amplitude, centre, width) with centre and width in
-#: fractions of the beat period, relative to the R peak.
-ECG_WAVES = (
-    (0.12, -0.20, 0.025),   # P
-    (-0.10, -0.035, 0.010),  # Q
-    (1.00, 0.0, 0.010),     # R
-    (-0.20, 0.035, 0.010),  # S
-    (0.30, 0.30, 0.040),    # T
+#: McSharry et al., IEEE TBME 50(3) 2003, Table 1: (theta_i [rad], a_i, b_i [rad]) of P, Q, R, S, T.
+MCSHARRY_TABLE_1 = (
+    (-math.pi / 3, 1.2, 0.25),     # P
+    (-math.pi / 12, -5.0, 0.1),    # Q
+    (0.0, 30.0, 0.1),              # R
+    (math.pi / 12, -7.5, 0.1),     # S
+    (math.pi / 2, 0.75, 0.4),      # T
 )
+#: Their ECG as a sum of Gaussians: (amplitude, centre, width), centre and width in fractions of
+#: the beat period (theta / 2 pi, b / 2 pi), relative to the R peak. The model's dz/dtheta =
+#: -sum a_i dtheta_i exp(-dtheta_i^2 / 2 b_i^2) integrates to z = sum a_i b_i^2 exp(...), so the
+#: wave amplitudes are a_i b_i^2 (here normalized to R); the model's baseline relaxation
+#: -(z - z0) (rate 1 1/s) and baseline wander are left out (a static, exactly periodic beat).
+ECG_WAVES = tuple((a * b * b / (30.0 * 0.1 * 0.1), theta / (2 * math.pi), b / (2 * math.pi))
+                  for theta, a, b in MCSHARRY_TABLE_1)
+#: Which waves form the QRS complex (the R wave is what the loop lags on; `Heartbeat.qrs_width`).
+QRS = (1, 2, 3)
 
 
-def _ecg(phase):
-    return sum(a * np.exp(-0.5 * ((phase - mu) / s) ** 2) for a, mu, s in ECG_WAVES)
+def _ecg(phase, qrs_width: float = 1.0):
+    return sum(a * np.exp(-0.5 * ((phase - mu) / (s * (qrs_width if i in QRS else 1.0))) ** 2)
+               for i, (a, mu, s) in enumerate(ECG_WAVES))
 
 
-_ECG_GRID = _ecg(np.linspace(-0.5, 0.5, 100001))
-_ECG_RANGE = (float(_ECG_GRID.min()), float(_ECG_GRID.max()))
+@lru_cache(maxsize=16)
+def _ecg_range(qrs_width: float) -> tuple[float, float]:
+    grid = _ecg(np.linspace(-0.5, 0.5, 100001), qrs_width)
+    return float(grid.min()), float(grid.max())
 
 
 @dataclass(frozen=True)
 class Heartbeat:
     """Human-heartbeat-like reference (Fig. 11): a periodic sum of Gaussians scaled to pp [m].
 
-    f is the heart rate [Hz]; the first R peak is at 0.5/f. The lowest point of a
-    beat is `offset`; a raised-cosine ramp over the first `ramp` [s] brings the
-    baseline in from x = 0, so the start-up window must cover it.
+    f is the heart rate [Hz] (1 Hz = 60 beats/min: an assumption, the paper gives no rate);
+    the first R peak is at 0.5/f. The lowest point of a beat is `offset`; a raised-cosine
+    ramp over the first `ramp` [s] brings the baseline in from x = 0, so the start-up
+    window must cover it. `qrs_width` scales the Q, R and S widths of McSharry's table.
     """
 
     pp: float
     f: float = 1.0
     offset: float = 0.0
     ramp: float = 0.2
+    qrs_width: float = 1.0
 
     @property
     def period(self) -> float:
         return 1.0 / self.f
 
-    @staticmethod
-    def _shape(phase):
+    def _shape(self, phase):
         """Beat shape at phase in [-0.5, 0.5) of a beat (R at 0), min 0, max 1."""
-        return (_ecg(phase) - _ECG_RANGE[0]) / (_ECG_RANGE[1] - _ECG_RANGE[0])
+        lo, hi = _ecg_range(self.qrs_width)
+        return (_ecg(phase, self.qrs_width) - lo) / (hi - lo)
 
     def __call__(self, t):
         t = np.asarray(t, float)
@@ -158,7 +171,7 @@ def parse_reference(text: str):
         values[key.strip()] = value
     if "pp" not in values:
         raise ReferenceError(f"--reference {text!r}: pp (peak-to-peak amplitude [m]) is required; {USAGE}")
-    for key in ("pp", "f", "period", "ramp"):
+    for key in ("pp", "f", "period", "ramp", "qrs_width"):
         if key in values and values[key] <= 0:
             raise ReferenceError(f"--reference {text!r}: {key} must be > 0")
     for key in ("pp", "offset"):

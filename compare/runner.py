@@ -44,10 +44,15 @@ class Task:
     spec: DesignSpec = DesignSpec()
     options: dict[str, Any] = field(default_factory=dict)
     label: str = ""
+    traces: bool = True             # False: return the row only (ensemble members)
 
     @property
     def key(self) -> str:
         return f"{self.experiment.name}/{self.realization}{self.label}"
+
+    @property
+    def seed(self) -> int:
+        return int(self.plant.sensor.noise_seed)
 
 
 def realization(name: str):
@@ -59,8 +64,8 @@ def realization(name: str):
     return getattr(importlib.import_module(module), func)
 
 
-def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult]:
-    """Simulate one task; return its summary row and its traces."""
+def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult | None]:
+    """Simulate one task; return its summary row and its traces (None unless `task.traces`)."""
     exp = task.experiment
     start = time.perf_counter()
     try:
@@ -77,7 +82,7 @@ def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult]:
     if bad.any():
         raise SimulationFailed(f"{task.key}: the simulation diverged (non-finite state from t = "
                                f"{result.time[np.argmax(bad)]:.6g} s); check the parameters")
-    return row(task, result, wall), result
+    return row(task, result, wall), (result if task.traces else None)
 
 
 def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
@@ -97,6 +102,8 @@ def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
         "error_rms_m": m.error_rms,
         "error_max_abs_m": m.error_max_abs,
         "true_error_pp_m": true.error_pp,
+        "seed": task.seed,
+        "noise_onset_s": task.plant.sensor.noise_onset,
         "startup_s": exp.startup,
         "duration_s": exp.duration,
         "wall_s": wall,
@@ -126,5 +133,5 @@ def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str
     from compare.executors import LocalExecutor
     tasks = list(tasks)
     executor = executor or LocalExecutor()
-    done = executor.map(run_task, tasks, label=lambda t: t.key)
+    done = executor.map(run_task, tasks, label=lambda t: f"{t.key} seed {t.seed}")
     return [(t, row_, result) for t, (row_, result) in zip(tasks, done)]

@@ -40,7 +40,8 @@ import numba
 import numpy as np
 
 from discrete.converters import ADC, DAC, Converter, packed, quantize
-from discrete.law import check_delay, check_method, check_rate, discrete_law, is_stable, retune, retune_uniform
+from discrete.law import check_delay, check_method, check_rate, discrete_law
+from discrete.platform import DEFAULT_DELAY
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, design
 from plants.config import ParameterError
@@ -48,8 +49,6 @@ from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequen
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
-#: Default compute delay [samples]: sample at t_k, write the DAC at t_{k+1}.
-DEFAULT_DELAY = 1.0
 INTEGRATORS = ("exact", "rk4")
 #: Default plant step [s] per integrator (see the module docstring).
 DEFAULT_PLANT_STEP = {"exact": 10e-6, "rk4": 2e-6}
@@ -255,29 +254,10 @@ def plant_substeps(T: float, plant_step: float) -> tuple[int, bool]:
     return m0, False
 
 
-def resolve_gains(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str, delay: float,
-                  gains: str | None) -> tuple[str, DesignSpec]:
-    """('same' | 'retuned' | 'uniform', spec used). None/'auto': 'same' if stable at this rate, else 'retuned'.
-
-    'retuned' is `discrete.law.retune` (the rule of docs/dsp.md); 'uniform' is the
-    earlier one-factor rule `discrete.law.retune_uniform`, kept for comparison.
-    """
-    if gains in (None, "auto"):
-        gains = "same" if is_stable(plant, spec, sample_rate, method, delay) else "retuned"
-    if gains == "same":
-        return "same", spec
-    if gains == "retuned":
-        return "retuned", retune(plant, spec, sample_rate, method, delay)
-    if gains == "uniform":
-        return "uniform", retune_uniform(plant, spec, sample_rate, method, delay)
-    raise ParameterError(f"gains: must be 'same', 'retuned', 'uniform' or 'auto', got {gains!r}")
-
-
 def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                  spec: DesignSpec = DesignSpec(), *, sample_rate: float = 10e3, method: str = "euler",
                  adc: Converter | None = _DEFAULT_ADC, dac: Converter | None = _DEFAULT_DAC,
-                 delay: float = DEFAULT_DELAY, gains: str | None = None,
-                 plant_step: float | None = None, integrator: str = "exact") -> TrackingResult:
+                 delay: float = DEFAULT_DELAY, plant_step: float | None = None, integrator: str = "exact") -> TrackingResult:
     """The DSP realization over [0, `duration`] [s]; traces on the `OUTPUT_STEP` grid.
 
     Parameters
@@ -286,10 +266,10 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     sample_rate : float  [Hz], default 10 kHz (the paper's)
     method : 'euler' (paper), 'backward', 'tustin'; see `discrete.law`
     adc, dac : Converter or None  None = ideal (no quantization or saturation)
-    delay : float  [samples] from sampling to DAC update, default 1; 0 = instant
-    gains : 'same' (the analog design), 'retuned' (`discrete.law.retune`), 'uniform'
-        (`discrete.law.retune_uniform`, the earlier one-factor rule) or None/'auto'
-        (default): 'same' when that loop is stable at this rate and delay, else 'retuned'
+    spec : the design figures as given (`compare.design` chooses them by the design rule
+        for this rate and delay; nothing is re-chosen here)
+    delay : float  [samples] from sampling to the DAC update, default
+        `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant
     plant_step : float  [s] upper bound of the plant step between samples; default
         10 us for 'exact', 2 us for 'rk4'
     integrator : 'exact' (default: exact linear map + exact Bouc-Wen per sub-step, the
@@ -310,8 +290,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     for name, conv in (("adc", adc), ("dac", dac)):
         if conv is not None and not isinstance(conv, Converter):
             raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
-    mode, used = resolve_gains(plant, spec, sample_rate, method, delay, gains)
-    g = design(plant, used)
+    g = design(plant, spec)
     law = discrete_law(g, T, method)
     substeps, aligned = plant_substeps(T, plant_step)
     h = T / substeps
@@ -347,9 +326,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
             "solver": (f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us "
                        f"(numba {numba.__version__})"),
             "sample_rate_hz": float(sample_rate), "method": method, "delay_samples": delay,
-            "gains_mode": mode, "gains": g.__dict__.copy(),
-            "gain_scale": used.gain_scale,
-            "spec": {k: getattr(used, k) for k in used.__dataclass_fields__},
+            "gains": g.__dict__.copy(),
+            "spec": {k: getattr(spec, k) for k in spec.__dataclass_fields__},
             "adc_bits": None if adc is None else adc.bits, "dac_bits": None if dac is None else dac.bits,
             "adc": None if adc is None else adc.__dict__.copy(), "dac": None if dac is None else dac.__dict__.copy(),
             "plant_step_s": h, "substeps": substeps,

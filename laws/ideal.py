@@ -88,7 +88,7 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
 
 def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                    spec: DesignSpec = DesignSpec(), gains: SmcDobGains | None = None,
-                   step: float = 1e-6) -> TrackingResult:
+                   step: float = 5e-6) -> TrackingResult:
     """Closed loop from rest over [0, duration] [s]; traces on the `OUTPUT_STEP` grid.
 
     `reference` maps times [s] to x_d [m]; `step` [s] must divide `OUTPUT_STEP`.

@@ -58,7 +58,11 @@ class DesignSpec:
 
 @dataclass(frozen=True)
 class SmcDobGains:
-    """The law's numbers, SI. C, D, g, w_d in [1/s]; K in [V s^2/m]; tau in [s]."""
+    """The law's numbers, SI. C, D, g, w_d in [1/s]; K, K_obs in [V s^2/m]; tau in [s].
+
+    K is the SMC gain (``gain_scale`` x the nominal m_N/(T_N G_hv)); K_obs is the
+    observer's m/T_N scaling, always the nominal plant's (Eq. 16).
+    """
 
     C: float
     D: float
@@ -66,6 +70,7 @@ class SmcDobGains:
     tau: float
     g: float
     w_d: float
+    K_obs: float
 
 
 def design_spec(mapping: Mapping[str, Any] | None = None) -> DesignSpec:
@@ -79,11 +84,13 @@ def load_design(path) -> DesignSpec:
 
 
 def design(plant: PlantParams, spec: DesignSpec = DesignSpec()) -> SmcDobGains:
-    """Gains from the nominal plant and the chosen figures: K = gain_scale m_N / (T_N G_hv)."""
+    """Gains from the nominal plant and the chosen figures: K = gain_scale m_N / (T_N G_hv),
+    K_obs = m_N / (T_N G_hv)."""
     two_pi = 2 * math.pi
-    K = spec.gain_scale * plant.stage.mass / (plant.stage.transformation_ratio * plant.amplifier.gain)
-    return SmcDobGains(C=two_pi * spec.surface_hz, D=two_pi * spec.reaching_hz, K=K,
-                       tau=spec.tau, g=two_pi * spec.observer_hz, w_d=two_pi * spec.differentiator_hz)
+    K_nominal = plant.stage.mass / (plant.stage.transformation_ratio * plant.amplifier.gain)
+    return SmcDobGains(C=two_pi * spec.surface_hz, D=two_pi * spec.reaching_hz, K=spec.gain_scale * K_nominal,
+                       tau=spec.tau, g=two_pi * spec.observer_hz, w_d=two_pi * spec.differentiator_hz,
+                       K_obs=K_nominal)
 
 
 def blocks(gains: SmcDobGains) -> dict[str, control.TransferFunction]:
@@ -119,7 +126,7 @@ def controller(gains: SmcDobGains, parts: Mapping[str, control.TransferFunction]
         _summer(["xd", "xm"], "e", [1.0, -1.0], dt),
         _summer(["e", "e_d", "e_dd"], "phi", [G.D * G.C, G.D + G.C, 1.0], dt),
         _summer(["u_tilde", "phi"], "u_smc", [1.0, G.K], dt),
-        _summer(["u", "x_dd"], "dob_in", [1.0, -G.K], dt),
+        _summer(["u", "x_dd"], "dob_in", [1.0, -G.K_obs], dt),
         _summer(["u_smc", "u_hat"], "u", [1.0, 1.0], dt),
     ]
     return control.interconnect(subsystems + summers, inplist=["xd", "xm"], outlist=["u"],
@@ -163,3 +170,56 @@ def linear_plant(plant: PlantParams, hysteresis_slope: float = 0.0) -> control.S
          * st.transformation_ratio * (1 - hysteresis_slope) / (st.mass * s**2 + st.damping * s + st.stiffness)
          * w_s / (s + w_s))
     return control.ss(g)
+
+
+def tf_polynomials(tf: control.TransferFunction) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) coefficient arrays, highest power first, of a SISO transfer function."""
+    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)), "f")
+    return (num if num.size else np.zeros(1)), np.atleast_1d(np.asarray(tf.den[0][0], dtype=float))
+
+
+def block_polynomials(gains: SmcDobGains) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """`blocks(gains)` as (num, den) coefficient pairs in s (no python-control objects: fast)."""
+    return {"differentiator": (np.array([1.0, 0.0]), np.array([1.0 / gains.w_d, 1.0])),
+            "tau_filter": (np.array([1.0]), np.array([gains.tau, 1.0])),
+            "observer_filter": (np.array([gains.g]), np.array([1.0, gains.g]))}
+
+
+def _pair(block) -> tuple[np.ndarray, np.ndarray]:
+    return tf_polynomials(block) if isinstance(block, control.TransferFunction) else block
+
+
+def polyadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Sum of two coefficient arrays (highest power first) of any lengths."""
+    if len(a) < len(b):
+        a, b = b, a
+    out = np.array(a, dtype=float)
+    out[len(a) - len(b):] += b
+    return out
+
+
+def law_polynomials(gains: SmcDobGains, parts: Mapping[str, control.TransferFunction] | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) of the law's x_m -> u transfer [V/m] (x_d = 0), `controller`'s wiring, in s or z.
+
+    `parts` are the dynamic blocks, transfer functions or (num, den) pairs (default
+    `block_polynomials(gains)`; the DSP passes its difference equations, the circuit its
+    realized blocks). With Dz = dn/dd (differentiator),
+    F_tau = tn/td, F_g = gn/gd::
+
+        phi   = -(C D + (C+D) Dz + Dz^2) x_m        u_smc = K phi / (1 - F_tau)
+        u     = (u_smc - F_g K_obs Dz^2 x_m) / (1 - F_g)
+        u/x_m = -[K Phi_n td gd + K_obs gn dn^2 (td - tn)] / [dd^2 (td - tn)(gd - gn)]
+
+    where Phi_n = C D dd^2 + (C+D) dn dd + dn^2.
+    """
+    b = block_polynomials(gains) if parts is None else parts
+    dn, dd = _pair(b["differentiator"])
+    tn, td = _pair(b["tau_filter"])
+    gn, gd = _pair(b["observer_filter"])
+    pm, pa = np.convolve, polyadd
+    G = gains
+    phi_n = pa(pa(G.C * G.D * pm(dd, dd), (G.C + G.D) * pm(dn, dd)), pm(dn, dn))
+    num = pa(G.K * pm(pm(phi_n, td), gd), G.K_obs * pm(pm(gn, pm(dn, dn)), pa(td, -tn)))
+    den = pm(pm(pm(dd, dd), pa(td, -tn)), pa(gd, -gn))
+    return -num, den

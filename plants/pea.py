@@ -29,9 +29,8 @@ import numpy as np
 from plants.config import ParameterError, from_mapping, param, read_toml
 
 #: Sample rate of the generated sensor-noise sequence [Hz]: 5x the sensor's
-#: 10 kHz bandwidth. Every realization interpolates it linearly, so all see the
-#: same n(t). (Each sample is a kink that ngspice must step through; 200 kHz
-#: made the analog run 2x slower for no change in the noise's band.)
+#: 10 kHz bandwidth. Every realization evaluates the same interpolant of it
+#: (`noise_table`, `noise_at`), so all see the same n(t).
 NOISE_RATE = 50e3
 
 N_STATES = 5
@@ -97,6 +96,10 @@ class SensorParams:
         "calibrated on yannier-fig8 (analog circuit, 35.69 um sine) to the paper's 50 nm pp "
         "(`piezo-smc calibrate`, docs/calibration.md); frozen")
     noise_seed: float = param(1, "1", "integer >= 0", "seed of the noise generator (reproducible runs)")
+    noise_onset: float = param(
+        0.0, "s", ">= 0",
+        "time the noise is switched on (zero before it); the runner sets each experiment's evaluation "
+        "start minus `NOISE_SETTLE` (the loop forgets its noise history within a few ms)")
 
 
 @dataclass(frozen=True)
@@ -209,26 +212,57 @@ def stroke(params: PlantParams, cycle_s: float = 0.4) -> tuple[float, float]:
 
 
 @numba.njit(cache=True)
-def noise_at(noise, rate, t):
-    """`noise` sampled at `rate` [Hz], linearly interpolated at time `t` [s] (every realization's n(t))."""
+def noise_at(table, rate, t):
+    """n(t) [m] from a `noise_table` (cubic per sample interval) at time `t` [s] (every realization's n(t))."""
     pos = t * rate
     i = int(pos)
     f = pos - i
-    return noise[i] * (1.0 - f) + noise[i + 1] * f
+    c = table[i]
+    return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
+
+
+def noise_table(samples: np.ndarray) -> np.ndarray:
+    """Per-interval coefficients (c0, c1, c2, c3) of the C2 cubic spline through `samples`.
+
+    n(t) = c0 + c1 f + c2 f^2 + c3 f^3 with f the fraction of the interval (natural end
+    conditions). Smooth to its second derivative, so the circuit's two cascaded
+    differentiators see no slope corners at the samples (a linear interpolant puts one
+    every 1/`NOISE_RATE`, which the ngspice step control must resolve; docs/analog.md).
+    Shape (len(samples) - 1, 4).
+    """
+    from scipy.interpolate import CubicSpline
+    y = np.asarray(samples, dtype=float)
+    if not np.any(y):
+        return np.zeros((len(y) - 1, 4))
+    c = CubicSpline(np.arange(len(y), dtype=float), y, bc_type="natural").c      # highest power first
+    return np.ascontiguousarray(c[::-1].T)
+
+
+def noise_values(table: np.ndarray, rate: float, t: np.ndarray) -> np.ndarray:
+    """`noise_at` for an array of times [s] (vectorized)."""
+    pos = np.asarray(t, dtype=float) * rate
+    i = np.minimum(pos.astype(np.int64), len(table) - 1)
+    f = pos - i
+    c = table[i]
+    return c[:, 0] + f * (c[:, 1] + f * (c[:, 2] + f * c[:, 3]))
 
 
 def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RATE) -> np.ndarray:
-    """Seeded sensor noise [m] on the grid k/rate, k = 0..ceil(duration*rate)+1.
+    """The seeded sensor noise of a run as a `noise_table`, covering [0, duration + 1/rate] [s].
 
     White Gaussian samples passed through a first-order low-pass at the sensor
-    bandwidth (the strain-gauge amplifier's own), then scaled to `noise_rms`.
+    bandwidth (the strain-gauge amplifier's own), scaled to `noise_rms`, zero before
+    `noise_onset`. The samples do not depend on `duration` or `noise_onset`: a longer
+    run or a later onset sees the same noise where both have it.
     """
-    n = int(math.ceil(duration * rate)) + 2
+    n = int(math.ceil(duration * rate)) + 3
     if sensor.noise_rms == 0:
-        return np.zeros(n)
+        return np.zeros((n - 1, 4))
     rng = np.random.default_rng(int(sensor.noise_seed))
-    white = rng.standard_normal(n + 2000)
+    white = rng.standard_normal(n + 2000)                      # a longer run draws the same prefix
     a = math.exp(-2 * math.pi * sensor.bandwidth_hz / rate)
     from scipy.signal import lfilter
     colored = lfilter([1 - a], [1, -a], white)[2000:]          # drop the filter's start-up
-    return sensor.noise_rms * colored / np.std(colored)
+    samples = sensor.noise_rms * colored / math.sqrt((1 - a) / (1 + a))     # the low-pass's own RMS
+    samples[np.arange(n) < sensor.noise_onset * rate] = 0.0
+    return noise_table(samples)

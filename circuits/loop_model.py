@@ -1,0 +1,40 @@
+"""The analog controller's own loop model for the design rule: the law's blocks as the circuit realizes them.
+
+Besides the law's practical differentiator s/(1 + s/w_d), each op-amp differentiator has
+the feedback pole R_f C_f at w_f = `CircuitSpec.feedback_pole_ratio` w_d and, from the
+op-amp's finite gain-bandwidth, a closed-loop pole at GBW / (1 + T_d w_d) (its noise gain
+at high frequency; TL07x: 3 MHz / 26 = 115 kHz). The summers' and filters' own op-amp
+poles sit above 1 MHz (noise gains <= 3) and are left out: at the loop's crossover
+(a few kHz) they lag by < 0.3 deg. The HV amplifier and sensor are in the plant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from circuits.blocks import CircuitSpec
+from circuits.opamps import OPAMP_MODELS
+from laws.design_rule import ContinuousLoop
+from laws.smc_dob import SmcDobGains, block_polynomials
+from plants.pea import PlantParams
+
+
+def circuit_blocks(gains: SmcDobGains, cs: CircuitSpec = CircuitSpec(), opamp: str = "tl07x"
+                   ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The law's dynamic blocks, (num, den) in s, with the circuit's extra differentiator poles."""
+    b = block_polynomials(gains)
+    num, den = b["differentiator"]
+    den = np.convolve(den, [1.0 / (cs.feedback_pole_ratio * gains.w_d), 1.0])
+    model = OPAMP_MODELS.get(opamp)
+    gbw = model.gbw if model is not None and model.gbw else math.inf
+    if math.isfinite(gbw):
+        den = np.convolve(den, [(1.0 + cs.diff_time_scale * gains.w_d) / (2 * math.pi * gbw), 1.0])
+    b["differentiator"] = (num, den)
+    return b
+
+
+def analog_loop(plant: PlantParams, cs: CircuitSpec = CircuitSpec(), opamp: str = "tl07x") -> ContinuousLoop:
+    """The analog realization's loop model (the design rule's input for `analog` and `ideal`)."""
+    return ContinuousLoop(plant, lambda g: circuit_blocks(g, cs, opamp), name=f"analog circuit ({opamp})")

@@ -1,0 +1,130 @@
+"""The design rule (`laws.design_rule`) applied to each realization's own loop model.
+
+The ideal loop and the circuit share the circuit's design (the ideal loop is the
+circuit's law without the circuit); the DSP gets its own at its sample rate and
+compute delay. A task whose options say ``"gains": "fixed"`` keeps the spec it was
+given (the `[design]` table of a parameters file, or another realization's design).
+Designs are computed once per process (`prepare` computes the missing ones on the
+executor, in parallel); the runner resolves every task here, in the main process,
+before anything is simulated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+from circuits.blocks import CircuitSpec
+from circuits.loop_model import analog_loop
+from discrete.law import SampledLoop
+from discrete.platform import DEFAULT_DELAY
+from laws.design_rule import Design, DesignRule, choose
+from laws.smc_dob import DesignSpec
+from plants.pea import PlantParams
+
+#: Option values that ask for the task's spec as given.
+FIXED = "fixed"
+
+
+_DESIGNS: dict[tuple, Design] = {}
+
+
+def _compute(key: tuple) -> Design:
+    """The design of a `_key` (a picklable job for the executor)."""
+    kind, plant, base, rule, args = key
+    if kind == "dsp":
+        sample_rate, method, delay = args
+        return choose(SampledLoop(plant, sample_rate, method, delay), plant, base, rule)
+    opamp, circuit = args
+    return choose(analog_loop(plant, circuit, opamp), plant, base, rule)
+
+
+def _get(key: tuple) -> Design:
+    if key not in _DESIGNS:
+        _DESIGNS[key] = _compute(key)
+    return _DESIGNS[key]
+
+
+def analog_design(plant: PlantParams, base: DesignSpec, rule: DesignRule, opamp: str = "tl07x",
+                  circuit: CircuitSpec = CircuitSpec()) -> Design:
+    """The rule on the circuit's loop (law + differentiator feedback pole + op-amp GBW + plant)."""
+    return _get(("analog", plant, base, rule, (opamp, circuit)))
+
+
+def dsp_design(plant: PlantParams, base: DesignSpec, rule: DesignRule, sample_rate: float = 10e3,
+               method: str = "euler", delay: float = DEFAULT_DELAY) -> Design:
+    """The rule on the sampled loop (Euler law, ZOH plant, compute `delay` [samples])."""
+    return _get(("dsp", plant, base, rule, (float(sample_rate), method, float(delay))))
+
+
+def _key(realization: str, plant: PlantParams, base: DesignSpec, rule: DesignRule, options: dict[str, Any],
+         analog_options: dict[str, Any] | None = None) -> tuple:
+    if realization == "dsp":
+        return ("dsp", plant, base, rule, (float(options.get("sample_rate", 10e3)), options.get("method", "euler"),
+                                           float(options.get("delay", DEFAULT_DELAY))))
+    opts = options if realization == "analog" else (analog_options or {})
+    return ("analog", plant, base, rule, (opts.get("opamp", "tl07x"), opts.get("circuit", CircuitSpec())))
+
+
+def design_for(realization: str, plant: PlantParams, base: DesignSpec, rule: DesignRule,
+               options: dict[str, Any], analog_options: dict[str, Any] | None = None) -> Design:
+    """The design a run of `realization` with `options` uses (`analog_options`: the circuit's, for 'ideal')."""
+    return _get(_key(realization, plant, base, rule, options, analog_options))
+
+
+def _plant_of(task):
+    """The plant a task's design is made for: its own, but the noise settings do not matter."""
+    sensor = replace(task.plant.sensor, noise_seed=1, noise_onset=0.0, noise_rms=0.0)
+    return replace(task.plant, sensor=sensor)
+
+
+def prepare(tasks, rule: DesignRule, analog_options: dict[str, Any], executor) -> None:
+    """Compute every design `tasks` need that is not yet known, on `executor` (in parallel)."""
+    keys = []
+    for t in tasks:
+        if t.options.get("gains") != FIXED:
+            k = _key(t.realization, _plant_of(t), t.spec, rule, t.options, analog_options)
+            if k not in _DESIGNS and k not in keys:
+                keys.append(k)
+    if keys:
+        for k, d in zip(keys, executor.map(_compute, keys, label=lambda k: f"design {k[0]}")):
+            _DESIGNS[k] = d
+
+
+def designed(task, rule: DesignRule, analog_options: dict[str, Any] | None = None):
+    """`task` with the spec the rule gives its realization (unchanged when its gains are fixed)."""
+    options = dict(task.options)
+    if options.pop("gains", None) == FIXED:
+        return replace(task, options=options)
+    d = design_for(task.realization, _plant_of(task), task.spec, rule, options, analog_options)
+    return replace(task, spec=d.spec, options=options)
+
+
+def design_text(d: Design, plant: PlantParams) -> str:
+    """What `piezo-smc design` prints: the rule, the chosen figures and gains, every case, the binding constraint."""
+    from laws.design_rule import error_coefficient
+    from laws.smc_dob import design
+    s, g = d.spec, design(plant, d.spec)
+    lines = [f"design rule on the {d.model} loop (docs/design.md):",
+             f"  maximise k g C D / tau subject to M_s <= {d.rule.max_sensitivity:g} and stability, for hysteresis "
+             f"a in {{0, {plant.stage.bw_alpha:g}}} x loop gain x{1 / d.rule.gain_headroom:.3g}..x{d.rule.gain_headroom:g}",
+             "",
+             "chosen figures (piezo-smc params names):",
+             f"  design.surface_hz = design.reaching_hz = {s.surface_hz:.4g} Hz    C = D = {g.C:.5g} 1/s",
+             f"  design.tau        = {s.tau * 1e3:.4g} ms",
+             f"  design.observer_hz = {s.observer_hz:.4g} Hz                g = {g.g:.5g} 1/s",
+             f"  design.gain_scale = {s.gain_scale:.4g}                      K = {g.K:.4g} V s^2/m "
+             f"(observer m/T_N {g.K_obs:.4g}, nominal)",
+             f"  design.differentiator_hz = {s.differentiator_hz:.4g} Hz (not searched)",
+             f"  error coefficient w_n^2 tau / (k g C D) = {d.error_coefficient:.3g} s^2 at a = 0, "
+             f"{error_coefficient(plant, s, plant.stage.bw_alpha):.3g} s^2 at a = {plant.stage.bw_alpha:g} "
+             "(pp error ~ this x pp of x_d'')",
+             "",
+             f"  {'case':<32} {'stable':>6} {'M_s':>5} {'at [Hz]':>8} {'GM':>6} {'PM [deg]':>8} "
+             f"{'f_c [Hz]':>8} {'slowest [1/s]':>13}"]
+    for c in d.margins:
+        gm = "inf" if c.gain_margin == float("inf") else f"{c.gain_margin:.2f}"
+        lines.append(f"  {c.label:<32} {'yes' if c.stable else 'NO':>6} {c.sensitivity_peak:>5.2f} {c.peak_hz:>8.4g} "
+                     f"{gm:>6} {c.phase_margin_deg:>8.1f} {c.crossover_hz:>8.4g} {c.decay:>13.4g}")
+    lines += ["", f"binding: {d.binding}", f"({d.evaluations} loop evaluations)"]
+    return "\n".join(lines) + "\n"

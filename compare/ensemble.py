@@ -1,0 +1,95 @@
+"""Noise ensembles: every noisy figure is the mean over seeds, with its spread.
+
+A pp error with sensor noise in it is an extreme-value statistic of one draw, so each
+(experiment, realization) runs on seeds 1..N (`Plan.seeds`, default `SEEDS`) and its row
+holds the ensemble mean, with the spread as +-1 sigma (sample standard deviation) and
+min..max. The analog circuit costs ~10 s of ngspice per noisy run, so its ensemble is a
+control variate: ngspice on the first `Plan.analog_seeds` seeds, plus the ideal loop's
+ensemble (same gains, same noise; the circuit follows it to about a nanometre)::
+
+    analog mean = ideal mean over seeds 1..N + mean over the ngspice seeds of (analog - ideal)
+
+and the spread of the ideal ensemble shifted by the same offset. `scripts/validate_ensemble.py`
+compares it with a full N-seed ngspice ensemble on yannier-fig8 (residual in docs/design.md).
+The noise is switched on `NOISE_SETTLE` before each evaluation window (`plants.pea`
+`noise_onset`): the loop forgets its noise history within a few ms, so the window's pp is
+unchanged (< 0.001 nm over 8 seeds on fig8, fig9, fig11) and the noise-free start-up is cheap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+#: Default ensemble size (seeds 1..SEEDS).
+SEEDS = 8
+#: Default number of seeds the analog circuit runs in ngspice (the rest by control variate).
+ANALOG_SEEDS = 1
+#: Noise starts this long before an experiment's evaluation window [s].
+NOISE_SETTLE = 0.05
+#: Row fields averaged over an ensemble.
+FIELDS = ("error_pp_m", "error_pct", "true_error_pp_m", "error_rms_m", "error_max_abs_m")
+#: What the spread means, as the report prints it.
+SPREAD = "+-1 sigma (sample standard deviation over the seeds) and min..max"
+
+
+def seeded(task, seed: int):
+    """`task` on noise seed `seed`, its noise switched on `NOISE_SETTLE` before the window."""
+    sensor = task.plant.sensor
+    onset = max(0.0, task.experiment.startup - NOISE_SETTLE) if sensor.noise_rms > 0 else 0.0
+    return replace(task, plant=replace(task.plant, sensor=replace(sensor, noise_seed=seed, noise_onset=onset)))
+
+
+def is_noisy(task) -> bool:
+    return task.plant.sensor.noise_rms > 0
+
+
+def _stats(values: list[float | None]) -> dict[str, float | None]:
+    v = np.array([np.nan if x is None else x for x in values], dtype=float)
+    if not np.all(np.isfinite(v)):
+        return {"mean": None, "std": None, "min": None, "max": None}
+    return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+            "min": float(v.min()), "max": float(v.max())}
+
+
+def aggregate(rows: list[dict[str, Any]], method: str) -> dict[str, Any]:
+    """One row from the rows of an ensemble: the first row's settings, the means, and `ensemble`."""
+    out = dict(rows[0])
+    stats = {f: _stats([r[f] for r in rows]) for f in FIELDS}
+    for f in FIELDS:
+        out[f] = stats[f]["mean"]
+    out["wall_s"] = float(sum(r["wall_s"] for r in rows))
+    out["ensemble"] = {"n": len(rows), "seeds": [r["seed"] for r in rows], "method": method, "spread": SPREAD,
+                       **{f: stats[f] for f in ("error_pp_m", "error_pct", "true_error_pp_m")}}
+    return out
+
+
+def control_variate(analog: list[dict[str, Any]], ideal: list[dict[str, Any]]) -> dict[str, Any]:
+    """The analog row from ngspice runs on some seeds and the ideal loop's ensemble (see module doc)."""
+    by_seed = {r["seed"]: r for r in ideal}
+    if len(analog) >= len(ideal):
+        return aggregate(analog, f"ngspice on every seed ({len(analog)})")
+    paired = [(a, by_seed[a["seed"]]) for a in analog]
+    base = aggregate(ideal, "")
+    out = dict(analog[0])
+    ens: dict[str, Any] = {"n": len(ideal), "seeds": [r["seed"] for r in ideal], "spread": SPREAD,
+                           "ngspice_seeds": [a["seed"] for a in analog],
+                           "method": (f"control variate: ngspice on seed(s) {', '.join(str(a['seed']) for a in analog)} "
+                                      f"+ the ideal loop on seeds {ideal[0]['seed']}..{ideal[-1]['seed']}")}
+    for f in FIELDS:
+        diffs = [a[f] - i[f] for a, i in paired if a[f] is not None and i[f] is not None]
+        offset = float(np.mean(diffs)) if len(diffs) == len(paired) else math.nan
+        mean = base[f]
+        out[f] = None if mean is None or not math.isfinite(offset) else mean + offset
+        if f in ("error_pp_m", "error_pct", "true_error_pp_m"):
+            s = base["ensemble"][f]
+            shift = {k: (None if s[k] is None or not math.isfinite(offset) else s[k] + offset)
+                     for k in ("mean", "min", "max")}
+            ens[f] = {**shift, "std": s["std"], "offset": offset if math.isfinite(offset) else None,
+                      "ngspice": [a[f] for a in analog]}
+    out["ensemble"] = ens
+    out["wall_s"] = float(sum(a["wall_s"] for a in analog))
+    return out

@@ -1,0 +1,321 @@
+"""One design rule for every realization of the SMC + DOB law (derivation: docs/design.md).
+
+The rule, fixed before any tracking result was looked at, and applied alike to the
+analog loop (continuous, with the circuit's own poles) and the DSP loop (sampled,
+ZOH plant, Euler law, compute delay)::
+
+    maximise   the low-frequency tracking stiffness  k g C D / tau
+    subject to M_s = max |1 / (1 + L)| <= max_sensitivity   and closed-loop stability
+               for every case: hysteresis slope a in {0, A} x loop gain in {1/h, 1, h}
+
+with L the loop broken at the controller output, h = `gain_headroom` and k the factor on
+the SMC gain K (the observer's m/T_N stays the nominal plant's). Below the stage resonance
+the tracking error is e ~ w_n^2 tau / ((1 - a) k g C D) x_d'' (docs/design.md), so the
+objective is the reciprocal of that error coefficient; nothing else of the references,
+and none of the paper's error figures, enters. The searched figures are surface_hz,
+reaching_hz, tau, observer_hz and gain_scale; differentiator_hz is the circuit's and stays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Mapping, Protocol
+
+import numpy as np
+import scipy.optimize
+import scipy.stats
+
+from laws.smc_dob import DesignSpec, SmcDobGains, design, polyadd
+from plants.config import ParameterError, from_mapping, param
+from plants.pea import PlantParams
+
+
+@dataclass(frozen=True)
+class DesignRule:
+    """The rule's two constants (the only numbers a designer sets)."""
+
+    max_sensitivity: float = param(
+        2.0, "1", "> 0",
+        "rule: M_s <= 2 (6 dB): at least 6 dB of gain margin and 29 deg of phase margin in every case")
+    gain_headroom: float = param(
+        1.25, "1", "> 0",
+        "rule: every case holds with the loop gain x 1/1.25 .. x 1.25 (component tolerances, the piezo's "
+        "T and the amplifier gain spread)")
+
+    def __post_init__(self) -> None:
+        if not self.max_sensitivity > 1:
+            raise ParameterError(f"rule.max_sensitivity: must be > 1, got {self.max_sensitivity!r}")
+        if not self.gain_headroom >= 1:
+            raise ParameterError(f"rule.gain_headroom: must be >= 1, got {self.gain_headroom!r}")
+
+
+def design_rule(mapping: Mapping[str, Any] | None = None) -> DesignRule:
+    """Default rule constants overridden by a mapping (the ``[rule]`` table of a TOML file)."""
+    return from_mapping(DesignRule, mapping or {}, "rule.")
+
+
+#: The searched figures of `DesignSpec` and their bounds (tau's are a time [s], the others as the spec).
+#: The reaching rate is tied to the surface: D = C (for a given product C D, the one that
+#: minimizes the derivative weight C + D of phi, i.e. the noise on the drive).
+SEARCHED = ("surface_hz = reaching_hz", "tau", "observer_hz", "gain_scale")
+BOUNDS = {"surface_hz": (1.0, 20e3), "tau": (1e-6, 1.0), "observer_hz": (1.0, 20e3), "gain_scale": (1e-3, 10.0)}
+#: Points of the global stage (a scrambled Sobol sequence over the log bounds, seed 0).
+GLOBAL_POINTS = 512
+#: How many of the best points of the global stage are refined by SLSQP.
+REFINED = 2
+
+
+class LoopModel(Protocol):
+    """A realization's linearized loop as polynomials: in s (`dt` None) or in z (`dt` = T [s])."""
+
+    name: str
+    dt: float | None
+
+    def law(self, gains: SmcDobGains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(num, den, extra closed-loop roots) of the law's x_m -> u transfer [V/m]."""
+
+    def plant(self, hysteresis_slope: float, gain_factor: float) -> tuple[np.ndarray, np.ndarray]:
+        """(num, den) of u [V] -> x_m [m], hysteresis h = a v, loop gain x `gain_factor`."""
+
+    def frequencies(self) -> np.ndarray:
+        """Frequencies [Hz] on which M_s and the margins are evaluated."""
+
+
+@dataclass(frozen=True)
+class CaseMargins:
+    """One case of the rule: stability, M_s and the classical margins of L = -P L_y."""
+
+    hysteresis_slope: float
+    gain_factor: float
+    stable: bool
+    decay: float                 # slowest closed-loop mode's decay rate [1/s] (negative: unstable)
+    sensitivity_peak: float      # M_s (inf when unstable)
+    peak_hz: float
+    gain_margin: float           # [1] (inf: phase never crosses -180 deg)
+    phase_margin_deg: float
+    crossover_hz: float
+
+    @property
+    def label(self) -> str:
+        return f"a = {self.hysteresis_slope:.3g}, loop gain x{self.gain_factor:.3g}"
+
+
+def case_margins(model: LoopModel, gains: SmcDobGains, a: float, k: float, law=None,
+                 classical: bool = True) -> CaseMargins:
+    """Stability (closed-loop roots) and frequency-response margins of one case.
+
+    `law` is `model.law(gains)` when the caller already has it (one law, many cases);
+    `classical` False skips the gain and phase margins (the search needs M_s only)."""
+    law = model.law(gains) if law is None else law
+    Nl, Dl, extra = law
+    Np, Dp = model.plant(a, k)
+    roots = np.concatenate([np.roots(polyadd(np.convolve(Dp, Dl), -np.convolve(Np, Nl))), extra])
+    if model.dt is None:
+        decay = float(-np.max(roots.real))
+    else:
+        with np.errstate(divide="ignore"):
+            decay = float(np.min(-np.log(np.abs(roots)))) / model.dt
+    f, x = _grid(model)
+    L = -_plant_response(model, a, k, Np, Dp, x) * _law_response(model, law, x)
+    S = np.abs(1.0 / (1.0 + L))
+    i = int(np.argmax(S))
+    stable = decay > 0
+    gm, pm, wc = _classical(f, L) if classical else (math.nan, math.nan, math.nan)
+    return CaseMargins(a, k, stable, decay, float(S[i]) if stable else math.inf, float(f[i]), gm, pm, wc)
+
+
+def _grid(model: LoopModel) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies [Hz], s = j w or z = e^{j w T}) of `model`, computed once per model."""
+    cache = model.__dict__.setdefault("_rule_cache", {})
+    if "grid" not in cache:
+        f = np.asarray(model.frequencies(), dtype=float)
+        cache["grid"] = (f, 2j * math.pi * f if model.dt is None else np.exp(2j * math.pi * f * model.dt))
+    return cache["grid"]
+
+
+def _plant_response(model: LoopModel, a: float, k: float, num, den, x) -> np.ndarray:
+    """The plant's response on the grid, computed once per case and model."""
+    cache = model.__dict__.setdefault("_rule_cache", {})
+    if (a, k) not in cache:
+        cache[(a, k)] = np.polyval(num, x) / np.polyval(den, x)
+    return cache[(a, k)]
+
+
+def _law_response(model: LoopModel, law, x) -> np.ndarray:
+    """The law's response on the grid, reused while the same `law` object is evaluated."""
+    cache = model.__dict__.setdefault("_rule_cache", {})
+    held = cache.get("law")
+    if held is None or held[0] is not law:
+        held = cache["law"] = (law, np.polyval(law[0], x) / np.polyval(law[1], x))
+    return held[1]
+
+
+def _classical(f: np.ndarray, L: np.ndarray) -> tuple[float, float, float]:
+    """(worst gain margin, worst phase margin [deg], its crossover [Hz]) from L on the grid."""
+    mag, ph = np.abs(L), np.unwrap(np.angle(L))
+    gm, pm, fc = math.inf, math.inf, math.nan
+    for j in np.nonzero(np.diff(np.sign(mag - 1.0)))[0]:            # |L| crosses 1
+        margin = 180.0 - abs(math.degrees((ph[j] + math.pi) % (2 * math.pi) - math.pi))   # distance to -180 deg
+        if margin < pm:
+            pm, fc = margin, float(f[j])
+    wrapped = (ph + math.pi) % (2 * math.pi)                         # -180 deg at 0 / 2 pi
+    for j in np.nonzero(np.abs(np.diff(wrapped)) > math.pi)[0]:
+        gm = min(gm, 1.0 / float(mag[j]))
+    return gm, pm, fc
+
+
+def cases(plant: PlantParams, rule: DesignRule) -> list[tuple[float, float]]:
+    """(hysteresis slope, loop-gain factor) of every case the rule must hold for."""
+    h = rule.gain_headroom
+    return [(a, k) for a in (0.0, plant.stage.bw_alpha) for k in sorted({1.0 / h, 1.0, h})]
+
+
+def assess(model: LoopModel, plant: PlantParams, spec: DesignSpec, rule: DesignRule) -> list[CaseMargins]:
+    """Every case of the rule for `spec` on `model`."""
+    gains = design(plant, spec)
+    law = model.law(gains)
+    return [case_margins(model, gains, a, k, law) for a, k in cases(plant, rule)]
+
+
+def error_coefficient(plant: PlantParams, spec: DesignSpec, hysteresis_slope: float = 0.0) -> float:
+    """Low-frequency tracking error per unit reference acceleration [s^2]: e ~ this x x_d''.
+
+    w_n^2 tau / ((1 - a) k g C D): the reciprocal of the rule's stiffness objective.
+    """
+    g = design(plant, spec)
+    w_n = 2 * math.pi * plant.stage.resonance_hz
+    return w_n ** 2 * g.tau / ((1.0 - hysteresis_slope) * spec.gain_scale * g.g * g.C * g.D)
+
+
+@dataclass(frozen=True)
+class Design:
+    """What the rule chose on one loop model, and why it stopped there."""
+
+    model: str
+    spec: DesignSpec
+    rule: DesignRule
+    margins: list[CaseMargins]
+    error_coefficient: float        # [s^2] at a = 0
+    binding: str                    # the constraint(s) that stop a further gain increase
+    evaluations: int
+
+
+def _spec(base: DesignSpec, theta: np.ndarray) -> DesignSpec:
+    """The spec at search point theta = ln(C = D [Hz], 1/tau [1/s], g [Hz], k)."""
+    v = np.exp(theta)
+    return replace(base, surface_hz=float(v[0]), reaching_hz=float(v[0]), tau=float(1.0 / v[1]),
+                   observer_hz=float(v[2]), gain_scale=float(v[3]))
+
+
+def _log_bounds() -> np.ndarray:
+    b = BOUNDS
+    return np.log([b["surface_hz"], (1.0 / b["tau"][1], 1.0 / b["tau"][0]), b["observer_hz"], b["gain_scale"]])
+
+
+def choose(model: LoopModel, plant: PlantParams, base: DesignSpec = DesignSpec(),
+           rule: DesignRule = DesignRule()) -> Design:
+    """The rule on `model`: the most stiffness k g C D / tau with every case within M_s.
+
+    Search on theta = ln(C = D, 1/tau, g, k) within `BOUNDS`: a global stage (`GLOBAL_POINTS`
+    scrambled Sobol points, seeded: the same answer every time), then SLSQP from each of the
+    `REFINED` best points that hold every case. `base` gives the figures not searched
+    (differentiator_hz). Raises `ParameterError` when no point holds the cases (the loop
+    cannot be made robust at all, e.g. too slow a sample rate or amplifier).
+    """
+    todo = cases(plant, rule)
+    log_m = math.log(rule.max_sensitivity)
+    count = [0]
+
+    def constraint(theta):
+        count[0] += 1
+        gains = design(plant, _spec(base, theta))
+        law = model.law(gains)
+        peak = 0.0
+        for a, k in todo:
+            c = case_margins(model, gains, a, k, law, classical=False)
+            if not c.stable:
+                return -1.0 - math.log1p(-c.decay)
+            peak = max(peak, c.sensitivity_peak)
+        return log_m - math.log(peak)
+
+    bounds = _log_bounds()
+    unit = scipy.stats.qmc.Sobol(d=len(bounds), scramble=True, seed=0).random(GLOBAL_POINTS)
+    points = bounds[:, 0] + unit * (bounds[:, 1] - bounds[:, 0])
+    feasible = [th for th in points if constraint(th) >= 0]
+    if not feasible:
+        raise ParameterError(
+            f"design: no gains make the {model.name} loop hold M_s <= {rule.max_sensitivity:g} on every case "
+            "(check the plant parameters, the amplifier bandwidth or the sample rate)")
+    best = None
+    for start in sorted(feasible, key=lambda th: -float(np.sum(th)))[:REFINED]:
+        res = scipy.optimize.minimize(_objective, start, jac=_gradient, method="SLSQP", bounds=bounds,
+                                      constraints=[{"type": "ineq", "fun": constraint}],
+                                      options={"maxiter": 200, "ftol": 1e-5})
+        theta = res.x if constraint(res.x) >= -1e-4 else start
+        if best is None or _objective(theta) < _objective(best):
+            best = theta
+    spec = _spec(base, best)
+    margins = assess(model, plant, spec, rule)
+    return Design(model.name, spec, rule, margins, error_coefficient(plant, spec),
+                  _binding(margins, rule, best), count[0])
+
+
+def _objective(theta: np.ndarray) -> float:
+    """-ln(k g C D / tau) up to a constant (C = D counts twice)."""
+    return -float(2 * theta[0] + theta[1] + theta[2] + theta[3])
+
+
+def _gradient(theta: np.ndarray) -> np.ndarray:
+    return -np.array([2.0, 1.0, 1.0, 1.0])
+
+
+def _binding(margins: list[CaseMargins], rule: DesignRule, theta: np.ndarray) -> str:
+    """Which constraints are active at the chosen point (within 2 % of their limit)."""
+    active = [f"M_s = {c.sensitivity_peak:.2f} at {c.peak_hz:.4g} Hz ({c.label})"
+              for c in margins if c.sensitivity_peak >= rule.max_sensitivity * 0.98]
+    for name, value, (lo, hi) in zip(SEARCHED, theta, _log_bounds()):
+        if value <= lo + 0.02 or value >= hi - 0.02:
+            active.append(f"{name} at its search bound")
+    return "; ".join(active) if active else "none within 2 % (the optimizer stopped on its tolerance)"
+
+
+def plant_polynomials(plant: PlantParams, hysteresis_slope: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(num, den) in s of `laws.smc_dob.linear_plant`: amplifier, stage (h = a v), sensor; u [V] -> x_s [m]."""
+    st, amp, sen = plant.stage, plant.amplifier, plant.sensor
+    w_a = 2 * math.pi * amp.bandwidth_hz
+    w_s = 2 * math.pi * sen.bandwidth_hz
+    num = np.array([amp.gain * w_a * st.transformation_ratio * (1.0 - hysteresis_slope) * w_s])
+    den = np.convolve(np.convolve([1.0, w_a], [st.mass, st.damping, st.stiffness]), [1.0, w_s])
+    return num, den
+
+
+class ContinuousLoop:
+    """The continuous loop of the law's blocks (or a realization's, via `parts`) and the linear plant.
+
+    `parts(gains)` gives the blocks as (num, den) pairs like `laws.smc_dob.block_polynomials`;
+    the default is the law itself (the ideal loop). The circuit passes its realized blocks
+    (`circuits.loop_model`).
+    """
+
+    dt = None
+
+    def __init__(self, plant: PlantParams, parts=None, name: str = "ideal law"):
+        from laws.smc_dob import block_polynomials
+        self._plant = plant
+        self._parts = parts or block_polynomials
+        self.name = name
+
+    def law(self, gains):
+        from laws.smc_dob import law_polynomials
+        b = self._parts(gains)
+        Nl, Dl = law_polynomials(gains, b)
+        dd_roots = np.roots(b["differentiator"][1])
+        return Nl, Dl, np.concatenate([dd_roots, dd_roots])         # the e-chain's differentiators
+
+    def plant(self, hysteresis_slope, gain_factor):
+        num, den = plant_polynomials(self._plant, hysteresis_slope)
+        return gain_factor * num, den
+
+    def frequencies(self):
+        return np.logspace(0.0, 6.0, 600)
