@@ -58,7 +58,7 @@ def controller_netlist(blocks: list[Block], opamp_name: str) -> str:
 
 def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str, duration: float,
                         max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
-                        title: str = "piezo-smc analog closed loop") -> str:
+                        tran_options: str = TRAN_OPTIONS, title: str = "piezo-smc analog closed loop") -> str:
     """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz."""
     blocks = controller_blocks(plant, gains, cs)
     return "\n".join([
@@ -69,7 +69,7 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
         "Xplant u xs xum pea_plant",
         "Exm xm xs nz 0 1",
         "Xctl xd xm u smc_dob",
-        TRAN_OPTIONS,
+        tran_options,
         f".tran {max_step:.6g} {duration:.6g} 0 {max_step:.6g} uic",
     ])
 
@@ -79,11 +79,14 @@ EXTERNAL_SOURCES = "Vxd xd 0 external\nVnz nz 0 external"
 
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                     spec: DesignSpec = DesignSpec(), *, opamp: str = "tl07x",
-                    max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec()) -> TrackingResult:
+                    max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec(),
+                    tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
     reference : callable  t [s] -> x_d [m];  duration [s];  opamp : one of `OPAMPS`;
     max_step : transient max step [s]. Traces on the `OUTPUT_STEP` grid from 0 to `duration`.
+    tran_options, smooth_noise : solver options and the noise's interpolant (cubic; False: linear),
+        for convergence and speed studies (scripts/bench_analog.py); runs keep the defaults.
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
@@ -97,10 +100,10 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     # reference on a grid 10x finer than the noise, so its interpolation error is < 1e-4 of pp at 200 Hz
     ref_rate = 10 * NOISE_RATE
     t_ref = np.arange(math.ceil(duration * ref_rate) + 2) / ref_rate
-    noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE)
+    noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE, smooth=smooth_noise)
     sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
                "vnz": ngspice.Table(S * noise, NOISE_RATE)}            # the noise's cubic table, in volts
-    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit)
+    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit, tran_options)
     text += "\n.save v(xs) v(xum) v(u)\n.end\n"
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
     start = _time.perf_counter()
@@ -124,5 +127,5 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
                   "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
-                  "tran_options": TRAN_OPTIONS, "noise": "external source Vnz (noise_sequence's C2 cubic table); measured = v(xs) + noise_values",
+                  "tran_options": tran_options, "noise": "external source Vnz (noise_sequence's C2 cubic table); measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

@@ -92,8 +92,13 @@ QRS = (1, 2, 3)
 
 
 def _ecg(phase, qrs_width: float = 1.0):
-    return sum(a * np.exp(-0.5 * ((phase - mu) / (s * (qrs_width if i in QRS else 1.0))) ** 2)
-               for i, (a, mu, s) in enumerate(ECG_WAVES))
+    """The beat at `phase` (fractions of a period); each wave's distance wrapped to [-0.5, 0.5), as
+    McSharry's dtheta_i = (theta - theta_i) mod 2 pi, so the wide T wave does not step at the wrap."""
+    total = 0.0
+    for i, (a, mu, s) in enumerate(ECG_WAVES):
+        d = (np.asarray(phase) - mu + 0.5) % 1.0 - 0.5
+        total = total + a * np.exp(-0.5 * (d / (s * (qrs_width if i in QRS else 1.0))) ** 2)
+    return total
 
 
 @lru_cache(maxsize=16)

@@ -221,10 +221,12 @@ def is_stable(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: 
 class SampledLoop:
     """The DSP realization's loop model for `laws.design_rule`: Euler law (or `method`), ZOH plant,
     compute `delay` [samples], at `sample_rate` [Hz]. Polynomials in z; tested equal (pole sets)
-    to `closed_loop_poles`."""
+    to `closed_loop_poles`. Each first-order filter must be stable on its own as code, which
+    for forward Euler is T / tau < 2: 1/tau and g stay below `filter_rate_max` = 2/T."""
 
     def __init__(self, plant: PlantParams, sample_rate: float, method: str = "euler", delay: float = 1.0):
         self.dt = check_rate(sample_rate)
+        self.filter_rate_max = 2.0 / self.dt
         self.method = check_method(method)
         self.delay = check_delay(delay)
         self._plant = plant

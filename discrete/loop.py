@@ -269,7 +269,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     spec : the design figures as given (`compare.design` chooses them by the design rule
         for this rate and delay; nothing is re-chosen here)
     delay : float  [samples] from sampling to the DAC update, default
-        `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant
+        `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant. The switch
+        falls on the nearest plant sub-step (metadata ``delay_samples`` is the one simulated)
     plant_step : float  [s] upper bound of the plant step between samples; default
         10 us for 'exact', 2 us for 'rk4'
     integrator : 'exact' (default: exact linear map + exact Bouc-Wen per sub-step, the
@@ -325,7 +326,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
             "realization": "dsp",
             "solver": (f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us "
                        f"(numba {numba.__version__})"),
-            "sample_rate_hz": float(sample_rate), "method": method, "delay_samples": delay,
+            "sample_rate_hz": float(sample_rate), "method": method,
+            "delay_samples": n_delay + switch / substeps,          # the switch falls on a plant sub-step
             "gains": g.__dict__.copy(),
             "spec": {k: getattr(spec, k) for k in spec.__dataclass_fields__},
             "adc_bits": None if adc is None else adc.bits, "dac_bits": None if dac is None else dac.bits,

@@ -39,9 +39,11 @@ class DS1102Timing:
 
 #: The paper's sample rate [Hz].
 PAPER_SAMPLE_RATE = 10e3
+#: The DSP loop's plant sub-step at the paper's rate [samples]: the DAC switch falls on it.
+SUB_STEP = 0.1
 #: Default compute delay [samples] of the DSP loop: the DS1102 latency over the paper's period
-#: (10 + 8 + 4 us of 100 us = 0.22). At other sample rates the same fraction is kept (a platform
-#: scaled to its rate); pass `delay` to study others.
-DEFAULT_DELAY = round(DS1102Timing().latency_s * PAPER_SAMPLE_RATE, 3)
+#: (10 + 8 + 4 = 22 us of 100 us), to the 10 us sub-step that places the DAC switch: 0.2.
+#: At other sample rates the same fraction is kept (a platform scaled to its rate).
+DEFAULT_DELAY = round(round(DS1102Timing().latency_s * PAPER_SAMPLE_RATE / SUB_STEP) * SUB_STEP, 6)
 #: The band of compute delays the report shows for the DSP [samples].
 DELAY_BAND = (0.0, DEFAULT_DELAY, 0.5, 1.0)

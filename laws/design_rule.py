@@ -71,6 +71,7 @@ class LoopModel(Protocol):
 
     name: str
     dt: float | None
+    filter_rate_max: float          # [1/s] highest 1/tau and g the realization can run (inf: continuous)
 
     def law(self, gains: SmcDobGains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(num, den, extra closed-loop roots) of the law's x_m -> u transfer [V/m]."""
@@ -208,9 +209,12 @@ def _spec(base: DesignSpec, theta: np.ndarray) -> DesignSpec:
                    observer_hz=float(v[2]), gain_scale=float(v[3]))
 
 
-def _log_bounds() -> np.ndarray:
+def _log_bounds(filter_rate_max: float = math.inf) -> np.ndarray:
+    """ln-bounds of theta; `filter_rate_max` [1/s] caps 1/tau and g (a sampled filter's own stability)."""
     b = BOUNDS
-    return np.log([b["surface_hz"], (1.0 / b["tau"][1], 1.0 / b["tau"][0]), b["observer_hz"], b["gain_scale"]])
+    inv_tau = (1.0 / b["tau"][1], min(1.0 / b["tau"][0], filter_rate_max))
+    observer = (b["observer_hz"][0], min(b["observer_hz"][1], filter_rate_max / (2 * math.pi)))
+    return np.log([b["surface_hz"], inv_tau, observer, b["gain_scale"]])
 
 
 def choose(model: LoopModel, plant: PlantParams, base: DesignSpec = DesignSpec(),
@@ -239,7 +243,7 @@ def choose(model: LoopModel, plant: PlantParams, base: DesignSpec = DesignSpec()
             peak = max(peak, c.sensitivity_peak)
         return log_m - math.log(peak)
 
-    bounds = _log_bounds()
+    bounds = _log_bounds(getattr(model, "filter_rate_max", math.inf))
     unit = scipy.stats.qmc.Sobol(d=len(bounds), scramble=True, seed=0).random(GLOBAL_POINTS)
     points = bounds[:, 0] + unit * (bounds[:, 1] - bounds[:, 0])
     feasible = [th for th in points if constraint(th) >= 0]
@@ -258,7 +262,7 @@ def choose(model: LoopModel, plant: PlantParams, base: DesignSpec = DesignSpec()
     spec = _spec(base, best)
     margins = assess(model, plant, spec, rule)
     return Design(model.name, spec, rule, margins, error_coefficient(plant, spec),
-                  _binding(margins, rule, best), count[0])
+                  _binding(margins, rule, best, getattr(model, "filter_rate_max", math.inf)), count[0])
 
 
 def _objective(theta: np.ndarray) -> float:
@@ -270,11 +274,12 @@ def _gradient(theta: np.ndarray) -> np.ndarray:
     return -np.array([2.0, 1.0, 1.0, 1.0])
 
 
-def _binding(margins: list[CaseMargins], rule: DesignRule, theta: np.ndarray) -> str:
+def _binding(margins: list[CaseMargins], rule: DesignRule, theta: np.ndarray,
+             filter_rate_max: float = math.inf) -> str:
     """Which constraints are active at the chosen point (within 2 % of their limit)."""
     active = [f"M_s = {c.sensitivity_peak:.2f} at {c.peak_hz:.4g} Hz ({c.label})"
               for c in margins if c.sensitivity_peak >= rule.max_sensitivity * 0.98]
-    for name, value, (lo, hi) in zip(SEARCHED, theta, _log_bounds()):
+    for name, value, (lo, hi) in zip(SEARCHED, theta, _log_bounds(filter_rate_max)):
         if value <= lo + 0.02 or value >= hi - 0.02:
             active.append(f"{name} at its search bound")
     return "; ".join(active) if active else "none within 2 % (the optimizer stopped on its tolerance)"
@@ -299,6 +304,7 @@ class ContinuousLoop:
     """
 
     dt = None
+    filter_rate_max = math.inf
 
     def __init__(self, plant: PlantParams, parts=None, name: str = "ideal law"):
         from laws.smc_dob import block_polynomials

@@ -221,8 +221,9 @@ def noise_at(table, rate, t):
     return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
 
 
-def noise_table(samples: np.ndarray) -> np.ndarray:
-    """Per-interval coefficients (c0, c1, c2, c3) of the C2 cubic spline through `samples`.
+def noise_table(samples: np.ndarray, smooth: bool = True) -> np.ndarray:
+    """Per-interval coefficients (c0, c1, c2, c3) of the C2 cubic spline through `samples`
+    (`smooth` False: of the linear interpolant, c2 = c3 = 0, as before 0.2; benchmarks only).
 
     n(t) = c0 + c1 f + c2 f^2 + c3 f^3 with f the fraction of the interval (natural end
     conditions). Smooth to its second derivative, so the circuit's two cascaded
@@ -234,6 +235,8 @@ def noise_table(samples: np.ndarray) -> np.ndarray:
     y = np.asarray(samples, dtype=float)
     if not np.any(y):
         return np.zeros((len(y) - 1, 4))
+    if not smooth:
+        return np.column_stack([y[:-1], np.diff(y), np.zeros(len(y) - 1), np.zeros(len(y) - 1)])
     c = CubicSpline(np.arange(len(y), dtype=float), y, bc_type="natural").c      # highest power first
     return np.ascontiguousarray(c[::-1].T)
 
@@ -247,7 +250,7 @@ def noise_values(table: np.ndarray, rate: float, t: np.ndarray) -> np.ndarray:
     return c[:, 0] + f * (c[:, 1] + f * (c[:, 2] + f * c[:, 3]))
 
 
-def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RATE) -> np.ndarray:
+def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RATE, smooth: bool = True) -> np.ndarray:
     """The seeded sensor noise of a run as a `noise_table`, covering [0, duration + 1/rate] [s].
 
     White Gaussian samples passed through a first-order low-pass at the sensor
@@ -265,4 +268,4 @@ def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RA
     colored = lfilter([1 - a], [1, -a], white)[2000:]          # drop the filter's start-up
     samples = sensor.noise_rms * colored / math.sqrt((1 - a) / (1 + a))     # the low-pass's own RMS
     samples[np.arange(n) < sensor.noise_onset * rate] = 0.0
-    return noise_table(samples)
+    return noise_table(samples, smooth)

@@ -5,7 +5,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from compare.design import dsp_design
 from compare.experiments import EXPERIMENTS
+from discrete.platform import DEFAULT_DELAY
+from laws.design_rule import DesignRule
+from laws.smc_dob import DesignSpec
 from compare.metrics import tracking_metrics
 from discrete.converters import ADC
 from discrete.loop import simulate_dsp
@@ -15,6 +19,7 @@ from plants.config import ParameterError
 from plants.pea import PlantParams
 
 FIG8 = EXPERIMENTS["yannier-fig8"]
+DSP_SPEC = dsp_design(PlantParams(), DesignSpec(), DesignRule()).spec
 QUIET = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_rms=0.0))
 
 
@@ -30,14 +35,13 @@ def test_200khz_ideal_converters_no_delay_approach_ideal_loop():
     """
     ri = simulate_ideal(FIG8.reference, FIG8.duration, QUIET)
     rd = simulate_dsp(FIG8.reference, FIG8.duration, QUIET, sample_rate=200e3, adc=None, dac=None, delay=0)
-    assert rd.metadata["gains_mode"] == "same"
     assert np.max(np.abs(ri.position - rd.position)) < 0.05e-9
     assert abs(pp(ri, FIG8) - pp(rd, FIG8)) < 0.05e-9
 
 
 def test_exact_integrator_matches_rk4_reference():
     """Smooth loop (ideal converters): 10 us exact-linear steps vs RK4 at 1 us, within 0.05 nm."""
-    kw = dict(adc=None, dac=None, gains="retuned")
+    kw = dict(adc=None, dac=None, spec=DSP_SPEC)
     a = simulate_dsp(FIG8.reference, FIG8.duration, **kw)
     b = simulate_dsp(FIG8.reference, FIG8.duration, integrator="rk4", plant_step=1e-6, **kw)
     c = simulate_dsp(FIG8.reference, FIG8.duration, integrator="rk4", plant_step=0.5e-6, **kw)
@@ -46,56 +50,50 @@ def test_exact_integrator_matches_rk4_reference():
 
 
 def test_result_grid_and_metadata():
-    r = simulate_dsp(FIG8.reference, 0.05)
+    r = simulate_dsp(FIG8.reference, 0.05, spec=DSP_SPEC)
     assert r.time[0] == 0 and r.time[-1] == pytest.approx(0.05) and np.allclose(np.diff(r.time), OUTPUT_STEP)
     m = r.metadata
     assert m["realization"] == "dsp" and m["sample_rate_hz"] == 10e3 and m["method"] == "euler"
-    assert m["delay_samples"] == 1.0 and m["gains_mode"] == "retuned" and m["adc_bits"] == 16
+    assert m["delay_samples"] == DEFAULT_DELAY and m["spec"]["gain_scale"] == DSP_SPEC.gain_scale
+    assert m["adc_bits"] == 16
     assert m["dac_bits"] == 12 and "K" in m["gains"] and m["output_grid"] == "sub-steps on the grid"
 
 
 def test_dac_output_is_held_and_on_codes():
-    r = simulate_dsp(FIG8.reference, 0.05)
+    r = simulate_dsp(FIG8.reference, 0.05, spec=DSP_SPEC)
     u = r.control
     lsb = 20 / 4096
     np.testing.assert_allclose((u + 10) / lsb, np.round((u + 10) / lsb), atol=1e-6)
-    # held over each 100 us period: changes only at sample instants (every 10th output point)
+    # held over each 100 us period: changes only at sample instants plus the compute delay
+    # (every 10th output point, shifted by delay x 10 points)
     changes = np.nonzero(np.diff(u))[0] + 1
-    assert np.all(changes % 10 == 0)
+    assert np.all(changes % 10 == round(DEFAULT_DELAY * 10))
 
 
 def test_one_sample_delay_shifts_the_drive_by_one_period():
     """Same gains for both: the first nonzero DAC value appears one sample (100 us) later."""
     ref = lambda t: 1e-6 * np.ones_like(t)
-    a = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=0, gains="same")
-    b = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=1, gains="same")
+    a = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=0)
+    b = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=1)
     ia, ib = np.argmax(a.control != 0), np.argmax(b.control != 0)
     assert (ib - ia) * OUTPUT_STEP == pytest.approx(1e-4)
     np.testing.assert_allclose(a.control[ia:ia + 10], b.control[ib:ib + 10], rtol=1e-12)
 
 
-def test_uniform_gains_mode_is_the_one_factor_rule():
-    from discrete.law import retune_uniform
-    from laws.smc_dob import DesignSpec
-    r = simulate_dsp(FIG8.reference, 0.01, gains="uniform")
-    assert r.metadata["gains_mode"] == "uniform"
-    assert r.metadata["gain_scale"] == pytest.approx(retune_uniform(PlantParams(), DesignSpec(), 10e3).gain_scale)
-
-
 def test_uneven_sample_rate_interpolates():
-    r = simulate_dsp(FIG8.reference, 0.01, sample_rate=7e3, gains="retuned")
+    r = simulate_dsp(FIG8.reference, 0.01, sample_rate=7e3, spec=DSP_SPEC)
     assert r.metadata["output_grid"] == "interpolated" and len(r.time) == 1001
 
 
 def test_paper_dsp_cases_run_with_finite_error():
     e = EXPERIMENTS["yannier-fig6"]
-    r = simulate_dsp(e.reference, e.duration)
-    assert 20e-9 < pp(r, e) < 2e-6                                    # stable; measured ~114 nm
+    r = simulate_dsp(e.reference, e.duration, spec=DSP_SPEC)
+    assert 20e-9 < pp(r, e) < 2e-6                                    # stable; measured ~85 nm
 
 
 @pytest.mark.parametrize("kwargs, name", [
     (dict(sample_rate=0), "sample_rate"), (dict(sample_rate=-5.0), "sample_rate"),
-    (dict(delay=-1), "delay"), (dict(method="zoh"), "method"), (dict(gains="best"), "gains"),
+    (dict(delay=-1), "delay"), (dict(method="zoh"), "method"),
     (dict(plant_step=0), "plant_step"), (dict(adc="16bit"), "adc"),
 ])
 def test_bad_settings(kwargs, name):

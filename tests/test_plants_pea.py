@@ -1,5 +1,6 @@
 """The PEA plant against its own parameter set: static gain, first resonance, hysteresis."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -77,10 +78,30 @@ def test_hysteresis_width_of_a_quasi_static_triangle(plant):
 
 
 def test_noise_sequence_is_seeded_and_scaled(plant):
-    a = noise_sequence(plant.sensor, 0.1)
-    b = noise_sequence(plant.sensor, 0.1)
+    a = noise_sequence(plant.sensor, 1.0)
+    b = noise_sequence(plant.sensor, 1.0)
     assert np.array_equal(a, b)
-    assert np.std(a) == pytest.approx(plant.sensor.noise_rms, rel=1e-9)
+    # the low-pass's own RMS: over 1 s (50 000 samples, ~6 000 independent) within 3 %
+    assert np.std(a[:, 0]) == pytest.approx(plant.sensor.noise_rms, rel=0.03)
+    # a longer run and a later onset see the same noise samples where both have them (the spline
+    # between them differs only within a few samples of an end: its influence decays 3.7x a sample)
+    longer = noise_sequence(plant.sensor, 2.0)
+    late = noise_sequence(dataclasses.replace(plant.sensor, noise_onset=0.5), 1.0)
+    assert np.array_equal(longer[:len(a), 0], a[:, 0])
+    np.testing.assert_allclose(longer[:len(a) - 40], a[:-40], rtol=0, atol=1e-12 * plant.sensor.noise_rms)
+    assert np.all(late[:25000, 0] == 0) and np.array_equal(late[25000:, 0], a[25000:, 0])
+
+
+def test_noise_table_is_the_c2_spline_through_the_samples(plant):
+    """n(t) passes through the samples, and its first and second derivatives are continuous at them."""
+    from plants.pea import NOISE_RATE, noise_values
+    table = noise_sequence(plant.sensor, 0.01)
+    k = np.arange(1, len(table) - 1)
+    c = table
+    np.testing.assert_allclose(noise_values(table, NOISE_RATE, k / NOISE_RATE), c[k, 0], atol=1e-18)
+    np.testing.assert_allclose(c[k - 1].sum(axis=1), c[k, 0], rtol=0, atol=1e-15 * plant.sensor.noise_rms * 1e6)
+    np.testing.assert_allclose(c[k - 1, 1] + 2 * c[k - 1, 2] + 3 * c[k - 1, 3], c[k, 1], atol=1e-20)
+    np.testing.assert_allclose(2 * c[k - 1, 2] + 6 * c[k - 1, 3], 2 * c[k, 2], atol=1e-20)
 
 
 @pytest.mark.parametrize("mapping, field", [

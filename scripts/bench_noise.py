@@ -1,0 +1,69 @@
+"""Before/after of one noisy analog transient (yannier-fig8, the circuit's design): how the noise
+enters ngspice decides the solver's steps.
+
+    .venv/bin/python scripts/bench_noise.py [--converged] [--repeat 1]
+
+Rows: the noise as before 0.2 (linear interpolant of the 50 kHz samples, on from t = 0, 2 s
+run with a 1 s start-up) and as now (C2 cubic spline of the same samples, on 50 ms before the
+window, 1.5 s run with a 0.5 s start-up), and the two changes one at a time. Accuracy: each
+row's max |x - x_converged| over its evaluation window, x_converged the same deck at
+reltol 1e-5 and a 1 us max step (--converged; ~10x slower), and the pp errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from circuits.closed_loop import simulate_analog
+from compare.design import analog_design
+from compare.ensemble import NOISE_SETTLE
+from compare.experiments import EXPERIMENTS
+from compare.metrics import tracking_metrics
+from laws.design_rule import DesignRule
+from laws.smc_dob import DesignSpec
+from plants.pea import PlantParams
+
+CONVERGED = ".options reltol=1e-5 chgtol=1e-5"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--converged", action="store_true", help="also the converged reference per row")
+    p.add_argument("--repeat", type=int, default=1, help="runs per row; the best wall time is shown")
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args(argv)
+    exp = EXPERIMENTS["yannier-fig8"]
+    plant = PlantParams()
+    spec = analog_design(plant, DesignSpec(), DesignRule()).spec
+    print(f"yannier-fig8, seed {args.seed}, load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'noise':>7s} {'onset':>6s} {'run [s]':>7s} {'wall [s]':>8s} {'points':>7s} {'pp [nm]':>8s} "
+          f"{'true pp':>8s} {'max|x-x_conv| [nm]':>18s}")
+    rows = [("linear", 0.0, 2.0, 1.0), ("cubic", 0.0, 2.0, 1.0), ("linear", None, 1.5, 0.5), ("cubic", None, 1.5, 0.5)]
+    for kind, onset, duration, startup in rows:
+        onset = startup - NOISE_SETTLE if onset is None else onset
+        pl = replace(plant, sensor=replace(plant.sensor, noise_seed=args.seed, noise_onset=onset))
+        walls = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            r = simulate_analog(exp.reference, duration, pl, spec, smooth_noise=kind == "cubic")
+            walls.append(time.perf_counter() - t0)
+        m = tracking_metrics(r.time, r.reference, r.error, startup)
+        mt = tracking_metrics(r.time, r.reference, r.true_error, startup)
+        dx = "-"
+        if args.converged:
+            c = simulate_analog(exp.reference, duration, pl, spec, smooth_noise=kind == "cubic", max_step=1e-6,
+                                tran_options=CONVERGED)
+            sel = r.time >= startup
+            dx = f"{np.max(np.abs(r.position[sel] - c.position[sel])) * 1e9:.2f}"
+        print(f"{kind:>7s} {onset:6.2f} {duration:7.2f} {min(walls):8.2f} {r.metadata['time_points']:7d} "
+              f"{m.error_pp * 1e9:8.2f} {mt.error_pp * 1e9:8.2f} {dx:>18s}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
