@@ -172,9 +172,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     cal = sub.add_parser(
         "calibrate", help="recompute the one calibrated value (sensor noise) on yannier-fig8",
-        description="Bisect sensor.noise_rms until the analog circuit's pp error on yannier-fig8 equals the "
-                    "paper's 50 nm. Prints the value; it does not edit any file (the frozen value lives in "
-                    "plants/pea.py).")
+        description="Bisect sensor.noise_rms until the ensemble mean (seeds 1..8) of the analog circuit's pp "
+                    "error on yannier-fig8 equals the paper's 50 nm: the ideal loop's ensemble plus the "
+                    "circuit's ngspice offset, as `run` computes it. Prints the value; it does not edit any "
+                    "file (the frozen value lives in plants/pea.py).")
     cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     cal.add_argument("--realization", default="analog", choices=["analog", "ideal"],
                      help="analog (default: the circuit the paper measured fig8 on) or ideal (the ideal "
@@ -367,7 +368,7 @@ def cmd_sweep(args) -> int:
     from compare.report import atomic_dir, check_writable
     plant, spec = _load_params(args.params)
     plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
-                   args.realizations, plant, spec, {})
+                   args.realizations, plant, spec, {}, _load_rule(args.params))
     check_writable(args.out)
     if args.scheduler:
         try:
@@ -385,7 +386,7 @@ def cmd_sweep(args) -> int:
 def cmd_calibrate(args) -> int:
     from compare.calibration import calibrate
     plant, spec = _load_params(args.params)
-    value = calibrate(plant, spec, realization=args.realization)
+    value = calibrate(plant, spec, realization=args.realization, rule=_load_rule(args.params))
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
           f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
     return EXIT_OK

@@ -18,7 +18,8 @@ from compare.metrics import tracking_lost
 from compare.html import write_html
 from compare.report import markdown_table, package_version, ratio_markdown, write_json
 from compare import ensemble as ens
-from compare.design import designed, prepare
+from compare import heartbeat
+from compare.design import resolve
 from compare.ensemble import ANALOG_SEEDS, SEEDS
 from compare.runner import Task, run_tasks
 from discrete.platform import DELAY_BAND
@@ -85,17 +86,23 @@ def _groups(plan: Plan) -> dict[tuple, list[Task]]:
                 for d in DELAY_BAND:
                     band = replace(base, options={**base.options, "delay": d})
                     groups[(e.name, r, d)] = [replace(ens.seeded(band, s), traces=False) for s in range(1, n + 1)]
+    if plan.budget and "yannier-fig11" in [e.name for e in plan.experiments] and n > 1:
+        for label, e in heartbeat.experiments():
+            for r in heartbeat.REALIZATIONS:
+                base = Task(e, r, plan.plant, plan.spec, dict(plan.options.get(r, {})))
+                groups[(HEARTBEAT, label, r)] = [replace(ens.seeded(base, s), traces=False) for s in range(1, n + 1)]
     return groups
+
+
+#: Group key of the heartbeat-sensitivity ensembles (`compare.heartbeat`).
+HEARTBEAT = "heartbeat-sensitivity"
 
 
 def _resolve(plan: Plan, tasks: list[Task], executor) -> list[Task]:
     """`tasks` with the specs of the design rule (or `plan.spec` as given with `fixed_gains`)."""
     if plan.fixed_gains:
-        return [replace(t, spec=plan.spec, options={k: v for k, v in t.options.items() if k != "gains"})
-                for t in tasks]
-    analog = plan.options.get("analog", {})
-    prepare(tasks, plan.rule, analog, executor)
-    return [designed(t, plan.rule, analog) for t in tasks]
+        tasks = [replace(t, spec=plan.spec) for t in tasks]
+    return resolve(tasks, plan.rule, plan.options.get("analog", {}), executor, plan.fixed_gains)
 
 
 _COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
@@ -103,7 +110,9 @@ _COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspic
 
 def _ident(task: Task) -> tuple:
     """What makes two tasks the same simulation (labels and trace-keeping aside)."""
-    return (task.experiment.name, task.realization, task.plant, task.spec, repr(sorted(task.options.items())))
+    e = task.experiment
+    return (e.name, repr(e.reference), e.duration, e.startup, task.realization, task.plant, task.spec,
+            repr(sorted(task.options.items())))
 
 
 def _simulate(plan: Plan, executor):
@@ -150,13 +159,14 @@ def _simulate(plan: Plan, executor):
                                       "error_pct": [band[d]["error_pct"] for d in DELAY_BAND]}
             main.append(row_)
             traces.append((tasks[0], result[_ident(tasks[0])][1]))
+    beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{**result[_ident(t)][0], "realization": t.realization + t.label} for t in extra]
-    return main, traces, budget
+    return main, traces, budget, beats
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the table printed at the end."""
-    rows, main, budget = _simulate(plan, executor)
+    rows, main, budget, beats = _simulate(plan, executor)
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -202,6 +212,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     sections.append(ratio_markdown(rows))
     sections.append(calibration_markdown(rows))
     sections.append(budget_md)
+    if beats:
+        sections.append(heartbeat.markdown(beats))
     if liu_outcomes:
         from compare import liu
         sections += [o.markdown for o in liu_outcomes]

@@ -128,3 +128,11 @@ def design_text(d: Design, plant: PlantParams) -> str:
                      f"{gm:>6} {c.phase_margin_deg:>8.1f} {c.crossover_hz:>8.4g} {c.decay:>13.4g}")
     lines += ["", f"binding: {d.binding}", f"({d.evaluations} loop evaluations)"]
     return "\n".join(lines) + "\n"
+
+
+def resolve(tasks, rule: DesignRule, analog_options: dict[str, Any], executor, fixed: bool = False):
+    """`tasks` with the specs of the design rule (their own specs as given when `fixed`)."""
+    if fixed:
+        return [replace(t, options={k: v for k, v in t.options.items() if k != "gains"}) for t in tasks]
+    prepare(tasks, rule, analog_options, executor)
+    return [designed(t, rule, analog_options) for t in tasks]

@@ -8,15 +8,18 @@ circuit's error at 1 Hz as the line to meet.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from compare.design import resolve
+from compare.ensemble import seeded
 from compare.experiments import Experiment
 from compare.figures import sweep_figure
 from compare.references import Sine, check_timing, run_length, startup
 from compare.report import write_json
 from compare.runner import Task, run_tasks
+from laws.design_rule import DesignRule
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
 
@@ -36,25 +39,31 @@ def sine_experiment(f: float) -> Experiment:
 
 @dataclass(frozen=True)
 class SweepPlan:
+    """The sweep's tasks; each is designed by `rule` for its own loop (every sample rate its own DSP design)
+    and runs on noise seed 1 (one draw per point: a sweep shows trends, the main table the ensembles)."""
+
     frequency_tasks: list[Task]
     rate_tasks: list[Task]
+    rule: DesignRule = DesignRule()
+    analog_options: dict = field(default_factory=dict)
 
 
 def plan(frequencies, sample_rates, realizations, plant: PlantParams, spec: DesignSpec,
-         options: dict[str, dict[str, Any]]) -> SweepPlan:
+         options: dict[str, dict[str, Any]], rule: DesignRule = DesignRule()) -> SweepPlan:
     """Tasks of both sweeps for the realizations asked (analog and/or dsp)."""
-    freq = [Task(sine_experiment(f), r, plant, spec, options.get(r, {}), label=f"@{f:g}Hz")
+    freq = [seeded(Task(sine_experiment(f), r, plant, spec, options.get(r, {}), label=f"@{f:g}Hz"), 1)
             for f in frequencies for r in realizations]
     rates = []
     if "dsp" in realizations:
-        rates = [Task(sine_experiment(1.0), "dsp", plant, spec,
-                      {**options.get("dsp", {}), "sample_rate": fs}, label=f"@{fs:g}Sps") for fs in sample_rates]
-    return SweepPlan(freq, rates)
+        rates = [seeded(Task(sine_experiment(1.0), "dsp", plant, spec,
+                             {**options.get("dsp", {}), "sample_rate": fs}, label=f"@{fs:g}Sps"), 1)
+                 for fs in sample_rates]
+    return SweepPlan(freq, rates, rule, options.get("analog", {}))
 
 
 def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     """Run both sweeps into `stage` (sweep.json, two figures); return a text table."""
-    tasks = plan_.frequency_tasks + plan_.rate_tasks
+    tasks = resolve(plan_.frequency_tasks + plan_.rate_tasks, plan_.rule, plan_.analog_options, executor)
     outcome = run_tasks(tasks, executor)
     rows = [{**row, "frequency_hz": t.experiment.reference.f,
              "sample_rate_hz": t.options.get("sample_rate")} for t, row, _ in outcome]
