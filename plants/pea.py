@@ -92,9 +92,9 @@ class SensorParams:
     sensitivity: float = param(55.68e3, "V/m", "> 0", "paper Sec. IV.1: 55.68 mV/um (17.96 um/V)")
     bandwidth_hz: float = param(10.0e3, "Hz", "> 0", "SCM5B38 wide-band versions: 10 kHz (-3 dB)")
     noise_rms: float = param(
-        4.766e-9, "m", ">= 0",
-        "calibrated on yannier-fig8 (analog circuit, 35.69 um sine) to the paper's 50 nm pp "
-        "(`piezo-smc calibrate`, docs/calibration.md); frozen")
+        5.039e-9, "m", ">= 0",
+        "calibrated on the 8-seed ensemble mean of yannier-fig8 (analog circuit as designed by the rule, "
+        "35.69 um sine) to the paper's 50 nm pp (`piezo-smc calibrate`, docs/calibration.md); frozen")
     noise_seed: float = param(1, "1", "integer >= 0", "seed of the noise generator (reproducible runs)")
     noise_onset: float = param(
         0.0, "s", ">= 0",

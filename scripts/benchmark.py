@@ -1,19 +1,23 @@
-"""Speed figures of piezo-smc on this machine (run by `make bench`); prints, asserts nothing.
+"""Speed figures of piezo-smc against its peers on this machine (run by `make bench`); prints, asserts nothing.
 
     python scripts/benchmark.py [--quick] [--full-run]
 
-- ideal loop: wall time of a 2 s yannier-fig8 run (RK4 at 1 us)
-- analog: wall time of one 2 s closed-loop ngspice transient at the default max
-  step, the same without sensor noise at 20 and 100 us, and the max step's effect
-  on the pp error (0.4 s windows)
-- DSP: x real time of the 10 kHz loop with its plant sub-steps
-- one sweep point (analog 50 Hz sine)
+Each line gives both wall times and their ratio (best of `--repeat`), and how well the two agree:
+- analog: the closed-loop deck in PySpice shared mode vs plain `ngspice -b` (the identical deck and
+  noise, as PWL sources: both take the same steps), and one noisy fig8 transient before/after 0.2
+- DSP: the 10 kHz loop vs python-control's `input_output_response` on the same sampled loop (same
+  law matrices, same RK4 plant sub-steps, ideal converters, one sample of delay)
+- ideal: the loop's fixed-step RK4 (5 us) vs scipy `solve_ivp` LSODA and Radau at matched accuracy
+- a noise ensemble (8 seeds, ideal loop) on a Dask LocalCluster with 1 and 2 workers
 - with --full-run: the whole `piezo-smc run` into a temporary folder
+The machine is shared: the load average is printed, and wall times scale with it.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -21,14 +25,25 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
+from compare.design import analog_design, dsp_design
+from compare.ensemble import NOISE_SETTLE, seeded
 from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_metrics
+from compare.runner import Task, run_task
+from laws.design_rule import DesignRule
+from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
+
+FIG8 = EXPERIMENTS["yannier-fig8"]
+PLANT = PlantParams()
+QUIET = replace(PLANT, sensor=replace(PLANT.sensor, noise_rms=0.0))
 
 
 def _timed(fn, *args, repeat: int = 1, **kw):
     """(result, best wall time [s] of `repeat` calls)."""
-    best = float("inf")
+    best, out = float("inf"), None
     for _ in range(repeat):
         start = time.perf_counter()
         out = fn(*args, **kw)
@@ -36,55 +51,152 @@ def _timed(fn, *args, repeat: int = 1, **kw):
     return out, best
 
 
+def _line(name: str, ours: float, peer: float, peer_name: str, agree: str) -> None:
+    print(f"{name:<8s}: {ours:8.3f} s vs {peer_name} {peer:8.3f} s  ->  {peer / ours:6.1f}x  ({agree})", flush=True)
+
+
+def bench_analog(spec, duration: float, repeat: int) -> None:
+    from circuits import ngspice
+    from circuits.closed_loop import MAX_STEP, closed_loop_netlist, simulate_analog
+    from laws.smc_dob import design
+    from plants.pea import NOISE_RATE, noise_sequence, noise_values
+    S = PLANT.sensor.sensitivity
+    t = np.arange(round(duration * NOISE_RATE) + 2) / NOISE_RATE
+    noise = noise_values(noise_sequence(PLANT.sensor, duration + 2 / NOISE_RATE), NOISE_RATE, t)
+
+    def pwl(name, values):
+        pts = " ".join(f"{a:.9g} {b:.9g}" for a, b in zip(t, values))
+        return f"V{name} {name} 0 PWL({pts})"
+
+    source = "\n".join([pwl("xd", S * FIG8.reference(t)), pwl("nz", S * noise)])
+    deck = closed_loop_netlist(PLANT, design(PLANT, spec), "tl07x", duration, MAX_STEP, source)
+    text = deck + "\n.save v(xum)\n.end\n"
+    (vec, w_shared) = _timed(ngspice.run, text, ["time", "v(xum)"], repeat=repeat)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "deck.cir"
+        path.write_text(deck + "\n.save v(xum)\n.control\nrun\nprint length(time)\nquit\n.endc\n.end\n")
+        exe = shutil.which("ngspice")
+        (proc, w_batch) = _timed(subprocess.run, [exe, "-b", str(path)], capture_output=True, text=True,
+                                 repeat=repeat)
+    points = next((ln.split("=")[-1].strip() for ln in proc.stdout.splitlines() if "length(time)" in ln), "?")
+    _line("analog", w_shared, w_batch, "ngspice -b",
+          f"{duration:g} s identical PWL deck: shared {len(vec['time'])} points, batch {points}")
+    for label, onset, dur, startup, smooth in (
+            ("before 0.2: 2 s, linear noise from t = 0", 0.0, 2.0, 1.0, False),
+            ("2 s, C2 noise from 0.95 s", 1.0 - NOISE_SETTLE, 2.0, 1.0, True),
+            ("now: 1.5 s, C2 noise from 0.45 s", FIG8.startup - NOISE_SETTLE, FIG8.duration, FIG8.startup, True)):
+        p = replace(PLANT, sensor=replace(PLANT.sensor, noise_onset=onset))
+        r, w = _timed(simulate_analog, FIG8.reference, dur, p, spec, smooth_noise=smooth)
+        m = tracking_metrics(r.time, r.reference, r.error, startup)
+        print(f"analog  : noisy fig8 {label}: {w:.1f} s wall, {r.metadata['time_points']} points, "
+              f"pp {m.error_pp * 1e9:.1f} nm", flush=True)
+
+
+def bench_dsp(spec, duration: float, repeat: int) -> None:
+    import control
+    from discrete.law import discrete_law
+    from discrete.loop import simulate_dsp
+    from laws.smc_dob import design
+    from plants.pea import N_STATES, XS, plant_rhs
+    T, sub = 1e-4, 10
+    h = T / sub
+    kw = dict(adc=None, dac=None, delay=1.0, integrator="rk4", plant_step=h)
+    simulate_dsp(FIG8.reference, 0.01, QUIET, spec, **kw)                       # compile
+    ours, w_ours = _timed(simulate_dsp, FIG8.reference, duration, QUIET, spec, repeat=repeat, **kw)
+    law = discrete_law(design(QUIET, spec), T)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    nc, p = A.shape[0], QUIET.packed()
+    k = [np.empty(N_STATES) for _ in range(4)]
+
+    def update(t, x, u, params):
+        xl, s, held = x[:nc], x[nc:nc + N_STATES].copy(), x[-1]
+        y = np.array([u[0], s[XS]])
+        v = float((C @ xl + D @ y)[0])
+        for _ in range(sub):                                                     # RK4 sub-steps, u held
+            plant_rhs(s, held, 0.0, p, k[0])
+            plant_rhs(s + 0.5 * h * k[0], held, 0.0, p, k[1])
+            plant_rhs(s + 0.5 * h * k[1], held, 0.0, p, k[2])
+            plant_rhs(s + h * k[2], held, 0.0, p, k[3])
+            s = s + h / 6 * (k[0] + 2 * k[1] + 2 * k[2] + k[3])
+        return np.concatenate([A @ xl + B @ y, s, [v]])
+
+    sys_ = control.nlsys(update, lambda t, x, u, params: x[nc:nc + 1], dt=T, states=nc + N_STATES + 1,
+                         inputs=1, outputs=1)
+    tk = np.arange(round(duration / T)) * T
+    resp, w_peer = _timed(control.input_output_response, sys_, tk, FIG8.reference(tk))
+    dx = np.max(np.abs(resp.outputs - np.interp(tk, ours.time, ours.position)))
+    _line("dsp", w_ours, w_peer, "python-control input_output_response",
+          f"{duration:g} s of fig8, noise-free; max |x difference| {dx * 1e9:.3f} nm")
+
+
+def bench_ideal(spec, repeat: int) -> None:
+    from scipy.integrate import solve_ivp
+    from laws.ideal import _loop_rhs, simulate_ideal
+    from laws.smc_dob import controller, design
+    from plants.pea import N_STATES, NOISE_RATE, noise_sequence
+    span = 0.05
+    ref_run = simulate_ideal(FIG8.reference, span, QUIET, spec, step=1e-6)
+    fast, w_ours = _timed(simulate_ideal, FIG8.reference, span, QUIET, spec, repeat=repeat)
+    law = controller(design(QUIET, spec))
+    A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    p, noise = QUIET.packed(), noise_sequence(QUIET.sensor, span + 1e-3)
+    out, po = np.empty(N_STATES + A.shape[0]), np.empty(N_STATES)
+
+    def rhs(t, y):
+        _loop_rhs(y, t, float(FIG8.reference(np.array([t]))[0]), A, B, C, D, p, noise, NOISE_RATE, out, po)
+        return out.copy()
+
+    dx_ours = np.max(np.abs(fast.position - ref_run.position))
+    for method, rtol in (("LSODA", 1e-7), ("Radau", 1e-6)):
+        start = time.perf_counter()
+        sol = solve_ivp(rhs, (0, span), np.zeros(N_STATES + A.shape[0]), method=method, rtol=rtol, atol=1e-12,
+                        t_eval=ref_run.time, max_step=2e-5)
+        w = time.perf_counter() - start
+        dx = np.max(np.abs(sol.y[0] - ref_run.position))
+        _line("ideal", w_ours, w, f"solve_ivp {method} rtol {rtol:g}",
+              f"{span:g} s noise-free; max |x - x_RK4(1 us)|: ours {dx_ours * 1e9:.3f} nm, peer {dx * 1e9:.3f} nm")
+
+
+def bench_dask(spec) -> None:
+    import logging
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        print("dask    : dask.distributed is not installed (pip install 'piezo-smc[cluster]')")
+        return
+    from compare.executors import DaskExecutor
+    tasks = [seeded(Task(FIG8, "ideal", PLANT, spec, traces=False), s) for s in range(1, 9)]
+    walls = {}
+    for n in (1, 2):
+        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            ex = DaskExecutor(cluster.scheduler_address, progress=False)
+            ex.map(run_task, tasks[:n])                                           # warm the workers (numba)
+            _, walls[n] = _timed(ex.map, run_task, tasks)
+            ex.client.close()
+    print(f"dask    : 8-seed ideal ensemble of fig8 on a LocalCluster: 1 worker {walls[1]:.2f} s, "
+          f"2 workers {walls[2]:.2f} s  ->  {walls[1] / walls[2]:.2f}x scaling", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="0.4 s runs instead of 2 s")
+    ap.add_argument("--quick", action="store_true", help="shorter analog and DSP spans")
+    ap.add_argument("--repeat", type=int, default=3, help="best of N for the fast lines")
     ap.add_argument("--full-run", action="store_true", help="also time the whole `piezo-smc run`")
     args = ap.parse_args(argv)
-    exp = EXPERIMENTS["yannier-fig8"]
-    duration = 0.4 if args.quick else exp.duration
-    startup = min(exp.startup, duration / 2)
-
-    from laws.ideal import simulate_ideal
-    simulate_ideal(exp.reference, 0.01)                                   # compile (cached after)
-    res, wall = _timed(simulate_ideal, exp.reference, duration, repeat=3)
-    print(f"ideal  : {duration:g} s of yannier-fig8 in {wall:.2f} s wall (best of 3) ({duration / wall:.1f}x real time)")
-
-    from discrete.loop import simulate_dsp
-    simulate_dsp(exp.reference, 0.01)
-    res, wall = _timed(simulate_dsp, exp.reference, duration, repeat=5)
-    print(f"dsp    : {duration:g} s at 10 kHz in {wall:.3f} s wall (best of 5) ({duration / wall:.0f}x real time)")
-
-    from circuits.closed_loop import MAX_STEP, simulate_analog
-    res, wall = _timed(simulate_analog, exp.reference, duration)
-    m = tracking_metrics(res.time, res.reference, res.error, startup)
-    print(f"analog : {duration:g} s closed loop at max step {MAX_STEP * 1e6:g} us in {wall:.1f} s wall "
-          f"({res.metadata['time_points']} time points), pp error {m.error_pp * 1e9:.1f} nm")
-    quiet = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_rms=0.0))
-    for step in (MAX_STEP, 100e-6):
-        r, w = _timed(simulate_analog, exp.reference, duration, quiet, max_step=step)
-        mm = tracking_metrics(r.time, r.reference, r.error, startup)
-        print(f"analog : the same without sensor noise at max step {step * 1e6:g} us: {w:.1f} s wall "
-              f"({duration / w:.2f}x real time, {r.metadata['time_points']} points), pp error {mm.error_pp * 1e9:.2f} nm")
-    print("analog : max step vs pp error over 0.4 s (window after 0.2 s):")
-    for step in (40e-6, 20e-6, 10e-6, 5e-6):
-        r, w = _timed(simulate_analog, exp.reference, 0.4, max_step=step)
-        mm = tracking_metrics(r.time, r.reference, r.error, 0.2)
-        mt = tracking_metrics(r.time, r.reference, r.true_error, 0.2)
-        print(f"         max step {step * 1e6:4g} us: {w:6.1f} s wall, {r.metadata['time_points']:7d} points, "
-              f"measured pp {mm.error_pp * 1e9:6.2f} nm, true pp {mt.error_pp * 1e9:6.2f} nm")
-
-    from compare.runner import Task, run_task
-    from compare.sweep import sine_experiment
-    (row, _), wall = _timed(run_task, Task(sine_experiment(50.0), "analog"))
-    print(f"sweep  : one point (analog, 50 Hz sine, {row['duration_s']:.3f} s simulated) in {wall:.1f} s wall")
-
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    a_spec = analog_design(PLANT, DesignSpec(), DesignRule()).spec
+    d_spec = dsp_design(PLANT, DesignSpec(), DesignRule()).spec
+    bench_dsp(d_spec, 0.1 if args.quick else 0.5, args.repeat)
+    bench_ideal(a_spec, args.repeat)
+    bench_dask(a_spec)
+    bench_analog(a_spec, 0.05 if args.quick else 0.2, 1)
     if args.full_run:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
             subprocess.run([sys.executable, "-m", "compare.cli", "run", "--quiet", "--out", str(Path(tmp) / "r")],
                            check=True, stdout=subprocess.DEVNULL)
-            print(f"run    : whole `piezo-smc run` in {time.perf_counter() - start:.1f} s wall")
+            print(f"run     : whole `piezo-smc run` in {time.perf_counter() - start:.1f} s wall")
     return 0
 
 
