@@ -65,11 +65,11 @@ def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[s
 
 
 def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
-                 options: dict[str, dict[str, Any]], experiments: list[str], circuit_spec: DesignSpec) -> list[Task]:
+                 options: dict[str, dict[str, Any]], experiments: list[str]) -> list[Task]:
     """The budget runs of the realizations and budget experiments (by name) being run.
 
-    `circuit_spec` is the circuit's design (`compare.design.analog_design`), which the
-    variants marked `CIRCUIT_GAINS` run as given; the others are designed by the runner."""
+    The variants marked `CIRCUIT_GAINS` carry ``"gains": "fixed"``: the runner gives them the
+    circuit's design (`compare.design.analog_design`) as is; the others it designs by the rule."""
     from compare.design import FIXED
     tasks = []
     groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
@@ -80,8 +80,7 @@ def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
             for label, p, opts in variants(plant, options.get(real, {})):
                 fixed = opts.get("gains") == CIRCUIT_GAINS
                 opts = {**opts, "gains": FIXED} if fixed else opts
-                tasks.append(Task(EXPERIMENTS[name], real, p, circuit_spec if fixed else spec, opts,
-                                  label=f" [{label}]"))
+                tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, label=f" [{label}]"))
     return tasks
 
 

@@ -19,7 +19,7 @@ from compare.html import write_html
 from compare.report import markdown_table, package_version, ratio_markdown, write_json
 from compare import ensemble as ens
 from compare import heartbeat
-from compare.design import resolve
+from compare.design import FIXED, resolve
 from compare.ensemble import ANALOG_SEEDS, SEEDS
 from compare.runner import Task, run_tasks
 from discrete.platform import DELAY_BAND
@@ -119,17 +119,20 @@ def _simulate(plan: Plan, executor):
     """Run the ensembles and the budget; return (main rows, traces, budget rows)."""
     groups = _groups(plan)
     keys = list(groups)
-    flat = _resolve(plan, [t for k in keys for t in groups[k]], executor)
-    it = iter(flat)
+    analog = Task(plan.experiments[0], "analog", plan.plant, plan.spec, dict(plan.options.get("analog", {}))) \
+        if plan.experiments else None
+    raw = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options,
+                           [e.name for e in plan.experiments]) if plan.budget else []
+    raw = [replace(ens.seeded(t, 1), traces=False) for t in raw]
+    everything = [t for k in keys for t in groups[k]] + raw + ([analog] if analog else [])
+    resolved = _resolve(plan, everything, executor)              # every design at once, in parallel
+    it = iter(resolved)
     groups = {k: [next(it) for _ in groups[k]] for k in keys}
-    circuit = _resolve(plan, [Task(plan.experiments[0], "analog", plan.plant, plan.spec,
-                                   dict(plan.options.get("analog", {})))], executor)[0].spec \
-        if plan.experiments else plan.spec
-    extra = []
-    if plan.budget:
-        raw = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options,
-                               [e.name for e in plan.experiments], circuit)
-        extra = _resolve(plan, [replace(ens.seeded(t, 1), traces=False) for t in raw], executor)
+    extra = [next(it) for _ in raw]
+    circuit = next(it).spec if analog else plan.spec
+    extra = [replace(t, spec=circuit if f.options.get("gains") == FIXED and not plan.fixed_gains else t.spec)
+             for t, f in zip(extra, raw)]
+    flat = [t for k in keys for t in groups[k]]
     unique: dict[tuple, Task] = {}
     for t in flat + extra:                      # a budget's "as built" run is a main run: simulate it once
         if _ident(t) not in unique or t.traces:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from functools import lru_cache
 from typing import Callable
 
 import numba
@@ -150,6 +151,13 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
                 s[4] = acc
         s[2] = h1
     return r
+
+
+@lru_cache(maxsize=64)
+def _law_matrices(gains, T: float, method: str) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of `discrete_law`, once per gains (an ensemble's seeds share them)."""
+    law = discrete_law(gains, T, method)
+    return tuple(np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
 
 
 def exact_maps(plant: PlantParams, hs: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -292,7 +300,6 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
         if conv is not None and not isinstance(conv, Converter):
             raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
     g = design(plant, spec)
-    law = discrete_law(g, T, method)
     substeps, aligned = plant_substeps(T, plant_step)
     h = T / substeps
     n_samples = max(1, math.ceil(duration / T * (1 - 1e-12)))
@@ -302,7 +309,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     switch = min(substeps, round((delay - n_delay) * substeps))
     xd = np.asarray(reference(np.arange(n_samples) * T), dtype=float)
     noise = noise_sequence(plant.sensor, n_samples * T + T)
-    A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    A, B, C, D = _law_matrices(g, T, method)
     Phi, Gam, e_a = exact_maps(plant, h)
     start = _time.perf_counter()
     rec = _simulate(plant.packed(), A, B, C, D, xd, noise, NOISE_RATE, T, substeps, n_samples, n_total,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from functools import lru_cache
 from typing import Callable
 
 import numba
@@ -86,6 +87,13 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
     return rec[:r]
 
 
+@lru_cache(maxsize=64)
+def _law_matrices(gains: SmcDobGains) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of the continuous law, once per gains (an ensemble's seeds share them)."""
+    law = controller(gains)
+    return tuple(np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+
+
 def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                    spec: DesignSpec = DesignSpec(), gains: SmcDobGains | None = None,
                    step: float = 5e-6) -> TrackingResult:
@@ -99,12 +107,11 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     if out_every < 1 or not math.isclose(out_every * step, OUTPUT_STEP, rel_tol=1e-9):
         raise ValueError(f"step {step!r} s must divide the output step {OUTPUT_STEP} s")
     gains = design(plant, spec) if gains is None else gains
-    law = controller(gains)
     n_steps = round(duration / step)
     xd_half = np.asarray(reference(np.arange(2 * n_steps + 1) * (step / 2)), dtype=float)
     noise = noise_sequence(plant.sensor, duration + step)
-    s0 = np.zeros(N_STATES + law.nstates)
-    A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    A, B, C, D = _law_matrices(gains)
+    s0 = np.zeros(N_STATES + A.shape[0])
     start = _time.perf_counter()
     rec = _simulate(s0, A, B, C, D, plant.packed(), xd_half, noise, NOISE_RATE, step, n_steps, out_every)
     wall = _time.perf_counter() - start

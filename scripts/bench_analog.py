@@ -19,9 +19,12 @@ import numpy as np
 
 from circuits import ngspice
 from circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, simulate_analog
+from compare.design import analog_design
 from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_metrics
 from laws.ideal import simulate_ideal
+from laws.design_rule import DesignRule
+from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
 
 
@@ -35,6 +38,7 @@ def main(argv=None) -> int:
     p.add_argument("--noise", choices=("both", "clean", "noisy"), default="both")
     args = p.parse_args(argv)
     exp = EXPERIMENTS[args.experiment]
+    spec = analog_design(PlantParams(), DesignSpec(), DesignRule(), args.opamp).spec
     dur = args.duration or exp.duration
     startup = min(exp.startup, dur / 2)
     print(f"{exp.name}, {dur:g} s simulated, op-amp {args.opamp}, {ngspice.solver_name()}, {TRAN_OPTIONS}, "
@@ -45,14 +49,14 @@ def main(argv=None) -> int:
         plant = PlantParams()
         if not noisy:
             plant = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
-        ideal = simulate_ideal(exp.reference, dur, plant)
+        ideal = simulate_ideal(exp.reference, dur, plant, spec)
         mi = tracking_metrics(ideal.time, ideal.reference, ideal.error, startup)
         ti = tracking_metrics(ideal.time, ideal.reference, ideal.true_error, startup)
         for step in (float(s) for s in args.steps.split(",")):
             walls = []
             for _ in range(args.repeat):
                 start = time.perf_counter()
-                r = simulate_analog(exp.reference, dur, plant, opamp=args.opamp, max_step=step)
+                r = simulate_analog(exp.reference, dur, plant, spec, opamp=args.opamp, max_step=step)
                 walls.append(time.perf_counter() - start)
             m = tracking_metrics(r.time, r.reference, r.error, startup)
             mt = tracking_metrics(r.time, r.reference, r.true_error, startup)

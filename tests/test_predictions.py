@@ -1,0 +1,59 @@
+"""The predictions against the simulation's own frozen values (tests/data/predictions.json).
+
+The frozen file holds each predicted pair's ensemble mean and sigma from a full `make run`
+(`scripts/freeze_predictions.py` regenerates it). Runs are seeded, so a rerun reproduces them
+to rounding; a change of the model, the design rule or the noise that moves a mean by more
+than the ensemble's own resolution, sigma / sqrt(n) (at least 0.5 nm), fails here.
+The DSP pairs rerun their whole ensembles; the analog pairs rerun the ideal ensemble and
+one ngspice run (seed 1) for the control variate's offset (slow: three ngspice transients).
+"""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from compare.comparison import Plan, _simulate
+from compare.executors import LocalExecutor
+from compare.experiments import EXPERIMENTS
+
+FROZEN = json.loads((Path(__file__).parent / "data" / "predictions.json").read_text())["pairs"]
+
+
+def _tolerance(p) -> float:
+    return max(0.5e-9, p["std_m"] / math.sqrt(p["n"]))
+
+
+def _rerun(pairs, realizations):
+    plan = Plan([EXPERIMENTS[p["experiment"]] for p in pairs], realizations, budget=False)
+    rows, _, _, _ = _simulate(plan, LocalExecutor(progress=False))
+    return {(r["experiment"], r["realization"]): r for r in rows}
+
+
+def test_dsp_predictions_hold():
+    pairs = [p for p in FROZEN if p["realization"] == "dsp"]
+    rows = _rerun(pairs, ["dsp"])
+    for p in pairs:
+        now = rows[(p["experiment"], "dsp")]["error_pp_m"]
+        assert now == pytest.approx(p["mean_m"], abs=_tolerance(p)), p["experiment"]
+
+
+@pytest.mark.ngspice
+@pytest.mark.slow
+def test_analog_predictions_hold():
+    pairs = [p for p in FROZEN if p["realization"] == "analog" and p["experiment"] != "yannier-fig8"]
+    rows = _rerun(pairs, ["analog"])
+    for p in pairs:
+        r = rows[(p["experiment"], "analog")]
+        assert r["ensemble"]["error_pp_m"]["offset"] == pytest.approx(p["ngspice_offset_m"], abs=0.5e-9)
+        assert r["error_pp_m"] == pytest.approx(p["mean_m"], abs=_tolerance(p)), p["experiment"]
+
+
+def test_calibrated_case_reproduces_the_paper_on_the_ideal_ensemble():
+    """The frozen noise: the ideal ensemble of fig8 plus the frozen circuit offset is the paper's
+    50 nm within the calibration's tolerance (0.2 nm) and the ensemble's resolution."""
+    p = next(p for p in FROZEN if p["experiment"] == "yannier-fig8")
+    rows = _rerun([p], ["ideal"])
+    total = rows[("yannier-fig8", "ideal")]["error_pp_m"] + p["ngspice_offset_m"]
+    assert total == pytest.approx(50e-9, abs=0.2e-9 + _tolerance(p))
