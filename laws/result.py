@@ -26,6 +26,8 @@ class TrackingResult:
     measured : ndarray  sensor reading x_s + noise [m] (what the paper's scope shows)
     control : ndarray  controller output u at the HV-amplifier input [V]
     metadata : dict  realization, solver and version, step, gains, parameters
+    signals : dict  further named traces on the same grid (e.g. ``'ueq'`` [V], ``'V_pzt'`` [V]),
+        units in the producer's docstring; empty for the Yannier realizations
     """
 
     time: np.ndarray
@@ -34,6 +36,7 @@ class TrackingResult:
     measured: np.ndarray
     control: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def error(self) -> np.ndarray:

@@ -36,69 +36,49 @@ All quantities SI (m, s, V, N, A).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace, fields
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
 
-#: Standard gravity used by the paper for the table weight [m/s^2]: 0.881 kg * 9.8 = 8.634 N (Table 2).
-G_PAPER = 9.8
+from plants.config import param
+from plants.liu_paper import G_PAPER, IFC_HOLD_V, PRELOAD_N
 
 #: Default integrator step [s] (see module docstring; convergence in tests/test_liu_plant.py).
 DT_DEFAULT = 1e-7
 
+_T1 = "Liu 2005 Table 1 (identified VCM)"
+_T2 = "Liu 2005 Table 2"
+
 
 @dataclass(frozen=True)
 class VCMPlantParams:
-    """Physical parameters of the piezo-VCM positioner, SI units.
+    """Physical parameters of the piezo-VCM positioner, SI units (unit and source per field,
+    listed by ``piezo-smc params``)."""
 
-    Attributes (source in brackets after the unit)
-    ----------
-    m_total : float  [kg]  63e-3 (Table 1: identified total moving mass of the VCM, shaft + PZT + hammer)
-    m_hammer : float  [kg]  10e-3 (choice: split not given; hammer + half the PZT stack.
-        A 5 x 5 x 20 mm PZT (Tokin) weighs ~3.9 g at 7.8 g/cm^3; a small steel hammer ~8 g)
-    c_v : float  [N s/m]  1.778 (Table 1)
-    L1 : float  [H]  94e-3 (Table 1)
-    R1 : float  [ohm]  3.657 (Table 1)
-    Kv : float  [N/A]  4.029 (Table 1)
-    Km : float  [V s/m]  4.029 (Table 1)
-    xi_per_volt : float  [m/V]  1.24e-7 (Table 2 / Eq. 4)
-    M : float  [kg]  0.881 (Table 2; Section 4 "mass of 881 g")
-    ks : float  [N/m]  27.7e6 (Table 2)
-    kc : float  [N/m]  7.48e6 (Table 2)
-    cs : float  [N s/m]  0.550 (Table 2)
-    cc : float  [N s/m]  0.280 (Table 2)
-    mu_s : float  [-]  0.30 (Table 2)
-    mu_k : float  [-]  0.25 (Table 2)
-    Fn : float  [N]  8.634 (Table 2; equals the table weight 0.881 kg * 9.8 m/s^2, i.e. *no* preload)
-    v_s : float  [m/s]  1.0e-3 (Table 2, "vs")
-    sigma2 : float  [N s/m]  0.400 (Table 2, printed "delta2"; the viscous friction coefficient of Eq. 6)
-    gap_forward : float  [m]  50e-6 (choice: initial hammer-table gap, forward side; paper: "a gap ... smaller
-        than the stroke of VCM", value not given)
-    gap_backward : float  [m]  500e-6 (choice: initial gap on the backward side at x = 0, so that the gap is
-        50 um again when the table sits at the 450 um target)
-    """
-
-    m_total: float = 63e-3
-    m_hammer: float = 10e-3
-    c_v: float = 1.778
-    L1: float = 94e-3
-    R1: float = 3.657
-    Kv: float = 4.029
-    Km: float = 4.029
-    xi_per_volt: float = 1.24e-7
-    M: float = 0.881
-    ks: float = 27.7e6
-    kc: float = 7.48e6
-    cs: float = 0.550
-    cc: float = 0.280
-    mu_s: float = 0.30
-    mu_k: float = 0.25
-    Fn: float = 8.634
-    v_s: float = 1.0e-3
-    sigma2: float = 0.400
-    gap_forward: float = 50e-6
-    gap_backward: float = 500e-6
+    m_total: float = param(63e-3, "kg", "> 0", _T1 + ": total moving mass m1 (shaft + PZT + hammer)")
+    m_hammer: float = param(10e-3, "kg", "> 0",
+                            "chosen: split of m1 not given; hammer + half a 5x5x20 mm PZT (~8 g + 2 g)")
+    c_v: float = param(1.778, "N s/m", ">= 0", _T1)
+    L1: float = param(94e-3, "H", "> 0", _T1)
+    R1: float = param(3.657, "ohm", "> 0", _T1)
+    Kv: float = param(4.029, "N/A", "> 0", _T1)
+    Km: float = param(4.029, "V s/m", "> 0", _T1)
+    xi_per_volt: float = param(1.24e-7, "m/V", "> 0", _T2 + " / Eq. 4 (xi_s)")
+    M: float = param(0.881, "kg", "> 0", _T2 + "; Section 4 'mass of 881 g'")
+    ks: float = param(27.7e6, "N/m", "> 0", _T2)
+    kc: float = param(7.48e6, "N/m", "> 0", _T2)
+    cs: float = param(0.550, "N s/m", ">= 0", _T2 + " (as N s/m: damping ratio 5.7e-4)")
+    cc: float = param(0.280, "N s/m", ">= 0", _T2 + " (as N s/m: damping ratio 5.1e-4)")
+    mu_s: float = param(0.30, "1", "> 0", _T2)
+    mu_k: float = param(0.25, "1", "> 0", _T2)
+    Fn: float = param(8.634, "N", "> 0", _T2 + "; = 0.881 kg x 9.8 m/s^2, the weight (no preload)")
+    v_s: float = param(1.0e-3, "m/s", "> 0", _T2 + " (vs, Stribeck velocity of Eq. 7)")
+    sigma2: float = param(0.400, "N s/m", ">= 0", _T2 + " (printed 'delta2': viscous friction of Eq. 6)")
+    gap_forward: float = param(50e-6, "m", ">= 0",
+                               "chosen: initial forward hammer-table gap ('smaller than the VCM stroke')")
+    gap_backward: float = param(500e-6, "m", ">= 0",
+                                "chosen: backward gap at x = 0, i.e. 50 um again at the 450 um target")
 
     @property
     def m_shaft(self) -> float:
@@ -143,24 +123,11 @@ class VCMPlantParams:
                          self.mu_k, self.Fn, self.v_s, self.sigma2, self.gap_forward,
                          self.gap_backward], dtype=np.float64)
 
-    def source_table(self) -> list[tuple[str, float, str]]:
-        """(name, value SI, source) for the report."""
-        src = {"m_total": "Table 1", "m_hammer": "choice (split not given)", "c_v": "Table 1",
-               "L1": "Table 1", "R1": "Table 1", "Kv": "Table 1", "Km": "Table 1",
-               "xi_per_volt": "Table 2 / Eq. 4", "M": "Table 2", "ks": "Table 2", "kc": "Table 2",
-               "cs": "Table 2" if abs(self.cs - 0.55) < 1e-9 else "Table 2 0.550 read as damping ratio",
-               "cc": "Table 2" if abs(self.cc - 0.28) < 1e-9 else "Table 2 0.280 read as damping ratio",
-               "mu_s": "Table 2", "mu_k": "Table 2",
-               "Fn": "Table 2" if abs(self.Fn - 8.634) < 1e-9 else "table weight + preload (Fig. 14 text)",
-               "v_s": "Table 2", "sigma2": "Table 2 ('delta2')",
-               "gap_forward": "choice", "gap_backward": "choice"}
-        return [(f.name, getattr(self, f.name), src[f.name]) for f in fields(self)]
-
 
 #: The paper's plant: Table 1 + Table 2 (Fn = table weight only).
 TABLE_PLANT = VCMPlantParams()
 #: The Fig. 14 text's condition: 12 N spring preload on top of the weight (Fn = 20.634 N).
-PRELOAD_PLANT = TABLE_PLANT.with_preload(12.0)
+PRELOAD_PLANT = TABLE_PLANT.with_preload(PRELOAD_N)
 #: Table 2's cs = 0.550, cc = 0.280 read as damping ratios (cs = 531 N s/m, cc = 152 N s/m).
 DAMPED_PLANT = TABLE_PLANT.with_damping_ratios()
 
@@ -212,23 +179,14 @@ def vcm_rigid_matrices(p: VCMPlantParams) -> tuple[np.ndarray, np.ndarray, np.nd
     return A, B, np.eye(3)
 
 
-def zoh_discretize(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization (Ad, Bd) over one sample ``T`` [s]."""
-    from scipy.linalg import expm
-
-    n, m = A.shape[0], B.shape[1]
-    big = np.zeros((n + m, n + m))
-    big[:n, :n] = A
-    big[:n, n:] = B
-    e = expm(big * T)
-    return e[:n, :n], e[:n, n:]
-
-
 # --------------------------------------------------------------------------- three-body kernel
 #: State vector layout of the full plant.
 STATE_NAMES = ("s1_f", "u1_f", "s2_f", "u2_f", "I_f", "s1_b", "u1_b", "s2_b", "u2_b", "I_b",
                "x", "v", "stuck")
 N_STATE = len(STATE_NAMES)
+(S1_F, U1_F, S2_F, U2_F, I_F, S1_B, U1_B, S2_B, U2_B, I_B, X_TABLE, V_TABLE, STUCK) = range(N_STATE)
+#: State index by name, e.g. ``y[IX["x"]]`` (the constants above are the same numbers, for numba).
+IX = {name: i for i, name in enumerate(STATE_NAMES)}
 #: Input vector layout: VCM voltages [V], PZT voltages [V], external force on the table [N] (+x).
 INPUT_NAMES = ("V_vcm_f", "V_pzt_f", "V_vcm_b", "V_pzt_b", "F_ext")
 
@@ -253,9 +211,9 @@ def _advance(y, u, prm, dt, nsteps, rec, every):
     xiV = prm[12]; mus = prm[13]; muk = prm[14]; Fn = prm[15]; vs = prm[16]; sig2 = prm[17]
     gf = prm[18]; gb = prm[19]
     Vf = u[0]; Pf = u[1]; Vb = u[2]; Pb = u[3]; Fext = u[4]
-    s1f = y[0]; u1f = y[1]; s2f = y[2]; u2f = y[3]; If = y[4]
-    s1b = y[5]; u1b = y[6]; s2b = y[7]; u2b = y[8]; Ib = y[9]
-    x = y[10]; v = y[11]; stuck = y[12]
+    s1f = y[S1_F]; u1f = y[U1_F]; s2f = y[S2_F]; u2f = y[U2_F]; If = y[I_F]
+    s1b = y[S1_B]; u1b = y[U1_B]; s2b = y[S2_B]; u2b = y[U2_B]; Ib = y[I_B]
+    x = y[X_TABLE]; v = y[V_TABLE]; stuck = y[STUCK]
     ef = xiV * Pf
     eb = xiV * Pb
     fs_static = mus * Fn
@@ -302,15 +260,18 @@ def _advance(y, u, prm, dt, nsteps, rec, every):
         s2b += dt * u2b
         x += dt * v
         if every > 0 and (k + 1) % every == 0 and nrec < rec.shape[0]:
-            rec[nrec, 0] = s1f; rec[nrec, 1] = u1f; rec[nrec, 2] = s2f; rec[nrec, 3] = u2f
-            rec[nrec, 4] = If; rec[nrec, 5] = s1b; rec[nrec, 6] = u1b; rec[nrec, 7] = s2b
-            rec[nrec, 8] = u2b; rec[nrec, 9] = Ib; rec[nrec, 10] = x; rec[nrec, 11] = v
-            rec[nrec, 12] = stuck
+            _store(rec[nrec], s1f, u1f, s2f, u2f, If, s1b, u1b, s2b, u2b, Ib, x, v, stuck)
             nrec += 1
-    y[0] = s1f; y[1] = u1f; y[2] = s2f; y[3] = u2f; y[4] = If
-    y[5] = s1b; y[6] = u1b; y[7] = s2b; y[8] = u2b; y[9] = Ib
-    y[10] = x; y[11] = v; y[12] = stuck
+    _store(y, s1f, u1f, s2f, u2f, If, s1b, u1b, s2b, u2b, Ib, x, v, stuck)
     return nrec
+
+
+@numba.njit(cache=True)
+def _store(dst, s1f, u1f, s2f, u2f, If, s1b, u1b, s2b, u2b, Ib, x, v, stuck):
+    """Write the named state values into ``dst`` in the order of `STATE_NAMES`."""
+    dst[S1_F] = s1f; dst[U1_F] = u1f; dst[S2_F] = s2f; dst[U2_F] = u2f; dst[I_F] = If
+    dst[S1_B] = s1b; dst[U1_B] = u1b; dst[S2_B] = s2b; dst[U2_B] = u2b; dst[I_B] = Ib
+    dst[X_TABLE] = x; dst[V_TABLE] = v; dst[STUCK] = stuck
 
 
 _NO_REC = np.zeros((0, N_STATE))
@@ -336,7 +297,7 @@ class ThreeBodyPlant:
         self.dt = float(dt)
         self._prm = params.to_array()
         self.y = np.zeros(N_STATE)
-        self.y[12] = 1.0
+        self.y[STUCK] = 1.0
         self.t = 0.0
 
     def contact_state(self, v_vcm: float, x0: float = 0.0) -> None:
@@ -353,9 +314,9 @@ class ThreeBodyPlant:
         s2 = x0 + p.gap_forward + F / p.kc
         s1 = s2 + F / p.ks
         self.y[:] = 0.0
-        self.y[0], self.y[2], self.y[4] = s1, s2, v_vcm / p.R1
-        self.y[10] = x0
-        self.y[12] = 1.0
+        self.y[S1_F], self.y[S2_F], self.y[I_F] = s1, s2, v_vcm / p.R1
+        self.y[X_TABLE] = x0
+        self.y[STUCK] = 1.0
 
     def advance(self, u: np.ndarray, duration: float, record_every: int = 0) -> np.ndarray:
         """Advance by ``duration`` [s] with the input vector ``u`` held (see `INPUT_NAMES`).
@@ -376,24 +337,26 @@ class ThreeBodyPlant:
     @property
     def x(self) -> float:
         """Table position [m]."""
-        return float(self.y[10])
+        return float(self.y[X_TABLE])
 
     @property
     def v(self) -> float:
         """Table velocity [m/s]."""
-        return float(self.y[11])
+        return float(self.y[V_TABLE])
+
+    def coil_current(self, side: int) -> float:
+        """Coil current [A] of the forward (``side`` +1) or backward (-1) VCM."""
+        return float(self.y[I_F if side > 0 else I_B])
 
     def contact_forces(self) -> tuple[float, float]:
-        """Current contact forces (forward, backward) [N]."""
+        """Current contact forces (forward, backward) [N] (the kernel's unilateral Eq. 5)."""
         p, y = self.params, self.y
-        ff = max(0.0, p.kc * (y[2] - y[10] - p.gap_forward) + p.cc * (y[3] - y[11])) \
-            if y[2] - y[10] - p.gap_forward > 0 else 0.0
-        fb = max(0.0, p.kc * (y[7] + y[10] - p.gap_backward) + p.cc * (y[8] + y[11])) \
-            if y[7] + y[10] - p.gap_backward > 0 else 0.0
+        ff = _contact(y[S2_F] - y[X_TABLE] - p.gap_forward, y[U2_F] - y[V_TABLE], p.kc, p.cc)
+        fb = _contact(y[S2_B] + y[X_TABLE] - p.gap_backward, y[U2_B] + y[V_TABLE], p.kc, p.cc)
         return ff, fb
 
 
-def single_pulse_step(params: VCMPlantParams, v_pzt: float, v_vcm: float = 2.0,
+def single_pulse_step(params: VCMPlantParams, v_pzt: float, v_vcm: float = IFC_HOLD_V,
                       pulse_width: float = 1e-3, settle: float = 0.03,
                       dt: float = DT_DEFAULT) -> float:
     """Table displacement [m] caused by one rectangular PZT pulse under a held VCM voltage.

@@ -1,11 +1,17 @@
-"""Tests of the Liu et al. experiments (compare/liu.py), quick variants."""
+"""Tests of the Liu et al. experiments (compare/liu/), quick variants."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from compare import liu
-from discrete.vcm_loop import (DerivativeFilter, SampledConfig, run_ivsc_design_model)
-from plants.vcm import TABLE_PLANT
+from compare.liu import audit
+from discrete.vcm_dsp import DerivativeFilter, SampledConfig
+from discrete.vcm_dual import run_dual
+from laws.vcm_switch import Mode
+from plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
+from plants.vcm import single_pulse_step
 
 REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct",
             "paper_error_pp_m", "paper_error_pct"}
@@ -16,55 +22,57 @@ def test_interface():
     assert liu.PAPER_SETS[0] == "stated"
     with pytest.raises(ValueError, match="unknown Liu parameter set 'nope'; choose one of: stated"):
         liu.get_set("nope")
+    missing = Path("/nonexistent-never-created")
     with pytest.raises(ValueError):
-        liu.run_fig13(__import__("pathlib").Path("/nonexistent-never-created"), "nope")
+        liu.run_fig13(missing, "nope")
+    assert not missing.exists()
 
 
 def test_derivative_filter_constant_acceleration():
     """Tustin filter returns a constant acceleration exactly after its transient."""
     f = DerivativeFilter(200.0, 1e-3)
     f.reset(0.0)
-    t = np.arange(200) * 1e-3
-    for k, tk in enumerate(t):
+    for tk in np.arange(200) * 1e-3:
         x, v, a = f.update(1e-3 * tk ** 2)
     assert a == pytest.approx(2e-3, rel=1e-6)
 
 
-def test_fig11_rls_converges(tmp_path):
+def test_fig11_rls_converges_and_window_clips(tmp_path):
     out = liu.run_fig11(tmp_path, quick=True)
     rows = {r["case"]: r for r in out.rows}
-    for r in out.rows:
-        assert REQUIRED <= set(r)
+    assert all(REQUIRED <= set(r) for r in out.rows)
     # tolerance: 10 s quick chirp; noise-free 2 % (observed 1.5 %, 0.4 % for the full 40 s),
     # with 10 nm / 0.1 mA sensor noise 5 %
     assert rows["noise-free"]["max_relerr"] < 0.02
     assert rows["noisy"]["max_relerr"] < 0.05
-    assert rows["noisy"]["r_current"] > 0.99
-    assert all(p.exists() for p in out.figures)
+    # 0.05 V on the free VCM: 0.177 m/s/V x 0.05 V / (2 pi 0.9 Hz) = 1.6 mm amplitude >> 250 um
+    assert rows["noisy"]["peak_displacement_m"] > 1e-3
+    assert rows["noisy, +-250 um window"]["clipped_fraction"] > 0.5
+    assert all(p.exists() for p in out.figures) and len(out.figures) == 2
 
 
-def test_fig13_stated_poles_time(tmp_path):
+def test_fig13_stated_poles_time_and_separate_verdicts(tmp_path):
     out = liu.run_fig13(tmp_path, quick=True)
-    model = [r for r in out.rows if r["realization"] == "model" and r["disturbance_N"] == 0][0]
+    by = {(r["realization"], r["reading"], r["disturbance_N"]): r for r in out.rows}
+    model = by[("model", "stated", 0.0)]
     # H(s) of Eq. 27 with the stated poles reaches 440 um at 0.4475 s; the sampled loop with
     # exact states within two samples + ZOH lag (10 ms)
     assert model["t440_s"] == pytest.approx(0.4475, abs=0.01)
     assert abs(model["x_at_2s_m"] - 450e-6) < 0.1e-6
-    dist = [r for r in out.rows if r["realization"] == "model" and r["disturbance_N"] == 10][0]
-    # the printed design does not reject 10 N: excursion larger than the 40 mm physical bound
-    assert dist["dev_after_disturbance_m"] > 40e-3
+    dist = by[("model", "stated", 10.0)]
+    # no 10 V controller beats the physical bound of the excursion
+    assert dist["excursion_m"] >= 0.99 * audit.min_excursion()
+    assert dist["recovers"] is False
+    assert by[("model", "unsaturated", 10.0)]["recovers"] is True
+    assert by[("model", "unsaturated", 10.0)]["u_peak_V"] > 10.0
+    assert "peak \\|U\\| [V]" in out.markdown
 
 
-def test_printed_gains_faster(tmp_path):
-    cfg = SampledConfig(sensor_window=(-np.inf, np.inf))
-    s = liu.get_set("printed-gains")
-    d = s.fig13
-    # same printed gains but with a3 large enough for a stable reaching law, to isolate the poles
-    from dataclasses import replace
-    tr = run_ivsc_design_model(replace(d, u_max=1e6), TABLE_PLANT, cfg, 1.0, [(0.0, 450e-6)],
-                               [(0.5, 0.0)], ideal=True)
-    hit = tr.t[np.argmax(tr.x >= 440e-6)] if tr.x.max() >= 440e-6 else None
-    assert hit is None or hit < 0.3
+def test_level_times_of_stated_poles_and_printed_gains():
+    """Closed-form H(s) of Eq. 27: 440/450 of a step at 0.4475 s (stated poles), 0.227 s (printed gains)."""
+    from laws.vcm_ivsc import gains_from_poles
+    assert audit.t_level(*gains_from_poles(STATED_POLES)) == pytest.approx(0.4475, abs=1e-3)
+    assert audit.t_level(*PRINTED_GAINS) == pytest.approx(0.227, abs=1e-3)
 
 
 def test_fig14_quick(tmp_path):
@@ -72,24 +80,45 @@ def test_fig14_quick(tmp_path):
     r = out.rows[0]
     # Eq. 33 at 7-8 V with Fn = weight: within 10 % of the printed 1.84 um
     assert r["eq33_step_7_8V_m"] == pytest.approx(1.84e-6, rel=0.1)
-    assert r["mean_step_7_8V_m"] > 0
+    # the staircase's 7-8 V steps are single pulses from rest: their mean is the single-pulse step
+    # at the band's middle within the V^2 spread of the band ((8/7)^2 = 1.3)
+    assert r["mean_step_7_8V_m"] == pytest.approx(single_pulse_step(liu.get_set("stated").plant, 7.5), rel=0.3)
+    assert r["step_agrees"] == (abs(r["mean_step_7_8V_m"] - 1.84e-6) <= 0.2 * 1.84e-6)
     assert r["conv_error_dt1e7_m"] < 1e-9
 
 
-def test_fig15_quick_stated_within_10nm(tmp_path):
-    """Default set, forward move: rough IVSC to 10 um, IFC to within one sensor code of 10 nm."""
+def test_fig15_quick_verdict_on_true_error(tmp_path):
+    """Forward move: the reading ends within one sensor code; the verdict is the true error."""
     out = liu.run_fig15(tmp_path, quick=True)
-    r = out.rows[0]
-    assert r["direction"] == "forward"
-    assert r["t_contact_s"] is not None and r["t_rough_s"] is not None and r["t_rough_s"] < 1.0
-    assert r["within_10nm"] and abs(r["final_error_m"]) <= 10e-9
-    assert r["t_total_s"] is not None and r["t_total_s"] < 2.0
+    rows = {r["variant"]: r for r in out.rows if r["direction"] == "forward"}
+    r = rows["suite"]
+    assert r["t_rough_s"] is not None and r["t_rough_s"] < 1.0
+    assert abs(r["final_error_m"]) <= SENSOR_LSB_M
+    assert r["within_tol"] == (abs(r["true_final_error_m"]) <= FINAL_TOL_M)
+    assert r["t_total_s"] is not None
+    # the paper's IFC as printed (no threshold, fixed c) overshoots past the band
+    assert rows["paper-IFC"]["max_overshoot_m"] > FINAL_TOL_M and not rows["paper-IFC"]["within_tol"]
+    assert "true error within +-10 nm?" in out.markdown
 
 
-def test_audit_lists_known_issues():
-    rows = liu.audit_rows()
-    by = {r["quantity"].split(" ")[0]: r for r in rows}
-    assert by["a2"]["agrees"] is False and by["b"]["agrees"] is False
+def test_done_requires_rest_and_band():
+    """Wherever the controller says DONE, the reading is within tol (the done-latch bug)."""
+    s = liu.get_set("stated")
+    tr = run_dual(s.plant, s.fig15, s.ifc, SampledConfig(dt_plant=2e-7), list(REFERENCE_STEPS[:1]), 1.5, s.dual)
+    done = tr.signals["mode"] == Mode.DONE.value
+    assert done.any()
+    assert np.all(np.abs(tr.measured[done] - tr.reference[done]) <= s.dual.tol + 1e-15)
+
+
+def test_audit_verdicts_are_computed(monkeypatch):
+    rows = {r["quantity"]: r for r in liu.audit_rows()}
+    assert rows["a2 [1/s^2] (after Eq. 29)"]["agrees"] is False
+    assert all(r["tolerance"] for r in rows.values())
+    # the same row with the printed value equal to the suite's agrees: the verdict is computed
+    from laws.vcm_ivsc import plant_model_coefficients
+    from plants.vcm import TABLE_PLANT
+    monkeypatch.setattr(audit, "PRINTED_COEFFS", plant_model_coefficients(TABLE_PLANT))
+    rows = {r["quantity"]: r for r in liu.audit_rows()}
+    assert rows["a2 [1/s^2] (after Eq. 29)"]["agrees"] is True
     md = liu.audit_markdown()
-    assert "| quantity | printed | suite | agrees? | note |" in md
-    assert "6225" in md and "12.29" in md
+    assert "\\|phi4\\| vs Eq. 24" in md and "| quantity | printed | suite | tolerance | agrees? | note |" in md

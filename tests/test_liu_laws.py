@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from laws.vcm_control import (RLS, DualSwitch, IFCController, IFCDesign, IVSCDesign,
-                              chattering_function, gains_from_poles, ifc_c, ifc_inverse, ifc_step,
-                              ivsc_control, model_coefficients, pearson, poles_from_gains)
+from laws.vcm_ifc import IFCController, IFCDesign, ifc_c, ifc_inverse, ifc_step, ifc_threshold
+from laws.vcm_ivsc import (IVSCDesign, chattering_function, gains_from_poles, ivsc_control, model_coefficients,
+                           poles_from_gains, switching_gain_bounds)
+from laws.vcm_rls import RLS, pearson
+from laws.vcm_switch import DualSwitch, Mode
 from plants.vcm import TABLE_PLANT
 
 
@@ -79,7 +81,7 @@ def test_ifc_inverse_roundtrip_and_eq33_number():
 
 def test_ifc_controller_raises_amplitude_when_stuck():
     p = TABLE_PLANT
-    d = IFCDesign(c=1.0, ks=p.ks, xi_per_volt=p.xi_per_volt, aim=0.5)
+    d = IFCDesign(c=1.0, ks=p.ks, xi_per_volt=p.xi_per_volt, aim=0.5, adapt=True)
     ctl = IFCController(d)
     v1 = ctl.next_pulse(1e-6, 0.0)
     v2 = ctl.next_pulse(1e-6, 0.0)   # did not move
@@ -88,18 +90,31 @@ def test_ifc_controller_raises_amplitude_when_stuck():
 
 
 def test_dual_switch_sequence():
+    """Rough until Eq. 15 switches, fine latched, done only within tol *and* at rest, fine
+    again as soon as |e| > tol (the done-latch bug: a moving table passing the band)."""
     sw = DualSwitch(10e-6, 10e-9)
-    assert sw.update(450e-6, 0.0) == "rough"
-    assert sw.update(450e-6, 441e-6) == "fine"
-    assert sw.update(450e-6, 430e-6) == "fine"   # latched
-    assert sw.update(450e-6, 449.995e-6) == "done"
-    assert sw.update(200e-6, 449.995e-6) == "rough"
+    assert sw.update(450e-6, 0.0, True) is Mode.ROUGH
+    assert sw.update(450e-6, 441e-6, False) is Mode.FINE
+    assert sw.update(450e-6, 430e-6, True) is Mode.FINE           # latched
+    assert sw.update(450e-6, 449.995e-6, False) is Mode.FINE      # in the band but moving
+    assert sw.update(450e-6, 449.995e-6, True) is Mode.DONE
+    assert sw.update(450e-6, 449.98e-6, True) is Mode.FINE        # 20 nm off: back to fine
+    assert sw.update(200e-6, 449.995e-6, True) is Mode.ROUGH
+
+
+def test_switching_gain_bounds_zero_for_matched_design_with_no_reach():
+    """Eq. 22-23 with exact coefficients: the phi1 bound is c1 |c2 - a3| / b."""
+    c1, c2, KI = gains_from_poles([-10, -14 + 12j, -14 - 12j])
+    d = IVSCDesign(3839.0, 67.1, 680.0, c1, c2, KI, (0, 0, 0, 0), 500.0, 0.0)
+    b1, b2, b3 = switching_gain_bounds(d, 3839.0, 67.1, 680.0)
+    assert b1 == pytest.approx(c1 * abs(c2 - 67.1) / 680.0)
+    assert b3 == pytest.approx(abs(2 * 67.1 - c2) / 680.0)
+    assert b2 > 0
 
 
 def test_ifc_threshold_and_ratchet():
     """Below the learned threshold no step is predicted; after a pulse that did not move the
     table the next amplitude rises by at most the ratchet."""
-    from laws.vcm_control import ifc_threshold
     p = TABLE_PLANT
     Fv = p.Kv * 1.8 / p.R1
     v0 = ifc_threshold(p.static_friction(), Fv, p.ks, p.kc, p.xi_per_volt)
@@ -115,3 +130,13 @@ def test_ifc_threshold_and_ratchet():
     v3 = ctl.next_pulse(10e-9, 20e-9)        # moved 20 nm: g re-learned from it
     assert ctl.g == pytest.approx(20e-9 / (v2 - v1) ** 2)
     assert v3 < v2
+
+
+def test_paper_ifc_does_not_learn():
+    """adapt=False keeps the fixed c of Eq. 35: the same error gives the same pulse."""
+    p = TABLE_PLANT
+    c = ifc_c(p.m_shaft, p.m_hammer + p.M, p.static_friction(), p.Kv * 2 / p.R1)
+    ctl = IFCController(IFCDesign(c=c, ks=p.ks, xi_per_volt=p.xi_per_volt, aim=1.0, adapt=False))
+    v1 = ctl.next_pulse(1e-6, 0.0)
+    assert v1 == pytest.approx(ifc_inverse(1e-6, c, p.ks, p.xi_per_volt))
+    assert ctl.next_pulse(1e-6, 0.5e-6) == pytest.approx(v1)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from plants.vcm import (PRELOAD_PLANT, TABLE_PLANT, ThreeBodyPlant, friction_force,
+from plants.kernels import rk4_step, zoh
+from plants.vcm import (IX, PRELOAD_PLANT, STATE_NAMES, TABLE_PLANT, ThreeBodyPlant, friction_force,
                         single_pulse_step, vcm_rigid_matrices)
 
 
@@ -13,7 +14,8 @@ def test_table_values_and_split():
     assert p.m_shaft + p.m_hammer == pytest.approx(p.m_total)
     assert p.Fn == pytest.approx(p.M * 9.8, rel=1e-4)  # Table 2 Fn is the weight
     assert PRELOAD_PLANT.Fn == pytest.approx(p.Fn + 12.0, rel=1e-4)
-    assert all(src for _, _, src in p.source_table())
+    from plants.config import describe
+    assert all(unit and src for _, _, unit, src in describe(p))
 
 
 def test_friction_model_limits():
@@ -30,7 +32,7 @@ def test_stuck_below_breakaway_and_contact_equilibrium():
     pl.contact_state(2.0)
     x0 = pl.x
     pl.advance(np.array([2.0, 0.0, 0.0, 0.0, 0.0]), 0.01)
-    assert pl.x == x0 and pl.y[12] == 1.0
+    assert pl.x == x0 and pl.y[IX["stuck"]] == 1.0
     ff, _ = pl.contact_forces()
     # contact carries the VCM thrust Kv V/R1 within 1 % after 10 ms (light ringing only)
     assert ff == pytest.approx(TABLE_PLANT.Kv * 2 / TABLE_PLANT.R1, rel=0.01)
@@ -46,16 +48,15 @@ def test_breakaway_above_static_friction():
 
 def test_free_vcm_matches_linear_model():
     """Hammer out of contact: the three-body VCM side follows the rigid linear model (Eq. 2-3)."""
-    from plants.vcm import zoh_discretize
     p = TABLE_PLANT
     pl = ThreeBodyPlant(p, dt=2e-7)
     A, B, _ = vcm_rigid_matrices(p)
-    Ad, Bd = zoh_discretize(A, B, 0.02)
+    Ad, Bd = zoh(A, B, 0.02)
     s = Ad @ np.zeros(3) + Bd @ np.array([0.05, 0.0])
     pl.advance(np.array([0.05, 0.0, 0.0, 0.0, 0.0]), 0.02)
     # the PZT mode (9 kHz) is not excited by a 0.05 V step: agreement within 0.5 %
-    assert pl.y[0] == pytest.approx(s[0], rel=5e-3)
-    assert pl.y[4] == pytest.approx(s[2], rel=5e-3)
+    assert pl.y[IX["s1_f"]] == pytest.approx(s[0], rel=5e-3)
+    assert pl.coil_current(+1) == pytest.approx(s[2], rel=5e-3)
     assert pl.x == 0.0
 
 
@@ -83,3 +84,27 @@ def test_damping_ratio_reading():
     assert p.cc / (2 * np.sqrt(p.kc * p.m_hammer)) == pytest.approx(0.28)
     assert TABLE_PLANT.cs / (2 * np.sqrt(TABLE_PLANT.ks * m_red)) < 1e-3     # as printed: Q ~ 1000
     assert single_pulse_step(p, 7.5) < 0.3 * single_pulse_step(TABLE_PLANT, 7.5)
+
+
+def test_state_names_index():
+    assert [IX[n] for n in STATE_NAMES] == list(range(len(STATE_NAMES)))
+
+
+def test_zoh_matches_closed_form():
+    """First-order lag x' = -a x + a u: Ad = exp(-a T), Bd = 1 - exp(-a T)."""
+    Ad, Bd = zoh(np.array([[-3.0]]), np.array([[3.0]]), 0.1)
+    assert Ad[0, 0] == pytest.approx(np.exp(-0.3), rel=1e-12)
+    assert Bd[0, 0] == pytest.approx(1 - np.exp(-0.3), rel=1e-12)
+
+
+def test_rk4_step_fourth_order():
+    """y' = y from 1 over h: RK4 gives the Taylor polynomial to h^4 exactly."""
+    import numba
+
+    @numba.njit
+    def f(t, y, args):
+        return y * args[0]
+
+    h = 0.1
+    y = rk4_step(f, 0.0, np.array([1.0]), h, (1.0,))
+    assert y[0] == pytest.approx(1 + h + h**2 / 2 + h**3 / 6 + h**4 / 24, rel=1e-14)

@@ -1,0 +1,169 @@
+"""The audit of Liu et al. (2005): each checkable printed number against the suite's value.
+
+Every verdict is computed from the two numbers and the stated tolerance of its row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from scipy import signal
+
+from compare.liu.common import yes_no
+from compare.liu.fig13 import RECOVER_BAND_M, metrics, um_state_reading
+from compare.liu.sets import PAPER_SETS, get_set
+from compare.tables import md_table
+from discrete.vcm_dsp import SampledConfig
+from discrete.vcm_loop import run_ivsc_design_model
+from laws.vcm_ifc import ifc_c, ifc_step
+from laws.vcm_ivsc import gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
+from plants.kernels import zoh
+from plants.liu_paper import (CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
+                              DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
+                              IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
+                              PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M, STAIRCASE_INCREMENT_V,
+                              STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STATED_POLES, STEP_7_8V_M, STEP_BAND_V)
+from plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams, single_pulse_step, vcm_rigid_matrices
+
+#: Relative tolerance for a printed coefficient or gain (printed with 3-5 digits) [-].
+REL_PRINTED = 0.01
+#: Relative tolerance for a number read from a figure [-].
+REL_FIGURE = 0.2
+#: Tolerance of a time read from a figure [s].
+T_FIGURE = 0.05
+#: Smallest plausible damping ratio of a multilayer PZT stack (Q <= 100) [-].
+ZETA_PLAUSIBLE = 0.005
+
+
+def min_excursion(p: VCMPlantParams = TABLE_PLANT, u_max: float = 10.0, F: float = DISTURBANCE_N,
+                  dt: float = 1e-5) -> float:
+    """Smallest possible displacement [m] of the rigid VCM after a load step ``F`` [N] when the full
+    ``+u_max`` [V] is applied at the same instant (the coil's L1/R1 lag bounds any controller)."""
+    A, B, _ = vcm_rigid_matrices(p)
+    Ad, Bd = zoh(A, B, dt)
+    s, xmin = np.zeros(3), 0.0
+    while s[1] <= 0.0:
+        s = Ad @ s + Bd @ np.array([u_max, F])
+        xmin = min(xmin, s[0])
+    return -xmin
+
+
+def t_level(c1: float, c2: float, KI: float) -> float:
+    """Time [s] at which H(s) of Eq. 27 first reaches 440/450 of a step."""
+    t = np.linspace(0, 2, 40001)
+    _, y = signal.step(signal.lti([c1 * KI], [1, c2, c1, c1 * KI]), T=t)
+    return float(t[np.argmax(y >= FIG13_LEVEL_M / REFERENCE_STEPS[0][1])])
+
+
+def _rel(value: float, printed: float, rel: float) -> bool:
+    return abs(value - printed) <= rel * abs(printed)
+
+
+def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
+    """Each checkable printed number: quantity, printed, suite, tolerance, agrees, note."""
+    s = get_set(parameter_set)
+    p = TABLE_PLANT
+    a2, a3, b = plant_model_coefficients(p)
+    gs, gp = gains_from_poles(STATED_POLES), gains_from_poles(PRINTED_GAINS_POLES)
+    d10 = p.R1 / (p.m_total * p.L1) * DISTURBANCE_N
+    phi4_need = d10 / b
+    Fv = p.Kv * IFC_HOLD_V / p.R1
+    band = np.array(STEP_BAND_V)
+    c_w = ifc_c(p.m_shaft, p.m_hammer + p.M, p.static_friction(), Fv)
+    eq33 = ifc_step(band, c_w, p.ks, p.xi_per_volt)
+    eq33_pre = ifc_step(band, ifc_c(p.m_shaft, p.m_hammer + p.M, PRELOAD_PLANT.static_friction(), Fv), p.ks, p.xi_per_volt)
+    total12 = p.mu_s * PRELOAD_N
+    eq33_12 = ifc_step(band, ifc_c(p.m_shaft, p.m_hammer + p.M, total12, Fv), p.ks, p.xi_per_volt)
+    amps = STAIRCASE_INCREMENT_V * np.arange(1, STAIRCASE_PULSES + 1)
+    total_w = float(np.sum(ifc_step(amps, c_w, p.ks, p.xi_per_volt)))
+    sim_step = single_pulse_step(s.plant, float(band.mean()), settle=0.05)
+    sim_damped = single_pulse_step(DAMPED_PLANT, float(band.mean()), settle=0.05)
+    zeta_s = p.cs / (2 * np.sqrt(p.ks * p.m_shaft * p.m_hammer / p.m_total))
+    zeta_c = p.cc / (2 * np.sqrt(p.kc * p.m_hammer))
+    exc = min_excursion()
+    cfg = SampledConfig(sensor_min=-np.inf, sensor_max=np.inf)
+    runs = {}
+    for name, design in (("saturated", s.fig13), ("unsaturated", replace(s.fig13, u_max=np.inf)),
+                         ("um", um_state_reading(get_set("printed-gains").fig13))):
+        tr = run_ivsc_design_model(design, p, cfg, REFERENCE_STEPS[1][0], list(REFERENCE_STEPS[:1]),
+                                   [(DISTURBANCE_T_S, DISTURBANCE_N if name != "um" else 0.0)], ideal=True)
+        runs[name] = metrics(tr) | {"finite": bool(np.all(np.abs(tr.position) < 1.0))}
+    pg = get_set("printed-gains").fig13
+    bounds = switching_gain_bounds(s.fig13, a2, a3, b)
+    rate = (CHIRP_F1_HZ - CHIRP_F0_HZ) / CHIRP_DURATION_S
+    f = lambda v, n=4: f"{v:.{n}g}"      # noqa: E731
+    rel_txt, fig_txt = f"+-{REL_PRINTED:.0%}", f"+-{REL_FIGURE:.0%}"
+    rows = [
+        ("a2 [1/s^2] (after Eq. 29)", f(PRINTED_COEFFS[0]), f"{f(a2)} (Table 1 in Eq. 16)", rel_txt,
+         _rel(a2, PRINTED_COEFFS[0], REL_PRINTED), "printed value does not follow from Table 1"),
+        ("a3 [1/s]", f(PRINTED_COEFFS[1]), f(a3), rel_txt, _rel(a3, PRINTED_COEFFS[1], REL_PRINTED),
+         f"R1/L1 + cv/m1 = {p.R1/p.L1:.3g} + {p.c_v/p.m_total:.3g}"),
+        ("b [m/(s^3 V)]", f(PRINTED_COEFFS[2]), f(b), rel_txt, _rel(b, PRINTED_COEFFS[2], REL_PRINTED), "Kv/(m1 L1)"),
+        *[(f"{n} from poles -10, -14+-j12", f(pv), f(sv), rel_txt, _rel(sv, pv, REL_PRINTED),
+           f"poles -20, -60+-j15 give {f(qv, 5)}") for n, pv, sv, qv in zip(("c1", "c2", "KI"), PRINTED_GAINS, gs, gp)],
+        ("poles of the printed gains", "-10, -14+-j12", ", ".join(f"{z:.3g}" for z in poles_from_gains(*PRINTED_GAINS)),
+         rel_txt, False, "the printed gains place -20, -60+-j15"),
+        ("t(440 um), H(s) of Eq. 27, stated poles [s]", f"{FIG13_T_LEVEL_S}", f"{t_level(*gs):.3f}",
+         f"+-{T_FIGURE} s", abs(t_level(*gs) - FIG13_T_LEVEL_S) <= T_FIGURE, ""),
+        ("t(440 um), H(s), printed gains [s]", f"{FIG13_T_LEVEL_S}", f"{t_level(*PRINTED_GAINS):.3f}",
+         f"+-{T_FIGURE} s", abs(t_level(*PRINTED_GAINS) - FIG13_T_LEVEL_S) <= T_FIGURE, ""),
+        ("printed gains on Table 1, SI states: sigma stable", "yes", f"c2 - a3 = {pg.reaching_rate():.3g} 1/s",
+         "c2 - a3 < 0", pg.reaching_rate() < 0, "Eq. 20 then makes sigma grow without dU"),
+        ("printed gains, phi/delta read for states in um: stable", "yes",
+         f"x(2 s) = {runs['um']['x_at_2s_m']*1e6:.4g} um", "bounded", runs["um"]["finite"],
+         "phi1..3 in V/um and delta0 in um/s^2 make dU dominate"),
+        *[(f"|phi{i + 1}| vs Eq. {22 if i < 2 else 23} [SI]", f"{abs(PRINTED_PHI[i]):g}", f">= {bd:.3g}",
+           "|printed| >= bound", abs(PRINTED_PHI[i]) >= bd, "stated poles, exact model coefficients")
+          for i, bd in enumerate(bounds)],
+        ("|phi4| vs Eq. 24 for 10 N [V]", f"{abs(PRINTED_PHI[3]):g}", f">= {phi4_need:.3g}", "|printed| >= bound",
+         abs(PRINTED_PHI[3]) >= phi4_need, f"d = R1 F/(m1 L1) = {d10:.4g} m/s^3"),
+        ("excursion after 10 N [mm]", "small (table at the target in Fig. 13)", f">= {exc*1e3:.3g} with +10 V at once",
+         f"<= {SENSOR_SPAN_M/2*1e6:g} um", exc <= SENSOR_SPAN_M / 2,
+         f"the coil's L1/R1 = {p.L1/p.R1*1e3:.3g} ms lag; any controller limited to 10 V"),
+        ("recovery from 10 N, 10 V limit [s]", f"{FIG13_T_RECOVER_S}",
+         "never" if runs["saturated"]["t_recover_s"] is None else f"{runs['saturated']['t_recover_s']:.3g}",
+         f"+-{T_FIGURE} s", runs["saturated"]["t_recover_s"] is not None and
+         abs(runs["saturated"]["t_recover_s"] - FIG13_T_RECOVER_S) <= T_FIGURE, "suite's limit, no anti-windup"),
+        ("recovery from 10 N, unsaturated [s]", f"{FIG13_T_RECOVER_S}",
+         ("never" if runs["unsaturated"]["t_recover_s"] is None else f"{runs['unsaturated']['t_recover_s']:.3g}")
+         + f" (peak {runs['unsaturated']['u_peak_V']:.3g} V)", f"+-{T_FIGURE} s",
+         runs["unsaturated"]["t_recover_s"] is not None and
+         abs(runs["unsaturated"]["t_recover_s"] - FIG13_T_RECOVER_S) <= T_FIGURE,
+         f"back within {RECOVER_BAND_M*1e6:g} um; needs more than the 10 V"),
+        ("Fn [N] (Table 2)", f(p.Fn), f"{f(p.M * G_PAPER)} = M g", "+-1 mN", abs(p.Fn - p.M * G_PAPER) <= 1e-3,
+         "Table 2's Fn is the weight only, no preload"),
+        (f"VCM thrust at {IFC_HOLD_V:g} V [N]", f"{IFC_HOLD_THRUST_N}", f(Fv), "+-0.05 N", abs(Fv - IFC_HOLD_THRUST_N) <= 0.05,
+         "Kv V/R1"),
+        (f"Eq. 30 Ft >= Fv with {IFC_HOLD_THRUST_N} N", "holds", f"mu_k Fn = {f(p.mu_k * p.Fn)} N", "mu_k Fn >= Fv",
+         p.mu_k * p.Fn >= Fv, "violated while sliding fast: mu(v) Fn < 2.2 N above 1.5 mm/s"),
+        ("step at 7-8 V, Eq. 33, Fn = weight [um]", f"{STEP_7_8V_M*1e6:g}", f"{eq33[0]*1e6:.3g}-{eq33[1]*1e6:.3g}",
+         "printed inside the 7-8 V range", bool(eq33[0] <= STEP_7_8V_M <= eq33[1]), "m1 = shaft 53 g, m2' = hammer + table"),
+        ("step at 7-8 V, Eq. 33, Fn = weight + 12 N [um]", f"{STEP_7_8V_M*1e6:g}",
+         f"{eq33_pre[0]*1e6:.3g}-{eq33_pre[1]*1e6:.3g}", "printed inside", bool(eq33_pre[0] <= STEP_7_8V_M <= eq33_pre[1]),
+         "the Fig. 14 text's preload added to the weight"),
+        ("step at 7-8 V, Eq. 33, Fn = 12 N total [um]", f"{STEP_7_8V_M*1e6:g}",
+         f"{eq33_12[0]*1e6:.3g}-{eq33_12[1]*1e6:.3g}", "printed inside", bool(eq33_12[0] <= STEP_7_8V_M <= eq33_12[1]),
+         f"'a preload Fn = 12 N' read as the whole normal force (mu_s Fn = {total12:.3g} N)"),
+        ("step at 7.5 V, three-body simulation [um]", f"{STEP_7_8V_M*1e6:g}",
+         f"{sim_step*1e6:.3g} (set '{s.name}'); {sim_damped*1e6:.3g} (cs, cc as damping ratios)", fig_txt,
+         _rel(sim_step, STEP_7_8V_M, REL_FIGURE), "Table 2 damping: the modes ring and re-strike the table"),
+        ("cs, cc as N s/m: damping ratios", "0.550, 0.280", f"zeta_s = {zeta_s:.2g}, zeta_c = {zeta_c:.2g}",
+         f"zeta >= {ZETA_PLAUSIBLE}", min(zeta_s, zeta_c) >= ZETA_PLAUSIBLE, "set 'damping-ratio' reads them as ratios"),
+        ("staircase total, Eq. 33 summed [um]", f"~{STAIRCASE_TOTAL_M*1e6:g}", f"{total_w*1e6:.4g} (Fn weight)", fig_txt,
+         _rel(total_w, STAIRCASE_TOTAL_M, REL_FIGURE), f"{STAIRCASE_PULSES} pulses {amps[0]:.2f}..{amps[-1]:.2f} V"),
+        ("chirp rate [Hz/s]", f"{CHIRP_RATE_HZ_PER_S}", f"{rate:.4g}", "+-1e-4", abs(rate - CHIRP_RATE_HZ_PER_S) <= 1e-4,
+         f"({CHIRP_F1_HZ} - {CHIRP_F0_HZ})/{CHIRP_DURATION_S:g}"),
+    ]
+    return [{"quantity": q, "printed": pr, "suite": su, "tolerance": tol, "agrees": bool(ag), "note": no}
+            for q, pr, su, tol, ag, no in rows]
+
+
+def audit_markdown(parameter_set: str = PAPER_SETS[0]) -> str:
+    """The audit section: quantity | printed | suite | tolerance | agrees? | note."""
+    rows = audit_rows(parameter_set)
+    table = [[r["quantity"], r["printed"], r["suite"], r["tolerance"], yes_no(r["agrees"]), r["note"]] for r in rows]
+    sets = "; ".join(f"`{n}`: {get_set(n).description}" for n in PAPER_SETS)
+    return "\n".join([f"### Liu et al. (2005) audit (set `{parameter_set}`)", "",
+                      md_table(["quantity", "printed", "suite", "tolerance", "agrees?", "note"], table),
+                      f"Parameter sets: {sets}.", ""])

@@ -1,0 +1,79 @@
+"""What every Liu et al. experiment shares: its outcome type, summary rows, verdicts, figures."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from compare.liu.sets import LiuSet, get_set
+
+
+@dataclass(frozen=True)
+class LiuOutcome:
+    """What one experiment returns to the runner.
+
+    Attributes
+    ----------
+    experiment : str  e.g. ``'liu-fig15'``
+    rows : list of dict  summary.json rows (SI values, ``experiment`` and ``realization`` keys)
+    figures : list of Path  PNG files written
+    markdown : str  the report section
+    """
+
+    experiment: str
+    rows: list[dict]
+    figures: list[Path]
+    markdown: str
+
+
+def row(experiment: str, realization: str, **values) -> dict:
+    """A summary row with the keys every row of the suite has (None where not applicable)."""
+    base = {"experiment": experiment, "realization": realization, "reference_pp_m": None,
+            "error_pp_m": None, "error_pct": None, "paper_error_pp_m": None, "paper_error_pct": None}
+    return base | values
+
+
+def within(value: float | None, target: float, tol: float) -> bool:
+    """Verdict: ``|value - target| <= tol`` (False when ``value`` is None: never reached)."""
+    return value is not None and abs(value - target) <= tol
+
+
+def yes_no(flag: bool | None) -> str:
+    """'yes' / 'no' / '-' (not judged) for a verdict."""
+    return {True: "yes", False: "no", None: "-"}[flag]
+
+
+def fmt(v, scale: float = 1.0, nd: int = 3) -> str:
+    """``v * scale`` with ``nd`` significant digits, 'n/a' for None."""
+    return "n/a" if v is None else f"{v * scale:.{nd}g}"
+
+
+def start(out_dir, parameter_set: str) -> tuple[float, LiuSet, Path]:
+    """(start time [s], the set, output folder created) of one experiment; the set is checked
+    before anything is written."""
+    s = get_set(parameter_set)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return time.perf_counter(), s, out_dir
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (imported only when a figure is drawn)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save(fig, out_dir: Path, name: str, title: str) -> Path:
+    """Title, lay out, write ``out_dir/name.png`` and close ``fig``; return the path."""
+    plt = pyplot()
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(out_dir) / f"{name}.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -1,0 +1,132 @@
+"""liu-fig13: the IVSC on the rigid VCM design model (Eq. 16-29, Fig. 13).
+
+450 um at 0 s, 200 um at 2 s, a 10 N load step at 0.5 s.  Besides the set's design, two
+readings of the paper's numbers in the `model` realization: no 10 V limit (``unsaturated``)
+and the printed gains with phi/delta read for states in um (``printed gains, um states``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, within, yes_no
+from compare.liu.sets import PAPER_SETS, get_set
+from compare.tables import md_table
+from discrete.vcm_dsp import SampledConfig
+from discrete.vcm_loop import run_ivsc_design_model
+from laws.vcm_ivsc import IVSCDesign
+from plants.liu_paper import (DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
+                              PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
+from plants.vcm import TABLE_PLANT
+
+#: Tolerance of the times read from Fig. 13 [s] (the figure's time axis: 0.05 s readable).
+T_READ_TOL_S = 0.05
+#: "back at the target": within this of 450 um [m] (the switching window of Eq. 15).
+RECOVER_BAND_M = SWITCH_EPS_M
+#: Micrometre per metre: the um-state reading of the printed phi1..3 [V/um -> V/m] and delta0.
+UM = 1e6
+
+
+def um_state_reading(d: IVSCDesign) -> IVSCDesign:
+    """The printed phi and delta read for states in um: phi1..3 [V/um], phi4 [V], delta0 [um/s^2]."""
+    phi = tuple(v * UM for v in PRINTED_PHI[:3]) + (PRINTED_PHI[3],)
+    return replace(d, phi=phi, delta0=PRINTED_DELTA[0] / UM, delta1=PRINTED_DELTA[1])
+
+
+def metrics(tr) -> dict:
+    """t at 440 um [s], excursion after the load step [m], recovery time [s], peak |U| [V]."""
+    t, x = tr.time, tr.position
+    target = REFERENCE_STEPS[0][1]
+    hit = np.nonzero(x >= FIG13_LEVEL_M)[0]
+    m = (t >= DISTURBANCE_T_S) & (t < REFERENCE_STEPS[1][0])
+    dev = np.abs(x[m] - target)
+    out = np.nonzero(dev > RECOVER_BAND_M)[0]
+    t_rec = None
+    if len(out) and out[-1] < m.sum() - 1:
+        t_rec = float(t[m][out[-1] + 1])
+    k2 = int(np.searchsorted(t, REFERENCE_STEPS[1][0])) - 1
+    return {"t440_s": float(t[hit[0]]) if len(hit) else None, "x_at_2s_m": float(x[k2]),
+            "excursion_m": float(np.max(dev)), "t_recover_s": t_rec if len(out) else float(t[m][0]),
+            "u_peak_V": float(np.max(np.abs(tr.control)))}
+
+
+def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
+    """IVSC on the design model: 450 um at 0, 200 um at 2 s, 10 N disturbance at 0.5 s (Fig. 13)."""
+    t0, s, out_dir = start(out_dir, parameter_set)
+    cfg = SampledConfig(sensor_min=-np.inf, sensor_max=np.inf)
+    t_end = 2.5 if quick else 4.0
+    um = um_state_reading(get_set("printed-gains").fig13)
+    cases = [(real, s.name, s.fig13, F, cfg) for real in ("model", "dsp") for F in (0.0, DISTURBANCE_N)]
+    cases += [("dsp", "24-bit DAC", s.fig13, 0.0, replace(cfg, dac_bits=24)),
+              ("model", "unsaturated", replace(s.fig13, u_max=np.inf), DISTURBANCE_N, cfg),
+              ("model", "printed gains, um states", um, 0.0, cfg),
+              ("model", "printed gains, um states", um, DISTURBANCE_N, cfg)]
+    rows, traces = [], {}
+    for real, reading, design, F, cfg in cases:
+        tr = run_ivsc_design_model(design, TABLE_PLANT, cfg, t_end, list(REFERENCE_STEPS),
+                                   [(DISTURBANCE_T_S, F)], ideal=real == "model")
+        mt = metrics(tr)
+        traces[(real, reading, F)] = tr
+        stable = bool(np.all(np.isfinite(tr.position)) and np.max(np.abs(tr.position)) < 1.0)
+        rows.append(row("liu-fig13", real, disturbance_N=F, parameter_set=s.name, reading=reading,
+                        reference_pp_m=REFERENCE_STEPS[0][1], paper_t440_s=FIG13_T_LEVEL_S,
+                        paper_t_recover_s=FIG13_T_RECOVER_S, poles=[str(np.round(z, 3)) for z in design.poles()],
+                        stable=stable, t440_agrees=within(mt["t440_s"], FIG13_T_LEVEL_S, T_READ_TOL_S) if not F else None,
+                        recovers=(mt["t_recover_s"] is not None) if F else None,
+                        recovery_agrees=within(mt["t_recover_s"], FIG13_T_RECOVER_S, T_READ_TOL_S) if F else None,
+                        **mt))
+    wall = time.perf_counter() - t0
+    for r in rows:
+        r["wall_s"] = wall
+    table = [[r["realization"], r["reading"], "yes" if r["disturbance_N"] else "no", fmt(r["t440_s"]),
+              yes_no(r["t440_agrees"]), f"{r['x_at_2s_m']*1e6:.4g}",
+              fmt(r["excursion_m"] * 1e6) if r["disturbance_N"] else "-",
+              fmt(r["t_recover_s"]) if r["disturbance_N"] else "-", yes_no(r["recovers"]),
+              f"{r['u_peak_V']:.3g}"] for r in rows]
+    md = ["### liu-fig13 -- IVSC on the VCM design model (Eq. 16-29)", "",
+          f"Set `{s.name}`: {s.description}. Poles of Eq. 28: "
+          + ", ".join(f"{z:.3g}" for z in s.fig13.poles()) + f"; c2 - a3 = {s.fig13.reaching_rate():.3g} 1/s.", "",
+          md_table(["realization", "reading", "10 N?", "t(440 um) [s]", f"= {FIG13_T_LEVEL_S} s +- {T_READ_TOL_S}?",
+                    "x(2 s) [um]", "excursion after 0.5 s [um]", "back within 10 um at [s]", "recovers?",
+                    "peak |U| [V]"], table),
+          f"Paper: 440 um at {FIG13_T_LEVEL_S} s, back at the target at {FIG13_T_RECOVER_S} s despite 10 N. "
+          "`model` = exact states and ideal converters (the paper's simulation), `dsp` = 1 kHz, 10 nm sensor, "
+          "200 Hz derivative filter, 16-bit DAC. Verdicts: times within "
+          f"{T_READ_TOL_S} s of the paper's; 'recovers' = within {RECOVER_BAND_M*1e6:g} um of 450 um before 2 s and "
+          "staying there. The excursion and the recovery are separate questions: no controller limited to 10 V "
+          "keeps the 63 g VCM from a 40.9 mm excursion (audit), while recovery depends on the limit: "
+          "`unsaturated` has no 10 V limit (and the suite has no anti-windup), `printed gains, um states` "
+          "reads the printed phi1..3 as V/um and delta0 as um/s^2.",
+          "", "The `dsp` rows settle 2-4.5 um off the target: one 16-bit DAC step of the VCM "
+          "(20 V / 65536 = 0.31 mV) is 54 um/s of free VCM velocity (Kv/(Kv Km + R1 cv) per volt), so the "
+          "integral action hunts over a few um (the `24-bit DAC` row shows the same loop with a finer DAC).",
+          f"Wall time {wall:.1f} s.", ""]
+    return LiuOutcome("liu-fig13", rows, [_fig13(out_dir, traces, s.name)], "\n".join(md))
+
+
+def _fig13(out_dir, traces, set_name):
+    plt = pyplot()
+    fig, ax = plt.subplots(3, 2, figsize=(12, 10))
+    for (real, reading, F), tr in traces.items():
+        lab = f"{real}, {reading}"
+        col = 0 if F == 0.0 else 1
+        x_scale = 1e6 if col == 0 else 1e3
+        ax[0, col].plot(tr.time, tr.position * x_scale, label=lab)
+        ax[1, col].plot(tr.time, tr.signals["v"] * 1e3, label=lab + " v [mm/s]")
+        ax[1, col].plot(tr.time, tr.signals["a"], ls=":", label=lab + " a [m/s^2]")
+        ax[2, col].plot(tr.time, tr.control, label=lab + " U")
+        ax[2, col].plot(tr.time, tr.signals["du"], ls=":", label=lab + " dU")
+        if real == "model" and reading != "unsaturated":
+            ax[2, col].plot(tr.time, tr.signals["ueq"], ls="--", lw=0.8, label=lab + " Ueq")
+    ax[0, 0].set_ylabel("position x [um]")
+    ax[0, 1].set_ylabel("position x [mm] (10 N from 0.5 s)")
+    ax[1, 0].set_ylabel("velocity [mm/s], acceleration [m/s^2]")
+    ax[2, 0].set_ylabel("U, dU, Ueq [V]")
+    for a in ax.flat:
+        a.set_xlabel("t [s]")
+        a.legend(fontsize=6)
+    return save(fig, out_dir, "liu-fig13", f"liu-fig13: IVSC, set '{set_name}' (cf. paper Fig. 13(a)(b))")

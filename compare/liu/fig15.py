@@ -1,0 +1,148 @@
+"""liu-fig15: the dual switching controller, IVSC rough stage and IFC fine stage (Fig. 15).
+
+The set's controller (``suite``), the paper's parts in its place (``paper-IFC``,
+``paper-IVSC``, see `compare.liu.sets.fig15_variants`), and in the full run a sensitivity
+table of the suite's controller (`compare.liu.fig15_sensitivity`).  Every verdict is the
+*true* final error (not the 10 nm sensor reading) against the paper's +-10 nm.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, yes_no
+from compare.liu.fig15_sensitivity import sensitivity_markdown, sensitivity_rows
+from compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
+from compare.tables import md_table
+from discrete.vcm_dsp import SampledConfig
+from discrete.vcm_dual import run_dual
+from laws.vcm_switch import Mode
+from plants.liu_paper import FIG15_FORWARD_S, FINAL_TOL_M, REFERENCE_STEPS
+
+#: Integrator step of the Fig. 15 runs [s] (2e-7: within 0.1 nm of 1e-7 s for single steps, liu-fig14).
+DT_FIG15 = 2e-7
+#: Simulated time, full and quick run [s].
+T_END, T_END_QUICK = 5.0, 2.0
+
+
+def run_moves(s: LiuSet, cfg: SampledConfig, t_end: float):
+    """Run the set's dual controller over the reference steps up to ``t_end``; (trace, move rows)."""
+    steps = [st for st in REFERENCE_STEPS if st[0] < t_end]
+    tr = run_dual(s.plant, s.fig15, s.ifc, cfg, steps, t_end, s.dual)
+    out = []
+    for j, mv in enumerate(tr.metadata["moves"]):
+        t_s = mv["t_start"]
+        seg = (tr.time >= t_s) & (tr.time < (steps[j + 1][0] if j + 1 < len(steps) else np.inf))
+        ref, sgn = mv["reference"], 1 if j == 0 else -1
+        rough = seg & (tr.signals["mode"] == Mode.ROUGH.value)
+        du = np.sign(tr.signals["du"][rough])
+        x_r = tr.position[rough]
+        rel = lambda v: None if v is None else v - t_s       # noqa: E731 - event time within the move
+        true_err = float(tr.position[seg][-1] - ref)
+        out.append({"direction": "forward" if j == 0 else "backward", "reference_m": ref,
+                    "reference_pp_m": abs(ref - (0.0 if j == 0 else steps[j - 1][1])),
+                    "final_error_m": float(tr.measured[seg][-1] - ref), "true_final_error_m": true_err,
+                    "within_tol": abs(true_err) <= FINAL_TOL_M, "tol_m": FINAL_TOL_M,
+                    "t_contact_s": rel(mv["t_contact"]), "t_rough_s": rel(mv["t_fine"]),
+                    "t_total_s": rel(mv["t_done"]),
+                    "t_fine_s": None if mv["t_done"] is None or mv["t_fine"] is None else mv["t_done"] - mv["t_fine"],
+                    "handovers": int(mv["handovers"]), "n_pulses": int(np.count_nonzero(tr.signals["V_pzt"][seg])),
+                    "max_overshoot_m": float(np.max(sgn * (tr.position[seg] - ref))),
+                    "rough_samples": int(rough.sum()), "du_sign_flips": int(np.count_nonzero(np.diff(du) != 0)),
+                    "rough_stuck_fraction": float(np.mean(np.diff(x_r) == 0.0)) if len(x_r) > 1 else None})
+    return tr, out
+
+
+def design_text(s: LiuSet) -> str:
+    """The Fig. 15 design of a set in one paragraph (numbers from the set's objects)."""
+    d, ifc, p = s.fig15, s.ifc, s.plant
+    m = p.Kv / (d.b * p.L1)
+    ifc_txt = ("the paper's IFC as printed (fixed c of Eq. 35, Eq. 36 for the whole error)" if not ifc.adapt else
+               f"IFC step law of Eq. 34 with a breakaway threshold V0 = {ifc.v0:.3g} V, re-learned after each pulse, "
+               f"aim {ifc.aim:g} of the error, at most {ifc.step_max*1e6:g} um per pulse, {ifc.ratchet:g} V ratchet")
+    return (f"rough IVSC on a {m*1e3:.0f} g model (a2 = {d.a2:.4g}, a3 = {d.a3:.4g}, b = {d.b:.4g}), friction "
+            f"feed-forward {d.u_ff:.3g} V, phi1-3 = {', '.join(f'{v:g}' for v in d.phi[:3])}, phi4 = {d.phi[3]:.3g} V, "
+            f"delta0 = {d.delta0:g} m/s^2 (M_delta of Eq. 25 is then nearly a sign), delta1 = {d.delta1:g}; "
+            f"switch at {s.dual.eps*1e6:g} um; fine stage: VCM at {s.dual.brake_v:g} V until the table rests, "
+            f"hold {ifc.v_hold:g} V ramped in over {s.dual.hold_ramp*1e3:g} ms, {ifc_txt}; opposite-actuator "
+            f"correction {'on' if s.dual.correct_overshoot else 'off'}")
+
+
+def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
+    """Dual switching controller: IVSC rough stage, switch at 10 um, IFC to +-10 nm (Fig. 15)."""
+    t0, s, out_dir = start(out_dir, parameter_set)
+    cfg = SampledConfig(dt_plant=DT_FIG15)
+    t_end = T_END_QUICK if quick else T_END
+    rows, traces = [], {}
+    for variant, vs in fig15_variants(s).items():
+        tr, moves = run_moves(vs, cfg, t_end)
+        traces[variant] = tr
+        rows += [row("liu-fig15", "dsp", parameter_set=s.name, variant=variant, **mv,
+                     **({f"paper_{k}_s": v for k, v in FIG15_FORWARD_S.items()} if mv["direction"] == "forward" else {}))
+                 for mv in moves]
+    sens = [] if quick else sensitivity_rows(s, cfg, t_end)
+    wall = time.perf_counter() - t0
+    for r in rows + sens:
+        r["wall_s"] = wall
+    table = [["paper, forward", "", *(f"{FIG15_FORWARD_S[k]}" for k in ("contact", "rough", "fine", "total")),
+              "", "", "+-10", "", "yes"]]
+    table += [[r["variant"], f"{r['direction']} to {r['reference_m']*1e6:.0f} um", fmt(r["t_contact_s"]),
+               fmt(r["t_rough_s"]), fmt(r["t_fine_s"]), fmt(r["t_total_s"]), str(r["n_pulses"]), str(r["handovers"]),
+               f"{r['final_error_m']*1e9:.4g} ({r['true_final_error_m']*1e9:.4g})",
+               f"{r['max_overshoot_m']*1e6:.3g}", yes_no(r["within_tol"])] for r in rows]
+    suite = [r for r in rows if r["variant"] == "suite"]
+    chatter = "; ".join(f"{r['direction']}: dU changes sign {r['du_sign_flips']} times in {r['rough_samples']} "
+                        f"rough-stage samples, table stuck in {fmt(r['rough_stuck_fraction'], 100, 2)} % of them"
+                        for r in suite)
+    md = ["### liu-fig15 -- dual switching controller (IVSC + IFC)", "",
+          f"Set `{s.name}`, `suite` design: {design_text(s)}.", "",
+          md_table(["variant", "move", "contact [s]", "rough (to 10 um) [s]", "fine [s]", "total [s]", "pulses",
+                    "handovers", "final error, measured (true) [nm]", "overshoot [um]",
+                    f"true error within +-{FINAL_TOL_M*1e9:g} nm?"], table),
+          f"Verdict: the *true* final error at the end of the move against the paper's +-{FINAL_TOL_M*1e9:g} nm "
+          "(the sensor reads 10 nm codes, so a reading of -10 nm is a true error anywhere in -15..-5 nm). "
+          "'total' is the time at which the move is done: within the band *and* at rest (n/a: never). "
+          "`paper-IFC`: the suite's rough stage and fine-stage entry with the paper's IFC as printed (fixed c of "
+          "Eq. 35, Eq. 36 for the whole error, no threshold, no re-learning); `paper-IVSC`: Table-1 (63 g) model, "
+          "no feed-forward, phi4 of "
+          "Eq. 24 for the whole static friction, the suite's IFC.", "",
+          f"Rough stage of `suite`: {chatter}. The paper's Fig. 15(b) dU is smooth.", ""]
+    if sens:
+        md += [sensitivity_markdown(sens), ""]
+    md += [f"Wall time {wall:.1f} s.", ""]
+    return LiuOutcome("liu-fig15", rows + sens, [_fig15(out_dir, traces, s.name)], "\n".join(md))
+
+
+def _fig15(out_dir, traces, set_name):
+    plt = pyplot()
+    tr = traces["suite"]
+    fig, ax = plt.subplots(4, 1, figsize=(10, 13))
+    for variant, t in traces.items():
+        ax[0].plot(t.time, t.position * 1e6, lw=0.9, label=f"x, {variant}")
+    ax[0].plot(tr.time, tr.reference * 1e6, "k:", lw=0.8, label="r")
+    ax[0].set_ylabel("x [um]")
+    ax[0].set_title("(a) displacement")
+    ax[1].plot(tr.time, tr.signals["V_vcm_f"], label="VCM forward [V]")
+    ax[1].plot(tr.time, tr.signals["V_vcm_b"], label="VCM backward [V]")
+    ax[1].plot(tr.time, tr.signals["V_pzt"], label="PZT pulse [V]")
+    ax[1].set_title("(a) voltage commands, suite")
+    ax[2].plot(tr.time, tr.signals["du"], lw=0.7, label="dU [V]")
+    ax[2].plot(tr.time, tr.signals["ueq"], "--", lw=0.8, label="Ueq [V]")
+    ax[2].set_title("(b) IVSC: dU and Ueq, suite")
+    err = (tr.position - tr.reference) * 1e9
+    ax[3].plot(tr.time, err, lw=0.8, label="true error, suite")
+    ax[3].step(tr.time, (tr.measured - tr.reference) * 1e9, where="post", lw=0.6, label="sensor reading - r")
+    ax[3].axhspan(-FINAL_TOL_M * 1e9, FINAL_TOL_M * 1e9, color="g", alpha=0.15, label="+-10 nm")
+    ax[3].set_ylim(-60, 60)
+    fine = tr.signals["mode"] != Mode.ROUGH.value
+    if fine.any():
+        ax[3].set_xlim(tr.time[fine][0], tr.time[-1])
+    ax[3].set_ylabel("error [nm]")
+    ax[3].set_title("enlarged final approach (+-60 nm)")
+    for a in ax:
+        a.set_xlabel("t [s]")
+        a.legend(fontsize=7)
+    return save(fig, out_dir, "liu-fig15", f"liu-fig15: dual switching controller, set '{set_name}' (cf. paper Fig. 15)")

@@ -1,0 +1,172 @@
+"""Integral variable structure control (IVSC) of Liu et al. (2005), Eq. 16-29, as mathematics.
+
+The third-order VCM design model (Eq. 16), the pole-placement gains (Eq. 28-29), the
+switching-gain bounds (Eq. 22-24), the modified sign function (Eq. 25) and the control law
+(Eq. 17, 19-21).  SI units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plants.vcm import VCMPlantParams
+
+
+def model_coefficients(m1: float, cv: float, L1: float, R1: float, Kv: float, Km: float
+                       ) -> tuple[float, float, float]:
+    """Coefficients of the third-order VCM model, Eq. 16.
+
+    ``a2 = (Kv Km + R1 cv)/(m1 L1)`` [1/s^2], ``a3 = (m1 R1 + cv L1)/(m1 L1)`` [1/s],
+    ``b = Kv/(m1 L1)`` [m/(s^3 V)].
+    """
+    return ((Kv * Km + R1 * cv) / (m1 * L1), (m1 * R1 + cv * L1) / (m1 * L1), Kv / (m1 * L1))
+
+
+def plant_model_coefficients(p: VCMPlantParams, moving_mass: float | None = None
+                             ) -> tuple[float, float, float]:
+    """Eq. 16 coefficients for a plant parameter set (``moving_mass`` default ``p.m_total``) ."""
+    m = p.m_total if moving_mass is None else moving_mass
+    return model_coefficients(m, p.c_v, p.L1, p.R1, p.Kv, p.Km)
+
+
+def gains_from_poles(poles) -> tuple[float, float, float]:
+    """Switching-plane and integral gains from three closed-loop poles (Eq. 29).
+
+    ``c1 = l1 l2 + l2 l3 + l3 l1``, ``c2 = -(l1 + l2 + l3)``, ``KI = -l1 l2 l3 / c1``
+    so that ``s^3 + c2 s^2 + c1 s + c1 KI`` (Eq. 28) has the given roots.
+
+    Parameters
+    ----------
+    poles : sequence of 3 complex  [rad/s]
+
+    Returns
+    -------
+    c1 : float  [1/s^2]
+    c2 : float  [1/s]
+    KI : float  [1/s]
+    """
+    l1, l2, l3 = (complex(p) for p in poles)
+    c1 = (l1 * l2 + l2 * l3 + l3 * l1).real
+    c2 = -(l1 + l2 + l3).real
+    KI = (-(l1 * l2 * l3) / c1).real
+    return c1, c2, KI
+
+
+def poles_from_gains(c1: float, c2: float, KI: float) -> np.ndarray:
+    """Roots of Eq. 28, ``s^3 + c2 s^2 + c1 s + c1 KI`` [rad/s]."""
+    return np.roots([1.0, c2, c1, c1 * KI])
+
+
+@dataclass(frozen=True)
+class IVSCDesign:
+    """An IVSC design (Eq. 16-25), SI units.
+
+    Attributes
+    ----------
+    a2 : float  [1/s^2]  controller's model coefficient â2
+    a3 : float  [1/s]  â3
+    b : float  [m/(s^3 V)]  b̂
+    c1 : float  [1/s^2]
+    c2 : float  [1/s]
+    KI : float  [1/s]
+    phi : tuple of 4 floats  switching gains [V/m, V s/m, V s^2/m, V] (negative)
+    delta0 : float  [m/s^2]  chattering-function constant δ0 (Eq. 25)
+    delta1 : float  [1/s^2]  δ1 (Eq. 25; unit-invariant)
+    u_max : float  [V]  VCM amplifier saturation
+    u_ff : float  [V]  friction feed-forward added to Ueq as ``u_ff sgn(r - X1)``: the nominal part
+        of the disturbance d of Eq. 16 (``d/b = R1 Ft / Kv``) put into the equivalent control
+        (0 in the paper's design; used by the suite's loaded-plant design for Fig. 15)
+    """
+
+    a2: float
+    a3: float
+    b: float
+    c1: float
+    c2: float
+    KI: float
+    phi: tuple[float, float, float, float]
+    delta0: float
+    delta1: float
+    u_max: float = 10.0
+    u_ff: float = 0.0
+
+    def poles(self) -> np.ndarray:
+        return poles_from_gains(self.c1, self.c2, self.KI)
+
+    def reaching_rate(self) -> float:
+        """``c2 - â3`` [1/s]: with the paper's Eq. 20, ``sigma_dot = (c2 - a3) sigma + ...`` on the
+        nominal plant without ΔU, so a positive value means the switching function itself is
+        unstable unless ΔU dominates."""
+        return self.c2 - self.a3
+
+
+def chattering_function(sigma: float, e: float, delta0: float, delta1: float) -> float:
+    """Modified sign function M_delta of Eq. 25: ``sigma / (|sigma| + delta0 + delta1 |e|)`` [-].
+
+    Parameters
+    ----------
+    sigma : float  [m/s^2]
+    e : float  position error X1 - r [m]
+    """
+    return sigma / (abs(sigma) + delta0 + delta1 * abs(e))
+
+
+def ivsc_control(X1: float, X2: float, X3: float, Z: float, r: float, d: IVSCDesign
+                 ) -> tuple[float, float, float, float]:
+    """IVSC control law (Eq. 17, 19-21, 25).
+
+    Parameters
+    ----------
+    X1 : float  [m]  position
+    X2 : float  [m/s]  velocity
+    X3 : float  [m/s^2]  acceleration
+    Z : float  [m s]  integral of r - X1
+    r : float  [m]  reference
+    d : IVSCDesign
+
+    Returns
+    -------
+    U : float  [V]  Ueq + ΔU, saturated to ±u_max
+    Ueq : float  [V]  equivalent control, Eq. 20 (the paper's form, X3 eliminated on sigma = 0)
+    dU : float  [V]  ΔU, Eq. 21
+    sigma : float  [m/s^2]  switching function, Eq. 17
+    """
+    s_int = X1 - d.KI * Z
+    sigma = d.c1 * s_int + d.c2 * X2 + X3
+    ueq = (d.c1 * d.KI * (r - X1) - d.c1 * X2 + d.a2 * X2
+           + (d.c2 - d.a3) * (d.c1 * s_int + d.c2 * X2)) / d.b
+    if d.u_ff:
+        ueq += d.u_ff * np.sign(r - X1)
+    p1, p2, p3, p4 = d.phi
+    du = (p1 * abs(s_int) + p2 * abs(X2) + p3 * abs(X3) + p4) * \
+        chattering_function(sigma, X1 - r, d.delta0, d.delta1)
+    u = min(max(ueq + du, -d.u_max), d.u_max)
+    return u, ueq, du, sigma
+
+
+def switching_gain_bounds(d: IVSCDesign, a2: float, a3: float, b: float) -> tuple[float, float, float]:
+    """Smallest admissible |phi1|, |phi2|, |phi3| of Eq. 22-23 with exact model coefficients.
+
+    Eq. 22 (i = 1, 2; c0 = 0, a1 = 0, no stiffness) and Eq. 23 as printed:
+    ``phi_i < -|a_i - â_i b/b̂ + c_{i-1} - c_i (c2 - â3) b/b̂| / b`` and
+    ``phi3 < -|a3 + â3 - c2| / b`` (the sup over M_delta, |M_delta| < 1, taken as 1).
+
+    Parameters
+    ----------
+    d : IVSCDesign  controller (its â2, â3, b̂, c1, c2)
+    a2 : float  [1/s^2]  plant's a2
+    a3 : float  [1/s]  plant's a3
+    b : float  [m/(s^3 V)]  plant's b
+
+    Returns
+    -------
+    (|phi1| [V/m], |phi2| [V s/m], |phi3| [V s^2/m]) lower bounds
+    """
+    rb = b / d.b
+    reach = d.c2 - d.a3
+    phi1 = abs(0.0 - 0.0 * rb + 0.0 - d.c1 * reach * rb) / b
+    phi2 = abs(a2 - d.a2 * rb + d.c1 - d.c2 * reach * rb) / b
+    phi3 = abs(a3 + d.a3 - d.c2) / b
+    return phi1, phi2, phi3
