@@ -356,11 +356,15 @@ def cmd_params(args) -> int:
 
     defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec())}
     rows = table(*_load_params(args.params))
-    width = max(len(r[0]) for r in rows)
+    from compare.liu.sets import liu_parameters
+    liu_rows = liu_parameters()
+    width = max(len(r[0]) for r in rows + liu_rows)
     for name, value, unit, source in rows:
         if value != defaults[name]:
             source = f"from {args.params} (default {defaults[name]:g})"
         print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {source}")
+    for name, value, unit, source in liu_rows:
+        print(f"{name:<{width}}  {str(value) if isinstance(value, bool) else format(value, '.6g'):<12} {unit:<6} {source}")
     return EXIT_OK
 
 

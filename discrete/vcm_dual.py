@@ -18,7 +18,7 @@ The released actuator gets a retract pulse, otherwise 0 V.  SI units.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -57,7 +57,8 @@ class DualConfig:
     brake_v: float = param(0.0, "V", "any", "chosen: VCM voltage on entering the fine stage until "
                            "the table rests (a negative one lifts the hammer off)")
     hold_ramp: float = param(0.05, "s", ">= 0", "chosen: smoothstep ramp of the hold voltage")
-    correct_overshoot: bool = False
+    correct_overshoot: bool = field(default=False, metadata={"source": "chosen: hand an overshoot at rest to "
+                                                             "the opposite actuator (Fig. 1(5))"})
     approach_v: float = param(0.006, "V", "any", "chosen: VCM voltage closing the gap after a "
                               "hand-over (~1 mm/s)")
     approach_min_t: float = param(0.01, "s", ">= 0", "chosen: shortest approach before contact is judged")

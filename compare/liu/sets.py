@@ -9,7 +9,7 @@ own version, to show what the suite's additions buy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import MISSING, dataclass, fields, replace
 
 from discrete.vcm_dual import DualConfig
 from laws.vcm_ifc import IFCDesign, ifc_c, ifc_threshold
@@ -145,3 +145,21 @@ def fig15_variants(s: LiuSet) -> dict[str, LiuSet]:
     gains = (s.fig15.c1, s.fig15.c2, s.fig15.KI)
     return {"suite": s, "paper-IFC": replace(s, ifc=paper_ifc(s.ifc)),
             "paper-IVSC": replace(s, fig15=paper_model_ivsc(s.plant, gains))}
+
+
+def liu_parameters(parameter_set: str = PAPER_SETS[0]) -> list[tuple[str, object, str, str]]:
+    """(name, value, unit, source) of every Liu parameter of a set, for ``piezo-smc params``:
+    ``liu.plant.*``, ``liu.dsp.*`` (sampling and converters), ``liu.dual.*`` (switching), ``liu.ifc.*``."""
+    from discrete.vcm_dsp import SampledConfig
+    from plants.config import describe
+
+    s = get_set(parameter_set)
+    rows = []
+    for group, obj in (("plant", s.plant), ("dsp", SampledConfig()), ("dual", s.dual), ("ifc", s.ifc)):
+        defaults = {f.name: f.default for f in fields(obj)}
+        for name, value, unit, source in describe(obj):
+            default = defaults[name]
+            if default is not MISSING and value != default:
+                source = f"set '{s.name}' (field default {default:g}; {source})"
+            rows.append((f"liu.{group}.{name}", value, unit, source))
+    return rows
