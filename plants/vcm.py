@@ -24,11 +24,8 @@ fixed-step semi-implicit (symplectic) Euler scheme at ``dt = 1e-7 s`` by default
 exact stick/slip decision at every step (Karnopp-style): a stuck table stays stuck
 while the applied force is within the static friction ``mu_s Fn``; a sliding table
 that would reverse within a step is stopped and re-decided.  The coil current is
-updated implicitly in ``R1``.  Compared with LSODA plus a smoothed ``sgn`` this keeps
-the true stiction (a smoothed sign lets the table creep under any force below
-breakaway, which would erase the nanometre steps of Fig. 14), costs a fixed
-amount of work per simulated second, and needs no event handling at pulse edges.
-Convergence in ``dt`` is tested in ``tests/test_liu_plant.py`` and plotted by the
+updated implicitly in ``R1``.  A smoothed ``sgn`` would let the table creep under any
+force below breakaway and erase the nanometre steps of Fig. 14 (docs/liu.md).  Convergence in ``dt`` is tested in ``tests/test_liu_plant.py`` and plotted by the
 ``liu-fig14`` experiment.
 
 All quantities SI (m, s, V, N, A).
@@ -97,9 +94,8 @@ class VCMPlantParams:
     def with_damping_ratios(self, zeta_s: float = 0.550, zeta_c: float = 0.280) -> "VCMPlantParams":
         """Same plant with Table 2's cs, cc read as damping *ratios* (dimensionless).
 
-        As N s/m the printed 0.550 and 0.280 give damping ratios of 5e-4 (Q ~ 1000) for the PZT
-        and the steel-steel contact, far below a multilayer stack (Q ~ 10-100) or an impact
-        with a restitution coefficient of 0.5-0.9 (zeta ~ 0.03-0.2).  Read as ratios:
+        As N s/m the printed values give damping ratios of 5e-4 (Q ~ 1000, implausible for a
+        PZT stack or a steel contact; docs/liu.md).  Read as ratios:
         ``cs = 2 zeta_s sqrt(ks m1 m2/(m1 + m2))`` (shaft and hammer at the stack's ends),
         ``cc = 2 zeta_c sqrt(kc m2)`` (hammer on the stuck, 90x heavier table).
         The same order results from reading the unit as N s/mm (550, 280 N s/m).

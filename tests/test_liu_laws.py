@@ -1,4 +1,4 @@
-"""Tests of the Liu et al. control laws (laws/vcm_control.py)."""
+"""Tests of the Liu et al. control laws (laws/vcm_rls.py, vcm_ivsc.py, vcm_ifc.py, vcm_switch.py)."""
 
 import numpy as np
 import pytest

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,10 +29,12 @@ class LiuOutcome:
 
 
 def row(experiment: str, realization: str, **values) -> dict:
-    """A summary row with the keys every row of the suite has (None where not applicable)."""
+    """A summary row with the keys every row of the suite has (None where not applicable, and
+    in place of a NaN or infinite number, which JSON cannot hold)."""
     base = {"experiment": experiment, "realization": realization, "reference_pp_m": None,
             "error_pp_m": None, "error_pct": None, "paper_error_pp_m": None, "paper_error_pct": None}
-    return base | values
+    finite = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in values.items()}
+    return base | finite
 
 
 def within(value: float | None, target: float, tol: float) -> bool:

@@ -64,8 +64,7 @@ def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     for r in rows:
         table.append([r["case"], f"{r['est_L1']*1e3:.4g}", f"{r['est_R1']:.4g}", f"{r['est_Km']:.4g}",
                       f"{r['est_m1']*1e3:.4g}", f"{r['est_cv']:.4g}", f"{r['max_relerr']*100:.2f} %",
-                      f"{r['clipped_fraction']*100:.0f} %", f"{r['r_velocity']:.4f}", f"{r['r_displacement']:.4f}",
-                      f"{r['r_current']:.4f}"])
+                      f"{r['clipped_fraction']*100:.0f} %", *(fmt(r[f"r_{k}"], nd=4) for k in ("velocity", "displacement", "current"))])
     md = ["### liu-fig11 -- RLS identification of the VCM (Eq. 8-12) and Fig. 12", "",
           f"Chirp {CHIRP_AMPLITUDE_V} V, {CHIRP_F0_HZ}-{CHIRP_F1_HZ} Hz, {duration:g} s at 1 kHz on the free VCM; "
           "derivatives from a 20 Hz zero-phase low-pass applied alike to V, Iv and xi1; forgetting factor 1; "

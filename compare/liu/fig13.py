@@ -27,6 +27,8 @@ from plants.vcm import TABLE_PLANT
 T_READ_TOL_S = 0.05
 #: "back at the target": within this of 450 um [m] (the switching window of Eq. 15).
 RECOVER_BAND_M = SWITCH_EPS_M
+#: "recovers" only if it then stays in the band at least this long before the 2 s step [s].
+RECOVER_HOLD_S = 0.1
 #: Micrometre per metre: the um-state reading of the printed phi1..3 [V/um -> V/m] and delta0.
 UM = 1e6
 
@@ -46,7 +48,7 @@ def metrics(tr) -> dict:
     dev = np.abs(x[m] - target)
     out = np.nonzero(dev > RECOVER_BAND_M)[0]
     t_rec = None
-    if len(out) and out[-1] < m.sum() - 1:
+    if len(out) and out[-1] < m.sum() - 1 and t[m][-1] - t[m][out[-1] + 1] >= RECOVER_HOLD_S:
         t_rec = float(t[m][out[-1] + 1])
     k2 = int(np.searchsorted(t, REFERENCE_STEPS[1][0])) - 1
     return {"t440_s": float(t[hit[0]]) if len(hit) else None, "x_at_2s_m": float(x[k2]),
