@@ -18,8 +18,8 @@ class RLS:
 
     Eq. 8 of the paper prints the gain as ``F(k) psi(k)``; we use the standard
     normalized gain ``F(k+1) psi(k) = F(k) psi(k) / (lam + psi^T F(k) psi)``, which is
-    what Eq. 10's update of F belongs to (the un-normalized form diverges for
-    large ``F(0)``).
+    what Eq. 10's update of F belongs to (on the chirp data both forms converge to the
+    same values with ``F(0) = 1e6 I``).
 
     Parameters
     ----------
@@ -65,9 +65,6 @@ class VCMEstimate:
     Kv: float
     m1: float
     cv: float
-
-    def as_dict(self) -> dict[str, float]:
-        return {"L1": self.L1, "R1": self.R1, "Km": self.Km, "Kv": self.Kv, "m1": self.m1, "cv": self.cv}
 
 
 def identify_vcm(V: np.ndarray, I: np.ndarray, dI: np.ndarray, v: np.ndarray, a: np.ndarray,

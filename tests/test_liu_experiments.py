@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from compare import liu
-from compare.liu import audit
+from compare.liu import audit, fig13
 from discrete.vcm_dsp import DerivativeFilter, SampledConfig
 from discrete.vcm_dual import run_dual
 from laws.vcm_switch import Mode
@@ -61,7 +61,7 @@ def test_fig13_stated_poles_time_and_separate_verdicts(tmp_path):
     assert abs(model["x_at_2s_m"] - 450e-6) < 0.1e-6
     dist = by[("model", "stated", 10.0)]
     # no 10 V controller beats the physical bound of the excursion
-    assert dist["excursion_m"] >= 0.99 * audit.min_excursion()
+    assert dist["excursion_m"] >= 0.99 * fig13.min_excursion()
     assert dist["recovers"] is False
     assert by[("model", "unsaturated", 10.0)]["recovers"] is True
     assert by[("model", "unsaturated", 10.0)]["u_peak_V"] > 10.0

@@ -11,20 +11,19 @@ import numpy as np
 from scipy import signal
 
 from compare.liu.common import yes_no
-from compare.liu.fig13 import RECOVER_BAND_M, metrics, um_state_reading
+from compare.liu.fig13 import RECOVER_BAND_M, metrics, min_excursion, um_state_reading
 from compare.liu.sets import PAPER_SETS, get_set
 from compare.tables import md_table
 from discrete.vcm_dsp import SampledConfig
 from discrete.vcm_loop import run_ivsc_design_model
 from laws.vcm_ifc import ifc_c, ifc_step
 from laws.vcm_ivsc import gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
-from plants.kernels import zoh
 from plants.liu_paper import (CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
                               DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
                               IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
                               PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M, STAIRCASE_INCREMENT_V,
                               STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STATED_POLES, STEP_7_8V_M, STEP_BAND_V)
-from plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams, single_pulse_step, vcm_rigid_matrices
+from plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, single_pulse_step
 
 #: Relative tolerance for a printed coefficient or gain (printed with 3-5 digits) [-].
 REL_PRINTED = 0.01
@@ -34,19 +33,6 @@ REL_FIGURE = 0.2
 T_FIGURE = 0.05
 #: Smallest plausible damping ratio of a multilayer PZT stack (Q <= 100) [-].
 ZETA_PLAUSIBLE = 0.005
-
-
-def min_excursion(p: VCMPlantParams = TABLE_PLANT, u_max: float = 10.0, F: float = DISTURBANCE_N,
-                  dt: float = 1e-5) -> float:
-    """Smallest possible displacement [m] of the rigid VCM after a load step ``F`` [N] when the full
-    ``+u_max`` [V] is applied at the same instant (the coil's L1/R1 lag bounds any controller)."""
-    A, B, _ = vcm_rigid_matrices(p)
-    Ad, Bd = zoh(A, B, dt)
-    s, xmin = np.zeros(3), 0.0
-    while s[1] <= 0.0:
-        s = Ad @ s + Bd @ np.array([u_max, F])
-        xmin = min(xmin, s[0])
-    return -xmin
 
 
 def t_level(c1: float, c2: float, KI: float) -> float:

@@ -42,11 +42,12 @@ def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
         est, hist = identify_vcm(reg["V"], reg["I"], reg["dI"], reg["v"], reg["a"])
         ident = replace(p, L1=est.L1, R1=est.R1, Km=est.Km, Kv=est.Kv, m_total=est.m1, c_v=est.cv,
                         m_hammer=min(p.m_hammer, 0.5 * est.m1))
+        w = (data["t"] >= lo) & (data["t"] < hi)
         with np.errstate(over="ignore", invalid="ignore"):      # a clipped reading can give an unstable estimate
             sim = simulate_vcm(ident, data["V"], cfg.fs)
-        w = (data["t"] >= lo) & (data["t"] < hi)
-        corr = {"velocity": pearson(reg["v"][w], sim[w, 1]), "displacement": pearson(data["x_meas"][w], sim[w, 0]),
-                "current": pearson(data["I_meas"][w], sim[w, 2])}
+            corr = {"velocity": pearson(reg["v"][w], sim[w, 1]),
+                    "displacement": pearson(data["x_meas"][w], sim[w, 0]),
+                    "current": pearson(data["I_meas"][w], sim[w, 2])}
         rel = {k: abs(getattr(est, k) - v) / v for k, v in truth.items()}
         results[case] = (data, reg, hist, sim, w)
         rows.append(row("liu-fig11", "model", case=case, noise_x_m=nx, noise_i_A=ni, duration_s=duration,

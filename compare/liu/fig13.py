@@ -21,7 +21,8 @@ from discrete.vcm_loop import run_ivsc_design_model
 from laws.vcm_ivsc import IVSCDesign
 from plants.liu_paper import (DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
                               PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
-from plants.vcm import TABLE_PLANT
+from plants.kernels import zoh
+from plants.vcm import TABLE_PLANT, VCMPlantParams, vcm_rigid_matrices
 
 #: Tolerance of the times read from Fig. 13 [s] (the figure's time axis: 0.05 s readable).
 T_READ_TOL_S = 0.05
@@ -31,6 +32,19 @@ RECOVER_BAND_M = SWITCH_EPS_M
 RECOVER_HOLD_S = 0.1
 #: Micrometre per metre: the um-state reading of the printed phi1..3 [V/um -> V/m] and delta0.
 UM = 1e6
+
+
+def min_excursion(p: VCMPlantParams = TABLE_PLANT, u_max: float = 10.0, F: float = DISTURBANCE_N,
+                  dt: float = 1e-5) -> float:
+    """Smallest possible displacement [m] of the rigid VCM after a load step ``F`` [N] when the full
+    ``+u_max`` [V] is applied at the same instant (the coil's L1/R1 lag bounds any controller)."""
+    A, B, _ = vcm_rigid_matrices(p)
+    Ad, Bd = zoh(A, B, dt)
+    s, xmin = np.zeros(3), 0.0
+    while s[1] <= 0.0:
+        s = Ad @ s + Bd @ np.array([u_max, F])
+        xmin = min(xmin, s[0])
+    return -xmin
 
 
 def um_state_reading(d: IVSCDesign) -> IVSCDesign:
@@ -98,9 +112,10 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"Paper: 440 um at {FIG13_T_LEVEL_S} s, back at the target at {FIG13_T_RECOVER_S} s despite 10 N. "
           "`model` = exact states and ideal converters (the paper's simulation), `dsp` = 1 kHz, 10 nm sensor, "
           "200 Hz derivative filter, 16-bit DAC. Verdicts: times within "
-          f"{T_READ_TOL_S} s of the paper's; 'recovers' = within {RECOVER_BAND_M*1e6:g} um of 450 um before 2 s and "
-          "staying there. The excursion and the recovery are separate questions: no controller limited to 10 V "
-          "keeps the 63 g VCM from a 40.9 mm excursion (audit), while recovery depends on the limit: "
+          f"{T_READ_TOL_S} s of the paper's; 'recovers' = within {RECOVER_BAND_M*1e6:g} um of 450 um and staying "
+          f"there for at least {RECOVER_HOLD_S:g} s before 2 s. The excursion and the recovery are separate "
+          f"questions: no controller limited to 10 V keeps the 63 g VCM from a {min_excursion()*1e3:.3g} mm "
+          "excursion (full +10 V at the disturbance instant), while recovery depends on the limit: "
           "`unsaturated` has no 10 V limit (and the suite has no anti-windup), `printed gains, um states` "
           "reads the printed phi1..3 as V/um and delta0 as um/s^2.",
           "", "The `dsp` rows settle 2-4.5 um off the target: one 16-bit DAC step of the VCM "
