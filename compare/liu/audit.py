@@ -12,6 +12,7 @@ from scipy import signal
 
 from compare.liu.common import yes_no
 from compare.liu.fig13 import RECOVER_BAND_M, metrics, min_excursion, um_state_reading
+from compare.liu.fig15 import design_text
 from compare.liu.sets import PAPER_SETS, get_set
 from compare.tables import md_table
 from discrete.vcm_dsp import SampledConfig
@@ -149,7 +150,8 @@ def audit_markdown(parameter_set: str = PAPER_SETS[0]) -> str:
     """The audit section: quantity | printed | suite | tolerance | agrees? | note."""
     rows = audit_rows(parameter_set)
     table = [[r["quantity"], r["printed"], r["suite"], r["tolerance"], yes_no(r["agrees"]), r["note"]] for r in rows]
-    sets = "; ".join(f"`{n}`: {get_set(n).description}" for n in PAPER_SETS)
+    sets = [[f"`{n}`", get_set(n).description, design_text(get_set(n))] for n in PAPER_SETS]
     return "\n".join([f"### Liu et al. (2005) audit (set `{parameter_set}`)", "",
                       md_table(["quantity", "printed", "suite", "tolerance", "agrees?", "note"], table),
-                      f"Parameter sets: {sets}.", ""])
+                      "#### Parameter sets and the Fig. 15 design each runs", "",
+                      md_table(["set", "interpretation", "Fig. 15 design (liu-fig15 `suite`)"], sets)])

@@ -63,7 +63,7 @@ def design_text(s: LiuSet) -> str:
     ifc_txt = ("the paper's IFC as printed (fixed c of Eq. 35, Eq. 36 for the whole error)" if not ifc.adapt else
                f"IFC step law of Eq. 34 with a breakaway threshold V0 = {ifc.v0:.3g} V, re-learned after each pulse, "
                f"aim {ifc.aim:g} of the error, at most {ifc.step_max*1e6:g} um per pulse, {ifc.ratchet:g} V ratchet")
-    return (f"rough IVSC on a {m*1e3:.0f} g model (a2 = {d.a2:.4g}, a3 = {d.a3:.4g}, b = {d.b:.4g}), friction "
+    return (f"rough IVSC with a2 = {d.a2:.4g}, a3 = {d.a3:.4g}, b = {d.b:.4g} (b = Kv/(m L1): m = {m*1e3:.3g} g), friction "
             f"feed-forward {d.u_ff:.3g} V, phi1-3 = {', '.join(f'{v:g}' for v in d.phi[:3])}, phi4 = {d.phi[3]:.3g} V, "
             f"delta0 = {d.delta0:g} m/s^2 (M_delta of Eq. 25 is then nearly a sign), delta1 = {d.delta1:g}; "
             f"switch at {s.dual.eps*1e6:g} um; fine stage: VCM at {s.dual.brake_v:g} V until the table rests, "
