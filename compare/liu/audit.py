@@ -75,7 +75,8 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
                          ("um", um_state_reading(get_set("printed-gains").fig13))):
         tr = run_ivsc_design_model(design, p, cfg, REFERENCE_STEPS[1][0], list(REFERENCE_STEPS[:1]),
                                    [(DISTURBANCE_T_S, DISTURBANCE_N if name != "um" else 0.0)], ideal=True)
-        runs[name] = metrics(tr) | {"finite": bool(np.all(np.abs(tr.position) < 1.0))}
+        runs[name] = metrics(tr) | {"finite": bool(np.all(np.abs(tr.position) < 1.0)),
+                                    "x_max_m": float(np.max(np.abs(tr.position)))}
     pg = get_set("printed-gains").fig13
     bounds = switching_gain_bounds(s.fig13, a2, a3, b)
     rate = (CHIRP_F1_HZ - CHIRP_F0_HZ) / CHIRP_DURATION_S
@@ -97,9 +98,13 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
          f"+-{T_FIGURE} s", abs(t_level(*PRINTED_GAINS) - FIG13_T_LEVEL_S) <= T_FIGURE, ""),
         ("printed gains on Table 1, SI states: sigma stable", "yes", f"c2 - a3 = {pg.reaching_rate():.3g} 1/s",
          "c2 - a3 < 0", pg.reaching_rate() < 0, "Eq. 20 then makes sigma grow without dU"),
-        ("printed gains, phi/delta read for states in um: stable", "yes",
-         f"x(2 s) = {runs['um']['x_at_2s_m']*1e6:.4g} um", "bounded", runs["um"]["finite"],
+        ("printed gains, phi/delta read for states in um: bounded", "yes",
+         f"max |x| = {runs['um']['x_max_m']*1e6:.4g} um", "|x| < 1 m", runs["um"]["finite"],
          "phi1..3 in V/um and delta0 in um/s^2 make dU dominate"),
+        ("printed gains, states in um: settles at 450 um by 2 s", "yes",
+         f"x(2 s) = {runs['um']['x_at_2s_m']*1e6:.4g} um", f"+-{RECOVER_BAND_M*1e6:g} um",
+         abs(runs["um"]["x_at_2s_m"] - REFERENCE_STEPS[0][1]) <= RECOVER_BAND_M,
+         "1 kHz sampling: dU chatters against the 10 V limit"),
         *[(f"|phi{i + 1}| vs Eq. {22 if i < 2 else 23} [SI]", f"{abs(PRINTED_PHI[i]):g}", f">= {bd:.3g}",
            "|printed| >= bound", abs(PRINTED_PHI[i]) >= bd, "stated poles, exact model coefficients")
           for i, bd in enumerate(bounds)],

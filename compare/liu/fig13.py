@@ -133,11 +133,13 @@ def _fig13(out_dir, traces, set_name):
         col = 0 if F == 0.0 else 1
         x_scale = 1e6 if col == 0 else 1e3
         ax[0, col].plot(tr.time, tr.position * x_scale, label=lab)
+        if reading.startswith("printed gains"):          # its dU chatter (tens of V) would hide the others
+            continue
         ax[1, col].plot(tr.time, tr.signals["v"] * 1e3, label=lab + " v [mm/s]")
         ax[1, col].plot(tr.time, tr.signals["a"], ls=":", label=lab + " a [m/s^2]")
         ax[2, col].plot(tr.time, tr.control, label=lab + " U")
         ax[2, col].plot(tr.time, tr.signals["du"], ls=":", label=lab + " dU")
-        if real == "model" and reading != "unsaturated":
+        if real == "model" and reading == set_name:
             ax[2, col].plot(tr.time, tr.signals["ueq"], ls="--", lw=0.8, label=lab + " Ueq")
     ax[0, 0].set_ylabel("position x [um]")
     ax[0, 1].set_ylabel("position x [mm] (10 N from 0.5 s)")
