@@ -20,7 +20,7 @@ from laws.vcm_ivsc import IVSCDesign, ivsc_control
 from plants.kernels import zoh
 from plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
                               STAIRCASE_PERIOD_S)
-from plants.vcm import IX, ThreeBodyPlant, VCMPlantParams, vcm_rigid_matrices
+from plants.vcm import IV, IX, XI1, XI1_DOT, ThreeBodyPlant, VCMPlantParams, vcm_rigid_matrices
 
 
 # --------------------------------------------------------------------------- Fig. 13
@@ -54,18 +54,18 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
         t = k * cfg.T
         r = piecewise(steps, t)
         F = piecewise(disturbance, t)
-        acc = (-plant.c_v * xs[1] + plant.Kv * xs[2] - F) / m
+        acc = (-plant.c_v * xs[XI1_DOT] + plant.Kv * xs[IV] - F) / m
         if ideal:
-            y = xs[0]
-            U, ueq, du, sig = ivsc_control(y, xs[1], acc, loop.Z, r, design)
+            y = xs[XI1]
+            U, ueq, du, sig = ivsc_control(y, xs[XI1_DOT], acc, loop.Z, r, design)
             loop.Z += cfg.T * (r - y)
         else:
-            y = sense(xs[0], cfg)
+            y = sense(xs[XI1], cfg)
             U, ueq, du, sig = loop.step(y, r)
             U = vcm_dac(U, cfg)
         xn = Ad @ xs + Bd @ np.array([U, F])
-        for key, val in (("t", t), ("r", r), ("x", xs[0]), ("y", y), ("u", U), ("ueq", ueq),
-                         ("du", du), ("v", xs[1]), ("a", acc), ("I", xs[2]), ("F", F),
+        for key, val in (("t", t), ("r", r), ("x", xs[XI1]), ("y", y), ("u", U), ("ueq", ueq),
+                         ("du", du), ("v", xs[XI1_DOT]), ("a", acc), ("I", xs[IV]), ("F", F),
                          ("sigma", sig)):
             out[key][k] = val
         xs = xn
@@ -104,16 +104,16 @@ def identification_data(plant: VCMPlantParams, cfg: SampledConfig, amplitude: fl
     phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t ** 2)
     V = np.array([vcm_dac(amplitude * np.sin(ph), cfg) for ph in phase])
     X = simulate_vcm(plant, V, cfg.fs)
-    x_meas = X[:, 0].copy()
-    I_meas = X[:, 2].copy()
+    x_meas = X[:, XI1].copy()
+    I_meas = X[:, IV].copy()
     if noise_x > 0 or noise_i > 0:
         if rng is None:
             raise ValueError("a seeded numpy Generator is required for measurement noise")
         x_meas = x_meas + noise_x * rng.standard_normal(n)
         I_meas = I_meas + noise_i * rng.standard_normal(n)
     x_meas = np.array([sense(x, cfg) for x in x_meas])
-    clipped = (X[:, 0] < cfg.sensor_min) | (X[:, 0] > cfg.sensor_max)
-    return {"t": t, "V": V, "x_true": X[:, 0], "v_true": X[:, 1], "I_true": X[:, 2],
+    clipped = (X[:, XI1] < cfg.sensor_min) | (X[:, XI1] > cfg.sensor_max)
+    return {"t": t, "V": V, "x_true": X[:, XI1], "v_true": X[:, XI1_DOT], "I_true": X[:, IV],
             "x_meas": x_meas, "I_meas": I_meas, "clipped": clipped}
 
 
@@ -147,7 +147,7 @@ def regressors(data: dict[str, np.ndarray], fs: float, cutoff: float = 20.0
 
 
 def simulate_vcm(plant: VCMPlantParams, V: np.ndarray, fs: float) -> np.ndarray:
-    """Rigid-VCM response (rows: xi1 [m], xi1_dot [m/s], Iv [A]) to a sampled voltage (ZOH)."""
+    """Rigid-VCM response (columns `plants.vcm.RIGID_NAMES`: xi1 [m], xi1_dot [m/s], Iv [A]) to a sampled voltage (ZOH)."""
     A, B, _ = vcm_rigid_matrices(plant)
     Ad, Bd = zoh(A, B, 1.0 / fs)
     X = np.zeros((len(V), 3))

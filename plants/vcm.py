@@ -25,7 +25,8 @@ exact stick/slip decision at every step (Karnopp-style): a stuck table stays stu
 while the applied force is within the static friction ``mu_s Fn``; a sliding table
 that would reverse within a step is stopped and re-decided.  The coil current is
 updated implicitly in ``R1``.  A smoothed ``sgn`` would let the table creep under any
-force below breakaway and erase the nanometre steps of Fig. 14 (docs/liu.md).  Convergence in ``dt`` is tested in ``tests/test_liu_plant.py`` and plotted by the
+force below breakaway and erase the nanometre steps of Fig. 14 (docs/liu.md).
+Convergence in ``dt`` is tested in ``tests/test_liu_plant.py`` and plotted by the
 ``liu-fig14`` experiment.
 
 All quantities SI (m, s, V, N, A).
@@ -153,6 +154,11 @@ def friction_force(v: float | np.ndarray, p: VCMPlantParams) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- rigid VCM (design model)
+#: States of the rigid VCM model (`vcm_rigid_matrices`): position [m], velocity [m/s], coil current [A].
+RIGID_NAMES = ("xi1", "xi1_dot", "Iv")
+XI1, XI1_DOT, IV = range(len(RIGID_NAMES))
+
+
 def vcm_rigid_matrices(p: VCMPlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Linear VCM of Eq. 2-3 with the hammer free (no contact), shaft + hammer rigid.
 

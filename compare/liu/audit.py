@@ -128,7 +128,7 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
         (f"VCM thrust at {IFC_HOLD_V:g} V [N]", f"{IFC_HOLD_THRUST_N}", f(Fv), "+-0.05 N", abs(Fv - IFC_HOLD_THRUST_N) <= 0.05,
          "Kv V/R1"),
         (f"Eq. 30 Ft >= Fv with {IFC_HOLD_THRUST_N} N", "holds", f"mu_k Fn = {f(p.mu_k * p.Fn)} N", "mu_k Fn >= Fv",
-         p.mu_k * p.Fn >= Fv, "violated while sliding fast: mu(v) Fn < 2.2 N above 1.5 mm/s"),
+         p.mu_k * p.Fn >= Fv, "violated while sliding fast (mu(v) Fn falls towards mu_k Fn above v_s)"),
         ("step at 7-8 V, Eq. 33, Fn = weight [um]", f"{STEP_7_8V_M*1e6:g}", f"{eq33[0]*1e6:.3g}-{eq33[1]*1e6:.3g}",
          "printed inside the 7-8 V range", bool(eq33[0] <= STEP_7_8V_M <= eq33[1]), "m1 = shaft 53 g, m2' = hammer + table"),
         ("step at 7-8 V, Eq. 33, Fn = weight + 12 N [um]", f"{STEP_7_8V_M*1e6:g}",

@@ -16,6 +16,7 @@ from discrete.vcm_loop import identification_data, regressors, simulate_vcm
 from laws.vcm_rls import identify_vcm, pearson
 from plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, FIG12_WINDOW_S,
                               PEARSON_R, SENSOR_SPAN_M)
+from plants.vcm import IV, XI1, XI1_DOT
 
 #: Noise of the 'noisy' cases: position [m] RMS (before the 10 nm quantization), current [A] RMS.
 NOISE_X_M, NOISE_I_A = 10e-9, 0.1e-3
@@ -45,9 +46,9 @@ def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
         w = (data["t"] >= lo) & (data["t"] < hi)
         with np.errstate(over="ignore", invalid="ignore"):      # a clipped reading can give an unstable estimate
             sim = simulate_vcm(ident, data["V"], cfg.fs)
-            corr = {"velocity": pearson(reg["v"][w], sim[w, 1]),
-                    "displacement": pearson(data["x_meas"][w], sim[w, 0]),
-                    "current": pearson(data["I_meas"][w], sim[w, 2])}
+            corr = {"velocity": pearson(reg["v"][w], sim[w, XI1_DOT]),
+                    "displacement": pearson(data["x_meas"][w], sim[w, XI1]),
+                    "current": pearson(data["I_meas"][w], sim[w, IV])}
         rel = {k: abs(getattr(est, k) - v) / v for k, v in truth.items()}
         results[case] = (data, reg, hist, sim, w)
         rows.append(row("liu-fig11", "model", case=case, noise_x_m=nx, noise_i_A=ni, duration_s=duration,
@@ -65,7 +66,8 @@ def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     for r in rows:
         table.append([r["case"], f"{r['est_L1']*1e3:.4g}", f"{r['est_R1']:.4g}", f"{r['est_Km']:.4g}",
                       f"{r['est_m1']*1e3:.4g}", f"{r['est_cv']:.4g}", f"{r['max_relerr']*100:.2f} %",
-                      f"{r['clipped_fraction']*100:.0f} %", *(fmt(r[f"r_{k}"], nd=4) for k in ("velocity", "displacement", "current"))])
+                      f"{r['clipped_fraction']*100:.0f} %",
+                      *(fmt(r[f"r_{k}"], nd=4) for k in ("velocity", "displacement", "current"))])
     md = ["### liu-fig11 -- RLS identification of the VCM (Eq. 8-12) and Fig. 12", "",
           f"Chirp {CHIRP_AMPLITUDE_V} V, {CHIRP_F0_HZ}-{CHIRP_F1_HZ} Hz, {duration:g} s at 1 kHz on the free VCM; "
           "derivatives from a 20 Hz zero-phase low-pass applied alike to V, Iv and xi1; forgetting factor 1; "
@@ -112,9 +114,9 @@ def _fig12(out_dir, results, lo, hi, set_name):
     data, reg, _, sim, w = results["noisy"]
     t = data["t"][w]
     fig, ax = plt.subplots(3, 1, figsize=(10, 8))
-    for a, (meas, est, label) in zip(ax, ((reg["v"][w] * 1e3, sim[w, 1] * 1e3, "velocity [mm/s]"),
-                                          (data["x_meas"][w] * 1e3, sim[w, 0] * 1e3, "displacement [mm]"),
-                                          (data["I_meas"][w] * 1e3, sim[w, 2] * 1e3, "current [mA]"))):
+    for a, (meas, est, label) in zip(ax, ((reg["v"][w] * 1e3, sim[w, XI1_DOT] * 1e3, "velocity [mm/s]"),
+                                          (data["x_meas"][w] * 1e3, sim[w, XI1] * 1e3, "displacement [mm]"),
+                                          (data["I_meas"][w] * 1e3, sim[w, IV] * 1e3, "current [mA]"))):
         a.plot(t, meas, lw=0.8, label="recorded (noisy case)")
         a.plot(t, est, "--", lw=0.8, label="identified model")
         a.set_ylabel(label)

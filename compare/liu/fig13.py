@@ -106,13 +106,15 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     md = ["### liu-fig13 -- IVSC on the VCM design model (Eq. 16-29)", "",
           f"Set `{s.name}`: {s.description}. Poles of Eq. 28: "
           + ", ".join(f"{z:.3g}" for z in s.fig13.poles()) + f"; c2 - a3 = {s.fig13.reaching_rate():.3g} 1/s.", "",
-          md_table(["realization", "reading", "10 N?", "t(440 um) [s]", f"= {FIG13_T_LEVEL_S} s +- {T_READ_TOL_S}?",
-                    "x(2 s) [um]", "excursion after 0.5 s [um]", "back within 10 um at [s]", "recovers?",
+          md_table(["realization", "reading", "10 N?", f"t({FIG13_LEVEL_M*1e6:g} um) [s]",
+                    f"= {FIG13_T_LEVEL_S} s +- {T_READ_TOL_S}?",
+                    "x(2 s) [um]", "excursion after 0.5 s [um]", f"back within {RECOVER_BAND_M*1e6:g} um at [s]", "recovers?",
                     "peak |U| [V]"], table),
-          f"Paper: 440 um at {FIG13_T_LEVEL_S} s, back at the target at {FIG13_T_RECOVER_S} s despite 10 N. "
+          f"Paper: {FIG13_LEVEL_M*1e6:g} um at {FIG13_T_LEVEL_S} s, back at the target at {FIG13_T_RECOVER_S} s despite 10 N. "
           "`model` = exact states and ideal converters (the paper's simulation), `dsp` = 1 kHz, 10 nm sensor, "
           "200 Hz derivative filter, 16-bit DAC. Verdicts: times within "
-          f"{T_READ_TOL_S} s of the paper's; 'recovers' = within {RECOVER_BAND_M*1e6:g} um of 450 um and staying "
+          f"{T_READ_TOL_S} s of the paper's; 'recovers' = within {RECOVER_BAND_M*1e6:g} um of "
+          f"{REFERENCE_STEPS[0][1]*1e6:g} um and staying "
           f"there for at least {RECOVER_HOLD_S:g} s before 2 s. The excursion and the recovery are separate "
           f"questions: no controller limited to 10 V keeps the 63 g VCM from a {min_excursion()*1e3:.3g} mm "
           "excursion (full +10 V at the disturbance instant), while recovery depends on the limit: "

@@ -58,7 +58,8 @@ def run_fig14(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
             max_step_small_m=float(np.max(steps[small])) if small.any() else None,
             runaway=bool(np.any(steps > RUNAWAY_M)), conv_error_dt1e7_m=float(conv_err), wall_s=wall)
     fig = _fig14(out_dir, st, amps, steps, pred, conv, dts, s.name)
-    table = [["mean step at 7-8 V [um]", f"{STEP_7_8V_M*1e6:g}", fmt(r["eq33_step_7_8V_m"], 1e6),
+    band = f"{STEP_BAND_V[0]:g}-{STEP_BAND_V[1]:g} V"
+    table = [[f"mean step at {band} [um]", f"{STEP_7_8V_M*1e6:g}", fmt(r["eq33_step_7_8V_m"], 1e6),
               fmt(mean78, 1e6), yes_no(r["step_agrees"])],
              ["total travel [um]", "n/a (quick)" if quick else f"{STAIRCASE_TOTAL_M*1e6:g}",
               f"{np.nansum(pred)*1e6:.4g}", f"{total*1e6:.4g}", yes_no(r["total_agrees"])],
@@ -84,20 +85,22 @@ def _fig14(out_dir, st, amps, steps, pred, conv, dts, set_name):
     ax[0, 0].set_title("(a) displacement and pulses")
     ax[0, 1].plot(amps, steps * 1e6, "o-", ms=3, label="simulated step")
     ax[0, 1].plot(amps, pred * 1e6, "--", label="Eq. 33, c f(V)")
-    ax[0, 1].axhline(STEP_7_8V_M * 1e6, color="k", ls=":", lw=0.8, label="paper 1.84 um (7-8 V)")
+    ax[0, 1].axhline(STEP_7_8V_M * 1e6, color="k", ls=":", lw=0.8,
+                     label=f"paper {STEP_7_8V_M*1e6:g} um ({STEP_BAND_V[0]:g}-{STEP_BAND_V[1]:g} V)")
     ax[0, 1].set_xlabel("pulse amplitude [V]")
     ax[0, 1].set_ylabel("step [um]")
     ax[0, 1].legend(fontsize=7)
     t_pulse = np.repeat(amps, len(st["t"]) // len(amps))         # amplitude of the running period
-    for a, band, scale, unit, title in ((ax[1, 0], STEP_BAND_V, 1e6, "um", "(b) micrometre motion, 7-8 V"),
-                                        (ax[1, 1], SMALL_BAND_V, 1e9, "nm", "(c) nanometre motion, 0.13-0.52 V")):
+    panels = ((ax[1, 0], STEP_BAND_V, 1e6, "um", "(b) micrometre motion"),
+              (ax[1, 1], SMALL_BAND_V, 1e9, "nm", "(c) nanometre motion"))
+    for a, band, scale, unit, title in panels:
         m = (t_pulse >= band[0] - 1e-9) & (t_pulse <= band[1] + 1e-9)
         if m.any():
             a.plot(st["t"][m], (st["x"][m] - st["x"][m][0]) * scale)
         else:
             a.text(0.1, 0.5, "quick variant: no pulses in this band", transform=a.transAxes)
         a.set_ylabel(f"x - x(start) [{unit}]")
-        a.set_title(title)
+        a.set_title(f"{title}, {band[0]:g}-{band[1]:g} V")
     for V, vals in conv.items():
         vals = np.array(vals)
         ax[2, 0].loglog(dts[:-1], np.abs(vals[:-1] - vals[-1]) * 1e9 + 1e-6, "o-", label=f"{V} V pulse")

@@ -99,7 +99,7 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
                         for r in suite)
     md = ["### liu-fig15 -- dual switching controller (IVSC + IFC)", "",
           f"Set `{s.name}`, `suite` design: {design_text(s)}.", "",
-          md_table(["variant", "move", "contact [s]", "rough (to 10 um) [s]", "fine [s]", "total [s]", "pulses",
+          md_table(["variant", "move", "contact [s]", f"rough (to {s.dual.eps*1e6:g} um) [s]", "fine [s]", "total [s]", "pulses",
                     "handovers", "final error, measured (true) [nm]", "overshoot [um]",
                     f"true error within +-{FINAL_TOL_M*1e9:g} nm?"], table),
           f"Verdict: the *true* final error at the end of the move against the paper's +-{FINAL_TOL_M*1e9:g} nm "
@@ -135,7 +135,7 @@ def _fig15(out_dir, traces, set_name):
     err = (tr.position - tr.reference) * 1e9
     ax[3].plot(tr.time, err, lw=0.8, label="true error, suite")
     ax[3].step(tr.time, (tr.measured - tr.reference) * 1e9, where="post", lw=0.6, label="sensor reading - r")
-    ax[3].axhspan(-FINAL_TOL_M * 1e9, FINAL_TOL_M * 1e9, color="g", alpha=0.15, label="+-10 nm")
+    ax[3].axhspan(-FINAL_TOL_M * 1e9, FINAL_TOL_M * 1e9, color="g", alpha=0.15, label=f"+-{FINAL_TOL_M*1e9:g} nm")
     ax[3].set_ylim(-60, 60)
     fine = tr.signals["mode"] != Mode.ROUGH.value
     if fine.any():

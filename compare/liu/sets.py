@@ -14,8 +14,8 @@ from dataclasses import MISSING, dataclass, fields, replace
 from discrete.vcm_dual import DualConfig
 from laws.vcm_ifc import IFCDesign, ifc_c, ifc_threshold
 from laws.vcm_ivsc import IVSCDesign, gains_from_poles, plant_model_coefficients
-from plants.liu_paper import (DISTURBANCE_N, IFC_HOLD_V, PRINTED_COEFFS, PRINTED_DELTA, PRINTED_GAINS,
-                              PRINTED_PHI, STATED_POLES)
+from plants.liu_paper import (DISTURBANCE_N, IFC_HOLD_THRUST_N, IFC_HOLD_V, PRINTED_COEFFS, PRINTED_DELTA,
+                              PRINTED_GAINS, PRINTED_PHI, STATED_POLES)
 from plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams
 
 #: Margin on the Eq. 24 bound of phi4 for the friction the rough stage must overcome [-].
@@ -114,12 +114,13 @@ def _build_sets() -> dict[str, LiuSet]:
         LiuSet("robust", "stated poles; phi4 sized by Eq. 24 for the 10 N disturbance (x1.1), "
                "boundary layer for 1 kHz sampling", p, robust13, loaded_ivsc(p, stated), ifc_w),
         LiuSet("preload-12N", "as 'stated' on the plant with the 12 N preload of the Fig. 14 text "
-               f"(Fn = 20.634 N), IFC hold {IFC_HOLD_V} V (2.2 N, as printed)", PRELOAD_PLANT, fig13,
+               f"(Fn = {PRELOAD_PLANT.Fn:.5g} N), IFC hold {IFC_HOLD_V} V ({IFC_HOLD_THRUST_N} N, as printed)",
+               PRELOAD_PLANT, fig13,
                loaded_ivsc(PRELOAD_PLANT, stated), suite_ifc(PRELOAD_PLANT, IFC_HOLD_V),
                DualConfig(correct_overshoot=True)),
         LiuSet("damping-ratio", "as 'stated' on the plant with Table 2's cs = 0.550, cc = 0.280 read "
                "as damping ratios (cs = 531, cc = 153 N s/m instead of Q ~ 1000), IFC hold "
-               f"{IFC_HOLD_V} V (2.2 N, as printed)", DAMPED_PLANT, fig13,
+               f"{IFC_HOLD_V} V ({IFC_HOLD_THRUST_N} N, as printed)", DAMPED_PLANT, fig13,
                loaded_ivsc(DAMPED_PLANT, stated), suite_ifc(DAMPED_PLANT, IFC_HOLD_V)),
     ]
     return {s.name: s for s in sets}
