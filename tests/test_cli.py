@@ -84,7 +84,8 @@ def test_verify_unknown_opamp_exits_2(capsys):
 def test_params_lists_sources(capsys):
     assert main(["params"]) == 0
     out = capsys.readouterr().out
-    assert "sensor.noise_rms" in out and "calibrated on yannier-fig8" in out and "design.tau" in out
+    assert "sensor.noise_rms" in out and "ensemble mean of yannier-fig8" in out and "design.tau" in out
+    assert "rule.max_sensitivity" in out and "dsp_platform.adc_conversion_s" in out
 
 
 def test_max_step_help_names_the_default(capsys):
