@@ -20,7 +20,9 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     summary = json.loads(open(argv[0]).read())
     rows = {(r["experiment"], r["realization"]): r for r in summary["rows"]}
-    out = {"source": f"{argv[0]} (piezo-smc {summary.get('version')})", "pairs": []}
+    out = {"source": f"piezo-smc {summary.get('version')} `run` with the defaults; regenerate with "
+                      "scripts/freeze_predictions.py results/summary.json > tests/data/predictions.json",
+           "pairs": []}
     for exp, real in PAIRS:
         e = rows[(exp, real)]["ensemble"]["error_pp_m"]
         out["pairs"].append({"experiment": exp, "realization": real, "mean_m": e["mean"], "std_m": e["std"],

@@ -1,68 +1,49 @@
-"""CI checks on the error percentages: the comparison's findings, on a shortened run.
+"""CI checks on the comparison's findings that the frozen predictions (test_predictions.py) do not cover.
 
-Shortened: 1.5 s runs evaluated over [0.5, 1.5] s (one full 1 Hz period on the
-settled hysteresis loop, the same 1 s window length as the full runs). Bands:
-- analog below DSP on the same reference (the paper's finding);
-- the calibrated case (yannier-fig8, analog) within 20 % of the paper's 50 nm:
-  the window holds a different stretch of the same seeded noise than the full run
-  the value was calibrated on, and the pp of 1 s of noise varies by ~10 %;
-- predictions within a factor of 3 of the paper (the papers give neither the stage,
-  nor the amplifier bandwidths, nor the noise spectrum: docs/calibration.md);
-- the same seed gives the same numbers, run to run.
+- the DSP is worse than the analog circuit at equal amplitude, because of its design: on the
+  same seeds, the DSP's ensemble mean is above the ideal loop's (the circuit's design, which
+  the circuit follows to ~1 nm) on every sine, and the circuit's design is unstable as 10 kHz code;
+- the same seed gives the same numbers, run to run;
+- calibration: the ideal stand-in lands near the frozen value; the DSP and unreachable targets
+  are refused.
 """
 
 import dataclasses
 
 import pytest
 
+from compare.comparison import Plan, _simulate
+from compare.ensemble import seeded
+from compare.executors import LocalExecutor
 from compare.experiments import EXPERIMENTS
 from compare.runner import Task, run_task
 
-pytestmark = pytest.mark.ngspice
+
+def test_dsp_worse_than_the_circuits_design_on_every_sine():
+    plan = Plan([EXPERIMENTS[n] for n in ("yannier-fig6", "yannier-fig7", "yannier-fig8")], ["ideal", "dsp"],
+                budget=False, seeds=4)
+    rows, _, _, _ = _simulate(plan, LocalExecutor(progress=False))
+    by = {(r["experiment"], r["realization"]): r for r in rows}
+    for name in ("yannier-fig6", "yannier-fig7", "yannier-fig8"):
+        ideal, dsp = by[name, "ideal"]["ensemble"]["error_pp_m"], by[name, "dsp"]["ensemble"]["error_pp_m"]
+        assert dsp["min"] > ideal["max"], name           # not an overlap of spreads: a clear gap
 
 
-def _short(name):
-    return dataclasses.replace(EXPERIMENTS[name], duration=1.5, startup=0.5)
+def test_same_seed_same_numbers():
+    task = seeded(Task(dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.6, startup=0.5), "dsp"), 3)
+    a, _ = run_task(task)
+    b, _ = run_task(task)
+    assert a["error_pp_m"] == b["error_pp_m"] and a["seed"] == 3
 
 
-@pytest.fixture(scope="module")
-def rows():
-    out = {}
-    for name in ("yannier-fig6", "yannier-fig8"):
-        for real in ("analog", "dsp"):
-            out[name, real], _ = run_task(Task(_short(name), real))
-    return out
-
-
-@pytest.mark.parametrize("name", ["yannier-fig6", "yannier-fig8"])
-def test_analog_beats_dsp_on_the_same_reference(rows, name):
-    assert rows[name, "analog"]["error_pct"] < rows[name, "dsp"]["error_pct"]
-
-
-def test_calibrated_case_matches_the_paper(rows):
-    r = rows["yannier-fig8", "analog"]
-    assert r["paper_error_pp_m"] == 50e-9
-    assert r["error_pp_m"] == pytest.approx(50e-9, rel=0.20)
-
-
-def test_dsp_prediction_within_a_factor_of_three(rows):
-    r = rows["yannier-fig6", "dsp"]
-    assert r["paper_error_pct"] == 2.5
-    assert 1 / 3 < r["error_pct"] / r["paper_error_pct"] < 3
-
-
-def test_same_seed_same_numbers(rows):
-    again, _ = run_task(Task(_short("yannier-fig6"), "dsp"))
-    assert again["error_pp_m"] == rows["yannier-fig6", "dsp"]["error_pp_m"]
-
-
+@pytest.mark.slow
 def test_calibration_on_the_ideal_stand_in_lands_near_the_frozen_value():
-    """The ideal loop sits ~1 nm below the circuit, so its noise lands a few % above 4.766 nm."""
+    """The ideal loop sits ~0.4-1 nm below the circuit, so its noise lands a few % above the frozen value."""
     from compare.calibration import calibrate
     from plants.pea import PlantParams
-    value = calibrate(realization="ideal", tolerance=1e-9, report=lambda line: None)
+    value = calibrate(realization="ideal", tolerance=0.5e-9, seeds=4, report=lambda line: None)
     frozen = PlantParams().sensor.noise_rms
-    assert frozen <= value < 1.15 * frozen
+    assert frozen * 0.97 <= value < 1.10 * frozen
 
 
 def test_calibration_refuses_the_dsp_and_unreachable_targets():
@@ -71,4 +52,4 @@ def test_calibration_refuses_the_dsp_and_unreachable_targets():
     with pytest.raises(ParameterError, match="calibrate on one of analog, ideal"):
         calibrate(realization="dsp")
     with pytest.raises(CalibrationFailed, match="cannot reach it by noise alone"):
-        calibrate(realization="ideal", bracket=(0.0, 1e-9), report=lambda line: None)
+        calibrate(realization="ideal", bracket=(0.0, 1e-9), seeds=2, report=lambda line: None)
