@@ -278,7 +278,7 @@ def cmd_run(args) -> int:
     with atomic_dir(args.out) as stage:
         table = run_plan(plan, stage, executor)
     print(table, end="")
-    print(f"written: {args.out}/summary.md, summary.json, report.html, figures/, traces/")
+    print(f"report: {args.out / 'report.html'} (beside it: summary.md, summary.json, figures/, traces/)")
     return EXIT_OK
 
 

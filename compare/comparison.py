@@ -11,12 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from compare import budget as bud
-from compare.calibration import calibration_markdown
 from compare.experiments import Experiment
 from compare.figures import bar_chart, scope_figure
 from compare.metrics import tracking_lost
-from compare.html import write_html
-from compare.report import markdown_table, package_version, ratio_markdown, write_json
+from compare.report import SWEEP_FOLDER, build_report
 from compare.runner import Task, run_tasks
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
@@ -55,7 +53,7 @@ def _liu_job(job: tuple[str, Path, str | None]):
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
-    """Run `plan` into `stage`; return the table printed at the end."""
+    """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
     tasks = [Task(e, r, plan.plant, plan.spec, plan.options.get(r, {}))
              for e in plan.experiments for r in plan.realizations]
     names = [e.name for e in plan.experiments]
@@ -102,26 +100,13 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
             rows += o.rows
             figures += [(f"{o.experiment}: {p.stem}", p) for p in o.figures]
 
-    yannier = [r for r in rows if r["experiment"] in {e.name for e in plan.experiments}]
-    table = markdown_table(yannier) if yannier else ""
-    sections = [f"# piezo-smc {package_version()}: analog vs DSP\n",
-                "pp tracking error after each experiment's start-up window (measured position, as the "
-                "paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
-                "paper measured (fig6-7 DSP, fig8-11 analog).\n", table]
-    if plan.params_file:
-        sections.append(f"**Parameters from `{plan.params_file}`** (`piezo-smc params --params {plan.params_file}` "
-                        "lists them). The calibration was made with the defaults, so with other parameters every "
-                        "row, fig8 included, is a prediction.\n")
-    sections.append(ratio_markdown(rows))
-    sections.append(calibration_markdown(rows))
-    sections.append(budget_md)
+    ngspice = ngspice_version() if "analog" in plan.realizations else None
+    audit = ""
     if liu_outcomes:
         from compare import liu
-        sections += [o.markdown for o in liu_outcomes]
-        sections.append(liu.audit_markdown(*([plan.liu_set] if plan.liu_set else [])))
-    summary_md = "\n".join(s for s in sections if s)
-    ngspice = ngspice_version() if "analog" in plan.realizations else None
-    write_json(stage / "summary.json", rows, ngspice, {"params_file": plan.params_file, "budget": budget_rows})
-    (stage / "summary.md").write_text(summary_md)
-    write_html(stage / "report.html", "piezo-smc report", summary_md, figures)
-    return table
+        audit = liu.audit_markdown(*([plan.liu_set] if plan.liu_set else []))
+    scopes = [(row, png) for (_, row, _), (_, png) in zip(main, figures)]
+    budget_figure = next((png for caption, png in figures if caption == "error budget"), None)
+    return build_report(stage, rows, plan.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
+                        budget_figure=budget_figure, liu=liu_outcomes, liu_audit=audit,
+                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant, params_file=plan.params_file)

@@ -1,8 +1,11 @@
 """Figures in the style of the paper's oscilloscope captures (Agilent 54622D).
 
-A black screen of 10 x 8 divisions; channel 1 the reference, channel 2 the
-measured position (both without offset, as the paper shows them), channel 3 the
-error on its own scale; the pp values go in the caption, as in the paper.
+A black screen of 10 x 8 divisions; channel 1 the reference (dashed, drawn over
+channel 2 so both stay visible, as a scope user would set it), channel 2 the
+measured position on the same scale and offset, channel 3 the error on its own
+scale; each channel's zero level is marked at the left edge, as on the scope.
+The pp values go in the caption, as in the paper. Every figure is written as a
+PNG at `DPI` with a reduced palette (lossless to the eye, a third of the bytes).
 matplotlib is imported here only, with the Agg backend.
 """
 
@@ -15,6 +18,13 @@ import numpy as np
 from laws.result import TrackingResult
 
 CHANNEL_COLOURS = {"1": "#f2e600", "2": "#22e34a", "3": "#4aa8ff"}
+#: One colour per realization in every plot (sweeps, budget panels).
+REALIZATION_COLOURS = {"ideal": "#7f7f7f", "analog": "#1f77b4", "dsp": "#d62728"}
+#: Distinct colours for up to 12 variants of one chart (tab10 and two more).
+VARIANT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+                   "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#000000")
+#: PNG resolution [dots per inch]: the figures are sized in inches for the page at this value.
+DPI = 100
 _STEPS = (1, 2, 5)
 
 
@@ -42,20 +52,40 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path: Path, **kwargs) -> Path:
+    """Write `fig` as a palette PNG (256 colours, adaptive) at `DPI` and close it."""
+    import io
+
+    from PIL import Image
+    plt = _pyplot()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=DPI, **kwargs)
+    plt.close(fig)
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+    return Path(path)
+
+
 def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
                  paper_error_pp: float | None = None) -> Path:
-    """One capture: reference, measured position and error after `startup` [s]."""
+    """One capture: reference, measured position and error after `startup` [s].
+
+    The time base spreads the evaluated window over all 10 divisions (the scope's fine
+    time adjustment); the vertical scales are 1-2-5 steps.
+    """
     plt = _pyplot()
     sel = result.time >= startup
     t = result.time[sel] - result.time[sel][0]
     ref, pos, err = result.reference[sel], result.measured[sel], result.error[sel]
     ref_pp, err_pp = np.ptp(ref), np.ptp(err)
-    pos_div = _per_div(ref_pp, 4.5)               # [m/div]: the reference spans <= 4.5 of 8 divisions
-    err_div = _per_div(err_pp, 2.4)               # [m/div]: the error spans <= 2.4 divisions
-    t_div = _per_div(t[-1], 10)
+    pos_div = _per_div(ref_pp, 3.6)               # [m/div]: the reference spans <= 3.6 of 8 divisions
+    err_div = _per_div(err_pp, 2.2)               # [m/div]: the error spans <= 2.2 divisions
+    t_div = t[-1] / 10 if t[-1] > 0 else 1.0      # [s/div]
 
-    fig, ax = plt.subplots(figsize=(8, 5.4), dpi=110)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
     fig.patch.set_facecolor("#101010")
+    fig.subplots_adjust(left=0.075, right=0.99, top=0.86, bottom=0.02)
     ax.set_facecolor("black")
     ax.set_xlim(0, 10 * t_div)
     ax.set_ylim(-4, 4)
@@ -63,66 +93,104 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
         ax.axvline(x * t_div, color="#3a3a3a", lw=0.6)
     for y in range(-4, 5):
         ax.axhline(y, color="#3a3a3a", lw=0.6)
-    mid = 0.5 * (ref.max() + ref.min())
-    ax.plot(t, (ref - mid) / pos_div + 1.5, color=CHANNEL_COLOURS["1"], lw=1.6)
-    ax.plot(t, (pos - mid) / pos_div + 1.5, color=CHANNEL_COLOURS["2"], lw=0.7)
-    ax.plot(t, (err - 0.5 * (err.max() + err.min())) / err_div - 2.6, color=CHANNEL_COLOURS["3"], lw=0.6)
+    mid, err_mid = 0.5 * (ref.max() + ref.min()), 0.5 * (err.max() + err.min())
+    # [div] channel centres: the reference is offset 0.6 div above the position (same scale)
+    offsets = {"1": 1.6, "2": 1.0, "3": -2.55}
+    ax.plot(t, (pos - mid) / pos_div + offsets["2"], color=CHANNEL_COLOURS["2"], lw=1.1)
+    ax.plot(t, (ref - mid) / pos_div + offsets["1"], color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
+    ax.plot(t, (err - err_mid) / err_div + offsets["3"], color=CHANNEL_COLOURS["3"], lw=0.8)
+    for channel, zero in (("1", -mid / pos_div), ("2", -mid / pos_div), ("3", -err_mid / err_div)):
+        _zero_marker(ax, zero + offsets[channel], channel, CHANNEL_COLOURS[channel])
     ax.set_xticks([]), ax.set_yticks([])
-    labels = ((f"1: reference {_length(pos_div)}/div", CHANNEL_COLOURS["1"]),
-              (f"2: position {_length(pos_div)}/div", CHANNEL_COLOURS["2"]),
-              (f"3: error {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
-              (f"time {t_div * 1e3:g} ms/div", "#d0d0d0"))
+    labels = ((f"1 ref {_length(pos_div)}/div", CHANNEL_COLOURS["1"]),
+              (f"2 pos {_length(pos_div)}/div", CHANNEL_COLOURS["2"]),
+              (f"3 err {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
+              (f"{t_div * 1e3:.3g} ms/div", "#d0d0d0"))
     for i, (text, colour) in enumerate(labels):
-        ax.text(0.01 + 0.25 * i, 0.01, text, transform=ax.transAxes, color=colour, fontsize=7.5,
-                family="monospace")
-    paper = f"; paper {paper_error_pp * 1e9:.0f} nm pp" if paper_error_pp is not None else ""
+        ax.text(0.01 + 0.26 * i, 0.012, text, transform=ax.transAxes, color=colour, fontsize=8.5,
+                family="monospace", bbox={"facecolor": "black", "edgecolor": "none", "pad": 1})
+    paper = f"; paper {paper_error_pp * 1e9:.0f} nm" if paper_error_pp is not None else ""
     fig.suptitle(title, color="white", fontsize=11)
     ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp, error {err_pp * 1e9:.1f} nm pp "
                  f"({100 * err_pp / ref_pp:.3g} %){paper}", color="#d0d0d0", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, facecolor=fig.get_facecolor())
-    plt.close(fig)
-    return path
+    return _save(fig, path, facecolor=fig.get_facecolor())
 
 
-def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: str, ylabel: str,
+def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
+    """A channel's zero level [div] as a marker left of the screen; an arrow at the edge when off screen."""
+    shown = min(max(level, -3.85), 3.85)
+    mark = "\u25b8" if shown == level else ("\u25b4" if level > shown else "\u25be")
+    ax.text(-0.004, shown, f"{channel}{mark}", color=colour, fontsize=8, va="center", ha="right",
+            family="monospace", fontweight="bold", transform=ax.get_yaxis_transform(), clip_on=False)
+
+
+def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: str, xlabel: str,
               path: Path) -> Path:
-    """Grouped bars on a log scale, one group per label (e.g. error budget: experiment x
-    impairment removed); None leaves a gap. Each bar carries its value."""
+    """Horizontal bars on a log scale, one panel per label (e.g. error budget: experiment x
+    impairment removed); a None value draws no bar and leaves no gap. Each variant keeps one
+    colour in every panel; each bar carries its value. Variants with no value anywhere are
+    named under the chart."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(10, 4.8), dpi=110)
-    width = 0.8 / max(1, len(groups))
-    x = np.arange(len(labels))
-    for i, (name, values) in enumerate(groups.items()):
-        xs = [xi + i * width - 0.4 + width / 2 for xi, v in zip(x, values) if v is not None]
-        vs = [v for v in values if v is not None]
-        bars = ax.bar(xs, vs, width, label=name)
-        ax.bar_label(bars, [f"{v:.3g}" for v in vs], fontsize=6, rotation=90, padding=2)
-    ax.set_yscale("log")
-    ax.set_ylim(top=ax.get_ylim()[1] * 20)                # room for the value labels
-    ax.set_xticks(x, labels)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    ax.grid(axis="y", alpha=0.3, which="major")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    names = list(groups)
+    colour = {n: VARIANT_COLOURS[i % len(VARIANT_COLOURS)] for i, n in enumerate(names)}
+    panels = [[(n, groups[n][i]) for n in names if groups[n][i] is not None] for i in range(len(labels))]
+    shown = [(label, bars) for label, bars in zip(labels, panels) if bars]
+    values = [v for _, bars in shown for _, v in bars]
+    missing = [n for n in names if all(v is None for v in groups[n])]
+    height = 0.9 + sum(0.28 * len(b) + 0.45 for _, b in shown) + 0.25 * bool(missing)
+    fig, axes = plt.subplots(max(1, len(shown)), 1, sharex=True, squeeze=False, figsize=(9, height),
+                             gridspec_kw={"height_ratios": [len(b) + 0.6 for _, b in shown] or [1]})
+    for ax, (label, bars) in zip(axes[:, 0], shown):
+        y = np.arange(len(bars))
+        drawn = ax.barh(y, [v for _, v in bars], height=0.75, color=[colour[n] for n, _ in bars])
+        ax.bar_label(drawn, [f"{v:.3g}" for _, v in bars], fontsize=8, padding=3)
+        ax.set_yticks(y, [n for n, _ in bars], fontsize=8)
+        ax.set_ylim(len(bars) - 0.4, -0.6)
+        ax.set_title(label, loc="left", fontsize=9, fontweight="bold")
+        ax.grid(axis="x", alpha=0.3, which="both")
+    ax = axes[-1, 0]
+    ax.set_xscale("log")
+    if values:
+        ax.set_xlim(min(values) / 1.5, max(values) * 2.2)    # room for the value labels
+    _plain_ticks(ax.xaxis)
+    ax.set_xlabel(xlabel)
+    fig.suptitle(title, fontsize=11)
+    if missing:
+        fig.text(0.01, 0.005, "not drawn: " + "; ".join(missing), fontsize=8, color="#a00000")
+    fig.tight_layout(rect=(0, 0.03 if missing else 0, 1, 1))
+    return _save(fig, path)
 
 
-def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, title: str, path: Path) -> Path:
-    """Error % against a swept quantity (log-log), one line per realization."""
+def _plain_ticks(axis) -> None:
+    """Tick labels as plain numbers (2, 50, 0.1) on a log axis, never "6x10^0"."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, title: str, path: Path,
+                 lines: dict[str, float] | None = None) -> Path:
+    """Error % against a swept quantity (log-log), one line per realization in its
+    `REALIZATION_COLOURS` colour (the first word of a series' name picks it); `lines` are
+    horizontal reference levels [%] drawn dashed in their realization's colour."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, values in series.items():
-        ax.loglog(x, values, marker="o", label=name)
+        ax.loglog(x, values, marker="o", label=name, color=_realization_colour(name))
+    for name, level in (lines or {}).items():
+        ax.axhline(level, color=_realization_colour(name), ls="--", lw=1.3, label=name)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("pp error / pp reference [%]")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
+    _plain_ticks(ax.xaxis)
+    _plain_ticks(ax.yaxis)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
+
+
+def _realization_colour(name: str) -> str:
+    first = name.split()[0].split("@")[0] if name.split() else name
+    return REALIZATION_COLOURS.get(first, "#333333")

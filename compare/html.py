@@ -1,34 +1,147 @@
-"""A one-page, self-contained HTML report: the summary's markdown plus embedded figures."""
+"""A report as one markdown document with figure groups: written as summary markdown
+(figures linked) and as a one-page, self-contained HTML report (figures inlined).
+
+The HTML page has a table of contents built from the h2/h3 headings, tables that
+scroll inside themselves on a narrow screen (never the page), scope captures side
+by side in a grid, and a click on any figure opens it at full size.
+"""
 
 from __future__ import annotations
 
 import base64
 import html
+import os
+import struct
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import markdown
 
 STYLE = """
-body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }
-table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
-th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
-figure { display: inline-block; margin: 0.5em; vertical-align: top; }
-figure img { max-width: 520px; }
-figcaption { font-size: 0.85em; color: #555; }
-code { background: #f3f3f3; padding: 0 0.2em; }
+body { font-family: system-ui, sans-serif; max-width: 1400px; margin: 1.5em auto; padding: 0 1.2em;
+       color: #222; line-height: 1.45; }
+h1 { font-size: 1.6em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.15em; margin-top: 1.8em; }
+nav.toc { background: #f6f6f6; border: 1px solid #ddd; padding: 0.4em 1.2em; margin: 1em 0; }
+nav.toc ul { margin: 0.2em 0; padding-left: 1.2em; } nav.toc li { margin: 0.1em 0; }
+.scroll { overflow-x: auto; max-width: 100%; margin: 0.8em 0; }
+table { border-collapse: collapse; font-size: 0.88em; }
+th, td { border: 1px solid #bbb; padding: 0.22em 0.55em; white-space: nowrap; }
+th { background: #f0f0f0; }
+td { font-variant-numeric: tabular-nums; }
+.figs { display: grid; grid-template-columns: repeat(auto-fill, minmax(min(100%, 400px), 1fr)); gap: 0.8em;
+        margin: 0.8em 0; }
+.figs.single { grid-template-columns: 1fr; justify-items: start; }
+figure { margin: 0; min-width: 0; }
+figure img { width: 100%; height: auto; cursor: zoom-in; border: 1px solid #ddd; }
+.figs.single figure img { width: auto; max-width: 100%; }
+figcaption { font-size: 0.85em; color: #444; }
+code { background: #f3f3f3; padding: 0 0.2em; overflow-wrap: anywhere; }
+p, li { overflow-wrap: anywhere; }
+dialog.zoom { padding: 0; border: none; max-width: 98vw; max-height: 98vh; background: #000; }
+dialog.zoom img { display: block; max-width: 98vw; max-height: 98vh; cursor: zoom-out; }
+dialog.zoom::backdrop { background: rgba(0, 0, 0, 0.75); }
+"""
+
+SCRIPT = """
+const zoom = document.getElementById('zoom');
+document.querySelectorAll('a.zoom').forEach(a => a.addEventListener('click', event => {
+  event.preventDefault();
+  const img = a.querySelector('img');
+  zoom.querySelector('img').src = img.src;
+  zoom.querySelector('img').alt = img.alt;
+  zoom.showModal();
+}));
+zoom.addEventListener('click', () => zoom.close());
 """
 
 
-def write_html(path: Path, title: str, body_markdown: str, figures: list[tuple[str, Path]]) -> None:
-    """Write `path`: the markdown rendered (tables included) and each PNG inlined as base64."""
-    body = markdown.markdown(body_markdown, extensions=["tables", "fenced_code"])
-    figs = []
-    for caption, png in figures:
-        data = base64.b64encode(Path(png).read_bytes()).decode("ascii")
-        figs.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
-                    f"<figcaption>{html.escape(caption)}</figcaption></figure>")
-    page = (f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{STYLE}</style></head><body>\n{body}\n<h2>Figures</h2>\n" + "\n".join(figs)
-            + "\n</body></html>\n")
-    path.write_text(page)
+@dataclass(frozen=True)
+class Figure:
+    """One PNG with its caption (plain text)."""
+
+    caption: str
+    path: Path
+
+
+@dataclass
+class Document:
+    """A report under construction: markdown parts and figure groups, in reading order."""
+
+    title: str
+    parts: list[str] = field(default_factory=list)
+    groups: list[tuple[list[Figure], bool]] = field(default_factory=list)
+
+    def add(self, text: str) -> None:
+        """Append markdown (a heading, a paragraph, a table); empty text adds nothing."""
+        if text and text.strip():
+            self.parts.append(text.strip("\n") + "\n")
+
+    def figures(self, figures: list[Figure], single: bool = False) -> None:
+        """Append a group of figures: side by side, or one per row at natural size (`single`)."""
+        if figures:
+            self.parts.append(f"{_token(len(self.groups))}\n")
+            self.groups.append((list(figures), single))
+
+    def markdown(self, base: Path) -> str:
+        """The document as markdown, each figure an image link relative to `base`."""
+        text = f"# {self.title}\n\n" + "\n".join(self.parts)
+        for i, (figs, _) in enumerate(self.groups):
+            links = "\n".join(f"![{f.caption.replace(']', ')')}]({_relative(f.path, base)})" for f in figs)
+            text = text.replace(_token(i), links)
+        return text
+
+    def html(self, base: Path) -> str:
+        """The document as one self-contained HTML page (figures inlined, links relative to `base`)."""
+        md = markdown.Markdown(extensions=["tables", "fenced_code", "toc"])
+        body = md.convert("\n".join(self.parts))
+        body = body.replace("<table>", '<div class="scroll"><table>').replace("</table>", "</table></div>")
+        for i, (figs, single) in enumerate(self.groups):
+            block = "\n".join(_figure_html(f, base) for f in figs)
+            body = body.replace(f"<p>{_token(i)}</p>", f'<div class="figs{" single" if single else ""}">\n{block}\n</div>')
+        return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+                f"<meta name='viewport' content='width=device-width, initial-scale=1'>"
+                f"<title>{html.escape(self.title)}</title><style>{STYLE}</style></head><body>\n"
+                f"<h1>{html.escape(self.title)}</h1>\n{_toc(md.toc_tokens)}\n{body}\n"
+                f"<dialog id='zoom' class='zoom'><img alt=''></dialog>\n<script>{SCRIPT}</script>\n</body></html>\n")
+
+    def write(self, markdown_path: Path, html_path: Path) -> None:
+        """Write the markdown and the HTML page; figures are linked relative to their folder."""
+        base = Path(html_path).parent
+        Path(markdown_path).write_text(self.markdown(base))
+        Path(html_path).write_text(self.html(base))
+
+
+def _token(i: int) -> str:
+    return f"@@figure-group-{i}@@"
+
+
+def _relative(path: Path, base: Path) -> str:
+    return Path(os.path.relpath(Path(path), Path(base))).as_posix()
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    """(width, height) [px] from a PNG's header."""
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError("not a PNG file")
+    return struct.unpack(">II", data[16:24])
+
+
+def _figure_html(fig: Figure, base: Path) -> str:
+    data = Path(fig.path).read_bytes()
+    width, height = _png_size(data)
+    caption = html.escape(fig.caption)
+    src = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+    return (f'<figure><a class="zoom" href="{html.escape(_relative(fig.path, base))}" title="click for full size">'
+            f'<img alt="{caption}" src="{src}" width="{width}" height="{height}"></a>'
+            f"<figcaption>{caption}</figcaption></figure>")
+
+
+def _toc(tokens: list[dict]) -> str:
+    """A nested list of links to the h2 (and their h3) headings."""
+    def items(level_tokens, depth):
+        if not level_tokens or depth > 2:
+            return ""
+        lis = "".join(f'<li><a href="#{t["id"]}">{t["name"]}</a>{items(t["children"], depth + 1)}</li>'
+                      for t in level_tokens)
+        return f"<ul>{lis}</ul>"
+    return f'<nav class="toc"><strong>Contents</strong>{items(tokens, 1)}</nav>' if tokens else ""

@@ -1,17 +1,30 @@
-"""summary.json, summary.md and the atomic results/ folder."""
+"""The run's report: summary.json, summary.md and report.html (and the atomic results/ folder).
+
+`build_report` lays the report out for reading: findings first (the table, what
+lands within the stated tolerance of the paper, the ratios), then one section per
+experiment with its realizations' scope captures side by side, the error budget,
+the sweep, verification, the Liu system, and the provenance of the run.
+`terminal_summary` is the compact table printed at the end of `run`.
+"""
 
 from __future__ import annotations
 
+import datetime
 import json
 import os
+import platform
 import shutil
+import subprocess
 import tempfile
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator, Sequence
 
+from compare.findings import agreement_markdown, ensemble_note, markdown_table, ratio_markdown, sim_over_paper
+from compare.html import Document, Figure
 from compare.metrics import tracking_lost
+from compare.tables import delay_band, md_table, nm, pct, spread
 
 
 class OutputError(OSError):
@@ -101,83 +114,203 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {value!r}")
 
 
-def _nm(v: float | None) -> str:
-    return "-" if v is None else f"{v * 1e9:.1f}"
 
 
-def _pct(v: float | None) -> str:
-    return "-" if v is None else f"{v:#.3g}"
+# ----------------------------------------------------------------------------- provenance
+def source_commit() -> str:
+    """The git commit of the source tree this package runs from ("+dirty" with local edits)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return head + ("+dirty" if dirty else "")
 
 
-def _by(rows):
-    return {(r["experiment"], r["realization"]): r for r in rows}
+def _settings(rows: Iterable[dict], realization: str, key: str) -> str:
+    values = {str(r.get("settings", {}).get(key)) for r in rows
+              if r.get("realization") == realization and r.get("settings", {}).get(key) is not None}
+    return ", ".join(sorted(values)) or "-"
 
 
-def _printed(exp: str, paper_row: dict | None) -> tuple[float, float | None, str] | None:
-    """(pp [m], % , realization) the paper printed for `exp`, from a row or the registry."""
-    if paper_row is not None:
-        return paper_row["paper_error_pp_m"], paper_row["paper_error_pct"], paper_row["realization"]
-    from compare.experiments import EXPERIMENTS
-    e = EXPERIMENTS.get(exp)
-    if e is None or e.paper_error_pp is None:
-        return None
-    return e.paper_error_pp, e.paper_error_pct, e.paper_realization
+def provenance(rows: list[dict], ngspice: str | None, plant=None, params_file: str | None = None) -> dict[str, str]:
+    """What a reader needs to reproduce the run: date, commit, versions, solver settings, inputs."""
+    seeds = sorted({s for r in rows for s in (r.get("ensemble") or {}).get("seeds", [])})
+    noise = "-" if plant is None else (f"seed {plant.sensor.noise_seed:g}, {plant.sensor.noise_rms * 1e9:.3f} nm RMS")
+    return {
+        "date (UTC)": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S"),
+        "commit": source_commit(),
+        "piezo-smc version": package_version(),
+        "Python": platform.python_version(),
+        "ngspice": ngspice or "not used",
+        "analog op-amp model": _settings(rows, "analog", "opamp"),
+        "analog max step [s]": _settings(rows, "analog", "max_step_s"),
+        "DSP sample rate [Hz]": _settings(rows, "dsp", "sample_rate_hz"),
+        "DSP compute delay [samples]": _settings(rows, "dsp", "delay_samples"),
+        "parameters file": params_file or "none (the defaults; `piezo-smc params` lists them)",
+        "sensor noise": noise,
+        "ensemble seeds": ", ".join(f"{s:g}" for s in seeds) or "one draw per run (the sensor noise seed)",
+    }
 
 
-def markdown_table(rows: list[dict[str, Any]]) -> str:
-    """Paper vs each realization, one line per experiment: pp error [nm] and [%].
-
-    `paper` names the realization the paper measured; `sim/paper` divides that
-    realization's simulated pp error by the printed one; `dsp/analog` is the
-    equal-reference ratio of error percentages.
-    """
-    realizations = list(dict.fromkeys(r["realization"] for r in rows))
-    experiments = list(dict.fromkeys(r["experiment"] for r in rows))
-    by = _by(rows)
-    head = ["experiment", "reference pp [um]", "paper [nm]", "paper [%]"]
-    for real in realizations:
-        head += [f"{real} [nm]", f"{real} [%]"]
-    head += ["sim/paper", "dsp/analog"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    any_lost = False
-    for exp in experiments:
-        first = next(r for r in rows if r["experiment"] == exp)
-        paper = next((r for r in rows if r["experiment"] == exp and r["paper_error_pp_m"] is not None), None)
-        printed = _printed(exp, paper)
-        ref_pp = first["reference_pp_m"]
-        cells = [exp, "-" if ref_pp is None else f"{ref_pp * 1e6:.2f}",
-                 "-" if printed is None else f"{_nm(printed[0])} ({printed[2]})",
-                 "-" if printed is None else _pct(printed[1])]
-        for real in realizations:
-            r = by.get((exp, real))
-            lost = r is not None and tracking_lost(r)
-            cells += [_nm(r and r["error_pp_m"]) + (" **no tracking**" if lost else ""), _pct(r and r["error_pct"])]
-            any_lost = any_lost or lost
-        cells.append("-" if paper is None or paper["error_pp_m"] is None
-                     else f"{paper['error_pp_m'] / paper['paper_error_pp_m']:.2f}")
-        dsp, ana = by.get((exp, "dsp")), by.get((exp, "analog"))
-        cells.append(f"{dsp['error_pct'] / ana['error_pct']:.1f}" if dsp and ana else "-")
-        lines.append("| " + " | ".join(cells) + " |")
-    if any_lost:
-        lines.append("\n**no tracking**: the pp error exceeds the reference's own pp, so the loop was unstable or "
-                     "saturated and the figure is not a tracking error (check the parameters).")
-    return "\n".join(lines) + "\n"
-
-
-def ratio_markdown(rows: list[dict[str, Any]]) -> str:
-    """The paper's headline ratio ("almost 18 times") next to ours, across and at equal amplitude."""
-    by = _by(rows)
-    dsp6, ana8 = by.get(("yannier-fig6", "dsp")), by.get(("yannier-fig8", "analog"))
-    if not (dsp6 and ana8):
+# ----------------------------------------------------------------------------- terminal
+def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
+    """The compact aligned table printed at the end of `run`: pp error [nm] per realization, and
+    sim/paper; columns that do not fit `width` are dropped from the right."""
+    rows = [r for r in rows if r.get("error_pp_m") is not None and r.get("reference_pp_m") is not None]
+    if not rows:
         return ""
-    lines = ["## DSP vs analog: the headline ratio\n",
-             "The paper's \"almost 18 times better\" divides the DSP's 2.5 % at 4.5 um (Fig. 6) by the analog "
-             "circuit's 0.14 % at 35.69 um (Fig. 8): different amplitudes. Both ratios, paper and simulated:\n",
-             "| ratio | paper | simulated |", "|---|---|---|",
-             f"| DSP fig6 % / analog fig8 % (the paper's) | {2.5 / 0.14:.1f} | "
-             f"{dsp6['error_pct'] / ana8['error_pct']:.1f} |"]
-    for exp in ("yannier-fig6", "yannier-fig7", "yannier-fig8"):
-        d, a = by.get((exp, "dsp")), by.get((exp, "analog"))
-        if d and a:
-            lines.append(f"| DSP % / analog % at equal reference, {exp} | - | {d['error_pct'] / a['error_pct']:.1f} |")
-    return "\n".join(lines) + "\n"
+    reals = list(dict.fromkeys(r["realization"] for r in rows))
+    by = {(r["experiment"], r["realization"]): r for r in rows}
+    head = ["experiment", "ref [um]", "paper [nm]"] + [f"{real} [nm]" for real in reals] + ["sim/paper"]
+    lines = []
+    for exp in dict.fromkeys(r["experiment"] for r in rows):
+        paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
+        ratio = paper and sim_over_paper(paper)
+        cells = [exp, f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
+                 "-" if paper is None else f"{nm(paper['paper_error_pp_m'])} {paper['realization']}"]
+        for real in reals:
+            r = by.get((exp, real))
+            cells.append("-" if r is None else "LOST" if tracking_lost(r)
+                         else spread(r, "error_pp_m", 1e9, 1).replace(" ± ", "±"))
+        cells.append("-" if not ratio else f"{ratio[0]:.2f}")
+        lines.append(cells)
+    widths = [max(len(c[i]) for c in [head] + lines) for i in range(len(head))]
+    keep = len(head)
+    while keep > 2 and sum(widths[:keep]) + 2 * (keep - 1) > width:
+        keep -= 1
+    def fmt(cells):
+        return "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells[:keep], widths)))
+    note = "" if not any("±" in c for line in lines for c in line) else "\n(± one sigma over the noise ensemble)"
+    return "\n".join([fmt(head), "  ".join("-" * w for w in widths[:keep])] + [fmt(c) for c in lines]) + note + "\n"
+
+
+# ----------------------------------------------------------------------------- the report
+def title(rows: list[dict[str, Any]]) -> str:
+    """The report's title: "analog vs DSP" only when both ran."""
+    reals = [r for r in dict.fromkeys(row["realization"] for row in rows if row.get("error_pp_m") is not None)]
+    what = "analog vs DSP" if {"analog", "dsp"} <= set(reals) else (", ".join(reals) or "results")
+    return f"piezo-smc {package_version()}: {what}"
+
+
+def _caption(row: dict) -> str:
+    text = f"{row['realization']}: {spread(row, 'error_pp_m', 1e9, 1, extremes=True)} nm pp ({pct(row['error_pct'])} %)"
+    if tracking_lost(row):
+        text += ", no tracking"
+    if row.get("paper_error_pp_m") is not None:
+        text += f"; paper {nm(row['paper_error_pp_m'])} nm"
+    if row.get("delay_band"):
+        text += f"; {delay_band(row)}"
+    return text
+
+
+def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]]) -> None:
+    """One h3 per experiment: what it is, and its realizations' scope captures side by side."""
+    if not scopes:
+        return
+    doc.add("## Experiments\n\nEach capture: channel 1 the reference (dashed), channel 2 the measured position "
+            "on the same scale, channel 3 the error on its own; the markers at the left are each channel's zero. "
+            "Click a capture for full size.")
+    for e in experiments:
+        mine = [(row, path) for row, path in scopes if row["experiment"] == e.name]
+        if not mine:
+            continue
+        paper = ("" if e.paper_error_pp is None else
+                 f" The paper: {nm(e.paper_error_pp)} nm pp ({pct(e.paper_error_pct)} %) on the {e.paper_realization}.")
+        figure = "" if e.figure in ("", "-") else f" ({e.figure})"
+        doc.add(f"### {e.name}{figure}\n\n{e.description}; evaluated after {e.startup:g} s of "
+                f"{e.duration:g} s.{paper}")
+        doc.figures([Figure(_caption(row), path) for row, path in mine])
+
+
+def sweep_table(rows: list[dict[str, Any]]) -> str:
+    """The sweep's points: which sweep, realization, frequency, sample rate, pp error, %, wall time."""
+    body = [["sample rate" if r.get("sample_rate_hz") else "frequency", r["realization"].split("@")[0],
+             f"{r['frequency_hz']:g}", f"{r['sample_rate_hz']:g}" if r.get("sample_rate_hz") else "-",
+             nm(r["error_pp_m"]), pct(r["error_pct"]), f"{r['wall_s']:.2f}"] for r in rows]
+    return md_table(["sweep", "realization", "frequency [Hz]", "sample rate [Hz]", "pp error [nm]", "error [%]",
+                     "wall [s]"], body)
+
+
+#: A sweep in the run's folder (written by `piezo-smc sweep --out DIR/sweep`) goes into the report.
+SWEEP_FOLDER = "sweep"
+SWEEP_FIGURES = (("sweep_frequency.png", "error vs reference frequency"),
+                 ("sweep_sample_rate.png", "DSP error vs sample rate, the analog circuit as the line to meet"))
+
+
+def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
+    """The sweep held in `folder` (sweep.json and its figures), when there is one."""
+    if folder is None or not (Path(folder) / "sweep.json").is_file():
+        return
+    rows = json.loads((Path(folder) / "sweep.json").read_text())["rows"]
+    doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + sweep_table(rows))
+    doc.figures([Figure(caption, Path(folder) / name) for name, caption in SWEEP_FIGURES
+                 if (Path(folder) / name).is_file()])
+
+
+def _liu_caption(experiment: str, png: Path) -> str:
+    stem = png.stem.replace("_", " ")
+    return experiment if stem == experiment else f"{experiment}: {stem}"
+
+
+def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
+                 *, budget_rows: Sequence[dict] = (), budget_markdown: str = "", budget_figure: Path | None = None,
+                 liu: Sequence = (), liu_audit: str = "", extra_sections: Sequence[tuple[str, str, Sequence]] = (),
+                 sweep: Path | None = None, ngspice: str | None = None, plant=None,
+                 params_file: str | None = None) -> str:
+    """Write `stage`/summary.json, summary.md and report.html; return `terminal_summary(rows)`.
+
+    rows : every summary row (yannier and Liu); experiments : the yannier/custom `Experiment`s run;
+    scopes : (row, PNG) per main run; budget_* : the error budget's rows, markdown (with its h2) and
+    chart; liu : outcomes with ``experiment, figures, markdown``; liu_audit : its markdown;
+    extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
+    sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS.
+    """
+    names = {e.name for e in experiments}
+    main = [r for r in rows if r["experiment"] in names]
+    doc = Document(title(main or rows))
+    if main:
+        doc.add("## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
+                "the paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
+                "paper measured (fig6-7 DSP, fig8-11 analog).")
+        doc.add(markdown_table(main))
+        doc.add(ensemble_note(main))
+        if params_file:
+            doc.add(f"**Parameters from `{params_file}`** (`piezo-smc params --params {params_file}` lists "
+                    "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
+                    "included, is a prediction.")
+        elif any(r.get("paper_error_pp_m") is not None for r in main):
+            from compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+            doc.add(f"One value is calibrated: `sensor.noise_rms`, on `{CALIBRATION_EXPERIMENT}` "
+                    f"({CALIBRATION_REALIZATION}), then frozen (`piezo-smc calibrate` recomputes it); every other "
+                    "number is a documented choice or a source value (`piezo-smc params` lists them), and every "
+                    "other row is a prediction.")
+        doc.add(agreement_markdown(main, calibrated=not params_file))
+        doc.add(ratio_markdown(main))
+    experiment_sections(doc, experiments, scopes)
+    if budget_rows:
+        doc.add(budget_markdown)
+        doc.figures([Figure("error budget: pp error with one impairment removed at a time", budget_figure)]
+                    if budget_figure else [], single=True)
+    sweep_section(doc, sweep)
+    if extra_sections:
+        doc.add("## Verification")
+        for heading, text, figures in extra_sections:
+            doc.add(f"### {heading}\n\n{text}")
+            doc.figures([Figure(c, Path(p)) for c, p in figures], single=True)
+    if liu:
+        doc.add("## Liu et al. (2005): piezo + voice-coil dual-stage positioner")
+        for outcome in liu:
+            doc.add(outcome.markdown)
+            doc.figures([Figure(_liu_caption(outcome.experiment, Path(p)), Path(p)) for p in outcome.figures],
+                        single=True)
+        doc.add(liu_audit)
+    facts = provenance(rows, ngspice, plant, params_file)
+    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(facts.items()), align="ll"))
+    write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),
+                                                       "provenance": facts})
+    doc.write(stage / "summary.md", stage / "report.html")
+    return terminal_summary(main)

@@ -15,7 +15,9 @@ from typing import Any
 from compare.experiments import Experiment
 from compare.figures import sweep_figure
 from compare.references import Sine, check_timing, run_length, startup
-from compare.report import write_json
+from compare.html import Document
+from compare.report import SWEEP_FIGURES, package_version, provenance, sweep_section, sweep_table, write_json
+from compare.tables import md_table
 from compare.runner import Task, run_tasks
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
@@ -53,7 +55,10 @@ def plan(frequencies, sample_rates, realizations, plant: PlantParams, spec: Desi
 
 
 def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
-    """Run both sweeps into `stage` (sweep.json, two figures); return a text table."""
+    """Run both sweeps into `stage` (sweep.json, sweep.md, sweep.html, two figures); return a text table.
+
+    A `stage` that is the `compare.report.SWEEP_FOLDER` of a run's folder goes into that run's report.
+    """
     tasks = plan_.frequency_tasks + plan_.rate_tasks
     outcome = run_tasks(tasks, executor)
     rows = [{**row, "frequency_hz": t.experiment.reference.f,
@@ -61,29 +66,22 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     freq_rows, rate_rows = rows[:len(plan_.frequency_tasks)], rows[len(plan_.frequency_tasks):]
     ngspice = next((r["settings"]["ngspice"] for r in rows if "ngspice" in r.get("settings", {})), None)
     write_json(stage / "sweep.json", rows, ngspice)
-    lines = ["| sweep | realization | frequency [Hz] | sample rate [Hz] | pp error [nm] | error [%] | wall [s] |",
-             "|---|---|---|---|---|---|---|"]
-    for kind, rs in (("frequency", freq_rows), ("sample rate", rate_rows)):
-        for r in rs:
-            fs = f"{r['sample_rate_hz']:g}" if r["sample_rate_hz"] else "-"
-            lines.append(f"| {kind} | {r['realization'].split('@')[0]} | {r['frequency_hz']:g} | {fs} | "
-                         f"{r['error_pp_m'] * 1e9:.1f} | {r['error_pct']:#.3g} | {r['wall_s']:.2f} |")
     by_real: dict[str, list[float]] = {}
     freqs = sorted({r["frequency_hz"] for r in freq_rows})
-    for r in freq_rows:
+    for r in sorted(freq_rows, key=lambda r: r["frequency_hz"]):
         by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
     if freq_rows:
         sweep_figure(freqs, by_real, "reference frequency [Hz]",
-                     f"{SWEEP_PP * 1e6:g} µm pp sine: error vs frequency", stage / "sweep_frequency.png")
+                     f"{SWEEP_PP * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0])
     if rate_rows:
-        rates = [r["sample_rate_hz"] for r in rate_rows]
-        series = {"dsp": [r["error_pct"] for r in rate_rows]}
+        rates = [r["sample_rate_hz"] / 1e3 for r in rate_rows]
         analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
-        if analog:
-            series["analog (1 Hz)"] = [analog["error_pct"]] * len(rates)
-        versus = " vs analog" if analog else " (no analog 1 Hz run to compare)"
-        sweep_figure(rates, series, "DSP sample rate [Hz]", f"{SWEEP_PP * 1e6:g} µm pp 1 Hz sine: DSP{versus}",
-                     stage / "sweep_sample_rate.png")
-    table = "\n".join(lines) + "\n"
-    (stage / "sweep.md").write_text("# piezo-smc sweep\n\n" + table)
-    return table
+        lines = {"analog circuit at 1 Hz": analog["error_pct"]} if analog else {}
+        versus = " vs the analog circuit" if analog else " (no analog 1 Hz run to compare)"
+        sweep_figure(rates, {"dsp": [r["error_pct"] for r in rate_rows]}, "DSP sample rate [kHz]",
+                     f"{SWEEP_PP * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
+    doc = Document(f"piezo-smc {package_version()} sweep")
+    sweep_section(doc, stage)
+    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(provenance(rows, ngspice).items()), align="ll"))
+    doc.write(stage / "sweep.md", stage / "sweep.html")
+    return sweep_table(rows)

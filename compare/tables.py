@@ -9,7 +9,8 @@ from __future__ import annotations
 import re
 from typing import Sequence
 
-_NUMBER = re.compile(r"^[\s*~<>=+\-−±]*\d[\d.,\s]*(e[+\-]?\d+)?\s*(%|nm|um|µm|mm|m|V|s|x|\w{0,3})?[\s*]*(\(.*\))?$")
+_FIGURE = r"\d[\d.,\s]*(e[+\-]?\d+)?"
+_NUMBER = re.compile(rf"^[\s*~<>=+\-−±]*{_FIGURE}(±\s*{_FIGURE})?\s*(%|nm|um|µm|mm|m|V|s|x|\w{{0,3}})?[\s*]*(\(.*\))?$")
 
 
 def escape(cell: object) -> str:
@@ -39,3 +40,38 @@ def md_table(headers: Sequence[object], rows: Sequence[Sequence[object]], align:
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(rule) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in body]
     return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- values in cells
+def pct(value: float | None) -> str:
+    """A percentage with 3 significant digits, trailing zeros kept and no bare point ("201", "0.500")."""
+    return "-" if value is None else f"{value:#.3g}".rstrip(".")
+
+
+def nm(value: float | None) -> str:
+    """A length [m] in nanometres with one decimal."""
+    return "-" if value is None else f"{value * 1e9:.1f}"
+
+
+def spread(row: dict, key: str, scale: float, digits: int, extremes: bool = False) -> str:
+    """``row[key]`` scaled, as "mean ± sigma" when the row carries an ensemble, with
+    " (min..max)" when `extremes`; the plain value otherwise ("-" when missing)."""
+    stats = (row.get("ensemble") or {}).get(key)
+    if not stats:
+        value = row.get(key)
+        return "-" if value is None else f"{value * scale:.{digits}f}"
+    text = f"{stats['mean'] * scale:.{digits}f} ± {stats['std'] * scale:.{digits}f}"
+    if extremes:
+        text += f" ({stats['min'] * scale:.{digits}f}..{stats['max'] * scale:.{digits}f})"
+    return text
+
+
+def delay_band(row: dict) -> str:
+    """A DSP row's pp error over its compute delays: "lo..hi nm over 0..1 sample" ("-" without one)."""
+    band = row.get("delay_band")
+    if not band or not band.get("error_pp_m"):
+        return "-"
+    errors, delays = band["error_pp_m"], band["delay_samples"]
+    unit = "sample" if max(delays) <= 1 else "samples"
+    return (f"{min(errors) * 1e9:.1f}..{max(errors) * 1e9:.1f} nm over "
+            f"{min(delays):g}..{max(delays):g} {unit}")

@@ -1,0 +1,213 @@
+"""The report's findings: the main table, how far each row lands from the paper, the headline ratios.
+
+Every verdict is computed from the rows and a stated tolerance (`AGREEMENT_FACTOR`);
+every table goes through `compare.tables.md_table`. A row MAY carry a noise ensemble
+(``row["ensemble"]``, then ``error_pp_m``/``error_pct`` hold its mean) and a DSP row a
+band over the compute delay (``row["delay_band"]``); without them plain values show.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+from compare.experiments import EXPERIMENTS
+from compare.metrics import tracking_lost
+from compare.tables import delay_band, md_table, nm, pct, spread
+
+#: A simulated figure "lands within" the paper when sim/paper is in [1/F, F].
+AGREEMENT_FACTOR = 1.5
+#: The experiments of the paper's headline ratio: DSP at Fig. 6 over analog at Fig. 8.
+HEADLINE = ("yannier-fig6", "yannier-fig8")
+
+
+def _by(rows):
+    return {(r["experiment"], r["realization"]): r for r in rows}
+
+
+def _ensemble(row: dict | None, key: str) -> dict | None:
+    return None if row is None else (row.get("ensemble") or {}).get(key)
+
+
+def ensemble_note(rows: list[dict[str, Any]]) -> str:
+    """What "±" means in the tables, when any row carries an ensemble ("" otherwise)."""
+    runs = [r["ensemble"] for r in rows if r.get("ensemble")]
+    if not runs:
+        return ""
+    sizes = sorted({e["n"] for e in runs})
+    methods = sorted({e.get("method", "") for e in runs} - {""})
+    how = f" ({'; '.join(methods)})" if methods else ""
+    return (f"Noisy figures are the mean over {'/'.join(map(str, sizes))} noise seeds{how}; ± is one standard "
+            "deviation of the ensemble, min..max are in each experiment's captions.")
+
+
+def sim_over_paper(row: dict) -> tuple[float, float | None] | None:
+    """(simulated / paper pp, its ± 1 sigma from the ensemble or None) of a row with a paper figure."""
+    if row.get("paper_error_pp_m") is None or row.get("error_pp_m") is None:
+        return None
+    stats = _ensemble(row, "error_pp_m")
+    ratio = row["error_pp_m"] / row["paper_error_pp_m"]
+    return ratio, None if not stats else stats["std"] / row["paper_error_pp_m"]
+
+
+def _ratio_text(value: tuple[float, float | None] | None, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    ratio, sigma = value
+    return f"{ratio:.{digits}f}" + ("" if sigma is None else f" ± {sigma:.{digits}f}")
+
+
+def dsp_over_analog(rows: list[dict], exp: str, exp_analog: str | None = None) -> tuple[float, float | None] | None:
+    """DSP % at `exp` over analog % at `exp_analog` (default: the same experiment), with ± 1 sigma
+    by first-order propagation of both ensembles' spreads (taken as independent) when both have one."""
+    by = _by(rows)
+    d, a = by.get((exp, "dsp")), by.get((exp_analog or exp, "analog"))
+    if not (d and a) or not a.get("error_pct") or d.get("error_pct") is None:
+        return None
+    ratio = d["error_pct"] / a["error_pct"]
+    sd, sa = _ensemble(d, "error_pct"), _ensemble(a, "error_pct")
+    if not (sd and sa):
+        return ratio, None
+    return ratio, ratio * math.hypot(sd["std"] / sd["mean"], sa["std"] / sa["mean"])
+
+
+def _printed(exp: str, rows: list[dict]) -> tuple[float, float | None, str] | None:
+    """(pp [m], % , realization) the paper printed for `exp`, from a row or the registry."""
+    paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
+    if paper is not None:
+        return paper["paper_error_pp_m"], paper["paper_error_pct"], paper["realization"]
+    e = EXPERIMENTS.get(exp)
+    if e is None or e.paper_error_pp is None:
+        return None
+    return e.paper_error_pp, e.paper_error_pct, e.paper_realization
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """Paper vs each realization, one line per experiment: pp error [nm] and [%].
+
+    `paper` names the realization the paper measured; `sim/paper` divides that
+    realization's simulated pp error by the printed one; `dsp/analog` is the
+    equal-reference ratio of error percentages. Columns that would be all "-" are left out.
+    """
+    realizations = list(dict.fromkeys(r["realization"] for r in rows))
+    experiments = list(dict.fromkeys(r["experiment"] for r in rows))
+    by = _by(rows)
+    head = ["experiment", "reference pp [um]", "paper [nm]", "paper [%]"]
+    for real in realizations:
+        head += [f"{real} [nm]", f"{real} [%]"]
+    head += ["dsp, delay band", "sim/paper", "dsp/analog"]
+    body, any_lost = [], False
+    for exp in experiments:
+        first = next(r for r in rows if r["experiment"] == exp)
+        printed = _printed(exp, rows)
+        ref_pp = first.get("reference_pp_m")
+        cells = [exp, "-" if ref_pp is None else f"{ref_pp * 1e6:.2f}",
+                 "-" if printed is None else f"{nm(printed[0])} ({printed[2]})",
+                 "-" if printed is None else pct(printed[1])]
+        for real in realizations:
+            r = by.get((exp, real))
+            lost = r is not None and tracking_lost(r)
+            any_lost = any_lost or lost
+            cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + (" **no tracking**" if lost else ""),
+                      "-" if r is None else _pct_spread(r)]
+        paper_row = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
+        cells += [delay_band(by.get((exp, "dsp"), {})),
+                  _ratio_text(paper_row and sim_over_paper(paper_row)), _ratio_text(dsp_over_analog(rows, exp), 1)]
+        body.append(cells)
+    keep = [i for i in range(len(head)) if i < 4 + 2 * len(realizations) or any(c[i] != "-" for c in body)]
+    if all(c[2] == "-" for c in body):
+        keep = [i for i in keep if i not in (2, 3)]
+    text = md_table([head[i] for i in keep], [[c[i] for i in keep] for c in body])
+    if any_lost:
+        text += ("\n**no tracking**: the pp error exceeds the reference's own pp, so the loop was unstable or "
+                 "saturated and the figure is not a tracking error (check the parameters).\n")
+    return text
+
+
+def _pct_spread(row: dict) -> str:
+    stats = _ensemble(row, "error_pct")
+    if not stats:
+        return pct(row.get("error_pct"))
+    return f"{pct(stats['mean'])} ± {pct(stats['std'])}"
+
+
+def agreement(rows: list[dict[str, Any]], calibrated: bool = True) -> list[dict[str, Any]]:
+    """Every row with a paper figure: sim/paper, whether it lands within `AGREEMENT_FACTOR`,
+    and its role (the one calibration when `calibrated`, else a prediction)."""
+    out = []
+    for r in rows:
+        value = sim_over_paper(r)
+        if value is None:
+            continue
+        role = "calibration" if calibrated and (r["experiment"], r["realization"]) == (
+            CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION) else "prediction"
+        within = 1 / AGREEMENT_FACTOR <= value[0] <= AGREEMENT_FACTOR and not tracking_lost(r)
+        out.append({"row": r, "ratio": value, "within": within, "role": role})
+    return out
+
+
+def agreement_markdown(rows: list[dict[str, Any]], calibrated: bool = True) -> str:
+    """What lands within `AGREEMENT_FACTOR` of the paper and what does not, as a list and a table."""
+    found = agreement(rows, calibrated)
+    if not found:
+        return ""
+
+    def names(items):
+        return ", ".join(f"{a['row']['experiment']} {a['row']['realization']} ({_ratio_text(a['ratio'])}x)"
+                         for a in items) or "none"
+    predictions = [a for a in found if a["role"] == "prediction"]
+    inside = [a for a in predictions if a["within"]]
+    outside = [a for a in predictions if not a["within"]]
+    lines = [f"### Against the paper (tolerance: within {AGREEMENT_FACTOR:g}x)\n",
+             f"A simulated pp error lands within {AGREEMENT_FACTOR:g}x of the paper's when sim/paper is between "
+             f"{1 / AGREEMENT_FACTOR:.2f} and {AGREEMENT_FACTOR:g}.\n",
+             f"- **Within {AGREEMENT_FACTOR:g}x** ({len(inside)} of {len(predictions)} predictions): {names(inside)}",
+             f"- **Outside {AGREEMENT_FACTOR:g}x** ({len(outside)} of {len(predictions)}): {names(outside)}"]
+    calibration = [a for a in found if a["role"] == "calibration"]
+    if calibration:
+        lines.append(f"- **Calibrated, not a prediction**: {names(calibration)}")
+    table = md_table(["experiment", "realization", "paper [nm]", "simulated [nm]", "sim/paper",
+                      f"within {AGREEMENT_FACTOR:g}x", "role"],
+                     [[a["row"]["experiment"], a["row"]["realization"], nm(a["row"]["paper_error_pp_m"]),
+                       spread(a["row"], "error_pp_m", 1e9, 1), _ratio_text(a["ratio"]),
+                       "yes" if a["within"] else "no", a["role"]] for a in found])
+    return "\n".join(lines) + "\n\n" + table
+
+
+def paper_headline() -> tuple[float, float] | None:
+    """The paper's headline ratio (DSP Fig. 6 % / analog Fig. 8 %): (from its rounded printed
+    percentages, from its unrounded pp errors and amplitudes)."""
+    dsp, ana = (EXPERIMENTS.get(n) for n in HEADLINE)
+    if dsp is None or ana is None:
+        return None
+    rounded = dsp.paper_error_pct / ana.paper_error_pct
+    unrounded = (dsp.paper_error_pp / dsp.reference.pp) / (ana.paper_error_pp / ana.reference.pp)
+    return rounded, unrounded
+
+
+def ratio_markdown(rows: list[dict[str, Any]]) -> str:
+    """The DSP/analog ratios: at equal reference first (with their spread), then the paper's
+    cross-amplitude headline beside the simulated one (its denominator is the calibrated row)."""
+    equal = [(exp, dsp_over_analog(rows, exp)) for exp in dict.fromkeys(r["experiment"] for r in rows)]
+    equal = [(exp, v) for exp, v in equal if v is not None]
+    cross = dsp_over_analog(rows, *HEADLINE)
+    if not equal and cross is None:
+        return ""
+    body = [[f"DSP % / analog % at equal reference, {exp}", "-", _ratio_text(v, 1)] for exp, v in equal]
+    paper = paper_headline()
+    if cross is not None and paper is not None:
+        rounded, unrounded = paper
+        dsp, ana = (EXPERIMENTS[n] for n in HEADLINE)
+        body.append([f"DSP {HEADLINE[0]} % / analog {HEADLINE[1]} % (the paper's, different amplitudes)",
+                     f"{rounded:.1f} from the printed {dsp.paper_error_pct:g} % / {ana.paper_error_pct:g} %; "
+                     f"{unrounded:.2f} unrounded, ({dsp.paper_error_pp * 1e9:g}/{dsp.reference.pp * 1e6:g})"
+                     f"/({ana.paper_error_pp * 1e9:g}/{ana.reference.pp * 1e6:g})",
+                     _ratio_text(cross, 1) + " (denominator calibrated)"])
+    spread_note = (" ± is one sigma, propagated to first order from both ensembles (taken as independent)."
+                   if any(v[1] is not None for _, v in equal) else "")
+    return ("### DSP vs analog: the ratios\n\nThe fair comparison is at equal reference (first rows). The paper's "
+            "\"almost 18 times better\" divides the DSP's error at 4.5 um (Fig. 6) by the analog circuit's at "
+            "35.69 um (Fig. 8); in the simulation that denominator is the one calibrated row, so the simulated "
+            f"cross ratio is not an independent result.{spread_note}\n\n"
+            + md_table(["ratio", "paper", "simulated"], body))
