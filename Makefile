@@ -1,19 +1,21 @@
 # piezo-smc: `make run` regenerates results/, `make test` runs the test suite.
-# Both install what is missing first (Debian packages for ngspice, then a .venv).
+# Both install what is missing first (Debian packages for ngspice, then a .venv);
+# `make test` also installs Debian's Chromium for the browser test of the report.
 
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 DEBS   := ngspice libngspice0 libngspice0-dev
+TEST_DEBS := chromium
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test install system-deps bench netlists clean
+.PHONY: run test install system-deps test-deps debs bench netlists clean
 
 run: install
 	$(VENV)/bin/piezo-smc run
 
-test: install
+test: install test-deps
 	$(PY) -m pytest
 
 bench: install
@@ -26,7 +28,13 @@ install: system-deps $(STAMP)
 
 # Install the Debian packages only when one is missing (dpkg-query answers quickly).
 system-deps:
-	@missing=""; for p in $(DEBS); do \
+	@$(MAKE) --no-print-directory debs PACKAGES="$(DEBS)"
+
+test-deps:
+	@$(MAKE) --no-print-directory debs PACKAGES="$(TEST_DEBS)"
+
+debs:
+	@missing=""; for p in $(PACKAGES); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
 	done; \
 	if [ -n "$$missing" ]; then \

@@ -17,6 +17,7 @@ from typing import Any
 from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_lost
 from compare.runner import Task
+from compare.tables import md_table, pct
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
 
@@ -86,11 +87,11 @@ def budget_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def budget_markdown(rows: list[dict[str, Any]]) -> str:
     """One table: experiment, realization, variant, pp error [nm], change [nm]."""
-    lines = ["| experiment | realization | variant | pp error [nm] | error [%] | change vs as built [nm] |",
-             "|---|---|---|---|---|---|"]
+    body = []
     for r in rows:
         change = r["change_vs_built_m"]
         variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if tracking_lost(r) else "")
-        lines.append(f"| {r['experiment']} | {r['realization']} | {variant} | {r['error_pp_m'] * 1e9:.1f} | "
-                     f"{r['error_pct']:#.3g} | {'-' if change is None else f'{change * 1e9:+.1f}'} |")
-    return "\n".join(lines) + "\n"
+        body.append([r["experiment"], r["realization"], variant, f"{r['error_pp_m'] * 1e9:.1f}", pct(r["error_pct"]),
+                     "-" if change is None else f"{change * 1e9:+.1f}"])
+    return md_table(["experiment", "realization", "variant", "pp error [nm]", "error [%]",
+                     "change vs as built [nm]"], body)
