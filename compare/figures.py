@@ -67,6 +67,13 @@ def _save(fig, path: Path, **kwargs) -> Path:
     return Path(path)
 
 
+def scope_scales(window: float, ref_pp: float, err_pp: float) -> tuple[float, float, float]:
+    """(time [s/div], position [m/div], error [m/div]) of a capture of `window` [s]: the window
+    fills all 10 divisions (the scope's fine time base); the reference spans <= 3.6 of the 8
+    divisions and the error <= 2.2, on 1-2-5 scales."""
+    return (window / 10 if window > 0 else 1.0), _per_div(ref_pp, 3.6), _per_div(err_pp, 2.2)
+
+
 def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
                  paper_error_pp: float | None = None) -> Path:
     """One capture: reference, measured position and error after `startup` [s].
@@ -79,9 +86,7 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     t = result.time[sel] - result.time[sel][0]
     ref, pos, err = result.reference[sel], result.measured[sel], result.error[sel]
     ref_pp, err_pp = np.ptp(ref), np.ptp(err)
-    pos_div = _per_div(ref_pp, 3.6)               # [m/div]: the reference spans <= 3.6 of 8 divisions
-    err_div = _per_div(err_pp, 2.2)               # [m/div]: the error spans <= 2.2 divisions
-    t_div = t[-1] / 10 if t[-1] > 0 else 1.0      # [s/div]
+    t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, err_pp)
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     fig.patch.set_facecolor("#101010")
@@ -132,7 +137,7 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     named under the chart."""
     plt = _pyplot()
     names = list(groups)
-    colour = {n: VARIANT_COLOURS[i % len(VARIANT_COLOURS)] for i, n in enumerate(names)}
+    colour = variant_colours(names)
     panels = [[(n, groups[n][i]) for n in names if groups[n][i] is not None] for i in range(len(labels))]
     shown = [(label, bars) for label, bars in zip(labels, panels) if bars]
     values = [v for _, bars in shown for _, v in bars]
@@ -152,7 +157,7 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     ax.set_xscale("log")
     if values:
         ax.set_xlim(min(values) / 1.5, max(values) * 2.2)    # room for the value labels
-    _plain_ticks(ax.xaxis)
+    plain_ticks(ax.xaxis)
     ax.set_xlabel(xlabel)
     fig.suptitle(title, fontsize=11)
     if missing:
@@ -161,7 +166,12 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     return _save(fig, path)
 
 
-def _plain_ticks(axis) -> None:
+def variant_colours(names: list[str]) -> dict[str, str]:
+    """One colour per name, all distinct up to `len(VARIANT_COLOURS)` names, in the order given."""
+    return {n: VARIANT_COLOURS[i % len(VARIANT_COLOURS)] for i, n in enumerate(dict.fromkeys(names))}
+
+
+def plain_ticks(axis) -> None:
     """Tick labels as plain numbers (2, 50, 0.1) on a log axis, never "6x10^0"."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
     axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
@@ -184,8 +194,8 @@ def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, ti
     ax.set_ylabel("pp error / pp reference [%]")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    _plain_ticks(ax.xaxis)
-    _plain_ticks(ax.yaxis)
+    plain_ticks(ax.xaxis)
+    plain_ticks(ax.yaxis)
     ax.legend()
     fig.tight_layout()
     return _save(fig, path)

@@ -1,0 +1,69 @@
+"""The report's figures: captures over the whole screen, distinct colours, plain tick labels, small PNGs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from compare.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
+                             sweep_figure, variant_colours, _realization_colour)
+from laws.result import TrackingResult
+
+
+def test_the_capture_fills_all_ten_divisions():
+    t_div, pos_div, err_div = scope_scales(1.75, 35.6e-6, 52e-9)        # fig9: 1.75 s evaluated
+    assert 10 * t_div == pytest.approx(1.75)
+    assert pos_div == pytest.approx(10e-6) and 35.6e-6 / pos_div <= 3.6  # 1-2-5, fits its divisions
+    assert err_div == pytest.approx(50e-9) and 52e-9 / err_div <= 2.2
+
+
+def test_a_capture_is_a_small_palette_png(tmp_path):
+    t = np.arange(0, 1.3, 1e-5)
+    ref = 2.25e-6 * (1 - np.cos(2 * np.pi * t))
+    noise = np.random.default_rng(1).normal(0, 10e-9, t.size)
+    result = TrackingResult(t, ref, ref - 20e-9, ref - 20e-9 + noise, 0 * t)
+    path = scope_figure(result, "test", 0.3, tmp_path / "scope.png", 110e-9)
+    with Image.open(path) as image:
+        assert image.mode == "P" and image.size == (640, 440)
+    assert path.stat().st_size < 60_000
+
+
+def test_every_variant_has_its_own_colour():
+    names = ["as built", "ideal ADC", "ideal DAC", "no compute delay", "100 kHz", "noise-free sensor",
+             "circuit's gains, unretuned", "one-factor retune", "ideal op-amps", "HV amplifier 10x", "x"]
+    colours = variant_colours(names)
+    assert len(set(colours.values())) == len(names)
+
+
+def test_budget_chart_draws_what_it_has(tmp_path):
+    path = bar_chart(["fig6 dsp", "fig8 analog"], {"as built": [104.0, 50.0], "ideal ADC": [105.0, None],
+                                                  "ideal op-amps": [None, 49.0], "lost": [None, None]},
+                     "budget", "pp error [nm]", tmp_path / "b.png")
+    with Image.open(path) as image:
+        assert image.size[0] == 900
+
+
+def test_log_ticks_read_as_plain_numbers():
+    from compare.figures import _pyplot
+    plt = _pyplot()
+    fig, ax = plt.subplots()
+    ax.loglog([5, 200], [0.4, 40])
+    plain_ticks(ax.xaxis)
+    plain_ticks(ax.yaxis)
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
+    plt.close(fig)
+    assert labels and all(label.replace(".", "").isdigit() for label in labels), labels
+    assert "10" in labels and "0.5" in labels
+
+
+def test_sweep_colours_follow_the_realization():
+    assert _realization_colour("analog circuit at 1 Hz") == _realization_colour("analog") == REALIZATION_COLOURS["analog"]
+    assert _realization_colour("dsp@1Hz") == REALIZATION_COLOURS["dsp"]
+
+
+def test_sweep_figure_with_a_reference_line(tmp_path):
+    path = sweep_figure([5, 10, 20], {"dsp": [2.5, 1.1, 0.6]}, "rate [kHz]", "t", tmp_path / "s.png",
+                        {"analog circuit at 1 Hz": 0.46})
+    assert path.stat().st_size > 5_000

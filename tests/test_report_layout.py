@@ -1,0 +1,125 @@
+"""The report's structure from synthetic rows (no simulation): sections in reading order,
+custom runs showing only what they have, tables that never split a row on a pipe."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from compare.experiments import EXPERIMENTS, custom
+from compare.references import Sine
+from compare.report import SWEEP_FIGURES, build_report
+
+PAPER = {"yannier-fig6": "dsp", "yannier-fig7": "dsp", "yannier-fig8": "analog"}
+
+
+def png(path: Path) -> Path:
+    from PIL import Image
+    Image.new("RGB", (64, 40), "black").save(path)
+    return path
+
+
+def row(exp: str, real: str, pp: float, ref_pp: float = 10e-6, **extra) -> dict:
+    e = EXPERIMENTS.get(exp)
+    paper_pp, paper_pct = e.paper_figures(real) if e else (None, None)
+    return {"experiment": exp, "realization": real, "reference_pp_m": ref_pp, "error_pp_m": pp,
+            "error_pct": 100 * pp / ref_pp, "paper_error_pp_m": paper_pp, "paper_error_pct": paper_pct,
+            "wall_s": 1.0, "settings": {}, **extra}
+
+
+def yannier_rows() -> list[dict]:
+    rows = []
+    for exp, pps in {"yannier-fig6": (50e-9, 60e-9, 104e-9), "yannier-fig8": (49e-9, 50e-9, 150e-9)}.items():
+        ref = EXPERIMENTS[exp].reference.pp
+        rows += [row(exp, real, pp, ref) for real, pp in zip(("ideal", "analog", "dsp"), pps)]
+    return rows
+
+
+def headings(markdown_text: str) -> list[str]:
+    return re.findall(r"^(#{1,6} .*)$", markdown_text, re.MULTILINE)
+
+
+def test_sections_in_reading_order(tmp_path):
+    rows = yannier_rows()
+    scopes = [(r, png(tmp_path / f"{r['experiment']}_{r['realization']}.png")) for r in rows]
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "sweep.json").write_text(json.dumps({"rows": [
+        {**row("sine-1Hz", "dsp@1Hz", 120e-9), "frequency_hz": 1.0, "sample_rate_hz": None}]}))
+    png(sweep / SWEEP_FIGURES[0][0])
+
+    class Liu:
+        experiment, figures = "liu-fig13", [png(tmp_path / "liu-fig13.png")]
+        markdown = "### liu-fig13 -- IVSC\n\nA table."
+
+    summary = build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
+                           budget_rows=[rows[2]], budget_markdown="## Error budget\n\nthe table",
+                           budget_figure=png(tmp_path / "budget.png"), liu=[Liu()], liu_audit="### Liu audit\n",
+                           extra_sections=[("Bill of materials", "the BOM", [("schematic", png(tmp_path / "s.png"))])],
+                           sweep=sweep)
+    text = (tmp_path / "summary.md").read_text()
+    h2 = [h for h in headings(text) if h.startswith("## ")]
+    assert h2 == ["## Findings", "## Experiments", "## Error budget", "## Sweep: where does the DSP meet the circuit?",
+                  "## Verification", "## Liu et al. (2005): piezo + voice-coil dual-stage positioner", "## Provenance"]
+    assert headings(text)[0] == "# piezo-smc " + headings(text)[0].split(" ", 2)[2]    # one h1, first
+    assert text.index("### liu-fig13") > text.index("## Liu et al.")               # Liu under its own h2
+    assert "![dsp: 104.0 nm pp" in text and "](yannier-fig6_dsp.png)" in text   # captions carry the pp
+    html = (tmp_path / "report.html").read_text()
+    assert html.count('<nav class="toc">') == 1 and html.count("data:image/png;base64,") == 10
+    assert "analog vs DSP" in headings(text)[0]
+    assert "yannier-fig6" in summary and "104.0" in summary
+
+
+def test_a_custom_run_shows_only_what_it_has(tmp_path):
+    exp = custom(Sine(20e-6, 10.0))
+    rows = [row("custom", "ideal", 50e-9, 20e-6), row("custom", "dsp", 40.2e-6, 20e-6)]   # dsp: 201 %
+    build_report(tmp_path, rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows])
+    text = (tmp_path / "summary.md").read_text()
+    assert "analog vs DSP" not in text and "calibrat" not in text.lower()
+    assert "sim/paper" not in text and "dsp/analog" not in text and "paper [nm]" not in text
+    assert "Against the paper" not in text and "ratios" not in text
+    assert "| 201 |" in text and "201." not in text
+
+
+def table_rows(markdown_text: str) -> list[list[str]]:
+    """Every table in `markdown_text` as lists of rows split at unescaped pipes."""
+    tables, current = [], []
+    for line in markdown_text.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append([c for c in re.split(r"(?<!\\)\|", line)[1:-1]])
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+def test_every_table_row_has_its_header_s_cells(tmp_path):
+    """A pipe in a cell (Liu's `|phi4|`, `peak |U| [V]`) must not add a column anywhere."""
+    rows = yannier_rows()
+    rows[0]["realization"] = "ideal |fast|"
+    from compare.tables import md_table
+    extra = ("Pipes", md_table(["quantity", "peak |U| [V]"], [["|phi4| >= 9.08", "1.5"]]), [])
+    build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [],
+                 extra_sections=[extra])
+    tables = table_rows((tmp_path / "summary.md").read_text())
+    assert len(tables) >= 4
+    for table in tables:
+        assert {len(r) for r in table} == {len(table[0])}, table[0]
+
+
+@pytest.mark.parametrize("width", [100, 60])
+def test_terminal_summary_fits_and_aligns(width):
+    from compare.report import terminal_summary
+    rows = yannier_rows()
+    for r in rows:
+        r["ensemble"] = {"n": 8, "seeds": list(range(1, 9)), "error_pp_m": {
+            "mean": r["error_pp_m"], "std": 1.5e-9, "min": r["error_pp_m"] - 3e-9, "max": r["error_pp_m"] + 3e-9}}
+    lines = terminal_summary(rows, width).splitlines()
+    table = [line for line in lines if not line.startswith("(")]
+    assert max(len(line) for line in lines) <= width
+    assert len({len(line.rstrip()) for line in table}) == 1          # every line as wide: aligned columns
+    assert lines[0].split()[:2] == ["experiment", "ref"] and lines[3].startswith("yannier-fig8")
+    assert ("150.0±1.5" in lines[3]) == (width >= 100)               # narrower: right-hand columns dropped

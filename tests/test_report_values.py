@@ -1,0 +1,81 @@
+"""Values in the report: ensembles as mean ± sigma, the delay band, the honest ratios, and
+verdicts computed from the rows and the stated tolerance."""
+
+from __future__ import annotations
+
+import pytest
+
+from compare.findings import (AGREEMENT_FACTOR, agreement, dsp_over_analog, markdown_table, paper_headline,
+                              ratio_markdown)
+from compare.tables import delay_band, pct, spread
+
+from test_report_layout import row, yannier_rows
+
+
+def ensemble(mean_m: float, std_m: float, ref_pp: float) -> dict:
+    stats = {"mean": mean_m, "std": std_m, "min": mean_m - 2 * std_m, "max": mean_m + 2 * std_m}
+    scale = 100 / ref_pp
+    return {"n": 8, "seeds": list(range(1, 9)), "method": "ideal-loop control variate",
+            "error_pp_m": stats, "error_pct": {k: v * scale for k, v in stats.items()}, "true_error_pp_m": stats}
+
+
+def test_ensemble_cells_read_mean_plus_minus_sigma():
+    r = row("yannier-fig8", "analog", 50e-9, 35.69e-6, ensemble=ensemble(50e-9, 1.5e-9, 35.69e-6))
+    assert spread(r, "error_pp_m", 1e9, 1) == "50.0 ± 1.5"
+    assert spread(r, "error_pp_m", 1e9, 1, extremes=True) == "50.0 ± 1.5 (47.0..53.0)"
+    assert spread(row("yannier-fig8", "analog", 50e-9), "error_pp_m", 1e9, 1) == "50.0"     # no ensemble: plain
+    table = markdown_table([r])
+    assert "| 50.0 ± 1.5 | 0.140 ± 0.00420 |" in table
+
+
+def test_delay_band_over_zero_to_one_sample():
+    r = row("yannier-fig6", "dsp", 104e-9, delay_band={"delay_samples": [0, 0.25, 0.5, 1.0],
+                                                       "error_pp_m": [70.6e-9, 80e-9, 90e-9, 104.1e-9],
+                                                       "error_pct": [1.57, 1.8, 2.0, 2.31]})
+    assert delay_band(r) == "70.6..104.1 nm over 0..1 sample"
+    assert "70.6..104.1 nm over 0..1 sample" in markdown_table([r])
+    assert "delay band" not in markdown_table([row("yannier-fig6", "dsp", 104e-9)])     # absent: no column
+
+
+def test_percentages_keep_three_digits_without_a_bare_point():
+    assert [pct(v) for v in (201.0, 0.5, 2.5, 1.0e4)] == ["201", "0.500", "2.50", "1.00e+04"]
+
+
+def test_the_paper_s_headline_ratio_rounded_and_unrounded():
+    rounded, unrounded = paper_headline()
+    assert rounded == pytest.approx(2.5 / 0.14) and f"{rounded:.1f}" == "17.9"
+    assert unrounded == pytest.approx((110 / 4.5) / (50 / 35.69), rel=1e-12) and f"{unrounded:.2f}" == "17.45"
+
+
+def test_ratios_equal_amplitude_first_and_the_cross_ratio_marked_calibrated():
+    text = ratio_markdown(yannier_rows())
+    lines = [line for line in text.splitlines() if line.startswith("| DSP")]
+    assert lines[0].startswith("| DSP % / analog % at equal reference, yannier-fig6")
+    assert "17.9" in lines[-1] and "17.45 unrounded" in lines[-1] and "(denominator calibrated)" in lines[-1]
+    # 104 nm at 4.5 um over 50 nm at 35.69 um
+    assert f"{(104 / 4.5) / (50 / 35.69):.1f} (denominator calibrated)" in lines[-1]
+
+
+def test_ratio_spread_propagates_both_ensembles():
+    rows = yannier_rows()
+    by = {(r["experiment"], r["realization"]): r for r in rows}
+    d, a = by["yannier-fig6", "dsp"], by["yannier-fig6", "analog"]
+    d["ensemble"] = ensemble(d["error_pp_m"], 0.1 * d["error_pp_m"], d["reference_pp_m"])
+    a["ensemble"] = ensemble(a["error_pp_m"], 0.1 * a["error_pp_m"], a["reference_pp_m"])
+    ratio, sigma = dsp_over_analog(rows, "yannier-fig6")
+    assert ratio == pytest.approx(104 / 60) and sigma == pytest.approx(ratio * 0.1 * 2 ** 0.5)
+    assert "one sigma" in ratio_markdown(rows)
+
+
+@pytest.mark.parametrize("ratio, within", [(1.0, True), (AGREEMENT_FACTOR, True), (1.52, False),
+                                           (1 / AGREEMENT_FACTOR, True), (0.6, False), (3.4, False)])
+def test_within_the_stated_tolerance(ratio, within):
+    r = row("yannier-fig10", "analog", ratio * 54e-9, 35.6e-6)
+    (found,) = agreement([r])
+    assert found["within"] is within and found["role"] == "prediction"
+
+
+def test_the_calibrated_row_is_not_counted_as_a_prediction():
+    r = row("yannier-fig8", "analog", 50e-9, 35.69e-6)
+    assert agreement([r])[0]["role"] == "calibration"
+    assert agreement([r], calibrated=False)[0]["role"] == "prediction"      # a --params run: all predictions
