@@ -120,7 +120,7 @@ def test_a_diverged_run_fails_with_one_line():
 
 
 def test_table_marks_runs_that_did_not_track():
-    from compare.report import markdown_table
+    from compare.findings import markdown_table
     rows = [{"experiment": "custom", "realization": "dsp", "reference_pp_m": 10e-6, "error_pp_m": 0.8,
              "error_pct": 8e6, "paper_error_pp_m": None, "paper_error_pct": None},
             {"experiment": "custom", "realization": "ideal", "reference_pp_m": 10e-6, "error_pp_m": 50e-9,
