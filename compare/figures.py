@@ -90,7 +90,7 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     fig.patch.set_facecolor("#101010")
-    fig.subplots_adjust(left=0.075, right=0.99, top=0.86, bottom=0.02)
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.85, bottom=0.02)
     ax.set_facecolor("black")
     ax.set_xlim(0, 10 * t_div)
     ax.set_ylim(-4, 4)
@@ -112,12 +112,12 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
               (f"3 err {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
               (f"{t_div * 1e3:.3g} ms/div", "#d0d0d0"))
     for i, (text, colour) in enumerate(labels):
-        ax.text(0.01 + 0.26 * i, 0.012, text, transform=ax.transAxes, color=colour, fontsize=8.5,
+        ax.text(0.01 + 0.25 * i, 0.012, text, transform=ax.transAxes, color=colour, fontsize=10,
                 family="monospace", bbox={"facecolor": "black", "edgecolor": "none", "pad": 1})
     paper = f"; paper {paper_error_pp * 1e9:.0f} nm" if paper_error_pp is not None else ""
-    fig.suptitle(title, color="white", fontsize=11)
+    fig.suptitle(title, color="white", fontsize=12)
     ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp, error {err_pp * 1e9:.1f} nm pp "
-                 f"({100 * err_pp / ref_pp:.3g} %){paper}", color="#d0d0d0", fontsize=9)
+                 f"({100 * err_pp / ref_pp:.3g} %){paper}", color="#d0d0d0", fontsize=10.5)
     return _save(fig, path, facecolor=fig.get_facecolor())
 
 
@@ -125,7 +125,7 @@ def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
     """A channel's zero level [div] as a marker left of the screen; an arrow at the edge when off screen."""
     shown = min(max(level, -3.85), 3.85)
     mark = "\u25b8" if shown == level else ("\u25b4" if level > shown else "\u25be")
-    ax.text(-0.004, shown, f"{channel}{mark}", color=colour, fontsize=8, va="center", ha="right",
+    ax.text(-0.004, shown, f"{channel}{mark}", color=colour, fontsize=10, va="center", ha="right",
             family="monospace", fontweight="bold", transform=ax.get_yaxis_transform(), clip_on=False)
 
 
