@@ -132,7 +132,8 @@ def source_commit() -> str:
 
 def _settings(rows: Iterable[dict], realization: str, key: str) -> str:
     values = {str(r.get("settings", {}).get(key)) for r in rows
-              if r.get("realization") == realization and r.get("settings", {}).get(key) is not None}
+              if str(r.get("realization")).split("@")[0].split(" [")[0] == realization
+              and r.get("settings", {}).get(key) is not None}
     return ", ".join(sorted(values)) or "-"
 
 

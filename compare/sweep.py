@@ -82,6 +82,7 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
                      f"{SWEEP_PP * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
     doc = Document(f"piezo-smc {package_version()} sweep")
     sweep_section(doc, stage)
-    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(provenance(rows, ngspice).items()), align="ll"))
+    facts = provenance(rows, ngspice, tasks[0].plant if tasks else None)
+    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(facts.items()), align="ll"))
     doc.write(stage / "sweep.md", stage / "sweep.html")
     return sweep_table(rows)
