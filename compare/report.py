@@ -157,6 +157,11 @@ def provenance(rows: list[dict], ngspice: str | None, plant=None, params_file: s
     }
 
 
+def provenance_section(doc: Document, facts: dict[str, str]) -> None:
+    """The provenance block, last in a report."""
+    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(facts.items()), align="ll"))
+
+
 # ----------------------------------------------------------------------------- terminal
 def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
     """The compact aligned table printed at the end of `run`: pp error [nm] per realization, and
@@ -310,7 +315,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                         single=True)
         doc.add(liu_audit)
     facts = provenance(rows, ngspice, plant, params_file)
-    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(facts.items()), align="ll"))
+    provenance_section(doc, facts)
     write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),
                                                        "provenance": facts})
     doc.write(stage / "summary.md", stage / "report.html")

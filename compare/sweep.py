@@ -16,8 +16,8 @@ from compare.experiments import Experiment
 from compare.figures import sweep_figure
 from compare.references import Sine, check_timing, run_length, startup
 from compare.html import Document
-from compare.report import SWEEP_FIGURES, package_version, provenance, sweep_section, sweep_table, write_json
-from compare.tables import md_table
+from compare.report import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
+                            sweep_table, write_json)
 from compare.runner import Task, run_tasks
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
@@ -82,7 +82,6 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
                      f"{SWEEP_PP * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
     doc = Document(f"piezo-smc {package_version()} sweep")
     sweep_section(doc, stage)
-    facts = provenance(rows, ngspice, tasks[0].plant if tasks else None)
-    doc.add("## Provenance\n\n" + md_table(["what", "value"], list(facts.items()), align="ll"))
+    provenance_section(doc, provenance(rows, ngspice, tasks[0].plant if tasks else None))
     doc.write(stage / "sweep.md", stage / "sweep.html")
     return sweep_table(rows)
