@@ -124,3 +124,12 @@ def test_the_checks_catch_an_unescaped_pipe(browser, tmp_path, monkeypatch):
     assert page_problems(browser, _broken_table_report(tmp_path, monkeypatch, escaped=True), 900) == []
     problems = page_problems(browser, _broken_table_report(tmp_path, monkeypatch, escaped=False), 900)
     assert any(p.startswith("raw table text: | case | peak |U| [V] |") for p in problems), problems
+
+
+def test_summary_tables_keep_their_columns(small_report):
+    """The markdown beside the page: a pipe left in a cell would silently shift or drop cells."""
+    from test_report_layout import table_rows
+    tables = table_rows((small_report.parent / "summary.md").read_text())
+    assert tables
+    for table in tables:
+        assert {len(r) for r in table} == {len(table[0])}, table[0]
