@@ -27,12 +27,15 @@ def _by(rows):
 
 
 def _ensemble(row: dict | None, key: str) -> dict | None:
-    return None if row is None else (row.get("ensemble") or {}).get(key)
+    """The ensemble statistics of `key` when `row` is the mean of more than one run, else None."""
+    ensemble = (row or {}).get("ensemble") or {}
+    stats = ensemble.get(key) if ensemble.get("n", 0) > 1 else None
+    return stats if stats and stats.get("mean") is not None else None
 
 
 def ensemble_note(rows: list[dict[str, Any]]) -> str:
     """What "±" means in the tables, when any row carries an ensemble ("" otherwise)."""
-    runs = [r["ensemble"] for r in rows if r.get("ensemble")]
+    runs = [r["ensemble"] for r in rows if (r.get("ensemble") or {}).get("n", 0) > 1]
     if not runs:
         return ""
     sizes = sorted({e["n"] for e in runs})

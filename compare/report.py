@@ -139,8 +139,8 @@ def _settings(rows: Iterable[dict], realization: str, key: str) -> str:
 
 def provenance(rows: list[dict], ngspice: str | None, plant=None, params_file: str | None = None) -> dict[str, str]:
     """What a reader needs to reproduce the run: date, commit, versions, solver settings, inputs."""
-    seeds = sorted({s for r in rows for s in (r.get("ensemble") or {}).get("seeds", [])})
-    noise = "-" if plant is None else (f"seed {plant.sensor.noise_seed:g}, {plant.sensor.noise_rms * 1e9:.3f} nm RMS")
+    seeds = sorted({s for r in rows for s in (r.get("ensemble") or {}).get("seeds", []) if s is not None})
+    one_draw = "one draw per run" + ("" if plant is None else f" (seed {plant.sensor.noise_seed:g})")
     return {
         "date (UTC)": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S"),
         "commit": source_commit(),
@@ -152,8 +152,8 @@ def provenance(rows: list[dict], ngspice: str | None, plant=None, params_file: s
         "DSP sample rate [Hz]": _settings(rows, "dsp", "sample_rate_hz"),
         "DSP compute delay [samples]": _settings(rows, "dsp", "delay_samples"),
         "parameters file": params_file or "none (the defaults; `piezo-smc params` lists them)",
-        "sensor noise": noise,
-        "ensemble seeds": ", ".join(f"{s:g}" for s in seeds) or "one draw per run (the sensor noise seed)",
+        "sensor noise RMS": "-" if plant is None else f"{plant.sensor.noise_rms * 1e9:.3f} nm",
+        "noise seeds": ", ".join(f"{s:g}" for s in seeds) or one_draw,
     }
 
 

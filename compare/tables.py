@@ -54,10 +54,11 @@ def nm(value: float | None) -> str:
 
 
 def spread(row: dict, key: str, scale: float, digits: int, extremes: bool = False) -> str:
-    """``row[key]`` scaled, as "mean ± sigma" when the row carries an ensemble, with
-    " (min..max)" when `extremes`; the plain value otherwise ("-" when missing)."""
-    stats = (row.get("ensemble") or {}).get(key)
-    if not stats:
+    """``row[key]`` scaled, as "mean ± sigma" when the row carries an ensemble of more than one
+    run, with " (min..max)" when `extremes`; the plain value otherwise ("-" when missing)."""
+    ensemble = row.get("ensemble") or {}
+    stats = ensemble.get(key) if ensemble.get("n", 0) > 1 else None
+    if not stats or stats.get("mean") is None:
         value = row.get(key)
         return "-" if value is None else f"{value * scale:.{digits}f}"
     text = f"{stats['mean'] * scale:.{digits}f} ± {stats['std'] * scale:.{digits}f}"

@@ -79,3 +79,9 @@ def test_the_calibrated_row_is_not_counted_as_a_prediction():
     r = row("yannier-fig8", "analog", 50e-9, 35.69e-6)
     assert agreement([r])[0]["role"] == "calibration"
     assert agreement([r], calibrated=False)[0]["role"] == "prediction"      # a --params run: all predictions
+
+
+def test_a_one_run_ensemble_prints_plain():
+    """A noise-free run is an "ensemble" of one: no "± 0.0"."""
+    r = row("yannier-fig8", "analog", 50e-9, 35.69e-6, ensemble={**ensemble(50e-9, 0.0, 35.69e-6), "n": 1})
+    assert spread(r, "error_pp_m", 1e9, 1) == "50.0" and "±" not in markdown_table([r])
