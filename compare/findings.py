@@ -75,7 +75,7 @@ def dsp_over_analog(rows: list[dict], exp: str, exp_analog: str | None = None) -
     return ratio, ratio * math.hypot(sd["std"] / sd["mean"], sa["std"] / sa["mean"])
 
 
-def _printed(exp: str, rows: list[dict]) -> tuple[float, float | None, str] | None:
+def printed(exp: str, rows: list[dict]) -> tuple[float, float | None, str] | None:
     """(pp [m], % , realization) the paper printed for `exp`, from a row or the registry."""
     paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
     if paper is not None:
@@ -103,11 +103,11 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     body, any_lost = [], False
     for exp in experiments:
         first = next(r for r in rows if r["experiment"] == exp)
-        printed = _printed(exp, rows)
+        paper = printed(exp, rows)
         ref_pp = first.get("reference_pp_m")
         cells = [exp, "-" if ref_pp is None else f"{ref_pp * 1e6:.2f}",
-                 "-" if printed is None else f"{nm(printed[0])} ({printed[2]})",
-                 "-" if printed is None else pct(printed[1])]
+                 "-" if paper is None else f"{nm(paper[0])} ({paper[2]})",
+                 "-" if paper is None else pct(paper[1])]
         for real in realizations:
             r = by.get((exp, real))
             lost = r is not None and tracking_lost(r)
@@ -132,7 +132,9 @@ def _pct_spread(row: dict) -> str:
     stats = _ensemble(row, "error_pct")
     if not stats:
         return pct(row.get("error_pct"))
-    return f"{pct(stats['mean'])} ± {pct(stats['std'])}"
+    mean = pct(stats["mean"])
+    decimals = len(mean.partition(".")[2]) if "e" not in mean else 2
+    return f"{mean} ± {stats['std']:.{decimals}f}"
 
 
 def agreement(rows: list[dict[str, Any]], calibrated: bool = True) -> list[dict[str, Any]]:

@@ -21,7 +21,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
-from compare.findings import agreement_markdown, ensemble_note, markdown_table, ratio_markdown, sim_over_paper
+from compare.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
+                              sim_over_paper)
 from compare.html import Document, Figure
 from compare.metrics import tracking_lost
 from compare.tables import delay_band, md_table, nm, pct, spread
@@ -176,8 +177,9 @@ def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
     for exp in dict.fromkeys(r["experiment"] for r in rows):
         paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
         ratio = paper and sim_over_paper(paper)
+        figure = printed(exp, rows)
         cells = [exp, f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
-                 "-" if paper is None else f"{nm(paper['paper_error_pp_m'])} {paper['realization']}"]
+                 "-" if figure is None else f"{nm(figure[0])} {figure[2]}"]
         for real in reals:
             r = by.get((exp, real))
             cells.append("-" if r is None else "LOST" if tracking_lost(r)

@@ -25,7 +25,7 @@ def test_ensemble_cells_read_mean_plus_minus_sigma():
     assert spread(r, "error_pp_m", 1e9, 1, extremes=True) == "50.0 ± 1.5 (47.0..53.0)"
     assert spread(row("yannier-fig8", "analog", 50e-9), "error_pp_m", 1e9, 1) == "50.0"     # no ensemble: plain
     table = markdown_table([r])
-    assert "| 50.0 ± 1.5 | 0.140 ± 0.00420 |" in table
+    assert "| 50.0 ± 1.5 | 0.140 ± 0.004 |" in table
 
 
 def test_delay_band_over_zero_to_one_sample():
