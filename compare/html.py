@@ -26,7 +26,7 @@ nav.toc ul { margin: 0.2em 0; padding-left: 1.2em; } nav.toc li { margin: 0.1em 
 .scroll { overflow-x: auto; max-width: 100%; margin: 0.8em 0; }
 table { border-collapse: collapse; font-size: 0.88em; }
 th, td { border: 1px solid #bbb; padding: 0.22em 0.55em; white-space: nowrap; }
-td[style*="left"] { white-space: normal; min-width: 7em; max-width: 36em; }
+td:not([style*="right"]) { white-space: normal; min-width: 7em; max-width: 36em; }
 th { background: #f0f0f0; }
 td { font-variant-numeric: tabular-nums; }
 .figs { display: grid; grid-template-columns: repeat(auto-fill, minmax(min(100%, 400px), 1fr)); gap: 0.8em;
