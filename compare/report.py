@@ -266,14 +266,14 @@ def _liu_caption(experiment: str, png: Path) -> str:
 
 def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
                  *, budget_rows: Sequence[dict] = (), budget_markdown: str = "", budget_figure: Path | None = None,
-                 liu: Sequence = (), liu_audit: str = "", extra_sections: Sequence[tuple[str, str, Sequence]] = (),
+                 analyses: Sequence[str] = (), liu: Sequence = (), liu_audit: str = "", extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
                  params_file: str | None = None) -> str:
     """Write `stage`/summary.json, summary.md and report.html; return `terminal_summary(rows)`.
 
     rows : every summary row (yannier and Liu); experiments : the yannier/custom `Experiment`s run;
     scopes : (row, PNG) per main run; budget_* : the error budget's rows, markdown (with its h2) and
-    chart; liu : outcomes with ``experiment, figures, markdown``; liu_audit : its markdown;
+    chart; analyses : markdown sections with their own h2 (e.g. the heartbeat's sensitivity); liu : outcomes with ``experiment, figures, markdown``; liu_audit : its markdown;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS.
     """
@@ -292,8 +292,10 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                     "included, is a prediction.")
         elif any(r.get("paper_error_pp_m") is not None for r in main):
             from compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
-            doc.add(f"One value is calibrated: `sensor.noise_rms`, on `{CALIBRATION_EXPERIMENT}` "
-                    f"({CALIBRATION_REALIZATION}), then frozen (`piezo-smc calibrate` recomputes it); every other "
+            noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
+            doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
+                    f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "
+                    "(`piezo-smc calibrate` recomputes it); every other "
                     "number is a documented choice or a source value (`piezo-smc params` lists them), and every "
                     "other row is a prediction.")
         doc.add(agreement_markdown(main, calibrated=not params_file))
@@ -303,6 +305,8 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.add(budget_markdown)
         doc.figures([Figure("error budget: pp error with one impairment removed at a time", budget_figure)]
                     if budget_figure else [], single=True)
+    for text in analyses:
+        doc.add(text)
     sweep_section(doc, sweep)
     if extra_sections:
         doc.add("## Verification")
