@@ -57,12 +57,14 @@ def test_sections_in_reading_order(tmp_path):
 
     summary = build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
                            budget_rows=[rows[2]], budget_markdown="## Error budget\n\nthe table",
-                           budget_figure=png(tmp_path / "budget.png"), liu=[Liu()], liu_audit="### Liu audit\n",
+                           budget_figure=png(tmp_path / "budget.png"), analyses=["## Heartbeat: sensitivity\n\nx"],
+                           liu=[Liu()], liu_audit="### Liu audit\n",
                            extra_sections=[("Bill of materials", "the BOM", [("schematic", png(tmp_path / "s.png"))])],
                            sweep=sweep)
     text = (tmp_path / "summary.md").read_text()
     h2 = [h for h in headings(text) if h.startswith("## ")]
-    assert h2 == ["## Findings", "## Experiments", "## Error budget", "## Sweep: where does the DSP meet the circuit?",
+    assert h2 == ["## Findings", "## Experiments", "## Error budget", "## Heartbeat: sensitivity",
+                  "## Sweep: where does the DSP meet the circuit?",
                   "## Verification", "## Liu et al. (2005): piezo + voice-coil dual-stage positioner", "## Provenance"]
     assert headings(text)[0] == "# piezo-smc " + headings(text)[0].split(" ", 2)[2]    # one h1, first
     assert text.index("### liu-fig13") > text.index("## Liu et al.")               # Liu under its own h2
