@@ -279,7 +279,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     """
     names = {e.name for e in experiments}
     main = [r for r in rows if r["experiment"] in names]
-    doc = Document(title(main or rows))
+    doc = Document(title(main) if main or not liu else f"piezo-smc {package_version()}: Liu et al. (2005)")
     if main:
         doc.add("## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
                 "the paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
