@@ -14,7 +14,7 @@ source) and is what every run uses.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -97,23 +97,3 @@ def _bisect(mean, target: float, lo: float, hi: float, tolerance: float, report)
         if abs(e - target) <= tolerance or hi - lo < 0.005e-9:
             return mid
         lo, hi = (mid, hi) if e < target else (lo, mid)
-
-
-def calibration_markdown(rows: list[dict[str, Any]]) -> str:
-    """What was calibrated, on what, and how far the predictions land from the paper."""
-    noise = PlantParams().sensor.noise_rms
-    lines = ["## Calibration and predictions\n",
-             f"One value is calibrated: `sensor.noise_rms` = {noise * 1e9:.3f} nm RMS, on the ensemble mean of "
-             f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, paper 50 nm pp), then frozen "
-             "(`piezo-smc calibrate` recomputes it). Every other number is a documented choice or a source "
-             "value (`piezo-smc params` lists them); every other experiment is a prediction:\n",
-             "| experiment | realization | paper [nm] | simulated [nm] | simulated / paper | role |",
-             "|---|---|---|---|---|---|"]
-    for r in rows:
-        if r.get("paper_error_pp_m") is None or not r["experiment"].startswith("yannier-"):
-            continue
-        role = "calibration" if (r["experiment"], r["realization"]) == (
-            CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION) else "prediction"
-        lines.append(f"| {r['experiment']} | {r['realization']} | {r['paper_error_pp_m'] * 1e9:.0f} | "
-                     f"{r['error_pp_m'] * 1e9:.1f} | {r['error_pp_m'] / r['paper_error_pp_m']:.2f} | {role} |")
-    return "\n".join(lines) + "\n"

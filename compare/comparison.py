@@ -181,7 +181,10 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     budget_rows = bud.budget_rows(budget)
     budget_md = ""
     if budget_rows:
-        budget_md = "## Error budget: one impairment removed at a time\n\n" + bud.budget_markdown(budget_rows)
+        budget_md = ("## Error budget: one impairment removed at a time\n\n"
+                     "Every variant runs on noise seed 1, so the changes are paired (the same noise draw); the "
+                     "main table has the ensembles. \"re-designed\": the design rule re-designs the loop for the "
+                     "change, as it would for that platform.\n\n" + bud.budget_markdown(budget_rows))
         labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in budget_rows))
         variants = list(dict.fromkeys(r["variant"] for r in budget_rows))
         lost = {r["variant"] for r in budget_rows if tracking_lost(r)}
@@ -198,7 +201,6 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         liu_outcomes = executor.map(_liu_job, jobs, label=lambda j: j[0])
         for o in liu_outcomes:
             rows += o.rows
-            figures += [(f"{o.experiment}: {p.stem}", p) for p in o.figures]
 
     ngspice = ngspice_version() if "analog" in plan.realizations else None
     analyses = [heartbeat.markdown(beats)] if beats else []
