@@ -20,7 +20,7 @@ from compare import heartbeat
 from compare.design import FIXED, resolve
 from compare.ensemble import ANALOG_SEEDS, SEEDS
 from compare.runner import Task, run_tasks
-from discrete.platform import DELAY_BAND
+from discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from laws.design_rule import DesignRule
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
@@ -81,7 +81,11 @@ def _groups(plan: Plan) -> dict[tuple, list[Task]]:
             groups[(e.name, r)] = [replace(ens.seeded(base, s), traces=(s == 1 and r == name))
                                    for s in range(1, count + 1)]
             if name == "dsp":
+                main_delay = float(base.options.get("delay", DEFAULT_DELAY))
                 for d in DELAY_BAND:
+                    if d == main_delay:                  # the main ensemble is this delay's
+                        groups[(e.name, r, d)] = groups[(e.name, r)]
+                        continue
                     band = replace(base, options={**base.options, "delay": d})
                     groups[(e.name, r, d)] = [replace(ens.seeded(band, s), traces=False) for s in range(1, n + 1)]
     if plan.budget and "yannier-fig11" in [e.name for e in plan.experiments] and n > 1:

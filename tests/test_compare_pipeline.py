@@ -131,19 +131,27 @@ def test_table_marks_runs_that_did_not_track():
 
 
 def test_budget_reuses_the_main_run_as_built(tmp_path):
-    """The 'as built' budget row is the main table's run, not a second simulation of it."""
+    """The 'as built' budget row is the main table's seed-1 run, not a second simulation of it,
+    and no simulation runs twice (ensembles, delay band and budget share their identical runs)."""
+    from compare.runner import run_task as simulate
     seen = []
 
     class Counting(LocalExecutor):
         def map(self, fn, tasks, label=str):
             tasks = list(tasks)
-            seen.extend(tasks)
+            if fn is simulate:
+                seen.extend(tasks)
             return super().map(fn, tasks, label)
 
+    plan = Plan([EXPERIMENTS["yannier-fig6"]], ["dsp"], seeds=2)
     with atomic_dir(tmp_path / "res") as stage:
-        run_plan(Plan([EXPERIMENTS["yannier-fig6"]], ["dsp"]), stage, Counting(1, progress=False))
+        run_plan(plan, stage, Counting(1, progress=False))
     doc = json.loads((tmp_path / "res" / "summary.json").read_text())
     built = next(r for r in doc["budget"] if r["variant"] == "as built")
-    assert built["error_pp_m"] == doc["rows"][0]["error_pp_m"] and built["change_vs_built_m"] == 0.0
+    assert built["seed"] == 1 and built["change_vs_built_m"] == 0.0
     assert sum(t.label == " [as built]" for t in seen) == 0
-    assert len(seen) == 1 + len(doc["budget"]) - 1
+    idents = [(t.realization, t.plant, t.spec, repr(sorted(t.options.items()))) for t in seen]
+    assert len(idents) == len(set(idents))
+    # 2 seeds x (default delay + the band's other three delays) + the budget's variants but 'as built'
+    # and 'no compute delay' (the band's delay-0 run on seed 1)
+    assert len(seen) == 2 * 4 + len(doc["budget"]) - 2
