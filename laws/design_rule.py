@@ -62,8 +62,9 @@ SEARCHED = ("surface_hz = reaching_hz", "tau", "observer_hz", "gain_scale")
 BOUNDS = {"surface_hz": (1.0, 20e3), "tau": (1e-6, 1.0), "observer_hz": (1.0, 20e3), "gain_scale": (1e-3, 10.0)}
 #: Points of the global stage (a scrambled Sobol sequence over the log bounds, seed 0).
 GLOBAL_POINTS = 512
-#: How many of the best points of the global stage are refined by SLSQP.
-REFINED = 2
+#: How many of the best points of the global stage are refined by SLSQP (2 missed the optimum by
+#: 1400x at M_s <= 1.6, headroom 1.25; 5 and 8 agree on every rule of scripts/rule_sensitivity.py).
+REFINED = 5
 
 
 class LoopModel(Protocol):
