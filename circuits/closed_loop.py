@@ -23,7 +23,7 @@ import numpy as np
 
 from circuits import ngspice
 from circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
-from circuits.opamps import OPAMPS, opamp as get_opamp
+from circuits.opamps import opamp as get_opamp
 from circuits.plant_circuit import plant_subckt
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, SmcDobGains, design
@@ -41,12 +41,17 @@ TRAN_OPTIONS = ".options reltol=1e-3 chgtol=1e-3"
 Reference = Callable[[np.ndarray], np.ndarray]
 
 
-def controller_netlist(blocks: list[Block], opamp_name: str) -> str:
-    """Op-amp model, every block's subcircuit and ``smc_dob xd xm u`` wiring them."""
+def controller_netlist(blocks: list[Block], opamp_name: str, values: dict[str, dict[str, float]] | None = None,
+                       opamps: dict | None = None) -> str:
+    """Op-amp model, every block's subcircuit and ``smc_dob xd xm u`` wiring them.
+
+    `values` (block -> part -> value) and `opamps` (block -> op-amp model) replace the sized
+    parts and the one op-amp model per block (Monte Carlo draws, `circuits.montecarlo`)."""
     oa = get_opamp(opamp_name)
-    text = [oa.subckt()]
+    models = {b.name: (opamps or {}).get(b.name, oa) for b in blocks}
+    text = [oa.subckt()] + [m.subckt() for m in dict.fromkeys(models.values()) if m is not oa]
     for b in blocks:
-        text.append(b.subckt(oa.subckt_name))
+        text.append(b.subckt(models[b.name].subckt_name, (values or {}).get(b.name)))
     text.append(".subckt smc_dob xd xm u")
     text.append("* Fig. 2 controller + Fig. 4 observer; node signs in circuits/blocks.py")
     for b in blocks:
@@ -58,12 +63,14 @@ def controller_netlist(blocks: list[Block], opamp_name: str) -> str:
 
 def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str, duration: float,
                         max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
-                        title: str = "piezo-smc analog closed loop") -> str:
-    """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz."""
+                        title: str = "piezo-smc analog closed loop", values: dict | None = None,
+                        opamps: dict | None = None) -> str:
+    """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz;
+    `values`, `opamps`: drawn parts and op-amps per block (`controller_netlist`)."""
     blocks = controller_blocks(plant, gains, cs)
     return "\n".join([
         f"* {title}",
-        controller_netlist(blocks, opamp_name),
+        controller_netlist(blocks, opamp_name, values, opamps),
         plant_subckt(plant),
         source,
         "Xplant u xs xum pea_plant",
@@ -79,19 +86,20 @@ EXTERNAL_SOURCES = "Vxd xd 0 external\nVnz nz 0 external"
 
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                     spec: DesignSpec = DesignSpec(), *, opamp: str = "tl07x",
-                    max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec()) -> TrackingResult:
+                    max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec(),
+                    values: dict | None = None, opamps: dict | None = None) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
-    reference : callable  t [s] -> x_d [m];  duration [s];  opamp : one of `OPAMPS`;
+    reference : callable  t [s] -> x_d [m];  duration [s];  opamp : one of `OPAMPS` or a vendor model ``FILE.lib:SUBCKT[:PINS]``;
     max_step : transient max step [s]. Traces on the `OUTPUT_STEP` grid from 0 to `duration`.
+    values, opamps : drawn parts and op-amps per block (`controller_netlist`; default: as sized).
     """
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
     lo, hi = MAX_STEP_RANGE
     if not (lo <= max_step <= hi):
         raise ValueError(f"max_step must be between {lo:g} and {hi:g} s, got {max_step!r}")
-    if opamp not in OPAMPS:
-        raise ValueError(f"unknown op-amp {opamp!r}; choose from {', '.join(OPAMPS)}")
+    get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     gains = design(plant, spec)
     S = plant.sensor.sensitivity
     # reference on a grid 10x finer than the noise, so its interpolation error is < 1e-4 of pp at 200 Hz
@@ -100,7 +108,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE)
     sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
                "vnz": ngspice.Table(S * noise, NOISE_RATE)}
-    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit)
+    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit,
+                               values=values, opamps=opamps)
     text += "\n.save v(xs) v(xum) v(u)\n.end\n"
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
     start = _time.perf_counter()

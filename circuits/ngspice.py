@@ -194,6 +194,9 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     """
     inst = _shared()
     from PySpice.Spice.NgSpice.Shared import ffi
+    # a vendor model in PSpice syntax asks for ngspice's compatibility mode (circuits/vendor.py)
+    compat = re.search(r"^\* ngbehavior=(\w+)\s*$", netlist, re.MULTILINE)
+    _command(f"set ngbehavior={compat.group(1)}" if compat else "unset ngbehavior", deck)
     _tables.clear()
     _tables.update({k.lower(): v for k, v in (sources or {}).items()})
     lines = [ln for ln in netlist.splitlines() if ln.strip()]

@@ -12,13 +12,16 @@
          in the closed loop (scripts/bench_analog.py)
     Rout open-loop output resistance
 
-Parameter sets are typical values of public datasheets (see `source`).
+Parameter sets are typical values of public datasheets (see `source`). `offset` [V] is an
+input offset voltage added to v(inp, inn) (0 for the typical part; the Monte Carlo draws it
+within `SPREADS`). A vendor's model by path (``FILE.lib:SUBCKT``) is resolved by `opamp` too
+(`circuits.vendor`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,11 @@ class OpAmp:
     r_out: float
     r_in: float
     source: str
+    offset: float = 0.0
+
+    def variant(self, suffix: str, gbw: float, offset: float) -> "OpAmp":
+        """The same part with another GBW [Hz] and input offset [V], as subckt ``oa_<name>_<suffix>``."""
+        return replace(self, name=f"{self.name}_{suffix}", gbw=gbw, offset=offset)
 
     @property
     def subckt_name(self) -> str:
@@ -53,12 +61,27 @@ class OpAmp:
             f"* {self.name}: A0 {self.gain:.6g} V/V, GBW {self.gbw:.6g} Hz, SR {self.slew:.6g} V/s, "
             f"out {self.rail_low:g}..{self.rail_high:g} V, Rout {self.r_out:g} ohm. {self.source}",
             f"Rin inp inn {self.r_in:.6g}",
-            f"B1 0 n1 I={imax:.6g}*tanh({self.gain / imax:.6g}*v(inp,inn))",
+            f"B1 0 n1 I={imax:.6g}*tanh({self.gain / imax:.6g}*{self._vd()})",
             "R1 n1 0 1",
             f"C1 n1 0 {c1:.6g}",
             f"B2 0 out I=min(max(v(n1),{self.rail_low:.6g}),{self.rail_high:.6g})*{1 / self.r_out:.6g}",
             f"Rout out 0 {self.r_out:.6g}",
             ".ends"])
+
+
+    def _vd(self) -> str:
+        return "v(inp,inn)" if self.offset == 0 else f"(v(inp,inn)+{self.offset:.6g})"
+
+
+@dataclass(frozen=True)
+class Spread:
+    """Datasheet spread of one op-amp part: GBW uniform within `gbw_range` x typical [1], input offset
+    normal with `offset_sigma` [V] clipped at `offset_max` [V]; `source` says where the figures are from."""
+
+    gbw_range: tuple[float, float]
+    offset_sigma: float
+    offset_max: float
+    source: str
 
 
 OPAMP_MODELS: dict[str, OpAmp] = {m.name: m for m in (
@@ -72,13 +95,26 @@ OPAMP_MODELS: dict[str, OpAmp] = {m.name: m for m in (
           "VO +-13.8 V (RL 2k), RIN 4 Mohm, RO 70 ohm"),
 )}
 
-#: The names accepted by `--opamp`.
+#: Part-to-part spreads for the Monte Carlo (the `ideal` model has none).
+SPREADS: dict[str, Spread] = {
+    "tl07x": Spread((0.7, 1.3), 3e-3, 10e-3,
+                    "TI SLOS080 (TL07xC, 25 C): VIO typ 3 mV, max 10 mV; GBW typ 3 MHz with no min/max, so "
+                    "+-30 % is assumed from the slew-rate spread (SR min 8 of typ 13 V/us)"),
+    "op27": Spread((5.0 / 8.0, 1.1), 30e-6, 100e-6,
+                   "ADI OP27 (OP27G, 25 C): VOS typ 30 uV, max 100 uV; GBW min 5 MHz, typ 8 MHz "
+                   "(upper end +10 % assumed)"),
+}
+
+#: The names accepted by `--opamp` (besides a vendor model ``FILE.lib:SUBCKT``).
 OPAMPS = tuple(OPAMP_MODELS)
 
 
-def opamp(name: str) -> OpAmp:
-    """The model called `name`; a ValueError lists the known names."""
-    try:
+def opamp(name: str):
+    """The model called `name`, or a vendor model for ``FILE.lib:SUBCKT[:PINS]`` (`circuits.vendor`);
+    a ValueError lists the known names or says what is wrong with the file."""
+    if name in OPAMP_MODELS:
         return OPAMP_MODELS[name]
-    except KeyError:
-        raise ValueError(f"unknown op-amp {name!r}; choose from {', '.join(OPAMPS)}") from None
+    if ":" in name:
+        from circuits.vendor import vendor_opamp
+        return vendor_opamp(name)
+    raise ValueError(f"unknown op-amp {name!r}; choose from {', '.join(OPAMPS)} or give FILE.lib:SUBCKT")

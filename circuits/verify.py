@@ -25,6 +25,7 @@ import numpy as np
 
 from circuits import ngspice
 from circuits.blocks import Block, CircuitSpec, controller_blocks
+from circuits.montecarlo import DEFAULT_TOLERANCE
 from circuits.opamps import OPAMPS, opamp as get_opamp
 from circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
 from laws.smc_dob import DesignSpec, design
@@ -34,8 +35,6 @@ BAND_HZ = (1.0, 2.0e3)
 POINTS_PER_DECADE = 10
 TOL_MAG = 0.01
 TOL_DEG = 1.0
-#: Monte Carlo component tolerances (uniform within +-): 1 % resistors, 5 % capacitors.
-MC_TOL = {"R": 0.01, "C": 0.05}
 
 __all__ = ["verify", "OPAMPS", "ac_check", "ac_netlist", "BAND_HZ", "TOL_MAG", "TOL_DEG"]
 
@@ -99,7 +98,8 @@ def plant_ac_checks(plant: PlantParams) -> list[AcResult]:
     return hv + sg
 
 
-def monte_carlo(blocks: list[Block], n: int, seed: int) -> dict[str, list[tuple[str, float, float, float, float]]]:
+def monte_carlo(blocks: list[Block], n: int, seed: int, tolerance: dict[str, float] = DEFAULT_TOLERANCE
+                ) -> dict[str, list[tuple[str, float, float, float, float]]]:
     """Per block and BOM quantity: (quantity, mean, std, min, max) of the relative error [1]."""
     rng = np.random.default_rng(seed)
     out = {}
@@ -107,7 +107,7 @@ def monte_carlo(blocks: list[Block], n: int, seed: int) -> dict[str, list[tuple[
         nominal = b.values()
         samples = []
         for _ in range(n):
-            vals = {ref: v * (1 + rng.uniform(-1, 1) * MC_TOL[ref[0]]) for ref, v in nominal.items()}
+            vals = {ref: v * (1 + rng.uniform(-1, 1) * tolerance[ref[0]]) for ref, v in nominal.items()}
             samples.append([g.realized / g.target - 1 for g in b.gains(vals)])
         arr = np.array(samples)
         out[b.name] = [(g.quantity, float(arr[:, i].mean()), float(arr[:, i].std()), float(arr[:, i].min()),
@@ -138,10 +138,10 @@ def print_bom(blocks: list[Block], out: TextIO) -> None:
 
 def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), opamp: str = "tl07x",
            monte_carlo: int = 0, seed: int = 1, out: TextIO = sys.stdout,
-           circuit: CircuitSpec = CircuitSpec()) -> bool:
-    """Print BOM, per-block .ac table and (if `monte_carlo` > 0) the MC spread; True if all blocks pass."""
-    if opamp not in OPAMPS:
-        raise ValueError(f"unknown op-amp {opamp!r}; choose from {', '.join(OPAMPS)}")
+           circuit: CircuitSpec = CircuitSpec(), tolerance: dict[str, float] = DEFAULT_TOLERANCE) -> bool:
+    """Print BOM, per-block .ac table and (if `monte_carlo` > 0) the parts' spread; True if all blocks pass.
+    (The closed loop built from drawn parts: `compare.verification`.)"""
+    get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     blocks = controller_blocks(plant, design(plant, spec), circuit)
     print_bom(blocks, out)
     print(f"\n.ac per block, ngspice {ngspice.version()}, op-amp {opamp}: band {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz, "
@@ -156,14 +156,14 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
               file=out)
     ok = all(r.ok for r in results)
     if monte_carlo:
-        mc = globals()["monte_carlo"](blocks, monte_carlo, seed)
-        print(f"\nMonte Carlo: {monte_carlo} samples, seed {seed}, R +-{100 * MC_TOL['R']:g} %, "
-              f"C +-{100 * MC_TOL['C']:g} % (uniform); relative error of each quantity", file=out)
+        mc = globals()["monte_carlo"](blocks, monte_carlo, seed, tolerance)
+        print(f"\nMonte Carlo of the parts: {monte_carlo} samples, seed {seed}, R +-{100 * tolerance['R']:g} %, "
+              f"C +-{100 * tolerance['C']:g} % (uniform); relative error of each block quantity", file=out)
         print(f"  {'block':14s} {'quantity':24s} {'mean %':>8s} {'std %':>8s} {'min %':>8s} {'max %':>8s}", file=out)
         for name, rows in mc.items():
             for q, mean, std, lo, hi in rows:
                 print(f"  {name:14s} {q:24s} {100 * mean:8.3f} {100 * std:8.3f} {100 * lo:8.3f} {100 * hi:8.3f}",
                       file=out)
-    print(f"\nverify: {'PASS' if ok else 'FAIL'} ({sum(r.ok for r in results)}/{len(results)} block inputs "
+    print(f"\nblocks: {'PASS' if ok else 'FAIL'} ({sum(r.ok for r in results)}/{len(results)} block inputs "
           f"within tolerance)", file=out)
     return ok

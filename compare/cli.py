@@ -104,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="DSP sample rate [Hz] (default 10000, the paper's)")
     run.add_argument("--jobs", type=_positive(int), metavar="N", help="worker processes (default: one per core)")
     run.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
-    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit: ideal, tl07x (default), op27")
+    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit: ideal, tl07x (default), op27, "
+                                                   "or a vendor model FILE.lib:SUBCKT[:PINS] (see verify --pins)")
     run.add_argument("--max-step", type=_positive(float), metavar="SECONDS",
                      help="analog: ngspice transient max step [s] between 1e-07 and 0.001 (default 2e-05; noise-free runs "
                           "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
@@ -116,16 +117,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     params_help = "TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults"
     verify = sub.add_parser(
-        "verify", help="bill of materials + ngspice .ac of every circuit block against its ideal transfer function",
+        "verify", help="check the circuit before building it: BOM, per-block .ac, loop gain, closed-loop Monte Carlo",
         description="Size every op-amp block from the law's gains (E-series parts), print the bill of "
-                    "materials, run an ngspice .ac per block and compare magnitude and phase with the block's "
-                    "ideal transfer function over the control band. Exit 1 if any block misses its tolerance.")
+                    "materials, run an ngspice .ac per block against its ideal transfer function, and the loop "
+                    "gain broken at the HV-amplifier input (margins, M_s, Bode plot). With --monte-carlo N, "
+                    "judge N circuits built from drawn parts (and a worst-case corner): stability, margins and "
+                    "noise-free tracking error of yannier-fig8 and fig10. Writes DIR/bom.csv, bom.md, "
+                    "loop_gain.png, schematics/ and (Monte Carlo) montecarlo.csv, montecarlo.png, "
+                    "worst_draw.csv. Exit 1 if a block misses its tolerance or the yield its target.")
     verify.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
-    verify.add_argument("--opamp", default="tl07x", metavar="NAME", help="op-amp model (default tl07x)")
+    verify.add_argument("--opamp", default="tl07x", metavar="NAME|FILE.lib:SUBCKT",
+                        help="op-amp model: ideal, tl07x (default), op27, or a vendor subcircuit by path "
+                             "(pins IN+ IN- V+ V- OUT unless --pins; powered from +-15 V)")
+    verify.add_argument("--pins", metavar="ORDER",
+                        help="the vendor subcircuit's port order by role, e.g. out,in-,in+,v+,v- "
+                             "(default in+,in-,v+,v-,out; in+,in-,out without supply pins)")
     verify.add_argument("--monte-carlo", type=_positive(int), default=None, metavar="N",
-                        help="also N seeded Monte Carlo draws over component tolerances (1 %% R, 5 %% C)")
+                        help="also judge N closed loops built from seeded drawn parts (100 take a few minutes)")
+    verify.add_argument("--tolerance", default="R=1%,C=5%", metavar="R=1%,C=5%",
+                        help="part tolerances of the draws, uniform within +- (default R=1%%,C=5%%)")
     verify.add_argument("--seed", type=_positive(int, 0, strict=False), default=1,
                         help="Monte Carlo seed, an integer >= 0 (default 1)")
+    verify.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the draws, e.g. tcp://10.0.0.5:8786")
+    verify.add_argument("--jobs", type=_positive(int), metavar="N", help="local worker processes (default: one per core)")
+    verify.add_argument("--out", type=Path, default=Path("results-verify"), metavar="DIR",
+                        help="output folder (default results-verify)")
+    verify.add_argument("--quiet", action="store_true", help="no progress bar")
     verify.set_defaults(func=cmd_verify)
 
     nets = sub.add_parser(
@@ -204,8 +221,16 @@ def _check_choices(args) -> None:
     """Names that only a deep layer would refuse, refused here with exit 2 before anything runs."""
     if getattr(args, "opamp", None) is not None:
         from circuits.opamps import OPAMPS
-        if args.opamp not in OPAMPS:
-            raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)}")
+        if ":" in args.opamp or getattr(args, "pins", None):
+            from circuits.vendor import VendorModelError, check_loads, vendor_opamp
+            try:
+                oa = check_loads(vendor_opamp(args.opamp, getattr(args, "pins", None)))
+            except VendorModelError as exc:
+                raise UsageError(f"--opamp: {exc}") from None
+            args.opamp = f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"    # absolute, for the workers
+        elif args.opamp not in OPAMPS:
+            raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
+                             "or give a vendor model FILE.lib:SUBCKT")
     if getattr(args, "max_step", None) is not None:
         from circuits.closed_loop import MAX_STEP_RANGE
         lo, hi = MAX_STEP_RANGE
@@ -283,11 +308,42 @@ def cmd_run(args) -> int:
 
 
 def cmd_verify(args) -> int:
+    from circuits.montecarlo import parse_tolerance
+    from circuits.schematics import write_schematics
     from circuits.verify import verify
+    from compare import verification as vf
+    from compare.report import atomic_dir, check_writable
     _check_choices(args)
     plant, spec = _load_params(args.params)
-    return EXIT_OK if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0,
-                             seed=args.seed) else EXIT_FAILED
+    tolerance = parse_tolerance(args.tolerance)
+    check_writable(args.out)
+    executor = _executor(args) if args.monte_carlo else None
+    with atomic_dir(args.out) as stage:
+        ok = verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed,
+                    tolerance=tolerance)
+        found, _ = vf.loop_gain_figure(stage, plant, spec, args.opamp)
+        print(vf.margins_text(found))
+        vf.write_bom(stage, plant, spec, args.opamp)
+        write_schematics(stage / "schematics", plant, spec)
+        if args.monte_carlo:
+            mc = vf.run_monte_carlo(plant, spec, args.opamp, args.monte_carlo, args.seed, tolerance, executor)
+            print(vf.summary(mc, args.monte_carlo, args.seed, tolerance, args.opamp))
+            vf.write_monte_carlo(stage, mc)
+            ok &= mc.yield_ >= vf.YIELD_TARGET
+    print(f"written: {args.out}/bom.csv, bom.md, loop_gain.png, schematics/"
+          + (", montecarlo.csv, montecarlo.png, worst_draw.csv" if args.monte_carlo else ""))
+    print(f"verify: {'PASS' if ok else 'FAIL'}")
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _executor(args):
+    from compare.executors import DaskExecutor, LocalExecutor
+    if getattr(args, "scheduler", None):
+        try:
+            return DaskExecutor(args.scheduler, progress=not args.quiet)
+        except ConnectionError as exc:
+            raise UsageError(str(exc)) from None
+    return LocalExecutor(args.jobs, progress=not args.quiet)
 
 
 def cmd_netlists(args) -> int:

@@ -1,0 +1,122 @@
+"""The analog loop gain L(jw), broken at the HV-amplifier input, from ngspice `.ac` on the circuit.
+
+The loop is cut between the controller's output and the amplifier: an ac source of 1 V drives
+the plant (``u``), the controller sees the plant's sensor output (``xm``, no noise, ``xd`` = 0)
+and answers at ``uc``; the return ratio is ``L = -v(uc) / v(u)`` (the controller inverts, so
+L > 0 means negative feedback). ngspice linearizes the op-amps (A0, GBW, Rout) and the plant's
+B-sources at the operating point of rest, where Bouc-Wen's h' = A v' makes h = A v: the
+``bw_alpha`` plant is the a = A hysteresis bracket and the same plant with ``bw_alpha = 0`` the
+a = 0 bracket (`laws.smc_dob.loop_poles`). Op-amp input offsets are left out here: with the
+loop open, the PI's integrators (tau filter, observer summation) would carry any offset to the
+rails, and a closed loop removes them at DC.
+
+Margins (`margins`) read the sampled response: the phase margin at every gain crossover
+|L| = 1 (the smallest), the gain margins at every phase crossover arg L = -180 deg (the
+smallest factor above 1 the gain may rise by, and the largest below 1 it may fall by: the PI
+makes the loop conditionally stable, L ~ 1/s^2 at low frequency), and the peak sensitivity
+M_s = max |1/(1 + L)|.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import control
+import numpy as np
+
+from circuits import ngspice
+from circuits.blocks import CircuitSpec, controller_blocks
+from circuits.closed_loop import controller_netlist
+from circuits.plant_circuit import plant_subckt
+from laws.smc_dob import SmcDobGains, controller, linear_plant
+from plants.pea import PlantParams
+
+#: Frequency sweep of the loop gain [Hz] and its density (points per decade).
+SWEEP_HZ = (1.0, 1.0e6)
+SWEEP_POINTS = 40
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of one loop gain. gm_up, gm_down [1] (inf / 0 when absent), pm [deg],
+    crossover [Hz] (where the phase margin is read), ms [1]."""
+
+    gm_up: float
+    gm_down: float
+    pm: float
+    crossover: float
+    ms: float
+
+    @property
+    def gm_up_db(self) -> float:
+        return 20 * math.log10(self.gm_up) if math.isfinite(self.gm_up) else math.inf
+
+
+def brackets(plant: PlantParams) -> dict[str, PlantParams]:
+    """The two hysteresis brackets: label -> plant (a = 0 and a = Bouc-Wen A)."""
+    return {"a=0": replace(plant, stage=replace(plant.stage, bw_alpha=0.0)),
+            f"a={plant.stage.bw_alpha:g}": plant}
+
+
+def loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp: str, cs: CircuitSpec = CircuitSpec(),
+                 values: dict | None = None, opamps: dict | None = None) -> str:
+    """The `.ac` deck of the loop broken at the HV-amplifier input (module docstring)."""
+    blocks = controller_blocks(plant, gains, cs)
+    return "\n".join([
+        "* analog loop gain, broken at the HV-amplifier input: L = -v(uc)/v(u)",
+        controller_netlist(blocks, opamp, values, opamps), plant_subckt(plant),
+        "Vxd xd 0 dc 0", "Vu u 0 dc 0 ac 1",
+        "Xplant u xs xum pea_plant", "Exm xm xs 0 0 1", "Xctl xd xm uc smc_dob",
+        f".ac dec {SWEEP_POINTS} {SWEEP_HZ[0]:g} {SWEEP_HZ[1]:g}"])
+
+
+def circuit_loop_gain(plant: PlantParams, gains: SmcDobGains, opamp: str, cs: CircuitSpec = CircuitSpec(),
+                      values: dict | None = None, opamps: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(f [Hz], L(j 2 pi f) [1]) of the circuit from ngspice `.ac`."""
+    vec = ngspice.run(loop_netlist(plant, gains, opamp, cs, values, opamps), ["frequency", "v(uc)", "v(u)"],
+                      deck="loop_gain.ac")
+    return vec["frequency"].real, -vec["v(uc)"] / vec["v(u)"]
+
+
+def ideal_loop_gain(plant: PlantParams, gains: SmcDobGains, f: np.ndarray) -> np.ndarray:
+    """L(j 2 pi f) of the law's continuous controller on the linear plant (same cut, same signs)."""
+    law = controller(gains)
+    c_xm = control.ss(law.A, law.B[:, 1:2], law.C, law.D[:, 1:2])
+    loop = -c_xm * linear_plant(plant, plant.stage.bw_alpha)
+    return np.asarray(loop(2j * math.pi * np.asarray(f)), complex).ravel()
+
+
+def _crossings(x: np.ndarray) -> np.ndarray:
+    """Fractional indices where the sampled `x` changes sign."""
+    i = np.nonzero(np.sign(x[:-1]) * np.sign(x[1:]) < 0)[0]
+    return i + x[i] / (x[i] - x[i + 1])
+
+
+def _at(f: np.ndarray, y: np.ndarray, k: float) -> tuple[float, float]:
+    i = int(k)
+    w = k - i
+    return float(np.exp((1 - w) * np.log(f[i]) + w * np.log(f[i + 1]))), float((1 - w) * y[i] + w * y[i + 1])
+
+
+def margins(f: np.ndarray, L: np.ndarray) -> Margins:
+    """Margins of a sampled loop gain (module docstring); interpolated between the points."""
+    mag_db = 20 * np.log10(np.abs(L))
+    phase = np.degrees(np.unwrap(np.angle(L)))
+    pm, fc = math.inf, math.nan
+    for k in _crossings(mag_db):
+        fk, ph = _at(f, phase, k)
+        m = (ph + 180.0) % 360.0
+        m = m - 360.0 if m > 180.0 else m
+        if m < pm:
+            pm, fc = m, fk
+    up, down = math.inf, 0.0
+    for turn in range(int(np.floor(phase.min() / 360)) - 1, int(np.ceil(phase.max() / 360)) + 1):
+        for k in _crossings(phase - (-180.0 + 360.0 * turn)):
+            _, db = _at(f, mag_db, k)
+            g = 10 ** (-db / 20)
+            if g > 1:
+                up = min(up, g)
+            else:
+                down = max(down, g)
+    return Margins(up, down, pm, fc, float(np.max(1 / np.abs(1 + L))))

@@ -1,0 +1,179 @@
+"""Drawn parts for the closed-loop Monte Carlo and the worst-case corner, and the loop they build.
+
+A `Draw` holds every R and C of every block (uniform within +-tolerance of the sized value) and,
+per op-amp, a GBW and an input offset within the datasheet spread of the chosen model
+(`circuits.opamps.SPREADS`, sources stated there; the ideal model and a vendor model's GBW do
+not vary). `realized_poles` closes the loop built from the drawn parts' *realized block
+transfer functions* (`Block.realize`, ideal op-amps, wired as `circuits.blocks.WIRING`) around
+the linear plant of `laws.smc_dob.linear_plant` on a hysteresis bracket; the op-amps' GBW
+enters the ngspice `.ac` and transients instead (`circuits.loop_gain`, `compare.verification`).
+
+`worst_corner`: every part at the end of its tolerance that raises the peak sensitivity M_s of
+the realized loop (the sign of dM_s/dpart by a +-tolerance difference, worst bracket), every
+op-amp at its lowest GBW and its largest positive offset.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from circuits.blocks import WIRING, Block
+from circuits.opamps import SPREADS, opamp as get_opamp
+from laws.smc_dob import linear_plant
+from plants.config import ParameterError
+from plants.pea import PlantParams
+
+#: Default part tolerances (uniform within +-): 1 % resistors (E96), 5 % capacitors (C0G/film).
+DEFAULT_TOLERANCE = {"R": 0.01, "C": 0.05}
+#: Frequencies of the realized loop's sensitivity peak search [Hz] (the crossovers sit at 2-4 kHz).
+MS_GRID_HZ = np.logspace(1, 5, 300)
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One set of parts. values: block -> part -> [ohm] or [F]; gbw: block -> [Hz]; offset: block -> [V]."""
+
+    label: str
+    values: dict[str, dict[str, float]]
+    gbw: dict[str, float] = field(default_factory=dict)
+    offset: dict[str, float] = field(default_factory=dict)
+
+    def opamps(self, opamp_name: str) -> dict:
+        """block -> its op-amp model with this draw's GBW and offset (empty for the ideal model)."""
+        base = get_opamp(opamp_name)
+        return {b: base.variant(f"{b}", self.gbw.get(b, getattr(base, "gbw", 0.0)), self.offset.get(b, 0.0))
+                for b in self.values if b in self.gbw or b in self.offset}
+
+    def deviations(self, blocks: list[Block]) -> list[tuple[str, str, float, float]]:
+        """(block, part, drawn value, relative deviation [1]) of every part."""
+        return [(b.name, p.ref, self.values[b.name][p.ref], self.values[b.name][p.ref] / p.value - 1)
+                for b in blocks for p in b.parts]
+
+
+def parse_tolerance(text: str) -> dict[str, float]:
+    """``R=1%,C=5%`` (or fractions ``R=0.01``) -> {'R': 0.01, 'C': 0.05}; unnamed kinds keep the default."""
+    tol = dict(DEFAULT_TOLERANCE)
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        m = re.fullmatch(r"([RCrc])\s*=\s*([0-9.eE+-]+)\s*(%?)", item)
+        value = float(m.group(2)) / (100 if m.group(3) else 1) if m else math.nan
+        if not m or not 0 <= value < 0.5:
+            raise ParameterError(f"tolerance {item!r}: write R=1%,C=5% (each between 0 and 50 %)")
+        tol[m.group(1).upper()] = value
+    return tol
+
+
+def nominal(blocks: list[Block]) -> Draw:
+    return Draw("nominal", {b.name: b.values() for b in blocks})
+
+
+def draw_parts(blocks: list[Block], n: int, seed: int, tolerance: dict[str, float], opamp_name: str) -> list[Draw]:
+    """`n` seeded draws of every part (and op-amp GBW/offset within `SPREADS[opamp_name]`)."""
+    rng = np.random.default_rng(seed)
+    spread = SPREADS.get(opamp_name) if ":" not in opamp_name else None
+    typ_gbw = getattr(get_opamp(opamp_name), "gbw", math.nan)
+    draws = []
+    for k in range(n):
+        values = {b.name: {p.ref: p.value * (1 + tolerance[p.kind] * rng.uniform(-1, 1)) for p in b.parts}
+                  for b in blocks}
+        gbw, offset = {}, {}
+        for b in blocks if spread is not None else ():
+            gbw[b.name] = typ_gbw * rng.uniform(*spread.gbw_range)
+            offset[b.name] = float(np.clip(rng.normal(0, spread.offset_sigma), -spread.offset_max,
+                                           spread.offset_max))
+        draws.append(Draw(f"draw {k + 1}", values, gbw, offset))
+    return draws
+
+
+def realized_controller(blocks: list[Block], values: dict[str, dict[str, float]]) -> control.StateSpace:
+    """The controller built from `values`' realized block TFs: inputs xd, xm [V], output u [V]."""
+    systems = []
+    for b in blocks:
+        conn, out = WIRING[b.name]
+        tfs = b.realize(values[b.name])
+        parts = [control.ss(tfs[i]) for i in b.inputs]        # one SISO per input, summed (no slycot)
+        n = [p.nstates for p in parts]
+        A = np.zeros((sum(n), sum(n)))
+        B = np.zeros((sum(n), len(parts)))
+        C = np.zeros((1, sum(n)))
+        k = 0
+        for j, p in enumerate(parts):
+            A[k:k + n[j], k:k + n[j]], B[k:k + n[j], j:j + 1], C[:, k:k + n[j]] = p.A, p.B, p.C
+            k += n[j]
+        D = np.array([[float(p.D[0, 0]) for p in parts]])
+        systems.append(control.ss(A, B, C, D, inputs=[conn[i] for i in b.inputs], outputs=[out], name=b.name))
+    return control.interconnect(systems, inplist=["xd", "xm"], outlist=["u"], inputs=["xd", "xm"], outputs=["u"],
+                                name="realized")
+
+
+def _plant_volts(plant: PlantParams, a: float) -> control.StateSpace:
+    return control.ss(plant.sensor.sensitivity * linear_plant(plant, a), inputs=["u"], outputs=["xm"], name="plant")
+
+
+def realized_poles(plant: PlantParams, blocks: list[Block], values: dict, a: float) -> np.ndarray:
+    """Closed-loop poles [1/s] of the realized controller around the linear plant, hysteresis slope `a`."""
+    ctl = realized_controller(blocks, values)
+    loop = control.interconnect([ctl, _plant_volts(plant, a)], inplist=["xd"], outlist=["xm"])
+    return np.asarray(control.poles(loop))
+
+
+def realized_response(blocks: list[Block], values: dict, f: np.ndarray) -> np.ndarray:
+    """u/xm (j 2 pi f) [V/V] of the realized controller (xd = 0), solving the wiring's node
+    equations frequency by frequency from the blocks' polynomials (no state space: ~1 ms)."""
+    s = 2j * math.pi * np.asarray(f, float)
+    nodes = [WIRING[b.name][1] for b in blocks]
+    index = {n: k for k, n in enumerate(nodes)}
+    M = np.zeros((len(s), len(nodes), len(nodes)), complex)
+    rhs = np.zeros((len(s), len(nodes)), complex)
+    for b in blocks:
+        conn, out = WIRING[b.name]
+        for inp, tf in b.realize(values[b.name]).items():
+            h = np.polyval(tf.num[0][0], s) / np.polyval(tf.den[0][0], s)
+            src = conn[inp]
+            if src == "xm":
+                rhs[:, index[out]] += h
+            elif src in index:
+                M[:, index[out], index[src]] += h
+    x = np.linalg.solve(np.eye(len(nodes))[None] - M, rhs[..., None])[..., 0]
+    return x[:, index["u"]]
+
+
+def _plant_response(plant: PlantParams, a: float, f: np.ndarray) -> np.ndarray:
+    P = plant.sensor.sensitivity * linear_plant(plant, a)
+    return np.asarray(P(2j * math.pi * f), complex).ravel()
+
+
+def realized_ms(plant: PlantParams, blocks: list[Block], values: dict, slopes: tuple[float, ...]) -> float:
+    """Peak sensitivity max |1/(1+L)| [1] of the realized loop on `MS_GRID_HZ`, worst of the
+    hysteresis slopes `slopes`."""
+    c = realized_response(blocks, values, MS_GRID_HZ)
+    return max(float(np.max(1 / np.abs(1 - c * _plant_response(plant, a, MS_GRID_HZ)))) for a in slopes)
+
+
+def worst_corner(plant: PlantParams, blocks: list[Block], tolerance: dict[str, float], opamp_name: str) -> Draw:
+    """The sensitivity corner of the module docstring."""
+    base = nominal(blocks).values
+    slopes = (0.0, plant.stage.bw_alpha)
+
+    def ms(values):
+        return realized_ms(plant, blocks, values, slopes)
+
+    corner = {}
+    for b in blocks:
+        corner[b.name] = {}
+        for p in b.parts:
+            t = tolerance[p.kind]
+            hi = {**base, b.name: {**base[b.name], p.ref: p.value * (1 + t)}}
+            lo = {**base, b.name: {**base[b.name], p.ref: p.value * (1 - t)}}
+            corner[b.name][p.ref] = p.value * (1 + t if ms(hi) >= ms(lo) else 1 - t)
+    spread = SPREADS.get(opamp_name) if ":" not in opamp_name else None
+    gbw, offset = {}, {}
+    if spread is not None:
+        typ = get_opamp(opamp_name).gbw
+        gbw = {b.name: typ * spread.gbw_range[0] for b in blocks}
+        offset = {b.name: spread.offset_max for b in blocks}
+    return Draw("worst-case corner", corner, gbw, offset)

@@ -1,0 +1,214 @@
+"""A vendor's op-amp model by path (``--opamp FILE.lib:SUBCKT[:PINS]``), and a Boyle-style model
+file generated from datasheet figures to test that path.
+
+Pin order: a vendor subcircuit's ports are named by role in `PINS` order unless the spec
+says otherwise. The default is the order of TI's and ADI's PSpice models (``1 IN+ 2 IN- 3 V+
+4 V- 5 OUT``, e.g. TI's tl071.lib). Another order is given by role, in the subcircuit's port
+order: ``FILE.lib:OPA1:out,in-,in+,v+,v-`` (or ``--pins out,in-,in+,v+,v-``); a 3-port model
+without supply pins takes ``in+,in-,out``. The wrapper ``oa_vendor_<subckt> inp inn out``
+includes the file and powers the part from +-`SUPPLY`.
+
+PSpice syntax: a file using PSpice-only constructs (`PSPICE_MARKERS`: ``VALUE=``, ``TABLE``,
+``LAPLACE``, ``.FUNC``...) is run with ngspice's PSpice compatibility mode
+(``ngbehavior=ps``), announced by a ``* ngbehavior=ps`` line that `circuits.ngspice.run` obeys.
+
+`boyle_model` writes the classic Boyle et al. (IEEE JSSC 1974) macromodel with a JFET input
+pair, the structure of TI's PSpice TL071 model, from A0, GBW, SR, rails and Rout:
+C2 (Miller) = `BOYLE_C2`; ISS = SR C2 (slew); GA = 1/RD = 2 pi GBW C2 and the JFETs'
+gm = GA (BETA = GA^2 / (2 ISS)), so the input stage has unit gain and GBW = GA / (2 pi C2);
+RO1 = RO2 = Rout/2 (open-loop DC output resistance Rout); GB = A0 / (GA RO2) gives A0;
+the output clamps (DC, DE with VC, VE fed back into FB) stop at the datasheet's swing.
+No second pole, output current limit or common-mode gain: like the built-in macromodel.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+PINS = ("in+", "in-", "v+", "v-", "out")
+#: Supply of a vendor model's power pins [V] (+-15 V, the datasheet conditions of tl07x/op27).
+SUPPLY = 15.0
+PSPICE_MARKERS = re.compile(r"(\bvalue\s*=|\btable\b|\blaplace\b|^\s*\.func\b|\bif\s*\(|\blimit\s*\()",
+                            re.IGNORECASE | re.MULTILINE)
+#: Miller capacitor of the generated Boyle model [F] (the value of TI's TL071 model).
+BOYLE_C2 = 15e-12
+#: Saturation current of the generated model's clamp diodes [A] (TI's TL071 model).
+DIODE_IS = 800e-18
+#: Gain of the clamp-current feedback into FB [A/A] (TI's TL071 model).
+CLAMP_GAIN = 5e6
+THERMAL_VOLTAGE = 0.025865     # [V] at 27 C
+
+
+class VendorModelError(ValueError):
+    """A vendor op-amp spec that cannot work (one line: what is wrong, how to fix it)."""
+
+
+@dataclass(frozen=True)
+class VendorOpAmp:
+    """A vendor's subcircuit wrapped as ``oa_vendor_<subckt> inp inn out``.
+
+    path : the model file;  subckt : its subcircuit name;  pins : roles in the port order;
+    compat : 'ps' when the file needs ngspice's PSpice compatibility mode, else '';
+    offset : input offset added in series with IN+ [V] (Monte Carlo).
+    """
+
+    path: Path
+    subckt_model: str
+    pins: tuple[str, ...]
+    compat: str
+    offset: float = 0.0
+    suffix: str = ""
+
+    @property
+    def name(self) -> str:
+        return f"{self.path}:{self.subckt_model}"
+
+    @property
+    def subckt_name(self) -> str:
+        return f"oa_vendor_{re.sub(r'[^a-z0-9_]', '_', self.subckt_model.lower())}{self.suffix}"
+
+    def variant(self, suffix: str, gbw: float, offset: float) -> "VendorOpAmp":
+        """The same model with an input offset [V]; a vendor model's GBW is its own (`gbw` unused)."""
+        return VendorOpAmp(self.path, self.subckt_model, self.pins, self.compat, offset, f"_{suffix}")
+
+    def subckt(self) -> str:
+        nodes = {"in+": "inp_os" if self.offset else "inp", "in-": "inn", "out": "out", "v+": "vcc", "v-": "vee"}
+        lines = ([f"* ngbehavior={self.compat}"] if self.compat else []) + [
+            f".include {self.path}" if not self.suffix else "* (model file included once, above)",
+            f".subckt {self.subckt_name} inp inn out",
+            f"* vendor model {self.subckt_model} from {self.path}; ports {' '.join(self.pins)}",
+        ]
+        if "v+" in self.pins:
+            lines += [f"Vcc vcc 0 dc {SUPPLY:g}", f"Vee vee 0 dc {-SUPPLY:g}"]
+        if self.offset:
+            lines.append(f"Vos inp_os inp dc {self.offset:.6g}")
+        lines += [f"X1 {' '.join(nodes[p] for p in self.pins)} {self.subckt_model}", ".ends"]
+        return "\n".join(lines)
+
+
+def _logical_lines(text: str) -> list[str]:
+    out: list[str] = []
+    for raw in text.splitlines():
+        line = raw.strip()
+        if line.startswith("+") and out:
+            out[-1] += " " + line[1:]
+        elif line and not line.startswith("*"):
+            out.append(line)
+    return out
+
+
+def subckt_ports(text: str) -> dict[str, list[str]]:
+    """Every ``.subckt`` of a model file: name (as written) -> its ports (parameters dropped)."""
+    found = {}
+    for line in _logical_lines(text):
+        words = line.split()
+        if words[0].lower() == ".subckt" and len(words) >= 2:
+            ports = []
+            for w in words[2:]:
+                if "=" in w or w.lower() in ("params:", "optional:"):
+                    break
+                ports.append(w)
+            found[words[1]] = ports
+    return found
+
+
+def parse_pins(text: str) -> tuple[str, ...]:
+    """A pin order such as ``in+,in-,v+,v-,out`` (roles of `PINS`; 'in+,in-,out' without supplies)."""
+    pins = tuple(p.strip().lower() for p in text.split(",") if p.strip())
+    allowed = (set(PINS), {"in+", "in-", "out"})
+    if len(set(pins)) != len(pins) or set(pins) not in allowed:
+        raise VendorModelError(f"pins {text!r}: give each of {','.join(PINS)} once in the subcircuit's port "
+                               "order (or in+,in-,out for a model without supply pins)")
+    return pins
+
+
+def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
+    """Resolve ``FILE:SUBCKT[:PINS]`` (`pins` overrides the spec's); one-line `VendorModelError`s for a
+    missing file, an unknown subcircuit and a wrong pin count."""
+    parts = spec.split(":")
+    if len(parts) >= 3 and "," in parts[-1]:
+        pins = pins or parts[-1]
+        parts = parts[:-1]
+    if len(parts) < 2 or not parts[-1] or not ":".join(parts[:-1]):
+        raise VendorModelError(f"op-amp {spec!r}: a vendor model is written FILE.lib:SUBCKT")
+    path, name = Path(":".join(parts[:-1])).expanduser(), parts[-1]
+    if not path.is_file():
+        raise VendorModelError(f"op-amp model file {path} does not exist")
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as exc:
+        raise VendorModelError(f"op-amp model file {path}: cannot read it ({exc.strerror})") from None
+    found = subckt_ports(text)
+    match = {k.lower(): k for k in found}
+    if name.lower() not in match:
+        known = ", ".join(found) or "none"
+        raise VendorModelError(f"{path} has no subcircuit {name!r} (it defines: {known})")
+    real = match[name.lower()]
+    order = parse_pins(pins) if pins else PINS
+    if len(found[real]) != len(order):
+        raise VendorModelError(f"{path}:{real} has {len(found[real])} ports ({' '.join(found[real])}) but the pin "
+                               f"order {','.join(order)} names {len(order)}; give its order with --pins "
+                               f"(or FILE:SUBCKT:{','.join(PINS)})")
+    return VendorOpAmp(path.resolve(), real, order, "ps" if PSPICE_MARKERS.search(text) else "")
+
+
+def boyle_model(name: str, gain: float, gbw: float, slew: float, rail_low: float, rail_high: float,
+                r_out: float, source: str = "") -> str:
+    """A Boyle-style ``.subckt NAME 1 2 3 4 5`` (IN+ IN- V+ V- OUT) with A0 `gain` [V/V], `gbw` [Hz],
+    `slew` [V/s], output swing `rail_low`..`rail_high` [V] at +-`SUPPLY` and DC output resistance
+    `r_out` [ohm] (design equations: module docstring)."""
+    c2 = BOYLE_C2
+    iss = slew * c2
+    ga = 2 * math.pi * gbw * c2
+    beta = ga * ga / (2 * iss)
+    ro2 = r_out / 2
+    gb = gain / (ga * ro2)
+    i_clamp = gb * iss / CLAMP_GAIN                   # diode current at full drive
+    v_diode = THERMAL_VOLTAGE * math.log(i_clamp / DIODE_IS)
+    vc, ve = SUPPLY - rail_high + v_diode, SUPPLY + rail_low + v_diode
+    f = "{:.6g}".format
+    return "\n".join([
+        f"* {name}: Boyle-style macromodel generated by piezo-smc (circuits/vendor.py) from datasheet figures",
+        f"* A0 {f(gain)} V/V, GBW {f(gbw)} Hz, SR {f(slew)} V/s, swing {rail_low:g}..{rail_high:g} V at "
+        f"+-{SUPPLY:g} V, Rout {r_out:g} ohm. {source}",
+        "* connections: 1 IN+, 2 IN-, 3 V+, 4 V-, 5 OUT",
+        f".subckt {name} 1 2 3 4 5",
+        f"ISS 3 10 dc {f(iss)}", "J1 11 2 10 JX", "J2 12 1 10 JX",
+        f"RD1 4 11 {f(1 / ga)}", f"RD2 4 12 {f(1 / ga)}", "RSS 10 99 1e9",
+        "EGND 99 0 POLY(2) (3,0) (4,0) 0 0.5 0.5",
+        f"GA 6 0 11 12 {f(ga)}", "R2 6 9 100e3", "VB 9 0 dc 0", f"C2 6 7 {f(c2)}",
+        f"FB 7 99 POLY(3) VB VC VE 0 {f(gb)} {f(-CLAMP_GAIN)} {f(CLAMP_GAIN)}",
+        f"RO2 7 99 {f(ro2)}", f"RO1 7 5 {f(r_out - ro2)}",
+        "DC 5 53 DX", "DE 54 5 DX", f"VC 3 53 dc {f(vc)}", f"VE 54 4 dc {f(ve)}", "DP 4 3 DX",
+        f".model DX D(IS={DIODE_IS:g})",
+        f".model JX PJF(IS=15e-12 BETA={f(beta)} VTO=-1)",
+        ".ends", ""])
+
+
+def write_boyle_lib(path: Path, opamp_name: str = "tl07x") -> Path:
+    """Write the Boyle model of built-in op-amp `opamp_name` to `path` as subckt ``<NAME>_BOYLE``."""
+    from circuits.opamps import OPAMP_MODELS
+    oa = OPAMP_MODELS[opamp_name]
+    path = Path(path)
+    path.write_text(boyle_model(f"{oa.name.upper()}_BOYLE", oa.gain, oa.gbw, oa.slew, oa.rail_low, oa.rail_high,
+                                oa.r_out, oa.source))
+    return path
+
+
+def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
+    """`oa` if ngspice loads it and it follows 1 V as a unity follower (within 1 %); a one-line
+    `VendorModelError` with ngspice's own message otherwise."""
+    from circuits import ngspice
+    deck = "\n".join([f"* load check of {oa.name}", oa.subckt(), "Vin in 0 dc 1",
+                      f"X1 in out out {oa.subckt_name}", "Rload out 0 10k", ".op"])
+    try:
+        out = float(ngspice.run(deck, ["v(out)"], deck=f"{oa.path.name}:{oa.subckt_model}")["v(out)"][0].real)
+    except ngspice.NgspiceError as exc:
+        raise VendorModelError(f"ngspice cannot use {oa.path}:{oa.subckt_model}: {exc}") from None
+    if not abs(out - 1.0) <= 0.01:
+        raise VendorModelError(f"{oa.path}:{oa.subckt_model} as a unity follower gives {out:.4g} V for 1 V: "
+                               f"check the pin order ({','.join(oa.pins)}; --pins)")
+    return oa
