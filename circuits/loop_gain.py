@@ -1,14 +1,15 @@
 """The analog loop gain L(jw), broken at the HV-amplifier input, from ngspice `.ac` on the circuit.
 
-The loop is cut between the controller's output and the amplifier: an ac source of 1 V drives
-the plant (``u``), the controller sees the plant's sensor output (``xm``, no noise, ``xd`` = 0)
-and answers at ``uc``; the return ratio is ``L = -v(uc) / v(u)`` (the controller inverts, so
-L > 0 means negative feedback). ngspice linearizes the op-amps (A0, GBW, Rout) and the plant's
-B-sources at the operating point of rest, where Bouc-Wen's h' = A v' makes h = A v: the
-``bw_alpha`` plant is the a = A hysteresis bracket and the same plant with ``bw_alpha = 0`` the
-a = 0 bracket (`laws.smc_dob.loop_poles`). Op-amp input offsets are left out here: with the
-loop open, the PI's integrators (tau filter, observer summation) would carry any offset to the
-rails, and a closed loop removes them at DC.
+The loop is cut between the controller's output ``uc`` and the amplifier's input ``u`` by a
+series ac source (``Vinj u uc dc 0 ac 1``, Middlebrook's voltage injection): the operating point
+is that of the *closed* loop at rest, so the PI's integrators (tau filter, observer summation)
+and any op-amp offsets settle as in the circuit, and with the amplifier's input drawing no
+current the return ratio is exactly ``L = -v(uc) / v(u)`` (L > 0: negative feedback; xd = 0,
+no noise). ngspice linearizes the op-amps (A0, GBW, Rout) and the plant's B-sources there, where
+Bouc-Wen's h' = A v' makes h = A v: the ``bw_alpha`` plant is the a = A hysteresis bracket and the
+same plant with ``bw_alpha = 0`` the a = 0 bracket (`laws.smc_dob.loop_poles`). (Breaking the
+loop open instead put a vendor model's small output offset through those integrators onto the
+rails, and L read ~0.)
 
 Margins (`margins`) read the sampled response: the phase margin at every gain crossover
 |L| = 1 (the smallest), the gain margins at every phase crossover arg L = -180 deg (the
@@ -61,12 +62,12 @@ def brackets(plant: PlantParams) -> dict[str, PlantParams]:
 
 def loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp: str, cs: CircuitSpec = CircuitSpec(),
                  values: dict | None = None, opamps: dict | None = None) -> str:
-    """The `.ac` deck of the loop broken at the HV-amplifier input (module docstring)."""
+    """The `.ac` deck of the loop broken at the HV-amplifier input by series injection (module docstring)."""
     blocks = controller_blocks(plant, gains, cs)
     return "\n".join([
-        "* analog loop gain, broken at the HV-amplifier input: L = -v(uc)/v(u)",
+        "* analog loop gain at the HV-amplifier input (series injection): L = -v(uc)/v(u)",
         controller_netlist(blocks, opamp, values, opamps), plant_subckt(plant),
-        "Vxd xd 0 dc 0", "Vu u 0 dc 0 ac 1",
+        "Vxd xd 0 dc 0", "Vinj u uc dc 0 ac 1",
         "Xplant u xs xum pea_plant", "Exm xm xs 0 0 1", "Xctl xd xm uc smc_dob",
         f".ac dec {SWEEP_POINTS} {SWEEP_HZ[0]:g} {SWEEP_HZ[1]:g}"])
 

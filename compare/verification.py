@@ -72,8 +72,7 @@ def judge(job: Job) -> dict:
     for key, (name, pl) in zip(BRACKET_KEYS, brackets(job.plant).items()):
         re_max = float(np.max(realized_poles(job.plant, blocks, d.values, pl.stage.bw_alpha).real))
         stable &= re_max < 0
-        f, L = circuit_loop_gain(pl, gains, job.opamp, values=d.values,
-                                 opamps=replace(d, offset={}).opamps(job.opamp))
+        f, L = circuit_loop_gain(pl, gains, job.opamp, values=d.values, opamps=d.opamps(job.opamp))
         m = margins(f, L)
         row.update({f"pole_re_{key}": re_max, f"pm_deg_{key}": m.pm, f"gm_{key}": m.gm_up, f"ms_{key}": m.ms,
                     f"crossover_hz_{key}": m.crossover})
