@@ -62,6 +62,7 @@ def draw_block(block: Block, path_stem: Path) -> list[Path]:
     """One block's schematic as ``path_stem.svg`` and ``.png``."""
     import matplotlib
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.fonttype"] = "none"         # labels stay text in the SVG (searchable)
     import schemdraw
     import schemdraw.elements as elm
 
@@ -118,6 +119,7 @@ def draw_controller(blocks: list[Block], path_stem: Path) -> list[Path]:
     """The whole controller: one box per block, pins named by their nets (`WIRING`)."""
     import matplotlib
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.fonttype"] = "none"         # labels stay text in the SVG (searchable)
     import schemdraw
     import schemdraw.elements as elm
 

@@ -18,7 +18,7 @@ def test_every_block_within_tolerance(opamp):
     out = io.StringIO()
     assert verify(opamp=opamp, monte_carlo=50, out=out), out.getvalue()
     text = out.getvalue()
-    assert "Bill of materials" in text and "Monte Carlo: 50 samples, seed 1" in text
+    assert "Bill of materials" in text and "Monte Carlo of the parts: 50 samples, seed 1" in text
 
 
 def test_a_mis_sized_block_fails():

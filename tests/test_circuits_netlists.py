@@ -44,3 +44,13 @@ def test_block_deck_runs_standalone(tmp_path):
     f, db = data[:, 0], data[:, 1]
     # -Td s at low frequency: |H(1 kHz)| = 2 pi 1e3 * 2e-4 = 1.257 -> +1.98 dB (within 0.1 dB)
     assert np.interp(1e3, f, db) == pytest.approx(20 * np.log10(2 * np.pi * 1e3 * 2e-4), abs=0.1)
+
+
+def test_closed_loop_decks_measure_their_error_and_write_one_time_column():
+    from circuits.netlist_files import NOISE_NOTE, OUTPUT_STEP
+    for name, text in decks(experiments=ANALOG).items():
+        if not name.startswith("closed_loop_"):
+            continue
+        assert "meas tran err_max MAX err_nm" in text and "print pp_nm" in text, name
+        assert "set wr_singlescale" in text and "linearize" in text and f"tran {OUTPUT_STEP:g}" in text, name
+        assert all(f"* {line}" in text for line in NOISE_NOTE) and "set norefvalue" in text, name

@@ -1,0 +1,70 @@
+"""Drawn parts, the loop they build (realized block TFs), the worst-case corner and the BOM."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from circuits.blocks import controller_blocks
+from circuits.bom import bom_lines, write_bom_csv
+from circuits.montecarlo import (DEFAULT_TOLERANCE, draw_parts, nominal, parse_tolerance, realized_ms,
+                                 realized_poles, realized_response, worst_corner)
+from circuits.opamps import SPREADS, opamp
+from laws.smc_dob import controller, design, loop_poles
+from plants.config import ParameterError
+from plants.pea import PlantParams
+
+PLANT = PlantParams()
+GAINS = design(PLANT)
+BLOCKS = controller_blocks(PLANT, GAINS)
+
+
+def test_parse_tolerance():
+    assert parse_tolerance("R=0.1%,C=2%") == {"R": 0.001, "C": 0.02}
+    assert parse_tolerance("C=0.1") == {"R": DEFAULT_TOLERANCE["R"], "C": 0.1}
+    for bad in ("R=1", "L=1%", "R=x%", "R=60%"):
+        with pytest.raises(ParameterError, match="R=1%,C=5%"):
+            parse_tolerance(bad)
+
+
+def test_draws_are_seeded_and_within_their_spreads():
+    a, b = draw_parts(BLOCKS, 20, 7, DEFAULT_TOLERANCE, "tl07x"), draw_parts(BLOCKS, 20, 7, DEFAULT_TOLERANCE, "tl07x")
+    assert [d.values for d in a] == [d.values for d in b]
+    spread, typ = SPREADS["tl07x"], opamp("tl07x").gbw
+    for d in a:
+        for blk, part, value, dev in d.deviations(BLOCKS):
+            assert abs(dev) <= DEFAULT_TOLERANCE[part[0]] + 1e-12
+        assert all(spread.gbw_range[0] * typ <= g <= spread.gbw_range[1] * typ for g in d.gbw.values())
+        assert all(abs(v) <= spread.offset_max for v in d.offset.values())
+    assert draw_parts(BLOCKS, 1, 7, DEFAULT_TOLERANCE, "ideal")[0].gbw == {}     # no spread on the ideal model
+
+
+def test_realized_nominal_loop_is_the_laws_loop():
+    values = nominal(BLOCKS).values
+    f = np.array([10.0, 300.0, 2000.0])
+    law = controller(GAINS)
+    c_law = np.array([complex(law(2j * np.pi * fk)[0, 1]) for fk in f]) / PLANT.sensor.sensitivity
+    # E96/E12 rounding of the weights (<= 0.6 %) and the differentiators' 200 kHz poles, over the path
+    assert np.max(np.abs(realized_response(BLOCKS, values, f) / c_law - 1)) < 0.02
+    for a in (0.0, PLANT.stage.bw_alpha):
+        slowest = np.max(realized_poles(PLANT, BLOCKS, values, a).real)
+        assert slowest == pytest.approx(np.max(loop_poles(PLANT, GAINS, a).real), rel=0.01)
+
+
+def test_worst_corner_is_worse_than_nominal():
+    slopes = (0.0, PLANT.stage.bw_alpha)
+    corner = worst_corner(PLANT, BLOCKS, DEFAULT_TOLERANCE, "tl07x")
+    assert realized_ms(PLANT, BLOCKS, corner.values, slopes) > realized_ms(PLANT, BLOCKS, nominal(BLOCKS).values, slopes)
+    assert all(g == pytest.approx(SPREADS["tl07x"].gbw_range[0] * opamp("tl07x").gbw) for g in corner.gbw.values())
+
+
+def test_bom_counts_every_part_and_packs_quads(tmp_path):
+    lines = bom_lines(BLOCKS, "tl07x")
+    parts = [ln for ln in lines if ln.series != "op-amp"]
+    packages = [ln for ln in lines if ln.series == "op-amp"]
+    assert sum(ln.count for ln in parts) == sum(len(b.parts) for b in BLOCKS)
+    assert len(BLOCKS) == 13 and len(packages) == 4 and packages[0].designator == "U1A, U1B, U1C, U1D"
+    assert len(bom_lines(BLOCKS, "op27")) - len(parts) == 13                  # OP27 is a single
+    rows = list(csv.reader(write_bom_csv(tmp_path / "bom.csv", lines).open()))
+    assert rows[0] == ["designator", "value", "series", "tolerance", "block", "count"] and len(rows) == len(lines) + 1
+    assert {r[3] for r in rows[1:len(parts) + 1]} == {"1 %", "5 %"}

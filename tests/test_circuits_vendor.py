@@ -1,0 +1,81 @@
+"""Vendor op-amp models by path: one-line errors, pin orders, and the generated Boyle model against the
+built-in macromodel it was made from."""
+
+import numpy as np
+import pytest
+
+from circuits.blocks import controller_blocks
+from circuits.loop_gain import circuit_loop_gain, margins
+from circuits.netlist_files import BOYLE_LIB
+from circuits.vendor import VendorModelError, boyle_model, check_loads, vendor_opamp, write_boyle_lib
+from circuits.verify import ac_check
+from laws.smc_dob import design
+from plants.pea import PlantParams
+
+#: Agreement asked of the Boyle model with the built-in TL07x macromodel: both are built from the same
+#: A0, GBW, SR, rails and Rout, and differ only in structure (JFET pair, Miller stage, Rout -> RO1 at HF).
+MATCH_BLOCK = 1e-4       # |H| relative, per block in the control band
+MATCH_LOOP = 5e-3        # |L_boyle / L - 1| up to 10 kHz (above the 2.5-3.6 kHz crossovers)
+
+
+@pytest.fixture(scope="module")
+def boyle(tmp_path_factory):
+    return write_boyle_lib(tmp_path_factory.mktemp("lib") / BOYLE_LIB)
+
+
+def test_spec_errors_are_one_line(tmp_path, boyle):
+    with pytest.raises(VendorModelError, match="does not exist"):
+        vendor_opamp(f"{tmp_path}/none.lib:X")
+    with pytest.raises(VendorModelError, match=r"has no subcircuit 'LM358' \(it defines: TL07X_BOYLE\)"):
+        vendor_opamp(f"{boyle}:LM358")
+    with pytest.raises(VendorModelError, match="has 5 ports .* names 3"):
+        vendor_opamp(f"{boyle}:TL07X_BOYLE", pins="in+,in-,out")
+    with pytest.raises(VendorModelError, match="give each of"):
+        vendor_opamp(f"{boyle}:TL07X_BOYLE:in+,in+,v+,v-,out")
+    for err in (str(e) for e in [VendorModelError("x")]):
+        assert "\n" not in err
+
+
+def test_pspice_syntax_asks_for_compatibility_mode(tmp_path):
+    lib = tmp_path / "ps.lib"
+    lib.write_text(".subckt PS 1 2 3\nE1 3 0 VALUE={1e5*V(1,2)}\n.ends\n")
+    oa = vendor_opamp(f"{lib}:ps:in+,in-,out")
+    assert oa.compat == "ps" and oa.subckt().splitlines()[0] == "* ngbehavior=ps"
+    assert vendor_opamp(f"{lib}:PS:in+,in-,out").subckt_model == "PS"          # names match in any case
+
+
+@pytest.mark.ngspice
+def test_ngspice_parse_failure_and_wrong_pins(tmp_path, boyle):
+    bad = tmp_path / "bad.lib"
+    bad.write_text(".subckt BAD 1 2 3 4 5\nQ1 1 2 nomodel\n.ends\n")
+    with pytest.raises(VendorModelError, match="ngspice cannot use .*BAD: .*ngspice"):
+        check_loads(vendor_opamp(f"{bad}:BAD"))
+    # the Boyle model wired with its inputs swapped is not a follower: caught, pin order named
+    with pytest.raises(VendorModelError, match="check the pin order"):
+        check_loads(vendor_opamp(f"{boyle}:TL07X_BOYLE:in-,in+,v+,v-,out"))
+    # a vendor order out,in-,in+,v+,v- (a wrapper around the same model) works with its mapping
+    other = tmp_path / "other.lib"
+    other.write_text(boyle.read_text() + ".subckt OTHER o m p vp vn\nX1 p m vp vn o TL07X_BOYLE\n.ends\n")
+    assert check_loads(vendor_opamp(f"{other}:OTHER", pins="out,in-,in+,v+,v-")).pins[0] == "out"
+
+
+@pytest.mark.ngspice
+def test_boyle_model_matches_the_builtin_macromodel(boyle):
+    plant = PlantParams()
+    gains = design(plant)
+    spec = f"{boyle}:TL07X_BOYLE"
+    b = next(b for b in controller_blocks(plant, gains) if b.name == "diff_e1")
+    assert abs(ac_check(b, spec)[0].mag_err - ac_check(b, "tl07x")[0].mag_err) < MATCH_BLOCK
+    f, L = circuit_loop_gain(plant, gains, "tl07x")
+    _, Lb = circuit_loop_gain(plant, gains, spec)
+    band = f <= 1e4
+    assert np.max(np.abs(Lb[band] / L[band] - 1)) < MATCH_LOOP
+    assert margins(f, Lb).pm == pytest.approx(margins(f, L).pm, abs=0.5)
+
+
+def test_boyle_design_equations():
+    text = boyle_model("X", 2e5, 3e6, 13e6, -13.5, 13.5, 100.0)
+    lines = {ln.split()[0]: ln.split() for ln in text.splitlines() if ln and not ln.startswith(("*", "."))}
+    iss, c2 = float(lines["ISS"][-1]), float(lines["C2"][-1])
+    assert iss / c2 == pytest.approx(13e6, rel=1e-5)                         # slew = ISS / C2
+    assert float(lines["GA"][-1]) / (2 * np.pi * c2) == pytest.approx(3e6, rel=1e-5)   # GBW = GA / (2 pi C2)
