@@ -77,7 +77,11 @@ def bom_lines(blocks: list[Block], opamp: str = "tl07x",
         for (kind, value), names in groups.items():
             lines.append(BomLine(", ".join(names), eng(value, "ohm" if kind == "R" else "F"), SERIES[kind],
                                  f"{100 * tolerance[kind]:g} %", b.name, len(names)))
-    package, per = PACKAGES.get(opamp, (f"{opamp.rsplit(':', 1)[-1]} (vendor model, single)", 1))
+    if opamp in PACKAGES:
+        package, per = PACKAGES[opamp]
+    else:
+        from circuits.vendor import vendor_opamp
+        package, per = f"{vendor_opamp(opamp).subckt_model} (vendor model, single)", 1
     units = opamp_designators(blocks, per)
     n_pkg = -(-len(blocks) // per)
     for k in range(n_pkg):
