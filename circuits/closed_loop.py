@@ -27,7 +27,7 @@ from circuits.opamps import opamp as get_opamp
 from circuits.plant_circuit import plant_subckt
 from laws.result import OUTPUT_STEP, TrackingResult
 from laws.smc_dob import DesignSpec, SmcDobGains, design
-from plants.pea import NOISE_RATE, PlantParams, noise_sequence
+from plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values
 
 #: Default transient max step [s]: sets the points noise-free (100 000 per 2 s; 10 us gives the
 #: same pp errors to 0.01 nm); with noise the truncation-error control sets them (docs/analog.md).
@@ -63,8 +63,8 @@ def controller_netlist(blocks: list[Block], opamp_name: str, values: dict[str, d
 
 def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str, duration: float,
                         max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
-                        title: str = "piezo-smc analog closed loop", values: dict | None = None,
-                        opamps: dict | None = None) -> str:
+                        tran_options: str = TRAN_OPTIONS, title: str = "piezo-smc analog closed loop",
+                        values: dict | None = None, opamps: dict | None = None) -> str:
     """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz;
     `values`, `opamps`: drawn parts and op-amps per block (`controller_netlist`)."""
     blocks = controller_blocks(plant, gains, cs)
@@ -76,7 +76,7 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
         "Xplant u xs xum pea_plant",
         "Exm xm xs nz 0 1",
         "Xctl xd xm u smc_dob",
-        TRAN_OPTIONS,
+        tran_options,
         f".tran {max_step:.6g} {duration:.6g} 0 {max_step:.6g} uic",
     ])
 
@@ -87,11 +87,15 @@ EXTERNAL_SOURCES = "Vxd xd 0 external\nVnz nz 0 external"
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                     spec: DesignSpec = DesignSpec(), *, opamp: str = "tl07x",
                     max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec(),
+                    tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True,
                     values: dict | None = None, opamps: dict | None = None) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
-    reference : callable  t [s] -> x_d [m];  duration [s];  opamp : one of `OPAMPS` or a vendor model ``FILE.lib:SUBCKT[:PINS]``;
+    reference : callable  t [s] -> x_d [m];  duration [s];
+    opamp : one of `OPAMPS`, or a vendor model ``FILE.lib:SUBCKT[:PINS]`` (`circuits.vendor`);
     max_step : transient max step [s]. Traces on the `OUTPUT_STEP` grid from 0 to `duration`.
+    tran_options, smooth_noise : solver options and the noise's interpolant (cubic; False: linear),
+        for convergence and speed studies (scripts/bench_analog.py); runs keep the defaults.
     values, opamps : drawn parts and op-amps per block (`controller_netlist`; default: as sized).
     """
     if not (duration > 0 and math.isfinite(duration)):
@@ -105,10 +109,10 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     # reference on a grid 10x finer than the noise, so its interpolation error is < 1e-4 of pp at 200 Hz
     ref_rate = 10 * NOISE_RATE
     t_ref = np.arange(math.ceil(duration * ref_rate) + 2) / ref_rate
-    noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE)
+    noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE, smooth=smooth_noise)
     sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
-               "vnz": ngspice.Table(S * noise, NOISE_RATE)}
-    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit,
+               "vnz": ngspice.Table(S * noise, NOISE_RATE)}            # the noise's cubic table, in volts
+    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit, tran_options,
                                values=values, opamps=opamps)
     text += "\n.save v(xs) v(xum) v(u)\n.end\n"
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
@@ -125,14 +129,13 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         return np.interp(grid, t, v)
 
     # measured = x_s + n(t) as in the circuit (node xm), with n(t) evaluated on the grid exactly
-    # (the linear interpolation of `plants.pea.noise_at`, vectorized). Interpolating v(xm) between
-    # ngspice's time points would cut the noise's corners (its extremes sit on the 20 us samples,
-    # which ngspice need not step on) and read the measured pp error ~2 nm low (0.4 s of fig8).
-    n_grid = np.interp(grid, np.arange(len(noise)) / NOISE_RATE, noise)
+    # (`plants.pea.noise_values`). Interpolating v(xm) between ngspice's time points would cut the
+    # noise's extremes (which ngspice need not step on) and read the measured pp error low.
+    n_grid = noise_values(noise, NOISE_RATE, grid)
     return TrackingResult(
         time=grid, reference=np.asarray(reference(grid), float), position=at(vec["v(xum)"]) * 1e-6,
         measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
                   "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
-                  "tran_options": TRAN_OPTIONS, "noise": "external source Vnz (noise_sequence at NOISE_RATE, linear); measured = v(xs) + noise_at",
+                  "tran_options": tran_options, "noise": "external source Vnz (noise_sequence's C2 cubic table); measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})
