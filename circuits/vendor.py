@@ -199,16 +199,20 @@ def write_boyle_lib(path: Path, opamp_name: str = "tl07x") -> Path:
 
 
 def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
-    """`oa` if ngspice loads it and it follows 1 V as a unity follower (within 1 %); a one-line
-    `VendorModelError` with ngspice's own message otherwise."""
+    """`oa` if ngspice loads it, it follows 1 V as a unity follower (within 1 %) and, open loop, +1 mV
+    between IN+ and IN- drives its output above +1 V (a static follower cannot tell swapped inputs);
+    a one-line `VendorModelError` (with ngspice's own message on a parse failure) otherwise."""
     from circuits import ngspice
-    deck = "\n".join([f"* load check of {oa.name}", oa.subckt(), "Vin in 0 dc 1",
-                      f"X1 in out out {oa.subckt_name}", "Rload out 0 10k", ".op"])
+    deck = "\n".join([f"* load check of {oa.name}", oa.subckt(), "Vin in 0 dc 1", "Vd d 0 dc 1m",
+                      f"X1 in out out {oa.subckt_name}", "Rload out 0 10k",
+                      f"X2 d 0 ol {oa.subckt_name}", "Rol ol 0 10k", ".op"])
     try:
-        out = float(ngspice.run(deck, ["v(out)"], deck=f"{oa.path.name}:{oa.subckt_model}")["v(out)"][0].real)
+        vec = ngspice.run(deck, ["v(out)", "v(ol)"], deck=f"{oa.path.name}:{oa.subckt_model}")
     except ngspice.NgspiceError as exc:
         raise VendorModelError(f"ngspice cannot use {oa.path}:{oa.subckt_model}: {exc}") from None
-    if not abs(out - 1.0) <= 0.01:
-        raise VendorModelError(f"{oa.path}:{oa.subckt_model} as a unity follower gives {out:.4g} V for 1 V: "
-                               f"check the pin order ({','.join(oa.pins)}; --pins)")
+    follower, open_loop = float(vec["v(out)"][0].real), float(vec["v(ol)"][0].real)
+    if not (abs(follower - 1.0) <= 0.01 and open_loop > 1.0):
+        raise VendorModelError(f"{oa.path}:{oa.subckt_model} gives {follower:.4g} V as a follower of 1 V and "
+                               f"{open_loop:.4g} V open loop for +1 mV: check the pin order "
+                               f"({','.join(oa.pins)}; --pins)")
     return oa
