@@ -67,7 +67,7 @@ def _noise_source(plant: PlantParams) -> str:
 OUTPUT_STEP = 1e-4
 #: pp errors of yannier-fig8 that `NOISE_NOTE` compares [m] (measured 2026-12-16: `cd netlists && ngspice -b
 #: closed_loop_fig8.cir` and `piezo-smc run --experiments yannier-fig8 --realizations analog`).
-FIG8_DECK_PP, FIG8_PYTHON_PP = 44.1e-9, 50.0e-9
+FIG8_DECK_PP, FIG8_PYTHON_PP = 47.0e-9, 47.8e-9
 NOISE_NOTE = (
     f"noise: ngspice trnoise (white, {1e6 / NOISE_RATE:g} us samples) through an RC at the sensor bandwidth, the same",
     "rms as plants.pea.noise_sequence but another realization. A pp error with noise in it is an",
