@@ -242,7 +242,7 @@ def loop_gain_figure(folder: Path, plant: PlantParams = PlantParams(), spec: Des
     gains = design(plant, spec)
     fig, (ax_m, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
     found = {}
-    for (name, pl), colour in zip(brackets(plant).items(), ("tab:blue", "tab:orange")):
+    for k, ((name, pl), colour) in enumerate(zip(brackets(plant).items(), ("tab:blue", "tab:orange"))):
         f, L = circuit_loop_gain(pl, gains, opamp)
         Li = ideal_loop_gain(pl, gains, f)
         found[name] = {"circuit": margins(f, L), "ideal": margins(f, Li)}
@@ -251,7 +251,7 @@ def loop_gain_figure(folder: Path, plant: PlantParams = PlantParams(), spec: Des
             ax_m.semilogx(f, 20 * np.log10(np.abs(resp)), style, color=colour, label=f"{what}, {name}")
             ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(resp))), style, color=colour)
         ax_p.plot([m.crossover], [m.pm - 180], "o", color=colour)
-        ax_p.annotate(f"PM {m.pm:.1f} deg", (m.crossover, m.pm - 180), fontsize=7, xytext=(5, -12),
+        ax_p.annotate(f"PM {m.pm:.1f} deg ({name})", (m.crossover, m.pm - 180), fontsize=7, xytext=(8, 10 - 14 * k),
                       textcoords="offset points")
     ax_m.axhline(0, color="k", lw=0.6)
     ax_p.axhline(-180, color="k", lw=0.6)
