@@ -121,9 +121,9 @@ def realized_poles(plant: PlantParams, blocks: list[Block], values: dict, a: flo
     return np.asarray(control.poles(loop))
 
 
-def realized_response(blocks: list[Block], values: dict, f: np.ndarray) -> np.ndarray:
-    """u/xm (j 2 pi f) [V/V] of the realized controller (xd = 0), solving the wiring's node
-    equations frequency by frequency from the blocks' polynomials (no state space: ~1 ms)."""
+def realized_response(blocks: list[Block], values: dict, f: np.ndarray, source: str = "xm") -> np.ndarray:
+    """u/`source` (j 2 pi f) [V/V] of the realized controller (the other input 0), solving the wiring's
+    node equations frequency by frequency from the blocks' polynomials (no state space)."""
     s = 2j * math.pi * np.asarray(f, float)
     nodes = [WIRING[b.name][1] for b in blocks]
     index = {n: k for k, n in enumerate(nodes)}
@@ -134,7 +134,7 @@ def realized_response(blocks: list[Block], values: dict, f: np.ndarray) -> np.nd
         for inp, tf in b.realize(values[b.name]).items():
             h = np.polyval(tf.num[0][0], s) / np.polyval(tf.den[0][0], s)
             src = conn[inp]
-            if src == "xm":
+            if src == source:
                 rhs[:, index[out]] += h
             elif src in index:
                 M[:, index[out], index[src]] += h
@@ -152,6 +152,26 @@ def realized_ms(plant: PlantParams, blocks: list[Block], values: dict, slopes: t
     hysteresis slopes `slopes`."""
     c = realized_response(blocks, values, MS_GRID_HZ)
     return max(float(np.max(1 / np.abs(1 - c * _plant_response(plant, a, MS_GRID_HZ)))) for a in slopes)
+
+
+def tracking_gain_error(plant: PlantParams, blocks: list[Block], values: dict, f: float = 1.0) -> float:
+    """|x_s / x_d| - 1 [1] of the realized closed loop at `f` [Hz] (linear plant, a = 0): the gain error
+    that a part mismatch leaves on a slow reference (1 Hz: Fig. 8/10)."""
+    grid = np.array([f])
+    P = _plant_response(plant, 0.0, grid)
+    T = P * realized_response(blocks, values, grid, "xd") / (1 - P * realized_response(blocks, values, grid))
+    return float(abs(T[0]) - 1)
+
+
+def gain_error_parts(plant: PlantParams, blocks: list[Block], values: dict, top: int = 4) -> list[tuple]:
+    """The `top` parts whose return to nominal moves `tracking_gain_error` most: (block, part, change [1])."""
+    base = tracking_gain_error(plant, blocks, values)
+    moves = []
+    for b in blocks:
+        for p in b.parts:
+            back = {**values, b.name: {**values[b.name], p.ref: p.value}}
+            moves.append((b.name, p.ref, base - tracking_gain_error(plant, blocks, back)))
+    return sorted(moves, key=lambda m: -abs(m[2]))[:top]
 
 
 def worst_corner(plant: PlantParams, blocks: list[Block], tolerance: dict[str, float], opamp_name: str) -> Draw:

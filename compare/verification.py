@@ -32,7 +32,8 @@ from circuits.blocks import CircuitSpec, controller_blocks
 from circuits.bom import bom_lines, designators, write_bom_csv
 from circuits.closed_loop import simulate_analog
 from circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain, margins
-from circuits.montecarlo import Draw, draw_parts, nominal, realized_poles, worst_corner
+from circuits.montecarlo import (Draw, draw_parts, gain_error_parts, nominal, realized_poles, tracking_gain_error,
+                                 worst_corner)
 from compare import experiments as ex
 from compare.metrics import tracking_metrics
 from compare.tables import md_table
@@ -102,6 +103,7 @@ class MonteCarlo:
     draws: list[Draw]              # same order
     wall_s: float
     blocks: list                   # the sized blocks (nominal parts)
+    plant: PlantParams
 
     @property
     def sample(self) -> list[dict]:
@@ -129,7 +131,7 @@ def run_monte_carlo(plant: PlantParams, spec: DesignSpec, opamp: str, n: int, se
     rows = executor.map(judge, [Job(d, plant, spec, opamp) for d in draws], label=lambda j: j.draw.label)
     for r in rows:
         r["ok"] = within_spec(r, rows[0])
-    return MonteCarlo(rows, draws, time.perf_counter() - start, blocks)
+    return MonteCarlo(rows, draws, time.perf_counter() - start, blocks, plant)
 
 
 def _nm(v: float) -> str:
@@ -164,12 +166,14 @@ def summary(mc: MonteCarlo, n: int, seed: int, tolerance: dict[str, float], opam
     worst, draw = mc.rows[k], mc.draws[k]
     nom = mc.draws[0].values
     refs = designators(mc.blocks)
-    dev = sorted(((abs(draw.values[b][p] / nom[b][p] - 1), b, p) for b in nom for p in nom[b]), reverse=True)
+    gain = tracking_gain_error(mc.plant, mc.blocks, draw.values)
     lines.append(f"  worst draw: {worst['label']} ("
                  + ", ".join(f"{e.split('-')[-1]} {_nm(worst[f'pp_{e}'])} nm" for e in MC_EXPERIMENTS)
-                 + "); its largest part deviations: "
-                 + ", ".join(f"{refs[(b, p)]} ({b}.{p}) {100 * (draw.values[b][p] / nom[b][p] - 1):+.2f} %"
-                             for _, b, p in dev[:5]))
+                 + f"): tracking gain error of its realized loop at 1 Hz {100 * gain:+.2f} %, mostly from "
+                 + ", ".join(f"{refs[(b, p)]} ({b}.{p} {100 * (draw.values[b][p] / nom[b][p] - 1):+.2f} %: "
+                             f"{100 * move:+.2f} %)" for b, p, move in gain_error_parts(mc.plant, mc.blocks,
+                                                                                       draw.values))
+                 + "; all its parts: worst_draw.csv")
     ok = sum(r["ok"] for r in sample)
     lines.append(f"  yield: {ok}/{len(sample)} = {100 * mc.yield_:.1f} % stable and within nominal + {ERROR_SPEC * 1e9:g} nm "
                  f"(target {100 * YIELD_TARGET:g} %: {'PASS' if mc.yield_ >= YIELD_TARGET else 'FAIL'}); "

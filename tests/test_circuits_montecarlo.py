@@ -68,3 +68,14 @@ def test_bom_counts_every_part_and_packs_quads(tmp_path):
     rows = list(csv.reader(write_bom_csv(tmp_path / "bom.csv", lines).open()))
     assert rows[0] == ["designator", "value", "series", "tolerance", "block", "count"] and len(rows) == len(lines) + 1
     assert {r[3] for r in rows[1:len(parts) + 1]} == {"1 %", "5 %"}
+
+
+def test_a_subtractor_mismatch_is_a_tracking_gain_error():
+    from circuits.montecarlo import gain_error_parts, tracking_gain_error
+    values = nominal(BLOCKS).values
+    assert abs(tracking_gain_error(PLANT, BLOCKS, values)) < 1e-4          # equal E96 resistors: no gain error
+    r4 = values["subtractor"]["R4"] * 1.01
+    drawn = {**values, "subtractor": {**values["subtractor"], "R4": r4}}
+    g1, g2 = 0.5 * (1 + 1.01), 1.01                                          # xd and xm gains of the subtractor
+    assert tracking_gain_error(PLANT, BLOCKS, drawn) == pytest.approx(g1 / g2 - 1, abs=2e-4)
+    assert gain_error_parts(PLANT, BLOCKS, drawn, top=1)[0][:2] == ("subtractor", "R4")
