@@ -18,6 +18,7 @@ from typing import Any
 from compare.experiments import EXPERIMENTS
 from compare.metrics import tracking_lost
 from compare.runner import Task
+from compare.tables import md_table, pct
 from laws.smc_dob import DesignSpec
 from plants.pea import PlantParams
 
@@ -65,11 +66,11 @@ def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[s
 
 
 def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
-                 options: dict[str, dict[str, Any]], experiments: list[str], circuit_spec: DesignSpec) -> list[Task]:
+                 options: dict[str, dict[str, Any]], experiments: list[str]) -> list[Task]:
     """The budget runs of the realizations and budget experiments (by name) being run.
 
-    `circuit_spec` is the circuit's design (`compare.design.analog_design`), which the
-    variants marked `CIRCUIT_GAINS` run as given; the others are designed by the runner."""
+    The variants marked `CIRCUIT_GAINS` carry ``"gains": "fixed"``: the runner gives them the
+    circuit's design (`compare.design.analog_design`) as is; the others it designs by the rule."""
     from compare.design import FIXED
     tasks = []
     groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
@@ -80,8 +81,7 @@ def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
             for label, p, opts in variants(plant, options.get(real, {})):
                 fixed = opts.get("gains") == CIRCUIT_GAINS
                 opts = {**opts, "gains": FIXED} if fixed else opts
-                tasks.append(Task(EXPERIMENTS[name], real, p, circuit_spec if fixed else spec, opts,
-                                  label=f" [{label}]"))
+                tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, label=f" [{label}]"))
     return tasks
 
 
@@ -100,11 +100,11 @@ def budget_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def budget_markdown(rows: list[dict[str, Any]]) -> str:
     """One table: experiment, realization, variant, pp error [nm], change [nm]."""
-    lines = ["| experiment | realization | variant | pp error [nm] | error [%] | change vs as built [nm] |",
-             "|---|---|---|---|---|---|"]
+    body = []
     for r in rows:
         change = r["change_vs_built_m"]
         variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if tracking_lost(r) else "")
-        lines.append(f"| {r['experiment']} | {r['realization']} | {variant} | {r['error_pp_m'] * 1e9:.1f} | "
-                     f"{r['error_pct']:#.3g} | {'-' if change is None else f'{change * 1e9:+.1f}'} |")
-    return "\n".join(lines) + "\n"
+        body.append([r["experiment"], r["realization"], variant, f"{r['error_pp_m'] * 1e9:.1f}", pct(r["error_pct"]),
+                     "-" if change is None else f"{change * 1e9:+.1f}"])
+    return md_table(["experiment", "realization", "variant", "pp error [nm]", "error [%]",
+                     "change vs as built [nm]"], body)
