@@ -66,14 +66,17 @@ def _noise_source(plant: PlantParams) -> str:
 #: Print step of the closed-loop decks' output file [s] (`linearize`): 20 000 rows for 2 s, not 100 000 x 4 columns.
 OUTPUT_STEP = 1e-4
 #: pp errors of yannier-fig8 that `NOISE_NOTE` compares [m] (measured 2026-12-16: `cd netlists && ngspice -b
-#: closed_loop_fig8.cir` and `piezo-smc run --experiments yannier-fig8 --realizations analog`).
-FIG8_DECK_PP, FIG8_PYTHON_PP = 47.0e-9, 47.8e-9
+#: closed_loop_fig8.cir`, and `piezo-smc run --experiments yannier-fig8 --realizations analog`: the mean and
+#: the +-1 sigma over its 8-seed noise ensemble).
+FIG8_DECK_PP, FIG8_PYTHON_PP, FIG8_PYTHON_SIGMA = 42.0e-9, 49.8e-9, 2.0e-9
 NOISE_NOTE = (
-    f"noise: ngspice trnoise (white, {1e6 / NOISE_RATE:g} us samples) through an RC at the sensor bandwidth, the same",
-    "rms as plants.pea.noise_sequence but another realization. A pp error with noise in it is an",
-    "extreme-value statistic (~10 sigma over the 1 s window): this deck's pp differs from the Python",
-    f"run's by the seed-to-seed spread; fig8 measured {FIG8_DECK_PP * 1e9:.1f} nm here vs {FIG8_PYTHON_PP * 1e9:.1f} nm "
-    f"in Python ({100 * (FIG8_DECK_PP / FIG8_PYTHON_PP - 1):+.0f} %).",
+    f"noise: ngspice trnoise (white, {1e6 / NOISE_RATE:g} us samples, linear between them) through an RC at the",
+    "sensor bandwidth: the same rms as plants.pea.noise_sequence but another realization and interpolant",
+    "(Python: a C2 cubic table). A pp error with noise in it is an extreme-value statistic. fig8 measured",
+    f"{FIG8_DECK_PP * 1e9:.1f} nm here vs {FIG8_PYTHON_PP * 1e9:.1f} +- {FIG8_PYTHON_SIGMA * 1e9:.1f} nm in Python "
+    f"({100 * (FIG8_DECK_PP / FIG8_PYTHON_PP - 1):+.0f} %, {(FIG8_DECK_PP - FIG8_PYTHON_PP) / FIG8_PYTHON_SIGMA:+.1f} "
+    "sigma of the seeds: more than the",
+    "seed spread; the interpolants' spectra differ above ~10 kHz, not separated here).",
 )
 
 
