@@ -353,6 +353,15 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _circuit_design(args):
+    """(plant, the circuit's spec by the design rule) of a command's --params (and --opamp when built in)."""
+    from circuits.opamps import OPAMPS
+    from compare.design import analog_design
+    plant, spec = _load_params(args.params)
+    opamp = getattr(args, "opamp", None)
+    return plant, analog_design(plant, spec, _load_rule(args.params), opamp if opamp in OPAMPS else "tl07x").spec
+
+
 def cmd_verify(args) -> int:
     from circuits.montecarlo import parse_tolerance
     from circuits.schematics import write_schematics
@@ -360,7 +369,7 @@ def cmd_verify(args) -> int:
     from compare import verification as vf
     from compare.report import atomic_dir, check_writable
     _check_choices(args)
-    plant, spec = _load_params(args.params)
+    plant, spec = _circuit_design(args)
     tolerance = parse_tolerance(args.tolerance)
     check_writable(args.out)
     executor = _executor(args) if args.monte_carlo else None
@@ -394,7 +403,7 @@ def _executor(args):
 
 def cmd_netlists(args) -> int:
     from circuits.netlist_files import stale_netlists, write_netlists
-    plant, spec = _load_params(args.params)
+    plant, spec = _circuit_design(args)
     analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
     if args.params is not None and args.dir is None:
         raise UsageError("--params needs --dir: the checked-in netlists/ hold the default parameters' decks")

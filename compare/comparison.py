@@ -166,12 +166,30 @@ def _simulate(plan: Plan, executor):
             traces.append((tasks[0], result[_ident(tasks[0])][1]))
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{**result[_ident(t)][0], "realization": t.realization + t.label} for t in extra]
-    return main, traces, budget, beats
+    return main, traces, budget, beats, circuit
 
 
-def run_plan(plan: Plan, stage: Path, executor) -> str:
+def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[str, str, list]]:
+    """The circuit as designed, for the report: its BOM (`bom.csv`), loop gain and schematics."""
+    from circuits.opamps import OPAMPS
+    from circuits.schematics import write_schematics
+    from compare import verification as vf
+    folder = stage / "verification"
+    folder.mkdir()
+    opamp = plan.options.get("analog", {}).get("opamp", "tl07x")
+    opamp = opamp if opamp in OPAMPS else "tl07x"
+    _, bom = vf.write_bom(stage, plan.plant, circuit, opamp)
+    found, bode = vf.loop_gain_figure(folder, plan.plant, circuit, opamp)
+    drawn = [p for p in write_schematics(folder / "schematics", plan.plant, circuit) if p.suffix == ".png"]
+    return [("Bill of materials", f"`bom.csv`: every part of the controller as sized from the design rule's gains "
+             f"({opamp} op-amps).\n\n" + bom, []),
+            ("Loop gain", "ngspice `.ac` of the circuit with the plant, broken at the HV-amplifier input, beside "
+             "the ideal law's:\n\n```" + vf.margins_text(found) + "\n```", [("analog loop gain", bode)]),
+            ("Schematics", "Drawn from the same block data that writes the netlists (`circuits/schematics.py`).",
+             [(p.stem, p) for p in drawn])]
+(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
-    rows, main, budget, beats = _simulate(plan, executor)
+    rows, main, budget, beats, circuit = _simulate(plan, executor)
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -208,6 +226,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
 
     ngspice = ngspice_version() if "analog" in plan.realizations else None
     analyses = [heartbeat.markdown(beats)] if beats else []
+    verification = _verification(plan, stage, circuit) if "analog" in plan.realizations and plan.experiments else []
     audit = ""
     if liu_outcomes:
         from compare import liu
@@ -216,4 +235,5 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     budget_figure = next((png for caption, png in figures if caption == "error budget"), None)
     return build_report(stage, rows, plan.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
                         budget_figure=budget_figure, analyses=analyses, liu=liu_outcomes, liu_audit=audit,
+                        extra_sections=verification,
                         sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant, params_file=plan.params_file)

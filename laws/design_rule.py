@@ -63,7 +63,7 @@ BOUNDS = {"surface_hz": (1.0, 20e3), "tau": (1e-6, 1.0), "observer_hz": (1.0, 20
 #: Points of the global stage (a scrambled Sobol sequence over the log bounds, seed 0).
 GLOBAL_POINTS = 512
 #: How many of the best points of the global stage are refined by SLSQP (2 missed the optimum by
-#: 1400x at M_s <= 1.6, headroom 1.25; 5 and 8 agree on every rule of scripts/rule_sensitivity.py).
+#: 1400x at M_s <= 1.6, headroom 1.25; 5 and 8 agree on the rules 1.6/1.25, 2/1.25 and 2.5/1).
 REFINED = 5
 
 

@@ -15,7 +15,13 @@ NETLISTS = Path(__file__).resolve().parents[1] / "netlists"
 
 
 def test_checked_in_decks_are_fresh():
-    assert stale_netlists(NETLISTS, experiments=ANALOG) == [], "run `piezo-smc netlists` and commit netlists/"
+    """The checked-in decks are the circuit as the design rule sizes it for the default parameters."""
+    from compare.design import analog_design
+    from laws.design_rule import DesignRule
+    from laws.smc_dob import DesignSpec
+    from plants.pea import PlantParams
+    spec = analog_design(PlantParams(), DesignSpec(), DesignRule()).spec
+    assert stale_netlists(NETLISTS, spec=spec, experiments=ANALOG) == [], "run `piezo-smc netlists` and commit netlists/"
 
 
 def test_stale_detection(tmp_path):

@@ -22,7 +22,7 @@ from compare.runner import Task, run_task
 def test_dsp_worse_than_the_circuits_design_on_every_sine():
     plan = Plan([EXPERIMENTS[n] for n in ("yannier-fig6", "yannier-fig7", "yannier-fig8")], ["ideal", "dsp"],
                 budget=False, seeds=4)
-    rows, _, _, _ = _simulate(plan, LocalExecutor(progress=False))
+    rows = _simulate(plan, LocalExecutor(progress=False))[0]
     by = {(r["experiment"], r["realization"]): r for r in rows}
     for name in ("yannier-fig6", "yannier-fig7", "yannier-fig8"):
         ideal, dsp = by[name, "ideal"]["ensemble"]["error_pp_m"], by[name, "dsp"]["ensemble"]["error_pp_m"]

@@ -27,7 +27,7 @@ def _tolerance(p) -> float:
 
 def _rerun(pairs, realizations):
     plan = Plan([EXPERIMENTS[p["experiment"]] for p in pairs], realizations, budget=False)
-    rows, _, _, _ = _simulate(plan, LocalExecutor(progress=False))
+    rows = _simulate(plan, LocalExecutor(progress=False))[0]
     return {(r["experiment"], r["realization"]): r for r in rows}
 
 
