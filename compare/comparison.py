@@ -187,7 +187,9 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[st
              "the ideal law's:\n\n```" + vf.margins_text(found) + "\n```", [("analog loop gain", bode)]),
             ("Schematics", "Drawn from the same block data that writes the netlists (`circuits/schematics.py`).",
              [(p.stem, p) for p in drawn])]
-(plan: Plan, stage: Path, executor) -> str:
+
+
+def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
     rows, main, budget, beats, circuit = _simulate(plan, executor)
     traces, figs = stage / "traces", stage / "figures"
