@@ -59,7 +59,10 @@ def design_rule(mapping: Mapping[str, Any] | None = None) -> DesignRule:
 #: The reaching rate is tied to the surface: D = C (for a given product C D, the one that
 #: minimizes the derivative weight C + D of phi, i.e. the noise on the drive).
 SEARCHED = ("surface_hz = reaching_hz", "tau", "observer_hz", "gain_scale")
-BOUNDS = {"surface_hz": (1.0, 20e3), "tau": (1e-6, 1.0), "observer_hz": (1.0, 20e3), "gain_scale": (1e-3, 10.0)}
+#: k stays within a decade of 1: K = k (G B)^-1 is the law's equivalent control, its inverse of the
+#: nominal plant; far below it the e'' path vanishes and the law is no longer the paper's SMC (with
+#: k down to 1e-3 the search ran to that bound at 0.5-1 sample of delay, trading k for C D / tau).
+BOUNDS = {"surface_hz": (1.0, 20e3), "tau": (1e-6, 1.0), "observer_hz": (1.0, 20e3), "gain_scale": (0.1, 10.0)}
 #: Points of the global stage (a scrambled Sobol sequence over the log bounds, seed 0).
 GLOBAL_POINTS = 512
 #: How many of the best points of the global stage are refined by SLSQP (2 missed the optimum by
