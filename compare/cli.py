@@ -14,7 +14,8 @@ from pathlib import Path
 
 from compare import experiments as ex
 from compare.references import ReferenceError, parse_reference
-from compare.report import OutputError, package_version
+from compare.output import OutputError
+from compare.report import package_version
 from plants.config import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -254,7 +255,7 @@ def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
 def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
     from compare.executors import LocalExecutor
-    from compare.report import atomic_dir, check_writable
+    from compare.output import atomic_dir, check_writable
 
     _check_choices(args)
     plant, spec = _load_params(args.params)
@@ -319,7 +320,7 @@ def cmd_netlists(args) -> int:
 def cmd_sweep(args) -> int:
     from compare import sweep as sw
     from compare.executors import DaskExecutor, LocalExecutor
-    from compare.report import atomic_dir, check_writable
+    from compare.output import atomic_dir, check_writable
     plant, spec = _load_params(args.params)
     plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
                    args.realizations, plant, spec, {})

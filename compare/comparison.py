@@ -1,6 +1,6 @@
 """The full comparison behind `piezo-smc run`: runs, traces, figures, summary, budget, report.
 
-Everything is written into a staging folder that `compare.report.atomic_dir`
+Everything is written into a staging folder that `compare.output.atomic_dir`
 moves into place only when every run succeeded.
 """
 

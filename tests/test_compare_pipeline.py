@@ -8,7 +8,7 @@ import pytest
 from compare.comparison import Plan, run_plan
 from compare.executors import DaskExecutor, LocalExecutor
 from compare.experiments import EXPERIMENTS
-from compare.report import atomic_dir
+from compare.output import atomic_dir
 from compare.runner import Task, run_tasks
 from compare.sweep import plan as sweep_plan, run_sweep
 from laws.smc_dob import DesignSpec
@@ -65,7 +65,7 @@ def test_unreachable_scheduler_is_one_line():
 
 
 def test_output_never_replaces_foreign_files(tmp_path):
-    from compare.report import OutputError
+    from compare.output import OutputError
     user = tmp_path / "thesis"
     user.mkdir()
     (user / "thesis.tex").write_text("years of work")
