@@ -40,7 +40,7 @@ import control
 
 from circuits.sizing import Part, check_part, nearest, pick_ratio, pick_rc, CAPACITORS, RESISTORS
 from laws.smc_dob import SmcDobGains
-from plants.config import param
+from plants.config import ParameterError, param
 from plants.pea import PlantParams
 
 
@@ -148,7 +148,12 @@ def differentiator(name: str, title: str, gains_: SmcDobGains, cs: CircuitSpec) 
         if best is None or err < best[0]:
             best = (err, c, ri, rr, cf)
     if best is None:
-        raise ValueError(f"{name}: no E-series parts realize Td={td} s, w_d={wd} 1/s")
+        caps = [c for c in CAPACITORS if 1e3 <= td / c <= 1e6]
+        span = (f"{1 / (2 * math.pi * 1e6 * max(caps)):.3g}..{1 / (2 * math.pi * 1e3 * min(caps)):.3g} Hz"
+                if caps else "none")
+        raise ParameterError(f"{name}: design.differentiator_hz = {wd / (2 * math.pi):g} Hz needs an input resistor "
+                             f"1/(w_d C) outside 1k..1M ohm for every E12 C that sets Td = {td:g} s; keep "
+                             f"differentiator_hz within {span}")
     _, cin, rin, rf, cf = best
     parts = _parts(name, Rin=rin, Cin=cin, Rf=rf, Cf=cf)
 

@@ -22,6 +22,16 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   (`_vsrc_callback`: the source's name pointer -> a linearly interpolated
   table, evaluated inline) takes ~1 us (scripts/bench_analog.py).
 
+- Interrupts: a transient runs in ngspice's own background thread (``bg_run``) while
+  the calling thread waits in Python, where SIGINT/SIGTERM handlers run. An exception
+  there (KeyboardInterrupt) halts the run with ngspice's ``bg_halt`` and propagates;
+  nothing is ever raised inside a C callback. ngspice's init replaces the SIGINT
+  handler and each command installs its own: the caller's handler is put back after
+  init, and SIGINT/SIGTERM are blocked in the calling thread while a command runs (the
+  background thread inherits that mask), so a signal waits until Python can handle it.
+- ``NGSPICE_LIBRARY_PATH`` naming a library that is not ngspice is a one-line
+  `NgspiceError`.
+
 One ngspice instance per process (the shared library is not re-entrant);
 `compare.runner` uses processes for parallel runs.
 """
@@ -29,10 +39,13 @@ One ngspice instance per process (the shared library is not re-entrant);
 from __future__ import annotations
 
 import logging
+import os
 import re
 import shutil
+import signal
 import subprocess
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
@@ -43,6 +56,10 @@ INSTALL_HINT = "install it with 'apt-get install ngspice libngspice0-dev' (or 'm
 _lock = threading.Lock()
 _instance = None
 _version: str | None = None
+_background_done = threading.Event()     # set by ngspice when its background thread has exited
+#: how often [s] the waiting thread wakes while a background run goes on (signals interrupt the wait anyway)
+_POLL_S = 0.05
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 #: ngspice output lines that mean a run failed (anything else - notes, warnings,
 #: progress - is kept for messages but is not an error).
@@ -115,6 +132,26 @@ def _vsrc_callback_factory(ffi):
     return _vsrc_callback
 
 
+@contextmanager
+def _signals_held():
+    """Block SIGINT/SIGTERM in this thread while ngspice runs a command (they are delivered after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _not_ngspice(exc: Exception) -> NgspiceError:
+    path = os.environ.get("NGSPICE_LIBRARY_PATH")
+    where = f"NGSPICE_LIBRARY_PATH={path}" if path else "the library found"
+    return NgspiceError(f"{where} is not a usable libngspice ({type(exc).__name__}: {exc}); "
+                        "point NGSPICE_LIBRARY_PATH at libngspice.so or unset it")
+
+
 def _shared():
     """The process's PySpice shared ngspice, created on first use."""
     global _instance, _version
@@ -139,10 +176,24 @@ def _shared():
                 self.lines.append(content if prefix in ("stdout", "stderr") else message)
                 return 0
 
+            @staticmethod
+            def _background_thread_running(exited, ngspice_id, user_data):
+                if exited:
+                    _background_done.set()
+                return 0
+
+        in_main = threading.current_thread() is threading.main_thread()
+        sigint = signal.getsignal(signal.SIGINT) if in_main else None
         try:
-            inst = _Shared()
+            with _signals_held():
+                inst = _Shared()
         except OSError as exc:
             raise NgspiceError(f"libngspice.so could not be loaded ({exc}); {INSTALL_HINT}") from None
+        except (AttributeError, NameError, KeyError) as exc:     # a library without ngspice's API
+            raise _not_ngspice(exc) from None
+        finally:
+            if in_main and sigint is not None:
+                signal.signal(signal.SIGINT, sigint)        # ngSpice_Init installed its own
         _instance = inst
         from PySpice.Spice.NgSpice.Shared import ffi
         cb = _vsrc_callback_factory(ffi)
@@ -161,13 +212,40 @@ def _command(cmd: str, deck: str) -> str:
     """Send one command; return its output; raise `NgspiceError` on a reported error."""
     inst = _instance
     inst.lines = []
-    rc = inst._ngspice_shared.ngSpice_Command(cmd.encode("ascii"))
-    text = "\n".join(inst.lines)
-    errors = [ln.strip() for ln in inst.lines if _is_error(ln)]
+    with _signals_held():
+        rc = inst._ngspice_shared.ngSpice_Command(cmd.encode("ascii"))
+    return _checked(inst.lines, rc, cmd, deck)
+
+
+def _checked(lines: list[str], rc: int, cmd: str, deck: str) -> str:
+    """ngspice's output of `cmd` as text; `NgspiceError` when it reports an error."""
+    errors = [ln.strip() for ln in lines if _is_error(ln)]
     if rc or errors:
         msg = errors[0] if errors else f"ngSpice_Command({cmd!r}) returned {rc}"
         raise NgspiceError(f"{deck}: ngspice: {msg}")
-    return text
+    return "\n".join(lines)
+
+
+def _run_interruptible(deck: str) -> None:
+    """``run`` the loaded circuit in ngspice's background thread; wait here, where signals are handled.
+
+    Any exception while waiting (KeyboardInterrupt from a signal handler) halts
+    ngspice with ``bg_halt`` before it propagates.
+    """
+    inst = _instance
+    shared = inst._ngspice_shared
+    inst.lines = []
+    _background_done.clear()
+    with _signals_held():                       # the background thread inherits the blocked mask
+        rc = shared.ngSpice_Command(b"bg_run")
+    try:
+        while not _background_done.wait(_POLL_S):
+            pass
+    except BaseException:
+        with _signals_held():
+            shared.ngSpice_Command(b"bg_halt")
+        raise
+    _checked(inst.lines, rc, "run", deck)
 
 
 def version() -> str:
@@ -201,12 +279,13 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         lines.append(".end")
     keep = [ffi.new("char[]", ln.encode("utf8")) for ln in lines] + [ffi.NULL]
     inst.lines = []
-    rc = inst._ngspice_shared.ngSpice_Circ(ffi.new("char *[]", keep))
+    with _signals_held():
+        rc = inst._ngspice_shared.ngSpice_Circ(ffi.new("char *[]", keep))
     errors = [ln.strip() for ln in inst.lines if _is_error(ln)]
     if rc or errors:
         raise NgspiceError(f"{deck}: ngspice: {errors[0] if errors else f'ngSpice_Circ returned {rc}'}")
     try:
-        _command("run", deck)
+        _run_interruptible(deck)
         plot = ffi.string(inst._ngspice_shared.ngSpice_CurPlot()).decode()
         result = {}
         for name in vectors:

@@ -1,15 +1,21 @@
 """piezo-smc: the command line.
 
-Exit codes: 0 done, 1 a simulation failed, 2 bad input (usage, parameters,
-references, experiment names, output folder).
+Exit codes: 0 done, 1 a simulation failed (or a worker died, or the results could
+not be printed), 2 bad input (usage, parameters, references, experiment names, a
+design that cannot be built or cannot work, output folder), 130 interrupted
+(SIGINT, SIGTERM or SIGHUP: the runs stop, the old results stay as they were; a
+second signal exits at once).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 import signal
 import sys
+import time
 from pathlib import Path
 
 from compare import experiments as ex
@@ -18,7 +24,9 @@ from compare.output import OutputError
 from compare.report import package_version
 from plants.config import ParameterError
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
+MAX_PARAMS_BYTES = 1 << 20
 
 DESCRIPTION = """\
 Sliding-mode control with a disturbance observer for a piezo stage (Yannier &
@@ -113,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "default 'stated' (see docs/liu.md)")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--simulate-anyway", action="store_true",
+                     help="simulate even when the design's poles say the loop is unstable or the reference "
+                          "leaves the stage's reach (to see the divergence or the saturation)")
     run.set_defaults(func=cmd_run)
 
     params_help = "TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults"
@@ -157,6 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", type=Path, default=Path("results-sweep"), metavar="DIR",
                        help="output folder (default results-sweep)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.add_argument("--simulate-anyway", action="store_true",
+                       help="simulate even when the design's poles say the loop is unstable or the reference "
+                            "leaves the stage's reach (to see the divergence or the saturation)")
     sweep.set_defaults(func=cmd_sweep)
 
     cal = sub.add_parser(
@@ -179,12 +193,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_params_file(path: Path) -> None:
+    """Refuse a parameter file that is not a regular file or is too large to be one (read nothing)."""
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        return                                  # read_toml says "not found"
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
+    import stat
+    if not stat.S_ISREG(info.st_mode):
+        raise ParameterError(f"{path}: not a regular file; give a TOML file")
+    if info.st_size > MAX_PARAMS_BYTES:
+        raise ParameterError(f"{path}: {info.st_size} bytes, over the {MAX_PARAMS_BYTES} a parameter file may have")
+
+
 def _load_params(path: Path | None):
     from laws.smc_dob import DesignSpec, load_design
     from plants.pea import PlantParams, load_plant
     if path is None:
         return PlantParams(), DesignSpec()
     from plants.config import read_toml
+    _check_params_file(path)
     known = {"stage", "amplifier", "sensor", "design"}
     unknown = sorted(set(read_toml(path)) - known)
     if unknown:
@@ -229,17 +259,14 @@ def _options(args) -> dict[str, dict]:
     return options
 
 
-def _warn_beyond_stroke(experiments, plant) -> None:
-    """A warning line when a reference leaves the positions the stage reaches at the amplifier rails."""
-    import numpy as np
-    from plants.pea import stroke
-    lo, hi = stroke(plant)
-    for e in experiments:
-        x = e.reference(np.linspace(0, e.duration, 20001))
-        if x.min() < lo or x.max() > hi:
-            print(f"piezo-smc: warning: {e.name} spans {x.min() * 1e6:.1f}..{x.max() * 1e6:.1f} um, beyond the "
-                  f"{lo * 1e6:.1f}..{hi * 1e6:.1f} um the stage reaches at the amplifier rails (hysteresis "
-                  "included): expect saturation", file=sys.stderr)
+def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
+    """Before any simulation: the circuit can be built, the loop is stable, the references are in reach."""
+    from compare import preflight
+    if "analog" in realizations:
+        preflight.check_buildable(plant, spec)
+    if experiments and not args.simulate_anyway:
+        preflight.check_loop(plant, spec, realizations, getattr(args, "sample_rate", None))
+        preflight.check_reach(experiments, plant)
 
 
 def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
@@ -255,8 +282,9 @@ def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
 def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
     from compare.executors import LocalExecutor
-    from compare.output import atomic_dir, check_writable
+    from compare.output import atomic_dir, check_replaceable
 
+    started = time.perf_counter()
     _check_choices(args)
     plant, spec = _load_params(args.params)
     liu_known = _liu_names()
@@ -270,30 +298,34 @@ def cmd_run(args) -> int:
         liu = [n for n in names if n in liu_known]
     realizations = args.realizations or ["ideal", "analog", "dsp"]
     _warn_unused_options(args, realizations if experiments else [], bool(liu))
-    _warn_beyond_stroke(experiments, plant)
+    check_replaceable(args.out)
+    _preflight(args, experiments, realizations, plant, spec)
     plan = Plan(experiments, realizations, plant, spec, _options(args),
                 liu=liu, liu_set=args.liu_set, budget=not args.no_budget and args.reference is None,
                 params_file=None if args.params is None else str(args.params))
-    check_writable(args.out)
     executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
         table = run_plan(plan, stage, executor)
-    print(table, end="")
-    print(f"written: {args.out}/summary.md, summary.json, report.html, figures/, traces/")
+    _emit(f"{table}written: {args.out}/summary.md, summary.json, report.html, figures/, traces/\n"
+          f"elapsed: {time.perf_counter() - started:.1f} s\n", args.out)
     return EXIT_OK
 
 
 def cmd_verify(args) -> int:
     from circuits.verify import verify
+    from compare.preflight import check_buildable
     _check_choices(args)
     plant, spec = _load_params(args.params)
+    check_buildable(plant, spec)
     return EXIT_OK if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0,
                              seed=args.seed) else EXIT_FAILED
 
 
 def cmd_netlists(args) -> int:
     from circuits.netlist_files import stale_netlists, write_netlists
+    from compare.preflight import check_buildable
     plant, spec = _load_params(args.params)
+    check_buildable(plant, spec)
     analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
     if args.params is not None and args.dir is None:
         raise UsageError("--params needs --dir: the checked-in netlists/ hold the default parameters' decks")
@@ -320,11 +352,16 @@ def cmd_netlists(args) -> int:
 def cmd_sweep(args) -> int:
     from compare import sweep as sw
     from compare.executors import DaskExecutor, LocalExecutor
-    from compare.output import atomic_dir, check_writable
+    from compare.output import atomic_dir, check_replaceable
     plant, spec = _load_params(args.params)
+    for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
+        twice = sorted({v for v in values or [] if values.count(v) > 1})
+        if twice:
+            raise UsageError(f"{option}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
     plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
                    args.realizations, plant, spec, {})
-    check_writable(args.out)
+    check_replaceable(args.out)
+    _preflight_sweep(args, plant, spec)
     if args.scheduler:
         try:
             executor = DaskExecutor(args.scheduler, progress=not args.quiet)
@@ -334,13 +371,29 @@ def cmd_sweep(args) -> int:
         executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
         text = sw.run_sweep(plan, executor, stage)
-    print(text, end="")
+    _emit(text, args.out)
     return EXIT_OK
 
 
+def _preflight_sweep(args, plant, spec) -> None:
+    """The sweep's checks before simulating: the circuit can be built, each sampled loop has a stable design."""
+    from compare import preflight, sweep as sw
+    if "analog" in args.realizations:
+        preflight.check_buildable(plant, spec)
+    if not args.simulate_anyway:
+        preflight.check_loop(plant, spec, [r for r in args.realizations if r != "dsp"], None)
+        if "dsp" in args.realizations:
+            for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
+                preflight.check_dsp(plant, spec, fs)
+
+
 def cmd_calibrate(args) -> int:
+    from compare import preflight
     from compare.calibration import calibrate
     plant, spec = _load_params(args.params)
+    if args.realization == "analog":
+        preflight.check_buildable(plant, spec)
+    preflight.check_loop(plant, spec, [args.realization], None)
     value = calibrate(plant, spec, realization=args.realization)
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
           f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
@@ -365,8 +418,64 @@ def cmd_params(args) -> int:
     return EXIT_OK
 
 
-def _terminated(signum, frame):
+class StdoutLost(OSError):
+    """Standard output refused the closing text (a full disk, /dev/full); the results are safe (exit 1)."""
+
+
+def _emit(text: str, results: Path) -> None:
+    """Print a command's closing `text`; if stdout cannot take it, say where the `results` are."""
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc}); the results are in "
+                         f"{results}") from None
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's last flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
+#: an echoed value longer than this [characters] is shortened in error lines
+ECHO_MAX = 80
+
+
+def _one_line(message: str) -> str:
+    """`message` on one line, with any quoted value over `ECHO_MAX` characters cut to its start and length."""
+    def cut(m):
+        quote, text = m.group(1), m.group(2)
+        return f"{quote}{text[:ECHO_MAX // 2]}...{quote} ({len(text)} characters)"
+    message = re.sub(r"""(['"])((?:(?!\1).){%d,})\1""" % ECHO_MAX, cut, message)
+    message = " ".join(message.split())
+    return message if len(message) <= 12 * ECHO_MAX else message[:12 * ECHO_MAX] + "..."
+
+
+_interrupted = False
+
+
+def _interrupt(signum, frame):
+    """First SIGINT/SIGTERM/SIGHUP: KeyboardInterrupt, on whose way out ngspice halts, the workers are
+    killed and the staging folder is removed (exit 130). A second one exits at once: the workers die
+    with this process (parent-death signal) and the next run removes the staging folder."""
+    global _interrupted
+    if _interrupted:
+        os._exit(EXIT_INTERRUPTED)
+    _interrupted = True
     raise KeyboardInterrupt
+
+
+def _say(line: str) -> None:
+    try:
+        print(line, file=sys.stderr)
+    except OSError:                       # a hung-up terminal: nobody to tell
+        pass
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -374,22 +483,34 @@ def main(argv: list[str] | None = None) -> int:
     args, unknown = parser.parse_known_args(argv)
     if unknown:
         getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
-    signal.signal(signal.SIGTERM, _terminated)            # clean up the staging folder on `kill`
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _interrupt)
     from compare.runner import SimulationFailed
     try:
-        return args.func(args)
+        code = args.func(args)
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc})") from None
+        return code
     except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError) as exc:
-        print(f"piezo-smc: error: {exc}", file=sys.stderr)
+        _say(f"piezo-smc: error: {_one_line(str(exc))}")
         return EXIT_USAGE
-    except (SimulationFailed, RuntimeError) as exc:      # NgspiceError is a RuntimeError
-        print(f"piezo-smc: simulation failed: {exc}", file=sys.stderr)
+    except StdoutLost as exc:
+        _silence_stdout()
+        _say(f"piezo-smc: error: {exc}")
+        return EXIT_FAILED
+    except (SimulationFailed, RuntimeError) as exc:      # NgspiceError and WorkerDied are RuntimeErrors
+        _say(f"piezo-smc: simulation failed: {_one_line(str(exc))}")
         return EXIT_FAILED
     except BrokenPipeError:                                # e.g. `piezo-smc params | head`
-        sys.stderr.close()
+        _silence_stdout()
         return EXIT_OK
     except KeyboardInterrupt:
-        print("piezo-smc: interrupted; the output folder was left as it was", file=sys.stderr)
-        return 130
+        _say("piezo-smc: interrupted; the output folder was left as it was")
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
