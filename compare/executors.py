@@ -1,18 +1,36 @@
 """Where simulations run: local processes by default, a Dask cluster on request.
 
 Both executors take a picklable function and items and return the results in
-item order; a progress bar counts finished items.
+item order; a progress bar counts finished items and names the ones in progress.
+
+Local workers do not inherit the main process's signal handlers (SIGINT is ignored,
+SIGTERM kills), and die with the main process (Linux ``PR_SET_PDEATHSIG``; elsewhere a
+thread that watches the parent). When anything goes wrong in the main process - a
+task's exception, a worker that died, an interrupt - the other workers are killed at
+once, not waited for.
 """
 
 from __future__ import annotations
 
+import ctypes
+import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import signal
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Iterable, Protocol
+
+_PR_SET_PDEATHSIG = 1
 
 
 class Executor(Protocol):
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], label: Callable[[Any], str] = str) -> list: ...
+
+
+class WorkerDied(RuntimeError):
+    """A worker process ended without a result (killed, out of memory); the other runs were cancelled."""
 
 
 def default_jobs() -> int:
@@ -22,7 +40,45 @@ def default_jobs() -> int:
 
 def _bar(total: int, progress: bool):
     from tqdm import tqdm
-    return tqdm(total=total, desc="simulating", unit="run", disable=not progress, leave=False)
+    return tqdm(total=total, desc="simulating", unit="run", disable=not progress, leave=True)
+
+
+def _die_with(parent: int) -> None:
+    """Make this process end when `parent` does."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent:          # the parent died before the call
+                os._exit(1)
+            return
+    except (OSError, AttributeError):
+        pass
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _worker_init(parent: int) -> None:
+    """Runs first in every worker: the parent's handlers undone, death with the parent arranged."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # Ctrl-C reaches the whole group: the parent decides
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    _die_with(parent)
+
+
+def _ended(process) -> str:
+    code = process.exitcode
+    if code is None:
+        return "ended"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
 
 
 class LocalExecutor:
@@ -34,20 +90,57 @@ class LocalExecutor:
 
     def map(self, fn, items, label=str):
         items = list(items)
-        out: dict[int, Any] = {}
         with _bar(len(items), self.progress) as bar:
             if self.jobs <= 1 or len(items) <= 1:
-                for i, item in enumerate(items):
+                out = []
+                for item in items:
                     bar.set_postfix_str(label(item))
-                    out[i] = fn(item)
+                    out.append(fn(item))
                     bar.update()
             else:
-                with ProcessPoolExecutor(max_workers=min(self.jobs, len(items))) as pool:
-                    futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
-                    for fut in as_completed(futures):
-                        out[futures[fut]] = fut.result()
-                        bar.set_postfix_str(label(items[futures[fut]]))
-                        bar.update()
+                out = self._pool_map(fn, items, label, bar)
+            bar.set_postfix_str("done")
+        return out
+
+    def _pool_map(self, fn, items, label, bar) -> list:
+        """`fn` over `items` with at most `jobs` in flight, so that those in flight are the ones running."""
+        before = set(multiprocessing.active_children())
+        jobs = min(self.jobs, len(items))
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(),))
+        out: dict[int, Any] = {}
+        running: dict = {}
+        queue = iter(range(len(items)))
+
+        def submit_next():
+            i = next(queue, None)
+            if i is not None:
+                running[pool.submit(fn, items[i])] = i
+
+        try:
+            for _ in range(jobs):
+                submit_next()
+            workers = [p for p in multiprocessing.active_children() if p not in before]
+            while running:
+                bar.set_postfix_str(", ".join(label(items[i]) for i in sorted(running.values())))
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i = running.pop(fut)
+                    try:
+                        out[i] = fut.result()
+                    except BrokenProcessPool:
+                        dead = "; ".join(f"pid {p.pid} {_ended(p)}" for p in workers if not p.is_alive())
+                        raise WorkerDied(f"a worker process died ({dead or 'no exit status'}) while running "
+                                         f"{', '.join(label(items[j]) for j in sorted([i, *running.values()]))}; "
+                                         "the other runs were cancelled") from None
+                    bar.update()
+                    submit_next()
+        except BaseException:
+            for p in multiprocessing.active_children():
+                if p not in before:
+                    p.kill()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
         return [out[i] for i in range(len(items))]
 
 
@@ -74,8 +167,12 @@ class DaskExecutor:
         futures = self.client.map(fn, items, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         out: dict[int, Any] = {}
-        with _bar(len(items), self.progress) as bar:
-            for fut in dask_completed(futures):
-                out[index[fut.key]] = fut.result()
-                bar.update()
+        try:
+            with _bar(len(items), self.progress) as bar:
+                for fut in dask_completed(futures):
+                    out[index[fut.key]] = fut.result()
+                    bar.update()
+        except BaseException:
+            self.client.cancel(futures)
+            raise
         return [out[i] for i in range(len(items))]
