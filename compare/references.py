@@ -132,6 +132,8 @@ F_MAX = 1.0 / (20 * OUTPUT_STEP)
 MAX_DURATION = 20.0
 #: Largest |offset| or pp [m]: beyond any piezo stroke (values are SI).
 MAX_AMPLITUDE = 1e-3
+#: smallest pp [m] accepted: 1 pm, a thousandth of the sensor noise (denormal values overflow the metrics)
+MIN_AMPLITUDE = 1e-12
 
 
 def parse_reference(text: str):
@@ -161,6 +163,12 @@ def parse_reference(text: str):
     for key in ("pp", "f", "period", "ramp"):
         if key in values and values[key] <= 0:
             raise ReferenceError(f"--reference {text!r}: {key} must be > 0")
+    if values["pp"] < MIN_AMPLITUDE:
+        raise ReferenceError(f"--reference {text!r}: pp={values['pp']:g} m is below {MIN_AMPLITUDE:g} m, far under "
+                             "any sensor's noise; values are SI (20 nm is 20e-9)")
+    if "ramp" in values and values["ramp"] < OUTPUT_STEP:
+        raise ReferenceError(f"--reference {text!r}: ramp={values['ramp']:g} s is shorter than the "
+                             f"{OUTPUT_STEP:g} s output step; give 0.2 (the default) or any ramp >= {OUTPUT_STEP:g}")
     for key in ("pp", "offset"):
         if abs(values.get(key, 0.0)) > MAX_AMPLITUDE:
             raise ReferenceError(f"--reference {text!r}: {key}={values[key]} m is beyond any piezo stroke; "
