@@ -69,16 +69,32 @@ def _worker_init(parent: int) -> None:
     _die_with(parent)
 
 
-def _ended(process) -> str:
-    code = process.exitcode
-    if code is None:
-        return "ended"
+def _death(process) -> str | None:
+    """How a worker ended, or None while it runs (WNOWAIT: it is left for the pool to reap)."""
+    if process.exitcode is not None:
+        code = process.exitcode
+    else:
+        try:
+            info = os.waitid(os.P_PID, process.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
+        except ChildProcessError:          # already reaped by the pool
+            return "ended"
+        if info is None:
+            return None
+        code = -info.si_status if info.si_code in (os.CLD_KILLED, os.CLD_DUMPED) else info.si_status
     if code < 0:
         try:
             return f"killed by {signal.Signals(-code).name}"
         except ValueError:
             return f"killed by signal {-code}"
     return f"exit code {code}"
+
+
+def _stop(pool: ProcessPoolExecutor, before: set) -> None:
+    """Kill the pool's workers (the children not in `before`) now, then let the pool clean up."""
+    for p in multiprocessing.active_children():
+        if p not in before:
+            p.kill()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 class LocalExecutor:
@@ -128,17 +144,15 @@ class LocalExecutor:
                     try:
                         out[i] = fut.result()
                     except BrokenProcessPool:
-                        dead = "; ".join(f"pid {p.pid} {_ended(p)}" for p in workers if not p.is_alive())
+                        in_flight = ", ".join(label(items[j]) for j in sorted([i, *running.values()]))
+                        dead = "; ".join(f"pid {p.pid} {d}" for p in workers if (d := _death(p)) is not None)
+                        _stop(pool, before)
                         raise WorkerDied(f"a worker process died ({dead or 'no exit status'}) while running "
-                                         f"{', '.join(label(items[j]) for j in sorted([i, *running.values()]))}; "
-                                         "the other runs were cancelled") from None
+                                         f"{in_flight}; the other runs were cancelled") from None
                     bar.update()
                     submit_next()
         except BaseException:
-            for p in multiprocessing.active_children():
-                if p not in before:
-                    p.kill()
-            pool.shutdown(wait=True, cancel_futures=True)
+            _stop(pool, before)
             raise
         pool.shutdown(wait=True)
         return [out[i] for i in range(len(items))]

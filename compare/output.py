@@ -51,6 +51,16 @@ def _cause(exc: OSError) -> str:
 
 def _checked_path(out: Path) -> None:
     """Refuse an `out` whose path cannot hold a replaceable folder."""
+    whole = Path(os.path.abspath(out))
+    parent = next(p for p in (whole.parent, *whole.parent.parents) if p.exists())
+    try:
+        name_max = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        name_max = 255
+    size = len(whole.name.encode())
+    if size + _NAME_EXTRA > name_max:
+        raise OutputError(f"output {out}: the folder name is {size} bytes; at most {name_max - _NAME_EXTRA} fit "
+                          f"here (its staging folder beside it adds {_NAME_EXTRA} to the {name_max}-byte limit)")
     blocking = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
     if blocking is not None:
         raise OutputError(f"output {out}: {blocking} is a file, not a folder; choose another --out")
@@ -66,15 +76,16 @@ def _checked_path(out: Path) -> None:
     if out.is_dir() and os.path.ismount(out):
         raise OutputError(f"output {out} is a mount point; the folder is replaced whole by a rename, so give a "
                           "folder inside it")
-    parent = next(p for p in (real.parent, *real.parent.parents) if p.exists())
+
+
+def _checked(out: Path) -> None:
+    """`_checked_path`, with any OSError of looking at the path (ENAMETOOLONG, EACCES...) as one line."""
     try:
-        name_max = os.pathconf(parent, "PC_NAME_MAX")
-    except (OSError, ValueError):
-        name_max = 255
-    size = len(real.name.encode())
-    if size + _NAME_EXTRA > name_max:
-        raise OutputError(f"output {out}: the folder name is {size} bytes; at most {name_max - _NAME_EXTRA} fit "
-                          f"here (its staging folder beside it adds {_NAME_EXTRA} to the {name_max}-byte limit)")
+        _checked_path(out)
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"output {out}: {_cause(exc)}{f' ({exc.filename})' if exc.filename else ''}") from None
 
 
 def _sha256(path: Path) -> str:
@@ -144,7 +155,7 @@ def _foreign(out: Path) -> str | None:
 def check_replaceable(out: Path) -> None:
     """Refuse an `out` that cannot be replaced whole, or that holds anything piezo-smc did not write."""
     out = Path(os.path.normpath(out))
-    _checked_path(out)
+    _checked(out)
     if out.is_dir():
         what = _foreign(out)
         if what is not None:
@@ -268,7 +279,7 @@ def atomic_dir(out: Path) -> Iterator[Path]:
     and `out` is left as it was. Raises `OutputError` (one line) for every OSError here.
     """
     out = Path(os.path.normpath(out))
-    _checked_path(out)
+    _checked(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -46,7 +46,7 @@ def _one_line_error(capsys, argv):
     (["run", "--liu-set", "nope"], "unknown parameter set"),
     (["run", "--max-step", "0.01"], "must be between 1e-07 and 0.001 s"),
     (["run", "--realizations", "dsp", "--sample-rate", "2e6", "--experiments", "yannier-fig6"],
-     "sample_rate: must be a number in (0, 1e+06]"),
+     "--sample-rate 2e+06: the DSP needs 600..1e+06 Hz"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, text):
     code, err = _one_line_error(capsys, argv + ["--out", str(tmp_path / "r")])
