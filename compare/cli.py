@@ -11,20 +11,18 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import re
-import signal
 import sys
 import time
 from pathlib import Path
 
 from compare import experiments as ex
+from compare.console import EXIT_INTERRUPTED, StdoutLost, catch_interrupts, emit, one_line, say, silence_stdout
 from compare.references import ReferenceError, parse_reference
 from compare.output import OutputError
 from compare.report import package_version
 from plants.config import ParameterError
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 #: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
 MAX_PARAMS_BYTES = 1 << 20
 
@@ -119,6 +117,18 @@ def build_parser() -> argparse.ArgumentParser:
                           "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
     run.add_argument("--liu-set", metavar="NAME", help="named parameter set (interpretation of the paper) for the liu-* experiments; "
                           "default 'stated' (see docs/liu.md)")
+    run.add_argument("--seeds", type=_positive(int), default=None, metavar="N",
+                     help="noise seeds per noisy figure (default 8): every row is the mean over seeds 1..N, "
+                          "with its spread")
+    run.add_argument("--analog-seeds", type=_positive(int), default=None, metavar="K",
+                     help="seeds the analog circuit runs in ngspice (default 1); the rest of its ensemble comes "
+                          "from the ideal loop by control variate (K >= N: ngspice on every seed)")
+    run.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+                     help="DSP compute delay [samples] (default 0.22: the DS1102's latency, see "
+                          "`piezo-smc params`); the report also shows the DSP over 0..1 sample")
+    run.add_argument("--gains", choices=["rule", "fixed"], default="rule",
+                     help="rule (default): each realization designed by the design rule for its own loop "
+                          "(`piezo-smc design`); fixed: every realization runs the [design] table as given")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--simulate-anyway", action="store_true",
@@ -184,6 +194,22 @@ def build_parser() -> argparse.ArgumentParser:
                           "loop as a 10x faster stand-in, within ~1 nm of the circuit)")
     cal.set_defaults(func=cmd_calibrate)
 
+    des = sub.add_parser(
+        "design", help="the design rule's gains for a realization, with margins and the binding constraint",
+        description="Apply the design rule (docs/design.md) to one realization's own loop model and print the "
+                    "chosen figures and gains, the margins of every case (both hysteresis brackets, loop gain x "
+                    "1/h, 1, h: stability, M_s, gain and phase margin, slowest mode) and which constraint "
+                    "stops a further gain increase. The rule uses the plant and the rule's two constants "
+                    "([rule] table) only, never an experiment's result.")
+    des.add_argument("--realization", choices=["analog", "dsp"], default="analog",
+                     help="analog (default: the circuit's loop, also the ideal loop's gains) or dsp")
+    des.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="dsp: sample rate [Hz] (default 10000)")
+    des.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+                     help="dsp: compute delay [samples] (default 0.22, the DS1102's latency)")
+    des.add_argument("--opamp", metavar="NAME", help="analog: op-amp model (default tl07x)")
+    des.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help + ", [rule]")
+    des.set_defaults(func=cmd_design)
+
     par = sub.add_parser("params", help="list every parameter with its value, unit and source",
                          description="Every plant and design parameter with value, unit and source or reason.")
     par.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
@@ -215,7 +241,7 @@ def _load_params(path: Path | None):
         return PlantParams(), DesignSpec()
     from plants.config import read_toml
     _check_params_file(path)
-    known = {"stage", "amplifier", "sensor", "design"}
+    known = {"stage", "amplifier", "sensor", "design", "rule"}
     unknown = sorted(set(read_toml(path)) - known)
     if unknown:
         raise ParameterError(f"{path}: unknown table [{unknown[0]}]; known: {', '.join(sorted(known))}")
@@ -224,6 +250,18 @@ def _load_params(path: Path | None):
     except ParameterError as exc:
         message = str(exc)
         raise ParameterError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+
+
+def _load_rule(path: Path | None):
+    """The design rule's constants: defaults, or the [rule] table of `path`."""
+    from laws.design_rule import design_rule
+    if path is None:
+        return design_rule()
+    from plants.config import read_toml
+    try:
+        return design_rule(read_toml(path).get("rule", {}))
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
 
 
 def _liu_names() -> list[str]:
@@ -256,17 +294,24 @@ def _options(args) -> dict[str, dict]:
         options.setdefault("analog", {})["opamp"] = args.opamp
     if getattr(args, "max_step", None) is not None:
         options.setdefault("analog", {})["max_step"] = args.max_step
+    if getattr(args, "delay", None) is not None:
+        options.setdefault("dsp", {})["delay"] = args.delay
     return options
 
 
 def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
-    """Before any simulation: the circuit can be built, the loop is stable, the references are in reach."""
+    """Before any simulation: the circuit can be built, the loop can work, the references are in reach."""
     from compare import preflight
     if "analog" in realizations:
         preflight.check_buildable(plant, spec)
-    if experiments and not args.simulate_anyway:
-        preflight.check_loop(plant, spec, realizations, getattr(args, "sample_rate", None))
-        preflight.check_reach(experiments, plant)
+    if not experiments:
+        return
+    preflight.warn_code_noise(plant, spec, realizations, args.sample_rate)
+    if args.simulate_anyway:
+        return
+    if args.gains == "fixed":          # the rule's own designs are stable, or it says why not
+        preflight.check_loop(plant, spec, realizations, args.sample_rate)
+    preflight.check_reach(experiments, plant)
 
 
 def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
@@ -281,6 +326,7 @@ def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
 
 def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
+    from compare.ensemble import ANALOG_SEEDS, SEEDS
     from compare.executors import LocalExecutor
     from compare.output import atomic_dir, check_replaceable
 
@@ -302,11 +348,13 @@ def cmd_run(args) -> int:
     _preflight(args, experiments, realizations, plant, spec)
     plan = Plan(experiments, realizations, plant, spec, _options(args),
                 liu=liu, liu_set=args.liu_set, budget=not args.no_budget and args.reference is None,
-                params_file=None if args.params is None else str(args.params))
+                params_file=None if args.params is None else str(args.params), rule=_load_rule(args.params),
+                seeds=args.seeds or SEEDS, analog_seeds=args.analog_seeds or ANALOG_SEEDS,
+                fixed_gains=args.gains == "fixed")
     executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
         table = run_plan(plan, stage, executor)
-    _emit(f"{table}written: {args.out}/summary.md, summary.json, report.html, figures/, traces/\n"
+    emit(f"{table}written: {args.out}/summary.md, summary.json, report.html, figures/, traces/\n"
           f"elapsed: {time.perf_counter() - started:.1f} s\n", args.out)
     return EXIT_OK
 
@@ -371,20 +419,20 @@ def cmd_sweep(args) -> int:
         executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
         text = sw.run_sweep(plan, executor, stage)
-    _emit(text, args.out)
+    emit(text, args.out)
     return EXIT_OK
 
 
 def _preflight_sweep(args, plant, spec) -> None:
-    """The sweep's checks before simulating: the circuit can be built, each sampled loop has a stable design."""
+    """The sweep's checks before simulating (it runs the design as given): buildable, stable, usable rates."""
     from compare import preflight, sweep as sw
     if "analog" in args.realizations:
         preflight.check_buildable(plant, spec)
+    if "dsp" in args.realizations:
+        for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
+            preflight.warn_code_noise(plant, spec, ["dsp"], fs)
     if not args.simulate_anyway:
         preflight.check_loop(plant, spec, [r for r in args.realizations if r != "dsp"], None)
-        if "dsp" in args.realizations:
-            for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
-                preflight.check_dsp(plant, spec, fs)
 
 
 def cmd_calibrate(args) -> int:
@@ -393,23 +441,46 @@ def cmd_calibrate(args) -> int:
     plant, spec = _load_params(args.params)
     if args.realization == "analog":
         preflight.check_buildable(plant, spec)
-    preflight.check_loop(plant, spec, [args.realization], None)
     value = calibrate(plant, spec, realization=args.realization)
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
           f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
     return EXIT_OK
 
 
+def cmd_design(args) -> int:
+    from compare.design import analog_design, dsp_design
+    from compare.design import design_text
+    from discrete.platform import DEFAULT_DELAY
+    _check_choices(args)
+    plant, spec = _load_params(args.params)
+    rule = _load_rule(args.params)
+    if args.realization == "dsp":
+        if args.opamp is not None:
+            raise UsageError("--opamp is for --realization analog")
+        d = dsp_design(plant, spec, rule, args.sample_rate or 10e3, "euler",
+                       DEFAULT_DELAY if args.delay is None else args.delay)
+    else:
+        if args.sample_rate is not None or args.delay is not None:
+            raise UsageError("--sample-rate and --delay are for --realization dsp")
+        d = analog_design(plant, spec, rule, args.opamp or "tl07x")
+    print(design_text(d, plant), end="")
+    return EXIT_OK
+
+
 def cmd_params(args) -> int:
+    from discrete.platform import DS1102Timing
+    from laws.design_rule import DesignRule
     from laws.smc_dob import DesignSpec
     from plants.config import describe
     from plants.pea import PlantParams
 
-    def table(plant, spec):
-        return describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+    def table(plant, spec, rule):
+        return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+                + [("rule." + n, v, u, src) for n, v, u, src in describe(rule)]
+                + [("dsp_platform." + n, v, u, src) for n, v, u, src in describe(DS1102Timing())])
 
-    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec())}
-    rows = table(*_load_params(args.params))
+    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec(), DesignRule())}
+    rows = table(*_load_params(args.params), _load_rule(args.params))
     width = max(len(r[0]) for r in rows)
     for name, value, unit, source in rows:
         if value != defaults[name]:
@@ -418,73 +489,12 @@ def cmd_params(args) -> int:
     return EXIT_OK
 
 
-class StdoutLost(OSError):
-    """Standard output refused the closing text (a full disk, /dev/full); the results are safe (exit 1)."""
-
-
-def _emit(text: str, results: Path) -> None:
-    """Print a command's closing `text`; if stdout cannot take it, say where the `results` are."""
-    try:
-        sys.stdout.write(text)
-        sys.stdout.flush()
-    except BrokenPipeError:
-        raise
-    except OSError as exc:
-        raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc}); the results are in "
-                         f"{results}") from None
-
-
-def _silence_stdout() -> None:
-    """Point stdout at /dev/null so that the interpreter's last flush cannot fail again."""
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError):
-        pass
-
-
-#: an echoed value longer than this [characters] is shortened in error lines
-ECHO_MAX = 80
-
-
-def _one_line(message: str) -> str:
-    """`message` on one line, with any quoted value over `ECHO_MAX` characters cut to its start and length."""
-    def cut(m):
-        quote, text = m.group(1), m.group(2)
-        return f"{quote}{text[:ECHO_MAX // 2]}...{quote} ({len(text)} characters)"
-    message = re.sub(r"""(['"])((?:(?!\1).){%d,})\1""" % ECHO_MAX, cut, message)
-    message = " ".join(message.split())
-    return message if len(message) <= 12 * ECHO_MAX else message[:12 * ECHO_MAX] + "..."
-
-
-_interrupted = False
-
-
-def _interrupt(signum, frame):
-    """First SIGINT/SIGTERM/SIGHUP: KeyboardInterrupt, on whose way out ngspice halts, the workers are
-    killed and the staging folder is removed (exit 130). A second one exits at once: the workers die
-    with this process (parent-death signal) and the next run removes the staging folder."""
-    global _interrupted
-    if _interrupted:
-        os._exit(EXIT_INTERRUPTED)
-    _interrupted = True
-    raise KeyboardInterrupt
-
-
-def _say(line: str) -> None:
-    try:
-        print(line, file=sys.stderr)
-    except OSError:                       # a hung-up terminal: nobody to tell
-        pass
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:
         getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, _interrupt)
+    catch_interrupts()
     from compare.runner import SimulationFailed
     try:
         code = args.func(args)
@@ -496,20 +506,20 @@ def main(argv: list[str] | None = None) -> int:
             raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc})") from None
         return code
     except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError) as exc:
-        _say(f"piezo-smc: error: {_one_line(str(exc))}")
+        say(f"piezo-smc: error: {one_line(str(exc))}")
         return EXIT_USAGE
     except StdoutLost as exc:
-        _silence_stdout()
-        _say(f"piezo-smc: error: {exc}")
+        silence_stdout()
+        say(f"piezo-smc: error: {exc}")
         return EXIT_FAILED
     except (SimulationFailed, RuntimeError) as exc:      # NgspiceError and WorkerDied are RuntimeErrors
-        _say(f"piezo-smc: simulation failed: {_one_line(str(exc))}")
+        say(f"piezo-smc: simulation failed: {one_line(str(exc))}")
         return EXIT_FAILED
     except BrokenPipeError:                                # e.g. `piezo-smc params | head`
-        _silence_stdout()
+        silence_stdout()
         return EXIT_OK
     except KeyboardInterrupt:
-        _say("piezo-smc: interrupted; the output folder was left as it was")
+        say("piezo-smc: interrupted; the output folder was left as it was")
         return EXIT_INTERRUPTED
 
 

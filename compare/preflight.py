@@ -46,12 +46,6 @@ def _suspects(plant: PlantParams, spec: DesignSpec) -> str:
     return f" (changed from the defaults: {', '.join(changed)})" if changed else ""
 
 
-def dsp_design(plant: PlantParams, spec: DesignSpec, sample_rate: float) -> DesignSpec:
-    """The design the DSP runs at `sample_rate` [Hz]: the analog one if stable there, else its retune."""
-    from discrete.loop import resolve_gains
-    return resolve_gains(plant, spec, sample_rate, DSP_METHOD, DSP_DELAY, None)[1]
-
-
 def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
     """Size the analog circuit's blocks now, so that a part no E-series value realizes stops the run here."""
     from circuits.blocks import controller_blocks
@@ -63,7 +57,8 @@ def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
 
 
 def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
-    """Refuse a loop whose linearized poles are unstable, for each realization asked."""
+    """Refuse a loop whose linearized poles with `spec` as given are unstable, for each realization asked
+    (with the design rule, `compare.design` chooses stable gains itself or says it cannot)."""
     from laws.smc_dob import design, loop_poles
     continuous = [r for r in realizations if r in ("ideal", "analog")]
     if continuous:
@@ -78,38 +73,50 @@ def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sa
         check_dsp(plant, spec, sample_rate)
 
 
-def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -> None:
-    """Refuse a DSP loop with no stable design at its rate; warn when the ADC's code noise swamps it."""
-    from discrete.law import MAX_SAMPLE_RATE, max_pole_radius
-    from laws.smc_dob import design
+def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
+    """The DSP's sample rate [Hz] (default 10 kHz); refused outside 2 x design.surface_hz .. `MAX_SAMPLE_RATE`."""
+    from discrete.law import MAX_SAMPLE_RATE
     fs = 10e3 if sample_rate is None else sample_rate
-    rate = "the default 10000 Hz" if sample_rate is None else f"--sample-rate {fs:g}"
     floor = 2 * spec.surface_hz
     if not floor <= fs <= MAX_SAMPLE_RATE:
         raise Unworkable(f"--sample-rate {fs:g}: the DSP needs {floor:g}..{MAX_SAMPLE_RATE:g} Hz (at least twice "
                          f"design.surface_hz = {spec.surface_hz:g} Hz, the sliding surface's bandwidth)")
+    return fs
+
+
+def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -> None:
+    """Refuse a DSP loop whose sampled, linearized poles leave the unit circle (a = 0 and a = A)."""
+    from discrete.law import closed_loop_poles
+    from laws.smc_dob import design
+    fs = check_rate(spec, sample_rate)
+    rate = "the default 10000 Hz" if sample_rate is None else f"--sample-rate {fs:g}"
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
-        try:
-            used = dsp_design(plant, spec, fs)
-        except ParameterError:
-            raise Unworkable(f"the DSP loop has no stable design at {rate}{_suspects(plant, spec)}: neither the "
-                             f"analog gains nor any retune of them is stable; raise --sample-rate or change those "
-                             f"parameters, or give {SIMULATE_ANYWAY}") from None
-        radius = max_pole_radius(plant, used, fs, DSP_METHOD, DSP_DELAY)
+        gains = design(plant, spec)
+        radius = max(float(np.max(np.abs(closed_loop_poles(plant, gains, fs, DSP_METHOD, DSP_DELAY, a))))
+                     for a in (0.0, plant.stage.bw_alpha))
     if not radius < 1.0:
         raise Unworkable(f"the DSP loop is unstable at {rate}: a linearized pole at |z| = {radius:.4g}"
-                         f"{_suspects(plant, spec)}; change them, or give {SIMULATE_ANYWAY}")
+                         f"{_suspects(plant, spec)}; change them, raise --sample-rate, or give {SIMULATE_ANYWAY}")
+
+
+def warn_code_noise(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
+    """A warning line when the ADC's code step through the Euler second difference swamps the DSP loop."""
+    if "dsp" not in realizations:
+        return
     from discrete.converters import ADC, DAC
+    from laws.smc_dob import design
+    fs = check_rate(spec, sample_rate)
     adc, dac = ADC(), DAC()
     lsb = (adc.v_max - adc.v_min) / 2 ** adc.bits / plant.sensor.sensitivity
-    step = design(plant, used).K * lsb * fs ** 2
+    k = design(plant, spec).K
+    step = k * lsb * fs ** 2
     limit = CODE_NOISE_SHARE * (dac.v_max - dac.v_min)
     if step > limit:
-        print(f"piezo-smc: warning: at {rate} the ADC's code step ({lsb * 1e9:.2f} nm) through the Euler second "
-              f"difference moves u by {step:.3g} V, over {limit:g} V ({CODE_NOISE_SHARE:.0%} of the DAC span): "
-              f"expect the loop to lose tracking; below {math.sqrt(limit / (step / fs ** 2)):.3g} Hz it does not",
-              file=sys.stderr)
+        print(f"piezo-smc: warning: at {fs:g} Hz the ADC's code step ({lsb * 1e9:.2f} nm) through the Euler second "
+              f"difference moves u by K LSB fs^2 = {step:.3g} V (K of design.gain_scale = {spec.gain_scale:g}), over "
+              f"{limit:g} V ({CODE_NOISE_SHARE:.0%} of the DAC span): expect the loop to lose tracking; below "
+              f"{math.sqrt(limit / (k * lsb)):.3g} Hz it does not", file=sys.stderr)
 
 
 def check_reach(experiments, plant: PlantParams) -> None:

@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from compare.cli import ECHO_MAX, main
+from compare.cli import main
+from compare.console import ECHO_MAX
 
 
 def _one_line(capsys, argv) -> tuple[int, str]:
@@ -40,15 +41,15 @@ def test_a_circuit_that_cannot_be_built_is_exit_2_everywhere_naming_the_paramete
 
 def test_a_slow_amplifier_is_named_not_the_sample_rate(tmp_path, capsys):
     params = _toml(tmp_path, "[amplifier]\nbandwidth_hz = 50\n")
-    code, err = _one_line(capsys, ["run", "--realizations", "dsp", "--experiments", "yannier-fig6",
+    code, err = _one_line(capsys, ["run", "--realizations", "dsp", "--experiments", "yannier-fig6", "--gains", "fixed",
                                    "--params", params, "--out", str(tmp_path / "r")])
     assert code == 2 and "amplifier.bandwidth_hz = 50" in err and "the default 10000 Hz" in err, err
 
 
 def test_an_unstable_design_is_refused_before_simulating_and_the_flag_is_named(tmp_path, capsys):
     params = _toml(tmp_path, "[design]\ngain_scale = 50\n")
-    code, err = _one_line(capsys, ["run", "--realizations", "ideal", "--experiments", "yannier-fig6",
-                                   "--params", params, "--out", str(tmp_path / "r")])
+    code, err = _one_line(capsys, ["run", "--realizations", "ideal", "--experiments", "yannier-fig6", "--gains",
+                                   "fixed", "--params", params, "--out", str(tmp_path / "r")])
     assert code == 2 and "unstable" in err and "design.gain_scale = 50" in err and "--simulate-anyway" in err
     assert not (tmp_path / "r").exists()
 
@@ -56,7 +57,7 @@ def test_an_unstable_design_is_refused_before_simulating_and_the_flag_is_named(t
 def test_simulate_anyway_simulates_the_unstable_design(tmp_path, capsys):
     params = _toml(tmp_path, "[design]\ngain_scale = 50\n")
     code = main(["run", "--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "--no-budget", "--quiet",
-                 "--jobs", "1", "--params", params, "--simulate-anyway", "--out", str(tmp_path / "r")])
+                 "--jobs", "1", "--gains", "fixed", "--params", params, "--simulate-anyway", "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err
     assert "--simulate-anyway" not in err                # the check was skipped: the loop ran and diverged
     assert code == 1 and "diverged" in err or code == 0, err
@@ -100,7 +101,7 @@ def test_a_long_echoed_value_is_shortened(tmp_path, capsys):
 
 
 def test_high_sample_rates_warn_that_code_noise_swamps_the_loop():
-    from compare.preflight import check_dsp
+    from compare.preflight import warn_code_noise
     from laws.smc_dob import DesignSpec
     from plants.pea import PlantParams
     import contextlib
@@ -108,7 +109,7 @@ def test_high_sample_rates_warn_that_code_noise_swamps_the_loop():
     for rate, warned in ((2e5, False), (5e5, True), (1e6, True)):
         err = io.StringIO()
         with contextlib.redirect_stderr(err):
-            check_dsp(PlantParams(), DesignSpec(), rate)
+            warn_code_noise(PlantParams(), DesignSpec(), ["dsp"], rate)
         assert ("expect the loop to lose tracking" in err.getvalue()) == warned, (rate, err.getvalue())
 
 

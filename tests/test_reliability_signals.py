@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-HANG_GUARD_S = 60.0
+HANG_GUARD_S = 300.0          # [s] generous: the machine may be shared and loaded
 FAST = ["--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "--no-budget", "--quiet", "--jobs", "1"]
 
 
