@@ -1,10 +1,13 @@
 """Checks made before any simulation: can these inputs be built, and can the loop work at all?
 
 Each check raises `Unworkable` (exit 2, one line naming the parameter at fault and the
-fix) or prints a warning line. The loop checks are on the design's own linearized poles
-(hysteresis bracketed by a = 0 and a = Bouc-Wen A, as `laws.smc_dob.loop_poles` and
-`discrete.law.max_pole_radius` define them) and the reach on `plants.pea.stroke`; both
-can be skipped with `SIMULATE_ANYWAY` for those who want to see the saturation.
+fix) or prints a warning line. The loop checks are on the given design's linearized poles
+(hysteresis bracketed by a = 0 and a = Bouc-Wen A: `laws.smc_dob.loop_poles` for the
+continuous loops, `discrete.law.closed_loop_poles` for the DSP at its rate and compute
+delay); they apply to designs run as given (`--gains fixed`, `sweep`), since the design
+rule (`compare.design`) only returns stable designs or says it cannot. The reach is
+checked on `plants.pea.stroke`. `SIMULATE_ANYWAY` skips both, for those who want to see
+the divergence or the saturation.
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from plants.pea import PlantParams
 
 #: the command-line flag that skips the loop and reach checks (named in their messages)
 SIMULATE_ANYWAY = "--simulate-anyway"
-#: the DSP's linearization method and compute delay [samples] (`discrete.loop.simulate_dsp`'s defaults)
-DSP_METHOD, DSP_DELAY = "euler", 1.0
+#: the DSP's law discretization (`discrete.loop.simulate_dsp`'s default; its delay: `discrete.platform`)
+DSP_METHOD = "euler"
 #: share of the DAC span that the ADC's code step may move u through the Euler second difference
 #: (K LSB fs^2) before the loop is driven by code noise: yannier-fig6 tracks at 200 kHz (0.8 V of
 #: 20 V, 45 nm) and is lost at 500 kHz (5.0 V, 2.6 um; docs/dsp.md)
@@ -87,13 +90,14 @@ def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
 def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -> None:
     """Refuse a DSP loop whose sampled, linearized poles leave the unit circle (a = 0 and a = A)."""
     from discrete.law import closed_loop_poles
+    from discrete.platform import DEFAULT_DELAY
     from laws.smc_dob import design
     fs = check_rate(spec, sample_rate)
     rate = "the default 10000 Hz" if sample_rate is None else f"--sample-rate {fs:g}"
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         gains = design(plant, spec)
-        radius = max(float(np.max(np.abs(closed_loop_poles(plant, gains, fs, DSP_METHOD, DSP_DELAY, a))))
+        radius = max(float(np.max(np.abs(closed_loop_poles(plant, gains, fs, DSP_METHOD, DEFAULT_DELAY, a))))
                      for a in (0.0, plant.stage.bw_alpha))
     if not radius < 1.0:
         raise Unworkable(f"the DSP loop is unstable at {rate}: a linearized pole at |z| = {radius:.4g}"
