@@ -94,7 +94,10 @@ def _stop(pool: ProcessPoolExecutor, before: set) -> None:
     for p in multiprocessing.active_children():
         if p not in before:
             p.kill()
-    pool.shutdown(wait=True, cancel_futures=True)
+    try:
+        pool.shutdown(wait=True, cancel_futures=True)
+    except RuntimeError:          # interrupted inside submit, before the pool's own thread had started
+        pass
 
 
 class LocalExecutor:
