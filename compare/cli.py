@@ -178,16 +178,14 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", type=Path, default=Path("results-sweep"), metavar="DIR",
                        help="output folder (default results-sweep)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
-    sweep.add_argument("--simulate-anyway", action="store_true",
-                       help="simulate even when the design's poles say the loop is unstable or the reference "
-                            "leaves the stage's reach (to see the divergence or the saturation)")
     sweep.set_defaults(func=cmd_sweep)
 
     cal = sub.add_parser(
         "calibrate", help="recompute the one calibrated value (sensor noise) on yannier-fig8",
-        description="Bisect sensor.noise_rms until the analog circuit's pp error on yannier-fig8 equals the "
-                    "paper's 50 nm. Prints the value; it does not edit any file (the frozen value lives in "
-                    "plants/pea.py).")
+        description="Bisect sensor.noise_rms until the ensemble mean (seeds 1..8) of the analog circuit's pp "
+                    "error on yannier-fig8 equals the paper's 50 nm: the ideal loop's ensemble plus the "
+                    "circuit's ngspice offset, as `run` computes it. Prints the value; it does not edit any "
+                    "file (the frozen value lives in plants/pea.py).")
     cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     cal.add_argument("--realization", default="analog", choices=["analog", "ideal"],
                      help="analog (default: the circuit the paper measured fig8 on) or ideal (the ideal "
@@ -407,7 +405,7 @@ def cmd_sweep(args) -> int:
         if twice:
             raise UsageError(f"{option}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
     plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
-                   args.realizations, plant, spec, {})
+                   args.realizations, plant, spec, {}, _load_rule(args.params))
     check_replaceable(args.out)
     _preflight_sweep(args, plant, spec)
     if args.scheduler:
@@ -424,15 +422,13 @@ def cmd_sweep(args) -> int:
 
 
 def _preflight_sweep(args, plant, spec) -> None:
-    """The sweep's checks before simulating (it runs the design as given): buildable, stable, usable rates."""
+    """The sweep's checks before simulating (the design rule gives each point stable gains or says why not)."""
     from compare import preflight, sweep as sw
     if "analog" in args.realizations:
         preflight.check_buildable(plant, spec)
     if "dsp" in args.realizations:
         for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
             preflight.warn_code_noise(plant, spec, ["dsp"], fs)
-    if not args.simulate_anyway:
-        preflight.check_loop(plant, spec, [r for r in args.realizations if r != "dsp"], None)
 
 
 def cmd_calibrate(args) -> int:
@@ -441,7 +437,7 @@ def cmd_calibrate(args) -> int:
     plant, spec = _load_params(args.params)
     if args.realization == "analog":
         preflight.check_buildable(plant, spec)
-    value = calibrate(plant, spec, realization=args.realization)
+    value = calibrate(plant, spec, realization=args.realization, rule=_load_rule(args.params))
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
           f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
     return EXIT_OK

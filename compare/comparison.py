@@ -18,7 +18,8 @@ from compare.metrics import tracking_lost
 from compare.html import write_html
 from compare.report import markdown_table, package_version, ratio_markdown, write_json
 from compare import ensemble as ens
-from compare.design import designed, prepare
+from compare import heartbeat
+from compare.design import FIXED, resolve
 from compare.ensemble import ANALOG_SEEDS, SEEDS
 from compare.runner import Task, run_tasks
 from discrete.platform import DELAY_BAND
@@ -85,17 +86,23 @@ def _groups(plan: Plan) -> dict[tuple, list[Task]]:
                 for d in DELAY_BAND:
                     band = replace(base, options={**base.options, "delay": d})
                     groups[(e.name, r, d)] = [replace(ens.seeded(band, s), traces=False) for s in range(1, n + 1)]
+    if plan.budget and "yannier-fig11" in [e.name for e in plan.experiments] and n > 1:
+        for label, e in heartbeat.experiments():
+            for r in heartbeat.REALIZATIONS:
+                base = Task(e, r, plan.plant, plan.spec, dict(plan.options.get(r, {})))
+                groups[(HEARTBEAT, label, r)] = [replace(ens.seeded(base, s), traces=False) for s in range(1, n + 1)]
     return groups
+
+
+#: Group key of the heartbeat-sensitivity ensembles (`compare.heartbeat`).
+HEARTBEAT = "heartbeat-sensitivity"
 
 
 def _resolve(plan: Plan, tasks: list[Task], executor) -> list[Task]:
     """`tasks` with the specs of the design rule (or `plan.spec` as given with `fixed_gains`)."""
     if plan.fixed_gains:
-        return [replace(t, spec=plan.spec, options={k: v for k, v in t.options.items() if k != "gains"})
-                for t in tasks]
-    analog = plan.options.get("analog", {})
-    prepare(tasks, plan.rule, analog, executor)
-    return [designed(t, plan.rule, analog) for t in tasks]
+        tasks = [replace(t, spec=plan.spec) for t in tasks]
+    return resolve(tasks, plan.rule, plan.options.get("analog", {}), executor, plan.fixed_gains)
 
 
 _COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
@@ -103,24 +110,29 @@ _COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspic
 
 def _ident(task: Task) -> tuple:
     """What makes two tasks the same simulation (labels and trace-keeping aside)."""
-    return (task.experiment.name, task.realization, task.plant, task.spec, repr(sorted(task.options.items())))
+    e = task.experiment
+    return (e.name, repr(e.reference), e.duration, e.startup, task.realization, task.plant, task.spec,
+            repr(sorted(task.options.items())))
 
 
 def _simulate(plan: Plan, executor):
     """Run the ensembles and the budget; return (main rows, traces, budget rows)."""
     groups = _groups(plan)
     keys = list(groups)
-    flat = _resolve(plan, [t for k in keys for t in groups[k]], executor)
-    it = iter(flat)
+    analog = Task(plan.experiments[0], "analog", plan.plant, plan.spec, dict(plan.options.get("analog", {}))) \
+        if plan.experiments else None
+    raw = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options,
+                           [e.name for e in plan.experiments]) if plan.budget else []
+    raw = [replace(ens.seeded(t, 1), traces=False) for t in raw]
+    everything = [t for k in keys for t in groups[k]] + raw + ([analog] if analog else [])
+    resolved = _resolve(plan, everything, executor)              # every design at once, in parallel
+    it = iter(resolved)
     groups = {k: [next(it) for _ in groups[k]] for k in keys}
-    circuit = _resolve(plan, [Task(plan.experiments[0], "analog", plan.plant, plan.spec,
-                                   dict(plan.options.get("analog", {})))], executor)[0].spec \
-        if plan.experiments else plan.spec
-    extra = []
-    if plan.budget:
-        raw = bud.budget_tasks(plan.plant, plan.spec, plan.realizations, plan.options,
-                               [e.name for e in plan.experiments], circuit)
-        extra = _resolve(plan, [replace(ens.seeded(t, 1), traces=False) for t in raw], executor)
+    extra = [next(it) for _ in raw]
+    circuit = next(it).spec if analog else plan.spec
+    extra = [replace(t, spec=circuit if f.options.get("gains") == FIXED and not plan.fixed_gains else t.spec)
+             for t, f in zip(extra, raw)]
+    flat = [t for k in keys for t in groups[k]]
     unique: dict[tuple, Task] = {}
     for t in flat + extra:                      # a budget's "as built" run is a main run: simulate it once
         if _ident(t) not in unique or t.traces:
@@ -150,13 +162,14 @@ def _simulate(plan: Plan, executor):
                                       "error_pct": [band[d]["error_pct"] for d in DELAY_BAND]}
             main.append(row_)
             traces.append((tasks[0], result[_ident(tasks[0])][1]))
+    beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{**result[_ident(t)][0], "realization": t.realization + t.label} for t in extra]
-    return main, traces, budget
+    return main, traces, budget, beats
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the table printed at the end."""
-    rows, main, budget = _simulate(plan, executor)
+    rows, main, budget, beats = _simulate(plan, executor)
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -202,6 +215,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     sections.append(ratio_markdown(rows))
     sections.append(calibration_markdown(rows))
     sections.append(budget_md)
+    if beats:
+        sections.append(heartbeat.markdown(beats))
     if liu_outcomes:
         from compare import liu
         sections += [o.markdown for o in liu_outcomes]

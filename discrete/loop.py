@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from functools import lru_cache
 from typing import Callable
 
 import numba
@@ -150,6 +151,13 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
                 s[4] = acc
         s[2] = h1
     return r
+
+
+@lru_cache(maxsize=64)
+def _law_matrices(gains, T: float, method: str) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of `discrete_law`, once per gains (an ensemble's seeds share them)."""
+    law = discrete_law(gains, T, method)
+    return tuple(np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
 
 
 def exact_maps(plant: PlantParams, hs: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -269,7 +277,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     spec : the design figures as given (`compare.design` chooses them by the design rule
         for this rate and delay; nothing is re-chosen here)
     delay : float  [samples] from sampling to the DAC update, default
-        `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant
+        `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant. The switch
+        falls on the nearest plant sub-step (metadata ``delay_samples`` is the one simulated)
     plant_step : float  [s] upper bound of the plant step between samples; default
         10 us for 'exact', 2 us for 'rk4'
     integrator : 'exact' (default: exact linear map + exact Bouc-Wen per sub-step, the
@@ -291,7 +300,6 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
         if conv is not None and not isinstance(conv, Converter):
             raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
     g = design(plant, spec)
-    law = discrete_law(g, T, method)
     substeps, aligned = plant_substeps(T, plant_step)
     h = T / substeps
     n_samples = max(1, math.ceil(duration / T * (1 - 1e-12)))
@@ -301,7 +309,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     switch = min(substeps, round((delay - n_delay) * substeps))
     xd = np.asarray(reference(np.arange(n_samples) * T), dtype=float)
     noise = noise_sequence(plant.sensor, n_samples * T + T)
-    A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    A, B, C, D = _law_matrices(g, T, method)
     Phi, Gam, e_a = exact_maps(plant, h)
     start = _time.perf_counter()
     rec = _simulate(plant.packed(), A, B, C, D, xd, noise, NOISE_RATE, T, substeps, n_samples, n_total,
@@ -325,7 +333,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
             "realization": "dsp",
             "solver": (f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us "
                        f"(numba {numba.__version__})"),
-            "sample_rate_hz": float(sample_rate), "method": method, "delay_samples": delay,
+            "sample_rate_hz": float(sample_rate), "method": method,
+            "delay_samples": n_delay + switch / substeps,          # the switch falls on a plant sub-step
             "gains": g.__dict__.copy(),
             "spec": {k: getattr(spec, k) for k in spec.__dataclass_fields__},
             "adc_bits": None if adc is None else adc.bits, "dac_bits": None if dac is None else dac.bits,
