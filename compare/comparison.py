@@ -11,12 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from compare import budget as bud
-from compare.calibration import calibration_markdown
 from compare.experiments import Experiment
 from compare.figures import bar_chart, scope_figure
 from compare.metrics import tracking_lost
-from compare.html import write_html
-from compare.report import markdown_table, package_version, ratio_markdown, write_json
+from compare.report import SWEEP_FOLDER, build_report
 from compare import ensemble as ens
 from compare import heartbeat
 from compare.design import FIXED, resolve
@@ -168,7 +166,7 @@ def _simulate(plan: Plan, executor):
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
-    """Run `plan` into `stage`; return the table printed at the end."""
+    """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
     rows, main, budget, beats = _simulate(plan, executor)
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
@@ -183,7 +181,10 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     budget_rows = bud.budget_rows(budget)
     budget_md = ""
     if budget_rows:
-        budget_md = "## Error budget: one impairment removed at a time\n\n" + bud.budget_markdown(budget_rows)
+        budget_md = ("## Error budget: one impairment removed at a time\n\n"
+                     "Every variant runs on noise seed 1, so the changes are paired (the same noise draw); the "
+                     "main table has the ensembles. \"re-designed\": the design rule re-designs the loop for the "
+                     "change, as it would for that platform.\n\n" + bud.budget_markdown(budget_rows))
         labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in budget_rows))
         variants = list(dict.fromkeys(r["variant"] for r in budget_rows))
         lost = {r["variant"] for r in budget_rows if tracking_lost(r)}
@@ -200,30 +201,15 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         liu_outcomes = executor.map(_liu_job, jobs, label=lambda j: j[0])
         for o in liu_outcomes:
             rows += o.rows
-            figures += [(f"{o.experiment}: {p.stem}", p) for p in o.figures]
 
-    yannier = [r for r in rows if r["experiment"] in {e.name for e in plan.experiments}]
-    table = markdown_table(yannier) if yannier else ""
-    sections = [f"# piezo-smc {package_version()}: analog vs DSP\n",
-                "pp tracking error after each experiment's start-up window (measured position, as the "
-                "paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
-                "paper measured (fig6-7 DSP, fig8-11 analog).\n", table]
-    if plan.params_file:
-        sections.append(f"**Parameters from `{plan.params_file}`** (`piezo-smc params --params {plan.params_file}` "
-                        "lists them). The calibration was made with the defaults, so with other parameters every "
-                        "row, fig8 included, is a prediction.\n")
-    sections.append(ratio_markdown(rows))
-    sections.append(calibration_markdown(rows))
-    sections.append(budget_md)
-    if beats:
-        sections.append(heartbeat.markdown(beats))
+    ngspice = ngspice_version() if "analog" in plan.realizations else None
+    analyses = [heartbeat.markdown(beats)] if beats else []
+    audit = ""
     if liu_outcomes:
         from compare import liu
-        sections += [o.markdown for o in liu_outcomes]
-        sections.append(liu.audit_markdown(*([plan.liu_set] if plan.liu_set else [])))
-    summary_md = "\n".join(s for s in sections if s)
-    ngspice = ngspice_version() if "analog" in plan.realizations else None
-    write_json(stage / "summary.json", rows, ngspice, {"params_file": plan.params_file, "budget": budget_rows})
-    (stage / "summary.md").write_text(summary_md)
-    write_html(stage / "report.html", "piezo-smc report", summary_md, figures)
-    return table
+        audit = liu.audit_markdown(*([plan.liu_set] if plan.liu_set else []))
+    scopes = list(zip(rows[:len(main)], (png for _, png in figures[:len(main)])))
+    budget_figure = next((png for caption, png in figures if caption == "error budget"), None)
+    return build_report(stage, rows, plan.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
+                        budget_figure=budget_figure, analyses=analyses, liu=liu_outcomes, liu_audit=audit,
+                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant, params_file=plan.params_file)

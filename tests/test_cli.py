@@ -27,7 +27,7 @@ def test_run_ideal_writes_summary(tmp_path, capsys):
     assert row["experiment"] == "yannier-fig6" and row["realization"] == "ideal"
     assert row["paper_error_pp_m"] is None          # the paper measured fig6 on the DSP only
     assert row["reference_pp_m"] == pytest.approx(4.5e-6, rel=1e-4)
-    assert (out / "summary.md").read_text().count("yannier-fig6") == 1
+    assert (out / "summary.md").read_text().count("| yannier-fig6 |") == 1     # one row of the table
     assert "yannier-fig6" in capsys.readouterr().out      # the table is printed at the end
 
 
@@ -84,7 +84,8 @@ def test_verify_unknown_opamp_exits_2(capsys):
 def test_params_lists_sources(capsys):
     assert main(["params"]) == 0
     out = capsys.readouterr().out
-    assert "sensor.noise_rms" in out and "calibrated on yannier-fig8" in out and "design.tau" in out
+    assert "sensor.noise_rms" in out and "ensemble mean of yannier-fig8" in out and "design.tau" in out
+    assert "rule.max_sensitivity" in out and "dsp_platform.adc_conversion_s" in out
 
 
 def test_max_step_help_names_the_default(capsys):
