@@ -1,23 +1,30 @@
 """piezo-smc: the command line.
 
-Exit codes: 0 done, 1 a simulation failed, 2 bad input (usage, parameters,
-references, experiment names, output folder).
+Exit codes: 0 done, 1 a simulation failed (or a worker died, or the results could
+not be printed), 2 bad input (usage, parameters, references, experiment names, a
+design that cannot be built or cannot work, output folder), 130 interrupted
+(SIGINT, SIGTERM or SIGHUP: the runs stop, the old results stay as they were; a
+second signal exits at once).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
+import time
 from pathlib import Path
 
 from compare import experiments as ex
+from compare.console import EXIT_INTERRUPTED, StdoutLost, catch_interrupts, emit, one_line, say, silence_stdout
 from compare.references import ReferenceError, parse_reference
-from compare.report import OutputError, package_version
+from compare.output import OutputError
+from compare.report import package_version
 from plants.config import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+#: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
+MAX_PARAMS_BYTES = 1 << 20
 
 DESCRIPTION = """\
 Sliding-mode control with a disturbance observer for a piezo stage (Yannier &
@@ -125,6 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "(`piezo-smc design`); fixed: every realization runs the [design] table as given")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--simulate-anyway", action="store_true",
+                     help="simulate even when the design's poles say the loop is unstable or the reference "
+                          "leaves the stage's reach (to see the divergence or the saturation)")
     run.set_defaults(func=cmd_run)
 
     params_help = "TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults"
@@ -224,12 +234,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_params_file(path: Path) -> None:
+    """Refuse a parameter file that is not a regular file or is too large to be one (read nothing)."""
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        return                                  # read_toml says "not found"
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
+    import stat
+    if not stat.S_ISREG(info.st_mode):
+        raise ParameterError(f"{path}: not a regular file; give a TOML file")
+    if info.st_size > MAX_PARAMS_BYTES:
+        raise ParameterError(f"{path}: {info.st_size} bytes, over the {MAX_PARAMS_BYTES} a parameter file may have")
+
+
 def _load_params(path: Path | None):
     from laws.smc_dob import DesignSpec, load_design
     from plants.pea import PlantParams, load_plant
     if path is None:
         return PlantParams(), DesignSpec()
     from plants.config import read_toml
+    _check_params_file(path)
     known = {"stage", "amplifier", "sensor", "design", "rule"}
     unknown = sorted(set(read_toml(path)) - known)
     if unknown:
@@ -296,17 +322,19 @@ def _options(args) -> dict[str, dict]:
     return options
 
 
-def _warn_beyond_stroke(experiments, plant) -> None:
-    """A warning line when a reference leaves the positions the stage reaches at the amplifier rails."""
-    import numpy as np
-    from plants.pea import stroke
-    lo, hi = stroke(plant)
-    for e in experiments:
-        x = e.reference(np.linspace(0, e.duration, 20001))
-        if x.min() < lo or x.max() > hi:
-            print(f"piezo-smc: warning: {e.name} spans {x.min() * 1e6:.1f}..{x.max() * 1e6:.1f} um, beyond the "
-                  f"{lo * 1e6:.1f}..{hi * 1e6:.1f} um the stage reaches at the amplifier rails (hysteresis "
-                  "included): expect saturation", file=sys.stderr)
+def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
+    """Before any simulation: the circuit can be built, the loop can work, the references are in reach."""
+    from compare import preflight
+    if "analog" in realizations:
+        preflight.check_buildable(plant, spec)
+    if not experiments:
+        return
+    preflight.warn_code_noise(plant, spec, realizations, args.sample_rate)
+    if args.simulate_anyway:
+        return
+    if args.gains == "fixed":          # the rule's own designs are stable, or it says why not
+        preflight.check_loop(plant, spec, realizations, args.sample_rate)
+    preflight.check_reach(experiments, plant)
 
 
 def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
@@ -323,8 +351,9 @@ def cmd_run(args) -> int:
     from compare.comparison import Plan, run_plan
     from compare.ensemble import ANALOG_SEEDS, SEEDS
     from compare.executors import LocalExecutor
-    from compare.report import atomic_dir, check_writable
+    from compare.output import atomic_dir, check_replaceable
 
+    started = time.perf_counter()
     _check_choices(args)
     plant, spec = _load_params(args.params)
     liu_known = _liu_names()
@@ -338,18 +367,18 @@ def cmd_run(args) -> int:
         liu = [n for n in names if n in liu_known]
     realizations = args.realizations or ["ideal", "analog", "dsp"]
     _warn_unused_options(args, realizations if experiments else [], bool(liu))
-    _warn_beyond_stroke(experiments, plant)
+    check_replaceable(args.out)
+    _preflight(args, experiments, realizations, plant, spec)
     plan = Plan(experiments, realizations, plant, spec, _options(args),
                 liu=liu, liu_set=args.liu_set, budget=not args.no_budget and args.reference is None,
                 params_file=None if args.params is None else str(args.params), rule=_load_rule(args.params),
                 seeds=args.seeds or SEEDS, analog_seeds=args.analog_seeds or ANALOG_SEEDS,
                 fixed_gains=args.gains == "fixed")
-    check_writable(args.out)
     executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
         table = run_plan(plan, stage, executor)
-    print(table, end="")
-    print(f"report: {args.out / 'report.html'} (beside it: summary.md, summary.json, figures/, traces/)")
+    emit(f"{table}report: {args.out / 'report.html'} (beside it: summary.md, summary.json, figures/, traces/)\n"
+         f"elapsed: {time.perf_counter() - started:.1f} s\n", args.out)
     return EXIT_OK
 
 
@@ -367,11 +396,13 @@ def cmd_verify(args) -> int:
     from circuits.schematics import write_schematics
     from circuits.verify import verify
     from compare import verification as vf
-    from compare.report import atomic_dir, check_writable
+    from compare.preflight import check_buildable
+    from compare.output import atomic_dir, check_replaceable
     _check_choices(args)
     plant, spec = _circuit_design(args)
+    check_buildable(plant, spec)
     tolerance = parse_tolerance(args.tolerance)
-    check_writable(args.out)
+    check_replaceable(args.out)
     executor = _executor(args) if args.monte_carlo else None
     with atomic_dir(args.out) as stage:
         ok = verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed,
@@ -403,7 +434,9 @@ def _executor(args):
 
 def cmd_netlists(args) -> int:
     from circuits.netlist_files import stale_netlists, write_netlists
+    from compare.preflight import check_buildable
     plant, spec = _circuit_design(args)
+    check_buildable(plant, spec)
     analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
     if args.params is not None and args.dir is None:
         raise UsageError("--params needs --dir: the checked-in netlists/ hold the default parameters' decks")
@@ -430,11 +463,16 @@ def cmd_netlists(args) -> int:
 def cmd_sweep(args) -> int:
     from compare import sweep as sw
     from compare.executors import DaskExecutor, LocalExecutor
-    from compare.report import atomic_dir, check_writable
+    from compare.output import atomic_dir, check_replaceable
     plant, spec = _load_params(args.params)
+    for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
+        twice = sorted({v for v in values or [] if values.count(v) > 1})
+        if twice:
+            raise UsageError(f"{option}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
     plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
                    args.realizations, plant, spec, {}, _load_rule(args.params))
-    check_writable(args.out)
+    check_replaceable(args.out)
+    _preflight_sweep(args, plant, spec)
     if args.scheduler:
         try:
             executor = DaskExecutor(args.scheduler, progress=not args.quiet)
@@ -444,13 +482,26 @@ def cmd_sweep(args) -> int:
         executor = LocalExecutor(args.jobs, progress=not args.quiet)
     with atomic_dir(args.out) as stage:
         text = sw.run_sweep(plan, executor, stage)
-    print(text, end="")
+    emit(text, args.out)
     return EXIT_OK
 
 
+def _preflight_sweep(args, plant, spec) -> None:
+    """The sweep's checks before simulating (the design rule gives each point stable gains or says why not)."""
+    from compare import preflight, sweep as sw
+    if "analog" in args.realizations:
+        preflight.check_buildable(plant, spec)
+    if "dsp" in args.realizations:
+        for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
+            preflight.warn_code_noise(plant, spec, ["dsp"], fs)
+
+
 def cmd_calibrate(args) -> int:
+    from compare import preflight
     from compare.calibration import calibrate
     plant, spec = _load_params(args.params)
+    if args.realization == "analog":
+        preflight.check_buildable(plant, spec)
     value = calibrate(plant, spec, realization=args.realization, rule=_load_rule(args.params))
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
           f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
@@ -503,31 +554,38 @@ def cmd_params(args) -> int:
     return EXIT_OK
 
 
-def _terminated(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:
         getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
-    signal.signal(signal.SIGTERM, _terminated)            # clean up the staging folder on `kill`
+    catch_interrupts()
     from compare.runner import SimulationFailed
     try:
-        return args.func(args)
+        code = args.func(args)
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc})") from None
+        return code
     except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError) as exc:
-        print(f"piezo-smc: error: {exc}", file=sys.stderr)
+        say(f"piezo-smc: error: {one_line(str(exc))}")
         return EXIT_USAGE
-    except (SimulationFailed, RuntimeError) as exc:      # NgspiceError is a RuntimeError
-        print(f"piezo-smc: simulation failed: {exc}", file=sys.stderr)
+    except StdoutLost as exc:
+        silence_stdout()
+        say(f"piezo-smc: error: {exc}")
+        return EXIT_FAILED
+    except (SimulationFailed, RuntimeError) as exc:      # NgspiceError and WorkerDied are RuntimeErrors
+        say(f"piezo-smc: simulation failed: {one_line(str(exc))}")
         return EXIT_FAILED
     except BrokenPipeError:                                # e.g. `piezo-smc params | head`
-        sys.stderr.close()
+        silence_stdout()
         return EXIT_OK
     except KeyboardInterrupt:
-        print("piezo-smc: interrupted; the output folder was left as it was", file=sys.stderr)
-        return 130
+        say("piezo-smc: interrupted; the output folder was left as it was")
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,0 +1,136 @@
+"""Checks made before any simulation: can these inputs be built, and can the loop work at all?
+
+Each check raises `Unworkable` (exit 2, one line naming the parameter at fault and the
+fix) or prints a warning line. The loop checks are on the given design's linearized poles
+(hysteresis bracketed by a = 0 and a = Bouc-Wen A: `laws.smc_dob.loop_poles` for the
+continuous loops, `discrete.law.closed_loop_poles` for the DSP at its rate and compute
+delay); they apply to designs run as given (`--gains fixed`, `sweep`), since the design
+rule (`compare.design`) only returns stable designs or says it cannot. The reach is
+checked on `plants.pea.stroke`. `SIMULATE_ANYWAY` skips both, for those who want to see
+the divergence or the saturation.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+
+import numpy as np
+
+from laws.smc_dob import DesignSpec
+from plants.config import ParameterError, describe
+from plants.pea import PlantParams
+
+#: the command-line flag that skips the loop and reach checks (named in their messages)
+SIMULATE_ANYWAY = "--simulate-anyway"
+#: the DSP's law discretization (`discrete.loop.simulate_dsp`'s default; its delay: `discrete.platform`)
+DSP_METHOD = "euler"
+#: share of the DAC span that the ADC's code step may move u through the Euler second difference
+#: (K LSB fs^2) before the loop is driven by code noise: yannier-fig6 tracks at 200 kHz (0.8 V of
+#: 20 V, 45 nm) and is lost at 500 kHz (5.0 V, 2.6 um; docs/dsp.md)
+CODE_NOISE_SHARE = 0.1
+
+
+class Unworkable(ParameterError):
+    """These inputs cannot work (exit 2); the message names the parameter and the fix."""
+
+
+def changed_parameters(plant: PlantParams, spec: DesignSpec) -> list[str]:
+    """'name = value' of every plant and design parameter that differs from its default."""
+    rows = describe(plant) + [("design." + n, v, u, s) for n, v, u, s in describe(spec)]
+    defaults = {n: v for n, v, _, _ in describe(PlantParams()) + [("design." + n, v, u, s)
+                                                                   for n, v, u, s in describe(DesignSpec())]}
+    return [f"{n} = {v:g}" for n, v, _, _ in rows if v != defaults[n]]
+
+
+def _suspects(plant: PlantParams, spec: DesignSpec) -> str:
+    changed = changed_parameters(plant, spec)
+    return f" (changed from the defaults: {', '.join(changed)})" if changed else ""
+
+
+def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
+    """Size the analog circuit's blocks now, so that a part no E-series value realizes stops the run here."""
+    from circuits.blocks import controller_blocks
+    from laws.smc_dob import design
+    try:
+        controller_blocks(plant, design(plant, spec))
+    except ParameterError as exc:
+        raise Unworkable(f"the analog circuit cannot be built: {exc}{_suspects(plant, spec)}") from None
+
+
+def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
+    """Refuse a loop whose linearized poles with `spec` as given are unstable, for each realization asked
+    (with the design rule, `compare.design` chooses stable gains itself or says it cannot)."""
+    from laws.smc_dob import design, loop_poles
+    continuous = [r for r in realizations if r in ("ideal", "analog")]
+    if continuous:
+        gains = design(plant, spec)
+        worst = max(float(np.max(loop_poles(plant, gains, a).real)) for a in (0.0, plant.stage.bw_alpha))
+        if not worst < 0:
+            raise Unworkable(
+                f"the {'/'.join(continuous)} loop is unstable with these parameters: a linearized pole at "
+                f"Re s = {worst:+.4g} 1/s (hysteresis slope 0 and {plant.stage.bw_alpha:g}){_suspects(plant, spec)}; "
+                f"change them, or give {SIMULATE_ANYWAY} to watch it diverge")
+    if "dsp" in realizations:
+        check_dsp(plant, spec, sample_rate)
+
+
+def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
+    """The DSP's sample rate [Hz] (default 10 kHz); refused outside 2 x design.surface_hz .. `MAX_SAMPLE_RATE`."""
+    from discrete.law import MAX_SAMPLE_RATE
+    fs = 10e3 if sample_rate is None else sample_rate
+    floor = 2 * spec.surface_hz
+    if not floor <= fs <= MAX_SAMPLE_RATE:
+        raise Unworkable(f"--sample-rate {fs:g}: the DSP needs {floor:g}..{MAX_SAMPLE_RATE:g} Hz (at least twice "
+                         f"design.surface_hz = {spec.surface_hz:g} Hz, the sliding surface's bandwidth)")
+    return fs
+
+
+def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -> None:
+    """Refuse a DSP loop whose sampled, linearized poles leave the unit circle (a = 0 and a = A)."""
+    from discrete.law import closed_loop_poles
+    from discrete.platform import DEFAULT_DELAY
+    from laws.smc_dob import design
+    fs = check_rate(spec, sample_rate)
+    rate = "the default 10000 Hz" if sample_rate is None else f"--sample-rate {fs:g}"
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        gains = design(plant, spec)
+        radius = max(float(np.max(np.abs(closed_loop_poles(plant, gains, fs, DSP_METHOD, DEFAULT_DELAY, a))))
+                     for a in (0.0, plant.stage.bw_alpha))
+    if not radius < 1.0:
+        raise Unworkable(f"the DSP loop is unstable at {rate}: a linearized pole at |z| = {radius:.4g}"
+                         f"{_suspects(plant, spec)}; change them, raise --sample-rate, or give {SIMULATE_ANYWAY}")
+
+
+def warn_code_noise(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
+    """A warning line when the ADC's code step through the Euler second difference swamps the DSP loop."""
+    if "dsp" not in realizations:
+        return
+    from discrete.converters import ADC, DAC
+    from laws.smc_dob import design
+    fs = check_rate(spec, sample_rate)
+    adc, dac = ADC(), DAC()
+    lsb = (adc.v_max - adc.v_min) / 2 ** adc.bits / plant.sensor.sensitivity
+    k = design(plant, spec).K
+    step = k * lsb * fs ** 2
+    limit = CODE_NOISE_SHARE * (dac.v_max - dac.v_min)
+    if step > limit:
+        print(f"piezo-smc: warning: at {fs:g} Hz the ADC's code step ({lsb * 1e9:.2f} nm) through the Euler second "
+              f"difference moves u by K LSB fs^2 = {step:.3g} V (K of design.gain_scale = {spec.gain_scale:g}), over "
+              f"{limit:g} V ({CODE_NOISE_SHARE:.0%} of the DAC span): expect the loop to lose tracking; below "
+              f"{math.sqrt(limit / (k * lsb)):.3g} Hz it does not", file=sys.stderr)
+
+
+def check_reach(experiments, plant: PlantParams) -> None:
+    """Refuse a reference that leaves the positions the stage reaches at the amplifier rails."""
+    from plants.pea import stroke
+    lo, hi = stroke(plant)
+    for e in experiments:
+        x = e.reference(np.linspace(0, e.duration, 20001))
+        if x.min() < lo or x.max() > hi:
+            raise Unworkable(f"{e.name} spans {x.min() * 1e6:.4g}..{x.max() * 1e6:.4g} um, beyond the "
+                             f"{lo * 1e6:.1f}..{hi * 1e6:.1f} um the stage reaches at the amplifier rails (hysteresis "
+                             f"included); lower the reference, or give {SIMULATE_ANYWAY} to see the saturation")
+

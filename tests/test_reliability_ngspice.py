@@ -1,0 +1,32 @@
+"""ngspice's interrupt path: a signal during a transient halts ngspice and propagates, never in a C callback."""
+
+import os
+import signal
+import threading
+
+import pytest
+
+from circuits import ngspice
+
+#: an RC driven by an external source, long enough (2 s at 1 us steps) that it is still running when signalled
+LONG = "long\nVx a 0 external\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-6 2 0 1e-6\n"
+SHORT = "rc\nV1 a 0 1\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-5 5e-3 uic\n"
+
+
+@pytest.mark.ngspice
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_a_transient_halts_it_and_the_next_run_is_sound(signum):
+    def interrupt(*_):
+        raise KeyboardInterrupt
+    ngspice.version()                               # ngspice initialized: its own SIGINT handler is undone
+    old = signal.signal(signum, interrupt)
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signum))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            ngspice.run(LONG, ["time", "v(b)"], deck="long.cir", sources={"vx": lambda t: 1.0})
+    finally:
+        timer.cancel()
+        signal.signal(signum, old)
+    vec = ngspice.run(SHORT, ["time", "v(b)"], deck="rc.cir")
+    assert vec["v(b)"][-1] == pytest.approx(1 - 2.718281828 ** -5, abs=2e-3)
