@@ -137,10 +137,12 @@ def print_bom(blocks: list[Block], out: TextIO) -> None:
 
 
 def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), opamp: str = "tl07x",
-           monte_carlo: int = 0, seed: int = 1, out: TextIO = sys.stdout,
+           monte_carlo: int = 0, seed: int = 1, out: TextIO | None = None,
            circuit: CircuitSpec = CircuitSpec(), tolerance: dict[str, float] = DEFAULT_TOLERANCE) -> bool:
     """Print BOM, per-block .ac table and (if `monte_carlo` > 0) the parts' spread; True if all blocks pass.
-    (The closed loop built from drawn parts: `compare.verification`.)"""
+    (The closed loop built from drawn parts: `compare.verification`.) `out` defaults to the
+    current sys.stdout."""
+    out = sys.stdout if out is None else out
     get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     blocks = controller_blocks(plant, design(plant, spec), circuit)
     print_bom(blocks, out)
