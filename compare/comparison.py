@@ -180,13 +180,17 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[st
     opamp = opamp if opamp in OPAMPS else "tl07x"
     _, bom = vf.write_bom(stage, plan.plant, circuit, opamp)
     found, bode = vf.loop_gain_figure(folder, plan.plant, circuit, opamp)
-    drawn = [p for p in write_schematics(folder / "schematics", plan.plant, circuit) if p.suffix == ".png"]
+    drawn = write_schematics(folder / "schematics", plan.plant, circuit)
+    blocks = sorted(p.name for p in drawn if p.suffix == ".svg" and p.stem != "controller")
     return [("Bill of materials", f"`bom.csv`: every part of the controller as sized from the design rule's gains "
              f"({opamp} op-amps).\n\n" + bom, []),
             ("Loop gain", "ngspice `.ac` of the circuit with the plant, broken at the HV-amplifier input, beside "
              "the ideal law's:\n\n```" + vf.margins_text(found) + "\n```", [("analog loop gain", bode)]),
-            ("Schematics", "Drawn from the same block data that writes the netlists (`circuits/schematics.py`).",
-             [(p.stem, p) for p in drawn])]
+            ("Schematics", "Drawn from the same block data that writes the netlists (`circuits/schematics.py`); "
+             "the whole controller here, each block beside the report in `verification/schematics/` (SVG and PNG: "
+             + ", ".join(f"`{b}`" for b in blocks) + ").",
+             [("the controller (Fig. 2 + Fig. 4) with its sized parts", p) for p in drawn
+              if p.suffix == ".png" and p.stem == "controller"])]
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
