@@ -70,6 +70,14 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a signal came: the handler's own raise can be swallowed when the
+    signal lands inside a callback that ignores exceptions (seen: logging's at-fork lock release
+    while the pool forks), so the waiting loops and the output swap check the flag too."""
+    if _interrupted:
+        raise KeyboardInterrupt
+
+
 def catch_interrupts() -> None:
     """Handle `SIGNALS` in this (main) process as the module docstring says."""
     for sig in SIGNALS:

@@ -22,6 +22,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Iterable, Protocol
 
+from compare.console import check_interrupt
+
 _PR_SET_PDEATHSIG = 1
 
 
@@ -115,6 +117,7 @@ class LocalExecutor:
                 for item in items:
                     bar.set_postfix_str(label(item))
                     out.append(fn(item))
+                    check_interrupt()
                     bar.update()
             else:
                 out = self._pool_map(fn, items, label, bar)
@@ -141,7 +144,8 @@ class LocalExecutor:
             workers = [p for p in multiprocessing.active_children() if p not in before]
             while running:
                 bar.set_postfix_str(", ".join(label(items[i]) for i in sorted(running.values())))
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                done, _ = wait(running, return_when=FIRST_COMPLETED, timeout=0.5)
+                check_interrupt()
                 for fut in done:
                     i = running.pop(fut)
                     try:

@@ -33,6 +33,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from compare.console import check_interrupt
+
 
 class OutputError(OSError):
     """The output folder cannot be written (the message is one line: the path and the cause)."""
@@ -293,6 +295,7 @@ def atomic_dir(out: Path) -> Iterator[Path]:
             raise OutputError(f"cannot write output folder {out}: {_cause(exc)}") from None
         try:
             yield stage
+            check_interrupt()              # never swap in results of an interrupted run
             _commit(stage, out)
         except OutputError:
             raise
