@@ -144,7 +144,7 @@ class LocalExecutor:
             workers = [p for p in multiprocessing.active_children() if p not in before]
             while running:
                 bar.set_postfix_str(", ".join(label(items[i]) for i in sorted(running.values())))
-                done, _ = wait(running, return_when=FIRST_COMPLETED, timeout=0.5)
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
                 check_interrupt()
                 for fut in done:
                     i = running.pop(fut)
