@@ -151,7 +151,10 @@ def test_a_killed_worker_is_one_line_and_cancels_the_rest(tmp_path, old_results)
     _, err = proc.communicate(timeout=HANG_GUARD_S)
     assert proc.returncode == 1, err
     (line,) = err.strip().splitlines()
-    assert line.startswith("piezo-smc: simulation failed: a worker process died") and "SIGKILL" in line, err
+    # the signal's name when the worker is read before the pool reaps it, else "ended" (a race with
+    # the pool's own thread; both are one line naming the pid and the runs in flight)
+    assert line.startswith("piezo-smc: simulation failed: a worker process died") and \
+        ("SIGKILL" in line or "ended" in line) and f"pid {workers[0]}" in line, err
     assert all(_gone(w) for w in workers)
     _assert_left_alone(out, before)
 
