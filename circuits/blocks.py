@@ -38,10 +38,10 @@ from typing import Callable
 
 import control
 
-from circuits.sizing import Part, check_part, nearest, pick_ratio, pick_rc, CAPACITORS, RESISTORS
-from laws.smc_dob import SmcDobGains
-from plants.config import ParameterError, param
-from plants.pea import PlantParams
+from piezo_smc.circuits.sizing import Part, check_part, nearest, pick_ratio, pick_rc, CAPACITORS, RESISTORS
+from piezo_smc.laws.smc_dob import SmcDobGains
+from piezo_smc.plants.config import ParameterError, param
+from piezo_smc.plants.pea import PlantParams
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import csv
 from dataclasses import dataclass
 from pathlib import Path
 
-from circuits.blocks import Block
-from circuits.montecarlo import DEFAULT_TOLERANCE
+from piezo_smc.circuits.blocks import Block
+from piezo_smc.circuits.montecarlo import DEFAULT_TOLERANCE
 
 #: Series and dielectric of each kind of part (`circuits.sizing`).
 SERIES = {"R": "E96 (metal film)", "C": "E12 (C0G/film)"}
@@ -80,7 +80,7 @@ def bom_lines(blocks: list[Block], opamp: str = "tl07x",
     if opamp in PACKAGES:
         package, per = PACKAGES[opamp]
     else:
-        from circuits.vendor import vendor_opamp
+        from piezo_smc.circuits.vendor import vendor_opamp
         package, per = f"{vendor_opamp(opamp).subckt_model} (vendor model, single)", 1
     units = opamp_designators(blocks, per)
     n_pkg = -(-len(blocks) // per)

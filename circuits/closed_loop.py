@@ -21,13 +21,13 @@ from typing import Callable
 
 import numpy as np
 
-from circuits import ngspice
-from circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
-from circuits.opamps import opamp as get_opamp
-from circuits.plant_circuit import plant_subckt
-from laws.result import OUTPUT_STEP, TrackingResult
-from laws.smc_dob import DesignSpec, SmcDobGains, design
-from plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values
+from piezo_smc.circuits import ngspice
+from piezo_smc.circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
+from piezo_smc.circuits.opamps import opamp as get_opamp
+from piezo_smc.circuits.plant_circuit import plant_subckt
+from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
+from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design
+from piezo_smc.plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values
 
 #: Default transient max step [s]: sets the points noise-free (100 000 per 2 s; 10 us gives the
 #: same pp errors to 0.01 nm); with noise the truncation-error control sets them (docs/analog.md).

@@ -26,12 +26,12 @@ from dataclasses import dataclass, replace
 import control
 import numpy as np
 
-from circuits import ngspice
-from circuits.blocks import CircuitSpec, controller_blocks
-from circuits.closed_loop import controller_netlist
-from circuits.plant_circuit import plant_subckt
-from laws.smc_dob import SmcDobGains, controller, linear_plant
-from plants.pea import PlantParams
+from piezo_smc.circuits import ngspice
+from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
+from piezo_smc.circuits.closed_loop import controller_netlist
+from piezo_smc.circuits.plant_circuit import plant_subckt
+from piezo_smc.laws.smc_dob import SmcDobGains, controller, linear_plant
+from piezo_smc.plants.pea import PlantParams
 
 #: Frequency sweep of the loop gain [Hz] and its density (points per decade).
 SWEEP_HZ = (1.0, 1.0e6)

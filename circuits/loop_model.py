@@ -14,11 +14,11 @@ import math
 
 import numpy as np
 
-from circuits.blocks import CircuitSpec
-from circuits.opamps import OPAMP_MODELS
-from laws.design_rule import ContinuousLoop
-from laws.smc_dob import SmcDobGains, block_polynomials
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import CircuitSpec
+from piezo_smc.circuits.opamps import OPAMP_MODELS
+from piezo_smc.laws.design_rule import ContinuousLoop
+from piezo_smc.laws.smc_dob import SmcDobGains, block_polynomials
+from piezo_smc.plants.pea import PlantParams
 
 
 def circuit_blocks(gains: SmcDobGains, cs: CircuitSpec = CircuitSpec(), opamp: str = "tl07x"

@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from circuits.blocks import WIRING, Block
-from circuits.opamps import SPREADS, opamp as get_opamp
-from laws.smc_dob import linear_plant
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import WIRING, Block
+from piezo_smc.circuits.opamps import SPREADS, opamp as get_opamp
+from piezo_smc.laws.smc_dob import linear_plant
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 #: Default part tolerances (uniform within +-): 1 % resistors (E96), 5 % capacitors (C0G/film).
 DEFAULT_TOLERANCE = {"R": 0.01, "C": 0.05}

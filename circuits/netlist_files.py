@@ -18,14 +18,14 @@ from typing import Iterable
 
 import numpy as np
 
-from circuits.blocks import CircuitSpec, controller_blocks
-from circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, closed_loop_netlist
-from circuits.opamps import OPAMP_MODELS
-from circuits.plant_circuit import plant_subckt
-from circuits.vendor import boyle_model
-from circuits.verify import ac_netlist
-from laws.smc_dob import DesignSpec, design
-from plants.pea import NOISE_RATE, PlantParams
+from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
+from piezo_smc.circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, closed_loop_netlist
+from piezo_smc.circuits.opamps import OPAMP_MODELS
+from piezo_smc.circuits.plant_circuit import plant_subckt
+from piezo_smc.circuits.vendor import boyle_model
+from piezo_smc.circuits.verify import ac_netlist
+from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.pea import NOISE_RATE, PlantParams
 
 OPAMP = "tl07x"
 #: The Boyle-style model of `OPAMP` generated from its datasheet figures, to try ``--opamp FILE.lib:SUBCKT`` on:

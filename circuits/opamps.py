@@ -115,6 +115,6 @@ def opamp(name: str):
     if name in OPAMP_MODELS:
         return OPAMP_MODELS[name]
     if ":" in name:
-        from circuits.vendor import vendor_opamp
+        from piezo_smc.circuits.vendor import vendor_opamp
         return vendor_opamp(name)
     raise ValueError(f"unknown op-amp {name!r}; choose from {', '.join(OPAMPS)} or give FILE.lib:SUBCKT")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from plants.pea import PlantParams
+from piezo_smc.plants.pea import PlantParams
 
 LEAK = 1e12   # [ohm]
 

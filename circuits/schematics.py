@@ -14,10 +14,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from circuits.blocks import WIRING, Block, CircuitSpec, controller_blocks
-from circuits.bom import eng
-from laws.smc_dob import DesignSpec, design
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import WIRING, Block, CircuitSpec, controller_blocks
+from piezo_smc.circuits.bom import eng
+from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.pea import PlantParams
 
 #: Grid of the drawings (schemdraw units) and the output formats.
 STEP = 3.0

@@ -190,7 +190,7 @@ def boyle_model(name: str, gain: float, gbw: float, slew: float, rail_low: float
 
 def write_boyle_lib(path: Path, opamp_name: str = "tl07x") -> Path:
     """Write the Boyle model of built-in op-amp `opamp_name` to `path` as subckt ``<NAME>_BOYLE``."""
-    from circuits.opamps import OPAMP_MODELS
+    from piezo_smc.circuits.opamps import OPAMP_MODELS
     oa = OPAMP_MODELS[opamp_name]
     path = Path(path)
     path.write_text(boyle_model(f"{oa.name.upper()}_BOYLE", oa.gain, oa.gbw, oa.slew, oa.rail_low, oa.rail_high,
@@ -202,7 +202,7 @@ def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
     """`oa` if ngspice loads it, it follows 1 V as a unity follower (within 1 %) and, open loop, +1 mV
     between IN+ and IN- drives its output above +1 V (a static follower cannot tell swapped inputs);
     a one-line `VendorModelError` (with ngspice's own message on a parse failure) otherwise."""
-    from circuits import ngspice
+    from piezo_smc.circuits import ngspice
     deck = "\n".join([f"* load check of {oa.name}", oa.subckt(), "Vin in 0 dc 1", "Vd d 0 dc 1m",
                       f"X1 in out out {oa.subckt_name}", "Rload out 0 10k",
                       f"X2 d 0 ol {oa.subckt_name}", "Rol ol 0 10k", ".op"])

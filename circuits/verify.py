@@ -23,13 +23,13 @@ from typing import TextIO
 
 import numpy as np
 
-from circuits import ngspice
-from circuits.blocks import Block, CircuitSpec, controller_blocks
-from circuits.montecarlo import DEFAULT_TOLERANCE
-from circuits.opamps import OPAMPS, opamp as get_opamp
-from circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
-from laws.smc_dob import DesignSpec, design
-from plants.pea import PlantParams
+from piezo_smc.circuits import ngspice
+from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
+from piezo_smc.circuits.montecarlo import DEFAULT_TOLERANCE
+from piezo_smc.circuits.opamps import OPAMPS, opamp as get_opamp
+from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
+from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.pea import PlantParams
 
 BAND_HZ = (1.0, 2.0e3)
 POINTS_PER_DECADE = 10

@@ -15,12 +15,12 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from compare.experiments import EXPERIMENTS
-from compare.metrics import tracking_lost
-from compare.runner import Task
-from compare.tables import md_table, pct
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.metrics import tracking_lost
+from piezo_smc.compare.runner import Task
+from piezo_smc.compare.tables import md_table, pct
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 DSP_EXPERIMENTS = ("yannier-fig6", "yannier-fig7")
 ANALOG_EXPERIMENTS = ("yannier-fig8",)
@@ -71,7 +71,7 @@ def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
 
     The variants marked `CIRCUIT_GAINS` carry ``"gains": "fixed"``: the runner gives them the
     circuit's design (`compare.design.analog_design`) as is; the others it designs by the rule."""
-    from compare.design import FIXED
+    from piezo_smc.compare.design import FIXED
     tasks = []
     groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
     for real, (names, variants) in groups.items():

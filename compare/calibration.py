@@ -18,14 +18,14 @@ from typing import Callable
 
 import numpy as np
 
-from compare.design import analog_design
-from compare.ensemble import SEEDS, seeded
-from compare.experiments import EXPERIMENTS
-from compare.runner import Task, run_task
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.compare.design import analog_design
+from piezo_smc.compare.ensemble import SEEDS, seeded
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 CALIBRATION_EXPERIMENT = "yannier-fig8"
 CALIBRATION_REALIZATION = "analog"

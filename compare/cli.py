@@ -15,12 +15,12 @@ import sys
 import time
 from pathlib import Path
 
-from compare import experiments as ex
-from compare.console import EXIT_INTERRUPTED, StdoutLost, catch_interrupts, emit, one_line, say, silence_stdout
-from compare.references import ReferenceError, parse_reference
-from compare.output import OutputError
-from compare.report import package_version
-from plants.config import ParameterError
+from piezo_smc.compare import experiments as ex
+from piezo_smc.compare.console import EXIT_INTERRUPTED, StdoutLost, catch_interrupts, emit, one_line, say, silence_stdout
+from piezo_smc.compare.references import ReferenceError, parse_reference
+from piezo_smc.compare.output import OutputError
+from piezo_smc.compare.report import package_version
+from piezo_smc.plants.config import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 #: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
@@ -74,7 +74,7 @@ def _floats(text: str) -> list[float]:
 
 
 def _realizations(text: str) -> list[str]:
-    from compare.runner import REALIZATIONS
+    from piezo_smc.compare.runner import REALIZATIONS
     names = [s.strip() for s in text.split(",") if s.strip()]
     bad = [n for n in names if n not in REALIZATIONS]
     if bad or not names:
@@ -250,11 +250,11 @@ def _check_params_file(path: Path) -> None:
 
 
 def _load_params(path: Path | None):
-    from laws.smc_dob import DesignSpec, load_design
-    from plants.pea import PlantParams, load_plant
+    from piezo_smc.laws.smc_dob import DesignSpec, load_design
+    from piezo_smc.plants.pea import PlantParams, load_plant
     if path is None:
         return PlantParams(), DesignSpec()
-    from plants.config import read_toml
+    from piezo_smc.plants.config import read_toml
     _check_params_file(path)
     known = {"stage", "amplifier", "sensor", "design", "rule"}
     unknown = sorted(set(read_toml(path)) - known)
@@ -269,10 +269,10 @@ def _load_params(path: Path | None):
 
 def _load_rule(path: Path | None):
     """The design rule's constants: defaults, or the [rule] table of `path`."""
-    from laws.design_rule import design_rule
+    from piezo_smc.laws.design_rule import design_rule
     if path is None:
         return design_rule()
-    from plants.config import read_toml
+    from piezo_smc.plants.config import read_toml
     try:
         return design_rule(read_toml(path).get("rule", {}))
     except ParameterError as exc:
@@ -280,16 +280,16 @@ def _load_rule(path: Path | None):
 
 
 def _liu_names() -> list[str]:
-    from compare import liu
+    from piezo_smc.compare import liu
     return list(liu.EXPERIMENTS)
 
 
 def _check_choices(args) -> None:
     """Names that only a deep layer would refuse, refused here with exit 2 before anything runs."""
     if getattr(args, "opamp", None) is not None:
-        from circuits.opamps import OPAMPS
+        from piezo_smc.circuits.opamps import OPAMPS
         if ":" in args.opamp or getattr(args, "pins", None):
-            from circuits.vendor import VendorModelError, check_loads, vendor_opamp
+            from piezo_smc.circuits.vendor import VendorModelError, check_loads, vendor_opamp
             try:
                 oa = check_loads(vendor_opamp(args.opamp, getattr(args, "pins", None)))
             except VendorModelError as exc:
@@ -299,12 +299,12 @@ def _check_choices(args) -> None:
             raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
                              "or give a vendor model FILE.lib:SUBCKT")
     if getattr(args, "max_step", None) is not None:
-        from circuits.closed_loop import MAX_STEP_RANGE
+        from piezo_smc.circuits.closed_loop import MAX_STEP_RANGE
         lo, hi = MAX_STEP_RANGE
         if not lo <= args.max_step <= hi:
             raise UsageError(f"--max-step {args.max_step:g}: must be between {lo:g} and {hi:g} s")
     if getattr(args, "liu_set", None) is not None:
-        from compare.liu import PAPER_SETS
+        from piezo_smc.compare.liu import PAPER_SETS
         if args.liu_set not in PAPER_SETS:
             raise UsageError(f"--liu-set {args.liu_set!r}: unknown parameter set; choose from {', '.join(PAPER_SETS)}")
 
@@ -324,7 +324,7 @@ def _options(args) -> dict[str, dict]:
 
 def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
     """Before any simulation: the circuit can be built, the loop can work, the references are in reach."""
-    from compare import preflight
+    from piezo_smc.compare import preflight
     if "analog" in realizations:
         preflight.check_buildable(plant, spec)
     if not experiments:
@@ -348,10 +348,10 @@ def _warn_unused_options(args, realizations: list[str], liu: bool) -> None:
 
 
 def cmd_run(args) -> int:
-    from compare.comparison import Plan, run_plan
-    from compare.ensemble import ANALOG_SEEDS, SEEDS
-    from compare.executors import LocalExecutor
-    from compare.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.comparison import Plan, run_plan
+    from piezo_smc.compare.ensemble import ANALOG_SEEDS, SEEDS
+    from piezo_smc.compare.executors import LocalExecutor
+    from piezo_smc.compare.output import atomic_dir, check_replaceable
 
     started = time.perf_counter()
     _check_choices(args)
@@ -384,20 +384,20 @@ def cmd_run(args) -> int:
 
 def _circuit_design(args):
     """(plant, the circuit's spec by the design rule) of a command's --params (and --opamp when built in)."""
-    from circuits.opamps import OPAMPS
-    from compare.design import analog_design
+    from piezo_smc.circuits.opamps import OPAMPS
+    from piezo_smc.compare.design import analog_design
     plant, spec = _load_params(args.params)
     opamp = getattr(args, "opamp", None)
     return plant, analog_design(plant, spec, _load_rule(args.params), opamp if opamp in OPAMPS else "tl07x").spec
 
 
 def cmd_verify(args) -> int:
-    from circuits.montecarlo import parse_tolerance
-    from circuits.schematics import write_schematics
-    from circuits.verify import verify
-    from compare import verification as vf
-    from compare.preflight import check_buildable
-    from compare.output import atomic_dir, check_replaceable
+    from piezo_smc.circuits.montecarlo import parse_tolerance
+    from piezo_smc.circuits.schematics import write_schematics
+    from piezo_smc.circuits.verify import verify
+    from piezo_smc.compare import verification as vf
+    from piezo_smc.compare.preflight import check_buildable
+    from piezo_smc.compare.output import atomic_dir, check_replaceable
     _check_choices(args)
     plant, spec = _circuit_design(args)
     check_buildable(plant, spec)
@@ -423,7 +423,7 @@ def cmd_verify(args) -> int:
 
 
 def _executor(args):
-    from compare.executors import DaskExecutor, LocalExecutor
+    from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
     if getattr(args, "scheduler", None):
         try:
             return DaskExecutor(args.scheduler, progress=not args.quiet)
@@ -433,8 +433,8 @@ def _executor(args):
 
 
 def cmd_netlists(args) -> int:
-    from circuits.netlist_files import stale_netlists, write_netlists
-    from compare.preflight import check_buildable
+    from piezo_smc.circuits.netlist_files import stale_netlists, write_netlists
+    from piezo_smc.compare.preflight import check_buildable
     plant, spec = _circuit_design(args)
     check_buildable(plant, spec)
     analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
@@ -461,9 +461,9 @@ def cmd_netlists(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from compare import sweep as sw
-    from compare.executors import DaskExecutor, LocalExecutor
-    from compare.output import atomic_dir, check_replaceable
+    from piezo_smc.compare import sweep as sw
+    from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
+    from piezo_smc.compare.output import atomic_dir, check_replaceable
     plant, spec = _load_params(args.params)
     for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
         twice = sorted({v for v in values or [] if values.count(v) > 1})
@@ -488,7 +488,7 @@ def cmd_sweep(args) -> int:
 
 def _preflight_sweep(args, plant, spec) -> None:
     """The sweep's checks before simulating (the design rule gives each point stable gains or says why not)."""
-    from compare import preflight, sweep as sw
+    from piezo_smc.compare import preflight, sweep as sw
     if "analog" in args.realizations:
         preflight.check_buildable(plant, spec)
     if "dsp" in args.realizations:
@@ -497,8 +497,8 @@ def _preflight_sweep(args, plant, spec) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from compare import preflight
-    from compare.calibration import calibrate
+    from piezo_smc.compare import preflight
+    from piezo_smc.compare.calibration import calibrate
     plant, spec = _load_params(args.params)
     if args.realization == "analog":
         preflight.check_buildable(plant, spec)
@@ -509,9 +509,9 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_design(args) -> int:
-    from compare.design import analog_design, dsp_design
-    from compare.design import design_text
-    from discrete.platform import DEFAULT_DELAY
+    from piezo_smc.compare.design import analog_design, dsp_design
+    from piezo_smc.compare.design import design_text
+    from piezo_smc.discrete.platform import DEFAULT_DELAY
     _check_choices(args)
     plant, spec = _load_params(args.params)
     rule = _load_rule(args.params)
@@ -529,11 +529,11 @@ def cmd_design(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from discrete.platform import DS1102Timing
-    from laws.design_rule import DesignRule
-    from laws.smc_dob import DesignSpec
-    from plants.config import describe
-    from plants.pea import PlantParams
+    from piezo_smc.discrete.platform import DS1102Timing
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec
+    from piezo_smc.plants.config import describe
+    from piezo_smc.plants.pea import PlantParams
 
     def table(plant, spec, rule):
         return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
@@ -542,7 +542,7 @@ def cmd_params(args) -> int:
 
     defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec(), DesignRule())}
     rows = table(*_load_params(args.params), _load_rule(args.params))
-    from compare.liu.sets import liu_parameters
+    from piezo_smc.compare.liu.sets import liu_parameters
     liu_rows = liu_parameters()
     width = max(len(r[0]) for r in rows + liu_rows)
     for name, value, unit, source in rows:
@@ -560,7 +560,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     catch_interrupts()
-    from compare.runner import SimulationFailed
+    from piezo_smc.compare.runner import SimulationFailed
     try:
         code = args.func(args)
         try:

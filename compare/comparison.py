@@ -10,20 +10,20 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from compare import budget as bud
-from compare.experiments import Experiment
-from compare.figures import bar_chart, scope_figure
-from compare.metrics import tracking_lost
-from compare.report import SWEEP_FOLDER, build_report
-from compare import ensemble as ens
-from compare import heartbeat
-from compare.design import FIXED, resolve
-from compare.ensemble import ANALOG_SEEDS, SEEDS
-from compare.runner import Task, run_tasks
-from discrete.platform import DEFAULT_DELAY, DELAY_BAND
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare import budget as bud
+from piezo_smc.compare.experiments import Experiment
+from piezo_smc.compare.figures import bar_chart, scope_figure
+from piezo_smc.compare.metrics import tracking_lost
+from piezo_smc.compare.report import SWEEP_FOLDER, build_report
+from piezo_smc.compare import ensemble as ens
+from piezo_smc.compare import heartbeat
+from piezo_smc.compare.design import FIXED, resolve
+from piezo_smc.compare.ensemble import ANALOG_SEEDS, SEEDS
+from piezo_smc.compare.runner import Task, run_tasks
+from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 
 @dataclass
@@ -48,14 +48,14 @@ class Plan:
 def ngspice_version() -> str | None:
     """ngspice's version when the analog realization is usable here, else None."""
     try:
-        from circuits.ngspice import version
+        from piezo_smc.circuits.ngspice import version
         return version()
     except Exception:       # noqa: BLE001 - any failure means: no ngspice to report
         return None
 
 
 def _liu_job(job: tuple[str, Path, str | None]):
-    from compare import liu
+    from piezo_smc.compare import liu
     name, out, parameter_set = job
     out.mkdir(parents=True, exist_ok=True)
     kwargs = {} if parameter_set is None else {"parameter_set": parameter_set}
@@ -171,9 +171,9 @@ def _simulate(plan: Plan, executor):
 
 def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[str, str, list]]:
     """The circuit as designed, for the report: its BOM (`bom.csv`), loop gain and schematics."""
-    from circuits.opamps import OPAMPS
-    from circuits.schematics import write_schematics
-    from compare import verification as vf
+    from piezo_smc.circuits.opamps import OPAMPS
+    from piezo_smc.circuits.schematics import write_schematics
+    from piezo_smc.compare import verification as vf
     folder = stage / "verification"
     folder.mkdir()
     opamp = plan.options.get("analog", {}).get("opamp", "tl07x")
@@ -235,7 +235,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     verification = _verification(plan, stage, circuit) if "analog" in plan.realizations and plan.experiments else []
     audit = ""
     if liu_outcomes:
-        from compare import liu
+        from piezo_smc.compare import liu
         audit = liu.audit_markdown(*([plan.liu_set] if plan.liu_set else []))
     scopes = list(zip(rows[:len(main)], (png for _, png in figures[:len(main)])))
     budget_figure = next((png for caption, png in figures if caption == "error budget"), None)

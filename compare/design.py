@@ -14,13 +14,13 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from circuits.blocks import CircuitSpec
-from circuits.loop_model import analog_loop
-from discrete.law import SampledLoop
-from discrete.platform import DEFAULT_DELAY
-from laws.design_rule import Design, DesignRule, choose
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import CircuitSpec
+from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.discrete.law import SampledLoop
+from piezo_smc.discrete.platform import DEFAULT_DELAY
+from piezo_smc.laws.design_rule import Design, DesignRule, choose
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 #: Option values that ask for the task's spec as given.
 FIXED = "fixed"
@@ -102,8 +102,8 @@ def designed(task, rule: DesignRule, analog_options: dict[str, Any] | None = Non
 
 def design_text(d: Design, plant: PlantParams) -> str:
     """What `piezo-smc design` prints: the rule, the chosen figures and gains, every case, the binding constraint."""
-    from laws.design_rule import error_coefficient
-    from laws.smc_dob import design
+    from piezo_smc.laws.design_rule import error_coefficient
+    from piezo_smc.laws.smc_dob import design
     s, g = d.spec, design(plant, d.spec)
     lines = [f"design rule on the {d.model} loop (docs/design.md):",
              f"  maximise k g C D / tau subject to M_s <= {d.rule.max_sensitivity:g} and stability, for hysteresis "

@@ -22,7 +22,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Iterable, Protocol
 
-from compare.console import check_interrupt
+from piezo_smc.compare.console import check_interrupt
 
 _PR_SET_PDEATHSIG = 1
 

@@ -10,7 +10,7 @@ import fnmatch
 from dataclasses import dataclass
 from typing import Callable
 
-from compare.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
+from piezo_smc.compare.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
 
 #: Evaluation starts at 0.5 s, after the first reversal of each 1 Hz reference: from there
 #: the hysteresis is on its major loop (noise-free, the [0.5, 1.5] s window gives the pp of

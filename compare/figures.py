@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from laws.result import TrackingResult
+from piezo_smc.laws.result import TrackingResult
 
 CHANNEL_COLOURS = {"1": "#f2e600", "2": "#22e34a", "3": "#4aa8ff"}
 #: One colour per realization in every plot (sweeps, budget panels).

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
-from compare.experiments import EXPERIMENTS
-from compare.metrics import tracking_lost
-from compare.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.metrics import tracking_lost
+from piezo_smc.compare.tables import delay_band, md_table, nm, pct, spread
 
 #: A simulated figure "lands within" the paper when sim/paper is in [1/F, F].
 AGREEMENT_FACTOR = 1.5

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from compare.experiments import EXPERIMENTS, STARTUP
-from compare.tables import md_table
+from piezo_smc.compare.experiments import EXPERIMENTS, STARTUP
+from piezo_smc.compare.tables import md_table
 
 #: (label, QRS width factor, heart rate [Hz])
 VARIANTS = (("as in the main table", 1.0, 1.0), ("QRS 0.63x as wide (before 0.2)", 0.63, 1.0),

@@ -18,9 +18,9 @@ import warnings
 
 import numpy as np
 
-from laws.smc_dob import DesignSpec
-from plants.config import ParameterError, describe
-from plants.pea import PlantParams
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.config import ParameterError, describe
+from piezo_smc.plants.pea import PlantParams
 
 #: the command-line flag that skips the loop and reach checks (named in their messages)
 SIMULATE_ANYWAY = "--simulate-anyway"
@@ -51,8 +51,8 @@ def _suspects(plant: PlantParams, spec: DesignSpec) -> str:
 
 def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
     """Size the analog circuit's blocks now, so that a part no E-series value realizes stops the run here."""
-    from circuits.blocks import controller_blocks
-    from laws.smc_dob import design
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.laws.smc_dob import design
     try:
         controller_blocks(plant, design(plant, spec))
     except ParameterError as exc:
@@ -62,7 +62,7 @@ def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
 def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
     """Refuse a loop whose linearized poles with `spec` as given are unstable, for each realization asked
     (with the design rule, `compare.design` chooses stable gains itself or says it cannot)."""
-    from laws.smc_dob import design, loop_poles
+    from piezo_smc.laws.smc_dob import design, loop_poles
     continuous = [r for r in realizations if r in ("ideal", "analog")]
     if continuous:
         gains = design(plant, spec)
@@ -78,7 +78,7 @@ def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sa
 
 def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
     """The DSP's sample rate [Hz] (default 10 kHz); refused outside 2 x design.surface_hz .. `MAX_SAMPLE_RATE`."""
-    from discrete.law import MAX_SAMPLE_RATE
+    from piezo_smc.discrete.law import MAX_SAMPLE_RATE
     fs = 10e3 if sample_rate is None else sample_rate
     floor = 2 * spec.surface_hz
     if not floor <= fs <= MAX_SAMPLE_RATE:
@@ -89,9 +89,9 @@ def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
 
 def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -> None:
     """Refuse a DSP loop whose sampled, linearized poles leave the unit circle (a = 0 and a = A)."""
-    from discrete.law import closed_loop_poles
-    from discrete.platform import DEFAULT_DELAY
-    from laws.smc_dob import design
+    from piezo_smc.discrete.law import closed_loop_poles
+    from piezo_smc.discrete.platform import DEFAULT_DELAY
+    from piezo_smc.laws.smc_dob import design
     fs = check_rate(spec, sample_rate)
     rate = "the default 10000 Hz" if sample_rate is None else f"--sample-rate {fs:g}"
     with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -108,8 +108,8 @@ def warn_code_noise(plant: PlantParams, spec: DesignSpec, realizations: list[str
     """A warning line when the ADC's code step through the Euler second difference swamps the DSP loop."""
     if "dsp" not in realizations:
         return
-    from discrete.converters import ADC, DAC
-    from laws.smc_dob import design
+    from piezo_smc.discrete.converters import ADC, DAC
+    from piezo_smc.laws.smc_dob import design
     fs = check_rate(spec, sample_rate)
     adc, dac = ADC(), DAC()
     lsb = (adc.v_max - adc.v_min) / 2 ** adc.bits / plant.sensor.sensitivity
@@ -125,7 +125,7 @@ def warn_code_noise(plant: PlantParams, spec: DesignSpec, realizations: list[str
 
 def check_reach(experiments, plant: PlantParams) -> None:
     """Refuse a reference that leaves the positions the stage reaches at the amplifier rails."""
-    from plants.pea import stroke
+    from piezo_smc.plants.pea import stroke
     lo, hi = stroke(plant)
     for e in experiments:
         x = e.reference(np.linspace(0, e.duration, 20001))

@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from laws.result import OUTPUT_STEP
+from piezo_smc.laws.result import OUTPUT_STEP
 
 
 class ReferenceError(ValueError):

@@ -17,11 +17,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from compare.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
+from piezo_smc.compare.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
                               sim_over_paper)
-from compare.html import Document, Figure
-from compare.metrics import tracking_lost
-from compare.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.compare.html import Document, Figure
+from piezo_smc.compare.metrics import tracking_lost
+from piezo_smc.compare.tables import delay_band, md_table, nm, pct, spread
 
 
 def package_version() -> str:
@@ -220,7 +220,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                     "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
                     "included, is a prediction.")
         elif any(r.get("paper_error_pp_m") is not None for r in main):
-            from compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+            from piezo_smc.compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
             noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
             doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
                     f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "

@@ -15,18 +15,18 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from compare.experiments import Experiment
-from compare.metrics import tracking_metrics
-from laws.result import TrackingResult
-from laws.smc_dob import DesignSpec
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.compare.experiments import Experiment
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.laws.result import TrackingResult
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 #: realization name -> "module:function"
 REALIZATIONS = {
-    "ideal": "laws.ideal:simulate_ideal",
-    "analog": "circuits.closed_loop:simulate_analog",
-    "dsp": "discrete.loop:simulate_dsp",
+    "ideal": "piezo_smc.laws.ideal:simulate_ideal",
+    "analog": "piezo_smc.circuits.closed_loop:simulate_analog",
+    "dsp": "piezo_smc.discrete.loop:simulate_dsp",
 }
 
 
@@ -130,7 +130,7 @@ def _plain(value):
 
 def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str, Any], TrackingResult]]:
     """Run `tasks` on `executor` (default: local processes, one per core); keep task order."""
-    from compare.executors import LocalExecutor
+    from piezo_smc.compare.executors import LocalExecutor
     tasks = list(tasks)
     executor = executor or LocalExecutor()
     done = executor.map(run_task, tasks, label=lambda t: f"{t.key} seed {t.seed}")

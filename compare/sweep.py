@@ -12,18 +12,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from compare.design import resolve
-from compare.ensemble import seeded
-from compare.experiments import Experiment
-from compare.figures import sweep_figure
-from compare.references import Sine, check_timing, run_length, startup
-from compare.html import Document
-from compare.report import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
+from piezo_smc.compare.design import resolve
+from piezo_smc.compare.ensemble import seeded
+from piezo_smc.compare.experiments import Experiment
+from piezo_smc.compare.figures import sweep_figure
+from piezo_smc.compare.references import Sine, check_timing, run_length, startup
+from piezo_smc.compare.html import Document
+from piezo_smc.compare.report import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
                             sweep_table, write_json)
-from compare.runner import Task, run_tasks
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.runner import Task, run_tasks
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 SWEEP_PP = 10.8e-6
 DEFAULT_FREQUENCIES = (1.0, 5.0, 20.0, 50.0, 100.0, 200.0)

@@ -28,17 +28,17 @@ from pathlib import Path
 
 import numpy as np
 
-from circuits.blocks import CircuitSpec, controller_blocks
-from circuits.bom import bom_lines, designators, write_bom_csv
-from circuits.closed_loop import simulate_analog
-from circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain, margins
-from circuits.montecarlo import (Draw, draw_parts, gain_error_parts, nominal, realized_poles, tracking_gain_error,
+from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
+from piezo_smc.circuits.bom import bom_lines, designators, write_bom_csv
+from piezo_smc.circuits.closed_loop import simulate_analog
+from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain, margins
+from piezo_smc.circuits.montecarlo import (Draw, draw_parts, gain_error_parts, nominal, realized_poles, tracking_gain_error,
                                  worst_corner)
-from compare import experiments as ex
-from compare.metrics import tracking_metrics
-from compare.tables import md_table
-from laws.smc_dob import DesignSpec, design
-from plants.pea import PlantParams
+from piezo_smc.compare import experiments as ex
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.compare.tables import md_table
+from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.pea import PlantParams
 
 MC_EXPERIMENTS = ("yannier-fig8", "yannier-fig10")
 #: Transient max step of the Monte Carlo [s]: noise-free, 100 us gives the 20 us errors (docs/analog.md).

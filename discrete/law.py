@@ -31,9 +31,9 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from laws.smc_dob import DesignSpec, SmcDobGains, controller, design, law_polynomials, linear_plant
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design, law_polynomials, linear_plant
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 METHODS = ("euler", "backward", "tustin")
 #: Highest accepted sample rate [Hz]: a 2 s run is then 2 million samples, and the 16-bit

@@ -40,13 +40,13 @@ from typing import Callable
 import numba
 import numpy as np
 
-from discrete.converters import ADC, DAC, Converter, packed, quantize
-from discrete.law import check_delay, check_method, check_rate, discrete_law
-from discrete.platform import DEFAULT_DELAY
-from laws.result import OUTPUT_STEP, TrackingResult
-from laws.smc_dob import DesignSpec, design
-from plants.config import ParameterError
-from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
+from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
+from piezo_smc.discrete.law import check_delay, check_method, check_rate, discrete_law
+from piezo_smc.discrete.platform import DEFAULT_DELAY
+from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
+from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
 
 Reference = Callable[[np.ndarray], np.ndarray]
 

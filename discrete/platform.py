@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from plants.config import param
+from piezo_smc.plants.config import param
 
 
 @dataclass(frozen=True)

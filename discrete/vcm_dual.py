@@ -23,14 +23,14 @@ from enum import Enum
 
 import numpy as np
 
-from discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
-from laws.result import TrackingResult
-from laws.vcm_ifc import IFCController, IFCDesign
-from laws.vcm_ivsc import IVSCDesign
-from laws.vcm_switch import DualSwitch, Mode
-from plants.config import param
-from plants.liu_paper import FINAL_TOL_M, SWITCH_EPS_M
-from plants.vcm import ThreeBodyPlant, VCMPlantParams
+from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
+from piezo_smc.laws.result import TrackingResult
+from piezo_smc.laws.vcm_ifc import IFCController, IFCDesign
+from piezo_smc.laws.vcm_ivsc import IVSCDesign
+from piezo_smc.laws.vcm_switch import DualSwitch, Mode
+from piezo_smc.plants.config import param
+from piezo_smc.plants.liu_paper import FINAL_TOL_M, SWITCH_EPS_M
+from piezo_smc.plants.vcm import ThreeBodyPlant, VCMPlantParams
 
 
 class Phase(Enum):

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
-from laws.result import TrackingResult
-from laws.vcm_ivsc import IVSCDesign, ivsc_control
-from plants.kernels import zoh
-from plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
+from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
+from piezo_smc.laws.result import TrackingResult
+from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
+from piezo_smc.plants.kernels import zoh
+from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
                               STAIRCASE_PERIOD_S)
-from plants.vcm import IV, IX, XI1, XI1_DOT, ThreeBodyPlant, VCMPlantParams, vcm_rigid_matrices
+from piezo_smc.plants.vcm import IV, IX, XI1, XI1_DOT, ThreeBodyPlant, VCMPlantParams, vcm_rigid_matrices
 
 
 # --------------------------------------------------------------------------- Fig. 13

@@ -26,9 +26,9 @@ import numpy as np
 import scipy.optimize
 import scipy.stats
 
-from laws.smc_dob import DesignSpec, SmcDobGains, design, polyadd
-from plants.config import ParameterError, from_mapping, param
-from plants.pea import PlantParams
+from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design, polyadd
+from piezo_smc.plants.config import ParameterError, from_mapping, param
+from piezo_smc.plants.pea import PlantParams
 
 
 @dataclass(frozen=True)
@@ -311,13 +311,13 @@ class ContinuousLoop:
     filter_rate_max = math.inf
 
     def __init__(self, plant: PlantParams, parts=None, name: str = "ideal law"):
-        from laws.smc_dob import block_polynomials
+        from piezo_smc.laws.smc_dob import block_polynomials
         self._plant = plant
         self._parts = parts or block_polynomials
         self.name = name
 
     def law(self, gains):
-        from laws.smc_dob import law_polynomials
+        from piezo_smc.laws.smc_dob import law_polynomials
         b = self._parts(gains)
         Nl, Dl = law_polynomials(gains, b)
         dd_roots = np.roots(b["differentiator"][1])

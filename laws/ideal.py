@@ -18,9 +18,9 @@ from typing import Callable
 import numba
 import numpy as np
 
-from laws.result import OUTPUT_STEP, TrackingResult
-from laws.smc_dob import DesignSpec, SmcDobGains, controller, design
-from plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
+from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
+from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
+from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
 
 Reference = Callable[[np.ndarray], np.ndarray]
 

@@ -34,8 +34,8 @@ from typing import Any, Mapping
 import control
 import numpy as np
 
-from plants.config import from_mapping, param, read_toml
-from plants.pea import PlantParams
+from piezo_smc.plants.config import from_mapping, param, read_toml
+from piezo_smc.plants.pea import PlantParams
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from plants.config import param
-from plants.liu_paper import IFC_HOLD_V, SENSOR_LSB_M, STAIRCASE_PERIOD_S
+from piezo_smc.plants.config import param
+from piezo_smc.plants.liu_paper import IFC_HOLD_V, SENSOR_LSB_M, STAIRCASE_PERIOD_S
 
 
 def ifc_f(V: float | np.ndarray, ks: float, xi_per_volt: float) -> np.ndarray:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plants.vcm import VCMPlantParams
+from piezo_smc.plants.vcm import VCMPlantParams
 
 
 def model_coefficients(m1: float, cv: float, L1: float, R1: float, Kv: float, Km: float

@@ -26,7 +26,7 @@ from typing import Any, Mapping
 import numba
 import numpy as np
 
-from plants.config import ParameterError, from_mapping, param, read_toml
+from piezo_smc.plants.config import ParameterError, from_mapping, param, read_toml
 
 #: Sample rate of the generated sensor-noise sequence [Hz]: 5x the sensor's
 #: 10 kHz bandwidth. Every realization evaluates the same interpolant of it

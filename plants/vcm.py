@@ -39,8 +39,8 @@ from dataclasses import dataclass, replace
 import numba
 import numpy as np
 
-from plants.config import param
-from plants.liu_paper import G_PAPER, IFC_HOLD_V, PRELOAD_N
+from piezo_smc.plants.config import param
+from piezo_smc.plants.liu_paper import G_PAPER, IFC_HOLD_V, PRELOAD_N
 
 #: Default integrator step [s] (see module docstring; convergence in tests/test_liu_plant.py).
 DT_DEFAULT = 1e-7

@@ -17,15 +17,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from circuits import ngspice
-from circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, simulate_analog
-from compare.design import analog_design
-from compare.experiments import EXPERIMENTS
-from compare.metrics import tracking_metrics
-from laws.ideal import simulate_ideal
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.circuits import ngspice
+from piezo_smc.circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, simulate_analog
+from piezo_smc.compare.design import analog_design
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.laws.ideal import simulate_ideal
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 
 def main(argv=None) -> int:

@@ -13,12 +13,12 @@ from __future__ import annotations
 import argparse
 import time
 
-from compare.design import dsp_design
-from compare.experiments import EXPERIMENTS
-from discrete.loop import simulate_dsp
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.design import dsp_design
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.discrete.loop import simulate_dsp
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 
 def main(argv=None) -> int:

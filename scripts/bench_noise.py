@@ -19,14 +19,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from circuits.closed_loop import simulate_analog
-from compare.design import analog_design
-from compare.ensemble import NOISE_SETTLE
-from compare.experiments import EXPERIMENTS
-from compare.metrics import tracking_metrics
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.circuits.closed_loop import simulate_analog
+from piezo_smc.compare.design import analog_design
+from piezo_smc.compare.ensemble import NOISE_SETTLE
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 CONVERGED = ".options reltol=1e-5 chgtol=1e-5"
 

@@ -27,14 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
-from compare.design import analog_design, dsp_design
-from compare.ensemble import NOISE_SETTLE, seeded
-from compare.experiments import EXPERIMENTS
-from compare.metrics import tracking_metrics
-from compare.runner import Task, run_task
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.design import analog_design, dsp_design
+from piezo_smc.compare.ensemble import NOISE_SETTLE, seeded
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 FIG8 = EXPERIMENTS["yannier-fig8"]
 PLANT = PlantParams()
@@ -56,10 +56,10 @@ def _line(name: str, ours: float, peer: float, peer_name: str, agree: str) -> No
 
 
 def bench_analog(spec, duration: float, repeat: int) -> None:
-    from circuits import ngspice
-    from circuits.closed_loop import MAX_STEP, closed_loop_netlist, simulate_analog
-    from laws.smc_dob import design
-    from plants.pea import NOISE_RATE, noise_sequence, noise_values
+    from piezo_smc.circuits import ngspice
+    from piezo_smc.circuits.closed_loop import MAX_STEP, closed_loop_netlist, simulate_analog
+    from piezo_smc.laws.smc_dob import design
+    from piezo_smc.plants.pea import NOISE_RATE, noise_sequence, noise_values
     S = PLANT.sensor.sensitivity
     t = np.arange(round(duration * NOISE_RATE) + 2) / NOISE_RATE
     noise = noise_values(noise_sequence(PLANT.sensor, duration + 2 / NOISE_RATE), NOISE_RATE, t)
@@ -94,10 +94,10 @@ def bench_analog(spec, duration: float, repeat: int) -> None:
 
 def bench_dsp(spec, duration: float, repeat: int) -> None:
     import control
-    from discrete.law import discrete_law
-    from discrete.loop import simulate_dsp
-    from laws.smc_dob import design
-    from plants.pea import N_STATES, XS, plant_rhs
+    from piezo_smc.discrete.law import discrete_law
+    from piezo_smc.discrete.loop import simulate_dsp
+    from piezo_smc.laws.smc_dob import design
+    from piezo_smc.plants.pea import N_STATES, XS, plant_rhs
     T, sub = 1e-4, 10
     h = T / sub
     kw = dict(adc=None, dac=None, delay=1.0, integrator="rk4", plant_step=h)
@@ -131,9 +131,9 @@ def bench_dsp(spec, duration: float, repeat: int) -> None:
 
 def bench_ideal(spec, repeat: int) -> None:
     from scipy.integrate import solve_ivp
-    from laws.ideal import _loop_rhs, simulate_ideal
-    from laws.smc_dob import controller, design
-    from plants.pea import N_STATES, NOISE_RATE, noise_sequence
+    from piezo_smc.laws.ideal import _loop_rhs, simulate_ideal
+    from piezo_smc.laws.smc_dob import controller, design
+    from piezo_smc.plants.pea import N_STATES, NOISE_RATE, noise_sequence
     span = 0.05
     ref_run = simulate_ideal(FIG8.reference, span, QUIET, spec, step=1e-6)
     fast, w_ours = _timed(simulate_ideal, FIG8.reference, span, QUIET, spec, repeat=repeat)
@@ -165,7 +165,7 @@ def bench_dask(spec) -> None:
     except ImportError:
         print("dask    : dask.distributed is not installed (pip install 'piezo-smc[cluster]')")
         return
-    from compare.executors import DaskExecutor
+    from piezo_smc.compare.executors import DaskExecutor
     tasks = [seeded(Task(FIG8, "ideal", PLANT, spec, traces=False), s) for s in range(1, 9)]
     walls = {}
     for n in (1, 2):
@@ -194,7 +194,7 @@ def main(argv=None) -> int:
     if args.full_run:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "compare.cli", "run", "--quiet", "--out", str(Path(tmp) / "r")],
+            subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", "run", "--quiet", "--out", str(Path(tmp) / "r")],
                            check=True, stdout=subprocess.DEVNULL)
             print(f"run     : whole `piezo-smc run` in {time.perf_counter() - start:.1f} s wall")
     return 0

@@ -15,15 +15,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from compare.design import analog_design, dsp_design
-from compare.ensemble import seeded
-from compare.executors import LocalExecutor
-from compare.experiments import EXPERIMENTS
-from compare.runner import Task, run_task
-from compare.tables import md_table
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.design import analog_design, dsp_design
+from piezo_smc.compare.ensemble import seeded
+from piezo_smc.compare.executors import LocalExecutor
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.compare.tables import md_table
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 CASES = [("ideal", "yannier-fig8"), ("ideal", "yannier-fig10"), ("ideal", "yannier-fig11"),
          ("dsp", "yannier-fig6"), ("dsp", "yannier-fig11")]

@@ -14,14 +14,14 @@ import argparse
 
 import numpy as np
 
-from compare.design import analog_design
-from compare.ensemble import aggregate, control_variate, seeded
-from compare.executors import LocalExecutor
-from compare.experiments import EXPERIMENTS
-from compare.runner import Task, run_task
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.design import analog_design
+from piezo_smc.compare.ensemble import aggregate, control_variate, seeded
+from piezo_smc.compare.executors import LocalExecutor
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 
 def _row(task: Task) -> dict:

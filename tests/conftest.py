@@ -4,7 +4,7 @@ import dataclasses
 
 import pytest
 
-from plants.pea import PlantParams
+from piezo_smc.plants.pea import PlantParams
 
 
 @pytest.fixture(scope="session")

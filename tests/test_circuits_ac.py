@@ -5,10 +5,10 @@ from dataclasses import replace
 
 import pytest
 
-from circuits.blocks import controller_blocks
-from circuits.verify import TOL_DEG, TOL_MAG, ac_check, verify
-from laws.smc_dob import design
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import controller_blocks
+from piezo_smc.circuits.verify import TOL_DEG, TOL_MAG, ac_check, verify
+from piezo_smc.laws.smc_dob import design
+from piezo_smc.plants.pea import PlantParams
 
 pytestmark = pytest.mark.ngspice
 

@@ -5,12 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from circuits.closed_loop import simulate_analog
-from compare.references import Sine
-from laws.ideal import simulate_ideal
-from laws.result import OUTPUT_STEP
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.circuits.closed_loop import simulate_analog
+from piezo_smc.compare.references import Sine
+from piezo_smc.laws.ideal import simulate_ideal
+from piezo_smc.laws.result import OUTPUT_STEP
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 pytestmark = pytest.mark.ngspice
 

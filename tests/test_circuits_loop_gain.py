@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain, margins
-from laws.smc_dob import design
-from plants.pea import PlantParams
+from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain, margins
+from piezo_smc.laws.smc_dob import design
+from piezo_smc.plants.pea import PlantParams
 
 
 def test_margins_of_a_known_loop():

@@ -5,14 +5,14 @@ import csv
 import numpy as np
 import pytest
 
-from circuits.blocks import controller_blocks
-from circuits.bom import bom_lines, write_bom_csv
-from circuits.montecarlo import (DEFAULT_TOLERANCE, draw_parts, nominal, parse_tolerance, realized_ms,
+from piezo_smc.circuits.blocks import controller_blocks
+from piezo_smc.circuits.bom import bom_lines, write_bom_csv
+from piezo_smc.circuits.montecarlo import (DEFAULT_TOLERANCE, draw_parts, nominal, parse_tolerance, realized_ms,
                                  realized_poles, realized_response, worst_corner)
-from circuits.opamps import SPREADS, opamp
-from laws.smc_dob import controller, design, loop_poles
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.circuits.opamps import SPREADS, opamp
+from piezo_smc.laws.smc_dob import controller, design, loop_poles
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 PLANT = PlantParams()
 GAINS = design(PLANT)
@@ -71,7 +71,7 @@ def test_bom_counts_every_part_and_packs_quads(tmp_path):
 
 
 def test_a_subtractor_mismatch_is_a_tracking_gain_error():
-    from circuits.montecarlo import gain_error_parts, tracking_gain_error
+    from piezo_smc.circuits.montecarlo import gain_error_parts, tracking_gain_error
     values = nominal(BLOCKS).values
     assert abs(tracking_gain_error(PLANT, BLOCKS, values)) < 1e-4          # equal E96 resistors: no gain error
     r4 = values["subtractor"]["R4"] * 1.01

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from circuits.netlist_files import decks, stale_netlists, write_netlists
-from compare.experiments import EXPERIMENTS
+from piezo_smc.circuits.netlist_files import decks, stale_netlists, write_netlists
+from piezo_smc.compare.experiments import EXPERIMENTS
 
 ANALOG = [e for e in EXPERIMENTS.values() if e.paper_realization == "analog"]
 
@@ -16,10 +16,10 @@ NETLISTS = Path(__file__).resolve().parents[1] / "netlists"
 
 def test_checked_in_decks_are_fresh():
     """The checked-in decks are the circuit as the design rule sizes it for the default parameters."""
-    from compare.design import analog_design
-    from laws.design_rule import DesignRule
-    from laws.smc_dob import DesignSpec
-    from plants.pea import PlantParams
+    from piezo_smc.compare.design import analog_design
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec
+    from piezo_smc.plants.pea import PlantParams
     spec = analog_design(PlantParams(), DesignSpec(), DesignRule()).spec
     assert stale_netlists(NETLISTS, spec=spec, experiments=ANALOG) == [], "run `piezo-smc netlists` and commit netlists/"
 
@@ -44,7 +44,7 @@ def test_every_deck_has_header_and_control():
 def test_block_deck_runs_standalone(tmp_path):
     if shutil.which("ngspice") is None:
         pytest.fail("ngspice executable missing (CI installs it)")
-    from circuits.ngspice import run_batch
+    from piezo_smc.circuits.ngspice import run_batch
     deck = tmp_path / "block_diff_e1.cir"
     shutil.copy(NETLISTS / deck.name, deck)
     run_batch(deck)
@@ -55,7 +55,7 @@ def test_block_deck_runs_standalone(tmp_path):
 
 
 def test_closed_loop_decks_measure_their_error_and_write_one_time_column():
-    from circuits.netlist_files import NOISE_NOTE, OUTPUT_STEP
+    from piezo_smc.circuits.netlist_files import NOISE_NOTE, OUTPUT_STEP
     for name, text in decks(experiments=ANALOG).items():
         if not name.startswith("closed_loop_"):
             continue

@@ -2,7 +2,7 @@
 
 import pytest
 
-from circuits import ngspice
+from piezo_smc.circuits import ngspice
 
 
 def test_notes_are_not_errors():

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from circuits import ngspice
-from circuits.closed_loop import TRAN_OPTIONS
-from circuits.plant_circuit import plant_subckt
-from plants.pea import PlantParams, simulate_open_loop
+from piezo_smc.circuits import ngspice
+from piezo_smc.circuits.closed_loop import TRAN_OPTIONS
+from piezo_smc.circuits.plant_circuit import plant_subckt
+from piezo_smc.plants.pea import PlantParams, simulate_open_loop
 
 pytestmark = pytest.mark.ngspice
 

@@ -1,10 +1,10 @@
 """Schematics are drawn from the blocks' netlist data: the sized values and the nets appear in them."""
 
-from circuits.blocks import controller_blocks
-from circuits.bom import eng
-from circuits.schematics import _chains, _parts, draw_block
-from laws.smc_dob import design
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import controller_blocks
+from piezo_smc.circuits.bom import eng
+from piezo_smc.circuits.schematics import _chains, _parts, draw_block
+from piezo_smc.laws.smc_dob import design
+from piezo_smc.plants.pea import PlantParams
 
 BLOCKS = {b.name: b for b in controller_blocks(PlantParams(), design(PlantParams()))}
 

@@ -4,12 +4,12 @@ import math
 
 import pytest
 
-from circuits.blocks import CircuitSpec, controller_blocks
-from circuits.sizing import E96, Part, check_part, pick_rc, pick_ratio, RESISTORS, CAPACITORS
-from circuits.opamps import OPAMPS, opamp
-from laws.smc_dob import design
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
+from piezo_smc.circuits.sizing import E96, Part, check_part, pick_rc, pick_ratio, RESISTORS, CAPACITORS
+from piezo_smc.circuits.opamps import OPAMPS, opamp
+from piezo_smc.laws.smc_dob import design
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 
 def test_e96_table_is_the_standard_one():

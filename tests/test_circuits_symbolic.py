@@ -7,10 +7,10 @@ import math
 import pytest
 import sympy as sp
 
-from circuits.blocks import controller_blocks
-from circuits.verify import BAND_HZ, TOL_MAG
-from laws.smc_dob import design
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import controller_blocks
+from piezo_smc.circuits.verify import BAND_HZ, TOL_MAG
+from piezo_smc.laws.smc_dob import design
+from piezo_smc.plants.pea import PlantParams
 
 s = sp.symbols("s")
 BLOCKS = controller_blocks(PlantParams(), design(PlantParams()))

@@ -4,13 +4,13 @@ built-in macromodel it was made from."""
 import numpy as np
 import pytest
 
-from circuits.blocks import controller_blocks
-from circuits.loop_gain import circuit_loop_gain, margins
-from circuits.netlist_files import BOYLE_LIB
-from circuits.vendor import VendorModelError, boyle_model, check_loads, vendor_opamp, write_boyle_lib
-from circuits.verify import ac_check
-from laws.smc_dob import design
-from plants.pea import PlantParams
+from piezo_smc.circuits.blocks import controller_blocks
+from piezo_smc.circuits.loop_gain import circuit_loop_gain, margins
+from piezo_smc.circuits.netlist_files import BOYLE_LIB
+from piezo_smc.circuits.vendor import VendorModelError, boyle_model, check_loads, vendor_opamp, write_boyle_lib
+from piezo_smc.circuits.verify import ac_check
+from piezo_smc.laws.smc_dob import design
+from piezo_smc.plants.pea import PlantParams
 
 #: Agreement asked of the Boyle model with the built-in TL07x macromodel: both are built from the same
 #: A0, GBW, SR, rails and Rout, and differ only in structure (JFET pair, Miller stage, Rout -> RO1 at HF).

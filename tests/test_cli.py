@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from compare.cli import main
+from piezo_smc.compare.cli import main
 
 
 def test_version(capsys):
@@ -90,7 +90,7 @@ def test_params_lists_sources(capsys):
 
 def test_max_step_help_names_the_default(capsys):
     """The help text cannot import circuits (3 s); this keeps its default honest."""
-    from circuits.closed_loop import MAX_STEP, MAX_STEP_RANGE
+    from piezo_smc.circuits.closed_loop import MAX_STEP, MAX_STEP_RANGE
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     out = " ".join(capsys.readouterr().out.split())
@@ -152,6 +152,6 @@ def test_params_file_not_utf8_exits_2(tmp_path, capsys):
 
 
 def test_experiment_names_ignore_case(tmp_path, capsys):
-    from compare.experiments import select
+    from piezo_smc.compare.experiments import select
     assert select(["YANNIER-FIG7", "Yannier-fig1*"], ["yannier-fig7", "yannier-fig10", "yannier-fig11"]) == [
         "yannier-fig7", "yannier-fig10", "yannier-fig11"]

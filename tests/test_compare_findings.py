@@ -12,11 +12,11 @@ import dataclasses
 
 import pytest
 
-from compare.comparison import Plan, _simulate
-from compare.ensemble import seeded
-from compare.executors import LocalExecutor
-from compare.experiments import EXPERIMENTS
-from compare.runner import Task, run_task
+from piezo_smc.compare.comparison import Plan, _simulate
+from piezo_smc.compare.ensemble import seeded
+from piezo_smc.compare.executors import LocalExecutor
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.runner import Task, run_task
 
 
 def test_dsp_worse_than_the_circuits_design_on_every_sine():
@@ -39,16 +39,16 @@ def test_same_seed_same_numbers():
 @pytest.mark.slow
 def test_calibration_on_the_ideal_stand_in_lands_near_the_frozen_value():
     """The ideal loop sits ~0.4-1 nm below the circuit, so its noise lands a few % above the frozen value."""
-    from compare.calibration import calibrate
-    from plants.pea import PlantParams
+    from piezo_smc.compare.calibration import calibrate
+    from piezo_smc.plants.pea import PlantParams
     value = calibrate(realization="ideal", tolerance=0.5e-9, seeds=4, report=lambda line: None)
     frozen = PlantParams().sensor.noise_rms
     assert frozen * 0.97 <= value < 1.10 * frozen
 
 
 def test_calibration_refuses_the_dsp_and_unreachable_targets():
-    from compare.calibration import CalibrationFailed, calibrate
-    from plants.config import ParameterError
+    from piezo_smc.compare.calibration import CalibrationFailed, calibrate
+    from piezo_smc.plants.config import ParameterError
     with pytest.raises(ParameterError, match="calibrate on one of analog, ideal"):
         calibrate(realization="dsp")
     with pytest.raises(CalibrationFailed, match="cannot reach it by noise alone"):

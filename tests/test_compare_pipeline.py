@@ -5,14 +5,14 @@ import json
 
 import pytest
 
-from compare.comparison import Plan, run_plan
-from compare.executors import DaskExecutor, LocalExecutor
-from compare.experiments import EXPERIMENTS
-from compare.output import atomic_dir
-from compare.runner import Task, run_tasks
-from compare.sweep import plan as sweep_plan, run_sweep
-from laws.smc_dob import DesignSpec
-from plants.pea import PlantParams
+from piezo_smc.compare.comparison import Plan, run_plan
+from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.output import atomic_dir
+from piezo_smc.compare.runner import Task, run_tasks
+from piezo_smc.compare.sweep import plan as sweep_plan, run_sweep
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 SHORT = dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.3, startup=0.1)
 
@@ -65,7 +65,7 @@ def test_unreachable_scheduler_is_one_line():
 
 
 def test_output_never_replaces_foreign_files(tmp_path):
-    from compare.output import OutputError
+    from piezo_smc.compare.output import OutputError
     user = tmp_path / "thesis"
     user.mkdir()
     (user / "thesis.tex").write_text("years of work")
@@ -111,7 +111,7 @@ def test_results_folder_follows_the_umask(tmp_path):
 
 
 def test_a_diverged_run_fails_with_one_line():
-    from compare.runner import SimulationFailed, run_task
+    from piezo_smc.compare.runner import SimulationFailed, run_task
     plant = PlantParams()
     plant = dataclasses.replace(plant, stage=dataclasses.replace(plant.stage, resonance_hz=1e9))
     exp = dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.01, startup=0.005)
@@ -120,7 +120,7 @@ def test_a_diverged_run_fails_with_one_line():
 
 
 def test_table_marks_runs_that_did_not_track():
-    from compare.findings import markdown_table
+    from piezo_smc.compare.findings import markdown_table
     rows = [{"experiment": "custom", "realization": "dsp", "reference_pp_m": 10e-6, "error_pp_m": 0.8,
              "error_pct": 8e6, "paper_error_pp_m": None, "paper_error_pct": None},
             {"experiment": "custom", "realization": "ideal", "reference_pp_m": 10e-6, "error_pp_m": 50e-9,
@@ -133,7 +133,7 @@ def test_table_marks_runs_that_did_not_track():
 def test_budget_reuses_the_main_run_as_built(tmp_path):
     """The 'as built' budget row is the main table's seed-1 run, not a second simulation of it,
     and no simulation runs twice (ensembles, delay band and budget share their identical runs)."""
-    from compare.runner import run_task as simulate
+    from piezo_smc.compare.runner import run_task as simulate
     seen = []
 
     class Counting(LocalExecutor):

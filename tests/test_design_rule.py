@@ -8,13 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from circuits.loop_model import analog_loop
-from compare.design import analog_design, dsp_design
-from discrete.platform import DEFAULT_DELAY, DS1102Timing
-from laws.design_rule import ContinuousLoop, DesignRule, assess, case_margins, cases, design_rule
-from laws.smc_dob import DesignSpec, design, loop_poles, polyadd
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.compare.design import analog_design, dsp_design
+from piezo_smc.discrete.platform import DEFAULT_DELAY, DS1102Timing
+from piezo_smc.laws.design_rule import ContinuousLoop, DesignRule, assess, case_margins, cases, design_rule
+from piezo_smc.laws.smc_dob import DesignSpec, design, loop_poles, polyadd
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 PLANT, SPEC, RULE = PlantParams(), DesignSpec(), DesignRule()
 ANALOG = analog_design(PLANT, SPEC, RULE)
@@ -46,7 +46,7 @@ def test_dsp_design_is_the_sampled_loops_own():
     e = [dsp_design(PLANT, SPEC, RULE, delay=x).error_coefficient for x in (0.0, DEFAULT_DELAY, 0.5, 1.0)]
     assert e == sorted(e)
     # the circuit's design is unstable as 10 kHz code
-    from discrete.law import is_stable
+    from piezo_smc.discrete.law import is_stable
     assert not is_stable(PLANT, ANALOG.spec, 10e3, "euler", DEFAULT_DELAY)
 
 
@@ -75,11 +75,11 @@ def test_circuit_model_is_the_law_plus_its_poles():
 
 def test_rule_reads_no_experiment():
     """The rule gets the plant and its two constants only: designing imports no experiment or reference."""
-    code = ("import sys; from compare.design import analog_design, dsp_design; "
-            "from laws.design_rule import DesignRule; from laws.smc_dob import DesignSpec; "
-            "from plants.pea import PlantParams; p = PlantParams(); "
+    code = ("import sys; from piezo_smc.compare.design import analog_design, dsp_design; "
+            "from piezo_smc.laws.design_rule import DesignRule; from piezo_smc.laws.smc_dob import DesignSpec; "
+            "from piezo_smc.plants.pea import PlantParams; p = PlantParams(); "
             "analog_design(p, DesignSpec(), DesignRule()); dsp_design(p, DesignSpec(), DesignRule()); "
-            "bad = [m for m in ('compare.experiments', 'compare.references', 'compare.comparison') if m in sys.modules]; "
+            "bad = [m for m in ('piezo_smc.compare.experiments', 'piezo_smc.compare.references', 'piezo_smc.compare.comparison') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from discrete.converters import ADC, DAC, Converter
-from plants.config import ParameterError
+from piezo_smc.discrete.converters import ADC, DAC, Converter
+from piezo_smc.plants.config import ParameterError
 
 bits = st.integers(min_value=1, max_value=16)
 ranges = st.tuples(st.floats(-50, 50), st.floats(0.01, 100)).map(lambda t: (t[0], t[0] + t[1]))

@@ -8,12 +8,12 @@ import pytest
 
 import math
 
-from discrete.law import (METHODS, SampledLoop, _assemble, closed_loop_poles, differentiator, discrete_blocks,
+from piezo_smc.discrete.law import (METHODS, SampledLoop, _assemble, closed_loop_poles, differentiator, discrete_blocks,
                           discrete_law, first_order, is_stable, sampled_plant)
-from laws.design_rule import case_margins
-from laws.smc_dob import DesignSpec, design, linear_plant, loop_poles
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.laws.design_rule import case_margins
+from piezo_smc.laws.smc_dob import DesignSpec, design, linear_plant, loop_poles
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 T = 1e-4
 PLANT, SPEC = PlantParams(), DesignSpec()
@@ -107,7 +107,7 @@ def test_sampled_loop_polynomial_poles_equal_state_space_poles(method, spec, del
     model = SampledLoop(PLANT, 10e3, method, delay)
     Nl, Dl, extra = model.law(g)
     Np, Dp = model.plant(a, k)
-    from laws.smc_dob import polyadd
+    from piezo_smc.laws.smc_dob import polyadd
     ours = np.concatenate([np.roots(polyadd(np.convolve(Dp, Dl), -np.convolve(Np, Nl))), extra])
     ref, ours = ref[np.abs(ref) > 1e-6], ours[np.abs(ours) > 1e-6]
     assert len(ref) == len(ours)

@@ -5,18 +5,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from compare.design import dsp_design
-from compare.experiments import EXPERIMENTS
-from discrete.platform import DEFAULT_DELAY
-from laws.design_rule import DesignRule
-from laws.smc_dob import DesignSpec
-from compare.metrics import tracking_metrics
-from discrete.converters import ADC
-from discrete.loop import simulate_dsp
-from laws.ideal import simulate_ideal
-from laws.result import OUTPUT_STEP
-from plants.config import ParameterError
-from plants.pea import PlantParams
+from piezo_smc.compare.design import dsp_design
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.discrete.platform import DEFAULT_DELAY
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.discrete.converters import ADC
+from piezo_smc.discrete.loop import simulate_dsp
+from piezo_smc.laws.ideal import simulate_ideal
+from piezo_smc.laws.result import OUTPUT_STEP
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams
 
 FIG8 = EXPERIMENTS["yannier-fig8"]
 DSP_SPEC = dsp_design(PlantParams(), DesignSpec(), DesignRule()).spec

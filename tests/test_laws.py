@@ -6,12 +6,12 @@ import control
 import numpy as np
 import pytest
 
-from compare.experiments import EXPERIMENTS
-from compare.metrics import tracking_metrics
-from laws.ideal import simulate_ideal
-from laws.smc_dob import DesignSpec, blocks, controller, design, design_spec, loop_poles
-from plants.config import ParameterError
-from plants.pea import simulate_open_loop
+from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.laws.ideal import simulate_ideal
+from piezo_smc.laws.smc_dob import DesignSpec, blocks, controller, design, design_spec, loop_poles
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import simulate_open_loop
 
 
 def test_gain_K_is_the_inverse_nominal_input_gain(plant):

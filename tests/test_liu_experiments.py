@@ -5,13 +5,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from compare import liu
-from compare.liu import audit, fig13
-from discrete.vcm_dsp import DerivativeFilter, SampledConfig
-from discrete.vcm_dual import run_dual
-from laws.vcm_switch import Mode
-from plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
-from plants.vcm import single_pulse_step
+from piezo_smc.compare import liu
+from piezo_smc.compare.liu import audit, fig13
+from piezo_smc.discrete.vcm_dsp import DerivativeFilter, SampledConfig
+from piezo_smc.discrete.vcm_dual import run_dual
+from piezo_smc.laws.vcm_switch import Mode
+from piezo_smc.plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
+from piezo_smc.plants.vcm import single_pulse_step
 
 REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct",
             "paper_error_pp_m", "paper_error_pct"}
@@ -70,7 +70,7 @@ def test_fig13_stated_poles_time_and_separate_verdicts(tmp_path):
 
 def test_level_times_of_stated_poles_and_printed_gains():
     """Closed-form H(s) of Eq. 27: 440/450 of a step at 0.4475 s (stated poles), 0.227 s (printed gains)."""
-    from laws.vcm_ivsc import gains_from_poles
+    from piezo_smc.laws.vcm_ivsc import gains_from_poles
     assert audit.t_level(*gains_from_poles(STATED_POLES)) == pytest.approx(0.4475, abs=1e-3)
     assert audit.t_level(*PRINTED_GAINS) == pytest.approx(0.227, abs=1e-3)
 
@@ -115,8 +115,8 @@ def test_audit_verdicts_are_computed(monkeypatch):
     assert rows["a2 [1/s^2] (after Eq. 29)"]["agrees"] is False
     assert all(r["tolerance"] for r in rows.values())
     # the same row with the printed value equal to the suite's agrees: the verdict is computed
-    from laws.vcm_ivsc import plant_model_coefficients
-    from plants.vcm import TABLE_PLANT
+    from piezo_smc.laws.vcm_ivsc import plant_model_coefficients
+    from piezo_smc.plants.vcm import TABLE_PLANT
     monkeypatch.setattr(audit, "PRINTED_COEFFS", plant_model_coefficients(TABLE_PLANT))
     rows = {r["quantity"]: r for r in liu.audit_rows()}
     assert rows["a2 [1/s^2] (after Eq. 29)"]["agrees"] is True

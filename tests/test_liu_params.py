@@ -1,7 +1,7 @@
 """The Liu parameters are declared with units and sources and listed by `piezo-smc params`."""
 
-from compare.cli import main
-from compare.liu.sets import liu_parameters
+from piezo_smc.compare.cli import main
+from piezo_smc.compare.liu.sets import liu_parameters
 
 
 def test_every_liu_parameter_has_unit_and_source():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from plants.kernels import rk4_step, zoh
-from plants.vcm import (IX, PRELOAD_PLANT, STATE_NAMES, TABLE_PLANT, ThreeBodyPlant, friction_force,
+from piezo_smc.plants.kernels import rk4_step, zoh
+from piezo_smc.plants.vcm import (IX, PRELOAD_PLANT, STATE_NAMES, TABLE_PLANT, ThreeBodyPlant, friction_force,
                         single_pulse_step, vcm_rigid_matrices)
 
 
@@ -14,7 +14,7 @@ def test_table_values_and_split():
     assert p.m_shaft + p.m_hammer == pytest.approx(p.m_total)
     assert p.Fn == pytest.approx(p.M * 9.8, rel=1e-4)  # Table 2 Fn is the weight
     assert PRELOAD_PLANT.Fn == pytest.approx(p.Fn + 12.0, rel=1e-4)
-    from plants.config import describe
+    from piezo_smc.plants.config import describe
     assert all(unit and src for _, _, unit, src in describe(p))
 
 
@@ -77,7 +77,7 @@ def test_preload_steps_smaller():
 def test_damping_ratio_reading():
     """Table 2's cs, cc read as damping ratios: 0.55 / 0.28 of the PZT and contact modes; the
     impact then loses energy and a 7.5 V step falls well below the undamped one."""
-    from plants.vcm import DAMPED_PLANT
+    from piezo_smc.plants.vcm import DAMPED_PLANT
     p = DAMPED_PLANT
     m_red = p.m_shaft * p.m_hammer / p.m_total
     assert p.cs / (2 * np.sqrt(p.ks * m_red)) == pytest.approx(0.55)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from plants.config import ParameterError
-from plants.pea import PlantParams, load_plant, noise_sequence, plant_params, simulate_open_loop
+from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.pea import PlantParams, load_plant, noise_sequence, plant_params, simulate_open_loop
 
 
 def test_static_gain_without_hysteresis(plant):
@@ -94,7 +94,7 @@ def test_noise_sequence_is_seeded_and_scaled(plant):
 
 def test_noise_table_is_the_c2_spline_through_the_samples(plant):
     """n(t) passes through the samples, and its first and second derivatives are continuous at them."""
-    from plants.pea import NOISE_RATE, noise_values
+    from piezo_smc.plants.pea import NOISE_RATE, noise_values
     table = noise_sequence(plant.sensor, 0.01)
     k = np.arange(1, len(table) - 1)
     c = table
@@ -138,7 +138,7 @@ def test_malformed_toml_is_one_line(tmp_path):
 def test_stroke_at_the_rails():
     """Without hysteresis the reach is dp x rails (static gain; within 1 %: the ramp's corners
     ring the 800 Hz, zeta 0.05 resonance by ~0.3 um); the hysteresis loop takes some of it."""
-    from plants.pea import stroke
+    from piezo_smc.plants.pea import stroke
     p = PlantParams()
     lo_static, hi_static = (p.stage.gain * v for v in (p.amplifier.rail_low, p.amplifier.rail_high))
     lo, hi = stroke(p.without_hysteresis())

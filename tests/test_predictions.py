@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from compare.comparison import Plan, _simulate
-from compare.executors import LocalExecutor
-from compare.experiments import EXPERIMENTS
+from piezo_smc.compare.comparison import Plan, _simulate
+from piezo_smc.compare.executors import LocalExecutor
+from piezo_smc.compare.experiments import EXPERIMENTS
 
 FROZEN = json.loads((Path(__file__).parent / "data" / "predictions.json").read_text())["pairs"]
 

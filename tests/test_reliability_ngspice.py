@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from circuits import ngspice
+from piezo_smc.circuits import ngspice
 
 #: an RC driven by an external source, long enough (2 s at 1 us steps) that it is still running when signalled
 LONG = "long\nVx a 0 external\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-6 2 0 1e-6\n"

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from compare.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
+from piezo_smc.compare.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
                              sweep_figure, variant_colours, _realization_colour)
-from laws.result import TrackingResult
+from piezo_smc.laws.result import TrackingResult
 
 
 def test_the_capture_fills_all_ten_divisions():
@@ -45,7 +45,7 @@ def test_budget_chart_draws_what_it_has(tmp_path):
 
 
 def test_log_ticks_read_as_plain_numbers():
-    from compare.figures import _pyplot
+    from piezo_smc.compare.figures import _pyplot
     plt = _pyplot()
     fig, ax = plt.subplots()
     ax.loglog([5, 200], [0.4, 40])

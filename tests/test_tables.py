@@ -4,7 +4,7 @@ import re
 
 import markdown
 
-from compare.tables import escape, md_table
+from piezo_smc.compare.tables import escape, md_table
 
 
 def test_pipes_in_cells_stay_in_their_cell():

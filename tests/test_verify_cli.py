@@ -5,9 +5,9 @@ import csv
 
 import pytest
 
-from circuits.netlist_files import BOYLE_LIB
-from circuits.vendor import write_boyle_lib
-from compare.cli import main
+from piezo_smc.circuits.netlist_files import BOYLE_LIB
+from piezo_smc.circuits.vendor import write_boyle_lib
+from piezo_smc.compare.cli import main
 
 
 def _one_line_error(capsys, argv):

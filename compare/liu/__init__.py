@@ -16,13 +16,13 @@ from __future__ import annotations
 
 from typing import Callable
 
-from compare.liu.audit import audit_markdown, audit_rows
-from compare.liu.common import LiuOutcome
-from compare.liu.fig11 import run_fig11
-from compare.liu.fig13 import run_fig13
-from compare.liu.fig14 import run_fig14
-from compare.liu.fig15 import run_fig15
-from compare.liu.sets import PAPER_SETS, get_set
+from piezo_smc.compare.liu.audit import audit_markdown, audit_rows
+from piezo_smc.compare.liu.common import LiuOutcome
+from piezo_smc.compare.liu.fig11 import run_fig11
+from piezo_smc.compare.liu.fig13 import run_fig13
+from piezo_smc.compare.liu.fig14 import run_fig14
+from piezo_smc.compare.liu.fig15 import run_fig15
+from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
 
 EXPERIMENTS: dict[str, Callable[..., LiuOutcome]] = {
     "liu-fig11": run_fig11, "liu-fig13": run_fig13, "liu-fig14": run_fig14, "liu-fig15": run_fig15}

@@ -7,7 +7,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from compare.liu.sets import LiuSet, get_set
+from piezo_smc.compare.liu.sets import LiuSet, get_set
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
-from compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start
-from compare.liu.sets import PAPER_SETS
-from compare.tables import md_table
-from discrete.vcm_dsp import SampledConfig
-from discrete.vcm_loop import identification_data, regressors, simulate_vcm
-from laws.vcm_rls import identify_vcm, pearson
-from plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, FIG12_WINDOW_S,
+from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start
+from piezo_smc.compare.liu.sets import PAPER_SETS
+from piezo_smc.compare.tables import md_table
+from piezo_smc.discrete.vcm_dsp import SampledConfig
+from piezo_smc.discrete.vcm_loop import identification_data, regressors, simulate_vcm
+from piezo_smc.laws.vcm_rls import identify_vcm, pearson
+from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, FIG12_WINDOW_S,
                               PEARSON_R, SENSOR_SPAN_M)
-from plants.vcm import IV, XI1, XI1_DOT
+from piezo_smc.plants.vcm import IV, XI1, XI1_DOT
 
 #: Noise of the 'noisy' cases: position [m] RMS (before the 10 nm quantization), current [A] RMS.
 NOISE_X_M, NOISE_I_A = 10e-9, 0.1e-3

@@ -7,15 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
-from compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, within, yes_no
-from compare.liu.sets import PAPER_SETS
-from compare.tables import md_table
-from discrete.vcm_dsp import SampledConfig
-from discrete.vcm_loop import run_staircase
-from laws.vcm_ifc import ifc_c, ifc_step
-from plants.liu_paper import (IFC_HOLD_V, SMALL_BAND_V, STAIRCASE_INCREMENT_V, STAIRCASE_PERIOD_S,
+from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, within, yes_no
+from piezo_smc.compare.liu.sets import PAPER_SETS
+from piezo_smc.compare.tables import md_table
+from piezo_smc.discrete.vcm_dsp import SampledConfig
+from piezo_smc.discrete.vcm_loop import run_staircase
+from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step
+from piezo_smc.plants.liu_paper import (IFC_HOLD_V, SMALL_BAND_V, STAIRCASE_INCREMENT_V, STAIRCASE_PERIOD_S,
                               STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STEP_7_8V_M, STEP_BAND_V, STEP_SMALL_M)
-from plants.vcm import VCMPlantParams, single_pulse_step
+from piezo_smc.plants.vcm import VCMPlantParams, single_pulse_step
 
 #: Relative tolerance of a step read from Fig. 14(b) and of the total of Fig. 14(a) [-].
 READ_TOL_REL = 0.2

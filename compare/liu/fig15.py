@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, yes_no
-from compare.liu.fig15_sensitivity import sensitivity_markdown, sensitivity_rows
-from compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
-from compare.tables import md_table
-from discrete.vcm_dsp import SampledConfig
-from discrete.vcm_dual import run_dual
-from laws.vcm_switch import Mode
-from plants.liu_paper import FIG15_FORWARD_S, FINAL_TOL_M, REFERENCE_STEPS
+from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, yes_no
+from piezo_smc.compare.liu.fig15_sensitivity import sensitivity_markdown, sensitivity_rows
+from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
+from piezo_smc.compare.tables import md_table
+from piezo_smc.discrete.vcm_dsp import SampledConfig
+from piezo_smc.discrete.vcm_dual import run_dual
+from piezo_smc.laws.vcm_switch import Mode
+from piezo_smc.plants.liu_paper import FIG15_FORWARD_S, FINAL_TOL_M, REFERENCE_STEPS
 
 #: Integrator step of the Fig. 15 runs [s] (2e-7: within 0.1 nm of 1e-7 s for single steps, liu-fig14).
 DT_FIG15 = 2e-7

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from compare.liu.common import row, yes_no
-from compare.liu.sets import LiuSet
-from compare.tables import md_table
-from discrete.vcm_dsp import SampledConfig
-from plants.liu_paper import FINAL_TOL_M
+from piezo_smc.compare.liu.common import row, yes_no
+from piezo_smc.compare.liu.sets import LiuSet
+from piezo_smc.compare.tables import md_table
+from piezo_smc.discrete.vcm_dsp import SampledConfig
+from piezo_smc.plants.liu_paper import FINAL_TOL_M
 
 #: IFC aims tried (the suite's default is `IFCDesign.aim`) [-].
 AIMS = (0.3, 0.35, 0.45, 0.5)
@@ -39,7 +39,7 @@ def _cases(s: LiuSet, cfg: SampledConfig):
 
 def sensitivity_rows(s: LiuSet, cfg: SampledConfig, t_end: float) -> list[dict]:
     """One summary row per (changed quantity, value, move)."""
-    from compare.liu.fig15 import run_moves
+    from piezo_smc.compare.liu.fig15 import run_moves
 
     rows = []
     for quantity, value, variant, c in _cases(s, cfg):

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 from dataclasses import MISSING, dataclass, fields, replace
 
-from discrete.vcm_dual import DualConfig
-from laws.vcm_ifc import IFCDesign, ifc_c, ifc_threshold
-from laws.vcm_ivsc import IVSCDesign, gains_from_poles, plant_model_coefficients
-from plants.liu_paper import (DISTURBANCE_N, IFC_HOLD_THRUST_N, IFC_HOLD_V, PRINTED_COEFFS, PRINTED_DELTA,
+from piezo_smc.discrete.vcm_dual import DualConfig
+from piezo_smc.laws.vcm_ifc import IFCDesign, ifc_c, ifc_threshold
+from piezo_smc.laws.vcm_ivsc import IVSCDesign, gains_from_poles, plant_model_coefficients
+from piezo_smc.plants.liu_paper import (DISTURBANCE_N, IFC_HOLD_THRUST_N, IFC_HOLD_V, PRINTED_COEFFS, PRINTED_DELTA,
                               PRINTED_GAINS, PRINTED_PHI, STATED_POLES)
-from plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams
+from piezo_smc.plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams
 
 #: Margin on the Eq. 24 bound of phi4 for the friction the rough stage must overcome [-].
 PHI4_MARGIN = 1.2
@@ -151,8 +151,8 @@ def fig15_variants(s: LiuSet) -> dict[str, LiuSet]:
 def liu_parameters(parameter_set: str = PAPER_SETS[0]) -> list[tuple[str, object, str, str]]:
     """(name, value, unit, source) of every Liu parameter of a set, for ``piezo-smc params``:
     ``liu.plant.*``, ``liu.dsp.*`` (sampling and converters), ``liu.dual.*`` (switching), ``liu.ifc.*``."""
-    from discrete.vcm_dsp import SampledConfig
-    from plants.config import describe
+    from piezo_smc.discrete.vcm_dsp import SampledConfig
+    from piezo_smc.plants.config import describe
 
     s = get_set(parameter_set)
     rows = []
