@@ -29,9 +29,14 @@ from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design
 from piezo_smc.plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values
 
-#: Default transient max step [s]: sets the points noise-free (100 000 per 2 s; 10 us gives the
-#: same pp errors to 0.01 nm); with noise the truncation-error control sets them (docs/analog.md).
+#: Default transient max step [s] while the sensor noise is on: with noise the truncation-error
+#: control sets most steps, and 20 us keeps max |x - x_converged| < 1 nm (docs/analog.md).
 MAX_STEP = 20e-6
+#: Max step [s] of a noisy run's noise-free start-up (before the noise onset): the loop forgets
+#: the start-up's step errors (up to 7 nm at the triangle's corners) long before the window.
+QUIET_MAX_STEP = 100e-6
+#: The fine `max_step` applies from this long [s] before the noise onset (five quiet steps).
+QUIET_MARGIN = 5 * QUIET_MAX_STEP
 #: Accepted max steps [s]: below 0.1 us a 2 s run needs > 20 million points; above 1 ms the
 #: step is coarser than the loop (300 Hz surface, 2 kHz observer) and the reference.
 MAX_STEP_RANGE = (1e-7, 1e-3)
@@ -88,14 +93,18 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                     spec: DesignSpec = DesignSpec(), *, opamp: str = "tl07x",
                     max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec(),
                     tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True,
+                    quiet_max_step: float = QUIET_MAX_STEP,
                     values: dict | None = None, opamps: dict | None = None) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
     reference : callable  t [s] -> x_d [m];  duration [s];
     opamp : one of `OPAMPS`, or a vendor model ``FILE.lib:SUBCKT[:PINS]`` (`circuits.vendor`);
-    max_step : transient max step [s]. Traces on the `OUTPUT_STEP` grid from 0 to `duration`.
-    tran_options, smooth_noise : solver options and the noise's interpolant (cubic; False: linear),
-        for convergence and speed studies (scripts/bench_analog.py); runs keep the defaults.
+    max_step : transient max step [s]; in a noisy run only from `QUIET_MARGIN` before the noise
+        onset (`SensorParams.noise_onset`) on, with max(`quiet_max_step`, max_step) before it.
+        Traces on the `OUTPUT_STEP` grid from 0 to `duration`.
+    tran_options, smooth_noise, quiet_max_step : solver options, the noise's interpolant (cubic;
+        False: linear) and the start-up's max step, for convergence and speed studies
+        (scripts/bench_analog.py, scripts/bench_noise.py); runs keep the defaults.
     values, opamps : drawn parts and op-amps per block (`controller_netlist`; default: as sized).
     """
     if not (duration > 0 and math.isfinite(duration)):
@@ -112,18 +121,21 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE, smooth=smooth_noise)
     sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
                "vnz": ngspice.Table(S * noise, NOISE_RATE)}            # the noise's cubic table, in volts
-    text = closed_loop_netlist(plant, gains, opamp, duration, max_step, EXTERNAL_SOURCES, circuit, tran_options,
+    noisy_from = plant.sensor.noise_onset - QUIET_MARGIN if plant.sensor.noise_rms > 0 else math.inf
+    quiet_step = max(quiet_max_step, max_step) if 0 < noisy_from < math.inf else max_step
+    text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, EXTERNAL_SOURCES, circuit, tran_options,
                                values=values, opamps=opamps)
     text += "\n.save v(xs) v(xum) v(u)\n.end\n"
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
     start = _time.perf_counter()
-    vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)"], deck=deck, sources=sources)
+    vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)"], deck=deck, sources=sources,
+                      step_cap=(noisy_from, max_step))
     wall = _time.perf_counter() - start
     t = vec["time"]
     if t[-1] < duration * (1 - 1e-9):
         raise ngspice.NgspiceError(f"{deck}: ngspice stopped at t = {t[-1]:.6g} s of {duration:g} s")
     grid = np.arange(round(duration / OUTPUT_STEP) + 1) * OUTPUT_STEP
-    grid = grid[grid <= t[-1]]
+    grid = grid[grid <= t[-1] * (1 + 1e-9)]        # synchronized ngspice ends 1.1 delmin short of tstop
 
     def at(v):
         return np.interp(grid, t, v)
@@ -136,6 +148,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         time=grid, reference=np.asarray(reference(grid), float), position=at(vec["v(xum)"]) * 1e-6,
         measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
-                  "opamp": opamp, "max_step_s": max_step, "wall_s": wall, "time_points": int(len(t)),
+                  "opamp": opamp, "max_step_s": max_step, "quiet_max_step_s": quiet_step,
+                  "fine_from_s": min(noisy_from, duration), "wall_s": wall, "time_points": int(len(t)),
                   "tran_options": tran_options, "noise": "external source Vnz (noise_sequence's C2 cubic table); measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

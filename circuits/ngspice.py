@@ -22,6 +22,11 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   (`_vsrc_callback`: the source's name pointer -> a `Table` of cubic
   coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py).
 
+- A transient's max step can change during the run: shared ngspice's synchronization
+  callback (``GetSyncData``, `_sync_callback`) sees every proposed step and caps it from a
+  given time on (`run`'s ``step_cap``): the analog loop runs its noise-free start-up at a
+  coarse max step and the noisy window at the fine one.
+
 - Interrupts: a transient runs in ngspice's own background thread (``bg_run``) while
   the calling thread waits in Python, where SIGINT/SIGTERM handlers run. An exception
   there (KeyboardInterrupt) halts the run with ngspice's ``bg_halt`` and propagates;
@@ -111,6 +116,7 @@ class Table:
 
 _tables: dict = {}        # source name pointer (cdata) or lower-case name -> Table or callable
 _keep: list = []          # cffi objects that must outlive the shared library's use of them
+_step_cap = [float("inf"), float("inf")]    # [from time, max step] [s] of the running transient (`run`)
 
 
 def _vsrc_callback_factory(ffi):
@@ -136,6 +142,19 @@ def _vsrc_callback_factory(ffi):
             voltage[0] = f(t)
         return 0
     return _vsrc_callback
+
+
+def _sync_callback_factory(ffi):
+    cap = _step_cap
+
+    @ffi.callback("int (double, double *, double, int, int, int, void *)")
+    def _sync_callback(t, delta, old_delta, redo, ident, location, user):
+        # ngspice proposes the next step `delta` (already capped by the .tran's tmax); from
+        # cap[0] on it may be at most cap[1]. Returning 0 accepts the (capped) proposal.
+        if delta[0] > cap[1] and t + delta[0] > cap[0]:
+            delta[0] = cap[1]
+        return 0
+    return _sync_callback
 
 
 @contextmanager
@@ -202,9 +221,9 @@ def _shared():
                 signal.signal(signal.SIGINT, sigint)        # ngSpice_Init installed its own
         _instance = inst
         from PySpice.Spice.NgSpice.Shared import ffi
-        cb = _vsrc_callback_factory(ffi)
-        _keep.append(cb)
-        rc = inst._ngspice_shared.ngSpice_Init_Sync(cb, inst._get_isrc_data_c, ffi.NULL, inst._ngspice_id,
+        cb, sync = _vsrc_callback_factory(ffi), _sync_callback_factory(ffi)
+        _keep.extend([cb, sync])
+        rc = inst._ngspice_shared.ngSpice_Init_Sync(cb, inst._get_isrc_data_c, sync, inst._ngspice_id,
                                                     inst._self_c)
         if rc:
             raise NgspiceError(f"ngSpice_Init_Sync returned {rc}")
@@ -267,13 +286,16 @@ def solver_name() -> str:
 
 
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
-        sources: dict[str, "Table | Callable[[float], float]"] | None = None) -> dict[str, np.ndarray]:
+        sources: dict[str, "Table | Callable[[float], float]"] | None = None,
+        step_cap: tuple[float, float] | None = None) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors.
 
     `vectors` are ngspice names (``time``, ``frequency``, ``v(out)``); complex
     vectors come back complex. `sources` maps an external source's name
     (lower case, e.g. ``vnoise``) to a `Table` (fast) or a function of time [s] -> volts;
-    a source missing from `sources` gives 0 V.
+    a source missing from `sources` gives 0 V. `step_cap` = (t_from, max_step) [s]: from
+    t_from on a transient's steps are at most max_step (before it, the .tran's tmax), set
+    through shared ngspice's synchronization callback.
     `deck` names the netlist in error messages.
     """
     inst = _shared()
@@ -283,6 +305,7 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     _command(f"set ngbehavior={compat.group(1)}" if compat else "unset ngbehavior", deck)
     _tables.clear()
     _tables.update({k.lower(): v for k, v in (sources or {}).items()})
+    _step_cap[:] = step_cap or (float("inf"), float("inf"))
     lines = [ln for ln in netlist.splitlines() if ln.strip()]
     if lines and lines[-1].strip().lower() != ".end":
         lines.append(".end")
@@ -312,6 +335,7 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         return result
     finally:
         _tables.clear()
+        _step_cap[:] = (float("inf"), float("inf"))
         try:
             _command("destroy all", deck)
             _command("remcirc", deck)

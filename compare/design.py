@@ -7,11 +7,23 @@ given (the `[design]` table of a parameters file, or another realization's desig
 Designs are computed once per process (`prepare` computes the missing ones on the
 executor, in parallel); the runner resolves every task here, in the main process,
 before anything is simulated.
+
+The search is deterministic, so a design is also kept on disk (`cache_dir`: one pickle per
+design, named by the SHA-256 of its inputs and of the source code of the layers below
+`compare`): a later run with the same plant, spec, rule and code loads it instead of
+searching again (~12 s for the circuit, ~4 s per DSP design). Any edit of that code, or
+``PIEZO_SMC_CACHE=off``, means a fresh search; an unreadable or unwritable cache is ignored.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import pickle
+import tempfile
 from dataclasses import replace
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 from piezo_smc.circuits.blocks import CircuitSpec
@@ -41,8 +53,69 @@ def _compute(key: tuple) -> Design:
 
 def _get(key: tuple) -> Design:
     if key not in _DESIGNS:
-        _DESIGNS[key] = _compute(key)
+        _DESIGNS[key] = _loaded(key) or _stored(key, _compute(key))
     return _DESIGNS[key]
+
+
+#: The layers whose code a design depends on (their source is part of the cache key).
+_SOURCES = ("plants", "laws", "circuits", "discrete")
+
+
+def cache_dir() -> Path | None:
+    """Where designs are kept: $PIEZO_SMC_CACHE, else $XDG_CACHE_HOME/piezo-smc (~/.cache); None if 'off'."""
+    env = os.environ.get("PIEZO_SMC_CACHE")
+    if env is not None:
+        return None if env.strip().lower() in ("", "off", "0", "no") else Path(env) / "designs"
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "piezo-smc" / "designs"
+
+
+@lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """SHA-256 of the source of every module a design is computed by."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(p for d in _SOURCES for p in (root / d).rglob("*.py")) + [Path(__file__).resolve()]:
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def _cache_file(key: tuple) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    return folder / (hashlib.sha256((_code_digest() + repr(key)).encode()).hexdigest()[:32] + ".pickle")
+
+
+def _loaded(key: tuple) -> Design | None:
+    """The cached design of `key`, or None (no cache, no file, or a file that does not load)."""
+    path = _cache_file(key)
+    if path is None:
+        return None
+    try:
+        with open(path, "rb") as f:
+            d = pickle.load(f)
+        return d if isinstance(d, Design) else None
+    except Exception:       # noqa: BLE001 - a missing or damaged entry only means: search again
+        return None
+
+
+def _stored(key: tuple, d: Design) -> Design:
+    """`d`, written to the cache atomically (a failure to write is ignored: the cache is an optimization)."""
+    path = _cache_file(key)
+    if path is None:
+        return d
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(d, f)
+        os.replace(tmp, path)
+    except OSError:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+    return d
 
 
 def analog_design(plant: PlantParams, base: DesignSpec, rule: DesignRule, opamp: str = "tl07x",
@@ -85,10 +158,14 @@ def prepare(tasks, rule: DesignRule, analog_options: dict[str, Any], executor) -
         if t.options.get("gains") != FIXED:
             k = _key(t.realization, _plant_of(t), t.spec, rule, t.options, analog_options)
             if k not in _DESIGNS and k not in keys:
-                keys.append(k)
+                cached = _loaded(k)
+                if cached is not None:
+                    _DESIGNS[k] = cached
+                else:
+                    keys.append(k)
     if keys:
         for k, d in zip(keys, executor.map(_compute, keys, label=lambda k: f"design {k[0]}")):
-            _DESIGNS[k] = d
+            _DESIGNS[k] = _stored(k, d)
 
 
 def designed(task, rule: DesignRule, analog_options: dict[str, Any] | None = None):

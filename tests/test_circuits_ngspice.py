@@ -68,3 +68,19 @@ def test_external_sources_follow_their_tables():
     want = (np.array([ta(x) for x in t]) + np.array([tb(x) for x in t])) / 2
     assert np.max(np.abs(vec["v(m)"] - want)) < 1e-9
     assert np.all(vec["v(c)"] == 0.0)
+
+
+@pytest.mark.ngspice
+def test_step_cap_limits_the_steps_from_its_time_on():
+    # An RC driven by a slow sine: noise-free, ngspice runs at the .tran's tmax (1 ms); from
+    # t = 20 ms on, the synchronization callback caps every step at 50 us. A later run without
+    # a cap is back at the tmax (the cap does not leak into the next transient).
+    import numpy as np
+    deck = "cap\nV1 a 0 sin(0 1 10)\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-3 0.05 0 1e-3 uic\n"
+    t = ngspice.run(deck, ["time"], deck="cap.cir", step_cap=(0.02, 50e-6))["time"]
+    steps = np.diff(t)
+    late = t[1:] > 0.02 + 1e-12
+    assert np.max(steps[late]) <= 50e-6 * (1 + 1e-9)
+    assert np.max(steps[~late]) > 0.5e-3
+    free = np.diff(ngspice.run(deck, ["time"], deck="cap.cir")["time"])
+    assert np.max(free[len(free) // 2:]) > 0.5e-3

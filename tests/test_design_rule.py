@@ -1,6 +1,7 @@
 """The design rule: one rule, each realization's own loop, binding constraints that hold."""
 
 import math
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -81,8 +82,34 @@ def test_rule_reads_no_experiment():
             "analog_design(p, DesignSpec(), DesignRule()); dsp_design(p, DesignSpec(), DesignRule()); "
             "bad = [m for m in ('piezo_smc.compare.experiments', 'piezo_smc.compare.references', 'piezo_smc.compare.comparison') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    env = {**os.environ, "PIEZO_SMC_CACHE": "off"}          # the search itself, not a cached design
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_a_cached_design_is_the_searched_one_and_its_key_is_complete(tmp_path, monkeypatch):
+    """The disk cache returns what the search returns; another rule, plant or code is another entry;
+    a damaged entry is searched again and rewritten."""
+    import piezo_smc.compare.design as dz
+    monkeypatch.setenv("PIEZO_SMC_CACHE", str(tmp_path))
+    monkeypatch.setattr(dz, "_DESIGNS", {})
+    key = dz._key("dsp", PLANT, SPEC, RULE, {})
+    searched = dz._get(key)
+    [entry] = list((tmp_path / "designs").iterdir())
+    monkeypatch.setattr(dz, "_DESIGNS", {})
+    assert dz._loaded(key) == searched and dz._get(key) == searched
+    assert dz._loaded(dz._key("dsp", PLANT, SPEC, DesignRule(max_sensitivity=2.1), {})) is None
+    assert dz._loaded(dz._key("dsp", replace(PLANT, stage=replace(
+        PLANT.stage, resonance_hz=PLANT.stage.resonance_hz * 1.01)), SPEC, RULE, {})) is None
+    monkeypatch.setattr(dz, "_code_digest", lambda: "another version of the code")
+    assert dz._loaded(key) is None
+    monkeypatch.undo()
+    monkeypatch.setenv("PIEZO_SMC_CACHE", str(tmp_path))
+    monkeypatch.setattr(dz, "_DESIGNS", {})
+    entry.write_bytes(b"not a pickle")
+    assert dz._get(key) == searched and dz._loaded(key) == searched
+    monkeypatch.setenv("PIEZO_SMC_CACHE", "off")
+    assert dz.cache_dir() is None
 
 
 def test_rule_constants_move_the_design_monotonically():
