@@ -1,6 +1,7 @@
-# piezo-smc: `make run` regenerates results/, `make test` runs the test suite.
-# Both install what is missing first (Debian packages for ngspice, then a .venv);
-# `make test` also installs Debian's Chromium for the browser test of the report.
+# piezo-smc: `make run` regenerates results/, `make test` runs the test suite (without the
+# tests marked slow), `make test-slow` the slow ones (CI runs both: .ci/run).
+# All install what is missing first (Debian packages for ngspice, then a .venv);
+# the tests also install Debian's Chromium for the browser test of the report.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -10,13 +11,16 @@ TEST_DEBS := chromium
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test install system-deps test-deps debs bench netlists clean
+.PHONY: run test test-slow install system-deps test-deps debs bench netlists clean
 
 run: install
 	$(VENV)/bin/piezo-smc run
 
 test: install test-deps
-	$(PY) -m pytest
+	$(PY) -m pytest -m "not slow"
+
+test-slow: install test-deps
+	$(PY) -m pytest -m slow
 
 bench: install
 	$(PY) scripts/benchmark.py

@@ -4,7 +4,7 @@
 
 Each line gives both wall times and their ratio (best of `--repeat`), and how well the two agree:
 - analog: the closed-loop deck in PySpice shared mode vs plain `ngspice -b` (the identical deck and
-  noise, as PWL sources: both take the same steps), and one noisy fig8 transient before/after 0.2
+  noise, as PWL sources: both take the same steps), and one noisy fig8 transient before 0.2, at 0.2 and now
 - DSP: the 10 kHz loop vs python-control's `input_output_response` on the same sampled loop (same
   law matrices, same RK4 plant sub-steps, ideal converters, one sample of delay)
 - ideal: the loop's fixed-step RK4 (5 us) vs scipy `solve_ivp` LSODA and Radau at matched accuracy
@@ -57,7 +57,7 @@ def _line(name: str, ours: float, peer: float, peer_name: str, agree: str) -> No
 
 def bench_analog(spec, duration: float, repeat: int) -> None:
     from piezo_smc.circuits import ngspice
-    from piezo_smc.circuits.closed_loop import MAX_STEP, closed_loop_netlist, simulate_analog
+    from piezo_smc.circuits.closed_loop import MAX_STEP, QUIET_MAX_STEP, closed_loop_netlist, simulate_analog
     from piezo_smc.laws.smc_dob import design
     from piezo_smc.plants.pea import NOISE_RATE, noise_sequence, noise_values
     S = PLANT.sensor.sensitivity
@@ -81,12 +81,15 @@ def bench_analog(spec, duration: float, repeat: int) -> None:
     points = next((ln.split("=")[-1].strip() for ln in proc.stdout.splitlines() if "length(time)" in ln), "?")
     _line("analog", w_shared, w_batch, "ngspice -b",
           f"{duration:g} s identical PWL deck: shared {len(vec['time'])} points, batch {points}")
-    for label, onset, dur, startup, smooth in (
-            ("before 0.2: 2 s, linear noise from t = 0", 0.0, 2.0, 1.0, False),
-            ("2 s, C2 noise from 0.95 s", 1.0 - NOISE_SETTLE, 2.0, 1.0, True),
-            ("now: 1.5 s, C2 noise from 0.45 s", FIG8.startup - NOISE_SETTLE, FIG8.duration, FIG8.startup, True)):
+    for label, onset, dur, startup, smooth, quiet in (
+            ("before 0.2: 2 s, linear noise from t = 0", 0.0, 2.0, 1.0, False, MAX_STEP),
+            ("2 s, C2 noise from 0.95 s", 1.0 - NOISE_SETTLE, 2.0, 1.0, True, MAX_STEP),
+            ("0.2: 1.5 s, C2 noise from 0.45 s", FIG8.startup - NOISE_SETTLE, FIG8.duration, FIG8.startup, True,
+             MAX_STEP),
+            ("now: the same, start-up at 100 us", FIG8.startup - NOISE_SETTLE, FIG8.duration, FIG8.startup, True,
+             QUIET_MAX_STEP)):
         p = replace(PLANT, sensor=replace(PLANT.sensor, noise_onset=onset))
-        r, w = _timed(simulate_analog, FIG8.reference, dur, p, spec, smooth_noise=smooth)
+        r, w = _timed(simulate_analog, FIG8.reference, dur, p, spec, smooth_noise=smooth, quiet_max_step=quiet)
         m = tracking_metrics(r.time, r.reference, r.error, startup)
         print(f"analog  : noisy fig8 {label}: {w:.1f} s wall, {r.metadata['time_points']} points, "
               f"pp {m.error_pp * 1e9:.1f} nm", flush=True)
