@@ -28,7 +28,7 @@ from piezo_smc.discrete.converters import quantize
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
 from piezo_smc.plants.config import param
 from piezo_smc.plants.liu_paper import CONVERTER_BITS, SENSOR_LSB_M, SENSOR_SPAN_M
-from piezo_smc.plants.vcm import DT_DEFAULT
+from piezo_smc.plants.vcm_threebody import DT_DEFAULT
 
 #: Centre of the sensor's measuring window [m] (chosen: both targets, 200 and 450 um, inside).
 SENSOR_CENTRE_M = 225e-6

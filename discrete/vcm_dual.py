@@ -30,7 +30,8 @@ from piezo_smc.laws.vcm_ivsc import IVSCDesign
 from piezo_smc.laws.vcm_switch import DualSwitch, Mode
 from piezo_smc.plants.config import param
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, SWITCH_EPS_M
-from piezo_smc.plants.vcm import ThreeBodyPlant, VCMPlantParams
+from piezo_smc.plants.vcm import VCMPlantParams
+from piezo_smc.plants.vcm_threebody import ThreeBodyPlant
 
 
 class Phase(Enum):
@@ -165,7 +166,7 @@ class DualController:
         return v_hold
 
     def step(self, t: float, r: float, y: float, at_rest: bool) -> tuple[np.ndarray, dict]:
-        """Inputs of the plant (`plants.vcm.INPUT_NAMES`) for this sample and the recorded values."""
+        """Inputs of the plant (`plants.vcm_threebody.INPUT_NAMES`) for this sample and the recorded values."""
         mv = self.move
         if mv.t_contact is None and self.pl.contact_forces()[0 if mv.side > 0 else 1] > 0.0:
             mv.t_contact = t

@@ -11,7 +11,7 @@ from piezo_smc.discrete.vcm_dsp import DerivativeFilter, SampledConfig
 from piezo_smc.discrete.vcm_dual import run_dual
 from piezo_smc.laws.vcm_switch import Mode
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
-from piezo_smc.plants.vcm import single_pulse_step
+from piezo_smc.plants.vcm_threebody import single_pulse_step
 
 REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct",
             "paper_error_pp_m", "paper_error_pct"}

@@ -1,11 +1,11 @@
-"""Tests of the piezo-VCM three-body plant (plants/vcm.py)."""
+"""Tests of the piezo-VCM plant (plants/vcm.py, plants/vcm_threebody.py)."""
 
 import numpy as np
 import pytest
 
 from piezo_smc.plants.kernels import rk4_step, zoh
-from piezo_smc.plants.vcm import (IX, PRELOAD_PLANT, STATE_NAMES, TABLE_PLANT, ThreeBodyPlant, friction_force,
-                        single_pulse_step, vcm_rigid_matrices)
+from piezo_smc.plants.vcm import PRELOAD_PLANT, TABLE_PLANT, friction_force, vcm_rigid_matrices
+from piezo_smc.plants.vcm_threebody import IX, STATE_NAMES, ThreeBodyPlant, single_pulse_step
 
 
 def test_table_values_and_split():

@@ -24,7 +24,8 @@ from piezo_smc.plants.liu_paper import (CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_
                               IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
                               PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M, STAIRCASE_INCREMENT_V,
                               STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STATED_POLES, STEP_7_8V_M, STEP_BAND_V)
-from piezo_smc.plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, single_pulse_step
+from piezo_smc.plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT
+from piezo_smc.plants.vcm_threebody import single_pulse_step
 
 #: Relative tolerance for a printed coefficient or gain (printed with 3-5 digits) [-].
 REL_PRINTED = 0.01
