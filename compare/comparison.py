@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from piezo_smc.compare import budget as bud
-from piezo_smc.compare.experiments import Experiment
+from piezo_smc.compare.experiments import SYSTEMS, Experiment, Outcome, Scripted, load
 from piezo_smc.compare.figures import bar_chart, scope_figure
 from piezo_smc.compare.metrics import tracking_lost
 from piezo_smc.compare.report import SWEEP_FOLDER, build_report
@@ -28,15 +28,19 @@ from piezo_smc.plants.pea import PlantParams
 
 @dataclass
 class Plan:
-    """What one `run` does."""
+    """What one `run` does.
 
-    experiments: list[Experiment]
+    experiments : both kinds (`compare.experiments`): reference runs on `realizations`, scripted ones once
+    options : by realization, e.g. ``{"dsp": {"sample_rate": 20e3}}``
+    system_options : by system, given to its scripted experiments, e.g. ``{"liu": {"parameter_set": "robust"}}``
+    """
+
+    experiments: list[Experiment | Scripted]
     realizations: list[str]
     plant: PlantParams = field(default_factory=PlantParams)
     spec: DesignSpec = field(default_factory=DesignSpec)
     options: dict[str, dict[str, Any]] = field(default_factory=dict)
-    liu: list[str] = field(default_factory=list)
-    liu_set: str | None = None
+    system_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     budget: bool = True
     params_file: str | None = None
     rule: DesignRule = field(default_factory=DesignRule)
@@ -54,12 +58,22 @@ def ngspice_version() -> str | None:
         return None
 
 
-def _liu_job(job: tuple[str, Path, str | None]):
-    from piezo_smc.compare import liu
-    name, out, parameter_set = job
-    out.mkdir(parents=True, exist_ok=True)
-    kwargs = {} if parameter_set is None else {"parameter_set": parameter_set}
-    return liu.EXPERIMENTS[name](out, **kwargs)
+def _scripted_job(job: tuple[Scripted, Path, dict[str, Any]]) -> Outcome:
+    experiment, out, options = job
+    return experiment.run(out, options)
+
+
+def _run_scripted(plan: Plan, stage: Path, executor) -> list[tuple]:
+    """The plan's scripted experiments, one job each into `stage`/<system>; per system (in order):
+    (`System`, its outcomes, the markdown closing its section)."""
+    scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
+    if not scripted:
+        return []
+    jobs = [(e, stage / e.system, plan.system_options.get(e.system, {})) for e in scripted]
+    outcomes = executor.map(_scripted_job, jobs, label=lambda j: j[0].name)
+    return [(SYSTEMS[name], [o for e, o in zip(scripted, outcomes) if e.system == name],
+             load(SYSTEMS[name].closing)(**plan.system_options.get(name, {})))
+            for name in dict.fromkeys(e.system for e in scripted)]
 
 
 def _groups(plan: Plan) -> dict[tuple, list[Task]]:
@@ -195,7 +209,8 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[st
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
-    rows, main, budget, beats, circuit = _simulate(plan, executor)
+    runs = replace(plan, experiments=[e for e in plan.experiments if isinstance(e, Experiment)])   # reference runs
+    rows, main, budget, beats, circuit = _simulate(runs, executor)
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -223,23 +238,15 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         figures.append(("error budget", bar_chart(labels, groups, "Error budget: pp error with one impairment removed",
                                                   "pp error [nm]", figs / "error_budget.png")))
 
-    liu_outcomes = []
-    if plan.liu:
-        jobs = [(name, stage / "liu", plan.liu_set) for name in plan.liu]
-        liu_outcomes = executor.map(_liu_job, jobs, label=lambda j: j[0])
-        for o in liu_outcomes:
-            rows += o.rows
+    systems = _run_scripted(plan, stage, executor)
+    rows += [r for _, outcomes, _ in systems for o in outcomes for r in o.rows]
 
-    ngspice = ngspice_version() if "analog" in plan.realizations else None
+    ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     analyses = [heartbeat.markdown(beats)] if beats else []
-    verification = _verification(plan, stage, circuit) if "analog" in plan.realizations and plan.experiments else []
-    audit = ""
-    if liu_outcomes:
-        from piezo_smc.compare import liu
-        audit = liu.audit_markdown(*([plan.liu_set] if plan.liu_set else []))
+    verification = _verification(plan, stage, circuit) if "analog" in plan.realizations and runs.experiments else []
     scopes = list(zip(rows[:len(main)], (png for _, png in figures[:len(main)])))
     budget_figure = next((png for caption, png in figures if caption == "error budget"), None)
-    return build_report(stage, rows, plan.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
-                        budget_figure=budget_figure, analyses=analyses, liu=liu_outcomes, liu_audit=audit,
+    return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
+                        budget_figure=budget_figure, analyses=analyses, systems=systems,
                         extra_sections=verification,
                         sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant, params_file=plan.params_file)

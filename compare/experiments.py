@@ -1,14 +1,28 @@
-"""The paper's experiments as named specs (Yannier & Sabanovic, Fig. 6-11).
+"""Every experiment of both papers, by name, and how each runs (`REGISTRY`).
 
-Each runs on every realization; the paper's printed figure is attached to the
-realization the paper measured (Fig. 6-7 DSP, Fig. 8-11 analog).
+Two kinds, one protocol: each experiment has a ``name`` and a ``system`` (the paper's
+device it belongs to) and the runner (`compare.comparison.run_plan`) dispatches on the kind:
+
+* `Experiment` -- a reference run on the Yannier & Sabanovic piezo stage (Fig. 6-11): one
+  simulation per realization and noise seed, which the runner ensembles, budgets and reports;
+  the paper's printed figure is attached to the realization the paper measured (Fig. 6-7 DSP,
+  Fig. 8-11 analog);
+* `Scripted` -- an experiment that runs itself in one job (Liu et al. 2005): it simulates,
+  writes its figures and returns an `Outcome` (rows, figures, its report section).
+
+A `System` with scripted experiments names its report section, the section closing it
+(Liu: the audit), its parameters for `piezo-smc params` and its own run options
+(`SystemOption`, e.g. ``--liu-set``).  Targets are ``'module:attribute'`` strings, imported
+only when used, so that listing the registry (the CLI's help) stays light.
 """
 
 from __future__ import annotations
 
 import fnmatch
+import importlib
 from dataclasses import dataclass
-from typing import Callable
+from pathlib import Path
+from typing import Any, Callable, ClassVar
 
 from piezo_smc.compare.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
 
@@ -31,6 +45,8 @@ class Experiment:
     paper_realization : str  which realization the paper's figure belongs to
     """
 
+    #: Every reference run is on the Yannier & Sabanovic stage (its realizations: ideal, analog, dsp).
+    system: ClassVar[str] = "yannier"
     name: str
     figure: str
     description: str
@@ -48,6 +64,7 @@ class Experiment:
         return None, None
 
 
+#: The reference runs (Yannier & Sabanovic, Fig. 6-11).
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("yannier-fig6", "Fig. 6", "DSP, 4.5 um pp 1 Hz sine", Sine(4.5e-6, 1.0),
                "dsp", 110e-9, 2.5),
@@ -62,6 +79,105 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("yannier-fig11", "Fig. 11", "analog, human heartbeat 21.70 um pp", Heartbeat(21.70e-6, 1.0),
                "analog", 46e-9, 0.21),
 )}
+
+
+def load(target: str) -> Any:
+    """The object named by ``'module:attribute'``."""
+    module, _, attribute = target.partition(":")
+    return getattr(importlib.import_module(module), attribute)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a scripted experiment returns to the runner.
+
+    experiment : str  e.g. ``'liu-fig15'``
+    rows : list of dict  summary.json rows (SI values, ``experiment`` and ``realization`` keys)
+    figures : list of Path  PNG files written
+    markdown : str  its report section (with its own h3)
+    """
+
+    experiment: str
+    rows: list[dict]
+    figures: list[Path]
+    markdown: str
+
+
+@dataclass(frozen=True)
+class Scripted:
+    """An experiment that runs itself: ``target(out_dir, **options) -> Outcome``, once per run
+    (no realizations, no seeds); ``options`` are its system's (`SystemOption`).
+
+    name : str;  system : str  key of `SYSTEMS`;  target : str  ``'module:function'``
+    """
+
+    name: str
+    system: str
+    target: str
+
+    def run(self, out_dir: Path, options: dict[str, Any]) -> Outcome:
+        """Run into `out_dir` (created) with the system's options."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        return load(self.target)(out_dir, **options)
+
+
+@dataclass(frozen=True)
+class SystemOption:
+    """A `run` option of one system, passed to each of its scripted experiments and its closing section.
+
+    flag : str  e.g. ``'--liu-set'``;  keyword : str  the keyword it is passed as;
+    choices : str  ``'module:attribute'`` of the allowed values;  noun : str  what a value is;
+    help : str  the flag's help text
+    """
+
+    flag: str
+    keyword: str
+    choices: str
+    noun: str
+    help: str
+
+    @property
+    def dest(self) -> str:
+        """The argparse attribute of `flag`."""
+        return self.flag.lstrip("-").replace("-", "_")
+
+
+@dataclass(frozen=True)
+class System:
+    """A paper's system with scripted experiments.
+
+    name : str  its key (each `Scripted.system`);  title : str  e.g. ``'Liu et al. (2005)'``;
+    subject : str  what it is (the report's h2: ``title: subject``);
+    closing : str  ``'module:function'`` of ``fn(**options) -> markdown`` after its experiments;
+    parameters : str  ``'module:function'`` of ``fn() -> [(name, value, unit, source)]`` for `piezo-smc params`;
+    options : its `SystemOption`s
+    """
+
+    name: str
+    title: str
+    subject: str
+    closing: str
+    parameters: str
+    options: tuple[SystemOption, ...] = ()
+
+
+SYSTEMS: dict[str, System] = {s.name: s for s in (
+    System("liu", "Liu et al. (2005)", "piezo + voice-coil dual-stage positioner",
+           closing="piezo_smc.compare.liu.audit:audit_markdown",
+           parameters="piezo_smc.compare.liu.sets:liu_parameters",
+           options=(SystemOption("--liu-set", "parameter_set", "piezo_smc.compare.liu.sets:PAPER_SETS", "parameter set",
+                                 "named parameter set (interpretation of the paper) for the liu-* experiments; "
+                                 "default 'stated' (see docs/liu.md)"),)),
+)}
+
+#: (system, option) of every system's run options, in declaration order.
+SYSTEM_OPTIONS: tuple[tuple[System, SystemOption], ...] = tuple((s, o) for s in SYSTEMS.values() for o in s.options)
+
+SCRIPTED: dict[str, Scripted] = {e.name: e for e in (
+    Scripted(f"liu-fig{n}", "liu", f"piezo_smc.compare.liu.fig{n}:run_fig{n}") for n in (11, 13, 14, 15))}
+
+#: Every experiment of both papers, by name: what `piezo-smc run --experiments` selects from.
+REGISTRY: dict[str, Experiment | Scripted] = {**EXPERIMENTS, **SCRIPTED}
 
 
 class UnknownExperiment(ValueError):

@@ -3,7 +3,7 @@
 `build_report` lays the report out for reading: findings first (the table, what
 lands within the stated tolerance of the paper, the ratios), then one section per
 experiment with its realizations' scope captures side by side, the error budget,
-the sweep, verification, the Liu system, and the provenance of the run.
+the sweep, verification, each system with scripted experiments (Liu et al.), and the provenance.
 `terminal_summary` is the compact table printed at the end of `run`.
 """
 
@@ -188,27 +188,41 @@ def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
                  if (Path(folder) / name).is_file()])
 
 
-def _liu_caption(experiment: str, png: Path) -> str:
+def _outcome_caption(experiment: str, png: Path) -> str:
     stem = png.stem.replace("_", " ")
     return experiment if stem == experiment else f"{experiment}: {stem}"
 
 
+def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
+    """One h2 per system with scripted experiments: each outcome's section and figures, then its closing."""
+    for system, outcomes, closing in systems:
+        doc.add(f"## {system.title}: {system.subject}")
+        for outcome in outcomes:
+            doc.add(outcome.markdown)
+            doc.figures([Figure(_outcome_caption(outcome.experiment, Path(p)), Path(p)) for p in outcome.figures],
+                        single=True)
+        doc.add(closing)
+
+
 def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
                  *, budget_rows: Sequence[dict] = (), budget_markdown: str = "", budget_figure: Path | None = None,
-                 analyses: Sequence[str] = (), liu: Sequence = (), liu_audit: str = "", extra_sections: Sequence[tuple[str, str, Sequence]] = (),
+                 analyses: Sequence[str] = (), systems: Sequence[tuple] = (),
+                 extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
                  params_file: str | None = None) -> str:
     """Write `stage`/summary.json, summary.md and report.html; return `terminal_summary(rows)`.
 
-    rows : every summary row (yannier and Liu); experiments : the yannier/custom `Experiment`s run;
+    rows : every summary row (reference runs and scripted); experiments : the reference runs (`Experiment`s);
     scopes : (row, PNG) per main run; budget_* : the error budget's rows, markdown (with its h2) and
-    chart; analyses : markdown sections with their own h2 (e.g. the heartbeat's sensitivity); liu : outcomes with ``experiment, figures, markdown``; liu_audit : its markdown;
+    chart; analyses : markdown sections with their own h2 (e.g. the heartbeat's sensitivity);
+    systems : (`compare.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS.
     """
     names = {e.name for e in experiments}
     main = [r for r in rows if r["experiment"] in names]
-    doc = Document(title(main) if main or not liu else f"piezo-smc {package_version()}: Liu et al. (2005)")
+    doc = Document(title(main) if main or not systems
+                   else f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in systems))
     if main:
         doc.add("## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
                 "the paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
@@ -242,13 +256,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         for heading, text, figures in extra_sections:
             doc.add(f"### {heading}\n\n{text}")
             doc.figures([Figure(c, Path(p)) for c, p in figures], single=True)
-    if liu:
-        doc.add("## Liu et al. (2005): piezo + voice-coil dual-stage positioner")
-        for outcome in liu:
-            doc.add(outcome.markdown)
-            doc.figures([Figure(_liu_caption(outcome.experiment, Path(p)), Path(p)) for p in outcome.figures],
-                        single=True)
-        doc.add(liu_audit)
+    system_sections(doc, systems)
     facts = provenance(rows, ngspice, plant, params_file)
     provenance_section(doc, facts)
     write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),

@@ -7,6 +7,7 @@ import pytest
 
 from piezo_smc.compare.comparison import Plan, run_plan
 from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
+from piezo_smc.compare import experiments as ex
 from piezo_smc.compare.experiments import EXPERIMENTS
 from piezo_smc.compare.output import atomic_dir
 from piezo_smc.compare.runner import Task, run_tasks
@@ -28,6 +29,37 @@ def test_run_plan_writes_every_artefact(tmp_path):
     assert "data:image/png;base64," in html and "<table>" in html
     assert (out / "figures" / "yannier-fig6_ideal.png").stat().st_size > 10_000
     assert (out / "traces" / "yannier-fig6_ideal.csv").read_text().startswith("time_s,reference_m")
+
+
+def toy_experiment(out_dir, scale=1.0):
+    """A scripted experiment for the protocol test: one row, one figure, its section."""
+    from PIL import Image
+    path = out_dir / "toy-1.png"
+    Image.new("RGB", (64, 40), "black").save(path)
+    return ex.Outcome("toy-1", [{"experiment": "toy-1", "realization": "script", "scale": scale}], [path],
+                      f"### toy-1\n\nscale {scale:g}")
+
+
+def toy_closing(scale=1.0):
+    return f"### toy closing, scale {scale:g}"
+
+
+def test_scripted_experiments_run_by_the_protocol(tmp_path, monkeypatch):
+    """A scripted experiment of any system runs once with its system's options, into its folder, and
+    gets its own report section; no reference-run table or verification when none was selected."""
+    monkeypatch.setitem(ex.SYSTEMS, "toy", ex.System("toy", "Toy (2024)", "a toy", closing=f"{__name__}:toy_closing",
+                                                     parameters=f"{__name__}:toy_closing"))
+    plan = Plan([ex.Scripted("toy-1", "toy", f"{__name__}:toy_experiment")], ["ideal", "analog", "dsp"],
+                system_options={"toy": {"scale": 3.0}})
+    out = tmp_path / "res"
+    with atomic_dir(out) as stage:
+        run_plan(plan, stage, LocalExecutor(1, progress=False))
+    (row,) = json.loads((out / "summary.json").read_text())["rows"]
+    assert row["scale"] == 3.0 and (out / "toy" / "toy-1.png").is_file()
+    text = (out / "summary.md").read_text()
+    assert text.splitlines()[0].endswith(": Toy (2024)")
+    assert "## Toy (2024): a toy" in text and "scale 3" in text and "### toy closing, scale 3" in text
+    assert "## Findings" not in text and "## Verification" not in text and "analog vs DSP" not in text
 
 
 def test_failed_run_leaves_old_results(tmp_path):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.experiments import EXPERIMENTS, custom
+from piezo_smc.compare.experiments import EXPERIMENTS, SYSTEMS, custom
 from piezo_smc.compare.references import Sine
 from piezo_smc.compare.report import SWEEP_FIGURES, build_report
 
@@ -58,7 +58,7 @@ def test_sections_in_reading_order(tmp_path):
     summary = build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
                            budget_rows=[rows[2]], budget_markdown="## Error budget\n\nthe table",
                            budget_figure=png(tmp_path / "budget.png"), analyses=["## Heartbeat: sensitivity\n\nx"],
-                           liu=[Liu()], liu_audit="### Liu audit\n",
+                           systems=[(SYSTEMS["liu"], [Liu()], "### Liu audit\n")],
                            extra_sections=[("Bill of materials", "the BOM", [("schematic", png(tmp_path / "s.png"))])],
                            sweep=sweep)
     text = (tmp_path / "summary.md").read_text()

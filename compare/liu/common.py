@@ -1,31 +1,12 @@
-"""What every Liu et al. experiment shares: its outcome type, summary rows, verdicts, figures."""
+"""What every Liu et al. experiment shares: summary rows, verdicts, figures (its outcome: `compare.experiments.Outcome`)."""
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from piezo_smc.compare.liu.sets import LiuSet, get_set
-
-
-@dataclass(frozen=True)
-class LiuOutcome:
-    """What one experiment returns to the runner.
-
-    Attributes
-    ----------
-    experiment : str  e.g. ``'liu-fig15'``
-    rows : list of dict  summary.json rows (SI values, ``experiment`` and ``realization`` keys)
-    figures : list of Path  PNG files written
-    markdown : str  the report section
-    """
-
-    experiment: str
-    rows: list[dict]
-    figures: list[Path]
-    markdown: str
 
 
 def row(experiment: str, realization: str, **values) -> dict:

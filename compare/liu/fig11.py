@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start
+from piezo_smc.compare.experiments import Outcome
+from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start
 from piezo_smc.compare.liu.sets import PAPER_SETS
 from piezo_smc.compare.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
@@ -26,7 +27,7 @@ CASES = {"noise-free": (0.0, 0.0, False), "noisy": (NOISE_X_M, NOISE_I_A, False)
 UNITS = {"L1": ("mH", 1e3), "R1": ("ohm", 1.0), "Km": ("V s/m", 1.0), "m1": ("g", 1e3), "cv": ("N s/m", 1.0)}
 
 
-def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
+def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> Outcome:
     """RLS identification of the VCM from the 0.05 V, 0.9-3.8 Hz, 40 s chirp (Fig. 11-12)."""
     t0, s, out_dir = start(out_dir, parameter_set)
     p = s.plant
@@ -83,7 +84,7 @@ def run_fig11(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           "(the paper does not say how its chirp stayed in range).",
           "", f"Noise: position {NOISE_X_M*1e9:g} nm RMS + 10 nm quantization, current {NOISE_I_A*1e3:g} mA "
           f"RMS (seed 0). Wall time {wall:.1f} s.", ""]
-    return LiuOutcome("liu-fig11", rows, figs, "\n".join(md))
+    return Outcome("liu-fig11", rows, figs, "\n".join(md))
 
 
 def _fig11(out_dir, results, truth, set_name):

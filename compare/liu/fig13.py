@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, within, yes_no
+from piezo_smc.compare.experiments import Outcome
+from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
 from piezo_smc.compare.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
@@ -70,7 +71,7 @@ def metrics(tr) -> dict:
             "u_peak_V": float(np.max(np.abs(tr.control)))}
 
 
-def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
+def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> Outcome:
     """IVSC on the design model: 450 um at 0, 200 um at 2 s, 10 N disturbance at 0.5 s (Fig. 13)."""
     t0, s, out_dir = start(out_dir, parameter_set)
     cfg = SampledConfig(sensor_min=-np.inf, sensor_max=np.inf)
@@ -124,7 +125,7 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           "(20 V / 65536 = 0.31 mV) is 54 um/s of free VCM velocity (Kv/(Kv Km + R1 cv) per volt), so the "
           "integral action hunts over a few um (the `24-bit DAC` row shows the same loop with a finer DAC).",
           f"Wall time {wall:.1f} s.", ""]
-    return LiuOutcome("liu-fig13", rows, [_fig13(out_dir, traces, s.name)], "\n".join(md))
+    return Outcome("liu-fig13", rows, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 
 
 def _fig13(out_dir, traces, set_name):

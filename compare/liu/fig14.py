@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, within, yes_no
+from piezo_smc.compare.experiments import Outcome
+from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
 from piezo_smc.compare.liu.sets import PAPER_SETS
 from piezo_smc.compare.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
@@ -32,7 +33,7 @@ def convergence_study(p: VCMPlantParams, volts=(SMALL_BAND_V[1], 7.5), dts=CONVE
     return {V: [single_pulse_step(p, V, settle=settle, dt=dt) for dt in dts] for V in volts} | {"dt": list(dts)}
 
 
-def run_fig14(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
+def run_fig14(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> Outcome:
     """PZT pulses of growing amplitude (0.13 V per 0.1 s period) under 2 V on the VCM (Fig. 14)."""
     t0, s, out_dir = start(out_dir, parameter_set)
     p, cfg = s.plant, SampledConfig()
@@ -72,7 +73,7 @@ def run_fig14(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           md_table(["quantity", "paper", "Eq. 33", "simulation", f"simulation = paper +- {READ_TOL_REL:.0%}?"], table),
           f"Integrator: single-pulse step at dt = 1e-7 s differs from dt = {dts[-1]:g} s by {conv_err*1e9:.3g} nm. "
           f"Runaway (a step > {RUNAWAY_M*1e6:g} um): {yes_no(r['runaway'])}. Wall time {wall:.1f} s.", ""]
-    return LiuOutcome("liu-fig14", [r], [fig], "\n".join(md))
+    return Outcome("liu-fig14", [r], [fig], "\n".join(md))
 
 
 def _fig14(out_dir, st, amps, steps, pred, conv, dts, set_name):

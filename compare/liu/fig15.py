@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.liu.common import LiuOutcome, fmt, pyplot, row, save, start, yes_no
+from piezo_smc.compare.experiments import Outcome
+from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, yes_no
 from piezo_smc.compare.liu.fig15_sensitivity import sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
 from piezo_smc.compare.tables import md_table
@@ -71,7 +72,7 @@ def design_text(s: LiuSet) -> str:
             f"correction {'on' if s.dual.correct_overshoot else 'off'}")
 
 
-def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> LiuOutcome:
+def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> Outcome:
     """Dual switching controller: IVSC rough stage, switch at 10 um, IFC to +-10 nm (Fig. 15)."""
     t0, s, out_dir = start(out_dir, parameter_set)
     cfg = SampledConfig(dt_plant=DT_FIG15)
@@ -113,7 +114,7 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     if sens:
         md += [sensitivity_markdown(sens), ""]
     md += [f"Wall time {wall:.1f} s.", ""]
-    return LiuOutcome("liu-fig15", rows + sens, [_fig15(out_dir, traces, s.name)], "\n".join(md))
+    return Outcome("liu-fig15", rows + sens, [_fig15(out_dir, traces, s.name)], "\n".join(md))
 
 
 def _fig15(out_dir, traces, set_name):

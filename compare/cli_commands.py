@@ -1,0 +1,229 @@
+"""The `piezo-smc` commands: one ``cmd_<name>(args) -> exit code`` per subcommand (`compare.cli_parser`
+builds their arguments, `compare.cli.main` runs them and turns errors into one line and an exit code)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from piezo_smc.compare import experiments as ex
+from piezo_smc.compare.cli_inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
+                                          realization_options, system_options, warn_unused_options)
+from piezo_smc.compare.console import emit
+from piezo_smc.compare.output import OutputError
+from piezo_smc.compare.references import parse_reference
+
+NETLIST_DIR = Path(__file__).resolve().parents[1] / "netlists"
+
+
+def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
+    """Before any simulation: the circuit can be built, the loop can work, the references are in reach."""
+    from piezo_smc.compare import preflight
+    if "analog" in realizations:
+        preflight.check_buildable(plant, spec)
+    if not experiments:
+        return
+    preflight.warn_code_noise(plant, spec, realizations, args.sample_rate)
+    if args.simulate_anyway:
+        return
+    if args.gains == "fixed":          # the rule's own designs are stable, or it says why not
+        preflight.check_loop(plant, spec, realizations, args.sample_rate)
+    preflight.check_reach(experiments, plant)
+
+
+def cmd_run(args) -> int:
+    from piezo_smc.compare.comparison import Plan, run_plan
+    from piezo_smc.compare.ensemble import ANALOG_SEEDS, SEEDS
+    from piezo_smc.compare.executors import LocalExecutor
+    from piezo_smc.compare.output import atomic_dir, check_replaceable
+
+    started = time.perf_counter()
+    check_choices(args)
+    plant, spec = load_params(args.params)
+    if args.reference is not None and args.experiments:
+        raise UsageError("--reference replaces the papers' experiments: give either --reference or --experiments")
+    if args.reference is not None:
+        experiments = [ex.custom(parse_reference(args.reference))]
+    else:
+        experiments = [ex.REGISTRY[n] for n in ex.select(args.experiments, list(ex.REGISTRY))]
+    runs = [e for e in experiments if isinstance(e, ex.Experiment)]        # the reference runs
+    realizations = args.realizations or ["ideal", "analog", "dsp"]
+    warn_unused_options(args, realizations if runs else [], {e.system for e in experiments})
+    check_replaceable(args.out)
+    _preflight(args, runs, realizations, plant, spec)
+    plan = Plan(experiments, realizations, plant, spec, realization_options(args), system_options(args),
+                budget=not args.no_budget and args.reference is None,
+                params_file=None if args.params is None else str(args.params), rule=load_rule(args.params),
+                seeds=args.seeds or SEEDS, analog_seeds=args.analog_seeds or ANALOG_SEEDS,
+                fixed_gains=args.gains == "fixed")
+    executor = LocalExecutor(args.jobs, progress=not args.quiet)
+    with atomic_dir(args.out) as stage:
+        table = run_plan(plan, stage, executor)
+    emit(f"{table}report: {args.out / 'report.html'} (beside it: summary.md, summary.json, figures/, traces/)\n"
+         f"elapsed: {time.perf_counter() - started:.1f} s\n", args.out)
+    return EXIT_OK
+
+
+def _circuit_design(args):
+    """(plant, the circuit's spec by the design rule) of a command's --params (and --opamp when built in)."""
+    from piezo_smc.circuits.opamps import OPAMPS
+    from piezo_smc.compare.design import analog_design
+    plant, spec = load_params(args.params)
+    opamp = getattr(args, "opamp", None)
+    return plant, analog_design(plant, spec, load_rule(args.params), opamp if opamp in OPAMPS else "tl07x").spec
+
+
+def cmd_verify(args) -> int:
+    from piezo_smc.circuits.montecarlo import parse_tolerance
+    from piezo_smc.circuits.schematics import write_schematics
+    from piezo_smc.circuits.verify import verify
+    from piezo_smc.compare import verification as vf
+    from piezo_smc.compare.preflight import check_buildable
+    from piezo_smc.compare.output import atomic_dir, check_replaceable
+    check_choices(args)
+    plant, spec = _circuit_design(args)
+    check_buildable(plant, spec)
+    tolerance = parse_tolerance(args.tolerance)
+    check_replaceable(args.out)
+    executor = _executor(args) if args.monte_carlo else None
+    with atomic_dir(args.out) as stage:
+        ok = verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed,
+                    tolerance=tolerance)
+        found, _ = vf.loop_gain_figure(stage, plant, spec, args.opamp)
+        print(vf.margins_text(found))
+        vf.write_bom(stage, plant, spec, args.opamp)
+        write_schematics(stage / "schematics", plant, spec)
+        if args.monte_carlo:
+            mc = vf.run_monte_carlo(plant, spec, args.opamp, args.monte_carlo, args.seed, tolerance, executor)
+            print(vf.summary(mc, args.monte_carlo, args.seed, tolerance, args.opamp))
+            vf.write_monte_carlo(stage, mc)
+            ok &= mc.yield_ >= vf.YIELD_TARGET
+    print(f"written: {args.out}/bom.csv, bom.md, loop_gain.png, schematics/"
+          + (", montecarlo.csv, montecarlo.png, worst_draw.csv" if args.monte_carlo else ""))
+    print(f"verify: {'PASS' if ok else 'FAIL'}")
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _executor(args):
+    from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
+    if getattr(args, "scheduler", None):
+        try:
+            return DaskExecutor(args.scheduler, progress=not args.quiet)
+        except ConnectionError as exc:
+            raise UsageError(str(exc)) from None
+    return LocalExecutor(args.jobs, progress=not args.quiet)
+
+
+def cmd_netlists(args) -> int:
+    from piezo_smc.circuits.netlist_files import stale_netlists, write_netlists
+    from piezo_smc.compare.preflight import check_buildable
+    plant, spec = _circuit_design(args)
+    check_buildable(plant, spec)
+    analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
+    if args.params is not None and args.dir is None:
+        raise UsageError("--params needs --dir: the checked-in netlists/ hold the default parameters' decks")
+    folder = NETLIST_DIR if args.dir is None else args.dir
+    if args.check:
+        if not folder.is_dir():
+            raise UsageError(f"--dir {folder}: no such folder")
+        stale = stale_netlists(folder, plant, spec, analog)
+        if stale:
+            again = " ".join(["piezo-smc netlists"] + ([] if args.dir is None else ["--dir", str(args.dir)])
+                             + ([] if args.params is None else ["--params", str(args.params)]))
+            print(f"piezo-smc: stale netlists in {folder}: {', '.join(stale)}; run '{again}'", file=sys.stderr)
+            return EXIT_FAILED
+        print(f"netlists in {folder} are current")
+        return EXIT_OK
+    try:
+        paths = write_netlists(folder, plant, spec, analog)
+    except OSError as exc:
+        raise OutputError(f"cannot write netlists into {folder}: {exc.strerror or exc}") from None
+    print(f"wrote {len(paths)} decks into {folder}")
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    from piezo_smc.compare import sweep as sw
+    from piezo_smc.compare.output import atomic_dir, check_replaceable
+    plant, spec = load_params(args.params)
+    for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
+        twice = sorted({v for v in values or [] if values.count(v) > 1})
+        if twice:
+            raise UsageError(f"{option}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
+    plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
+                   args.realizations, plant, spec, {}, load_rule(args.params))
+    check_replaceable(args.out)
+    _preflight_sweep(args, plant, spec)
+    executor = _executor(args)
+    with atomic_dir(args.out) as stage:
+        text = sw.run_sweep(plan, executor, stage)
+    emit(text, args.out)
+    return EXIT_OK
+
+
+def _preflight_sweep(args, plant, spec) -> None:
+    """The sweep's checks before simulating (the design rule gives each point stable gains or says why not)."""
+    from piezo_smc.compare import preflight, sweep as sw
+    if "analog" in args.realizations:
+        preflight.check_buildable(plant, spec)
+    if "dsp" in args.realizations:
+        for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
+            preflight.warn_code_noise(plant, spec, ["dsp"], fs)
+
+
+def cmd_calibrate(args) -> int:
+    from piezo_smc.compare import preflight
+    from piezo_smc.compare.calibration import calibrate
+    plant, spec = load_params(args.params)
+    if args.realization == "analog":
+        preflight.check_buildable(plant, spec)
+    value = calibrate(plant, spec, realization=args.realization, rule=load_rule(args.params))
+    print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
+          f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
+    return EXIT_OK
+
+
+def cmd_design(args) -> int:
+    from piezo_smc.compare.design import analog_design, dsp_design
+    from piezo_smc.compare.design import design_text
+    from piezo_smc.discrete.platform import DEFAULT_DELAY
+    check_choices(args)
+    plant, spec = load_params(args.params)
+    rule = load_rule(args.params)
+    if args.realization == "dsp":
+        if args.opamp is not None:
+            raise UsageError("--opamp is for --realization analog")
+        d = dsp_design(plant, spec, rule, args.sample_rate or 10e3, "euler",
+                       DEFAULT_DELAY if args.delay is None else args.delay)
+    else:
+        if args.sample_rate is not None or args.delay is not None:
+            raise UsageError("--sample-rate and --delay are for --realization dsp")
+        d = analog_design(plant, spec, rule, args.opamp or "tl07x")
+    print(design_text(d, plant), end="")
+    return EXIT_OK
+
+
+def cmd_params(args) -> int:
+    from piezo_smc.discrete.platform import DS1102Timing
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec
+    from piezo_smc.plants.config import describe
+    from piezo_smc.plants.pea import PlantParams
+
+    def table(plant, spec, rule):
+        return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
+                + [("rule." + n, v, u, src) for n, v, u, src in describe(rule)]
+                + [("dsp_platform." + n, v, u, src) for n, v, u, src in describe(DS1102Timing())])
+
+    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec(), DesignRule())}
+    rows = table(*load_params(args.params), load_rule(args.params))
+    system_rows = [r for system in ex.SYSTEMS.values() for r in ex.load(system.parameters)()]
+    width = max(len(r[0]) for r in rows + system_rows)
+    for name, value, unit, source in rows:
+        if value != defaults[name]:
+            source = f"from {args.params} (default {defaults[name]:g})"
+        print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {source}")
+    for name, value, unit, source in system_rows:
+        print(f"{name:<{width}}  {str(value) if isinstance(value, bool) else format(value, '.6g'):<12} {unit:<6} {source}")
+    return EXIT_OK

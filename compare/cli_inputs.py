@@ -1,0 +1,125 @@
+"""What `piezo-smc` reads before it runs: exit codes, the parameter file, the names only a deep
+layer would refuse (refused here, exit 2), and the options each realization and system gets."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from piezo_smc.compare import experiments as ex
+from piezo_smc.plants.config import ParameterError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+#: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
+MAX_PARAMS_BYTES = 1 << 20
+
+
+class UsageError(ValueError):
+    """Bad command-line input (exit 2)."""
+
+
+def check_params_file(path: Path) -> None:
+    """Refuse a parameter file that is not a regular file or is too large to be one (read nothing)."""
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        return                                  # read_toml says "not found"
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
+    import stat
+    if not stat.S_ISREG(info.st_mode):
+        raise ParameterError(f"{path}: not a regular file; give a TOML file")
+    if info.st_size > MAX_PARAMS_BYTES:
+        raise ParameterError(f"{path}: {info.st_size} bytes, over the {MAX_PARAMS_BYTES} a parameter file may have")
+
+
+def load_params(path: Path | None):
+    """(plant, design spec): defaults, or overridden by the tables of the TOML file `path`."""
+    from piezo_smc.laws.smc_dob import DesignSpec, load_design
+    from piezo_smc.plants.pea import PlantParams, load_plant
+    if path is None:
+        return PlantParams(), DesignSpec()
+    from piezo_smc.plants.config import read_toml
+    check_params_file(path)
+    known = {"stage", "amplifier", "sensor", "design", "rule"}
+    unknown = sorted(set(read_toml(path)) - known)
+    if unknown:
+        raise ParameterError(f"{path}: unknown table [{unknown[0]}]; known: {', '.join(sorted(known))}")
+    try:
+        return load_plant(path), load_design(path)
+    except ParameterError as exc:
+        message = str(exc)
+        raise ParameterError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+
+
+def load_rule(path: Path | None):
+    """The design rule's constants: defaults, or the [rule] table of `path`."""
+    from piezo_smc.laws.design_rule import design_rule
+    if path is None:
+        return design_rule()
+    from piezo_smc.plants.config import read_toml
+    try:
+        return design_rule(read_toml(path).get("rule", {}))
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+
+
+def check_choices(args) -> None:
+    """Names that only a deep layer would refuse, refused here with exit 2 before anything runs."""
+    if getattr(args, "opamp", None) is not None:
+        from piezo_smc.circuits.opamps import OPAMPS
+        if ":" in args.opamp or getattr(args, "pins", None):
+            from piezo_smc.circuits.vendor import VendorModelError, check_loads, vendor_opamp
+            try:
+                oa = check_loads(vendor_opamp(args.opamp, getattr(args, "pins", None)))
+            except VendorModelError as exc:
+                raise UsageError(f"--opamp: {exc}") from None
+            args.opamp = f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"    # absolute, for the workers
+        elif args.opamp not in OPAMPS:
+            raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
+                             "or give a vendor model FILE.lib:SUBCKT")
+    if getattr(args, "max_step", None) is not None:
+        from piezo_smc.circuits.closed_loop import MAX_STEP_RANGE
+        lo, hi = MAX_STEP_RANGE
+        if not lo <= args.max_step <= hi:
+            raise UsageError(f"--max-step {args.max_step:g}: must be between {lo:g} and {hi:g} s")
+    for _, option in ex.SYSTEM_OPTIONS:
+        value = getattr(args, option.dest, None)
+        if value is not None and value not in (choices := ex.load(option.choices)):
+            raise UsageError(f"{option.flag} {value!r}: unknown {option.noun}; choose from {', '.join(choices)}")
+
+
+def realization_options(args) -> dict[str, dict]:
+    """The options of each realization given on the command line (`compare.comparison.Plan.options`)."""
+    options: dict[str, dict] = {}
+    if getattr(args, "sample_rate", None) is not None:
+        options["dsp"] = {"sample_rate": args.sample_rate}
+    if getattr(args, "opamp", None) is not None:
+        options.setdefault("analog", {})["opamp"] = args.opamp
+    if getattr(args, "max_step", None) is not None:
+        options.setdefault("analog", {})["max_step"] = args.max_step
+    if getattr(args, "delay", None) is not None:
+        options.setdefault("dsp", {})["delay"] = args.delay
+    return options
+
+
+def system_options(args) -> dict[str, dict]:
+    """The options of each system given on the command line (`compare.comparison.Plan.system_options`),
+    e.g. ``{"liu": {"parameter_set": "robust"}}`` for ``--liu-set robust``."""
+    chosen: dict[str, dict] = {}
+    for system, option in ex.SYSTEM_OPTIONS:
+        value = getattr(args, option.dest, None)
+        if value is not None:
+            chosen.setdefault(system.name, {})[option.keyword] = value
+    return chosen
+
+
+def warn_unused_options(args, realizations: list[str], systems: set[str]) -> None:
+    """A warning line for each option that none of the selected runs uses (`realizations` of the reference
+    runs, the `systems` of the selected experiments)."""
+    given = [("--opamp", args.opamp, "analog" in realizations), ("--max-step", args.max_step, "analog" in realizations),
+             ("--sample-rate", args.sample_rate, "dsp" in realizations)]
+    given += [(option.flag, getattr(args, option.dest), system.name in systems) for system, option in ex.SYSTEM_OPTIONS]
+    for opt, value, used in given:
+        if value is not None and not used:
+            print(f"piezo-smc: warning: {opt} is ignored: no selected run uses it", file=sys.stderr)

@@ -1,0 +1,211 @@
+"""The `piezo-smc` argument parser: the subcommands, their options and the argparse value types."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from piezo_smc.compare import cli_commands as commands
+from piezo_smc.compare import experiments as ex
+from piezo_smc.compare.cli_inputs import EXIT_USAGE
+from piezo_smc.compare.report import package_version
+
+DESCRIPTION = """\
+Sliding-mode control with a disturbance observer for a piezo stage (Yannier &
+Sabanovic): the same law as op-amp circuits in ngspice ("analog"), as 10 kHz DSP
+code ("dsp") and as an ideal continuous loop ("ideal"). Units are SI throughout
+(metres, seconds, volts): 20 um is 20e-6."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: what is wrong and where to read more."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"piezo-smc: error: {message} (see '{self.prog} --help')\n")
+
+
+def _positive(kind, minimum: float = 0.0, strict: bool = True):
+    """An argparse type: a finite `kind` (int or float) above `minimum` (or at it, if not `strict`)."""
+    what = "a whole number" if kind is int else "a number"
+    bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
+
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not (math.isfinite(value) and (value > minimum if strict else value >= minimum)):
+            raise argparse.ArgumentTypeError(f"must be {what} {bound}, got {text}")
+        return value
+    return parse
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+    if not values or any(not (v > 0 and v < float("inf")) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: every value must be a positive number")
+    return values
+
+
+def _realizations(text: str) -> list[str]:
+    from piezo_smc.compare.runner import REALIZATIONS
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [n for n in names if n not in REALIZATIONS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown realization {bad[0] if bad else text!r}; choose from {','.join(REALIZATIONS)}")
+    return names
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="piezo-smc", description=DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"piezo-smc {package_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    run = sub.add_parser(
+        "run", help="simulate experiments and write results/ (summary, report, figures, traces)",
+        description="Simulate the papers' experiments (or your own --reference) on the chosen "
+                    "realizations, with the error budget, and write DIR/summary.json, DIR/summary.md, "
+                    "DIR/report.html, DIR/figures/*.png and DIR/traces/*.csv; print the table at the end. "
+                    "The folder is replaced only when every run succeeded. Runs go in parallel, one "
+                    "process per core, with a progress bar.")
+    run.add_argument("--realizations", type=_realizations, default=None, metavar="LIST",
+                     help="comma-separated: ideal,analog,dsp (default: all three)")
+    run.add_argument("--experiments", nargs="+", metavar="NAME_OR_GLOB",
+                     help=f"experiment names or globs (default: all): {', '.join(ex.REGISTRY)}")
+    run.add_argument("--reference", metavar="KIND:key=value,...",
+                     help="your own reference instead of the paper's, SI values, "
+                          "e.g. sine:pp=20e-6,f=10 (kinds: sine, triangle, pulse, heartbeat)")
+    run.add_argument("--params", type=Path, metavar="FILE.toml",
+                     help="TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults")
+    run.add_argument("--sample-rate", type=_positive(float), metavar="HZ",
+                     help="DSP sample rate [Hz] (default 10000, the paper's)")
+    run.add_argument("--jobs", type=_positive(int), metavar="N", help="worker processes (default: one per core)")
+    run.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
+    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit: ideal, tl07x (default), op27, "
+                                                   "or a vendor model FILE.lib:SUBCKT[:PINS] (see verify --pins)")
+    run.add_argument("--max-step", type=_positive(float), metavar="SECONDS",
+                     help="analog: ngspice transient max step [s] between 1e-07 and 0.001 (default 2e-05; noise-free runs "
+                          "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
+    for _, option in ex.SYSTEM_OPTIONS:
+        run.add_argument(option.flag, metavar="NAME", help=option.help)
+    run.add_argument("--seeds", type=_positive(int), default=None, metavar="N",
+                     help="noise seeds per noisy figure (default 8): every row is the mean over seeds 1..N, "
+                          "with its spread")
+    run.add_argument("--analog-seeds", type=_positive(int), default=None, metavar="K",
+                     help="seeds the analog circuit runs in ngspice (default 1); the rest of its ensemble comes "
+                          "from the ideal loop by control variate (K >= N: ngspice on every seed)")
+    run.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+                     help="DSP compute delay [samples] (default 0.22: the DS1102's latency, see "
+                          "`piezo-smc params`); the report also shows the DSP over 0..1 sample")
+    run.add_argument("--gains", choices=["rule", "fixed"], default="rule",
+                     help="rule (default): each realization designed by the design rule for its own loop "
+                          "(`piezo-smc design`); fixed: every realization runs the [design] table as given")
+    run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--simulate-anyway", action="store_true",
+                     help="simulate even when the design's poles say the loop is unstable or the reference "
+                          "leaves the stage's reach (to see the divergence or the saturation)")
+    run.set_defaults(func=commands.cmd_run)
+
+    params_help = "TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults"
+    verify = sub.add_parser(
+        "verify", help="check the circuit before building it: BOM, per-block .ac, loop gain, closed-loop Monte Carlo",
+        description="Size every op-amp block from the law's gains (E-series parts), print the bill of "
+                    "materials, run an ngspice .ac per block against its ideal transfer function, and the loop "
+                    "gain broken at the HV-amplifier input (margins, M_s, Bode plot). With --monte-carlo N, "
+                    "judge N circuits built from drawn parts (and a worst-case corner): stability, margins and "
+                    "noise-free tracking error of yannier-fig8 and fig10. Writes DIR/bom.csv, bom.md, "
+                    "loop_gain.png, schematics/ and (Monte Carlo) montecarlo.csv, montecarlo.png, "
+                    "worst_draw.csv. Exit 1 if a block misses its tolerance or the yield its target.")
+    verify.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    verify.add_argument("--opamp", default="tl07x", metavar="NAME|FILE.lib:SUBCKT",
+                        help="op-amp model: ideal, tl07x (default), op27, or a vendor subcircuit by path "
+                             "(pins IN+ IN- V+ V- OUT unless --pins; powered from +-15 V)")
+    verify.add_argument("--pins", metavar="ORDER",
+                        help="the vendor subcircuit's port order by role, e.g. out,in-,in+,v+,v- "
+                             "(default in+,in-,v+,v-,out; in+,in-,out without supply pins)")
+    verify.add_argument("--monte-carlo", type=_positive(int), default=None, metavar="N",
+                        help="also judge N closed loops built from seeded drawn parts (100 take a few minutes)")
+    verify.add_argument("--tolerance", default="R=1%,C=5%", metavar="R=1%,C=5%",
+                        help="part tolerances of the draws, uniform within +- (default R=1%%,C=5%%)")
+    verify.add_argument("--seed", type=_positive(int, 0, strict=False), default=1,
+                        help="Monte Carlo seed, an integer >= 0 (default 1)")
+    verify.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the draws, e.g. tcp://10.0.0.5:8786")
+    verify.add_argument("--jobs", type=_positive(int), metavar="N", help="local worker processes (default: one per core)")
+    verify.add_argument("--out", type=Path, default=Path("results-verify"), metavar="DIR",
+                        help="output folder (default results-verify)")
+    verify.add_argument("--quiet", action="store_true", help="no progress bar")
+    verify.set_defaults(func=commands.cmd_verify)
+
+    nets = sub.add_parser(
+        "netlists", help="regenerate the checked-in SPICE decks (or --check that they are current)",
+        description="Write every block deck and closed-loop deck into DIR; each runs standalone with "
+                    "`ngspice -b`. With --check, write nothing and exit 1 if any deck is missing or stale.")
+    nets.add_argument("--check", action="store_true", help="only compare; exit 1 when stale")
+    nets.add_argument("--dir", type=Path, default=None, metavar="DIR",
+                      help="where the decks live (default: netlists/ of this checkout, for the default "
+                           "parameters; with --params give a folder of your own)")
+    nets.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    nets.set_defaults(func=commands.cmd_netlists)
+
+    sweep = sub.add_parser(
+        "sweep", help="error vs reference frequency (analog, DSP) and vs DSP sample rate",
+        description="A 10.8 um pp sine swept in frequency on both realizations, and the DSP swept in sample "
+                    "rate at 1 Hz against the analog circuit's error: where does the DSP meet the circuit? "
+                    "Points run on local processes, or on a Dask cluster with --scheduler.")
+    sweep.add_argument("--frequencies", type=_floats, default=None, metavar="HZ,...",
+                       help="reference frequencies [Hz] (default 1,5,20,50,100,200)")
+    sweep.add_argument("--sample-rates", type=_floats, default=None, metavar="HZ,...",
+                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000)")
+    sweep.add_argument("--realizations", type=_realizations, default=["analog", "dsp"], metavar="LIST",
+                       help="comma-separated (default analog,dsp)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sweep.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    sweep.add_argument("--jobs", type=_positive(int), metavar="N", help="local worker processes")
+    sweep.add_argument("--out", type=Path, default=Path("results-sweep"), metavar="DIR",
+                       help="output folder (default results-sweep)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=commands.cmd_sweep)
+
+    cal = sub.add_parser(
+        "calibrate", help="recompute the one calibrated value (sensor noise) on yannier-fig8",
+        description="Bisect sensor.noise_rms until the ensemble mean (seeds 1..8) of the analog circuit's pp "
+                    "error on yannier-fig8 equals the paper's 50 nm: the ideal loop's ensemble plus the "
+                    "circuit's ngspice offset, as `run` computes it. Prints the value; it does not edit any "
+                    "file (the frozen value lives in plants/pea.py).")
+    cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    cal.add_argument("--realization", default="analog", choices=["analog", "ideal"],
+                     help="analog (default: the circuit the paper measured fig8 on) or ideal (the ideal "
+                          "loop as a 10x faster stand-in, within ~1 nm of the circuit)")
+    cal.set_defaults(func=commands.cmd_calibrate)
+
+    des = sub.add_parser(
+        "design", help="the design rule's gains for a realization, with margins and the binding constraint",
+        description="Apply the design rule (docs/design.md) to one realization's own loop model and print the "
+                    "chosen figures and gains, the margins of every case (both hysteresis brackets, loop gain x "
+                    "1/h, 1, h: stability, M_s, gain and phase margin, slowest mode) and which constraint "
+                    "stops a further gain increase. The rule uses the plant and the rule's two constants "
+                    "([rule] table) only, never an experiment's result.")
+    des.add_argument("--realization", choices=["analog", "dsp"], default="analog",
+                     help="analog (default: the circuit's loop, also the ideal loop's gains) or dsp")
+    des.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="dsp: sample rate [Hz] (default 10000)")
+    des.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+                     help="dsp: compute delay [samples] (default 0.22, the DS1102's latency)")
+    des.add_argument("--opamp", metavar="NAME", help="analog: op-amp model (default tl07x)")
+    des.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help + ", [rule]")
+    des.set_defaults(func=commands.cmd_design)
+
+    par = sub.add_parser("params", help="list every parameter with its value, unit and source",
+                         description="Every plant and design parameter with value, unit and source or reason.")
+    par.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    par.set_defaults(func=commands.cmd_params)
+    for command in sub.choices.values():          # unknown options are reported by their command
+        command.set_defaults(command_parser=command)
+    return parser
