@@ -11,9 +11,10 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
 - Vectors are read with ``ngGet_Vec_Info`` and copied with ``np.frombuffer``
   (the binary ``np.fromstring`` is gone from numpy 2).
 - ``libngspice.so`` comes only with Debian's ``libngspice0-dev``; ``spinit`` and
-  the XSPICE code models (``filesource`` is used for the noise input) only with
-  the ``ngspice`` package. A missing library is a one-line `NgspiceError`
-  saying how to install it.
+  the XSPICE code models only with the ``ngspice`` package (the sensor noise needs
+  neither: an external source in the PySpice run, ``trnoise`` in the checked-in decks,
+  `circuits.closed_loop`). A missing library is a one-line `NgspiceError` saying how
+  to install it.
 - An external source is written ``Vname n+ n- external`` (``dc 0 external``
   crashed libngspice 39); its callback arrives at rejected time points too.
   ngspice calls it at every Newton iteration, so its cost matters: PySpice's

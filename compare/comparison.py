@@ -249,4 +249,5 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
                         budget_figure=budget_figure, analyses=analyses, systems=systems,
                         extra_sections=verification,
-                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant, params_file=plan.params_file)
+                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
+                        params_file=plan.params_file)
