@@ -28,6 +28,7 @@ from piezo_smc.discrete.converters import quantize
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
 from piezo_smc.plants.config import param
 from piezo_smc.plants.liu_paper import CONVERTER_BITS, SENSOR_LSB_M, SENSOR_SPAN_M
+from piezo_smc.plants.vcm import VCM_LIMIT_V
 from piezo_smc.plants.vcm_threebody import DT_DEFAULT
 
 #: Centre of the sensor's measuring window [m] (chosen: both targets, 200 and 450 um, inside).
@@ -40,8 +41,8 @@ class SampledConfig:
 
     fs: float = param(1000.0, "Hz", "> 0", "chosen: not printed; poles <= 62 rad/s, one-sample PZT pulse")
     dac_bits: int = param(CONVERTER_BITS, "bit", "integer >= 0", "Section 4: 16-bit DACs")
-    vcm_min: float = param(-10.0, "V", "any", "chosen: VCM amplifier range (IVSC saturation)")
-    vcm_max: float = param(10.0, "V", "any", "chosen: VCM amplifier range")
+    vcm_min: float = param(-VCM_LIMIT_V, "V", "any", "chosen: VCM amplifier range (IVSC saturation)")
+    vcm_max: float = param(VCM_LIMIT_V, "V", "any", "chosen: VCM amplifier range")
     pzt_min: float = param(0.0, "V", "any", "chosen: PZT amplifier range")
     pzt_max: float = param(15.0, "V", "any", "chosen: PZT amplifier range (Fig. 14 uses 0-12 V)")
     sensor_lsb: float = param(SENSOR_LSB_M, "m", "> 0", "Section 4: gap-sensor resolution 10 nm")

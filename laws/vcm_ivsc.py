@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from piezo_smc.plants.vcm import VCMPlantParams
+from piezo_smc.plants.vcm import VCM_LIMIT_V, VCMPlantParams
 
 
 def model_coefficients(m1: float, cv: float, L1: float, R1: float, Kv: float, Km: float
@@ -89,7 +89,7 @@ class IVSCDesign:
     phi: tuple[float, float, float, float]
     delta0: float
     delta1: float
-    u_max: float = 10.0
+    u_max: float = VCM_LIMIT_V
     u_ff: float = 0.0
 
     def poles(self) -> np.ndarray:

@@ -31,6 +31,10 @@ import numpy as np
 from piezo_smc.plants.config import param
 from piezo_smc.plants.liu_paper import G_PAPER, PRELOAD_N
 
+#: VCM amplifier range +-VCM_LIMIT_V [V] (chosen: not printed): the IVSC saturates there and the
+#: DSP's VCM DAC spans it.
+VCM_LIMIT_V = 10.0
+
 _T1 = "Liu 2005 Table 1 (identified VCM)"
 _T2 = "Liu 2005 Table 2"
 

@@ -73,6 +73,11 @@ def test_fig13_stated_poles_time_and_separate_verdicts(tmp_path):
     assert by[("model", "unsaturated", 10.0)]["recovers"] is True
     assert by[("model", "unsaturated", 10.0)]["u_peak_V"] > 10.0
     assert "peak \\|U\\| [V]" in out.markdown
+    # one 16-bit VCM DAC step (0.31 mV) is 54 um/s of free VCM velocity: the DSP hunts by um, with 24 bits
+    # by < 0.1 um (observed 4.5 um and 0.087 um)
+    from piezo_smc.plants.vcm import TABLE_PLANT
+    assert fig13.dac_velocity(TABLE_PLANT, SampledConfig())[1] == pytest.approx(54e-6, rel=0.01)
+    assert by[("dsp", "stated", 0.0)]["hunt_max_m"] > 1e-6 > 10 * by[("dsp", "24-bit DAC", 0.0)]["hunt_max_m"]
 
 
 def test_level_times_of_stated_poles_and_printed_gains():

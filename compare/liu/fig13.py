@@ -23,7 +23,7 @@ from piezo_smc.laws.vcm_ivsc import IVSCDesign
 from piezo_smc.plants.liu_paper import (DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
                               PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
 from piezo_smc.plants.kernels import zoh
-from piezo_smc.plants.vcm import TABLE_PLANT, VCMPlantParams, vcm_rigid_matrices
+from piezo_smc.plants.vcm import TABLE_PLANT, VCM_LIMIT_V, VCMPlantParams, vcm_rigid_matrices
 
 #: Tolerance of the times read from Fig. 13 [s] (the figure's time axis: 0.05 s readable).
 T_READ_TOL_S = 0.05
@@ -33,9 +33,11 @@ RECOVER_BAND_M = SWITCH_EPS_M
 RECOVER_HOLD_S = 0.1
 #: Micrometre per metre: the um-state reading of the printed phi1..3 [V/um -> V/m] and delta0.
 UM = 1e6
+#: The settled hunt of a loop is read over this last stretch before the second step [s].
+HUNT_WINDOW_S = 1.0
 
 
-def min_excursion(p: VCMPlantParams = TABLE_PLANT, u_max: float = 10.0, F: float = DISTURBANCE_N,
+def min_excursion(p: VCMPlantParams = TABLE_PLANT, u_max: float = VCM_LIMIT_V, F: float = DISTURBANCE_N,
                   dt: float = 1e-5) -> float:
     """Smallest possible displacement [m] of the rigid VCM after a load step ``F`` [N] when the full
     ``+u_max`` [V] is applied at the same instant (the coil's L1/R1 lag bounds any controller)."""
@@ -46,6 +48,19 @@ def min_excursion(p: VCMPlantParams = TABLE_PLANT, u_max: float = 10.0, F: float
         s = Ad @ s + Bd @ np.array([u_max, F])
         xmin = min(xmin, s[0])
     return -xmin
+
+
+def dac_velocity(p: VCMPlantParams, cfg: SampledConfig) -> tuple[float, float]:
+    """(one VCM DAC step [V], the free VCM's steady velocity for it [m/s]): ``Kv/(Kv Km + R1 cv)`` per volt."""
+    lsb = (cfg.vcm_max - cfg.vcm_min) / 2 ** cfg.dac_bits
+    return lsb, lsb * p.Kv / (p.Kv * p.Km + p.R1 * p.c_v)
+
+
+def hunt(tr) -> float:
+    """Largest distance [m] from the first target over the `HUNT_WINDOW_S` before the second step."""
+    (_, target), (t2, _) = REFERENCE_STEPS[:2]
+    m = (tr.time >= t2 - HUNT_WINDOW_S) & (tr.time < t2)
+    return float(np.max(np.abs(tr.position[m] - target)))
 
 
 def um_state_reading(d: IVSCDesign) -> IVSCDesign:
@@ -96,6 +111,12 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
                         recovers=(mt["t_recover_s"] is not None) if F else None,
                         recovery_agrees=within(mt["t_recover_s"], FIG13_T_RECOVER_S, T_READ_TOL_S) if F else None,
                         **mt))
+    hunts = {reading: hunt(traces[("dsp", reading, 0.0)]) for reading in (s.name, "24-bit DAC")}
+    for r in rows:
+        if r["realization"] == "dsp" and not r["disturbance_N"]:
+            r["hunt_max_m"] = hunts[r["reading"]]
+    lsb, v_lsb = dac_velocity(TABLE_PLANT, cfg)
+    lsb24, v_lsb24 = dac_velocity(TABLE_PLANT, replace(cfg, dac_bits=24))
     wall = time.perf_counter() - t0
     for r in rows:
         r["wall_s"] = wall
@@ -117,13 +138,16 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"{T_READ_TOL_S} s of the paper's; 'recovers' = within {RECOVER_BAND_M*1e6:g} um of "
           f"{REFERENCE_STEPS[0][1]*1e6:g} um and staying "
           f"there for at least {RECOVER_HOLD_S:g} s before 2 s. The excursion and the recovery are separate "
-          f"questions: no controller limited to 10 V keeps the 63 g VCM from a {min_excursion()*1e3:.3g} mm "
-          "excursion (full +10 V at the disturbance instant), while recovery depends on the limit: "
-          "`unsaturated` has no 10 V limit (and the suite has no anti-windup), `printed gains, um states` "
-          "reads the printed phi1..3 as V/um and delta0 as um/s^2.",
-          "", "The `dsp` rows settle 2-4.5 um off the target: one 16-bit DAC step of the VCM "
-          "(20 V / 65536 = 0.31 mV) is 54 um/s of free VCM velocity (Kv/(Kv Km + R1 cv) per volt), so the "
-          "integral action hunts over a few um (the `24-bit DAC` row shows the same loop with a finer DAC).",
+          f"questions: no controller limited to {VCM_LIMIT_V:g} V keeps the {TABLE_PLANT.m_total*1e3:g} g VCM from a "
+          f"{min_excursion()*1e3:.3g} mm excursion (full +{VCM_LIMIT_V:g} V at the disturbance instant), while "
+          f"recovery depends on the limit: `unsaturated` has no {VCM_LIMIT_V:g} V limit (and the suite has no "
+          "anti-windup), `printed gains, um states` reads the printed phi1..3 as V/um and delta0 as um/s^2.",
+          "", f"The `dsp` row without the disturbance hunts up to {hunts[s.name]*1e6:.2g} um off the target "
+          f"over the {HUNT_WINDOW_S:g} s before the step: one {cfg.dac_bits}-bit DAC step of the VCM "
+          f"({cfg.vcm_max - cfg.vcm_min:g} V / {2**cfg.dac_bits} = {lsb*1e3:.2g} mV) is {v_lsb*1e6:.2g} um/s of free VCM "
+          "velocity (Kv/(Kv Km + R1 cv) per volt), so the integral action hunts over a few um. The `24-bit DAC` "
+          f"row, the same loop with a {lsb24*1e6:.2g} uV step ({v_lsb24*1e6:.2g} um/s), hunts up to "
+          f"{hunts['24-bit DAC']*1e6:.2g} um off.", "",
           f"Wall time {wall:.1f} s.", ""]
     return Outcome("liu-fig13", rows, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 
