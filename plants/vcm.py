@@ -82,8 +82,8 @@ class VCMPlantParams:
         """
         return replace(self, Fn=self.M * G_PAPER + preload)
 
-    def with_damping_ratios(self, zeta_s: float = 0.550, zeta_c: float = 0.280) -> "VCMPlantParams":
-        """Same plant with Table 2's cs, cc read as damping *ratios* (dimensionless).
+    def with_damping_ratios(self, zeta_s: float, zeta_c: float) -> "VCMPlantParams":
+        """Same plant with damping ratios for the PZT and the contact (`DAMPED_PLANT`: Table 2's cs, cc).
 
         As N s/m the printed values give damping ratios of 5e-4 (Q ~ 1000, implausible for a
         PZT stack or a steel contact; docs/liu.md).  Read as ratios:
@@ -108,8 +108,8 @@ class VCMPlantParams:
 TABLE_PLANT = VCMPlantParams()
 #: The Fig. 14 text's condition: 12 N spring preload on top of the weight (Fn = 20.634 N).
 PRELOAD_PLANT = TABLE_PLANT.with_preload(PRELOAD_N)
-#: Table 2's cs = 0.550, cc = 0.280 read as damping ratios (cs = 531 N s/m, cc = 152 N s/m).
-DAMPED_PLANT = TABLE_PLANT.with_damping_ratios()
+#: Table 2's cs = 0.550, cc = 0.280 read as damping ratios (cs = 531 N s/m, cc = 153 N s/m).
+DAMPED_PLANT = TABLE_PLANT.with_damping_ratios(TABLE_PLANT.cs, TABLE_PLANT.cc)
 
 
 # --------------------------------------------------------------------------- friction

@@ -142,7 +142,7 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
         ("step at 7.5 V, three-body simulation [um]", f"{STEP_7_8V_M*1e6:g}",
          f"{sim_step*1e6:.3g} (set '{s.name}'); {sim_damped*1e6:.3g} (cs, cc as damping ratios)", fig_txt,
          _rel(sim_step, STEP_7_8V_M, REL_FIGURE), "Table 2 damping: the modes ring and re-strike the table"),
-        ("cs, cc as N s/m: damping ratios", "0.550, 0.280", f"zeta_s = {zeta_s:.2g}, zeta_c = {zeta_c:.2g}",
+        ("cs, cc as N s/m: damping ratios", f"{TABLE_PLANT.cs:.3f}, {TABLE_PLANT.cc:.3f}", f"zeta_s = {zeta_s:.2g}, zeta_c = {zeta_c:.2g}",
          f"zeta >= {ZETA_PLAUSIBLE}", min(zeta_s, zeta_c) >= ZETA_PLAUSIBLE, "set 'damping-ratio' reads them as ratios"),
         ("staircase total, Eq. 33 summed [um]", f"~{STAIRCASE_TOTAL_M*1e6:g}", f"{total_w*1e6:.4g} (Fn weight)", fig_txt,
          _rel(total_w, STAIRCASE_TOTAL_M, REL_FIGURE), f"{STAIRCASE_PULSES} pulses {amps[0]:.2f}..{amps[-1]:.2f} V"),

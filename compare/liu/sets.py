@@ -14,14 +14,18 @@ from dataclasses import MISSING, dataclass, fields, replace
 from piezo_smc.discrete.vcm_dual import DualConfig
 from piezo_smc.laws.vcm_ifc import IFCDesign, ifc_c, ifc_threshold
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, gains_from_poles, plant_model_coefficients
-from piezo_smc.plants.liu_paper import (DISTURBANCE_N, IFC_HOLD_THRUST_N, IFC_HOLD_V, PRINTED_COEFFS, PRINTED_DELTA,
-                              PRINTED_GAINS, PRINTED_PHI, STATED_POLES)
+from piezo_smc.plants.liu_paper import (DISTURBANCE_N, IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS,
+                                        PRINTED_DELTA, PRINTED_GAINS, PRINTED_GAINS_POLES, PRINTED_PHI, STATED_POLES)
 from piezo_smc.plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT, VCMPlantParams
 
 #: Margin on the Eq. 24 bound of phi4 for the friction the rough stage must overcome [-].
 PHI4_MARGIN = 1.2
 #: Boundary layer delta0 of the suite's rough IVSC [m/s^2] (with 0 the M_delta of Eq. 25 is a sign).
 ROUGH_DELTA0 = 1e-3
+#: Margin on the Eq. 24 bound of phi4 for the 10 N disturbance in set 'robust' [-].
+ROBUST_MARGIN = 1.1
+#: The suite's IFC: largest step one pulse aims at [m] and the ratchet after a pulse that did not move [V].
+IFC_STEP_MAX_M, IFC_RATCHET_V = 2e-6, 0.1
 #: Hold voltage on the Table-2 plant [V]: 2 V gives 2.204 N > mu_k Fn = 2.159 N, which violates
 #: Eq. 30 while sliding, so the hold is lowered to 1.98 N.
 HOLD_V_WEIGHT = 1.8
@@ -75,13 +79,13 @@ def paper_model_ivsc(p: VCMPlantParams, gains: tuple[float, float, float]) -> IV
 
 def suite_ifc(p: VCMPlantParams, v_hold: float) -> IFCDesign:
     """The suite's IFC: Eq. 34-35 as the initial step law, threshold V0 from the breakaway
-    force, the law re-learned after each pulse, at most 2 um per pulse, 0.1 V ratchet above
-    a pulse that did not move (aim: `IFCDesign`'s default)."""
+    force, the law re-learned after each pulse, at most `IFC_STEP_MAX_M` per pulse, `IFC_RATCHET_V`
+    above a pulse that did not move (aim: `IFCDesign`'s default)."""
     Fv = p.Kv * v_hold / p.R1
     return IFCDesign(c=ifc_c(p.m_shaft, p.m_hammer + p.M, p.static_friction(), Fv), ks=p.ks,
                      xi_per_volt=p.xi_per_volt, v_hold=v_hold,
                      v0=ifc_threshold(p.static_friction(), Fv, p.ks, p.kc, p.xi_per_volt),
-                     step_max=2e-6, ratchet=0.1)
+                     step_max=IFC_STEP_MAX_M, ratchet=IFC_RATCHET_V)
 
 
 def paper_ifc(ifc: IFCDesign) -> IFCDesign:
@@ -91,36 +95,50 @@ def paper_ifc(ifc: IFCDesign) -> IFCDesign:
                      aim=1.0, adapt=False)
 
 
+def _abc(coeff) -> str:
+    return "a2={:.4g}, a3={:.3g}, b={:.3g}".format(*coeff)
+
+
+def _gains(gains) -> str:
+    return "c1={:.4g}, c2={:.4g}, KI={:.4g}".format(*gains)
+
+
+def _poles(poles) -> str:
+    real = [f"{z.real:g}" for z in poles if z.imag == 0]
+    pairs = [f"{z.real:g}+-j{z.imag:g}" for z in poles if z.imag > 0]
+    return ", ".join(real + pairs)
+
+
 def _build_sets() -> dict[str, LiuSet]:
     p = TABLE_PLANT
     coeff = plant_model_coefficients(p)
     stated = gains_from_poles(STATED_POLES)
     fig13 = IVSCDesign(*coeff, *stated, PRINTED_PHI, *PRINTED_DELTA)
     d_max = p.R1 / (p.m_total * p.L1) * DISTURBANCE_N
-    phi4_rob = -1.1 * d_max / coeff[2]
+    phi4_rob = -ROBUST_MARGIN * d_max / coeff[2]
     robust13 = IVSCDesign(*coeff, *stated, (0.0, 0.0, 0.0, phi4_rob), 2 * coeff[2] * abs(phi4_rob) * 1e-3, 0.0)
     ifc_w = suite_ifc(p, HOLD_V_WEIGHT)
+    hold = f"IFC hold {IFC_HOLD_V} V ({IFC_HOLD_THRUST_N} N, as printed)"
+    d = DAMPED_PLANT
     sets = [
-        LiuSet("stated", "Table 1 coefficients (a2=3839, a3=67.1, b=680), the stated poles "
-               "-10, -14+-j12 (c1=620, c2=38, KI=5.48), phi/delta as printed in SI; Table 2 plant "
-               f"(Fn = table weight 8.634 N), IFC hold {HOLD_V_WEIGHT} V", p, fig13,
-               loaded_ivsc(p, stated), ifc_w),
-        LiuSet("printed-gains", "as 'stated' but the printed c1=6225, c2=140, KI=12.29 (poles -20, "
-               "-60+-j15)", p, replace(fig13, c1=PRINTED_GAINS[0], c2=PRINTED_GAINS[1], KI=PRINTED_GAINS[2]),
+        LiuSet("stated", f"Table 1 coefficients ({_abc(coeff)}), the stated poles {_poles(STATED_POLES)} "
+               f"({_gains(stated)}), phi/delta as printed in SI; Table 2 plant (Fn = table weight {p.Fn:.4g} N), "
+               f"IFC hold {HOLD_V_WEIGHT} V", p, fig13, loaded_ivsc(p, stated), ifc_w),
+        LiuSet("printed-gains", f"as 'stated' but the printed {_gains(PRINTED_GAINS)} (poles "
+               f"{_poles(PRINTED_GAINS_POLES)})", p,
+               replace(fig13, c1=PRINTED_GAINS[0], c2=PRINTED_GAINS[1], KI=PRINTED_GAINS[2]),
                loaded_ivsc(p, PRINTED_GAINS), ifc_w),
         LiuSet("printed-coefficients", "printed a2, a3, b and printed gains in the controller; the "
                "plant stays Table 1/2", p, IVSCDesign(*PRINTED_COEFFS, *PRINTED_GAINS, PRINTED_PHI, *PRINTED_DELTA),
                loaded_ivsc(p, PRINTED_GAINS, PRINTED_COEFFS), ifc_w),
-        LiuSet("robust", "stated poles; phi4 sized by Eq. 24 for the 10 N disturbance (x1.1), "
-               "boundary layer for 1 kHz sampling", p, robust13, loaded_ivsc(p, stated), ifc_w),
-        LiuSet("preload-12N", "as 'stated' on the plant with the 12 N preload of the Fig. 14 text "
-               f"(Fn = {PRELOAD_PLANT.Fn:.5g} N), IFC hold {IFC_HOLD_V} V ({IFC_HOLD_THRUST_N} N, as printed)",
-               PRELOAD_PLANT, fig13,
+        LiuSet("robust", f"stated poles; phi4 sized by Eq. 24 for the {DISTURBANCE_N:g} N disturbance "
+               f"(x{ROBUST_MARGIN:g}), boundary layer for 1 kHz sampling", p, robust13, loaded_ivsc(p, stated), ifc_w),
+        LiuSet("preload-12N", f"as 'stated' on the plant with the {PRELOAD_N:g} N preload of the Fig. 14 text "
+               f"(Fn = {PRELOAD_PLANT.Fn:.5g} N), {hold}", PRELOAD_PLANT, fig13,
                loaded_ivsc(PRELOAD_PLANT, stated), suite_ifc(PRELOAD_PLANT, IFC_HOLD_V),
                DualConfig(correct_overshoot=True)),
-        LiuSet("damping-ratio", "as 'stated' on the plant with Table 2's cs = 0.550, cc = 0.280 read "
-               "as damping ratios (cs = 531, cc = 153 N s/m instead of Q ~ 1000), IFC hold "
-               f"{IFC_HOLD_V} V ({IFC_HOLD_THRUST_N} N, as printed)", DAMPED_PLANT, fig13,
+        LiuSet("damping-ratio", f"as 'stated' on the plant with Table 2's cs = {p.cs:.3f}, cc = {p.cc:.3f} read "
+               f"as damping ratios (cs = {d.cs:.3g}, cc = {d.cc:.3g} N s/m instead of Q ~ 1000), {hold}", d, fig13,
                loaded_ivsc(DAMPED_PLANT, stated), suite_ifc(DAMPED_PLANT, IFC_HOLD_V)),
     ]
     return {s.name: s for s in sets}
