@@ -25,6 +25,8 @@ from piezo_smc.plants.liu_paper import FIG15_FORWARD_S, FINAL_TOL_M, REFERENCE_S
 
 #: Integrator step of the Fig. 15 runs [s] (2e-7: within 0.1 nm of 1e-7 s for single steps, liu-fig14).
 DT_FIG15 = 2e-7
+#: Half-height of the enlarged final approach, the paper's Fig. 15 zoom [nm].
+ZOOM_NM = 60
 #: Simulated time, full and quick run [s].
 T_END, T_END_QUICK = 5.0, 2.0
 
@@ -137,12 +139,12 @@ def _fig15(out_dir, traces, set_name):
     ax[3].plot(tr.time, err, lw=0.8, label="true error, suite")
     ax[3].step(tr.time, (tr.measured - tr.reference) * 1e9, where="post", lw=0.6, label="sensor reading - r")
     ax[3].axhspan(-FINAL_TOL_M * 1e9, FINAL_TOL_M * 1e9, color="g", alpha=0.15, label=f"+-{FINAL_TOL_M*1e9:g} nm")
-    ax[3].set_ylim(-60, 60)
+    ax[3].set_ylim(-ZOOM_NM, ZOOM_NM)
     fine = tr.signals["mode"] != Mode.ROUGH.value
     if fine.any():
         ax[3].set_xlim(tr.time[fine][0], tr.time[-1])
     ax[3].set_ylabel("error [nm]")
-    ax[3].set_title("enlarged final approach (+-60 nm)")
+    ax[3].set_title(f"enlarged final approach (+-{ZOOM_NM} nm)")
     for a in ax:
         a.set_xlabel("t [s]")
         a.legend(fontsize=7)
