@@ -155,3 +155,15 @@ def test_experiment_names_ignore_case(tmp_path, capsys):
     from piezo_smc.compare.experiments import select
     assert select(["YANNIER-FIG7", "Yannier-fig1*"], ["yannier-fig7", "yannier-fig10", "yannier-fig11"]) == [
         "yannier-fig7", "yannier-fig10", "yannier-fig11"]
+
+
+def test_liu_set_reaches_the_liu_experiments_only(tmp_path):
+    """--liu-set is the Liu system's option: its experiments and its audit get it; a Liu-only run has no
+    Yannier findings table."""
+    out = tmp_path / "res"
+    assert main(["run", "--experiments", "liu-fig13", "--liu-set", "robust", "--out", str(out), "--quiet",
+                 "--jobs", "1"]) == 0
+    rows = json.loads((out / "summary.json").read_text())["rows"]
+    assert rows and {r["parameter_set"] for r in rows} == {"robust"} and {r["experiment"] for r in rows} == {"liu-fig13"}
+    text = (out / "summary.md").read_text()
+    assert "audit (set `robust`)" in text and "## Findings" not in text and (out / "liu" / "liu-fig13.png").is_file()
