@@ -52,7 +52,8 @@ def cmd_run(args) -> int:
     warn_unused_options(args, realizations if runs else [], {e.system for e in experiments})
     check_replaceable(args.out)
     _preflight(args, runs, realizations, plant, spec)
-    plan = Plan(experiments, realizations, plant, spec, realization_options(args), system_options(args),
+    plan = Plan(experiments, realizations, plant, spec, realization_options(args),
+                system_options=system_options(args),
                 budget=not args.no_budget and args.reference is None,
                 params_file=None if args.params is None else str(args.params), rule=load_rule(args.params),
                 seeds=args.seeds or SEEDS, analog_seeds=args.analog_seeds or ANALOG_SEEDS,
