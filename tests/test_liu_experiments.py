@@ -11,15 +11,22 @@ from piezo_smc.discrete.vcm_dsp import DerivativeFilter, SampledConfig
 from piezo_smc.discrete.vcm_dual import run_dual
 from piezo_smc.laws.vcm_switch import Mode
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
-from piezo_smc.plants.vcm import single_pulse_step
+from piezo_smc.plants.vcm_threebody import single_pulse_step
 
 REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct",
             "paper_error_pp_m", "paper_error_pct"}
 
 
 def test_interface():
-    assert set(liu.EXPERIMENTS) == {"liu-fig11", "liu-fig13", "liu-fig14", "liu-fig15"}
-    assert liu.PAPER_SETS[0] == "stated"
+    """The registry's Liu entries are scripted experiments that resolve to the runners here."""
+    from piezo_smc.compare.experiments import REGISTRY, SCRIPTED, SYSTEMS, load
+    liu_names = [n for n, e in REGISTRY.items() if e.system == "liu"]
+    assert liu_names == list(SCRIPTED) == ["liu-fig11", "liu-fig13", "liu-fig14", "liu-fig15"]
+    assert [load(SCRIPTED[n].target) for n in liu_names] == [liu.run_fig11, liu.run_fig13, liu.run_fig14,
+                                                              liu.run_fig15]
+    system = SYSTEMS["liu"]
+    assert load(system.closing) is liu.audit_markdown
+    assert load(system.options[0].choices) == liu.PAPER_SETS and liu.PAPER_SETS[0] == "stated"
     with pytest.raises(ValueError, match="unknown Liu parameter set 'nope'; choose one of: stated"):
         liu.get_set("nope")
     missing = Path("/nonexistent-never-created")
@@ -66,6 +73,11 @@ def test_fig13_stated_poles_time_and_separate_verdicts(tmp_path):
     assert by[("model", "unsaturated", 10.0)]["recovers"] is True
     assert by[("model", "unsaturated", 10.0)]["u_peak_V"] > 10.0
     assert "peak \\|U\\| [V]" in out.markdown
+    # one 16-bit VCM DAC step (0.31 mV) is 54 um/s of free VCM velocity: the DSP hunts by um, with 24 bits
+    # by < 0.1 um (observed 4.5 um and 0.087 um)
+    from piezo_smc.plants.vcm import TABLE_PLANT
+    assert fig13.dac_velocity(TABLE_PLANT, SampledConfig())[1] == pytest.approx(54e-6, rel=0.01)
+    assert by[("dsp", "stated", 0.0)]["hunt_max_m"] > 1e-6 > 10 * by[("dsp", "24-bit DAC", 0.0)]["hunt_max_m"]
 
 
 def test_level_times_of_stated_poles_and_printed_gains():
