@@ -46,6 +46,7 @@ from piezo_smc.discrete.platform import DEFAULT_DELAY
 from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.kernels import rk4_stage
 from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
 
 Reference = Callable[[np.ndarray], np.ndarray]
@@ -68,22 +69,6 @@ def _convert(v, conv):
 
 #: `plants.pea.plant_rhs` itself (its Python source), compiled to be inlined in the loop.
 _rhs = numba.njit(inline="always")(plant_rhs.py_func)
-
-
-@numba.njit(cache=True, inline="always")
-def _rk4(s, u, h, p, k1, k2, k3, k4, tmp):
-    _rhs(s, u, 0.0, p, k1)
-    for j in range(N_STATES):
-        tmp[j] = s[j] + 0.5 * h * k1[j]
-    _rhs(tmp, u, 0.0, p, k2)
-    for j in range(N_STATES):
-        tmp[j] = s[j] + 0.5 * h * k2[j]
-    _rhs(tmp, u, 0.0, p, k3)
-    for j in range(N_STATES):
-        tmp[j] = s[j] + h * k3[j]
-    _rhs(tmp, u, 0.0, p, k4)
-    for j in range(N_STATES):
-        s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
 @numba.njit(cache=True)
@@ -192,11 +177,8 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
     s = np.zeros(N_STATES)
     xc = np.zeros(nc)
     xn = np.zeros(nc)
-    k1 = np.empty(N_STATES)
-    k2 = np.empty(N_STATES)
-    k3 = np.empty(N_STATES)
-    k4 = np.empty(N_STATES)
-    tmp = np.empty(N_STATES)
+    slopes = np.empty((4, N_STATES))
+    y = np.empty(N_STATES)
     uh = np.zeros(n_samples)                 # DAC values computed at each tick
     q0 = np.empty(4)
     rec = np.empty((n_total // out_every + 1, 3))
@@ -241,7 +223,10 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
                 rec[r, 1] = s[4] + noise_at(noise, rate, ti)
                 rec[r, 2] = u_applied
                 r += 1
-            _rk4(s, u_applied, h, p, k1, k2, k3, k4, tmp)
+            y[:] = s
+            for q in range(4):
+                _rhs(y, u_applied, 0.0, p, slopes[q])
+                rk4_stage(q, s, h, slopes, y)
             i += 1
     if i % out_every == 0 and i <= n_total:
         rec[r, 0] = s[0]

@@ -20,6 +20,7 @@ import numpy as np
 
 from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
+from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
 
 Reference = Callable[[np.ndarray], np.ndarray]
@@ -46,20 +47,11 @@ def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out):
 
 
 @numba.njit(cache=True)
-def _axpy(out, s, a, k):
-    for j in range(s.shape[0]):
-        out[j] = s[j] + a * k[j]
-
-
-@numba.njit(cache=True)
 def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
     n = s0.shape[0]
     s = s0.copy()
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
+    k = np.empty((4, n))
+    y = np.empty(n)
     po = np.empty(N_STATES)
     n_out = n_steps // out_every + 1
     rec = np.empty((n_out, 4))  # x, xm, u, xd
@@ -67,7 +59,7 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
     for i in range(n_steps + 1):
         t = i * dt
         if i % out_every == 0:
-            u = _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, k1, po)
+            u = _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, y, po)
             rec[r, 0] = s[0]
             rec[r, 1] = s[4] + noise_at(noise, rate, t)
             rec[r, 2] = u
@@ -75,15 +67,11 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every):
             r += 1
         if i == n_steps:
             break
-        _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, k1, po)
-        _axpy(tmp, s, 0.5 * dt, k1)
-        _loop_rhs(tmp, t + 0.5 * dt, xd_half[2 * i + 1], A, B, C, D, p, noise, rate, k2, po)
-        _axpy(tmp, s, 0.5 * dt, k2)
-        _loop_rhs(tmp, t + 0.5 * dt, xd_half[2 * i + 1], A, B, C, D, p, noise, rate, k3, po)
-        _axpy(tmp, s, dt, k3)
-        _loop_rhs(tmp, t + dt, xd_half[2 * i + 2], A, B, C, D, p, noise, rate, k4, po)
-        for j in range(n):
-            s[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        y[:] = s
+        for q in range(4):
+            _loop_rhs(y, t + RK4_NODES[q] * dt, xd_half[2 * i + RK4_HALF_STEPS[q]], A, B, C, D, p, noise, rate,
+                      k[q], po)
+            rk4_stage(q, s, dt, k, y)
     return rec[:r]
 
 

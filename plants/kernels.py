@@ -1,7 +1,8 @@
 """Shared numerical kernels: one RK4 step and one zero-order-hold discretization.
 
-Every simulator of the suite that needs a classical Runge-Kutta step or an exact
-ZOH model of a linear plant uses these, so there is one implementation to test.
+Every simulator of the suite that needs a classical Runge-Kutta step (the plant alone, the
+ideal loop, the DSP loop's plant sub-steps) or an exact ZOH model of a linear plant uses
+these, so there is one implementation to test.
 """
 
 from __future__ import annotations
@@ -10,28 +11,35 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
-def rk4_step(f, t, y, h, args):
-    """One classical 4th-order Runge-Kutta step of ``y' = f(t, y, args)``.
+#: Stage times of the classical RK4 step as fractions of the step h, and in half steps (for
+#: inputs tabulated every h/2, such as the ideal loop's reference).
+RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+RK4_HALF_STEPS = (0, 1, 1, 2)
 
-    Parameters
-    ----------
-    f : numba-compiled function ``f(t, y, args) -> ndarray``  (a Python function works too
-        when called outside numba)
-    t : float  [s]  time at the start of the step
-    y : ndarray  state at ``t`` (not modified)
-    h : float  [s]  step
-    args : tuple  extra arguments passed to ``f`` unchanged
 
-    Returns
-    -------
-    ndarray  state at ``t + h``
+@numba.njit(cache=True, inline="always")
+def rk4_stage(q, s, h, k, y):
+    """Stage `q` (0..3) of one classical RK4 step of ``s' = f`` over `h` [s], in place.
+
+    The caller evaluates its own right-hand side at time t + RK4_NODES[q] h and state `y`
+    into ``k[q]`` (y = s for q = 0), then calls this: for q < 3 it sets `y` to the next
+    stage's state, for q = 3 it advances `s` by the step. No allocation::
+
+        y[:] = s
+        for q in range(4):
+            f(t + RK4_NODES[q] * h, y, k[q])
+            rk4_stage(q, s, h, k, y)
+
+    s : ndarray (n,) the state at t; k : ndarray (4, n) the slopes; y : ndarray (n,) work.
     """
-    k1 = f(t, y, args)
-    k2 = f(t + 0.5 * h, y + 0.5 * h * k1, args)
-    k3 = f(t + 0.5 * h, y + 0.5 * h * k2, args)
-    k4 = f(t + h, y + h * k3, args)
-    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    n = s.shape[0]
+    if q < 3:
+        c = h * RK4_NODES[q + 1]
+        for j in range(n):
+            y[j] = s[j] + c * k[q, j]
+    else:
+        for j in range(n):
+            s[j] += h / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
 
 
 def zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from piezo_smc.plants.config import ParameterError, from_mapping, param, read_toml
+from piezo_smc.plants.kernels import rk4_stage
 
 #: Sample rate of the generated sensor-noise sequence [Hz]: 5x the sensor's
 #: 10 kHz bandwidth. Every realization evaluates the same interpolant of it
@@ -162,11 +163,8 @@ def plant_rhs(s, u, f_ext, p, out):
 def _open_loop(s0, u, f_ext, substeps, dt, p, out_every):
     n = u.shape[0]
     s = s0.copy()
-    k1 = np.empty(N_STATES)
-    k2 = np.empty(N_STATES)
-    k3 = np.empty(N_STATES)
-    k4 = np.empty(N_STATES)
-    tmp = np.empty(N_STATES)
+    k = np.empty((4, N_STATES))
+    y = np.empty(N_STATES)
     rec = np.empty((n // out_every + 1, N_STATES))
     r = 0
     for i in range(n):
@@ -174,14 +172,10 @@ def _open_loop(s0, u, f_ext, substeps, dt, p, out_every):
             rec[r] = s
             r += 1
         for _ in range(substeps):
-            plant_rhs(s, u[i], f_ext[i], p, k1)
-            tmp[:] = s + 0.5 * dt * k1
-            plant_rhs(tmp, u[i], f_ext[i], p, k2)
-            tmp[:] = s + 0.5 * dt * k2
-            plant_rhs(tmp, u[i], f_ext[i], p, k3)
-            tmp[:] = s + dt * k3
-            plant_rhs(tmp, u[i], f_ext[i], p, k4)
-            s += dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            y[:] = s
+            for q in range(4):
+                plant_rhs(y, u[i], f_ext[i], p, k[q])
+                rk4_stage(q, s, dt, k, y)
     return rec[:r]
 
 

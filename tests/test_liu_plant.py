@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from piezo_smc.plants.kernels import rk4_step, zoh
+from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage, zoh
 from piezo_smc.plants.vcm import PRELOAD_PLANT, TABLE_PLANT, friction_force, vcm_rigid_matrices
 from piezo_smc.plants.vcm_threebody import IX, STATE_NAMES, ThreeBodyPlant, single_pulse_step
 
@@ -97,14 +97,12 @@ def test_zoh_matches_closed_form():
     assert Bd[0, 0] == pytest.approx(1 - np.exp(-0.3), rel=1e-12)
 
 
-def test_rk4_step_fourth_order():
-    """y' = y from 1 over h: RK4 gives the Taylor polynomial to h^4 exactly."""
-    import numba
-
-    @numba.njit
-    def f(t, y, args):
-        return y * args[0]
-
-    h = 0.1
-    y = rk4_step(f, 0.0, np.array([1.0]), h, (1.0,))
-    assert y[0] == pytest.approx(1 + h + h**2 / 2 + h**3 / 6 + h**4 / 24, rel=1e-14)
+def test_rk4_stage_is_the_classical_step():
+    """y' = y from 1 over h, stage by stage: RK4 gives the Taylor polynomial to h^4 exactly."""
+    h, s, k, y = 0.1, np.array([1.0]), np.empty((4, 1)), np.empty(1)
+    y[:] = s
+    for q in range(4):
+        k[q] = y                                  # f(t, y) = y
+        rk4_stage(q, s, h, k, y)
+    assert s[0] == pytest.approx(1 + h + h**2 / 2 + h**3 / 6 + h**4 / 24, rel=1e-14)
+    assert RK4_NODES == (0.0, 0.5, 0.5, 1.0) and RK4_HALF_STEPS == tuple(round(2 * c) for c in RK4_NODES)
