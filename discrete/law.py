@@ -33,6 +33,7 @@ import scipy.signal
 
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design, law_polynomials, linear_plant
 from piezo_smc.plants.config import ParameterError
+from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.pea import PlantParams
 
 METHODS = ("euler", "backward", "tustin")
@@ -166,11 +167,7 @@ def sampled_plant(lin: control.StateSpace, T: float, delay: float) -> control.St
         f = 0.0
 
     def phi_gamma(h):
-        M = np.zeros((nx + 1, nx + 1))
-        M[:nx, :nx] = A * h
-        M[:nx, nx:] = B * h
-        E = scipy.linalg.expm(M)
-        return E[:nx, :nx], E[:nx, nx:]
+        return zoh(A, B, h) if h > 0 else (np.eye(nx), np.zeros_like(B))
 
     Phi, _ = phi_gamma(T)
     Phi_late, G_late = phi_gamma((1 - f) * T)      # the part after the switch (new input)
