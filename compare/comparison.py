@@ -19,7 +19,7 @@ from piezo_smc.compare import ensemble as ens
 from piezo_smc.compare import heartbeat
 from piezo_smc.compare.design import FIXED, resolve
 from piezo_smc.compare.ensemble import ANALOG_SEEDS, SEEDS
-from piezo_smc.compare.runner import Task, run_tasks
+from piezo_smc.compare.runner import Task, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
@@ -63,17 +63,22 @@ def _scripted_job(job: tuple[Scripted, Path, dict[str, Any]]) -> Outcome:
     return experiment.run(out, options)
 
 
-def _run_scripted(plan: Plan, stage: Path, executor) -> list[tuple]:
-    """The plan's scripted experiments, one job each into `stage`/<system>; per system (in order):
-    (`System`, its outcomes, the markdown closing its section)."""
-    scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
-    if not scripted:
-        return []
-    jobs = [(e, stage / e.system, plan.system_options.get(e.system, {})) for e in scripted]
-    outcomes = executor.map(_scripted_job, jobs, label=lambda j: j[0].name)
+def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> list[tuple]:
+    """Per system of the plan's scripted experiments (in order): (`System`, its outcomes, the
+    markdown closing its section)."""
     return [(SYSTEMS[name], [o for e, o in zip(scripted, outcomes) if e.system == name],
              load(SYSTEMS[name].closing)(**plan.system_options.get(name, {})))
             for name in dict.fromkeys(e.system for e in scripted)]
+
+
+#: A piece of work besides the simulations, run on the same executor: (label, function, arguments);
+#: the function is module-level (picklable) and writes into the staging folder.
+Job = tuple[str, Any, tuple]
+
+
+def _work(item: "Task | Job"):
+    """What the executor runs: a simulation (`run_task`) or a `Job`."""
+    return run_task(item) if isinstance(item, Task) else item[1](*item[2])
 
 
 def _groups(plan: Plan) -> dict[tuple, list[Task]]:
@@ -131,8 +136,12 @@ def _ident(task: Task) -> tuple:
             repr(sorted(task.options.items())))
 
 
-def _simulate(plan: Plan, executor):
-    """Run the ensembles and the budget; return (main rows, traces, budget rows)."""
+def _simulate(plan: Plan, executor, side=None):
+    """Run the ensembles and the budget; return (main rows, traces, budget rows, heartbeat rows,
+    the circuit's spec, the results of `side`).
+
+    `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, after
+    the ngspice runs and before the ideal and DSP runs (longest first)."""
     groups = _groups(plan)
     keys = list(groups)
     analog = Task(plan.experiments[0], "analog", plan.plant, plan.spec, dict(plan.options.get("analog", {}))) \
@@ -154,7 +163,12 @@ def _simulate(plan: Plan, executor):
         if _ident(t) not in unique or t.traces:
             unique[_ident(t)] = t
     todo = sorted(unique.values(), key=lambda t: _COST[t.realization])
-    result = {_ident(task): (row_, res) for task, row_, res in run_tasks(todo, executor)}
+    jobs = side(circuit) if side else []
+    first = sum(t.realization == "analog" for t in todo)
+    items = todo[:first] + jobs + todo[first:]
+    done = executor.map(_work, items, label=lambda x: f"{x.key} seed {x.seed}" if isinstance(x, Task) else x[0])
+    result = {_ident(t): out for t, out in zip(items, done) if isinstance(t, Task)}
+    side_results = [out for t, out in zip(items, done) if not isinstance(t, Task)]
 
     def rows_of(tasks):
         return [result[_ident(t)][0] for t in tasks]
@@ -180,21 +194,33 @@ def _simulate(plan: Plan, executor):
             traces.append((tasks[0], result[_ident(tasks[0])][1]))
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{**result[_ident(t)][0], "realization": t.realization + t.label} for t in extra]
-    return main, traces, budget, beats, circuit
+    return main, traces, budget, beats, circuit, side_results
 
 
-def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[str, str, list]]:
-    """The circuit as designed, for the report: its BOM (`bom.csv`), loop gain and schematics."""
+def _opamp(plan: Plan) -> str:
+    """The built-in op-amp model the verification section uses (a vendor file's runs use TL07x there)."""
     from piezo_smc.circuits.opamps import OPAMPS
+    opamp = plan.options.get("analog", {}).get("opamp", "tl07x")
+    return opamp if opamp in OPAMPS else "tl07x"
+
+
+def _verification_jobs(plan: Plan, stage: Path, circuit: DesignSpec) -> list[Job]:
+    """The loop gain (ngspice `.ac`) and the schematics of the circuit as designed, into `stage`/verification."""
     from piezo_smc.circuits.schematics import write_schematics
     from piezo_smc.compare import verification as vf
     folder = stage / "verification"
-    folder.mkdir()
-    opamp = plan.options.get("analog", {}).get("opamp", "tl07x")
-    opamp = opamp if opamp in OPAMPS else "tl07x"
+    folder.mkdir(exist_ok=True)
+    return [("loop gain", vf.loop_gain_figure, (folder, plan.plant, circuit, _opamp(plan))),
+            ("schematics", write_schematics, (folder / "schematics", plan.plant, circuit))]
+
+
+def _verification(plan: Plan, stage: Path, circuit: DesignSpec, loop_gain, drawn) -> list[tuple[str, str, list]]:
+    """The circuit as designed, for the report: its BOM (`bom.csv`), loop gain and schematics
+    (`loop_gain`, `drawn`: the results of `_verification_jobs`)."""
+    from piezo_smc.compare import verification as vf
+    opamp = _opamp(plan)
     _, bom = vf.write_bom(stage, plan.plant, circuit, opamp)
-    found, bode = vf.loop_gain_figure(folder, plan.plant, circuit, opamp)
-    drawn = write_schematics(folder / "schematics", plan.plant, circuit)
+    found, bode = loop_gain
     blocks = sorted(p.name for p in drawn if p.suffix == ".svg" and p.stem != "controller")
     return [("Bill of materials", f"`bom.csv`: every part of the controller as sized from the design rule's gains "
              f"({opamp} op-amps).\n\n" + bom, []),
@@ -210,7 +236,16 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec) -> list[tuple[st
 def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
     runs = replace(plan, experiments=[e for e in plan.experiments if isinstance(e, Experiment)])   # reference runs
-    rows, main, budget, beats, circuit = _simulate(runs, executor)
+    scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
+    verify = "analog" in plan.realizations and bool(runs.experiments)
+
+    def side(circuit: DesignSpec) -> list[Job]:
+        jobs = [(e.name, _scripted_job, ((e, stage / e.system, plan.system_options.get(e.system, {})),))
+                for e in scripted]
+        return jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
+
+    rows, main, budget, beats, circuit, side_results = _simulate(runs, executor, side)
+    outcomes, checked = side_results[:len(scripted)], side_results[len(scripted):]
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -238,12 +273,12 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         figures.append(("error budget", bar_chart(labels, groups, "Error budget: pp error with one impairment removed",
                                                   "pp error [nm]", figs / "error_budget.png")))
 
-    systems = _run_scripted(plan, stage, executor)
-    rows += [r for _, outcomes, _ in systems for o in outcomes for r in o.rows]
+    systems = _systems(plan, scripted, outcomes)
+    rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     analyses = [heartbeat.markdown(beats)] if beats else []
-    verification = _verification(plan, stage, circuit) if "analog" in plan.realizations and runs.experiments else []
+    verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], (png for _, png in figures[:len(main)])))
     budget_figure = next((png for caption, png in figures if caption == "error budget"), None)
     return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
