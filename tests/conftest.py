@@ -1,19 +1,18 @@
 """Shared fixtures: noise-free plant variants and a quick experiment helper; the design cache."""
 
-import atexit
 import dataclasses
 import os
-import shutil
-import tempfile
+from pathlib import Path
 
 import pytest
 
 from piezo_smc.plants.pea import PlantParams
 
 # Designs computed by the tests (and by the CLI runs they start, which inherit the variable) are
-# cached in a folder of this session, never in the user's ~/.cache (`compare.design.cache_dir`).
-os.environ["PIEZO_SMC_CACHE"] = tempfile.mkdtemp(prefix="piezo-smc-test-cache-")
-atexit.register(shutil.rmtree, os.environ["PIEZO_SMC_CACHE"], True)
+# cached beside the checkout in .pytest_cache/ (git ignores it), never in the user's ~/.cache
+# (`compare.design.cache_dir`); `make test-slow` reuses what `make test` computed. The key holds
+# the code's digest, so an edit means a fresh search.
+os.environ["PIEZO_SMC_CACHE"] = str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "piezo-smc")
 
 
 @pytest.fixture(scope="session")

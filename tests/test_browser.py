@@ -89,6 +89,7 @@ def page_problems(browser, report: Path, width: int, screenshot: Path | None = N
         page.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("width", [1400, 900])
 def test_report_reads_well_in_chromium(browser, small_report, width, tmp_path):
     shot = tmp_path / f"report-{width}.png"
@@ -96,6 +97,7 @@ def test_report_reads_well_in_chromium(browser, small_report, width, tmp_path):
     assert shot.stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_report_has_contents_and_figures(browser, small_report):
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     try:
@@ -126,6 +128,7 @@ def test_the_checks_catch_an_unescaped_pipe(browser, tmp_path, monkeypatch):
     assert any(p.startswith("raw table text: | case | peak |U| [V] |") for p in problems), problems
 
 
+@pytest.mark.slow
 def test_summary_tables_keep_their_columns(small_report):
     """The markdown beside the page: a pipe left in a cell would silently shift or drop cells."""
     from test_report_layout import table_rows

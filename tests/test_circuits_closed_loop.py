@@ -15,6 +15,7 @@ from piezo_smc.plants.pea import PlantParams
 pytestmark = pytest.mark.ngspice
 
 
+@pytest.mark.slow
 def test_noise_free_sine_tracks_like_the_ideal_loop():
     plant = PlantParams()
     plant = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))

@@ -39,6 +39,7 @@ def test_draws_are_seeded_and_within_their_spreads():
     assert draw_parts(BLOCKS, 1, 7, DEFAULT_TOLERANCE, "ideal")[0].gbw == {}     # no spread on the ideal model
 
 
+@pytest.mark.slow
 def test_realized_nominal_loop_is_the_laws_loop():
     values = nominal(BLOCKS).values
     f = np.array([10.0, 300.0, 2000.0])
@@ -51,6 +52,7 @@ def test_realized_nominal_loop_is_the_laws_loop():
         assert slowest == pytest.approx(np.max(loop_poles(PLANT, GAINS, a).real), rel=0.01)
 
 
+@pytest.mark.slow
 def test_worst_corner_is_worse_than_nominal():
     slopes = (0.0, PLANT.stage.bw_alpha)
     corner = worst_corner(PLANT, BLOCKS, DEFAULT_TOLERANCE, "tl07x")
@@ -70,6 +72,7 @@ def test_bom_counts_every_part_and_packs_quads(tmp_path):
     assert {r[3] for r in rows[1:len(parts) + 1]} == {"1 %", "5 %"}
 
 
+@pytest.mark.slow
 def test_a_subtractor_mismatch_is_a_tracking_gain_error():
     from piezo_smc.circuits.montecarlo import gain_error_parts, tracking_gain_error
     values = nominal(BLOCKS).values

@@ -109,6 +109,7 @@ def test_usage_errors_exit_2(capsys):
         assert err.count("\n") == 1 and "--help" in err, err
 
 
+@pytest.mark.slow
 @pytest.mark.ngspice
 def test_analog_options_reach_the_run_and_are_recorded(tmp_path, capsys):
     """--opamp and --max-step go to ngspice; summary.json says which were used."""

@@ -19,6 +19,7 @@ from piezo_smc.compare.experiments import EXPERIMENTS
 from piezo_smc.compare.runner import Task, run_task
 
 
+@pytest.mark.slow
 def test_dsp_worse_than_the_circuits_design_on_every_sine():
     plan = Plan([EXPERIMENTS[n] for n in ("yannier-fig6", "yannier-fig7", "yannier-fig8")], ["ideal", "dsp"],
                 budget=False, seeds=4)

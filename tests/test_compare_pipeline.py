@@ -91,6 +91,7 @@ def test_sweep_on_a_dask_local_cluster(tmp_path):
     assert (tmp_path / "sweep_frequency.png").exists() and "| frequency | ideal | 50 |" in text
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_one_line():
     with pytest.raises(ConnectionError, match="cannot reach the Dask scheduler"):
         DaskExecutor("tcp://127.0.0.1:1", progress=False)
@@ -162,6 +163,7 @@ def test_table_marks_runs_that_did_not_track():
     assert "| 50.0 | 0.500 |" in text                    # trailing zeros kept
 
 
+@pytest.mark.slow
 def test_budget_reuses_the_main_run_as_built(tmp_path):
     """The 'as built' budget row is the main table's seed-1 run, not a second simulation of it,
     and no simulation runs twice (ensembles, delay band and budget share their identical runs)."""

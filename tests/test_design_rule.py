@@ -40,6 +40,7 @@ def test_binding_constraint_holds_and_binds(d, model):
         assert max(c.sensitivity_peak for c in worse) > RULE.max_sensitivity
 
 
+@pytest.mark.slow
 def test_dsp_design_is_the_sampled_loops_own():
     """Same rule, each loop: at 10 kHz with the DS1102 delay the DSP's error coefficient is >100x the circuit's,
     and it grows with the compute delay (0 < 0.22 < 0.5 < 1 sample)."""
@@ -74,6 +75,7 @@ def test_circuit_model_is_the_law_plus_its_poles():
         assert m_law < m_circuit < 1.2 * m_law
 
 
+@pytest.mark.slow
 def test_rule_reads_no_experiment():
     """The rule gets the plant and its two constants only: designing imports no experiment or reference."""
     code = ("import sys; from piezo_smc.compare.design import analog_design, dsp_design; "
@@ -87,6 +89,7 @@ def test_rule_reads_no_experiment():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+@pytest.mark.slow
 def test_a_cached_design_is_the_searched_one_and_its_key_is_complete(tmp_path, monkeypatch):
     """The disk cache returns what the search returns; another rule, plant or code is another entry;
     a damaged entry is searched again and rewritten."""
@@ -112,6 +115,7 @@ def test_a_cached_design_is_the_searched_one_and_its_key_is_complete(tmp_path, m
     assert dz.cache_dir() is None
 
 
+@pytest.mark.slow
 def test_rule_constants_move_the_design_monotonically():
     """A looser M_s bound or less headroom buys stiffness; the rule is not tuned to one value."""
     loose = analog_design(PLANT, SPEC, DesignRule(max_sensitivity=2.5))

@@ -44,6 +44,7 @@ def test_derivative_filter_constant_acceleration():
     assert a == pytest.approx(2e-3, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_fig11_rls_converges_and_window_clips(tmp_path):
     out = liu.run_fig11(tmp_path, quick=True)
     rows = {r["case"]: r for r in out.rows}
@@ -122,6 +123,7 @@ def test_done_requires_rest_and_band():
     assert np.all(np.abs(tr.measured[done] - tr.reference[done]) <= s.dual.tol + 1e-15)
 
 
+@pytest.mark.slow
 def test_audit_verdicts_are_computed(monkeypatch):
     rows = {r["quantity"]: r for r in liu.audit_rows()}
     assert rows["a2 [1/s^2] (after Eq. 29)"]["agrees"] is False

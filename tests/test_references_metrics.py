@@ -16,6 +16,7 @@ def _grid(period, cycles=2, n=20000):
     return np.linspace(0, cycles * period, cycles * n + 1)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(pp=pp_values, f=freqs, kind=st.sampled_from([Sine, Triangle, Heartbeat]))
 def test_periodic_references_have_pp_and_period(pp, f, kind):

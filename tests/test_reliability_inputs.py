@@ -30,6 +30,7 @@ DIFFERENTIATOR = "[design]\ndifferentiator_hz = 1e9\n"
     ["verify"], ["netlists", "--dir", "{tmp}/decks"], ["run", "--realizations", "analog"],
     ["sweep", "--realizations", "analog"], ["calibrate"],
 ])
+@pytest.mark.slow
 def test_a_circuit_that_cannot_be_built_is_exit_2_everywhere_naming_the_parameter(tmp_path, capsys, argv):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv] + ["--params", _toml(tmp_path, DIFFERENTIATOR)]
     if argv[0] in ("run", "sweep"):
@@ -113,6 +114,7 @@ def test_high_sample_rates_warn_that_code_noise_swamps_the_loop():
         assert ("expect the loop to lose tracking" in err.getvalue()) == warned, (rate, err.getvalue())
 
 
+@pytest.mark.slow
 @pytest.mark.ngspice
 def test_a_library_that_is_not_ngspice_is_one_line(tmp_path):
     libc = next((p for p in ("/lib/x86_64-linux-gnu/libc.so.6", "/usr/lib/x86_64-linux-gnu/libc.so.6",

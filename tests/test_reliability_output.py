@@ -166,6 +166,7 @@ def test_unusable_out_names_are_one_line(tmp_path, capsys, monkeypatch, out, tex
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_stdout_on_a_full_device_keeps_the_results(tmp_path):
     out = tmp_path / "res"
     with open("/dev/full", "w") as full:
