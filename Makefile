@@ -1,5 +1,6 @@
-# piezo-smc: `make run` regenerates results/, `make test` runs the test suite (without the
-# tests marked slow), `make test-slow` the slow ones (CI runs both: .ci/run).
+# piezo-smc: `make run` regenerates results/, `make test` runs the test suite without the
+# tests marked slow (on every core, pytest-xdist), `make test-slow` the slow ones, one at a
+# time (they time signals and start multi-process runs); CI runs both (.ci/run).
 # All install what is missing first (Debian packages for ngspice, then a .venv);
 # the tests also install Debian's Chromium for the browser test of the report.
 
@@ -17,7 +18,7 @@ run: install
 	$(VENV)/bin/piezo-smc run
 
 test: install test-deps
-	$(PY) -m pytest -m "not slow"
+	$(PY) -m pytest -m "not slow" -n auto
 
 test-slow: install test-deps
 	$(PY) -m pytest -m slow
