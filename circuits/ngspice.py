@@ -15,19 +15,13 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   neither: an external source in the PySpice run, ``trnoise`` in the checked-in decks,
   `circuits.closed_loop`). A missing library is a one-line `NgspiceError` saying how
   to install it.
-- An external source is written ``Vname n+ n- external`` (``dc 0 external``
-  crashed libngspice 39); its callback arrives at rejected time points too.
-  ngspice calls it at every Newton iteration, so its cost matters: PySpice's
-  own callback (handle lookup, name decoding, logging, a Python function per
-  source) took 5.3 us per call; the callback registered here
-  (`_vsrc_callback`: the source's name pointer -> a `Table` of cubic
-  coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py).
-
-- A transient's max step can change during the run: shared ngspice's synchronization
-  callback (``GetSyncData``, `_sync_callback`) sees every proposed step and caps it from a
-  given time on (`run`'s ``step_cap``): the analog loop runs its noise-free start-up at a
-  coarse max step and the noisy window at the fine one.
-
+- An external source is written ``Vname n+ n- external`` (``dc 0 external`` crashed
+  libngspice 39); ngspice calls it at every Newton iteration, rejected points too. PySpice's
+  own callback took 5.3 us per call; `_vsrc_callback` (the name pointer -> a `Table` of
+  cubic coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py).
+- The max step can change during a transient: shared ngspice's synchronization callback
+  (``GetSyncData``, `_sync_callback`) caps every proposed step from a given time on (`run`'s
+  ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine).
 - Interrupts: a transient runs in ngspice's own background thread (``bg_run``) while
   the calling thread waits in Python, where SIGINT/SIGTERM handlers run. An exception
   there (KeyboardInterrupt) halts the run with ngspice's ``bg_halt`` and propagates;
