@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from piezo_smc.compare.comparison import Plan, run_plan
+from piezo_smc.compare.comparison import Plan, _work, run_plan
 from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
 from piezo_smc.compare import experiments as ex
 from piezo_smc.compare.experiments import EXPERIMENTS
@@ -167,15 +167,14 @@ def test_table_marks_runs_that_did_not_track():
 def test_budget_reuses_the_main_run_as_built(tmp_path):
     """The 'as built' budget row is the main table's seed-1 run, not a second simulation of it,
     and no simulation runs twice (ensembles, delay band and budget share their identical runs)."""
-    from piezo_smc.compare.runner import run_task as simulate
     seen = []
 
     class Counting(LocalExecutor):
-        def map(self, fn, tasks, label=str):
-            tasks = list(tasks)
-            if fn is simulate:
-                seen.extend(tasks)
-            return super().map(fn, tasks, label)
+        def map(self, fn, items, label=str):
+            items = list(items)
+            if fn is _work:                         # the simulations, beside the side jobs
+                seen.extend(t for t in items if isinstance(t, Task))
+            return super().map(fn, items, label)
 
     plan = Plan([EXPERIMENTS["yannier-fig6"]], ["dsp"], seeds=2)
     with atomic_dir(tmp_path / "res") as stage:
