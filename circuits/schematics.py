@@ -108,11 +108,7 @@ def draw_block(block: Block, path_stem: Path) -> list[Path]:
                     elm.Resistor().endpoints(p_node, (p_node[0], p_node[1] - STEP)).label(lab, "right", fontsize=8)
                     elm.Ground().at((p_node[0], p_node[1] - STEP))
         elm.Label().at((op.out[0] - STEP, n_node[1] - STEP - 2.4)).label(f"{block.name}: {block.title}", fontsize=8)
-        paths = []
-        for fmt in FORMATS:
-            paths.append(path_stem.with_suffix(f".{fmt}"))
-            d.save(str(paths[-1]), dpi=150) if fmt == "png" else d.save(str(paths[-1]))
-    return paths
+    return _saved(d, path_stem)
 
 
 def draw_controller(blocks: list[Block], path_stem: Path) -> list[Path]:
@@ -138,10 +134,17 @@ def draw_controller(blocks: list[Block], path_stem: Path) -> list[Path]:
                 elm.Line().right(1.0).at(ic.out).label(out, "right", fontsize=8)
         elm.Label().at((0, 2.5)).label("Fig. 2 controller + Fig. 4 observer, 13 op-amp blocks in signal order: pins with the "
                                       "same net name are connected (circuits/blocks.py WIRING)", fontsize=9)
-        paths = []
-        for fmt in FORMATS:
-            paths.append(path_stem.with_suffix(f".{fmt}"))
-            d.save(str(paths[-1]), dpi=150) if fmt == "png" else d.save(str(paths[-1]))
+    return _saved(d, path_stem)
+
+
+def _saved(d, path_stem: Path) -> list[Path]:
+    """Drawing `d` written beside `path_stem` in every format; its matplotlib figure closed
+    (schemdraw leaves it open: a run drawing 14 sheets would hold 14 figures)."""
+    import matplotlib.pyplot as plt
+    paths = [path_stem.with_suffix(f".{fmt}") for fmt in FORMATS]
+    for path in paths:
+        d.save(str(path), dpi=150) if path.suffix == ".png" else d.save(str(path))
+    plt.close(d.fig.fig)
     return paths
 
 
