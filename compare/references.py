@@ -23,8 +23,8 @@ class ReferenceError(ValueError):
 
 
 @dataclass(frozen=True)
-class Sine:
-    """``offset + pp/2 (1 - cos(2 pi f t))``: pp [m], f [Hz], offset [m]."""
+class _Periodic:
+    """A periodic wave: pp [m], f [Hz], offset [m]; period 1/f [s]."""
 
     pp: float
     f: float = 1.0
@@ -33,22 +33,19 @@ class Sine:
     @property
     def period(self) -> float:
         return 1.0 / self.f
+
+
+@dataclass(frozen=True)
+class Sine(_Periodic):
+    """``offset + pp/2 (1 - cos(2 pi f t))``: pp [m], f [Hz], offset [m]."""
 
     def __call__(self, t):
         return self.offset + 0.5 * self.pp * (1.0 - np.cos(2 * np.pi * self.f * np.asarray(t, float)))
 
 
 @dataclass(frozen=True)
-class Triangle:
+class Triangle(_Periodic):
     """Symmetric triangle from `offset` up to `offset + pp` and back, frequency f [Hz]."""
-
-    pp: float
-    f: float = 1.0
-    offset: float = 0.0
-
-    @property
-    def period(self) -> float:
-        return 1.0 / self.f
 
     def __call__(self, t):
         phase = (np.asarray(t, float) * self.f) % 1.0
