@@ -54,7 +54,7 @@ def stage_subckt(plant: PlantParams) -> str:
         f"Bh 0 h I={_f(s.bw_alpha)}*v(vdot)-{_f(s.bw_beta)}*abs(v(vdot))*v(h)-{_f(s.bw_gamma)}*v(vdot)*abs(v(h))",
         "Ch h 0 1",
         f"Rh h 0 {LEAK:g}",
-        f"* w' = (1e3/m) (T (v - h) - c 1e-3 w - k 1e-6 xum)",
+        "* w' = (1e3/m) (T (v - h) - c 1e-3 w - k 1e-6 xum)",
         f"Gwv 0 w v h {_f(1e3 / m * T)}",
         f"Rwc w 0 {_f(1 / (1e3 / m * c * 1e-3))}",
         f"Gwx w 0 xum 0 {_f(1e3 / m * k * 1e-6)}",

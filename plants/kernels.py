@@ -14,7 +14,7 @@ import numpy as np
 #: Stage times of the classical RK4 step as fractions of the step h, and in half steps (for
 #: inputs tabulated every h/2, such as the ideal loop's reference).
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
-RK4_HALF_STEPS = (0, 1, 1, 2)
+RK4_HALF_STEPS = tuple(round(2 * c) for c in RK4_NODES)
 
 
 @numba.njit(cache=True, inline="always")

@@ -11,7 +11,6 @@ The default rule is (2, 1.25). Prints a markdown table (docs/design.md quotes it
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 
 import numpy as np
 

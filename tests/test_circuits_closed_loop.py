@@ -9,7 +9,6 @@ from piezo_smc.circuits.closed_loop import simulate_analog
 from piezo_smc.compare.references import Sine
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.result import OUTPUT_STEP
-from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 pytestmark = pytest.mark.ngspice

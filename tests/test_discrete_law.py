@@ -6,7 +6,6 @@ import control
 import numpy as np
 import pytest
 
-import math
 
 from piezo_smc.discrete.law import (METHODS, SampledLoop, _assemble, closed_loop_poles, differentiator, discrete_blocks,
                           discrete_law, first_order, is_stable, sampled_plant)

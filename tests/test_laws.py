@@ -1,6 +1,5 @@
 """The SMC + DOB law: its algebra, its design, and the ideal closed loop."""
 
-import dataclasses
 
 import control
 import numpy as np
@@ -9,7 +8,7 @@ import pytest
 from piezo_smc.compare.experiments import EXPERIMENTS
 from piezo_smc.compare.metrics import tracking_metrics
 from piezo_smc.laws.ideal import simulate_ideal
-from piezo_smc.laws.smc_dob import DesignSpec, blocks, controller, design, design_spec, loop_poles
+from piezo_smc.laws.smc_dob import blocks, controller, design, design_spec, loop_poles
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import simulate_open_loop
 

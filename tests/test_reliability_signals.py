@@ -81,12 +81,30 @@ def _gone(pid: int) -> bool:
         return True
 
 
+def _wait_gone(workers: list[int]) -> None:
+    """Until every worker has exited (they die with the main process)."""
+    deadline = time.monotonic() + HANG_GUARD_S
+    while not all(_gone(w) for w in workers):
+        assert time.monotonic() < deadline, "workers outlived the main process"
+        time.sleep(0.1)
+
+
+def _workers_run(parent: Path, old_results: Path):
+    """A two-worker run over a copy of `old_results` in `parent`, caught simulating:
+    (its --out, that folder's snapshot, the process, the worker pids)."""
+    out = _copy(old_results, parent)
+    before = _snapshot(out)
+    proc = _piezo("run", "--realizations", "ideal,dsp", "--experiments", "yannier-*", "--no-budget", "--quiet",
+                  "--jobs", "2", "--out", str(out))
+    _wait_for_stage(parent, proc)
+    return out, before, proc, _wait_for_children(proc, 2)
+
+
 def _assert_left_alone(out: Path, before: dict[str, bytes]) -> None:
     assert _snapshot(out) == before
     assert sorted(p.name for p in out.parent.iterdir()) == ["res"]      # no staging folder, no lock file
 
 
-@pytest.mark.slow
 @pytest.mark.ngspice
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_interrupting_an_analog_run_halts_ngspice_and_keeps_the_old_results(tmp_path, old_results, signum):
@@ -104,14 +122,8 @@ def test_interrupting_an_analog_run_halts_ngspice_and_keeps_the_old_results(tmp_
     _assert_left_alone(out, before)
 
 
-@pytest.mark.slow
 def test_interrupting_workers_kills_them_and_keeps_the_old_results(tmp_path, old_results):
-    out = _copy(old_results, tmp_path)
-    before = _snapshot(out)
-    proc = _piezo("run", "--realizations", "ideal,dsp", "--experiments", "yannier-*", "--no-budget", "--quiet",
-                  "--jobs", "2", "--out", str(out))
-    _wait_for_stage(tmp_path, proc)
-    workers = _wait_for_children(proc, 2)
+    out, before, proc, workers = _workers_run(tmp_path, old_results)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=HANG_GUARD_S)
     assert proc.returncode == 130, err
@@ -119,22 +131,13 @@ def test_interrupting_workers_kills_them_and_keeps_the_old_results(tmp_path, old
     _assert_left_alone(out, before)
 
 
-@pytest.mark.slow
 def test_a_second_signal_exits_at_once_and_the_next_run_cleans_up(tmp_path, old_results):
-    out = _copy(old_results, tmp_path)
-    before = _snapshot(out)
-    proc = _piezo("run", "--realizations", "ideal,dsp", "--experiments", "yannier-*", "--no-budget", "--quiet",
-                  "--jobs", "2", "--out", str(out))
-    _wait_for_stage(tmp_path, proc)
-    workers = _wait_for_children(proc, 2)
+    out, before, proc, workers = _workers_run(tmp_path, old_results)
     proc.send_signal(signal.SIGTERM)
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=HANG_GUARD_S)
     assert proc.returncode == 130
-    deadline = time.monotonic() + HANG_GUARD_S
-    while not all(_gone(w) for w in workers):       # they die with the main process
-        assert time.monotonic() < deadline, "workers outlived the main process"
-        time.sleep(0.1)
+    _wait_gone(workers)
     assert _snapshot(out) == before
     again = _piezo("run", *FAST, "--out", str(out))
     again.communicate(timeout=HANG_GUARD_S)
@@ -142,14 +145,8 @@ def test_a_second_signal_exits_at_once_and_the_next_run_cleans_up(tmp_path, old_
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
 
 
-@pytest.mark.slow
 def test_a_killed_worker_is_one_line_and_cancels_the_rest(tmp_path, old_results):
-    out = _copy(old_results, tmp_path)
-    before = _snapshot(out)
-    proc = _piezo("run", "--realizations", "ideal,dsp", "--experiments", "yannier-*", "--no-budget", "--quiet",
-                  "--jobs", "2", "--out", str(out))
-    _wait_for_stage(tmp_path, proc)
-    workers = _wait_for_children(proc, 2)
+    out, before, proc, workers = _workers_run(tmp_path, old_results)
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=HANG_GUARD_S)
     assert proc.returncode == 1, err
@@ -162,20 +159,11 @@ def test_a_killed_worker_is_one_line_and_cancels_the_rest(tmp_path, old_results)
     _assert_left_alone(out, before)
 
 
-@pytest.mark.slow
 def test_killing_the_main_process_takes_its_workers_along(tmp_path, old_results):
-    out = _copy(old_results, tmp_path)
-    before = _snapshot(out)
-    proc = _piezo("run", "--realizations", "ideal,dsp", "--experiments", "yannier-*", "--no-budget", "--quiet",
-                  "--jobs", "2", "--out", str(out))
-    _wait_for_stage(tmp_path, proc)
-    workers = _wait_for_children(proc, 2)
+    out, before, proc, workers = _workers_run(tmp_path, old_results)
     proc.kill()
     proc.communicate(timeout=HANG_GUARD_S)
-    deadline = time.monotonic() + HANG_GUARD_S
-    while not all(_gone(w) for w in workers):
-        assert time.monotonic() < deadline, "workers outlived the main process"
-        time.sleep(0.1)
+    _wait_gone(workers)
     assert _snapshot(out) == before
     again = _piezo("run", *FAST, "--out", str(out))             # removes the dead run's staging folder
     again.communicate(timeout=HANG_GUARD_S)
