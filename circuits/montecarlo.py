@@ -7,7 +7,7 @@ per op-amp, a GBW and an input offset within the datasheet spread of the chosen 
 not vary). `realized_poles` closes the loop built from the drawn parts' *realized block
 transfer functions* (`Block.realize`, ideal op-amps, wired as `circuits.blocks.WIRING`) around
 the linear plant of `laws.smc_dob.linear_plant` on a hysteresis bracket; the op-amps' GBW
-enters the ngspice `.ac` and transients instead (`circuits.loop_gain`, `compare.verification`).
+enters the ngspice `.ac` and transients instead (`circuits.loop_gain`, `compare.run.verification`).
 
 Corners (`corners`), every part at an end of its range (an unmatched part at +-tolerance, a matched
 network's member at +-half its ratio tolerance: the common factor cancels in its ratios), every

@@ -121,7 +121,7 @@ def decks(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(),
     """file name -> deck text for every deck of `netlists/`.
 
     `experiments` are the closed-loop cases (objects with ``name``, ``figure``,
-    ``description``, ``reference``, ``duration``, e.g. `compare.experiments`'
+    ``description``, ``reference``, ``duration``, e.g. `compare.cases.experiments`'
     analog ones); each gives ``closed_loop_<last part of name>.cir``.
     """
     gains = design(plant, spec)

@@ -33,7 +33,7 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   `NgspiceError`.
 
 One ngspice instance per process (the shared library is not re-entrant);
-`compare.runner` uses processes for parallel runs.
+`compare.run.runner` uses processes for parallel runs.
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ import numpy as np
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
 from piezo_smc.circuits.bom import designators, differences, eng
-from piezo_smc.circuits.parts import Board, draw_values, shipped_board
 from piezo_smc.circuits.opamps import OPAMPS, opamp as get_opamp
+from piezo_smc.circuits.parts import Board, draw_values, shipped_board
 from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
@@ -165,7 +165,7 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
            circuit: CircuitSpec = CircuitSpec(), board: Board | None = None) -> bool:
     """Print BOM, the realized-vs-designed table, per-block .ac table and (if `monte_carlo` > 0) the parts'
     spread of `board` (default: the shipped one); True if all blocks pass. (The closed loop built from drawn
-    parts: `compare.verification`.) `out` defaults to the current sys.stdout."""
+    parts: `compare.run.verification`.) `out` defaults to the current sys.stdout."""
     out = sys.stdout if out is None else out
     get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     sized = controller_blocks(plant, design(plant, spec), circuit)

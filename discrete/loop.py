@@ -272,7 +272,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     sample_rate : float  [Hz], default 10 kHz (the paper's)
     method : 'euler' (paper), 'backward', 'tustin'; see `discrete.law`
     adc, dac : Converter or None  None = ideal (no quantization or saturation)
-    spec : the design figures as given (`compare.design` chooses them by the design rule
+    spec : the design figures as given (`compare.run.design` chooses them by the design rule
         for this rate and delay; nothing is re-chosen here)
     delay : float  [samples] from sampling to the DAC update, default
         `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant. The switch

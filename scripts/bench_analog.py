@@ -19,11 +19,11 @@ import numpy as np
 
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, simulate_analog
-from piezo_smc.compare.design import analog_design
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.metrics import tracking_metrics
-from piezo_smc.laws.ideal import simulate_ideal
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.run.design import analog_design
 from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from piezo_smc.compare.design import dsp_design
-from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.design import dsp_design
 from piezo_smc.discrete.loop import simulate_dsp
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec

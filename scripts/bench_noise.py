@@ -21,10 +21,10 @@ from dataclasses import replace
 import numpy as np
 
 from piezo_smc.circuits.closed_loop import MAX_STEP, QUIET_MAX_STEP, simulate_analog
-from piezo_smc.compare.design import analog_design
-from piezo_smc.compare.ensemble import NOISE_SETTLE
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.run.design import analog_design
+from piezo_smc.compare.run.ensemble import NOISE_SETTLE
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams

@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.design import analog_design, dsp_design
-from piezo_smc.compare.ensemble import NOISE_SETTLE, seeded
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.metrics import tracking_metrics
-from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.run.design import analog_design, dsp_design
+from piezo_smc.compare.run.ensemble import NOISE_SETTLE, seeded
+from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
@@ -191,7 +191,7 @@ def bench_dask(spec) -> None:
     except ImportError:
         print("dask    : dask.distributed is not installed (pip install 'piezo-smc[cluster]')")
         return
-    from piezo_smc.compare.executors import DaskExecutor
+    from piezo_smc.compare.run.executors import DaskExecutor
     tasks = [seeded(Task(FIG8, "ideal", PLANT, spec, traces=False), s) for s in range(1, 9)]
     walls = {}
     for n in (1, 2):
@@ -220,7 +220,7 @@ def main(argv=None) -> int:
     if args.full_run:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", "run", "--quiet", "--out", str(Path(tmp) / "r")],
+            subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--quiet", "--out", str(Path(tmp) / "r")],
                            check=True, stdout=subprocess.DEVNULL)
             print(f"run     : whole `piezo-smc run` in {time.perf_counter() - start:.1f} s wall")
     return 0

@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
-from piezo_smc.compare.comparison import Plan, _simulate
-from piezo_smc.compare.executors import LocalExecutor
-from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.comparison import Plan, _simulate
+from piezo_smc.compare.run.executors import LocalExecutor
 
 PAIR = ("yannier-fig6", "yannier-fig7")
 DELAYS = tuple(round(0.1 * k, 1) for k in range(2, 13))        # 0.2 .. 1.2 samples

@@ -28,7 +28,7 @@ CASES = {
 def measure(args: list[str], signum: int, settle: float) -> tuple[float, int]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "res"
-        proc = subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli", "run", *args, "--no-budget", "--quiet",
+        proc = subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", *args, "--no-budget", "--quiet",
                                  "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         while not any(p.name.startswith(".res.stage-") for p in Path(tmp).iterdir()):
             if proc.poll() is not None:

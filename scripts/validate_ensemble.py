@@ -14,11 +14,11 @@ import argparse
 
 import numpy as np
 
-from piezo_smc.compare.design import analog_design
-from piezo_smc.compare.ensemble import aggregate, control_variate, seeded
-from piezo_smc.compare.executors import LocalExecutor
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.design import analog_design
+from piezo_smc.compare.run.ensemble import aggregate, control_variate, seeded
+from piezo_smc.compare.run.executors import LocalExecutor
+from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams

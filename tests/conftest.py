@@ -10,7 +10,7 @@ from piezo_smc.plants.pea import PlantParams
 
 # Designs computed by the tests (and by the CLI runs they start, which inherit the variable) are
 # cached beside the checkout in .pytest_cache/ (git ignores it), never in the user's ~/.cache
-# (`compare.design.cache_dir`); `make test-slow` reuses what `make test` computed. The key holds
+# (`compare.run.design.cache_dir`); `make test-slow` reuses what `make test` computed. The key holds
 # the code's digest, so an edit means a fresh search.
 os.environ["PIEZO_SMC_CACHE"] = str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "piezo-smc")
 

@@ -18,8 +18,8 @@ from urllib.parse import unquote, urlparse
 
 import pytest
 
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.html import Document
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.report.html import Document
 
 pytestmark = pytest.mark.browser
 
@@ -113,7 +113,7 @@ def test_report_has_contents_and_figures(browser, small_report):
 
 def _broken_table_report(tmp_path: Path, monkeypatch, escaped: bool) -> Path:
     """A report holding Liu's `peak |U| [V]` table, with the one escaping place working or disabled."""
-    import piezo_smc.compare.tables as tables
+    import piezo_smc.compare.report.tables as tables
     if not escaped:
         monkeypatch.setattr(tables, "escape", lambda cell: "" if cell is None else str(cell))
     doc = Document("pipes")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from piezo_smc.circuits.closed_loop import simulate_analog
-from piezo_smc.compare.references import Sine
+from piezo_smc.compare.cases.references import Sine
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.result import OUTPUT_STEP
 from piezo_smc.plants.pea import PlantParams
@@ -77,10 +77,10 @@ def test_a_run_that_leaves_the_linear_region_is_rerun_with_the_macromodel():
 def test_the_linear_twins_track_the_noisy_fig8_within_2_nm_of_the_macromodel():
     """Issue 23's accuracy bound on the evaluation window (measured 1.17 nm; both 1.25-1.28 nm from a
     converged reltol 1e-5, 1 us run), at ~2.2x less CPU (5 s against 11-13 s here)."""
-    from piezo_smc.compare import ensemble as ens
-    from piezo_smc.compare.design import analog_design
-    from piezo_smc.compare.experiments import EXPERIMENTS
-    from piezo_smc.compare.runner import Task
+    from piezo_smc.compare.run import ensemble as ens
+    from piezo_smc.compare.run.design import analog_design
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.run.runner import Task
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
     e = EXPERIMENTS["yannier-fig8"]
@@ -95,7 +95,7 @@ def test_the_linear_twins_track_the_noisy_fig8_within_2_nm_of_the_macromodel():
 
 def test_a_triangles_corners_are_breakpoints_of_the_transient():
     from piezo_smc.circuits.closed_loop import breakpoints
-    from piezo_smc.compare.references import Triangle
+    from piezo_smc.compare.cases.references import Triangle
     assert Triangle(1e-6, 1.0).kinks(1.5) == [0.5, 1.0, 1.5]
     assert breakpoints([0.5, 1.0]) == "\nVbrk brk 0 PWL(0 0 0.5 1 1 0)\nRbrk brk 0 1"
     assert breakpoints([]) == ""

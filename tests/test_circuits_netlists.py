@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from piezo_smc.circuits.netlist_files import decks, stale_netlists, write_netlists
-from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
 
 ANALOG = [e for e in EXPERIMENTS.values() if e.paper_realization == "analog"]
 
@@ -16,7 +16,7 @@ NETLISTS = Path(__file__).resolve().parents[1] / "netlists"
 
 def test_checked_in_decks_are_fresh():
     """The checked-in decks are the circuit as the design rule sizes it for the default parameters."""
-    from piezo_smc.compare.design import analog_design
+    from piezo_smc.compare.run.design import analog_design
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams

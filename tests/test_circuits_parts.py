@@ -10,8 +10,8 @@ import pytest
 from piezo_smc.circuits.blocks import controller_blocks
 from piezo_smc.circuits.bom import bom_lines, differences, netlist_names, read_bom, write_bom_csv
 from piezo_smc.circuits.parts import SUBTRACTOR_NETWORK, Board, PartSpec, draw_values, shipped_board
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.design import analog_design
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.run.design import analog_design
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.config import ParameterError
@@ -110,7 +110,7 @@ def test_a_matched_network_keeps_its_ratios_and_draws_are_seeded():
 
 
 def test_the_error_is_taken_apart_into_static_gain_and_dynamic():
-    from piezo_smc.compare.verification import error_parts
+    from piezo_smc.compare.run.verification import error_parts
     t = np.arange(0, 1.5, 1e-5)
     xd = 17.8e-6 * (1 - np.cos(2 * np.pi * t))
     wiggle = 2e-9 * np.sin(2 * np.pi * 7 * t)

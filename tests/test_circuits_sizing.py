@@ -5,8 +5,8 @@ import math
 import pytest
 
 from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
-from piezo_smc.circuits.sizing import E96, Part, check_part, pick_rc, pick_ratio, RESISTORS, CAPACITORS
 from piezo_smc.circuits.opamps import OPAMPS, opamp
+from piezo_smc.circuits.sizing import E96, Part, check_part, pick_rc, pick_ratio, RESISTORS, CAPACITORS
 from piezo_smc.laws.smc_dob import design
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams

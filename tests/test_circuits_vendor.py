@@ -86,7 +86,7 @@ def test_a_vendor_model_is_designed_once_with_its_measured_gbw(boyle):
     1 %), the design rule's loop takes it, and run, design and verify share that one design: the TL07x's
     to within the rounding of its last digit (the same part), not the ideal op-amp's (C = D = 1006 Hz)."""
     from piezo_smc.circuits.loop_model import opamp_gbw
-    from piezo_smc.compare.design import analog_design
+    from piezo_smc.compare.run.design import analog_design
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams

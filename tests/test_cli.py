@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from piezo_smc.compare.cli import main
+from piezo_smc.compare.cli.main import main
 
 
 def test_version(capsys):
@@ -153,7 +153,7 @@ def test_params_file_not_utf8_exits_2(tmp_path, capsys):
 
 
 def test_experiment_names_ignore_case(tmp_path, capsys):
-    from piezo_smc.compare.experiments import select
+    from piezo_smc.compare.cases.experiments import select
     assert select(["YANNIER-FIG7", "Yannier-fig1*"], ["yannier-fig7", "yannier-fig10", "yannier-fig11"]) == [
         "yannier-fig7", "yannier-fig10", "yannier-fig11"]
 

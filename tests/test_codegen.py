@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.cli_inputs import load_rule
-from piezo_smc.compare.design import dsp_design
-from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cli.inputs import load_rule
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.run.design import dsp_design
 from piezo_smc.discrete import cbuild
 from piezo_smc.discrete.codegen import CFLAGS, FILES, PRECISIONS, LawTarget, describe_gains, law_sources
 from piezo_smc.discrete.converters import ADC, DAC
@@ -174,7 +174,7 @@ def test_c_q15_costs_tracking():
     """16-bit words: the reference is quantized to one ADC code (5.5 nm) and the PI integrator
     loses increments under one word step (1/16 DAC code); measured on fig6 seed 1: 135 nm
     against the Python law's 84 nm."""
-    from piezo_smc.compare.metrics import tracking_metrics
+    from piezo_smc.compare.cases.metrics import tracking_metrics
     r = simulate_dsp(FIG6.reference, FIG6.duration, PlantParams(), _spec(), law="c-q15")
     q15 = tracking_metrics(r.time, r.reference, r.error, FIG6.startup).error_pp
     python = tracking_metrics(r.time, r.reference, r.reference - r.signals["python_measured"], FIG6.startup).error_pp
@@ -193,7 +193,7 @@ def test_fixed_point_saturates_instead_of_wrapping(precision):
 
 
 def _cli(args, **env):
-    return subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", *args], capture_output=True, text=True,
                           env={**os.environ, **env}, timeout=300)
 
 
@@ -223,7 +223,7 @@ def test_a_compiled_law_is_cached_outside_the_source_tree():
 
 
 def test_the_budget_has_a_c_float32_row():
-    from piezo_smc.compare.budget import C_FLOAT32, dsp_variants
+    from piezo_smc.compare.cases.variants import C_FLOAT32, dsp_variants
     variants = {label: opts for label, _, opts in dsp_variants(PlantParams(), {})}
     assert variants[C_FLOAT32]["law"] == "c-float32"
     assert "law" not in variants["ideal ADC"]                    # a default run's ideal converters: as before

@@ -12,11 +12,11 @@ import dataclasses
 
 import pytest
 
-from piezo_smc.compare.comparison import Plan, _simulate
-from piezo_smc.compare.ensemble import seeded
-from piezo_smc.compare.executors import LocalExecutor
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.comparison import Plan, _simulate
+from piezo_smc.compare.run.ensemble import seeded
+from piezo_smc.compare.run.executors import LocalExecutor
+from piezo_smc.compare.run.runner import Task, run_task
 
 
 @pytest.mark.slow
@@ -40,7 +40,7 @@ def test_same_seed_same_numbers():
 @pytest.mark.slow
 def test_calibration_on_the_ideal_stand_in_lands_near_the_frozen_value():
     """The ideal loop sits ~0.4-1 nm below the circuit, so its noise lands a few % above the frozen value."""
-    from piezo_smc.compare.calibration import calibrate
+    from piezo_smc.compare.run.calibration import calibrate
     from piezo_smc.plants.pea import PlantParams
     value = calibrate(realization="ideal", tolerance=0.5e-9, seeds=4, report=lambda line: None)
     frozen = PlantParams().sensor.noise_rms
@@ -48,7 +48,7 @@ def test_calibration_on_the_ideal_stand_in_lands_near_the_frozen_value():
 
 
 def test_calibration_refuses_the_dsp_and_unreachable_targets():
-    from piezo_smc.compare.calibration import CalibrationFailed, calibrate
+    from piezo_smc.compare.run.calibration import CalibrationFailed, calibrate
     from piezo_smc.plants.config import ParameterError
     with pytest.raises(ParameterError, match="calibrate on one of analog, ideal"):
         calibrate(realization="dsp")

@@ -5,13 +5,13 @@ import json
 
 import pytest
 
-from piezo_smc.compare.comparison import Plan, _work, run_plan
-from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
-from piezo_smc.compare import experiments as ex
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.output import atomic_dir
-from piezo_smc.compare.runner import Task, run_tasks
-from piezo_smc.compare.sweep import plan as sweep_plan, run_sweep
+from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.comparison import Plan, _work, run_plan
+from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor
+from piezo_smc.compare.run.output import atomic_dir
+from piezo_smc.compare.run.runner import Task, run_tasks
+from piezo_smc.compare.run.sweep import plan as sweep_plan, run_sweep
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
 
@@ -98,7 +98,7 @@ def test_unreachable_scheduler_is_one_line():
 
 
 def test_output_never_replaces_foreign_files(tmp_path):
-    from piezo_smc.compare.output import OutputError
+    from piezo_smc.compare.run.output import OutputError
     user = tmp_path / "thesis"
     user.mkdir()
     (user / "thesis.tex").write_text("years of work")
@@ -144,7 +144,7 @@ def test_results_folder_follows_the_umask(tmp_path):
 
 
 def test_a_diverged_run_fails_with_one_line():
-    from piezo_smc.compare.runner import SimulationFailed, run_task
+    from piezo_smc.compare.run.runner import SimulationFailed, run_task
     plant = PlantParams()
     plant = dataclasses.replace(plant, stage=dataclasses.replace(plant.stage, resonance_hz=1e9))
     exp = dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.01, startup=0.005)
@@ -153,7 +153,7 @@ def test_a_diverged_run_fails_with_one_line():
 
 
 def test_table_marks_runs_that_did_not_track():
-    from piezo_smc.compare.findings import markdown_table
+    from piezo_smc.compare.report.findings import markdown_table
     rows = [{"experiment": "custom", "realization": "dsp", "reference_pp_m": 10e-6, "error_pp_m": 0.8,
              "error_pct": 8e6, "paper_error_pp_m": None, "paper_error_pct": None},
             {"experiment": "custom", "realization": "ideal", "reference_pp_m": 10e-6, "error_pp_m": 50e-9,

@@ -1,4 +1,4 @@
-"""The DSP/analog gap taken apart (compare.budget.decomposition_*): the delayed continuous loop, each
+"""The DSP/analog gap taken apart (compare.run.budget.decomposition_*, compare.report.sections): the delayed continuous loop, each
 step designed by the rule, paired ensembles, a band point without a design reported and not fatal."""
 
 import json
@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import piezo_smc.compare.budget as bud
-from piezo_smc.compare.comparison import Plan, _simulate
-from piezo_smc.compare.design import analog_design, design_for, read_frozen, FROZEN_DIR
-from piezo_smc.compare.executors import LocalExecutor
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.references import Sine
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.references import Sine
+from piezo_smc.compare.cases.variants import STEPS
+from piezo_smc.compare.report.sections import decomposition_markdown
+from piezo_smc.compare.run.comparison import Plan, _simulate
+from piezo_smc.compare.run.design import analog_design, design_for, read_frozen, FROZEN_DIR
+from piezo_smc.compare.run.executors import LocalExecutor
 from piezo_smc.discrete.platform import HOLD_AND_DELAY, hold_and_delay
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.ideal import IDEAL_STEP, simulate_ideal
@@ -63,16 +64,16 @@ def test_the_chain_ends_at_the_dsp_as_built_and_its_increments_add_up():
     [row] = decomposition
     dsp = next(r for r in main if r["realization"] == "dsp")
     ideal = next(r for r in main if r["realization"] == "ideal")
-    assert row["steps"][bud.STEPS[-1]]["error_pp_m"] == dsp["error_pp_m"]       # the same seeds, paired
+    assert row["steps"][STEPS[-1]]["error_pp_m"] == dsp["error_pp_m"]       # the same seeds, paired
     assert row["circuit_m"] == ideal["error_pp_m"]
     total = sum(row["increments_m"].values())
     assert total == pytest.approx(dsp["error_pp_m"] - ideal["error_pp_m"], abs=1e-15)
-    assert row["steps"][bud.STEPS[0]]["n"] == 2
+    assert row["steps"][STEPS[0]]["n"] == 2
     c = row["coefficients_s2"]
     frozen = {f: read_frozen(FROZEN_DIR / f"{f}.toml")["search"]["error_coefficient"]
               for f in ("analog-tl07x", "continuous-delay70us", "dsp-10kHz-tustin-delay0.2", "dsp-10kHz-euler-delay0.2")}
     assert [f"{v:.4g}" for v in c.values()] == [f"{v:.4g}" for v in frozen.values()]
-    text = bud.decomposition_markdown(decomposition)
+    text = decomposition_markdown(decomposition)
     assert "## Why the DSP is worse, taken apart" in text and "yannier-fig6 " in text
 
 
@@ -82,7 +83,7 @@ def test_a_band_point_without_a_design_is_named_in_its_row_and_the_run_goes_on(t
     exits 0 and the row says so (it used to abort with exit 2)."""
     params = tmp_path / "stiff.toml"
     params.write_text("[stage]\nresonance_hz = 1600\n")
-    out = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", "run", "--params", str(params),
+    out = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--params", str(params),
                           "--realizations", "ideal,dsp", "--experiments", "yannier-fig8", "--seeds", "2",
                           "--out", str(tmp_path / "res"), "--quiet"], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from piezo_smc.circuits.loop_model import analog_loop
-from piezo_smc.compare.design import analog_design, dsp_design
+from piezo_smc.compare.run.design import analog_design, dsp_design
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DS1102Timing
 from piezo_smc.laws.design_rule import ContinuousLoop, DesignRule, assess, case_margins, cases, design_rule
 from piezo_smc.laws.smc_dob import DesignSpec, design, loop_poles, polyadd
@@ -79,11 +79,11 @@ def test_circuit_model_is_the_law_plus_its_poles():
 @pytest.mark.slow
 def test_rule_reads_no_experiment():
     """The rule gets the plant and its two constants only: designing imports no experiment or reference."""
-    code = ("import sys; from piezo_smc.compare.design import analog_design, dsp_design; "
+    code = ("import sys; from piezo_smc.compare.run.design import analog_design, dsp_design; "
             "from piezo_smc.laws.design_rule import DesignRule; from piezo_smc.laws.smc_dob import DesignSpec; "
             "from piezo_smc.plants.pea import PlantParams; p = PlantParams(); "
             "analog_design(p, DesignSpec(), DesignRule()); dsp_design(p, DesignSpec(), DesignRule()); "
-            "bad = [m for m in ('piezo_smc.compare.experiments', 'piezo_smc.compare.references', 'piezo_smc.compare.comparison') if m in sys.modules]; "
+            "bad = [m for m in ('piezo_smc.compare.cases.experiments', 'piezo_smc.compare.cases.references', 'piezo_smc.compare.run.comparison') if m in sys.modules]; "
             "print(bad); sys.exit(1 if bad else 0)")
     env = {**os.environ, "PIEZO_SMC_CACHE": "off"}          # the search itself, not a cached design
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
@@ -94,7 +94,7 @@ def test_rule_reads_no_experiment():
 def test_a_cached_design_is_the_searched_one_and_its_key_is_complete(tmp_path, monkeypatch):
     """A design that is not frozen (another plant) is searched once and cached as JSON; the key holds the
     plant, the rule and the code; a damaged entry is searched again and rewritten."""
-    import piezo_smc.compare.design as dz
+    import piezo_smc.compare.run.design as dz
     plant = replace(PLANT, stage=replace(PLANT.stage, resonance_hz=PLANT.stage.resonance_hz * 1.01))
     monkeypatch.setenv("PIEZO_SMC_CACHE", str(tmp_path))
     monkeypatch.setattr(dz, "_DESIGNS", {})

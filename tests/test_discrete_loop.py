@@ -5,16 +5,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from piezo_smc.compare.design import dsp_design
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.discrete.platform import DEFAULT_DELAY
-from piezo_smc.laws.design_rule import DesignRule
-from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.run.design import dsp_design
 from piezo_smc.discrete.converters import ADC
 from piezo_smc.discrete.loop import simulate_dsp
+from piezo_smc.discrete.platform import DEFAULT_DELAY
+from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.result import OUTPUT_STEP
+from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import piezo_smc.compare.design as dz
+import piezo_smc.compare.run.design as dz
 from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.laws.design_rule import DesignRule, choose
 from piezo_smc.laws.smc_dob import DesignSpec
@@ -24,7 +24,7 @@ PLANT, SPEC, RULE = PlantParams(), DesignSpec(), DesignRule()
 
 
 def _cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", *args], capture_output=True, text=True,
                           cwd=cwd, timeout=600)
 
 
@@ -141,7 +141,7 @@ def test_the_documented_design_table_is_the_frozen_files(doc):
     text = (ROOT / doc).read_text()
     assert text.count(start) == 1 and text.count(end) == 1, f"{doc} lacks the generated table's markers"
     table = text.split(start)[1].split(end)[0].strip()
-    assert table == dz.frozen_markdown().strip(), f"{doc}: regenerate the table with compare.design.frozen_markdown"
+    assert table == dz.frozen_markdown().strip(), f"{doc}: regenerate the table with compare.run.design.frozen_markdown"
 
 
 def test_the_numeric_stack_is_pinned_and_installed():

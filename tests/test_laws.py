@@ -5,8 +5,8 @@ import control
 import numpy as np
 import pytest
 
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.metrics import tracking_metrics
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.smc_dob import blocks, controller, design, design_spec, loop_poles
 from piezo_smc.plants.config import ParameterError

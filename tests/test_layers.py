@@ -70,6 +70,18 @@ def test_installed_names_are_one_namespace():
     assert Path(compare_layer.__file__).resolve().parent == ROOT / "compare"
 
 
+
+def test_static_tools_find_every_module_by_its_path():
+    """`piezo_smc/<layer>` links to the layer's folder, so pyright, mypy and an editor (which do not run the
+    editable install's import hook) find ``piezo_smc.compare.run.design`` at piezo_smc/compare/run/design.py."""
+    for package in ALLOWED:
+        link = ROOT / NAMESPACE / package
+        assert link.is_symlink() and link.resolve() == ROOT / package, link
+        for path in _sources(package):
+            seen = link / path.relative_to(ROOT / package)
+            assert seen.resolve() == path.resolve(), seen
+
+
 def _loaded(statement: str, heavy: tuple[str, ...]) -> list[str]:
     code = f"import sys\n{statement}\nprint(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
@@ -84,3 +96,65 @@ def test_plants_import_light():
 def test_numeric_realizations_never_load_pyspice():
     """The ideal and DSP loops never load PySpice (python-control brings matplotlib itself)."""
     assert _loaded("import piezo_smc.laws.ideal, piezo_smc.discrete.loop", ("PySpice",)) == []
+
+
+# --- the rooms of compare/ (compare/__init__.py) ------------------------------------------------------
+
+#: The rooms of `compare` each may import (besides itself and the layers below `compare`).
+ROOMS = {
+    "cases": set(),
+    "report": {"cases"},
+    "run": {"cases", "report"},
+    "cli": {"cases", "report", "run"},
+    "liu": {"cases", "report"},
+}
+
+
+def _room_imports(source: str) -> set[str]:
+    """The rooms of `compare` a module's source imports, at module level or inside a function."""
+    rooms = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + ([f"{node.module}.{a.name}" for a in node.names]
+                                     if node.module == f"{NAMESPACE}.compare" else [])
+        else:
+            continue
+        for name in names:
+            parts = name.split(".")
+            if parts[:2] == [NAMESPACE, "compare"] and len(parts) > 2:
+                rooms.add(parts[2])
+    return rooms
+
+
+def _room_violations(room: str, source: str) -> set[str]:
+    return _room_imports(source) - ROOMS[room] - {room}
+
+
+def test_compare_is_rooms_only():
+    """compare/ holds its rooms and its package docstring: no module outside a room."""
+    loose = [p.name for p in (ROOT / "compare").glob("*.py") if p.name != "__init__.py"]
+    rooms = {p.name for p in (ROOT / "compare").iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert not loose and rooms == set(ROOMS), (loose, rooms)
+    for room in ROOMS:
+        assert ast.get_docstring(ast.parse((ROOT / "compare" / room / "__init__.py").read_text())), room
+
+
+@pytest.mark.parametrize("room", sorted(ROOMS))
+def test_rooms_import_only_the_rooms_before_them(room):
+    """report never imports run or cli, run never imports cli, cli is imported by none (ROOMS)."""
+    for path in sorted((ROOT / "compare" / room).rglob("*.py")):
+        bad = _room_violations(room, path.read_text())
+        assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
+
+
+@pytest.mark.parametrize("room, line", [
+    ("report", "from piezo_smc.compare.run.runner import Task"),
+    ("report", "def f():\n    from piezo_smc.compare.cli import main"),
+    ("run", "from piezo_smc.compare import cli"),
+    ("cases", "import piezo_smc.compare.report.tables"),
+])
+def test_the_room_check_catches_an_upward_import(room, line):
+    assert _room_violations(room, line)
+

@@ -19,7 +19,7 @@ REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_
 
 def test_interface():
     """The registry's Liu entries are scripted experiments that resolve to the runners here."""
-    from piezo_smc.compare.experiments import REGISTRY, SCRIPTED, SYSTEMS, load
+    from piezo_smc.compare.cases.experiments import REGISTRY, SCRIPTED, SYSTEMS, load
     liu_names = [n for n, e in REGISTRY.items() if e.system == "liu"]
     assert liu_names == list(SCRIPTED) == ["liu-fig11", "liu-fig13", "liu-fig14", "liu-fig15"]
     assert [load(SCRIPTED[n].target) for n in liu_names] == [liu.run_fig11, liu.run_fig13, liu.run_fig14,

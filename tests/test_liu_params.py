@@ -1,6 +1,6 @@
 """The Liu parameters are declared with units and sources and listed by `piezo-smc params`."""
 
-from piezo_smc.compare.cli import main
+from piezo_smc.compare.cli.main import main
 from piezo_smc.compare.liu.sets import liu_parameters
 
 

@@ -5,7 +5,7 @@ import sys
 
 
 def test_a_run_logged_to_a_pipe_writes_whole_lines(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", "run", "--reference", "sine:pp=10e-6,f=100",
+    out = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--reference", "sine:pp=10e-6,f=100",
                           "--realizations", "ideal", "--seeds", "3", "--jobs", "1", "--out", str(tmp_path / "r")],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.comparison import Plan, _simulate
-from piezo_smc.compare.executors import LocalExecutor
-from piezo_smc.compare.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.comparison import Plan, _simulate
+from piezo_smc.compare.run.executors import LocalExecutor
 
 FROZEN = json.loads((Path(__file__).parent / "data" / "predictions.json").read_text())["pairs"]
 

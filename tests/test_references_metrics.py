@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from piezo_smc.compare.experiments import EXPERIMENTS, UnknownExperiment, select
-from piezo_smc.compare.metrics import tracking_metrics
-from piezo_smc.compare.references import Heartbeat, Pulse, ReferenceError, Sine, Triangle, parse_reference
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, UnknownExperiment, select
+from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.cases.references import Heartbeat, Pulse, ReferenceError, Sine, Triangle, parse_reference
 
 pp_values = st.floats(1e-7, 1e-4)
 freqs = st.floats(0.1, 200.0)
@@ -45,7 +45,7 @@ def test_references_start_at_rest():
 
 def test_user_reference_timing():
     """Start-up >= one period and 0.1 s (the retuned DSP's slowest mode, 45 1/s, x5), then one period."""
-    from piezo_smc.compare.experiments import custom
+    from piezo_smc.compare.cases.experiments import custom
     e = custom(parse_reference("sine:pp=1e-6,f=50"))
     assert e.startup == pytest.approx(0.1) and e.duration == pytest.approx(0.12)
     p = custom(parse_reference("pulse:pp=1e-6,start=2,period=0.5"))

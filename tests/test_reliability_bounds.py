@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.executors import PROBE_TIMEOUT_S
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.run.executors import PROBE_TIMEOUT_S
 
 QUICK = ["run", "--realizations", "ideal", "--reference", "sine:pp=10e-6,f=100", "--no-budget", "--quiet"]
 SWEEP = ["sweep", "--frequencies", "1", "--sample-rates", "10000", "--quiet"]
@@ -83,7 +83,7 @@ def test_a_scheduler_address_that_is_no_scheduler_is_one_line_within_the_probe_t
 
 
 def test_the_shortener_cuts_at_a_word_boundary_and_never_splices():
-    from piezo_smc.compare.console import WORD_MAX, one_line, shorten
+    from piezo_smc.compare.run.console import WORD_MAX, one_line, shorten
     assert shorten("alpha beta gamma delta", 14) == "alpha beta... (22 characters)"
     assert shorten("alpha beta", 14) == "alpha beta"
     assert shorten("x" * 100, 20) == "x" * 17 + "... (100 characters)"
@@ -99,8 +99,8 @@ def test_the_stroke_of_a_slow_amplifier_reaches_its_rails():
     within the stage's reach either way (it was refused as 'beyond 0.4..108.6 um')."""
     from dataclasses import replace
 
-    from piezo_smc.compare.experiments import EXPERIMENTS
-    from piezo_smc.compare.preflight import check_reach
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.run.preflight import check_reach
     from piezo_smc.plants.pea import PlantParams, stroke
     plant = PlantParams()
     slow = replace(plant, amplifier=replace(plant.amplifier, bandwidth_hz=50.0))

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from piezo_smc.compare.console import EXIT_INTERRUPTED, INTERRUPTED
+from piezo_smc.compare.run.console import EXIT_INTERRUPTED, INTERRUPTED
 
 #: Each test starts the program and signals it: the slow group (`make test-slow`).
 pytestmark = pytest.mark.slow
@@ -21,7 +21,7 @@ FAST = ["run", "--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "
 
 def _program(*args) -> subprocess.Popen:
     """The installed program's entry point, as `piezo-smc` runs it."""
-    return subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.entry", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.entry", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 

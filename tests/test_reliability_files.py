@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.output import FOLDER_MARK, MARKER, OutputError, atomic_dir
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.run.output import FOLDER_MARK, MARKER, OutputError, atomic_dir
 
 FAST = ["run", "--realizations", "ideal", "--reference", "sine:pp=10e-6,f=100", "--seeds", "1", "--no-budget",
         "--quiet", "--jobs", "1"]
@@ -149,7 +149,7 @@ def test_the_reproduction_edits_during_a_run_are_kept(tmp_path):
     import subprocess
     import sys
     import time
-    argv = [sys.executable, "-m", "piezo_smc.compare.entry", *FAST, "--out", str(tmp_path / "t1")]
+    argv = [sys.executable, "-m", "piezo_smc.compare.cli.entry", *FAST, "--out", str(tmp_path / "t1")]
     assert subprocess.run(argv, capture_output=True, timeout=300).returncode == 0
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
@@ -169,7 +169,7 @@ def test_the_reproduction_edits_during_a_run_are_kept(tmp_path):
 
 def test_the_two_rename_swap_leaves_nothing_beside(tmp_path, monkeypatch):
     """Where the file system has no exchange: the same result, and no folder left beside `out`."""
-    import piezo_smc.compare.output as output
+    import piezo_smc.compare.run.output as output
     monkeypatch.setattr(output, "_exchange", lambda a, b: False)
     out = tmp_path / "res"
     _results(out)
@@ -179,7 +179,7 @@ def test_the_two_rename_swap_leaves_nothing_beside(tmp_path, monkeypatch):
 
 
 def test_a_run_killed_just_after_the_exchange_leaves_only_marked_folders(tmp_path, monkeypatch):
-    import piezo_smc.compare.output as output
+    import piezo_smc.compare.run.output as output
     out = tmp_path / "res"
     _results(out)
     real = output._exchange

@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.console import ECHO_MAX
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.run.console import ECHO_MAX
 
 
 def _one_line(capsys, argv) -> tuple[int, str]:
@@ -102,7 +102,7 @@ def test_a_long_echoed_value_is_shortened(tmp_path, capsys):
 
 
 def test_high_sample_rates_warn_that_code_noise_swamps_the_loop():
-    from piezo_smc.compare.preflight import warn_code_noise
+    from piezo_smc.compare.run.preflight import warn_code_noise
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams
     import contextlib
@@ -121,7 +121,7 @@ def test_a_library_that_is_not_ngspice_is_one_line(tmp_path):
                              "/lib64/libc.so.6") if os.path.exists(p)), None)
     if libc is None:
         pytest.skip("no libc.so.6 at a known path to stand in for a wrong library")
-    proc = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", "run", "--realizations", "analog", "--reference",
+    proc = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--realizations", "analog", "--reference",
                            "sine:pp=10e-6,f=20", "--no-budget", "--quiet", "--out", str(tmp_path / "r")],
                           capture_output=True, text=True, timeout=300, env={**os.environ, "NGSPICE_LIBRARY_PATH": libc})
     assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr

@@ -9,7 +9,7 @@ import pytest
 
 from piezo_smc.circuits import vendor
 from piezo_smc.circuits.vendor import VendorModelError, model_cards, vendor_opamp, write_boyle_lib
-from piezo_smc.compare.cli import main
+from piezo_smc.compare.cli.main import main
 
 pytestmark = pytest.mark.ngspice
 
@@ -129,7 +129,7 @@ def _pid(_) -> int:
 
 
 def test_workers_on_a_users_model_run_apart_with_a_memory_limit():
-    from piezo_smc.compare.executors import LocalExecutor
+    from piezo_smc.compare.run.executors import LocalExecutor
     limited = LocalExecutor(1, progress=False, memory=1 << 30)
     assert limited.map(_pid, [0]) != [os.getpid()]              # never in this process, even with one job
     with pytest.raises(MemoryError):

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cli import main
-from piezo_smc.compare.output import FOLDER_MARK, MARKER, OutputError, atomic_dir
+from piezo_smc.compare.cli.main import main
+from piezo_smc.compare.run.output import FOLDER_MARK, MARKER, OutputError, atomic_dir
 
 FAST = ["run", "--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "--no-budget", "--quiet",
         "--jobs", "1"]
@@ -125,7 +125,7 @@ def test_unreadable_old_folder_is_one_line(tmp_path, capsys, monkeypatch):
 def test_full_disk_by_monkeypatched_writes_is_one_line_and_keeps_the_old(tmp_path, capsys, monkeypatch):
     out = tmp_path / "res"
     _results(out)
-    import piezo_smc.compare.output as output
+    import piezo_smc.compare.run.output as output
 
     def full(folder):
         raise OSError(errno.ENOSPC, "No space left on device", str(folder / MARKER))
@@ -176,7 +176,7 @@ def test_unusable_out_names_are_one_line(tmp_path, capsys, monkeypatch, out, tex
 def test_stdout_on_a_full_device_keeps_the_results(tmp_path):
     out = tmp_path / "res"
     with open("/dev/full", "w") as full:
-        proc = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli", *FAST, "--out", str(out)], stdout=full,
+        proc = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", *FAST, "--out", str(out)], stdout=full,
                               stderr=subprocess.PIPE, text=True, timeout=120)
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [
@@ -189,7 +189,7 @@ def test_concurrent_runs_on_one_folder_never_interleave(tmp_path):
     """Ten pairs of runs started together: each either finishes or is refused in one line; the folder is whole."""
     out = tmp_path / "res"
     for _ in range(10):
-        procs = [subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli", *FAST, "--out", str(out)],
+        procs = [subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.main", *FAST, "--out", str(out)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for _ in range(2)]
         for p in procs:
             err = p.communicate(timeout=300)[1]

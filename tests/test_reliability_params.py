@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cli import main
+from piezo_smc.compare.cli.main import main
 
 QUICK = ["run", "--reference", "sine:pp=10e-6,f=100", "--seeds", "1", "--no-budget", "--quiet", "--jobs", "1"]
 

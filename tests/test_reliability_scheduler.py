@@ -30,7 +30,7 @@ def _wait(condition, what: str) -> None:
 
 def test_a_scheduler_killed_mid_sweep_is_one_line_and_exit_1(tmp_path):
     old = tmp_path / "res"
-    first = subprocess.run([sys.executable, "-m", "piezo_smc.compare.entry", "sweep", "--frequencies", "50",
+    first = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.entry", "sweep", "--frequencies", "50",
                             "--sample-rates", "10000", "--realizations", "dsp", "--quiet", "--jobs", "1",
                             "--out", str(old)], capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert first.returncode == 0, first.stderr
@@ -46,7 +46,7 @@ def test_a_scheduler_killed_mid_sweep_is_one_line_and_exit_1(tmp_path):
         worker = subprocess.Popen([str(DASK), "worker", "--scheduler-file", str(info), "--nworkers", "1",
                                    "--nthreads", "1", "--no-dashboard"], stdout=subprocess.DEVNULL,
                                   stderr=subprocess.DEVNULL)
-        sweep = subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.entry", "sweep", "--scheduler", address,
+        sweep = subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.entry", "sweep", "--scheduler", address,
                                   "--frequencies", "1,5,20,50", "--sample-rates", "10000,20000", "--realizations",
                                   "dsp", "--quiet", "--out", str(old)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                  text=True)

@@ -24,7 +24,7 @@ FAST = ["--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "--no-bu
 
 
 def _piezo(*args, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.main", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kwargs)
 
 

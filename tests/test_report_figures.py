@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from piezo_smc.compare.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
+from piezo_smc.compare.report.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
                              sweep_figure, variant_colours, _realization_colour)
 from piezo_smc.laws.result import TrackingResult
 
@@ -45,7 +45,7 @@ def test_budget_chart_draws_what_it_has(tmp_path):
 
 
 def test_log_ticks_read_as_plain_numbers():
-    from piezo_smc.compare.figures import _pyplot
+    from piezo_smc.compare.report.figures import _pyplot
     plt = _pyplot()
     fig, ax = plt.subplots()
     ax.loglog([5, 200], [0.4, 40])

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.experiments import EXPERIMENTS, SYSTEMS, custom
-from piezo_smc.compare.references import Sine
-from piezo_smc.compare.report import SWEEP_FIGURES, build_report
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, SYSTEMS, custom
+from piezo_smc.compare.cases.references import Sine
+from piezo_smc.compare.report.build import SWEEP_FIGURES, build_report
 
 PAPER = {"yannier-fig6": "dsp", "yannier-fig7": "dsp", "yannier-fig8": "analog"}
 
@@ -102,7 +102,7 @@ def test_every_table_row_has_its_header_s_cells(tmp_path):
     """A pipe in a cell (Liu's `|phi4|`, `peak |U| [V]`) must not add a column anywhere."""
     rows = yannier_rows()
     rows[0]["realization"] = "ideal |fast|"
-    from piezo_smc.compare.tables import md_table
+    from piezo_smc.compare.report.tables import md_table
     extra = ("Pipes", md_table(["quantity", "peak |U| [V]"], [["|phi4| >= 9.08", "1.5"]]), [])
     build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [],
                  extra_sections=[extra])
@@ -114,7 +114,7 @@ def test_every_table_row_has_its_header_s_cells(tmp_path):
 
 @pytest.mark.parametrize("width", [100, 60])
 def test_terminal_summary_fits_and_aligns(width):
-    from piezo_smc.compare.report import terminal_summary
+    from piezo_smc.compare.report.build import terminal_summary
     rows = yannier_rows()
     for r in rows:
         r["ensemble"] = {"n": 8, "seeds": list(range(1, 9)), "error_pp_m": {

@@ -4,7 +4,7 @@ import re
 
 import markdown
 
-from piezo_smc.compare.tables import escape, md_table
+from piezo_smc.compare.report.tables import escape, md_table
 
 
 def test_pipes_in_cells_stay_in_their_cell():

@@ -7,7 +7,7 @@ import pytest
 
 from piezo_smc.circuits.netlist_files import BOYLE_LIB
 from piezo_smc.circuits.vendor import write_boyle_lib
-from piezo_smc.compare.cli import main
+from piezo_smc.compare.cli.main import main
 
 
 def _one_line_error(capsys, argv):
@@ -52,8 +52,8 @@ def test_verify_with_a_vendor_model_writes_its_folder(capsys, tmp_path):
 
 def _edited_bom(tmp_path, designator, value):
     """verify's own bom.csv (the shipped board) with one value changed."""
-    from piezo_smc.compare import verification as vf
-    from piezo_smc.compare.design import analog_design
+    from piezo_smc.compare.run import verification as vf
+    from piezo_smc.compare.run.design import analog_design
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams

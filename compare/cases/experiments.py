@@ -1,7 +1,7 @@
 """Every experiment of both papers, by name, and how each runs (`REGISTRY`).
 
 Two kinds, one protocol: each experiment has a ``name`` and a ``system`` (the paper's
-device it belongs to) and the runner (`compare.comparison.run_plan`) dispatches on the kind:
+device it belongs to) and the runner (`compare.run.comparison.run_plan`) dispatches on the kind:
 
 * `Experiment` -- a reference run on the Yannier & Sabanovic piezo stage (Fig. 6-11): one
   simulation per realization and noise seed, which the runner ensembles, budgets and reports;
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, ClassVar
 
-from piezo_smc.compare.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
+from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
 
 #: Evaluation starts at 0.5 s, after the first reversal of each 1 Hz reference: from there
 #: the hysteresis is on its major loop (noise-free, the [0.5, 1.5] s window gives the pp of
@@ -79,6 +79,12 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("yannier-fig11", "Fig. 11", "analog, human heartbeat 21.70 um pp", Heartbeat(21.70e-6, 1.0),
                "analog", 46e-9, 0.21),
 )}
+
+
+#: The one experiment whose paper figure is fitted (the sensor noise, `compare.run.calibration`), and on
+#: which realization; the other experiments are predictions.
+CALIBRATION_EXPERIMENT = "yannier-fig8"
+CALIBRATION_REALIZATION = "analog"
 
 
 def load(target: str) -> Any:
@@ -199,6 +205,6 @@ def select(patterns: list[str] | None, known: list[str]) -> list[str]:
 
 
 def custom(reference) -> Experiment:
-    """An experiment from a user's `--reference` (timing: `compare.references.run_length`)."""
+    """An experiment from a user's `--reference` (timing: `compare.cases.references.run_length`)."""
     return Experiment("custom", "-", f"user reference {reference!r}", reference, "none", None, None,
                       duration=run_length(reference), startup=startup(reference))

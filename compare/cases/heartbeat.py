@@ -1,18 +1,17 @@
 """How much fig11 depends on the heartbeat's assumed shape: QRS width and heart rate.
 
 The paper gives neither its heartbeat waveform nor its rate; the reference is McSharry
-et al.'s Table 1 beat at 60 beats/min (`compare.references.Heartbeat`). This table reruns
+et al.'s Table 1 beat at 60 beats/min (`compare.cases.references.Heartbeat`). This table reruns
 fig11 with the QRS complex 0.63x as wide (the widths used before 0.2), 1.5x as wide, and at
 72 beats/min, on the ideal loop (the circuit follows it to about a nanometre) and the DSP,
-each as the same seed ensemble as the main table.
+each as the same seed ensemble as the main table (the table: `compare.report.sections`).
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 
-from piezo_smc.compare.experiments import EXPERIMENTS, STARTUP
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, STARTUP
 
 #: (label, QRS width factor, heart rate [Hz])
 VARIANTS = (("as in the main table", 1.0, 1.0), ("QRS 0.63x as wide (before 0.2)", 0.63, 1.0),
@@ -28,22 +27,3 @@ def experiments() -> list[tuple[str, object]]:
         ref = replace(base.reference, qrs_width=width, f=rate)
         out.append((label, replace(base, reference=ref, duration=STARTUP + 1.0 / rate, startup=STARTUP)))
     return out
-
-
-def markdown(rows: dict[tuple[str, str], dict]) -> str:
-    """The table from {(variant label, realization): ensemble row}."""
-    body = []
-    for label, _, _ in VARIANTS:
-        cells = [label]
-        for r in REALIZATIONS:
-            row = rows.get((label, r))
-            if row is None:
-                cells.append("-")
-                continue
-            e = row["ensemble"]["error_pp_m"]
-            cells.append(f"{e['mean'] * 1e9:.1f} ± {e['std'] * 1e9:.1f}")
-        body.append(cells)
-    return ("## Heartbeat: sensitivity to the assumed beat (fig11)\n\n"
-            "The paper gives no waveform or rate; ours is McSharry et al. 2003, Table 1, at 60 beats/min. "
-            "pp error [nm], mean ± 1 sigma over the seeds:\n\n"
-            + md_table(["beat", "ideal loop [nm]", "DSP [nm]"], body))

@@ -1,5 +1,5 @@
-"""The `piezo-smc` commands: one ``cmd_<name>(args) -> exit code`` per subcommand (`compare.cli_parser`
-builds their arguments, `compare.cli.main` runs them and turns errors into one line and an exit code)."""
+"""The `piezo-smc` commands: one ``cmd_<name>(args) -> exit code`` per subcommand (`compare.cli.parser`
+builds their arguments, `compare.cli.main.main` runs them and turns errors into one line and an exit code)."""
 
 from __future__ import annotations
 
@@ -7,19 +7,19 @@ import sys
 import time
 from pathlib import Path
 
-from piezo_smc.compare import experiments as ex
-from piezo_smc.compare.cli_inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
+from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.cases.references import parse_reference
+from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
                                           realization_options, system_options, warn_unused_options)
-from piezo_smc.compare.console import emit
-from piezo_smc.compare.output import OutputError
-from piezo_smc.compare.references import parse_reference
+from piezo_smc.compare.run.console import emit
+from piezo_smc.compare.run.output import OutputError
 
-NETLIST_DIR = Path(__file__).resolve().parents[1] / "netlists"
+NETLIST_DIR = Path(__file__).resolve().parents[2] / "netlists"
 
 
 def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
     """Before any simulation: the circuit can be built, the loop can work, the references are in reach."""
-    from piezo_smc.compare import preflight
+    from piezo_smc.compare.run import preflight
     if "analog" in realizations:
         preflight.check_buildable(plant, spec)
     if not experiments:
@@ -33,10 +33,10 @@ def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
 
 
 def cmd_run(args) -> int:
-    from piezo_smc.compare.comparison import Plan, run_plan
-    from piezo_smc.compare.ensemble import ANALOG_SEEDS, SEEDS
-    from piezo_smc.compare.executors import LocalExecutor
-    from piezo_smc.compare.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.comparison import Plan, run_plan
+    from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, SEEDS
+    from piezo_smc.compare.run.executors import LocalExecutor
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
 
     started = time.perf_counter()
     check_choices(args)
@@ -83,7 +83,7 @@ def cmd_run(args) -> int:
 def _circuit_design(args):
     """(plant, the circuit's spec by the design rule) of a command's --params and --opamp (a vendor model's
     loop with its measured GBW, as `run` and `design` design it)."""
-    from piezo_smc.compare.design import analog_design
+    from piezo_smc.compare.run.design import analog_design
     plant, spec = load_params(args.params)
     return plant, analog_design(plant, spec, load_rule(args.params), getattr(args, "opamp", None) or "tl07x").spec
 
@@ -102,9 +102,9 @@ def _board(args, plant, spec):
 def cmd_verify(args) -> int:
     from piezo_smc.circuits.schematics import write_schematics
     from piezo_smc.circuits.verify import verify
-    from piezo_smc.compare import verification as vf
-    from piezo_smc.compare.preflight import check_buildable
-    from piezo_smc.compare.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run import verification as vf
+    from piezo_smc.compare.run.preflight import check_buildable
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     check_choices(args)
     plant, spec = _circuit_design(args)
     check_buildable(plant, spec)
@@ -131,12 +131,12 @@ def cmd_verify(args) -> int:
 
 def _user_model_memory(args) -> int | None:
     """The workers' memory limit [bytes] when ngspice runs on a user's model (`--opamp FILE:SUBCKT`)."""
-    from piezo_smc.compare.executors import WORKER_MEMORY_BYTES
+    from piezo_smc.compare.run.executors import WORKER_MEMORY_BYTES
     return WORKER_MEMORY_BYTES if ":" in (getattr(args, "opamp", None) or "") else None
 
 
 def _executor(args):
-    from piezo_smc.compare.executors import DaskExecutor, LocalExecutor
+    from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor
     if getattr(args, "scheduler", None):
         try:
             return DaskExecutor(args.scheduler, progress=not args.quiet)
@@ -147,7 +147,7 @@ def _executor(args):
 
 def cmd_netlists(args) -> int:
     from piezo_smc.circuits.netlist_files import stale_netlists, write_netlists
-    from piezo_smc.compare.preflight import check_buildable
+    from piezo_smc.compare.run.preflight import check_buildable
     plant, spec = _circuit_design(args)
     check_buildable(plant, spec)
     analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
@@ -174,8 +174,8 @@ def cmd_netlists(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from piezo_smc.compare import sweep as sw
-    from piezo_smc.compare.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run import sweep as sw
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     plant, spec = load_params(args.params)
     for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
         twice = sorted({v for v in values or [] if values.count(v) > 1})
@@ -194,7 +194,7 @@ def cmd_sweep(args) -> int:
 
 def _preflight_sweep(args, plant, spec) -> None:
     """The sweep's checks before simulating (the design rule gives each point stable gains or says why not)."""
-    from piezo_smc.compare import preflight, sweep as sw
+    from piezo_smc.compare.run import preflight, sweep as sw
     if "analog" in args.realizations:
         preflight.check_buildable(plant, spec)
     if "dsp" in args.realizations:
@@ -203,8 +203,8 @@ def _preflight_sweep(args, plant, spec) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from piezo_smc.compare import preflight
-    from piezo_smc.compare.calibration import calibrate
+    from piezo_smc.compare.run import preflight
+    from piezo_smc.compare.run.calibration import calibrate
     plant, spec = load_params(args.params)
     if args.realization == "analog":
         preflight.check_buildable(plant, spec)
@@ -215,8 +215,8 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_design(args) -> int:
-    from piezo_smc.compare.design import analog_design, dsp_design
-    from piezo_smc.compare.design import design_text
+    from piezo_smc.compare.run.design import analog_design, dsp_design
+    from piezo_smc.compare.run.design import design_text
     from piezo_smc.discrete.platform import DEFAULT_DELAY
     check_choices(args)
     if args.write or args.check:
@@ -240,7 +240,7 @@ def cmd_design(args) -> int:
 
 def _frozen_designs(args) -> int:
     """`design --write` / `design --check` on the frozen designs (default plant and rule only)."""
-    from piezo_smc.compare.design import FROZEN_DIR, check_frozen, write_frozen
+    from piezo_smc.compare.run.design import FROZEN_DIR, check_frozen, write_frozen
     given = [f"--{n.replace('_', '-')}" for n in ("realization", "sample_rate", "delay", "opamp", "params")
              if getattr(args, n) not in (None, "analog")]
     if given:
@@ -258,7 +258,7 @@ def _frozen_designs(args) -> int:
 
 
 def cmd_codegen(args) -> int:
-    from piezo_smc.compare.codegen import write_law
+    from piezo_smc.compare.run.codegen import write_law
     plant, spec = load_params(args.params)
     text = write_law(args.out, plant, spec, load_rule(args.params), precision=args.precision, method=args.method,
                      sample_rate=args.sample_rate or 10e3, delay=args.delay)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from piezo_smc.compare import experiments as ex
+from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.plants.config import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -95,7 +95,7 @@ def check_choices(args) -> None:
 
 
 def realization_options(args) -> dict[str, dict]:
-    """The options of each realization given on the command line (`compare.comparison.Plan.options`)."""
+    """The options of each realization given on the command line (`compare.run.comparison.Plan.options`)."""
     options: dict[str, dict] = {}
     if getattr(args, "sample_rate", None) is not None:
         options["dsp"] = {"sample_rate": args.sample_rate}
@@ -111,7 +111,7 @@ def realization_options(args) -> dict[str, dict]:
 
 
 def system_options(args) -> dict[str, dict]:
-    """The options of each system given on the command line (`compare.comparison.Plan.system_options`),
+    """The options of each system given on the command line (`compare.run.comparison.Plan.system_options`),
     e.g. ``{"liu": {"parameter_set": "robust"}}`` for ``--liu-set robust``."""
     chosen: dict[str, dict] = {}
     for system, option in ex.SYSTEM_OPTIONS:

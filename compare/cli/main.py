@@ -6,21 +6,21 @@ design that cannot be built or cannot work, output folder), 130 interrupted
 (SIGINT, SIGTERM or SIGHUP: the runs stop, the old results stay as they were; a
 second signal exits at once).
 
-Modules: `cli_parser` (the arguments), `cli_commands` (one ``cmd_<name>`` per subcommand),
-`cli_inputs` (exit codes, parameter files, checks before anything runs).
+Beside it in `compare.cli`: `parser` (the arguments), `commands` (one ``cmd_<name>`` per
+subcommand), `inputs` (exit codes, parameter files, checks before anything runs).
 """
 
 from __future__ import annotations
 
 import sys
 
-from piezo_smc.compare import experiments as ex
-from piezo_smc.compare.cli_inputs import EXIT_FAILED, EXIT_OK, EXIT_USAGE, UsageError
-from piezo_smc.compare.cli_parser import build_parser
-from piezo_smc.compare.console import (EXIT_INTERRUPTED, INTERRUPTED, StdoutLost, catch_interrupts, one_line, say,
+from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.cases.references import ReferenceError
+from piezo_smc.compare.cli.inputs import EXIT_FAILED, EXIT_OK, EXIT_USAGE, UsageError
+from piezo_smc.compare.cli.parser import build_parser
+from piezo_smc.compare.run.console import (EXIT_INTERRUPTED, INTERRUPTED, StdoutLost, catch_interrupts, one_line, say,
                                       silence_stdout)
-from piezo_smc.compare.output import OutputError
-from piezo_smc.compare.references import ReferenceError
+from piezo_smc.compare.run.output import OutputError
 from piezo_smc.plants.config import ParameterError
 
 
@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     catch_interrupts()
-    from piezo_smc.compare.runner import SimulationFailed
+    from piezo_smc.compare.run.runner import SimulationFailed
     try:
         code = args.func(args)
         try:
@@ -62,5 +62,5 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
-if __name__ == "__main__":             # the installed program is `compare.entry` (signals from the start)
+if __name__ == "__main__":             # the installed program is `compare.cli.entry` (signals from the start)
     sys.exit(main())

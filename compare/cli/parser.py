@@ -6,11 +6,11 @@ import argparse
 import math
 from pathlib import Path
 
-from piezo_smc.compare import cli_commands as commands
-from piezo_smc.compare import experiments as ex
-from piezo_smc.compare.cli_inputs import EXIT_USAGE
-from piezo_smc.compare.console import one_line, shorten
-from piezo_smc.compare.report import package_version
+from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.cli import commands
+from piezo_smc.compare.cli.inputs import EXIT_USAGE
+from piezo_smc.compare.report.build import package_version
+from piezo_smc.compare.run.console import one_line, shorten
 from piezo_smc.discrete.law import MAX_DELAY
 
 DESCRIPTION = """\
@@ -68,7 +68,7 @@ def _floats(text: str) -> list[float]:
 
 
 def _realizations(text: str) -> list[str]:
-    from piezo_smc.compare.runner import REALIZATIONS
+    from piezo_smc.compare.run.runner import REALIZATIONS
     names = [s.strip() for s in text.split(",") if s.strip()]
     bad = [n for n in names if n not in REALIZATIONS]
     if bad or not names:

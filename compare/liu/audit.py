@@ -14,7 +14,7 @@ from piezo_smc.compare.liu.common import yes_no
 from piezo_smc.compare.liu.fig13 import RECOVER_BAND_M, metrics, min_excursion, um_state_reading
 from piezo_smc.compare.liu.fig15 import design_text
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step

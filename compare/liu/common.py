@@ -1,4 +1,4 @@
-"""What every Liu et al. experiment shares: summary rows, verdicts, figures (its outcome: `compare.experiments.Outcome`)."""
+"""What every Liu et al. experiment shares: summary rows, verdicts, figures (its outcome: `compare.cases.experiments.Outcome`)."""
 
 from __future__ import annotations
 

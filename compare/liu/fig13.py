@@ -13,16 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.experiments import Outcome
+from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
+from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.liu_paper import (DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
                               PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
-from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.vcm import TABLE_PLANT, VCM_LIMIT_V, VCMPlantParams, vcm_rigid_matrices
 
 #: Tolerance of the times read from Fig. 13 [s] (the figure's time axis: 0.05 s readable).

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.experiments import Outcome
+from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
 from piezo_smc.compare.liu.sets import PAPER_SETS
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_staircase
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step

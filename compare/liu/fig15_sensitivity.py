@@ -9,8 +9,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 from piezo_smc.compare.liu.common import row, yes_no
+from piezo_smc.compare.liu.fig15_moves import run_moves
 from piezo_smc.compare.liu.sets import LiuSet
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.plants.liu_paper import FINAL_TOL_M
 
@@ -39,8 +40,6 @@ def _cases(s: LiuSet, cfg: SampledConfig):
 
 def sensitivity_rows(s: LiuSet, cfg: SampledConfig, t_end: float) -> list[dict]:
     """One summary row per (changed quantity, value, move)."""
-    from piezo_smc.compare.liu.fig15 import run_moves
-
     rows = []
     for quantity, value, variant, c in _cases(s, cfg):
         _, moves = run_moves(variant, c, t_end)

@@ -1,4 +1,4 @@
-"""The run's report: summary.json, summary.md and report.html (the results folder itself: `compare.output`).
+"""The run's report: summary.json, summary.md and report.html (the results folder itself: `compare.run.output`).
 
 `build_report` lays the report out for reading: findings first (the table, what
 lands within the stated tolerance of the paper, the ratios), then one section per
@@ -17,11 +17,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from piezo_smc.compare.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
+from piezo_smc.compare.cases.metrics import tracking_lost
+from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
                               sim_over_paper)
-from piezo_smc.compare.html import Document, Figure
-from piezo_smc.compare.metrics import tracking_lost
-from piezo_smc.compare.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.compare.report.html import Document, Figure
+from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
 
 
 def package_version() -> str:
@@ -49,7 +49,7 @@ def _json_default(value):
 # ----------------------------------------------------------------------------- provenance
 def source_commit() -> str:
     """The git commit of the source tree this package runs from ("+dirty" with local edits)."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
                               text=True, timeout=10, check=True).stdout.strip()
@@ -215,9 +215,9 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
 
     rows : every summary row (reference runs and scripted); experiments : the reference runs (`Experiment`s);
     scopes : (row, PNG) per main run; budget_* : the error budget's rows, markdown (with its h2) and
-    chart; decomposition : the DSP/analog gap's rows (`compare.budget.decomposition_rows`), after the findings;
+    chart; decomposition : the DSP/analog gap's rows (`compare.run.budget.decomposition_rows`), after the findings;
     analyses : markdown sections with their own h2 (e.g. the heartbeat's sensitivity);
-    systems : (`compare.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
+    systems : (`compare.cases.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS.
     """
@@ -236,7 +236,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                     "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
                     "included, is a prediction.")
         elif any(r.get("paper_error_pp_m") is not None for r in main):
-            from piezo_smc.compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+            from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
             noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
             doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
                     f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "
@@ -246,7 +246,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.add(agreement_markdown(main, calibrated=not params_file))
         doc.add(ratio_markdown(main))
     if decomposition:
-        from piezo_smc.compare.budget import decomposition_markdown
+        from piezo_smc.compare.report.sections import decomposition_markdown
         doc.add(decomposition_markdown(list(decomposition)))
     experiment_sections(doc, experiments, scopes)
     if budget_rows:

@@ -1,7 +1,7 @@
 """The report's findings: the main table, how far each row lands from the paper, the headline ratios.
 
 Every verdict is computed from the rows and a stated tolerance (`AGREEMENT_FACTOR`);
-every table goes through `compare.tables.md_table`. A row MAY carry a noise ensemble
+every table goes through `compare.report.tables.md_table`. A row MAY carry a noise ensemble
 (``row["ensemble"]``, then ``error_pp_m``/``error_pct`` hold its mean) and a DSP row a
 band over the compute delay (``row["delay_band"]``); without them plain values show.
 """
@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from piezo_smc.compare.calibration import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.metrics import tracking_lost
-from piezo_smc.compare.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.metrics import tracking_lost
+from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
 
 #: A simulated figure "lands within" the paper when sim/paper is in [1/F, F].
 AGREEMENT_FACTOR = 1.5

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from piezo_smc.compare.budget import C_LAWS
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.cases.variants import C_LAWS
+from piezo_smc.compare.report.tables import md_table
 
 
 def combine(rows: list[dict[str, Any]]) -> dict[str, Any] | None:

@@ -3,7 +3,7 @@
 The paper leaves the sensor noise open, and its analog errors (46-54 nm) barely
 depend on waveform or amplitude: a noise floor. The one calibrated value is
 ``sensor.noise_rms``, chosen so that the *ensemble mean* (seeds from `sensor.noise_seed` on,
-`compare.ensemble`) of the analog circuit's pp error on yannier-fig8 equals the paper's 50 nm, with the
+`compare.run.ensemble`) of the analog circuit's pp error on yannier-fig8 equals the paper's 50 nm, with the
 circuit designed by the design rule. `calibrate` recomputes it: bisection on the ideal
 loop's ensemble mean plus the circuit's offset (analog - ideal on the first seed, from ngspice:
 the control variate of the runs), the offset re-measured at the result until it moves by
@@ -18,18 +18,16 @@ from typing import Callable
 
 import numpy as np
 
-from piezo_smc.compare.design import analog_design
-from piezo_smc.compare.ensemble import SEEDS, seeded
-from piezo_smc.compare.ensemble import seeds as ens_seeds
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
+from piezo_smc.compare.run.design import analog_design
+from piezo_smc.compare.run.ensemble import SEEDS, seeded
+from piezo_smc.compare.run.ensemble import seeds as ens_seeds
+from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
-CALIBRATION_EXPERIMENT = "yannier-fig8"
-CALIBRATION_REALIZATION = "analog"
 #: What `calibrate` may fit to the paper's analog figure: the circuit, or the ideal loop as a
 #: 10x faster stand-in (the two agree within ~1 nm, docs/analog.md). The DSP is not one:
 #: the paper measured fig8 on the circuit.

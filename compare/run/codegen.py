@@ -1,6 +1,6 @@
 """`piezo-smc codegen`: the design `run` uses, written as a C module with its replay check.
 
-The design comes from `compare.design.dsp_design` (the rule on the sampled loop); the
+The design comes from `compare.run.design.dsp_design` (the rule on the sampled loop); the
 recording is the Python law's run of `RECORDED` on noise seed 1 (`discrete.loop.law_io`);
 the generator is `discrete.codegen`.
 """
@@ -10,10 +10,10 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from piezo_smc.compare.design import dsp_design
-from piezo_smc.compare.experiments import EXPERIMENTS
-from piezo_smc.compare.output import OutputError
-from piezo_smc.compare.report import package_version
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.report.build import package_version
+from piezo_smc.compare.run.design import dsp_design
+from piezo_smc.compare.run.output import OutputError
 from piezo_smc.discrete import codegen as cg
 from piezo_smc.discrete.converters import ADC, DAC
 from piezo_smc.discrete.law import check_rate

@@ -1,6 +1,6 @@
 """The full comparison behind `piezo-smc run`: runs, traces, figures, summary, budget, report.
 
-Everything is written into a staging folder that `compare.output.atomic_dir`
+Everything is written into a staging folder that `compare.run.output.atomic_dir`
 moves into place only when every run succeeded.
 """
 
@@ -10,16 +10,17 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from piezo_smc.compare import budget as bud
-from piezo_smc.compare.experiments import SYSTEMS, Experiment, Outcome, Scripted, load
-from piezo_smc.compare.figures import bar_chart, scope_figure
-from piezo_smc.compare.metrics import tracking_lost
-from piezo_smc.compare.report import SWEEP_FOLDER, build_report
-from piezo_smc.compare import ensemble as ens
-from piezo_smc.compare import heartbeat, lawcheck
-from piezo_smc.compare.design import FIXED, Infeasible, resolve
-from piezo_smc.compare.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
-from piezo_smc.compare.runner import Task, run_task
+from piezo_smc.compare.cases import heartbeat, variants as var
+from piezo_smc.compare.cases.experiments import SYSTEMS, Experiment, Outcome, Scripted, load
+from piezo_smc.compare.report import lawcheck
+from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report
+from piezo_smc.compare.report.figures import scope_figure
+from piezo_smc.compare.report.sections import budget_chart, budget_section, heartbeat_markdown, verification_sections
+from piezo_smc.compare.run import budget as bud
+from piezo_smc.compare.run import ensemble as ens
+from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
+from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
+from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
@@ -30,7 +31,7 @@ from piezo_smc.plants.pea import PlantParams
 class Plan:
     """What one `run` does.
 
-    experiments : both kinds (`compare.experiments`): reference runs on `realizations`, scripted ones once
+    experiments : both kinds (`compare.cases.experiments`): reference runs on `realizations`, scripted ones once
     options : by realization, e.g. ``{"dsp": {"sample_rate": 20e3}}``
     system_options : by system, given to its scripted experiments, e.g. ``{"liu": {"parameter_set": "robust"}}``
     """
@@ -121,7 +122,7 @@ def _groups(plan: Plan) -> dict[tuple, list[Task]]:
     return groups
 
 
-#: Group key of the heartbeat-sensitivity ensembles (`compare.heartbeat`).
+#: Group key of the heartbeat-sensitivity ensembles (`compare.cases.heartbeat`).
 HEARTBEAT = "heartbeat-sensitivity"
 
 
@@ -231,7 +232,7 @@ def _main_delay(task: Task) -> float:
 
 
 def _decomposition_tasks(plan: Plan) -> list[Task]:
-    """The gap's runs (`compare.budget.decomposition_tasks`) on seeds 1..N, when the run has the DSP and a
+    """The gap's runs (`compare.run.budget.decomposition_tasks`) on seeds 1..N, when the run has the DSP and a
     circuit (analog, else the ideal loop) and the budget."""
     if not (plan.budget and "dsp" in plan.realizations and {"analog", "ideal"} & set(plan.realizations)
             and not plan.fixed_gains):
@@ -244,21 +245,21 @@ def _decomposition_tasks(plan: Plan) -> list[Task]:
 
 def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, rows_of) -> list[dict]:
     """The decomposition's rows from its runs (`gap`: resolved `raw`, an `Infeasible` where a step has no
-    design) and the main rows (`compare.budget.decomposition_rows`)."""
-    from piezo_smc.compare.design import design_for
+    design) and the main rows (`compare.run.budget.decomposition_rows`)."""
+    from piezo_smc.compare.run.design import design_for
     from piezo_smc.plants.config import ParameterError
     circuit_real = "analog" if "analog" in plan.realizations else "ideal"
     circuit = {r["experiment"]: r for r in main if r["realization"] == circuit_real}
     by: dict[tuple[str, str], list] = {}
     for t, done in zip(raw, gap):
-        by.setdefault((t.experiment.name, t.label[len(bud.DECOMPOSITION):-1]), []).append(done)
+        by.setdefault((t.experiment.name, t.label[len(var.DECOMPOSITION):-1]), []).append(done)
     steps = {k: None if any(isinstance(t, Infeasible) for t in ts) else ens.aggregate(rows_of(ts), "")
              for k, ts in by.items()}
     analog_options = plan.options.get("analog", {})
-    variants = bud.decomposition_variants(plan.plant, plan.options.get("dsp", {}))
+    variants = var.decomposition_variants(plan.plant, plan.options.get("dsp", {}))
     step = {name: (real, opts) for name, real, _, opts in variants}
-    loops = {"circuit": ("analog", analog_options), "continuous law behind the hold + delay": step[bud.STEPS[0]],
-             "the law as Tustin code": step[bud.STEPS[1]], "the law as built": step[bud.STEPS[4]]}
+    loops = {"circuit": ("analog", analog_options), "continuous law behind the hold + delay": step[var.STEPS[0]],
+             "the law as Tustin code": step[var.STEPS[1]], "the law as built": step[var.STEPS[4]]}
     coefficients = {}
     for name, (real, opts) in loops.items():
         try:
@@ -300,15 +301,12 @@ def _opamp(plan: Plan) -> str:
 def _verification_jobs(plan: Plan, stage: Path, circuit: DesignSpec) -> list[Job]:
     """The loop gain (ngspice `.ac`) and the schematics of the circuit as designed, into `stage`/verification."""
     from piezo_smc.circuits.schematics import write_schematics
-    from piezo_smc.compare import verification as vf
+    from piezo_smc.compare.run import verification as vf
     folder = stage / "verification"
     folder.mkdir(exist_ok=True)
     values = plan.options.get("analog", {}).get("values")          # run --parts: the user's board
     return [("loop gain", vf.loop_gain_figure, (folder, plan.plant, circuit, _opamp(plan), values)),
             ("schematics", write_schematics, (folder / "schematics", plan.plant, circuit))]
-
-
-_UNIT = {"R": "ohm", "C": "F"}
 
 
 def _board_differences(plan: Plan, circuit: DesignSpec, values: dict) -> list[tuple]:
@@ -321,32 +319,19 @@ def _board_differences(plan: Plan, circuit: DesignSpec, values: dict) -> list[tu
 
 
 def _verification(plan: Plan, stage: Path, circuit: DesignSpec, loop_gain, drawn) -> list[tuple[str, str, list]]:
-    """The circuit as designed, for the report: its BOM (`bom.csv`), loop gain and schematics
-    (`loop_gain`, `drawn`: the results of `_verification_jobs`)."""
-    from piezo_smc.circuits.bom import eng
-    from piezo_smc.compare import verification as vf
+    """The circuit as designed, for the report: its BOM (`bom.csv`, written here), loop gain and schematics
+    (`loop_gain`, `drawn`: the results of `_verification_jobs`), laid out by `compare.report.sections`."""
+    from piezo_smc.compare.run import verification as vf
     opamp = _opamp(plan)
     _, bom = vf.write_bom(stage, plan.plant, circuit, opamp)
     found, bode = loop_gain
-    blocks = sorted(p.name for p in drawn if p.suffix == ".svg" and p.stem != "controller")
     values = plan.options.get("analog", {}).get("values")
-    board = "" if values is None else (
-        " The analog runs and the loop gain used the board of `--parts`, whose parts differ from the sizing at: "
-        + (", ".join(f"{d} ({blk}.{ref} {eng(was, _UNIT[ref[0]])} -> {eng(now, _UNIT[ref[0]])})"
-                     for d, blk, ref, was, now in _board_differences(plan, circuit, values)) or "none") + ".")
-    return [("Bill of materials", f"`bom.csv`: every part of the controller as sized from the design rule's gains "
-             f"({opamp} op-amps).{board}\n\n" + bom, []),
-            ("Loop gain", "ngspice `.ac` of the circuit with the plant, broken at the HV-amplifier input, beside "
-             "the ideal law's:\n\n```" + vf.margins_text(found) + "\n```", [("analog loop gain", bode)]),
-            ("Schematics", "Drawn from the same block data that writes the netlists (`circuits/schematics.py`); "
-             "the whole controller here, each block beside the report in `verification/schematics/` (SVG and PNG: "
-             + ", ".join(f"`{b}`" for b in blocks) + ").",
-             [("the controller (Fig. 2 + Fig. 4) with its sized parts", p) for p in drawn
-              if p.suffix == ".png" and p.stem == "controller"])]
+    differences = None if values is None else _board_differences(plan, circuit, values)
+    return verification_sections(opamp, bom, differences, vf.margins_text(found), bode, drawn)
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
-    """Run `plan` into `stage`; return the summary printed at the end (`compare.report.terminal_summary`)."""
+    """Run `plan` into `stage`; return the summary printed at the end (`compare.report.build.terminal_summary`)."""
     runs = replace(plan, experiments=[e for e in plan.experiments if isinstance(e, Experiment)])   # reference runs
     scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
     verify = "analog" in plan.realizations and bool(runs.experiments)
@@ -369,29 +354,15 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         title = f"{task.experiment.name} ({task.experiment.figure}) - {task.realization}"
         figures.append((title, scope_figure(result, title, task.experiment.startup, figs / f"{stem}.png", paper_pp)))
     budget_rows = bud.budget_rows(budget)
-    budget_md = ""
+    budget_md = budget_section(budget_rows, plan.plant, plan.options.get("dsp", {}) if "dsp" in plan.realizations else None)
     if budget_rows:
-        budget_md = ("## Error budget: one impairment removed at a time\n\n"
-                     f"Every variant runs on noise seed {plan.plant.sensor.noise_seed:g}, so the changes are paired "
-                     "(the same noise draw); the main table has the ensembles. \"re-designed\": the design rule "
-                     "re-designs the loop for the change, as it would for that platform. "
-                     + (bud.dac_step_note(plan.plant, plan.options.get("dsp", {})) if "dsp" in plan.realizations else "")
-                     + "\n\n" + bud.budget_markdown(budget_rows))
-        labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in budget_rows))
-        variants = list(dict.fromkeys(r["variant"] for r in budget_rows))
-        lost = {r["variant"] for r in budget_rows if tracking_lost(r)}
-        groups = {v + (" (no tracking: not drawn)" if v in lost else ""):
-                  [next((None if tracking_lost(r) else r["error_pp_m"] * 1e9 for r in budget_rows
-                         if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
-                   for lab in labels] for v in variants}
-        figures.append(("error budget", bar_chart(labels, groups, "Error budget: pp error with one impairment removed",
-                                                  "pp error [nm]", figs / "error_budget.png")))
+        figures.append(("error budget", budget_chart(budget_rows, figs / "error_budget.png")))
 
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
-    analyses = [heartbeat.markdown(beats)] if beats else []
+    analyses = [heartbeat_markdown(beats)] if beats else []
     checked_laws = lawcheck.markdown(rows[:len(main)], budget_rows)
     analyses += [checked_laws] if checked_laws else []
     verification = _verification(plan, stage, circuit, *checked) if verify else []

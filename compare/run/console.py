@@ -2,8 +2,8 @@
 
 Exit code of an interrupt: `EXIT_INTERRUPTED` (130). The first SIGINT/SIGTERM/SIGHUP
 raises KeyboardInterrupt in the main thread; on its way out ngspice halts
-(`circuits.ngspice`), the workers are killed (`compare.executors`) and the staging
-folder is removed (`compare.output`). A second signal exits at once: the workers die
+(`circuits.ngspice`), the workers are killed (`compare.run.executors`) and the staging
+folder is removed (`compare.run.output`). A second signal exits at once: the workers die
 with this process (parent-death signal) and the next run removes the staging folder.
 """
 

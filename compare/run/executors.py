@@ -23,7 +23,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Iterable, Protocol
 
-from piezo_smc.compare.console import check_interrupt
+from piezo_smc.compare.run.console import check_interrupt
 
 _PR_SET_PDEATHSIG = 1
 
@@ -233,7 +233,7 @@ def _probe(address: str) -> None:
     import socket
     import struct
     from distributed.comm.addressing import get_address_host_port, parse_address
-    from piezo_smc.compare.console import shorten
+    from piezo_smc.compare.run.console import shorten
     try:
         scheme, _ = parse_address(address)
         if scheme == "inproc":

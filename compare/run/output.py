@@ -43,7 +43,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from piezo_smc.compare.console import check_interrupt
+from piezo_smc.compare.run.console import check_interrupt
 
 
 class OutputError(OSError):

@@ -5,7 +5,7 @@ fix) or prints a warning line. The loop checks are on the given design's lineari
 (hysteresis bracketed by a = 0 and a = Bouc-Wen A: `laws.smc_dob.loop_poles` for the
 continuous loops, `discrete.law.closed_loop_poles` for the DSP at its rate and compute
 delay); they apply to designs run as given (`--gains fixed`, `sweep`), since the design
-rule (`compare.design`) only returns stable designs or says it cannot. The reach is
+rule (`compare.run.design`) only returns stable designs or says it cannot. The reach is
 checked on `plants.pea.stroke`. `SIMULATE_ANYWAY` skips both, for those who want to see
 the divergence or the saturation.
 """
@@ -61,7 +61,7 @@ def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
 
 def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
     """Refuse a loop whose linearized poles with `spec` as given are unstable, for each realization asked
-    (with the design rule, `compare.design` chooses stable gains itself or says it cannot)."""
+    (with the design rule, `compare.run.design` chooses stable gains itself or says it cannot)."""
     from piezo_smc.laws.smc_dob import design, loop_poles
     continuous = [r for r in realizations if r in ("ideal", "analog")]
     if continuous:

@@ -15,8 +15,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from piezo_smc.compare.experiments import Experiment
-from piezo_smc.compare.metrics import tracking_metrics
+from piezo_smc.compare.cases.experiments import Experiment
+from piezo_smc.compare.cases.metrics import tracking_metrics
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.config import ParameterError
@@ -135,7 +135,7 @@ def _plain(value):
 
 def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str, Any], TrackingResult]]:
     """Run `tasks` on `executor` (default: local processes, one per core); keep task order."""
-    from piezo_smc.compare.executors import LocalExecutor
+    from piezo_smc.compare.run.executors import LocalExecutor
     tasks = list(tasks)
     executor = executor or LocalExecutor()
     done = executor.map(run_task, tasks, label=lambda t: f"{t.key} seed {t.seed}")

@@ -12,15 +12,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from piezo_smc.compare.design import resolve
-from piezo_smc.compare.ensemble import seeded
-from piezo_smc.compare.experiments import Experiment
-from piezo_smc.compare.figures import sweep_figure
-from piezo_smc.compare.references import Sine, check_timing, run_length, startup
-from piezo_smc.compare.html import Document
-from piezo_smc.compare.report import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
+from piezo_smc.compare.cases.experiments import Experiment
+from piezo_smc.compare.cases.references import Sine, check_timing, run_length, startup
+from piezo_smc.compare.report.build import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
                             sweep_table, write_json)
-from piezo_smc.compare.runner import Task, run_tasks
+from piezo_smc.compare.report.figures import sweep_figure
+from piezo_smc.compare.report.html import Document
+from piezo_smc.compare.run.design import resolve
+from piezo_smc.compare.run.ensemble import seeded
+from piezo_smc.compare.run.runner import Task, run_tasks
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
@@ -32,7 +32,7 @@ DEFAULT_SAMPLE_RATES = (5e3, 10e3, 20e3, 50e3, 100e3, 200e3)
 
 def sine_experiment(f: float) -> Experiment:
     """A 10.8 um pp sine at `f` [Hz], one evaluated period after the start-up of
-    `compare.references.startup` (>= 1 period and 0.1 s)."""
+    `compare.cases.references.startup` (>= 1 period and 0.1 s)."""
     ref = Sine(SWEEP_PP, f)
     check_timing(ref, f"--frequencies {f:g}")
     return Experiment(f"sine-{f:g}Hz", "-", f"sweep: {SWEEP_PP * 1e6:g} um pp sine at {f:g} Hz",
@@ -68,7 +68,7 @@ def plan(frequencies, sample_rates, realizations, plant: PlantParams, spec: Desi
 def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     """Run both sweeps into `stage` (sweep.json, sweep.md, sweep.html, two figures); return a text table.
 
-    A `stage` that is the `compare.report.SWEEP_FOLDER` of a run's folder goes into that run's report.
+    A `stage` that is the `compare.report.build.SWEEP_FOLDER` of a run's folder goes into that run's report.
     """
     tasks = resolve(plan_.frequency_tasks + plan_.rate_tasks, plan_.rule, plan_.analog_options, executor)
     outcome = run_tasks(tasks, executor)

@@ -40,9 +40,9 @@ from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop
 from piezo_smc.circuits.montecarlo import (Draw, corners, draw_parts, gain_error_parts, nominal, realized_poles,
                                            tracking_error)
 from piezo_smc.circuits.parts import Board
-from piezo_smc.compare import experiments as ex
-from piezo_smc.compare.metrics import tracking_metrics
-from piezo_smc.compare.tables import md_table
+from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.report.tables import md_table
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
 
