@@ -24,7 +24,8 @@ import numpy as np
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
 from piezo_smc.circuits.bom import netlist_names
-from piezo_smc.circuits.opamps import LINEAR_REGION, OpAmp, opamp as get_opamp
+from piezo_smc.circuits.opamps import LINEAR_REGION, OpAmp
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.plant_circuit import plant_subckt
 from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design
@@ -57,7 +58,7 @@ def controller_netlist(blocks: list[Block], opamp_name: str, values: dict[str, d
     parts and the one op-amp model per block (Monte Carlo draws, `circuits.montecarlo`). Elements are
     named by the BOM's designators (`circuits.bom.netlist_names`: R5, XU1A); `linear`: every op-amp as
     its `OpAmp.linear()` twin."""
-    oa = get_opamp(opamp_name)
+    oa = resolve_opamp(opamp_name)
     models = {b.name: (opamps or {}).get(b.name, oa) for b in blocks}
     if linear:
         oa = oa.linear()
@@ -182,7 +183,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     lo, hi = MAX_STEP_RANGE
     if not (lo <= max_step <= hi):
         raise ValueError(f"max_step must be between {lo:g} and {hi:g} s, got {max_step!r}")
-    get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
+    resolve_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     gains = design(plant, spec)
     S = plant.sensor.sensitivity
     # reference on a grid 10x finer than the noise, so its interpolation error is < 1e-4 of pp at 200 Hz
@@ -197,7 +198,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         raise ValueError(f"stages must be 'auto' or 'nonlinear', got {stages!r}")
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
     blocks = controller_blocks(plant, gains, circuit)
-    models = {b.name: (opamps or {}).get(b.name, get_opamp(opamp)) for b in blocks}
+    models = {b.name: (opamps or {}).get(b.name, resolve_opamp(opamp)) for b in blocks}
     linear = stages == "auto" and all(isinstance(m, OpAmp) and m.name != "ideal" for m in models.values())
     corners = breakpoints(getattr(reference, "kinks", lambda d: [])(duration))
     names = netlist_names(blocks, opamp)

@@ -30,6 +30,7 @@ from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
 from piezo_smc.circuits.closed_loop import controller_netlist
 from piezo_smc.circuits.plant_circuit import plant_subckt
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import SmcDobGains, controller, linear_plant
 from piezo_smc.plants.pea import PlantParams
 
@@ -131,8 +132,7 @@ def offset_sensitivity(plant: PlantParams, gains: SmcDobGains, opamp: str, value
                        ) -> dict[str, float]:
     """block -> d x / d V_os [m/V]: the closed loop's static stage position at rest (x_d = 0, ngspice
     ``.op`` of the loop-gain deck) per volt of input offset of that block's op-amp, one at a time."""
-    from piezo_smc.circuits.opamps import opamp as get_opamp
-    base = get_opamp(opamp)
+    base = resolve_opamp(opamp)
     blocks = controller_blocks(plant, gains)
 
     def x_at(opamps):

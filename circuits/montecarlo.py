@@ -31,7 +31,8 @@ import control
 import numpy as np
 
 from piezo_smc.circuits.blocks import WIRING, Block
-from piezo_smc.circuits.opamps import SPREADS, opamp as get_opamp
+from piezo_smc.circuits.opamps import SPREADS
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.parts import Board, draw_values
 from piezo_smc.laws.smc_dob import linear_plant
 from piezo_smc.plants.pea import PlantParams
@@ -51,7 +52,7 @@ class Draw:
 
     def opamps(self, opamp_name: str) -> dict:
         """block -> its op-amp model with this draw's GBW and offset (empty for the ideal model)."""
-        base = get_opamp(opamp_name)
+        base = resolve_opamp(opamp_name)
         return {b: base.variant(f"{b}", self.gbw.get(b, getattr(base, "gbw", 0.0)), self.offset.get(b, 0.0))
                 for b in self.values if b in self.gbw or b in self.offset}
 
@@ -69,7 +70,7 @@ def draw_parts(blocks: list[Block], n: int, seed: int, board: Board, opamp_name:
     """`n` seeded draws of `board`'s parts (and op-amp GBW/offset within `SPREADS[opamp_name]`)."""
     rng = np.random.default_rng(seed)
     spread = SPREADS.get(opamp_name) if ":" not in opamp_name else None
-    typ_gbw = getattr(get_opamp(opamp_name), "gbw", math.nan)
+    typ_gbw = getattr(resolve_opamp(opamp_name), "gbw", math.nan)
     draws = []
     for k in range(n):
         values = draw_values(board, rng)
@@ -190,7 +191,7 @@ def _extreme_opamps(blocks: list[Block], opamp_name: str) -> tuple[dict, dict]:
     spread = SPREADS.get(opamp_name) if ":" not in opamp_name else None
     if spread is None:
         return {}, {}
-    typ = get_opamp(opamp_name).gbw
+    typ = resolve_opamp(opamp_name).gbw
     return ({b.name: typ * spread.gbw_range[0] for b in blocks}, {b.name: spread.offset_max for b in blocks})
 
 

@@ -19,8 +19,8 @@ reruns with the macromodel when not).
 
 Parameter sets are typical values of public datasheets (see `source`). `offset` [V] is an
 input offset voltage added to v(inp, inn) (0 for the typical part; the Monte Carlo draws it
-within `SPREADS`). A vendor's model by path (``FILE.lib:SUBCKT``) is resolved by `opamp` too
-(`circuits.vendor`).
+within `SPREADS`). `circuits.vendor.resolve_opamp` turns an ``--opamp`` name (these, or a vendor's
+model by path ``FILE.lib:SUBCKT``) into a model; this module knows nothing of vendor models.
 """
 
 from __future__ import annotations
@@ -143,16 +143,5 @@ SPREADS: dict[str, Spread] = {
                    "(upper end +10 % assumed)"),
 }
 
-#: The names accepted by `--opamp` (besides a vendor model ``FILE.lib:SUBCKT``).
+#: The built-in names accepted by `--opamp` (besides a vendor model ``FILE.lib:SUBCKT``).
 OPAMPS = tuple(OPAMP_MODELS)
-
-
-def opamp(name: str):
-    """The model called `name`, or a vendor model for ``FILE.lib:SUBCKT[:PINS]`` (`circuits.vendor`);
-    a ValueError lists the known names or says what is wrong with the file."""
-    if name in OPAMP_MODELS:
-        return OPAMP_MODELS[name]
-    if ":" in name:
-        from piezo_smc.circuits.vendor import vendor_opamp
-        return vendor_opamp(name)
-    raise ValueError(f"unknown op-amp {name!r}; choose from {', '.join(OPAMPS)} or give FILE.lib:SUBCKT")

@@ -46,6 +46,8 @@ from functools import lru_cache
 import numpy as np
 from pathlib import Path
 
+from piezo_smc.circuits.opamps import OPAMP_MODELS, OPAMPS, OpAmp
+
 PINS = ("in+", "in-", "v+", "v-", "out")
 #: Supply of a vendor model's power pins [V] (+-15 V, the datasheet conditions of tl07x/op27).
 SUPPLY = 15.0
@@ -268,6 +270,16 @@ def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
     return VendorOpAmp(path.resolve(), real, order, "ps" if PSPICE_MARKERS.search(text) else "", cards=text)
 
 
+def resolve_opamp(name: str) -> OpAmp | VendorOpAmp:
+    """The ``--opamp`` model `name`: a built-in (`OPAMP_MODELS`) or a vendor model ``FILE.lib:SUBCKT[:PINS]``
+    (`vendor_opamp`); a ValueError lists the known names or says what is wrong with the file."""
+    if name in OPAMP_MODELS:
+        return OPAMP_MODELS[name]
+    if ":" in name:
+        return vendor_opamp(name)
+    raise ValueError(f"unknown op-amp {name!r}; choose from {', '.join(OPAMPS)} or give FILE.lib:SUBCKT")
+
+
 def boyle_model(name: str, gain: float, gbw: float, slew: float, rail_low: float, rail_high: float,
                 r_out: float, source: str = "") -> str:
     """A Boyle-style ``.subckt NAME 1 2 3 4 5`` (IN+ IN- V+ V- OUT) with A0 `gain` [V/V], `gbw` [Hz],
@@ -303,7 +315,6 @@ def boyle_model(name: str, gain: float, gbw: float, slew: float, rail_low: float
 
 def write_boyle_lib(path: Path, opamp_name: str = "tl07x") -> Path:
     """Write the Boyle model of built-in op-amp `opamp_name` to `path` as subckt ``<NAME>_BOYLE``."""
-    from piezo_smc.circuits.opamps import OPAMP_MODELS
     oa = OPAMP_MODELS[opamp_name]
     path = Path(path)
     path.write_text(boyle_model(f"{oa.name.upper()}_BOYLE", oa.gain, oa.gbw, oa.slew, oa.rail_low, oa.rail_high,

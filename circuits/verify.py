@@ -27,7 +27,8 @@ from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
 from piezo_smc.circuits.bom import designators, differences, eng
 from piezo_smc.circuits.parts import Board, draw_values, shipped_board
-from piezo_smc.circuits.opamps import OPAMPS, opamp as get_opamp
+from piezo_smc.circuits.opamps import OPAMPS
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
@@ -55,7 +56,7 @@ class AcResult:
 def ac_netlist(block: Block, opamp_name: str, names: dict[str, str] | None = None) -> str:
     """An .ac bench: one copy of `block` per input, that input driven with ac 1, the others grounded;
     `names`: the elements' names (`Block.subckt`)."""
-    oa = get_opamp(opamp_name)
+    oa = resolve_opamp(opamp_name)
     lines = [f"* .ac bench of {block.name}: {block.title}", oa.subckt(), block.subckt(oa.subckt_name, names=names)]
     for inp in block.inputs:
         nodes = [f"{inp}_{i}" if i == inp else "0" for i in block.inputs]
@@ -167,7 +168,7 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
     spread of `board` (default: the shipped one); True if all blocks pass. (The closed loop built from drawn
     parts: `compare.verification`.) `out` defaults to the current sys.stdout."""
     out = sys.stdout if out is None else out
-    get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
+    resolve_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     sized = controller_blocks(plant, design(plant, spec), circuit)
     board = board or shipped_board(sized)
     blocks = board.blocks(sized)

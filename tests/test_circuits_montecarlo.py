@@ -8,7 +8,8 @@ import pytest
 from piezo_smc.circuits.blocks import controller_blocks
 from piezo_smc.circuits.bom import HEADERS, bom_lines, write_bom_csv
 from piezo_smc.circuits.montecarlo import corners, draw_parts, nominal, realized_ms, realized_poles, realized_response
-from piezo_smc.circuits.opamps import SPREADS, opamp
+from piezo_smc.circuits.opamps import SPREADS
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.parts import DEFAULT_TOLERANCE, Board, PartSpec, parse_tolerance, shipped_board
 from piezo_smc.laws.smc_dob import controller, design, loop_poles
 from piezo_smc.plants.config import ParameterError
@@ -35,7 +36,7 @@ def test_parse_tolerance():
 def test_draws_are_seeded_and_within_their_spreads():
     a, b = draw_parts(BLOCKS, 20, 7, BOARD, "tl07x"), draw_parts(BLOCKS, 20, 7, BOARD, "tl07x")
     assert [d.values for d in a] == [d.values for d in b]
-    spread, typ = SPREADS["tl07x"], opamp("tl07x").gbw
+    spread, typ = SPREADS["tl07x"], resolve_opamp("tl07x").gbw
     for d in a:
         for blk, part, value, dev in d.deviations(BLOCKS):
             assert abs(dev) <= BOARD.specs[(blk, part)].tolerance * (1 + 1e-9) + BOARD.specs[(blk, part)].ratio
@@ -63,7 +64,7 @@ def test_the_corners_are_worse_than_nominal_and_than_any_draw():
     slopes = (0.0, PLANT.stage.bw_alpha)
     ms, up, down = corners(PLANT, BLOCKS, LOOSE, "tl07x")
     assert realized_ms(PLANT, BLOCKS, ms.values, slopes) > realized_ms(PLANT, BLOCKS, nominal(BLOCKS).values, slopes)
-    assert all(g == pytest.approx(SPREADS["tl07x"].gbw_range[0] * opamp("tl07x").gbw) for g in ms.gbw.values())
+    assert all(g == pytest.approx(SPREADS["tl07x"].gbw_range[0] * resolve_opamp("tl07x").gbw) for g in ms.gbw.values())
     # the tracking corners' 1 Hz error beats 50 draws of the same parts (first order in ~1 % moves: a few % slack)
     worst = max(abs(tracking_error(PLANT, BLOCKS, d.values)) for d in draw_parts(BLOCKS, 50, 2, LOOSE, "ideal"))
     assert min(abs(tracking_error(PLANT, BLOCKS, c.values)) for c in (up, down)) > worst

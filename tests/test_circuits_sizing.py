@@ -6,7 +6,8 @@ import pytest
 
 from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
 from piezo_smc.circuits.sizing import E96, Part, check_part, pick_rc, pick_ratio, RESISTORS, CAPACITORS
-from piezo_smc.circuits.opamps import OPAMPS, opamp
+from piezo_smc.circuits.opamps import OPAMPS
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import design
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
@@ -71,10 +72,10 @@ def test_netlist_text_plain_floats_and_signs():
 
 def test_opamp_models():
     assert set(OPAMPS) >= {"ideal", "tl07x", "op27"}
-    tl = opamp("tl07x").subckt()
+    tl = resolve_opamp("tl07x").subckt()
     assert "tanh" in tl and tl.startswith(".subckt oa_tl07x inp inn out")
     with pytest.raises(ValueError, match="choose from"):
-        opamp("lm741")
+        resolve_opamp("lm741")
 
 
 def test_circuit_spec_defaults_sane():

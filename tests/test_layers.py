@@ -70,6 +70,54 @@ def test_installed_names_are_one_namespace():
     assert Path(compare_layer.__file__).resolve().parent == ROOT / "compare"
 
 
+def _modules(root: Path, layers) -> dict[str, Path]:
+    """``piezo_smc.<layer>.<module>`` -> its file, for every module of `layers` under `root`."""
+    found = {}
+    for layer in layers:
+        for path in sorted((root / layer).rglob("*.py")):
+            parts = path.relative_to(root).with_suffix("").parts
+            found[".".join((NAMESPACE,) + (parts[:-1] if parts[-1] == "__init__" else parts))] = path
+    return found
+
+
+def _module_imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """The modules of `known` that module `name` (file `path`) imports anywhere in its code (function
+    bodies included), ``from PKG import MODULE`` and relative imports resolved."""
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = package.split(".")[:len(package.split(".")) - node.level + 1] if node.level else []
+            module = ".".join(base + ([node.module] if node.module else []))
+            out |= {module} | {f"{module}.{a.name}" for a in node.names}
+    return (out & known) - {name}
+
+
+def mutual_imports(root: Path, layers) -> list[tuple[str, str]]:
+    """Every pair of modules under `root` of which each imports the other."""
+    modules = _modules(root, layers)
+    graph = {m: _module_imports(m, p, set(modules)) for m, p in modules.items()}
+    return sorted({tuple(sorted((a, b))) for a in graph for b in graph[a] if a in graph[b]})
+
+
+def test_no_module_pair_imports_each_other():
+    """Dependencies between modules are one-way (e.g. `circuits.vendor` imports `circuits.opamps`,
+    never the reverse), function-level imports included."""
+    assert mutual_imports(ROOT, ALLOWED) == []
+
+
+def test_mutual_imports_are_found(tmp_path):
+    """The check above sees a circle made by a function-level import and by a relative import."""
+    (tmp_path / "circuits").mkdir()
+    (tmp_path / "circuits" / "__init__.py").write_text("")
+    (tmp_path / "circuits" / "a.py").write_text("from . import b\n")
+    (tmp_path / "circuits" / "b.py").write_text("def f():\n    from piezo_smc.circuits.a import g\n")
+    (tmp_path / "circuits" / "c.py").write_text("import piezo_smc.circuits.a\n")
+    assert mutual_imports(tmp_path, ["circuits"]) == [("piezo_smc.circuits.a", "piezo_smc.circuits.b")]
+
+
 def _loaded(statement: str, heavy: tuple[str, ...]) -> list[str]:
     code = f"import sys\n{statement}\nprint(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)

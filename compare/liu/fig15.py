@@ -86,7 +86,7 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
         rows += [row("liu-fig15", "dsp", parameter_set=s.name, variant=variant, **mv,
                      **({f"paper_{k}_s": v for k, v in FIG15_FORWARD_S.items()} if mv["direction"] == "forward" else {}))
                  for mv in moves]
-    sens = [] if quick else sensitivity_rows(s, cfg, t_end)
+    sens = [] if quick else sensitivity_rows(s, cfg, t_end, run_moves)
     wall = time.perf_counter() - t0
     for r in rows + sens:
         r["wall_s"] = wall

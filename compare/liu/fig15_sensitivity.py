@@ -7,6 +7,7 @@ sensor (resolution) or the IFC aim changes.  Each row runs both moves of Fig. 15
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Callable
 
 from piezo_smc.compare.liu.common import row, yes_no
 from piezo_smc.compare.liu.sets import LiuSet
@@ -37,10 +38,8 @@ def _cases(s: LiuSet, cfg: SampledConfig):
             replace(cfg, sensor_lsb=lsb)
 
 
-def sensitivity_rows(s: LiuSet, cfg: SampledConfig, t_end: float) -> list[dict]:
-    """One summary row per (changed quantity, value, move)."""
-    from piezo_smc.compare.liu.fig15 import run_moves
-
+def sensitivity_rows(s: LiuSet, cfg: SampledConfig, t_end: float, run_moves: Callable) -> list[dict]:
+    """One summary row per (changed quantity, value, move); `run_moves` is liu-fig15's (it imports this module)."""
     rows = []
     for quantity, value, variant, c in _cases(s, cfg):
         _, moves = run_moves(variant, c, t_end)
