@@ -31,6 +31,11 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   background thread inherits that mask), so a signal waits until Python can handle it.
 - ``NGSPICE_LIBRARY_PATH`` naming a library that is not ngspice is a one-line
   `NgspiceError`.
+- An operating point that fails (`_OP_FAILURE`: singular matrix, gmin or source stepping and
+  ngspice 39's transient op all failed) is retried once with `OP_AIDS`; a second failure is an
+  `OperatingPointError` with ngspice's words and the node it named. ``ngspice -b`` takes a
+  singular matrix for a warning and prints whatever the stepping left; the shared library's
+  output is classified here, and a floating node is an error until `OP_AIDS` ties it down.
 
 One ngspice instance per process (the shared library is not re-entrant);
 `compare.runner` uses processes for parallel runs.
@@ -70,8 +75,37 @@ _ERROR_PATTERNS = re.compile(
 _HARMLESS = re.compile(r"^\s*(note:|warning:|circuit:|\*|$)", re.IGNORECASE)
 
 
+#: ngspice's words for a failed DC operating point (of a .op, or the one before a .ac / .tran).
+_OP_FAILURE = re.compile(r"(singular matrix|gmin stepping failed|source stepping failed|transient op failed|"
+                         r"dc solution failed|op:\s*timestep too small)", re.IGNORECASE)
+#: The convergence aids of the one retry: 1e12 ohm from every node to ground (ties down a node without a DC
+#: path; it moves a node of 1 Mohm source resistance by 1e-6 relative) and 10x the Newton iterations of the
+#: first try (ITL1 100) and of each gmin / source step (ITL2 50).
+OP_AIDS = ".options rshunt=1e12 itl1=1000 itl2=500"
+_NODE = re.compile(r"(?:check node|trouble with node)\s+\"?([^\s\"]+)", re.IGNORECASE)
+
+
 class NgspiceError(RuntimeError):
     """ngspice is missing or a run failed; the message is one line (deck + ngspice's words)."""
+
+
+class OperatingPointError(NgspiceError):
+    """The DC operating point of deck `where` failed, and again with `OP_AIDS`; `words`: ngspice's."""
+
+    def __init__(self, where: str, words: str):
+        super().__init__(where, words)
+        self.where, self.words = where, words
+
+    def __str__(self) -> str:
+        return (f"{self.where}: operating point failed after gmin and source stepping (also with rshunt and 10x "
+                f"the iterations): {self.words}; check the model's supply pins and pin order (--pins), and "
+                "that every node has a DC path")
+
+    @property
+    def node(self) -> str:
+        """The node ngspice named (lower case, e.g. ``xctl.xtau_filter.xu4a.x1.n5``), or ''."""
+        found = _NODE.search(self.words)
+        return found.group(1).lower() if found else ""
 
 
 def _is_error(line: str) -> bool:
@@ -237,11 +271,20 @@ def _command(cmd: str, deck: str) -> str:
     return _checked(inst.lines, rc, cmd, deck)
 
 
+def _words(errors: list[str]) -> str:
+    """The first error line, its progress prefix ("Trying gmin = ...") dropped, with the node that any
+    line names."""
+    first = " ".join(re.sub(r"^(trying gmin\s*=\s*\S+|supplies reduced to\s*\S+)\s*", "", errors[0],
+                            flags=re.IGNORECASE).split())
+    node = next((m.group(1) for m in map(_NODE.search, errors) if m), None)
+    return first if node is None or _NODE.search(first) else f"{first} (check node {node})"
+
+
 def _checked(lines: list[str], rc: int, cmd: str, deck: str) -> str:
     """ngspice's output of `cmd` as text; `NgspiceError` when it reports an error."""
     errors = [ln.strip() for ln in lines if _is_error(ln)]
     if rc or errors:
-        msg = errors[0] if errors else f"ngSpice_Command({cmd!r}) returned {rc}"
+        msg = _words(errors) if errors else f"ngSpice_Command({cmd!r}) returned {rc}"
         raise NgspiceError(f"{deck}: ngspice: {msg}")
     return "\n".join(lines)
 
@@ -283,7 +326,8 @@ def solver_name() -> str:
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         sources: dict[str, "Table | Callable[[float], float]"] | None = None,
         step_cap: tuple[float, float] | None = None) -> dict[str, np.ndarray]:
-    """Load `netlist` (its analysis card included), run it, return the named vectors.
+    """Load `netlist` (its analysis card included), run it, return the named vectors; an operating
+    point that fails is retried once with `OP_AIDS`, then an `OperatingPointError`.
 
     `vectors` are ngspice names (``time``, ``frequency``, ``v(out)``); complex
     vectors come back complex. `sources` maps an external source's name
@@ -293,6 +337,21 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     through shared ngspice's synchronization callback.
     `deck` names the netlist in error messages.
     """
+    try:
+        return _run_once(netlist, vectors, deck, sources, step_cap)
+    except NgspiceError as exc:
+        if not _OP_FAILURE.search(str(exc)):
+            raise
+    try:
+        return _run_once(f"{netlist}\n{OP_AIDS}", vectors, deck, sources, step_cap)
+    except NgspiceError as exc:
+        if not _OP_FAILURE.search(str(exc)):
+            raise
+        raise OperatingPointError(deck, str(exc).removeprefix(f"{deck}: ngspice: ")) from None
+
+
+def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) -> dict[str, np.ndarray]:
+    """`run` without the retry."""
     inst = _shared()
     from PySpice.Spice.NgSpice.Shared import ffi
     # a vendor model in PSpice syntax asks for ngspice's compatibility mode (circuits/vendor.py)
@@ -315,7 +374,7 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         rc = inst._ngspice_shared.ngSpice_Circ(ffi.new("char *[]", keep))
     errors = [ln.strip() for ln in inst.lines if _is_error(ln)]
     if rc or errors:
-        raise NgspiceError(f"{deck}: ngspice: {errors[0] if errors else f'ngSpice_Circ returned {rc}'}")
+        raise NgspiceError(f"{deck}: ngspice: {_words(errors) if errors else f'ngSpice_Circ returned {rc}'}")
     try:
         _run_interruptible(deck)
         plot = ffi.string(inst._ngspice_shared.ngSpice_CurPlot()).decode()
