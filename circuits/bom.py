@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from piezo_smc.circuits.blocks import Block
+from piezo_smc.circuits.ngspice import OperatingPointError
 from piezo_smc.circuits.parts import Board, PartSpec, check_value, parse_distribution, parse_percent, parse_value
 from piezo_smc.plants.config import ParameterError
 
@@ -92,6 +93,20 @@ def netlist_names(blocks: list[Block], opamp: str = "tl07x") -> dict[str, dict[s
     refs = designators(blocks)
     units = opamp_designators(blocks, _package(opamp)[1])
     return {b.name: {**{p.ref: refs[(b.name, p.ref)] for p in b.parts}, "X1": f"X{units[b.name]}"} for b in blocks}
+
+
+def block_label(block: str, blocks: list[Block], opamp: str = "tl07x") -> str:
+    """A block with its op-amp's element name in the netlists and its package: 'tau_filter (XU4A, U4)'."""
+    unit = opamp_designators(blocks, _package(opamp)[1])[block]
+    return f"{block} (X{unit}, {unit.rstrip('ABCD')})"
+
+
+def named_failure(exc: OperatingPointError, blocks: list[Block], opamp: str, deck: str) -> OperatingPointError:
+    """`exc` said of the block whose subcircuit holds the node ngspice named (``xctl.xtau_filter.xu4a.x1.n5``
+    -> 'tau_filter (XU4A, U4)'), or of `deck` when it named none of them."""
+    names = {f"x{b.name.lower()}": b.name for b in blocks}
+    block = next((names[p] for p in exc.node.split(".") if p in names), None)
+    return OperatingPointError(deck if block is None else f"{block_label(block, blocks, opamp)} in {deck}", exc.words)
 
 
 def unused_sections(blocks: list[Block], per_package: int) -> list[str]:

@@ -28,6 +28,7 @@ import numpy as np
 
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
+from piezo_smc.circuits.bom import named_failure
 from piezo_smc.circuits.closed_loop import controller_netlist
 from piezo_smc.circuits.plant_circuit import plant_subckt
 from piezo_smc.circuits.vendor import resolve_opamp
@@ -76,8 +77,11 @@ def loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp: str, cs: Circuit
 def circuit_loop_gain(plant: PlantParams, gains: SmcDobGains, opamp: str, cs: CircuitSpec = CircuitSpec(),
                       values: dict | None = None, opamps: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(f [Hz], L(j 2 pi f) [1]) of the circuit from ngspice `.ac`."""
-    vec = ngspice.run(loop_netlist(plant, gains, opamp, cs, values, opamps), ["frequency", "v(uc)", "v(u)"],
-                      deck="loop_gain.ac")
+    try:
+        vec = ngspice.run(loop_netlist(plant, gains, opamp, cs, values, opamps), ["frequency", "v(uc)", "v(u)"],
+                          deck="loop_gain.ac")
+    except ngspice.OperatingPointError as exc:
+        raise named_failure(exc, controller_blocks(plant, gains, cs), opamp, "the loop-gain deck") from None
     return vec["frequency"].real, -vec["v(uc)"] / vec["v(u)"]
 
 
@@ -137,7 +141,10 @@ def offset_sensitivity(plant: PlantParams, gains: SmcDobGains, opamp: str, value
 
     def x_at(opamps):
         text = loop_netlist(plant, gains, opamp, values=values, opamps=opamps).rsplit("\n", 1)[0] + "\n.op"
-        return float(ngspice.run(text, ["v(xum)"], deck="loop_gain.op")["v(xum)"].real[0]) * 1e-6
+        try:
+            return float(ngspice.run(text, ["v(xum)"], deck="loop_gain.op")["v(xum)"].real[0]) * 1e-6
+        except ngspice.OperatingPointError as exc:
+            raise named_failure(exc, blocks, opamp, "the loop-gain deck's .op") from None
 
     x0 = x_at(None)
     return {b.name: (x_at({b.name: base.variant(b.name, base.gbw, PROBE_OFFSET)}) - x0) / PROBE_OFFSET

@@ -82,7 +82,7 @@ _OP_FAILURE = re.compile(r"(singular matrix|gmin stepping failed|source stepping
 #: path; it moves a node of 1 Mohm source resistance by 1e-6 relative) and 10x the Newton iterations of the
 #: first try (ITL1 100) and of each gmin / source step (ITL2 50).
 OP_AIDS = ".options rshunt=1e12 itl1=1000 itl2=500"
-_NODE = re.compile(r"(?:check node|trouble with node)\s+\"?([^\s\"]+)", re.IGNORECASE)
+_NODE = re.compile(r"(?:check node|trouble with node)\s+\"?([^\s\")]+)", re.IGNORECASE)
 
 
 class NgspiceError(RuntimeError):
@@ -325,9 +325,10 @@ def solver_name() -> str:
 
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         sources: dict[str, "Table | Callable[[float], float]"] | None = None,
-        step_cap: tuple[float, float] | None = None) -> dict[str, np.ndarray]:
+        step_cap: tuple[float, float] | None = None, aids: bool | None = None) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors; an operating
-    point that fails is retried once with `OP_AIDS`, then an `OperatingPointError`.
+    point that fails is retried once with `OP_AIDS`, then an `OperatingPointError` (`aids` True: with
+    them from the start, as a ``* piezo-smc: op aids`` line in `netlist` asks; False: never).
 
     `vectors` are ngspice names (``time``, ``frequency``, ``v(out)``); complex
     vectors come back complex. `sources` maps an external source's name
@@ -337,17 +338,17 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     through shared ngspice's synchronization callback.
     `deck` names the netlist in error messages.
     """
-    try:
-        return _run_once(netlist, vectors, deck, sources, step_cap)
-    except NgspiceError as exc:
-        if not _OP_FAILURE.search(str(exc)):
-            raise
-    try:
-        return _run_once(f"{netlist}\n{OP_AIDS}", vectors, deck, sources, step_cap)
-    except NgspiceError as exc:
-        if not _OP_FAILURE.search(str(exc)):
-            raise
-        raise OperatingPointError(deck, str(exc).removeprefix(f"{deck}: ngspice: ")) from None
+    if re.search(r"^\* piezo-smc: op aids\s*$", netlist, re.MULTILINE):
+        aids = True
+    tries = {None: [netlist, f"{netlist}\n{OP_AIDS}"], False: [netlist], True: [f"{netlist}\n{OP_AIDS}"]}[aids]
+    for k, text in enumerate(tries):
+        try:
+            return _run_once(text, vectors, deck, sources, step_cap)
+        except NgspiceError as exc:
+            if not _OP_FAILURE.search(str(exc)):
+                raise
+            if k == len(tries) - 1:
+                raise OperatingPointError(deck, str(exc).removeprefix(f"{deck}: ngspice: ")) from None
 
 
 def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) -> dict[str, np.ndarray]:

@@ -94,6 +94,7 @@ class VendorOpAmp:
     suffix: str = ""
     cards: str = field(default="", repr=False, compare=False)     # `model_cards` of `path`
     gbw: float = field(default=math.inf, compare=False)            # [Hz] measured by `check_loads`
+    aids: bool = field(default=False, compare=False)               # its operating point needs `ngspice.OP_AIDS`
 
     @property
     def name(self) -> str:
@@ -105,12 +106,14 @@ class VendorOpAmp:
 
     def variant(self, suffix: str, gbw: float, offset: float) -> "VendorOpAmp":
         """The same model with an input offset [V]; a vendor model's GBW is its own (`gbw` unused)."""
-        return VendorOpAmp(self.path, self.subckt_model, self.pins, self.compat, offset, f"_{suffix}", self.cards)
+        return VendorOpAmp(self.path, self.subckt_model, self.pins, self.compat, offset, f"_{suffix}", self.cards,
+                           aids=self.aids)
 
     def subckt(self) -> str:
         nodes = {"in+": "inp_os" if self.offset else "inp", "in-": "inn", "out": "out", "v+": "vcc", "v-": "vee"}
         source = str(self.path).encode("unicode_escape").decode()          # one comment line, whatever the name
         lines = ([f"* ngbehavior={self.compat}"] if self.compat else []) + (
+            ["* piezo-smc: op aids"] if self.aids else []) + (
             [f"* cards of the model file {source} (circuits/vendor.py model_cards)", self.cards]
             if not self.suffix else ["* (model file included once, above)"]) + [
             f".subckt {self.subckt_name} inp inn out",
@@ -272,11 +275,11 @@ def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
 
 def resolve_opamp(name: str) -> OpAmp | VendorOpAmp:
     """The ``--opamp`` model `name`: a built-in (`OPAMP_MODELS`) or a vendor model ``FILE.lib:SUBCKT[:PINS]``
-    (`vendor_opamp`); a ValueError lists the known names or says what is wrong with the file."""
+    as checked in a child (`checked_opamp`); a ValueError lists the known names or says what is wrong."""
     if name in OPAMP_MODELS:
         return OPAMP_MODELS[name]
     if ":" in name:
-        return vendor_opamp(name)
+        return checked_opamp(name)
     raise ValueError(f"unknown op-amp {name!r}; choose from {', '.join(OPAMPS)} or give FILE.lib:SUBCKT")
 
 
@@ -322,27 +325,91 @@ def write_boyle_lib(path: Path, opamp_name: str = "tl07x") -> Path:
     return path
 
 
-def _load_checks(oa: VendorOpAmp) -> None:
-    """The checks of `check_loads`, in this process (the child's side)."""
-    from piezo_smc.circuits import ngspice
-    deck = "\n".join([f"* load check of {oa.subckt_model}", oa.subckt(), "Vin in 0 dc 1", "Vd d 0 dc 1m",
+#: Input current [A] above which a pin wired as an input is taken for a driven output: real inputs draw
+#: < 1 uA at 1 mV (bipolar bias currents 80-250 nA, JFET pA), an output pushes mA into the 1 mV source.
+INPUT_CURRENT_MAX = 10e-6
+#: Output swing [V] between -1 mV and +1 mV open loop below which the output "does not move": an open-loop
+#: gain under 500 V/V, where an op-amp has >= 1e4 (or rails at both ends).
+MIN_OPEN_LOOP_SWING = 1.0
+def _check_deck(oa: VendorOpAmp) -> str:
+    """Follower of 1 V (X1), open loop at +1 mV (X2, its inputs through Vd / Vm) and at -1 mV (X3)."""
+    return "\n".join([f"* load check of {oa.subckt_model}", oa.subckt(), "Vin in 0 dc 1",
                       f"X1 in out out {oa.subckt_name}", "Rload out 0 10k",
-                      f"X2 d 0 ol {oa.subckt_name}", "Rol ol 0 10k"])
-    name = f"{oa.path.name}:{oa.subckt_model}"
+                      "Vd dp 0 dc 1m", "Vm dm 0 dc 0", f"X2 dp dm ol {oa.subckt_name}", "Rol ol 0 10k",
+                      "Vn dn 0 dc -1m", f"X3 dn 0 oln {oa.subckt_name}", "Roln oln 0 10k"])
+
+
+def _swapped(oa: VendorOpAmp, a: str, b: str) -> str:
+    """`oa`'s pin order with roles `a` and `b` exchanged, as ``--pins`` takes it."""
+    return ",".join({a: b, b: a}.get(p, p) for p in oa.pins)
+
+
+def _supplies_reversed(oa: VendorOpAmp, probes: list[str]) -> str | None:
+    """The one line for swapped supply pins when `oa` finds no operating point as wired but passes the
+    check deck's .op with v+ and v- exchanged (the model's V- to V+ protection diode conducts at 30 V
+    when they are reversed), else None."""
+    from piezo_smc.circuits import ngspice
+    other = replace(oa, pins=tuple(_swapped(oa, "v+", "v-").split(",")))
     try:
-        vec = ngspice.run(deck + "\n.op", ["v(out)", "v(ol)"], deck=name)
+        vec = ngspice.run(_check_deck(other) + "\n.op", probes, deck="supply probe")
+    except ngspice.NgspiceError:
+        return None
+    v = {k: float(x[0].real) for k, x in vec.items()}
+    if _pin_fault(other, v):
+        return None
+    return (f"{oa.path}:{oa.subckt_model}: pins v+,v- look swapped (no operating point as wired; with them "
+            f"exchanged it follows 1 V with {v['v(out)']:.4g} V and swings {v['v(oln)']:.3g}..{v['v(ol)']:.3g} V "
+            f"open loop): give --pins {','.join(other.pins)}")
+
+
+def _pin_fault(oa: VendorOpAmp, v: dict) -> str | None:
+    """The one line that names the pin that looks wrong from the check deck's operating point `v`, or None."""
+    where = f"{oa.path}:{oa.subckt_model}"
+    for role, branch in (("in+", "vd#branch"), ("in-", "vm#branch")):
+        if abs(v[branch]) > INPUT_CURRENT_MAX:
+            return (f"{where}: pins out,{role} look swapped (the {role} pin drives {abs(v[branch]):.3g} A into the "
+                    f"source holding it; an input draws < {INPUT_CURRENT_MAX:g} A): give --pins "
+                    f"{_swapped(oa, 'out', role)}")
+    gain = (v["v(ol)"] - v["v(oln)"]) / 2e-3
+    if abs(v["v(ol)"] - v["v(oln)"]) < MIN_OPEN_LOOP_SWING:
+        return (f"{where}: pin out does not move ({v['v(oln)']:.3g} V at -1 mV, {v['v(ol)']:.3g} V at +1 mV open "
+                f"loop; expected >= {MIN_OPEN_LOOP_SWING:g} V apart): out looks like another pin; check --pins "
+                f"({','.join(oa.pins)})")
+    if gain < 0:
+        return (f"{where}: pins in+,in- look swapped (gain {gain:.3g} V/V between -1 mV and +1 mV; expected > 0): "
+                f"give --pins {_swapped(oa, 'in+', 'in-')}")
+    if abs(v["v(out)"] - 1.0) > 0.01:
+        return (f"{where} gives {v['v(out)']:.4g} V as a follower of 1 V (expected 1 V within 1 %): check the pin "
+                f"order ({','.join(oa.pins)}; --pins)")
+    return None
+
+
+def _load_checks(oa: VendorOpAmp) -> tuple[float, bool]:
+    """The checks of `check_loads`, in this process (the child's side): (GBW [Hz], whether the model's
+    operating point needs `ngspice.OP_AIDS`)."""
+    from piezo_smc.circuits import ngspice
+    name = f"{oa.path.name}:{oa.subckt_model}"
+    probes = ["v(out)", "v(ol)", "v(oln)", "vd#branch", "vm#branch"]
+    try:
+        try:
+            vec = ngspice.run(_check_deck(oa) + "\n.op", probes, deck=name, aids=False)
+        except ngspice.OperatingPointError:
+            oa = replace(oa, aids=True)                  # every later deck of the model gets them from the start
+            vec = ngspice.run(_check_deck(oa) + "\n.op", probes, deck=name)
+        fault = _pin_fault(oa, {k: float(x[0].real) for k, x in vec.items()})
+        if fault:
+            raise VendorModelError(fault)
+        deck = _check_deck(oa)
         ac = ngspice.run(deck.replace("Vin in 0 dc 1", "Vin in 0 dc 1 ac 1") + "\n.ac dec 20 1 1e9",
                          ["frequency", "v(out)"], deck=name)
         ngspice.run(deck.replace("Vin in 0 dc 1", "Vin in 0 pulse(0 1 1e-6 1e-6)") + "\n.tran 1e-6 1e-4",
                     ["v(out)"], deck=name)
+    except ngspice.OperatingPointError as exc:
+        raise VendorModelError(("v+" in oa.pins and _supplies_reversed(oa, probes)) or
+                               str(ngspice.OperatingPointError(f"{name} (load-check deck)", exc.words))) from None
     except ngspice.NgspiceError as exc:
         raise VendorModelError(f"ngspice cannot use {oa.path}:{oa.subckt_model}: {exc}") from None
-    follower, open_loop = float(vec["v(out)"][0].real), float(vec["v(ol)"][0].real)
-    if not (abs(follower - 1.0) <= 0.01 and open_loop > 1.0):
-        raise VendorModelError(f"{oa.path}:{oa.subckt_model} gives {follower:.4g} V as a follower of 1 V and "
-                               f"{open_loop:.4g} V open loop for +1 mV: check the pin order "
-                               f"({','.join(oa.pins)}; --pins)")
-    return gbw_of(ac["frequency"].real, np.abs(ac["v(out)"]))
+    return gbw_of(ac["frequency"].real, np.abs(ac["v(out)"])), oa.aids
 
 
 def gbw_of(frequency: np.ndarray, follower: np.ndarray) -> float:
@@ -415,32 +482,38 @@ def sandboxed(args: list[str], what: str, timeout: float | None = None, memory: 
 
 def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
     """`oa` if ngspice loads it (.op, .ac and .tran, in a child process: `sandboxed`), it follows 1 V
-    as a unity follower (within 1 %) and, open loop, +1 mV between IN+ and IN- drives its output
-    above +1 V (a static follower cannot tell swapped inputs); a one-line `VendorModelError`
-    (with ngspice's own message on a parse failure) otherwise; the returned `oa` carries its measured GBW."""
+    as a unity follower (within 1 %) and, open loop, its output rises from -1 mV to +1 mV at the inputs
+    (a static follower cannot tell swapped inputs); a one-line `VendorModelError` otherwise, naming the
+    pins that look wrong (`_pin_fault`, `_supplies_reversed`) or with ngspice's own message. The returned
+    `oa` carries its measured GBW and whether its operating point needs `ngspice.OP_AIDS`."""
     out = sandboxed([f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"], f"{oa.path}:{oa.subckt_model}")
-    found = [ln for ln in out.splitlines() if ln.startswith(_GBW_LINE)]
-    return replace(oa, gbw=float(found[-1].removeprefix(_GBW_LINE))) if found else oa
+    found = [ln.removeprefix(_GBW_LINE).split() for ln in out.splitlines() if ln.startswith(_GBW_LINE)]
+    return replace(oa, gbw=float(found[-1][0]), aids=found[-1][1] == "aids") if found else oa
 
 
-#: The child's line that reports the measured GBW [Hz].
+#: The child's line that reports the measured GBW [Hz] and "aids" or "plain" (`_load_checks`).
 _GBW_LINE = "piezo-smc-vendor-gbw: "
 
 
 @lru_cache(maxsize=32)
+def checked_opamp(spec: str) -> VendorOpAmp:
+    """The vendor model ``FILE:SUBCKT[:PINS]`` as `check_loads` returns it (once per process)."""
+    return check_loads(vendor_opamp(spec))
+
+
 def measured_gbw(spec: str) -> float:
     """[Hz] the GBW of the vendor model ``FILE:SUBCKT[:PINS]`` (`check_loads`, once per process)."""
-    return check_loads(vendor_opamp(spec)).gbw
+    return checked_opamp(spec).gbw
 
 
 def _child(argv: list[str]) -> int:
     """The child of `sandboxed`: run `_load_checks` on the spec ``argv[0]``."""
     try:
-        gbw = _load_checks(vendor_opamp(argv[0]))
+        gbw, aids = _load_checks(vendor_opamp(argv[0]))
     except VendorModelError as exc:
         print(f"piezo-smc-vendor: {' '.join(str(exc).split())}", flush=True)
         return 2
-    print(f"{_GBW_LINE}{gbw!r}", flush=True)
+    print(f"{_GBW_LINE}{gbw!r} {'aids' if aids else 'plain'}", flush=True)
     return 0
 
 

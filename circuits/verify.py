@@ -25,7 +25,7 @@ import numpy as np
 
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
-from piezo_smc.circuits.bom import designators, differences, eng
+from piezo_smc.circuits.bom import block_label, designators, differences, eng
 from piezo_smc.circuits.parts import Board, draw_values, shipped_board
 from piezo_smc.circuits.opamps import OPAMPS
 from piezo_smc.circuits.vendor import resolve_opamp
@@ -178,7 +178,10 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
           f"tolerance |H/H_ideal - 1| <= {100 * TOL_MAG:g} % (complex), |arg(H/H_ideal)| <= {TOL_DEG:g} deg", file=out)
     results = []
     for b in blocks:
-        results += ac_check(b, opamp)
+        try:
+            results += ac_check(b, opamp)
+        except ngspice.OperatingPointError as exc:
+            raise ngspice.OperatingPointError(block_label(b.name, blocks, opamp), exc.words) from None
     results += plant_ac_checks(plant)
     print(f"  {'block':14s} {'input':6s} {'|H/Hi-1| %':>10s} {'phase deg':>10s}  result", file=out)
     for r in results:

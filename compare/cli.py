@@ -31,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         getattr(args, "command_parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     catch_interrupts()
+    from piezo_smc.circuits.ngspice import OperatingPointError
     from piezo_smc.compare.runner import SimulationFailed
     try:
         code = args.func(args)
@@ -41,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as exc:
             raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc})") from None
         return code
-    except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError) as exc:
+    except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError,
+            OperatingPointError) as exc:                  # a model on which no operating point is found
         say(f"piezo-smc: error: {one_line(str(exc))}")
         return EXIT_USAGE
     except StdoutLost as exc:
