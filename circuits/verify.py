@@ -84,6 +84,18 @@ def ac_check(block: Block, opamp_name: str) -> list[AcResult]:
     return _compare(block.name, block.inputs, block.ideal, vec)
 
 
+def block_checks(blocks: list[Block], opamp_name: str) -> list[AcResult]:
+    """`ac_check` of every block; an operating point that fails is an `ngspice.OperatingPointError` naming
+    the block and its op-amp ('tau_filter (XU4A, U4): ...')."""
+    results = []
+    for b in blocks:
+        try:
+            results += ac_check(b, opamp_name)
+        except ngspice.OperatingPointError as exc:
+            raise ngspice.OperatingPointError(block_label(b.name, blocks, opamp_name), exc.words) from None
+    return results
+
+
 def plant_ac_checks(plant: PlantParams) -> list[AcResult]:
     """HV amplifier and strain-gauge amplifier (behavioural) against their first-order TFs."""
     import control
@@ -176,13 +188,7 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
     faults = realized_vs_designed(sized, board, out)
     print(f"\n.ac per block, ngspice {ngspice.version()}, op-amp {opamp}: band {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz, "
           f"tolerance |H/H_ideal - 1| <= {100 * TOL_MAG:g} % (complex), |arg(H/H_ideal)| <= {TOL_DEG:g} deg", file=out)
-    results = []
-    for b in blocks:
-        try:
-            results += ac_check(b, opamp)
-        except ngspice.OperatingPointError as exc:
-            raise ngspice.OperatingPointError(block_label(b.name, blocks, opamp), exc.words) from None
-    results += plant_ac_checks(plant)
+    results = block_checks(blocks, opamp) + plant_ac_checks(plant)
     print(f"  {'block':14s} {'input':6s} {'|H/Hi-1| %':>10s} {'phase deg':>10s}  result", file=out)
     for r in results:
         print(f"  {r.block:14s} {r.input:6s} {100 * r.mag_err:10.4f} {r.phase_err:10.4f}  {'ok' if r.ok else 'FAIL'}",

@@ -8,7 +8,7 @@ from piezo_smc.circuits.blocks import controller_blocks
 from piezo_smc.circuits.loop_gain import circuit_loop_gain, margins
 from piezo_smc.circuits.netlist_files import BOYLE_LIB
 from piezo_smc.circuits.vendor import VendorModelError, boyle_model, check_loads, vendor_opamp, write_boyle_lib
-from piezo_smc.circuits.verify import ac_check
+from piezo_smc.circuits.verify import ac_check, block_checks
 from piezo_smc.laws.smc_dob import design
 from piezo_smc.plants.pea import PlantParams
 
@@ -50,9 +50,7 @@ def test_ngspice_parse_failure_and_wrong_pins(tmp_path, boyle):
     bad.write_text(".subckt BAD 1 2 3 4 5\nQ1 1 2 nomodel\n.ends\n")
     with pytest.raises(VendorModelError, match="ngspice cannot use .*BAD: .*ngspice"):
         check_loads(vendor_opamp(f"{bad}:BAD"))
-    # the Boyle model wired with its inputs swapped is not a follower: caught, pin order named
-    with pytest.raises(VendorModelError, match="check the pin order"):
-        check_loads(vendor_opamp(f"{boyle}:TL07X_BOYLE:in-,in+,v+,v-,out"))
+    # wrong pin orders: test_wrong_pin_order_names_the_pins
     # a vendor order out,in-,in+,v+,v- (a wrapper around the same model) works with its mapping
     other = tmp_path / "other.lib"
     other.write_text(boyle.read_text() + ".subckt OTHER o m p vp vn\nX1 p m vp vn o TL07X_BOYLE\n.ends\n")
@@ -97,3 +95,65 @@ def test_a_vendor_model_is_designed_once_with_its_measured_gbw(boyle):
     assert "GBW 2.98 MHz measured" in vendor.model
     assert vendor.spec.surface_hz == pytest.approx(tl07x.spec.surface_hz, rel=2e-3)
     assert vendor.spec.tau == pytest.approx(tl07x.spec.tau, rel=2e-3)
+
+
+def _variant(boyle, folder, name: str, extra: str) -> str:
+    """The Boyle model renamed `name`, with `extra` element lines inside its subcircuit."""
+    lib = folder / f"{name.lower()}.lib"
+    lib.write_text(boyle.read_text().replace(".subckt TL07X_BOYLE", f".subckt {name}").replace(".ends", f"{extra}\n.ends"))
+    return f"{lib}:{name}"
+
+
+@pytest.mark.ngspice
+@pytest.mark.parametrize("pins, words", [
+    ("in-,in+,v+,v-,out", r"pins in\+,in- look swapped \(gain -1\.3\de\+04 V/V .*give --pins in\+,in-,v\+,v-,out$"),
+    ("in+,in-,v-,v+,out", r"pins v\+,v- look swapped \(no operating point as wired.*give --pins in\+,in-,v\+,v-,out$"),
+    ("out,in-,v+,v-,in+", r"pins out,in\+ look swapped \(the in\+ pin drives .* A .*give --pins in\+,in-,v\+,v-,out$"),
+    ("in+,out,v+,v-,in-", r"pins out,in- look swapped .*give --pins in\+,in-,v\+,v-,out$"),
+    ("in+,in-,out,v-,v+", r"pin out does not move"),
+])
+def test_wrong_pin_order_names_the_pins(boyle, pins, words):
+    """The Boyle model wired in a wrong order: the line names the pins that look wrong, from the check deck's
+    measured gain sign, input currents and supply orientation, and the order that fixes it."""
+    with pytest.raises(VendorModelError, match=words) as err:
+        check_loads(vendor_opamp(f"{boyle}:TL07X_BOYLE:{pins}"))
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.ngspice
+def test_floating_node_needs_the_op_aids_and_then_measures(tmp_path, boyle):
+    """A model with a node without DC path (RNC between two otherwise unconnected nodes): plain ngspice
+    finds a singular matrix, the retry with OP_AIDS ties it down; the checked model carries the aids and its
+    loop gain equals the plain Boyle model's to 1e-4 up to 10 kHz (rshunt 1e12 ohm beside the model's 1e9 ohm RSS)."""
+    from piezo_smc.circuits import ngspice
+    spec = _variant(boyle, tmp_path, "FLOATING", "RNC 97 96 1k")
+    oa = vendor_opamp(spec)
+    deck = "\n".join([oa.subckt(), "Vin in 0 dc 1", f"X1 in out out {oa.subckt_name}", "Rl out 0 10k", ".op"])
+    with pytest.raises(ngspice.OperatingPointError, match="singular matrix"):
+        ngspice.run(deck, ["v(out)"], aids=False)
+    assert ngspice.run(deck, ["v(out)"])["v(out)"][0].real == pytest.approx(1.0, abs=1e-4)
+    checked = check_loads(oa)
+    assert checked.aids and "* piezo-smc: op aids" in checked.subckt()
+    plant = PlantParams()
+    gains = design(plant)
+    f, L = circuit_loop_gain(plant, gains, spec)
+    _, L0 = circuit_loop_gain(plant, gains, f"{boyle}:TL07X_BOYLE")
+    band = f <= 1e4                                  # through the 2.5-3.6 kHz crossovers (MATCH_LOOP's band)
+    assert np.max(np.abs(L[band] / L0[band] - 1)) < 1e-4         # measured 1.6e-5: 1e12 ohm beside RSS's 1e9
+    assert margins(f, L).pm == pytest.approx(margins(f, L0).pm, abs=0.01)
+
+
+@pytest.mark.ngspice
+def test_no_operating_point_is_one_line_exit_2(tmp_path, boyle, capsys):
+    """A model with no DC solution at all (a node where 1 + v^2 = -v/10): the load check fails after the
+    retry with one line naming the deck; `verify` exits 2 and writes no output folder."""
+    from piezo_smc.compare.cli import main
+    spec = _variant(boyle, tmp_path, "NOSOL", "R97 97 0 10\nB97 97 0 I=1+v(97)*v(97)")
+    with pytest.raises(VendorModelError, match=r"NOSOL \(load-check deck\): operating point failed after gmin and "
+                                               r"source stepping .*Transient op failed"):
+        check_loads(vendor_opamp(spec))
+    out = tmp_path / "out"
+    assert main(["verify", "--opamp", spec, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "NOSOL (load-check deck): operating point failed" in err[0]
+    assert not out.exists()
