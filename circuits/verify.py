@@ -25,9 +25,10 @@ import numpy as np
 
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
-from piezo_smc.circuits.bom import designators, differences, eng
-from piezo_smc.circuits.opamps import OPAMPS, opamp as get_opamp
+from piezo_smc.circuits.bom import block_label, designators, differences, eng
+from piezo_smc.circuits.opamps import OPAMPS
 from piezo_smc.circuits.parts import Board, draw_values, shipped_board
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
@@ -55,7 +56,7 @@ class AcResult:
 def ac_netlist(block: Block, opamp_name: str, names: dict[str, str] | None = None) -> str:
     """An .ac bench: one copy of `block` per input, that input driven with ac 1, the others grounded;
     `names`: the elements' names (`Block.subckt`)."""
-    oa = get_opamp(opamp_name)
+    oa = resolve_opamp(opamp_name)
     lines = [f"* .ac bench of {block.name}: {block.title}", oa.subckt(), block.subckt(oa.subckt_name, names=names)]
     for inp in block.inputs:
         nodes = [f"{inp}_{i}" if i == inp else "0" for i in block.inputs]
@@ -81,6 +82,18 @@ def ac_check(block: Block, opamp_name: str) -> list[AcResult]:
     vec = ngspice.run(ac_netlist(block, opamp_name), ["frequency"] + [f"v(out_{i})" for i in block.inputs],
                       deck=f"{block.name}.ac")
     return _compare(block.name, block.inputs, block.ideal, vec)
+
+
+def block_checks(blocks: list[Block], opamp_name: str) -> list[AcResult]:
+    """`ac_check` of every block; an operating point that fails is an `ngspice.OperatingPointError` naming
+    the block and its op-amp ('tau_filter (XU4A, U4): ...')."""
+    results = []
+    for b in blocks:
+        try:
+            results += ac_check(b, opamp_name)
+        except ngspice.OperatingPointError as exc:
+            raise ngspice.OperatingPointError(block_label(b.name, blocks, opamp_name), exc.words) from None
+    return results
 
 
 def plant_ac_checks(plant: PlantParams) -> list[AcResult]:
@@ -167,7 +180,7 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
     spread of `board` (default: the shipped one); True if all blocks pass. (The closed loop built from drawn
     parts: `compare.run.verification`.) `out` defaults to the current sys.stdout."""
     out = sys.stdout if out is None else out
-    get_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
+    resolve_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file
     sized = controller_blocks(plant, design(plant, spec), circuit)
     board = board or shipped_board(sized)
     blocks = board.blocks(sized)
@@ -175,10 +188,7 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
     faults = realized_vs_designed(sized, board, out)
     print(f"\n.ac per block, ngspice {ngspice.version()}, op-amp {opamp}: band {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz, "
           f"tolerance |H/H_ideal - 1| <= {100 * TOL_MAG:g} % (complex), |arg(H/H_ideal)| <= {TOL_DEG:g} deg", file=out)
-    results = []
-    for b in blocks:
-        results += ac_check(b, opamp)
-    results += plant_ac_checks(plant)
+    results = block_checks(blocks, opamp) + plant_ac_checks(plant)
     print(f"  {'block':14s} {'input':6s} {'|H/Hi-1| %':>10s} {'phase deg':>10s}  result", file=out)
     for r in results:
         print(f"  {r.block:14s} {r.input:6s} {100 * r.mag_err:10.4f} {r.phase_err:10.4f}  {'ok' if r.ok else 'FAIL'}",
