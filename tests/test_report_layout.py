@@ -125,3 +125,10 @@ def test_terminal_summary_fits_and_aligns(width):
     assert len({len(line.rstrip()) for line in table}) == 1          # every line as wide: aligned columns
     assert lines[0].split()[:2] == ["experiment", "ref"] and lines[3].startswith("yannier-fig8")
     assert ("150.0±1.5" in lines[3]) == (width >= 100)               # narrower: right-hand columns dropped
+
+
+@pytest.mark.parametrize("seeds, text", [([], ""), ([1], "1"), ([1, 2, 3], "1-3"), ([1, 2, 3, 5, 7, 8], "1-3, 5, 7-8"),
+                                         (list(range(1, 385)), "1-384")])
+def test_provenance_states_the_seeds_as_runs(seeds, text):
+    from piezo_smc.compare.report.build import seed_ranges
+    assert seed_ranges(seeds) == text

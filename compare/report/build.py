@@ -83,8 +83,19 @@ def provenance(rows: list[dict], ngspice: str | None, plant=None, params_file: s
         "DSP compute delay [samples]": _settings(rows, "dsp", "delay_samples"),
         "parameters file": params_file or "none (the defaults; `piezo-smc params` lists them)",
         "sensor noise RMS": "-" if plant is None else f"{plant.sensor.noise_rms * 1e9:.3f} nm",
-        "noise seeds": ", ".join(f"{s:g}" for s in seeds) or one_draw,
+        "noise seeds": seed_ranges(seeds) or one_draw,
     }
+
+
+def seed_ranges(seeds: Sequence[float]) -> str:
+    """Sorted seeds as runs, e.g. ``1-384`` or ``1-8, 11``; "" for none."""
+    runs: list[list[float]] = []
+    for s in seeds:
+        if runs and s == runs[-1][1] + 1:
+            runs[-1][1] = s
+        else:
+            runs.append([s, s])
+    return ", ".join(f"{a:g}" if a == b else f"{a:g}-{b:g}" for a, b in runs)
 
 
 def provenance_section(doc: Document, facts: dict[str, str]) -> None:
