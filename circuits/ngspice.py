@@ -61,6 +61,9 @@ INSTALL_HINT = "install it with 'apt-get install ngspice libngspice0-dev' (or 'm
 _lock = threading.Lock()
 _instance = None
 _version: str | None = None
+#: why the shared library could not be loaded, raised again on every later call: PySpice declares its C API
+#: once per process, so a second load attempt fails differently ("duplicate declaration of struct ngcomplex")
+_load_failure: NgspiceError | None = None
 _background_done = threading.Event()     # set by ngspice when its background thread has exited
 #: how often [s] the waiting thread wakes while a background run goes on (signals interrupt the wait anyway)
 _POLL_S = 0.05
@@ -208,10 +211,12 @@ def _not_ngspice(exc: Exception) -> NgspiceError:
 
 def _shared():
     """The process's PySpice shared ngspice, created on first use."""
-    global _instance, _version
+    global _instance, _version, _load_failure
     with _lock:
         if _instance is not None:
             return _instance
+        if _load_failure is not None:
+            raise _load_failure
         logging.getLogger("PySpice").setLevel(logging.CRITICAL)   # "Unsupported Ngspice version 39"
         try:
             from PySpice.Spice.NgSpice.Shared import NgSpiceShared
@@ -242,9 +247,11 @@ def _shared():
             with _signals_held():
                 inst = _Shared()
         except OSError as exc:
-            raise NgspiceError(f"libngspice.so could not be loaded ({exc}); {INSTALL_HINT}") from None
+            _load_failure = NgspiceError(f"libngspice.so could not be loaded ({exc}); {INSTALL_HINT}")
+            raise _load_failure from None
         except (AttributeError, NameError, KeyError) as exc:     # a library without ngspice's API
-            raise _not_ngspice(exc) from None
+            _load_failure = _not_ngspice(exc)
+            raise _load_failure from None
         finally:
             if in_main and sigint is not None:
                 signal.signal(signal.SIGINT, sigint)        # ngSpice_Init installed its own

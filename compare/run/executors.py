@@ -113,6 +113,18 @@ def _worker_init(parent: int, memory: int | None = None) -> None:
     _die_with(parent)
 
 
+def _deaths(workers: list, wait_s: float = 1.0) -> str:
+    """'pid N killed by SIGKILL' of each worker that ended; waits up to `wait_s` [s] for one to be seen: the
+    pool hears of a death when the worker's pipes close, which the kernel does just before the worker
+    can be waited for."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        dead = "; ".join(f"pid {p.pid} {d}" for p in workers if (d := _death(p)) is not None)
+        if dead or time.monotonic() > deadline:
+            return dead
+        time.sleep(0.01)
+
+
 def _death(process) -> str | None:
     """How a worker ended, or None while it runs (WNOWAIT: it is left for the pool to reap)."""
     if process.exitcode is not None:
@@ -200,7 +212,7 @@ class LocalExecutor:
                         out[i] = fut.result()
                     except BrokenProcessPool:
                         in_flight = ", ".join(label(items[j]) for j in sorted([i, *running.values()]))
-                        dead = "; ".join(f"pid {p.pid} {d}" for p in workers if (d := _death(p)) is not None)
+                        dead = _deaths(workers)
                         _stop(pool, before)
                         raise WorkerDied(f"a worker process died ({dead or 'no exit status'}) while running "
                                          f"{in_flight}; the other runs were cancelled") from None
