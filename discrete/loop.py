@@ -144,12 +144,18 @@ def _law_matrices(gains, T: float, method: str) -> tuple[np.ndarray, ...]:
 def exact_maps(plant: PlantParams, hs: float) -> tuple[np.ndarray, np.ndarray, float]:
     """(Phi 4x4, Gamma 4x3, exp(-w_a hs)) of the linear part [x, x', v, x_s] over one sub-step `hs` [s].
 
-    Inputs held as: target (ZOH), h = h0 + slope t (FOH): columns target, h0, slope.
+    Inputs held as: target (ZOH), h = h0 + slope t (FOH): columns target, h0, slope. Once per
+    stage, amplifier and sensor bandwidth (an ensemble's seeds share them; the arrays are shared,
+    read only by the kernel): the 7x7 expm took ~10 ms of a 70 ms DSP run in a worker.
     """
+    return _exact_maps(plant.stage, plant.amplifier, plant.sensor.bandwidth_hz, hs)
+
+
+@lru_cache(maxsize=64)
+def _exact_maps(st, amp, sensor_bandwidth_hz: float, hs: float) -> tuple[np.ndarray, np.ndarray, float]:
     import scipy.linalg
-    st, amp, sen = plant.stage, plant.amplifier, plant.sensor
     m, c, k, Tr = st.mass, st.damping, st.stiffness, st.transformation_ratio
-    w_a, w_s = 2 * math.pi * amp.bandwidth_hz, 2 * math.pi * sen.bandwidth_hz
+    w_a, w_s = 2 * math.pi * amp.bandwidth_hz, 2 * math.pi * sensor_bandwidth_hz
     M = np.zeros((7, 7))                       # [x, x', v, x_s, target, h, slope]
     M[0, 1] = 1.0
     M[1, 0], M[1, 1], M[1, 2], M[1, 5] = -k / m, -c / m, Tr / m, -Tr / m

@@ -235,14 +235,28 @@ def noise_table(samples: np.ndarray, smooth: bool = True) -> np.ndarray:
     every 1/`NOISE_RATE`, which the ngspice step control must resolve; docs/analog.md).
     Shape (len(samples) - 1, 4).
     """
-    from scipy.interpolate import CubicSpline
     y = np.asarray(samples, dtype=float)
+    out = np.zeros((len(y) - 1, 4))
     if not np.any(y):
-        return np.zeros((len(y) - 1, 4))
-    if not smooth:
-        return np.column_stack([y[:-1], np.diff(y), np.zeros(len(y) - 1), np.zeros(len(y) - 1)])
-    c = CubicSpline(np.arange(len(y), dtype=float), y, bc_type="natural").c      # highest power first
-    return np.ascontiguousarray(c[::-1].T)
+        return out
+    out[:, 0] = y[:-1]
+    if not smooth or len(y) < 3:
+        out[:, 1] = np.diff(y)
+        return out
+    # second derivatives M at the samples (unit spacing, M = 0 at both ends): the tridiagonal
+    # M[i-1] + 4 M[i] + M[i+1] = 6 (y[i-1] - 2 y[i] + y[i+1]), by LAPACK's dgtsv (scipy's CubicSpline
+    # solves the same spline, to rounding, at 3x the cost: 20 ms of a 10 kHz DSP run's 70)
+    from scipy.linalg import lapack
+    m = len(y) - 2
+    M = np.zeros(len(y))
+    *_, M[1:-1], info = lapack.dgtsv(np.ones(m - 1), np.full(m, 4.0), np.ones(m - 1),
+                                     6.0 * (y[:-2] - 2.0 * y[1:-1] + y[2:]), overwrite_b=True)
+    if info:
+        raise np.linalg.LinAlgError(f"noise_table: dgtsv returned {info}")
+    out[:, 1] = np.diff(y) - (2.0 * M[:-1] + M[1:]) / 6.0
+    out[:, 2] = 0.5 * M[:-1]
+    out[:, 3] = np.diff(M) / 6.0
+    return out
 
 
 def noise_values(table: np.ndarray, rate: float, t: np.ndarray) -> np.ndarray:

@@ -146,3 +146,13 @@ def test_stroke_at_the_rails():
     lo, hi = stroke(p)
     assert lo_static < lo < hi < hi_static
     assert 0.6 < (hi - lo) / (hi_static - lo_static) < 0.9          # 0.73 with the default Bouc-Wen
+
+
+def test_noise_table_matches_scipys_natural_cubic_spline(plant):
+    """The tridiagonal solve is scipy's natural CubicSpline to rounding (it replaced it for speed)."""
+    from scipy.interpolate import CubicSpline
+    samples = noise_sequence(plant.sensor, 0.05)[:, 0]
+    ref = CubicSpline(np.arange(len(samples), dtype=float), samples, bc_type="natural").c[::-1].T
+    from piezo_smc.plants.pea import noise_table
+    np.testing.assert_allclose(noise_table(samples), ref, rtol=0, atol=1e-12 * plant.sensor.noise_rms)
+    assert noise_table(samples)[0, 2] == 0 and noise_table(samples)[-1].dot([0, 0, 2, 6]) == pytest.approx(0, abs=1e-20)
