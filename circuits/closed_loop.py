@@ -3,14 +3,19 @@
 Inputs are sensor volts: ``xd = S x_d`` and ``xm = S (x_s + n)`` with the seeded
 noise `plants.pea.noise_sequence`. In the PySpice run both come from external
 voltage sources (``Vxd xd 0 external``, ``Vnz nz 0 external``) whose callbacks
-evaluate the reference and the linearly interpolated noise at whatever time
-ngspice asks (`circuits.ngspice.Table`, served by a lean cffi callback: ~2 us per
-call, ngspice asks once per Newton iteration). A PWL or XSPICE ``filesource`` puts a breakpoint at every noise
-sample, after which ngspice cuts its step: measured on 0.2 s of yannier-fig8,
-162 000 time points (8.1 s) with the filesource against 32 500 (2.4 s) with the
-callbacks (scripts/bench_analog.py). The standalone decks of `netlists/` use
-ngspice's ``trnoise`` instead (same rms; a different realization of the noise)
-or none.
+evaluate the reference and the noise's C2 cubic at whatever time ngspice asks
+(`circuits.ngspice.Table`, served by a lean cffi callback: ~1 us per call, ngspice asks
+once per Newton iteration). They stay because ngspice-native sources of the same samples
+are slower and less accurate (measured for issue 23, docs/analog.md "Native sources instead
+of the callbacks"): a PWL voltage source or XSPICE ``filesource`` puts a breakpoint at every
+knot, after which ngspice cuts its step (0.2 s of yannier-fig8: 162 000 time points with the
+filesource against 32 500 with the callbacks); behavioural ``I=pwl(time, ...)`` sources set
+none, but ngspice parses a pwl in a time quadratic in its length and evaluates every source
+at every load, so the noisy fig8 took 9.0 CPU-s against 7.6-8.0 with the callbacks, at
+1.38 nm from a converged run against 0.60 nm: two knots a noise sample, whose chords are off the
+cubic by up to 33 % of the noise rms; 8 knots (3.3 %) match the callbacks' run to 0.6 nm at 4x the
+sources (`simulate_analog`'s ``drive``, scripts/benchmark.py `native_drive`). The standalone decks of `netlists/` use ngspice's ``trnoise``
+instead (same rms; a different realization of the noise) or none.
 """
 
 from __future__ import annotations
@@ -160,7 +165,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                     tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True,
                     quiet_max_step: float = QUIET_MAX_STEP,
                     values: dict | None = None, opamps: dict | None = None,
-                    stages: str = "auto") -> TrackingResult:
+                    stages: str = "auto", drive: str | None = None) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
     reference : callable  t [s] -> x_d [m];  duration [s];
@@ -172,6 +177,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         False: linear) and the start-up's max step, for convergence and speed studies
         (scripts/bench_analog.py, scripts/bench_noise.py); runs keep the defaults.
     values, opamps : drawn parts and op-amps per block (`controller_netlist`; default: as sized).
+    drive : the lines that drive nodes xd and nz instead of the external sources (a benchmark's
+        ngspice-native variant of the same reference and noise, scripts/benchmark.py); None: the runs'.
     stages : "auto" runs the op-amps and the HV amplifier as their linear twins first (~40 % less CPU)
         and keeps that run when the trace shows every one inside its linear region (`linear_violations`),
         else reruns with the nonlinear models and says why (metadata ``stages``); "nonlinear" runs
@@ -203,7 +210,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     names = netlist_names(blocks, opamp)
     start = _time.perf_counter()
     for attempt in (True, False) if linear else (False,):
-        text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, EXTERNAL_SOURCES + corners, circuit,
+        text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, (drive or EXTERNAL_SOURCES) + corners, circuit,
                                    tran_options, values=values, opamps=opamps, linear=attempt)
         probes = _probes(blocks, names) if attempt else []
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
@@ -247,5 +254,6 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                   "opamp": opamp, "parts": "as sized" if values is None else "given (a board or a draw)",
                   "max_step_s": max_step, "quiet_max_step_s": quiet_step,
                   "fine_from_s": min(noisy_from, duration), "wall_s": wall, "time_points": int(len(t)),
-                  "tran_options": tran_options, "stages": used, "noise": "external source Vnz (noise_sequence's C2 cubic table); measured = v(xs) + noise_values",
+                  "tran_options": tran_options, "stages": used, "noise": ("external source Vnz (noise_sequence's C2 cubic table)" if drive is None else "given sources")
+                  + "; measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})

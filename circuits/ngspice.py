@@ -18,7 +18,11 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
 - An external source is written ``Vname n+ n- external`` (``dc 0 external`` crashed
   libngspice 39); ngspice calls it at every Newton iteration, rejected points too. PySpice's
   own callback took 5.3 us per call; `_vsrc_callback` (the name pointer -> a `Table` of
-  cubic coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py).
+  cubic coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py). With the
+  linear op-amp twins the callbacks are ~15 % of a noisy run, less than what ngspice-native
+  sources of the same noise cost (`circuits.closed_loop`; docs/analog.md); without
+  external sources in the deck, shared ngspice is within ~1.05x of ``ngspice -b`` on the
+  identical deck (`make bench`).
 - The max step can change during a transient: shared ngspice's synchronization callback
   (``GetSyncData``, `_sync_callback`) caps every proposed step from a given time on (`run`'s
   ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine).

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -55,7 +56,15 @@ def _line(name: str, ours: float, peer: float, peer_name: str, agree: str) -> No
     print(f"{name:<8s}: {ours:8.3f} s vs {peer_name} {peer:8.3f} s  ->  {peer / ours:6.1f}x  ({agree})", flush=True)
 
 
+def _cpu_children() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def bench_analog(spec, duration: float, repeat: int) -> None:
+    """Shared ngspice vs ``ngspice -b`` on the identical noisy deck (reference and noise as PWL voltage sources,
+    so both take the same steps), with the macromodels and with the linear twins the runs use: CPU seconds
+    (best of `repeat`; -b's from the child's rusage, its start-up included); then the noisy fig8 transients."""
     from piezo_smc.circuits import ngspice
     from piezo_smc.circuits.closed_loop import MAX_STEP, QUIET_MAX_STEP, closed_loop_netlist, simulate_analog
     from piezo_smc.laws.smc_dob import design
@@ -69,18 +78,25 @@ def bench_analog(spec, duration: float, repeat: int) -> None:
         return f"V{name} {name} 0 PWL({pts})"
 
     source = "\n".join([pwl("xd", S * FIG8.reference(t)), pwl("nz", S * noise)])
-    deck = closed_loop_netlist(PLANT, design(PLANT, spec), "tl07x", duration, MAX_STEP, source)
-    text = deck + "\n.save v(xum)\n.end\n"
-    (vec, w_shared) = _timed(ngspice.run, text, ["time", "v(xum)"], repeat=repeat)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "deck.cir"
-        path.write_text(deck + "\n.save v(xum)\n.control\nrun\nprint length(time)\nquit\n.endc\n.end\n")
-        exe = shutil.which("ngspice")
-        (proc, w_batch) = _timed(subprocess.run, [exe, "-b", str(path)], capture_output=True, text=True,
-                                 repeat=repeat)
-    points = next((ln.split("=")[-1].strip() for ln in proc.stdout.splitlines() if "length(time)" in ln), "?")
-    _line("analog", w_shared, w_batch, "ngspice -b",
-          f"{duration:g} s identical PWL deck: shared {len(vec['time'])} points, batch {points}")
+    exe = shutil.which("ngspice")
+    for linear in (False, True):
+        deck = closed_loop_netlist(PLANT, design(PLANT, spec), "tl07x", duration, MAX_STEP, source, linear=linear)
+        cpu = {"shared": float("inf"), "batch": float("inf")}
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "deck.cir"
+            path.write_text(deck + "\n.save v(xum)\n.control\nrun\nprint length(time)\nquit\n.endc\n.end\n")
+            for _ in range(repeat):
+                start = time.process_time()
+                vec = ngspice.run(deck + "\n.save v(xum)\n.end\n", ["time", "v(xum)"])
+                cpu["shared"] = min(cpu["shared"], time.process_time() - start)
+                start = _cpu_children()
+                proc = subprocess.run([exe, "-b", str(path)], capture_output=True, text=True)
+                cpu["batch"] = min(cpu["batch"], _cpu_children() - start)
+        points = next((ln.split("=")[-1].strip() for ln in proc.stdout.splitlines() if "length(time)" in ln), "?")
+        print(f"analog  : shared ngspice {cpu['shared']:.2f} CPU-s vs ngspice -b {cpu['batch']:.2f} CPU-s  ->  "
+              f"{cpu['shared'] / cpu['batch']:.3f}x  ({duration:g} s of fig8 with noise, identical PWL deck, "
+              f"{'linear twins' if linear else 'macromodels'}: shared {len(vec['time'])} points, batch "
+              f"{float(points):.0f}; best of {repeat})", flush=True)
     for label, onset, dur, startup, smooth, quiet in (
             ("before 0.2: 2 s, linear noise from t = 0", 0.0, 2.0, 1.0, False, MAX_STEP),
             ("2 s, C2 noise from 0.95 s", 1.0 - NOISE_SETTLE, 2.0, 1.0, True, MAX_STEP),
@@ -94,28 +110,75 @@ def bench_analog(spec, duration: float, repeat: int) -> None:
         m = tracking_metrics(r.time, r.reference, r.error, startup)
         print(f"analog  : noisy fig8 {label}: {w:.1f} s wall, {r.metadata['time_points']} points, "
               f"pp {m.error_pp * 1e9:.1f} nm", flush=True)
-    bench_linear_twins(spec)
+    bench_noisy_fig8(spec)
 
 
-def bench_linear_twins(spec) -> None:
-    """The noisy fig8 transient with the nonlinear macromodels and with their linear twins (`stages`): CPU
-    seconds of this process (ngspice runs in it), points, and max |x - x_converged| on the window against a
-    converged run (reltol 1e-5, 1 us, macromodels)."""
+#: Pairs per behavioural pwl source of the native variant. ngspice 39 parses a B-source's pwl in a time
+#: quadratic in its length (glibc's sscanf measures the rest of the line at every number: 40 000 pairs
+#: 1.7 CPU-s as one source, 0.3 s as 20 of 2 000), and every source costs ~0.35 us a time point.
+PWL_CHUNK = 8000
+#: Knots of the native noise per noise interval (1/NOISE_RATE). Their linear interpolant is off the C2 cubic
+#: by up to 75 / 33 / 12 / 3.3 % of the noise rms (rms 15 / 6.2 / 1.7 / 0.43 %) at 1 / 2 / 4 / 8 knots.
+NATIVE_KNOTS = 2
+#: Rate [Hz] of the native reference's knots: a linear interpolant within h^2/8 max|x''| = 0.0002 nm of fig8's sine.
+NATIVE_REF_RATE = 20e3
+
+
+def _pwl_sources(name: str, node: str, t: np.ndarray, v: np.ndarray) -> str:
+    """`node` driven to the linear interpolant of (t [s], v [V]) by behavioural sources, which set no
+    breakpoints (a PWL voltage source or XSPICE filesource cuts the step at every knot): the hat
+    functions in groups of `PWL_CHUNK`, each ``B<name><k> 0 <node> I=pwl(time, ...)`` (zero outside its
+    group), into ``R<name> <node> 0 1``."""
+    out = []
+    for k, a in enumerate(range(0, len(t), PWL_CHUNK)):
+        b = min(a + PWL_CHUNK, len(t))
+        lo, hi = max(a - 1, 0), min(b + 1, len(t))
+        idx = np.arange(lo, hi)
+        tt = np.concatenate([[t[0] - 1.0], t[lo:hi], [t[-1] + 1.0]])
+        vv = np.concatenate([[0.0], np.where((idx >= a) & (idx < b), v[lo:hi], 0.0), [0.0]])
+        out.append(f"B{name}{k} 0 {node} I=pwl(time," + ",".join(f"{x:.12g},{y:.9g}" for x, y in zip(tt, vv)) + ")")
+    return "\n".join(out + [f"R{name} {node} 0 1"])
+
+
+def native_drive(reference, duration: float, plant, knots: int = NATIVE_KNOTS) -> str:
+    """`simulate_analog`'s reference and noise (same seed, same samples) as ngspice-native sources: the
+    reference on a `NATIVE_REF_RATE` grid, the noise's C2 cubic at `knots` knots a noise interval from its
+    onset on (zero before it)."""
+    from piezo_smc.plants.pea import NOISE_RATE, noise_sequence, noise_values
+    S = plant.sensor.sensitivity
+    tr = np.arange(int(np.ceil(duration * NATIVE_REF_RATE)) + 2) / NATIVE_REF_RATE
+    table = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE)
+    first = max(int(np.flatnonzero(np.any(table != 0, axis=1))[0]) - 1, 1)
+    tn = np.concatenate([[0.0], np.arange(first * knots, len(table) * knots + 1) / (knots * NOISE_RATE)])
+    return "\n".join([_pwl_sources("xd", "xd", tr, S * np.asarray(reference(tr), float)),
+                      _pwl_sources("nz", "nz", tn, S * noise_values(table, NOISE_RATE, tn))])
+
+
+def bench_noisy_fig8(spec) -> None:
+    """One noisy fig8 transient as the runs do it (noise from 0.45 s): issue 23's start (macromodels, noise
+    by external sources), now (linear twins, the same sources) and with ngspice-native sources instead
+    (`native_drive`): CPU seconds of this process (ngspice runs in it), points, and max |x - x_converged| on
+    the window against a converged run (reltol 1e-5, 1 us, macromodels, external sources)."""
     from piezo_smc.circuits.closed_loop import simulate_analog
     p = replace(PLANT, sensor=replace(PLANT.sensor, noise_onset=FIG8.startup - NOISE_SETTLE))
     conv = simulate_analog(FIG8.reference, FIG8.duration, p, spec, stages="nonlinear", max_step=1e-6,
                            quiet_max_step=1e-6, tran_options=".options reltol=1e-5 chgtol=1e-5")
     window = conv.time >= FIG8.startup
     cpu = {}
-    for stages in ("nonlinear", "auto"):
+    for name, kw in (("issue 23's start: macromodels, external sources", dict(stages="nonlinear")),
+                     ("now: linear twins, external sources", dict(stages="auto")),
+                     (f"linear twins, native B-source pwl ({NATIVE_KNOTS} knots a noise sample)",
+                      dict(stages="auto", drive=native_drive(FIG8.reference, FIG8.duration, p)))):
         start = time.process_time()
-        r = simulate_analog(FIG8.reference, FIG8.duration, p, spec, stages=stages)
-        cpu[stages] = time.process_time() - start
+        r = simulate_analog(FIG8.reference, FIG8.duration, p, spec, **kw)
+        cpu[name] = time.process_time() - start
         dx = np.max(np.abs(r.position - conv.position)[window])
-        print(f"analog  : noisy fig8, {r.metadata['stages'][:32]}: {cpu[stages]:.1f} CPU-s, "
-              f"{r.metadata['time_points']} points ({cpu[stages] / r.metadata['time_points'] * 1e6:.0f} us a point), "
-              f"max |x - x_converged| {dx * 1e9:.2f} nm", flush=True)
-    print(f"analog  : linear twins {cpu['nonlinear'] / cpu['auto']:.2f}x less CPU than the macromodels", flush=True)
+        print(f"analog  : noisy fig8, {name}: {cpu[name]:.1f} CPU-s, {r.metadata['time_points']} points "
+              f"({cpu[name] / r.metadata['time_points'] * 1e6:.0f} us a point), max |x - x_converged| "
+              f"{dx * 1e9:.2f} nm", flush=True)
+    first, *rest = cpu
+    for name in rest:
+        print(f"analog  : {name}: {cpu[first] / cpu[name]:.2f}x less CPU than issue 23's start", flush=True)
 
 
 def bench_dsp(spec, duration: float, repeat: int) -> None:

@@ -106,3 +106,52 @@ def test_a_triangles_corners_are_breakpoints_of_the_transient():
 def test_ideal_op_amps_have_no_twin_to_check():
     r = simulate_analog(Sine(10e-6, 50.0), 0.02, QUIET, opamp="ideal")
     assert r.metadata["stages"] == "ideal op-amps (linear), the nonlinear HV amplifier"
+
+
+def _benchmark():
+    """scripts/benchmark.py as a module (its native-source variant is what `drive` is for)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).parents[1] / "scripts" / "benchmark.py"
+    spec = importlib.util.spec_from_file_location("piezo_smc_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_native_pwl_sources_are_the_linear_interpolant_of_their_knots(monkeypatch):
+    """The hat-function groups sum to the samples at their times and to the chord between them, across
+    group boundaries (three groups of 7 knots here), with no breakpoints of their own."""
+    from piezo_smc.circuits import ngspice
+    bench = _benchmark()
+    monkeypatch.setattr(bench, "PWL_CHUNK", 7)
+    t = np.arange(20) * 1e-4
+    v = np.random.default_rng(3).standard_normal(20) * 1e-3
+    deck = bench._pwl_sources("x", "a", t, v)
+    assert deck.count("I=pwl(time,") == 3 and deck.endswith("Rx a 0 1")
+    vec = ngspice.run(f"* pwl\n{deck}\n.tran 1e-5 1.9e-3 0 1e-5\n.end\n", ["time", "v(a)"], deck="pwl.cir")
+    np.testing.assert_allclose(vec["v(a)"], np.interp(vec["time"], t, v), rtol=0, atol=1e-11)
+    pwl_v = " ".join(f"{a:.12g} {b:.9g}" for a, b in zip(t, v))           # a PWL voltage source's breakpoints
+    cut = ngspice.run(f"* pwl\nVa a 0 PWL({pwl_v})\n.tran 1e-5 1.9e-3 0 1e-5\n.end\n", ["time"], deck="pwlv.cir")
+    assert len(vec["time"]) < 1.9e-3 / 1e-5 + 10 < len(cut["time"])         # 10 us steps throughout, no cuts
+
+
+def test_native_drive_matches_the_external_sources():
+    """`drive` replaces the external sources: the same reference and seeded noise as ngspice-native sources
+    (`native_drive`) track like the callbacks' run, on the window and with tight solver tolerances (so the
+    difference is the interpolant's): with 8 knots a noise sample (linear within 3.3 % of the noise rms of
+    the cubic) within 1 nm; with the benchmark's 2 (within 33 %) within 2.5 nm (measured 1.8 nm; on the
+    full fig8 at default tolerances 1.4 nm from a converged run against 0.6 nm)."""
+    bench = _benchmark()
+    ref = Sine(10e-6, 20.0)
+    plant = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_onset=0.05))
+    tight = dict(tran_options=".options reltol=1e-4 chgtol=1e-4", max_step=5e-6)
+    a = simulate_analog(ref, 0.15, plant, **tight)
+    window = a.time >= 0.1                                      # as the runs: 50 ms after the noise's onset
+    for knots, bound in ((8, 1e-9), (2, 2.5e-9)):
+        b = simulate_analog(ref, 0.15, plant, drive=bench.native_drive(ref, 0.15, plant, knots), **tight)
+        assert "external source" in a.metadata["noise"] and "given sources" in b.metadata["noise"]
+        assert a.metadata["stages"] == b.metadata["stages"]
+        dx = np.max(np.abs(a.position - b.position)[window])
+        print(f"{knots} knots: max |dx| {dx * 1e9:.3f} nm")
+        assert 0 < dx < bound, knots                            # a different source, not the same run
