@@ -3,8 +3,11 @@
     python scripts/benchmark.py [--quick] [--full-run]
 
 Each line gives both wall times and their ratio (best of `--repeat`), and how well the two agree:
-- analog: the closed-loop deck in PySpice shared mode vs plain `ngspice -b` (the identical deck and
-  noise, as PWL sources: both take the same steps), and one noisy fig8 transient before 0.2, at 0.2 and now
+- analog: the closed-loop deck in PySpice shared mode vs plain `ngspice -b` in CPU seconds (the identical
+  deck and noise, as PWL sources: both take the same steps; macromodels and linear twins), one noisy fig8
+  transient before 0.2, at 0.2 and 0.3, and as the runs do it now: issue 23's start (macromodels), the
+  linear twins, and the twins with ngspice-native B-source noise instead of the callbacks, each against
+  a converged run (max |x - x_converged|)
 - DSP: the 10 kHz loop vs python-control's `input_output_response` on the same sampled loop (same
   law matrices, same RK4 plant sub-steps, ideal converters, one sample of delay)
 - ideal: the loop's fixed-step RK4 (5 us) vs scipy `solve_ivp` LSODA and Radau at matched accuracy
@@ -279,7 +282,7 @@ def main(argv=None) -> int:
     bench_dsp(d_spec, 0.1 if args.quick else 0.5, args.repeat)
     bench_ideal(a_spec, args.repeat)
     bench_dask(a_spec)
-    bench_analog(a_spec, 0.05 if args.quick else 0.2, 1)
+    bench_analog(a_spec, 0.05 if args.quick else 0.2, args.repeat)
     if args.full_run:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
