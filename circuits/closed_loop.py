@@ -30,8 +30,8 @@ from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
 from piezo_smc.circuits.bom import netlist_names
 from piezo_smc.circuits.opamps import LINEAR_REGION, OpAmp
-from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.plant_circuit import plant_subckt
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design
 from piezo_smc.plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values

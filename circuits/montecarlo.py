@@ -32,8 +32,8 @@ import numpy as np
 
 from piezo_smc.circuits.blocks import WIRING, Block
 from piezo_smc.circuits.opamps import SPREADS
-from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.parts import Board, draw_values
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import linear_plant
 from piezo_smc.plants.pea import PlantParams
 

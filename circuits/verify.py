@@ -28,8 +28,8 @@ from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
 from piezo_smc.circuits.bom import block_label, designators, differences, eng
 from piezo_smc.circuits.opamps import OPAMPS
 from piezo_smc.circuits.parts import Board, draw_values, shipped_board
-from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
 

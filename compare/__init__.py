@@ -1,10 +1,12 @@
 """The comparison layer: everything below it (plants, laws, circuits, discrete) put to work.
 
-Rooms, each importing only the rooms below it in this list (tests/test_layers.py):
+Rooms, each importing only rooms below it in this list (`tests/test_layers.py`, ``ROOMS``):
 
-- `cli`: the ``piezo-smc`` command line;
-- `run`: the runs themselves: designs, tasks, ensembles, executors, budgets, verification, the output folder;
-- `liu`: the second paper's system (Liu et al. 2005), its experiments and their sections;
-- `report`: the report's Markdown, HTML, tables and figures, from rows already computed;
+- `cli`: the ``piezo-smc`` command line (imports run, report, cases);
+- `run`: the runs themselves: designs, tasks, ensembles, executors, budgets, verification, the output
+  folder (imports report, cases);
+- `liu`: the second paper's system (Liu et al. 2005), its experiments and their sections (imports
+  report, cases; the registry in `cases` names its entry points as strings);
+- `report`: the report's Markdown, HTML, tables and figures, from rows already computed (imports cases);
 - `cases`: the experiments of both papers, their references, the budget's variants and the error metrics.
 """

@@ -19,7 +19,7 @@ from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
 from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
-                              STAIRCASE_PERIOD_S)
+                                        STAIRCASE_PERIOD_S)
 from piezo_smc.plants.vcm import IV, XI1, XI1_DOT, VCMPlantParams, vcm_rigid_matrices
 from piezo_smc.plants.vcm_threebody import IX, ThreeBodyPlant
 

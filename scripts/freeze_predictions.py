@@ -23,10 +23,10 @@ PERTURBATION = 1e-12
 
 def perturbed_means(names: list[str]) -> dict[str, float]:
     """The DSP means of `names` with the stage stiffness x (1 + PERTURBATION), same seeds and design."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.run.comparison import Plan, _simulate
     from piezo_smc.compare.run.design import dsp_design
     from piezo_smc.compare.run.executors import LocalExecutor
-    from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams

@@ -77,9 +77,9 @@ def test_a_run_that_leaves_the_linear_region_is_rerun_with_the_macromodel():
 def test_the_linear_twins_track_the_noisy_fig8_within_2_nm_of_the_macromodel():
     """Issue 23's accuracy bound on the evaluation window (measured 1.17 nm; both 1.25-1.28 nm from a
     converged reltol 1e-5, 1 us run), at ~2.2x less CPU (5 s against 11-13 s here)."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.run import ensemble as ens
     from piezo_smc.compare.run.design import analog_design
-    from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.run.runner import Task
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec

@@ -9,8 +9,8 @@ from piezo_smc.circuits.blocks import controller_blocks
 from piezo_smc.circuits.bom import HEADERS, bom_lines, write_bom_csv
 from piezo_smc.circuits.montecarlo import corners, draw_parts, nominal, realized_ms, realized_poles, realized_response
 from piezo_smc.circuits.opamps import SPREADS
-from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.circuits.parts import DEFAULT_TOLERANCE, Board, PartSpec, parse_tolerance, shipped_board
+from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import controller, design, loop_poles
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams

@@ -8,7 +8,7 @@ import pytest
 
 
 from piezo_smc.discrete.law import (METHODS, SampledLoop, _assemble, closed_loop_poles, differentiator, discrete_blocks,
-                          discrete_law, first_order, is_stable, sampled_plant)
+                                    discrete_law, first_order, is_stable, sampled_plant)
 from piezo_smc.laws.design_rule import case_margins
 from piezo_smc.laws.smc_dob import DesignSpec, design, linear_plant, loop_poles
 from piezo_smc.plants.config import ParameterError

@@ -70,7 +70,6 @@ def test_installed_names_are_one_namespace():
     assert Path(compare_layer.__file__).resolve().parent == ROOT / "compare"
 
 
-
 def test_static_tools_find_every_module_by_its_path():
     """`piezo_smc/<layer>` links to the layer's folder, so pyright, mypy and an editor (which do not run the
     editable install's import hook) find ``piezo_smc.compare.run.design`` at piezo_smc/compare/run/design.py."""
@@ -158,15 +157,20 @@ ROOMS = {
 }
 
 
-def _room_imports(source: str) -> set[str]:
-    """The rooms of `compare` a module's source imports, at module level or inside a function."""
+def _room_imports(source: str, room: str) -> set[str]:
+    """The rooms of `compare` a module of `room` imports, at module level or inside a function;
+    relative imports resolved (``from ..report import x`` in a room is the room `report`)."""
     rooms = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module] + ([f"{node.module}.{a.name}" for a in node.names]
-                                     if node.module == f"{NAMESPACE}.compare" else [])
+        elif isinstance(node, ast.ImportFrom):
+            base = {0: [], 1: [NAMESPACE, "compare", room], 2: [NAMESPACE, "compare"]}.get(node.level)
+            if base is None:
+                continue                        # above compare/: the layer tests' business
+            module = ".".join(base + ([node.module] if node.module else []))
+            names = [module] + ([f"{module}.{a.name}" for a in node.names]
+                                if module == f"{NAMESPACE}.compare" else [])
         else:
             continue
         for name in names:
@@ -177,7 +181,7 @@ def _room_imports(source: str) -> set[str]:
 
 
 def _room_violations(room: str, source: str) -> set[str]:
-    return _room_imports(source) - ROOMS[room] - {room}
+    return _room_imports(source, room) - ROOMS[room] - {room}
 
 
 def test_compare_is_rooms_only():
@@ -202,6 +206,8 @@ def test_rooms_import_only_the_rooms_before_them(room):
     ("report", "def f():\n    from piezo_smc.compare.cli import main"),
     ("run", "from piezo_smc.compare import cli"),
     ("cases", "import piezo_smc.compare.report.tables"),
+    ("report", "from ..run import runner"),
+    ("run", "from .. import cli"),
 ])
 def test_the_room_check_catches_an_upward_import(room, line):
     assert _room_violations(room, line)

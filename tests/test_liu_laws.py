@@ -5,7 +5,7 @@ import pytest
 
 from piezo_smc.laws.vcm_ifc import IFCController, IFCDesign, ifc_c, ifc_inverse, ifc_step, ifc_threshold
 from piezo_smc.laws.vcm_ivsc import (IVSCDesign, chattering_function, gains_from_poles, ivsc_control, model_coefficients,
-                           poles_from_gains, switching_gain_bounds)
+                                     poles_from_gains, switching_gain_bounds)
 from piezo_smc.laws.vcm_rls import RLS, pearson
 from piezo_smc.laws.vcm_switch import DualSwitch, Mode
 from piezo_smc.plants.vcm import TABLE_PLANT

@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from piezo_smc.compare.report.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
-                             sweep_figure, variant_colours, _realization_colour)
+                                              sweep_figure, variant_colours, _realization_colour)
 from piezo_smc.laws.result import TrackingResult
 
 

@@ -12,6 +12,7 @@ import pytest
 from piezo_smc.compare.cases.experiments import EXPERIMENTS, SYSTEMS, custom
 from piezo_smc.compare.cases.references import Sine
 from piezo_smc.compare.report.build import SWEEP_FIGURES, build_report
+from piezo_smc.plants.pea import PlantParams
 
 PAPER = {"yannier-fig6": "dsp", "yannier-fig7": "dsp", "yannier-fig8": "analog"}
 
@@ -55,15 +56,17 @@ def test_sections_in_reading_order(tmp_path):
         experiment, figures = "liu-fig13", [png(tmp_path / "liu-fig13.png")]
         markdown = "### liu-fig13 -- IVSC\n\nA table."
 
+    budget = [{**rows[2], "variant": "as built", "change_vs_built_m": 0.0}]
+    beat = {**rows[2], "ensemble": {"error_pp_m": {"mean": 60e-9, "std": 2e-9}}}
     summary = build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
-                           budget_rows=[rows[2]], budget_markdown="## Error budget\n\nthe table",
-                           budget_figure=png(tmp_path / "budget.png"), analyses=["## Heartbeat: sensitivity\n\nx"],
+                           budget_rows=budget, plant=PlantParams(), beats={("as in the main table", "dsp"): beat},
                            systems=[(SYSTEMS["liu"], [Liu()], "### Liu audit\n")],
                            extra_sections=[("Bill of materials", "the BOM", [("schematic", png(tmp_path / "s.png"))])],
                            sweep=sweep)
     text = (tmp_path / "summary.md").read_text()
     h2 = [h for h in headings(text) if h.startswith("## ")]
-    assert h2 == ["## Findings", "## Experiments", "## Error budget", "## Heartbeat: sensitivity",
+    assert h2 == ["## Findings", "## Experiments", "## Error budget: one impairment removed at a time",
+                  "## Heartbeat: sensitivity to the assumed beat (fig11)",
                   "## Sweep: where does the DSP meet the circuit?",
                   "## Verification", "## Liu et al. (2005): piezo + voice-coil dual-stage positioner", "## Provenance"]
     assert headings(text)[0] == "# piezo-smc " + headings(text)[0].split(" ", 2)[2]    # one h1, first

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from piezo_smc.compare.report.findings import (AGREEMENT_FACTOR, agreement, dsp_over_analog, markdown_table, paper_headline,
-                              ratio_markdown)
+                                               ratio_markdown)
 from piezo_smc.compare.report.tables import delay_band, pct, spread
 
 from test_report_layout import row, yannier_rows

@@ -1,7 +1,9 @@
 """The experiments and what they are measured with: both papers' figures in one registry
-(`experiments`), their reference waveforms (`references`), the heartbeat's shape variants
-(`heartbeat`) and the tracking-error metrics (`metrics`).
+(`experiments`), their reference waveforms (`references`), the error budget's and the gap's
+variants (`variants`), the heartbeat's shape variants (`heartbeat`) and the tracking-error
+metrics (`metrics`).
 
 Owns the definitions every other room refers to by name; imports only the layers below
-`compare` (plants, laws, circuits, discrete) and no other room.
+`compare` (plants, laws, circuits, discrete) and no other room. The registry names the Liu
+experiments as ``'module:function'`` strings, loaded only when one runs.
 """

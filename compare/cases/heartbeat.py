@@ -1,7 +1,7 @@
 """How much fig11 depends on the heartbeat's assumed shape: QRS width and heart rate.
 
 The paper gives neither its heartbeat waveform nor its rate; the reference is McSharry
-et al.'s Table 1 beat at 60 beats/min (`compare.cases.references.Heartbeat`). This table reruns
+et al.'s Table 1 beat at 60 beats/min (`compare.cases.references.Heartbeat`). These variants rerun
 fig11 with the QRS complex 0.63x as wide (the widths used before 0.2), 1.5x as wide, and at
 72 beats/min, on the ideal loop (the circuit follows it to about a nanometre) and the DSP,
 each as the same seed ensemble as the main table (the table: `compare.report.sections`).

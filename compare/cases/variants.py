@@ -12,15 +12,11 @@ code at a time to the circuit. `compare.run.budget` runs them, `compare.report.s
 from __future__ import annotations
 
 import dataclasses
-import sys
-from functools import lru_cache
 from typing import Any
 
 from piezo_smc.plants.pea import PlantParams
 
 DSP_EXPERIMENTS = ("yannier-fig6", "yannier-fig7")
-
-
 ANALOG_EXPERIMENTS = ("yannier-fig8",)
 
 
@@ -33,17 +29,18 @@ def _quiet(plant: PlantParams) -> PlantParams:
     return dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, noise_rms=0.0))
 
 
-def dsp_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
-    """(label, plant, options) for the DSP budget; `options` are the run's DSP options.
+def dsp_variants(plant: PlantParams, options: dict[str, Any],
+                 c_law: bool = True) -> list[tuple[str, PlantParams, dict]]:
+    """(label, plant, options) for the DSP budget; `options` are the run's DSP options; `c_law` False leaves
+    out the generated C law's rows (no C compiler here).
 
     Every variant but "the circuit's gains" is designed by the rule for its own loop
     (`compare.run.design`): "re-designed" says the rule's answer moved with the change. The ideal
     converters run the Python law (a C law needs codes); "C float32" and "C Q15" run the
-    generated C law in single precision and in 16-bit fixed point (`compare.report.lawcheck`), when
-    there is a C compiler to build it."""
+    generated C law in single precision and in 16-bit fixed point (`compare.report.lawcheck`)."""
     python = {**options, "law": "python"} if options.get("law", "python") != "python" else dict(options)
     c_rows = [(label, plant, {**options, "law": law}) for label, law in C_LAWS.items()
-              if options.get("law") != law and c_compiler()]
+              if options.get("law") != law and c_law]
     return [
         ("as built", plant, dict(options)),
         *c_rows,
@@ -69,7 +66,6 @@ def dac_step(plant: PlantParams, options: dict[str, Any]) -> float:
     return dac_of(options).lsb * plant.amplifier.gain * plant.stage.gain
 
 
-
 def _dac_step_plants(plant: PlantParams) -> list[tuple[str, PlantParams]]:
     """The DAC step's two chosen factors halved and doubled: the HV amplifier gain (10, chosen) and the
     stage gain d_p (1.0773 um/V, Flores & Rakotondrabe 2023: another actuator's). The law's K = m/(T G)
@@ -91,18 +87,6 @@ C_FLOAT32 = "C float32 (the C31's arithmetic; generated C law)"
 
 #: The DSP variants that run a generated C law: label -> `simulate_dsp` law.
 C_LAWS = {C_FLOAT32: "c-float32", "C Q15 (16-bit fixed point; generated C law)": "c-q15"}
-
-
-@lru_cache(maxsize=1)
-def c_compiler() -> bool:
-    """Whether the C law can be built here; prints one warning line when it cannot."""
-    from piezo_smc.discrete.cbuild import CompilerMissing, compiler
-    try:
-        compiler()
-        return True
-    except CompilerMissing as exc:
-        print(f"piezo-smc: warning: the budget's C float32 row is left out: {exc}", file=sys.stderr)
-        return False
 
 
 def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:

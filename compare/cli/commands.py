@@ -103,8 +103,8 @@ def cmd_verify(args) -> int:
     from piezo_smc.circuits.schematics import write_schematics
     from piezo_smc.circuits.verify import verify
     from piezo_smc.compare.run import verification as vf
-    from piezo_smc.compare.run.preflight import check_buildable
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.preflight import check_buildable
     check_choices(args)
     plant, spec = _circuit_design(args)
     check_buildable(plant, spec)

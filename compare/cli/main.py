@@ -19,7 +19,7 @@ from piezo_smc.compare.cases.references import ReferenceError
 from piezo_smc.compare.cli.inputs import EXIT_FAILED, EXIT_OK, EXIT_USAGE, UsageError
 from piezo_smc.compare.cli.parser import build_parser
 from piezo_smc.compare.run.console import (EXIT_INTERRUPTED, INTERRUPTED, StdoutLost, catch_interrupts, one_line, say,
-                                      silence_stdout)
+                                           silence_stdout)
 from piezo_smc.compare.run.output import OutputError
 from piezo_smc.plants.config import ParameterError
 

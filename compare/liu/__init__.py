@@ -6,7 +6,8 @@ quick=False) -> compare.cases.experiments.Outcome``; ``audit_markdown(parameter_
 report's Liu section; ``PAPER_SETS`` names the selectable parameter sets (first = default).
 
 Modules: `sets` (parameter sets and Fig. 15 variants), `fig11` (with Fig. 12), `fig13`,
-`fig14`, `fig15` and `fig15_sensitivity`, `audit`, `common` (rows, verdicts, figures).
+`fig14`, `fig15`, `fig15_moves` (its two moves, simulated) and `fig15_sensitivity`, `audit`,
+`common` (rows, verdicts, figures).
 SI units inside, um/nm only in text and plots.
 """
 

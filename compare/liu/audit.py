@@ -20,10 +20,11 @@ from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step
 from piezo_smc.laws.vcm_ivsc import gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
 from piezo_smc.plants.liu_paper import (CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
-                              DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
-                              IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
-                              PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M, STAIRCASE_INCREMENT_V,
-                              STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STATED_POLES, STEP_7_8V_M, STEP_BAND_V)
+                                        DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
+                                        IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
+                                        PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M,
+                                        STAIRCASE_INCREMENT_V, STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STATED_POLES,
+                                        STEP_7_8V_M, STEP_BAND_V)
 from piezo_smc.plants.vcm import DAMPED_PLANT, PRELOAD_PLANT, TABLE_PLANT
 from piezo_smc.plants.vcm_threebody import single_pulse_step
 

@@ -16,7 +16,7 @@ from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import identification_data, regressors, simulate_vcm
 from piezo_smc.laws.vcm_rls import identify_vcm, pearson
 from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, FIG12_WINDOW_S,
-                              PEARSON_R, SENSOR_SPAN_M)
+                                        PEARSON_R, SENSOR_SPAN_M)
 from piezo_smc.plants.vcm import IV, XI1, XI1_DOT
 
 #: Noise of the 'noisy' cases: position [m] RMS (before the 10 nm quantization), current [A] RMS.

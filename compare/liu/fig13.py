@@ -22,7 +22,7 @@ from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
 from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.liu_paper import (DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
-                              PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
+                                        PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
 from piezo_smc.plants.vcm import TABLE_PLANT, VCM_LIMIT_V, VCMPlantParams, vcm_rigid_matrices
 
 #: Tolerance of the times read from Fig. 13 [s] (the figure's time axis: 0.05 s readable).

@@ -15,7 +15,7 @@ from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_staircase
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step
 from piezo_smc.plants.liu_paper import (IFC_HOLD_V, SMALL_BAND_V, STAIRCASE_INCREMENT_V, STAIRCASE_PERIOD_S,
-                              STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STEP_7_8V_M, STEP_BAND_V, STEP_SMALL_M)
+                                        STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STEP_7_8V_M, STEP_BAND_V, STEP_SMALL_M)
 from piezo_smc.plants.vcm import VCMPlantParams
 from piezo_smc.plants.vcm_threebody import single_pulse_step
 

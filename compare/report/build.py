@@ -17,10 +17,13 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
 from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
-                              sim_over_paper)
+                                               sim_over_paper)
+from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.html import Document, Figure
+from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
 
 
@@ -216,18 +219,19 @@ def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
 
 
 def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
-                 *, budget_rows: Sequence[dict] = (), budget_markdown: str = "", budget_figure: Path | None = None,
-                 decomposition: Sequence[dict] = (),
-                 analyses: Sequence[str] = (), systems: Sequence[tuple] = (),
-                 extra_sections: Sequence[tuple[str, str, Sequence]] = (),
+                 *, budget_rows: Sequence[dict] = (), dsp_options: dict[str, Any] | None = None,
+                 decomposition: Sequence[dict] = (), beats: dict[tuple[str, str], dict] | None = None,
+                 systems: Sequence[tuple] = (), extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
                  params_file: str | None = None) -> str:
-    """Write `stage`/summary.json, summary.md and report.html; return `terminal_summary(rows)`.
+    """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures);
+    return `terminal_summary(rows)` with the C-law check's lines.
 
     rows : every summary row (reference runs and scripted); experiments : the reference runs (`Experiment`s);
-    scopes : (row, PNG) per main run; budget_* : the error budget's rows, markdown (with its h2) and
-    chart; decomposition : the DSP/analog gap's rows (`compare.run.budget.decomposition_rows`), after the findings;
-    analyses : markdown sections with their own h2 (e.g. the heartbeat's sensitivity);
+    scopes : (row, PNG) per main run; budget_rows : the error budget's (`compare.run.budget.budget_rows`);
+    dsp_options : the run's DSP options (the budget's DAC-step note), None without the DSP;
+    decomposition : the DSP/analog gap's rows (`compare.run.budget.decomposition_rows`), after the findings;
+    beats : the heartbeat's ensembles, {(variant, realization): row};
     systems : (`compare.cases.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS.
@@ -247,7 +251,6 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                     "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
                     "included, is a prediction.")
         elif any(r.get("paper_error_pp_m") is not None for r in main):
-            from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
             noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
             doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
                     f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "
@@ -257,15 +260,18 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.add(agreement_markdown(main, calibrated=not params_file))
         doc.add(ratio_markdown(main))
     if decomposition:
-        from piezo_smc.compare.report.sections import decomposition_markdown
         doc.add(decomposition_markdown(list(decomposition)))
     experiment_sections(doc, experiments, scopes)
     if budget_rows:
-        doc.add(budget_markdown)
-        doc.figures([Figure("error budget: pp error with one impairment removed at a time", budget_figure)]
-                    if budget_figure else [], single=True)
-    for text in analyses:
-        doc.add(text)
+        (stage / "figures").mkdir(exist_ok=True)
+        doc.add(budget_section(list(budget_rows), plant, dsp_options))
+        doc.figures([Figure("error budget: pp error with one impairment removed at a time",
+                            budget_chart(list(budget_rows), stage / "figures" / "error_budget.png"))], single=True)
+    if beats:
+        doc.add(heartbeat_markdown(beats))
+    checked_laws = lawcheck.markdown(main, list(budget_rows))
+    if checked_laws:
+        doc.add(checked_laws)
     sweep_section(doc, sweep)
     if extra_sections:
         doc.add("## Verification")
@@ -279,4 +285,4 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                                                        "decomposition": list(decomposition),
                                                        "provenance": facts})
     doc.write(stage / "summary.md", stage / "report.html")
-    return terminal_summary(main)
+    return terminal_summary(main) + lawcheck.terminal(main, list(budget_rows))

@@ -11,8 +11,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
-from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
 

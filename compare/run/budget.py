@@ -9,6 +9,8 @@ tables are `compare.report.sections`'.
 
 from __future__ import annotations
 
+import sys
+from functools import lru_cache
 from typing import Any
 
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
@@ -18,6 +20,19 @@ from piezo_smc.compare.run.runner import Task
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
 
+
+@lru_cache(maxsize=1)
+def c_compiler() -> bool:
+    """Whether the C law can be built here; prints one warning line when it cannot."""
+    from piezo_smc.discrete.cbuild import CompilerMissing, compiler
+    try:
+        compiler()
+        return True
+    except CompilerMissing as exc:
+        print(f"piezo-smc: warning: the budget's C float32 row is left out: {exc}", file=sys.stderr)
+        return False
+
+
 def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
                  options: dict[str, dict[str, Any]], experiments: list[str]) -> list[Task]:
     """The budget runs of the realizations and budget experiments (by name) being run.
@@ -26,7 +41,8 @@ def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
     circuit's design (`compare.run.design.analog_design`) as is; the others it designs by the rule."""
     from piezo_smc.compare.run.design import FIXED
     tasks = []
-    groups = {"dsp": (DSP_EXPERIMENTS, dsp_variants), "analog": (ANALOG_EXPERIMENTS, analog_variants)}
+    groups = {"dsp": (DSP_EXPERIMENTS, lambda p, o: dsp_variants(p, o, c_compiler())),
+              "analog": (ANALOG_EXPERIMENTS, analog_variants)}
     for real, (names, variants) in groups.items():
         if real not in realizations:
             continue

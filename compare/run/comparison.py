@@ -15,7 +15,7 @@ from piezo_smc.compare.cases.experiments import SYSTEMS, Experiment, Outcome, Sc
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report
 from piezo_smc.compare.report.figures import scope_figure
-from piezo_smc.compare.report.sections import budget_chart, budget_section, heartbeat_markdown, verification_sections
+from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
@@ -354,24 +354,14 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         title = f"{task.experiment.name} ({task.experiment.figure}) - {task.realization}"
         figures.append((title, scope_figure(result, title, task.experiment.startup, figs / f"{stem}.png", paper_pp)))
     budget_rows = bud.budget_rows(budget)
-    budget_md = budget_section(budget_rows, plan.plant, plan.options.get("dsp", {}) if "dsp" in plan.realizations else None)
-    if budget_rows:
-        figures.append(("error budget", budget_chart(budget_rows, figs / "error_budget.png")))
-
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
-    analyses = [heartbeat_markdown(beats)] if beats else []
-    checked_laws = lawcheck.markdown(rows[:len(main)], budget_rows)
-    analyses += [checked_laws] if checked_laws else []
     verification = _verification(plan, stage, circuit, *checked) if verify else []
-    scopes = list(zip(rows[:len(main)], (png for _, png in figures[:len(main)])))
-    budget_figure = next((png for caption, png in figures if caption == "error budget"), None)
-    table = build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows, budget_markdown=budget_md,
-                         decomposition=decomposition,
-                         budget_figure=budget_figure, analyses=analyses, systems=systems,
-                         extra_sections=verification,
-                         sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                         params_file=plan.params_file)
-    return table + lawcheck.terminal(rows[:len(main)], budget_rows)
+    scopes = list(zip(rows[:len(main)], (png for _, png in figures)))
+    return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
+                        dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
+                        decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
+                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
+                        params_file=plan.params_file)

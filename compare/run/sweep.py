@@ -15,7 +15,7 @@ from typing import Any
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.references import Sine, check_timing, run_length, startup
 from piezo_smc.compare.report.build import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
-                            sweep_table, write_json)
+                                            sweep_table, write_json)
 from piezo_smc.compare.report.figures import sweep_figure
 from piezo_smc.compare.report.html import Document
 from piezo_smc.compare.run.design import resolve
