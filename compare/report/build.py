@@ -19,9 +19,10 @@ from typing import Any, Iterable, Sequence
 
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
 from piezo_smc.compare.cases.metrics import tracking_lost
+from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
                                                sim_over_paper)
-from piezo_smc.compare.report import lawcheck
+from piezo_smc.compare.report.figures import scope_figure, sweep_figure
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
@@ -200,6 +201,40 @@ def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
     doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + sweep_table(rows))
     doc.figures([Figure(caption, Path(folder) / name) for name, caption in SWEEP_FIGURES
                  if (Path(folder) / name).is_file()])
+
+
+def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> list[Path]:
+    """One oscilloscope-style capture per (experiment, realization, `TrackingResult`), into
+    `folder`/EXPERIMENT_REALIZATION.png, with the paper's printed pp where it measured that realization."""
+    out = []
+    for exp, real, result in runs:
+        paper_pp, _ = exp.paper_figures(real)
+        title = f"{exp.name} ({exp.figure}) - {real}"
+        out.append(scope_figure(result, title, exp.startup, folder / f"{exp.name}_{real}.png", paper_pp))
+    return out
+
+def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[str, Any]],
+                rate_rows: list[dict[str, Any]], ngspice: str | None, plant, pp: float) -> None:
+    """The sweep's two figures and its page (`stage`/sweep.md, sweep.html) from its rows (`rows` = the
+    frequency rows, then the sample-rate rows; `pp`: the swept sine's pp [m])."""
+    by_real: dict[str, list[float]] = {}
+    freqs = sorted({r["frequency_hz"] for r in freq_rows})
+    for r in sorted(freq_rows, key=lambda r: r["frequency_hz"]):
+        by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
+    if freq_rows:
+        sweep_figure(freqs, by_real, "reference frequency [Hz]",
+                     f"{pp * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0])
+    if rate_rows:
+        rates = [r["sample_rate_hz"] / 1e3 for r in rate_rows]
+        analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
+        lines = {"analog circuit at 1 Hz": analog["error_pct"]} if analog else {}
+        versus = " vs the analog circuit" if analog else " (no analog 1 Hz run to compare)"
+        sweep_figure(rates, {"dsp": [r["error_pct"] for r in rate_rows]}, "DSP sample rate [kHz]",
+                     f"{pp * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
+    doc = Document(f"piezo-smc {package_version()} sweep")
+    sweep_section(doc, stage)
+    provenance_section(doc, provenance(rows, ngspice, plant))
+    doc.write(stage / "sweep.md", stage / "sweep.html")
 
 
 def _outcome_caption(experiment: str, png: Path) -> str:

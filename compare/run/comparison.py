@@ -13,8 +13,7 @@ from typing import Any
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import SYSTEMS, Experiment, Outcome, Scripted, load
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report
-from piezo_smc.compare.report.figures import scope_figure
+from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, scope_figures
 from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
@@ -346,20 +345,16 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
-    figures: list[tuple[str, Path]] = []
     for task, result in main:
-        stem = f"{task.experiment.name}_{task.realization}"
-        result.to_csv(traces / f"{stem}.csv")
-        paper_pp, _ = task.experiment.paper_figures(task.realization)
-        title = f"{task.experiment.name} ({task.experiment.figure}) - {task.realization}"
-        figures.append((title, scope_figure(result, title, task.experiment.startup, figs / f"{stem}.png", paper_pp)))
+        result.to_csv(traces / f"{task.experiment.name}_{task.realization}.csv")
+    pngs = scope_figures(figs, [(task.experiment, task.realization, result) for task, result in main])
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
-    scopes = list(zip(rows[:len(main)], (png for _, png in figures)))
+    scopes = list(zip(rows[:len(main)], pngs))
     return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
                         dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
                         decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,

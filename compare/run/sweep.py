@@ -14,10 +14,7 @@ from typing import Any
 
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.references import Sine, check_timing, run_length, startup
-from piezo_smc.compare.report.build import (SWEEP_FIGURES, package_version, provenance, provenance_section, sweep_section,
-                                            sweep_table, write_json)
-from piezo_smc.compare.report.figures import sweep_figure
-from piezo_smc.compare.report.html import Document
+from piezo_smc.compare.report.build import sweep_table, write_json, write_sweep
 from piezo_smc.compare.run.design import resolve
 from piezo_smc.compare.run.ensemble import seeded
 from piezo_smc.compare.run.runner import Task, run_tasks
@@ -77,22 +74,5 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     freq_rows, rate_rows = rows[:len(plan_.frequency_tasks)], rows[len(plan_.frequency_tasks):]
     ngspice = next((r["settings"]["ngspice"] for r in rows if "ngspice" in r.get("settings", {})), None)
     write_json(stage / "sweep.json", rows, ngspice)
-    by_real: dict[str, list[float]] = {}
-    freqs = sorted({r["frequency_hz"] for r in freq_rows})
-    for r in sorted(freq_rows, key=lambda r: r["frequency_hz"]):
-        by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
-    if freq_rows:
-        sweep_figure(freqs, by_real, "reference frequency [Hz]",
-                     f"{SWEEP_PP * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0])
-    if rate_rows:
-        rates = [r["sample_rate_hz"] / 1e3 for r in rate_rows]
-        analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
-        lines = {"analog circuit at 1 Hz": analog["error_pct"]} if analog else {}
-        versus = " vs the analog circuit" if analog else " (no analog 1 Hz run to compare)"
-        sweep_figure(rates, {"dsp": [r["error_pct"] for r in rate_rows]}, "DSP sample rate [kHz]",
-                     f"{SWEEP_PP * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
-    doc = Document(f"piezo-smc {package_version()} sweep")
-    sweep_section(doc, stage)
-    provenance_section(doc, provenance(rows, ngspice, tasks[0].plant if tasks else None))
-    doc.write(stage / "sweep.md", stage / "sweep.html")
+    write_sweep(stage, rows, freq_rows, rate_rows, ngspice, tasks[0].plant if tasks else None, SWEEP_PP)
     return sweep_table(rows)
