@@ -2,10 +2,11 @@
 
 The law is the continuous state-space system of `laws.smc_dob.controller`
 (practical differentiators included, nothing else idealized away); the plant is
-`plants.pea`. Both are integrated together by fixed-step RK4 (default 1 us: the
-fastest pole, the differentiators' 2 pi 20 kHz, gives w h = 0.13, well inside RK4's
-stability region; halving the step changes the pp error by far less than 1 nm,
-see tests). The sensor noise sequence is the same one the other realizations see.
+`plants.pea`. Both are integrated together by fixed-step RK4 (`IDEAL_STEP`, 5 us: the
+fastest pole, the differentiators' 2 pi 20 kHz, gives w h = 0.63, inside RK4's stability
+region of 2.78; a 2 us step moves the noise-free error trace by < 0.05 nm, see tests). The
+sensor noise sequence is the same one the other realizations see. Each step evaluates the
+joint derivative four times (the RK4 stages) and the control once more, for the record.
 
 `loop_delay` [s] puts a pure delay between the law's output and the HV amplifier: the
 continuous law behind the DSP's hold and compute delay (T/2 + d T), the decomposition's middle
@@ -33,6 +34,17 @@ Reference = Callable[[np.ndarray], np.ndarray]
 IDEAL_STEP = 5e-6
 
 
+@numba.njit(cache=True, inline="always")
+def _law_output(s, t, xd, C, D, noise, rate):
+    """(the control u [V], the measured position x_m [m]) of the joint state `s` at time `t` [s]."""
+    npl = N_STATES
+    xm = s[4] + noise_at(noise, rate, t)
+    u = D[0, 0] * xd + D[0, 1] * xm
+    for j in range(C.shape[1]):
+        u += C[0, j] * s[npl + j]
+    return u, xm
+
+
 @numba.njit(cache=True)
 def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out, drive):
     """Joint derivative of [plant state, law state] into `out`; returns the control u [V].
@@ -40,10 +52,7 @@ def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out, drive):
     The plant is driven by u itself when `drive` is NaN, else by `drive` (the delayed u)."""
     npl = N_STATES
     nc = A.shape[0]
-    xm = s[4] + noise_at(noise, rate, t)
-    u = D[0, 0] * xd + D[0, 1] * xm
-    for j in range(nc):
-        u += C[0, j] * s[npl + j]
+    u, xm = _law_output(s, t, xd, C, D, noise, rate)
     plant_rhs(s, u if math.isnan(drive) else drive, 0.0, p, plant_out)
     for j in range(npl):
         out[j] = plant_out[j]
@@ -68,7 +77,7 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, d
     r = 0
     for i in range(n_steps + 1):
         t = i * dt
-        u = _loop_rhs(s, t, xd_half[2 * i], A, B, C, D, p, noise, rate, y, po, math.nan)
+        u = _law_output(s, t, xd_half[2 * i], C, D, noise, rate)[0]
         u_hist[i] = u
         if i % out_every == 0:
             rec[r, 0] = s[0]

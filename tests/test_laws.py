@@ -85,7 +85,7 @@ def test_ideal_loop_tracks_far_below_the_open_loop_hysteresis_error(quiet_plant,
 
 
 def test_ideal_loop_is_converged_in_its_step(quiet_plant, fig8_quiet):
-    """Doubling the RK4 step (1 -> 2 us) moves the error trace by < 0.05 nm."""
+    """A 2 us RK4 step instead of the default 5 us moves the noise-free error trace by < 0.05 nm."""
     exp, fine = fig8_quiet
     coarse = simulate_ideal(exp.reference, exp.duration, quiet_plant, step=2e-6)
     assert np.max(np.abs(coarse.true_error - fine.true_error)) < 0.05e-9
