@@ -225,6 +225,13 @@ def noise_at(table, rate, t):
     return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
 
 
+#: Zero samples before the first non-zero one through which `noise_table` solves the spline. Where the
+#: samples are 0 the spline's second derivatives decay by 2 - sqrt(3) = 0.268 per sample away from the
+#: noise, so 40 samples leave 0.268^40 = 1e-23 of them: the natural spline from t = 0, to rounding, at
+#: the cost of the noisy part only (a run's noise starts 50 ms before its window).
+SPLINE_LEAD = 40
+
+
 def noise_table(samples: np.ndarray, smooth: bool = True) -> np.ndarray:
     """Per-interval coefficients (c0, c1, c2, c3) of the C2 cubic spline through `samples`
     (`smooth` False: of the linear interpolant, c2 = c3 = 0, as before 0.2; benchmarks only).
@@ -237,11 +244,14 @@ def noise_table(samples: np.ndarray, smooth: bool = True) -> np.ndarray:
     """
     y = np.asarray(samples, dtype=float)
     out = np.zeros((len(y) - 1, 4))
-    if not np.any(y):
+    nonzero = np.flatnonzero(y)
+    if not len(nonzero):
         return out
-    out[:, 0] = y[:-1]
+    lo = max(0, nonzero[0] - SPLINE_LEAD)      # before it the spline is 0 to far below rounding
+    y, part = y[lo:], out[lo:]
+    part[:, 0] = y[:-1]
     if not smooth or len(y) < 3:
-        out[:, 1] = np.diff(y)
+        part[:, 1] = np.diff(y)
         return out
     # second derivatives M at the samples (unit spacing, M = 0 at both ends): the tridiagonal
     # M[i-1] + 4 M[i] + M[i+1] = 6 (y[i-1] - 2 y[i] + y[i+1]), by LAPACK's dgtsv (scipy's CubicSpline
@@ -253,9 +263,9 @@ def noise_table(samples: np.ndarray, smooth: bool = True) -> np.ndarray:
                                      6.0 * (y[:-2] - 2.0 * y[1:-1] + y[2:]), overwrite_b=True)
     if info:
         raise np.linalg.LinAlgError(f"noise_table: dgtsv returned {info}")
-    out[:, 1] = np.diff(y) - (2.0 * M[:-1] + M[1:]) / 6.0
-    out[:, 2] = 0.5 * M[:-1]
-    out[:, 3] = np.diff(M) / 6.0
+    part[:, 1] = np.diff(y) - (2.0 * M[:-1] + M[1:]) / 6.0
+    part[:, 2] = 0.5 * M[:-1]
+    part[:, 3] = np.diff(M) / 6.0
     return out
 
 

@@ -156,3 +156,18 @@ def test_noise_table_matches_scipys_natural_cubic_spline(plant):
     from piezo_smc.plants.pea import noise_table
     np.testing.assert_allclose(noise_table(samples), ref, rtol=0, atol=1e-12 * plant.sensor.noise_rms)
     assert noise_table(samples)[0, 2] == 0 and noise_table(samples)[-1].dot([0, 0, 2, 6]) == pytest.approx(0, abs=1e-20)
+
+
+def test_noise_table_after_zeros_is_the_spline_from_zero(plant):
+    """Solved only from `SPLINE_LEAD` samples before the first non-zero one, the table is the natural
+    spline through every sample (scipy's CubicSpline from t = 0) to far below the noise's rounding."""
+    from scipy.interpolate import CubicSpline
+    from piezo_smc.plants.pea import SPLINE_LEAD, noise_table
+    samples = noise_sequence(dataclasses.replace(plant.sensor, noise_onset=0.01), 0.02)[:, 0]
+    first = int(np.flatnonzero(samples)[0])
+    assert first > 3 * SPLINE_LEAD                       # the shortcut is taken
+    ref = CubicSpline(np.arange(len(samples), dtype=float), samples, bc_type="natural").c[::-1].T
+    table = noise_table(samples)
+    np.testing.assert_allclose(table, ref, rtol=0, atol=1e-12 * plant.sensor.noise_rms)
+    assert np.all(table[:first - SPLINE_LEAD] == 0)
+    assert np.max(np.abs(ref[:first - SPLINE_LEAD])) < 1e-20 * plant.sensor.noise_rms
