@@ -112,7 +112,7 @@ LINEAR_REGION = {"rail_margin": 0.5, "tanh_limit": 0.0548}
 class Spread:
     """Datasheet spread of one op-amp part: GBW uniform within `gbw_range` x typical [1], input offset
     normal with `offset_sigma` [V] clipped at `offset_max` [V], input bias current at most `bias_max` [A]
-    (the macromodel has no input currents: `compare.run.verification.static_text` adds it as
+    (the macromodel has no input currents: `compare.run.verification.static_error` adds it as
     bias_max x the block's feedback resistance, referred to the input); `source` says where the figures are from."""
 
     gbw_range: tuple[float, float]

@@ -201,6 +201,36 @@ def test_rooms_import_only_the_rooms_before_them(room):
         assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
 
 
+#: What builds Markdown or a figure: only `report` (and `liu`, the second paper's own sections) may use it.
+PRESENTATION = ("md_table", "matplotlib", "savefig", "pyplot")
+
+
+def _presentation(source: str) -> set[str]:
+    """The names of `PRESENTATION` a module imports or calls."""
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names = [a.name for a in node.names] + ([node.module] if isinstance(node, ast.ImportFrom) and node.module
+                                                    else [])
+            found |= {p for p in PRESENTATION for n in names if p in n.split(".")}
+        elif isinstance(node, ast.Attribute) and node.attr in PRESENTATION:
+            found.add(node.attr)
+    return found
+
+
+@pytest.mark.parametrize("room", ["run", "cli"])
+def test_only_the_report_builds_markdown_and_figures(room):
+    """run and cli hand their numbers to `report` for every table and figure (issue 24)."""
+    for path in sorted((ROOT / "compare" / room).rglob("*.py")):
+        assert not _presentation(path.read_text()), f"{path.relative_to(ROOT)} builds {_presentation(path.read_text())}"
+
+
+@pytest.mark.parametrize("line", ["from piezo_smc.compare.report.tables import md_table",
+                                  "def f():\n    import matplotlib.pyplot as plt", "fig.savefig(path)"])
+def test_the_presentation_check_catches_a_table_or_figure(line):
+    assert _presentation(line)
+
+
 @pytest.mark.parametrize("room, line", [
     ("report", "from piezo_smc.compare.run.runner import Task"),
     ("report", "def f():\n    from piezo_smc.compare.cli import main"),

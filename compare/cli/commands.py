@@ -102,6 +102,8 @@ def _board(args, plant, spec):
 def cmd_verify(args) -> int:
     from piezo_smc.circuits.schematics import write_schematics
     from piezo_smc.circuits.verify import verify
+    from piezo_smc.compare.cases.acceptance import YIELD_TARGET
+    from piezo_smc.compare.report import verification as words
     from piezo_smc.compare.run import verification as vf
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     from piezo_smc.compare.run.preflight import check_buildable
@@ -114,15 +116,16 @@ def cmd_verify(args) -> int:
     with atomic_dir(args.out) as stage:
         ok = verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed, board=board)
         found, _ = vf.loop_gain_figure(stage, plant, spec, args.opamp, board.values)
-        print(vf.margins_text(found))
-        print(vf.static_text(plant, spec, args.opamp, board.values))
+        print(words.margins_text(found))
+        print(words.static_text(vf.static_error(plant, spec, args.opamp, board.values)))
         vf.write_bom(stage, plant, spec, args.opamp, board)
         write_schematics(stage / "schematics", plant, spec)
         if args.monte_carlo:
             mc = vf.run_monte_carlo(plant, spec, args.opamp, args.monte_carlo, args.seed, board, executor)
-            print(vf.summary(mc, args.monte_carlo, args.seed, board, args.opamp, load_rule(args.params).max_sensitivity))
+            print(words.summary(mc, args.monte_carlo, args.seed, board, args.opamp,
+                                load_rule(args.params).max_sensitivity))
             vf.write_monte_carlo(stage, mc)
-            ok &= mc.yield_ >= vf.YIELD_TARGET
+            ok &= mc.yield_ >= YIELD_TARGET
     print(f"written: {args.out}/bom.csv, bom.md, loop_gain.png, schematics/"
           + (", montecarlo.csv, montecarlo.png, worst_draw.csv" if args.monte_carlo else ""))
     print(f"verify: {'PASS' if ok else 'FAIL'}")

@@ -81,3 +81,13 @@ def delay_band(row: dict) -> str:
     delays, errors = [d for d, _ in pairs], [e for _, e in pairs]
     return (f"{min(errors) * 1e9:.1f}..{max(errors) * 1e9:.1f} nm over "
             f"{min(delays):g}..{max(delays):g} {unit}" + note)
+
+
+def designs_markdown(rows: Sequence[tuple]) -> str:
+    """A table of designs: rows of (label, `DesignSpec`, error coefficient [s^2], the search's best [s^2],
+    worst M_s [1], file name)."""
+    return md_table(["design", "C = D [Hz]", "tau [ms]", "g [Hz]", "k", "error coefficient [s^2]",
+                     "search's best [s^2]", "worst M_s", "file"],
+                    [[label, f"{s.surface_hz:.4g}", f"{s.tau * 1e3:.4g}", f"{s.observer_hz:.4g}", f"{s.gain_scale:.4g}",
+                      f"{coefficient:.4g}", f"{searched:.4g}", f"{worst_ms:.4f}", f"`{file}`"]
+                     for label, s, coefficient, searched, worst_ms, file in rows])

@@ -320,13 +320,14 @@ def _board_differences(plan: Plan, circuit: DesignSpec, values: dict) -> list[tu
 def _verification(plan: Plan, stage: Path, circuit: DesignSpec, loop_gain, drawn) -> list[tuple[str, str, list]]:
     """The circuit as designed, for the report: its BOM (`bom.csv`, written here), loop gain and schematics
     (`loop_gain`, `drawn`: the results of `_verification_jobs`), laid out by `compare.report.sections`."""
+    from piezo_smc.compare.report.verification import margins_text
     from piezo_smc.compare.run import verification as vf
     opamp = _opamp(plan)
     _, bom = vf.write_bom(stage, plan.plant, circuit, opamp)
     found, bode = loop_gain
     values = plan.options.get("analog", {}).get("values")
     differences = None if values is None else _board_differences(plan, circuit, values)
-    return verification_sections(opamp, bom, differences, vf.margins_text(found), bode, drawn)
+    return verification_sections(opamp, bom, differences, margins_text(found), bode, drawn)
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:

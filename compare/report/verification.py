@@ -1,0 +1,206 @@
+"""The words and pictures of `piezo-smc verify` (and of the report's verification section): the Monte
+Carlo's summary and histograms, the loop gain's lines and Bode plot, the static error line and the BOM
+table, from what `compare.run.verification` computed (`compare.cases.acceptance`'s types).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, FIXED_ROWS, GAIN_NAMED, MC_EXPERIMENTS,
+                                                MC_MAX_STEP, YIELD_TARGET, Cause, MonteCarlo, StaticError)
+from piezo_smc.compare.report.tables import md_table
+
+
+def _short(e: str) -> str:
+    return e.split("-")[-1]
+
+
+def board_note(board) -> str:
+    """One line on where the board's parts (`circuits.parts.Board`) and spreads come from."""
+    groups = "; ".join(f"matched {g}: {', '.join(f'{b}.{r}' for b, r in m)} at "
+                       f"{100 * board.specs[m[0]].ratio:g} % ratio" for g, m in sorted(board.groups().items()))
+    kinds = {}
+    for (_, ref), sp in board.specs.items():
+        if not sp.match:
+            kinds.setdefault(ref[0], set()).add((sp.tolerance, sp.distribution_text()))
+    loose = ", ".join(f"{k} " + "/".join(f"+-{100 * t:g} % {d}" for t, d in sorted(v)) for k, v in sorted(kinds.items()))
+    return f"parts: {board.source} ({loose}{'; ' + groups if groups else ''})"
+
+
+def _culprits(cause: Cause) -> str:
+    return ", ".join(f"{c.designator} ({c.block}.{c.part} {100 * c.deviation:+.3f} %: {100 * c.move:+.3f} %)"
+                     for c in cause.culprits)
+
+
+def summary(mc: MonteCarlo, n: int, seed: int, board, opamp: str, ms_bound: float) -> str:
+    """The text `verify` prints: yield, spreads, corners, the cases past the rule's M_s bound, the worst
+    draw's parts."""
+    lines = [f"\nClosed-loop Monte Carlo: {n} draws, seed {seed}, op-amp {opamp} (GBW/offset spreads: "
+             f"circuits/opamps.py SPREADS); {board_note(board)}",
+             f"  stable: realized block TFs' closed-loop poles, both hysteresis brackets; margins: ngspice .ac "
+             f"broken at the HV-amplifier input; tracking: noise-free ngspice transients, max step "
+             f"{MC_MAX_STEP * 1e6:g} us; spec: pp true error <= nominal + {ERROR_SPEC * 1e9:g} nm",
+             "  pp = true error x_d - x, meas = measured channel x_d - x_m, gain = scale-factor error (a one-point "
+             "calibration removes it), dyn = pp after removing offset and gain, static = mean error [nm]"]
+    cols = []
+    for e in MC_EXPERIMENTS:
+        k = _short(e)
+        cols += [(f"pp {k}", f"pp_{e}", "nm"), (f"meas {k}", f"pp_meas_{e}", "nm"), (f"gain% {k}", f"gain_{e}", "%"),
+                 (f"dyn {k}", f"dyn_{e}", "nm")]
+    cols.append((f"static {_short(MC_EXPERIMENTS[0])}", f"mean_{MC_EXPERIMENTS[0]}", "nm"))
+    margins_cols = [("PM a=0", "pm_deg_a0", "1"), ("PM a=A", "pm_deg_aA", "1"), ("GM a=0", "gm_a0", "2"),
+                    ("Ms a=0", "ms_a0", "2"), ("Ms a=A", "ms_aA", "2")]
+    lines.append(f"  {'':18s} {'stable':>6s} " + " ".join(f"{h:>9s}" for h, _, _ in cols + margins_cols))
+
+    def fmt(v, how):
+        if not math.isfinite(v):
+            return "failed"
+        return {"nm": f"{v * 1e9:.2f}", "%": f"{100 * v:+.3f}", "1": f"{v:.1f}", "2": f"{v:.2f}"}[how]
+
+    def line(label, r):
+        return (f"  {label:18s} {'yes' if r['stable'] else 'NO':>6s} "
+                + " ".join(f"{fmt(r[key], how):>9s}" for _, key, how in cols + margins_cols))
+
+    lines += [line(r["label"], r) for r in mc.rows[:FIXED_ROWS]]
+    sample = mc.sample
+    for stat, fn in (("draws: min", np.min), ("draws: mean", np.mean), ("draws: max", np.max)):
+        agg = {k: float(fn([r[k] for r in sample])) for k in sample[0] if k not in ("label", "stable", "ok")}
+        agg["stable"] = all(r["stable"] for r in sample) if stat.endswith("min") else True
+        lines.append(line(stat, agg))
+    past = [f"{r['label']} (" + ", ".join(f"M_s {r[f'ms_{k}']:.2f} at {b}" for k, b in zip(BRACKET_KEYS, ("a=0", "a=A"))
+                                        if r[f"ms_{k}"] > ms_bound) + ")"
+            for r in mc.rows if max(r["ms_a0"], r["ms_aA"]) > ms_bound]
+    lines.append(f"  past the rule's M_s bound {ms_bound:g}: " + ("; ".join(past) if past else "none"))
+    for k in (2, 3):
+        lines.append(f"  {mc.draws[k].label}: its realized loop's 1 Hz tracking error |1 - T| "
+                     f"{100 * mc.causes[k].gain_error:.3f} % (a = 0), mostly from " + _culprits(mc.causes[k]))
+    k = mc.worst()
+    worst, cause = mc.rows[k], mc.causes[k]
+    because = (f"mostly from {_culprits(cause)}" if cause.gain_error >= GAIN_NAMED else
+               "no gain error to name: its excess is dynamic (" + ", ".join(
+                   f"dyn {_short(e)} {fmt(worst[f'dyn_{e}'], 'nm')} nm, nominal {fmt(mc.rows[0][f'dyn_{e}'], 'nm')}"
+                   for e in MC_EXPERIMENTS) + ")")
+    lines.append(f"  worst draw: {worst['label']} ("
+                 + ", ".join(f"{_short(e)} {fmt(worst[f'pp_{e}'], 'nm')} nm" for e in MC_EXPERIMENTS)
+                 + f"): its realized loop's 1 Hz tracking error |1 - T| {100 * cause.gain_error:.3f} % (a = 0), "
+                 f"{because}; all its parts: worst_draw.csv")
+    ok = sum(r["ok"] for r in sample)
+    lines.append(f"  yield: {ok}/{len(sample)} = {100 * mc.yield_:.1f} % stable and within nominal + "
+                 f"{ERROR_SPEC * 1e9:g} nm (target {100 * YIELD_TARGET:g} %: "
+                 f"{'PASS' if mc.yield_ >= YIELD_TARGET else 'FAIL'}); {len(mc.rows)} judged in {mc.wall_s:.0f} s wall")
+    return "\n".join(lines)
+
+
+def montecarlo_figure(path: Path, mc: MonteCarlo) -> Path:
+    """Histograms of the draws' pp errors (spec and nominal marked) and phase margins into `path` (PNG)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows, sample = mc.rows, mc.sample
+    fig, axes = plt.subplots(1, len(MC_EXPERIMENTS) + 1, figsize=(4.2 * (len(MC_EXPERIMENTS) + 1), 3.4))
+    for ax, e in zip(axes, MC_EXPERIMENTS):
+        pp = np.array([r[f"pp_{e}"] for r in sample]) * 1e9
+        ax.hist(pp[np.isfinite(pp)], bins=20, color="tab:blue")
+        ax.axvline((rows[0][f"pp_{e}"] + ERROR_SPEC) * 1e9, color="tab:red", ls="--",
+                   label=f"spec: nominal + {ERROR_SPEC * 1e9:g} nm")
+        ax.axvline(rows[0][f"pp_{e}"] * 1e9, color="k", lw=1, label="nominal")
+        ax.set(xlabel=f"{e}: noise-free pp true error [nm]", ylabel="draws")
+        ax.legend(fontsize=7)
+    ax = axes[-1]
+    for key, colour in zip(BRACKET_KEYS, ("tab:blue", "tab:orange")):
+        ax.hist([r[f"pm_deg_{key}"] for r in sample], bins=20, alpha=0.6, color=colour, label=f"bracket {key}")
+    ax.set(xlabel="phase margin (ngspice .ac) [deg]", ylabel="draws")
+    ax.legend(fontsize=7)
+    fig.suptitle(f"{len(sample)} drawn circuits: yield {100 * mc.yield_:.0f} %", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def bom_markdown(headers: list[str], lines: list) -> str:
+    """The BOM as a Markdown table (`circuits.bom.BomLine`s under `headers`)."""
+    return md_table(headers, [ln.row() for ln in lines])
+
+
+#: Frequency range of the Bode plot [Hz] and its magnitude floor [dB]: both crossovers (1.5-4 kHz) and the
+#: phase crossovers (5-20 kHz) inside, the 1 MHz end of the sweep (|L| near -200 dB) left out.
+BODE_HZ = (1.0, 1.0e5)
+BODE_FLOOR_DB = -60.0
+
+
+def bode_figure(path: Path, curves: dict, opamp: str, ms_bound: float) -> Path:
+    """Bode plot of the circuit's L(jw) beside the ideal law's, both brackets, the phase and gain margins
+    marked, and |S| = |1/(1 + L)| beside it with the rule's M_s bound, into `path` (PNG).
+
+    curves : {bracket name: (f [Hz], L circuit, L ideal, `Margins` of the circuit)}"""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(11, 5.5))
+    grid = fig.add_gridspec(2, 2, width_ratios=(3, 2))
+    ax_m, ax_s = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[:, 1])
+    ax_p = fig.add_subplot(grid[1, 0], sharex=ax_m)
+    for k, ((name, (f, L, Li, m)), colour) in enumerate(zip(curves.items(), ("tab:blue", "tab:orange"))):
+        show = (f >= BODE_HZ[0]) & (f <= BODE_HZ[1])
+        for resp, style, what in ((L, "-", f"circuit ({opamp})"), (Li, ":", "ideal law")):
+            ax_m.semilogx(f[show], 20 * np.log10(np.abs(resp[show])), style, color=colour, label=f"{what}, {name}")
+            ax_p.semilogx(f[show], np.degrees(np.unwrap(np.angle(resp)))[show], style, color=colour)
+            ax_s.semilogx(f[show], 20 * np.log10(np.abs(1 / (1 + resp[show]))), style, color=colour,
+                          label=f"{what}, {name}")
+        ax_p.plot([m.crossover], [m.pm - 180], "o", color=colour)
+        ax_p.annotate(f"PM {m.pm:.1f} deg at {m.crossover:.0f} Hz ({name})", (m.crossover, m.pm - 180), fontsize=7,
+                      xytext=(8, 10 - 14 * k), textcoords="offset points")
+        phase = np.degrees(np.unwrap(np.angle(L)))
+        if math.isfinite(m.gm_up):
+            fg = float(np.exp(np.interp(-m.gm_up_db, -20 * np.log10(np.abs(L[phase < -180])),
+                                        np.log(f[phase < -180])))) if np.any(phase < -180) else math.nan
+            if math.isfinite(fg):
+                ax_m.vlines(fg, -m.gm_up_db, 0, color=colour, lw=2)
+                ax_m.annotate(f"GM {m.gm_up:.2f} ({m.gm_up_db:.1f} dB, {name})", (fg, -m.gm_up_db), fontsize=7,
+                              xytext=(6, -12 - 10 * k), textcoords="offset points")
+        ax_s.plot([f[np.argmax(np.abs(1 / (1 + L)))]], [20 * np.log10(m.ms)], "o", color=colour)
+        ax_s.annotate(f"M_s {m.ms:.2f} ({name})", (f[np.argmax(np.abs(1 / (1 + L)))], 20 * np.log10(m.ms)),
+                      fontsize=7, xytext=(-70, 8 + 10 * k), textcoords="offset points")
+    ax_s.axhline(20 * np.log10(ms_bound), color="tab:red", ls="--", lw=0.8, label=f"rule's bound M_s = {ms_bound:g}")
+    ax_m.axhline(0, color="k", lw=0.6)
+    ax_p.axhline(-180, color="k", lw=0.6)
+    ax_m.set(ylabel="|L| [dB]", ylim=(BODE_FLOOR_DB, None),
+             title="loop gain L, broken at the HV-amplifier input (ngspice .ac)")
+    ax_p.set(xlabel="frequency [Hz]", ylabel="arg L [deg]", ylim=(-400, 0))
+    ax_s.set(xlabel="frequency [Hz]", ylabel="|S| = |1/(1 + L)| [dB]", ylim=(-40, 12), title="sensitivity")
+    ax_m.legend(fontsize=6)
+    ax_s.legend(fontsize=6, loc="lower right")
+    for ax in (ax_m, ax_p, ax_s):
+        ax.grid(True, which="both", lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def static_text(static: StaticError | str) -> str:
+    """The static error line `verify` prints (`static`: the computed error, or why there is none)."""
+    if isinstance(static, str):
+        return f"\nStatic error: {static}"
+    s = static
+    return (f"\nStatic error at rest (x_d = 0; ngspice .op of the closed loop, one op-amp's input offset at a time; "
+            f"{s.opamp}: VIO sigma {s.offset_sigma * 1e3:g} mV, max {s.offset_max * 1e3:g} mV, bias "
+            f"{s.bias_max * 1e12:g} pA x R_f): {s.rss * 1e9:.0f} nm (1 sigma, rss), "
+            f"{s.worst * 1e9:.0f} nm worst case (every op-amp at its max, worst sign); most from "
+            + ", ".join(f"{unit} {block} ({sens * 1e-3 * 1e9:+.0f} nm/mV)" for unit, block, sens in s.top)
+            + ". A static offset: an offset calibration (or trim) removes it, the pp error does not see it")
+
+
+def margins_text(found: dict) -> str:
+    """The loop-gain lines `verify` prints (`found`: {bracket: {'circuit': Margins, 'ideal': Margins}})."""
+    out = ["\nLoop gain broken at the HV-amplifier input (ngspice .ac, 1 Hz - 1 MHz) vs the ideal law:"]
+    for name, both in found.items():
+        for what, m in both.items():
+            out.append(f"  {name:10s} {what:8s} PM {m.pm:6.1f} deg at {m.crossover:7.0f} Hz, GM {m.gm_up:5.2f} "
+                       f"({m.gm_up_db:4.1f} dB), Ms {m.ms:4.2f}")
+    return "\n".join(out)
