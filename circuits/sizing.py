@@ -8,6 +8,7 @@ Every part is a `Part`; a bad value (zero, negative, NaN) raises
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -61,10 +62,13 @@ CAPACITORS = series_values(E12, C_MIN, C_MAX)
 
 
 def nearest(values: list[float], target: float) -> float:
-    """The value of `values` closest to `target` on a log scale."""
+    """The value of `values` (ascending) closest to `target` on a log scale; of two equally close, the
+    smaller. One of the two values around `target` (bisection), not a scan: sizing a circuit asks ~10^5 times."""
     if not (target > 0 and math.isfinite(target)):
         raise ParameterError(f"sizing: target value must be finite and > 0, got {target!r}")
-    return min(values, key=lambda v: abs(math.log(v / target)))
+    i = bisect.bisect_left(values, target)
+    around = values[max(0, i - 1):i + 1]
+    return min(around, key=lambda v: abs(math.log(v / target)))
 
 
 def pick_rc(tau: float, r_range: tuple[float, float] = (R_MIN, R_MAX)) -> tuple[float, float]:

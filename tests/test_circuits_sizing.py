@@ -81,3 +81,18 @@ def test_opamp_models():
 def test_circuit_spec_defaults_sane():
     cs = CircuitSpec()
     assert cs.diff_time_scale * design(PlantParams()).w_d == pytest.approx(25.1, rel=0.01)
+
+
+def test_nearest_is_the_closest_value_on_a_log_scale():
+    """The bisection picks what a scan of every value picks: off the ends, on a value, and on the log
+    midpoint between two (the smaller of the two, as min() over the ascending table)."""
+    import math
+    import random
+
+    from piezo_smc.circuits.sizing import CAPACITORS, RESISTORS, nearest
+    rng = random.Random(7)
+    for values in (RESISTORS, CAPACITORS):
+        targets = [10 ** rng.uniform(-14, 8) for _ in range(2000)] + list(values)
+        targets += [math.sqrt(a * b) for a, b in zip(values, values[1:])] + [values[0] / 3, values[-1] * 3]
+        for t in targets:
+            assert nearest(values, t) == min(values, key=lambda v: abs(math.log(v / t))), t
