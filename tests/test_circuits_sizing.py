@@ -86,10 +86,9 @@ def test_circuit_spec_defaults_sane():
 def test_nearest_is_the_closest_value_on_a_log_scale():
     """The bisection picks what a scan of every value picks: off the ends, on a value, and on the log
     midpoint between two (the smaller of the two, as min() over the ascending table)."""
-    import math
     import random
 
-    from piezo_smc.circuits.sizing import CAPACITORS, RESISTORS, nearest
+    from piezo_smc.circuits.sizing import nearest
     rng = random.Random(7)
     for values in (RESISTORS, CAPACITORS):
         targets = [10 ** rng.uniform(-14, 8) for _ in range(2000)] + list(values)
