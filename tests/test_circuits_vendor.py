@@ -157,3 +157,23 @@ def test_no_operating_point_is_one_line_exit_2(tmp_path, boyle, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "NOSOL (load-check deck): operating point failed" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.ngspice
+def test_an_operating_point_failure_names_the_block(tmp_path, boyle):
+    """A section without an operating point (two voltage sources across one of its nodes: singular with the
+    aids too) as one block's op-amp in the loop-gain deck: the one line names that block, its op-amp's
+    designator and package, and the deck (ngspice's node ``v.xctl.xtau_filter.xu2d.vla#branch``). (The
+    per-block checks run a vendor model only after its load check, which such a model fails first.)"""
+    from piezo_smc.circuits import ngspice
+    from piezo_smc.circuits.bom import block_label
+    looped = _variant(boyle, tmp_path, "LOOPED", "VLA 97 0 dc 1\nVLB 97 0 dc 2")
+    plant = PlantParams()
+    gains = design(plant)
+    blocks = controller_blocks(plant, gains)
+    for block in ("tau_filter", blocks[0].name):
+        with pytest.raises(ngspice.OperatingPointError) as err:
+            circuit_loop_gain(plant, gains, "tl07x", opamps={block: vendor_opamp(looped)})
+        assert str(err.value).startswith(f"{block_label(block, blocks, 'tl07x')} in the loop-gain deck: "
+                                         "operating point failed"), str(err.value)
+        assert "singular matrix" in str(err.value) and "\n" not in str(err.value)
