@@ -7,7 +7,47 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+
+
+@numba.njit(cache=True)
+def _rls_step(F, theta, psi, y, lam):
+    """One RLS step (`RLS.update`) on `F` and `theta` in place; returns the estimate."""
+    n = theta.shape[0]
+    Fpsi = np.zeros(n)
+    for i in range(n):
+        for j in range(n):
+            Fpsi[i] += F[i, j] * psi[j]
+    quad = 0.0                      # psi^T F psi and theta^T psi, summed first as numpy's dot does
+    pred = 0.0
+    for i in range(n):
+        quad += psi[i] * Fpsi[i]
+        pred += theta[i] * psi[i]
+    den = lam + quad
+    e = y - pred
+    for i in range(n):
+        theta[i] += Fpsi[i] * (e / den)
+        for j in range(n):
+            F[i, j] = (F[i, j] - Fpsi[i] * Fpsi[j] / den) / lam
+    return theta
+
+
+@numba.njit(cache=True)
+def _identify(V, I, dI, v, a, lam, f0):
+    """The two estimators of `identify_vcm` over the samples: the (N, 5) history."""
+    F1, th1 = np.eye(3) * f0, np.zeros(3)
+    F2, th2 = np.eye(2) * f0, np.zeros(2)
+    psi1, psi2 = np.empty(3), np.empty(2)
+    hist = np.empty((len(V), 5))
+    for k in range(len(V)):
+        psi1[0], psi1[1], psi1[2] = dI[k], I[k], v[k]
+        _rls_step(F1, th1, psi1, V[k], lam)
+        psi2[0], psi2[1] = a[k], v[k]
+        _rls_step(F2, th2, psi2, th1[2] * I[k], lam)
+        hist[k, :3] = th1
+        hist[k, 3:] = th2
+    return hist
 
 
 class RLS:
@@ -36,13 +76,8 @@ class RLS:
 
     def update(self, psi: np.ndarray, y: float) -> np.ndarray:
         """One RLS step with regressor ``psi`` and measurement ``y``; returns the new estimate."""
-        psi = np.asarray(psi, dtype=float)
-        Fpsi = self.F @ psi
-        den = self.lam + psi @ Fpsi
-        e = y - self.theta @ psi
-        self.theta = self.theta + Fpsi * (e / den)
-        self.F = (self.F - np.outer(Fpsi, Fpsi) / den) / self.lam
-        return self.theta
+        _rls_step(self.F, self.theta, np.asarray(psi, dtype=float), float(y), self.lam)
+        return self.theta.copy()
 
 
 @dataclass(frozen=True)
@@ -92,16 +127,7 @@ def identify_vcm(V: np.ndarray, I: np.ndarray, dI: np.ndarray, v: np.ndarray, a:
     ``theta1 = [L1, R1, Km]``; ``e2 = Fv - theta2^T psi2`` with ``psi2 = [xi1_ddot, xi1_dot]``,
     ``theta2 = [m1, cv]`` and ``Fv = Kv Iv`` computed with the current estimate ``Kv = Km``.
     """
-    n = len(V)
-    r1 = RLS(3, lam, f0)
-    r2 = RLS(2, lam, f0)
-    hist = np.empty((n, 5))
-    for k in range(n):
-        th1 = r1.update(np.array([dI[k], I[k], v[k]]), V[k])
-        Fv = th1[2] * I[k]
-        th2 = r2.update(np.array([a[k], v[k]]), Fv)
-        hist[k, :3] = th1
-        hist[k, 3:] = th2
+    hist = _identify(*(np.ascontiguousarray(x, dtype=float) for x in (V, I, dI, v, a)), float(lam), float(f0))
     L1, R1, Km, m1, cv = hist[-1]
     return VCMEstimate(L1=L1, R1=R1, Km=Km, Kv=Km, m1=m1, cv=cv), hist
 
