@@ -45,7 +45,7 @@ from piezo_smc.discrete.codegen import LawTarget, dac_code_stats, describe_gains
 from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
 from piezo_smc.discrete.law import check_delay, check_method, check_rate, discrete_law
 from piezo_smc.discrete.platform import DEFAULT_DELAY
-from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
+from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.kernels import rk4_stage
@@ -325,7 +325,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
     out_every = round(OUTPUT_STEP / h) if aligned else 1
     n_delay = int(math.floor(delay + 1e-12))
     switch = min(substeps, round((delay - n_delay) * substeps))
-    xd = np.asarray(reference(np.arange(n_samples) * T), dtype=float)
+    xd = sampled(reference, n_samples, T)
     noise = noise_sequence(plant.sensor, n_samples * T + T)
     A, B, C, D = _law_matrices(g, T, method)
     Phi, Gam, e_a = exact_maps(plant, h)
@@ -350,7 +350,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
         signals["python_measured"] = python[1]
     x, xm, u = _traces(rec, t, h, aligned)
     result = TrackingResult(
-        time=t[:len(x)], reference=np.asarray(reference(t[:len(x)]), dtype=float), position=x, measured=xm,
+        time=t[:len(x)], reference=sampled(reference, len(x), OUTPUT_STEP), position=x, measured=xm,
         control=u, signals=signals,
         metadata={
             "law": law, **extra,

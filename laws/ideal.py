@@ -24,7 +24,7 @@ from typing import Callable
 import numba
 import numpy as np
 
-from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
+from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
 from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
@@ -127,7 +127,7 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
         raise ValueError(f"loop_delay {loop_delay!r} s must be >= 0 and a whole number of {step!r} s steps")
     gains = design(plant, spec) if gains is None else gains
     n_steps = round(duration / step)
-    xd_half = np.asarray(reference(np.arange(2 * n_steps + 1) * (step / 2)), dtype=float)
+    xd_half = sampled(reference, 2 * n_steps + 1, step / 2)
     noise = noise_sequence(plant.sensor, duration + step)
     A, B, C, D = _law_matrices(gains)
     s0 = np.zeros(N_STATES + A.shape[0])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,25 @@ import numpy as np
 #: Common output grid of every realization [s]: 100 kHz, fine enough that the
 #: pp of the sensor noise is read the same way everywhere.
 OUTPUT_STEP = 1e-5
+
+
+def sampled(reference, count: int, step: float) -> np.ndarray:
+    """x_d [m] of `reference` (a function of time [s]) at k `step`, k = 0..`count` - 1, read-only.
+
+    An ensemble's seeds share their reference: a hashable one (the experiments' frozen dataclasses)
+    is evaluated once per process and grid (`_sampled`; the heartbeat's 13 Gaussians took 38 % of an
+    ideal run), any other callable every time."""
+    try:
+        return _sampled(reference, int(count), float(step))
+    except TypeError:                     # not hashable: evaluate it here
+        return np.asarray(reference(np.arange(count) * step), dtype=float)
+
+
+@lru_cache(maxsize=16)
+def _sampled(reference, count: int, step: float) -> np.ndarray:
+    out = np.array(reference(np.arange(count) * step), dtype=float)
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True)

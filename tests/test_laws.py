@@ -102,3 +102,22 @@ def test_ideal_loop_with_noise_is_reproducible(plant):
 def test_ideal_loop_rejects_bad_step(plant):
     with pytest.raises(ValueError, match="must divide"):
         simulate_ideal(EXPERIMENTS["yannier-fig6"].reference, 0.1, plant, step=3e-6)
+
+
+def test_sampled_reference_is_the_reference_once_per_grid():
+    """`laws.result.sampled`: the experiments' references evaluated once per grid (the same array, read-only,
+    equal to evaluating it); a reference that is not hashable is evaluated each time."""
+    from piezo_smc.laws.result import sampled
+    ref = EXPERIMENTS["yannier-fig11"].reference
+    a, b = sampled(ref, 15000, 1e-4), sampled(ref, 15000, 1e-4)
+    assert a is b and not a.flags.writeable
+    assert np.array_equal(a, ref(np.arange(15000) * 1e-4))
+    assert sampled(ref, 100, 2e-4) is not a
+
+    class Unhashable:
+        __hash__ = None
+
+        def __call__(self, t):
+            return 2.0 * t
+
+    assert np.array_equal(sampled(Unhashable(), 5, 0.5), [0.0, 1.0, 2.0, 3.0, 4.0])
