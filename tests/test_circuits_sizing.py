@@ -95,3 +95,4 @@ def test_nearest_is_the_closest_value_on_a_log_scale():
         targets += [math.sqrt(a * b) for a, b in zip(values, values[1:])] + [values[0] / 3, values[-1] * 3]
         for t in targets:
             assert nearest(values, t) == min(values, key=lambda v: abs(math.log(v / t))), t
+    assert nearest([1.0, 4.0], 2.0) == 1.0 and nearest([1.0, 4.0], 2.0 * (1 + 1e-12)) == 4.0   # an exact tie

@@ -218,9 +218,9 @@ def _presentation(source: str) -> set[str]:
     return found
 
 
-@pytest.mark.parametrize("room", ["run", "cli"])
+@pytest.mark.parametrize("room", ["cases", "run", "cli"])
 def test_only_the_report_builds_markdown_and_figures(room):
-    """run and cli hand their numbers to `report` for every table and figure (issue 24)."""
+    """cases, run and cli hand their numbers to `report` for every table and figure (issue 24)."""
     for path in sorted((ROOT / "compare" / room).rglob("*.py")):
         assert not _presentation(path.read_text()), f"{path.relative_to(ROOT)} builds {_presentation(path.read_text())}"
 

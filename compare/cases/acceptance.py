@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from piezo_smc.circuits.montecarlo import Draw
+
 #: The experiments every draw is tracked on (noise-free ngspice transients).
 MC_EXPERIMENTS = ("yannier-fig8", "yannier-fig10")
 #: Transient max step of the Monte Carlo [s]: noise-free, 100 us gives the 20 us errors (docs/analog.md).
@@ -25,6 +27,8 @@ BRACKET_KEYS = ("a0", "aA")
 GAIN_NAMED = 1e-4
 #: Rows before the random draws: the nominal board, the M_s corner and the two tracking corners.
 FIXED_ROWS = 4
+#: The rows of the two tracking corners (their causes are named in the summary).
+TRACKING_CORNERS = (2, 3)
 
 
 @dataclass(frozen=True)
@@ -49,14 +53,13 @@ class Cause:
 @dataclass(frozen=True)
 class MonteCarlo:
     """The judged draws: `rows` (one dict per draw: label, stable, margins, pp errors [m], ok) in the order
-    of `draws` (`circuits.montecarlo.Draw`: nominal, corners, then the seeded draws), the sized `blocks`,
-    the `plant`, and the `causes` of the two tracking corners and the worst draw (by row index)."""
+    of `draws` (nominal, corners, then the seeded draws), the sized `blocks` (`circuits.blocks.Block`), and
+    the `causes` of the tracking corners and of the worst draw (by row index)."""
 
     rows: list[dict]
-    draws: list
+    draws: list[Draw]
     wall_s: float
     blocks: list
-    plant: object
     causes: dict[int, Cause]
 
     @property
@@ -68,7 +71,7 @@ class MonteCarlo:
         return sum(r["ok"] for r in self.sample) / max(1, len(self.sample))
 
     def worst(self) -> int:
-        """Index (into `rows`) of the worst random draw: unstable first, then the largest pp / spec."""
+        """Index (into `rows`) of the worst random draw: unstable first, then the largest pp error."""
         def badness(k):
             r = self.rows[k]
             return (not r["stable"], max(r[f"pp_{n}"] for n in MC_EXPERIMENTS if f"pp_{n}" in r))

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, FIXED_ROWS, GAIN_NAMED, MC_EXPERIMENTS,
-                                                MC_MAX_STEP, YIELD_TARGET, Cause, MonteCarlo, StaticError)
+                                                MC_MAX_STEP, TRACKING_CORNERS, YIELD_TARGET, Cause, MonteCarlo,
+                                                StaticError)
 from piezo_smc.compare.report.tables import md_table
 
 
@@ -75,7 +76,7 @@ def summary(mc: MonteCarlo, n: int, seed: int, board, opamp: str, ms_bound: floa
                                         if r[f"ms_{k}"] > ms_bound) + ")"
             for r in mc.rows if max(r["ms_a0"], r["ms_aA"]) > ms_bound]
     lines.append(f"  past the rule's M_s bound {ms_bound:g}: " + ("; ".join(past) if past else "none"))
-    for k in (2, 3):
+    for k in TRACKING_CORNERS:
         lines.append(f"  {mc.draws[k].label}: its realized loop's 1 Hz tracking error |1 - T| "
                      f"{100 * mc.causes[k].gain_error:.3f} % (a = 0), mostly from " + _culprits(mc.causes[k]))
     k = mc.worst()

@@ -42,8 +42,8 @@ from piezo_smc.circuits.montecarlo import (Draw, corners, draw_parts, gain_error
                                            tracking_error)
 from piezo_smc.circuits.parts import Board
 from piezo_smc.compare.cases import experiments as ex
-from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, MC_EXPERIMENTS, MC_MAX_STEP, Cause,
-                                                Culprit, MonteCarlo, StaticError)
+from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, MC_EXPERIMENTS, MC_MAX_STEP,
+                                                TRACKING_CORNERS, Cause, Culprit, MonteCarlo, StaticError)
 from piezo_smc.compare.cases.metrics import tracking_metrics
 from piezo_smc.compare.report import verification as words
 from piezo_smc.laws.smc_dob import DesignSpec, design
@@ -118,9 +118,10 @@ def run_monte_carlo(plant: PlantParams, spec: DesignSpec, opamp: str, n: int, se
     rows = executor.map(judge, [Job(d, plant, spec, opamp) for d in draws], label=lambda j: j.draw.label)
     for r in rows:
         r["ok"] = within_spec(r, rows[0])
-    mc = MonteCarlo(rows, draws, time.perf_counter() - start, blocks, plant, {})
+    mc = MonteCarlo(rows, draws, time.perf_counter() - start, blocks, {})
     groups = list(board.groups().values())
-    return replace(mc, causes={k: _cause(plant, blocks, draws[0], draws[k], groups) for k in (2, 3, mc.worst())})
+    return replace(mc, causes={k: _cause(plant, blocks, draws[0], draws[k], groups)
+                               for k in (*TRACKING_CORNERS, mc.worst())})
 
 
 def _cause(plant: PlantParams, blocks: list, nominal_draw: Draw, draw: Draw, groups: list) -> Cause:
