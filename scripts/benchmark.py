@@ -19,6 +19,7 @@ The machine is shared: the load average is printed, and wall times scale with it
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import resource
 import shutil
@@ -235,7 +236,8 @@ def bench_ideal(spec, repeat: int) -> None:
     out, po = np.empty(N_STATES + A.shape[0]), np.empty(N_STATES)
 
     def rhs(t, y):
-        _loop_rhs(y, t, float(FIG8.reference(np.array([t]))[0]), A, B, C, D, p, noise, NOISE_RATE, out, po)
+        _loop_rhs(y, t, float(FIG8.reference(np.array([t]))[0]), A, B, C, D, p, noise, NOISE_RATE, out, po,
+                  math.nan)                          # NaN: the plant driven by the law's own u (no delay)
         return out.copy()
 
     dx_ours = np.max(np.abs(fast.position - ref_run.position))
