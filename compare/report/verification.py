@@ -28,7 +28,8 @@ def board_note(board) -> str:
     for (_, ref), sp in board.specs.items():
         if not sp.match:
             kinds.setdefault(ref[0], set()).add((sp.tolerance, sp.distribution_text()))
-    loose = ", ".join(f"{k} " + "/".join(f"+-{100 * t:g} % {d}" for t, d in sorted(v)) for k, v in sorted(kinds.items()))
+    loose = ", ".join(f"{k} " + "/".join(f"+-{100 * t:g} % {d}" for t, d in sorted(v))
+                      for k, v in sorted(kinds.items()))
     return f"parts: {board.source} ({loose}{'; ' + groups if groups else ''})"
 
 
