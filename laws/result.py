@@ -22,9 +22,10 @@ def sampled(reference, count: int, step: float) -> np.ndarray:
     is evaluated once per process and grid (`_sampled`; the heartbeat's 13 Gaussians took 38 % of an
     ideal run), any other callable every time."""
     try:
-        return _sampled(reference, int(count), float(step))
+        hash(reference)
     except TypeError:                     # not hashable: evaluate it here
         return np.asarray(reference(np.arange(count) * step), dtype=float)
+    return _sampled(reference, int(count), float(step))
 
 
 @lru_cache(maxsize=16)

@@ -124,9 +124,10 @@ def montecarlo_figure(path: Path, mc: MonteCarlo) -> Path:
     return path
 
 
-def bom_markdown(headers: list[str], lines: list) -> str:
-    """The BOM as a Markdown table (`circuits.bom.BomLine`s under `headers`)."""
-    return md_table(headers, [ln.row() for ln in lines])
+def bom_markdown(lines: list) -> str:
+    """The BOM as a Markdown table (`circuits.bom.BomLine`s under `circuits.bom.HEADERS`)."""
+    from piezo_smc.circuits.bom import HEADERS
+    return md_table(HEADERS, [ln.row() for ln in lines])
 
 
 #: Frequency range of the Bode plot [Hz] and its magnitude floor [dB]: both crossovers (1.5-4 kHz) and the

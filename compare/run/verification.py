@@ -159,12 +159,11 @@ def write_bom(folder: Path, plant: PlantParams = PlantParams(), spec: DesignSpec
               opamp: str = "tl07x", board: Board | None = None) -> tuple[Path, str]:
     """Write ``folder/bom.csv`` and ``folder/bom.md`` of `board` (default: the shipped one); return the
     CSV path and the markdown table (for the report: ``path, table = write_bom(results, plant, spec)``)."""
-    from piezo_smc.circuits.bom import HEADERS
     from piezo_smc.circuits.parts import shipped_board
     blocks = controller_blocks(plant, design(plant, spec), CircuitSpec())
     lines = bom_lines(blocks, board or shipped_board(blocks), opamp)
     path = write_bom_csv(Path(folder) / "bom.csv", lines)
-    table = words.bom_markdown(HEADERS, lines)
+    table = words.bom_markdown(lines)
     (Path(folder) / "bom.md").write_text(table)
     return path, table
 
