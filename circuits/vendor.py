@@ -426,21 +426,24 @@ def gbw_of(frequency: np.ndarray, follower: np.ndarray) -> float:
     return float(math.exp(lf[0] + (target - lm[0]) * (lf[1] - lf[0]) / (lm[1] - lm[0])))
 
 
-def _limits(memory: int, seconds: float) -> None:
-    """In the child, before it starts: no core file, at most `memory` bytes of address space and
-    `seconds` of CPU time (the kernel's own limits: they hold even when the parent was killed),
-    and death with the parent (Linux ``PR_SET_PDEATHSIG``)."""
+def _limits(parent: int, memory: int, seconds: float) -> None:
+    """The child's first step, before ngspice: no core file, at most `memory` bytes of address space and
+    `seconds` of CPU time (the kernel's own limits: they hold even when the parent was killed), and
+    death with the `parent` process (Linux ``PR_SET_PDEATHSIG``; gone already: exit at once). Set here,
+    not in a ``preexec_fn``: the parent runs threads (ngspice's, the executors'), and Python code between
+    its fork and the exec can deadlock on a lock one of them held (it did, on this machine)."""
     import ctypes
     import resource
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
     resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
     cpu = math.ceil(seconds) + 1
     resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
-    os.setsid()                       # a terminal's Ctrl-C reaches the parent, which ends the child
     try:
         ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)          # 1: PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+    if os.getppid() != parent:
+        os._exit(1)
 
 
 def sandboxed(args: list[str], what: str, timeout: float | None = None, memory: int | None = None) -> str:
@@ -450,9 +453,10 @@ def sandboxed(args: list[str], what: str, timeout: float | None = None, memory: 
     `CHECK_MEMORY_BYTES`)."""
     timeout, memory = timeout or CHECK_TIMEOUT_S, memory or CHECK_MEMORY_BYTES
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    with subprocess.Popen([sys.executable, "-m", "piezo_smc.circuits.vendor", *args], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, env=env,
-                          preexec_fn=lambda: _limits(memory, timeout)) as child:
+    limits = [str(os.getpid()), str(int(memory)), repr(float(timeout))]          # `_child` sets them first
+    # a session of its own: a terminal's Ctrl-C reaches the parent, which ends the child
+    with subprocess.Popen([sys.executable, "-m", "piezo_smc.circuits.vendor", *limits, *args], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, env=env, start_new_session=True) as child:
         try:
             out, err = child.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -507,9 +511,11 @@ def measured_gbw(spec: str) -> float:
 
 
 def _child(argv: list[str]) -> int:
-    """The child of `sandboxed`: run `_load_checks` on the spec ``argv[0]``."""
+    """The child of `sandboxed`: ``argv`` = parent pid, memory [bytes], time [s] (`_limits`), the spec;
+    run `_load_checks` on the spec."""
+    _limits(int(argv[0]), int(argv[1]), float(argv[2]))
     try:
-        gbw, aids = _load_checks(vendor_opamp(argv[0]))
+        gbw, aids = _load_checks(vendor_opamp(argv[3]))
     except VendorModelError as exc:
         print(f"piezo-smc-vendor: {' '.join(str(exc).split())}", flush=True)
         return 2
