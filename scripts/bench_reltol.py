@@ -1,0 +1,111 @@
+"""The rule that sets each experiment's ngspice tolerance, and the measurement that applies it.
+
+Rule (written before its results were seen, issue 23): an experiment's analog transient runs at
+the loosest reltol of the ladder 1e-3, 5e-4 (chgtol the same) whose run on seed 1, against a
+converged transient of the same deck (reltol = chgtol = 1e-5, 1 us max step from t = 0, the same
+linear twins), has
+
+- its window's measured pp error and true pp error (the summary's figures) each within 1 nm, and
+- max |x - x_converged| on the window <= 2 nm (the speed issue's bound for a faster transient).
+
+When neither meets it the experiment stays at 5e-4 (every experiment's tolerance since 0.4) and
+this table says by how much it misses. A budget variant of an experiment runs at its experiment's
+tolerance, so that the variant and the circuit as built are solved alike.
+
+    .venv/bin/python scripts/bench_reltol.py [--experiments yannier-fig8,...] [--jobs 2]
+
+Prints one line per run (points, CPU-s, the two pp errors, max |dx| on the window) and, per
+experiment, the tolerance the rule gives. The converged runs take ~1.2-1.7 million points
+(60-90 CPU-s each).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+#: The ladder, loosest first, and the fallback when no rung meets the rule.
+LADDER = (1e-3, 5e-4)
+FALLBACK = 5e-4
+#: The rule's bounds [m]: each pp within PP_BOUND of the converged run, max |dx| <= DX_BOUND.
+PP_BOUND = 1e-9
+DX_BOUND = 2e-9
+CONVERGED = ".options reltol=1e-5 chgtol=1e-5"
+CONVERGED_STEP = 1e-6
+
+
+def _options(reltol: float) -> str:
+    return f".options reltol={reltol:g} chgtol={reltol:g}"
+
+
+def _run(job: tuple[str, str | None]) -> dict:
+    """One seed-1 transient of `job` = (experiment, tran options; None = converged)."""
+    from piezo_smc.circuits.closed_loop import simulate_analog
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.cases.metrics import tracking_metrics
+    from piezo_smc.compare.run.design import analog_design
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec
+    from piezo_smc.plants.pea import PlantParams
+    name, options = job
+    exp, plant = EXPERIMENTS[name], PlantParams()
+    spec = analog_design(plant, DesignSpec(), DesignRule(), "tl07x").spec
+    extra = ({"tran_options": CONVERGED, "max_step": CONVERGED_STEP, "quiet_max_step": CONVERGED_STEP}
+             if options is None else {"tran_options": options})
+    cpu = time.process_time()
+    r = simulate_analog(exp.reference, exp.duration, plant, spec, **extra)
+    cpu = time.process_time() - cpu
+    sel = r.time >= exp.startup
+    return {"experiment": name, "options": options or f"converged ({CONVERGED[9:]}, 1 us)",
+            "points": r.metadata["time_points"], "cpu_s": cpu, "stages": r.metadata.get("stages"),
+            "pp": tracking_metrics(r.time, r.reference, r.error, exp.startup).error_pp,
+            "true_pp": tracking_metrics(r.time, r.reference, r.true_error, exp.startup).error_pp,
+            "x": r.position[sel]}
+
+
+def main(argv=None) -> int:
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--experiments", default=",".join(EXPERIMENTS), help="comma-separated experiment names")
+    p.add_argument("--jobs", type=int, default=2)
+    args = p.parse_args(argv)
+    names = [n.strip() for n in args.experiments.split(",") if n.strip()]
+    for n in names:
+        if n not in EXPERIMENTS:
+            p.error(f"unknown experiment {n!r}; choose from {', '.join(EXPERIMENTS)}")
+    jobs = [(n, None) for n in names] + [(n, _options(r)) for n in names for r in LADDER]
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; rule: |pp - pp_conv| <= "
+          f"{PP_BOUND * 1e9:g} nm (measured and true), max |dx| <= {DX_BOUND * 1e9:g} nm on the window", flush=True)
+    with ProcessPoolExecutor(args.jobs) as pool:
+        done = list(pool.map(_run, jobs))
+    by = {(d["experiment"], d["options"]): d for d in done}
+    print(f"{'experiment':14s} {'options':44s} {'points':>9s} {'CPU-s':>6s} {'pp [nm]':>8s} {'true pp':>8s} "
+          f"{'dpp':>6s} {'dtrue':>6s} {'max|dx|':>7s}")
+    verdicts = {}
+    for n in names:
+        conv = next(d for d in done if d["experiment"] == n and d["options"].startswith("converged"))
+        print(f"{n:14s} {conv['options']:44s} {conv['points']:9d} {conv['cpu_s']:6.1f} {conv['pp'] * 1e9:8.2f} "
+              f"{conv['true_pp'] * 1e9:8.2f}")
+        chosen = None
+        for r in LADDER:
+            d = by[(n, _options(r))]
+            dpp, dtrue = abs(d["pp"] - conv["pp"]), abs(d["true_pp"] - conv["true_pp"])
+            dx = float(np.max(np.abs(d["x"] - conv["x"])))
+            ok = dpp <= PP_BOUND and dtrue <= PP_BOUND and dx <= DX_BOUND
+            chosen = chosen or (r if ok else None)
+            print(f"{'':14s} {d['options']:44s} {d['points']:9d} {d['cpu_s']:6.1f} {d['pp'] * 1e9:8.2f} "
+                  f"{d['true_pp'] * 1e9:8.2f} {dpp * 1e9:6.2f} {dtrue * 1e9:6.2f} {dx * 1e9:7.2f} "
+                  f"{'meets' if ok else 'misses'}  [{d['stages']}]")
+        verdicts[n] = chosen or FALLBACK
+        print(f"{'':14s} -> reltol {verdicts[n]:g}" + ("" if chosen else " (no rung meets the rule: the fallback)"),
+              flush=True)
+    print("rule's tolerances: " + ", ".join(f"{n} {r:g}" for n, r in verdicts.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
