@@ -47,10 +47,21 @@ QUIET_MARGIN = 5 * QUIET_MAX_STEP
 #: Accepted max steps [s]: below 0.1 us a 2 s run needs > 20 million points; above 1 ms the
 #: step is coarser than the loop (300 Hz surface, 2 kHz observer) and the reference.
 MAX_STEP_RANGE = (1e-7, 1e-3)
+
+
+def tran_options(reltol: float) -> str:
+    """The closed-loop transient's `.options` line at `reltol` (chgtol the same)."""
+    if not (isinstance(reltol, (int, float)) and 1e-7 <= reltol <= 1e-2):
+        raise ValueError(f"reltol must be a number in [1e-7, 1e-2], got {reltol!r}")
+    text = np.format_float_scientific(reltol, trim="-", exp_digits=1)          # 5e-4, 1e-3
+    return f".options reltol={text} chgtol={text}"
+
+
 #: ngspice tolerances of the closed-loop transient. 5e-4 (since 0.4, paid for by the linear twins):
 #: the heartbeat's pp within 0.6 nm of a converged run (reltol 1e-5, 1 us) on seed 1, where 1e-3 read
-#: 3.4 nm high on the steep QRS waves (docs/analog.md); 1.4x the points and CPU of 1e-3.
-TRAN_OPTIONS = ".options reltol=5e-4 chgtol=5e-4"
+#: 3.4 nm high on the steep QRS waves (docs/analog.md); 1.4x the points and CPU of 1e-3. An experiment may
+#: set its own (`compare.cases.experiments.Experiment.reltol`, by the rule of scripts/bench_reltol.py).
+TRAN_OPTIONS = tran_options(5e-4)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -284,16 +285,35 @@ def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RA
     White Gaussian samples passed through a first-order low-pass at the sensor
     bandwidth (the strain-gauge amplifier's own), scaled to `noise_rms`, zero before
     `noise_onset`. The samples do not depend on `duration` or `noise_onset`: a longer
-    run or a later onset sees the same noise where both have it.
+    run or a later onset sees the same noise where both have it. Read-only: one table per process
+    for the runs that share it (a seed's DSP runs of every experiment, delay and impairment; the
+    noise was ~40 % of a DSP run's CPU), at most `NOISE_CACHE` tables (2.4 MB each for 1.5 s).
     """
     n = int(math.ceil(duration * rate)) + 3
-    if sensor.noise_rms == 0:
-        return np.zeros((n - 1, 4))
-    rng = np.random.default_rng(int(sensor.noise_seed))
+    return _noise(float(sensor.noise_rms), float(sensor.bandwidth_hz), int(sensor.noise_seed),
+                  float(sensor.noise_onset), n, float(rate), bool(smooth))
+
+
+#: Noise tables `noise_sequence` keeps per process (least recently used go first).
+NOISE_CACHE = 8
+
+
+@lru_cache(maxsize=NOISE_CACHE)
+def _noise(noise_rms: float, bandwidth_hz: float, seed: int, onset: float, n: int, rate: float,
+           smooth: bool) -> np.ndarray:
+    """`noise_sequence`'s table of `n` - 1 intervals (read-only)."""
+    if noise_rms == 0:
+        return _read_only(np.zeros((n - 1, 4)))
+    rng = np.random.default_rng(seed)
     white = rng.standard_normal(n + 2000)                      # a longer run draws the same prefix
-    a = math.exp(-2 * math.pi * sensor.bandwidth_hz / rate)
+    a = math.exp(-2 * math.pi * bandwidth_hz / rate)
     from scipy.signal import lfilter
     colored = lfilter([1 - a], [1, -a], white)[2000:]          # drop the filter's start-up
-    samples = sensor.noise_rms * colored / math.sqrt((1 - a) / (1 + a))     # the low-pass's own RMS
-    samples[np.arange(n) < sensor.noise_onset * rate] = 0.0
-    return noise_table(samples, smooth)
+    samples = noise_rms * colored / math.sqrt((1 - a) / (1 + a))     # the low-pass's own RMS
+    samples[np.arange(n) < onset * rate] = 0.0
+    return _read_only(noise_table(samples, smooth))
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array

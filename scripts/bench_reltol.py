@@ -9,10 +9,13 @@ linear twins), has
 - max |x - x_converged| on the window <= 2 nm (the speed issue's bound for a faster transient).
 
 When neither meets it the experiment stays at 5e-4 (every experiment's tolerance since 0.4) and
-this table says by how much it misses. A budget variant of an experiment runs at its experiment's
-tolerance, so that the variant and the circuit as built are solved alike.
+this table says by how much it misses. The rule as first written let an analog budget variant run at
+its experiment's tolerance; measured (``--variants``), two of fig8's miss the rule there, so each
+variant is held to the rule itself (`compare.cases.variants.analog_variants`).
 
-    .venv/bin/python scripts/bench_reltol.py [--experiments yannier-fig8,...] [--jobs 2]
+    .venv/bin/python scripts/bench_reltol.py [--experiments yannier-fig8,...] [--variants] [--jobs 2]
+
+``--variants``: fig8's analog budget variants (`analog_variants`) instead of the experiments.
 
 Prints one line per run (points, CPU-s, the two pp errors, max |dx| on the window) and, per
 experiment, the tolerance the rule gives. The converged runs take ~1.2-1.7 million points
@@ -34,17 +37,13 @@ FALLBACK = 5e-4
 #: The rule's bounds [m]: each pp within PP_BOUND of the converged run, max |dx| <= DX_BOUND.
 PP_BOUND = 1e-9
 DX_BOUND = 2e-9
-CONVERGED = ".options reltol=1e-5 chgtol=1e-5"
+CONVERGED_RELTOL = 1e-5
 CONVERGED_STEP = 1e-6
 
 
-def _options(reltol: float) -> str:
-    return f".options reltol={reltol:g} chgtol={reltol:g}"
-
-
 def _run(job: tuple[str, str | None]) -> dict:
-    """One seed-1 transient of `job` = (experiment, tran options; None = converged)."""
-    from piezo_smc.circuits.closed_loop import simulate_analog
+    """One seed-1 transient of `job` = (experiment or fig8's budget variant, tran options; None = converged)."""
+    from piezo_smc.circuits.closed_loop import simulate_analog, tran_options
     from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.cases.metrics import tracking_metrics
     from piezo_smc.compare.run.design import analog_design
@@ -52,32 +51,51 @@ def _run(job: tuple[str, str | None]) -> dict:
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams
     name, options = job
-    exp, plant = EXPERIMENTS[name], PlantParams()
+    plant, given = PlantParams(), {}
     spec = analog_design(plant, DesignSpec(), DesignRule(), "tl07x").spec
-    extra = ({"tran_options": CONVERGED, "max_step": CONVERGED_STEP, "quiet_max_step": CONVERGED_STEP}
-             if options is None else {"tran_options": options})
+    if name in EXPERIMENTS:
+        exp = EXPERIMENTS[name]
+    else:                                          # a budget variant: its plant and options, the circuit's gains
+        exp, (plant, given) = EXPERIMENTS[VARIANTS_OF], _variants()[name]
+    extra = ({"tran_options": tran_options(CONVERGED_RELTOL), "max_step": CONVERGED_STEP,
+              "quiet_max_step": CONVERGED_STEP} if options is None else {"tran_options": options})
     cpu = time.process_time()
-    r = simulate_analog(exp.reference, exp.duration, plant, spec, **extra)
+    r = simulate_analog(exp.reference, exp.duration, plant, spec, **given, **extra)
     cpu = time.process_time() - cpu
     sel = r.time >= exp.startup
-    return {"experiment": name, "options": options or f"converged ({CONVERGED[9:]}, 1 us)",
+    return {"experiment": name, "options": options or f"converged (reltol {CONVERGED_RELTOL:g}, 1 us)",
             "points": r.metadata["time_points"], "cpu_s": cpu, "stages": r.metadata.get("stages"),
             "pp": tracking_metrics(r.time, r.reference, r.error, exp.startup).error_pp,
             "true_pp": tracking_metrics(r.time, r.reference, r.true_error, exp.startup).error_pp,
             "x": r.position[sel]}
 
 
+#: The experiment whose analog budget variants `--variants` measures.
+VARIANTS_OF = "yannier-fig8"
+
+
+def _variants() -> dict[str, tuple]:
+    """fig8's analog budget variants but 'as built' (the experiment itself): label -> (plant, simulate options)."""
+    from piezo_smc.compare.cases.variants import analog_variants
+    from piezo_smc.plants.pea import PlantParams
+    drop = ("gains", "reltol")
+    return {label: (p, {k: v for k, v in o.items() if k not in drop})
+            for label, p, o in analog_variants(PlantParams(), {}) if label != "as built"}
+
+
 def main(argv=None) -> int:
     from piezo_smc.compare.cases.experiments import EXPERIMENTS
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--experiments", default=",".join(EXPERIMENTS), help="comma-separated experiment names")
+    p.add_argument("--variants", action="store_true", help=f"{VARIANTS_OF}'s analog budget variants instead")
     p.add_argument("--jobs", type=int, default=2)
     args = p.parse_args(argv)
-    names = [n.strip() for n in args.experiments.split(",") if n.strip()]
+    names = list(_variants()) if args.variants else [n.strip() for n in args.experiments.split(",") if n.strip()]
     for n in names:
-        if n not in EXPERIMENTS:
+        if n not in EXPERIMENTS and not args.variants:
             p.error(f"unknown experiment {n!r}; choose from {', '.join(EXPERIMENTS)}")
-    jobs = [(n, None) for n in names] + [(n, _options(r)) for n in names for r in LADDER]
+    from piezo_smc.circuits.closed_loop import tran_options
+    jobs = [(n, None) for n in names] + [(n, tran_options(r)) for n in names for r in LADDER]
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; rule: |pp - pp_conv| <= "
           f"{PP_BOUND * 1e9:g} nm (measured and true), max |dx| <= {DX_BOUND * 1e9:g} nm on the window", flush=True)
     with ProcessPoolExecutor(args.jobs) as pool:
@@ -92,7 +110,7 @@ def main(argv=None) -> int:
               f"{conv['true_pp'] * 1e9:8.2f}")
         chosen = None
         for r in LADDER:
-            d = by[(n, _options(r))]
+            d = by[(n, tran_options(r))]
             dpp, dtrue = abs(d["pp"] - conv["pp"]), abs(d["true_pp"] - conv["true_pp"])
             dx = float(np.max(np.abs(d["x"] - conv["x"])))
             ok = dpp <= PP_BOUND and dtrue <= PP_BOUND and dx <= DX_BOUND

@@ -170,11 +170,11 @@ def test_budget_reuses_the_main_run_as_built(tmp_path):
     seen = []
 
     class Counting(LocalExecutor):
-        def map(self, fn, items, label=str):
+        def map(self, fn, items, label=str, what="simulating"):
             items = list(items)
             if fn is _work:                         # the simulations, beside the side jobs
                 seen.extend(t for t in items if isinstance(t, Task))
-            return super().map(fn, items, label)
+            return super().map(fn, items, label, what)
 
     plan = Plan([EXPERIMENTS["yannier-fig6"]], ["dsp"], seeds=2, dsp_seeds=2)
     with atomic_dir(tmp_path / "res") as stage:

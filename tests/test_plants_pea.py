@@ -92,6 +92,23 @@ def test_noise_sequence_is_seeded_and_scaled(plant):
     assert np.all(late[:25000, 0] == 0) and np.array_equal(late[25000:, 0], a[25000:, 0])
 
 
+def test_noise_sequence_is_made_once_per_process_and_read_only(plant):
+    """Runs that share a seed share one table; every parameter of the noise makes its own (a cache key
+    without one of them would hand a run another run's noise)."""
+    sensor = dataclasses.replace(plant.sensor, noise_onset=0.0)
+    a = noise_sequence(sensor, 0.2)
+    assert noise_sequence(sensor, 0.2) is a and not a.flags.writeable
+    with pytest.raises(ValueError):
+        a[0, 0] = 1.0
+    assert noise_sequence(dataclasses.replace(sensor, sensitivity=1e3), 0.2) is a   # volts are not the noise
+    for field, value in (("noise_rms", 2 * sensor.noise_rms), ("bandwidth_hz", 5e3), ("noise_seed", 2),
+                         ("noise_onset", 0.1)):
+        other = noise_sequence(dataclasses.replace(sensor, **{field: value}), 0.2)
+        assert other.shape == a.shape and not np.array_equal(other, a), field
+    assert np.abs(noise_sequence(sensor, 0.2, smooth=False)[:, 2]).max() == 0 < np.abs(a[:, 2]).max()
+    assert len(noise_sequence(sensor, 0.3)) > len(a)
+
+
 def test_noise_table_is_the_c2_spline_through_the_samples(plant):
     """n(t) passes through the samples, and its first and second derivatives are continuous at them."""
     from piezo_smc.plants.pea import NOISE_RATE, noise_values

@@ -67,3 +67,20 @@ def test_sweep_figure_with_a_reference_line(tmp_path):
     path = sweep_figure([5, 10, 20], {"dsp": [2.5, 1.1, 0.6]}, "rate [kHz]", "t", tmp_path / "s.png",
                         {"analog circuit at 1 Hz": 0.46})
     assert path.stat().st_size > 5_000
+
+
+def test_traces_csv_is_every_tenth_sample_in_si_units(tmp_path):
+    """What the csv module reads back: the header's columns, every 10th sample, 9 significant digits."""
+    import csv
+    t = np.arange(0, 0.01, 1e-5)
+    ref = 1e-6 * np.sin(2 * np.pi * 50 * t)
+    result = TrackingResult(t, ref, ref - 3e-9, ref - 3e-9 + 1e-10 * np.cos(t * 1e4), -0.5 + 100 * t)
+    result.to_csv(tmp_path / "run.csv")
+    with (tmp_path / "run.csv").open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["time_s", "reference_m", "position_m", "measured_m", "error_m", "control_V"]
+    values = np.array(rows[1:], dtype=float)
+    assert values.shape == (100, 6)
+    expected = np.column_stack([t, ref, result.position, result.measured, result.error, result.control])[::10]
+    np.testing.assert_allclose(values, expected, rtol=1e-8, atol=0)
+    assert rows[2][0] == "0.0001" and rows[1][5] == "-0.5"

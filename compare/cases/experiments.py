@@ -43,6 +43,8 @@ class Experiment:
     paper_error_pp : float | None  [m], the paper's pp error (None: not measured)
     paper_error_pct : float | None  [%], as printed
     paper_realization : str  which realization the paper's figure belongs to
+    reltol : float | None  ngspice reltol (= chgtol) of its analog transients, set by the rule of
+        scripts/bench_reltol.py (None: the circuit's default, `circuits.closed_loop.TRAN_OPTIONS`)
     """
 
     #: Every reference run is on the Yannier & Sabanovic stage (its realizations: ideal, analog, dsp).
@@ -56,6 +58,7 @@ class Experiment:
     paper_error_pct: float | None
     duration: float = DURATION
     startup: float = STARTUP
+    reltol: float | None = None
 
     def paper_figures(self, realization: str) -> tuple[float | None, float | None]:
         """(pp error [m], error [%]) the paper printed for `realization`, else (None, None)."""
@@ -64,18 +67,24 @@ class Experiment:
         return None, None
 
 
+#: ngspice reltol of Fig. 6-10 by the rule of scripts/bench_reltol.py (2026-12-17, seed 1 against reltol 1e-5 at
+#: 1 us: both pp within 0.36 nm, max |x - x_conv| <= 1.16 nm on the window; 0.69x the points of 5e-4). The
+#: heartbeat (Fig. 11) misses it at 1e-3 (true pp +5.7 nm on the QRS waves) and at 5e-4 (max |dx| 2.23 nm) and
+#: keeps the default 5e-4 (pp within 0.7 nm).
+RELTOL_BY_RULE = 1e-3
+
 #: The reference runs (Yannier & Sabanovic, Fig. 6-11).
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("yannier-fig6", "Fig. 6", "DSP, 4.5 um pp 1 Hz sine", Sine(4.5e-6, 1.0),
-               "dsp", 110e-9, 2.5),
+               "dsp", 110e-9, 2.5, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig7", "Fig. 7", "DSP, 10.8 um pp 1 Hz sine", Sine(10.8e-6, 1.0),
-               "dsp", 200e-9, 1.9),
+               "dsp", 200e-9, 1.9, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig8", "Fig. 8", "analog, 35.69 um pp 1 Hz sine", Sine(35.69e-6, 1.0),
-               "analog", 50e-9, 0.14),
+               "analog", 50e-9, 0.14, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig9", "Fig. 9", "analog, single sinusoidal pulse 35.60 um pp, period 1 s",
-               Pulse(35.60e-6, 1.0, start=0.5), "analog", 54e-9, 0.15),
+               Pulse(35.60e-6, 1.0, start=0.5), "analog", 54e-9, 0.15, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig10", "Fig. 10", "analog, 35.60 um pp 1 Hz triangle", Triangle(35.60e-6, 1.0),
-               "analog", 54e-9, 0.15),
+               "analog", 54e-9, 0.15, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig11", "Fig. 11", "analog, human heartbeat 21.70 um pp", Heartbeat(21.70e-6, 1.0),
                "analog", 46e-9, 0.21),
 )}

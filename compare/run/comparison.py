@@ -136,6 +136,12 @@ def _resolve(plan: Plan, tasks: list[Task], executor, optional=lambda task: Fals
 _COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
 
 
+def _order(task: Task) -> tuple[int, int]:
+    """Where a task runs: longest realization first, then by seed, so that a worker's next run mostly
+    finds its noise table already made (`plants.pea.noise_sequence`)."""
+    return _COST[task.realization], task.seed
+
+
 def _ident(task: Task) -> tuple:
     """What makes two tasks the same simulation (labels and trace-keeping aside)."""
     e = task.experiment
@@ -178,7 +184,7 @@ def _simulate(plan: Plan, executor, side=None):
     for t in flat + [t for t in extra + gap if not isinstance(t, Infeasible)]:   # a budget's "as built" is a main run
         if _ident(t) not in unique or t.traces:
             unique[_ident(t)] = t
-    todo = sorted(unique.values(), key=lambda t: _COST[t.realization])
+    todo = sorted(unique.values(), key=_order)
     jobs = side(circuit) if side else []
     first = sum(t.realization == "analog" for t in todo)
     items = todo[:first] + jobs + todo[first:]
@@ -279,7 +285,7 @@ def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any
                 first = tasks[0].seed
                 new[key] = [replace(ens.seeded(tasks[0], s), traces=False)
                             for s in range(first + len(tasks), first + need)]
-        todo = [t for ts in new.values() for t in ts]
+        todo = sorted((t for ts in new.values() for t in ts), key=_order)
         if not todo:
             return
         for t, out in zip(todo, executor.map(_work, todo, label=lambda x: f"{x.key} seed {x.seed}")):
@@ -330,6 +336,12 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec, loop_gain, drawn
     return verification_sections(opamp, bom, differences, margins_text(found), bode, drawn)
 
 
+def _trace_files(task: Task, result, traces: Path, figs: Path) -> Path:
+    """A main run's traces (`traces`/EXPERIMENT_REALIZATION.csv) and scope capture (in `figs`, its path returned)."""
+    result.to_csv(traces / f"{task.experiment.name}_{task.realization}.csv")
+    return scope_figures(figs, [(task.experiment, task.realization, result)])[0]
+
+
 def run_plan(plan: Plan, stage: Path, executor) -> str:
     """Run `plan` into `stage`; return the summary printed at the end (`compare.report.build.terminal_summary`)."""
     runs = replace(plan, experiments=[e for e in plan.experiments if isinstance(e, Experiment)])   # reference runs
@@ -346,9 +358,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
-    for task, result in main:
-        result.to_csv(traces / f"{task.experiment.name}_{task.realization}.csv")
-    pngs = scope_figures(figs, [(task.experiment, task.realization, result) for task, result in main])
+    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs)) for task, result in main]
+    pngs = executor.map(_work, drawing, label=lambda job: job[0], what="drawing")      # 0.3 s each: on the workers
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]

@@ -29,7 +29,8 @@ _PR_SET_PDEATHSIG = 1
 
 
 class Executor(Protocol):
-    def map(self, fn: Callable[[Any], Any], items: Iterable[Any], label: Callable[[Any], str] = str) -> list: ...
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any], label: Callable[[Any], str] = str,
+            what: str = "simulating") -> list: ...
 
 
 class WorkerDied(RuntimeError):
@@ -41,12 +42,14 @@ def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
-def _bar(total: int, progress: bool):
-    """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) plain lines (`_Lines`)."""
+def _bar(total: int, progress: bool, what: str = "simulating"):
+    """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) plain lines (`_Lines`); `what`
+    names the work ("simulating", "drawing")."""
     from tqdm import tqdm
     if progress and not sys.stderr.isatty():
-        return _Lines(total)
-    return tqdm(total=total, desc="simulating", unit="run", disable=not progress, leave=True)
+        return _Lines(total, what)
+    return tqdm(total=total, desc=what, unit="run" if what == "simulating" else "item", disable=not progress,
+                leave=True)
 
 
 class _Lines:
@@ -55,8 +58,9 @@ class _Lines:
 
     EVERY = 50
 
-    def __init__(self, total: int):
+    def __init__(self, total: int, what: str = "simulating"):
         self.total, self.done, self.running, self.started = total, 0, "", time.perf_counter()
+        self.what = what
 
     def __enter__(self):
         return self
@@ -71,7 +75,7 @@ class _Lines:
         before, self.done = self.done, self.done + n
         step = max(1, self.total // self.EVERY)
         if self.done // step > before // step or self.done == self.total:
-            print(f"simulating: {self.done}/{self.total} done after {time.perf_counter() - self.started:.1f} s"
+            print(f"{self.what}: {self.done}/{self.total} done after {time.perf_counter() - self.started:.1f} s"
                   + (f" (running {self.running})" if self.running and self.done < self.total else ""),
                   file=sys.stderr, flush=True)
 
@@ -167,9 +171,9 @@ class LocalExecutor:
         self.progress = progress
         self.memory = memory
 
-    def map(self, fn, items, label=str):
+    def map(self, fn, items, label=str, what="simulating"):
         items = list(items)
-        with _bar(len(items), self.progress) as bar:
+        with _bar(len(items), self.progress, what) as bar:
             if (self.jobs <= 1 or len(items) <= 1) and self.memory is None:
                 out = []
                 for item in items:
@@ -309,7 +313,7 @@ class DaskExecutor:
         self.client, self.address = made[0], address
         self.progress = progress
 
-    def map(self, fn, items, label=str):
+    def map(self, fn, items, label=str, what="simulating"):
         import asyncio
         from concurrent.futures import CancelledError
         from distributed import as_completed as dask_completed
@@ -319,7 +323,7 @@ class DaskExecutor:
         try:
             futures = self.client.map(fn, items, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
-            with _bar(len(items), self.progress) as bar:
+            with _bar(len(items), self.progress, what) as bar:
                 for fut in dask_completed(futures):
                     out[index[fut.key]] = fut.result()
                     bar.update()

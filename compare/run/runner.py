@@ -64,13 +64,27 @@ def realization(name: str):
     return getattr(importlib.import_module(module), func)
 
 
+def solver_options(task: Task) -> dict[str, Any]:
+    """The keyword arguments of `task`'s simulate function: its options, and for the analog circuit the
+    ngspice tolerance: the task's ``reltol`` option (a budget variant's; None: the circuit's default),
+    else its experiment's (`Experiment.reltol`, None: the default)."""
+    if task.realization != "analog":
+        return task.options
+    options = dict(task.options)
+    reltol = options.pop("reltol", task.experiment.reltol)
+    if reltol is None:
+        return options
+    from piezo_smc.circuits.closed_loop import tran_options
+    return {"tran_options": tran_options(reltol), **options}
+
+
 def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult | None]:
     """Simulate one task; return its summary row and its traces (None unless `task.traces`)."""
     exp = task.experiment
     start = time.perf_counter()
     try:
         result = realization(task.realization)(exp.reference, exp.duration, task.plant, task.spec,
-                                               **task.options)
+                                               **solver_options(task))
     except ParameterError:
         raise
     except (ValueError, OSError, RuntimeError, FloatingPointError) as exc:
