@@ -65,17 +65,16 @@ def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out, drive):
 
 
 @numba.njit(cache=True)
-def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, delay_steps):
-    n = s0.shape[0]
-    s = s0.copy()
+def _simulate(s, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, delay_steps, start, stop, rec, u_hist):
+    """Steps `start` .. `stop` - 1 of the run from the joint state `s` at step `start` (advanced in place):
+    each records its row into `rec` (x, xm, u, xd; every `out_every` steps) and its control into `u_hist`,
+    then advances `s` by one step; step `n_steps` records only. Returns the rows written so far."""
+    n = s.shape[0]
     k = np.empty((4, n))
     y = np.empty(n)
     po = np.empty(N_STATES)
-    n_out = n_steps // out_every + 1
-    rec = np.empty((n_out, 4))  # x, xm, u, xd
-    u_hist = np.zeros(n_steps + 1)               # the control at every accepted step (for the delay)
-    r = 0
-    for i in range(n_steps + 1):
+    r = (start + out_every - 1) // out_every
+    for i in range(start, stop):
         t = i * dt
         u = _law_output(s, t, xd_half[2 * i], C, D, noise, rate)[0]
         u_hist[i] = u
@@ -98,7 +97,45 @@ def _simulate(s0, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, d
             _loop_rhs(y, t + RK4_NODES[q] * dt, xd_half[2 * i + RK4_HALF_STEPS[q]], A, B, C, D, p, noise, rate,
                       k[q], po, drive)
             rk4_stage(q, s, dt, k, y)
-    return rec[:r]
+    return r
+
+
+def _quiet_steps(noise: np.ndarray, step: float, n_steps: int) -> int:
+    """How many first RK4 steps see no sensor noise at all (every node before the first non-zero
+    interval of the noise table, with a step to spare)."""
+    noisy = np.flatnonzero(noise.any(axis=1))
+    if not len(noisy):
+        return n_steps
+    return int(min(n_steps, max(0, math.floor(noisy[0] / NOISE_RATE / step) - 2)))
+
+
+#: Noise-free start-ups `_start_up` keeps per process (an ensemble's seeds share theirs), oldest out first.
+START_UPS = 16
+_start_ups: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _start_up(reference, gains, p, args, quiet: int):
+    """(joint state at step `quiet`, records and controls for the whole run with those of the steps before
+    it filled in): the noise-free start-up, the same for every seed, simulated once per process when
+    `reference` is hashable (else every time). The kernel does the same arithmetic either way."""
+    A, n_steps, out_every = args[0], args[9], args[10]
+    rec, u_hist = np.empty((n_steps // out_every + 1, 4)), np.zeros(n_steps + 1)
+    try:
+        key = (reference, gains, p.tobytes(), *args[8:12], quiet)
+        hash(key)
+    except TypeError:
+        key = None
+    if key is None or key not in _start_ups:
+        s = np.zeros(N_STATES + A.shape[0])
+        rows = _simulate(s, *args, 0, quiet, rec, u_hist)
+        if key is None:
+            return s, rec, u_hist
+        if len(_start_ups) >= START_UPS:
+            _start_ups.pop(next(iter(_start_ups)))
+        _start_ups[key] = (s.copy(), rec[:rows].copy(), u_hist[:quiet].copy())
+    s, before, controls = _start_ups[key]
+    rec[:len(before)], u_hist[:quiet] = before, controls
+    return s.copy(), rec, u_hist
 
 
 @lru_cache(maxsize=64)
@@ -130,11 +167,14 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     xd_half = sampled(reference, 2 * n_steps + 1, step / 2)
     noise = noise_sequence(plant.sensor, duration + step)
     A, B, C, D = _law_matrices(gains)
-    s0 = np.zeros(N_STATES + A.shape[0])
+    p = plant.packed()
+    args = (A, B, C, D, p, xd_half, noise, NOISE_RATE, step, n_steps, out_every, delay_steps)
     start = _time.perf_counter()
-    rec = _simulate(s0, A, B, C, D, plant.packed(), xd_half, noise, NOISE_RATE, step, n_steps, out_every,
-                    delay_steps)
+    quiet = _quiet_steps(noise, step, n_steps)
+    s, rec, u_hist = _start_up(reference, gains, p, args, quiet)
+    r = _simulate(s, *args, quiet, n_steps + 1, rec, u_hist)
     wall = _time.perf_counter() - start
+    rec = rec[:r]
     t = np.arange(rec.shape[0]) * OUTPUT_STEP
     return TrackingResult(
         time=t, reference=rec[:, 3], position=rec[:, 0], measured=rec[:, 1], control=rec[:, 2],

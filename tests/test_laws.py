@@ -121,3 +121,31 @@ def test_sampled_reference_is_the_reference_once_per_grid():
             return 2.0 * t
 
     assert np.array_equal(sampled(Unhashable(), 5, 0.5), [0.0, 1.0, 2.0, 3.0, 4.0])
+
+
+def test_the_noise_free_start_up_is_simulated_once_and_changes_nothing(plant):
+    """Seeds share the start-up before the noise (one memo entry for two seeds), and the split run is the
+    one-piece run of the same kernel to the last bit, with and without a loop delay."""
+    import dataclasses
+    from piezo_smc.compare.cases.references import Sine
+    from piezo_smc.laws import ideal
+    from piezo_smc.laws.result import sampled
+    from piezo_smc.plants.pea import NOISE_RATE, noise_sequence
+    reference, duration = Sine(10e-6, 1.0), 0.1
+    ideal._start_ups.clear()
+    for delay in (0.0, 7e-5):
+        for seed in (1, 2):
+            p = dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, noise_seed=seed, noise_onset=0.05))
+            split = ideal.simulate_ideal(reference, duration, p, loop_delay=delay)
+            n, step = round(duration / ideal.IDEAL_STEP), ideal.IDEAL_STEP
+            A, B, C, D = ideal._law_matrices(design(p))
+            noise = noise_sequence(p.sensor, duration + step)
+            quiet = ideal._quiet_steps(noise, step, n)
+            assert 0.04 / step < quiet < 0.05 / step and not noise[:int(quiet * step * NOISE_RATE) + 1].any()
+            rec, u_hist = np.empty((n // 2 + 1, 4)), np.zeros(n + 1)
+            rows = ideal._simulate(np.zeros(5 + A.shape[0]), A, B, C, D, p.packed(), sampled(reference, 2 * n + 1, step / 2),
+                                   noise, NOISE_RATE, step, n, 2, round(delay / step), 0, n + 1, rec, u_hist)
+            whole = rec[:rows]
+            assert np.array_equal(split.position, whole[:, 0]) and np.array_equal(split.control, whole[:, 2])
+            assert np.array_equal(split.measured, whole[:, 1])
+    assert len(ideal._start_ups) == 2                      # one per delay, shared by the seeds
