@@ -228,8 +228,13 @@ def bench_ideal(spec, repeat: int) -> None:
     from piezo_smc.laws.smc_dob import controller, design
     from piezo_smc.plants.pea import N_STATES, NOISE_RATE, noise_sequence
     span = 0.05
+    from piezo_smc.laws import ideal
+
+    def whole(*args):
+        ideal._start_ups.clear()            # a noise-free run is all start-up: every repeat integrates it
+        return simulate_ideal(*args)
     ref_run = simulate_ideal(FIG8.reference, span, QUIET, spec, step=1e-6)
-    fast, w_ours = _timed(simulate_ideal, FIG8.reference, span, QUIET, spec, repeat=repeat)
+    fast, w_ours = _timed(whole, FIG8.reference, span, QUIET, spec, repeat=repeat)
     law = controller(design(QUIET, spec))
     A, B, C, D = (np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
     p, noise = QUIET.packed(), noise_sequence(QUIET.sensor, span + 1e-3)
