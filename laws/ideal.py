@@ -12,6 +12,10 @@ joint derivative four times (the RK4 stages) and the control once more, for the 
 continuous law behind the DSP's hold and compute delay (T/2 + d T), the decomposition's middle
 step between the circuit and the sampled code. It is a whole number of RK4 steps; the delayed
 drive is interpolated linearly between the accepted steps' controls (second order in the step).
+
+The steps before the noise's first non-zero interval are the same for every seed: a process
+simulates them once per experiment, gains, plant and delay and starts each seed from there
+(`_start_up`; the same kernel and arithmetic, so the traces are the one-piece run's to the bit).
 """
 
 from __future__ import annotations
