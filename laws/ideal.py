@@ -21,6 +21,7 @@ simulates them once per experiment, gains, plant and delay and starts each seed 
 from __future__ import annotations
 
 import math
+import threading
 import time as _time
 from functools import lru_cache
 from typing import Callable
@@ -113,9 +114,11 @@ def _quiet_steps(noise: np.ndarray, step: float, n_steps: int) -> int:
     return int(min(n_steps, max(0, math.floor(noisy[0] / NOISE_RATE / step) - 2)))
 
 
-#: Noise-free start-ups `_start_up` keeps per process (an ensemble's seeds share theirs), oldest out first.
-START_UPS = 16
+#: Noise-free start-ups `_start_up` keeps per process (an ensemble's seeds share theirs), oldest out first:
+#: the default run has 15 a seed (6 experiments, their 6 delayed loops, 3 heartbeat variants), ~1 MB each.
+START_UPS = 24
 _start_ups: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_start_ups_lock = threading.Lock()
 
 
 def _start_up(reference, gains, p, args, quiet: int):
@@ -129,15 +132,17 @@ def _start_up(reference, gains, p, args, quiet: int):
         hash(key)
     except TypeError:
         key = None
-    if key is None or key not in _start_ups:
+    known = None if key is None else _start_ups.get(key)
+    if known is None:
         s = np.zeros(N_STATES + A.shape[0])
         rows = _simulate(s, *args, 0, quiet, rec, u_hist)
-        if key is None:
-            return s, rec, u_hist
-        if len(_start_ups) >= START_UPS:
-            _start_ups.pop(next(iter(_start_ups)))
-        _start_ups[key] = (s.copy(), rec[:rows].copy(), u_hist[:quiet].copy())
-    s, before, controls = _start_ups[key]
+        if key is not None:
+            with _start_ups_lock:                            # a Dask worker runs its tasks in threads
+                while len(_start_ups) >= START_UPS:
+                    _start_ups.pop(next(iter(_start_ups)))
+                _start_ups[key] = (s.copy(), rec[:rows].copy(), u_hist[:quiet].copy())
+        return s, rec, u_hist
+    s, before, controls = known
     rec[:len(before)], u_hist[:quiet] = before, controls
     return s.copy(), rec, u_hist
 

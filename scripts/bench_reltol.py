@@ -1,9 +1,9 @@
 """The rule that sets each experiment's ngspice tolerance, and the measurement that applies it.
 
 Rule (written before its results were seen, issue 23): an experiment's analog transient runs at
-the loosest reltol of the ladder 1e-3, 5e-4 (chgtol the same) whose run on seed 1, against a
-converged transient of the same deck (reltol = chgtol = 1e-5, 1 us max step from t = 0, the same
-linear twins), has
+the loosest reltol of the ladder 1e-3, 5e-4 (chgtol the same) whose run on seed 1 (the plant of
+`piezo-smc run`'s seed-1 run: noise from 50 ms before the window), against a converged transient of
+the same deck (reltol = chgtol = 1e-5, 1 us max step from t = 0, the same linear twins), has
 
 - its window's measured pp error and true pp error (the summary's figures) each within 1 nm, and
 - max |x - x_converged| on the window <= 2 nm (the speed issue's bound for a faster transient).
@@ -51,10 +51,10 @@ def _run(job: tuple[str, str | None]) -> dict:
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams
     name, options = job
-    plant, given = PlantParams(), {}
-    spec = analog_design(plant, DesignSpec(), DesignRule(), "tl07x").spec
+    spec = analog_design(PlantParams(), DesignSpec(), DesignRule(), "tl07x").spec
     if name in EXPERIMENTS:
-        exp = EXPERIMENTS[name]
+        exp, given = EXPERIMENTS[name], {}
+        plant = _seed_1(exp)
     else:                                          # a budget variant: its plant and options, the circuit's gains
         exp, (plant, given) = EXPERIMENTS[VARIANTS_OF], _variants()[name]
     extra = ({"tran_options": tran_options(CONVERGED_RELTOL), "max_step": CONVERGED_STEP,
@@ -74,13 +74,22 @@ def _run(job: tuple[str, str | None]) -> dict:
 VARIANTS_OF = "yannier-fig8"
 
 
+def _seed_1(exp):
+    """The plant of `exp`'s seed-1 run in `piezo-smc run` (`compare.run.ensemble.seeded`: the noise from
+    50 ms before the window on, the noise-free start-up before it at the quiet max step)."""
+    from piezo_smc.compare.run.ensemble import seeded
+    from piezo_smc.compare.run.runner import Task
+    from piezo_smc.plants.pea import PlantParams
+    return seeded(Task(exp, "analog", PlantParams()), 1).plant
+
+
 def _variants() -> dict[str, tuple]:
     """fig8's analog budget variants but 'as built' (the experiment itself): label -> (plant, simulate options)."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.cases.variants import analog_variants
-    from piezo_smc.plants.pea import PlantParams
     drop = ("gains", "reltol")
     return {label: (p, {k: v for k, v in o.items() if k not in drop})
-            for label, p, o in analog_variants(PlantParams(), {}) if label != "as built"}
+            for label, p, o in analog_variants(_seed_1(EXPERIMENTS[VARIANTS_OF]), {}) if label != "as built"}
 
 
 def main(argv=None) -> int:

@@ -41,8 +41,9 @@ ZETA_PLAUSIBLE = 0.005
 def t_level(c1: float, c2: float, KI: float) -> float:
     """Time [s] at which H(s) of Eq. 27 first reaches 440/450 of a step."""
     t = np.linspace(0, 2, 40001)
-    # the exact (zero-order-hold) step response on the grid, by one lfilter pass: `signal.step`'s
-    # lsim loops over the 40 000 points in Python (0.28 s a call, the report's 1.1 s)
+    # the step response on the grid by its zero-order-hold discretization (exact for a step, to 1.3e-6 of
+    # the final value through the polynomial form; the 440/450 crossing is the same sample as lsim's), one
+    # lfilter pass: `signal.step`'s lsim loops over the 40 000 points in Python (0.28 s a call, 1.1 s in all)
     num, den, _ = signal.cont2discrete(([c1 * KI], [1, c2, c1, c1 * KI]), t[1] - t[0], method="zoh")
     y = signal.lfilter(np.ravel(num), den, np.ones_like(t))
     return float(t[np.argmax(y >= FIG13_LEVEL_M / REFERENCE_STEPS[0][1])])

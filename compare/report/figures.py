@@ -59,11 +59,11 @@ def _save(fig, path: Path, **kwargs) -> Path:
     from PIL import Image
     plt = _pyplot()
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="rgba", dpi=DPI, **kwargs)       # raw pixels: PIL encodes the PNG once
-    size = (round(fig.get_figwidth() * DPI), round(fig.get_figheight() * DPI))
+    fig.savefig(buffer, format="png", dpi=DPI, pil_kwargs={"compress_level": 0}, **kwargs)   # compressed once, below
     plt.close(fig)
-    image = Image.frombuffer("RGBA", size, buffer.getbuffer(), "raw", "RGBA", 0, 1)
-    image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
     return Path(path)
 
 

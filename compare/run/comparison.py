@@ -145,7 +145,7 @@ def _order(task: Task) -> tuple[int, int]:
 def _ident(task: Task) -> tuple:
     """What makes two tasks the same simulation (labels and trace-keeping aside)."""
     e = task.experiment
-    return (e.name, repr(e.reference), e.duration, e.startup, task.realization, task.plant, task.spec,
+    return (e.name, repr(e.reference), e.duration, e.startup, e.reltol, task.realization, task.plant, task.spec,
             repr(sorted(task.options.items())))
 
 
