@@ -45,11 +45,12 @@ from piezo_smc.discrete.codegen import LawTarget, dac_code_stats, describe_gains
 from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
 from piezo_smc.discrete.law import check_delay, check_method, check_rate, discrete_law
 from piezo_smc.discrete.platform import DEFAULT_DELAY
-from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult, sampled
+from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.kernels import rk4_stage
-from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
+from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_until, noise_sequence,
+                                  plant_rhs)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
@@ -168,29 +169,25 @@ def _exact_maps(st, amp, sensor_bandwidth_hz: float, hs: float) -> tuple[np.ndar
 
 @numba.njit(cache=True)
 def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, out_every,
-              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a, c_step):
-    """Run `n_samples` periods; record every `out_every`-th of the first `n_total` + 1 sub-steps.
+              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a, c_step,
+              s, xc, uh, rec, adc_codes, dac_codes, start, stop, r):
+    """Run periods `start` .. `stop` - 1 of `n_samples` from the plant state `s` and law state `xc` at tick
+    `start` (both advanced in place), with `r` rows recorded so far; record every `out_every`-th of the
+    first `n_total` + 1 sub-steps into `rec` (x, x_s + n, u_held) and return the rows written.
 
-    Returns rows (x, x_s + n, u_held), the ADC and the DAC code of every tick (-1 for an
-    ideal converter; packed converters, adc[0] == 0: ideal). `switch` = sub-step index at which the DAC takes the value computed
-    `n_delay` ticks earlier (fractional delay). `c_step` None: the law (A, B, C, D); else
-    the compiled C law's ``dac_code = c_step(adc_code, x_ref)`` (both converters real).
+    Per tick: the DAC value into `uh`, the ADC and the DAC code into `adc_codes`, `dac_codes` (-1 for an
+    ideal converter; packed converters, adc[0] == 0: ideal). `switch` = sub-step index at which the DAC
+    takes the value computed `n_delay` ticks earlier (fractional delay). `c_step` None: the law
+    (A, B, C, D); else the compiled C law's ``dac_code = c_step(adc_code, x_ref)`` (both converters real).
     """
     h = T / substeps
     nc = A.shape[0]
-    s = np.zeros(N_STATES)
-    xc = np.zeros(nc)
     xn = np.zeros(nc)
     slopes = np.empty((4, N_STATES))
     y = np.empty(N_STATES)
-    uh = np.zeros(n_samples)                 # DAC values computed at each tick
     q0 = np.empty(4)
-    rec = np.empty((n_total // out_every + 1, 3))
-    adc_codes = np.full(n_samples, -1, dtype=np.int32)
-    dac_codes = np.full(n_samples, -1, dtype=np.int32)
-    r = 0
-    i = 0
-    for k in range(n_samples):
+    i = start * substeps
+    for k in range(start, stop):
         t = k * T
         v = (s[4] + noise_at(noise, rate, t)) * sensitivity
         xdk = xd[k]
@@ -246,12 +243,12 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
                 _rhs(y, u_applied, 0.0, p, slopes[q])
                 rk4_stage(q, s, h, slopes, y)
             i += 1
-    if i % out_every == 0 and i <= n_total:
+    if stop == n_samples and i % out_every == 0 and i <= n_total:
         rec[r, 0] = s[0]
         rec[r, 1] = s[4] + noise_at(noise, rate, i * h)
         rec[r, 2] = uh[n_samples - 1 - n_delay] if n_samples - 1 - n_delay >= 0 else 0.0
         r += 1
-    return rec[:r], adc_codes, dac_codes
+    return r
 
 
 def plant_substeps(T: float, plant_step: float) -> tuple[int, bool]:
@@ -333,7 +330,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
             out_every, packed(adc), packed(dac), plant.sensor.sensitivity, n_delay, switch,
             integrator == "exact", Phi, Gam, e_a)
     start = _time.perf_counter()
-    rec, adc_codes, dac_codes = _simulate(*args, None)
+    rec, adc_codes, dac_codes = _python_law_run(reference, args, A.shape[0])
     wall = _time.perf_counter() - start
     n_out = int(math.floor(duration / OUTPUT_STEP * (1 + 1e-12))) + 1
     t = np.arange(n_out) * OUTPUT_STEP
@@ -343,7 +340,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
         python = _traces(rec, t, h, aligned)
         c.reset()
         start = _time.perf_counter()
-        rec, c_adc, c_dac = _simulate(*args, c.step)
+        rec, c_adc, c_dac = _whole_run(args, A.shape[0], c.step)
         wall = _time.perf_counter() - start
         extra["law_check"] = {"closed_loop": dac_code_stats(c_dac, dac_codes),
                               "replay": dac_code_stats(c.replay(adc_codes, xd), dac_codes)}
@@ -368,6 +365,49 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
             "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
         })
     return result, {"adc": adc_codes, "x_ref": xd, "dac": dac_codes}
+
+
+def _arrays(args, nc: int) -> tuple[np.ndarray, ...]:
+    """The kernel's state and records for a run of `args` from rest: s, xc, uh, rec, adc_codes, dac_codes."""
+    n_samples, n_total, out_every = args[10], args[11], args[12]
+    return (np.zeros(N_STATES), np.zeros(nc), np.zeros(n_samples), np.empty((n_total // out_every + 1, 3)),
+            np.full(n_samples, -1, dtype=np.int32), np.full(n_samples, -1, dtype=np.int32))
+
+
+def _whole_run(args, nc: int, c_step) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(records, ADC codes, DAC codes) of the run from rest (the C law keeps its own state: always whole)."""
+    s, xc, uh, rec, adc_codes, dac_codes = _arrays(args, nc)
+    r = _simulate(*args, c_step, s, xc, uh, rec, adc_codes, dac_codes, 0, args[10], 0)
+    return rec[:r], adc_codes, dac_codes
+
+
+#: Noise-free start-ups of the Python law's runs kept per process (`_python_law_run`; ~0.1 MB each).
+_start_ups = StartUps(48)
+
+
+def _python_law_run(reference, args, nc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`_whole_run` of the Python law, its ticks before the sensor noise (`noise_free_until`, with two
+    ticks to spare) simulated once per process for every seed of the same run when `reference` is
+    hashable: the same kernel and arithmetic, so the same records and codes to the bit."""
+    T, n_samples = args[8], args[10]
+    quiet = noise_free_until(args[6])
+    # the last tick stays for the second call, which records the end (a start-up never does)
+    ticks = n_samples - 1 if math.isinf(quiet) else int(min(n_samples - 1, max(0, math.floor(quiet / T) - 2)))
+    # everything but the reference's samples (the reference stands for them) and the noise (zero until then)
+    key = StartUps.key(reference, ticks, *(a.tobytes() if isinstance(a, np.ndarray) else a
+                                           for k, a in enumerate(args) if k not in (5, 6)))
+    s, xc, uh, rec, adc_codes, dac_codes = _arrays(args, nc)
+    known = _start_ups.get(key)
+    if known is None:
+        r = _simulate(*args, None, s, xc, uh, rec, adc_codes, dac_codes, 0, ticks, 0)
+        _start_ups.put(key, (s, xc, uh[:ticks], rec[:r], adc_codes[:ticks], dac_codes[:ticks]))
+    else:
+        s0, xc0, uh0, rec0, adc0, dac0 = known
+        s[:], xc[:], uh[:ticks], adc_codes[:ticks], dac_codes[:ticks] = s0, xc0, uh0, adc0, dac0
+        r = len(rec0)
+        rec[:r] = rec0
+    r = _simulate(*args, None, s, xc, uh, rec, adc_codes, dac_codes, ticks, n_samples, r)
+    return rec[:r], adc_codes, dac_codes
 
 
 def _traces(rec: np.ndarray, t: np.ndarray, h: float, aligned: bool) -> tuple[np.ndarray, ...]:

@@ -21,7 +21,6 @@ simulates them once per experiment, gains, plant and delay and starts each seed 
 from __future__ import annotations
 
 import math
-import threading
 import time as _time
 from functools import lru_cache
 from typing import Callable
@@ -29,10 +28,11 @@ from typing import Callable
 import numba
 import numpy as np
 
-from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult, sampled
+from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
 from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
-from piezo_smc.plants.pea import N_STATES, NOISE_RATE, PlantParams, noise_at, noise_sequence, plant_rhs
+from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_until, noise_sequence,
+                                  plant_rhs)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 #: The ideal loop's RK4 step [s] (a `loop_delay` is a whole number of it).
@@ -106,19 +106,15 @@ def _simulate(s, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, de
 
 
 def _quiet_steps(noise: np.ndarray, step: float, n_steps: int) -> int:
-    """How many first RK4 steps see no sensor noise at all (every node before the first non-zero
-    interval of the noise table, with a step to spare)."""
-    noisy = np.flatnonzero(noise.any(axis=1))
-    if not len(noisy):
-        return n_steps
-    return int(min(n_steps, max(0, math.floor(noisy[0] / NOISE_RATE / step) - 2)))
+    """How many first RK4 steps see no sensor noise at all (every node before `noise_free_until`, with a
+    step to spare)."""
+    quiet = noise_free_until(noise)
+    return n_steps if math.isinf(quiet) else int(min(n_steps, max(0, math.floor(quiet / step) - 2)))
 
 
-#: Noise-free start-ups `_start_up` keeps per process (an ensemble's seeds share theirs), oldest out first:
-#: the default run has 15 a seed (6 experiments, their 6 delayed loops, 3 heartbeat variants), ~1 MB each.
-START_UPS = 24
-_start_ups: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-_start_ups_lock = threading.Lock()
+#: Noise-free start-ups kept per process: the default run has 15 a seed (6 experiments, their 6 delayed
+#: loops, 3 heartbeat variants), ~1 MB each.
+_start_ups = StartUps(24)
 
 
 def _start_up(reference, gains, p, args, quiet: int):
@@ -127,20 +123,12 @@ def _start_up(reference, gains, p, args, quiet: int):
     `reference` is hashable (else every time). The kernel does the same arithmetic either way."""
     A, n_steps, out_every = args[0], args[9], args[10]
     rec, u_hist = np.empty((n_steps // out_every + 1, 4)), np.zeros(n_steps + 1)
-    try:
-        key = (reference, gains, p.tobytes(), *args[8:12], quiet)
-        hash(key)
-    except TypeError:
-        key = None
-    known = None if key is None else _start_ups.get(key)
+    key = StartUps.key(reference, gains, p.tobytes(), *args[8:12], quiet)
+    known = _start_ups.get(key)
     if known is None:
         s = np.zeros(N_STATES + A.shape[0])
         rows = _simulate(s, *args, 0, quiet, rec, u_hist)
-        if key is not None:
-            with _start_ups_lock:                            # a Dask worker runs its tasks in threads
-                while len(_start_ups) >= START_UPS:
-                    _start_ups.pop(next(iter(_start_ups)))
-                _start_ups[key] = (s.copy(), rec[:rows].copy(), u_hist[:quiet].copy())
+        _start_ups.put(key, (s, rec[:rows], u_hist[:quiet]))
         return s, rec, u_hist
     s, before, controls = known
     rec[:len(before)], u_hist[:quiet] = before, controls

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -32,6 +33,43 @@ def _sampled(reference, count: int, step: float) -> np.ndarray:
     out = np.array(reference(np.arange(count) * step), dtype=float)
     out.setflags(write=False)
     return out
+
+
+class StartUps:
+    """A process's memo of noise-free start-ups (the steps before a run's sensor noise, the same for every
+    seed): key -> arrays, at most `size` of them, the oldest out first; safe under Dask's threads."""
+
+    def __init__(self, size: int):
+        self.size, self._known, self._lock = size, {}, threading.Lock()
+
+    @staticmethod
+    def key(reference, *parts) -> tuple | None:
+        """The memo key of a run on `reference` with `parts` (hashables), None when `reference` is not hashable."""
+        try:
+            key = (reference, *parts)
+            hash(key)
+        except TypeError:
+            return None
+        return key
+
+    def get(self, key) -> tuple | None:
+        return None if key is None else self._known.get(key)
+
+    def put(self, key, arrays: tuple) -> None:
+        """Keep copies of `arrays` under `key` (nothing for a None key)."""
+        if key is None:
+            return
+        with self._lock:
+            while len(self._known) >= self.size:
+                self._known.pop(next(iter(self._known)))
+            self._known[key] = tuple(np.array(a, copy=True) for a in arrays)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._known.clear()
+
+    def __len__(self) -> int:
+        return len(self._known)
 
 
 @dataclass(frozen=True)

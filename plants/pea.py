@@ -314,6 +314,13 @@ def _noise(noise_rms: float, bandwidth_hz: float, seed: int, onset: float, n: in
     return _read_only(noise_table(samples, smooth))
 
 
+def noise_free_until(table: np.ndarray, rate: float = NOISE_RATE) -> float:
+    """Time [s] before which `table` (a `noise_table`) is exactly zero (inf for a noise-free one): every
+    seed's runs agree up to it."""
+    noisy = np.flatnonzero(table.any(axis=1))
+    return noisy[0] / rate if len(noisy) else math.inf
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array

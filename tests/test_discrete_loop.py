@@ -101,3 +101,29 @@ def test_bad_settings(kwargs, name):
         simulate_dsp(FIG8.reference, 0.01, **kwargs)
     with pytest.raises(ParameterError, match="adc.bits"):
         ADC(bits=0)
+
+
+@pytest.mark.parametrize("options", [{}, {"delay": 0.5}, {"sample_rate": 15e3}, {"adc": None, "dac": None}])
+def test_the_noise_free_start_up_is_simulated_once_and_changes_nothing(options, monkeypatch):
+    """Seeds share the ticks before the noise (one memo entry), and the split run is the one-piece run of the
+    same kernel to the last bit: records, ADC and DAC codes; a noise-free run, all start-up, as well."""
+    from piezo_smc.compare.cases.references import Sine
+    from piezo_smc.discrete import loop
+    reference = Sine(10e-6, 20.0)
+    loop._start_ups.clear()
+    captured = []
+    split_run = loop._python_law_run
+
+    def both(reference, args, nc):
+        split = split_run(reference, args, nc)
+        captured.append((split, loop._whole_run(args, nc, None)))
+        return split
+    monkeypatch.setattr(loop, "_python_law_run", both)
+    for seed in (1, 2):
+        p = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_seed=seed, noise_onset=0.05))
+        simulate_dsp(reference, 0.1, p, DSP_SPEC, **options)
+    simulate_dsp(reference, 0.1, QUIET, DSP_SPEC, **options)
+    assert len(loop._start_ups) == 2                       # the noisy seeds' start-up, the noise-free run's
+    for split, whole in captured:
+        assert all(np.array_equal(a, b) for a, b in zip(split, whole))
+    assert not np.array_equal(captured[0][0][0], captured[1][0][0])          # the seeds' noise differs after it
