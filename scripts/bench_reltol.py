@@ -9,9 +9,8 @@ the same deck (reltol = chgtol = 1e-5, 1 us max step from t = 0, the same linear
 - max |x - x_converged| on the window <= 2 nm (the speed issue's bound for a faster transient).
 
 When neither meets it the experiment stays at 5e-4 (every experiment's tolerance since 0.4) and
-this table says by how much it misses. The rule as first written let an analog budget variant run at
-its experiment's tolerance; measured (``--variants``), two of fig8's miss the rule there, so each
-variant is held to the rule itself (`compare.cases.variants.analog_variants`).
+this table says by how much it misses. An analog budget variant runs at its experiment's tolerance,
+and ``--variants`` checks that it meets the rule there too.
 
     .venv/bin/python scripts/bench_reltol.py [--experiments yannier-fig8,...] [--variants] [--jobs 2]
 
@@ -87,8 +86,7 @@ def _variants() -> dict[str, tuple]:
     """fig8's analog budget variants but 'as built' (the experiment itself): label -> (plant, simulate options)."""
     from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.cases.variants import analog_variants
-    drop = ("gains", "reltol")
-    return {label: (p, {k: v for k, v in o.items() if k not in drop})
+    return {label: (p, {k: v for k, v in o.items() if k != "gains"})
             for label, p, o in analog_variants(_seed_1(EXPERIMENTS[VARIANTS_OF]), {}) if label != "as built"}
 
 

@@ -158,18 +158,18 @@ def test_native_drive_matches_the_external_sources():
 
 
 def test_an_experiment_runs_its_analog_transient_at_its_own_tolerance():
-    """Fig. 8 at the rule's 1e-3 (scripts/bench_reltol.py), the heartbeat at the default; DSP and ideal runs
+    """Fig. 9 at the rule's 1e-3 (scripts/bench_reltol.py), the heartbeat at the default; DSP and ideal runs
     take no ngspice options."""
     from piezo_smc.circuits.closed_loop import TRAN_OPTIONS, tran_options
     from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.run.runner import Task, run_task, solver_options
     used = {}
-    for name in ("yannier-fig8", "yannier-fig11"):
+    for name in ("yannier-fig9", "yannier-fig11"):
         e = replace(EXPERIMENTS[name], duration=0.01, startup=0.005)
         _, result = run_task(Task(e, "analog", QUIET))
         used[name] = result.metadata["tran_options"]
         assert solver_options(Task(e, "dsp", QUIET)) == {} == solver_options(Task(e, "ideal", QUIET))
-    assert used == {"yannier-fig8": ".options reltol=1e-3 chgtol=1e-3", "yannier-fig11": TRAN_OPTIONS}
+    assert used == {"yannier-fig9": ".options reltol=1e-3 chgtol=1e-3", "yannier-fig11": TRAN_OPTIONS}
     assert TRAN_OPTIONS == tran_options(5e-4) == ".options reltol=5e-4 chgtol=5e-4"
     with pytest.raises(ValueError, match="reltol"):
         tran_options(0.0)

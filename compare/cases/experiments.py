@@ -67,10 +67,10 @@ class Experiment:
         return None, None
 
 
-#: ngspice reltol of Fig. 6-10 by the rule of scripts/bench_reltol.py (2026-12-17, seed 1 against reltol 1e-5 at
-#: 1 us: both pp within 0.36 nm, max |x - x_conv| <= 1.16 nm on the window; 0.69x the points of 5e-4). The
-#: heartbeat (Fig. 11) misses it at 1e-3 (true pp +5.7 nm on the QRS waves) and at 5e-4 (max |dx| 2.23 nm) and
-#: keeps the default 5e-4 (pp within 0.7 nm).
+#: ngspice reltol of Fig. 6, 7, 9 and 10 by the rule of scripts/bench_reltol.py (2026-12-17, each experiment's
+#: seed-1 run against reltol 1e-5 at 1 us: both pp within 0.38 nm, max |x - x_conv| <= 1.26 nm on the window;
+#: 0.70x the points of 5e-4). Fig. 8 (true pp 1.04 nm off at 1e-3) and the heartbeat (5.86 nm; at 5e-4 max
+#: |dx| 2.06 nm, the fallback) keep the default 5e-4.
 RELTOL_BY_RULE = 1e-3
 
 #: The reference runs (Yannier & Sabanovic, Fig. 6-11).
@@ -80,7 +80,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("yannier-fig7", "Fig. 7", "DSP, 10.8 um pp 1 Hz sine", Sine(10.8e-6, 1.0),
                "dsp", 200e-9, 1.9, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig8", "Fig. 8", "analog, 35.69 um pp 1 Hz sine", Sine(35.69e-6, 1.0),
-               "analog", 50e-9, 0.14, reltol=RELTOL_BY_RULE),
+               "analog", 50e-9, 0.14),
     Experiment("yannier-fig9", "Fig. 9", "analog, single sinusoidal pulse 35.60 um pp, period 1 s",
                Pulse(35.60e-6, 1.0, start=0.5), "analog", 54e-9, 0.15, reltol=RELTOL_BY_RULE),
     Experiment("yannier-fig10", "Fig. 10", "analog, 35.60 um pp 1 Hz triangle", Triangle(35.60e-6, 1.0),

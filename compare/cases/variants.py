@@ -90,16 +90,12 @@ C_LAWS = {C_FLOAT32: "c-float32", "C Q15 (16-bit fixed point; generated C law)":
 
 
 def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
-    """(label, plant, options) for the analog budget (the circuit's design kept for every variant).
-
-    Each variant's ngspice tolerance is the one the rule of scripts/bench_reltol.py gives it (``--variants``):
-    on fig8 (reltol 1e-3) the ideal op-amps (max |dx| 2.79 nm) and the 10x amplifier (pp 1.07 nm, max |dx|
-    3.55 nm off a converged run) miss it at 1e-3 and meet it at the default 5e-4 (``"reltol": None``); the
-    noise-free sensor meets it at 1e-3 (0.00 nm)."""
+    """(label, plant, options) for the analog budget (the circuit's design kept for every variant; each runs at
+    its experiment's ngspice tolerance, which meets the rule of scripts/bench_reltol.py for it, ``--variants``)."""
     return [
         ("as built", plant, dict(options)),
-        ("ideal op-amps", plant, {**options, "opamp": "ideal", "gains": CIRCUIT_GAINS, "reltol": None}),
-        ("HV amplifier 10x bandwidth", _amp(plant, 10.0), {**options, "gains": CIRCUIT_GAINS, "reltol": None}),
+        ("ideal op-amps", plant, {**options, "opamp": "ideal", "gains": CIRCUIT_GAINS}),
+        ("HV amplifier 10x bandwidth", _amp(plant, 10.0), {**options, "gains": CIRCUIT_GAINS}),
         ("noise-free sensor", _quiet(plant), {**options, "gains": CIRCUIT_GAINS}),
     ]
 

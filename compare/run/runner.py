@@ -66,16 +66,12 @@ def realization(name: str):
 
 def solver_options(task: Task) -> dict[str, Any]:
     """The keyword arguments of `task`'s simulate function: its options, and for the analog circuit the
-    ngspice tolerance: the task's ``reltol`` option (a budget variant's; None: the circuit's default),
-    else its experiment's (`Experiment.reltol`, None: the default)."""
-    if task.realization != "analog":
+    experiment's ngspice tolerance (`Experiment.reltol`) where it has one."""
+    reltol = task.experiment.reltol
+    if task.realization != "analog" or reltol is None:
         return task.options
-    options = dict(task.options)
-    reltol = options.pop("reltol", task.experiment.reltol)
-    if reltol is None:
-        return options
     from piezo_smc.circuits.closed_loop import tran_options
-    return {"tran_options": tran_options(reltol), **options}
+    return {"tran_options": tran_options(reltol), **task.options}
 
 
 def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult | None]:
