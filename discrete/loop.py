@@ -381,7 +381,7 @@ def _whole_run(args, nc: int, c_step) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return rec[:r], adc_codes, dac_codes
 
 
-#: Noise-free start-ups of the Python law's runs kept per process (`_python_law_run`; ~0.1 MB each).
+#: Noise-free start-ups of the Python law's runs kept per process (`_python_law_run`; ~1 MB each: 0.45 s of rows).
 _start_ups = StartUps(48)
 
 

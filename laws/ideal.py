@@ -113,7 +113,7 @@ def _quiet_steps(noise: np.ndarray, step: float, n_steps: int) -> int:
 
 
 #: Noise-free start-ups kept per process: the default run has 15 a seed (6 experiments, their 6 delayed
-#: loops, 3 heartbeat variants), ~1 MB each.
+#: loops, 3 heartbeat variants), ~2 MB each (0.45 s of rows and controls).
 _start_ups = StartUps(24)
 
 
