@@ -97,6 +97,8 @@ def main(argv=None) -> int:
     p.add_argument("--variants", action="store_true", help=f"{VARIANTS_OF}'s analog budget variants instead")
     p.add_argument("--jobs", type=int, default=2)
     args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error(f"--jobs {args.jobs}: must be at least 1")
     names = list(_variants()) if args.variants else [n.strip() for n in args.experiments.split(",") if n.strip()]
     for n in names:
         if n not in EXPERIMENTS and not args.variants:
