@@ -49,7 +49,7 @@ from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.kernels import rk4_stage
-from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_until, noise_sequence,
+from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
                                   plant_rhs)
 
 Reference = Callable[[np.ndarray], np.ndarray]
@@ -386,13 +386,12 @@ _start_ups = StartUps(48)
 
 
 def _python_law_run(reference, args, nc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`_whole_run` of the Python law, its ticks before the sensor noise (`noise_free_until`, with two
-    ticks to spare) simulated once per process for every seed of the same run when `reference` is
-    hashable: the same kernel and arithmetic, so the same records and codes to the bit."""
-    T, n_samples = args[8], args[10]
-    quiet = noise_free_until(args[6])
+    """`_whole_run` of the Python law, its ticks before the sensor noise (`noise_free_steps`) simulated once
+    per process for every seed of the same run when `reference` is hashable: the same kernel and
+    arithmetic, so the same records and codes to the bit."""
+    n_samples = args[10]
     # the last tick stays for the second call, which records the end (a start-up never does)
-    ticks = n_samples - 1 if math.isinf(quiet) else int(min(n_samples - 1, max(0, math.floor(quiet / T) - 2)))
+    ticks = noise_free_steps(args[6], args[8], n_samples - 1)
     # everything but the reference's samples (the reference stands for them) and the noise (zero until then)
     key = StartUps.key(reference, ticks, *(a.tobytes() if isinstance(a, np.ndarray) else a
                                            for k, a in enumerate(args) if k not in (5, 6)))

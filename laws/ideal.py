@@ -31,7 +31,7 @@ import numpy as np
 from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
 from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
-from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_until, noise_sequence,
+from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
                                   plant_rhs)
 
 Reference = Callable[[np.ndarray], np.ndarray]
@@ -105,13 +105,6 @@ def _simulate(s, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, de
     return r
 
 
-def _quiet_steps(noise: np.ndarray, step: float, n_steps: int) -> int:
-    """How many first RK4 steps see no sensor noise at all (every node before `noise_free_until`, with a
-    step to spare)."""
-    quiet = noise_free_until(noise)
-    return n_steps if math.isinf(quiet) else int(min(n_steps, max(0, math.floor(quiet / step) - 2)))
-
-
 #: Noise-free start-ups kept per process: the default run has 15 a seed (6 experiments, their 6 delayed
 #: loops, 3 heartbeat variants), ~2 MB each (0.45 s of rows and controls).
 _start_ups = StartUps(24)
@@ -167,7 +160,7 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     p = plant.packed()
     args = (A, B, C, D, p, xd_half, noise, NOISE_RATE, step, n_steps, out_every, delay_steps)
     start = _time.perf_counter()
-    quiet = _quiet_steps(noise, step, n_steps)
+    quiet = noise_free_steps(noise, step, n_steps)     # the start-up's steps
     s, rec, u_hist = _start_up(reference, gains, p, args, quiet)
     r = _simulate(s, *args, quiet, n_steps + 1, rec, u_hist)
     wall = _time.perf_counter() - start

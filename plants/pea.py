@@ -314,11 +314,13 @@ def _noise(noise_rms: float, bandwidth_hz: float, seed: int, onset: float, n: in
     return _read_only(noise_table(samples, smooth))
 
 
-def noise_free_until(table: np.ndarray, rate: float = NOISE_RATE) -> float:
-    """Time [s] before which `table` (a `noise_table`) is exactly zero (inf for a noise-free one): every
-    seed's runs agree up to it."""
+def noise_free_steps(table: np.ndarray, step: float, most: int, rate: float = NOISE_RATE) -> int:
+    """How many first steps of `step` [s] (at most `most`) end before `table` (a `noise_table`) turns
+    non-zero, with two steps to spare: every seed's run agrees up to there (all of it for a noise-free one)."""
     noisy = np.flatnonzero(table.any(axis=1))
-    return noisy[0] / rate if len(noisy) else math.inf
+    if not len(noisy):
+        return most
+    return int(min(most, max(0, math.floor(noisy[0] / rate / step) - 2)))
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

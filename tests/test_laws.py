@@ -130,7 +130,7 @@ def test_the_noise_free_start_up_is_simulated_once_and_changes_nothing(plant):
     from piezo_smc.compare.cases.references import Sine
     from piezo_smc.laws import ideal
     from piezo_smc.laws.result import sampled
-    from piezo_smc.plants.pea import NOISE_RATE, noise_sequence
+    from piezo_smc.plants.pea import NOISE_RATE, noise_free_steps, noise_sequence
     reference, duration = Sine(10e-6, 1.0), 0.1
     ideal._start_ups.clear()
     for delay in (0.0, 7e-5):
@@ -140,7 +140,7 @@ def test_the_noise_free_start_up_is_simulated_once_and_changes_nothing(plant):
             n, step = round(duration / ideal.IDEAL_STEP), ideal.IDEAL_STEP
             A, B, C, D = ideal._law_matrices(design(p))
             noise = noise_sequence(p.sensor, duration + step)
-            quiet = ideal._quiet_steps(noise, step, n)
+            quiet = noise_free_steps(noise, step, n)
             assert 0.04 / step < quiet < 0.05 / step and not noise[:int(quiet * step * NOISE_RATE) + 1].any()
             rec, u_hist = np.empty((n // 2 + 1, 4)), np.zeros(n + 1)
             rows = ideal._simulate(np.zeros(5 + A.shape[0]), A, B, C, D, p.packed(), sampled(reference, 2 * n + 1, step / 2),
