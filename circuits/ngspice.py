@@ -16,13 +16,13 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   `circuits.closed_loop`). A missing library is a one-line `NgspiceError` saying how
   to install it.
 - An external source is written ``Vname n+ n- external`` (``dc 0 external`` crashed
-  libngspice 39); ngspice calls it at every Newton iteration, rejected points too. PySpice's
-  own callback took 5.3 us per call; `_vsrc_callback` (the name pointer -> a `Table` of
-  cubic coefficients, evaluated inline) takes ~1 us (scripts/bench_analog.py). With the
-  linear op-amp twins the callbacks are ~15 % of a noisy run, less than what ngspice-native
-  sources of the same noise cost (`circuits.closed_loop`; docs/analog.md); without
-  external sources in the deck, shared ngspice is within ~1.05x of ``ngspice -b`` on the
-  identical deck (`make bench`).
+  libngspice 39); ngspice calls it at every Newton iteration, rejected points too, and the
+  synchronization callback twice per point: ~6 calls per time point. As cffi callbacks into
+  Python (the name pointer -> a `Table` of cubic coefficients, evaluated inline, ~1 us per call;
+  PySpice's own took 5.3 us) they were ~45 % of the ngspice thread of a noisy run; in C
+  (`circuits.native_sources`, built once by the system compiler) a noisy fig8 transient takes
+  half the CPU, bit-identical. A process without a compiler and without an earlier build keeps
+  the Python callbacks; `solver_name` says which ran.
 - The max step can change during a transient: shared ngspice's synchronization callback
   (``GetSyncData``, `_sync_callback`) caps every proposed step from a given time on (`run`'s
   ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine).
@@ -56,7 +56,6 @@ import subprocess
 import threading
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -129,7 +128,7 @@ class Table:
     c3 f^3, f the fraction of the interval; `plants.pea.noise_table`). Held at t < 0, the last
     interval extended past the end. `run`'s `sources` hold these."""
 
-    __slots__ = ("c0", "c1", "c2", "c3", "rate", "last")
+    __slots__ = ("coeffs", "rate", "last", "_columns")
 
     def __init__(self, values, rate: float):
         v = np.asarray(values, dtype=float)
@@ -139,20 +138,32 @@ class Table:
             v = np.column_stack([v[:-1], np.diff(v), np.zeros(len(v) - 1), np.zeros(len(v) - 1)])
         if v.ndim != 2 or v.shape[1] != 4 or len(v) < 1 or not rate > 0:
             raise ValueError("a source table needs >= 2 samples (or a (n, 4) cubic table) and a positive rate")
-        self.c0, self.c1, self.c2, self.c3 = (v[:, k].tolist() for k in range(4))
+        self.coeffs = np.ascontiguousarray(v)
         self.rate = float(rate)
-        self.last = len(self.c0) - 1
+        self.last = len(v) - 1
+        self._columns = None
+
+    def columns(self) -> tuple[list, list, list, list]:
+        """c0..c3 as Python lists (the Python callback's fast path), made at first use."""
+        if self._columns is None:
+            self._columns = tuple(self.coeffs[:, k].tolist() for k in range(4))
+        return self._columns
 
     def __call__(self, t: float) -> float:
+        c0, c1, c2, c3 = self.columns()
         x = max(t, 0.0) * self.rate
         i = min(int(x), self.last)
         f = x - i
-        return self.c0[i] + f * (self.c1[i] + f * (self.c2[i] + f * self.c3[i]))
+        return c0[i] + f * (c1[i] + f * (c2[i] + f * c3[i]))
 
 
-_tables: dict = {}        # source name pointer (cdata) or lower-case name -> Table or callable
+_tables: dict = {}        # Python callbacks: source name pointer (cdata) or lower-case name -> Table
 _keep: list = []          # cffi objects that must outlive the shared library's use of them
 _step_cap = [float("inf"), float("inf")]    # [from time, max step] [s] of the running transient (`run`)
+_NO_CAP = (float("inf"), float("inf"))
+_native = None            # the C callbacks (`circuits.native_sources.NativeSources`), or None: Python's
+#: what serves the external sources and the step cap: "C", or "Python (why not C)"; set at init
+_callbacks = ""
 
 
 def _vsrc_callback_factory(ffi):
@@ -164,18 +175,19 @@ def _vsrc_callback_factory(ffi):
         f = tables.get(name)
         if f is None:                         # first call from this source: look its name up once
             f = tables.get(string(name).decode().lower(), 0.0)
+            if f != 0.0:
+                f = (*f.columns(), f.rate, f.last)
             tables[name] = f
-        if f.__class__ is Table:              # inline cubic of the interval (the hot path)
-            x = t * f.rate if t > 0.0 else 0.0
-            i = int(x)
-            if i > f.last:
-                i = f.last
-            x -= i
-            voltage[0] = f.c0[i] + x * (f.c1[i] + x * (f.c2[i] + x * f.c3[i]))
-        elif f == 0.0:
+        if f == 0.0:
             voltage[0] = 0.0
-        else:
-            voltage[0] = f(t)
+        else:                                 # inline cubic of the interval (the hot path)
+            c0, c1, c2, c3, rate, last = f
+            x = t * rate if t > 0.0 else 0.0
+            i = int(x)
+            if i > last:
+                i = last
+            x -= i
+            voltage[0] = c0[i] + x * (c1[i] + x * (c2[i] + x * c3[i]))
         return 0
     return _vsrc_callback
 
@@ -261,8 +273,7 @@ def _shared():
                 signal.signal(signal.SIGINT, sigint)        # ngSpice_Init installed its own
         _instance = inst
         from PySpice.Spice.NgSpice.Shared import ffi
-        cb, sync = _vsrc_callback_factory(ffi), _sync_callback_factory(ffi)
-        _keep.extend([cb, sync])
+        cb, sync = _callbacks_for(ffi)
         rc = inst._ngspice_shared.ngSpice_Init_Sync(cb, inst._get_isrc_data_c, sync, inst._ngspice_id,
                                                     inst._self_c)
         if rc:
@@ -271,6 +282,34 @@ def _shared():
         m = re.search(r"ngspice-(\S+)", out)
         _version = m.group(1) if m else str(inst.ngspice_version)
         return inst
+
+
+def _callbacks_for(ffi):
+    """The source and synchronization callbacks to register: the C ones (`circuits.native_sources`), or
+    without a compiler and a build from before, the Python ones."""
+    global _native, _callbacks
+    from piezo_smc.circuits.native_sources import NativeSources
+    from piezo_smc.plants.native import CompilerMissing
+    try:
+        _native = NativeSources()
+    except (CompilerMissing, RuntimeError) as exc:
+        _native, _callbacks = None, f"Python ({str(exc).split(';')[0]})"
+        cb, sync = _vsrc_callback_factory(ffi), _sync_callback_factory(ffi)
+        _keep.extend([cb, sync])
+        return cb, sync
+    _callbacks = "C"
+    vsrc, sync = _native.pointers()
+    return ffi.cast("GetVSRCData *", vsrc), ffi.cast("GetSyncData *", sync)
+
+
+def _load_sources(sources: dict[str, Table], step_cap: tuple[float, float]) -> None:
+    """Hand the next run's sources and step cap to the callbacks."""
+    if _native is not None:
+        _native.load({k.lower(): (v.coeffs, v.rate) for k, v in sources.items()}, step_cap)
+        return
+    _tables.clear()
+    _tables.update({k.lower(): v for k, v in sources.items()})
+    _step_cap[:] = step_cap
 
 
 def _command(cmd: str, deck: str) -> str:
@@ -329,13 +368,13 @@ def version() -> str:
 
 
 def solver_name() -> str:
-    """What to record as the solver of a run."""
+    """What to record as the solver of a run (and which callbacks serve its external sources)."""
     import PySpice
-    return f"ngspice {version()} via PySpice {PySpice.__version__} shared"
+    return f"ngspice {version()} via PySpice {PySpice.__version__} shared, source callbacks in {_callbacks}"
 
 
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
-        sources: dict[str, "Table | Callable[[float], float]"] | None = None,
+        sources: dict[str, Table] | None = None,
         step_cap: tuple[float, float] | None = None, aids: bool | None = None) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors; an operating
     point that fails is retried once with `OP_AIDS`, then an `OperatingPointError` (`aids` True: with
@@ -343,7 +382,7 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
 
     `vectors` are ngspice names (``time``, ``frequency``, ``v(out)``); complex
     vectors come back complex. `sources` maps an external source's name
-    (lower case, e.g. ``vnoise``) to a `Table` (fast) or a function of time [s] -> volts;
+    (lower case, e.g. ``vnoise``) to a `Table`;
     a source missing from `sources` gives 0 V. `step_cap` = (t_from, max_step) [s]: from
     t_from on a transient's steps are at most max_step (before it, the .tran's tmax), set
     through shared ngspice's synchronization callback.
@@ -369,9 +408,10 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
     # a vendor model in PSpice syntax asks for ngspice's compatibility mode (circuits/vendor.py)
     compat = re.search(r"^\* ngbehavior=(\w+)\s*$", netlist, re.MULTILINE)
     _command(f"set ngbehavior={compat.group(1)}" if compat else "unset ngbehavior", deck)
-    _tables.clear()
-    _tables.update({k.lower(): v for k, v in (sources or {}).items()})
-    _step_cap[:] = step_cap or (float("inf"), float("inf"))
+    bad = next((k for k, v in (sources or {}).items() if not isinstance(v, Table)), None)
+    if bad is not None:
+        raise TypeError(f"external source {bad!r}: a circuits.ngspice.Table, got {type(sources[bad]).__name__}")
+    _load_sources(sources or {}, step_cap or _NO_CAP)
     lines = [ln for ln in netlist.splitlines() if ln.strip()]
     if any(re.match(r"\s*\.opt\w*\s.*\binterp\b", ln, re.IGNORECASE) for ln in lines):
         # outitf.c keeps a static `interpolated` that only ever turns on: every later circuit of this
@@ -405,8 +445,7 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
             raise NgspiceError(f"{deck}: ngspice: transient stopped at the start")
         return result
     finally:
-        _tables.clear()
-        _step_cap[:] = (float("inf"), float("inf"))
+        _load_sources({}, _NO_CAP)
         try:
             _command("destroy all", deck)
             _command("remcirc", deck)

@@ -1,5 +1,9 @@
 """The PySpice adaptation module."""
 
+import os
+import subprocess
+import sys
+
 import pytest
 
 from piezo_smc.circuits import ngspice
@@ -35,8 +39,6 @@ def test_run_after_error_still_works():
 
 def test_missing_library_message():
     # A fresh process: PySpice's cffi declarations can be loaded only once per process.
-    import subprocess
-    import sys
     code = ("from PySpice.Spice.NgSpice import Shared\n"
             "Shared.NgSpiceShared.LIBRARY_PATH = 'libngspice_missing{}.so'\n"
             "from circuits import ngspice\n"
@@ -84,6 +86,42 @@ def test_step_cap_limits_the_steps_from_its_time_on():
     assert np.max(steps[~late]) > 0.5e-3
     free = np.diff(ngspice.run(deck, ["time"], deck="cap.cir")["time"])
     assert np.max(free[len(free) // 2:]) > 0.5e-3
+
+
+_EXT_CAP = """ext
+Va a 0 external
+Vb b 0 external
+R1 a m 1k
+R2 b m 1k
+C1 m 0 100n
+.tran 1e-5 0.05 0 1e-4
+"""
+_EXT_RUN = """
+import hashlib, sys
+import numpy as np
+from piezo_smc.circuits import ngspice
+ta = ngspice.Table(np.column_stack([np.sin(np.arange(500) * 0.1), np.cos(np.arange(500) * 0.1),
+                                    -0.5 * np.sin(np.arange(500) * 0.1), np.full(500, 0.01)]), 1e4)
+tb = ngspice.Table(np.arange(501) * 1e-3, 1e4)
+vec = ngspice.run(sys.stdin.read(), ["time", "v(m)"], sources={"va": ta, "VB": tb}, step_cap=(0.02, 3e-6))
+print(ngspice.solver_name().split(" in ")[-1].split(" ")[0], len(vec["time"]),
+      hashlib.sha256(vec["time"].tobytes() + vec["v(m)"].tobytes()).hexdigest())
+"""
+
+
+def test_the_c_callbacks_give_the_python_callbacks_run_to_the_bit():
+    """The C source and step callbacks (`circuits.native_sources`) against the Python ones, which a
+    process without a C compiler and without an earlier build uses: the same time points and values,
+    bit for bit, on a cubic table, a linear one and a step cap."""
+    def run(**env):
+        done = subprocess.run([sys.executable, "-c", _EXT_RUN], input=_EXT_CAP, capture_output=True, text=True,
+                              env={**os.environ, **env}, timeout=120)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.split()
+    c = run()
+    python = run(CC="/nonexistent/gcc", PIEZO_SMC_CACHE="off")
+    assert c[0] == "C" and python[0] == "Python"
+    assert int(c[1]) > 0.03 / 3e-6 and c[1:] == python[1:]
 
 
 _RC = """* rc

@@ -24,7 +24,7 @@ def test_a_signal_during_a_transient_halts_it_and_the_next_run_is_sound(signum):
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            ngspice.run(LONG, ["time", "v(b)"], deck="long.cir", sources={"vx": lambda t: 1.0})
+            ngspice.run(LONG, ["time", "v(b)"], deck="long.cir", sources={"vx": ngspice.Table([1.0, 1.0], 1.0)})
     finally:
         timer.cancel()
         signal.signal(signum, old)

@@ -58,7 +58,7 @@ def cmd_run(args) -> int:
     check_replaceable(args.out)
     _preflight(args, runs, realizations, plant, spec)
     if args.dsp_law not in (None, "python") and "dsp" in realizations and runs:
-        from piezo_smc.discrete.cbuild import compiler
+        from piezo_smc.plants.native import compiler
         compiler()                                       # one line, exit 2, before anything runs
     options = realization_options(args)
     if args.parts is not None:

@@ -1,0 +1,120 @@
+"""Shared ngspice's external-source and step callbacks in C (`circuits.ngspice` registers them).
+
+ngspice asks an external source for its value at every Newton iteration, rejected points too,
+and the synchronization callback twice per time point: six calls per point on the closed loop.
+As Python (cffi) callbacks they took ~45 % of the ngspice thread of a noisy run (perf, 2026-12-17);
+these C functions evaluate the same per-interval cubic tables (`circuits.ngspice.Table`) with the
+same operations in the same order, so a run is bit-identical to the Python callbacks' run.
+Built by `plants.native` at first use (cache folder ``ngspice-sources``); without a compiler and
+without a build from before, `circuits.ngspice` keeps its Python callbacks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from piezo_smc.plants import native
+
+#: Sources one run can name (the closed loop has two).
+MAX_SOURCES = 16
+
+_CDEF = """
+void sources_clear(void);
+int sources_add(const char *name, const double *coeffs, long intervals, double rate);
+void step_cap_set(double from, double step);
+int vsrc_data(double *voltage, double t, char *name, int ident, void *user);
+int sync_data(double t, double *delta, double old_delta, int redo, int ident, int location, void *user);
+"""
+
+_SOURCE = f"""
+#include <strings.h>
+#include <string.h>
+#include <math.h>
+#define MAX_SOURCES {MAX_SOURCES}
+#define NAME_LEN 64
+
+typedef struct {{ char name[NAME_LEN]; const double *c; long last; double rate; }} source_table;
+
+static source_table tables[MAX_SOURCES];
+static int n_tables;
+static double cap_from = INFINITY, cap_step = INFINITY;
+
+void sources_clear(void) {{ n_tables = 0; }}
+
+/* `coeffs`: `intervals` rows of (c0, c1, c2, c3), owned by the caller while the run lasts. */
+int sources_add(const char *name, const double *coeffs, long intervals, double rate)
+{{
+    if (n_tables >= MAX_SOURCES || strlen(name) >= NAME_LEN || intervals < 1)
+        return -1;
+    strcpy(tables[n_tables].name, name);
+    tables[n_tables].c = coeffs;
+    tables[n_tables].last = intervals - 1;
+    tables[n_tables].rate = rate;
+    n_tables++;
+    return 0;
+}}
+
+void step_cap_set(double from, double step) {{ cap_from = from; cap_step = step; }}
+
+/* The value of source `name` at `t` (the cubic of its interval, held before 0, the last interval
+   extended); a source without a table gives 0 V. */
+int vsrc_data(double *voltage, double t, char *name, int ident, void *user)
+{{
+    int k;
+    (void)ident; (void)user;
+    for (k = 0; k < n_tables; k++) {{
+        if (strcasecmp(name, tables[k].name) == 0) {{
+            const source_table *f = &tables[k];
+            double x = t > 0.0 ? t * f->rate : 0.0;
+            long i = (long)x;
+            const double *c;
+            if (i > f->last)
+                i = f->last;
+            x -= (double)i;
+            c = f->c + 4 * i;
+            *voltage = c[0] + x * (c[1] + x * (c[2] + x * c[3]));
+            return 0;
+        }}
+    }}
+    *voltage = 0.0;
+    return 0;
+}}
+
+/* ngspice proposes the next step `*delta` (already capped by the .tran's tmax); from cap_from on it
+   may be at most cap_step. Returning 0 accepts the (capped) proposal. */
+int sync_data(double t, double *delta, double old_delta, int redo, int ident, int location, void *user)
+{{
+    (void)old_delta; (void)redo; (void)ident; (void)location; (void)user;
+    if (*delta > cap_step && t + *delta > cap_from)
+        *delta = cap_step;
+    return 0;
+}}
+"""
+
+
+class NativeSources:
+    """The built callbacks: `pointers` for ngSpice_Init_Sync, `load` before each run."""
+
+    def __init__(self) -> None:
+        self._module = native.extension("ngspice-sources", "_piezo_ngspice_sources", _CDEF, _SOURCE,
+                                        "building the ngspice callbacks")
+        self._held: list[np.ndarray] = []
+
+    def pointers(self) -> tuple[int, int]:
+        """Addresses of the source and the synchronization callbacks (cast them in the caller's FFI)."""
+        ffi, lib = self._module.ffi, self._module.lib
+        return tuple(int(ffi.cast("uintptr_t", ffi.addressof(lib, f))) for f in ("vsrc_data", "sync_data"))
+
+    def load(self, sources: dict[str, tuple[np.ndarray, float]], step_cap: tuple[float, float]) -> None:
+        """The next run's sources (name -> (n, 4) cubic coefficients per interval, rate [Hz]) and its step cap
+        (from time, max step) [s]."""
+        ffi, lib = self._module.ffi, self._module.lib
+        lib.sources_clear()
+        self._held = []
+        for name, (coeffs, rate) in sources.items():
+            coeffs = np.ascontiguousarray(coeffs, dtype=np.float64)
+            self._held.append(coeffs)                         # ngspice reads it while the run lasts
+            if lib.sources_add(name.encode(), ffi.cast("double *", ffi.from_buffer(coeffs)), len(coeffs), rate):
+                raise ValueError(f"external source {name!r}: at most {MAX_SOURCES} sources, names shorter than "
+                                 "64 characters")
+        lib.step_cap_set(*step_cap)
