@@ -4,15 +4,15 @@ Inputs are sensor volts: ``xd = S x_d`` and ``xm = S (x_s + n)`` with the seeded
 noise `plants.pea.noise_sequence`. In the PySpice run both come from external
 voltage sources (``Vxd xd 0 external``, ``Vnz nz 0 external``) whose callbacks
 evaluate the reference and the noise's C2 cubic at whatever time ngspice asks
-(`circuits.ngspice.Table`, served by a lean cffi callback: ~1 us per call, ngspice asks
+(`circuits.ngspice.Table`, served by C callbacks, `circuits.native_sources`; ngspice asks
 once per Newton iteration). They stay because ngspice-native sources of the same samples
 are slower and less accurate (measured for issue 23, docs/analog.md "Native sources instead
 of the callbacks"): a PWL voltage source or XSPICE ``filesource`` puts a breakpoint at every
 knot, after which ngspice cuts its step (0.2 s of yannier-fig8: 162 000 time points with the
 filesource against 32 500 with the callbacks); behavioural ``I=pwl(time, ...)`` sources set
 none, but ngspice parses a pwl in a time quadratic in its length and evaluates every source
-at every load, so the noisy fig8 took 9.0 CPU-s against 7.6-8.0 with the callbacks, at
-1.38 nm from a converged run against 0.60 nm: two knots a noise sample, whose chords are off the
+at every load, so the noisy fig8 took 8.6 CPU-s against 4.5 with the C callbacks (`make bench`),
+at 1.32 nm from a converged run against 0.61 nm: two knots a noise sample, whose chords are off the
 cubic by up to 33 % of the noise rms; 8 knots (3.3 %) match the callbacks' run to 0.6 nm at 4x the
 sources (`simulate_analog`'s ``drive``, scripts/benchmark.py `native_drive`). The standalone decks of `netlists/` use ngspice's ``trnoise``
 instead (same rms; a different realization of the noise) or none.

@@ -286,13 +286,13 @@ def _shared():
 
 def _callbacks_for(ffi):
     """The source and synchronization callbacks to register: the C ones (`circuits.native_sources`), or
-    without a compiler and a build from before, the Python ones."""
+    where they cannot be built or loaded (no compiler and no build from before, a cache folder that cannot
+    be written), the Python ones."""
     global _native, _callbacks
     from piezo_smc.circuits.native_sources import NativeSources
-    from piezo_smc.plants.native import CompilerMissing
     try:
         _native = NativeSources()
-    except (CompilerMissing, RuntimeError) as exc:
+    except (ValueError, RuntimeError, OSError, ImportError) as exc:     # CompilerMissing is a ValueError
         _native, _callbacks = None, f"Python ({str(exc).split(';')[0]})"
         cb, sync = _vsrc_callback_factory(ffi), _sync_callback_factory(ffi)
         _keep.extend([cb, sync])

@@ -5,9 +5,10 @@
 Each line gives both wall times and their ratio (best of `--repeat`), and how well the two agree:
 - analog: the closed-loop deck in PySpice shared mode vs plain `ngspice -b` in CPU seconds (the identical
   deck and noise, as PWL sources: both take the same steps; macromodels and linear twins), one noisy fig8
-  transient before 0.2, at 0.2 and 0.3, and as the runs do it now: issue 23's start (macromodels), the
-  linear twins, and the twins with ngspice-native B-source noise instead of the callbacks, each against
-  a converged run (max |x - x_converged|)
+  transient before 0.2, at 0.2 and 0.3, and as the runs do it now: issue 23's start (macromodels, Python
+  source callbacks), the linear twins with the Python and with the C callbacks (the runs), and the twins
+  with ngspice-native B-source noise instead of the callbacks, each against a converged run
+  (max |x - x_converged|)
 - DSP: the 10 kHz loop vs python-control's `input_output_response` on the same sampled loop (same
   law matrices, same RK4 plant sub-steps, ideal converters, one sample of delay)
 - ideal: the loop's fixed-step RK4 (5 us) vs scipy `solve_ivp` LSODA and Radau at matched accuracy
@@ -158,28 +159,70 @@ def native_drive(reference, duration: float, plant, knots: int = NATIVE_KNOTS) -
                       _pwl_sources("nz", "nz", tn, S * noise_values(table, NOISE_RATE, tn))])
 
 
+#: One noisy fig8 transient in a child process without a C compiler (Python callbacks): prints its CPU-s and
+#: points, saves the position trace to argv[3]. argv: the stages ("auto"/"nonlinear"), the noise onset [s].
+_PYTHON_CALLBACKS_RUN = """
+import sys, time
+from dataclasses import replace
+import numpy as np
+from piezo_smc.circuits import ngspice
+from piezo_smc.circuits.closed_loop import simulate_analog
+from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.design import analog_design
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
+fig8, plant = EXPERIMENTS["yannier-fig8"], PlantParams()
+spec = analog_design(plant, DesignSpec(), DesignRule()).spec
+p = replace(plant, sensor=replace(plant.sensor, noise_onset=float(sys.argv[2])))
+start = time.process_time()
+r = simulate_analog(fig8.reference, fig8.duration, p, spec, stages=sys.argv[1])
+print(time.process_time() - start, r.metadata["time_points"], ngspice.solver_name().split("callbacks in ")[-1])
+np.save(sys.argv[3], r.position)
+"""
+
+
+def _python_callbacks_run(stages: str, onset: float) -> tuple[float, int, np.ndarray]:
+    """(CPU-s, points, position [m]) of one noisy fig8 transient with the Python source callbacks: a child
+    process without a compiler and without an earlier build of the C ones, as a machine without gcc runs."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "x.npy"
+        done = subprocess.run([sys.executable, "-c", _PYTHON_CALLBACKS_RUN, stages, repr(onset), str(out)],
+                              capture_output=True, text=True, check=True,
+                              env={**os.environ, "CC": "/nonexistent/gcc", "PIEZO_SMC_CACHE": "off"})
+        cpu, points, used = done.stdout.split(maxsplit=2)
+        if not used.startswith("Python"):
+            raise RuntimeError(f"the child ran the {used.strip()} callbacks, not Python's")
+        return float(cpu), int(points), np.load(out)
+
+
 def bench_noisy_fig8(spec) -> None:
     """One noisy fig8 transient as the runs do it (noise from 0.45 s): issue 23's start (macromodels, noise
-    by external sources), now (linear twins, the same sources) and with ngspice-native sources instead
-    (`native_drive`): CPU seconds of this process (ngspice runs in it), points, and max |x - x_converged| on
-    the window against a converged run (reltol 1e-5, 1 us, macromodels, external sources)."""
+    by external sources through Python callbacks), the linear twins with the Python and with the C callbacks
+    (the runs), and with ngspice-native sources instead (`native_drive`): CPU seconds of the simulating
+    process (ngspice runs in it), points, and max |x - x_converged| on the window against a converged run
+    (reltol 1e-5, 1 us, macromodels, external sources)."""
     from piezo_smc.circuits.closed_loop import simulate_analog
-    p = replace(PLANT, sensor=replace(PLANT.sensor, noise_onset=FIG8.startup - NOISE_SETTLE))
+    onset = FIG8.startup - NOISE_SETTLE
+    p = replace(PLANT, sensor=replace(PLANT.sensor, noise_onset=onset))
     conv = simulate_analog(FIG8.reference, FIG8.duration, p, spec, stages="nonlinear", max_step=1e-6,
                            quiet_max_step=1e-6, tran_options=".options reltol=1e-5 chgtol=1e-5")
     window = conv.time >= FIG8.startup
     cpu = {}
-    for name, kw in (("issue 23's start: macromodels, external sources", dict(stages="nonlinear")),
-                     ("now: linear twins, external sources", dict(stages="auto")),
-                     (f"linear twins, native B-source pwl ({NATIVE_KNOTS} knots a noise sample)",
-                      dict(stages="auto", drive=native_drive(FIG8.reference, FIG8.duration, p)))):
-        start = time.process_time()
-        r = simulate_analog(FIG8.reference, FIG8.duration, p, spec, **kw)
-        cpu[name] = time.process_time() - start
-        dx = np.max(np.abs(r.position - conv.position)[window])
-        print(f"analog  : noisy fig8, {name}: {cpu[name]:.1f} CPU-s, {r.metadata['time_points']} points "
-              f"({cpu[name] / r.metadata['time_points'] * 1e6:.0f} us a point), max |x - x_converged| "
-              f"{dx * 1e9:.2f} nm", flush=True)
+    for name, stages, drive in (("issue 23's start: macromodels, external sources, Python callbacks", "nonlinear", None),
+                                ("linear twins, external sources, Python callbacks", "auto", None),
+                                ("now: linear twins, external sources, C callbacks", "auto", ""),
+                                (f"linear twins, native B-source pwl ({NATIVE_KNOTS} knots a noise sample)", "auto",
+                                 native_drive(FIG8.reference, FIG8.duration, p))):
+        if drive is None:
+            cpu[name], points, x = _python_callbacks_run(stages, onset)
+        else:
+            start = time.process_time()
+            r = simulate_analog(FIG8.reference, FIG8.duration, p, spec, stages=stages, drive=drive or None)
+            cpu[name], points, x = time.process_time() - start, r.metadata["time_points"], r.position
+        dx = np.max(np.abs(x - conv.position)[window])
+        print(f"analog  : noisy fig8, {name}: {cpu[name]:.1f} CPU-s, {points} points "
+              f"({cpu[name] / points * 1e6:.0f} us a point), max |x - x_converged| {dx * 1e9:.2f} nm", flush=True)
     first, *rest = cpu
     for name in rest:
         print(f"analog  : {name}: {cpu[first] / cpu[name]:.2f}x less CPU than issue 23's start", flush=True)
@@ -194,8 +237,13 @@ def bench_dsp(spec, duration: float, repeat: int) -> None:
     T, sub = 1e-4, 10
     h = T / sub
     kw = dict(adc=None, dac=None, delay=1.0, integrator="rk4", plant_step=h)
+    from piezo_smc.discrete import loop
+
+    def whole(*args, **kw):
+        loop._start_ups.clear()             # a noise-free run is all start-up: every repeat simulates it
+        return simulate_dsp(*args, **kw)
     simulate_dsp(FIG8.reference, 0.01, QUIET, spec, **kw)                       # compile
-    ours, w_ours = _timed(simulate_dsp, FIG8.reference, duration, QUIET, spec, repeat=repeat, **kw)
+    ours, w_ours = _timed(whole, FIG8.reference, duration, QUIET, spec, repeat=repeat, **kw)
     law = discrete_law(design(QUIET, spec), T)
     A, B, C, D = (np.asarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
     nc, p = A.shape[0], QUIET.packed()

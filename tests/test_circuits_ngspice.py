@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -120,8 +121,9 @@ def test_the_c_callbacks_give_the_python_callbacks_run_to_the_bit():
         return done.stdout.split()
     c = run()
     python = run(CC="/nonexistent/gcc", PIEZO_SMC_CACHE="off")
-    assert c[0] == "C" and python[0] == "Python"
-    assert int(c[1]) > 0.03 / 3e-6 and c[1:] == python[1:]
+    unwritable = run(PIEZO_SMC_CACHE=str(Path(__file__)))        # a cache "folder" that is a file: no build
+    assert c[0] == "C" and python[0] == unwritable[0] == "Python"
+    assert int(c[1]) > 0.03 / 3e-6 and c[1:] == python[1:] == unwritable[1:]
 
 
 _RC = """* rc
