@@ -7,7 +7,9 @@ A build is an extension module named by the SHA-256 of its declarations and sour
 `build_dir` ($PIEZO_SMC_CACHE/<kind>, else $XDG_CACHE_HOME/piezo-smc/<kind>, ~/.cache by
 default; with PIEZO_SMC_CACHE=off a temporary folder of the process). Processes that build the
 same module at once each compile in their own folder and rename the result into place; a
-process without a compiler loads a module built before. Compiled with ``-O2
+process without a compiler loads a module built before. A build is code, so it is loaded only when
+this user owns it and its folder and no one else may write them (as ssh treats its keys); any other
+is left alone and the module is built afresh in a private folder. Compiled with ``-O2
 -ffp-contract=off``: no fused multiply-adds, so C arithmetic rounds as numpy's and Python's does.
 """
 
@@ -72,12 +74,21 @@ def extension(kind: str, prefix: str, cdef: str, source: str, what: str):
     name = f"{prefix}_{digest}"
     folder = build_dir(kind)
     target = folder / (name + importlib.machinery.EXTENSION_SUFFIXES[0])
+    if target.exists() and not (_ours(target) and _ours(folder)):
+        folder = _private_dir() / kind                   # someone else's build: never loaded, built afresh
+        target = folder / target.name
     if not target.exists():
         _build(name, cdef, source, folder, target, what)
     spec = importlib.util.spec_from_file_location(name, target)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _ours(path: Path) -> bool:
+    """True when this user owns `path` and no one else may write it (a build is code: it is loaded only then)."""
+    st = path.stat()
+    return st.st_uid == os.getuid() and not st.st_mode & 0o022
 
 
 def _build(name: str, cdef: str, source: str, folder: Path, target: Path, what: str) -> None:
