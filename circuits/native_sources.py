@@ -66,10 +66,8 @@ int vsrc_data(double *voltage, double t, char *name, int ident, void *user)
         if (strcasecmp(name, tables[k].name) == 0) {{
             const source_table *f = &tables[k];
             double x = t > 0.0 ? t * f->rate : 0.0;
-            long i = (long)x;
+            long i = x < (double)f->last ? (long)x : f->last;     /* clamped before the cast (NaN: 0) */
             const double *c;
-            if (i > f->last)
-                i = f->last;
             x -= (double)i;
             c = f->c + 4 * i;
             *voltage = c[0] + x * (c[1] + x * (c[2] + x * c[3]));
@@ -99,6 +97,7 @@ class NativeSources:
         self._module = native.extension("ngspice-sources", "_piezo_ngspice_sources", _CDEF, _SOURCE,
                                         "building the ngspice callbacks")
         self._held: list[np.ndarray] = []
+        self._last: list[np.ndarray] = []
 
     def pointers(self) -> tuple[int, int]:
         """Addresses of the source and the synchronization callbacks (cast them in the caller's FFI)."""
@@ -110,7 +109,8 @@ class NativeSources:
         (from time, max step) [s]."""
         ffi, lib = self._module.ffi, self._module.lib
         lib.sources_clear()
-        self._held = []
+        # the last run's tables live on until the next load: a run that `bg_halt` could not stop may still read them
+        self._held, self._last = [], self._held
         for name, (coeffs, rate) in sources.items():
             coeffs = np.ascontiguousarray(coeffs, dtype=np.float64)
             self._held.append(coeffs)                         # ngspice reads it while the run lasts

@@ -257,6 +257,8 @@ def _shared():
                     _background_done.set()
                 return 0
 
+        from PySpice.Spice.NgSpice.Shared import ffi
+        cb, sync = _callbacks_for(ffi)         # built (an interrupt here leaves nothing half set up) before init
         in_main = threading.current_thread() is threading.main_thread()
         sigint = signal.getsignal(signal.SIGINT) if in_main else None
         try:
@@ -271,13 +273,12 @@ def _shared():
         finally:
             if in_main and sigint is not None:
                 signal.signal(signal.SIGINT, sigint)        # ngSpice_Init installed its own
-        _instance = inst
-        from PySpice.Spice.NgSpice.Shared import ffi
-        cb, sync = _callbacks_for(ffi)
         rc = inst._ngspice_shared.ngSpice_Init_Sync(cb, inst._get_isrc_data_c, sync, inst._ngspice_id,
                                                     inst._self_c)
         if rc:
-            raise NgspiceError(f"ngSpice_Init_Sync returned {rc}")
+            _load_failure = NgspiceError(f"ngSpice_Init_Sync returned {rc}")
+            raise _load_failure
+        _instance = inst                       # only now: every run of the process gets these callbacks
         out = _command("version -f", deck="(version)")
         m = re.search(r"ngspice-(\S+)", out)
         _version = m.group(1) if m else str(inst.ngspice_version)
@@ -299,7 +300,8 @@ def _callbacks_for(ffi):
         return cb, sync
     _callbacks = "C"
     vsrc, sync = _native.pointers()
-    return ffi.cast("GetVSRCData *", vsrc), ffi.cast("GetSyncData *", sync)
+    return (ffi.cast("int (*)(double *, double, char *, int, void *)", vsrc),             # GetVSRCData *
+            ffi.cast("int (*)(double, double *, double, int, int, int, void *)", sync))   # GetSyncData *
 
 
 def _load_sources(sources: dict[str, Table], step_cap: tuple[float, float]) -> None:

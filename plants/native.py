@@ -3,13 +3,16 @@
 The suite's one build helper, under every layer: the generated DSP law (`discrete.cbuild`) and
 shared ngspice's source and step callbacks (`circuits.native_sources`) are built by it.
 
-A build is an extension module named by the SHA-256 of its declarations and source, kept in
+A build is an extension module named by the SHA-256 of its declarations, source, flags, $CFLAGS
+(which could ask for -ffast-math) and cffi's and Python's versions, kept in
 `build_dir` ($PIEZO_SMC_CACHE/<kind>, else $XDG_CACHE_HOME/piezo-smc/<kind>, ~/.cache by
 default; with PIEZO_SMC_CACHE=off a temporary folder of the process). Processes that build the
 same module at once each compile in their own folder and rename the result into place; a
 process without a compiler loads a module built before. A build is code, so it is loaded only when
-this user owns it and its folder and no one else may write them (as ssh treats its keys); any other
-is left alone and the module is built afresh in a private folder. Compiled with ``-O2
+this user owns it, its folder and the cache folder, none is a symbolic link and no one else may write
+them (as ssh treats its keys), and when it matches the SHA-256 written beside it at build time (a
+truncated file is built again, not loaded); a cache that others may write is left alone and the
+module is built in a private folder of the process (removed when it ends). Compiled with ``-O2
 -ffp-contract=off``: no fused multiply-adds, so C arithmetic rounds as numpy's and Python's does.
 """
 
@@ -21,6 +24,8 @@ import importlib.util
 import os
 import shlex
 import shutil
+import stat
+import sys
 import sysconfig
 import tempfile
 from functools import lru_cache
@@ -50,52 +55,93 @@ def compiler(what: str = "the C law") -> str:
 
 def build_dir(kind: str) -> Path:
     """Where builds of `kind` (e.g. ``c-law``) are kept (see the module docstring)."""
+    return _cache_root() / kind
+
+
+def _cache_root() -> Path:
     env = os.environ.get("PIEZO_SMC_CACHE")
     if env is not None:
-        if env.strip().lower() in ("", "off", "0", "no"):
-            return _private_dir() / kind
-        return Path(env) / kind
+        return _private_dir() if env.strip().lower() in ("", "off", "0", "no") else Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "piezo-smc" / kind
+    return Path(base) / "piezo-smc"
 
 
 @lru_cache(maxsize=1)
 def _private_dir() -> Path:
-    return Path(tempfile.mkdtemp(prefix="piezo-smc-native-"))
+    """A folder of this process (mode 0700), removed when the process ends (workers too)."""
+    from multiprocessing.util import Finalize
+    path = Path(tempfile.mkdtemp(prefix="piezo-smc-native-"))
+    Finalize(None, shutil.rmtree, args=(path,), kwargs={"ignore_errors": True}, exitpriority=0)
+    return path
 
 
 def extension(kind: str, prefix: str, cdef: str, source: str, what: str):
     """The extension module of `cdef` (its declarations) and `source` (C), built at first use, else loaded.
 
-    kind : the cache folder (`build_dir`); prefix : the module name's start (the digest follows);
-    what : how a failure names it (``'the C law'``). A build that fails raises RuntimeError.
+    kind : the cache folder (`build_dir`); prefix : the module name's start (the digest of the source,
+    the flags, $CFLAGS, cffi's and Python's versions follows); what : how a failure names it
+    (``'the C law'``). A build that fails, or does not load, raises RuntimeError (one line).
     """
-    digest = hashlib.sha256((cdef + "\0" + source).encode()).hexdigest()[:20]
-    name = f"{prefix}_{digest}"
-    folder = build_dir(kind)
-    target = folder / (name + importlib.machinery.EXTENSION_SUFFIXES[0])
-    if target.exists() and not (_ours(target) and _ours(folder)):
-        folder = _private_dir() / kind                   # someone else's build: never loaded, built afresh
-        target = folder / target.name
-    if not target.exists():
-        _build(name, cdef, source, folder, target, what)
-    spec = importlib.util.spec_from_file_location(name, target)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    import cffi
+    # not $CC: a process without a compiler (CC unset or elsewhere) loads what one with a compiler built
+    key = "\0".join([cdef, source, " ".join(FLAGS), os.environ.get("CFLAGS", ""), cffi.__version__, sys.version])
+    name = f"{prefix}_{hashlib.sha256(key.encode()).hexdigest()[:20]}"
+    file = name + importlib.machinery.EXTENSION_SUFFIXES[0]
+    root = _cache_root()
+    if not all(_ours_or_absent(p) for p in (root, root / kind, root / kind / file)):
+        root = _private_dir()            # a cache (or a build) that others may write: left alone, never loaded
+    target = root / kind / file
+    module = _load(name, target, what)
+    if module is None:
+        _build(name, cdef, source, target, what)
+        module = _load(name, target, what)
+        if module is None:
+            raise RuntimeError(f"{what}: the build {target} changed before it was loaded; run again")
     return module
 
 
-def _ours(path: Path) -> bool:
-    """True when this user owns `path` and no one else may write it (a build is code: it is loaded only then)."""
-    st = path.stat()
-    return st.st_uid == os.getuid() and not st.st_mode & 0o022
+def _ours_or_absent(path: Path) -> bool:
+    """True when `path` does not exist, or is a folder or file of this user that no one else may write and
+    not a symbolic link (a build is code: it is loaded only from there)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return True
+    return (not stat.S_ISLNK(st.st_mode)) and st.st_uid == os.getuid() and not st.st_mode & 0o022
 
 
-def _build(name: str, cdef: str, source: str, folder: Path, target: Path, what: str) -> None:
+def _checksum(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _load(name: str, target: Path, what: str):
+    """The module built into `target`, or None when there is none that is ours and matches its checksum
+    (written beside it by `_build`: a truncated or foreign file is built again, never loaded)."""
+    if not target.exists() or not _ours_or_absent(target):
+        return None
+    try:
+        want = _checksum(target).read_text().strip()
+        data = target.read_bytes()
+    except OSError:
+        return None
+    if hashlib.sha256(data).hexdigest() != want:
+        return None
+    spec = importlib.util.spec_from_file_location(name, target)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except ImportError as exc:
+        raise RuntimeError(f"{what}: {target} does not load ({exc}); delete it to build it again") from None
+    return module
+
+
+def _build(name: str, cdef: str, source: str, target: Path, what: str) -> None:
+    """Compile into a work folder beside `target`, then put the module and its checksum in place."""
     import cffi
     compiler(what)
-    folder.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=name + ".", dir=folder))
+    for folder in (target.parent.parent, target.parent):
+        folder.mkdir(mode=0o700, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=name + ".", dir=target.parent))
     try:
         ffi = cffi.FFI()
         ffi.cdef(cdef)
@@ -103,7 +149,10 @@ def _build(name: str, cdef: str, source: str, folder: Path, target: Path, what: 
         try:
             built = Path(ffi.compile(tmpdir=str(work), verbose=False))
         except Exception as exc:           # noqa: BLE001 - cffi wraps the compiler's failure in its own types
-            raise RuntimeError(f"{what} did not compile ({type(exc).__name__}: {exc})") from None
+            raise RuntimeError(f"{what} did not compile ({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+        os.chmod(built, 0o755)
+        (work / "sum").write_text(hashlib.sha256(built.read_bytes()).hexdigest() + "\n")
+        os.replace(work / "sum", _checksum(target))
         os.replace(built, target)
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -160,6 +160,11 @@ def _stop(pool: ProcessPoolExecutor, before: set) -> None:
         pass
 
 
+#: Items in flight per worker: one running and one queued behind it, so that a worker that finishes starts
+#: its next item at once instead of after the main process's round trip (~1-3 ms: 10-20 % of a 15 ms DSP run).
+PER_WORKER = 2
+
+
 class LocalExecutor:
     """A process pool of `jobs` workers (1: run in this process, easiest to debug).
 
@@ -187,7 +192,8 @@ class LocalExecutor:
         return out
 
     def _pool_map(self, fn, items, label, bar) -> list:
-        """`fn` over `items` with at most `jobs` in flight, so that those in flight are the ones running."""
+        """`fn` over `items` with `PER_WORKER` in flight per worker; the pool hands them out in order, so the
+        `jobs` oldest in flight are the ones running (the progress names those)."""
         before = set(multiprocessing.active_children())
         jobs = min(self.jobs, len(items))
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(), self.memory))
@@ -201,13 +207,13 @@ class LocalExecutor:
                 running[pool.submit(fn, items[i])] = i
 
         try:
-            for _ in range(jobs):
+            for _ in range(PER_WORKER * jobs):
                 submit_next()
             workers: list = []
             while running:
                 # the pool may start its workers one submit at a time: keep every one seen, to name the one that dies
                 workers += [p for p in multiprocessing.active_children() if p not in before and p not in workers]
-                bar.set_postfix_str(", ".join(label(items[i]) for i in sorted(running.values())))
+                bar.set_postfix_str(", ".join(label(items[i]) for i in sorted(running.values())[:jobs]))
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 check_interrupt()
                 for fut in done:
@@ -218,8 +224,8 @@ class LocalExecutor:
                         in_flight = ", ".join(label(items[j]) for j in sorted([i, *running.values()]))
                         dead = _deaths(workers)
                         _stop(pool, before)
-                        raise WorkerDied(f"a worker process died ({dead or 'no exit status'}) while running "
-                                         f"{in_flight}; the other runs were cancelled") from None
+                        raise WorkerDied(f"a worker process died ({dead or 'no exit status'}) with "
+                                         f"{in_flight} in flight; the other runs were cancelled") from None
                     bar.update()
                     submit_next()
         except BaseException:
