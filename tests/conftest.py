@@ -1,12 +1,18 @@
-"""Shared fixtures: noise-free plant variants and a quick experiment helper; the design cache."""
+"""Shared fixtures: noise-free plant variants and a quick experiment helper; the design cache; untimed Hypothesis."""
 
 import dataclasses
 import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from piezo_smc.plants.pea import PlantParams
+
+# No test is timed (speed is the benchmark's business): Hypothesis's 200 ms deadline per example failed a
+# property test on a machine busy with the other test workers.
+settings.register_profile("untimed", deadline=None)
+settings.load_profile("untimed")
 
 # Designs computed by the tests (and by the CLI runs they start, which inherit the variable) are
 # cached beside the checkout in .pytest_cache/ (git ignores it), never in the user's ~/.cache
