@@ -139,8 +139,8 @@ def _build(name: str, cdef: str, source: str, target: Path, what: str) -> None:
     """Compile into a work folder beside `target`, then put the module and its checksum in place."""
     import cffi
     compiler(what)
-    for folder in (target.parent.parent, target.parent):
-        folder.mkdir(mode=0o700, exist_ok=True)
+    target.parent.parent.mkdir(mode=0o700, parents=True, exist_ok=True)     # missing parents: default mode
+    target.parent.mkdir(mode=0o700, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=name + ".", dir=target.parent))
     try:
         ffi = cffi.FFI()

@@ -90,3 +90,13 @@ def test_the_private_folder_goes_with_its_process(tmp_path):
                           env={**os.environ, "PIEZO_SMC_CACHE": "off"}, check=True)
     built = Path(done.stdout.strip())
     assert built.name.startswith("_piezo_test_") and not built.parent.parent.exists()
+
+
+def test_a_cache_whose_parents_are_missing_is_made(tmp_path, monkeypatch):
+    """A fresh account without ~/.cache: the cache folder and its missing parents are made (the cache and
+    the build's folder 0700)."""
+    root = tmp_path / "no" / "such" / "cache"
+    monkeypatch.setenv("PIEZO_SMC_CACHE", str(root))
+    module = native.extension("test-kind", "_piezo_test", CDEF, SOURCE, "the test module")
+    assert Path(module.__file__).parent == root / "test-kind"
+    assert root.stat().st_mode & 0o777 == (root / "test-kind").stat().st_mode & 0o777 == 0o700

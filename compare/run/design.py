@@ -402,7 +402,8 @@ def _stored(key: tuple, d: Design | Infeasible) -> Design | Infeasible:
                         "evaluations": d.evaluations}}
     entry["sha256"] = _content_digest(entry)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path.parent.parent.mkdir(mode=0o700, parents=True, exist_ok=True)       # the cache, as plants.native's
+        path.parent.mkdir(mode=0o700, exist_ok=True)
         _atomic_write(path, json.dumps(entry, indent=1).encode())
     except OSError:
         pass
