@@ -9,8 +9,8 @@ from hypothesis import settings
 
 from piezo_smc.plants.pea import PlantParams
 
-# No test is timed (speed is the benchmark's business): Hypothesis's 200 ms deadline per example failed a
-# property test on a machine busy with the other test workers.
+# No test is timed (speed is the benchmark's business): Hypothesis's 200 ms deadline per example would make
+# a property test's verdict depend on how busy the machine is.
 settings.register_profile("untimed", deadline=None)
 settings.load_profile("untimed")
 

@@ -53,42 +53,37 @@ def test_a_missing_compiler_names_it(monkeypatch):
         native.compiler("the test module")
 
 
-def test_a_truncated_build_is_built_again_not_loaded(tmp_path, monkeypatch):
-    """A build whose bytes do not match the SHA-256 written beside it (a crash mid-copy, a full disk) would
-    crash dlopen: it is built again in its place."""
-    monkeypatch.setenv("PIEZO_SMC_CACHE", str(tmp_path))
-    path = Path(native.extension("test-kind", "_piezo_test", CDEF, SOURCE, "the test module").__file__)
-    assert (path.parent / (path.name + ".sha256")).exists()
-    path.write_bytes(path.read_bytes()[:100])
-    code = ("from piezo_smc.plants import native; import sys; "
+def _child(cache: str, umask: int | None = None) -> str:
+    """Build or load the test module in a fresh process (this one never maps the file: truncating a loaded
+    extension in place would crash it with SIGBUS); returns 'twice(4.0) path'."""
+    code = (f"import os, sys; {'' if umask is None else f'os.umask({umask}); '}from piezo_smc.plants import native; "
             "m = native.extension('test-kind', '_piezo_test', sys.argv[1], sys.argv[2], 'the test module'); "
             "print(m.lib.twice(4.0), m.__file__)")
     done = subprocess.run([sys.executable, "-c", code, CDEF, SOURCE], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "PIEZO_SMC_CACHE": str(tmp_path)})
+                          env={**os.environ, "PIEZO_SMC_CACHE": cache})
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["8.0", str(path)] and path.stat().st_size > 100
+    return done.stdout.strip()
+
+
+def test_a_truncated_build_is_built_again_not_loaded(tmp_path):
+    """A build whose bytes do not match the SHA-256 written beside it (a crash mid-copy, a full disk) would
+    crash dlopen: it is built again in its place."""
+    path = Path(_child(str(tmp_path)).split()[1])
+    assert (path.parent / (path.name + ".sha256")).exists()
+    path.write_bytes(path.read_bytes()[:100])
+    assert _child(str(tmp_path)).split() == ["8.0", str(path)] and path.stat().st_size > 100
 
 
 def test_a_group_writable_umask_still_hits_the_cache(tmp_path):
     """With umask 002 (Debian's default for users with their own group) the cache folders and builds are made
     0700 / 0755, so the next process loads the build instead of refusing it as writable by others."""
-    code = ("import os, sys; os.umask(0o002); from piezo_smc.plants import native; "
-            "m = native.extension('test-kind', '_piezo_test', sys.argv[1], sys.argv[2], 'the test module'); "
-            "print(m.__file__)")
-    env = {**os.environ, "PIEZO_SMC_CACHE": str(tmp_path / "cache")}
-    files = [subprocess.run([sys.executable, "-c", code, CDEF, SOURCE], capture_output=True, text=True, timeout=120,
-                            env=env, check=True).stdout.strip() for _ in range(2)]
+    files = [_child(str(tmp_path / "cache"), umask=0o002).split()[1] for _ in range(2)]
     assert files[0] == files[1] and Path(files[0]).parent == tmp_path / "cache" / "test-kind"
 
 
-def test_the_private_folder_goes_with_its_process(tmp_path):
+def test_the_private_folder_goes_with_its_process():
     """PIEZO_SMC_CACHE=off builds in a folder of the process, removed when the process ends."""
-    code = ("import sys; from piezo_smc.plants import native; "
-            "m = native.extension('test-kind', '_piezo_test', sys.argv[1], sys.argv[2], 'the test module'); "
-            "print(m.__file__)")
-    done = subprocess.run([sys.executable, "-c", code, CDEF, SOURCE], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "PIEZO_SMC_CACHE": "off"}, check=True)
-    built = Path(done.stdout.strip())
+    built = Path(_child("off").split()[1])
     assert built.name.startswith("_piezo_test_") and not built.parent.parent.exists()
 
 
