@@ -21,7 +21,7 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   Python (the name pointer -> a `Table` of cubic coefficients, evaluated inline, ~1 us per call;
   PySpice's own took 5.3 us) they were ~45 % of the ngspice thread of a noisy run; in C
   (`circuits.native_sources`, built once by the system compiler) a noisy fig8 transient takes
-  half the CPU, bit-identical. A process without a compiler and without an earlier build keeps
+  1.6-1.9x less CPU (noise from 0.45 s / from 0), bit-identical. A process without a compiler and without an earlier build keeps
   the Python callbacks; `solver_name` says which ran.
 - The max step can change during a transient: shared ngspice's synchronization callback
   (``GetSyncData``, `_sync_callback`) caps every proposed step from a given time on (`run`'s
