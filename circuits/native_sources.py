@@ -90,6 +90,19 @@ int sync_data(double t, double *delta, double old_delta, int redo, int ident, in
 """
 
 
+class Unavailable(RuntimeError):
+    """The C callbacks cannot be built or loaded here; the message says why and what to do (one line)."""
+
+
+def built() -> "NativeSources":
+    """The C callbacks, built at first use or loaded; `Unavailable` when neither can be done (no compiler and
+    no build from before, a cache folder that cannot be written, a build that does not load)."""
+    try:
+        return NativeSources()
+    except (ValueError, RuntimeError, OSError, ImportError) as exc:    # CompilerMissing is a ValueError
+        raise Unavailable(" ".join(str(exc).split())) from None
+
+
 class NativeSources:
     """The built callbacks: `pointers` for ngSpice_Init_Sync, `load` before each run."""
 

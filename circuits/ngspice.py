@@ -290,10 +290,10 @@ def _callbacks_for(ffi):
     where they cannot be built or loaded (no compiler and no build from before, a cache folder that cannot
     be written), the Python ones."""
     global _native, _callbacks
-    from piezo_smc.circuits.native_sources import NativeSources
+    from piezo_smc.circuits import native_sources
     try:
-        _native = NativeSources()
-    except (ValueError, RuntimeError, OSError, ImportError) as exc:     # CompilerMissing is a ValueError
+        _native = native_sources.built()
+    except native_sources.Unavailable as exc:
         _native, _callbacks = None, f"Python ({str(exc).split(';')[0]})"
         cb, sync = _vsrc_callback_factory(ffi), _sync_callback_factory(ffi)
         _keep.extend([cb, sync])

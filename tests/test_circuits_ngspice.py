@@ -144,3 +144,18 @@ def test_options_of_one_circuit_do_not_reach_the_next():
     with pytest.raises(ngspice.NgspiceError, match="interp is refused"):
         ngspice.run(_RC.format(options=".OPTIONS noacct interp"), ["time"])
     assert len(ngspice.run(_RC.format(options=""), ["time"])["time"]) == plain
+
+
+def test_a_run_without_the_c_callbacks_says_so_in_one_line():
+    """`run`'s preflight builds the C callbacks before the workers start; where it cannot (no compiler, no
+    earlier build), one warning line says the analog runs will take the Python ones, and why."""
+    code = ("from piezo_smc.compare.run import preflight; preflight.warn_python_callbacks(['ideal']); "
+            "print('--'); preflight.warn_python_callbacks(['analog'])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "CC": "/nonexistent/gcc", "PIEZO_SMC_CACHE": "off"})
+    assert done.returncode == 0 and done.stdout.strip() == "--", done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("piezo-smc: warning: ngspice's source callbacks will run in Python") and \
+        "'/nonexistent/gcc'" in line and "install gcc" in line, line
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == "", done.stderr

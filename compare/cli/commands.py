@@ -24,6 +24,7 @@ def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
         preflight.check_buildable(plant, spec)
     if not experiments:
         return
+    preflight.warn_python_callbacks(realizations)
     preflight.warn_code_noise(plant, spec, realizations, args.sample_rate)
     if args.simulate_anyway:
         return

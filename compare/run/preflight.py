@@ -123,6 +123,19 @@ def warn_code_noise(plant: PlantParams, spec: DesignSpec, realizations: list[str
               f"{math.sqrt(limit / (k * lsb)):.3g} Hz it does not", file=sys.stderr)
 
 
+def warn_python_callbacks(realizations: list[str]) -> None:
+    """Build (or load) ngspice's C source callbacks once here, before the workers start; a warning line when
+    the analog runs will have the Python ones instead (the same traces, ~1.6x the CPU)."""
+    if "analog" not in realizations:
+        return
+    from piezo_smc.circuits import native_sources
+    try:
+        native_sources.built()
+    except native_sources.Unavailable as exc:
+        print(f"piezo-smc: warning: ngspice's source callbacks will run in Python (the same results, ~1.6x the "
+              f"CPU of the analog runs): {exc}", file=sys.stderr)
+
+
 def check_reach(experiments, plant: PlantParams) -> None:
     """Refuse a reference that leaves the positions the stage reaches at the amplifier rails."""
     from piezo_smc.plants.pea import stroke
