@@ -108,10 +108,13 @@ def _assert_left_alone(out: Path, before: dict[str, bytes]) -> None:
 @pytest.mark.ngspice
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_interrupting_an_analog_run_halts_ngspice_and_keeps_the_old_results(tmp_path, old_results, signum):
-    """One analog run goes in this process, in ngspice: the signal halts it (no 'Exception ignored')."""
+    """One analog run goes in this process, in ngspice: the signal halts it (no 'Exception ignored'). The
+    reference is slow (0.25 Hz: 8 s simulated, ~20 s in ngspice), so 4 s after the stage appears the run is
+    inside the transient on any machine (yannier-fig6's took 3.5 s once the callbacks were in C, and the
+    signal came during the interpreter's shutdown after a finished run)."""
     out = _copy(old_results, tmp_path)
     before = _snapshot(out)
-    proc = _piezo("run", "--realizations", "analog", "--experiments", "yannier-fig6", "--no-budget", "--quiet",
+    proc = _piezo("run", "--realizations", "analog", "--reference", "sine:pp=20e-6,f=0.25", "--quiet",
                   "--out", str(out))
     _wait_for_stage(tmp_path, proc)
     time.sleep(4.0)                                 # imports done: inside the transient
