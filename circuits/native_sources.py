@@ -11,6 +11,8 @@ without a build from before, `circuits.ngspice` keeps its Python callbacks.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from piezo_smc.plants import native
@@ -94,9 +96,11 @@ class Unavailable(RuntimeError):
     """The C callbacks cannot be built or loaded here; the message says why and what to do (one line)."""
 
 
+@lru_cache(maxsize=1)
 def built() -> "NativeSources":
-    """The C callbacks, built at first use or loaded; `Unavailable` when neither can be done (no compiler and
-    no build from before, a cache folder that cannot be written, a build that does not load)."""
+    """The process's C callbacks, built at first use or loaded (once: `run`'s preflight and ngspice's init
+    share them); `Unavailable` when neither can be done (no compiler and no build from before, a cache
+    folder that cannot be written, a build that does not load)."""
     try:
         return NativeSources()
     except (ValueError, RuntimeError, OSError, ImportError) as exc:    # CompilerMissing is a ValueError

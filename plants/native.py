@@ -58,12 +58,25 @@ def build_dir(kind: str) -> Path:
     return _cache_root() / kind
 
 
-def _cache_root() -> Path:
+def cache_root() -> Path | None:
+    """The suite's cache folder (builds, designs): $PIEZO_SMC_CACHE, else $XDG_CACHE_HOME/piezo-smc
+    (~/.cache/piezo-smc); None when PIEZO_SMC_CACHE is off."""
     env = os.environ.get("PIEZO_SMC_CACHE")
     if env is not None:
-        return _private_dir() if env.strip().lower() in ("", "off", "0", "no") else Path(env)
+        return None if env.strip().lower() in ("", "off", "0", "no") else Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "piezo-smc"
+
+
+def make_cache_folder(folder: Path) -> None:
+    """Make `folder` (a kind under the cache root) and the root, each 0700 (missing parents above them get
+    the default mode), so that the checks of `extension` find them this user's under any umask."""
+    folder.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    folder.mkdir(mode=0o700, exist_ok=True)
+
+
+def _cache_root() -> Path:
+    return cache_root() or _private_dir()
 
 
 @lru_cache(maxsize=1)
@@ -139,8 +152,7 @@ def _build(name: str, cdef: str, source: str, target: Path, what: str) -> None:
     """Compile into a work folder beside `target`, then put the module and its checksum in place."""
     import cffi
     compiler(what)
-    target.parent.parent.mkdir(mode=0o700, parents=True, exist_ok=True)     # missing parents: default mode
-    target.parent.mkdir(mode=0o700, exist_ok=True)
+    make_cache_folder(target.parent)
     work = Path(tempfile.mkdtemp(prefix=name + ".", dir=target.parent))
     try:
         ffi = cffi.FFI()

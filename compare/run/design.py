@@ -40,6 +40,7 @@ from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY
 from piezo_smc.laws.design_rule import TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
 from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants import native
 from piezo_smc.plants.config import ParameterError, from_mapping
 from piezo_smc.plants.pea import PlantParams
 
@@ -335,12 +336,10 @@ _SOURCES = ("plants", "laws", "circuits", "discrete")
 
 
 def cache_dir() -> Path | None:
-    """Where designs are kept: $PIEZO_SMC_CACHE, else $XDG_CACHE_HOME/piezo-smc (~/.cache); None if 'off'."""
-    env = os.environ.get("PIEZO_SMC_CACHE")
-    if env is not None:
-        return None if env.strip().lower() in ("", "off", "0", "no") else Path(env) / "designs"
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "piezo-smc" / "designs"
+    """Where designs are kept: `plants.native.cache_root`/designs ($PIEZO_SMC_CACHE, else
+    $XDG_CACHE_HOME/piezo-smc, ~/.cache); None if 'off'."""
+    root = native.cache_root()
+    return None if root is None else root / "designs"
 
 
 @lru_cache(maxsize=1)
@@ -402,8 +401,7 @@ def _stored(key: tuple, d: Design | Infeasible) -> Design | Infeasible:
                         "evaluations": d.evaluations}}
     entry["sha256"] = _content_digest(entry)
     try:
-        path.parent.parent.mkdir(mode=0o700, parents=True, exist_ok=True)       # the cache, as plants.native's
-        path.parent.mkdir(mode=0o700, exist_ok=True)
+        native.make_cache_folder(path.parent)
         _atomic_write(path, json.dumps(entry, indent=1).encode())
     except OSError:
         pass
