@@ -14,7 +14,7 @@ none, but ngspice parses a pwl in a time quadratic in its length and evaluates e
 at every load, so the noisy fig8 took 8.6 CPU-s against 4.5 with the C callbacks (`make bench`),
 at 1.32 nm from a converged run against 0.61 nm: two knots a noise sample, whose chords are off the
 cubic by up to 33 % of the noise rms; 8 knots (3.3 %) match the callbacks' run to 0.6 nm at 4x the
-sources (`simulate_analog`'s ``drive``, scripts/benchmark.py `native_drive`). The standalone decks of `netlists/` use ngspice's ``trnoise``
+sources (`simulate_analog`'s ``drive``, scripts/benchmark.py `native_drive`). The standalone decks of `netlists/` use ngspice's seeded ``trrandom``
 instead (same rms; a different realization of the noise) or none.
 """
 

@@ -12,7 +12,7 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   (the binary ``np.fromstring`` is gone from numpy 2).
 - ``libngspice.so`` comes only with Debian's ``libngspice0-dev``; ``spinit`` and
   the XSPICE code models only with the ``ngspice`` package (the sensor noise needs
-  neither: an external source in the PySpice run, ``trnoise`` in the checked-in decks,
+  neither: an external source in the PySpice run, seeded ``trrandom`` in the checked-in decks,
   `circuits.closed_loop`). A missing library is a one-line `NgspiceError` saying how
   to install it.
 - An external source is written ``Vname n+ n- external`` (``dc 0 external`` crashed

@@ -62,3 +62,95 @@ def test_closed_loop_decks_measure_their_error_and_write_one_time_column():
         assert "meas tran err_max MAX err_nm" in text and "print pp_nm" in text, name
         assert "set wr_singlescale" in text and "linearize" in text and f"tran {OUTPUT_STEP:g}" in text, name
         assert all(f"* {line}" in text for line in NOISE_NOTE) and "set norefvalue" in text, name
+
+
+def _printed(text: str) -> dict[str, float]:
+    """The ``name = value`` lines ngspice's ``print`` wrote."""
+    import re
+    return {m[1]: float(m[2]) for m in re.finditer(r"^(\w+) = (\S+)$", text, re.M)}
+
+
+def _one_pole_corner(block, parts: dict[str, float], opamp, td: float) -> float:
+    """[Hz] The -3 dB corner of |H| / (Td w) of a differentiator built from `parts` around a one-pole op-amp
+    (A0, GBW of `opamp`): H = -Zf/Zi / (1 + (1 + Zf/Zi) / A(s)), what the deck's TL07x macromodel is in .ac."""
+    import math
+    from scipy.optimize import brentq
+
+    def h(f):
+        s = 2j * math.pi * f
+        zi = parts["Rin"] + 1 / (s * parts["Cin"])
+        zf = parts["Rf"] / (1 + s * parts["Rf"] * parts["Cf"])
+        a = opamp.gain / (1 + s * opamp.gain / (2 * math.pi * opamp.gbw))
+        return -zf / zi / (1 + (1 + zf / zi) / a)
+
+    return brentq(lambda f: abs(h(f)) / (td * 2 * math.pi * f) - 2 ** -0.5, 1e3, 1e6, rtol=1e-10)
+
+
+@pytest.mark.ngspice
+def test_every_block_deck_prints_its_quantities_beside_the_designed_values(tmp_path):
+    """Each block deck's `.meas` under ``ngspice -b``: gains, weights and Td within verify's 1 % (the E96/E12
+    rounding, worst 0.53 %), a low-pass's corner within 1 % (the RC's rounding); a differentiator's corner is
+    the one its parts and the op-amp's GBW give (the TL07x's closed-loop pole lifts it ~14 % above the ideal
+    block's 19.8 kHz), to the sweep's interpolation (0.5 %)."""
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.circuits.netlist_files import OPAMP, block_measures
+    from piezo_smc.circuits.ngspice import run_batch
+    from piezo_smc.circuits.opamps import OPAMP_MODELS
+    from piezo_smc.circuits.verify import TOL_MAG
+    from piezo_smc.compare.run.design import analog_design
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec, design
+    from piezo_smc.plants.pea import PlantParams
+    spec = analog_design(PlantParams(), DesignSpec(), DesignRule()).spec
+    blocks = controller_blocks(PlantParams(), design(PlantParams(), spec))
+    for b in blocks:
+        deck = tmp_path / f"block_{b.name}.cir"
+        shutil.copy(NETLISTS / deck.name, deck)
+        printed = _printed(run_batch(deck))
+        measures = block_measures(b)
+        assert measures, b.name
+        for vec, what, designed, _ in measures:
+            assert printed[f"{vec}_designed"] == pytest.approx(designed, rel=1e-5), (b.name, vec)
+            assert printed[f"{vec}_error"] == pytest.approx(printed[vec] / designed - 1, abs=1e-5), (b.name, vec)
+            if vec == "f_corner":
+                expected = _one_pole_corner(b, b.values(), OPAMP_MODELS[OPAMP], printed["td"])
+                assert printed[vec] == pytest.approx(expected, rel=5e-3), b.name
+                assert printed[vec] > 1.1 * designed, b.name
+            else:
+                assert abs(printed[f"{vec}_error"]) <= TOL_MAG, (b.name, what, printed[f"{vec}_error"])
+
+
+def test_each_noisy_deck_names_its_own_experiment_and_figure():
+    """fig8..11 each state their own figure and measured pp error, seeded; no header repeats another's."""
+    from piezo_smc.circuits.netlist_files import DECK_PP
+    notes = {}
+    for stem in DECK_PP:
+        lines = (NETLISTS / f"{stem}.cir").read_text().splitlines()
+        text = "\n".join(lines[:8])
+        figure = "Fig. " + stem.rsplit("fig", 1)[1]
+        assert f"* {figure} (" in lines[2] and "this deck prints pp_nm = " in lines[2], stem
+        assert ".options seed=" in (NETLISTS / f"{stem}.cir").read_text() and "trnoise" not in text, stem
+        notes[stem] = lines[2]
+    assert len(set(notes.values())) == len(notes)
+
+
+@pytest.mark.ngspice
+@pytest.mark.slow
+def test_two_runs_of_a_noisy_deck_print_the_figure_of_its_header(tmp_path):
+    """``ngspice -b closed_loop_fig9.cir`` twice (side by side, ~35 CPU-s each): the same pp error, and the one
+    its header states (to the 7 digits ngspice prints)."""
+    import re
+    import subprocess
+    deck = "closed_loop_fig9.cir"
+    header = (NETLISTS / deck).read_text().splitlines()[2]
+    stated = float(re.search(r"this deck prints pp_nm = (\S+)", header)[1])
+    runs = []
+    for k in range(2):
+        folder = tmp_path / f"run{k}"
+        folder.mkdir()
+        shutil.copy(NETLISTS / deck, folder / deck)
+        runs.append(subprocess.Popen(["ngspice", "-b", deck], cwd=folder, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True))
+    printed = [_printed(p.communicate(timeout=900)[0])["pp_nm"] for p in runs]
+    assert printed[0] == printed[1]
+    assert printed[0] == pytest.approx(stated, rel=1e-6)
