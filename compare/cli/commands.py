@@ -133,6 +133,36 @@ def cmd_verify(args) -> int:
     return EXIT_OK if ok else EXIT_FAILED
 
 
+def cmd_board(args) -> int:
+    from piezo_smc.circuits.opamps import OPAMPS
+    from piezo_smc.circuits.vendor import VendorModelError, check_loads, vendor_opamp
+    from piezo_smc.compare.run.board import FILES, write_board
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.preflight import check_buildable
+    models = ["tl07x"]
+    for name in args.noise_opamp or []:
+        if ":" in name:
+            try:
+                oa = check_loads(vendor_opamp(name))
+            except VendorModelError as exc:
+                raise UsageError(f"--noise-opamp: {exc}") from None
+            name = f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"
+        elif name not in OPAMPS:
+            raise UsageError(f"--noise-opamp {name!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
+                             "or give a vendor model FILE.lib:SUBCKT")
+        if name not in models:
+            models.append(name)
+    plant, spec = _circuit_design(args)
+    check_buildable(plant, spec)
+    board = _board(args, plant, spec)
+    check_replaceable(args.out)
+    with atomic_dir(args.out) as stage:
+        text = write_board(stage, plant, spec, board, tuple(models), args.temperature)
+    print(text)
+    print(f"written: {', '.join(f'{args.out}/{f}' for f in FILES)}")
+    return EXIT_OK
+
+
 def _user_model_memory(args) -> int | None:
     """The workers' memory limit [bytes] when ngspice runs on a user's model (`--opamp FILE:SUBCKT`)."""
     from piezo_smc.compare.run.executors import WORKER_MEMORY_BYTES

@@ -77,6 +77,17 @@ def _realizations(text: str) -> list[str]:
     return names
 
 
+def _celsius_range(text: str) -> tuple[float, float]:
+    """An argparse type: ``LOW..HIGH`` [degC], LOW < HIGH, within -55..125 (the parts' rated range)."""
+    try:
+        low, high = (float(x) for x in text.split(".."))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{shorten(repr(text))} is not LOW..HIGH in degC, e.g. 0..50") from None
+    if not (-55 <= low < high <= 125):
+        raise argparse.ArgumentTypeError(f"must be LOW..HIGH with -55 <= LOW < HIGH <= 125 degC, got {shorten(text)}")
+    return low, high
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="piezo-smc", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -190,6 +201,25 @@ def build_parser() -> argparse.ArgumentParser:
                            "parameters; with --params give a folder of your own)")
     nets.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     nets.set_defaults(func=commands.cmd_netlists)
+
+    board = sub.add_parser(
+        "board", help="the board for a PCB tool: KiCad netlist, schematics, the circuit's own noise and drift",
+        description="Write DIR/board.net (a KiCad netlist of the shipped board or --parts: 4 TL074 on their "
+                    "datasheet pins, supply and decoupling, connectors for x_d, x_m, u and the supply, test "
+                    "points), schematics/, the closed loop's position noise by ngspice .noise beside the "
+                    "sensor's (noise.csv, noise.png) and the static error over temperature from the parts' "
+                    "TCRs (drift.csv); board.md says it in words.")
+    board.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    board.add_argument("--parts", type=Path, metavar="FILE.csv",
+                       help="your board: a bom.csv as verify writes it, edited (default: the shipped BOM)")
+    board.add_argument("--noise-opamp", action="append", default=None, metavar="NAME|FILE.lib:SUBCKT",
+                       help="an op-amp model for the noise analysis beside tl07x (repeatable), e.g. a vendor "
+                            "model whose devices carry noise")
+    board.add_argument("--temperature", type=_celsius_range, default=(0.0, 50.0), metavar="LOW..HIGH",
+                       help="range of the static-error drift in degC (default 0..50)")
+    board.add_argument("--out", type=Path, default=Path("results-board"), metavar="DIR",
+                       help="output folder (default results-board)")
+    board.set_defaults(func=commands.cmd_board, opamp=None)
 
     sweep = sub.add_parser(
         "sweep", help="error vs reference frequency (analog, DSP) and vs DSP sample rate",
