@@ -3,7 +3,9 @@ the data that writes the netlists: each block's subcircuit lines (`Block.lines`)
 parts, and `circuits.blocks.WIRING` for the controller. Nothing is placed by hand per block, so a
 changed topology or value shows up in the drawing and the deck alike.
 
-A block is read as its op-amp ``X1 plus minus out`` and two-terminal parts: chains of parts from a
+Each block's op-amp carries its TL074 section's pin numbers and its supply pins to the rails
+(`circuits.pcb`, the KiCad netlist's pinout). A block is read as its op-amp ``X1 plus minus out`` and
+two-terminal parts: chains of parts from a
 block input to the inverting node (input branches), parts between the inverting node and the
 output (feedback, in parallel), and the non-inverting node's network (to an input and to ground).
 The controller sheet shows each block as a box whose pins carry their net names: pins with the
@@ -16,6 +18,7 @@ from pathlib import Path
 
 from piezo_smc.circuits.blocks import WIRING, Block, CircuitSpec, controller_blocks
 from piezo_smc.circuits.bom import eng, netlist_names
+from piezo_smc.circuits.pcb import TL074_SECTIONS, TL074_SUPPLY, VNEG, VPOS
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
 
@@ -58,6 +61,25 @@ def _chains(parts, start_nodes: set[str], end: str):
     return chains
 
 
+def _pins_and_power(op, unit: str) -> None:
+    """The TL074 pin numbers of section `unit` (e.g. U1B: IN- 6, IN+ 5, OUT 7; `circuits.pcb.TL074_SECTIONS`) at
+    the op-amp's pins and its supply pins to their rails (VCC+ 4 to +15V, VCC- 11 to -15V); a single op-amp
+    of a vendor model (``U3``, no section) gets the rails without numbers."""
+    import schemdraw.elements as elm
+    if unit[-1:] in TL074_SECTIONS and unit[:-1].startswith("U"):
+        plus, minus, out = TL074_SECTIONS[unit[-1]]
+        for anchor, pin in ((op.in1, minus), (op.in2, plus), (op.out, out)):
+            elm.Label().at((anchor[0] + (0.25 if anchor is not op.out else -0.25), anchor[1] + 0.22)).label(
+                str(pin), fontsize=7, color="darkred")
+        supply = {"VCC+": f" (pin {TL074_SUPPLY['VCC+']})", "VCC-": f" (pin {TL074_SUPPLY['VCC-']})"}
+    else:
+        supply = {"VCC+": "", "VCC-": ""}
+    elm.Line().at(op.vd).up(0.5)
+    elm.Vdd().label(f"{VPOS}{supply['VCC+']}", fontsize=7)
+    elm.Line().at(op.vs).down(0.5)
+    elm.Vss().label(f"{VNEG}{supply['VCC-']}", fontsize=7)
+
+
 def draw_block(block: Block, path_stem: Path, names: dict[str, str] | None = None) -> list[Path]:
     """One block's schematic as ``path_stem.svg`` and ``.png``; `names`: part ref -> the BOM's designator
     (``X1`` -> the op-amp section, e.g. ``XU1A``)."""
@@ -74,6 +96,7 @@ def draw_block(block: Block, path_stem: Path, names: dict[str, str] | None = Non
         d.config(fontsize=9)
         op = elm.Opamp(leads=True).at((0, 0)).anchor("out").right().label(names.get("X1", "X1")[1:], "center",
                                                                               fontsize=8)
+        _pins_and_power(op, names.get("X1", "X1")[1:])
         n_node = (op.in1[0] - 0.5, op.in1[1])
         elm.Line().endpoints(op.in1, n_node)
         elm.Dot().at(n_node)

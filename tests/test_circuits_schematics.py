@@ -35,3 +35,14 @@ def test_the_controller_sheet_wires_every_net(tmp_path):
     for net in ("e", "e1n", "phin", "kphi", "ut", "usmcn", "x1n", "x2", "mx", "uhn"):
         assert f">{net}<" in svg, net
     assert svg.count("<path") > 60                 # the wires: five segments per connection, 20 connections
+
+
+def test_block_sheets_show_the_tl074_pins_and_the_supply(tmp_path):
+    """U1B (diff_e1) is the quad's second section: IN+ 5, IN- 6, OUT 7 (TI SLOS080), powered from pins 4 and 11;
+    a vendor model's single (U3, no section) gets its rails without numbers."""
+    svg = draw_block(BLOCKS["diff_e1"], tmp_path / "diff_e1", NAMES["diff_e1"])[0].read_text()
+    assert all(f">{pin}<" in svg for pin in (5, 6, 7))
+    assert ">+15V (pin 4)<" in svg and ">-15V (pin 11)<" in svg
+    single = dict(NAMES["diff_e1"], X1="XU3")
+    svg = draw_block(BLOCKS["diff_e1"], tmp_path / "single", single)[0].read_text()
+    assert ">+15V<" in svg and ">-15V<" in svg and ">6<" not in svg
