@@ -96,12 +96,11 @@ def components(blocks: list[Block], board: Board) -> list[Component]:
     out = []
     for b in blocks:
         for line in b.lines:
-            ref, a, c, *_ = line.split()
-            if ref == "X1":
-                plus, minus, output = line.split()[1:4]
+            ref, *nodes = line.split()
+            if ref == "X1":                              # X1 plus minus out OPAMP
                 unit = units[b.name]
                 pins = packages.setdefault(unit[:-1], {})
-                for pin, node in zip(TL074_SECTIONS[unit[-1]], (plus, minus, output)):
+                for pin, node in zip(TL074_SECTIONS[unit[-1]], nodes[:3]):
                     pins[pin] = block_net(b, node)
                 continue
             spec = board.specs[(b.name, ref)]
@@ -110,19 +109,19 @@ def components(blocks: list[Block], board: Board) -> list[Component]:
             if spec.match:
                 fields.update(match=spec.match, match_tolerance=f"{100 * spec.ratio:g} %")
             out.append(Component(refs[(b.name, ref)], value, FOOTPRINTS[ref[0]],
-                                 {1: block_net(b, a), 2: block_net(b, c)}, fields))
+                                 {1: block_net(b, nodes[0]), 2: block_net(b, nodes[1])}, fields))
     for unit in unused_sections(blocks, SECTIONS_PER_PACKAGE):
         plus, minus, output = TL074_SECTIONS[unit[-1]]
         packages[unit[:-1]].update({plus: GND, minus: f"{unit}.tie", output: f"{unit}.tie"})
     caps = decoupling(blocks, SECTIONS_PER_PACKAGE)
-    for k, (package, pins) in enumerate(sorted(packages.items())):
+    for k, (package, pins) in enumerate(sorted(packages.items(), key=lambda item: int(item[0][1:]))):
         pins.update({TL074_SUPPLY["VCC+"]: VPOS, TL074_SUPPLY["VCC-"]: VNEG})
         members = [b.name for b in blocks if units[b.name][:-1] == package]
         out.append(Component(package, "TL074", FOOTPRINTS["TL074"], dict(sorted(pins.items())),
                              {"blocks": ", ".join(members)}))
-        for (ref, value, series), (supply, rail) in zip(caps[2 * k:2 * k + 2], TL074_SUPPLY.items()):
+        for (ref, value, series), (supply, pin) in zip(caps[2 * k:2 * k + 2], TL074_SUPPLY.items()):
             out.append(Component(ref, value, FOOTPRINTS["C"], {1: VPOS if supply == "VCC+" else VNEG, 2: GND},
-                                 {"series": series, "at": f"{package} pin {rail} ({supply})"}))
+                                 {"series": series, "at": f"{package} pin {pin} ({supply})"}))
     for (ref, value, series), rail in zip(caps[2 * len(packages):], (VPOS, VNEG)):
         out.append(Component(ref, value, FOOTPRINTS["bulk"], {1: rail, 2: GND},
                              {"series": series, "at": f"supply entry J4, {rail}"}))
@@ -166,7 +165,7 @@ def _skidl():
 
 
 def kicad_netlist(parts: list[Component]) -> str:
-    """The KiCad (version E, KiCad 8) netlist of `parts`, built with SKiDL."""
+    """The KiCad netlist (``(export (version "D") ...)``, SKiDL's KiCad 8 writer) of `parts`."""
     skidl = _skidl()
     circuit = skidl.Circuit()
     circuit.no_files = True
