@@ -175,8 +175,8 @@ def _ideal_corner(block: Block, inp: str, reference) -> float:
 
 def block_measures(block: Block) -> list[tuple[str, str, float, list[str]]]:
     """(vector, what it is, designed value, the .control lines that measure it) per BOM quantity of `block`
-    that its `.ac` bench can see: every gain and weight (the real part at the sweep's first point, 1 Hz),
-    a differentiator's Td (|H(1 Hz)| / (2 pi 1 Hz)) and -3 dB corner (of |H| / (Td w)), a low-pass's
+    that its `.ac` bench can see, by ``meas``: every gain and weight (the real part at 1 Hz), a
+    differentiator's Td (|H(1 Hz)| / (2 pi 1 Hz)) and -3 dB corner (of |H| / (Td w)), a low-pass's
     -3 dB corner (of |H| / |H(1 Hz)|). A differentiator's second pole f_f (200 kHz) sits past the op-amp's
     closed-loop bandwidth and has no corner of its own here (verify checks it from the parts)."""
     f0 = BLOCK_SWEEP_HZ[0]
@@ -185,10 +185,11 @@ def block_measures(block: Block) -> list[tuple[str, str, float, list[str]]]:
         q = gain.quantity
         if q.startswith(("gain ", "weight ")):
             inp = q.split()[1]
-            out.append((_vector(q), f"{q} [V/V] at {f0:g} Hz", gain.target, [f"let {_vector(q)} = real(v(out_{inp})[0])"]))
+            out.append((_vector(q), f"{q} [V/V] at {f0:g} Hz", gain.target,
+                        [f"meas ac {_vector(q)} FIND vr(out_{inp}) AT={f0:g}"]))
         elif q.startswith("Td"):
             out.append(("td", f"{q} [s] from |H({f0:g} Hz)|", gain.target,
-                        [f"let td = mag(v(out_in)[0]) / (2 * pi * {f0:g})"]))
+                        [f"meas ac h_low FIND vm(out_in) AT={f0:g}", f"let td = h_low / (2 * pi * {f0:g})"]))
             corner = _ideal_corner(block, "in", lambda f: gain.target * 2 * math.pi * f)
             out.append(("f_corner", "-3 dB corner [Hz] of |H| / (Td w) (f_d with f_f)", corner,
                         ["let r_corner = mag(v(out_in)) / (td * 2 * pi * real(frequency))",
@@ -198,7 +199,8 @@ def block_measures(block: Block) -> list[tuple[str, str, float, list[str]]]:
                 dc = abs(complex(block.ideal[inp](2j * math.pi * f0)))
                 corner = _ideal_corner(block, inp, lambda f: dc)
                 out.append((f"f_corner_{inp}", f"-3 dB corner [Hz] of input {inp} (1/(2 pi Rf Cf))", corner,
-                            [f"let r_{inp} = mag(v(out_{inp})) / mag(v(out_{inp})[0])",
+                            [f"meas ac h_low_{inp} FIND vm(out_{inp}) AT={f0:g}",
+                             f"let r_{inp} = mag(v(out_{inp})) / h_low_{inp}",
                              f"meas ac f_corner_{inp} WHEN r_{inp}=0.7071068 CROSS=1"]))
     return out
 
