@@ -64,8 +64,8 @@ def _noise_source(plant: PlantParams) -> str:
     """The sensor noise of a closed-loop deck: ``trrandom`` Gaussian samples held for 1/`NOISE_RATE` through
     an RC at the sensor bandwidth (at the sample instants exactly the first-order recursion of
     `plants.pea.noise_sequence`), scaled to its rms, seeded by ``.options seed``. ngspice 39's ``trnoise``
-    ignores the seed (its Gaussian pool is drawn at start-up: two ``ngspice -b`` runs differ); ``trrandom``
-    draws from the seeded generator, so every run of a deck prints the same figure."""
+    takes no seed (two ``ngspice -b`` runs differ under ``.options seed``, ``setseed`` and ``set rndseed``
+    alike, measured); ``trrandom`` draws from the seeded generator: every run of a deck prints the same figure."""
     n = plant.sensor
     if n.noise_rms == 0:
         return "Vnz nz 0 0"
