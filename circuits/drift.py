@@ -34,7 +34,8 @@ TCR = {
     "TNPW e3-class thin film 0.1 %, 25 ppm/K (integrator loop)":
         (25e-6, None, "Vishay TNPW e3 thin film: TCR +-25 ppm/K"),
     "LT5400A-class matched quad (0.01 % matching, 7.5 % absolute)":
-        (25e-6, 0.2e-6, "ADI LT5400: resistor TC +-25 ppm/K typ, matching drift +-0.2 ppm/K"),
+        (25e-6, 0.2e-6, "ADI LT5400: matching drift +-0.2 ppm/K; the absolute 25 ppm/K is assumed (a thin-film "
+               "figure, not checked): it cancels in the network's ratios"),
     "E12 5 % C0G/film": (30e-6, None, "EIA class 1 C0G (NP0): 0 +-30 ppm/K (no DC path: not in the static error)"),
 }
 #: Input offset drift of the op-amps [V/K] (typical) and its source.
