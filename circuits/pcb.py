@@ -51,8 +51,8 @@ FOOTPRINTS = {
     "C": "Capacitor_SMD:C_0805_2012Metric",
     "bulk": "Capacitor_SMD:C_1206_3216Metric",
     "TL074": "Package_SO:SOIC-14_3.9x8.7mm_P1.27mm",
-    "J2": "Connector_PinHeader_2.54mm:PinHeader_1x02_P2.54mm_Vertical",
-    "J3": "Connector_PinHeader_2.54mm:PinHeader_1x03_P2.54mm_Vertical",
+    "header2": "Connector_PinHeader_2.54mm:PinHeader_1x02_P2.54mm_Vertical",
+    "header3": "Connector_PinHeader_2.54mm:PinHeader_1x03_P2.54mm_Vertical",
     "TP": "TestPoint:TestPoint_Pad_D1.0mm",
 }
 #: Connectors: designator -> (what, nets on pins 1, 2, ...).
@@ -126,7 +126,7 @@ def components(blocks: list[Block], board: Board) -> list[Component]:
         out.append(Component(ref, value, FOOTPRINTS["bulk"], {1: rail, 2: GND},
                              {"series": series, "at": f"supply entry J4, {rail}"}))
     for ref, (what, nets) in CONNECTORS.items():
-        out.append(Component(ref, what.split(":")[0], FOOTPRINTS[f"J{len(nets)}"],
+        out.append(Component(ref, what.split(":")[0], FOOTPRINTS[f"header{len(nets)}"],
                              {k + 1: n for k, n in enumerate(nets)}, {"description": what}))
     probes = [WIRING[b.name][1] for b in blocks] + [GND]
     for k, net in enumerate(probes):
