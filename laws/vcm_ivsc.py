@@ -59,6 +59,10 @@ def poles_from_gains(c1: float, c2: float, KI: float) -> np.ndarray:
     return np.roots([1.0, c2, c1, c1 * KI])
 
 
+#: The two readings of the equivalent control: Eq. 20 as printed, and sigma_dot = 0 solved with the measured X3.
+UEQ_FORMS = ("eq20", "measured-x3")
+
+
 @dataclass(frozen=True)
 class IVSCDesign:
     """An IVSC design (Eq. 16-25), SI units.
@@ -78,6 +82,10 @@ class IVSCDesign:
     u_ff : float  [V]  friction feed-forward added to Ueq as ``u_ff sgn(r - X1)``: the nominal part
         of the disturbance d of Eq. 16 (``d/b = R1 Ft / Kv``) put into the equivalent control
         (0 in the paper's design; used by the suite's loaded-plant design for Fig. 15)
+    ueq_form : str  which equivalent control (`UEQ_FORMS`): ``'eq20'`` Eq. 20 as printed (X3
+        eliminated with sigma = 0, so ``sigma_dot = (c2 - a3) sigma`` off the surface) or
+        ``'measured-x3'`` the solution of sigma_dot = 0 with the measured X3 (Eq. 19's definition,
+        ``sigma_dot = 0`` on the nominal plant everywhere)
     """
 
     a2: float
@@ -91,15 +99,20 @@ class IVSCDesign:
     delta1: float
     u_max: float = VCM_LIMIT_V
     u_ff: float = 0.0
+    ueq_form: str = "eq20"
+
+    def __post_init__(self):
+        if self.ueq_form not in UEQ_FORMS:
+            raise ValueError(f"unknown equivalent-control form '{self.ueq_form}'; choose one of: {', '.join(UEQ_FORMS)}")
 
     def poles(self) -> np.ndarray:
         return poles_from_gains(self.c1, self.c2, self.KI)
 
     def reaching_rate(self) -> float:
-        """``c2 - â3`` [1/s]: with the paper's Eq. 20, ``sigma_dot = (c2 - a3) sigma + ...`` on the
-        nominal plant without ΔU, so a positive value means the switching function itself is
-        unstable unless ΔU dominates."""
-        return self.c2 - self.a3
+        """``c2 - â3`` [1/s] for Eq. 20, 0 for ``'measured-x3'``: on the nominal plant without ΔU
+        ``sigma_dot = (c2 - a3) sigma`` (Eq. 20) or 0 (measured X3), so a positive value means the
+        switching function itself is unstable unless ΔU dominates."""
+        return self.c2 - self.a3 if self.ueq_form == "eq20" else 0.0
 
 
 def chattering_function(sigma: float, e: float, delta0: float, delta1: float) -> float:
@@ -129,14 +142,15 @@ def ivsc_control(X1: float, X2: float, X3: float, Z: float, r: float, d: IVSCDes
     Returns
     -------
     U : float  [V]  Ueq + ΔU, saturated to ±u_max
-    Ueq : float  [V]  equivalent control, Eq. 20 (the paper's form, X3 eliminated on sigma = 0)
+    Ueq : float  [V]  equivalent control: Eq. 20 (X3 eliminated on sigma = 0) or, with
+        ``d.ueq_form == 'measured-x3'``, sigma_dot = 0 solved with the measured X3 (Eq. 19)
     dU : float  [V]  ΔU, Eq. 21
     sigma : float  [m/s^2]  switching function, Eq. 17
     """
     s_int = X1 - d.KI * Z
     sigma = d.c1 * s_int + d.c2 * X2 + X3
-    ueq = (d.c1 * d.KI * (r - X1) - d.c1 * X2 + d.a2 * X2
-           + (d.c2 - d.a3) * (d.c1 * s_int + d.c2 * X2)) / d.b
+    x3_term = (d.c2 - d.a3) * (d.c1 * s_int + d.c2 * X2) if d.ueq_form == "eq20" else (d.a3 - d.c2) * X3
+    ueq = (d.c1 * d.KI * (r - X1) - d.c1 * X2 + d.a2 * X2 + x3_term) / d.b
     if d.u_ff:
         ueq += d.u_ff * np.sign(r - X1)
     p1, p2, p3, p4 = d.phi

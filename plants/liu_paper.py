@@ -26,6 +26,9 @@ FIG12_WINDOW_S = (18.0, 20.0)
 PEARSON_R = {"velocity": 0.975, "displacement": 0.940, "current": 0.928}
 #: Measuring window of the capacitive gap sensor, +-250 um (Section 4) [m].
 SENSOR_SPAN_M = 500e-6
+#: Section 5.1 on Table 2: the parameters of the simulations were "adjusted", none of the adjusted values is printed.
+ADJUSTED_SENTENCE = ("\"cv, R1, L1, Kv, and Km are adjusted to agree with the experimental results\" (Section 5.1; "
+                     "Table 2 lists none of them)")
 #: Sensor resolution, "10 nm" (Section 4, Fig. 14(c)) [m].
 SENSOR_LSB_M = 10e-9
 #: DAC/ADC word length (Section 4) [bit].

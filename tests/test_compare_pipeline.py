@@ -40,8 +40,8 @@ def toy_experiment(out_dir, scale=1.0):
                       f"### toy-1\n\nscale {scale:g}")
 
 
-def toy_closing(scale=1.0):
-    return f"### toy closing, scale {scale:g}"
+def toy_closing(scale=1.0, rows=()):
+    return f"### toy closing, scale {scale:g}, {len(rows)} row(s)"
 
 
 def test_scripted_experiments_run_by_the_protocol(tmp_path, monkeypatch):
@@ -58,7 +58,7 @@ def test_scripted_experiments_run_by_the_protocol(tmp_path, monkeypatch):
     assert row["scale"] == 3.0 and (out / "toy" / "toy-1.png").is_file()
     text = (out / "summary.md").read_text()
     assert text.splitlines()[0].endswith(": Toy (2024)")
-    assert "## Toy (2024): a toy" in text and "scale 3" in text and "### toy closing, scale 3" in text
+    assert "## Toy (2024): a toy" in text and "scale 3" in text and "### toy closing, scale 3, 1 row(s)" in text
     assert "## Findings" not in text and "## Verification" not in text and "analog vs DSP" not in text
 
 

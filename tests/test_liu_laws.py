@@ -43,6 +43,23 @@ def test_equivalent_control_zeroes_sigma_dot():
         assert sdot == pytest.approx((c2 - a3) * sigma, rel=1e-9, abs=1e-12)
 
 
+def test_equivalent_control_with_measured_x3_zeroes_sigma_dot_everywhere():
+    """Eq. 19's definition solved with the measured X3: sigma_dot = 0 on the nominal plant off the surface too."""
+    a2, a3, b = 3839.0, 67.1, 680.0
+    c1, c2, KI = gains_from_poles([-10, -14 + 12j, -14 - 12j])
+    d = IVSCDesign(a2, a3, b, c1, c2, KI, (0, 0, 0, 0), 500.0, 0.0, u_max=1e9, ueq_form="measured-x3")
+    assert d.reaching_rate() == 0.0
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        X1, X2, X3, Z, r = rng.normal(size=5) * [1e-4, 1e-3, 1e-2, 1e-5, 1e-4]
+        U, _, _, sigma = ivsc_control(X1, X2, X3, Z, r, d)
+        sdot = c1 * (X2 - KI * (r - X1)) + c2 * X3 + (-a2 * X2 - a3 * X3 + b * U)
+        assert abs(sigma) > 1e-3
+        assert sdot == pytest.approx(0.0, abs=1e-9 * abs(sigma) * max(c2, a3))
+    with pytest.raises(ValueError, match="equivalent-control form"):
+        IVSCDesign(a2, a3, b, c1, c2, KI, (0, 0, 0, 0), 500.0, 0.0, ueq_form="eq21")
+
+
 def test_chattering_function_bounded_and_odd():
     for s in (-1e3, -1.0, 0.0, 1.0, 1e3):
         m = chattering_function(s, 1e-5, 500.0, 1850.0)

@@ -163,7 +163,7 @@ class System:
 
     name : str  its key (each `Scripted.system`);  title : str  e.g. ``'Liu et al. (2005)'``;
     subject : str  what it is (the report's h2: ``title: subject``);
-    closing : str  ``'module:function'`` of ``fn(**options) -> markdown`` after its experiments;
+    closing : str  ``'module:function'`` of ``fn(**options, rows=[...]) -> markdown`` after its experiments (rows: theirs);
     parameters : str  ``'module:function'`` of ``fn() -> [(name, value, unit, source)]`` for `piezo-smc params`;
     options : its `SystemOption`s
     """

@@ -1,6 +1,8 @@
 """The audit of Liu et al. (2005): each checkable printed number against the suite's value.
 
-Every verdict is computed from the two numbers and the stated tolerance of its row.
+Every verdict is computed from the two numbers and the stated tolerance of its row; where a sentence
+admits two readings both are rows, and a verdict within its own uncertainty of the tolerance's edge is
+labelled fragile (docs/liu.md, "Verdicts: two readings and fragile").
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 from scipy import signal
 
-from piezo_smc.compare.liu.common import yes_no
+from piezo_smc.compare.liu.common import FRAGILE_FRACTION, fragile_exact, verdict, verdict_text
 from piezo_smc.compare.liu.fig13 import RECOVER_BAND_M, metrics, min_excursion, um_state_reading
 from piezo_smc.compare.liu.fig15 import design_text
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
@@ -19,7 +21,7 @@ from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step
 from piezo_smc.laws.vcm_ivsc import gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
-from piezo_smc.plants.liu_paper import (CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
+from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, CHIRP_DURATION_S, FINAL_TOL_M, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
                                         DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
                                         IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
                                         PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M,
@@ -36,25 +38,45 @@ REL_FIGURE = 0.2
 T_FIGURE = 0.05
 #: Smallest plausible damping ratio of a multilayer PZT stack (Q <= 100) [-].
 ZETA_PLAUSIBLE = 0.005
+#: "440 um at 0.5 s" read as the position at 0.5 s: half a unit of the printed "440" [m].
+X_LEVEL_TOL_M = 5e-6
 
 
-def t_level(c1: float, c2: float, KI: float) -> float:
-    """Time [s] at which H(s) of Eq. 27 first reaches 440/450 of a step."""
-    t = np.linspace(0, 2, 40001)
+def h_step(c1: float, c2: float, KI: float, t_end: float = 2.0, n: int = 40001) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], y [-]) of H(s) of Eq. 27 for a unit step on a grid of ``n`` points over ``[0, t_end]``."""
+    t = np.linspace(0, t_end, n)
     # the step response on the grid by its zero-order-hold discretization (exact for a step, to 1.3e-6 of
     # the final value through the polynomial form; the 440/450 crossing is the same sample as lsim's), one
     # lfilter pass: `signal.step`'s lsim loops over the 40 000 points in Python (0.28 s a call, 1.1 s in all)
     num, den, _ = signal.cont2discrete(([c1 * KI], [1, c2, c1, c1 * KI]), t[1] - t[0], method="zoh")
-    y = signal.lfilter(np.ravel(num), den, np.ones_like(t))
+    return t, signal.lfilter(np.ravel(num), den, np.ones_like(t))
+
+
+def t_level(c1: float, c2: float, KI: float) -> float:
+    """Time [s] at which H(s) of Eq. 27 first reaches 440/450 of a step (reading "first crossing")."""
+    t, y = h_step(c1, c2, KI)
     return float(t[np.argmax(y >= FIG13_LEVEL_M / REFERENCE_STEPS[0][1])])
+
+
+def x_at_level_time(c1: float, c2: float, KI: float) -> float:
+    """Position [m] of H(s) at 0.5 s after the 450 um step (reading "position at 0.5 s")."""
+    t, y = h_step(c1, c2, KI)
+    return float(np.interp(FIG13_T_LEVEL_S, t, y) * REFERENCE_STEPS[0][1])
+
+
+def a2_over_b(a2: float, b: float) -> float:
+    """``a2/b = (Kv Km + R1 cv)/Kv = Km + R1 cv/Kv`` [V s/m] (Eq. 16): m1 and L1 cancel."""
+    return a2 / b
 
 
 def _rel(value: float, printed: float, rel: float) -> bool:
     return abs(value - printed) <= rel * abs(printed)
 
 
-def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
-    """Each checkable printed number: quantity, printed, suite, tolerance, agrees, note."""
+def audit_rows(parameter_set: str = PAPER_SETS[0], fig15: list[dict] | None = None) -> list[dict]:
+    """Each checkable printed number: quantity, printed, suite, tolerance, agrees, fragile, verdict, note.
+
+    ``fig15``: this run's summary rows (liu-fig15's give the two readings of Fig. 15's final position)."""
     s = get_set(parameter_set)
     p = TABLE_PLANT
     a2, a3, b = plant_model_coefficients(p)
@@ -77,13 +99,14 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
     exc = min_excursion()
     cfg = SampledConfig(sensor_min=-np.inf, sensor_max=np.inf)
     runs = {}
-    for name, design in (("saturated", s.fig13), ("unsaturated", replace(s.fig13, u_max=np.inf)),
-                         ("um", um_state_reading(get_set("printed-gains").fig13))):
+    pg = get_set("printed-gains").fig13
+    for name, design, F in (("saturated", s.fig13, DISTURBANCE_N), ("unsaturated", replace(s.fig13, u_max=np.inf), DISTURBANCE_N),
+                            ("um", um_state_reading(pg), 0.0), ("pg-x3", replace(pg, ueq_form="measured-x3"), 0.0),
+                            ("x3", replace(s.fig13, ueq_form="measured-x3"), DISTURBANCE_N)):
         tr = run_ivsc_design_model(design, p, cfg, REFERENCE_STEPS[1][0], list(REFERENCE_STEPS[:1]),
-                                   [(DISTURBANCE_T_S, DISTURBANCE_N if name != "um" else 0.0)], ideal=True)
+                                   [(DISTURBANCE_T_S, F)], ideal=True)
         runs[name] = metrics(tr) | {"finite": bool(np.all(np.abs(tr.position) < 1.0)),
                                     "x_max_m": float(np.max(np.abs(tr.position)))}
-    pg = get_set("printed-gains").fig13
     bounds = switching_gain_bounds(s.fig13, a2, a3, b)
     rate = (CHIRP_F1_HZ - CHIRP_F0_HZ) / CHIRP_DURATION_S
     f = lambda v, n=4: f"{v:.{n}g}"      # noqa: E731
@@ -99,12 +122,33 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
         ("poles of the printed gains", "-10, -14+-j12", ", ".join(f"{z:.3g}" for z in poles_from_gains(*PRINTED_GAINS)),
          rel_txt, np.allclose(np.sort_complex(poles_from_gains(*PRINTED_GAINS)), np.sort_complex(STATED_POLES),
                               rtol=REL_PRINTED), "the printed gains place -20, -60+-j15"),
-        ("t(440 um), H(s) of Eq. 27, stated poles [s]", f"{FIG13_T_LEVEL_S}", f"{t_level(*gs):.3f}",
-         f"+-{T_FIGURE} s", abs(t_level(*gs) - FIG13_T_LEVEL_S) <= T_FIGURE, ""),
-        ("t(440 um), H(s), printed gains [s]", f"{FIG13_T_LEVEL_S}", f"{t_level(*PRINTED_GAINS):.3f}",
-         f"+-{T_FIGURE} s", abs(t_level(*PRINTED_GAINS) - FIG13_T_LEVEL_S) <= T_FIGURE, ""),
-        ("printed gains on Table 1, SI states: sigma stable", "yes", f"c2 - a3 = {pg.reaching_rate():.3g} 1/s",
-         "c2 - a3 < 0", pg.reaching_rate() < 0, "Eq. 20 then makes sigma grow without dU"),
+        *[(f"440 um at 0.5 s, first crossing: t(440 um) of H(s), {name} [s]", f"{FIG13_T_LEVEL_S}",
+           f"{t_level(*g):.4f}", f"+-{T_FIGURE} s", abs(t_level(*g) - FIG13_T_LEVEL_S) <= T_FIGURE,
+           fragile_exact(t_level(*g), FIG13_T_LEVEL_S, T_FIGURE), "Eq. 27, exact")
+          for name, g in (("stated poles", gs), ("printed gains", PRINTED_GAINS))],
+        *[(f"440 um at 0.5 s, position at 0.5 s: x(0.5 s) of H(s), {name} [um]", f"{FIG13_LEVEL_M*1e6:g}",
+           f"{x_at_level_time(*g)*1e6:.4g}", f"+-{X_LEVEL_TOL_M*1e6:g} um",
+           abs(x_at_level_time(*g) - FIG13_LEVEL_M) <= X_LEVEL_TOL_M,
+           fragile_exact(x_at_level_time(*g), FIG13_LEVEL_M, X_LEVEL_TOL_M), "Eq. 27, exact")
+          for name, g in (("stated poles", gs), ("printed gains", PRINTED_GAINS))],
+        ("printed gains on Table 1, Eq. 20 as printed: sigma stable", "yes", f"c2 - a3 = {pg.reaching_rate():.3g} 1/s",
+         "c2 - a3 < 0", pg.reaching_rate() < 0, None,
+         "Eq. 20 eliminates X3 with sigma = 0, so sigma_dot = (c2 - a3) sigma off the surface: the reason the "
+         "printed gains are rejected (set `printed-gains`)"),
+        ("printed gains on Table 1, sigma_dot = 0 with the measured X3 (Eq. 19): settles at 450 um by 2 s", "yes",
+         f"x(2 s) = {runs['pg-x3']['x_at_2s_m']*1e6:.4g} um, t(440 um) = {fmt_t(runs['pg-x3']['t440_s'])} s",
+         f"+-{RECOVER_BAND_M*1e6:g} um", abs(runs["pg-x3"]["x_at_2s_m"] - REFERENCE_STEPS[0][1]) <= RECOVER_BAND_M,
+         None, "no disturbance; stable in this form"),
+        ("stated poles, sigma_dot = 0 with the measured X3: recovers from 10 N", "yes",
+         "never" if runs["x3"]["t_recover_s"] is None else f"{runs['x3']['t_recover_s']:.3g} s",
+         f"back within {RECOVER_BAND_M*1e6:g} um", runs["x3"]["t_recover_s"] is not None, None,
+         f"x(2 s) = {runs['x3']['x_at_2s_m']*1e3:.4g} mm: without Eq. 20's (c2 - a3) sigma term only the tiny "
+         "printed phi act on the disturbance"),
+        ("a2/b of the printed coefficients = Km + R1 cv/Kv [V s/m]", f"{a2_over_b(PRINTED_COEFFS[0], PRINTED_COEFFS[2]):.4g}",
+         f"{a2_over_b(a2, b):.4g} (Table 1)", rel_txt, _rel(a2_over_b(a2, b), a2_over_b(PRINTED_COEFFS[0], PRINTED_COEFFS[2]),
+                                                             REL_PRINTED), None,
+         f"m1, L1 cancel: any parameters behind the printed triple have Km <= {a2_over_b(PRINTED_COEFFS[0], PRINTED_COEFFS[2]):.3g}, "
+         f"{p.Km / a2_over_b(PRINTED_COEFFS[0], PRINTED_COEFFS[2]):.0f}x below Table 1's {p.Km:g}; {ADJUSTED_SENTENCE}"),
         ("printed gains, phi/delta read for states in um: bounded", "yes",
          f"max |x| = {runs['um']['x_max_m']*1e6:.4g} um", "|x| < 1 m", runs["um"]["finite"],
          "phi1..3 in V/um and delta0 in um/s^2 make dU dominate"),
@@ -154,16 +198,51 @@ def audit_rows(parameter_set: str = PAPER_SETS[0]) -> list[dict]:
         ("chirp rate [Hz/s]", f"{CHIRP_RATE_HZ_PER_S}", f"{rate:.4g}", "+-1e-4", abs(rate - CHIRP_RATE_HZ_PER_S) <= 1e-4,
          f"({CHIRP_F1_HZ} - {CHIRP_F0_HZ})/{CHIRP_DURATION_S:g}"),
     ]
-    return [{"quantity": q, "printed": pr, "suite": su, "tolerance": tol, "agrees": bool(ag), "note": no}
-            for q, pr, su, tol, ag, no in rows]
+    rows += fig15_rows(fig15 or [])
+    out = []
+    for r in rows:
+        q, pr, su, tol, ag, fr, no = r if len(r) == 7 else (*r[:5], None, r[5])
+        ag = None if ag is None else bool(ag)
+        out.append({"quantity": q, "printed": pr, "suite": su, "tolerance": tol, "agrees": ag,
+                    "fragile": fr, "verdict": verdict(ag, bool(fr)), "note": no})
+    return out
 
 
-def audit_markdown(parameter_set: str = PAPER_SETS[0]) -> str:
-    """The audit section: quantity | printed | suite | tolerance | agrees? | note."""
-    rows = audit_rows(parameter_set)
-    table = [[r["quantity"], r["printed"], r["suite"], r["tolerance"], yes_no(r["agrees"]), r["note"]] for r in rows]
+def fmt_t(t: float | None) -> str:
+    """A time [s] as '0.226', or 'never' for None."""
+    return "never" if t is None else f"{t:.3g}"
+
+
+def fig15_rows(rows: list[dict]) -> list[tuple]:
+    """Both readings of "449.99-450.01 um" (Fig. 15, forward) from liu-fig15's `suite` row, when this run has it."""
+    fwd = [r for r in rows if r.get("experiment") == "liu-fig15" and r.get("variant") == "suite"
+           and r.get("direction") == "forward"]
+    if not fwd:
+        return [("Fig. 15 final position, both readings", "449.99-450.01 um", "liu-fig15 not in this run", "-", None,
+                 None, "")]
+    r = fwd[0]
+    band = f"{(REFERENCE_STEPS[0][1] - FINAL_TOL_M)*1e6:.2f}-{(REFERENCE_STEPS[0][1] + FINAL_TOL_M)*1e6:.2f} um"
+    why = r["fragile_note"] + f"; {ADJUSTED_SENTENCE}"
+    return [("Fig. 15 forward, reading: the sensor at the end of the move [um]", band,
+             f"{(r['reference_m'] + r['final_error_m'])*1e6:.2f}", "the printed band (10 nm codes)",
+             r["reading_within"], r["reading_fragile"], why),
+            ("Fig. 15 forward, true error at the end of the move [nm]", f"+-{FINAL_TOL_M*1e9:g}",
+             f"{r['true_final_error_m']*1e9:.4g}", f"+-{FINAL_TOL_M*1e9:g} nm", r["within_tol"], r["true_fragile"], why)]
+
+
+def audit_markdown(parameter_set: str = PAPER_SETS[0], rows: list[dict] | None = None) -> str:
+    """The audit section: quantity | printed | suite | tolerance | agrees? | note.
+
+    ``rows``: the summary rows of this run's Liu experiments (liu-fig15's give the Fig. 15 readings)."""
+    audit = audit_rows(parameter_set, rows)
+    table = [[r["quantity"], r["printed"], r["suite"], r["tolerance"],
+              "-" if r["tolerance"] == "-" else verdict_text(r["agrees"], r["fragile"]), r["note"]] for r in audit]
     sets = [[f"`{n}`", get_set(n).description, design_text(get_set(n))] for n in PAPER_SETS]
     return "\n".join([f"### Liu et al. (2005) audit (set `{parameter_set}`)", "",
                       md_table(["quantity", "printed", "suite", "tolerance", "agrees?", "note"], table),
+                      "A verdict is *fragile* when the number lies within its own uncertainty of the tolerance's edge "
+                      "(docs/liu.md: seeds disagree or the edge is within 2 standard errors; a change of the liu-fig15 "
+                      f"sensitivity table flips it; an exact value within {FRAGILE_FRACTION:.0%} of the tolerance from "
+                      "the edge).", "",
                       "#### Parameter sets and the Fig. 15 design each runs", "",
                       md_table(["set", "interpretation", "Fig. 15 design (liu-fig15 `suite`)"], sets)])

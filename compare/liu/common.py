@@ -6,6 +6,8 @@ import math
 import time
 from pathlib import Path
 
+import numpy as np
+
 from piezo_smc.compare.liu.sets import LiuSet, get_set
 
 
@@ -21,6 +23,45 @@ def row(experiment: str, realization: str, **values) -> dict:
 def within(value: float | None, target: float, tol: float) -> bool:
     """Verdict: ``|value - target| <= tol`` (False when ``value`` is None: never reached)."""
     return value is not None and abs(value - target) <= tol
+
+
+#: An exact value closer to its tolerance's edge than this fraction of the tolerance has a fragile verdict
+#: (docs/liu.md, "Verdicts: two readings and fragile", rule 3) [-].
+FRAGILE_FRACTION = 0.1
+#: Standard errors of a seed mean within which the tolerance's edge makes the verdict fragile (rule 1) [-].
+FRAGILE_SE = 2.0
+
+
+def fragile_exact(value: float, target: float, tol: float) -> bool:
+    """Rule 3: ``| |value - target| - tol | < FRAGILE_FRACTION tol`` for an exact (noise-free) value."""
+    return abs(abs(value - target) - tol) < FRAGILE_FRACTION * tol
+
+
+def fragile_seeds(values: list[float], target: float, tol: float) -> bool:
+    """Rule 1: the seeds disagree on ``|value - target| <= tol``, or an edge ``target +- tol`` lies within
+    the mean +- `FRAGILE_SE` standard errors."""
+    st = seed_stats(values)
+    passes = {abs(v - target) <= tol for v in values}
+    return len(passes) > 1 or any(abs(st["mean"] - edge) <= FRAGILE_SE * st["se"] for edge in (target - tol, target + tol))
+
+
+def seed_stats(values: list[float]) -> dict:
+    """n, mean, std (sample standard deviation), se = std/sqrt(n), min, max of a quantity over seeds
+    (the keys of the Yannier part's `ensemble` entries)."""
+    v = np.asarray(values, dtype=float)
+    std = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+    return {"n": int(len(v)), "mean": float(v.mean()), "std": std, "se": std / math.sqrt(len(v)),
+            "min": float(v.min()), "max": float(v.max())}
+
+
+def verdict(passes: bool | None, fragile: bool = False) -> str | None:
+    """'yes', 'no', 'fragile' (within its uncertainty of the edge) or None (not judged)."""
+    return None if passes is None else "fragile" if fragile else "yes" if passes else "no"
+
+
+def verdict_text(passes: bool | None, fragile: bool = False) -> str:
+    """As printed: 'yes', 'no', 'fragile (yes)', 'fragile (no)', '-'."""
+    return f"fragile ({yes_no(passes)})" if fragile and passes is not None else yes_no(passes)
 
 
 def yes_no(flag: bool | None) -> str:

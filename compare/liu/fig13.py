@@ -21,7 +21,7 @@ from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
 from piezo_smc.plants.kernels import zoh
-from piezo_smc.plants.liu_paper import (DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
+from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
                                         PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
 from piezo_smc.plants.vcm import TABLE_PLANT, VCM_LIMIT_V, VCMPlantParams, vcm_rigid_matrices
 
@@ -148,7 +148,10 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           "velocity (Kv/(Kv Km + R1 cv) per volt), so the integral action hunts over a few um. The `24-bit DAC` "
           f"row, the same loop with a {lsb24*1e6:.2g} uV step ({v_lsb24*1e6:.2g} um/s), hunts up to "
           f"{hunts['24-bit DAC']*1e6:.2g} um off.", "",
-          f"Wall time {wall:.1f} s.", ""]
+          f"Ueq is Eq. 20 as printed (X3 eliminated with sigma = 0, so sigma_dot = (c2 - a3) sigma off the surface); "
+          "the audit also runs sigma_dot = 0 solved with the measured X3 (Eq. 19) and finds which design each form "
+          f"rejects (docs/liu.md). Where these responses differ from Fig. 13, note that the paper's {ADJUSTED_SENTENCE}.",
+          "", f"Wall time {wall:.1f} s.", ""]
     return Outcome("liu-fig13", rows, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 
 

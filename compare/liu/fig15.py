@@ -12,14 +12,14 @@ import time
 from pathlib import Path
 
 from piezo_smc.compare.cases.experiments import Outcome
-from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, yes_no
+from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, verdict_text
 from piezo_smc.compare.liu.fig15_moves import run_moves
-from piezo_smc.compare.liu.fig15_sensitivity import sensitivity_markdown, sensitivity_rows
+from piezo_smc.compare.liu.fig15_sensitivity import flips, sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.laws.vcm_switch import Mode
-from piezo_smc.plants.liu_paper import FIG15_FORWARD_S, FINAL_TOL_M
+from piezo_smc.plants.liu_paper import ADJUSTED_SENTENCE, FIG15_FORWARD_S, FINAL_TOL_M
 
 #: Integrator step of the Fig. 15 runs [s] (2e-7: within 0.1 nm of 1e-7 s for single steps, liu-fig14).
 DT_FIG15 = 2e-7
@@ -44,6 +44,18 @@ def design_text(s: LiuSet) -> str:
             f"correction {'on' if s.dual.correct_overshoot else 'off'}")
 
 
+def mark_fragility(r: dict, sens: list[dict]) -> None:
+    """Fragility of the move's two verdicts (reading in the printed band, true error within +-10 nm) by
+    rule 2 of docs/liu.md: a sensitivity case that flips it.  Without the table (quick run): not judged (None)."""
+    if not sens:
+        r.update(reading_fragile=None, true_fragile=None, fragile_note="sensitivity table not run (quick)")
+        return
+    fr, ft = flips(r, sens, "reading_within"), flips(r, sens, "within_tol")
+    r.update(reading_fragile=bool(fr), true_fragile=bool(ft),
+             fragile_note=f"flipped by {len(ft)} of {sum(x['direction'] == r['direction'] for x in sens)} sensitivity "
+             f"cases ({', '.join(ft) or 'none'}); the reading by {', '.join(fr) or 'none'}")
+
+
 def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> Outcome:
     """Dual switching controller: IVSC rough stage, switch at 10 um, IFC to +-10 nm (Fig. 15)."""
     t0, s, out_dir = start(out_dir, parameter_set)
@@ -57,16 +69,20 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
                      **({f"paper_{k}_s": v for k, v in FIG15_FORWARD_S.items()} if mv["direction"] == "forward" else {}))
                  for mv in moves]
     sens = [] if quick else sensitivity_rows(s, cfg, t_end)
+    for r in rows:
+        if r["variant"] == "suite":
+            mark_fragility(r, sens)
     wall = time.perf_counter() - t0
     for r in rows + sens:
         r["wall_s"] = wall
+    suite = [r for r in rows if r["variant"] == "suite"]
     table = [["paper, forward", "", *(f"{FIG15_FORWARD_S[k]}" for k in ("contact", "rough", "fine", "total")),
-              "", "", "+-10", "", "yes"]]
+              "", "", "+-10", "", "yes", "yes"]]
     table += [[r["variant"], f"{r['direction']} to {r['reference_m']*1e6:.0f} um", fmt(r["t_contact_s"]),
                fmt(r["t_rough_s"]), fmt(r["t_fine_s"]), fmt(r["t_total_s"]), str(r["n_pulses"]), str(r["handovers"]),
                f"{r['final_error_m']*1e9:.4g} ({r['true_final_error_m']*1e9:.4g})",
-               f"{r['max_overshoot_m']*1e6:.3g}", yes_no(r["within_tol"])] for r in rows]
-    suite = [r for r in rows if r["variant"] == "suite"]
+               f"{r['max_overshoot_m']*1e6:.3g}", verdict_text(r["reading_within"], r.get("reading_fragile")),
+               verdict_text(r["within_tol"], r.get("true_fragile"))] for r in rows]
     chatter = "; ".join(f"{r['direction']}: dU changes sign {r['du_sign_flips']} times in {r['rough_samples']} "
                         f"rough-stage samples, table stuck in {fmt(r['rough_stuck_fraction'], 100, 2)} % of them"
                         for r in suite)
@@ -74,9 +90,13 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"Set `{s.name}`, `suite` design: {design_text(s)}.", "",
           md_table(["variant", "move", "contact [s]", f"rough (to {s.dual.eps*1e6:g} um) [s]", "fine [s]", "total [s]", "pulses",
                     "handovers", "final error, measured (true) [nm]", "overshoot [um]",
-                    f"true error within +-{FINAL_TOL_M*1e9:g} nm?"], table),
-          f"Verdict: the *true* final error at the end of the move against the paper's +-{FINAL_TOL_M*1e9:g} nm "
-          "(the sensor reads 10 nm codes, so a reading of -10 nm is a true error anywhere in -15..-5 nm). "
+                    "reading within the printed band?", f"true error within +-{FINAL_TOL_M*1e9:g} nm?"], table),
+          f"Two readings of the paper's \"449.99-450.01 um\": the *sensor reading* at the end of the move in the "
+          f"printed band (counted in 10 nm codes: the paper's measured criterion) and the *true* final error against "
+          f"+-{FINAL_TOL_M*1e9:g} nm (a reading of -10 nm is a true error anywhere in -15..-5 nm). `suite` verdicts "
+          "are *fragile* where a case of the sensitivity table below flips them (docs/liu.md). "
+          + "".join(f"`suite` {r['direction']}: {r['fragile_note']}. " for r in suite) +
+          f"Where the moves differ from the paper's, note that its {ADJUSTED_SENTENCE}. "
           "'total' is the time at which the move is done: within the band *and* at rest (n/a: never). "
           "`paper-IFC`: the suite's rough stage and fine-stage entry with the paper's IFC as printed (fixed c of "
           "Eq. 35, Eq. 36 for the whole error, no threshold, no re-learning); `paper-IVSC`: Table-1 (63 g) model, "

@@ -14,6 +14,12 @@ from piezo_smc.laws.vcm_switch import Mode
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, REFERENCE_STEPS
 
 
+def reading_within(reading_error: float, lsb: float) -> bool:
+    """The paper's measured criterion: the reading [m] within "449.99-450.01 um", i.e. at most
+    ``FINAL_TOL_M`` from the target counted in whole sensor codes of ``lsb`` [m]."""
+    return abs(round(reading_error / lsb)) * lsb <= FINAL_TOL_M * (1 + 1e-9)
+
+
 def run_moves(s: LiuSet, cfg: SampledConfig, t_end: float):
     """Run the set's dual controller over the reference steps up to ``t_end``; (trace, move rows)."""
     steps = [st for st in REFERENCE_STEPS if st[0] < t_end]
@@ -32,6 +38,7 @@ def run_moves(s: LiuSet, cfg: SampledConfig, t_end: float):
                     "reference_pp_m": abs(ref - (0.0 if j == 0 else steps[j - 1][1])),
                     "final_error_m": float(tr.measured[seg][-1] - ref), "true_final_error_m": true_err,
                     "within_tol": abs(true_err) <= FINAL_TOL_M, "tol_m": FINAL_TOL_M,
+                    "reading_within": reading_within(float(tr.measured[seg][-1] - ref), cfg.sensor_lsb),
                     "t_contact_s": rel(mv["t_contact"]), "t_rough_s": rel(mv["t_fine"]),
                     "t_total_s": rel(mv["t_done"]),
                     "t_fine_s": None if mv["t_done"] is None or mv["t_fine"] is None else mv["t_done"] - mv["t_fine"],

@@ -45,9 +45,17 @@ def sensitivity_rows(s: LiuSet, cfg: SampledConfig, t_end: float) -> list[dict]:
         _, moves = run_moves(variant, c, t_end)
         rows += [row("liu-fig15-sensitivity", "dsp", parameter_set=s.name, quantity=quantity, value=value,
                      direction=mv["direction"], true_final_error_m=mv["true_final_error_m"],
+                     final_error_m=mv["final_error_m"], reading_within=mv["reading_within"],
                      max_overshoot_m=mv["max_overshoot_m"], t_total_s=mv["t_total_s"], within_tol=mv["within_tol"])
                  for mv in moves]
     return rows
+
+
+def flips(nominal: dict, sens: list[dict], key: str) -> list[str]:
+    """The sensitivity cases ('quantity value') of the nominal move's direction whose verdict ``key``
+    differs from the nominal row's (docs/liu.md, fragile rule 2)."""
+    return [f"{r['quantity']} {r['value']}" for r in sens
+            if r["direction"] == nominal["direction"] and r[key] != nominal[key]]
 
 
 def sensitivity_markdown(rows: list[dict]) -> str:

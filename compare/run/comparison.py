@@ -66,10 +66,13 @@ def _scripted_job(job: tuple[Scripted, Path, dict[str, Any]]) -> Outcome:
 
 def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> list[tuple]:
     """Per system of the plan's scripted experiments (in order): (`System`, its outcomes, the
-    markdown closing its section)."""
-    return [(SYSTEMS[name], [o for e, o in zip(scripted, outcomes) if e.system == name],
-             load(SYSTEMS[name].closing)(**plan.system_options.get(name, {})))
-            for name in dict.fromkeys(e.system for e in scripted)]
+    markdown closing its section; the closing also gets its outcomes' summary rows as ``rows``)."""
+    out = []
+    for name in dict.fromkeys(e.system for e in scripted):
+        outs = [o for e, o in zip(scripted, outcomes) if e.system == name]
+        closing = load(SYSTEMS[name].closing)(**plan.system_options.get(name, {}), rows=[r for o in outs for r in o.rows])
+        out.append((SYSTEMS[name], outs, closing))
+    return out
 
 
 #: A piece of work besides the simulations, run on the same executor: (label, function, arguments);
