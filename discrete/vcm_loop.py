@@ -75,6 +75,38 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
                           {k: out[k] for k in ("ueq", "du", "v", "a", "I", "F", "sigma")})
 
 
+def run_ivsc_threebody(design: IVSCDesign, plant: VCMPlantParams, cfg: SampledConfig, t_end: float,
+                       r: float) -> TrackingResult:
+    """The IVSC alone (no fine stage) on the forward VCM of the three-body plant, table with friction.
+
+    The forward hammer starts at its gap from the stuck table; the DSP reads the table position
+    (`sense`) and runs `IVSCLoop`; the backward actuator stays at 0 V.
+
+    Parameters
+    ----------
+    design : IVSCDesign
+    plant : VCMPlantParams
+    cfg : SampledConfig  (dt_plant: integrator step)
+    t_end : float  [s]
+    r : float  [m]  reference step at t = 0
+    """
+    pl = ThreeBodyPlant(plant, cfg.dt_plant)
+    loop = IVSCLoop(design, cfg)
+    loop.reset(0.0)
+    n = int(round(t_end * cfg.fs))
+    out = {k: np.zeros(n) for k in ("t", "x", "y", "u", "ueq", "du")}
+    u = np.zeros(5)
+    for k in range(n):
+        y = sense(pl.x, cfg)
+        U, ueq, du, _ = loop.step(y, r)
+        u[0] = vcm_dac(U, cfg)
+        for key, val in (("t", k * cfg.T), ("x", pl.x), ("y", y), ("u", u[0]), ("ueq", ueq), ("du", du)):
+            out[key][k] = val
+        pl.advance(u, cfg.T)
+    return TrackingResult(out["t"], np.full(n, r), out["x"], out["y"], out["u"],
+                          {"realization": "dsp", "fs_Hz": cfg.fs}, {"ueq": out["ueq"], "du": out["du"]})
+
+
 # --------------------------------------------------------------------------- Fig. 11 data
 def identification_data(plant: VCMPlantParams, cfg: SampledConfig, amplitude: float = CHIRP_AMPLITUDE_V,
                         f0: float = CHIRP_F0_HZ, f1: float = CHIRP_F1_HZ, duration: float = CHIRP_DURATION_S,

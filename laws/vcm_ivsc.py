@@ -54,6 +54,20 @@ def gains_from_poles(poles) -> tuple[float, float, float]:
     return c1, c2, KI
 
 
+def closed_loop_step(c1: float, c2: float, KI: float, t_end: float = 2.0, n: int = 40001
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], y [-]) of H(s) = c1 KI / (s^3 + c2 s^2 + c1 s + c1 KI) of Eq. 27 for a unit step, on a grid
+    of ``n`` points over ``[0, t_end]``."""
+    from scipy import signal
+
+    t = np.linspace(0, t_end, n)
+    # the step response on the grid by its zero-order-hold discretization (exact for a step, to 1.3e-6 of
+    # the final value through the polynomial form; the 440/450 crossing is the same sample as lsim's), one
+    # lfilter pass: `signal.step`'s lsim loops over the 40 000 points in Python (0.28 s a call, 1.1 s in all)
+    num, den, _ = signal.cont2discrete(([c1 * KI], [1, c2, c1, c1 * KI]), t[1] - t[0], method="zoh")
+    return t, signal.lfilter(np.ravel(num), den, np.ones_like(t))
+
+
 def poles_from_gains(c1: float, c2: float, KI: float) -> np.ndarray:
     """Roots of Eq. 28, ``s^3 + c2 s^2 + c1 s + c1 KI`` [rad/s]."""
     return np.roots([1.0, c2, c1, c1 * KI])

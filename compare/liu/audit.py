@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from scipy import signal
 
 from piezo_smc.compare.liu.common import FRAGILE_FRACTION, fragile_exact, verdict, verdict_text
 from piezo_smc.compare.liu.fig13 import RECOVER_BAND_M, metrics, min_excursion, um_state_reading
@@ -20,7 +19,7 @@ from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step
-from piezo_smc.laws.vcm_ivsc import gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
+from piezo_smc.laws.vcm_ivsc import closed_loop_step, gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
 from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, CHIRP_DURATION_S, FINAL_TOL_M, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
                                         DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
                                         IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
@@ -42,25 +41,15 @@ ZETA_PLAUSIBLE = 0.005
 X_LEVEL_TOL_M = 5e-6
 
 
-def h_step(c1: float, c2: float, KI: float, t_end: float = 2.0, n: int = 40001) -> tuple[np.ndarray, np.ndarray]:
-    """(t [s], y [-]) of H(s) of Eq. 27 for a unit step on a grid of ``n`` points over ``[0, t_end]``."""
-    t = np.linspace(0, t_end, n)
-    # the step response on the grid by its zero-order-hold discretization (exact for a step, to 1.3e-6 of
-    # the final value through the polynomial form; the 440/450 crossing is the same sample as lsim's), one
-    # lfilter pass: `signal.step`'s lsim loops over the 40 000 points in Python (0.28 s a call, 1.1 s in all)
-    num, den, _ = signal.cont2discrete(([c1 * KI], [1, c2, c1, c1 * KI]), t[1] - t[0], method="zoh")
-    return t, signal.lfilter(np.ravel(num), den, np.ones_like(t))
-
-
 def t_level(c1: float, c2: float, KI: float) -> float:
     """Time [s] at which H(s) of Eq. 27 first reaches 440/450 of a step (reading "first crossing")."""
-    t, y = h_step(c1, c2, KI)
+    t, y = closed_loop_step(c1, c2, KI)
     return float(t[np.argmax(y >= FIG13_LEVEL_M / REFERENCE_STEPS[0][1])])
 
 
 def x_at_level_time(c1: float, c2: float, KI: float) -> float:
     """Position [m] of H(s) at 0.5 s after the 450 um step (reading "position at 0.5 s")."""
-    t, y = h_step(c1, c2, KI)
+    t, y = closed_loop_step(c1, c2, KI)
     return float(np.interp(FIG13_T_LEVEL_S, t, y) * REFERENCE_STEPS[0][1])
 
 

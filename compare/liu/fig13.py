@@ -15,6 +15,7 @@ import numpy as np
 
 from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
+from piezo_smc.compare.liu.robustness import robustness_markdown, robustness_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
@@ -115,10 +116,11 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     for r in rows:
         if r["realization"] == "dsp" and not r["disturbance_N"]:
             r["hunt_max_m"] = hunts[r["reading"]]
+    robust = robustness_rows(s, quick)
     lsb, v_lsb = dac_velocity(TABLE_PLANT, cfg)
     lsb24, v_lsb24 = dac_velocity(TABLE_PLANT, replace(cfg, dac_bits=24))
     wall = time.perf_counter() - t0
-    for r in rows:
+    for r in rows + robust:
         r["wall_s"] = wall
     table = [[r["realization"], r["reading"], "yes" if r["disturbance_N"] else "no", fmt(r["t440_s"]),
               yes_no(r["t440_agrees"]), f"{r['x_at_2s_m']*1e6:.4g}",
@@ -151,8 +153,8 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"Ueq is Eq. 20 as printed (X3 eliminated with sigma = 0, so sigma_dot = (c2 - a3) sigma off the surface); "
           "the audit also runs sigma_dot = 0 solved with the measured X3 (Eq. 19) and finds which design each form "
           f"rejects (docs/liu.md). Where these responses differ from Fig. 13, note that the paper's {ADJUSTED_SENTENCE}.",
-          "", f"Wall time {wall:.1f} s.", ""]
-    return Outcome("liu-fig13", rows, [_fig13(out_dir, traces, s.name)], "\n".join(md))
+          "", robustness_markdown(robust), "", f"Wall time {wall:.1f} s.", ""]
+    return Outcome("liu-fig13", rows + robust, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 
 
 def _fig13(out_dir, traces, set_name):
