@@ -33,6 +33,9 @@ from piezo_smc.plants.vcm_threebody import DT_DEFAULT
 
 #: Centre of the sensor's measuring window [m] (chosen: both targets, 200 and 450 um, inside).
 SENSOR_CENTRE_M = 225e-6
+#: Position noise of the seed ensembles [m] RMS (chosen, not printed): the RMS of the 10 nm quantization
+#: itself, LSB/sqrt(12), so that the noise is as large as what the sensor cannot resolve.
+SENSOR_NOISE_RMS_M = SENSOR_LSB_M / np.sqrt(12.0)
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,9 @@ class SampledConfig:
                               "Section 4: +-250 um window, centred at 225 um (chosen)")
     deriv_bw: float = param(200.0, "Hz", "> 0", "chosen: bandwidth of the derivative filter")
     dt_plant: float = param(DT_DEFAULT, "s", "> 0", "chosen: integrator step of the three-body plant")
+    noise_x: float = param(0.0, "m", ">= 0", "chosen: RMS white noise on the position before quantization "
+                           "(not printed; 0 = the noise-free runs, the seed ensembles use `SENSOR_NOISE_RMS_M`)")
+    noise_seed: int = param(0, "1", "integer >= 0", "chosen: seed of the position noise")
 
     @property
     def T(self) -> float:
@@ -78,6 +84,18 @@ def pzt_dac(u: float, cfg: SampledConfig) -> float:
 def sense(x: float, cfg: SampledConfig) -> float:
     """Gap-sensor reading [m]: clipped to the window and quantized to ``sensor_lsb``."""
     return round(min(max(x, cfg.sensor_min), cfg.sensor_max) / cfg.sensor_lsb) * cfg.sensor_lsb
+
+
+def position_noise(cfg: SampledConfig, n: int) -> np.ndarray:
+    """``n`` samples [m] of the position noise of ``cfg`` (zeros when ``noise_x`` is 0)."""
+    if cfg.noise_x <= 0.0:
+        return np.zeros(n)
+    return cfg.noise_x * np.random.default_rng(cfg.noise_seed).standard_normal(n)
+
+
+def sense_samples(x: np.ndarray, cfg: SampledConfig) -> np.ndarray:
+    """`sense` of every sample of ``x`` [m] at once (the same values: both round half to even)."""
+    return np.round(np.clip(x, cfg.sensor_min, cfg.sensor_max) / cfg.sensor_lsb) * cfg.sensor_lsb
 
 
 def piecewise(steps, t: float) -> float:

@@ -23,7 +23,7 @@ from enum import Enum
 
 import numpy as np
 
-from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
+from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, position_noise, pzt_dac, sense, vcm_dac
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ifc import IFCController, IFCDesign
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
@@ -222,10 +222,11 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
     lag = max(1, int(round(dual.rest_window * cfg.fs)))
     keys = ("t", "r", "x", "y", "u", "ueq", "du", "mode", "side", "V_pzt", "V_vcm_f", "V_vcm_b")
     rec = {k: np.zeros(n) for k in keys}
+    noise = position_noise(cfg, n)
     for k in range(n):
         t = k * cfg.T
         r = piecewise(steps, t)
-        y = sense(pl.x, cfg)
+        y = sense(pl.x + noise[k], cfg)
         if not ctl.moves or r != ctl.move.reference:
             ctl.start_move(t, r, y)
         at_rest = k >= lag and abs(y - rec["y"][k - lag]) <= dual.rest_codes * cfg.sensor_lsb

@@ -12,9 +12,11 @@ SI units throughout.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
+from piezo_smc.discrete.converters import Converter
+from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, sense_samples, vcm_dac
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
 from piezo_smc.plants.kernels import zoh
@@ -135,7 +137,7 @@ def identification_data(plant: VCMPlantParams, cfg: SampledConfig, amplitude: fl
     n = int(round(duration * cfg.fs))
     t = np.arange(n) * cfg.T
     phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t ** 2)
-    V = np.array([vcm_dac(amplitude * np.sin(ph), cfg) for ph in phase])
+    V = Converter(cfg.dac_bits, cfg.vcm_min, cfg.vcm_max, name="VCM DAC")(amplitude * np.sin(phase))
     X = simulate_vcm(plant, V, cfg.fs)
     x_meas = X[:, XI1].copy()
     I_meas = X[:, IV].copy()
@@ -144,7 +146,7 @@ def identification_data(plant: VCMPlantParams, cfg: SampledConfig, amplitude: fl
             raise ValueError("a seeded numpy Generator is required for measurement noise")
         x_meas = x_meas + noise_x * rng.standard_normal(n)
         I_meas = I_meas + noise_i * rng.standard_normal(n)
-    x_meas = np.array([sense(x, cfg) for x in x_meas])
+    x_meas = sense_samples(x_meas, cfg)
     clipped = (X[:, XI1] < cfg.sensor_min) | (X[:, XI1] > cfg.sensor_max)
     return {"t": t, "V": V, "x_true": X[:, XI1], "v_true": X[:, XI1_DOT], "I_true": X[:, IV],
             "x_meas": x_meas, "I_meas": I_meas, "clipped": clipped}
@@ -183,11 +185,24 @@ def simulate_vcm(plant: VCMPlantParams, V: np.ndarray, fs: float) -> np.ndarray:
     """Rigid-VCM response (columns `plants.vcm.RIGID_NAMES`: xi1 [m], xi1_dot [m/s], Iv [A]) to a sampled voltage (ZOH)."""
     A, B, _ = vcm_rigid_matrices(plant)
     Ad, Bd = zoh(A, B, 1.0 / fs)
-    X = np.zeros((len(V), 3))
-    s = np.zeros(3)
-    for k in range(len(V)):
-        X[k] = s
-        s = Ad @ s + Bd[:, 0] * V[k]
+    return _lti_run(np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0]), np.ascontiguousarray(V, dtype=float))
+
+
+@numba.njit(cache=True)
+def _lti_run(Ad, b, V):
+    """States of ``s(k+1) = Ad s(k) + b V(k)`` from rest, one row per sample (the state before V(k))."""
+    n, m = V.shape[0], b.shape[0]
+    X = np.zeros((n, m))
+    s, nxt = np.zeros(m), np.zeros(m)
+    for k in range(n):
+        for i in range(m):
+            X[k, i] = s[i]
+        for i in range(m):
+            acc = b[i] * V[k]
+            for j in range(m):
+                acc += Ad[i, j] * s[j]
+            nxt[i] = acc
+        s, nxt = nxt, s
     return X
 
 

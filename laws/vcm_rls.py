@@ -12,8 +12,10 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def _rls_step(F, theta, psi, y, lam):
-    """One RLS step (`RLS.update`) on `F` and `theta` in place; returns the estimate."""
+def _rls_step(F, theta, psi, y, lam, literal=False):
+    """One RLS step (`RLS.update`) on `F` and `theta` in place; returns the estimate.
+
+    ``literal``: the gain F(k) psi(k) of Eq. 8 as printed instead of the normalized F(k+1) psi(k)."""
     n = theta.shape[0]
     Fpsi = np.zeros(n)
     for i in range(n):
@@ -26,25 +28,28 @@ def _rls_step(F, theta, psi, y, lam):
         pred += theta[i] * psi[i]
     den = lam + quad
     e = y - pred
+    g = e if literal else e / den
     for i in range(n):
-        theta[i] += Fpsi[i] * (e / den)
+        theta[i] += Fpsi[i] * g
         for j in range(n):
             F[i, j] = (F[i, j] - Fpsi[i] * Fpsi[j] / den) / lam
     return theta
 
 
 @numba.njit(cache=True)
-def _identify(V, I, dI, v, a, lam, f0):
-    """The two estimators of `identify_vcm` over the samples: the (N, 5) history."""
+def _identify(V, I, dI, v, a, lam, f0, use, km_fixed, literal):
+    """The two estimators of `identify_vcm` over the samples with ``use[k]`` (the others are skipped):
+    the (N, 5) history.  ``km_fixed > 0``: the mass fit's Fv = km_fixed Iv instead of the running Km."""
     F1, th1 = np.eye(3) * f0, np.zeros(3)
     F2, th2 = np.eye(2) * f0, np.zeros(2)
     psi1, psi2 = np.empty(3), np.empty(2)
     hist = np.empty((len(V), 5))
     for k in range(len(V)):
-        psi1[0], psi1[1], psi1[2] = dI[k], I[k], v[k]
-        _rls_step(F1, th1, psi1, V[k], lam)
-        psi2[0], psi2[1] = a[k], v[k]
-        _rls_step(F2, th2, psi2, th1[2] * I[k], lam)
+        if use[k]:
+            psi1[0], psi1[1], psi1[2] = dI[k], I[k], v[k]
+            _rls_step(F1, th1, psi1, V[k], lam, literal)
+            psi2[0], psi2[1] = a[k], v[k]
+            _rls_step(F2, th2, psi2, (km_fixed if km_fixed > 0.0 else th1[2]) * I[k], lam, literal)
         hist[k, :3] = th1
         hist[k, 3:] = th2
     return hist
@@ -58,8 +63,8 @@ class RLS:
 
     Eq. 8 of the paper prints the gain as ``F(k) psi(k)``; we use the standard
     normalized gain ``F(k+1) psi(k) = F(k) psi(k) / (lam + psi^T F(k) psi)``, which is
-    what Eq. 10's update of F belongs to (on the chirp data both forms converge to the
-    same values with ``F(0) = 1e6 I``).
+    what Eq. 10's update of F belongs to (``identify_vcm(literal=True)`` runs the printed
+    one; liu-fig11's sensitivity table shows where the two agree).
 
     Parameters
     ----------
@@ -102,8 +107,14 @@ class VCMEstimate:
     cv: float
 
 
+#: How the mass fit of Eq. 9 gets Kv: the running estimate Km(k) (the paper's sequential form) or a
+#: second pass with the final Km.
+KM_MODES = ("running", "final")
+
+
 def identify_vcm(V: np.ndarray, I: np.ndarray, dI: np.ndarray, v: np.ndarray, a: np.ndarray,
-                 lam: float = 1.0, f0: float = 1e6) -> tuple[VCMEstimate, np.ndarray]:
+                 lam: float = 1.0, f0: float = 1e6, use: np.ndarray | None = None, km: str = "running",
+                 literal: bool = False) -> tuple[VCMEstimate, np.ndarray]:
     """Run the two RLS estimators of Eq. 8-12 over sampled data.
 
     Parameters
@@ -115,6 +126,10 @@ def identify_vcm(V: np.ndarray, I: np.ndarray, dI: np.ndarray, v: np.ndarray, a:
     a : ndarray  shaft acceleration xi1_ddot [m/s^2]
     lam : float  forgetting factor
     f0 : float  initial covariance scale
+    use : bool ndarray or None  samples the estimators update on (None: all); the others are skipped,
+        e.g. those a clipped sensor reading has made wrong
+    km : str  `KM_MODES`: the mass fit's Fv = Km Iv with the running Km(k) or, in a second pass, the final Km
+    literal : bool  the gain F(k) psi(k) of Eq. 8 as printed (default: the normalized gain)
 
     Returns
     -------
@@ -127,7 +142,13 @@ def identify_vcm(V: np.ndarray, I: np.ndarray, dI: np.ndarray, v: np.ndarray, a:
     ``theta1 = [L1, R1, Km]``; ``e2 = Fv - theta2^T psi2`` with ``psi2 = [xi1_ddot, xi1_dot]``,
     ``theta2 = [m1, cv]`` and ``Fv = Kv Iv`` computed with the current estimate ``Kv = Km``.
     """
-    hist = _identify(*(np.ascontiguousarray(x, dtype=float) for x in (V, I, dI, v, a)), float(lam), float(f0))
+    if km not in KM_MODES:
+        raise ValueError(f"unknown Km mode '{km}'; choose one of: {', '.join(KM_MODES)}")
+    signals = tuple(np.ascontiguousarray(x, dtype=float) for x in (V, I, dI, v, a))
+    use = np.ones(len(V), dtype=np.bool_) if use is None else np.ascontiguousarray(use, dtype=np.bool_)
+    hist = _identify(*signals, float(lam), float(f0), use, 0.0, literal)
+    if km == "final":
+        hist[:, 3:] = _identify(*signals, float(lam), float(f0), use, float(hist[-1, 2]), literal)[:, 3:]
     L1, R1, Km, m1, cv = hist[-1]
     return VCMEstimate(L1=L1, R1=R1, Km=Km, Kv=Km, m1=m1, cv=cv), hist
 

@@ -45,6 +45,10 @@ def fragile_seeds(values: list[float], target: float, tol: float) -> bool:
     return len(passes) > 1 or any(abs(st["mean"] - edge) <= FRAGILE_SE * st["se"] for edge in (target - tol, target + tol))
 
 
+#: What the spread of a seed ensemble means, as printed.
+SPREAD = "+-1 sigma (sample standard deviation over the seeds) and min..max"
+
+
 def seed_stats(values: list[float]) -> dict:
     """n, mean, std (sample standard deviation), se = std/sqrt(n), min, max of a quantity over seeds
     (the keys of the Yannier part's `ensemble` entries)."""

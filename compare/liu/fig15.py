@@ -14,6 +14,8 @@ from pathlib import Path
 from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, verdict_text
 from piezo_smc.compare.liu.fig15_moves import run_moves
+from piezo_smc.compare.liu.fig15_seeds import SEEDS, T_END_FORWARD_S, seed_rows, seeds_markdown
+from piezo_smc.compare.liu.fig15_settling import settling_markdown, settling_rows
 from piezo_smc.compare.liu.fig15_sensitivity import flips, sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
 from piezo_smc.compare.report.tables import md_table
@@ -44,16 +46,23 @@ def design_text(s: LiuSet) -> str:
             f"correction {'on' if s.dual.correct_overshoot else 'off'}")
 
 
-def mark_fragility(r: dict, sens: list[dict]) -> None:
+def mark_fragility(r: dict, sens: list[dict], seeds: list[dict]) -> None:
     """Fragility of the move's two verdicts (reading in the printed band, true error within +-10 nm) by
-    rule 2 of docs/liu.md: a sensitivity case that flips it.  Without the table (quick run): not judged (None)."""
+    rules 1-2 of docs/liu.md: the noise seeds disagree with it, or a sensitivity case flips it.  Without
+    the table and the seeds (quick run): not judged (None)."""
     if not sens:
-        r.update(reading_fragile=None, true_fragile=None, fragile_note="sensitivity table not run (quick)")
+        r.update(reading_fragile=None, true_fragile=None, fragile_note="sensitivity table and seeds not run (quick)")
         return
     fr, ft = flips(r, sens, "reading_within"), flips(r, sens, "within_tol")
-    r.update(reading_fragile=bool(fr), true_fragile=bool(ft),
-             fragile_note=f"flipped by {len(ft)} of {sum(x['direction'] == r['direction'] for x in sens)} sensitivity "
-             f"cases ({', '.join(ft) or 'none'}); the reading by {', '.join(fr) or 'none'}")
+    note = (f"flipped by {len(ft)} of {sum(x['direction'] == r['direction'] for x in sens)} sensitivity cases "
+            f"({', '.join(ft) or 'none'}), the reading by {', '.join(fr) or 'none'}")
+    seeds_true = seeds_read = False
+    for e in (x for x in seeds if x["direction"] == r["direction"]):
+        n, k_true, k_read = e["ensemble"]["n"], e["seeds_within_tol"], e["seeds_reading_within"]
+        seeds_true = k_true != (n if r["within_tol"] else 0)
+        seeds_read = k_read != (n if r["reading_within"] else 0)
+        note += f"; with noise {k_true} of {n} seeds within +-{FINAL_TOL_M*1e9:g} nm, {k_read} read in the band"
+    r.update(reading_fragile=bool(fr) or seeds_read, true_fragile=bool(ft) or seeds_true, fragile_note=note)
 
 
 def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = False) -> Outcome:
@@ -69,11 +78,13 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
                      **({f"paper_{k}_s": v for k, v in FIG15_FORWARD_S.items()} if mv["direction"] == "forward" else {}))
                  for mv in moves]
     sens = [] if quick else sensitivity_rows(s, cfg, t_end)
+    seeds = [] if quick else seed_rows(s, cfg, T_END_FORWARD_S, range(1, SEEDS + 1))
+    settling = [] if quick else settling_rows(s, cfg)
     for r in rows:
         if r["variant"] == "suite":
-            mark_fragility(r, sens)
+            mark_fragility(r, sens, seeds)
     wall = time.perf_counter() - t0
-    for r in rows + sens:
+    for r in rows + sens + seeds + settling:
         r["wall_s"] = wall
     suite = [r for r in rows if r["variant"] == "suite"]
     table = [["paper, forward", "", *(f"{FIG15_FORWARD_S[k]}" for k in ("contact", "rough", "fine", "total")),
@@ -94,7 +105,8 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"Two readings of the paper's \"449.99-450.01 um\": the *sensor reading* at the end of the move in the "
           f"printed band (counted in 10 nm codes: the paper's measured criterion) and the *true* final error against "
           f"+-{FINAL_TOL_M*1e9:g} nm (a reading of -10 nm is a true error anywhere in -15..-5 nm). `suite` verdicts "
-          "are *fragile* where a case of the sensitivity table below flips them (docs/liu.md). "
+          "are *fragile* where a case of the sensitivity table below flips them or the noise seeds disagree with them "
+          "(docs/liu.md). "
           + "".join(f"`suite` {r['direction']}: {r['fragile_note']}. " for r in suite) +
           f"Where the moves differ from the paper's, note that its {ADJUSTED_SENTENCE}. "
           "'total' is the time at which the move is done: within the band *and* at rest (n/a: never). "
@@ -104,9 +116,9 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           "Eq. 24 for the whole static friction, the suite's IFC.", "",
           f"Rough stage of `suite`: {chatter}. The paper's Fig. 15(b) dU is smooth.", ""]
     if sens:
-        md += [sensitivity_markdown(sens), ""]
+        md += [sensitivity_markdown(sens), "", seeds_markdown(seeds), "", settling_markdown(settling, rows), ""]
     md += [f"Wall time {wall:.1f} s.", ""]
-    return Outcome("liu-fig15", rows + sens, [_fig15(out_dir, traces, s.name)], "\n".join(md))
+    return Outcome("liu-fig15", rows + sens + seeds + settling, [_fig15(out_dir, traces, s.name)], "\n".join(md))
 
 
 def _fig15(out_dir, traces, set_name):
