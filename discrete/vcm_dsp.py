@@ -20,6 +20,7 @@ filter (bandwidth 200 Hz) of the measured position.  SI units throughout.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,8 @@ class SampledConfig:
                               "Section 4: +-250 um window, centred at 225 um (chosen)")
     deriv_bw: float = param(200.0, "Hz", "> 0", "chosen: bandwidth of the derivative filter")
     dt_plant: float = param(DT_DEFAULT, "s", "> 0", "chosen: integrator step of the three-body plant")
+    delay_samples: int = param(0, "1", "integer >= 0", "chosen: compute delay, the command computed from the "
+                               "reading of sample k reaches the DAC at sample k + delay_samples (not printed)")
     noise_x: float = param(0.0, "m", ">= 0", "chosen: RMS white noise on the position before quantization "
                            "(not printed; 0 = the noise-free runs, the seed ensembles use `SENSOR_NOISE_RMS_M`)")
     noise_seed: int = param(0, "1", "integer >= 0", "chosen: seed of the position noise")
@@ -91,6 +94,27 @@ def position_noise(cfg: SampledConfig, n: int) -> np.ndarray:
     if cfg.noise_x <= 0.0:
         return np.zeros(n)
     return cfg.noise_x * np.random.default_rng(cfg.noise_seed).standard_normal(n)
+
+
+class CommandDelay:
+    """The compute delay of `SampledConfig.delay_samples`: what goes in at sample k comes out at k + n
+    (``initial`` before that).  The commands are kept as given (the callers pass a new one each sample).
+
+    Parameters
+    ----------
+    n : int  delay [samples]
+    initial : float or ndarray  the command [V] held before the first delayed one arrives
+    """
+
+    def __init__(self, n: int, initial):
+        self.queue = deque([initial] * n)
+
+    def __call__(self, u):
+        """Push this sample's command, return the one to apply now."""
+        if not self.queue:
+            return u
+        self.queue.append(u)
+        return self.queue.popleft()
 
 
 def sense_samples(x: np.ndarray, cfg: SampledConfig) -> np.ndarray:

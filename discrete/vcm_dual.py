@@ -23,7 +23,8 @@ from enum import Enum
 
 import numpy as np
 
-from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, position_noise, pzt_dac, sense, vcm_dac
+from piezo_smc.discrete.vcm_dsp import (CommandDelay, IVSCLoop, SampledConfig, piecewise, position_noise, pzt_dac, sense,
+                                          vcm_dac)
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ifc import IFCController, IFCDesign
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
@@ -69,6 +70,8 @@ class DualConfig:
     settle_fraction: float = param(0.5, "1", "0..1", "chosen: a hand-over waits this fraction of "
                                    "the IFC period after the last pulse")
     max_handovers: int = param(2, "1", "integer >= 0", "chosen: hand-overs per move at most")
+    latch: bool = field(default=True, metadata={"source": "chosen: keep the fine stage once Eq. 15 switched "
+                                                "(Eq. 15 as printed re-evaluates sw every sample)"})
 
 
 @dataclass
@@ -82,6 +85,7 @@ class Move:
     t_fine: float | None = None
     t_done: float | None = None
     handovers: int = 0
+    fine_entries: int = 0
     phase: Phase = Phase.BRAKE
     t_phase: float = 0.0
     ramp_from_v: float = 0.0
@@ -108,7 +112,8 @@ class DualController:
                  cfg: SampledConfig, dual: DualConfig):
         self.pl, self.ifc_design, self.cfg, self.dual = plant, ifc, cfg, dual
         self.ivsc = IVSCLoop(design, cfg)
-        self.switch = DualSwitch(dual.eps, dual.tol)
+        self.switch = DualSwitch(dual.eps, dual.tol, dual.latch)
+        self.prev_mode = Mode.ROUGH
         self.ifc = IFCController(ifc)
         self.moves: list[Move] = []
         self.retract_until = {1: -np.inf, -1: -np.inf}
@@ -179,8 +184,9 @@ class DualController:
         if mode is Mode.ROUGH:
             U, ueq, du, _ = self.ivsc.step(ys, rs)
         else:
-            if mv.t_fine is None:
-                mv.t_fine, mv.phase = t, Phase.BRAKE
+            if mv.t_fine is None or self.prev_mode is Mode.ROUGH:      # (re-)entering the fine stage
+                mv.t_fine = t if mv.t_fine is None else mv.t_fine
+                mv.phase, mv.fine_entries = Phase.BRAKE, mv.fine_entries + 1
                 self.since_pulse = self.period_samples
             U = self._fine_voltage(t, at_rest)
             if mode is Mode.FINE and mv.phase is Phase.HOLD:
@@ -193,6 +199,7 @@ class DualController:
             mv.t_done = t
         elif mode is not Mode.DONE:
             mv.t_done = None
+        self.prev_mode = mode
         U, vpzt = vcm_dac(U, self.cfg), pzt_dac(vpzt, self.cfg)
         v_other = self.dual.retract_v if t < self.retract_until[-mv.side] else 0.0
         u = np.array([U, vpzt, v_other, 0.0, 0.0]) if mv.side > 0 else np.array([v_other, 0.0, U, vpzt, 0.0])
@@ -223,6 +230,7 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
     keys = ("t", "r", "x", "y", "u", "ueq", "du", "mode", "side", "V_pzt", "V_vcm_f", "V_vcm_b")
     rec = {k: np.zeros(n) for k in keys}
     noise = position_noise(cfg, n)
+    delay = CommandDelay(cfg.delay_samples, np.zeros(5))
     for k in range(n):
         t = k * cfg.T
         r = piecewise(steps, t)
@@ -234,7 +242,7 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
         rec["t"][k], rec["r"][k], rec["x"][k], rec["y"][k] = t, r, pl.x, y
         for key, val in values.items():
             rec[key][k] = val
-        pl.advance(u, cfg.T)
+        pl.advance(delay(u), cfg.T)
     moves = [asdict(m) | {"phase": m.phase.value} for m in ctl.moves]
     return TrackingResult(rec["t"], rec["r"], rec["x"], rec["y"], rec["u"],
                           {"realization": "dsp", "fs_Hz": cfg.fs, "moves": moves},

@@ -16,7 +16,8 @@ import numba
 import numpy as np
 
 from piezo_smc.discrete.converters import Converter
-from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, sense_samples, vcm_dac
+from piezo_smc.discrete.vcm_dsp import (CommandDelay, IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, sense_samples,
+                                          vcm_dac)
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
 from piezo_smc.plants.kernels import zoh
@@ -42,7 +43,8 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     disturbance : list of (t [s], F [N])  load-force steps (F opposes the +x motion, the Ft of Eq. 2)
     ideal : bool  True: the controller sees the exact states (X2 velocity, X3 acceleration of the
         model) and the DAC only saturates -- the paper's simulation; False: quantized sensor,
-        filtered derivatives, 16-bit DAC (the DSP realization)
+        filtered derivatives, 16-bit DAC (the DSP realization). Both hold each command
+        ``cfg.delay_samples`` samples before it reaches the coil.
     """
     A, B, _ = vcm_rigid_matrices(plant)
     Ad, Bd = zoh(A, B, cfg.T)
@@ -50,6 +52,7 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     n = int(round(t_end * cfg.fs))
     loop = IVSCLoop(design, cfg)
     loop.reset(0.0)
+    delay = CommandDelay(cfg.delay_samples, 0.0)
     xs = np.zeros(3)
     out = {k: np.zeros(n) for k in ("t", "r", "x", "y", "u", "ueq", "du", "v", "a", "I", "F",
                                     "sigma")}
@@ -66,7 +69,7 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
             y = sense(xs[XI1], cfg)
             U, ueq, du, sig = loop.step(y, r)
             U = vcm_dac(U, cfg)
-        xn = Ad @ xs + Bd @ np.array([U, F])
+        xn = Ad @ xs + Bd @ np.array([delay(U), F])
         for key, val in (("t", t), ("r", r), ("x", xs[XI1]), ("y", y), ("u", U), ("ueq", ueq),
                          ("du", du), ("v", xs[XI1_DOT]), ("a", acc), ("I", xs[IV]), ("F", F),
                          ("sigma", sig)):

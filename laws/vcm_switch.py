@@ -2,9 +2,9 @@
 
 Eq. 15 switches between the IVSC on the VCM (``sw = 1``, |r - X1| >= eps) and the
 constant thrust with IFC pulses (``sw = 0``).  The suite latches the fine stage (an IFC
-step must not restart the rough stage), and a move is *done* only when the error is
-within ``tol`` **and the table is at rest**; a table that drifts out of the band again
-(|e| > tol) returns to the fine stage.
+step must not restart the rough stage; ``latch=False`` is Eq. 15 as printed, re-evaluated
+every sample), and a move is *done* only when the error is within ``tol`` **and the table
+is at rest**; a table that drifts out of the band again (|e| > tol) returns to the fine stage.
 """
 
 from __future__ import annotations
@@ -28,16 +28,19 @@ def switch_sw(r: float, X1: float, eps: float) -> int:
 class DualSwitch:
     """Mode of the current move: ROUGH until Eq. 15 first gives sw = 0, then FINE (latched),
     DONE while ``|r - X1| <= tol`` with the table at rest, FINE again when ``|r - X1| > tol``.
+    Without the latch, ROUGH again whenever Eq. 15 gives sw = 1.
 
     Parameters
     ----------
     eps : float  [m]  rough/fine switching error (10 um, Eq. 15)
     tol : float  [m]  final accuracy (10 nm)
+    latch : bool  keep the fine stage once entered (the suite) or follow Eq. 15 every sample (the paper)
     """
 
-    def __init__(self, eps: float, tol: float):
+    def __init__(self, eps: float, tol: float, latch: bool = True):
         self.eps = eps
         self.tol = tol
+        self.latch = latch
         self.mode = Mode.ROUGH
         self._r: float | None = None
 
@@ -47,7 +50,10 @@ class DualSwitch:
             self._r = r
             self.mode = Mode.ROUGH
         e = abs(r - X1)
-        if self.mode is Mode.ROUGH and switch_sw(r, X1, self.eps) == 0:
+        sw = switch_sw(r, X1, self.eps)
+        if not self.latch and sw == 1:
+            self.mode = Mode.ROUGH
+        if self.mode is Mode.ROUGH and sw == 0:
             self.mode = Mode.FINE
         if self.mode is Mode.FINE and e <= self.tol and at_rest:
             self.mode = Mode.DONE

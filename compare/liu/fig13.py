@@ -15,6 +15,7 @@ import numpy as np
 
 from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
+from piezo_smc.compare.liu import sampling
 from piezo_smc.compare.liu.robustness import robustness_markdown, robustness_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
 from piezo_smc.compare.report.tables import md_table
@@ -116,7 +117,7 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     for r in rows:
         if r["realization"] == "dsp" and not r["disturbance_N"]:
             r["hunt_max_m"] = hunts[r["reading"]]
-    robust = robustness_rows(s, quick)
+    robust = robustness_rows(s, quick) + ([] if quick else sampling.ivsc_rows(s))
     lsb, v_lsb = dac_velocity(TABLE_PLANT, cfg)
     lsb24, v_lsb24 = dac_velocity(TABLE_PLANT, replace(cfg, dac_bits=24))
     wall = time.perf_counter() - t0
@@ -153,7 +154,10 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"Ueq is Eq. 20 as printed (X3 eliminated with sigma = 0, so sigma_dot = (c2 - a3) sigma off the surface); "
           "the audit also runs sigma_dot = 0 solved with the measured X3 (Eq. 19) and finds which design each form "
           f"rejects (docs/liu.md). Where these responses differ from Fig. 13, note that the paper's {ADJUSTED_SENTENCE}.",
-          "", robustness_markdown(robust), "", f"Wall time {wall:.1f} s.", ""]
+          "", robustness_markdown([r for r in robust if r["table"] == "robustness"]), ""]
+    if not quick:
+        md += [sampling.ivsc_markdown([r for r in robust if r["table"] == "sampling"]), ""]
+    md += [f"Wall time {wall:.1f} s.", ""]
     return Outcome("liu-fig13", rows + robust, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 
 

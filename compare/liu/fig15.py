@@ -16,6 +16,7 @@ from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, verdict_
 from piezo_smc.compare.liu.fig15_moves import run_moves
 from piezo_smc.compare.liu.fig15_seeds import SEEDS, T_END_FORWARD_S, seed_rows, seeds_markdown
 from piezo_smc.compare.liu.fig15_settling import settling_markdown, settling_rows
+from piezo_smc.compare.liu.sampling import dual_markdown, dual_rows
 from piezo_smc.compare.liu.fig15_sensitivity import flips, sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
 from piezo_smc.compare.report.tables import md_table
@@ -80,11 +81,12 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     sens = [] if quick else sensitivity_rows(s, cfg, t_end)
     seeds = [] if quick else seed_rows(s, cfg, T_END_FORWARD_S, range(1, SEEDS + 1))
     settling = [] if quick else settling_rows(s, cfg)
+    sampled = [] if quick else dual_rows(s, cfg)
     for r in rows:
         if r["variant"] == "suite":
             mark_fragility(r, sens, seeds)
     wall = time.perf_counter() - t0
-    for r in rows + sens + seeds + settling:
+    for r in rows + sens + seeds + settling + sampled:
         r["wall_s"] = wall
     suite = [r for r in rows if r["variant"] == "suite"]
     table = [["paper, forward", "", *(f"{FIG15_FORWARD_S[k]}" for k in ("contact", "rough", "fine", "total")),
@@ -116,9 +118,10 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           "Eq. 24 for the whole static friction, the suite's IFC.", "",
           f"Rough stage of `suite`: {chatter}. The paper's Fig. 15(b) dU is smooth.", ""]
     if sens:
-        md += [sensitivity_markdown(sens), "", seeds_markdown(seeds), "", settling_markdown(settling, rows), ""]
+        md += [sensitivity_markdown(sens), "", seeds_markdown(seeds), "", settling_markdown(settling, rows), "",
+               dual_markdown(sampled), ""]
     md += [f"Wall time {wall:.1f} s.", ""]
-    return Outcome("liu-fig15", rows + sens + seeds + settling, [_fig15(out_dir, traces, s.name)], "\n".join(md))
+    return Outcome("liu-fig15", rows + sens + seeds + settling + sampled, [_fig15(out_dir, traces, s.name)], "\n".join(md))
 
 
 def _fig15(out_dir, traces, set_name):
