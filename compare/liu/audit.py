@@ -19,9 +19,10 @@ from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ifc import ifc_c, ifc_step
-from piezo_smc.laws.vcm_ivsc import closed_loop_step, gains_from_poles, plant_model_coefficients, poles_from_gains, switching_gain_bounds
-from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, CHIRP_DURATION_S, FINAL_TOL_M, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S, DISTURBANCE_N,
-                                        DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
+from piezo_smc.laws.vcm_ivsc import (closed_loop_step, gains_from_poles, plant_model_coefficients, poles_from_gains,
+                                     switching_gain_bounds)
+from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, CHIRP_RATE_HZ_PER_S,
+                                        DISTURBANCE_N, DISTURBANCE_T_S, FINAL_TOL_M, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S, G_PAPER,
                                         IFC_HOLD_THRUST_N, IFC_HOLD_V, PRELOAD_N, PRINTED_COEFFS, PRINTED_GAINS,
                                         PRINTED_GAINS_POLES, PRINTED_PHI, REFERENCE_STEPS, SENSOR_SPAN_M,
                                         STAIRCASE_INCREMENT_V, STAIRCASE_PULSES, STAIRCASE_TOTAL_M, STATED_POLES,
@@ -89,7 +90,8 @@ def audit_rows(parameter_set: str = PAPER_SETS[0], fig15: list[dict] | None = No
     cfg = SampledConfig(sensor_min=-np.inf, sensor_max=np.inf)
     runs = {}
     pg = get_set("printed-gains").fig13
-    for name, design, F in (("saturated", s.fig13, DISTURBANCE_N), ("unsaturated", replace(s.fig13, u_max=np.inf), DISTURBANCE_N),
+    for name, design, F in (("saturated", s.fig13, DISTURBANCE_N),
+                            ("unsaturated", replace(s.fig13, u_max=np.inf), DISTURBANCE_N),
                             ("um", um_state_reading(pg), 0.0), ("pg-x3", replace(pg, ueq_form="measured-x3"), 0.0),
                             ("x3", replace(s.fig13, ueq_form="measured-x3"), DISTURBANCE_N)):
         tr = run_ivsc_design_model(design, p, cfg, REFERENCE_STEPS[1][0], list(REFERENCE_STEPS[:1]),

@@ -15,7 +15,7 @@ import numpy as np
 
 from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, within, yes_no
-from piezo_smc.compare.liu import sampling
+from piezo_smc.compare.liu.sampling import ivsc_markdown, ivsc_rows
 from piezo_smc.compare.liu.robustness import robustness_markdown, robustness_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, get_set
 from piezo_smc.compare.report.tables import md_table
@@ -23,7 +23,8 @@ from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
 from piezo_smc.plants.kernels import zoh
-from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S, FIG13_T_RECOVER_S,
+from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S,
+                                        FIG13_T_RECOVER_S,
                                         PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)
 from piezo_smc.plants.vcm import TABLE_PLANT, VCM_LIMIT_V, VCMPlantParams, vcm_rigid_matrices
 
@@ -117,7 +118,7 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     for r in rows:
         if r["realization"] == "dsp" and not r["disturbance_N"]:
             r["hunt_max_m"] = hunts[r["reading"]]
-    robust = robustness_rows(s, quick) + ([] if quick else sampling.ivsc_rows(s))
+    robust = robustness_rows(s, quick) + ([] if quick else ivsc_rows(s))
     lsb, v_lsb = dac_velocity(TABLE_PLANT, cfg)
     lsb24, v_lsb24 = dac_velocity(TABLE_PLANT, replace(cfg, dac_bits=24))
     wall = time.perf_counter() - t0
@@ -156,7 +157,7 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
           f"rejects (docs/liu.md). Where these responses differ from Fig. 13, note that the paper's {ADJUSTED_SENTENCE}.",
           "", robustness_markdown([r for r in robust if r["table"] == "robustness"]), ""]
     if not quick:
-        md += [sampling.ivsc_markdown([r for r in robust if r["table"] == "sampling"]), ""]
+        md += [ivsc_markdown([r for r in robust if r["table"] == "sampling"]), ""]
     md += [f"Wall time {wall:.1f} s.", ""]
     return Outcome("liu-fig13", rows + robust, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 

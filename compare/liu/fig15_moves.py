@@ -42,7 +42,8 @@ def run_moves(s: LiuSet, cfg: SampledConfig, t_end: float):
                     "t_contact_s": rel(mv["t_contact"]), "t_rough_s": rel(mv["t_fine"]),
                     "t_total_s": rel(mv["t_done"]),
                     "t_fine_s": None if mv["t_done"] is None or mv["t_fine"] is None else mv["t_done"] - mv["t_fine"],
-                    "handovers": int(mv["handovers"]), "fine_entries": int(mv["fine_entries"]), "n_pulses": int(np.count_nonzero(tr.signals["V_pzt"][seg])),
+                    "handovers": int(mv["handovers"]), "fine_entries": int(mv["fine_entries"]),
+                    "n_pulses": int(np.count_nonzero(tr.signals["V_pzt"][seg])),
                     "max_overshoot_m": float(np.max(sgn * (tr.position[seg] - ref))),
                     "rough_samples": int(rough.sum()), "du_sign_flips": int(np.count_nonzero(np.diff(du) != 0)),
                     "rough_stuck_fraction": float(np.mean(np.diff(x_r) == 0.0)) if len(x_r) > 1 else None})

@@ -62,7 +62,8 @@ def robustness_rows(s: LiuSet, quick: bool = False) -> list[dict]:
     for law, d in laws(s).items():
         th, yh = closed_loop_step(d.c1, d.c2, d.KI, T_END_S)
         for name, (plant, threebody) in plants(s).items():
-            if (quick and threebody) or (law == FIG15_LAW and plant.m_total < s.plant.m_total + s.plant.M and not threebody):
+            carries_table = threebody or plant.m_total >= s.plant.m_total + s.plant.M
+            if (quick and threebody) or (law == FIG15_LAW and not carries_table):
                 continue
             with np.errstate(over="ignore", invalid="ignore"):      # a diverging run is judged, not an error
                 tr = (run_ivsc_threebody(d, plant, cfg, T_END_S, r_m) if threebody else
