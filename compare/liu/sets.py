@@ -125,7 +125,8 @@ def _build_sets() -> dict[str, LiuSet]:
                f"({_gains(stated)}), phi/delta as printed in SI; Table 2 plant (Fn = table weight {p.Fn:.4g} N), "
                f"IFC hold {HOLD_V_WEIGHT} V", p, fig13, loaded_ivsc(p, stated), ifc_w),
         LiuSet("printed-gains", f"as 'stated' but the printed {_gains(PRINTED_GAINS)} (poles "
-               f"{_poles(PRINTED_GAINS_POLES)})", p,
+               f"{_poles(PRINTED_GAINS_POLES)}); unstable with Eq. 20 as printed (c2 - a3 > 0), stable with "
+               "sigma_dot = 0 solved with the measured X3 (the audit runs both)", p,
                replace(fig13, c1=PRINTED_GAINS[0], c2=PRINTED_GAINS[1], KI=PRINTED_GAINS[2]),
                loaded_ivsc(p, PRINTED_GAINS), ifc_w),
         LiuSet("printed-coefficients", "printed a2, a3, b and printed gains in the controller; the "
