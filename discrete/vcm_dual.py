@@ -214,7 +214,8 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
 
     Parameters
     ----------
-    plant, design, ifc, cfg, dual : parameter objects
+    plant, design, ifc, cfg, dual : parameter objects (``cfg.noise_x``, ``noise_seed``: position noise
+        before the sensor; ``cfg.delay_samples``: compute delay of the whole input vector)
     steps : list of (t [s], r [m])
     t_end : float  [s]
 

@@ -2,8 +2,11 @@
 
 The set's controller (``suite``), the paper's parts in its place (``paper-IFC``,
 ``paper-IVSC``, see `compare.liu.sets.fig15_variants`), and in the full run a sensitivity
-table of the suite's controller (`compare.liu.fig15_sensitivity`).  Every verdict is the
-*true* final error (not the 10 nm sensor reading) against the paper's +-10 nm.
+table of the suite's controller (`compare.liu.fig15_sensitivity`), its noise-seed ensemble
+(`fig15_seeds`), a settling table over step sizes (`fig15_settling`) and its sample rate, compute
+delay and Eq. 15 without the latch (`compare.liu.sampling`).  Each move has two verdicts, for the
+two readings of the paper's "449.99-450.01 um": the sensor reading in the printed band, and the
+*true* final error against +-10 nm; the `suite` ones are labelled fragile (docs/liu.md).
 """
 
 from __future__ import annotations
@@ -15,9 +18,9 @@ from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import fmt, pyplot, row, save, start, verdict_text
 from piezo_smc.compare.liu.fig15_moves import run_moves
 from piezo_smc.compare.liu.fig15_seeds import SEEDS, T_END_FORWARD_S, seed_rows, seeds_markdown
+from piezo_smc.compare.liu.fig15_sensitivity import flips, sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.fig15_settling import settling_markdown, settling_rows
 from piezo_smc.compare.liu.sampling import dual_markdown, dual_rows
-from piezo_smc.compare.liu.fig15_sensitivity import flips, sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
