@@ -14,8 +14,9 @@ sample rate is not printed; we choose **fs = 1 kHz**:
 What is modelled: ZOH DACs (16 bit; VCM channel +-10 V, PZT channel 0-15 V), position
 quantized to 10 nm inside a 500 um measuring window (the sensor's +-250 um range,
 centred at 225 um so that both targets 200 and 450 um are inside), no compute delay and no
-position noise unless set (`SampledConfig.delay_samples`, `noise_x`), velocity and acceleration from a third-order critically damped state-variable
-filter (bandwidth 200 Hz) of the measured position.  SI units throughout.
+position noise unless set (`SampledConfig.delay_samples`, `noise_x`), velocity and acceleration
+from a third-order critically damped state-variable filter (bandwidth 200 Hz) of the measured
+position.  SI units throughout.
 """
 
 from __future__ import annotations
