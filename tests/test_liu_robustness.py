@@ -1,5 +1,7 @@
 """Eq. 28's robustness claim tested: each IVSC law on other plants, verdict against the law's own H(s)."""
 
+import json
+
 import pytest
 
 from piezo_smc.compare import liu
@@ -27,5 +29,6 @@ def test_nominal_plant_follows_h_and_heavier_shaft_does_not(rows):
 
 
 def test_markdown_has_the_table(rows):
+    json.dumps(list(rows.values()), allow_nan=False)       # summary.json holds them as they are
     md = robustness.robustness_markdown(list(rows.values()))
     assert "| law | plant |" in md and "loaded mass" in md

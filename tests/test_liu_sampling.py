@@ -1,5 +1,7 @@
 """The Liu laws as sampled code: Eq. 15 without the latch, the compute delay, the sample-rate sweep."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -47,3 +49,12 @@ def test_dual_rows_no_latch_and_rates():
         assert r["chatters"] == (r["fine_entries"] > 1)
         assert r["within_tol"] == (abs(r["true_final_error_m"]) <= 10e-9)
     assert {r["fs_Hz"] for r in rows if "fs_Hz" in r} == {2000.0, 1000.0}
+    json.dumps(rows, allow_nan=False)
+
+
+def test_ivsc_rate_rows_judge_the_end_position():
+    rows = sampling.ivsc_rows(liu.get_set("stated"))
+    assert [(r["fs_Hz"], r["delay_samples"]) for r in rows] == list(sampling.IVSC_GRID)
+    for r in rows:
+        assert r["within_eps"] == (r["stable"] and abs(r["x_end_m"] - 450e-6) <= 10e-6)
+    json.dumps(rows, allow_nan=False)

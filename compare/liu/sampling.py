@@ -40,7 +40,7 @@ def ivsc_rows(s: LiuSet) -> list[dict]:
         finite = bool(np.all(np.isfinite(x)) and np.max(np.abs(x)) < 1.0)
         hit = np.nonzero(x >= FIG13_LEVEL_M)[0]
         late = tr.time >= HUNT_FROM_S
-        settles = finite and abs(x[-1] - target) <= SWITCH_EPS_M
+        settles = finite and bool(abs(x[-1] - target) <= SWITCH_EPS_M)
         rows.append(row("liu-fig13", "dsp", table="sampling", parameter_set=s.name, reading=f"{fs:g} Hz, delay {delay}",
                         disturbance_N=0.0, fs_Hz=fs, delay_samples=delay, stable=finite,
                         t440_s=float(tr.time[hit[0]]) if len(hit) else None, peak_m=float(np.max(x)) if finite else None,
