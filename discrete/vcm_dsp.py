@@ -13,13 +13,15 @@ sample rate is not printed; we choose **fs = 1 kHz**:
 
 What is modelled: ZOH DACs (16 bit; VCM channel +-10 V, PZT channel 0-15 V), position
 quantized to 10 nm inside a 500 um measuring window (the sensor's +-250 um range,
-centred at 225 um so that both targets 200 and 450 um are inside), no compute delay,
-velocity and acceleration from a third-order critically damped state-variable
-filter (bandwidth 200 Hz) of the measured position.  SI units throughout.
+centred at 225 um so that both targets 200 and 450 um are inside), no compute delay and no
+position noise unless set (`SampledConfig.delay_samples`, `noise_x`), velocity and acceleration
+from a third-order critically damped state-variable filter (bandwidth 200 Hz) of the measured
+position.  SI units throughout.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +35,9 @@ from piezo_smc.plants.vcm_threebody import DT_DEFAULT
 
 #: Centre of the sensor's measuring window [m] (chosen: both targets, 200 and 450 um, inside).
 SENSOR_CENTRE_M = 225e-6
+#: Position noise of the seed ensembles [m] RMS (chosen, not printed): the RMS of the 10 nm quantization
+#: itself, LSB/sqrt(12), so that the noise is as large as what the sensor cannot resolve.
+SENSOR_NOISE_RMS_M = SENSOR_LSB_M / np.sqrt(12.0)
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,11 @@ class SampledConfig:
                               "Section 4: +-250 um window, centred at 225 um (chosen)")
     deriv_bw: float = param(200.0, "Hz", "> 0", "chosen: bandwidth of the derivative filter")
     dt_plant: float = param(DT_DEFAULT, "s", "> 0", "chosen: integrator step of the three-body plant")
+    delay_samples: int = param(0, "1", "integer >= 0", "chosen: compute delay, the command computed from the "
+                               "reading of sample k reaches the DAC at sample k + delay_samples (not printed)")
+    noise_x: float = param(0.0, "m", ">= 0", "chosen: RMS white noise on the position before quantization "
+                           "(not printed; 0 = the noise-free runs, the seed ensembles use `SENSOR_NOISE_RMS_M`)")
+    noise_seed: int = param(0, "1", "integer >= 0", "chosen: seed of the position noise")
 
     @property
     def T(self) -> float:
@@ -78,6 +88,39 @@ def pzt_dac(u: float, cfg: SampledConfig) -> float:
 def sense(x: float, cfg: SampledConfig) -> float:
     """Gap-sensor reading [m]: clipped to the window and quantized to ``sensor_lsb``."""
     return round(min(max(x, cfg.sensor_min), cfg.sensor_max) / cfg.sensor_lsb) * cfg.sensor_lsb
+
+
+def position_noise(cfg: SampledConfig, n: int) -> np.ndarray:
+    """``n`` samples [m] of the position noise of ``cfg`` (zeros when ``noise_x`` is 0)."""
+    if cfg.noise_x <= 0.0:
+        return np.zeros(n)
+    return cfg.noise_x * np.random.default_rng(cfg.noise_seed).standard_normal(n)
+
+
+class CommandDelay:
+    """The compute delay of `SampledConfig.delay_samples`: what goes in at sample k comes out at k + n
+    (``initial`` before that).  The commands are kept as given (the callers pass a new one each sample).
+
+    Parameters
+    ----------
+    n : int  delay [samples]
+    initial : float or ndarray  the command [V] held before the first delayed one arrives
+    """
+
+    def __init__(self, n: int, initial):
+        self.queue = deque([initial] * n)
+
+    def __call__(self, u):
+        """Push this sample's command, return the one to apply now."""
+        if not self.queue:
+            return u
+        self.queue.append(u)
+        return self.queue.popleft()
+
+
+def sense_samples(x: np.ndarray, cfg: SampledConfig) -> np.ndarray:
+    """`sense` of every sample of ``x`` [m] at once (the same values: both round half to even)."""
+    return np.round(np.clip(x, cfg.sensor_min, cfg.sensor_max) / cfg.sensor_lsb) * cfg.sensor_lsb
 
 
 def piecewise(steps, t: float) -> float:

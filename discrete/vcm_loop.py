@@ -12,9 +12,12 @@ SI units throughout.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
+from piezo_smc.discrete.converters import Converter
+from piezo_smc.discrete.vcm_dsp import (CommandDelay, IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, sense_samples,
+                                          vcm_dac)
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
 from piezo_smc.plants.kernels import zoh
@@ -40,7 +43,8 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     disturbance : list of (t [s], F [N])  load-force steps (F opposes the +x motion, the Ft of Eq. 2)
     ideal : bool  True: the controller sees the exact states (X2 velocity, X3 acceleration of the
         model) and the DAC only saturates -- the paper's simulation; False: quantized sensor,
-        filtered derivatives, 16-bit DAC (the DSP realization)
+        filtered derivatives, 16-bit DAC (the DSP realization). Both hold each command
+        ``cfg.delay_samples`` samples before it reaches the coil.
     """
     A, B, _ = vcm_rigid_matrices(plant)
     Ad, Bd = zoh(A, B, cfg.T)
@@ -48,6 +52,7 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     n = int(round(t_end * cfg.fs))
     loop = IVSCLoop(design, cfg)
     loop.reset(0.0)
+    delay = CommandDelay(cfg.delay_samples, 0.0)
     xs = np.zeros(3)
     out = {k: np.zeros(n) for k in ("t", "r", "x", "y", "u", "ueq", "du", "v", "a", "I", "F",
                                     "sigma")}
@@ -64,7 +69,7 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
             y = sense(xs[XI1], cfg)
             U, ueq, du, sig = loop.step(y, r)
             U = vcm_dac(U, cfg)
-        xn = Ad @ xs + Bd @ np.array([U, F])
+        xn = Ad @ xs + Bd @ np.array([delay(U), F])
         for key, val in (("t", t), ("r", r), ("x", xs[XI1]), ("y", y), ("u", U), ("ueq", ueq),
                          ("du", du), ("v", xs[XI1_DOT]), ("a", acc), ("I", xs[IV]), ("F", F),
                          ("sigma", sig)):
@@ -73,6 +78,38 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     return TrackingResult(out["t"], out["r"], out["x"], out["y"], out["u"],
                           {"realization": "model" if ideal else "dsp", "fs_Hz": cfg.fs},
                           {k: out[k] for k in ("ueq", "du", "v", "a", "I", "F", "sigma")})
+
+
+def run_ivsc_threebody(design: IVSCDesign, plant: VCMPlantParams, cfg: SampledConfig, t_end: float,
+                       r: float) -> TrackingResult:
+    """The IVSC alone (no fine stage) on the forward VCM of the three-body plant, table with friction.
+
+    The forward hammer starts at its gap from the stuck table; the DSP reads the table position
+    (`sense`) and runs `IVSCLoop`; the backward actuator stays at 0 V.
+
+    Parameters
+    ----------
+    design : IVSCDesign
+    plant : VCMPlantParams
+    cfg : SampledConfig  (dt_plant: integrator step)
+    t_end : float  [s]
+    r : float  [m]  reference step at t = 0
+    """
+    pl = ThreeBodyPlant(plant, cfg.dt_plant)
+    loop = IVSCLoop(design, cfg)
+    loop.reset(0.0)
+    n = int(round(t_end * cfg.fs))
+    out = {k: np.zeros(n) for k in ("t", "x", "y", "u", "ueq", "du")}
+    u = np.zeros(5)
+    for k in range(n):
+        y = sense(pl.x, cfg)
+        U, ueq, du, _ = loop.step(y, r)
+        u[0] = vcm_dac(U, cfg)
+        for key, val in (("t", k * cfg.T), ("x", pl.x), ("y", y), ("u", u[0]), ("ueq", ueq), ("du", du)):
+            out[key][k] = val
+        pl.advance(u, cfg.T)
+    return TrackingResult(out["t"], np.full(n, r), out["x"], out["y"], out["u"],
+                          {"realization": "dsp", "fs_Hz": cfg.fs}, {"ueq": out["ueq"], "du": out["du"]})
 
 
 # --------------------------------------------------------------------------- Fig. 11 data
@@ -103,7 +140,7 @@ def identification_data(plant: VCMPlantParams, cfg: SampledConfig, amplitude: fl
     n = int(round(duration * cfg.fs))
     t = np.arange(n) * cfg.T
     phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t ** 2)
-    V = np.array([vcm_dac(amplitude * np.sin(ph), cfg) for ph in phase])
+    V = Converter(cfg.dac_bits, cfg.vcm_min, cfg.vcm_max, name="VCM DAC")(amplitude * np.sin(phase))
     X = simulate_vcm(plant, V, cfg.fs)
     x_meas = X[:, XI1].copy()
     I_meas = X[:, IV].copy()
@@ -112,7 +149,7 @@ def identification_data(plant: VCMPlantParams, cfg: SampledConfig, amplitude: fl
             raise ValueError("a seeded numpy Generator is required for measurement noise")
         x_meas = x_meas + noise_x * rng.standard_normal(n)
         I_meas = I_meas + noise_i * rng.standard_normal(n)
-    x_meas = np.array([sense(x, cfg) for x in x_meas])
+    x_meas = sense_samples(x_meas, cfg)
     clipped = (X[:, XI1] < cfg.sensor_min) | (X[:, XI1] > cfg.sensor_max)
     return {"t": t, "V": V, "x_true": X[:, XI1], "v_true": X[:, XI1_DOT], "I_true": X[:, IV],
             "x_meas": x_meas, "I_meas": I_meas, "clipped": clipped}
@@ -151,11 +188,24 @@ def simulate_vcm(plant: VCMPlantParams, V: np.ndarray, fs: float) -> np.ndarray:
     """Rigid-VCM response (columns `plants.vcm.RIGID_NAMES`: xi1 [m], xi1_dot [m/s], Iv [A]) to a sampled voltage (ZOH)."""
     A, B, _ = vcm_rigid_matrices(plant)
     Ad, Bd = zoh(A, B, 1.0 / fs)
-    X = np.zeros((len(V), 3))
-    s = np.zeros(3)
-    for k in range(len(V)):
-        X[k] = s
-        s = Ad @ s + Bd[:, 0] * V[k]
+    return _lti_run(np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0]), np.ascontiguousarray(V, dtype=float))
+
+
+@numba.njit(cache=True)
+def _lti_run(Ad, b, V):
+    """States of ``s(k+1) = Ad s(k) + b V(k)`` from rest, one row per sample (the state before V(k))."""
+    n, m = V.shape[0], b.shape[0]
+    X = np.zeros((n, m))
+    s, nxt = np.zeros(m), np.zeros(m)
+    for k in range(n):
+        for i in range(m):
+            X[k, i] = s[i]
+        for i in range(m):
+            acc = b[i] * V[k]
+            for j in range(m):
+                acc += Ad[i, j] * s[j]
+            nxt[i] = acc
+        s, nxt = nxt, s
     return X
 
 
