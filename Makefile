@@ -1,6 +1,7 @@
 # piezo-smc: `make run` regenerates results/, `make test` runs the test suite without the
 # tests marked slow (on every core, pytest-xdist), `make test-slow` the slow ones, one at a
 # time (they time signals and start multi-process runs); CI runs both (.ci/run).
+# `make docs` builds the documentation site into site/ (mkdocs, warnings as errors; the quick tests build it too).
 # All install what is missing first (Debian packages for ngspice, then a .venv);
 # the tests also install Debian's Chromium for the browser test of the report.
 
@@ -12,7 +13,7 @@ TEST_DEBS := chromium
 SUDO   := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-slow install system-deps test-deps debs bench netlists clean
+.PHONY: run test test-slow install system-deps test-deps debs bench netlists docs clean
 
 run: install
 	$(VENV)/bin/piezo-smc run
@@ -28,6 +29,9 @@ bench: install
 
 netlists: install
 	$(VENV)/bin/piezo-smc netlists
+
+docs: install
+	$(VENV)/bin/mkdocs build --strict --site-dir site
 
 install: system-deps $(STAMP)
 
@@ -51,8 +55,8 @@ debs:
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c constraints.txt -e '.[test,cluster]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[test,cluster,docs]'
 	touch $(STAMP)
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results site .pytest_cache

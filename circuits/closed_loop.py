@@ -27,12 +27,12 @@ from typing import Callable
 import numpy as np
 
 from piezo_smc.circuits import ngspice
-from piezo_smc.circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks
+from piezo_smc.circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks, scales
 from piezo_smc.circuits.bom import netlist_names
 from piezo_smc.circuits.opamps import LINEAR_REGION, OpAmp
 from piezo_smc.circuits.plant_circuit import plant_subckt
 from piezo_smc.circuits.vendor import resolve_opamp
-from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult
+from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult, required_design, run_info
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design
 from piezo_smc.plants.pea import NOISE_RATE, PlantParams, noise_sequence, noise_values
 
@@ -171,16 +171,35 @@ def linear_violations(vec: dict[str, np.ndarray], blocks: list[Block], models: d
     return out
 
 
+#: The controller's internal nodes a run can return (`simulate_analog`'s ``nodes``): every block's op-amp output,
+#: in sensor volts with the signs of `circuits.blocks` (``u`` is the control itself).
+NODES = tuple(out for _, out in WIRING.values() if out != "u")
+
+
+def node_signals(vec: dict[str, np.ndarray], at, plant: PlantParams, circuit: CircuitSpec) -> tuple[dict, dict]:
+    """(signals, units) of a run's internal nodes (`NODES`, saved as ``v(xctl.NODE)``) on the output grid (`at`
+    interpolates): each op-amp output ``v(NODE)`` [V], and in the law's terms ``phi`` = -v(phin) / (S Tp)
+    [m/s^2] (the sliding variable's D C e + (D + C) e' + e''), ``u_smc`` = -v(usmcn) [V] and the observer's
+    estimate ``u_hat`` = -v(uhn) [V]."""
+    signals = {f"v({n})": at(vec[f"v(xctl.{n})"]) for n in NODES}
+    sc = scales(plant, circuit)
+    signals.update(phi=-signals["v(phin)"] / (sc.S * sc.Tp), u_smc=-signals["v(usmcn)"], u_hat=-signals["v(uhn)"])
+    units = {name: "V" for name in signals}
+    units["phi"] = "m/s^2"
+    return signals, units
+
+
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
-                    spec: DesignSpec = DesignSpec(), *, opamp: str = "tl07x",
+                    spec: DesignSpec | None = None, *, opamp: str = "tl07x",
                     max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec(),
                     tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True,
                     quiet_max_step: float = QUIET_MAX_STEP,
                     values: dict | None = None, opamps: dict | None = None,
-                    stages: str = "auto", drive: str | None = None) -> TrackingResult:
+                    stages: str = "auto", drive: str | None = None, nodes: bool = False) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
-    reference : callable  t [s] -> x_d [m];  duration [s];
+    reference : callable  t [s] -> x_d [m];  duration [s];  spec : the design figures, required
+        (the frozen board's: `piezo_smc.design('analog')`; nothing is re-chosen or checked here);
     opamp : one of `OPAMPS`, or a vendor model ``FILE.lib:SUBCKT[:PINS]`` (`circuits.vendor`);
     max_step : transient max step [s]; in a noisy run only from `QUIET_MARGIN` before the noise
         onset (`SensorParams.noise_onset`) on, with max(`quiet_max_step`, max_step) before it.
@@ -195,7 +214,10 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         and keeps that run when the trace shows every one inside its linear region (`linear_violations`),
         else reruns with the nonlinear models and says why (metadata ``stages``); "nonlinear" runs
         those only. A vendor model is always run as it is.
+    nodes : also return the controller's internal nodes as `signals` (`node_signals`: each op-amp's output,
+        phi, u_smc, the observer's estimate u_hat), ~15 MB more a 1.5 s run
     """
+    spec = required_design(spec, "simulate_analog")
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
     lo, hi = MAX_STEP_RANGE
@@ -224,7 +246,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     for attempt in (True, False) if linear else (False,):
         text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, (drive or EXTERNAL_SOURCES) + corners, circuit,
                                    tran_options, values=values, opamps=opamps, linear=attempt)
-        probes = _probes(blocks, names) if attempt else []
+        probes = (_probes(blocks, names) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
         try:
             vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)", *probes], deck=deck, sources=sources,
@@ -259,9 +281,12 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     # (`plants.pea.noise_values`). Interpolating v(xm) between ngspice's time points would cut the
     # noise's extremes (which ngspice need not step on) and read the measured pp error low.
     n_grid = noise_values(noise, NOISE_RATE, grid)
+    signals, units = node_signals(vec, at, plant, circuit) if nodes else ({}, {})
     return TrackingResult(
         time=grid, reference=np.asarray(reference(grid), float), position=at(vec["v(xum)"]) * 1e-6,
-        measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]),
+        measured=at(vec["v(xs)"]) / S + n_grid, control=at(vec["v(u)"]), signals=signals, units=units,
+        info=run_info("analog", plant, spec, gains, f"{ngspice.solver_name()}, {used}", ("PySpice",),
+                      ngspice=ngspice.version()),
         metadata={"realization": "analog", "solver": ngspice.solver_name(), "ngspice": ngspice.version(),
                   "opamp": opamp, "parts": "as sized" if values is None else "given (a board or a draw)",
                   "max_step_s": max_step, "quiet_max_step_s": quiet_step,

@@ -45,7 +45,7 @@ from piezo_smc.discrete.codegen import LawTarget, dac_code_stats, describe_gains
 from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
 from piezo_smc.discrete.law import check_delay, check_method, check_rate, discrete_law
 from piezo_smc.discrete.platform import DEFAULT_DELAY
-from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, sampled
+from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.kernels import rk4_stage
@@ -263,7 +263,7 @@ def plant_substeps(T: float, plant_step: float) -> tuple[int, bool]:
 
 
 def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
-                 spec: DesignSpec = DesignSpec(), *, sample_rate: float = 10e3, method: str = "euler",
+                 spec: DesignSpec | None = None, *, sample_rate: float = 10e3, method: str = "euler",
                  adc: Converter | None = _DEFAULT_ADC, dac: Converter | None = _DEFAULT_DAC,
                  delay: float = DEFAULT_DELAY, plant_step: float | None = None, integrator: str = "exact",
                  law: str = "python") -> TrackingResult:
@@ -275,8 +275,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
     sample_rate : float  [Hz], default 10 kHz (the paper's)
     method : 'euler' (paper), 'backward', 'tustin'; see `discrete.law`
     adc, dac : Converter or None  None = ideal (no quantization or saturation)
-    spec : the design figures as given (`compare.run.design` chooses them by the design rule
-        for this rate and delay; nothing is re-chosen here)
+    spec : the design figures as given, required (`compare.run.design` chooses them by the design
+        rule for this rate and delay, `piezo_smc.design('dsp')`; nothing is re-chosen or checked here)
     delay : float  [samples] from sampling to the DAC update, default
         `discrete.platform.DEFAULT_DELAY` (the DS1102's latency); 0 = instant. The switch
         falls on the nearest plant sub-step (metadata ``delay_samples`` is the one simulated)
@@ -292,8 +292,8 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
         ``law_check`` counts the DAC codes that differ in closed loop and on a replay of the
         Python run's ADC codes; ``signals["python_measured"]`` is the Python run's x_s + n [m]
     """
-    return _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator,
-                law)[0]
+    return _run(reference, duration, plant, required_design(spec, "simulate_dsp"), sample_rate, method, adc, dac,
+                delay, plant_step, integrator, law)[0]
 
 
 def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law):
@@ -346,14 +346,15 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
                               "replay": dac_code_stats(c.replay(adc_codes, xd), dac_codes)}
         signals["python_measured"] = python[1]
     x, xm, u = _traces(rec, t, h, aligned)
+    solver = f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us (numba {numba.__version__})"
     result = TrackingResult(
         time=t[:len(x)], reference=sampled(reference, len(x), OUTPUT_STEP), position=x, measured=xm,
-        control=u, signals=signals,
+        control=u, signals=signals, units={"python_measured": "m"} if signals else {},
+        info=run_info("dsp", plant, spec, g, solver, ("numba", "control")),
         metadata={
             "law": law, **extra,
             "realization": "dsp",
-            "solver": (f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us "
-                       f"(numba {numba.__version__})"),
+            "solver": solver,
             "sample_rate_hz": float(sample_rate), "method": method,
             "delay_samples": n_delay + switch / substeps,          # the switch falls on a plant sub-step
             "gains": g.__dict__.copy(),
@@ -420,14 +421,15 @@ def _traces(rec: np.ndarray, t: np.ndarray, h: float, aligned: bool) -> tuple[np
 
 
 def law_io(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
-           spec: DesignSpec = DesignSpec(), *, sample_rate: float = 10e3, method: str = "euler",
+           spec: DesignSpec | None = None, *, sample_rate: float = 10e3, method: str = "euler",
            adc: Converter = _DEFAULT_ADC, dac: Converter = _DEFAULT_DAC, delay: float = DEFAULT_DELAY
            ) -> dict[str, np.ndarray]:
     """The Python law's inputs and outputs per sample of a `simulate_dsp` run: ``adc`` codes,
     ``x_ref`` [m], ``dac`` codes (what a generated C law is checked on)."""
     if adc is None or dac is None:
         raise ParameterError("law_io: the codes need both converters (an ideal one has none)")
-    return _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, None, "exact", "python")[1]
+    return _run(reference, duration, plant, required_design(spec, "law_io"), sample_rate, method, adc, dac, delay, None,
+                "exact", "python")[1]
 
 
 def c_law(gains, T: float, method: str, precision: str, adc: Converter, dac: Converter, sensitivity: float):

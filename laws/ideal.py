@@ -28,7 +28,7 @@ from typing import Callable
 import numba
 import numpy as np
 
-from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, sampled
+from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
 from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
@@ -136,13 +136,15 @@ def _law_matrices(gains: SmcDobGains) -> tuple[np.ndarray, ...]:
 
 
 def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
-                   spec: DesignSpec = DesignSpec(), gains: SmcDobGains | None = None,
+                   spec: DesignSpec | None = None, gains: SmcDobGains | None = None,
                    step: float = IDEAL_STEP, loop_delay: float = 0.0) -> TrackingResult:
     """Closed loop from rest over [0, duration] [s]; traces on the `OUTPUT_STEP` grid.
 
-    `reference` maps times [s] to x_d [m]; `step` [s] must divide `OUTPUT_STEP`; `loop_delay` [s]
+    `reference` maps times [s] to x_d [m]; `spec` the design figures (required: no default design;
+    `gains` replaces the gains they give); `step` [s] must divide `OUTPUT_STEP`; `loop_delay` [s]
     (a whole number of steps, at least one) delays the drive.
     """
+    spec = required_design(spec, "simulate_ideal")
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
     out_every = round(OUTPUT_STEP / step)
@@ -166,7 +168,9 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     wall = _time.perf_counter() - start
     rec = rec[:r]
     t = np.arange(rec.shape[0]) * OUTPUT_STEP
+    solver = f"fixed-step RK4 (numba {numba.__version__})"
     return TrackingResult(
         time=t, reference=rec[:, 3], position=rec[:, 0], measured=rec[:, 1], control=rec[:, 2],
-        metadata={"realization": "ideal", "solver": f"fixed-step RK4 (numba {numba.__version__})",
-                  "step_s": step, "loop_delay_s": loop_delay, "wall_s": wall, "gains": gains.__dict__.copy()})
+        metadata={"realization": "ideal", "solver": solver,
+                  "step_s": step, "loop_delay_s": loop_delay, "wall_s": wall, "gains": gains.__dict__.copy()},
+        info=run_info("ideal", plant, spec, gains, solver, ("numba",)))

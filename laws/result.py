@@ -1,10 +1,20 @@
-"""The one result type every realization (ideal, analog, DSP) returns."""
+"""The one result type every realization (ideal, analog, DSP) returns, and its tracking metrics.
+
+`TrackingResult` holds the traces of one run on the common `OUTPUT_STEP` grid, each signal by name
+with its unit (`result["position"]`, `result.units`), the run's uniform description (`RunInfo`:
+realization, design, gains, solver, noise seed, versions), the realization's own settings
+(`metadata`), and further named traces (`signals`: the analog circuit's op-amp outputs, phi, the
+observer's estimate). `metrics(window)` is the runner's definition of the tracking error
+(`tracking_metrics`); `plot()` and `to_pandas()` import matplotlib and pandas only when called.
+"""
 
 from __future__ import annotations
 
+import sys
 import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
+from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +83,100 @@ class StartUps:
 
 
 @dataclass(frozen=True)
+class Metrics:
+    """Error figures over the evaluation window. All in [m] except `error_pct` [%]."""
+
+    reference_pp: float
+    error_pp: float
+    error_pct: float
+    error_rms: float
+    error_max_abs: float
+
+
+def tracking_metrics(time: np.ndarray, reference: np.ndarray, error: np.ndarray,
+                     startup: float, stop: float | None = None) -> Metrics:
+    """Metrics of `error` [m] against `reference` [m] for the samples with `startup` <= `time` [s]
+    (and `time` <= `stop` [s] when given). The percentage is pp error over pp reference, the
+    papers' definition (110 nm / 4.5 um = 2.44 %, printed 2.5 %)."""
+    t = np.asarray(time)
+    sel = t >= startup if stop is None else (t >= startup) & (t <= stop)
+    if not np.any(sel):
+        raise ValueError(f"the window from {startup} s{'' if stop is None else f' to {stop} s'} leaves no samples "
+                         f"(the run covers {t[0]}..{t[-1]} s)")
+    ref, err = np.asarray(reference)[sel], np.asarray(error)[sel]
+    ref_pp = float(np.ptp(ref))
+    err_pp = float(np.ptp(err))
+    return Metrics(
+        reference_pp=ref_pp,
+        error_pp=err_pp,
+        error_pct=100.0 * err_pp / ref_pp if ref_pp > 0 else float("nan"),
+        error_rms=float(np.sqrt(np.mean(err**2))),
+        error_max_abs=float(np.max(np.abs(err))),
+    )
+
+
+@lru_cache(maxsize=None)
+def versions(*packages: str) -> dict[str, str]:
+    """Python's and each installed distribution's version (``'piezo-smc'``, ``'numpy'``, ...) for `RunInfo`;
+    a package that is not installed reads ``'not installed'``."""
+    out = {"python": sys.version.split()[0]}
+    for name in packages:
+        try:
+            out[name] = _metadata.version(name)
+        except _metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What every realization's run says about itself, with the same fields for all.
+
+    realization : str  ``'ideal'``, ``'analog'`` or ``'dsp'``
+    design : dict  the design figures it ran (`laws.smc_dob.DesignSpec`'s fields: surface_hz [Hz], ...)
+    gains : dict  the law's gains from them (`laws.smc_dob.SmcDobGains`, SI)
+    solver : str  the integrator or simulator and its settings
+    seed : int  the sensor-noise seed (`plants.pea.SensorParams.noise_seed`)
+    noise_rms : float  [m] the sensor noise (0: a noise-free run)
+    versions : dict  python, piezo-smc and the numerical packages that computed it
+    """
+
+    realization: str
+    design: dict[str, float]
+    gains: dict[str, float]
+    solver: str
+    seed: int
+    noise_rms: float
+    versions: dict[str, str]
+
+
+def run_info(realization: str, plant, spec, gains, solver: str, packages: tuple[str, ...] = (),
+             **programs: str) -> RunInfo:
+    """The `RunInfo` of a run of `realization` on `plant` (`plants.pea.PlantParams`) with the figures `spec`
+    (`laws.smc_dob.DesignSpec`) and their `gains`; `packages`: the distributions whose versions it records
+    besides piezo-smc and numpy; `programs`: other versions by name (``ngspice='39'``)."""
+    return RunInfo(realization, {k: getattr(spec, k) for k in spec.__dataclass_fields__}, dict(gains.__dict__), solver,
+                   int(plant.sensor.noise_seed), float(plant.sensor.noise_rms),
+                   {**versions("piezo-smc", "numpy", *packages), **programs})
+
+
+def required_design(spec, where: str):
+    """`spec` itself; a `TypeError` when it is None. A simulation has no silent default design: the field
+    defaults of `laws.smc_dob.DesignSpec` are the design rule's starting point (hand-picked gains on which
+    the 10 kHz DSP loop limit-cycles), not a design."""
+    if spec is None:
+        raise TypeError(f"{where}: give the design figures `spec` (a laws.smc_dob.DesignSpec): the frozen designs "
+                        "are piezo_smc.design('analog').spec and piezo_smc.design('dsp').spec, and "
+                        "piezo_smc.simulate runs them (and checks any other) for you")
+    return spec
+
+
+#: The unit of each of `TrackingResult`'s own signals.
+UNITS = {"time": "s", "reference": "m", "position": "m", "measured": "m", "error": "m", "true_error": "m",
+         "control": "V"}
+
+
+@dataclass(frozen=True)
 class TrackingResult:
     """Traces of one closed-loop run on the uniform grid `time`.
 
@@ -83,9 +187,12 @@ class TrackingResult:
     position : ndarray  true stage position x [m]
     measured : ndarray  sensor reading x_s + noise [m] (what the paper's scope shows)
     control : ndarray  controller output u at the HV-amplifier input [V]
-    metadata : dict  realization, solver and version, step, gains, parameters
-    signals : dict  further named traces on the same grid (e.g. ``'ueq'`` [V], ``'V_pzt'`` [V]),
-        units in the producer's docstring; empty for the Yannier realizations
+    metadata : dict  the realization's own settings (step, converters, op-amp, tolerances...); the
+        fields every realization shares are `info`
+    signals : dict  further named traces on the same grid (the analog circuit's internal nodes, a C law's
+        Python twin; the Liu loops' ``'ueq'``, ``'V_pzt'``), their units in `units`
+    info : RunInfo or None  realization, design, gains, solver, seed, versions (None: a Liu loop's run)
+    units : dict  the unit of each of `signals` (a missing one: see its producer's docstring)
     """
 
     time: np.ndarray
@@ -95,6 +202,8 @@ class TrackingResult:
     control: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
     signals: dict[str, np.ndarray] = field(default_factory=dict)
+    info: RunInfo | None = None
+    units: dict[str, str] = field(default_factory=dict)
 
     @property
     def error(self) -> np.ndarray:
@@ -105,6 +214,62 @@ class TrackingResult:
     def true_error(self) -> np.ndarray:
         """Actual tracking error x_d - x [m] (no sensor noise or lag)."""
         return self.reference - self.position
+
+    @property
+    def names(self) -> list[str]:
+        """Every signal by name: the traces of `UNITS` (time first), then `signals`."""
+        return list(UNITS) + list(self.signals)
+
+    def unit(self, name: str) -> str:
+        """The unit of signal `name` (``''`` when its producer gave none)."""
+        self[name]                                   # a KeyError names the known signals
+        return UNITS.get(name) or self.units.get(name, "")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """The signal `name` (one of `names`), e.g. ``result["position"]`` [m]."""
+        if name in UNITS:
+            return getattr(self, name)
+        if name in self.signals:
+            return self.signals[name]
+        raise KeyError(f"no signal {name!r}; this run has {', '.join(self.names)}")
+
+    def metrics(self, window: float | tuple[float, float], true_error: bool = False) -> Metrics:
+        """The tracking metrics over `window` [s]: a start time (to the end of the run) or ``(start, stop)``;
+        of the measured error (the paper's channel), or of the true error with `true_error`. The papers'
+        experiments are evaluated from their start-up on (`compare.cases.experiments.Experiment.startup`)."""
+        start, stop = (window, None) if np.isscalar(window) else window
+        return tracking_metrics(self.time, self.reference, self.true_error if true_error else self.error,
+                                float(start), None if stop is None else float(stop))
+
+    def to_pandas(self):
+        """The signals as a `pandas.DataFrame` indexed by time [s], a column per signal, the units in
+        ``frame.attrs["units"]``. Needs pandas (the ``test`` extra installs it)."""
+        try:
+            import pandas
+        except ImportError:
+            raise ImportError("TrackingResult.to_pandas needs pandas: pip install pandas") from None
+        columns = {n: self[n] for n in self.names if n != "time" and np.shape(self[n]) == np.shape(self.time)}
+        frame = pandas.DataFrame(columns, index=pandas.Index(self.time, name="time"))
+        frame.attrs["units"] = {n: self.unit(n) for n in ["time", *columns]}
+        return frame
+
+    def plot(self, signals: tuple[str, ...] = ("reference", "position", "error", "control")):
+        """A matplotlib figure of `signals`, one axis per unit (positions in um, volts as they are);
+        returns the figure (matplotlib is imported here)."""
+        import matplotlib.pyplot as plt
+        units = list(dict.fromkeys(self.unit(n) for n in signals))
+        fig, axes = plt.subplots(len(units), 1, sharex=True, squeeze=False, figsize=(7, 2.2 * len(units)))
+        for ax, unit in zip(axes[:, 0], units):
+            scale, label = (1e6, "um") if unit == "m" else (1.0, unit)
+            for n in signals:
+                if self.unit(n) == unit:
+                    ax.plot(self.time, self[n] * scale, label=n, linewidth=0.8)
+            ax.set_ylabel(f"[{label}]")
+            ax.legend(loc="upper right", fontsize="small")
+        axes[-1, 0].set_xlabel("time [s]")
+        if self.info is not None:
+            axes[0, 0].set_title(f"{self.info.realization}: {self.info.solver}", fontsize="small")
+        return fig
 
     def to_csv(self, path: str | Path, every: int = 10) -> None:
         """Write every `every`-th sample as CSV in SI units (header names the units)."""

@@ -9,7 +9,12 @@ from piezo_smc.circuits.closed_loop import simulate_analog
 from piezo_smc.compare.cases.references import Sine
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.result import OUTPUT_STEP
+from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
+
+#: The design rule's starting figures (hand-picked gains): what these tests of the loop itself were written on;
+#: the simulations take no default design.
+HAND_PICKED = DesignSpec()
 
 pytestmark = pytest.mark.ngspice
 
@@ -20,8 +25,8 @@ def test_noise_free_sine_tracks_like_the_ideal_loop():
     plant = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
     ref = Sine(35.69e-6, 1.0)
     dur = 0.3
-    a = simulate_analog(ref, dur, plant, opamp="ideal")
-    i = simulate_ideal(ref, dur, plant)
+    a = simulate_analog(ref, dur, plant, HAND_PICKED, opamp="ideal")
+    i = simulate_ideal(ref, dur, plant, HAND_PICKED)
     assert a.time[1] - a.time[0] == pytest.approx(OUTPUT_STEP)
     assert a.time[-1] == pytest.approx(dur)
     sel = a.time >= 0.1
@@ -36,9 +41,9 @@ def test_noise_free_sine_tracks_like_the_ideal_loop():
 
 def test_bad_options_are_clear():
     with pytest.raises(ValueError, match="unknown op-amp"):
-        simulate_analog(Sine(1e-6), 0.01, opamp="lm741")
+        simulate_analog(Sine(1e-6), 0.01, spec=HAND_PICKED, opamp="lm741")
     with pytest.raises(ValueError, match="duration"):
-        simulate_analog(Sine(1e-6), -1.0)
+        simulate_analog(Sine(1e-6), -1.0, spec=HAND_PICKED)
 
 
 def test_the_linear_twins_have_no_nonlinear_source():
@@ -55,9 +60,9 @@ QUIET = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_rms=0.
 
 
 def test_a_run_that_stays_linear_keeps_the_linear_twins():
-    a = simulate_analog(Sine(10e-6, 50.0), 0.04, QUIET)
+    a = simulate_analog(Sine(10e-6, 50.0), 0.04, QUIET, HAND_PICKED)
     assert a.metadata["stages"].startswith("linear twins")
-    b = simulate_analog(Sine(10e-6, 50.0), 0.04, QUIET, stages="nonlinear")
+    b = simulate_analog(Sine(10e-6, 50.0), 0.04, QUIET, HAND_PICKED, stages="nonlinear")
     assert b.metadata["stages"] == "nonlinear models"
     assert np.max(np.abs(a.position - b.position)) < 0.5e-9      # inactive nonlinearities: the same circuit
 
@@ -66,11 +71,11 @@ def test_a_run_that_leaves_the_linear_region_is_rerun_with_the_macromodel():
     """An HV amplifier whose upper rail (8 V) sits inside the drive the 10 um sine needs: the linear twin's
     drive passes it, so the run is redone with the clipping amplifier and the reason is recorded."""
     low_rail = replace(QUIET, amplifier=replace(QUIET.amplifier, rail_high=8.0))
-    r = simulate_analog(Sine(10e-6, 50.0), 0.04, low_rail)
+    r = simulate_analog(Sine(10e-6, 50.0), 0.04, low_rail, HAND_PICKED)
     assert r.metadata["stages"].startswith("nonlinear models (the linear run left the linear region: "
                                            "the HV amplifier's drive")
     with pytest.raises(ValueError, match="stages"):
-        simulate_analog(Sine(1e-6), 0.01, stages="fast")
+        simulate_analog(Sine(1e-6), 0.01, spec=HAND_PICKED, stages="fast")
 
 
 @pytest.mark.slow
@@ -99,12 +104,12 @@ def test_a_triangles_corners_are_breakpoints_of_the_transient():
     assert Triangle(1e-6, 1.0).kinks(1.5) == [0.5, 1.0, 1.5]
     assert breakpoints([0.5, 1.0]) == "\nVbrk brk 0 PWL(0 0 0.5 1 1 0)\nRbrk brk 0 1"
     assert breakpoints([]) == ""
-    r = simulate_analog(Triangle(10e-6, 20.0), 0.06, QUIET, max_step=1e-3)     # steps of 1 ms, corners 25 ms apart
+    r = simulate_analog(Triangle(10e-6, 20.0), 0.06, QUIET, HAND_PICKED, max_step=1e-3)     # steps of 1 ms, corners 25 ms apart
     assert r.metadata["time_points"] > 0
 
 
 def test_ideal_op_amps_have_no_twin_to_check():
-    r = simulate_analog(Sine(10e-6, 50.0), 0.02, QUIET, opamp="ideal")
+    r = simulate_analog(Sine(10e-6, 50.0), 0.02, QUIET, HAND_PICKED, opamp="ideal")
     assert r.metadata["stages"] == "ideal op-amps (linear), the nonlinear HV amplifier"
 
 
@@ -146,10 +151,10 @@ def test_native_drive_matches_the_external_sources():
     ref = Sine(10e-6, 20.0)
     plant = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_onset=0.05))
     tight = dict(tran_options=".options reltol=1e-4 chgtol=1e-4", max_step=5e-6)
-    a = simulate_analog(ref, 0.15, plant, **tight)
+    a = simulate_analog(ref, 0.15, plant, HAND_PICKED, **tight)
     window = a.time >= 0.1                                      # as the runs: 50 ms after the noise's onset
     for knots, bound in ((8, 1e-9), (2, 2.5e-9)):
-        b = simulate_analog(ref, 0.15, plant, drive=bench.native_drive(ref, 0.15, plant, knots), **tight)
+        b = simulate_analog(ref, 0.15, plant, HAND_PICKED, drive=bench.native_drive(ref, 0.15, plant, knots), **tight)
         assert "external source" in a.metadata["noise"] and "given sources" in b.metadata["noise"]
         assert a.metadata["stages"] == b.metadata["stages"]
         dx = np.max(np.abs(a.position - b.position)[window])

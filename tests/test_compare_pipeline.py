@@ -47,9 +47,10 @@ def toy_closing(scale=1.0):
 def test_scripted_experiments_run_by_the_protocol(tmp_path, monkeypatch):
     """A scripted experiment of any system runs once with its system's options, into its folder, and
     gets its own report section; no reference-run table or verification when none was selected."""
-    monkeypatch.setitem(ex.SYSTEMS, "toy", ex.System("toy", "Toy (2024)", "a toy", closing=f"{__name__}:toy_closing",
-                                                     parameters=f"{__name__}:toy_closing"))
-    plan = Plan([ex.Scripted("toy-1", "toy", f"{__name__}:toy_experiment")], ["ideal", "analog", "dsp"],
+    from piezo_smc.compare.run import registry
+    monkeypatch.setitem(registry.SYSTEMS, "toy", ex.System("toy", "Toy (2024)", "a toy", closing=toy_closing,
+                                                           parameters=list))
+    plan = Plan([ex.Scripted("toy-1", "toy", toy_experiment)], ["ideal", "analog", "dsp"],
                 system_options={"toy": {"scale": 3.0}})
     out = tmp_path / "res"
     with atomic_dir(out) as stage:

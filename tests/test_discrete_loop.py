@@ -18,6 +18,10 @@ from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
+#: The design rule's starting figures (hand-picked gains): what these tests of the loop itself were written on;
+#: the simulations take no default design.
+HAND_PICKED = DesignSpec()
+
 FIG8 = EXPERIMENTS["yannier-fig8"]
 DSP_SPEC = dsp_design(PlantParams(), DesignSpec(), DesignRule()).spec
 QUIET = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_rms=0.0))
@@ -33,8 +37,8 @@ def test_200khz_ideal_converters_no_delay_approach_ideal_loop():
     (Measured 0.0004 nm; the ideal loop's 20 kHz differentiator filter vs the DSP's
     pure differences is the remaining difference.)
     """
-    ri = simulate_ideal(FIG8.reference, FIG8.duration, QUIET)
-    rd = simulate_dsp(FIG8.reference, FIG8.duration, QUIET, sample_rate=200e3, adc=None, dac=None, delay=0)
+    ri = simulate_ideal(FIG8.reference, FIG8.duration, QUIET, HAND_PICKED)
+    rd = simulate_dsp(FIG8.reference, FIG8.duration, QUIET, HAND_PICKED, sample_rate=200e3, adc=None, dac=None, delay=0)
     assert np.max(np.abs(ri.position - rd.position)) < 0.05e-9
     assert abs(pp(ri, FIG8) - pp(rd, FIG8)) < 0.05e-9
 
@@ -73,8 +77,8 @@ def test_dac_output_is_held_and_on_codes():
 def test_one_sample_delay_shifts_the_drive_by_one_period():
     """Same gains for both: the first nonzero DAC value appears one sample (100 us) later."""
     ref = lambda t: 1e-6 * np.ones_like(t)
-    a = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=0)
-    b = simulate_dsp(ref, 0.002, adc=None, dac=None, delay=1)
+    a = simulate_dsp(ref, 0.002, spec=HAND_PICKED, adc=None, dac=None, delay=0)
+    b = simulate_dsp(ref, 0.002, spec=HAND_PICKED, adc=None, dac=None, delay=1)
     ia, ib = np.argmax(a.control != 0), np.argmax(b.control != 0)
     assert (ib - ia) * OUTPUT_STEP == pytest.approx(1e-4)
     np.testing.assert_allclose(a.control[ia:ia + 10], b.control[ib:ib + 10], rtol=1e-12)
@@ -98,7 +102,7 @@ def test_paper_dsp_cases_run_with_finite_error():
 ])
 def test_bad_settings(kwargs, name):
     with pytest.raises(ParameterError, match=name):
-        simulate_dsp(FIG8.reference, 0.01, **kwargs)
+        simulate_dsp(FIG8.reference, 0.01, spec=HAND_PICKED, **kwargs)
     with pytest.raises(ParameterError, match="adc.bits"):
         ADC(bits=0)
 

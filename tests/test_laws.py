@@ -8,9 +8,13 @@ import pytest
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_metrics
 from piezo_smc.laws.ideal import simulate_ideal
-from piezo_smc.laws.smc_dob import blocks, controller, design, design_spec, loop_poles
+from piezo_smc.laws.smc_dob import DesignSpec, blocks, controller, design, design_spec, loop_poles
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import simulate_open_loop
+
+#: The design rule's starting figures (hand-picked gains): what these tests of the loop itself were written on;
+#: the simulations take no default design.
+HAND_PICKED = DesignSpec()
 
 
 def test_gain_K_is_the_inverse_nominal_input_gain(plant):
@@ -62,7 +66,7 @@ def test_design_spec_validation():
 @pytest.fixture(scope="module")
 def fig8_quiet(quiet_plant):
     exp = EXPERIMENTS["yannier-fig8"]
-    return exp, simulate_ideal(exp.reference, exp.duration, quiet_plant)
+    return exp, simulate_ideal(exp.reference, exp.duration, quiet_plant, HAND_PICKED)
 
 
 def test_ideal_loop_tracks_far_below_the_open_loop_hysteresis_error(quiet_plant, fig8_quiet):
@@ -87,21 +91,21 @@ def test_ideal_loop_tracks_far_below_the_open_loop_hysteresis_error(quiet_plant,
 def test_ideal_loop_is_converged_in_its_step(quiet_plant, fig8_quiet):
     """A 2 us RK4 step instead of the default 5 us moves the noise-free error trace by < 0.05 nm."""
     exp, fine = fig8_quiet
-    coarse = simulate_ideal(exp.reference, exp.duration, quiet_plant, step=2e-6)
+    coarse = simulate_ideal(exp.reference, exp.duration, quiet_plant, HAND_PICKED, step=2e-6)
     assert np.max(np.abs(coarse.true_error - fine.true_error)) < 0.05e-9
 
 
 def test_ideal_loop_with_noise_is_reproducible(plant):
     exp = EXPERIMENTS["yannier-fig6"]
-    a = simulate_ideal(exp.reference, 0.2, plant)
-    b = simulate_ideal(exp.reference, 0.2, plant)
+    a = simulate_ideal(exp.reference, 0.2, plant, HAND_PICKED)
+    b = simulate_ideal(exp.reference, 0.2, plant, HAND_PICKED)
     assert np.array_equal(a.measured, b.measured)
     assert a.metadata["realization"] == "ideal"
 
 
 def test_ideal_loop_rejects_bad_step(plant):
     with pytest.raises(ValueError, match="must divide"):
-        simulate_ideal(EXPERIMENTS["yannier-fig6"].reference, 0.1, plant, step=3e-6)
+        simulate_ideal(EXPERIMENTS["yannier-fig6"].reference, 0.1, plant, HAND_PICKED, step=3e-6)
 
 
 def test_sampled_reference_is_the_reference_once_per_grid():
@@ -136,7 +140,7 @@ def test_the_noise_free_start_up_is_simulated_once_and_changes_nothing(plant):
     for delay in (0.0, 7e-5):
         for seed in (1, 2):
             p = dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, noise_seed=seed, noise_onset=0.05))
-            split = ideal.simulate_ideal(reference, duration, p, loop_delay=delay)
+            split = ideal.simulate_ideal(reference, duration, p, HAND_PICKED, loop_delay=delay)
             n, step = round(duration / ideal.IDEAL_STEP), ideal.IDEAL_STEP
             A, B, C, D = ideal._law_matrices(design(p))
             noise = noise_sequence(p.sensor, duration + step)

@@ -1,6 +1,7 @@
 """The layer rules of DESIGN.md, checked on the source: imports go downward only, imports stay light."""
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -41,7 +42,11 @@ def _project_imports(path: Path) -> set[str]:
 
 
 def _sources(package: str) -> list[Path]:
-    return sorted((ROOT / package).rglob("*.py"))
+    """The modules of `package` (a layer, or a room ``compare/cases``); never empty: a guard that checks no
+    file would pass whatever the code does, so a folder that moved or emptied fails here."""
+    found = sorted((ROOT / package).rglob("*.py"))
+    assert found, f"{package}/ holds no module: the layer guards would check nothing (was it moved?)"
+    return found
 
 
 @pytest.mark.parametrize("package", sorted(ALLOWED))
@@ -116,6 +121,7 @@ def mutual_imports(root: Path, layers) -> list[tuple[str, str]]:
 def test_no_module_pair_imports_each_other():
     """Dependencies between modules are one-way (e.g. `circuits.vendor` imports `circuits.opamps`,
     never the reverse), function-level imports included."""
+    assert all(_sources(layer) for layer in ALLOWED)
     assert mutual_imports(ROOT, ALLOWED) == []
 
 
@@ -151,9 +157,10 @@ def test_numeric_realizations_never_load_pyspice():
 ROOMS = {
     "cases": set(),
     "report": {"cases"},
-    "run": {"cases", "report"},
-    "cli": {"cases", "report", "run"},
     "liu": {"cases", "report"},
+    "run": {"cases", "report", "liu"},
+    "api": {"cases", "report", "liu", "run"},
+    "cli": {"cases", "report", "run", "api"},
 }
 
 
@@ -196,9 +203,55 @@ def test_compare_is_rooms_only():
 @pytest.mark.parametrize("room", sorted(ROOMS))
 def test_rooms_import_only_the_rooms_before_them(room):
     """report never imports run or cli, run never imports cli, cli is imported by none (ROOMS)."""
-    for path in sorted((ROOT / "compare" / room).rglob("*.py")):
+    for path in _sources(f"compare/{room}"):
         bad = _room_violations(room, path.read_text())
         assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
+
+
+#: A module named in a string as ``'piezo_smc.compare.liu.fig11:run_fig11'`` (what importlib would load).
+_NAMED_TARGET = re.compile(r"^piezo_smc(\.\w+)+:\w+$")
+
+
+def imports_by_string(source: str) -> list[str]:
+    """Where `source` imports a module by a name it computes or holds in a string, which the import checks
+    above (and static tools) cannot see: a call of ``import_module`` or ``__import__``, or a
+    ``'piezo_smc.module:attribute'`` string. (Loading a compiled file by its path,
+    `importlib.util.spec_from_file_location` in `plants.native`, names no module of the project.)"""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call):
+            name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+            if name in ("import_module", "__import__"):
+                found.append(f"line {node.lineno}: {name}(...)")
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _NAMED_TARGET.match(node.value):
+            found.append(f"line {node.lineno}: {node.value!r}")
+    return found
+
+
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_no_module_imports_by_string(package):
+    """Every dependency between the project's modules is an import statement, so the layer and room checks
+    see all of them (the registry once named the Liu experiments as strings for importlib)."""
+    bad = {str(p.relative_to(ROOT)): imports_by_string(p.read_text()) for p in _sources(package)}
+    assert not {k: v for k, v in bad.items() if v}, bad
+
+
+@pytest.mark.parametrize("line", ["import importlib\nimportlib.import_module('piezo_smc.compare.liu')",
+                                  "from importlib import import_module\nf = import_module(name)",
+                                  "m = __import__('piezo_smc.compare.liu.fig11')",
+                                  "TARGET = 'piezo_smc.compare.liu.fig11:run_fig11'"])
+def test_the_string_check_catches_an_import_by_name(line):
+    assert imports_by_string(line)
+
+
+def test_the_guards_fail_on_an_empty_folder(monkeypatch, tmp_path):
+    """A layer or room that moved away leaves no file to check: the guards fail instead of passing."""
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    (tmp_path / "compare" / "cases").mkdir(parents=True)
+    for check in (lambda: test_imports_go_downward_only("laws"), lambda: test_rooms_import_only_the_rooms_before_them("cases"),
+                  lambda: test_no_module_imports_by_string("plants")):
+        with pytest.raises(AssertionError, match="holds no module"):
+            check()
 
 
 #: What builds Markdown or a figure: only `report` (and `liu`, the second paper's own sections) may use it.
@@ -221,7 +274,7 @@ def _presentation(source: str) -> set[str]:
 @pytest.mark.parametrize("room", ["cases", "run", "cli"])
 def test_only_the_report_builds_markdown_and_figures(room):
     """cases, run and cli hand their numbers to `report` for every table and figure (issue 24)."""
-    for path in sorted((ROOT / "compare" / room).rglob("*.py")):
+    for path in _sources(f"compare/{room}"):
         assert not _presentation(path.read_text()), f"{path.relative_to(ROOT)} builds {_presentation(path.read_text())}"
 
 

@@ -19,14 +19,13 @@ REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_
 
 def test_interface():
     """The registry's Liu entries are scripted experiments that resolve to the runners here."""
-    from piezo_smc.compare.cases.experiments import REGISTRY, SCRIPTED, SYSTEMS, load
+    from piezo_smc.compare.run.registry import REGISTRY, SCRIPTED, SYSTEMS
     liu_names = [n for n, e in REGISTRY.items() if e.system == "liu"]
     assert liu_names == list(SCRIPTED) == ["liu-fig11", "liu-fig13", "liu-fig14", "liu-fig15"]
-    assert [load(SCRIPTED[n].target) for n in liu_names] == [liu.run_fig11, liu.run_fig13, liu.run_fig14,
-                                                              liu.run_fig15]
+    assert [SCRIPTED[n].target for n in liu_names] == [liu.run_fig11, liu.run_fig13, liu.run_fig14, liu.run_fig15]
     system = SYSTEMS["liu"]
-    assert load(system.closing) is liu.audit_markdown
-    assert load(system.options[0].choices) == liu.PAPER_SETS and liu.PAPER_SETS[0] == "stated"
+    assert system.closing is liu.audit_markdown
+    assert system.options[0].choices == liu.PAPER_SETS and liu.PAPER_SETS[0] == "stated"
     with pytest.raises(ValueError, match="unknown Liu parameter set 'nope'; choose one of: stated"):
         liu.get_set("nope")
     missing = Path("/nonexistent-never-created")

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cases.experiments import EXPERIMENTS, SYSTEMS, custom
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, custom
 from piezo_smc.compare.cases.references import Sine
 from piezo_smc.compare.report.build import SWEEP_FIGURES, build_report
+from piezo_smc.compare.run.registry import SYSTEMS
 from piezo_smc.plants.pea import PlantParams
 
 PAPER = {"yannier-fig6": "dsp", "yannier-fig7": "dsp", "yannier-fig8": "analog"}

@@ -4,6 +4,6 @@ variants (`variants`), the heartbeat's shape variants (`heartbeat`), the trackin
 metrics (`metrics`), and what `verify` accepts a drawn board on (`acceptance`).
 
 Owns the definitions every other room refers to by name; imports only the layers below
-`compare` (plants, laws, circuits, discrete) and no other room. The registry names the Liu
-experiments as ``'module:function'`` strings, loaded only when one runs.
+`compare` (plants, laws, circuits, discrete) and no other room: the registry of both papers'
+experiments, which needs the Liu system's functions, is assembled above, in `compare.run.registry`.
 """

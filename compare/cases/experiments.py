@@ -1,4 +1,4 @@
-"""Every experiment of both papers, by name, and how each runs (`REGISTRY`).
+"""The experiments of both papers: their two kinds, how each runs, and the Yannier experiments by name.
 
 Two kinds, one protocol: each experiment has a ``name`` and a ``system`` (the paper's
 device it belongs to) and the runner (`compare.run.comparison.run_plan`) dispatches on the kind:
@@ -12,14 +12,14 @@ device it belongs to) and the runner (`compare.run.comparison.run_plan`) dispatc
 
 A `System` with scripted experiments names its report section, the section closing it
 (Liu: the audit), its parameters for `piezo-smc params` and its own run options
-(`SystemOption`, e.g. ``--liu-set``).  Targets are ``'module:attribute'`` strings, imported
-only when used, so that listing the registry (the CLI's help) stays light.
+(`SystemOption`, e.g. ``--liu-set``).  This module holds the Yannier experiments (`EXPERIMENTS`)
+and the types; the registry of both papers, `compare.run.registry.REGISTRY`, is assembled by
+direct imports in the room that sees both systems (this room never imports `compare.liu`).
 """
 
 from __future__ import annotations
 
 import fnmatch
-import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, ClassVar
@@ -96,12 +96,6 @@ CALIBRATION_EXPERIMENT = "yannier-fig8"
 CALIBRATION_REALIZATION = "analog"
 
 
-def load(target: str) -> Any:
-    """The object named by ``'module:attribute'``."""
-    module, _, attribute = target.partition(":")
-    return getattr(importlib.import_module(module), attribute)
-
-
 @dataclass(frozen=True)
 class Outcome:
     """What a scripted experiment returns to the runner.
@@ -123,17 +117,18 @@ class Scripted:
     """An experiment that runs itself: ``target(out_dir, **options) -> Outcome``, once per run
     (no realizations, no seeds); ``options`` are its system's (`SystemOption`).
 
-    name : str;  system : str  key of `SYSTEMS`;  target : str  ``'module:function'``
+    name : str;  system : str  the `System.name` it belongs to;  target : the module-level function
+    (picklable: a run sends it to a worker process)
     """
 
     name: str
     system: str
-    target: str
+    target: Callable[..., Outcome]
 
     def run(self, out_dir: Path, options: dict[str, Any]) -> Outcome:
         """Run into `out_dir` (created) with the system's options."""
         out_dir.mkdir(parents=True, exist_ok=True)
-        return load(self.target)(out_dir, **options)
+        return self.target(out_dir, **options)
 
 
 @dataclass(frozen=True)
@@ -141,13 +136,12 @@ class SystemOption:
     """A `run` option of one system, passed to each of its scripted experiments and its closing section.
 
     flag : str  e.g. ``'--liu-set'``;  keyword : str  the keyword it is passed as;
-    choices : str  ``'module:attribute'`` of the allowed values;  noun : str  what a value is;
-    help : str  the flag's help text
+    choices : the allowed values;  noun : str  what a value is;  help : str  the flag's help text
     """
 
     flag: str
     keyword: str
-    choices: str
+    choices: tuple[str, ...]
     noun: str
     help: str
 
@@ -163,36 +157,17 @@ class System:
 
     name : str  its key (each `Scripted.system`);  title : str  e.g. ``'Liu et al. (2005)'``;
     subject : str  what it is (the report's h2: ``title: subject``);
-    closing : str  ``'module:function'`` of ``fn(**options) -> markdown`` after its experiments;
-    parameters : str  ``'module:function'`` of ``fn() -> [(name, value, unit, source)]`` for `piezo-smc params`;
+    closing : ``fn(**options) -> markdown`` after its experiments;
+    parameters : ``fn() -> [(name, value, unit, source)]`` for `piezo-smc params`;
     options : its `SystemOption`s
     """
 
     name: str
     title: str
     subject: str
-    closing: str
-    parameters: str
+    closing: Callable[..., str]
+    parameters: Callable[[], list[tuple]]
     options: tuple[SystemOption, ...] = ()
-
-
-SYSTEMS: dict[str, System] = {s.name: s for s in (
-    System("liu", "Liu et al. (2005)", "piezo + voice-coil dual-stage positioner",
-           closing="piezo_smc.compare.liu.audit:audit_markdown",
-           parameters="piezo_smc.compare.liu.sets:liu_parameters",
-           options=(SystemOption("--liu-set", "parameter_set", "piezo_smc.compare.liu.sets:PAPER_SETS", "parameter set",
-                                 "named parameter set (interpretation of the paper) for the liu-* experiments; "
-                                 "default 'stated' (see docs/liu.md)"),)),
-)}
-
-#: (system, option) of every system's run options, in declaration order.
-SYSTEM_OPTIONS: tuple[tuple[System, SystemOption], ...] = tuple((s, o) for s in SYSTEMS.values() for o in s.options)
-
-SCRIPTED: dict[str, Scripted] = {e.name: e for e in (
-    Scripted(f"liu-fig{n}", "liu", f"piezo_smc.compare.liu.fig{n}:run_fig{n}") for n in (11, 13, 14, 15))}
-
-#: Every experiment of both papers, by name: what `piezo-smc run --experiments` selects from.
-REGISTRY: dict[str, Experiment | Scripted] = {**EXPERIMENTS, **SCRIPTED}
 
 
 class UnknownExperiment(ValueError):

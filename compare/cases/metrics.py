@@ -1,4 +1,5 @@
-"""Tracking-error metrics, computed after a start-up window.
+"""Tracking-error metrics, computed after a start-up window (`laws.result.tracking_metrics`, the
+definition `TrackingResult.metrics` exposes), and the test of a row whose stage did not track.
 
 The paper's percentages are peak-to-peak error over peak-to-peak reference
 (110 nm / 4.5 um = 2.44 %, printed 2.5 %); the same definition is used here.
@@ -6,38 +7,10 @@ The paper's percentages are peak-to-peak error over peak-to-peak reference
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from piezo_smc.laws.result import Metrics, tracking_metrics
 
-import numpy as np
-
-
-@dataclass(frozen=True)
-class Metrics:
-    """Error figures over the evaluation window. All in [m] except `error_pct` [%]."""
-
-    reference_pp: float
-    error_pp: float
-    error_pct: float
-    error_rms: float
-    error_max_abs: float
-
-
-def tracking_metrics(time: np.ndarray, reference: np.ndarray, error: np.ndarray,
-                     startup: float) -> Metrics:
-    """Metrics of `error` [m] against `reference` [m] for samples with `time` >= `startup` [s]."""
-    sel = np.asarray(time) >= startup
-    if not np.any(sel):
-        raise ValueError(f"start-up window {startup} s leaves no samples (run ends at {time[-1]} s)")
-    ref, err = np.asarray(reference)[sel], np.asarray(error)[sel]
-    ref_pp = float(np.ptp(ref))
-    err_pp = float(np.ptp(err))
-    return Metrics(
-        reference_pp=ref_pp,
-        error_pp=err_pp,
-        error_pct=100.0 * err_pp / ref_pp if ref_pp > 0 else float("nan"),
-        error_rms=float(np.sqrt(np.mean(err**2))),
-        error_max_abs=float(np.max(np.abs(err))),
-    )
+#: The metrics live with the result type (`TrackingResult.metrics`); the runner and the report import them here.
+__all__ = ["Metrics", "tracking_lost", "tracking_metrics"]
 
 
 def tracking_lost(row: dict) -> bool:

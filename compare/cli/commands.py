@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.run import registry
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
                                           realization_options, system_options, warn_unused_options)
@@ -47,7 +48,7 @@ def cmd_run(args) -> int:
     if args.reference is not None:
         experiments = [ex.custom(parse_reference(args.reference))]
     else:
-        experiments = [ex.REGISTRY[n] for n in ex.select(args.experiments, list(ex.REGISTRY))]
+        experiments = [registry.REGISTRY[n] for n in ex.select(args.experiments, list(registry.REGISTRY))]
     if args.gains == "fixed" and args.params is not None:
         from piezo_smc.plants.config import read_toml
         if "rule" in read_toml(args.params):
@@ -284,7 +285,7 @@ def cmd_params(args) -> int:
 
     defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec(), DesignRule())}
     rows = table(*load_params(args.params), load_rule(args.params))
-    system_rows = [r for system in ex.SYSTEMS.values() for r in ex.load(system.parameters)()]
+    system_rows = [r for system in registry.SYSTEMS.values() for r in system.parameters()]
     width = max(len(r[0]) for r in rows + system_rows)
     for name, value, unit, source in rows:
         if value != defaults[name]:

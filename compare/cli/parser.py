@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.run import registry as ex
 from piezo_smc.compare.cli import commands
 from piezo_smc.compare.cli.inputs import EXIT_USAGE
 from piezo_smc.compare.report.build import package_version

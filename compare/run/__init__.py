@@ -5,6 +5,7 @@ folder they are written into (`output`).
 
 Owns every simulation and the output folder (staging, signing, the swap into place); `report` writes
 the pages and figures into it. Imports `cases`, `report` (to lay out what it computed) and the layers
-below `compare`, never `cli` or `liu` (the Liu experiments are run by name from the registry).
+below `compare`, and `liu`, whose experiments `registry` assembles with the Yannier ones into the one
+registry of both papers; never `cli` or `api`.
 `console` is the terminal the runs report to (progress lines, one-line messages, signals).
 """

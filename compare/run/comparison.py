@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from piezo_smc.compare.cases import heartbeat, variants as var
-from piezo_smc.compare.cases.experiments import SYSTEMS, Experiment, Outcome, Scripted, load
+from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, scope_figures
 from piezo_smc.compare.report.sections import verification_sections
@@ -19,6 +19,7 @@ from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
+from piezo_smc.compare.run.registry import SYSTEMS
 from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
@@ -68,7 +69,7 @@ def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> l
     """Per system of the plan's scripted experiments (in order): (`System`, its outcomes, the
     markdown closing its section)."""
     return [(SYSTEMS[name], [o for e, o in zip(scripted, outcomes) if e.system == name],
-             load(SYSTEMS[name].closing)(**plan.system_options.get(name, {})))
+             SYSTEMS[name].closing(**plan.system_options.get(name, {})))
             for name in dict.fromkeys(e.system for e in scripted)]
 
 

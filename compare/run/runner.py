@@ -1,13 +1,12 @@
 """Run (experiment, realization) pairs, locally in a process pool, and turn them into rows.
 
 A realization is a function ``simulate(reference, duration, plant, spec, **options)
--> TrackingResult``; they are imported lazily so that an ideal-only run never
-loads PySpice.
+-> TrackingResult``; `realization` imports each where it is asked for, so that an ideal-only run
+never loads PySpice.
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -22,12 +21,8 @@ from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
-#: realization name -> "module:function"
-REALIZATIONS = {
-    "ideal": "piezo_smc.laws.ideal:simulate_ideal",
-    "analog": "piezo_smc.circuits.closed_loop:simulate_analog",
-    "dsp": "piezo_smc.discrete.loop:simulate_dsp",
-}
+#: The realizations' names (`realization` gives each one's simulate function).
+REALIZATIONS = ("ideal", "analog", "dsp")
 
 
 class SimulationFailed(RuntimeError):
@@ -56,12 +51,17 @@ class Task:
 
 
 def realization(name: str):
-    """The simulate function of realization `name`."""
-    try:
-        module, func = REALIZATIONS[name].split(":")
-    except KeyError:
-        raise ValueError(f"unknown realization {name!r}; choose from {', '.join(REALIZATIONS)}") from None
-    return getattr(importlib.import_module(module), func)
+    """The simulate function of realization `name` (imported here: the analog one loads PySpice)."""
+    if name == "ideal":
+        from piezo_smc.laws.ideal import simulate_ideal
+        return simulate_ideal
+    if name == "analog":
+        from piezo_smc.circuits.closed_loop import simulate_analog
+        return simulate_analog
+    if name == "dsp":
+        from piezo_smc.discrete.loop import simulate_dsp
+        return simulate_dsp
+    raise ValueError(f"unknown realization {name!r}; choose from {', '.join(REALIZATIONS)}")
 
 
 def solver_options(task: Task) -> dict[str, Any]:

@@ -1,0 +1,345 @@
+"""The public API: the plant, the frozen designs, one simulation, an experiment's ensembles, verification.
+
+    import piezo_smc as ps
+    plant = ps.plant()                                   # the default stage, amplifier and sensor
+    design = ps.design("analog")                         # the frozen board (designs/analog-tl07x.toml)
+    result = ps.simulate("dsp", ps.Sine(pp=10e-6, f=5), plant=plant)   # the frozen DSP design
+    result.metrics(0.2).error_pp                         # [m] over the window from 0.2 s on
+    fig8 = ps.experiment("yannier-fig8").run(realizations=("ideal", "dsp"), seeds=4)
+    fig8["dsp"].error_pp.mean, fig8["dsp"].error_pp.se   # [m] the ensemble's mean and standard error
+
+Defaults are the designs `piezo-smc run` uses: the frozen ones for the default plant
+(`compare.run.design`), the design rule's search for any other plant. A design given by hand is
+checked on the loop it runs on (the rule's cases: stability and M_s, both hysteresis brackets, the
+loop gain x0.8..x1.25) and refused with a `DesignRejected` naming the figures at fault; ``check=False``
+runs it anyway. Every name in `__all__` is re-exported by ``piezo_smc``; SI units throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence, TextIO
+
+from piezo_smc.circuits.blocks import CircuitSpec
+from piezo_smc.circuits.closed_loop import MAX_STEP
+from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
+from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
+from piezo_smc.compare.run import ensemble as ens
+from piezo_smc.compare.run.design import FROZEN, design_for, resolve
+from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
+from piezo_smc.compare.run.executors import LocalExecutor
+from piezo_smc.compare.run.preflight import DSP_METHOD
+from piezo_smc.compare.run.registry import REGISTRY
+from piezo_smc.compare.run.runner import REALIZATIONS, Task, realization as simulate_function, run_tasks
+from piezo_smc.discrete.law import SampledLoop
+from piezo_smc.discrete.loop import LAWS
+from piezo_smc.discrete.platform import DEFAULT_DELAY, PAPER_SAMPLE_RATE
+from piezo_smc.laws.design_rule import ContinuousLoop, Design, DesignRule, assess
+from piezo_smc.laws.result import Metrics, RunInfo, TrackingResult
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams, load_plant
+
+__all__ = ["REALIZATIONS", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult", "ExperimentResult",
+           "Heartbeat", "Metrics", "PlantParams", "Pulse", "RunInfo", "RunOptions", "Sine", "Statistic",
+           "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate", "verify"]
+
+#: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
+_FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How the realizations run, beside the plant and the design; every default is the constant the
+    command line's runs use (so `piezo-smc run` and a script agree).
+
+    sample_rate : float  the DSP's [Hz] (`discrete.platform.PAPER_SAMPLE_RATE`, the paper's 10 kHz)
+    method : str  the DSP law's discretization (`compare.run.preflight.DSP_METHOD`: the paper's Euler)
+    delay : float  the DSP's compute delay [samples] (`discrete.platform.DEFAULT_DELAY`, the DS1102's)
+    law : str  the DSP law's code, ``'python'`` or a generated C law (`discrete.loop.LAWS`)
+    opamp : str  the circuit's op-amp model (the frozen board's), or a vendor ``FILE.lib:SUBCKT``
+    max_step : float  the ngspice transient's max step [s] (`circuits.closed_loop.MAX_STEP`)
+    seeds : int  noise seeds of an experiment's ensembles (`compare.run.ensemble.SEEDS`)
+    analog_seeds : int  of them simulated in ngspice, the rest by control variate (`ANALOG_SEEDS`)
+    dsp_seeds : int or None  the DSP's seeds; None: from `DSP_SEEDS` on until the standard error of the
+        mean is below 1 nm (as `run` does)
+    """
+
+    sample_rate: float = PAPER_SAMPLE_RATE
+    method: str = DSP_METHOD
+    delay: float = DEFAULT_DELAY
+    law: str = next(iter(LAWS))
+    opamp: str = _FROZEN_OPAMP
+    max_step: float = MAX_STEP
+    seeds: int = SEEDS
+    analog_seeds: int = ANALOG_SEEDS
+    dsp_seeds: int | None = None
+
+    def realization_options(self, realization: str) -> dict[str, Any]:
+        """The keyword options of `realization`'s simulate function (and of its design's key)."""
+        _known(realization)
+        if realization == "dsp":
+            return {"sample_rate": self.sample_rate, "method": self.method, "delay": self.delay, "law": self.law}
+        if realization == "analog":
+            return {"opamp": self.opamp, "max_step": self.max_step}
+        return {}
+
+
+class DesignRejected(ValueError):
+    """A design that the design rule's cases refuse on the loop it was to run on (the message names the
+    figures and the case); ``simulate(..., check=False)`` runs it anyway."""
+
+
+def _known(realization: str) -> None:
+    if realization not in REALIZATIONS:
+        raise ValueError(f"unknown realization {realization!r}; choose from {', '.join(REALIZATIONS)}")
+
+
+def plant(params: str | Path | None = None) -> PlantParams:
+    """The stage, HV amplifier and sensor: the documented defaults, or those of the ``[stage]``,
+    ``[amplifier]`` and ``[sensor]`` tables of the TOML file `params` (the keys of ``piezo-smc params``)."""
+    return PlantParams() if params is None else load_plant(params)
+
+
+def design(realization: str = "analog", *, plant: PlantParams | None = None, options: RunOptions | None = None,
+           rule: DesignRule | None = None) -> Design:
+    """The design `run` uses for `realization` (``'ideal'`` shares the circuit's): for the default plant and
+    rule the frozen one (`designs/*.toml`), else the design rule's search (cached). ``.spec`` holds the
+    figures, ``.margins`` every case of the rule, ``.source`` where it came from. A `ValueError` when the
+    rule finds none."""
+    _known(realization)
+    options = options or RunOptions()
+    return design_for(realization, plant or PlantParams(), DesignSpec(), rule or DesignRule(),
+                      options.realization_options(realization), options.realization_options("analog"))
+
+
+def _loop_model(realization: str, plant: PlantParams, options: RunOptions):
+    """The loop model the design rule judges `realization` on (its op-amp, or its rate, method and delay)."""
+    if realization == "dsp":
+        return SampledLoop(plant, options.sample_rate, options.method, options.delay)
+    if realization == "analog":
+        return analog_loop(plant, CircuitSpec(), options.opamp)
+    return ContinuousLoop(plant)
+
+
+def check_design(realization: str, spec: DesignSpec, *, plant: PlantParams | None = None,
+                 options: RunOptions | None = None, rule: DesignRule | None = None) -> None:
+    """Refuse `spec` for `realization` with a `DesignRejected` unless every case of the design rule holds on
+    that realization's loop (stable, M_s within the rule's bound): the message names the case, and the figures
+    that differ from the realization's own design."""
+    plant, options, rule = plant or PlantParams(), options or RunOptions(), rule or DesignRule()
+    model = _loop_model(realization, plant, options)
+    margins = assess(model, plant, spec, rule)
+    bad = [c for c in margins if not (c.stable and c.sensitivity_peak <= rule.max_sensitivity)]
+    if not bad:
+        return
+    worst = bad[0]
+    why = (f"is unstable (its slowest mode grows at {-worst.decay:.4g} 1/s)" if not worst.stable else
+           f"has M_s {worst.sensitivity_peak:.4g}, above the rule's bound {rule.max_sensitivity:g},")
+    try:
+        own = design(realization, plant=plant, options=options, rule=rule).spec
+        differ = [f"design.{k} = {getattr(spec, k):.4g} (its design's {getattr(own, k):.4g})"
+                  for k in DesignSpec.__dataclass_fields__ if getattr(spec, k) != getattr(own, k)]
+    except ValueError:                                           # the rule finds no design here either
+        differ = [f"design.{k} = {getattr(spec, k):.4g}" for k in DesignSpec.__dataclass_fields__]
+    raise DesignRejected(
+        f"the {realization} loop ({model.name}) {why} at {worst.label} ({len(bad)} of {len(margins)} cases of the "
+        f"design rule fail) with {', '.join(differ) or 'these figures'}; use piezo_smc.design({realization!r}) for "
+        "one that holds, or simulate(..., check=False) to watch it anyway")
+
+
+def simulate(realization: str, reference: Callable, *, plant: PlantParams | None = None,
+             design: Design | DesignSpec | None = None, duration: float | None = None,
+             options: RunOptions | None = None, check: bool = True, nodes: bool = True) -> TrackingResult:
+    """One closed-loop run of `realization` (``'ideal'``, ``'analog'`` in ngspice, ``'dsp'``) on `reference`
+    (t [s] -> x_d [m]; `Sine`, `Triangle`, `Pulse`, `Heartbeat` or any function), from rest.
+
+    plant : default `plant()`;  design : a `Design` (`design(...)`) or a `DesignSpec` of figures; default the
+        design `run` uses (`design(realization, ...)`).  duration : [s], default the reference's run length
+        (a start-up of at least one period and 0.1 s, then one period: `compare.cases.references.run_length`).
+    options : `RunOptions`;  check : refuse a given design that the design rule's cases reject on this loop
+        (`check_design`); False runs it as it is.  nodes : the analog run also returns its op-amp outputs, phi,
+        u_smc and the observer's estimate u_hat as ``result.signals`` (`circuits.closed_loop.node_signals`).
+    """
+    _known(realization)
+    plant, options = plant or PlantParams(), options or RunOptions()
+    if design is None:
+        spec = globals()["design"](realization, plant=plant, options=options).spec      # holds the rule by its making
+    elif isinstance(design, (Design, DesignSpec)):
+        spec = design.spec if isinstance(design, Design) else design
+        if check:
+            check_design(realization, spec, plant=plant, options=options)
+    else:
+        raise TypeError(f"design must be a Design (piezo_smc.design) or a DesignSpec, got {type(design).__name__}")
+    if duration is None:
+        if not hasattr(reference, "period"):
+            raise ValueError("duration: give the run's length [s] for a reference that is not Sine, Triangle, Pulse "
+                             "or Heartbeat")
+        duration = run_length(reference)
+    kwargs = options.realization_options(realization)
+    if realization == "analog" and nodes:
+        kwargs["nodes"] = True
+    return simulate_function(realization)(reference, duration, plant, spec, **kwargs)
+
+
+@dataclass(frozen=True)
+class Statistic:
+    """One figure over an ensemble of noise seeds, in the figure's unit: mean, sample standard deviation
+    (the spread), standard error of the mean, min and max (None where a seed's figure was not finite)."""
+
+    mean: float | None
+    std: float | None
+    se: float | None
+    min: float | None
+    max: float | None
+
+    @classmethod
+    def of(cls, stats: Mapping[str, Any]) -> "Statistic":
+        return cls(*(stats.get(k) for k in ("mean", "std", "se", "min", "max")))
+
+
+@dataclass(frozen=True)
+class EnsembleResult:
+    """One realization of an experiment over its noise seeds, as `run` reports it.
+
+    error_pp : Statistic [m];  error_pct : Statistic [%];  true_error_pp : Statistic [m]
+    seeds : the seeds of the ensemble;  method : how the mean was made (every seed, or the analog's control
+        variate: ngspice on `RunOptions.analog_seeds` seeds plus the ideal loop's ensemble)
+    paper_error_pp : [m] the paper's figure for this realization (None: none printed)
+    trace : the first seed's `TrackingResult`;  row : the summary row `run` writes (SI, JSON-ready)
+    """
+
+    experiment: str
+    realization: str
+    seeds: tuple[int, ...]
+    method: str
+    error_pp: Statistic
+    error_pct: Statistic
+    true_error_pp: Statistic
+    paper_error_pp: float | None
+    trace: TrackingResult
+    row: dict = field(repr=False)
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    """Every realization's `EnsembleResult` of one reference experiment, by realization name."""
+
+    experiment: str
+    realizations: dict[str, EnsembleResult]
+
+    def __getitem__(self, realization: str) -> EnsembleResult:
+        return self.realizations[realization]
+
+
+class ExperimentRunner:
+    """One experiment of the registry (`experiment(name)`): ``.run(...)`` simulates it as `run` does."""
+
+    def __init__(self, entry: Experiment | Scripted):
+        self.entry = entry
+        self.name = entry.name
+
+    def __repr__(self) -> str:
+        return f"experiment({self.name!r})"
+
+    def run(self, realizations: Sequence[str] = REALIZATIONS, seeds: int | None = None, *,
+            plant: PlantParams | None = None, options: RunOptions | None = None, rule: DesignRule | None = None,
+            out: str | Path | None = None, executor=None, jobs: int | None = None) -> ExperimentResult | Outcome:
+        """A reference experiment (Yannier Fig. 6-11): each realization's ensemble over noise seeds, with the
+        designs `run` uses, as an `ExperimentResult`. `seeds` N runs every realization on N seeds (the analog
+        on `RunOptions.analog_seeds` of them); None keeps `run`'s defaults (`RunOptions`).
+        A scripted experiment (Liu et al.): runs once into the folder `out` (its figures) and returns its
+        `Outcome` (rows, figures, report section); `options`, `seeds` and `realizations` do not apply.
+        `executor`: a `compare.run.executors` executor; default local processes (`jobs`, one per core)."""
+        executor = executor or LocalExecutor(jobs, progress=False)
+        if isinstance(self.entry, Scripted):
+            if out is None:
+                raise ValueError(f"{self.name} writes its figures: give out=FOLDER")
+            return self.entry.run(Path(out), {})
+        for r in realizations:
+            _known(r)
+        options = options or RunOptions()
+        if seeds is not None:
+            options = replace(options, seeds=seeds, dsp_seeds=seeds)
+        return _ensembles(self.entry, list(realizations), plant or PlantParams(), options, rule or DesignRule(),
+                          executor)
+
+
+def _ensembles(e: Experiment, realizations: list[str], plant: PlantParams, options: RunOptions, rule: DesignRule,
+               executor) -> ExperimentResult:
+    """`run`'s ensembles of one experiment (`compare.run.comparison`'s rules: the hidden ideal ensemble of the
+    analog control variate, the DSP's growth until its standard error is below `ensemble.DSP_STANDARD_ERROR`)."""
+    n = options.seeds if plant.sensor.noise_rms > 0 else 1
+    first = int(plant.sensor.noise_seed)
+    wanted = realizations + (["ideal"] if "analog" in realizations and "ideal" not in realizations else [])
+    groups: dict[str, list[Task]] = {}
+    for r in wanted:
+        base = Task(e, r, plant, DesignSpec(), options.realization_options(r))
+        count = (min(options.analog_seeds, n) if r == "analog" else
+                 (options.dsp_seeds or DSP_SEEDS) if r == "dsp" and n > 1 else n)
+        groups[r] = [replace(ens.seeded(base, s), traces=(s == first)) for s in ens.seeds(plant, count)]
+    tasks = [t for r in wanted for t in groups[r]]
+    tasks = resolve(tasks, rule, options.realization_options("analog"), executor)
+    it = iter(tasks)
+    groups = {r: [next(it) for _ in groups[r]] for r in wanted}
+    done = {r: [] for r in wanted}
+    for task, row, result in run_tasks(tasks, executor):
+        done[task.realization].append((row, result))
+    if "dsp" in groups and options.dsp_seeds is None and n > 1:
+        _grow(groups["dsp"], done["dsp"], executor)
+    out = {}
+    for r in realizations:
+        rows = [row for row, _ in done[r]]
+        noisy = plant.sensor.noise_rms > 0
+        if r == "analog":
+            ideal = [row for row, _ in done["ideal"]]
+            agg = ens.control_variate(rows, ideal) if noisy else ens.aggregate(rows, "noise-free: one run")
+        else:
+            agg = ens.aggregate(rows, f"{r} on every seed ({len(rows)})" if noisy and len(rows) > 1
+                                else "noise-free: one run")
+        stats = agg["ensemble"]
+        out[r] = EnsembleResult(e.name, r, tuple(stats["seeds"]), stats["method"], Statistic.of(stats["error_pp_m"]),
+                                Statistic.of(stats["error_pct"]), Statistic.of(stats["true_error_pp_m"]),
+                                e.paper_figures(r)[0], done[r][0][1], agg)
+    return ExperimentResult(e.name, out)
+
+
+def _grow(tasks: list[Task], done: list, executor) -> None:
+    """More DSP seeds until the standard error of the mean pp error is below 1 nm (`ensemble.seeds_needed`)."""
+    for _ in range(8):
+        need = ens.seeds_needed([row["error_pp_m"] for row, _ in done])
+        if need <= len(tasks):
+            return
+        more = [replace(ens.seeded(tasks[0], s), traces=False) for s in range(tasks[0].seed + len(tasks),
+                                                                                 tasks[0].seed + need)]
+        tasks += more
+        done += [(row, result) for _, row, result in run_tasks(more, executor)]
+
+
+def experiments() -> list[str]:
+    """The names of every experiment of both papers (what `experiment` takes; `piezo-smc run --experiments`)."""
+    return list(REGISTRY)
+
+
+def experiment(name: str | Callable) -> ExperimentRunner:
+    """The registry's experiment `name` (``'yannier-fig8'``, ``'liu-fig13'``: `experiments()`), or a custom one on
+    a reference (`Sine` ...: its start-up and run length by `compare.cases.references.run_length`)."""
+    if callable(name):
+        return ExperimentRunner(custom(name))
+    if name not in REGISTRY:
+        raise ValueError(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
+    return ExperimentRunner(REGISTRY[name])
+
+
+def verify(*, plant: PlantParams | None = None, design: Design | DesignSpec | None = None,
+           opamp: str | None = None, monte_carlo: int = 0, seed: int = 1, out: TextIO | None = None) -> bool:
+    """The circuit's checks before building it (`circuits.verify.verify`, what ``piezo-smc verify`` prints
+    first): the BOM, the realized-vs-designed values and an ngspice ``.ac`` of every block, printed to `out`
+    (default stdout); with `monte_carlo` N, the parts' spread over N drawn boards (`seed`). True when every
+    block is within its tolerance. Default design: the frozen board's."""
+    from piezo_smc.circuits.verify import verify as verify_blocks
+    plant, opamp = plant or PlantParams(), opamp or _FROZEN_OPAMP
+    spec = (globals()["design"]("analog", plant=plant, options=RunOptions(opamp=opamp)).spec if design is None else
+            design.spec if isinstance(design, Design) else design)
+    return verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, out=out)

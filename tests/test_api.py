@@ -1,0 +1,169 @@
+"""The public API (`import piezo_smc as ps`): light import, the frozen designs as defaults, a refused design,
+one result type with metrics, labels, pandas and plots, ensembles as `run` makes them."""
+
+import runpy
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import piezo_smc as ps
+from piezo_smc.compare.api import public
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, custom
+from piezo_smc.compare.run.design import FROZEN_DIR, design_for, read_frozen
+from piezo_smc.compare.run.runner import Task, run_task
+from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.result import tracking_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ps.Sine(pp=10e-6, f=5)
+#: `REFERENCE`'s evaluation window: from its start-up on (`compare.cases.references.startup`) [s]
+WINDOW = custom(REFERENCE).startup
+
+
+def test_import_stays_light():
+    """``import piezo_smc`` and ``import piezo_smc.plants`` load nothing numerical: the API's names load on use."""
+    code = ("import sys, piezo_smc, piezo_smc.plants; "
+            "print(sorted(m for m in ('numpy', 'numba', 'matplotlib', 'control', 'PySpice', 'scipy', "
+            "'piezo_smc.compare.api.public') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_public_names_are_one_list():
+    assert ps.__all__ == public.__all__
+    assert all(getattr(ps, name) is getattr(public, name) for name in ps.__all__)
+    assert set(ps.__all__) <= set(dir(ps))
+    with pytest.raises(AttributeError, match="no attribute 'simulate_dsp'"):
+        ps.simulate_dsp
+
+
+def test_the_defaults_are_the_frozen_designs_run_uses():
+    """`design` without options is the design `run` takes for each realization (its options unset), read from
+    designs/*.toml; the ideal loop shares the circuit's."""
+    rule, plant, base = DesignRule(), ps.PlantParams(), ps.DesignSpec()
+    for realization, stem in (("analog", "analog-tl07x"), ("dsp", "dsp-10kHz-euler-delay0.2")):
+        d = ps.design(realization)
+        assert d is design_for(realization, plant, base, rule, {}, {})
+        assert d.source == f"frozen (designs/{stem}.toml)"
+        frozen = read_frozen(FROZEN_DIR / f"{stem}.toml")["spec"]
+        assert {k: getattr(d.spec, k) for k in frozen} == frozen
+    assert ps.design("ideal") is ps.design("analog")
+    with pytest.raises(ValueError, match="unknown realization 'spice'"):
+        ps.design("spice")
+
+
+@pytest.mark.parametrize("realization", ["ideal", "dsp"])
+def test_simulate_is_the_runners_run_with_the_frozen_design(realization):
+    """The API's run of a reference is `run`'s task of it with the frozen design, to the bit."""
+    result = ps.simulate(realization, REFERENCE)
+    task = Task(custom(REFERENCE), realization, ps.PlantParams(), ps.design(realization).spec)
+    _, runner = run_task(task)
+    assert np.array_equal(result.position, runner.position) and np.array_equal(result.measured, runner.measured)
+    assert result.info.realization == realization
+    assert result.info.design == {k: getattr(ps.design(realization).spec, k) for k in result.info.design}
+    assert result.info.seed == 1 and result.info.noise_rms == ps.PlantParams().sensor.noise_rms
+    assert {"python", "piezo-smc", "numpy", "numba"} <= set(result.info.versions)
+
+
+def test_an_unstable_design_is_refused_naming_its_figures():
+    """The old hand-picked gains (DesignSpec()) on the 10 kHz DSP: `simulate` refuses them, naming the figures
+    and the case; with check=False they run and the stage does not track (a limit cycle at the rails)."""
+    with pytest.raises(ps.DesignRejected, match=r"dsp loop .* unstable .*design\.gain_scale = 1 \(its design's "
+                                                 r"0\.2438\).*check=False"):
+        ps.simulate("dsp", REFERENCE, design=ps.DesignSpec())
+    assert issubclass(ps.DesignRejected, ValueError)
+    lost = ps.simulate("dsp", REFERENCE, design=ps.DesignSpec(), check=False).metrics(WINDOW)
+    assert lost.error_pp > lost.reference_pp                     # measured 316 um against 10 um
+
+
+def test_a_design_past_the_rules_bound_is_refused():
+    """A stable design whose M_s breaks the rule's bound is refused too (K x1.5: M_s 2.08 at the loop gain
+    x1.25, measured), naming the one figure changed; the frozen designs hold on their loops."""
+    hot = replace(ps.design("analog").spec, gain_scale=1.5 * ps.design("analog").spec.gain_scale)
+    with pytest.raises(ps.DesignRejected, match=r"ideal loop \(ideal law\) has M_s 2\.0\d+, above the rule's bound 2, "
+                                                 r"at a = 0, loop gain x1\.25 .* with design\.gain_scale = 1\.036 "
+                                                 r"\(its design's 0\.6908\);"):
+        ps.simulate("ideal", REFERENCE, design=hot)
+    for realization in ps.REALIZATIONS:
+        public.check_design(realization, ps.design(realization).spec)
+
+
+def test_the_lower_level_simulations_take_no_default_design():
+    """`simulate_dsp(reference, duration, plant)` once ran the hand-picked gains silently: now it asks."""
+    from piezo_smc.discrete.loop import simulate_dsp
+    from piezo_smc.laws.ideal import simulate_ideal
+    for simulate in (simulate_dsp, simulate_ideal):
+        with pytest.raises(TypeError, match=r"give the design figures `spec`.*piezo_smc.design"):
+            simulate(REFERENCE, 0.01, ps.PlantParams())
+
+
+def test_the_result_has_labelled_signals_metrics_pandas_and_a_plot():
+    result = ps.simulate("ideal", REFERENCE)
+    assert result.names[:7] == ["time", "reference", "position", "measured", "error", "true_error", "control"]
+    assert [result.unit(n) for n in ("time", "position", "control")] == ["s", "m", "V"]
+    assert np.array_equal(result["error"], result.reference - result.measured)
+    with pytest.raises(KeyError, match="no signal 'phi'; this run has time, reference"):
+        result["phi"]
+    m = result.metrics(WINDOW)
+    assert m == tracking_metrics(result.time, result.reference, result.error, WINDOW)
+    part = result.metrics((WINDOW, 0.3))
+    assert part.error_pp <= m.error_pp and part.reference_pp == pytest.approx(REFERENCE.pp, rel=1e-3)
+    assert result.metrics(WINDOW, true_error=True).error_pp < m.error_pp      # the sensor noise is not in it
+    frame = result.to_pandas()
+    assert list(frame.columns) == result.names[1:] and frame.index.name == "time"
+    assert frame.attrs["units"]["position"] == "m" and np.array_equal(frame["position"].to_numpy(), result.position)
+    import matplotlib
+    matplotlib.use("Agg")
+    fig = result.plot()
+    assert len(fig.axes) == 2 and [a.get_ylabel() for a in fig.axes] == ["[um]", "[V]"]
+
+
+def test_to_pandas_says_what_is_missing(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(ImportError, match="needs pandas: pip install pandas"):
+        ps.simulate("ideal", REFERENCE, duration=0.01).to_pandas()
+
+
+@pytest.mark.ngspice
+def test_the_example_gets_the_frozen_design_figures():
+    """examples/three_realizations.py (the public API only) runs ideal, analog (ngspice) and DSP on one
+    reference and gets `run`'s figures for the frozen designs: each run equals the runner's task; the analog
+    run also returns its internal nodes, which add up as the output summer does (u = u_smc + u_hat within
+    1 % of max |u|: the op-amp's finite gain and bandwidth; measured 0.54 %)."""
+    example = runpy.run_path(str(ROOT / "examples" / "three_realizations.py"), run_name="example")
+    results = example["run"]()
+    assert list(results) == list(ps.REALIZATIONS)
+    for realization, result in results.items():
+        _, runner = run_task(Task(custom(REFERENCE), realization, ps.PlantParams(), ps.design(realization).spec))
+        assert result.metrics(WINDOW) == runner.metrics(WINDOW), realization
+    analog = results["analog"]
+    assert {"phi", "u_smc", "u_hat", "v(phin)", "v(uhn)"} <= set(analog.signals)
+    assert analog.unit("phi") == "m/s^2" and analog.unit("u_hat") == "V"
+    summed = analog["u_smc"] + analog["u_hat"]
+    assert np.max(np.abs(analog.control - summed)) < 0.01 * np.max(np.abs(analog.control))
+    assert analog.info.versions["ngspice"] and "ngspice" in analog.info.solver
+
+
+def test_an_experiment_runs_as_run_does():
+    """`experiment(name).run` makes `run`'s ensembles: the seeds, the rows and their statistics (mean, 1 sigma,
+    standard error), the paper's figure on the realization it measured."""
+    from piezo_smc.compare.run import ensemble as ens
+    short = replace(EXPERIMENTS["yannier-fig6"], duration=0.3, startup=0.1)
+    out = public.ExperimentRunner(short).run(realizations=("ideal", "dsp"), seeds=3, jobs=1)
+    for realization in ("ideal", "dsp"):
+        e = out[realization]
+        assert e.seeds == (1, 2, 3) and e.trace.info.seed == 1
+        base = Task(short, realization, ps.PlantParams(), ps.design(realization).spec,
+                    ps.RunOptions().realization_options(realization))
+        rows = [run_task(ens.seeded(base, s))[0]["error_pp_m"] for s in (1, 2, 3)]
+        assert e.error_pp.mean == pytest.approx(np.mean(rows), rel=1e-12)
+        assert e.error_pp.std == pytest.approx(np.std(rows, ddof=1), rel=1e-9)
+        assert e.error_pp.se == pytest.approx(np.std(rows, ddof=1) / np.sqrt(3), rel=1e-9)
+    assert out["dsp"].paper_error_pp == 110e-9 and out["ideal"].paper_error_pp is None
+    with pytest.raises(ValueError, match="unknown experiment 'fig99'; known: yannier-fig6"):
+        ps.experiment("fig99")
+    assert ps.experiments()[:1] == ["yannier-fig6"] and "liu-fig15" in ps.experiments()
