@@ -167,3 +167,16 @@ def test_an_experiment_runs_as_run_does():
     with pytest.raises(ValueError, match="unknown experiment 'fig99'; known: yannier-fig6"):
         ps.experiment("fig99")
     assert ps.experiments()[:1] == ["yannier-fig6"] and "liu-fig15" in ps.experiments()
+
+
+@pytest.mark.ngspice
+def test_verify_checks_the_frozen_board():
+    """`verify` is `circuits.verify.verify` on the frozen board: the BOM of its parts and every block's `.ac`
+    within tolerance (True), printed where asked."""
+    import io
+
+    from piezo_smc.circuits.verify import verify
+    mine, theirs = io.StringIO(), io.StringIO()
+    assert ps.verify(out=mine) is True
+    assert verify(ps.PlantParams(), ps.design("analog").spec, out=theirs) is True
+    assert mine.getvalue() == theirs.getvalue() and "blocks: PASS" in mine.getvalue()

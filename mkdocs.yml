@@ -1,0 +1,40 @@
+# The documentation site: `make docs` (mkdocs build --strict, warnings are errors; tests/test_docs.py builds it
+# and runs the examples it shows). The API reference is read from the docstrings by mkdocstrings.
+site_name: piezo-smc
+site_description: SMC + disturbance-observer control of a piezo stage, as op-amp circuits (ngspice) and as DSP code
+docs_dir: docs
+site_dir: site
+nav:
+  - Home: index.md
+  - User guide: guide.md
+  - Examples: examples.md
+  - API reference: api.md
+  - Background:
+      - The design rule: design.md
+      - The analog circuit: analog.md
+      - The DSP: dsp.md
+      - Calibration: calibration.md
+      - The report: report.md
+      - Liu et al. (2005): liu.md
+markdown_extensions:
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: null
+            show_source: false
+            show_root_heading: true
+            show_signature_annotations: true
+            separate_signature: true
+            members_order: source

@@ -1,0 +1,62 @@
+"""The documentation site: it builds with warnings as errors, its API reference covers the public names, and
+the examples it shows run and print what it says they print."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import piezo_smc as ps
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
+
+
+def test_the_site_builds_without_warnings(tmp_path):
+    """`mkdocs build --strict` (what `make docs` runs): a broken link, a missing page or an unresolved API
+    entry is an error; the API page carries the docstrings."""
+    out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    api = (tmp_path / "site" / "api" / "index.html").read_text()
+    for docstring in (ps.simulate.__doc__, ps.TrackingResult.__doc__, ps.RunOptions.__doc__):
+        assert docstring.split("\n")[0].split("`")[0].strip() in api
+    examples = (tmp_path / "site" / "examples" / "index.html").read_text()
+    assert "One reference, the three realizations, the frozen designs" in examples        # the script itself
+
+
+def test_the_reference_documents_every_public_function_and_type():
+    """Each name of `piezo_smc.__all__` defined by the API or the result module has its `:::` entry in
+    docs/api.md (the rest are the parameter and reference types of the layers, documented there)."""
+    from piezo_smc.compare.api import public
+    documented = set(re.findall(r"^::: piezo_smc\.[\w.]+\.(\w+)$", (ROOT / "docs" / "api.md").read_text(), re.M))
+    own = {n for n in ps.__all__ if getattr(getattr(ps, n), "__module__", "") in
+           (public.__name__, "piezo_smc.laws.result")}
+    assert own and own <= documented, own - documented
+
+
+def test_the_readme_points_to_the_api_docs():
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Python API", 1)[1].split("\n## ", 1)[0]
+    assert "import piezo_smc as ps" in section and "make docs" in section and "docs/guide.md" in section
+
+
+def _printed_block(page: str) -> list[str]:
+    """The lines of the ```text block after "It prints" in docs/`page`."""
+    text = (ROOT / "docs" / page).read_text()
+    return text.split("It prints", 1)[1].split("```text\n", 1)[1].split("```", 1)[0].splitlines()
+
+
+@pytest.mark.slow
+@pytest.mark.ngspice
+@pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_every_example_runs(script, tmp_path):
+    """Each script in examples/ runs as a user would run it (from another folder); the one the examples page
+    quotes prints that table (the runs are seeded: the same digits on every run)."""
+    out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.strip()
+    if script.name == "three_realizations.py":
+        assert out.stdout.splitlines()[:4] == _printed_block("examples.md")
