@@ -228,10 +228,10 @@ def imports_by_string(source: str) -> list[str]:
     return found
 
 
-@pytest.mark.parametrize("package", sorted(ALLOWED))
+@pytest.mark.parametrize("package", sorted(ALLOWED) + ["scripts"])
 def test_no_module_imports_by_string(package):
     """Every dependency between the project's modules is an import statement, so the layer and room checks
-    see all of them (the registry once named the Liu experiments as strings for importlib)."""
+    see all of them (the registry once named the Liu experiments as strings for importlib), in the scripts too."""
     bad = {str(p.relative_to(ROOT)): imports_by_string(p.read_text()) for p in _sources(package)}
     assert not {k: v for k, v in bad.items() if v}, bad
 
@@ -248,8 +248,9 @@ def test_the_guards_fail_on_an_empty_folder(monkeypatch, tmp_path):
     """A layer or room that moved away leaves no file to check: the guards fail instead of passing."""
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     (tmp_path / "compare" / "cases").mkdir(parents=True)
-    for check in (lambda: test_imports_go_downward_only("laws"), lambda: test_rooms_import_only_the_rooms_before_them("cases"),
-                  lambda: test_no_module_imports_by_string("plants")):
+    checks = (lambda: test_imports_go_downward_only("laws"), lambda: test_rooms_import_only_the_rooms_before_them("cases"),
+              lambda: test_no_module_imports_by_string("plants"), test_no_module_pair_imports_each_other)
+    for check in checks:
         with pytest.raises(AssertionError, match="holds no module"):
             check()
 
@@ -271,9 +272,10 @@ def _presentation(source: str) -> set[str]:
     return found
 
 
-@pytest.mark.parametrize("room", ["cases", "run", "cli"])
+@pytest.mark.parametrize("room", ["cases", "run", "api", "cli"])
 def test_only_the_report_builds_markdown_and_figures(room):
-    """cases, run and cli hand their numbers to `report` for every table and figure (issue 24)."""
+    """cases, run, api and cli hand their numbers to `report` for every table and figure (issue 24; a result's
+    own `TrackingResult.plot` is the layer below's)."""
     for path in _sources(f"compare/{room}"):
         assert not _presentation(path.read_text()), f"{path.relative_to(ROOT)} builds {_presentation(path.read_text())}"
 
