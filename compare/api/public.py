@@ -109,9 +109,13 @@ def design(realization: str = "analog", *, plant: PlantParams | None = None, opt
     figures, ``.margins`` every case of the rule, ``.source`` where it came from. A `ValueError` when the
     rule finds none."""
     _known(realization)
-    options = options or RunOptions()
-    return design_for(realization, plant or PlantParams(), DesignSpec(), rule or DesignRule(),
-                      options.realization_options(realization), options.realization_options("analog"))
+    return _designed(realization, plant or PlantParams(), options or RunOptions(), rule or DesignRule())
+
+
+def _designed(realization: str, plant: PlantParams, options: RunOptions, rule: DesignRule) -> Design:
+    """`design`'s answer (`compare.run.design.design_for` with `options`' keys; the ideal loop gets the circuit's)."""
+    return design_for(realization, plant, DesignSpec(), rule, options.realization_options(realization),
+                      options.realization_options("analog"))
 
 
 def _loop_model(realization: str, plant: PlantParams, options: RunOptions):
@@ -138,7 +142,7 @@ def check_design(realization: str, spec: DesignSpec, *, plant: PlantParams | Non
     why = (f"is unstable (its slowest mode grows at {-worst.decay:.4g} 1/s)" if not worst.stable else
            f"has M_s {worst.sensitivity_peak:.4g}, above the rule's bound {rule.max_sensitivity:g},")
     try:
-        own = design(realization, plant=plant, options=options, rule=rule).spec
+        own = _designed(realization, plant, options, rule).spec
         differ = [f"design.{k} = {getattr(spec, k):.4g} (its design's {getattr(own, k):.4g})"
                   for k in DesignSpec.__dataclass_fields__ if getattr(spec, k) != getattr(own, k)]
     except ValueError:                                           # the rule finds no design here either
@@ -151,25 +155,28 @@ def check_design(realization: str, spec: DesignSpec, *, plant: PlantParams | Non
 
 def simulate(realization: str, reference: Callable, *, plant: PlantParams | None = None,
              design: Design | DesignSpec | None = None, duration: float | None = None,
-             options: RunOptions | None = None, check: bool = True, nodes: bool = True) -> TrackingResult:
+             options: RunOptions | None = None, rule: DesignRule | None = None, check: bool = True,
+             nodes: bool = True) -> TrackingResult:
     """One closed-loop run of `realization` (``'ideal'``, ``'analog'`` in ngspice, ``'dsp'``) on `reference`
     (t [s] -> x_d [m]; `Sine`, `Triangle`, `Pulse`, `Heartbeat` or any function), from rest.
 
     plant : default `plant()`;  design : a `Design` (`design(...)`) or a `DesignSpec` of figures; default the
         design `run` uses (`design(realization, ...)`).  duration : [s], default the reference's run length
         (a start-up of at least one period and 0.1 s, then one period: `compare.cases.references.run_length`).
-    options : `RunOptions`;  check : refuse a given design that the design rule's cases reject on this loop
-        (`check_design`); False runs it as it is.  nodes : the analog run also returns its op-amp outputs, phi,
-        u_smc and the observer's estimate u_hat as ``result.signals`` (`circuits.closed_loop.node_signals`).
+    options : `RunOptions`;  rule : the design rule (default `DesignRule()`), of the default design and the check;
+    check : refuse a given design that the rule's cases reject on this loop (`check_design`); False runs it as
+        it is.
+    nodes : the analog run also returns its op-amp outputs, phi, u_smc and the observer's estimate u_hat as
+        ``result.signals`` (`circuits.closed_loop.node_signals`).
     """
     _known(realization)
-    plant, options = plant or PlantParams(), options or RunOptions()
+    plant, options, rule = plant or PlantParams(), options or RunOptions(), rule or DesignRule()
     if design is None:
-        spec = globals()["design"](realization, plant=plant, options=options).spec      # holds the rule by its making
+        spec = _designed(realization, plant, options, rule).spec                 # holds the rule by its making
     elif isinstance(design, (Design, DesignSpec)):
         spec = design.spec if isinstance(design, Design) else design
         if check:
-            check_design(realization, spec, plant=plant, options=options)
+            check_design(realization, spec, plant=plant, options=options, rule=rule)
     else:
         raise TypeError(f"design must be a Design (piezo_smc.design) or a DesignSpec, got {type(design).__name__}")
     if duration is None:
@@ -340,6 +347,6 @@ def verify(*, plant: PlantParams | None = None, design: Design | DesignSpec | No
     block is within its tolerance. Default design: the frozen board's."""
     from piezo_smc.circuits.verify import verify as verify_blocks
     plant, opamp = plant or PlantParams(), opamp or _FROZEN_OPAMP
-    spec = (globals()["design"]("analog", plant=plant, options=RunOptions(opamp=opamp)).spec if design is None else
+    spec = (_designed("analog", plant, RunOptions(opamp=opamp), DesignRule()).spec if design is None else
             design.spec if isinstance(design, Design) else design)
     return verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, out=out)
