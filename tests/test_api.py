@@ -180,3 +180,18 @@ def test_verify_checks_the_frozen_board():
     assert ps.verify(out=mine) is True
     assert verify(ps.PlantParams(), ps.design("analog").spec, out=theirs) is True
     assert mine.getvalue() == theirs.getvalue() and "blocks: PASS" in mine.getvalue()
+
+
+@pytest.mark.slow
+@pytest.mark.ngspice
+def test_an_experiment_reproduces_the_frozen_predictions():
+    """`experiment(name).run()` with `run`'s defaults gives the predictions of a full `make run`
+    (tests/data/predictions.json, within test_predictions' tolerance: two standard errors and the machine's
+    spread): the DSP's fig6 (64 seeds and more) and the analog's fig9 (ngspice on seed 1 + the ideal ensemble)."""
+    from test_predictions import FROZEN, _tolerance
+    for name, realization in (("yannier-fig6", "dsp"), ("yannier-fig9", "analog")):
+        (frozen,) = [p for p in FROZEN if (p["experiment"], p["realization"]) == (name, realization)]
+        e = ps.experiment(name).run(realizations=(realization,), jobs=2)[realization]
+        assert len(e.seeds) == frozen["n"]
+        assert e.error_pp.mean == pytest.approx(frozen["mean_m"], abs=_tolerance(frozen)), name
+        assert e.error_pp.se == pytest.approx(frozen["se_m"], rel=0.05), name
