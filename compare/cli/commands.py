@@ -8,10 +8,10 @@ import time
 from pathlib import Path
 
 from piezo_smc.compare.cases import experiments as ex
-from piezo_smc.compare.run import registry
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
                                           realization_options, system_options, warn_unused_options)
+from piezo_smc.compare.run import registry
 from piezo_smc.compare.run.console import emit
 from piezo_smc.compare.run.output import OutputError
 
