@@ -146,6 +146,13 @@ def test_plants_import_light():
     assert _loaded("import piezo_smc.plants.pea", ("PySpice", "matplotlib", "control")) == []
 
 
+def test_the_command_lines_help_loads_no_system():
+    """The help lists the registry of both papers without importing the Liu system's code (its numba loops:
+    ~0.3 CPU-s on the help's ~2.2) or PySpice: the registry reaches `compare.liu` when an experiment runs."""
+    assert _loaded("import piezo_smc.compare.cli.parser as p; p.build_parser().format_help()",
+                   ("piezo_smc.compare.liu", "PySpice")) == []
+
+
 def test_numeric_realizations_never_load_pyspice():
     """The ideal and DSP loops never load PySpice (python-control brings matplotlib itself)."""
     assert _loaded("import piezo_smc.laws.ideal, piezo_smc.discrete.loop", ("PySpice",)) == []

@@ -17,15 +17,23 @@ REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_
             "paper_error_pp_m", "paper_error_pct"}
 
 
-def test_interface():
-    """The registry's Liu entries are scripted experiments that resolve to the runners here."""
+def test_interface(monkeypatch, tmp_path):
+    """The registry's Liu entries are scripted experiments that reach the runners here, with the system's
+    options; the system's closing section, parameters and parameter sets are this package's."""
     from piezo_smc.compare.run.registry import REGISTRY, SCRIPTED, SYSTEMS
     liu_names = [n for n, e in REGISTRY.items() if e.system == "liu"]
     assert liu_names == list(SCRIPTED) == ["liu-fig11", "liu-fig13", "liu-fig14", "liu-fig15"]
-    assert [SCRIPTED[n].target for n in liu_names] == [liu.run_fig11, liu.run_fig13, liu.run_fig14, liu.run_fig15]
     system = SYSTEMS["liu"]
-    assert system.closing is liu.audit_markdown
-    assert system.options[0].choices == liu.PAPER_SETS and liu.PAPER_SETS[0] == "stated"
+    with monkeypatch.context() as fake:
+        for name in liu_names:
+            function = f"run_fig{name[-2:]}"
+            fake.setattr(liu, function, lambda out, _f=function, **options: (_f, out, options))
+            assert SCRIPTED[name].run(tmp_path / name, {"parameter_set": "robust"}) == (
+                function, tmp_path / name, {"parameter_set": "robust"})
+        fake.setattr(liu, "audit_markdown", lambda **options: ("audit", options))
+        assert system.closing(parameter_set="robust") == ("audit", {"parameter_set": "robust"})
+    assert system.options[0].choices() == liu.PAPER_SETS and liu.PAPER_SETS[0] == "stated"
+    assert system.parameters()[0][0].startswith("liu.")
     with pytest.raises(ValueError, match="unknown Liu parameter set 'nope'; choose one of: stated"):
         liu.get_set("nope")
     missing = Path("/nonexistent-never-created")

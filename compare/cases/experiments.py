@@ -117,8 +117,8 @@ class Scripted:
     """An experiment that runs itself: ``target(out_dir, **options) -> Outcome``, once per run
     (no realizations, no seeds); ``options`` are its system's (`SystemOption`).
 
-    name : str;  system : str  the `System.name` it belongs to;  target : the module-level function
-    (picklable: a run sends it to a worker process)
+    name : str;  system : str  the `System.name` it belongs to;  target : a module-level function (or a
+    `functools.partial` of one: picklable, since a run sends it to a worker process)
     """
 
     name: str
@@ -136,12 +136,14 @@ class SystemOption:
     """A `run` option of one system, passed to each of its scripted experiments and its closing section.
 
     flag : str  e.g. ``'--liu-set'``;  keyword : str  the keyword it is passed as;
-    choices : the allowed values;  noun : str  what a value is;  help : str  the flag's help text
+    choices : ``fn() -> names`` of the allowed values (called when a value is checked: the system's code is
+        imported then, not when the help lists the option);  noun : str  what a value is;
+    help : str  the flag's help text
     """
 
     flag: str
     keyword: str
-    choices: tuple[str, ...]
+    choices: Callable[[], tuple[str, ...]]
     noun: str
     help: str
 

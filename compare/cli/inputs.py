@@ -90,7 +90,7 @@ def check_choices(args) -> None:
             raise UsageError(f"--max-step {args.max_step:g}: must be between {lo:g} and {hi:g} s")
     for _, option in ex.SYSTEM_OPTIONS:
         value = getattr(args, option.dest, None)
-        if value is not None and value not in (choices := option.choices):
+        if value is not None and value not in (choices := option.choices()):
             raise UsageError(f"{option.flag} {value!r}: unknown {option.noun}; choose from {', '.join(choices)}")
 
 

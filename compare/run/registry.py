@@ -1,22 +1,49 @@
 """Every experiment of both papers by name (`REGISTRY`), assembled where both systems are seen.
 
 The Yannier reference runs are `compare.cases.experiments.EXPERIMENTS`; the Liu experiments, their
-closing audit, parameters and parameter sets are `compare.liu`'s functions, imported here directly
-(never named by string), so the layer test sees the dependency. Importing `compare.liu` adds ~0.07 s
-to the command line's ~2 s of imports (measured 2026-12-22; it loads no PySpice), so the help,
-which lists the registry, stays as light as it was.
+closing audit, parameters and parameter sets are `compare.liu`'s, reached by import statements (never
+by a name in a string, so the layer test sees the dependency) inside the functions below: the command
+line lists the registry in its help, and importing `compare.liu` at once would add ~0.3 CPU-s to the
+help's ~2.2 (its numba loops and scipy.signal; measured 2026-12-22).
 """
 
 from __future__ import annotations
 
-from piezo_smc.compare.cases.experiments import EXPERIMENTS, Experiment, Scripted, System, SystemOption
-from piezo_smc.compare.liu import PAPER_SETS, audit_markdown, run_fig11, run_fig13, run_fig14, run_fig15
-from piezo_smc.compare.liu.sets import liu_parameters
+from functools import partial
+from pathlib import Path
+
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, Experiment, Outcome, Scripted, System, SystemOption
+
+
+def liu_figure(number: int, out_dir: Path, **options) -> Outcome:
+    """Liu et al.'s Fig. `number` (`compare.liu.run_fig11` ... `run_fig15`) into `out_dir` with the system's
+    options (``parameter_set``)."""
+    from piezo_smc.compare import liu
+    return {11: liu.run_fig11, 13: liu.run_fig13, 14: liu.run_fig14, 15: liu.run_fig15}[number](out_dir, **options)
+
+
+def liu_audit(**options) -> str:
+    """The audit closing the Liu section (`compare.liu.audit_markdown`)."""
+    from piezo_smc.compare.liu import audit_markdown
+    return audit_markdown(**options)
+
+
+def liu_parameters() -> list[tuple]:
+    """Every Liu parameter for `piezo-smc params` (`compare.liu.sets.liu_parameters`)."""
+    from piezo_smc.compare.liu.sets import liu_parameters as parameters
+    return parameters()
+
+
+def liu_sets() -> tuple[str, ...]:
+    """The names of the Liu parameter sets, the default first (`compare.liu.PAPER_SETS`)."""
+    from piezo_smc.compare.liu import PAPER_SETS
+    return PAPER_SETS
+
 
 SYSTEMS: dict[str, System] = {s.name: s for s in (
     System("liu", "Liu et al. (2005)", "piezo + voice-coil dual-stage positioner",
-           closing=audit_markdown, parameters=liu_parameters,
-           options=(SystemOption("--liu-set", "parameter_set", PAPER_SETS, "parameter set",
+           closing=liu_audit, parameters=liu_parameters,
+           options=(SystemOption("--liu-set", "parameter_set", liu_sets, "parameter set",
                                  "named parameter set (interpretation of the paper) for the liu-* experiments; "
                                  "default 'stated' (see docs/liu.md)"),)),
 )}
@@ -25,8 +52,7 @@ SYSTEMS: dict[str, System] = {s.name: s for s in (
 SYSTEM_OPTIONS: tuple[tuple[System, SystemOption], ...] = tuple((s, o) for s in SYSTEMS.values() for o in s.options)
 
 SCRIPTED: dict[str, Scripted] = {e.name: e for e in (
-    Scripted("liu-fig11", "liu", run_fig11), Scripted("liu-fig13", "liu", run_fig13),
-    Scripted("liu-fig14", "liu", run_fig14), Scripted("liu-fig15", "liu", run_fig15))}
+    Scripted(f"liu-fig{n}", "liu", partial(liu_figure, n)) for n in (11, 13, 14, 15))}
 
 #: Every experiment of both papers, by name: what `piezo-smc run --experiments` selects from.
 REGISTRY: dict[str, Experiment | Scripted] = {**EXPERIMENTS, **SCRIPTED}
