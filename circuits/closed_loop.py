@@ -215,7 +215,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         else reruns with the nonlinear models and says why (metadata ``stages``); "nonlinear" runs
         those only. A vendor model is always run as it is.
     nodes : also return the controller's internal nodes as `signals` (`node_signals`: each op-amp's output,
-        phi, u_smc, the observer's estimate u_hat), ~15 MB more a 1.5 s run
+        phi, u_smc, the observer's estimate u_hat): 15 traces, 18 MB more on a 1.5 s run
     """
     spec = required_design(spec, "simulate_analog")
     if not (duration > 0 and math.isfinite(duration)):
