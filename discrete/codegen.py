@@ -1,7 +1,7 @@
 """The DSP law as a self-contained C99 module: one `step()` per sample, ADC code in, DAC code out.
 
 `law_sources` writes the header and the source of the law for given gains, sample period,
-discretization (`discrete.law.METHODS`) and precision (`PRECISIONS`); `write_module` adds
+discretization (`discrete.law.METHODS`) and precision (`PRECISIONS`); `module_files` adds
 the replay harness (`check.c`, a Makefile whose ``check`` target needs gcc and make only),
 the recorded ADC sequence with the Python law's DAC codes (and, but for double, the law's own
 codes as compiled when generated, which the check must reproduce), and a README. The law is written
@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from string import Template
 
 import numpy as np
@@ -38,7 +37,7 @@ from piezo_smc.plants.config import ParameterError
 PRECISIONS = {"double": "double", "float32": "float", "q15": "int16_t", "q31": "int32_t"}
 #: Fixed-point precisions: (word bits W, signal type, accumulator type).
 FIXED = {"q15": (16, "int16_t", "int32_t"), "q31": (32, "int32_t", "int64_t")}
-#: Files `write_module` writes.
+#: Files of the module (`module_files`).
 FILES = ("piezo_law.h", "piezo_law.c", "check.c", "Makefile", "README.md", "recorded.txt")
 #: Warnings the generated code must compile without (the tests add -Werror).
 CFLAGS = "-std=c99 -Wall -Wextra -pedantic -O2 -ffp-contract=off"
@@ -330,16 +329,14 @@ _MAKEFILE = f"""\
 CC = gcc
 CFLAGS = {CFLAGS}
 
-check: check_law
-\t./check_law recorded.txt
+# The harness is built afresh into a private temporary folder at every check and removed after, so the
+# check never runs a check_law it finds and leaves this folder as piezo-smc codegen wrote it.
+check:
+\t@work=$$(mktemp -d) && trap 'rm -rf "$$work"' EXIT && \\
+\techo "$(CC) $(CFLAGS) -o $$work/check_law check.c piezo_law.c" && \\
+\t$(CC) $(CFLAGS) -o "$$work/check_law" check.c piezo_law.c && "$$work/check_law" recorded.txt
 
-check_law: check.c piezo_law.c piezo_law.h
-\t$(CC) $(CFLAGS) -o $@ check.c piezo_law.c
-
-clean:
-\trm -f check_law
-
-.PHONY: check clean
+.PHONY: check
 """
 
 _README = Template("""\
@@ -379,14 +376,13 @@ the suite's Python law computed from them${own}). ${verdict}
 """)
 
 
-def write_module(out: Path, target: LawTarget, version: str, recording: dict, delay: float,
-                 recorded: str) -> list[Path]:
-    """Write the law, harness, Makefile, README and `recording` into `out`; return the paths.
+def module_files(target: LawTarget, version: str, recording: dict, delay: float, recorded: str) -> dict[str, str]:
+    """The texts of the law, harness, Makefile, README and `recording`, by file name (`FILES`, in order);
+    the caller writes them (`compare.run.codegen`, through its output folder's rules).
 
     `recording`: ``adc`` codes, ``x_ref`` [m], ``dac`` codes (the Python law's) per sample, and
     for every precision but double ``own``: the codes of this law as compiled when generated;
     `delay` [samples] the design's; `recorded`: what the recording is (one phrase)."""
-    out.mkdir(parents=True, exist_ok=True)
     files = law_sources(target, version)
     adc, x_ref, dac = (np.asarray(recording[k]) for k in ("adc", "x_ref", "dac"))
     own = recording.get("own")
@@ -412,12 +408,7 @@ def write_module(out: Path, target: LawTarget, version: str, recording: dict, de
                  f"float64 Python law's, by at most {dac_code_stats(own, dac)['max_difference']} (a replay without "
                  "the loop: the PI integrator sums the roundings; `piezo-smc run --dsp-law c-...` measures the "
                  "law in closed loop)."))
-    paths = []
-    for name in FILES:
-        path = out / name
-        path.write_text(files[name])
-        paths.append(path)
-    return paths
+    return {name: files[name] for name in FILES}
 
 
 def dac_code_stats(a, b) -> dict:

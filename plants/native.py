@@ -100,10 +100,10 @@ def extension(kind: str, prefix: str, cdef: str, source: str, what: str):
     key = "\0".join([cdef, source, " ".join(FLAGS), os.environ.get("CFLAGS", ""), cffi.__version__, sys.version])
     name = f"{prefix}_{hashlib.sha256(key.encode()).hexdigest()[:20]}"
     file = name + importlib.machinery.EXTENSION_SUFFIXES[0]
-    root = _cache_root()
-    if not all(_ours_or_absent(p) for p in (root, root / kind, root / kind / file)):
-        root = _private_dir()            # a cache (or a build) that others may write: left alone, never loaded
-    target = root / kind / file
+    folder = cache_folder(kind)
+    if folder is None or not ours_or_absent(folder / file):
+        folder = _private_dir() / kind   # no cache, or one (or a build) others may write: left alone, never loaded
+    target = folder / file
     module = _load(name, target, what)
     if module is None:
         _build(name, cdef, source, target, what)
@@ -113,14 +113,40 @@ def extension(kind: str, prefix: str, cdef: str, source: str, what: str):
     return module
 
 
-def _ours_or_absent(path: Path) -> bool:
-    """True when `path` does not exist, or is a folder or file of this user that no one else may write and
-    not a symbolic link (a build is code: it is loaded only from there)."""
+def not_private(path: Path, container: bool = False) -> str | None:
+    """Why `path` is not this user's alone (a symbolic link, another user's, writable by group or others), or
+    None when it is, or does not exist: the rule of the build and design caches and of the output folders.
+
+    `container` True is the rule of a folder that a file or folder is made in: root's folders are accepted
+    too, and so is a folder others may write when it is sticky (like /tmp: no one else may rename or remove
+    what is made in it)."""
     try:
         st = os.lstat(path)
     except FileNotFoundError:
-        return True
-    return (not stat.S_ISLNK(st.st_mode)) and st.st_uid == os.getuid() and not st.st_mode & 0o022
+        return None
+    if stat.S_ISLNK(st.st_mode):
+        return "a symbolic link"
+    if st.st_uid != os.getuid() and not (container and st.st_uid == 0):
+        return f"owned by another user (uid {st.st_uid})"
+    if st.st_mode & 0o022 and not (container and st.st_mode & stat.S_ISVTX):
+        return f"writable by {'others' if st.st_mode & 0o002 else 'its group'} (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def ours_or_absent(path: Path) -> bool:
+    """True when `path` does not exist, or is a folder or file of this user that no one else may write and
+    not a symbolic link (`not_private`; a build is code: it is loaded only from there)."""
+    return not_private(path) is None
+
+
+def cache_folder(kind: str) -> Path | None:
+    """The cache folder of `kind` under `cache_root` when it may be used: the root and the folder (where
+    they exist) this user's and no one else's to write (`ours_or_absent`); None when the cache is off or
+    is not so."""
+    root = cache_root()
+    if root is None or not (ours_or_absent(root) and ours_or_absent(root / kind)):
+        return None
+    return root / kind
 
 
 def _checksum(path: Path) -> Path:
@@ -130,7 +156,7 @@ def _checksum(path: Path) -> Path:
 def _load(name: str, target: Path, what: str):
     """The module built into `target`, or None when there is none that is ours and matches its checksum
     (written beside it by `_build`: a truncated or foreign file is built again, never loaded)."""
-    if not target.exists() or not _ours_or_absent(target):
+    if not target.exists() or not ours_or_absent(target):
         return None
     try:
         want = _checksum(target).read_text().strip()

@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from piezo_smc.circuits.netlist_files import decks, stale_netlists, write_netlists
+from piezo_smc.circuits.netlist_files import MARK, decks, stale_netlists
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.run.output import replace_files
 
 ANALOG = [e for e in EXPERIMENTS.values() if e.paper_realization == "analog"]
 
@@ -25,7 +26,7 @@ def test_checked_in_decks_are_fresh():
 
 
 def test_stale_detection(tmp_path):
-    paths = write_netlists(tmp_path, experiments=ANALOG)
+    paths = replace_files(tmp_path, decks(experiments=ANALOG), MARK)
     assert stale_netlists(tmp_path, experiments=ANALOG) == []
     paths[0].write_text(paths[0].read_text() + "* edited\n")
     paths[1].unlink()

@@ -130,9 +130,10 @@ def test_the_netlists_name_parts_by_their_designators():
 @pytest.mark.ngspice
 def test_the_loop_gain_decks_measure_verifys_margins(tmp_path):
     from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain, margins
-    from piezo_smc.circuits.netlist_files import write_netlists
+    from piezo_smc.circuits.netlist_files import MARK, decks
     from piezo_smc.circuits.ngspice import run_batch
-    write_netlists(tmp_path, PLANT, SPEC)
+    from piezo_smc.compare.run.output import replace_files
+    replace_files(tmp_path, decks(PLANT, SPEC), MARK)
     gains = design(PLANT, SPEC)
     for (name, pl), stem in zip(brackets(PLANT).items(), ("loop_gain_a0", "loop_gain_aA")):
         out = run_batch(tmp_path / f"{stem}.cir", timeout=120)

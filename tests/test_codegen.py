@@ -23,6 +23,7 @@ from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cli.inputs import load_rule
 from piezo_smc.compare.cli.main import main
 from piezo_smc.compare.run.design import dsp_design
+from piezo_smc.compare.run.output import MARKER
 from piezo_smc.discrete import cbuild
 from piezo_smc.discrete.codegen import CFLAGS, FILES, PRECISIONS, LawTarget, describe_gains, law_sources
 from piezo_smc.discrete.converters import ADC, DAC
@@ -94,7 +95,7 @@ def test_codegen_writes_a_module_whose_check_passes(tmp_path, capsys):
     """The issue's first proof: `piezo-smc codegen --out DIR && make -C DIR check`."""
     out = tmp_path / "law"
     assert main(["codegen", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == sorted(FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*FILES, MARKER])       # and its manifest
     for name in ("piezo_law.h", "piezo_law.c", "check.c"):
         text = (out / name).read_text()
         assert not [w for w in ("malloc", "calloc", "realloc", "free(") if w in text], name

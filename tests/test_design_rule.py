@@ -101,7 +101,7 @@ def test_a_cached_design_is_the_searched_one_and_its_key_is_complete(tmp_path, m
     key = dz._key("dsp", plant, SPEC, RULE, {})
     searched = dz._get(key)
     assert searched.source == "searched"
-    [entry] = list((tmp_path / "designs").iterdir())
+    [entry] = list((tmp_path / "designs").glob("*.json"))
     assert entry.suffix == ".json" and json.loads(entry.read_text())["schema"] == dz.SCHEMA
     monkeypatch.setattr(dz, "_DESIGNS", {})
     assert dz._loaded(key) == searched and dz._get(key) == searched

@@ -12,7 +12,6 @@ from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
                                           realization_options, system_options, warn_unused_options)
 from piezo_smc.compare.run.console import emit
-from piezo_smc.compare.run.output import OutputError
 
 NETLIST_DIR = Path(__file__).resolve().parents[2] / "netlists"
 
@@ -150,7 +149,8 @@ def _executor(args):
 
 
 def cmd_netlists(args) -> int:
-    from piezo_smc.circuits.netlist_files import stale_netlists, write_netlists
+    from piezo_smc.circuits.netlist_files import MARK, decks, stale_netlists
+    from piezo_smc.compare.run.output import replace_files
     from piezo_smc.compare.run.preflight import check_buildable
     plant, spec = _circuit_design(args)
     check_buildable(plant, spec)
@@ -169,10 +169,7 @@ def cmd_netlists(args) -> int:
             return EXIT_FAILED
         print(f"netlists in {folder} are current")
         return EXIT_OK
-    try:
-        paths = write_netlists(folder, plant, spec, analog)
-    except OSError as exc:
-        raise OutputError(f"cannot write netlists into {folder}: {exc.strerror or exc}") from None
+    paths = replace_files(folder, decks(plant, spec, analog), MARK)
     print(f"wrote {len(paths)} decks into {folder}")
     return EXIT_OK
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.report.build import package_version
 from piezo_smc.compare.run.design import dsp_design
-from piezo_smc.compare.run.output import OutputError
+from piezo_smc.compare.run.output import atomic_dir, check_replaceable
 from piezo_smc.discrete import codegen as cg
 from piezo_smc.discrete.converters import ADC, DAC
 from piezo_smc.discrete.law import check_rate
@@ -25,25 +25,17 @@ from piezo_smc.plants.pea import PlantParams
 
 #: The experiment whose ADC codes the generated check replays.
 RECORDED = "yannier-fig6"
-#: What `make check` may leave in the folder besides `discrete.codegen.FILES`.
-BUILT = ("check_law",)
-
-
-def _check_folder(out: Path) -> None:
-    """Refuse a folder that is a file, or holds anything codegen does not write."""
-    if out.is_symlink() or (out.exists() and not out.is_dir()):
-        raise OutputError(f"--out {out}: not a folder")
-    if out.is_dir():
-        foreign = sorted(p.name for p in out.iterdir() if p.name not in cg.FILES + BUILT)
-        if foreign:
-            raise OutputError(f"--out {out}: holds {foreign[0]!r}, which codegen did not write; give a new "
-                              "or an earlier codegen folder")
 
 
 def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule, *, precision: str = "double",
               method: str = "euler", sample_rate: float = 10e3, delay: float | None = None) -> str:
-    """Write the module into `out` [folder]; return what `codegen` prints."""
-    _check_folder(out)
+    """Write the module into `out` [folder]; return what `codegen` prints.
+
+    `out` is written as `run` writes its results (`compare.run.output.atomic_dir`): refused when it
+    holds anything codegen did not write (its manifest lists what it did), is a link, the current folder
+    or not this user's alone; built in a staging folder and swapped in whole, so a failure leaves the
+    old folder as it was. Everything is computed before anything is written."""
+    check_replaceable(out)
     delay = DEFAULT_DELAY if delay is None else delay
     T = check_rate(sample_rate)
     d = dsp_design(plant, spec, rule, sample_rate, method, delay)
@@ -65,11 +57,11 @@ def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule,
         io["own"] = compiled(files["piezo_law.h"], files["piezo_law.c"]).replay(io["adc"], io["x_ref"])
         measured = cg.dac_code_stats(io["own"], io["dac"])
     recorded = f"{RECORDED} ({exp.figure}), noise seed 1, {io['adc'].size} samples"
-    try:
-        paths = cg.write_module(out, target, version, io, delay, recorded)
-    except OSError as exc:
-        raise OutputError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
-    lines = [f"wrote {out}: {', '.join(p.name for p in paths)}",
+    files = cg.module_files(target, version, io, delay, recorded)
+    with atomic_dir(out) as stage:
+        for name, text in files.items():
+            (stage / name).write_text(text)
+    lines = [f"wrote {out}: {', '.join(files)}",
              f"law: {method}, {precision}, {sample_rate:g} Hz, designed for a compute delay of {delay:g} samples",
              f"recorded.txt: {recorded}, with the Python law's DAC codes"]
     if measured is not None:

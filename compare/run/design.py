@@ -9,23 +9,30 @@ Where a design comes from, first hit wins:
 
 1. **Frozen** (`FROZEN`, `designs/*.toml`): the designs of the default plant and rule are
    committed, reviewed data (the parts of the circuit included), so every machine builds and
-   simulates the same board. `piezo-smc design --write` regenerates them; `design --check`
+   simulates the same board. Each is checked when read as the search's answers are (`_frozen`:
+   figures in range, every case of the rule held): a file that breaks the rule is refused naming it
+   and the cases. `piezo-smc design --write` regenerates them; `design --check`
    (run by `make test`) fails when one no longer satisfies the rule or sits more than
    `CHECK_MARGIN` above the search's error coefficient.
 2. **Cached** (`cache_dir`): any other design is searched once and kept as a JSON entry named
    by the SHA-256 of its inputs and of the source of the layers below `compare`, with a schema
-   and a digest of its content; an entry that fails either is searched again (one line on
-   stderr). Entries are data: the spec is read, the margins are recomputed. ``PIEZO_SMC_CACHE=off``
-   turns the cache off.
+   and an HMAC-SHA256 of its content under a per-user secret (`SECRET_FILE`, 0600 in the cache):
+   an entry edited by anyone who cannot read the secret fails it and is searched again (one line
+   on stderr), as is one whose design breaks the rule. Entries are data: read bounded, never
+   through a link, the spec is read, the margins are recomputed. The cache is used only under the
+   build cache's rule (`plants.native.cache_folder`: the folders this user's, no one else may
+   write them); ``PIEZO_SMC_CACHE=off`` turns it off.
 3. **Searched** (~2-5 s a design), in parallel on the executor for a run (`prepare`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
 import math
 import os
+import stat
 import sys
 import tempfile
 import tomllib
@@ -136,8 +143,9 @@ def frozen_keys() -> list[tuple[str, tuple]]:
 
 
 @lru_cache(maxsize=4)
-def _frozen_index(folder: Path = FROZEN_DIR) -> dict[str, Path]:
-    """inputs digest -> frozen file, for the files of `folder` that exist."""
+def _frozen_index(folder: Path | None = None) -> dict[str, Path]:
+    """inputs digest -> frozen file, for the files of `folder` (default `FROZEN_DIR`) that exist."""
+    folder = FROZEN_DIR if folder is None else folder
     index = {}
     for stem, key in frozen_keys():
         path = folder / f"{stem}.toml"
@@ -146,22 +154,48 @@ def _frozen_index(folder: Path = FROZEN_DIR) -> dict[str, Path]:
     return index
 
 
-def _frozen(key: tuple, folder: Path = FROZEN_DIR) -> Design | None:
-    """The frozen design of `key`, or None when `key` is not one of `FROZEN` or its file says other inputs."""
+def _frozen(key: tuple, folder: Path | None = None) -> Design | None:
+    """The frozen design of `key`, or None when `key` is not one of `FROZEN` or its file says other inputs.
+
+    The file is checked as the search's answers are: its figures within their ranges, its `[rule]` the
+    key's, every case of the rule held on the recomputed margins (`holds`); else `ParameterError`
+    naming the file (and the cases it breaks). The check is the margins' evaluation the design needs
+    anyway (`evaluate`, no search)."""
     path = _frozen_index(folder).get(_digest(key))
     if path is None:
         return None
     data = read_frozen(path)
-    return _from_file(key, data, path) if data["inputs"]["sha256"] == _digest(key) else None
+    if data["inputs"]["sha256"] != _digest(key):
+        return None
+    d = _from_file(key, data, path)
+    broken = _broken_cases(d)
+    if broken:
+        raise ParameterError(f"{path}: breaks the design rule ({'; '.join(broken)}); restore the committed file "
+                             "(git checkout) or regenerate it with `piezo-smc design --write`")
+    return d
 
 
 def _from_file(key: tuple, data: dict[str, Any], path: Path) -> Design:
-    """The `Design` of a frozen file's figures (`read_frozen` data) on `key`'s loop, margins recomputed."""
+    """The `Design` of a frozen file's figures (`read_frozen` data) on `key`'s loop, margins recomputed;
+    `ParameterError` naming the file when a figure is out of its range or its [rule] is not the key's."""
     _, plant, base, rule, _ = key
-    spec = from_mapping(DesignSpec, data["spec"], "spec.")
+    try:
+        spec = from_mapping(DesignSpec, data["spec"], "spec.")
+        written = from_mapping(DesignRule, data["rule"], "rule.")
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}; regenerate it with `piezo-smc design --write`") from None
+    if written != rule:
+        raise ParameterError(f"{path}: its [rule] {asdict(written)} is not the rule it was made for {asdict(rule)}; "
+                             "regenerate it with `piezo-smc design --write`")
     s = data["search"]
     return evaluate(_model(key), plant, spec, rule, 0, s["searched_coefficient"], s["target_coefficient"],
                     source=f"frozen ({path.parent.name}/{path.name})")
+
+
+def _broken_cases(d: Design) -> list[str]:
+    """The cases of the rule `d` breaks: 'label: unstable' or 'label: M_s x > bound' (empty when it holds)."""
+    return [f"{c.label}: {'unstable' if not c.stable else f'M_s {c.sensitivity_peak:.4f} > {d.rule.max_sensitivity:g}'}"
+            for c in d.margins if not (c.stable and c.sensitivity_peak <= d.rule.max_sensitivity)]
 
 
 #: Tables and keys a frozen file must have (more are refused: a typo is not ignored).
@@ -186,8 +220,9 @@ def read_frozen(path: Path) -> dict[str, Any]:
         raise ParameterError(f"{path}: unknown layout (schema {data['schema']!r}, keys {unknown}); "
                              "regenerate with `piezo-smc design --write`")
     for name in ("searched_coefficient", "target_coefficient"):
-        if not isinstance(data["search"].get(name), float):
-            raise ParameterError(f"{path}: search.{name} missing or not a number")
+        value = data["search"].get(name)
+        if not isinstance(value, float) or not 0 < value < math.inf:
+            raise ParameterError(f"{path}: search.{name} missing or not a positive finite number (got {value!r})")
     if not isinstance(data["inputs"].get("sha256"), str):
         raise ParameterError(f"{path}: inputs.sha256 missing")
     return data
@@ -244,17 +279,23 @@ def circuit_parts(plant: PlantParams, spec: DesignSpec, circuit: CircuitSpec = C
             for b in blocks for p in b.parts]
 
 
+#: The words every frozen file begins with (`frozen_text`): `design --write` replaces only a file that does.
+FROZEN_MARK = "# Frozen design `"
+
+
 def write_frozen(folder: Path = FROZEN_DIR, executor=None) -> list[Path]:
-    """Search every `FROZEN` design afresh (no cache) and write its file into `folder`."""
+    """Search every `FROZEN` design afresh (no cache) and write its file into `folder`.
+
+    Written by `compare.run.output.replace_files`: the checkout's designs/ holds committed files, so a
+    file there is replaced only when it begins with `FROZEN_MARK` (a user's own file by such a name,
+    or a link, is refused before anything is written), and all files are put in place together."""
+    from piezo_smc.compare.run.output import check_files, replace_files
+    check_files(folder, [f"{stem}.toml" for stem, _ in FROZEN], FROZEN_MARK)     # before the searches
     keys = frozen_keys()
     found = list(executor.map(_compute, [k for _, k in keys], label=lambda k: f"design {k[0]}")
                  if executor is not None else map(_compute, [k for _, k in keys]))
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for (stem, key), d in zip(keys, found):
-        path = folder / f"{stem}.toml"
-        _atomic_write(path, frozen_text(stem, key, d).encode())
-        paths.append(path)
+    paths = replace_files(folder, {f"{stem}.toml": frozen_text(stem, key, d) for (stem, key), d in zip(keys, found)},
+                          FROZEN_MARK)
     _frozen_index.cache_clear()
     _DESIGNS.clear()
     return paths
@@ -270,23 +311,21 @@ def check_frozen(folder: Path = FROZEN_DIR) -> list[tuple[str, bool, str]]:
         path = folder / f"{stem}.toml"
         try:
             data = read_frozen(path) if path.is_file() else None
+            if data is None:
+                out.append((name, False, "missing: regenerate with `piezo-smc design --write`"))
+                continue
+            if data["inputs"]["sha256"] != _digest(key):
+                out.append((name, False, "made for other inputs (the default plant, rule or loop changed): "
+                                         "regenerate with `piezo-smc design --write`"))
+                continue
+            out.append((name, *_verdict(key, _from_file(key, data, path), data)))
         except ParameterError as exc:
             out.append((name, False, str(exc).split(": ", 1)[-1]))
-            continue
-        if data is None:
-            out.append((name, False, "missing: regenerate with `piezo-smc design --write`"))
-            continue
-        if data["inputs"]["sha256"] != _digest(key):
-            out.append((name, False, "made for other inputs (the default plant, rule or loop changed): "
-                                     "regenerate with `piezo-smc design --write`"))
-            continue
-        out.append((name, *_verdict(key, _from_file(key, data, path), data)))
     return out
 
 
 def _verdict(key: tuple, d: Design, data: dict[str, Any]) -> tuple[bool, str]:
-    bad = [f"{c.label}: {'unstable' if not c.stable else f'M_s {c.sensitivity_peak:.4f} > {d.rule.max_sensitivity:g}'}"
-           for c in d.margins if not (c.stable and c.sensitivity_peak <= d.rule.max_sensitivity)]
+    bad = _broken_cases(d)
     if bad:
         return False, "breaks the rule: " + "; ".join(bad)
     listed = [c.get("sensitivity_peak") for c in data["case"]]
@@ -336,10 +375,10 @@ _SOURCES = ("plants", "laws", "circuits", "discrete")
 
 
 def cache_dir() -> Path | None:
-    """Where designs are kept: `plants.native.cache_root`/designs ($PIEZO_SMC_CACHE, else
-    $XDG_CACHE_HOME/piezo-smc, ~/.cache); None if 'off'."""
-    root = native.cache_root()
-    return None if root is None else root / "designs"
+    """Where designs are kept: `plants.native.cache_folder`('designs') under $PIEZO_SMC_CACHE, else
+    $XDG_CACHE_HOME/piezo-smc (~/.cache); None when 'off', or when the folder or the root is not this
+    user's alone (the build cache's rule: the designs are then searched, nothing is read or written)."""
+    return native.cache_folder("designs")
 
 
 @lru_cache(maxsize=1)
@@ -361,20 +400,80 @@ def _cache_file(key: tuple) -> Path | None:
     return None if folder is None else folder / (_entry_name(key)[:32] + ".json")
 
 
-def _content_digest(entry: dict[str, Any]) -> str:
-    return hashlib.sha256(json.dumps({k: v for k, v in entry.items() if k != "sha256"}, sort_keys=True).encode()).hexdigest()
+#: The cache's secret (`_secret`): entries are signed with it (HMAC-SHA256), so that an entry edited by
+#: anyone without it is not taken for the search's answer. Its size [bytes] and the largest entry read [bytes].
+SECRET_FILE, SECRET_BYTES, ENTRY_MAX_BYTES = "entries.key", 32, 1 << 16
+
+
+def _read_private(path: Path, limit: int, unread: bool = False) -> bytes | None:
+    """The regular file `path` of this user that no one else may write (never through a link), or None
+    when it is missing, is not so, or holds more than `limit` bytes; `unread`: nor read (mode 0600)."""
+    if native.not_private(path) is not None:
+        return None
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
+    except OSError:
+        return None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > limit or (unread and info.st_mode & 0o077):
+            return None
+        data = os.read(fd, limit + 1)
+    finally:
+        os.close(fd)
+    return data if len(data) <= limit else None
+
+
+def _secret(folder: Path, make: bool) -> bytes | None:
+    """The per-user secret in `folder`: `SECRET_BYTES` random bytes in a file of this user only it may read
+    (0600). With `make`, a missing one (or one that is not so: a link, readable by others) is made anew,
+    written whole to a 0600 temporary file and put in place by one link or rename (every entry signed
+    with an earlier one is then searched again)."""
+    path = folder / SECRET_FILE
+    data = _read_private(path, SECRET_BYTES, unread=True)
+    if data is not None and len(data) == SECRET_BYTES:
+        return data
+    if not make:
+        return None
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{SECRET_FILE}.")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(os.urandom(SECRET_BYTES))
+        if os.path.lexists(path):
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)          # another process made one meanwhile: that one is the key
+            except FileExistsError:
+                pass
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    data = _read_private(path, SECRET_BYTES, unread=True)
+    return data if data is not None and len(data) == SECRET_BYTES else None
+
+
+def _signature(entry: dict[str, Any], secret: bytes) -> str:
+    """HMAC-SHA256 of an entry's content (all but its "hmac") under the cache's secret."""
+    content = json.dumps({k: v for k, v in entry.items() if k != "hmac"}, sort_keys=True).encode()
+    return hmac.new(secret, content, hashlib.sha256).hexdigest()
 
 
 def _loaded(key: tuple) -> Design | None:
-    """The cached design of `key`, or None (no cache, no entry, or an entry that fails its checks)."""
+    """The cached design of `key`, or None (no cache, no entry, or an entry that fails its checks: read as
+    data, bounded, never through a link; signed with this user's secret; its design holds the rule)."""
     path = _cache_file(key)
-    if path is None or not path.is_file():
+    if path is None or not os.path.lexists(path):
         return None
     try:
-        entry = json.loads(path.read_text(encoding="utf-8"))
+        raw = _read_private(path, ENTRY_MAX_BYTES)
+        if raw is None:
+            raise ValueError(f"not a regular file of this user's alone of at most {ENTRY_MAX_BYTES} bytes")
+        entry = json.loads(raw.decode("utf-8"))
+        secret = _secret(path.parent, make=False)
         if not (isinstance(entry, dict) and entry.get("schema") == SCHEMA and entry.get("key") == _entry_name(key)
-                and entry.get("sha256") == _content_digest(entry)):
-            raise ValueError("schema, key or digest does not match")
+                and secret is not None and isinstance(entry.get("hmac"), str)
+                and hmac.compare_digest(entry["hmac"], _signature(entry, secret))):
+            raise ValueError("schema, key or signature does not match")
         s = entry["search"]
         if not all(isinstance(s.get(k), (int, float)) for k in ("searched_coefficient", "target_coefficient",
                                                                   "evaluations")):
@@ -392,17 +491,20 @@ def _loaded(key: tuple) -> Design | None:
 
 
 def _stored(key: tuple, d: Design | Infeasible) -> Design | Infeasible:
-    """`d`, written to the cache atomically (a failure to write is ignored: the cache is an optimization)."""
+    """`d`, written to the cache atomically and signed (a failure to write is ignored: the cache is an
+    optimization)."""
     path = _cache_file(key)
     if path is None or isinstance(d, Infeasible):
         return d
     entry = {"schema": SCHEMA, "key": _entry_name(key), "spec": asdict(d.spec),
              "search": {"searched_coefficient": d.searched_coefficient, "target_coefficient": d.target_coefficient,
                         "evaluations": d.evaluations}}
-    entry["sha256"] = _content_digest(entry)
     try:
         native.make_cache_folder(path.parent)
-        _atomic_write(path, json.dumps(entry, indent=1).encode())
+        secret = _secret(path.parent, make=True)
+        if secret is not None:
+            entry["hmac"] = _signature(entry, secret)
+            _atomic_write(path, json.dumps(entry, indent=1).encode())
     except OSError:
         pass
     return d

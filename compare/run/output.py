@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Iterator
 
 from piezo_smc.compare.run.console import check_interrupt
+from piezo_smc.plants import native
 
 
 class OutputError(OSError):
@@ -61,6 +62,33 @@ def _cause(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
+def _checked_kind(out: Path) -> None:
+    """Refuse an `out` that is a symbolic link or a file, or under a file."""
+    blocking = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise OutputError(f"output {out}: {blocking} is a file, not a folder; choose another folder")
+    if out.is_symlink():
+        raise OutputError(f"output {out} is a symbolic link (to {os.readlink(out)}); piezo-smc never writes "
+                          "through a link, so give the real folder or a new one")
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"output {out} exists and is not a folder; choose another folder")
+
+
+def _checked_owner(out: Path) -> None:
+    """Refuse an `out` that is not this user's alone, or that sits in a folder others could meddle in
+    (`plants.native.not_private`: the rule of the build cache)."""
+    why = native.not_private(out)
+    if why is not None:
+        raise OutputError(f"output {out} is {why}; piezo-smc writes only into folders that are yours alone "
+                          "(chmod go-w, or choose another folder)")
+    container = next(p for p in (Path(os.path.abspath(out)).parent, *Path(os.path.abspath(out)).parent.parents)
+                     if p.exists())
+    why = native.not_private(container, container=True)
+    if why is not None:
+        raise OutputError(f"output {out}: the folder it is made in, {container}, is {why}; someone else could "
+                          "swap what piezo-smc writes there, so choose a folder of yours")
+
+
 def _checked_path(out: Path) -> None:
     """Refuse an `out` whose path cannot hold a replaceable folder."""
     whole = Path(os.path.abspath(out))
@@ -73,14 +101,7 @@ def _checked_path(out: Path) -> None:
     if size + _NAME_EXTRA > name_max:
         raise OutputError(f"output {out}: the folder name is {size} bytes; at most {name_max - _NAME_EXTRA} fit "
                           f"here (its staging folder beside it adds {_NAME_EXTRA} to the {name_max}-byte limit)")
-    blocking = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
-    if blocking is not None:
-        raise OutputError(f"output {out}: {blocking} is a file, not a folder; choose another --out")
-    if out.is_symlink():
-        raise OutputError(f"output {out} is a symbolic link (to {os.readlink(out)}); the folder is replaced "
-                          "whole, so give the real folder or a new one as --out")
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"output {out} exists and is not a folder; choose another --out")
+    _checked_kind(out)
     real = out.resolve()
     if real == Path.cwd() or real in Path.cwd().parents:
         raise OutputError(f"output {out} is the current folder (or holds it); the folder is replaced whole, "
@@ -88,12 +109,19 @@ def _checked_path(out: Path) -> None:
     if out.is_dir() and os.path.ismount(out):
         raise OutputError(f"output {out} is a mount point; the folder is replaced whole by a rename, so give a "
                           "folder inside it")
+    _checked_owner(out)
 
 
-def _checked(out: Path) -> None:
-    """`_checked_path`, with any OSError of looking at the path (ENAMETOOLONG, EACCES...) as one line."""
+def _checked_folder(out: Path) -> None:
+    """Refuse an `out` that files are written into (`replace_files`) when it is not a folder of this user's alone."""
+    _checked_kind(out)
+    _checked_owner(out)
+
+
+def _checked(out: Path, check=_checked_path) -> None:
+    """`check` (`_checked_path`), with any OSError of looking at the path (ENAMETOOLONG, EACCES...) as one line."""
     try:
-        _checked_path(out)
+        check(out)
     except OutputError:
         raise
     except OSError as exc:
@@ -135,7 +163,8 @@ def write_manifest(folder: Path) -> None:
 def _foreign(out: Path) -> str | None:
     """What in the existing folder `out` piezo-smc did not write (None: nothing; it may be replaced)."""
     try:
-        if not any(out.iterdir()):
+        names = sorted(p.name for p in out.iterdir())
+        if not names:
             return None
     except OSError as exc:
         raise OutputError(f"cannot read output folder {out}: {_cause(exc)}; piezo-smc checks every file of the "
@@ -144,7 +173,7 @@ def _foreign(out: Path) -> str | None:
         doc = json.loads((out / MARKER).read_text())
         listed, known = set(doc["folders"]), dict(doc["files"])
     except FileNotFoundError:
-        return "files (it has no manifest " + MARKER + ")"
+        return f"{names[0]} (and it has no manifest {MARKER})"
     except (OSError, ValueError, KeyError, TypeError, RecursionError):
         return f"files (its manifest {MARKER} is not one piezo-smc wrote)"
     if not (all(isinstance(f, str) for f in listed) and all(
@@ -155,12 +184,15 @@ def _foreign(out: Path) -> str | None:
     if os.path.lexists(mark) and not _ours(_read_nofollow(mark) or ""):
         return FOLDER_MARK
     folders, files = _contents(out)
+    for name in folders + files:
+        if (out / name).is_symlink():
+            return f"{name} (a symbolic link)"
     for name in folders:
-        if name not in listed or (out / name).is_symlink():
+        if name not in listed:
             return name
     for name in files:
         entry = known.get(name)
-        if entry is None or (out / name).is_symlink():
+        if entry is None:
             return name
         path = out / name
         try:
@@ -253,6 +285,10 @@ def _locked(out: Path) -> Iterator[None]:
         except FileNotFoundError:           # the previous holder removed it between our open and flock
             same = False
         text = "" if created else os.pread(fd, 4096, 0).decode(errors="replace")
+        if same and not created and info.st_uid != os.getuid():
+            os.close(fd)
+            raise OutputError(f"cannot take the lock of output folder {out}: {path} is another user's (uid "
+                              f"{info.st_uid}), not this run's lock; remove it or choose another --out")
         if same and not created and not stat.S_ISREG(info.st_mode):
             os.close(fd)
             raise OutputError(f"cannot take the lock of output folder {out}: {path} is not a regular file, "
@@ -302,7 +338,7 @@ def _mark(folder: Path) -> None:
 
 def _marked(folder: Path) -> bool:
     """True when `folder` is a real folder holding piezo-smc's `FOLDER_MARK`."""
-    if folder.is_symlink() or not folder.is_dir():
+    if folder.is_symlink() or not folder.is_dir() or not native.ours_or_absent(folder):
         return False
     text = _read_nofollow(folder / FOLDER_MARK)
     return text is not None and _ours(text)
@@ -420,7 +456,7 @@ def _commit(stage: Path, out: Path, before: tuple) -> None:
     write_manifest(stage)
     umask = os.umask(0)
     os.umask(umask)
-    _chmod_dir(stage, 0o777 & ~umask)       # mkdtemp makes it 0700; results are for colleagues too
+    _chmod_dir(stage, 0o755 & ~umask)       # mkdtemp makes it 0700; results are for colleagues to read
     if _identity(out) != before:
         raise _keep_new(stage, out, "was moved or replaced during the run")
     try:
@@ -512,3 +548,84 @@ def atomic_dir(out: Path) -> Iterator[Path]:
         finally:
             if _marked(stage):
                 _remove(stage)
+
+
+def _not_replaceable(path: Path, mark: str) -> str | None:
+    """Why the existing `path` is not a file piezo-smc may replace (None: missing, or a regular file that
+    begins with `mark`, the line piezo-smc heads such a file with)."""
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        return None
+    if stat.S_ISLNK(info.st_mode):
+        return "is a symbolic link"
+    if not stat.S_ISREG(info.st_mode):
+        return "is not a regular file"
+    head = _read_nofollow(path, len(mark.encode()))
+    if head is None or not head.startswith(mark):
+        return f"was not written by piezo-smc (it does not begin with {mark!r})"
+    return None
+
+
+def check_files(folder: Path, names, mark: str) -> None:
+    """Refuse (`OutputError`, one line) what `replace_files` would refuse for files `names` in `folder`."""
+    folder = Path(os.path.normpath(folder))
+    _checked(folder, _checked_folder)
+    for name in names:
+        why = _not_replaceable(folder / name, mark)
+        if why is not None:
+            raise OutputError(f"{folder / name} {why}; piezo-smc replaces only the files it wrote there, "
+                              "so move it away or choose another folder")
+
+
+def replace_files(folder: Path, texts: dict[str, str], mark: str) -> list[Path]:
+    """Write `texts` (file name -> text, each beginning with `mark`) into `folder`; return the paths.
+
+    For a folder that holds files of its own besides piezo-smc's (the checkout's netlists/ and
+    designs/): the rule there is the line piezo-smc heads each of its files with (`mark`), a
+    manifest's equivalent that a merge cannot make stale. An existing file by one of those names is
+    replaced only when it is a regular file beginning with `mark`; a user's file, a symbolic link or
+    a folder by such a name is refused (`OutputError`, one line) before anything is written, and
+    every other file is left alone. `folder` must be this user's alone (`_checked_folder`). The texts
+    are written to new temporary files in `folder` first and renamed onto their names only when all
+    are written (a full disk leaves every old file as it was); a rename replaces a name, it never
+    writes through a link. `folder`'s lock (`_locked`) is held throughout.
+    """
+    folder = Path(os.path.normpath(folder))
+    assert all(text.startswith(mark) for text in texts.values()), "every text must begin with its mark"
+    check_files(folder, texts, mark)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create output folder {folder}: {_cause(exc)}") from None
+    umask = os.umask(0)
+    os.umask(umask)
+    with _locked(folder):
+        check_files(folder, texts, mark)
+        staged: dict[str, str] = {}
+        try:
+            for name, text in texts.items():
+                fd, staged[name] = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
+                    os.fchmod(f.fileno(), 0o644 & ~umask)
+                    f.write(text)
+            check_interrupt()
+            check_files(folder, texts, mark)     # again just before: a file put there meanwhile is kept
+        except BaseException as exc:
+            for tmp in staged.values():
+                Path(tmp).unlink(missing_ok=True)
+            if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                raise OutputError(f"cannot write into {folder}: {_cause(exc)}; every old file there is as it "
+                                  "was") from None
+            raise
+        paths = []
+        for name, tmp in staged.items():
+            try:
+                os.replace(tmp, folder / name)
+            except OSError as exc:
+                for left in list(staged.values())[len(paths):]:
+                    Path(left).unlink(missing_ok=True)
+                raise OutputError(f"cannot put {folder / name} in place: {_cause(exc)}; {len(paths)} of "
+                                  f"{len(staged)} files were replaced") from None
+            paths.append(folder / name)
+    return paths
