@@ -28,27 +28,27 @@ import scipy.optimize
 import scipy.stats
 
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design, polyadd
-from piezo_smc.plants.config import ParameterError, from_mapping, param
+from piezo_smc.plants.config import ParameterError, from_mapping, param, validate
 from piezo_smc.plants.pea import PlantParams
 
 
 @dataclass(frozen=True)
 class DesignRule:
-    """The rule's two constants (the only numbers a designer sets)."""
+    """The rule's two constants (the only numbers a designer sets), each within a stated range."""
 
     max_sensitivity: float = param(
-        2.0, "1", "> 0",
-        "rule: M_s <= 2 (6 dB): at least 6 dB of gain margin and 29 deg of phase margin in every case")
+        2.0, "1", "1.1..10",
+        "rule: M_s <= 2 (6 dB): at least 6 dB of gain margin and 29 deg of phase margin in every case. Range: "
+        "1.1 asks for 21 dB and 54 deg in every case (hardly any loop gain is left), beyond 10 (0.9 dB, 5.7 deg) "
+        "the bound is no robustness at all")
     gain_headroom: float = param(
-        1.25, "1", "> 0",
+        1.25, "1", "1..10",
         "rule: every case holds with the loop gain x 1/1.25 .. x 1.25 (component tolerances, the piezo's "
-        "T and the amplifier gain spread)")
+        "T and the amplifier gain spread). Range: 1 is the nominal gain only, 10 a decade each way, beyond "
+        "any spread of the parts")
 
     def __post_init__(self) -> None:
-        if not self.max_sensitivity > 1:
-            raise ParameterError(f"rule.max_sensitivity: must be > 1, got {self.max_sensitivity!r}")
-        if not self.gain_headroom >= 1:
-            raise ParameterError(f"rule.gain_headroom: must be >= 1, got {self.gain_headroom!r}")
+        validate(self, "rule.")
 
 
 def design_rule(mapping: Mapping[str, Any] | None = None) -> DesignRule:

@@ -68,6 +68,123 @@ def test_design_check_fails_on_a_part_that_is_not_the_sized_one(tmp_path):
     assert found["designs/analog-tl07x.toml"] == (False, "its [[part]] list is not what sizing its figures gives")
 
 
+def _edited_designs(tmp_path, stem: str, old: str, new: str) -> Path:
+    """A copy of designs/ with one line of `stem`.toml edited (`old` -> `new`)."""
+    folder = tmp_path / "designs"
+    shutil.copytree(dz.FROZEN_DIR, folder)
+    path = folder / f"{stem}.toml"
+    text = path.read_text()
+    assert text.count(old) == 1, old
+    path.write_text(text.replace(old, new))
+    return path
+
+
+def _cli_on(folder: Path, *args):
+    """The command line with `folder` as the frozen designs (the checkout's designs/ stays as it is)."""
+    code = ("import sys; from pathlib import Path; import piezo_smc.compare.run.design as dz; "
+            f"dz.FROZEN_DIR = Path({str(folder)!r}); from piezo_smc.compare.cli.main import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    return subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, timeout=600)
+
+
+def _one_line(done) -> str:
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    return lines[0]
+
+
+DSP_RUN = ("run", "--realizations", "dsp", "--experiments", "yannier-fig6", "--no-budget", "--quiet", "--jobs", "1")
+
+
+def test_run_refuses_a_frozen_design_edited_past_the_rule(tmp_path):
+    """The issue's case: gain_scale = 3.0 in the main DSP design (unstable in every case) is refused before
+    any simulation, the file and its cases named; nothing is written."""
+    path = _edited_designs(tmp_path, "dsp-10kHz-euler-delay0.2", "gain_scale = 0.2438", "gain_scale = 3.0")
+    line = _one_line(_cli_on(path.parent, *DSP_RUN, "--out", tmp_path / "res"))
+    assert f"{path}: breaks the design rule (a = 0, loop gain x0.8: unstable;" in line and "design --write" in line
+    assert not (tmp_path / "res").exists()
+
+
+def test_verify_refuses_a_frozen_circuit_edited_past_the_rule(tmp_path):
+    """1.5x the circuit's SMC gain: M_s past 2 at loop gain x1.25 (design --check's case), refused by verify."""
+    k = dz.read_frozen(dz.FROZEN_DIR / "analog-tl07x.toml")["spec"]["gain_scale"]
+    path = _edited_designs(tmp_path, "analog-tl07x", f"gain_scale = {k!r}", f"gain_scale = {k * 1.5!r}")
+    line = _one_line(_cli_on(path.parent, "verify", "--out", tmp_path / "res"))
+    assert f"{path}: breaks the design rule (" in line and "loop gain x1.25: M_s" in line and "> 2" in line
+    assert not (tmp_path / "res").exists()
+
+
+@pytest.mark.parametrize("old, new, says", [
+    ("gain_scale = 0.2438", "gain_scale = nan", "spec.gain_scale: must be finite, got nan"),
+    ("tau = 0.0005118", "tau = 100.0", "spec.tau: must be between 1e-07 and 10, got 100.0"),
+    ("max_sensitivity = 2.0", "max_sensitivity = 3.0", "its [rule] {'max_sensitivity': 3.0"),
+])
+def test_run_refuses_a_frozen_value_naming_the_file(tmp_path, old, new, says):
+    path = _edited_designs(tmp_path, "dsp-10kHz-euler-delay0.2", old, new)
+    line = _one_line(_cli_on(path.parent, *DSP_RUN, "--out", tmp_path / "res"))
+    assert line.startswith(f"piezo-smc: error: {path}: ") and says in line, line
+
+
+def _signed(entry: dict) -> dict:
+    """`entry` re-digested as anyone may: the SHA-256 of its content (the old cache's only check)."""
+    import hashlib
+    content = {k: v for k, v in entry.items() if k not in ("sha256", "hmac")}
+    return {**content, "sha256": hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()}
+
+
+def test_an_edited_cache_entry_that_holds_the_rule_is_not_taken_for_the_search(tmp_path, monkeypatch, capsys):
+    """The issue's case: an entry moved off the search's answer (a 10 % slower observer, 11 % more error
+    coefficient, still within the rule), its digest recomputed: without the per-user secret it is refused and
+    the design searched again."""
+    monkeypatch.setenv("PIEZO_SMC_CACHE", str(tmp_path))
+    monkeypatch.setattr(dz, "_DESIGNS", {})
+    key = dz._key("dsp", _plant(), SPEC, RULE, {})
+    searched = dz._get(key)
+    path = dz._cache_file(key)
+    entry = json.loads(path.read_text())
+    entry["spec"]["observer_hz"] *= 0.9
+    assert dz.holds(dz.evaluate(dz._model(key), key[1], DesignSpec(**entry["spec"]), RULE))
+    path.write_text(json.dumps(_signed(entry)))
+    assert dz._loaded(key) is None and "signature does not match" in capsys.readouterr().err
+    import hmac
+    entry["hmac"] = hmac.new(b"a guessed key" * 3, b"", "sha256").hexdigest()
+    path.write_text(json.dumps(entry))
+    monkeypatch.setattr(dz, "_DESIGNS", {})
+    assert dz._get(key).spec == searched.spec
+
+
+@pytest.mark.parametrize("meddle", ["group-writable cache", "another user's cache", "key others may read",
+                                    "entry is a link"])
+def test_a_cache_others_may_write_is_never_read(tmp_path, monkeypatch, meddle):
+    """A valid signed entry becomes untrusted when the build cache's rules fail: nothing is read from such a
+    cache (the design is searched) and nothing written into it."""
+    import os
+    if meddle == "another user's cache" and os.getuid() != 0:
+        pytest.skip("only root can give a folder to another user")
+    root = tmp_path / "cache"
+    monkeypatch.setenv("PIEZO_SMC_CACHE", str(root))
+    monkeypatch.setattr(dz, "_DESIGNS", {})
+    key = dz._key("dsp", _plant(), SPEC, RULE, {})
+    searched = dz._get(key)
+    path = dz._cache_file(key)
+    assert dz._loaded(key) == searched
+    if meddle == "group-writable cache":
+        (root / "designs").chmod(0o770)
+    elif meddle == "another user's cache":
+        os.chown(root, 65534, 65534)
+    elif meddle == "key others may read":
+        (root / "designs" / dz.SECRET_FILE).chmod(0o644)
+    else:
+        moved = tmp_path / "elsewhere.json"
+        path.rename(moved)
+        path.symlink_to(moved)
+    assert dz._loaded(key) is None
+    if meddle in ("group-writable cache", "another user's cache"):
+        before = sorted((p.name, p.stat().st_mtime_ns) for p in (root / "designs").iterdir())
+        assert dz.cache_dir() is None and dz._stored(key, searched) is searched
+        assert sorted((p.name, p.stat().st_mtime_ns) for p in (root / "designs").iterdir()) == before
+
+
 def test_a_malformed_frozen_file_is_one_line(tmp_path):
     path = tmp_path / "x.toml"
     path.write_text("schema = 1\n[spec\n")

@@ -48,6 +48,8 @@ def test_counts_and_delays_beyond_their_range_are_refused(tmp_path, capsys, extr
     ("[stage]\nresonance_hz = 1e9\n", "stage.resonance_hz: must be between 10 and 20000"),
     ("[sensor]\nnoise_seed = 1e30\n", "sensor.noise_seed: must be a whole number in 0..4.29497e+09"),
     ("[amplifier]\nrail_high = 1e300\n", "amplifier.rail_high: must be between -10000 and 10000"),
+    ("[rule]\nmax_sensitivity = 1e308\n", "rule.max_sensitivity: must be between 1.1 and 10, got 1e+308"),
+    ("[rule]\ngain_headroom = 1e300\n", "rule.gain_headroom: must be between 1 and 10, got 1e+300"),
     ("x = " + "[" * 5000 + "]" * 5000 + "\n", "malformed TOML"),
 ])
 def test_plant_values_beyond_their_range_are_refused(tmp_path, capsys, toml, says):

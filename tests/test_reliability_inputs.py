@@ -64,10 +64,31 @@ def test_simulate_anyway_simulates_the_unstable_design(tmp_path, capsys):
     assert code == 1 and "diverged" in err or code == 0, err
 
 
-def test_a_reference_beyond_the_stroke_is_refused(tmp_path, capsys):
-    code, err = _one_line(capsys, ["run", "--realizations", "ideal", "--reference", "sine:pp=200e-6,f=5",
+@pytest.mark.parametrize("reference, says", [
+    ("sine:pp=200e-6,f=5", "spans 0..200 um (200 um), wider than the -1.459..108.7 um the stage reaches at the "
+                           "amplifier rails (hysteresis included): lower its pp to at most 110.1 um"),
+    ("sine:pp=10e-6,f=5,offset=100e-6", "reaches 110 um, above the upper end of the -1.459..108.7 um the stage "
+                                        "reaches at the amplifier rails (hysteresis included): lower its offset by at "
+                                        "least 1.333 um"),
+    ("sine:pp=10e-6,f=5,offset=-5e-6", "goes down to -5 um, below the lower end of the -1.459..108.7 um the stage "
+                                       "reaches at the amplifier rails (hysteresis included): raise its offset by at "
+                                       "least 3.541 um"),
+])
+def test_a_reference_beyond_the_stroke_names_the_end_and_the_fix(tmp_path, capsys, reference, says):
+    """The default stroke (-1.459..108.7 um, `plants.pea.stroke`); the fix moves the reference the right way."""
+    code, err = _one_line(capsys, ["run", "--realizations", "ideal", "--reference", reference,
                                    "--out", str(tmp_path / "r")])
-    assert code == 2 and "beyond the" in err and "--simulate-anyway" in err
+    assert code == 2 and f"custom {says}" in err and "--simulate-anyway" in err, err
+
+
+def test_a_papers_reference_beyond_the_stroke_names_the_rail(tmp_path, capsys):
+    """fig8 (0..35.69 um) on a stage whose amplifier tops out at 40 V (stroke -11.04..31.32 um): the rail is
+    the fix (a paper's reference has no offset to move)."""
+    params = _toml(tmp_path, "[amplifier]\nrail_high = 40\n")
+    code, err = _one_line(capsys, ["run", "--realizations", "ideal", "--experiments", "yannier-fig8",
+                                   "--params", params, "--out", str(tmp_path / "r")])
+    assert code == 2 and "yannier-fig8 reaches 35.69 um, above the upper end of the -11.04..31.32 um" in err, err
+    assert "raise amplifier.rail_high (now 40 V)" in err
 
 
 @pytest.mark.parametrize("argv, text", [

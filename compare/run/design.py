@@ -290,7 +290,7 @@ def write_frozen(folder: Path = FROZEN_DIR, executor=None) -> list[Path]:
     file there is replaced only when it begins with `FROZEN_MARK` (a user's own file by such a name,
     or a link, is refused before anything is written), and all files are put in place together."""
     from piezo_smc.compare.run.output import check_files, replace_files
-    check_files(folder, [f"{stem}.toml" for stem, _ in FROZEN], FROZEN_MARK)     # before the searches
+    check_files(folder, [f"{stem}.toml" for stem, _, _ in FROZEN], FROZEN_MARK)     # before the searches
     keys = frozen_keys()
     found = list(executor.map(_compute, [k for _, k in keys], label=lambda k: f"design {k[0]}")
                  if executor is not None else map(_compute, [k for _, k in keys]))

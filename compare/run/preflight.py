@@ -137,13 +137,32 @@ def warn_python_callbacks(realizations: list[str]) -> None:
 
 
 def check_reach(experiments, plant: PlantParams) -> None:
-    """Refuse a reference that leaves the positions the stage reaches at the amplifier rails."""
+    """Refuse a reference that leaves the positions the stage reaches at the amplifier rails, naming the end
+    of the stroke it passes and the fix: a span wider than the stroke needs a smaller pp; one past the upper
+    end a lower offset (or pp), one past the lower end a higher offset (the papers' experiments have none:
+    for those the stroke, i.e. the rails, is the fix)."""
     from piezo_smc.plants.pea import stroke
     lo, hi = stroke(plant)
+    stroke_text = f"the {lo * 1e6:.4g}..{hi * 1e6:.4g} um the stage reaches at the amplifier rails (hysteresis included)"
+    anyway = f"or give {SIMULATE_ANYWAY} to see the saturation"
     for e in experiments:
         x = e.reference(np.linspace(0, e.duration, 20001))
-        if x.min() < lo or x.max() > hi:
-            raise Unworkable(f"{e.name} spans {x.min() * 1e6:.4g}..{x.max() * 1e6:.4g} um, beyond the "
-                             f"{lo * 1e6:.1f}..{hi * 1e6:.1f} um the stage reaches at the amplifier rails (hysteresis "
-                             f"included); lower the reference, or give {SIMULATE_ANYWAY} to see the saturation")
-
+        low, high = float(x.min()), float(x.max())
+        if low >= lo and high <= hi:
+            continue
+        own = e.name == "custom"                   # a --reference has an offset to move it by
+        if high - low > hi - lo:
+            fix = (f"lower its pp to at most {(hi - lo) * 1e6:.4g} um, centred with offset" if own else
+                   f"widen the rails (amplifier.rail_low {plant.amplifier.rail_low:g} V .. rail_high "
+                   f"{plant.amplifier.rail_high:g} V)")
+            raise Unworkable(f"{e.name} spans {low * 1e6:.4g}..{high * 1e6:.4g} um ({(high - low) * 1e6:.4g} um), "
+                             f"wider than {stroke_text}: {fix}, {anyway}")
+        if high > hi:
+            fix = (f"lower its offset by at least {(high - hi) * 1e6:.4g} um" if own else
+                   f"raise amplifier.rail_high (now {plant.amplifier.rail_high:g} V)")
+            raise Unworkable(f"{e.name} reaches {high * 1e6:.4g} um, above the upper end of {stroke_text}: {fix}, "
+                             f"{anyway}")
+        fix = (f"raise its offset by at least {(lo - low) * 1e6:.4g} um" if own else
+               f"lower amplifier.rail_low (now {plant.amplifier.rail_low:g} V)")
+        raise Unworkable(f"{e.name} goes down to {low * 1e6:.4g} um, below the lower end of {stroke_text}: {fix}, "
+                         f"{anyway}")
