@@ -12,7 +12,9 @@ process without a compiler loads a module built before. A build is code, so it i
 this user owns it, its folder and the cache folder, none is a symbolic link and no one else may write
 them (as ssh treats its keys), and when it matches the SHA-256 written beside it at build time (a
 truncated file is built again, not loaded); a cache that others may write is left alone and the
-module is built in a private folder of the process (removed when it ends). Compiled with ``-O2
+module is built in a private folder of the process (removed when it ends). That rule (`not_private`,
+`cache_folder`) is also the design cache's and the output folders' (`compare.run.design`,
+`compare.run.output`). Compiled with ``-O2
 -ffp-contract=off``: no fused multiply-adds, so C arithmetic rounds as numpy's and Python's does.
 """
 

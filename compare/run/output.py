@@ -1,10 +1,13 @@
-"""The results folder: built beside `--out`, swapped in whole when every run succeeded, never someone else's.
+"""The output folders of every command that writes: built beside `--out`, swapped in whole when every run
+succeeded, never someone else's (`atomic_dir`: run, verify, sweep, codegen), or files replaced in a folder
+that holds files of its own (`replace_files`: netlists, design --write).
 
 `atomic_dir(out)` does everything, in this order, before the caller simulates anything:
 
 1. refuses an `out` that is a file, a symbolic link, a mount point, the current folder
-   (or one above it), a name too long for its staging folder, or a folder holding
-   anything the manifest `MARKER` does not list with its size and SHA-256;
+   (or one above it), a name too long for its staging folder, a folder that is not this
+   user's alone or is made in one others may meddle in (`plants.native.not_private`), or a
+   folder holding anything the manifest `MARKER` does not list with its size and SHA-256;
 2. takes the lock ``.NAME.lock`` beside `out` (``fcntl.flock`` on a file created with
    O_EXCL | O_NOFOLLOW and signed with this run's PID and host): a second run on the same
    `out` is *refused* at once (exit 2), it does not wait; a lock that is not piezo-smc's
@@ -20,8 +23,13 @@ new results go to ``NAME.new-TIME-XXXX`` beside it and `out` stays as it is) and
 staging folder is exchanged with `out` in one `renameat2(RENAME_EXCHANGE)` (two renames
 where the file system has no exchange; `out` is marked just before, so that a kill at
 any instant leaves only marked folders); on any exception the staging folder is removed
-and `out` is left as it was. No folder outside the removed ones has its mode changed.
+and `out` is left as it was. No folder outside the removed ones has its mode changed; the new
+folder is readable by others and writable only by this user (so the next run accepts it).
 Every OSError is one `OutputError` line naming the path and the cause.
+
+`replace_files(folder, texts, mark)` is for folders that are the checkout's (netlists/, designs/):
+only files beginning with `mark` are replaced, all written beside the old ones first and renamed
+into place when all are written.
 """
 
 from __future__ import annotations
