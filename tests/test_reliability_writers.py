@@ -86,9 +86,9 @@ def test_codegen_never_replaces_a_users_file_by_its_names(tmp_path, module, name
 
 
 def test_codegen_into_the_current_folder_is_refused(tmp_path):
-    (tmp_path / "notes.txt").write_text("mine\n")
+    """Even an empty one: the folder is replaced whole, and the user's working folder is not codegen's."""
     _refused(_cli("codegen", "--out", ".", cwd=tmp_path), "is the current folder")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("meddle, says", [
@@ -174,6 +174,7 @@ def _tmpfs(where: Path, size: str) -> bool:
     return True
 
 
+@pytest.mark.slow
 def test_codegen_on_a_full_tmpfs_keeps_the_old_folder(tmp_path, module):
     """A 768 KiB disk holds one module (~0.5 MiB, recorded.txt most of it), not its replacement beside it."""
     disk = tmp_path / "disk"
