@@ -185,6 +185,22 @@ def test_a_cache_others_may_write_is_never_read(tmp_path, monkeypatch, meddle):
         assert sorted((p.name, p.stat().st_mtime_ns) for p in (root / "designs").iterdir()) == before
 
 
+@pytest.mark.slow
+def test_design_write_regenerates_its_files_and_leaves_the_others(tmp_path):
+    """design --write into a copy of designs/ holding a user's notes and an edited design: every frozen file
+    is written afresh (the committed ones, to the byte: the search is deterministic), the notes untouched."""
+    path = _edited_designs(tmp_path, "dsp-10kHz-euler-delay0.2", "gain_scale = 0.2438", "gain_scale = 3.0")
+    notes = path.parent / "NOTES.md"
+    notes.write_text("my notes\n")
+    out = _cli("design", "--write", "--dir", str(path.parent))
+    assert out.returncode == 0, out.stderr
+    for stem, _, _ in dz.FROZEN:
+        assert (path.parent / f"{stem}.toml").read_bytes() == (dz.FROZEN_DIR / f"{stem}.toml").read_bytes(), stem
+    assert notes.read_text() == "my notes\n"
+    assert sorted(p.name for p in path.parent.iterdir()) == sorted(
+        [f"{stem}.toml" for stem, _, _ in dz.FROZEN] + ["NOTES.md"])
+
+
 def test_a_malformed_frozen_file_is_one_line(tmp_path):
     path = tmp_path / "x.toml"
     path.write_text("schema = 1\n[spec\n")

@@ -43,6 +43,7 @@ from typing import Any
 
 from piezo_smc.circuits.blocks import CircuitSpec
 from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.compare.run.output import check_files, replace_files
 from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY
 from piezo_smc.laws.design_rule import TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
@@ -289,7 +290,6 @@ def write_frozen(folder: Path = FROZEN_DIR, executor=None) -> list[Path]:
     Written by `compare.run.output.replace_files`: the checkout's designs/ holds committed files, so a
     file there is replaced only when it begins with `FROZEN_MARK` (a user's own file by such a name,
     or a link, is refused before anything is written), and all files are put in place together."""
-    from piezo_smc.compare.run.output import check_files, replace_files
     check_files(folder, [f"{stem}.toml" for stem, _, _ in FROZEN], FROZEN_MARK)     # before the searches
     keys = frozen_keys()
     found = list(executor.map(_compute, [k for _, k in keys], label=lambda k: f"design {k[0]}")
