@@ -67,9 +67,11 @@ Reference = Callable[[np.ndarray], np.ndarray]
 
 
 def controller_netlist(blocks: list[Block], opamp_name: str, values: dict[str, dict[str, float]] | None = None,
-                       opamps: dict | None = None, linear: bool = False) -> str:
+                       opamps: dict | None = None, linear: bool = False, observer: bool = True) -> str:
     """Op-amp model, every block's subcircuit and ``smc_dob xd xm u`` wiring them.
 
+    `observer` False: the observer disconnected, the output summer's u_hat input (node ``uhn``) tied to
+    ground instead, so it sums zero and u = u_smc (the observer's blocks stay, driving nothing).
     `values` (block -> part -> value) and `opamps` (block -> op-amp model) replace the sized
     parts and the one op-amp model per block (Monte Carlo draws, `circuits.montecarlo`). Elements are
     named by the BOM's designators (`circuits.bom.netlist_names`: R5, XU1A); `linear`: every op-amp as
@@ -87,25 +89,33 @@ def controller_netlist(blocks: list[Block], opamp_name: str, values: dict[str, d
     text.append("* Fig. 2 controller + Fig. 4 observer; node signs in circuits/blocks.py")
     for b in blocks:
         conn, out = WIRING[b.name]
+        if not observer and b.name == OBSERVER_SUM[0]:
+            conn = {**conn, OBSERVER_SUM[1]: "0"}
         text.append(f"X{b.name} {' '.join(conn[i] for i in b.inputs)} {out} {b.name}")
     text.append(".ends")
     return "\n".join(text)
 
 
+#: (block, input) where the observer's estimate enters the control: what "observer off" grounds.
+OBSERVER_SUM = ("output_summer", "uhn")
+
+
 def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str, duration: float,
                         max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
                         tran_options: str = TRAN_OPTIONS, title: str = "piezo-smc analog closed loop",
-                        values: dict | None = None, opamps: dict | None = None, linear: bool = False) -> str:
-    """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz;
-    `values`, `opamps`: drawn parts and op-amps per block (`controller_netlist`); `linear`: the op-amps'
-    and the HV amplifier's linear twins (`simulate_analog` checks that the run stayed linear)."""
+                        values: dict | None = None, opamps: dict | None = None, linear: bool = False,
+                        load: bool = False, observer: bool = True) -> str:
+    """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz (and
+    ``fext``, the load force [N] as volts, with `load`); `values`, `opamps`: drawn parts and op-amps per block
+    (`controller_netlist`); `linear`: the op-amps' and the HV amplifier's linear twins (`simulate_analog`
+    checks that the run stayed linear); `observer` False: the observer disconnected (`controller_netlist`)."""
     blocks = controller_blocks(plant, gains, cs)
     return "\n".join([
         f"* {title}",
-        controller_netlist(blocks, opamp_name, values, opamps, linear),
-        plant_subckt(plant, linear),
+        controller_netlist(blocks, opamp_name, values, opamps, linear, observer),
+        plant_subckt(plant, linear, load),
         source,
-        "Xplant u xs xum pea_plant",
+        "Xplant u xs xum fext pea_plant" if load else "Xplant u xs xum pea_plant",
         "Exm xm xs nz 0 1",
         "Xctl xd xm u smc_dob",
         tran_options,
@@ -195,7 +205,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                     tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True,
                     quiet_max_step: float = QUIET_MAX_STEP,
                     values: dict | None = None, opamps: dict | None = None,
-                    stages: str = "auto", drive: str | None = None, nodes: bool = False) -> TrackingResult:
+                    stages: str = "auto", drive: str | None = None, nodes: bool = False,
+                    load: Reference | None = None, observer: bool = True) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
     reference : callable  t [s] -> x_d [m];  duration [s];  spec : the design figures, required
@@ -216,6 +227,10 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         those only. A vendor model is always run as it is.
     nodes : also return the controller's internal nodes as `signals` (`node_signals`: each op-amp's output,
         phi, u_smc, the observer's estimate u_hat): 15 traces, 18 MB more on a 1.5 s run
+    load : t [s] -> the load force F_ext [N] on the stage, as the external source ``Vfx`` (node ``fext``) on the
+        reference's grid, entering the stage's subcircuit (`circuits.plant_circuit`); its `kinks` (a step's
+        corners) are breakpoints. None: none (the deck as before)
+    observer : False disconnects the observer (`controller_netlist`)
     """
     spec = required_design(spec, "simulate_analog")
     if not (duration > 0 and math.isfinite(duration)):
@@ -232,6 +247,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     noise = noise_sequence(plant.sensor, duration + 2 / NOISE_RATE, smooth=smooth_noise)
     sources = {"vxd": ngspice.Table(S * np.asarray(reference(t_ref), float), ref_rate),
                "vnz": ngspice.Table(S * noise, NOISE_RATE)}            # the noise's cubic table, in volts
+    if load is not None:
+        sources["vfx"] = ngspice.Table(np.asarray(load(t_ref), float), ref_rate)
     noisy_from = plant.sensor.noise_onset - QUIET_MARGIN if plant.sensor.noise_rms > 0 else math.inf
     quiet_step = max(quiet_max_step, max_step) if 0 < noisy_from < math.inf else max_step
     if stages not in ("auto", "nonlinear"):
@@ -240,12 +257,17 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     blocks = controller_blocks(plant, gains, circuit)
     models = {b.name: (opamps or {}).get(b.name, resolve_opamp(opamp)) for b in blocks}
     linear = stages == "auto" and all(isinstance(m, OpAmp) and m.name != "ideal" for m in models.values())
-    corners = breakpoints(getattr(reference, "kinks", lambda d: [])(duration))
+    kinks = getattr(reference, "kinks", lambda d: [])(duration)
+    if load is not None:
+        kinks = sorted(set(kinks) | set(getattr(load, "kinks", lambda d: [])(duration)))
+    corners = breakpoints(kinks)
     names = netlist_names(blocks, opamp)
     start = _time.perf_counter()
     for attempt in (True, False) if linear else (False,):
-        text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, (drive or EXTERNAL_SOURCES) + corners, circuit,
-                                   tran_options, values=values, opamps=opamps, linear=attempt)
+        lines = (drive or EXTERNAL_SOURCES) + ("" if load is None else "\nVfx fext 0 external") + corners
+        text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, lines, circuit,
+                                   tran_options, values=values, opamps=opamps, linear=attempt,
+                                   load=load is not None, observer=observer)
         probes = (_probes(blocks, names) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
         try:
@@ -293,4 +315,5 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                   "fine_from_s": min(noisy_from, duration), "wall_s": wall, "time_points": int(len(t)),
                   "tran_options": tran_options, "stages": used, "noise": ("external source Vnz (noise_sequence's C2 cubic table)" if drive is None else "given sources")
                   + "; measured = v(xs) + noise_values",
-                  "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy()})
+                  "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy(),
+                  **({} if load is None and observer else {"load": repr(load), "observer": observer})})

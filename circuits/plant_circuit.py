@@ -13,6 +13,10 @@ Bouc-Wen), linear G-sources and resistors elsewhere (a B-source costs ~0.3 us pe
 Newton iteration in ngspice 39, a G-source next to nothing). Scaled so that node voltages are O(1..100): x and x_s in [um],
 x' in [mm/s], v and h in [V]. Each state capacitor has a 1e12 ohm leak so the
 operating point is defined (time constant 3e4 years: no effect on a run).
+
+With ``load``, the stage takes a fourth port ``fext``, the load force F_ext [N] as a voltage [V], which
+enters Eq. 10 as ``- F_ext`` (``pea_stage v vdot xum fext``, ``pea_plant u xs xum fext``); without it the
+decks are as before, element for element.
 """
 
 from __future__ import annotations
@@ -46,11 +50,13 @@ def hv_amp_subckt(plant: PlantParams, linear: bool = False) -> str:
         ".ends"])
 
 
-def stage_subckt(plant: PlantParams) -> str:
+def stage_subckt(plant: PlantParams, load: bool = False) -> str:
+    """The stage; `load`: with the port ``fext`` (the load force [N] as a voltage), m x'' = ... - F_ext."""
     s = plant.stage
     m, c, k, T = s.mass, s.damping, s.stiffness, s.transformation_ratio
+    force = [f"Gwf w 0 fext 0 {_f(1e3 / m)}"] if load else []
     return "\n".join([
-        ".subckt pea_stage v vdot xum",
+        ".subckt pea_stage v vdot xum" + (" fext" if load else ""),
         f"* piezo stage Eq. 10: m {m:.6g} kg, c {c:.6g} N s/m, k {k:.6g} N/m, T {T:.6g} N/V; "
         f"Bouc-Wen A {s.bw_alpha:g}, B {s.bw_beta:g}, G {s.bw_gamma:g}",
         "* x in um (xum), x' in mm/s (w), h in V",
@@ -61,6 +67,7 @@ def stage_subckt(plant: PlantParams) -> str:
         f"Gwv 0 w v h {_f(1e3 / m * T)}",
         f"Rwc w 0 {_f(1 / (1e3 / m * c * 1e-3))}",
         f"Gwx w 0 xum 0 {_f(1e3 / m * k * 1e-6)}",
+        *force,
         "Cw w 0 1",
         f"Rw w 0 {LEAK:g}",
         "Gx 0 xum w 0 1000",
@@ -84,12 +91,14 @@ def strain_gauge_subckt(plant: PlantParams) -> str:
         ".ends"])
 
 
-def plant_subckt(plant: PlantParams, linear_amplifier: bool = False) -> str:
-    """All three boxes and ``pea_plant u xs xum`` [V in, sensor V out, x in um]."""
+def plant_subckt(plant: PlantParams, linear_amplifier: bool = False, load: bool = False) -> str:
+    """All three boxes and ``pea_plant u xs xum`` [V in, sensor V out, x in um]; `load`: ``pea_plant u xs xum
+    fext`` with the load force [N] as the voltage of ``fext``."""
+    port = " fext" if load else ""
     return "\n".join([
-        hv_amp_subckt(plant, linear_amplifier), stage_subckt(plant), strain_gauge_subckt(plant),
-        ".subckt pea_plant u xs xum",
+        hv_amp_subckt(plant, linear_amplifier), stage_subckt(plant, load), strain_gauge_subckt(plant),
+        ".subckt pea_plant u xs xum" + port,
         "Xhv u v vdot hv_amp",
-        "Xst v vdot xum pea_stage",
+        f"Xst v vdot xum{port} pea_stage",
         "Xsg xum xs strain_gauge",
         ".ends"])

@@ -31,7 +31,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design, law_polynomials, linear_plant
+from piezo_smc.laws.smc_dob import (DesignSpec, SmcDobGains, controller, design, law_polynomials, linear_plant,
+                                     without_observer)
 from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.pea import PlantParams
@@ -115,8 +116,9 @@ def discrete_blocks(gains: SmcDobGains, T: float, method: str = "euler") -> dict
     return {name: control.tf(num, den, T) for name, (num, den) in block_polynomials(gains, T, method).items()}
 
 
-def discrete_law(gains: SmcDobGains, T: float, method: str = "euler") -> control.StateSpace:
-    """The whole discrete law, inputs ``xd, xm`` [m], output ``u`` [V], dt = `T`.
+def discrete_law(gains: SmcDobGains, T: float, method: str = "euler", observer: bool = True) -> control.StateSpace:
+    """The whole discrete law, inputs ``xd, xm`` [m], output ``u`` [V], dt = `T`; `observer` False: without the
+    disturbance observer (`laws.smc_dob.without_observer`: its filter's output u_hat is 0).
 
     The wiring is `laws.smc_dob.controller`'s. Under 'backward' and 'tustin' the
     two first-order filters have a direct term, which closes algebraic loops
@@ -125,6 +127,8 @@ def discrete_law(gains: SmcDobGains, T: float, method: str = "euler") -> control
     from a placeholder build) is closed here by solving the loop equations.
     """
     parts = discrete_blocks(gains, T, method)
+    if not observer:
+        parts = without_observer(parts)
     try:
         return controller(gains, parts=parts)
     except RuntimeError:                          # "algebraic loop detected"

@@ -100,9 +100,11 @@ def _bw_advance(h, v0, v1, alpha, beta, gamma):
 
 
 @numba.njit(cache=True)
-def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noise, rate, q0):
+def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noise, rate, q0, f_sub, Gf):
     """`n` sub-steps of `hs` [s] with u held, by the exact linear map (ZOH target, FOH h) and
-    exact Bouc-Wen, recording from global sub-step `i`; returns the record count r."""
+    exact Bouc-Wen, recording from global sub-step `i`; returns the record count r. A load force: `f_sub`
+    [N] per global sub-step (held over it; empty: none), entering through the map's column `Gf`."""
+    loaded = f_sub.shape[0] > 0
     target = min(max(p[7] * u, p[10]), p[11])
     for j in range(n):
         if (i + j) % out_every == 0 and i + j <= n_total:
@@ -123,6 +125,8 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
             acc = G[a, 0] * target + G[a, 1] * h0 + G[a, 2] * slope
             for b in range(4):
                 acc += Phi[a, b] * q0[b]
+            if loaded:
+                acc += Gf[a] * f_sub[i + j]
             if a == 0:
                 s[0] = acc
             elif a == 1:
@@ -136,9 +140,10 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
 
 
 @lru_cache(maxsize=64)
-def _law_matrices(gains, T: float, method: str) -> tuple[np.ndarray, ...]:
-    """(A, B, C, D) of `discrete_law`, once per gains (an ensemble's seeds share them)."""
-    law = discrete_law(gains, T, method)
+def _law_matrices(gains, T: float, method: str, observer: bool = True) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of `discrete_law` (`observer` False: without it), once per gains (an ensemble's seeds
+    share them)."""
+    law = discrete_law(gains, T, method, observer)
     return tuple(np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
 
 
@@ -167,9 +172,23 @@ def _exact_maps(st, amp, sensor_bandwidth_hz: float, hs: float) -> tuple[np.ndar
     return np.ascontiguousarray(E[:4, :4]), np.ascontiguousarray(E[:4, 4:7]), math.exp(-w_a * hs)
 
 
+def load_column(plant: PlantParams, hs: float) -> np.ndarray:
+    """The column of a load force F_ext [N], held over one sub-step `hs` [s], in the exact map of
+    [x, x', v, x_s] (`exact_maps`'s companion: m x'' = ... - F_ext)."""
+    import scipy.linalg
+    st = plant.stage
+    w_s = 2 * math.pi * plant.sensor.bandwidth_hz
+    M = np.zeros((5, 5))                       # [x, x', v, x_s, F]
+    M[0, 1] = 1.0
+    M[1, 0], M[1, 1], M[1, 4] = -st.stiffness / st.mass, -st.damping / st.mass, -1.0 / st.mass
+    M[2, 2] = -2 * math.pi * plant.amplifier.bandwidth_hz
+    M[3, 0], M[3, 3] = w_s, -w_s
+    return np.ascontiguousarray(scipy.linalg.expm(M * hs)[:4, 4])
+
+
 @numba.njit(cache=True)
 def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, out_every,
-              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a, c_step,
+              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a, f_sub, Gf, c_step,
               s, xc, uh, rec, adc_codes, dac_codes, start, stop, r):
     """Run periods `start` .. `stop` - 1 of `n_samples` from the plant state `s` and law state `xc` at tick
     `start` (both advanced in place), with `r` rows recorded so far; record every `out_every`-th of the
@@ -177,7 +196,8 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
 
     Per tick: the DAC value into `uh`, the ADC and the DAC code into `adc_codes`, `dac_codes` (-1 for an
     ideal converter; packed converters, adc[0] == 0: ideal). `switch` = sub-step index at which the DAC
-    takes the value computed `n_delay` ticks earlier (fractional delay). `c_step` None: the law
+    takes the value computed `n_delay` ticks earlier (fractional delay). `f_sub`, `Gf`: the load force per
+    sub-step [N] (empty: none) and its exact-map column (`load_column`). `c_step` None: the law
     (A, B, C, D); else the compiled C law's ``dac_code = c_step(adc_code, x_ref)`` (both converters real).
     """
     h = T / substeps
@@ -224,14 +244,15 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
             if abs(p[8] * (t_old - s[3])) <= p[9] and abs(p[8] * (t_new - s[3])) <= 0.5 * p[9]:
                 if switch > 0:
                     r = _exact_steps(s, old, h, switch, p, Phi, G, e_a, i, out_every, n_total, rec, r,
-                                     noise, rate, q0)
+                                     noise, rate, q0, f_sub, Gf)
                     i += switch
                 r = _exact_steps(s, new, h, substeps - switch, p, Phi, G, e_a, i, out_every, n_total, rec,
-                                 r, noise, rate, q0)
+                                 r, noise, rate, q0, f_sub, Gf)
                 i += substeps - switch
                 continue
         for j in range(substeps):
             u_applied = new if j >= switch else old
+            f_ext = f_sub[i] if f_sub.shape[0] > 0 else 0.0
             if i % out_every == 0 and i <= n_total:
                 ti = i * h
                 rec[r, 0] = s[0]
@@ -240,7 +261,7 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
                 r += 1
             y[:] = s
             for q in range(4):
-                _rhs(y, u_applied, 0.0, p, slopes[q])
+                _rhs(y, u_applied, f_ext, p, slopes[q])
                 rk4_stage(q, s, h, slopes, y)
             i += 1
     if stop == n_samples and i % out_every == 0 and i <= n_total:
@@ -266,7 +287,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
                  spec: DesignSpec | None = None, *, sample_rate: float = 10e3, method: str = "euler",
                  adc: Converter | None = _DEFAULT_ADC, dac: Converter | None = _DEFAULT_DAC,
                  delay: float = DEFAULT_DELAY, plant_step: float | None = None, integrator: str = "exact",
-                 law: str = "python") -> TrackingResult:
+                 law: str = "python", load: Reference | None = None, observer: bool = True) -> TrackingResult:
     """The DSP realization over [0, `duration`] [s]; traces on the `OUTPUT_STEP` grid.
 
     Parameters
@@ -291,12 +312,17 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
         A C run also runs the Python law on the same noise and reference: metadata
         ``law_check`` counts the DAC codes that differ in closed loop and on a replay of the
         Python run's ADC codes; ``signals["python_measured"]`` is the Python run's x_s + n [m]
+    load : callable or None  t [s] -> the load force F_ext [N] on the stage (Eq. 10), held over each plant
+        sub-step at its midpoint's value; None: none
+    observer : False runs the law without its disturbance observer (`discrete.law.discrete_law`: the
+        estimate u_hat is 0 in the difference equations); the Python law only
     """
     return _run(reference, duration, plant, required_design(spec, "simulate_dsp"), sample_rate, method, adc, dac,
-                delay, plant_step, integrator, law)[0]
+                delay, plant_step, integrator, law, load, observer)[0]
 
 
-def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law):
+def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law,
+         load=None, observer=True):
     """`simulate_dsp`'s result and the Python law's per-sample ``adc`` and ``dac`` codes and ``x_ref`` [m]."""
     T = check_rate(sample_rate)
     check_method(method)
@@ -314,6 +340,8 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
             raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
     if law not in LAWS:
         raise ParameterError(f"law: must be one of {', '.join(LAWS)}, got {law!r}")
+    if not observer and law != "python":
+        raise ParameterError(f"law: the observer-off law runs as the Python law only, got {law!r}")
     g = design(plant, spec)
     substeps, aligned = plant_substeps(T, plant_step)
     h = T / substeps
@@ -324,11 +352,15 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
     switch = min(substeps, round((delay - n_delay) * substeps))
     xd = sampled(reference, n_samples, T)
     noise = noise_sequence(plant.sensor, n_samples * T + T)
-    A, B, C, D = _law_matrices(g, T, method)
+    A, B, C, D = _law_matrices(g, T, method, observer)
     Phi, Gam, e_a = exact_maps(plant, h)
+    if load is None:
+        f_sub, Gf = np.zeros(0), np.zeros(4)
+    else:
+        f_sub, Gf = np.asarray(load((np.arange(n_samples * substeps) + 0.5) * h), float), load_column(plant, h)
     args = (plant.packed(), A, B, C, D, xd, noise, NOISE_RATE, T, substeps, n_samples, n_total,
             out_every, packed(adc), packed(dac), plant.sensor.sensitivity, n_delay, switch,
-            integrator == "exact", Phi, Gam, e_a)
+            integrator == "exact", Phi, Gam, e_a, f_sub, Gf)
     start = _time.perf_counter()
     rec, adc_codes, dac_codes = _python_law_run(reference, args, A.shape[0])
     wall = _time.perf_counter() - start
@@ -364,6 +396,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
             "plant_step_s": h, "substeps": substeps,
             "output_grid": "sub-steps on the grid" if aligned else "interpolated",
             "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
+            **({} if load is None and observer else {"load": repr(load), "observer": observer}),
         })
     return result, {"adc": adc_codes, "x_ref": xd, "dac": dac_codes}
 

@@ -29,7 +29,7 @@ import numba
 import numpy as np
 
 from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
-from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, controller, design
+from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, blocks, controller, design, without_observer
 from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
                                   plant_rhs)
@@ -51,14 +51,15 @@ def _law_output(s, t, xd, C, D, noise, rate):
 
 
 @numba.njit(cache=True)
-def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out, drive):
-    """Joint derivative of [plant state, law state] into `out`; returns the control u [V].
+def _loop_rhs(s, t, xd, f_ext, A, B, C, D, p, noise, rate, out, plant_out, drive):
+    """Joint derivative of [plant state, law state] into `out` under the load force `f_ext` [N]; returns the
+    control u [V].
 
     The plant is driven by u itself when `drive` is NaN, else by `drive` (the delayed u)."""
     npl = N_STATES
     nc = A.shape[0]
     u, xm = _law_output(s, t, xd, C, D, noise, rate)
-    plant_rhs(s, u if math.isnan(drive) else drive, 0.0, p, plant_out)
+    plant_rhs(s, u if math.isnan(drive) else drive, f_ext, p, plant_out)
     for j in range(npl):
         out[j] = plant_out[j]
     for i in range(nc):
@@ -70,7 +71,8 @@ def _loop_rhs(s, t, xd, A, B, C, D, p, noise, rate, out, plant_out, drive):
 
 
 @numba.njit(cache=True)
-def _simulate(s, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, delay_steps, start, stop, rec, u_hist):
+def _simulate(s, A, B, C, D, p, xd_half, f_half, noise, rate, dt, n_steps, out_every, delay_steps, start, stop, rec,
+              u_hist):
     """Steps `start` .. `stop` - 1 of the run from the joint state `s` at step `start` (advanced in place):
     each records its row into `rec` (x, xm, u, xd; every `out_every` steps) and its control into `u_hist`,
     then advances `s` by one step; step `n_steps` records only. Returns the rows written so far."""
@@ -99,7 +101,8 @@ def _simulate(s, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, de
                 lo = u_hist[j] if j >= 0 else 0.0
                 hi = u_hist[j + 1] if j + 1 >= 0 else 0.0
                 drive = lo + 0.5 * RK4_HALF_STEPS[q] * (hi - lo)
-            _loop_rhs(y, t + RK4_NODES[q] * dt, xd_half[2 * i + RK4_HALF_STEPS[q]], A, B, C, D, p, noise, rate,
+            half = 2 * i + RK4_HALF_STEPS[q]
+            _loop_rhs(y, t + RK4_NODES[q] * dt, xd_half[half], f_half[half], A, B, C, D, p, noise, rate,
                       k[q], po, drive)
             rk4_stage(q, s, dt, k, y)
     return r
@@ -110,13 +113,15 @@ def _simulate(s, A, B, C, D, p, xd_half, noise, rate, dt, n_steps, out_every, de
 _start_ups = StartUps(24)
 
 
-def _start_up(reference, gains, p, args, quiet: int):
+def _start_up(reference, gains, p, args, quiet: int, load=None, observer: bool = True):
     """(joint state at step `quiet`, records and controls for the whole run with those of the steps before
     it filled in): the noise-free start-up, the same for every seed, simulated once per process when
-    `reference` is hashable (else every time). The kernel does the same arithmetic either way."""
-    A, n_steps, out_every = args[0], args[9], args[10]
+    `reference` (and the `load` force) is hashable (else every time). The kernel does the same arithmetic
+    either way."""
+    A, n_steps, out_every = args[0], args[10], args[11]
     rec, u_hist = np.empty((n_steps // out_every + 1, 4)), np.zeros(n_steps + 1)
-    key = StartUps.key(reference, gains, p.tobytes(), *args[8:12], quiet)
+    parts = (gains, p.tobytes(), *args[9:13], quiet) + (() if load is None and observer else (load, observer))
+    key = StartUps.key(reference, *parts)
     known = _start_ups.get(key)
     if known is None:
         s = np.zeros(N_STATES + A.shape[0])
@@ -129,20 +134,24 @@ def _start_up(reference, gains, p, args, quiet: int):
 
 
 @lru_cache(maxsize=64)
-def _law_matrices(gains: SmcDobGains) -> tuple[np.ndarray, ...]:
-    """(A, B, C, D) of the continuous law, once per gains (an ensemble's seeds share them)."""
-    law = controller(gains)
+def _law_matrices(gains: SmcDobGains, observer: bool = True) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of the continuous law (`observer` False: `without_observer`), once per gains (an
+    ensemble's seeds share them)."""
+    law = controller(gains, None if observer else without_observer(blocks(gains)))
     return tuple(np.ascontiguousarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
 
 
 def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
                    spec: DesignSpec | None = None, gains: SmcDobGains | None = None,
-                   step: float = IDEAL_STEP, loop_delay: float = 0.0) -> TrackingResult:
+                   step: float = IDEAL_STEP, loop_delay: float = 0.0, load: Reference | None = None,
+                   observer: bool = True) -> TrackingResult:
     """Closed loop from rest over [0, duration] [s]; traces on the `OUTPUT_STEP` grid.
 
     `reference` maps times [s] to x_d [m]; `spec` the design figures (required: no default design;
     `gains` replaces the gains they give); `step` [s] must divide `OUTPUT_STEP`; `loop_delay` [s]
-    (a whole number of steps, at least one) delays the drive.
+    (a whole number of steps, at least one) delays the drive. `load` maps times [s] to the load force
+    F_ext [N] on the stage (Eq. 10; None: none), sampled at the RK4 nodes; `observer` False runs the law
+    without its disturbance observer (`laws.smc_dob.without_observer`: the estimate u_hat is 0).
     """
     spec = required_design(spec, "simulate_ideal")
     if not (duration > 0 and math.isfinite(duration)):
@@ -157,13 +166,14 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     gains = design(plant, spec) if gains is None else gains
     n_steps = round(duration / step)
     xd_half = sampled(reference, 2 * n_steps + 1, step / 2)
+    f_half = np.zeros(2 * n_steps + 1) if load is None else sampled(load, 2 * n_steps + 1, step / 2)
     noise = noise_sequence(plant.sensor, duration + step)
-    A, B, C, D = _law_matrices(gains)
+    A, B, C, D = _law_matrices(gains, observer)
     p = plant.packed()
-    args = (A, B, C, D, p, xd_half, noise, NOISE_RATE, step, n_steps, out_every, delay_steps)
+    args = (A, B, C, D, p, xd_half, f_half, noise, NOISE_RATE, step, n_steps, out_every, delay_steps)
     start = _time.perf_counter()
     quiet = noise_free_steps(noise, step, n_steps)     # the start-up's steps
-    s, rec, u_hist = _start_up(reference, gains, p, args, quiet)
+    s, rec, u_hist = _start_up(reference, gains, p, args, quiet, load, observer)
     r = _simulate(s, *args, quiet, n_steps + 1, rec, u_hist)
     wall = _time.perf_counter() - start
     rec = rec[:r]
@@ -172,5 +182,6 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     return TrackingResult(
         time=t, reference=rec[:, 3], position=rec[:, 0], measured=rec[:, 1], control=rec[:, 2],
         metadata={"realization": "ideal", "solver": solver,
-                  "step_s": step, "loop_delay_s": loop_delay, "wall_s": wall, "gains": gains.__dict__.copy()},
+                  "step_s": step, "loop_delay_s": loop_delay, "wall_s": wall, "gains": gains.__dict__.copy(),
+                  **({} if load is None and observer else {"load": repr(load), "observer": observer})},
         info=run_info("ideal", plant, spec, gains, solver, ("numba",)))

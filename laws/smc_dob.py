@@ -102,6 +102,17 @@ def blocks(gains: SmcDobGains) -> dict[str, control.TransferFunction]:
     }
 
 
+def without_observer(parts: Mapping[str, Any]) -> dict[str, Any]:
+    """`parts` (the law's dynamic blocks, transfer functions or (num, den) pairs, continuous or discrete) with
+    the disturbance observer taken out: its filter g/(s+g) replaced by 0, so the estimate u_hat is 0 and
+    u = u_smc (the SMC law alone, its PI on phi kept). What every realization's "observer off" is."""
+    out = dict(parts)
+    f = out["observer_filter"]
+    out["observer_filter"] = (control.tf([0.0], [1.0], f.dt) if isinstance(f, control.TransferFunction)
+                              else (np.zeros(1), np.ones(1)))
+    return out
+
+
 def controller(gains: SmcDobGains, parts: Mapping[str, control.TransferFunction] | None = None
                ) -> control.StateSpace:
     """The whole law as one system: inputs ``xd, xm`` [m], output ``u`` [V].

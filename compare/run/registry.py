@@ -12,6 +12,7 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
+from piezo_smc.compare.cases.disturbance import DISTURBANCES
 from piezo_smc.compare.cases.experiments import EXPERIMENTS, Experiment, Outcome, Scripted, System, SystemOption
 
 
@@ -40,19 +41,44 @@ def liu_sets() -> tuple[str, ...]:
     return PAPER_SETS
 
 
+def disturbance_experiment(name: str, out_dir: Path) -> Outcome:
+    """The disturbance experiment `name` (`compare.run.disturbance.run_experiment`) into `out_dir`."""
+    from piezo_smc.compare.run.disturbance import run_experiment
+    return run_experiment(name, out_dir)
+
+
+def disturbance_closing(rows: list[dict]) -> str:
+    """The comparison closing the disturbance section (`compare.report.disturbance.closing_markdown`)."""
+    from piezo_smc.compare.report.disturbance import closing_markdown
+    return closing_markdown(rows)
+
+
+def disturbance_parameters() -> list[tuple]:
+    """The disturbance experiments' settings for `piezo-smc params` (`compare.cases.disturbance`)."""
+    from piezo_smc.compare.cases import disturbance as d
+    return [("disturbance.force_fraction", d.FORCE_FRACTION, "1", "load force as a fraction of the blocked force "
+             "k x stroke (the level in N: the report's disturbance section)"),
+            ("disturbance.step_rise", d.STEP_RISE, "s", "rise time of a load step (a linear ramp)"),
+            ("disturbance.recovery_fraction", d.RECOVERY_FRACTION, "1", "recovery band: within this fraction of "
+             "the peak deviation for good")]
+
+
 SYSTEMS: dict[str, System] = {s.name: s for s in (
     System("liu", "Liu et al. (2005)", "piezo + voice-coil dual-stage positioner",
            closing=liu_audit, parameters=liu_parameters,
            options=(SystemOption("--liu-set", "parameter_set", liu_sets, "parameter set",
                                  "named parameter set (interpretation of the paper) for the liu-* experiments; "
                                  "default 'stated' (see docs/liu.md)"),)),
+    System("disturbance", "Disturbance rejection", "a load force on the stage, the observer on and off",
+           closing=disturbance_closing, parameters=disturbance_parameters),
 )}
 
 #: (system, option) of every system's run options, in declaration order.
 SYSTEM_OPTIONS: tuple[tuple[System, SystemOption], ...] = tuple((s, o) for s in SYSTEMS.values() for o in s.options)
 
 SCRIPTED: dict[str, Scripted] = {e.name: e for e in (
-    Scripted(f"liu-fig{n}", "liu", partial(liu_figure, n)) for n in (11, 13, 14, 15))}
+    *(Scripted(f"liu-fig{n}", "liu", partial(liu_figure, n)) for n in (11, 13, 14, 15)),
+    *(Scripted(name, "disturbance", partial(disturbance_experiment, name)) for name in DISTURBANCES))}
 
 #: Every experiment of both papers, by name: what `piezo-smc run --experiments` selects from.
 REGISTRY: dict[str, Experiment | Scripted] = {**EXPERIMENTS, **SCRIPTED}
