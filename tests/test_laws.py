@@ -148,7 +148,7 @@ def test_the_noise_free_start_up_is_simulated_once_and_changes_nothing(plant):
             assert 0.04 / step < quiet < 0.05 / step and not noise[:int(quiet * step * NOISE_RATE) + 1].any()
             rec, u_hist = np.empty((n // 2 + 1, 4)), np.zeros(n + 1)
             rows = ideal._simulate(np.zeros(5 + A.shape[0]), A, B, C, D, p.packed(), sampled(reference, 2 * n + 1, step / 2),
-                                   noise, NOISE_RATE, step, n, 2, round(delay / step), 0, n + 1, rec, u_hist)
+                                   np.zeros(2 * n + 1), noise, NOISE_RATE, step, n, 2, round(delay / step), 0, n + 1, rec, u_hist)
             whole = rec[:rows]
             assert np.array_equal(split.position, whole[:, 0]) and np.array_equal(split.control, whole[:, 2])
             assert np.array_equal(split.measured, whole[:, 1])
