@@ -19,7 +19,7 @@ from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
-from piezo_smc.compare.run.registry import SYSTEMS
+from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
 from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
@@ -65,13 +65,22 @@ def _scripted_job(job: tuple[Scripted, Path, dict[str, Any]]) -> Outcome:
     return experiment.run(out, options)
 
 
+def _system_options(plan: Plan, name: str) -> dict[str, Any]:
+    """The options system `name`'s experiments and closing get: its own (`Plan.system_options`), and for a system
+    on the Yannier stage (`registry.ON_THE_STAGE`) the run's realizations, plant, base spec and design rule."""
+    options = dict(plan.system_options.get(name, {}))
+    if name in ON_THE_STAGE:
+        options.update(realizations=tuple(plan.realizations), plant=plan.plant, spec=plan.spec, rule=plan.rule)
+    return options
+
+
 def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> list[tuple]:
     """Per system of the plan's scripted experiments (in order): (`System`, its outcomes, the
     markdown closing its section; the closing also gets its outcomes' summary rows as ``rows``)."""
     out = []
     for name in dict.fromkeys(e.system for e in scripted):
         outs = [o for e, o in zip(scripted, outcomes) if e.system == name]
-        closing = SYSTEMS[name].closing(**plan.system_options.get(name, {}), rows=[r for o in outs for r in o.rows])
+        closing = SYSTEMS[name].closing(**_system_options(plan, name), rows=[r for o in outs for r in o.rows])
         out.append((SYSTEMS[name], outs, closing))
     return out
 
@@ -353,7 +362,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     verify = "analog" in plan.realizations and bool(runs.experiments)
 
     def side(circuit: DesignSpec) -> list[Job]:
-        jobs = [(e.name, _scripted_job, ((e, stage / e.system, plan.system_options.get(e.system, {})),))
+        jobs = [(e.name, _scripted_job, ((e, stage / e.system, _system_options(plan, e.system)),))
                 for e in scripted]
         return jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 

@@ -13,6 +13,10 @@ with L the law's x_m -> u (`laws.smc_dob.law_polynomials`; observer off: `withou
 blocks, of the circuit's blocks (`circuits.loop_model.circuit_blocks`), or for the DSP the difference equations
 at z = e^{jwT} behind the hold and the compute delay d, H = e^{-jwdT} (1 - e^{-jwT}) / (jwT): the sampled loop
 at the force's frequency, its aliases at k/T +- f left out (the plant has fallen by (f / 10 kHz)^2 there).
+
+The runs take the run's realizations, plant, base spec and rule (`compare.run.comparison`); the DSP is the
+paper's platform, as its main rows (10 kHz, Euler law, the DS1102's compute delay, 12/16-bit converters), and
+the circuit the TL07x board, whatever `--sample-rate` or `--opamp` a run sets for its reference experiments.
 """
 
 from __future__ import annotations
@@ -40,12 +44,13 @@ ANALOG_MAX_STEP = 20e-6
 FIT_FLOOR = 0.05
 
 
-def designs(plant: PlantParams) -> dict[str, object]:
-    """The frozen design (`compare.run.design.design_for`, the run's) of each realization: its `DesignSpec`."""
+def designs(plant: PlantParams, spec=None, rule=None, realizations=REALIZATIONS) -> dict[str, object]:
+    """Each realization's `DesignSpec` as a run designs it (`compare.run.design.design_for` from the base `spec`
+    by `rule`, defaults: the frozen designs of the default plant)."""
     from piezo_smc.compare.run.design import design_for
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
-    return {r: design_for(r, plant, DesignSpec(), DesignRule(), {}, {}).spec for r in REALIZATIONS}
+    return {r: design_for(r, plant, spec or DesignSpec(), rule or DesignRule(), {}, {}).spec for r in realizations}
 
 
 def _law_at(realization: str, gains, observer: bool, w: np.ndarray, dsp_T: float, method: str) -> np.ndarray:
@@ -68,14 +73,14 @@ def predicted(realization: str, plant: PlantParams, spec, frequencies, observer:
               hysteresis_slope: float | None = None) -> np.ndarray:
     """x / F_ext [m/N] (complex) of `realization`'s linearized loop at `frequencies` [Hz] (module docstring);
     `hysteresis_slope` a (default the Bouc-Wen A: a small load from rest moves h along its initial slope)."""
-    from piezo_smc.discrete.platform import DEFAULT_DELAY
+    from piezo_smc.discrete.platform import DEFAULT_DELAY, PAPER_SAMPLE_RATE
     from piezo_smc.laws.design_rule import plant_polynomials
     from piezo_smc.laws.smc_dob import design
     a = plant.stage.bw_alpha if hysteresis_slope is None else hysteresis_slope
     st = plant.stage
     w = 2 * np.pi * np.asarray(frequencies, float)
     s = 1j * w
-    T = 1.0 / 10e3
+    T = 1.0 / PAPER_SAMPLE_RATE
     gains = design(plant, spec)
     law = _law_at(realization, gains, observer, w, T, "euler")
     num, den = plant_polynomials(plant, a)
@@ -144,18 +149,21 @@ def measure(realization: str, run: dist.Disturbance, plant: PlantParams, spec, l
     return out
 
 
-def run_experiment(name: str, out_dir: Path) -> Outcome:
-    """The scripted experiment `name` (`compare.cases.disturbance.DISTURBANCES`): every run on every realization,
-    observer on and off; its rows, its figure and its report section (`compare.report.disturbance`)."""
+def run_experiment(name: str, out_dir: Path, realizations=REALIZATIONS, plant: PlantParams | None = None,
+                   spec=None, rule=None) -> Outcome:
+    """The scripted experiment `name` (`compare.cases.disturbance.DISTURBANCES`): every run on each of
+    `realizations` (in `REALIZATIONS`' order), observer on and off, on `plant` with the designs a run gives
+    (`designs`); its rows, its figure and its report section (`compare.report.disturbance`)."""
     from piezo_smc.compare.report import disturbance as report
-    plant = PlantParams()
-    specs = designs(plant)
+    plant = PlantParams() if plant is None else plant
+    reals = [r for r in REALIZATIONS if r in realizations]
+    specs = designs(plant, spec, rule, reals)
     level = dist.force_level(plant)
     rows = [measure(r, run, plant, specs[r], level, on) for run in dist.DISTURBANCES[name]
-            for r in REALIZATIONS for on in OBSERVER.values()]
+            for r in reals for on in OBSERVER.values()]
     figures = []
     if name == "disturbance-sine":
         curves = {(r, state): predicted(r, plant, specs[r], report.CURVE_HZ, on)
-                  for r in REALIZATIONS for state, on in OBSERVER.items()}
+                  for r in reals for state, on in OBSERVER.items()}
         figures.append(report.rejection_figure(rows, curves, out_dir / "disturbance_rejection.png"))
     return Outcome(name, rows, figures, report.experiment_markdown(name, rows, level, plant))

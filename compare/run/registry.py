@@ -41,13 +41,14 @@ def liu_sets() -> tuple[str, ...]:
     return PAPER_SETS
 
 
-def disturbance_experiment(name: str, out_dir: Path) -> Outcome:
-    """The disturbance experiment `name` (`compare.run.disturbance.run_experiment`) into `out_dir`."""
+def disturbance_experiment(name: str, out_dir: Path, **context) -> Outcome:
+    """The disturbance experiment `name` (`compare.run.disturbance.run_experiment`) into `out_dir`, with the run's
+    realizations, plant, base spec and rule (`context`)."""
     from piezo_smc.compare.run.disturbance import run_experiment
-    return run_experiment(name, out_dir)
+    return run_experiment(name, out_dir, **context)
 
 
-def disturbance_closing(rows: list[dict]) -> str:
+def disturbance_closing(rows: list[dict], **context) -> str:
     """The comparison closing the disturbance section (`compare.report.disturbance.closing_markdown`)."""
     from piezo_smc.compare.report.disturbance import closing_markdown
     return closing_markdown(rows)
@@ -73,12 +74,19 @@ SYSTEMS: dict[str, System] = {s.name: s for s in (
            closing=disturbance_closing, parameters=disturbance_parameters),
 )}
 
+#: The systems whose scripted experiments run on the Yannier stage: they get the run's realizations, plant, base
+#: spec and design rule besides their own options (`compare.run.comparison`).
+ON_THE_STAGE = frozenset({"disturbance"})
+
 #: (system, option) of every system's run options, in declaration order.
 SYSTEM_OPTIONS: tuple[tuple[System, SystemOption], ...] = tuple((s, o) for s in SYSTEMS.values() for o in s.options)
 
 SCRIPTED: dict[str, Scripted] = {e.name: e for e in (
-    *(Scripted(f"liu-fig{n}", "liu", partial(liu_figure, n)) for n in (11, 13, 14, 15)),
-    *(Scripted(name, "disturbance", partial(disturbance_experiment, name)) for name in DISTURBANCES))}
+    Scripted(f"liu-fig{n}", "liu", partial(liu_figure, n)) for n in (11, 13, 14, 15))}
+
+#: The disturbance experiments (`compare.cases.disturbance.DISTURBANCES`), scripted on the Yannier stage.
+DISTURBANCE_EXPERIMENTS: dict[str, Scripted] = {
+    name: Scripted(name, "disturbance", partial(disturbance_experiment, name)) for name in DISTURBANCES}
 
 #: Every experiment of both papers, by name: what `piezo-smc run --experiments` selects from.
-REGISTRY: dict[str, Experiment | Scripted] = {**EXPERIMENTS, **SCRIPTED}
+REGISTRY: dict[str, Experiment | Scripted] = {**EXPERIMENTS, **SCRIPTED, **DISTURBANCE_EXPERIMENTS}
