@@ -16,6 +16,7 @@ nav:
       - Calibration: calibration.md
       - The report: report.md
       - Liu et al. (2005): liu.md
+      - Disturbance rejection: disturbance.md
 markdown_extensions:
   - admonition
   - toc:

@@ -71,9 +71,11 @@ def experiment_markdown(name: str, rows: Sequence[dict], level: float, plant) ->
     return head + note + "\n\n" + sine_table(rows)
 
 
-def rejection_figure(rows: Sequence[dict], curves: dict[tuple[str, str], np.ndarray], path: Path) -> Path:
-    """|x/F_ext| [um/N] against f [Hz], one panel per realization (shared axes): predicted lines (observer on
-    solid, off dashed) and simulated points (on filled, off open)."""
+def rejection_figure(rows: Sequence[dict], curves: dict[tuple[str, str], np.ndarray], stage: np.ndarray,
+                     path: Path) -> Path:
+    """|x/F_ext| [um/N] against f [Hz] (`CURVE_HZ`), one panel per realization (shared axes): predicted lines
+    (observer on solid, off dashed), simulated points (on filled, off open) and the stage alone without control
+    (`stage`, x/F of the flexure, dotted)."""
     plt = _pyplot()
     reals = list(dict.fromkeys(r for r, _ in curves))
     fig, axes = plt.subplots(1, len(reals), figsize=(4.2 * len(reals), 3.8), sharex=True, sharey=True)
@@ -85,6 +87,7 @@ def rejection_figure(rows: Sequence[dict], curves: dict[tuple[str, str], np.ndar
             pts = [r for r in rows if r["realization"] == real and r["observer"] == state]
             ax.loglog([r["frequency_hz"] for r in pts], [r["x_over_f_m_per_n"] * 1e6 for r in pts], "o",
                       mfc=face, mec=colour, color=colour, ms=6, label=f"simulated, observer {state}")
+        ax.loglog(CURVE_HZ, np.abs(stage) * 1e6, ":", color="#555555", lw=1.0, label="stage alone (no control)")
         ax.set_title(REALIZATION_TITLES.get(real, real), fontsize=10)
         ax.set_xlabel("load-force frequency [Hz]")
         ax.grid(True, which="both", alpha=0.3)

@@ -77,7 +77,6 @@ def predicted(realization: str, plant: PlantParams, spec, frequencies, observer:
     from piezo_smc.laws.design_rule import plant_polynomials
     from piezo_smc.laws.smc_dob import design
     a = plant.stage.bw_alpha if hysteresis_slope is None else hysteresis_slope
-    st = plant.stage
     w = 2 * np.pi * np.asarray(frequencies, float)
     s = 1j * w
     T = 1.0 / PAPER_SAMPLE_RATE
@@ -87,7 +86,14 @@ def predicted(realization: str, plant: PlantParams, spec, frequencies, observer:
     loop = np.polyval(num, s) / np.polyval(den, s) * law
     if realization == "dsp":
         loop = loop * np.exp(-s * DEFAULT_DELAY * T) * (1 - np.exp(-s * T)) / (s * T)
-    return -1.0 / (st.mass * s**2 + st.damping * s + st.stiffness) / (1.0 - loop)
+    return stage_compliance(plant, frequencies) / (1.0 - loop)
+
+
+def stage_compliance(plant: PlantParams, frequencies) -> np.ndarray:
+    """x / F_ext [m/N] (complex) of the stage alone, without control (the flexure: -1 / (m s^2 + c s + k))."""
+    st = plant.stage
+    s = 2j * np.pi * np.asarray(frequencies, float)
+    return -1.0 / (st.mass * s**2 + st.damping * s + st.stiffness)
 
 
 def prediction_bracket(realization: str, plant: PlantParams, spec, frequency: float, observer: bool,
@@ -165,5 +171,6 @@ def run_experiment(name: str, out_dir: Path, realizations=REALIZATIONS, plant: P
     if name == "disturbance-sine":
         curves = {(r, state): predicted(r, plant, specs[r], report.CURVE_HZ, on)
                   for r in reals for state, on in OBSERVER.items()}
-        figures.append(report.rejection_figure(rows, curves, out_dir / "disturbance_rejection.png"))
+        figures.append(report.rejection_figure(rows, curves, stage_compliance(plant, report.CURVE_HZ),
+                                               out_dir / "disturbance_rejection.png"))
     return Outcome(name, rows, figures, report.experiment_markdown(name, rows, level, plant))
