@@ -167,3 +167,22 @@ def test_registry_lists_the_disturbance_experiments():
     assert names == list(dist.DISTURBANCES)
     assert all(REGISTRY[n].system == "disturbance" for n in names)
     assert "disturbance" in SYSTEMS
+
+
+def test_run_help_lists_and_a_run_reports_them(tmp_path, capsys):
+    """`piezo-smc run --help` names every disturbance experiment; a run of one on the ideal loop writes its rows
+    (observer on and off) into summary.json and its section into the report, and runs no other realization."""
+    import json
+    from piezo_smc.compare.cli.main import main
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    for name in dist.DISTURBANCES:
+        assert name in help_text.replace("- ", "-")
+    out = tmp_path / "r"
+    assert main(["run", "--experiments", "disturbance-step-rest", "--realizations", "ideal", "--out", str(out),
+                 "--quiet"]) == 0
+    rows = json.loads((out / "summary.json").read_text())["rows"]
+    assert [(r["realization"], r["observer"]) for r in rows] == [("ideal", "on"), ("ideal", "off")]
+    assert rows[1]["peak_deviation_m"] > rows[0]["peak_deviation_m"] > 0
+    assert "What the observer buys" in (out / "summary.md").read_text()

@@ -67,10 +67,12 @@ def _scripted_job(job: tuple[Scripted, Path, dict[str, Any]]) -> Outcome:
 
 def _system_options(plan: Plan, name: str) -> dict[str, Any]:
     """The options system `name`'s experiments and closing get: its own (`Plan.system_options`), and for a system
-    on the Yannier stage (`registry.ON_THE_STAGE`) the run's realizations, plant, base spec and design rule."""
+    on the Yannier stage (`registry.ON_THE_STAGE`) the run's realizations, plant, base spec, design rule and
+    whether the gains are fixed (`Plan.fixed_gains`)."""
     options = dict(plan.system_options.get(name, {}))
     if name in ON_THE_STAGE:
-        options.update(realizations=tuple(plan.realizations), plant=plan.plant, spec=plan.spec, rule=plan.rule)
+        options.update(realizations=tuple(plan.realizations), plant=plan.plant, spec=plan.spec, rule=plan.rule,
+                       fixed_gains=plan.fixed_gains)
     return options
 
 

@@ -44,13 +44,18 @@ ANALOG_MAX_STEP = 20e-6
 FIT_FLOOR = 0.05
 
 
-def designs(plant: PlantParams, spec=None, rule=None, realizations=REALIZATIONS) -> dict[str, object]:
+def designs(plant: PlantParams, spec=None, rule=None, realizations=REALIZATIONS,
+            fixed_gains: bool = False) -> dict[str, object]:
     """Each realization's `DesignSpec` as a run designs it (`compare.run.design.design_for` from the base `spec`
-    by `rule`, defaults: the frozen designs of the default plant)."""
+    by `rule`, defaults: the frozen designs of the default plant; `fixed_gains`: `spec` as given, as
+    ``run --gains fixed``)."""
     from piezo_smc.compare.run.design import design_for
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
-    return {r: design_for(r, plant, spec or DesignSpec(), rule or DesignRule(), {}, {}).spec for r in realizations}
+    spec = spec or DesignSpec()
+    if fixed_gains:
+        return {r: spec for r in realizations}
+    return {r: design_for(r, plant, spec, rule or DesignRule(), {}, {}).spec for r in realizations}
 
 
 def _law_at(realization: str, gains, observer: bool, w: np.ndarray, dsp_T: float, method: str) -> np.ndarray:
@@ -156,14 +161,14 @@ def measure(realization: str, run: dist.Disturbance, plant: PlantParams, spec, l
 
 
 def run_experiment(name: str, out_dir: Path, realizations=REALIZATIONS, plant: PlantParams | None = None,
-                   spec=None, rule=None) -> Outcome:
+                   spec=None, rule=None, fixed_gains: bool = False) -> Outcome:
     """The scripted experiment `name` (`compare.cases.disturbance.DISTURBANCES`): every run on each of
     `realizations` (in `REALIZATIONS`' order), observer on and off, on `plant` with the designs a run gives
     (`designs`); its rows, its figure and its report section (`compare.report.disturbance`)."""
     from piezo_smc.compare.report import disturbance as report
     plant = PlantParams() if plant is None else plant
     reals = [r for r in REALIZATIONS if r in realizations]
-    specs = designs(plant, spec, rule, reals)
+    specs = designs(plant, spec, rule, reals, fixed_gains)
     level = dist.force_level(plant)
     rows = [measure(r, run, plant, specs[r], level, on) for run in dist.DISTURBANCES[name]
             for r in reals for on in OBSERVER.values()]

@@ -43,7 +43,7 @@ def liu_sets() -> tuple[str, ...]:
 
 def disturbance_experiment(name: str, out_dir: Path, **context) -> Outcome:
     """The disturbance experiment `name` (`compare.run.disturbance.run_experiment`) into `out_dir`, with the run's
-    realizations, plant, base spec and rule (`context`)."""
+    realizations, plant, base spec, rule and fixed-gains flag (`context`)."""
     from piezo_smc.compare.run.disturbance import run_experiment
     return run_experiment(name, out_dir, **context)
 
@@ -75,7 +75,7 @@ SYSTEMS: dict[str, System] = {s.name: s for s in (
 )}
 
 #: The systems whose scripted experiments run on the Yannier stage: they get the run's realizations, plant, base
-#: spec and design rule besides their own options (`compare.run.comparison`).
+#: spec, design rule and fixed-gains flag besides their own options (`compare.run.comparison`).
 ON_THE_STAGE = frozenset({"disturbance"})
 
 #: (system, option) of every system's run options, in declaration order.
