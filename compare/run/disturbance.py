@@ -134,7 +134,9 @@ def measure(realization: str, run: dist.Disturbance, plant: PlantParams, spec, l
     t = loaded.time
     out = {"experiment": run.name, "realization": realization, "observer": "on" if observer else "off",
            "description": run.description, "load": run.kind, "load_level_n": level, "load_onset_s": run.onset,
-           "tracking": run.tracking, "duration_s": run.duration, "noise": "noise-free (one run)"}
+           "tracking": run.tracking, "duration_s": run.duration, "noise": "noise-free (one run)",
+           "solver": loaded.metadata.get("solver", ""), **({"stages": loaded.metadata["stages"]}
+                                                          if "stages" in loaded.metadata else {})}
     after = t >= run.onset
     drive = plant.amplifier.gain * np.abs(loaded.control[after]).max()
     out["drive_max_v"] = float(np.abs(loaded.control[after]).max())
