@@ -21,7 +21,6 @@ the circuit the TL07x board, whatever `--sample-rate` or `--opamp` a run sets fo
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -137,9 +136,8 @@ def measure(realization: str, run: dist.Disturbance, plant: PlantParams, spec, l
            "tracking": run.tracking, "duration_s": run.duration, "noise": "noise-free (one run)",
            "solver": loaded.metadata.get("solver", ""), **({"stages": loaded.metadata["stages"]}
                                                           if "stages" in loaded.metadata else {})}
-    after = t >= run.onset
-    drive = plant.amplifier.gain * np.abs(loaded.control[after]).max()
-    out["drive_max_v"] = float(np.abs(loaded.control[after]).max())
+    u_max = float(np.abs(loaded.control[t >= run.onset]).max())
+    out.update(drive_max_v=u_max, piezo_swing_v=plant.amplifier.gain * u_max)     # [V] controller, amplifier target
     if run.kind == "step":
         out.update(dist.step_metrics(t, deviation, run.onset))
     else:
@@ -157,7 +155,6 @@ def measure(realization: str, run: dist.Disturbance, plant: PlantParams, spec, l
                                            float(np.abs(loaded.control[window]).max() * plant.amplifier.gain))
             out.update({"predicted_x_over_f_m_per_n": float(abs(pred)), "predicted_low_m_per_n": low,
                         "predicted_high_m_per_n": high, "agrees": bool(low <= abs(ratio) <= high)})
-    out["piezo_swing_v"] = float(drive)
     out["cpu_s"] = time.process_time() - start
     return out
 
