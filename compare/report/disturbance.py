@@ -38,10 +38,9 @@ def sine_table(rows: Sequence[dict]) -> str:
     """|x/F| simulated and predicted [um/N] (the bracket), the peak deviation [nm] per frequency, realization, observer."""
     body = []
     for r in rows:
-        predicted = ("-" if "predicted_x_over_f_m_per_n" not in r else
-                     f"{r['predicted_x_over_f_m_per_n'] * 1e6:.4g} ({r['predicted_low_m_per_n'] * 1e6:.4g}.."
+        predicted = (f"{r['predicted_x_over_f_m_per_n'] * 1e6:.4g} ({r['predicted_low_m_per_n'] * 1e6:.4g}.."
                      f"{r['predicted_high_m_per_n'] * 1e6:.4g})")
-        verdict = "-" if "agrees" not in r else ("yes" if r["agrees"] else "**no**")
+        verdict = "yes" if r["agrees"] else "**no**"
         body.append([f"{r['frequency_hz']:g}", r["realization"], r["observer"], f"{r['x_over_f_m_per_n'] * 1e6:.4g}",
                      f"{r['x_over_f_phase_deg']:.0f}", predicted, verdict, _num(r["peak_deviation_m"], 1e9, 4)])
     return md_table(["f [Hz]", "realization", "observer", "simulated abs(x/F) [um/N]", "phase [deg]",
@@ -64,10 +63,10 @@ def experiment_markdown(name: str, rows: Sequence[dict], level: float, plant) ->
         return head + "\n\n" + step_table(rows)
     note = ("\n\nabs(x/F): the deviation's fundamental (least squares over the last whole periods, "
             f"from {first['fit_start_s'] * 1e3:.0f} ms on) over the force amplitude.")
-    if not first["tracking"]:
-        note += (" Predicted: each realization's loop model at the Bouc-Wen initial slope a = A (a small load "
-                 "from rest moves h along it); the bracket spans the slopes that the run's piezo swing reaches "
-                 "(A (1 - (B + G) v) .. A) widened by the fit's 5 % (`compare.run.disturbance`).")
+    note += (" Predicted: each realization's loop model at the Bouc-Wen initial slope a = A (a small load "
+             "from rest moves h along it); the bracket spans the slopes that the run's piezo swing v reaches "
+             "(A (1 - (B + G) v) .. A" + (", the tracking's swing included" if first["tracking"] else "")
+             + ") widened by the fit's 5 % (`compare.run.disturbance`).")
     return head + note + "\n\n" + sine_table(rows)
 
 

@@ -103,8 +103,9 @@ def stage_compliance(plant: PlantParams, frequencies) -> np.ndarray:
 def prediction_bracket(realization: str, plant: PlantParams, spec, frequency: float, observer: bool,
                        drive_v: float) -> tuple[float, float]:
     """(low, high) |x/F| [m/N] at `frequency` [Hz] over the hysteresis slopes the run's piezo swing `drive_v`
-    [V] (amplitude) spans: from rest h follows dh/dv = A - c h with |c| <= B + G and |h| <= A drive_v, so the
-    small-signal slope a lies in [A (1 - (B + G) drive_v), A]; widened by `FIT_FLOOR`."""
+    [V] (amplitude; while tracking, the reference's swing included) spans: from rest h follows dh/dv = A - c h
+    with |c| <= B + G and |h| <= A drive_v, so the small-signal slope a lies in [A (1 - (B + G) drive_v), A];
+    widened by `FIT_FLOOR`."""
     st = plant.stage
     slopes = (st.bw_alpha * max(0.0, 1.0 - (st.bw_beta + st.bw_gamma) * drive_v), st.bw_alpha)
     values = [abs(predicted(realization, plant, spec, [frequency], observer, a)[0]) for a in slopes]
@@ -149,12 +150,11 @@ def measure(realization: str, run: dist.Disturbance, plant: PlantParams, spec, l
                     "peak_deviation_m": float(np.abs(deviation[window]).max()),
                     "fundamental_m": float(abs(amp)), "x_over_f_m_per_n": float(abs(ratio)),
                     "x_over_f_phase_deg": float(np.degrees(np.angle(ratio)))})
-        if not run.tracking:
-            pred = predicted(realization, plant, spec, [run.frequency], observer)[0]
-            low, high = prediction_bracket(realization, plant, spec, run.frequency, observer,
-                                           float(np.abs(loaded.control[window]).max() * plant.amplifier.gain))
-            out.update({"predicted_x_over_f_m_per_n": float(abs(pred)), "predicted_low_m_per_n": low,
-                        "predicted_high_m_per_n": high, "agrees": bool(low <= abs(ratio) <= high)})
+        pred = predicted(realization, plant, spec, [run.frequency], observer)[0]
+        low, high = prediction_bracket(realization, plant, spec, run.frequency, observer,
+                                       plant.amplifier.gain * float(np.abs(loaded.control[window]).max()))
+        out.update({"predicted_x_over_f_m_per_n": float(abs(pred)), "predicted_low_m_per_n": low,
+                    "predicted_high_m_per_n": high, "agrees": bool(low <= abs(ratio) <= high)})
     out["cpu_s"] = time.process_time() - start
     return out
 
