@@ -2,7 +2,9 @@
 
 ``bom.csv`` has one row per part (`HEADERS`): designator, value, series, tolerance, distribution,
 matched group and its ratio tolerance, block, part (the block's own reference, e.g. ``Rf``),
-count; then the op-amp packages, their unused sections (tied off) and the supply decoupling.
+count; then the op-amp packages, their unused sections (tied off) and the supply decoupling. A text cell
+that a spreadsheet would take for a formula is quoted (`spreadsheet_safe`, in bom.csv and bom.md alike) and
+read back as written (`from_spreadsheet`); a ``--parts`` file is a regular file of at most `MAX_BOM_BYTES`.
 A user edits the file and feeds it back (`read_bom`, ``verify --parts FILE``, ``run --parts
 FILE``): only the parts' rows are read into the board; the rest is checked for known designators.
 
@@ -21,8 +23,8 @@ from piezo_smc.circuits.ngspice import OperatingPointError
 from piezo_smc.circuits.parts import Board, PartSpec, check_value, parse_distribution, parse_percent, parse_value
 from piezo_smc.plants.config import ParameterError
 
-#: op-amp model -> (orderable package, op-amps per package). OP27 is a single; a vendor model is
-#: counted as singles under its subcircuit's name.
+#: op-amp model -> (orderable package, op-amps per package). OP27 is a single; a vendor model fills the
+#: TL074's sections (`_package`).
 PACKAGES = {"tl07x": ("TL074 quad (TL07x)", 4), "ideal": ("TL074 quad (for the ideal model)", 4),
             "op27": ("OP27 single", 1)}
 HEADERS = ("designator", "value", "series", "tolerance", "distribution", "match", "match tolerance", "block",
@@ -48,8 +50,49 @@ class BomLine:
     count: int
 
     def row(self) -> tuple:
-        return (self.designator, self.value, self.series, self.tolerance, self.distribution, self.match,
-                self.match_tolerance, self.block, self.part, self.count)
+        """The cells under `HEADERS`, the text ones `spreadsheet_safe`."""
+        return tuple(spreadsheet_safe(c) if isinstance(c, str) else c for c in (
+            self.designator, self.value, self.series, self.tolerance, self.distribution, self.match,
+            self.match_tolerance, self.block, self.part, self.count))
+
+
+#: A text cell starting with one of these (and longer than it) is a formula to a spreadsheet (OWASP "CSV
+#: injection"): `spreadsheet_safe` quotes it with a leading apostrophe, `from_spreadsheet` takes it off.
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+#: A ``--parts`` file larger than this is refused [bytes] (verify's own bom.csv has ~5 kB).
+MAX_BOM_BYTES = 1 << 20
+
+
+def spreadsheet_safe(text: str) -> str:
+    """`text` as a cell a spreadsheet shows and does not evaluate ('=HYPERLINK(..)' -> "'=HYPERLINK(..)")."""
+    return "'" + text if len(text) > 1 and text.startswith(FORMULA_STARTS) else text
+
+
+def from_spreadsheet(text: str) -> str:
+    """The cell `spreadsheet_safe` made of `text`, back (a round trip through ``verify --parts``)."""
+    return text[1:] if text.startswith("'") and spreadsheet_safe(text[1:]) == text else text
+
+
+def _read_bounded(path: Path) -> str:
+    """A ``--parts`` file's text: a regular file (a FIFO or a device is refused at once, without blocking) of
+    at most `MAX_BOM_BYTES`; `ParameterError` otherwise."""
+    import os
+    import stat
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise ParameterError(f"--parts {path}: cannot read it ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as fh:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ParameterError(f"--parts {path}: not a regular file; give a bom.csv file")
+        data = fh.read(MAX_BOM_BYTES + 1)
+    if len(data) > MAX_BOM_BYTES:
+        raise ParameterError(f"--parts {path}: over the {MAX_BOM_BYTES} bytes a parts file may have")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"--parts {path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
 
 
 def eng(value: float, unit: str) -> str:
@@ -72,10 +115,13 @@ def designators(blocks: list[Block]) -> dict[tuple[str, str], str]:
 
 
 def _package(opamp: str) -> tuple[str, int]:
+    """(package, op-amps per package) of `opamp`: a vendor model fills each section of the frozen board's
+    TL074 quads (one model per section, the designators of the board kept)."""
     if opamp in PACKAGES:
         return PACKAGES[opamp]
     from piezo_smc.circuits.vendor import vendor_opamp
-    return f"{vendor_opamp(opamp).subckt_model} (vendor model, single)", 1
+    package, per = PACKAGES["tl07x"]
+    return f"{package}, each section simulated by the vendor model {vendor_opamp(opamp).subckt_model}", per
 
 
 def opamp_designators(blocks: list[Block], per_package: int) -> dict[str, str]:
@@ -177,10 +223,7 @@ def read_bom(path: Path, blocks: list[Block], opamp: str = "tl07x") -> Board:
     _, per = _package(opamp)
     other = set(opamp_designators(blocks, per).values()) | set(unused_sections(blocks, per)) \
         | {d for d, _, _ in decoupling(blocks, per)}
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"--parts {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+    text = _read_bounded(path)
     try:
         rows = list(csv.reader(text.splitlines(), strict=True))
     except csv.Error as exc:
@@ -205,7 +248,7 @@ def read_bom(path: Path, blocks: list[Block], opamp: str = "tl07x") -> Board:
 
         def field(name: str) -> str:
             k = col.get(name)
-            return row[k].strip() if k is not None and k < len(row) else ""
+            return from_spreadsheet(row[k].strip()) if k is not None and k < len(row) else ""
 
         names = [d.strip() for d in field("designator").split(",") if d.strip()]
         if not names:

@@ -323,6 +323,23 @@ def _command(cmd: str, deck: str) -> str:
     return _checked(inst.lines, rc, cmd, deck)
 
 
+#: Lines after an error line that ends in ":" ("Error on line:") that complete it: the card it names and why.
+_ERROR_TAIL = 2
+
+
+def _errors(lines: list[str]) -> list[str]:
+    """ngspice's error lines, each with the lines that complete it when it ends in ":" ("Error on line:", then
+    the card and, e.g., "Unable to find definition of model ...")."""
+    out = []
+    for k, ln in enumerate(lines):
+        if _is_error(ln):
+            text = ln.strip()
+            if text.endswith(":"):
+                text = " ".join([text] + [t.strip() for t in lines[k + 1:k + 1 + _ERROR_TAIL] if t.strip()])
+            out.append(text)
+    return out
+
+
 def _words(errors: list[str]) -> str:
     """The first error line, its progress prefix ("Trying gmin = ...") dropped, with the node that any
     line names."""
@@ -334,7 +351,7 @@ def _words(errors: list[str]) -> str:
 
 def _checked(lines: list[str], rc: int, cmd: str, deck: str) -> str:
     """ngspice's output of `cmd` as text; `NgspiceError` when it reports an error."""
-    errors = [ln.strip() for ln in lines if _is_error(ln)]
+    errors = _errors(lines)
     if rc or errors:
         msg = _words(errors) if errors else f"ngSpice_Command({cmd!r}) returned {rc}"
         raise NgspiceError(f"{deck}: ngspice: {msg}")
@@ -426,7 +443,7 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
     inst.lines = []
     with _signals_held():
         rc = inst._ngspice_shared.ngSpice_Circ(ffi.new("char *[]", keep))
-    errors = [ln.strip() for ln in inst.lines if _is_error(ln)]
+    errors = _errors(inst.lines)
     if rc or errors:
         raise NgspiceError(f"{deck}: ngspice: {_words(errors) if errors else f'ngSpice_Circ returned {rc}'}")
     try:
@@ -463,7 +480,7 @@ def run_batch(deck: Path, timeout: float = 600.0) -> str:
     proc = subprocess.run([exe, "-b", str(deck)], capture_output=True, text=True, timeout=timeout,
                           cwd=Path(deck).parent)
     out = proc.stdout + proc.stderr
-    errors = [ln.strip() for ln in out.splitlines() if _is_error(ln)]
+    errors = _errors(out.splitlines())
     if proc.returncode or errors:
         raise NgspiceError(f"{deck}: ngspice: {errors[0] if errors else f'exit code {proc.returncode}'}")
     return out

@@ -49,6 +49,9 @@ INTEGRATOR_SPEC = (0.001, "TNPW e3-class thin film 0.1 %, 25 ppm/K (integrator l
 MAX_TOLERANCE = 0.5
 #: A value this many times off the designed one (either way) is refused as a typo (a missing prefix).
 MAX_FACTOR = 10.0
+#: Relative slack of that bound [1]: a value typed exactly 10x off (56 nF for 5.6 nF: 10.000000000000002 in
+#: floating point) is at the bound, not beyond it; far below any real part's spread.
+FACTOR_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -181,8 +184,9 @@ def check_value(value: float, designed: float, kind: str) -> None:
     unit = "ohm" if kind == "R" else "F"
     if not (value > 0 and math.isfinite(value)):
         raise ValueError(f"value must be > 0, got {value:g} {unit}")
-    if not 1 / MAX_FACTOR <= value / designed <= MAX_FACTOR:
-        raise ValueError(f"{value:g} {unit} is {value / designed:.3g}x the designed {designed:g} {unit} "
+    ratio = value / designed
+    if not 1 / (MAX_FACTOR * (1 + FACTOR_SLACK)) <= ratio <= MAX_FACTOR * (1 + FACTOR_SLACK):
+        raise ValueError(f"{value:g} {unit} is {ratio:.3g}x the designed {designed:g} {unit} "
                          f"(more than {MAX_FACTOR:g}x off: a missing or wrong prefix?)")
 
 

@@ -15,12 +15,19 @@ among them), any other dot card, an include outside the folder, an include cycle
 `MAX_MODEL_BYTES` are refused with one line. The deck gets the cards inline, never the path.
 `check_loads` runs ngspice on the model in a child process with `CHECK_TIMEOUT_S` and
 `CHECK_MEMORY_BYTES`, so that a model on which ngspice crashes or runs away is one line; it also
-measures the model's GBW (its unity follower's -3 dB bandwidth, `gbw_of`), which the design rule's
-loop model uses (`circuits.loop_model`): one design per op-amp model in every command.
+measures the model's GBW (its open-loop gain's unity crossover, `gbw_of`), which the design rule's
+loop model uses for a redesign (`circuits.loop_model`, ``verify --redesign``, ``run``, ``design``); by default
+``verify`` checks the frozen TL07x board with the vendor model in each op-amp section.
+
+Vendor files as they come: a line of control bytes only (the DOS end-of-file 0x1A after ``.ends`` of TI's
+"Parts 4.01" files) is dropped with a note (`VendorOpAmp.notes`, printed as a warning), one inside a card
+refused. Down to the element, a model is data: XSPICE ``A`` elements, ``.model`` types outside
+`MODEL_TYPES` (code models) and any card naming a file (`FILE_WORD`) are refused before ngspice runs.
 
 PSpice syntax: a file using PSpice-only constructs (`PSPICE_MARKERS`: ``VALUE=``, ``TABLE``,
-``LAPLACE``, ``.FUNC``...) is run with ngspice's PSpice compatibility mode
-(``ngbehavior=ps``), announced by a ``* ngbehavior=ps`` line that `circuits.ngspice.run` obeys.
+``LAPLACE``, ``.FUNC``, ``if()``, ``VSWITCH``...) is run with ngspice's PSpice compatibility mode
+`PSPICE_MODE` (``psa``: ngspice 39's ``ps`` translates only included files, not the inlined cards),
+announced by a ``* ngbehavior=psa`` line that `circuits.ngspice.run` obeys.
 
 `boyle_model` writes the classic Boyle et al. (IEEE JSSC 1974) macromodel with a JFET input
 pair, the structure of TI's PSpice TL071 model, from A0, GBW, SR, rails and Rout:
@@ -38,6 +45,7 @@ import os
 import re
 import shlex
 import signal
+import stat
 import subprocess
 import sys
 from dataclasses import dataclass, field, replace
@@ -51,7 +59,10 @@ from piezo_smc.circuits.opamps import OPAMP_MODELS, OPAMPS, OpAmp
 PINS = ("in+", "in-", "v+", "v-", "out")
 #: Supply of a vendor model's power pins [V] (+-15 V, the datasheet conditions of tl07x/op27).
 SUPPLY = 15.0
-PSPICE_MARKERS = re.compile(r"(\bvalue\s*=|\btable\b|\blaplace\b|^\s*\.func\b|\bif\s*\(|\blimit\s*\()",
+#: ngspice 39's PSpice mode for a file with `PSPICE_MARKERS`: "psa" (PSpice syntax in every card; "ps" translates
+#: only included files, and the deck gets the cards inline: VSWITCH and if() then failed to load).
+PSPICE_MODE = "psa"
+PSPICE_MARKERS = re.compile(r"(\bvalue\s*=|\btable\b|\blaplace\b|^\s*\.func\b|\bif\s*\(|\blimit\s*\(|\b[vi]switch\b)",
                             re.IGNORECASE | re.MULTILINE)
 #: Miller capacitor of the generated Boyle model [F] (the value of TI's TL071 model).
 BOYLE_C2 = 15e-12
@@ -64,6 +75,18 @@ THERMAL_VOLTAGE = 0.025865     # [V] at 27 C
 
 #: The dot cards a model file may hold (besides ``.include``/``.lib``, inlined, and ``.end``, dropped).
 CARDS = (".subckt", ".ends", ".model", ".param", ".func")
+#: The ``.model`` types a model file may use: SPICE's primitive devices (ngspice manual ch. 7-11, and PSpice's
+#: VSWITCH/ISWITCH, which ngspice's PSpice mode reads as SW/CSW). Anything else is an XSPICE code model
+#: (``filesource``, ``d_source``...: C code that may read files), refused.
+MODEL_TYPES = frozenset({"r", "res", "c", "cap", "l", "ind", "sw", "csw", "vswitch", "iswitch", "urc", "ltra",
+                         "d", "npn", "pnp", "njf", "pjf", "nmos", "pmos", "nmf", "pmf", "nhfet", "phfet",
+                         "vdmos"})
+#: A word that names a file (``file=``, ``input_file=``...): refused in any card, so ngspice never opens a path
+#: the model names.
+FILE_WORD = re.compile(r"\b(?:\w+_)?file\b", re.IGNORECASE)
+#: Control bytes (C0 but tab, LF, CR; DEL), e.g. the DOS end-of-file 0x1A after ``.ends`` of TI's "Parts 4.01"
+#: files: dropped with a note on a line of their own, refused inside a card.
+CONTROL_BYTES = re.compile(r"[\x00-\x08\x0b-\x0c\x0e-\x1f\x7f]")
 #: A model file, or all the files it includes together, larger than this [bytes] is refused.
 MAX_MODEL_BYTES = 4 << 20
 #: Includes nested deeper than this [files] are refused.
@@ -95,6 +118,7 @@ class VendorOpAmp:
     cards: str = field(default="", repr=False, compare=False)     # `model_cards` of `path`
     gbw: float = field(default=math.inf, compare=False)            # [Hz] measured by `check_loads`
     aids: bool = field(default=False, compare=False)               # its operating point needs `ngspice.OP_AIDS`
+    notes: tuple[str, ...] = field(default=(), compare=False)      # what `model_cards` dropped (control bytes)
 
     @property
     def name(self) -> str:
@@ -127,11 +151,18 @@ class VendorOpAmp:
         return "\n".join(lines)
 
 
-def _logical_lines(text: str) -> list[tuple[int, str]]:
-    """(first line number, text) of every card: continuation lines joined, comments dropped."""
+def _logical_lines(text: str, notes: list[str] | None = None, where: str = "") -> list[tuple[int, str]]:
+    """(first line number, text) of every card: continuation lines joined, comments dropped; a line of
+    control bytes only is dropped with a note in `notes` (`where`: the file), one inside a card refused."""
     out: list[tuple[int, str]] = []
     for number, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
+        if notes is not None and CONTROL_BYTES.search(line):
+            shown = " ".join(f"0x{ord(c):02x}" for c in dict.fromkeys(CONTROL_BYTES.findall(line)))
+            if CONTROL_BYTES.sub("", line).strip():
+                raise VendorModelError(f"{where}:{number}: control byte {shown} inside a card; remove it")
+            notes.append(f"{where}:{number}: control byte {shown} dropped (a DOS end-of-file mark is one)")
+            continue
         if line.startswith("+") and out:
             out[-1] = (out[-1][0], out[-1][1] + " " + line[1:])
         elif line and not line.startswith("*"):
@@ -140,12 +171,16 @@ def _logical_lines(text: str) -> list[tuple[int, str]]:
 
 
 def _read_model(path: Path, used: int) -> str:
+    """The text of model file `path` (`used` bytes read before it): a regular file (a FIFO or a device is
+    refused at once, opened without blocking), all files together at most `MAX_MODEL_BYTES`."""
     try:
-        size = path.stat().st_size
-        if used + size > MAX_MODEL_BYTES:
-            raise VendorModelError(f"op-amp model file {path}: {used + size} bytes with its includes, over the "
-                                   f"{MAX_MODEL_BYTES} a model may have")
-        with open(path, "rb") as f:
+        with os.fdopen(os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb") as f:
+            info = os.fstat(f.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise VendorModelError(f"op-amp model file {path}: not a regular file")
+            if used + info.st_size > MAX_MODEL_BYTES:
+                raise VendorModelError(f"op-amp model file {path}: {used + info.st_size} bytes with its includes, "
+                                       f"over the {MAX_MODEL_BYTES} a model may have")
             data = f.read(MAX_MODEL_BYTES + 1 - used)
         if used + len(data) > MAX_MODEL_BYTES:                # it grew while being read
             raise VendorModelError(f"op-amp model file {path}: over the {MAX_MODEL_BYTES} bytes a model may have")
@@ -154,12 +189,14 @@ def _read_model(path: Path, used: int) -> str:
         raise VendorModelError(f"op-amp model file {path}: cannot read it ({exc.strerror})") from None
 
 
-def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], section: str | None) -> list[str]:
-    """The allowed cards of `path` (`section` of it for ``.lib FILE SECTION``), includes inlined."""
+def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], section: str | None,
+           notes: list[str]) -> list[str]:
+    """The allowed cards of `path` (`section` of it for ``.lib FILE SECTION``), includes inlined; the control
+    bytes dropped are noted in `notes`."""
     text = _read_model(path, used[0])
     used[0] += len(text.encode())
     out, current, found = [], None, section is None
-    for number, line in _logical_lines(text):
+    for number, line in _logical_lines(text, notes, str(path)):
         words = line.split()
         card, where = words[0].lower(), f"{path}:{number}"
         if card in (".include", ".inc", ".lib"):
@@ -191,20 +228,33 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
                                        "(a cycle); remove that line")
             if len(stack) + 1 >= MAX_INCLUDE_DEPTH:
                 raise VendorModelError(f"{where}: includes nested over {MAX_INCLUDE_DEPTH} files deep")
-            if not target.is_file():
+            if not target.exists():
                 raise VendorModelError(f"{where}: {words[0]} {words[1]}: no such file beside the model")
             out += _cards(target, folder, stack + (path,), used, words[2].lower() if card == ".lib" and
-                          len(words) > 2 else None)
+                          len(words) > 2 else None, notes)
         elif card == ".control":
             raise VendorModelError(f"{where}: a .control block runs ngspice commands (shell among them); a model "
                                    f"file may hold only {', '.join(CARDS)} and element lines")
+        elif FILE_WORD.search(line):
+            raise VendorModelError(f"{where}: {line[:60]!r} names a file ({FILE_WORD.search(line).group(0)}); a model "
+                                   "file is data: piezo-smc lets ngspice open no file a model names")
         elif card.startswith("."):
             if card == ".end":
                 continue
             if card not in CARDS:
                 raise VendorModelError(f"{where}: {words[0]} is not a model card; a model file may hold only "
                                        f"{', '.join(CARDS)} and element lines")
+            if card == ".model":
+                kind = re.match(r"\.model\s+\S+\s+([A-Za-z_]\w*)", line, re.IGNORECASE)
+                if kind is None or kind.group(1).lower() not in MODEL_TYPES:
+                    raise VendorModelError(f"{where}: {line[:60]!r}: model type "
+                                           f"{kind.group(1) if kind else '(none)'!r} is not a SPICE primitive (an "
+                                           "XSPICE code model runs C code that may read files); allowed: "
+                                           f"{', '.join(sorted(MODEL_TYPES))}")
             out.append(line)
+        elif card[0] == "a":
+            raise VendorModelError(f"{where}: {words[0]!r} is an XSPICE code-model instance (A element: C code that "
+                                   "may read files); a model file may hold SPICE primitives only")
         elif card[0].isalpha():
             out.append(line)
         else:
@@ -214,11 +264,11 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
     return out
 
 
-def model_cards(path: Path) -> str:
+def model_cards(path: Path, notes: list[str] | None = None) -> str:
     """The cards of model file `path` that ngspice may see (module docstring); one-line
-    `VendorModelError` for anything else."""
+    `VendorModelError` for anything else; what was dropped goes into `notes`."""
     path = Path(path).resolve()
-    return "\n".join(_cards(path, path.parent, (), [0], None))
+    return "\n".join(_cards(path, path.parent, (), [0], None, [] if notes is None else notes))
 
 
 def subckt_ports(text: str) -> dict[str, list[str]]:
@@ -256,9 +306,10 @@ def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
     if len(parts) < 2 or not parts[-1] or not ":".join(parts[:-1]):
         raise VendorModelError(f"op-amp {spec!r}: a vendor model is written FILE.lib:SUBCKT")
     path, name = Path(":".join(parts[:-1])).expanduser(), parts[-1]
-    if not path.is_file():
+    if not path.exists():
         raise VendorModelError(f"op-amp model file {path} does not exist")
-    text = model_cards(path)
+    notes: list[str] = []
+    text = model_cards(path, notes)
     found = subckt_ports(text)
     match = {k.lower(): k for k in found}
     if name.lower() not in match:
@@ -270,7 +321,8 @@ def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
         raise VendorModelError(f"{path}:{real} has {len(found[real])} ports ({' '.join(found[real])}) but the pin "
                                f"order {','.join(order)} names {len(order)}; give its order with --pins "
                                f"(or FILE:SUBCKT:{','.join(PINS)})")
-    return VendorOpAmp(path.resolve(), real, order, "ps" if PSPICE_MARKERS.search(text) else "", cards=text)
+    return VendorOpAmp(path.resolve(), real, order, PSPICE_MODE if PSPICE_MARKERS.search(text) else "", cards=text,
+                       notes=tuple(notes))
 
 
 def resolve_opamp(name: str) -> OpAmp | VendorOpAmp:
@@ -399,10 +451,8 @@ def _load_checks(oa: VendorOpAmp) -> tuple[float, bool]:
         fault = _pin_fault(oa, {k: float(x[0].real) for k, x in vec.items()})
         if fault:
             raise VendorModelError(fault)
-        deck = _check_deck(oa)
-        ac = ngspice.run(deck.replace("Vin in 0 dc 1", "Vin in 0 dc 1 ac 1") + "\n.ac dec 20 1 1e9",
-                         ["frequency", "v(out)"], deck=name)
-        ngspice.run(deck.replace("Vin in 0 dc 1", "Vin in 0 pulse(0 1 1e-6 1e-6)") + "\n.tran 1e-6 1e-4",
+        ac = ngspice.run(_open_loop_deck(oa), ["frequency", "v(out)"], deck=name)
+        ngspice.run(_check_deck(oa).replace("Vin in 0 dc 1", "Vin in 0 pulse(0 1 1e-6 1e-6)") + "\n.tran 1e-6 1e-4",
                     ["v(out)"], deck=name)
     except ngspice.OperatingPointError as exc:
         raise VendorModelError(("v+" in oa.pins and _supplies_reversed(oa, probes)) or
@@ -412,18 +462,32 @@ def _load_checks(oa: VendorOpAmp) -> tuple[float, bool]:
     return gbw_of(ac["frequency"].real, np.abs(ac["v(out)"])), oa.aids
 
 
-def gbw_of(frequency: np.ndarray, follower: np.ndarray) -> float:
-    """[Hz] the unity follower's -3 dB frequency (log-interpolated): the GBW of a one-pole op-amp; inf
-    when the response stays above -3 dB up to the last frequency."""
-    below = np.nonzero(follower < follower[0] / math.sqrt(2.0))[0]
+#: The open-loop deck's DC feedback (out to IN- through `OPEN_LOOP_L`, IN- to ground through `OPEN_LOOP_C`):
+#: a follower at DC (the operating point stays inside the rails), open at 1 Hz and above, where the loop
+#: through them is 1/(1 - w^2 L C) ~ 2.5e-11 of the gain (A0 <= 1e7: under 3e-4) [H], [F].
+OPEN_LOOP_L = 1e9
+OPEN_LOOP_C = 1.0
+
+
+def _open_loop_deck(oa: VendorOpAmp) -> str:
+    """The model's open-loop gain v(out)/v(in) by .ac (1 Hz - 1 GHz) into 10 kohm, DC-biased as a follower."""
+    return "\n".join([f"* open-loop gain of {oa.subckt_model}", oa.subckt(), "Vin in 0 dc 0 ac 1",
+                      f"X1 in fb out {oa.subckt_name}", f"Lfb out fb {OPEN_LOOP_L:g}", f"Cfb fb 0 {OPEN_LOOP_C:g}",
+                      "Rload out 0 10k", ".ac dec 20 1 1e9"])
+
+
+def gbw_of(frequency: np.ndarray, open_loop: np.ndarray) -> float:
+    """[Hz] the open-loop gain's unity crossover |A| = 1 (log-interpolated): the GBW of a one-pole op-amp
+    (a second pole near it lowers it: the loop sees that too); inf when |A| stays above 1 to the last
+    frequency."""
+    below = np.nonzero(open_loop < 1.0)[0]
     if below.size == 0:
         return math.inf
     i = int(below[0])
     if i == 0:
         return float(frequency[0])
-    lf, lm = np.log(frequency[i - 1:i + 1]), np.log(follower[i - 1:i + 1])
-    target = math.log(follower[0] / math.sqrt(2.0))
-    return float(math.exp(lf[0] + (target - lm[0]) * (lf[1] - lf[0]) / (lm[1] - lm[0])))
+    lf, lm = np.log(frequency[i - 1:i + 1]), np.log(open_loop[i - 1:i + 1])
+    return float(math.exp(lf[0] - lm[0] * (lf[1] - lf[0]) / (lm[1] - lm[0])))
 
 
 def _limits(parent: int, memory: int, seconds: float) -> None:

@@ -17,6 +17,7 @@ finite-GBW lag at the band edge, f NG/GBW = 2 kHz * 26 / 3 MHz = 1 deg
 from __future__ import annotations
 
 import math
+import re
 import sys
 from dataclasses import dataclass
 from typing import TextIO
@@ -29,6 +30,7 @@ from piezo_smc.circuits.bom import block_label, designators, differences, eng
 from piezo_smc.circuits.opamps import OPAMPS
 from piezo_smc.circuits.parts import Board, draw_values, shipped_board
 from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
+from piezo_smc.circuits.sizing import E12, E96
 from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
@@ -37,6 +39,9 @@ BAND_HZ = (1.0, 2.0e3)
 POINTS_PER_DECADE = 10
 TOL_MAG = 0.01
 TOL_DEG = 1.0
+#: The highest frequency at which the loop reads a block's response [Hz]: the loop gain's phase crossovers,
+#: where its gain margins are read, sit at 5-20 kHz (circuit and ideal law, both brackets).
+LOOP_TOP_HZ = 20e3
 
 __all__ = ["verify", "OPAMPS", "ac_check", "ac_netlist", "BAND_HZ", "TOL_MAG", "TOL_DEG"]
 
@@ -146,9 +151,24 @@ def print_bom(blocks: list[Block], board: Board, out: TextIO) -> None:
     print(f"  totals: {len(blocks)} op-amps, {n_r} resistors, {n_c} capacitors", file=out)
 
 
+def quantity_tolerance(quantity: str, target: float, unit: str) -> float:
+    """[1] How far a block quantity may move before the loop sees `TOL_MAG` of its block's response: a gain
+    (weight, Td) moves the response by its own error; a pole at f_p (a quantity in Hz, or a time constant
+    at 1/(2 pi tau)) by e x/sqrt(1 + x^2) at x = f/f_p, largest at `LOOP_TOP_HZ` (the differentiator's
+    second pole f_f at 200 kHz: 10 %; its f_d at 20 kHz: 1.4 %; the filters' ~1 kHz poles: ~1 %)."""
+    if unit == "Hz":
+        pole = target
+    elif quantity.startswith("time constant"):
+        pole = 1 / (2 * math.pi * target)
+    else:
+        return TOL_MAG
+    x = LOOP_TOP_HZ / abs(pole)
+    return TOL_MAG * math.sqrt(1 + x * x) / x
+
+
 def realized_vs_designed(sized: list[Block], board: Board, out: TextIO) -> list[str]:
     """Print the parts of `board` that differ from the sizing and the block quantities they move;
-    return the blocks whose quantities moved beyond the sizing's own `TOL_MAG`."""
+    return the blocks whose quantities moved beyond their tolerance (`quantity_tolerance`, beside each)."""
     moved = differences(sized, board)
     if not moved:
         print("\nRealized vs designed: every part as sized", file=out)
@@ -164,13 +184,49 @@ def realized_vs_designed(sized: list[Block], board: Board, out: TextIO) -> list[
         if b.name not in {m[1] for m in moved}:
             continue
         for g in b.gains(board.values[b.name]):
-            flag = abs(g.error) > TOL_MAG
+            tol = quantity_tolerance(g.quantity, g.target, g.unit)
+            flag = abs(g.error) > tol
             print(f"  {'':6s} {b.name:22s} {g.quantity:24s} target {g.target:+.6g} realized {g.realized:+.6g} "
-                  f"{g.unit:4s} {100 * g.error:+.3f} %{'  <- beyond ' + format(100 * TOL_MAG, 'g') + ' %' if flag else ''}",
-                  file=out)
+                  f"{g.unit:4s} {100 * g.error:+.3f} % (tolerance {100 * tol:.3g} %)"
+                  f"{'  <- FAULT: beyond its tolerance' if flag else ''}", file=out)
             if flag and b.name not in faults:
                 faults.append(b.name)
     return faults
+
+
+#: IEC 60063's E24 (the 5 % series; it holds E12 and E6), beside `circuits.sizing`'s E12 and E96.
+E24 = (1.0, 1.1, 1.2, 1.3, 1.5, 1.6, 1.8, 2.0, 2.2, 2.4, 2.7, 3.0, 3.3, 3.6, 3.9, 4.3, 4.7, 5.1, 5.6, 6.2, 6.8, 7.5,
+       8.2, 9.1)
+#: The E-series a part's value is checked against: the one its series text names, else the kind's own
+#: (`circuits.parts.SERIES`: R E96, C E12).
+E_SERIES = {"E12": E12, "E24": E24, "E96": E96}
+DEFAULT_SERIES = {"R": "E96", "C": "E12"}
+
+
+def in_series(value: float, series: tuple[float, ...]) -> bool:
+    """True when `value` [ohm] or [F] is a decade multiple of a member of `series` (to 3 significant digits)."""
+    mantissa = value / 10 ** math.floor(math.log10(value))
+    return any(abs(mantissa / m - 1) < 5e-4 or abs(mantissa / (10 * m) - 1) < 5e-4 for m in series)
+
+
+def off_series(blocks: list[Block], board: Board) -> list[str]:
+    """A warning line per part of `board` whose value is in no E-series of its kind (`E_SERIES`), with the
+    nearest values that are (7.0 kohm: not E96, nearest 6.98 kohm and 7.15 kohm)."""
+    refs = designators(blocks)
+    out = []
+    for b in blocks:
+        for p in b.parts:
+            spec, value = board.specs[(b.name, p.ref)], board.values[b.name][p.ref]
+            name = next((k for k in E_SERIES if re.search(rf"\b{k}\b", spec.series)), DEFAULT_SERIES[p.kind])
+            if in_series(value, E_SERIES[name]):
+                continue
+            decade = 10 ** math.floor(math.log10(value))
+            grid = [m * decade * f for f in (0.1, 1, 10) for m in E_SERIES[name]]
+            below, above = max(v for v in grid if v < value), min(v for v in grid if v > value)
+            unit = "ohm" if p.kind == "R" else "F"
+            out.append(f"warning: {refs[(b.name, p.ref)]} ({b.name}.{p.ref}) {eng(value, unit)} is not an {name} value "
+                       f"(nearest {eng(below, unit)}, {eng(above, unit)}): a part you can order?")
+    return out
 
 
 def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), opamp: str = "tl07x",
@@ -193,7 +249,6 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
     for r in results:
         print(f"  {r.block:14s} {r.input:6s} {100 * r.mag_err:10.4f} {r.phase_err:10.4f}  {'ok' if r.ok else 'FAIL'}",
               file=out)
-    ok = all(r.ok for r in results)
     failed = list(dict.fromkeys(r.block for r in results if not r.ok))
     if monte_carlo:
         mc = globals()["monte_carlo"](blocks, monte_carlo, seed, board)
@@ -204,11 +259,15 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
             for q, mean, std, lo, hi in rows:
                 print(f"  {name:14s} {q:24s} {100 * mean:8.3f} {100 * std:8.3f} {100 * lo:8.3f} {100 * hi:8.3f}",
                       file=out)
-    print(f"\nblocks: {'PASS' if ok else 'FAIL'} ({sum(r.ok for r in results)}/{len(results)} block inputs "
-          f"within tolerance)", file=out)
-    for name in dict.fromkeys(failed + faults):
-        refs = designators(sized)
+    for line in off_series(blocks, board):
+        print(line, file=out)
+    at_fault = list(dict.fromkeys(failed + faults))
+    print(f"\nblocks: {'PASS' if not at_fault else 'FAIL'} ({sum(r.ok for r in results)}/{len(results)} block inputs "
+          f"within tolerance, {len(faults)} block(s) with a quantity beyond its tolerance)", file=out)
+    refs = designators(sized)
+    for name in at_fault:
         parts = [f"{refs[(name, ref)]} ({ref} {100 * (now / was - 1):+.2f} %)"
                  for _, blk, ref, was, now in differences(sized, board) if blk == name]
-        print(f"block at fault: {name}" + (f", from {', '.join(parts)}" if parts else " (as sized)"), file=out)
-    return ok
+        print(f"block at fault (a failure): {name}" + (f", from {', '.join(parts)}" if parts else " (as sized)"),
+              file=out)
+    return not at_fault

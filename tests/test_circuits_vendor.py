@@ -40,7 +40,7 @@ def test_pspice_syntax_asks_for_compatibility_mode(tmp_path):
     lib = tmp_path / "ps.lib"
     lib.write_text(".subckt PS 1 2 3\nE1 3 0 VALUE={1e5*V(1,2)}\n.ends\n")
     oa = vendor_opamp(f"{lib}:ps:in+,in-,out")
-    assert oa.compat == "ps" and oa.subckt().splitlines()[0] == "* ngbehavior=ps"
+    assert oa.compat == "psa" and oa.subckt().splitlines()[0] == "* ngbehavior=psa"
     assert vendor_opamp(f"{lib}:PS:in+,in-,out").subckt_model == "PS"          # names match in any case
 
 

@@ -45,7 +45,7 @@ def test_verify_with_a_vendor_model_writes_its_folder(capsys, tmp_path):
     assert "blocks: PASS" in text and "Loop gain broken at the HV-amplifier input" in text
     rows = list(csv.DictReader((out / "bom.csv").open()))
     opamps = [r for r in rows if r["series"] == "op-amp"]
-    assert len(opamps) == 13 and opamps[-1]["value"].startswith("TL07X_BOYLE")      # vendor models count as singles
+    assert len(opamps) == 4 and opamps[-1]["value"].endswith("vendor model TL07X_BOYLE")     # in the quads' sections
     assert (out / "loop_gain.png").stat().st_size > 10_000
     assert (out / "schematics" / "controller.svg").is_file() and (out / "bom.md").read_text().startswith("| designator")
 
@@ -81,7 +81,8 @@ def test_verify_parts_names_the_block_at_fault(capsys, tmp_path):
     assert main(["verify", "--parts", str(mine), "--out", str(out)]) == 1
     text = capsys.readouterr().out
     assert "R16    gain_k.Rf" in text and "+5.027 %" in text
-    assert "block at fault: gain_k, from R16 (Rf +5.03 %)" in text and "blocks: FAIL" in text
+    assert "block at fault (a failure): gain_k, from R16 (Rf +5.03 %)" in text and "blocks: FAIL" in text
+    assert "verify: FAIL (a block at fault" in text
     assert "Loop gain broken at the HV-amplifier input" in text and "Static error at rest" in text
     rows = {r["designator"]: r for r in csv.DictReader((out / "bom.csv").open())}
     assert rows["R16"]["value"] == "19.64 kohm"                    # the board's BOM, as read

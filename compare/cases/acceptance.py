@@ -7,6 +7,7 @@ The experiments a draw is judged on and how (`MC_EXPERIMENTS`, `MC_MAX_STEP`), i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from piezo_smc.circuits.montecarlo import Draw
@@ -18,8 +19,10 @@ MC_MAX_STEP = 100e-6
 #: Tracking spec of a draw [m]: its noise-free pp true error may exceed the nominal circuit's by at most a
 #: fifth of the paper's 50 nm analog error (Fig. 8), small beside the sensor's noise floor.
 ERROR_SPEC = 10e-9
-#: Share of draws that must meet the spec for `verify` to pass.
+#: Share of draws that must meet the spec for `verify` to pass: the yield's exact one-sided lower confidence
+#: bound (Clopper-Pearson, `yield_lower_bound`) at `YIELD_CONFIDENCE` must reach it.
 YIELD_TARGET = 0.95
+YIELD_CONFIDENCE = 0.95
 #: The two hysteresis brackets of the margins, as row-key suffixes (a = 0, a = Bouc-Wen A).
 BRACKET_KEYS = ("a0", "aA")
 #: A worst draw's parts are named by their tracking gain error when its |1 - T| at 1 Hz is at least this [1]
@@ -29,6 +32,18 @@ GAIN_NAMED = 1e-4
 FIXED_ROWS = 4
 #: The rows of the two tracking corners (their causes are named in the summary).
 TRACKING_CORNERS = (2, 3)
+
+
+def yield_lower_bound(passed: int, n: int, confidence: float = YIELD_CONFIDENCE) -> float:
+    """[1] The exact (Clopper-Pearson) one-sided lower confidence bound of a yield with `passed` of `n` draws:
+    the beta(passed, n - passed + 1) quantile at 1 - `confidence` (0 when none passed)."""
+    from scipy.stats import beta
+    return 0.0 if passed == 0 else float(beta.ppf(1.0 - confidence, passed, n - passed + 1))
+
+
+def draws_needed(target: float = YIELD_TARGET, confidence: float = YIELD_CONFIDENCE) -> int:
+    """The fewest draws whose bound can reach `target` (all passing: target^n <= 1 - confidence)."""
+    return math.ceil(math.log(1.0 - confidence) / math.log(target))
 
 
 @dataclass(frozen=True)
@@ -69,6 +84,11 @@ class MonteCarlo:
     @property
     def yield_(self) -> float:
         return sum(r["ok"] for r in self.sample) / max(1, len(self.sample))
+
+    @property
+    def yield_bound(self) -> float:
+        """The yield's one-sided lower bound at `YIELD_CONFIDENCE` (`yield_lower_bound`)."""
+        return yield_lower_bound(sum(r["ok"] for r in self.sample), len(self.sample))
 
     def worst(self) -> int:
         """Index (into `rows`) of the worst random draw: unstable first, then the largest pp error."""

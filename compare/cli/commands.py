@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from piezo_smc.compare.cases import experiments as ex
@@ -100,37 +101,59 @@ def _board(args, plant, spec):
     return board.with_tolerance(parse_tolerance(args.tolerance)) if getattr(args, "tolerance", None) else board
 
 
+def _verify_design(args):
+    """(plant, the design verify checks, the frozen TL07x design): a vendor model checks the frozen board
+    (each op-amp section its model) unless ``--redesign`` asks for the rule on its own loop."""
+    from piezo_smc.compare.run.design import analog_design
+    plant, base = load_params(args.params)
+    rule = load_rule(args.params)
+    frozen = analog_design(plant, base, rule, "tl07x")
+    if args.redesign and ":" not in args.opamp:
+        raise UsageError(f"--redesign: the built-in {args.opamp} has its own design already; --redesign asks for "
+                         "the rule on a vendor model's loop (--opamp FILE.lib:SUBCKT)")
+    if ":" in args.opamp and not args.redesign:
+        return plant, frozen, frozen
+    return plant, analog_design(plant, base, rule, args.opamp), frozen
+
+
 def cmd_verify(args) -> int:
     from piezo_smc.circuits.schematics import write_schematics
     from piezo_smc.circuits.verify import verify
-    from piezo_smc.compare.cases.acceptance import YIELD_TARGET
     from piezo_smc.compare.report import verification as words
     from piezo_smc.compare.run import verification as vf
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     from piezo_smc.compare.run.preflight import check_buildable
     check_choices(args)
-    plant, spec = _circuit_design(args)
+    plant, chosen, frozen = _verify_design(args)
+    spec = chosen.spec
     check_buildable(plant, spec)
     board = _board(args, plant, spec)
+    if chosen is not frozen:
+        board = replace(board, source=f"{board.source}, redesigned for {args.opamp.split(':')[1]}: not the frozen board")
     check_replaceable(args.out)
+    print(vf.design_text(plant, chosen, frozen, args.opamp))
     executor = _executor(args) if args.monte_carlo else None
+    ms_bound = load_rule(args.params).max_sensitivity
     with atomic_dir(args.out) as stage:
-        ok = verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed, board=board)
+        failures = [] if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed,
+                                board=board) else ["a block at fault"]
         found, _ = vf.loop_gain_figure(stage, plant, spec, args.opamp, board.values)
         print(words.margins_text(found))
+        text, loop_failures = vf.closed_loop_verdict(plant, spec, board, found, ms_bound)
+        print(text)
+        failures += loop_failures
         print(words.static_text(vf.static_error(plant, spec, args.opamp, board.values)))
         vf.write_bom(stage, plant, spec, args.opamp, board)
         write_schematics(stage / "schematics", plant, spec)
         if args.monte_carlo:
             mc = vf.run_monte_carlo(plant, spec, args.opamp, args.monte_carlo, args.seed, board, executor)
-            print(words.summary(mc, args.monte_carlo, args.seed, board, args.opamp,
-                                load_rule(args.params).max_sensitivity))
+            print(words.summary(mc, args.monte_carlo, args.seed, board, args.opamp, ms_bound))
             vf.write_monte_carlo(stage, mc)
-            ok &= mc.yield_ >= YIELD_TARGET
+            failures += words.monte_carlo_failures(mc)
     print(f"written: {args.out}/bom.csv, bom.md, loop_gain.png, schematics/"
           + (", montecarlo.csv, montecarlo.png, worst_draw.csv" if args.monte_carlo else ""))
-    print(f"verify: {'PASS' if ok else 'FAIL'}")
-    return EXIT_OK if ok else EXIT_FAILED
+    print(f"verify: {'FAIL (' + '; '.join(failures) + ')' if failures else 'PASS'}")
+    return EXIT_FAILED if failures else EXIT_OK
 
 
 def _user_model_memory(args) -> int | None:

@@ -80,6 +80,8 @@ def check_choices(args) -> None:
             except VendorModelError as exc:
                 raise UsageError(f"--opamp: {exc}") from None
             args.opamp = f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"    # absolute, for the workers
+            for note in oa.notes:
+                print(f"piezo-smc: warning: --opamp: {note}", file=sys.stderr)
         elif args.opamp not in OPAMPS:
             raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
                              "or give a vendor model FILE.lib:SUBCKT")

@@ -161,6 +161,10 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--pins", metavar="ORDER",
                         help="the vendor subcircuit's port order by role, e.g. out,in-,in+,v+,v- "
                              "(default in+,in-,v+,v-,out; in+,in-,out without supply pins)")
+    verify.add_argument("--redesign", action="store_true",
+                        help="with a vendor --opamp: design the board by the rule on that model's loop (its GBW "
+                             "measured as the open-loop unity-gain crossover) instead of checking the frozen "
+                             "TL07x board with it (the default)")
     verify.add_argument("--monte-carlo", type=_positive(int, maximum=MAX_MONTE_CARLO), default=None, metavar="N",
                         help="also judge N closed loops built from seeded drawn parts (100 take a few minutes)")
     verify.add_argument("--parts", type=Path, metavar="FILE.csv",

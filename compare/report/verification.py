@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, FIXED_ROWS, GAIN_NAMED, MC_EXPERIMENTS,
-                                                MC_MAX_STEP, TRACKING_CORNERS, YIELD_TARGET, Cause, MonteCarlo,
-                                                StaticError)
+                                                MC_MAX_STEP, TRACKING_CORNERS, YIELD_CONFIDENCE, YIELD_TARGET,
+                                                Cause, MonteCarlo, StaticError, draws_needed)
 from piezo_smc.compare.report.tables import md_table
 
 
@@ -91,10 +91,34 @@ def summary(mc: MonteCarlo, n: int, seed: int, board, opamp: str, ms_bound: floa
                  + f"): its realized loop's 1 Hz tracking error |1 - T| {100 * cause.gain_error:.3f} % (a = 0), "
                  f"{because}; all its parts: worst_draw.csv")
     ok = sum(r["ok"] for r in sample)
+    corners_text = ", ".join(f"{mc.rows[k]['label']} " + ("within" if mc.rows[k]["ok"] else "MISSES") + " the spec"
+                             for k in TRACKING_CORNERS)
+    lines.append(f"  tracking corners (the worst the parts allow, part of the verdict): {corners_text}")
     lines.append(f"  yield: {ok}/{len(sample)} = {100 * mc.yield_:.1f} % stable and within nominal + "
-                 f"{ERROR_SPEC * 1e9:g} nm (target {100 * YIELD_TARGET:g} %: "
-                 f"{'PASS' if mc.yield_ >= YIELD_TARGET else 'FAIL'}); {len(mc.rows)} judged in {mc.wall_s:.0f} s wall")
+                 f"{ERROR_SPEC * 1e9:g} nm; its exact one-sided {100 * YIELD_CONFIDENCE:g} % lower bound "
+                 f"(Clopper-Pearson) {100 * mc.yield_bound:.1f} % against the target {100 * YIELD_TARGET:g} %: "
+                 + _yield_word(mc) + f"; {len(mc.rows)} judged in {mc.wall_s:.0f} s wall")
     return "\n".join(lines)
+
+
+def _yield_word(mc: MonteCarlo) -> str:
+    n = len(mc.sample)
+    if mc.yield_bound >= YIELD_TARGET:
+        return "PASS"
+    if n < draws_needed():
+        return (f"FAIL, too few draws ({n}: even {n}/{n} bounds it below {100 * YIELD_TARGET:g} %; give "
+                f"--monte-carlo {draws_needed()} or more)")
+    return "FAIL"
+
+
+def monte_carlo_failures(mc: MonteCarlo) -> list[str]:
+    """What fails the Monte Carlo's part of the verdict: a tracking corner past the spec, a yield whose lower
+    bound misses `YIELD_TARGET` (or too few draws to show it)."""
+    out = [f"{mc.rows[k]['label']} misses the tracking spec" for k in TRACKING_CORNERS if not mc.rows[k]["ok"]]
+    if mc.yield_bound < YIELD_TARGET:
+        out.append("yield " + ("not shown: too few draws" if len(mc.sample) < draws_needed() else
+                               f"bound {100 * mc.yield_bound:.1f} % below the target {100 * YIELD_TARGET:g} %"))
+    return out
 
 
 def montecarlo_figure(path: Path, mc: MonteCarlo) -> Path:

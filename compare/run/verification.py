@@ -132,6 +132,51 @@ def _cause(plant: PlantParams, blocks: list, nominal_draw: Draw, draw: Draw, gro
                        for b, p, move in gain_error_parts(plant, blocks, draw.values, groups)))
 
 
+def closed_loop_verdict(plant: PlantParams, spec: DesignSpec, board: Board, found: dict, ms_bound: float
+                        ) -> tuple[str, list[str]]:
+    """The stability and M_s lines of every `verify` and its failures (empty: none): the closed-loop poles of
+    `board`'s realized block TFs (ideal op-amps) around the linear plant on both hysteresis brackets
+    (`circuits.montecarlo.realized_poles`: stable iff every Re < 0), and the circuit's M_s (ngspice .ac,
+    `found` of `loop_gain_figure`) against the rule's bound `ms_bound`."""
+    blocks = board.blocks(controller_blocks(plant, design(plant, spec)))
+    worst = {name: float(np.max(realized_poles(plant, blocks, board.values, pl.stage.bw_alpha).real))
+             for name, pl in brackets(plant).items()}
+    stable = all(re < 0 for re in worst.values())
+    poles = ", ".join(f"{re:+.0f} 1/s at {name}" for name, re in worst.items())
+    ms = {name: both["circuit"].ms for name, both in found.items()}
+    within = all(m <= ms_bound for m in ms.values())
+    lines = [f"\nClosed loop of this board (realized block TFs, ideal op-amps, linear plant): "
+             + (f"stable, rightmost pole {poles}" if stable else f"UNSTABLE: rightmost pole {poles} (Re >= 0)"),
+             "Peak sensitivity of the circuit (ngspice .ac): "
+             + ", ".join(f"M_s {m:.2f} at {name}" for name, m in ms.items())
+             + (f", within the rule's bound {ms_bound:g}" if within else f": PAST the rule's bound {ms_bound:g}")]
+    return "\n".join(lines), (([] if stable else ["closed loop UNSTABLE"])
+                              + ([] if within else [f"M_s past the rule's bound {ms_bound:g}"]))
+
+
+def design_text(plant: PlantParams, chosen, frozen, opamp: str) -> str:
+    """The line that says which design `verify` checks (`laws.design_rule.Design`s): the frozen board with a
+    vendor model in each op-amp section, or a redesign named as not the frozen one, with the GBW it used
+    and every part value it changes."""
+    if ":" not in opamp:
+        return f"design: {chosen.source}, {chosen.model}"
+    name = opamp.split(":")[1]
+    if chosen is frozen:
+        return (f"design: the frozen board, {frozen.source}, {frozen.model}; each op-amp section simulated by the "
+                f"vendor model {name} (--redesign: the rule on {name}'s own loop instead)")
+    from piezo_smc.circuits.bom import eng
+    from piezo_smc.circuits.loop_model import opamp_gbw
+    old = controller_blocks(plant, design(plant, frozen.spec))
+    new = {b.name: b.values() for b in controller_blocks(plant, design(plant, chosen.spec))}
+    refs = designators(old)
+    moved = [f"{refs[(b.name, p.ref)]} {eng(p.value, 'ohm' if p.kind == 'R' else 'F')} -> "
+             f"{eng(new[b.name][p.ref], 'ohm' if p.kind == 'R' else 'F')}"
+             for b in old for p in b.parts if new[b.name][p.ref] != p.value]
+    return (f"design: NOT the frozen board: redesigned by the rule for {name}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz "
+            f"(its open-loop unity-gain crossover, ngspice .ac); {len(moved)} part value(s) differ from "
+            f"{frozen.source}" + (": " + ", ".join(moved) if moved else ""))
+
+
 def write_monte_carlo(folder: Path, mc: MonteCarlo) -> list[Path]:
     """``montecarlo.csv`` (one row per draw), ``worst_draw.csv`` (its parts) and ``montecarlo.png``."""
     folder = Path(folder)
