@@ -73,9 +73,15 @@ def from_spreadsheet(text: str) -> str:
     return text[1:] if text.startswith("'") and spreadsheet_safe(text[1:]) == text else text
 
 
-def _read_bounded(path: Path) -> str:
-    """A ``--parts`` file's text: a regular file (a FIFO or a device is refused at once, without blocking) of
-    at most `MAX_BOM_BYTES`; `ParameterError` otherwise."""
+def check_parts_file(path: Path) -> None:
+    """Refuse a ``--parts`` file that is no regular file or over `MAX_BOM_BYTES` (`ParameterError`), before
+    anything is computed; `read_bom` checks the file it opens again."""
+    _read_bounded(path, 0)
+
+
+def _read_bounded(path: Path, limit: int = MAX_BOM_BYTES) -> str:
+    """A ``--parts`` file's text (its first `limit` bytes): a regular file (a FIFO or a device is refused at
+    once, without blocking) of at most `MAX_BOM_BYTES`; `ParameterError` otherwise."""
     import os
     import stat
     try:
@@ -86,11 +92,13 @@ def _read_bounded(path: Path) -> str:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
             raise ParameterError(f"--parts {path}: not a regular file; give a bom.csv file")
-        data = fh.read(MAX_BOM_BYTES + 1)
+        if info.st_size > MAX_BOM_BYTES:
+            raise ParameterError(f"--parts {path}: over the {MAX_BOM_BYTES} bytes a parts file may have")
+        data = fh.read(limit + 1)
     if len(data) > MAX_BOM_BYTES:
         raise ParameterError(f"--parts {path}: over the {MAX_BOM_BYTES} bytes a parts file may have")
     try:
-        return data.decode("utf-8-sig")
+        return data[:limit].decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ParameterError(f"--parts {path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
 

@@ -189,6 +189,15 @@ def _read_model(path: Path, used: int) -> str:
         raise VendorModelError(f"op-amp model file {path}: cannot read it ({exc.strerror})") from None
 
 
+def _names_no_file(line: str, where: str) -> str:
+    """`line`, unless a word of it names a file (`FILE_WORD`): then a one-line `VendorModelError`."""
+    found = FILE_WORD.search(line)
+    if found:
+        raise VendorModelError(f"{where}: {line[:60]!r} names a file ({found.group(0)}); a model file is data: "
+                               "piezo-smc lets ngspice open no file a model names")
+    return line
+
+
 def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], section: str | None,
            notes: list[str]) -> list[str]:
     """The allowed cards of `path` (`section` of it for ``.lib FILE SECTION``), includes inlined; the control
@@ -235,9 +244,6 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
         elif card == ".control":
             raise VendorModelError(f"{where}: a .control block runs ngspice commands (shell among them); a model "
                                    f"file may hold only {', '.join(CARDS)} and element lines")
-        elif FILE_WORD.search(line):
-            raise VendorModelError(f"{where}: {line[:60]!r} names a file ({FILE_WORD.search(line).group(0)}); a model "
-                                   "file is data: piezo-smc lets ngspice open no file a model names")
         elif card.startswith("."):
             if card == ".end":
                 continue
@@ -251,12 +257,12 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
                                            f"{kind.group(1) if kind else '(none)'!r} is not a SPICE primitive (an "
                                            "XSPICE code model runs C code that may read files); allowed: "
                                            f"{', '.join(sorted(MODEL_TYPES))}")
-            out.append(line)
+            out.append(_names_no_file(line, where))
         elif card[0] == "a":
             raise VendorModelError(f"{where}: {words[0]!r} is an XSPICE code-model instance (A element: C code that "
                                    "may read files); a model file may hold SPICE primitives only")
         elif card[0].isalpha():
-            out.append(line)
+            out.append(_names_no_file(line, where))
         else:
             raise VendorModelError(f"{where}: {words[0][:20]!r} starts no SPICE card")
     if not found:
@@ -396,43 +402,65 @@ def _swapped(oa: VendorOpAmp, a: str, b: str) -> str:
     return ",".join({a: b, b: a}.get(p, p) for p in oa.pins)
 
 
-def _supplies_reversed(oa: VendorOpAmp, probes: list[str]) -> str | None:
-    """The one line for swapped supply pins when `oa` finds no operating point as wired but passes the
-    check deck's .op with v+ and v- exchanged (the model's V- to V+ protection diode conducts at 30 V
-    when they are reversed), else None."""
+def _working(oa: VendorOpAmp, pins: str, probes: list[str]) -> dict | None:
+    """The check deck's operating point with the pin order `pins` (as ``--pins`` takes it), found afresh (plain,
+    then with the aids), when it passes `_pin_fault`; None when it does not: an order is suggested only once
+    it works, so the advice never leads back to the start."""
     from piezo_smc.circuits import ngspice
-    other = replace(oa, pins=tuple(_swapped(oa, "v+", "v-").split(",")))
+    other = replace(oa, pins=tuple(pins.split(",")), aids=False)
     try:
-        vec = ngspice.run(_check_deck(other) + "\n.op", probes, deck="supply probe")
+        vec = ngspice.run(_check_deck(other) + "\n.op", probes, deck="pin probe")
     except ngspice.NgspiceError:
         return None
     v = {k: float(x[0].real) for k, x in vec.items()}
-    if _pin_fault(other, v):
+    return None if _pin_fault(other, v) else v
+
+
+def _supplies_reversed(oa: VendorOpAmp, probes: list[str], wired: str) -> str | None:
+    """The one line for swapped supply pins when `oa` works with v+ and v- exchanged (the model's V- to V+
+    protection diode conducts at 30 V when they are reversed; `wired`: what it does as wired), else None."""
+    if "v+" not in oa.pins:
         return None
-    return (f"{oa.path}:{oa.subckt_model}: pins v+,v- look swapped (no operating point as wired; with them "
-            f"exchanged it follows 1 V with {v['v(out)']:.4g} V and swings {v['v(oln)']:.3g}..{v['v(ol)']:.3g} V "
-            f"open loop): give --pins {','.join(other.pins)}")
+    pins = _swapped(oa, "v+", "v-")
+    v = _working(oa, pins, probes)
+    if v is None:
+        return None
+    return (f"{oa.path}:{oa.subckt_model}: pins v+,v- look swapped ({wired}; with them exchanged it follows 1 V "
+            f"with {v['v(out)']:.4g} V and swings {v['v(oln)']:.3g}..{v['v(ol)']:.3g} V open loop): give --pins {pins}")
 
 
-def _pin_fault(oa: VendorOpAmp, v: dict) -> str | None:
-    """The one line that names the pin that looks wrong from the check deck's operating point `v`, or None."""
+def _diagnosis(oa: VendorOpAmp, v: dict, probes: list[str]) -> str | None:
+    """The one line on a wrong pin order from the check deck's operating point `v` (None: none seen): the
+    supplies checked first, then the swap `_pin_fault` suggests, advised only when it works (`_working`)."""
+    fault = _pin_fault(oa, v)
+    if fault is None:
+        return None
+    text, suggestion = fault
+    supplies = _supplies_reversed(oa, probes, "as wired: " + text.removeprefix(f"{oa.path}:{oa.subckt_model}: "))
+    if supplies:
+        return supplies
+    if suggestion and _working(oa, suggestion, probes) is not None:
+        return f"{text}: give --pins {suggestion}"
+    return f"{text}; check the pin order ({','.join(oa.pins)}) against the model's header and give it with --pins"
+
+
+def _pin_fault(oa: VendorOpAmp, v: dict) -> tuple[str, str | None] | None:
+    """What looks wrong from the check deck's operating point `v` and the order that would mend it (or None),
+    or None when nothing does."""
     where = f"{oa.path}:{oa.subckt_model}"
     for role, branch in (("in+", "vd#branch"), ("in-", "vm#branch")):
         if abs(v[branch]) > INPUT_CURRENT_MAX:
             return (f"{where}: pins out,{role} look swapped (the {role} pin drives {abs(v[branch]):.3g} A into the "
-                    f"source holding it; an input draws < {INPUT_CURRENT_MAX:g} A): give --pins "
-                    f"{_swapped(oa, 'out', role)}")
+                    f"source holding it; an input draws < {INPUT_CURRENT_MAX:g} A)", _swapped(oa, "out", role))
     gain = (v["v(ol)"] - v["v(oln)"]) / 2e-3
     if abs(v["v(ol)"] - v["v(oln)"]) < MIN_OPEN_LOOP_SWING:
         return (f"{where}: pin out does not move ({v['v(oln)']:.3g} V at -1 mV, {v['v(ol)']:.3g} V at +1 mV open "
-                f"loop; expected >= {MIN_OPEN_LOOP_SWING:g} V apart): out looks like another pin; check --pins "
-                f"({','.join(oa.pins)})")
+                f"loop; expected >= {MIN_OPEN_LOOP_SWING:g} V apart): out looks like another pin", None)
     if gain < 0:
-        return (f"{where}: pins in+,in- look swapped (gain {gain:.3g} V/V between -1 mV and +1 mV; expected > 0): "
-                f"give --pins {_swapped(oa, 'in+', 'in-')}")
+        return (f"{where}: pins in+,in- look swapped (gain {gain:.3g} V/V between -1 mV and +1 mV; expected > 0)",
+                _swapped(oa, "in+", "in-"))
     if abs(v["v(out)"] - 1.0) > 0.01:
-        return (f"{where} gives {v['v(out)']:.4g} V as a follower of 1 V (expected 1 V within 1 %): check the pin "
-                f"order ({','.join(oa.pins)}; --pins)")
+        return f"{where} gives {v['v(out)']:.4g} V as a follower of 1 V (expected 1 V within 1 %)", None
     return None
 
 
@@ -448,14 +476,14 @@ def _load_checks(oa: VendorOpAmp) -> tuple[float, bool]:
         except ngspice.OperatingPointError:
             oa = replace(oa, aids=True)                  # every later deck of the model gets them from the start
             vec = ngspice.run(_check_deck(oa) + "\n.op", probes, deck=name)
-        fault = _pin_fault(oa, {k: float(x[0].real) for k, x in vec.items()})
+        fault = _diagnosis(oa, {k: float(x[0].real) for k, x in vec.items()}, probes)
         if fault:
             raise VendorModelError(fault)
         ac = ngspice.run(_open_loop_deck(oa), ["frequency", "v(out)"], deck=name)
         ngspice.run(_check_deck(oa).replace("Vin in 0 dc 1", "Vin in 0 pulse(0 1 1e-6 1e-6)") + "\n.tran 1e-6 1e-4",
                     ["v(out)"], deck=name)
     except ngspice.OperatingPointError as exc:
-        raise VendorModelError(("v+" in oa.pins and _supplies_reversed(oa, probes)) or
+        raise VendorModelError(_supplies_reversed(oa, probes, "no operating point as wired") or
                                str(ngspice.OperatingPointError(f"{name} (load-check deck)", exc.words))) from None
     except ngspice.NgspiceError as exc:
         raise VendorModelError(f"ngspice cannot use {oa.path}:{oa.subckt_model}: {exc}") from None
@@ -552,7 +580,8 @@ def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
     """`oa` if ngspice loads it (.op, .ac and .tran, in a child process: `sandboxed`), it follows 1 V
     as a unity follower (within 1 %) and, open loop, its output rises from -1 mV to +1 mV at the inputs
     (a static follower cannot tell swapped inputs); a one-line `VendorModelError` otherwise, naming the
-    pins that look wrong (`_pin_fault`, `_supplies_reversed`) or with ngspice's own message. The returned
+    pins that look wrong (`_diagnosis`: the supplies first, an order advised only when it works) or with
+    ngspice's own message. The returned
     `oa` carries its measured GBW and whether its operating point needs `ngspice.OP_AIDS`."""
     out = sandboxed([f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"], f"{oa.path}:{oa.subckt_model}")
     found = [ln.removeprefix(_GBW_LINE).split() for ln in out.splitlines() if ln.startswith(_GBW_LINE)]

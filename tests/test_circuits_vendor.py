@@ -114,10 +114,14 @@ def _variant(boyle, folder, name: str, extra: str) -> str:
 ])
 def test_wrong_pin_order_names_the_pins(boyle, pins, words):
     """The Boyle model wired in a wrong order: the line names the pins that look wrong, from the check deck's
-    measured gain sign, input currents and supply orientation, and the order that fixes it."""
+    measured gain sign, input currents and supply orientation, and the order that fixes it: that order
+    passes the check (the advice never leads back to the start)."""
     with pytest.raises(VendorModelError, match=words) as err:
         check_loads(vendor_opamp(f"{boyle}:TL07X_BOYLE:{pins}"))
     assert "\n" not in str(err.value)
+    advice = str(err.value).rpartition("give --pins ")[2] if "give --pins " in str(err.value) else None
+    if advice is not None:
+        assert check_loads(vendor_opamp(f"{boyle}:TL07X_BOYLE:{advice}")).pins == tuple(advice.split(","))
 
 
 @pytest.mark.ngspice

@@ -124,6 +124,9 @@ def cmd_verify(args) -> int:
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     from piezo_smc.compare.run.preflight import check_buildable
     check_choices(args)
+    if args.parts is not None:
+        from piezo_smc.circuits.bom import check_parts_file
+        check_parts_file(args.parts)
     plant, chosen, frozen = _verify_design(args)
     spec = chosen.spec
     check_buildable(plant, spec)
