@@ -9,6 +9,8 @@ transfer functions* (`Block.realize`, ideal op-amps, wired as `circuits.blocks.W
 the linear plant of `laws.smc_dob.linear_plant` on a hysteresis bracket; the op-amps' GBW
 enters the ngspice `.ac` and transients instead (`circuits.loop_gain`, `compare.run.verification`).
 
+`part_sensitivities`: each part's effect per % on M_s and on the 1 Hz tracking error, in seconds, no draws.
+
 Corners (`corners`), every part at an end of its range (an unmatched part at +-tolerance, a matched
 network's member at +-half its ratio tolerance: the common factor cancels in its ratios), every
 op-amp at its lowest GBW and its largest positive offset:
@@ -248,3 +250,53 @@ def corners(plant: PlantParams, blocks: list[Block], board: Board, opamp_name: s
     gbw, offset = _extreme_opamps(blocks, opamp_name)
     return [Draw("M_s corner", ms_corner, gbw, offset), Draw("tracking corner +", at(ascend(best[1])), gbw, offset),
             Draw("tracking corner -", at(ascend(-best[1])), gbw, offset)]
+
+
+#: Relative step of a part in `part_sensitivities` [1]: central differences over +-1 %.
+SENSITIVITY_STEP = 0.01
+
+
+@dataclass(frozen=True)
+class PartSensitivity:
+    """One part's effect on the realized loop per +1 % of its value: on M_s (worst bracket) [1/%], and the size
+    of the change of the complex 1 Hz tracking error 1 - T (a = 0) [1/%] at the board's values and at its
+    first-order tracking corner (every other part at the end of its range that makes |1 - T| largest)."""
+
+    block: str
+    part: str
+    ms_per_pct: float
+    tracking_per_pct: float
+    tracking_per_pct_at_corner: float
+
+
+def part_sensitivities(plant: PlantParams, blocks: list[Block], board: Board) -> list[PartSensitivity]:
+    """`PartSensitivity` of every part of `board` (realized block TFs, no Monte Carlo, no ngspice). The corner is
+    the first-order one of `corners` (its best of `CORNER_ANGLES`, a = 0, without the one-part flips): there a
+    part of the PI's or the observer's unity positive-feedback pair sees its partner's mismatch, which its
+    sensitivity at the board's own values (where the partner matches) does not show."""
+    base = board.values
+    slopes = (0.0, plant.stage.bw_alpha)
+    keys = [(b.name, p.ref) for b in blocks for p in b.parts]
+
+    def moved(values, blk, ref, factor):
+        return {**values, blk: {**values[blk], ref: values[blk][ref] * factor}}
+
+    def slope(values, blk, ref):
+        hi, lo = moved(values, blk, ref, 1 + SENSITIVITY_STEP), moved(values, blk, ref, 1 - SENSITIVITY_STEP)
+        return 0.5 * (tracking_error(plant, blocks, hi) - tracking_error(plant, blocks, lo))
+
+    first = np.array([slope(base, blk, ref) for blk, ref in keys])
+    e0 = tracking_error(plant, blocks, base)
+    signs = max((np.where((first * np.exp(-1j * theta)).real >= 0, 1.0, -1.0) for theta in CORNER_ANGLES),
+                key=lambda sg: abs(e0 + np.sum(sg * first * np.array([part_range(board, *k) for k in keys])
+                                               / SENSITIVITY_STEP)))
+    corner = {b: dict(v) for b, v in base.items()}
+    for (blk, ref), sg in zip(keys, signs):
+        corner[blk][ref] = base[blk][ref] * (1 + sg * part_range(board, blk, ref))
+    out = []
+    for k, (blk, ref) in enumerate(keys):
+        ms = 0.5 * (realized_ms(plant, blocks, moved(base, blk, ref, 1 + SENSITIVITY_STEP), slopes)
+                    - realized_ms(plant, blocks, moved(base, blk, ref, 1 - SENSITIVITY_STEP), slopes))
+        out.append(PartSensitivity(blk, ref, ms / (100 * SENSITIVITY_STEP), abs(first[k]) / (100 * SENSITIVITY_STEP),
+                                   abs(slope(corner, blk, ref)) / (100 * SENSITIVITY_STEP)))
+    return out

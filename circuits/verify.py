@@ -12,6 +12,10 @@ the RC-pole roundings of 0.6-1.3 % move poles far outside the band or, for
 tau, change |H| by < 0.2 %); TOL_DEG = 1 deg is the TL07x differentiator's
 finite-GBW lag at the band edge, f NG/GBW = 2 kHz * 26 / 3 MHz = 1 deg
 (measured 0.08 deg: the closed-loop pole is set by the noise gain at f, not its HF value).
+
+A board's block quantities (`Block.gains`) are each held to what the loop sees of them
+(`quantity_tolerance`, up to `LOOP_TOP_HZ`); a block beyond it is at fault, and `verify` fails.
+Every value is checked against its E-series (`off_series`: a warning, not a failure).
 """
 
 from __future__ import annotations

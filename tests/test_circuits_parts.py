@@ -142,3 +142,50 @@ def test_the_loop_gain_decks_measure_verifys_margins(tmp_path):
         # over one 6 % step of a smooth phase that is below 0.01 deg and 0.1 % of the gain
         assert got["pm_deg"] == pytest.approx(m.pm, abs=0.01), name
         assert got["gm"] == pytest.approx(m.gm_up, rel=1e-3) and got["ms"] == pytest.approx(m.ms, rel=1e-3), name
+
+
+def test_exactly_ten_times_off_is_at_the_bound_not_beyond():
+    """56 nF for the designed 5.6 nF is exactly 10x (10.000000000000002 in floating point): accepted; a hair
+    beyond, and a tenth below the tenth, refused."""
+    from piezo_smc.circuits.parts import check_value, parse_value
+    designed = 5.6e-9
+    check_value(parse_value("56 nF", "C"), designed, "C")
+    check_value(parse_value("560 pF", "C"), designed, "C")
+    for beyond in ("56.1 nF", "559 pF"):
+        with pytest.raises(ValueError, match="more than 10x off"):
+            check_value(parse_value(beyond, "C"), designed, "C")
+
+
+def test_a_value_off_its_e_series_is_a_warning_with_its_neighbours():
+    """7.0 k and 18.8 k are in no E96 (nor the shipped board's E12 for C): one warning each, naming the part and
+    the nearest values; the shipped board has none."""
+    from dataclasses import replace
+    from piezo_smc.circuits.verify import off_series
+    assert off_series(BLOCKS, BOARD) == []
+    values = {b: dict(v) for b, v in BOARD.values.items()}
+    values["phi_summer"]["R1"], values["gain_k"]["Rf"] = 7.0e3, 18.8e3
+    lines = off_series(BLOCKS, replace(BOARD, values=values))
+    assert lines == ["warning: R11 (phi_summer.R1) 7 kohm is not an E96 value (nearest 6.98 kohm, 7.15 kohm): a part "
+                     "you can order?",
+                     "warning: R16 (gain_k.Rf) 18.8 kohm is not an E96 value (nearest 18.7 kohm, 19.1 kohm): a part "
+                     "you can order?"]
+
+
+def test_a_quantitys_tolerance_is_what_the_loop_sees():
+    """A gain moves the response by its own error (1 %); a pole at f_p by e x/sqrt(1 + x^2), x = 20 kHz/f_p:
+    the differentiators' f_f at 200 kHz may move 10 %, their f_d at 20 kHz 1.41 %."""
+    from piezo_smc.circuits.verify import TOL_MAG, quantity_tolerance
+    assert quantity_tolerance("weight e", -1.5, "V/V") == TOL_MAG
+    assert quantity_tolerance("Td = Rf Cin", 2e-4, "s") == TOL_MAG
+    assert quantity_tolerance("f_f = 1/(2 pi Rf Cf)", 2e5, "Hz") == pytest.approx(0.1005, rel=1e-3)
+    assert quantity_tolerance("f_d = 1/(2 pi Rin Cin)", 2e4, "Hz") == pytest.approx(0.01414, rel=1e-3)
+    tau = 1 / (2 * np.pi * 2e4)
+    assert quantity_tolerance("time constant Rf Cf", tau, "s") == pytest.approx(0.01414, rel=1e-3)
+
+
+def test_formula_cells_are_quoted_and_round_trip():
+    from piezo_smc.circuits.bom import from_spreadsheet, spreadsheet_safe
+    for cell in ("=HYPERLINK(\"x\")", "+1+2", "-2+3", "@SUM(A1)", "=cmd|' /C calc'!A0"):
+        assert spreadsheet_safe(cell) == "'" + cell and from_spreadsheet(spreadsheet_safe(cell)) == cell
+    for cell in ("E96 1 % metal film", "-", "'quoted by the user", ""):
+        assert spreadsheet_safe(cell) == cell and from_spreadsheet(cell) == cell

@@ -181,3 +181,39 @@ def test_an_operating_point_failure_names_the_block(tmp_path, boyle):
         assert str(err.value).startswith(f"{block_label(block, blocks, 'tl07x')} in the loop-gain deck: "
                                          "operating point failed"), str(err.value)
         assert "singular matrix" in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.ngspice
+def test_ngspice_error_is_shown_whole(tmp_path):
+    """ngspice's "Error on line:" comes with the card it names and its reason (it was cut at the colon)."""
+    bad = tmp_path / "bad.lib"
+    bad.write_text(".subckt BAD 1 2 3 4 5\nR1 1 5 1k\nS1 5 0 1 2 NOSUCH\n.ends\n")
+    with pytest.raises(VendorModelError, match=r"ngspice: Error on line: s\.x1\.x1\.s1 \S+ 0 \S+ \S+ nosuch "
+                                               r"Unable to find definition of model nosuch$"):
+        check_loads(vendor_opamp(f"{bad}:BAD"))
+
+
+@pytest.mark.ngspice
+@pytest.mark.parametrize("mode, loads", [("", False), ("ps", False), ("psa", True)])
+def test_pspice_syntax_loads_in_psa_mode_only(mode, loads):
+    """The PSpice fixture (VSWITCH, if()) inlined into the deck: ngspice 39's ps mode translates only included
+    files ('no such function if'), psa the cards too; the model's GBW is the Boyle model's 3 MHz (within 1 %)."""
+    from dataclasses import replace
+    from pathlib import Path
+    from piezo_smc.circuits.vendor import _load_checks
+    oa = vendor_opamp(f"{Path(__file__).parent / 'data' / 'tl07x_pspice.lib'}:TL07X_PSPICE")
+    assert oa.compat == "psa"
+    if loads:
+        assert _load_checks(replace(oa, compat=mode))[0] == pytest.approx(3e6, rel=0.01)
+    else:
+        with pytest.raises(VendorModelError, match="no such function 'if'"):
+            _load_checks(replace(oa, compat=mode))
+
+
+def test_a_parts_401_file_drops_its_eof_byte_with_a_note():
+    from pathlib import Path
+    path = Path(__file__).parent / "data" / "tl07x_parts401.mod"
+    assert path.read_bytes().endswith(b".ends\r\n\x1a")
+    oa = vendor_opamp(f"{path}:TL07X_P401")
+    assert oa.notes == (f"{path}:35: control byte 0x1a dropped (a DOS end-of-file mark is one)",)
+    assert "\x1a" not in oa.cards and oa.cards.endswith(".ends")

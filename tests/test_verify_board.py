@@ -197,3 +197,28 @@ def test_formula_cells_are_quoted_and_read_back(default_run, tmp_path):
     assert "'=HYPERLINK" in md and "| =" not in md and "'@SUM(A1)" in md
     assert _cli("verify", "--parts", str(first / "bom.csv"), "--out", str(second)).returncode == 0
     assert (second / "bom.csv").read_text() == (first / "bom.csv").read_text()
+
+
+@pytest.mark.ngspice
+@pytest.mark.slow
+def test_the_sensitivity_table_names_the_parts_that_need_0_1_percent(default_run, tmp_path):
+    """Every unmatched R at 1 %: the table (no Monte Carlo) names exactly the eight resistors of the PI's and
+    the observer's unity positive-feedback pairs (circuits.parts.INTEGRATOR_PARTS) at 0.1 %, and verify fails;
+    the shipped board (those at 0.1 %) needs nothing tighter."""
+    from piezo_smc.circuits.bom import designators
+    from piezo_smc.circuits.parts import INTEGRATOR_PARTS
+    from piezo_smc.compare.run.design import analog_design
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec, design
+    from piezo_smc.plants.pea import PlantParams
+    from piezo_smc.circuits.blocks import controller_blocks
+    shipped, _ = default_run
+    assert "parts that need a tighter tolerance than the board gives them: none" in shipped
+    done = _cli("verify", "--tolerance", "R=1%", "--out", str(tmp_path / "v"))
+    assert done.returncode == 1
+    plant = PlantParams()
+    refs = designators(controller_blocks(plant, design(plant, analog_design(plant, DesignSpec(), DesignRule()).spec)))
+    wanted = sorted((refs[(b, r)] for b, parts in INTEGRATOR_PARTS.items() for r in parts), key=lambda d: int(d[1:]))
+    line = next(ln for ln in done.stdout.splitlines() if "need a tighter tolerance than the board" in ln)
+    assert line.split(": ", 1)[1] == ", ".join(f"{d} 0.1 %" for d in wanted)
+    assert f"parts need tighter tolerances ({', '.join(wanted)})" in done.stdout.splitlines()[-1]

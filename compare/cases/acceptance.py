@@ -1,7 +1,8 @@
 """What `piezo-smc verify` accepts a drawn board on, and the results it hands the report.
 
 The experiments a draw is judged on and how (`MC_EXPERIMENTS`, `MC_MAX_STEP`), its tracking spec
-(`ERROR_SPEC`) and the yield target (`YIELD_TARGET`); `compare.run.verification` computes the
+(`ERROR_SPEC`), the yield target (`YIELD_TARGET`) and the exact lower bound held to it
+(`yield_lower_bound`); `compare.run.verification` computes the
 `MonteCarlo` and the `StaticError`, `compare.report.verification` writes them as text and figures.
 """
 

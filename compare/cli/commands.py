@@ -145,6 +145,9 @@ def cmd_verify(args) -> int:
         text, loop_failures = vf.closed_loop_verdict(plant, spec, board, found, ms_bound)
         print(text)
         failures += loop_failures
+        text, part_failures = vf.sensitivity_text(plant, spec, board, ms_bound)
+        print(text)
+        failures += part_failures
         print(words.static_text(vf.static_error(plant, spec, args.opamp, board.values)))
         vf.write_bom(stage, plant, spec, args.opamp, board)
         write_schematics(stage / "schematics", plant, spec)

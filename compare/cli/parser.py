@@ -153,7 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "judge N circuits built from drawn parts (and a worst-case corner): stability, margins and "
                     "noise-free tracking error of yannier-fig8 and fig10. Writes DIR/bom.csv, bom.md, "
                     "loop_gain.png, schematics/ and (Monte Carlo) montecarlo.csv, montecarlo.png, "
-                    "worst_draw.csv. Exit 1 if a block misses its tolerance or the yield its target.")
+                    "worst_draw.csv. Exit 1 if a block misses its tolerance, the board's loop is unstable or past the "
+                    "rule's M_s bound, a part is looser than the sensitivity table allows, or (Monte Carlo) a "
+                    "tracking corner or the yield's 95 % lower bound misses its target.")
     verify.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     verify.add_argument("--opamp", default="tl07x", metavar="NAME|FILE.lib:SUBCKT",
                         help="op-amp model: ideal, tl07x (default), op27, or a vendor subcircuit by path "

@@ -231,3 +231,27 @@ def margins_text(found: dict) -> str:
             out.append(f"  {name:10s} {what:8s} PM {m.pm:6.1f} deg at {m.crossover:7.0f} Hz, GM {m.gm_up:5.2f} "
                        f"({m.gm_up_db:4.1f} dB), Ms {m.ms:4.2f}")
     return "\n".join(out)
+
+
+def sensitivity_table(rows: list, refs: dict, pp: float, spec: float, headroom: float, rss_pp: float,
+                      rss_ms: float) -> str:
+    """The per-part sensitivity lines of `verify` (`rows`: (`circuits.montecarlo.PartSensitivity`, pp error per %
+    [m], the range it needs [1], its range on the board [1]); `refs`: (block, part) -> designator; `spec` [m]
+    and `headroom` [1]: the budgets; `rss_pp` [m], `rss_ms` [1]: the board's own rss of the parts' changes)."""
+    out = [f"\nSensitivity per part (realized loop, ideal op-amps; no Monte Carlo): per +1 % of the part, M_s and the "
+           f"pp error on {MC_EXPERIMENTS[0]}'s {pp * 1e6:.4g} um (1 Hz: |d(1 - T)| x pp, at the board's values or at "
+           f"its first-order tracking corner, whichever is larger). Every part at its range on the board: rss "
+           f"{rss_pp * 1e9:.2f} nm of the {spec * 1e9:g} nm spec, M_s {rss_ms:.3f} of its {headroom:.3f} headroom "
+           "to the rule's bound; 'needs': the range that brings both within budget, the largest share tightened "
+           "10x at a time",
+           f"  {'part':6s} {'block.part':22s} {'dM_s/%':>8s} {'pp nm/%':>9s} {'board':>8s} {'needs':>8s}"]
+    tight = []
+    for s, per_pct, needs, board_range in rows:
+        ref = refs[(s.block, s.part)]
+        flag = needs < board_range
+        if flag:
+            tight.append(f"{ref} {100 * needs:.3g} %")
+        out.append(f"  {ref:6s} {s.block + '.' + s.part:22s} {s.ms_per_pct:+8.4f} {per_pct * 1e9:9.3f} "
+                   f"{100 * board_range:7.3g}% {100 * needs:7.3g}%" + ("  <- tighter than the board's" if flag else ""))
+    out.append("  parts that need a tighter tolerance than the board gives them: " + (", ".join(tight) or "none"))
+    return "\n".join(out)

@@ -18,9 +18,12 @@ matched groups. Each draw (`circuits.montecarlo`) is judged three ways:
   (scale-factor) error that a one-point calibration removes, and the dynamic pp that remains.
 
 Yield: stable and every pp error within `ERROR_SPEC` of the nominal circuit's (the nominal
-triangle of Fig. 10 alone has ~77 nm noise-free: its corners, not the parts). The verdict holds the yield to
-`YIELD_TARGET` (the spec and the result types: `compare.cases.acceptance`; the words and figures:
-`compare.report.verification`). Functions for the lead's `run` and report: `write_bom`,
+triangle of Fig. 10 alone has ~77 nm noise-free: its corners, not the parts). The verdict holds the yield's
+exact lower bound to `YIELD_TARGET` and both tracking corners to the spec (the spec and the result types:
+`compare.cases.acceptance`; the words and figures: `compare.report.verification`). Every verify, Monte Carlo
+or not, judges the board's closed loop (`closed_loop_verdict`: realized poles, M_s against the rule's bound)
+and each part's sensitivity (`sensitivity_text`: which parts need a tighter range); `design_text` says
+which design is checked (the frozen board, or a vendor model's redesign). Functions for the lead's `run` and report: `write_bom`,
 `loop_gain_figure`, `circuits.schematics.write_schematics`.
 """
 
@@ -152,6 +155,47 @@ def closed_loop_verdict(plant: PlantParams, spec: DesignSpec, board: Board, foun
              + (f", within the rule's bound {ms_bound:g}" if within else f": PAST the rule's bound {ms_bound:g}")]
     return "\n".join(lines), (([] if stable else ["closed loop UNSTABLE"])
                               + ([] if within else [f"M_s past the rule's bound {ms_bound:g}"]))
+
+
+#: How much `sensitivity_text` tightens a part at a time [1] (1 % -> 0.1 %), and its most steps.
+TIGHTEN_FACTOR = 10.0
+TIGHTEN_STEPS = 200
+
+
+def sensitivity_text(plant: PlantParams, spec: DesignSpec, board: Board, ms_bound: float) -> tuple[str, list[str]]:
+    """The per-part sensitivity table of `verify` (`circuits.montecarlo.part_sensitivities`) and the parts that
+    need a tighter range: the root sum of squares of every part's change (per % times its range) is held to the
+    tracking spec `ERROR_SPEC` on Fig. 8's reference and to the M_s headroom to `ms_bound`; while either is
+    exceeded, the part with the largest share (of its budget) is tightened `TIGHTEN_FACTOR`x (first order: the
+    slopes stay those of the board). Returns the text and the failure (empty: none) when a part needs a tighter
+    range than the board gives it."""
+    from piezo_smc.circuits.montecarlo import part_range, part_sensitivities, realized_ms
+    blocks = board.blocks(controller_blocks(plant, design(plant, spec)))
+    found = part_sensitivities(plant, blocks, board)
+    ms = realized_ms(plant, blocks, board.values, (0.0, plant.stage.bw_alpha))
+    pp = _reference_pp(MC_EXPERIMENTS[0])
+    ranges = np.array([100 * part_range(board, s.block, s.part) for s in found])                    # [%]
+    slopes = np.array([[max(s.tracking_per_pct, s.tracking_per_pct_at_corner) * pp / ERROR_SPEC,
+                        abs(s.ms_per_pct) / (ms_bound - ms)] for s in found])                       # [1/%] of budget
+    needs = ranges.copy()
+    for _ in range(TIGHTEN_STEPS):
+        share = slopes * needs[:, None]
+        if np.all(np.sqrt(np.sum(share ** 2, axis=0)) <= 1.0):
+            break
+        needs[int(np.argmax(np.max(share, axis=1)))] /= TIGHTEN_FACTOR
+    rss = np.sqrt(np.sum((slopes * ranges[:, None]) ** 2, axis=0))
+    rows = [(s, slopes[k, 0] * ERROR_SPEC, needs[k] / 100, ranges[k] / 100) for k, s in enumerate(found)]
+    text = words.sensitivity_table(rows, designators(blocks), pp, ERROR_SPEC, ms_bound - ms,
+                                   rss[0] * ERROR_SPEC, rss[1] * (ms_bound - ms))
+    tight = [designators(blocks)[(s.block, s.part)] for s, _, need, have in rows if need < have]
+    return text, ([f"parts need tighter tolerances ({', '.join(tight)})"] if tight else [])
+
+
+def _reference_pp(experiment: str) -> float:
+    """[m] the pp of an experiment's reference over its run (Fig. 8: 35.69 um)."""
+    e = ex.EXPERIMENTS[experiment]
+    t = np.linspace(0.0, e.duration, 20001)
+    return float(np.ptp(e.reference(t)))
 
 
 def design_text(plant: PlantParams, chosen, frozen, opamp: str) -> str:
