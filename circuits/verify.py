@@ -237,7 +237,8 @@ def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), 
            monte_carlo: int = 0, seed: int = 1, out: TextIO | None = None,
            circuit: CircuitSpec = CircuitSpec(), board: Board | None = None) -> bool:
     """Print BOM, the realized-vs-designed table, per-block .ac table and (if `monte_carlo` > 0) the parts'
-    spread of `board` (default: the shipped one); True if all blocks pass. (The closed loop built from drawn
+    spread of `board` (default: the shipped one), an E-series warning per value off its series; True when no
+    block is at fault (every input's .ac and every quantity within its tolerance). (The closed loop built from drawn
     parts: `compare.run.verification`.) `out` defaults to the current sys.stdout."""
     out = sys.stdout if out is None else out
     resolve_opamp(opamp)          # a ValueError names the known models, or what is wrong with a vendor file

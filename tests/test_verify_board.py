@@ -65,7 +65,8 @@ def test_a_parts_401_file_checks_the_frozen_board_with_bom_csv(default_run, tmp_
     done = _cli("verify", "--opamp", PARTS401, "--parts", str(folder / "bom.csv"), "--out", str(out))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr
     assert done.stderr.count("\n") == 1 and "control byte 0x1a dropped" in done.stderr
-    assert "design: the frozen board, frozen (designs/analog-tl07x.toml)" in done.stdout
+    assert "design: the frozen board designs/analog-tl07x.toml, analog circuit (tl07x); each op-amp section " \
+        "simulated by the vendor model TL07X_P401" in done.stdout
     assert done.stdout.rstrip().endswith("verify: PASS")
     opamps = [r for r in csv.DictReader((out / "bom.csv").open()) if r["series"] == "op-amp"]
     assert [r["designator"].split(",")[0] for r in opamps] == ["U1A", "U2A", "U3A", "U4A"]
@@ -89,8 +90,8 @@ def test_a_redesign_is_named_and_prints_its_gbw(tmp_path):
     done = _cli("verify", "--opamp", PARTS401, "--redesign", "--out", str(tmp_path / "v"))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr
     line = next(ln for ln in done.stdout.splitlines() if ln.startswith("design: "))
-    assert line.startswith("design: NOT the frozen board: redesigned by the rule for TL07X_P401, GBW 2.98 MHz "
-                           "(its open-loop unity-gain crossover"), line
+    assert line.startswith("design: NOT the frozen board designs/analog-tl07x.toml: redesigned by the rule for "
+                           "TL07X_P401, GBW 2.98 MHz (its open-loop unity-gain crossover"), line
     assert "Bill of materials (shipped design, redesigned for TL07X_P401: not the frozen board" in done.stdout
 
 

@@ -205,9 +205,11 @@ def design_text(plant: PlantParams, chosen, frozen, opamp: str) -> str:
     if ":" not in opamp:
         return f"design: {chosen.source}, {chosen.model}"
     name = opamp.split(":")[1]
+    board = (f"the frozen board {frozen.source.removeprefix('frozen (').rstrip(')')}" if frozen.source.startswith("frozen")
+             else f"the TL07x board ({frozen.source})")
     if chosen is frozen:
-        return (f"design: the frozen board, {frozen.source}, {frozen.model}; each op-amp section simulated by the "
-                f"vendor model {name} (--redesign: the rule on {name}'s own loop instead)")
+        return (f"design: {board}, {frozen.model}; each op-amp section simulated by the vendor model {name} "
+                f"(--redesign: the rule on {name}'s own loop instead)")
     from piezo_smc.circuits.bom import eng
     from piezo_smc.circuits.loop_model import opamp_gbw
     old = controller_blocks(plant, design(plant, frozen.spec))
@@ -216,9 +218,9 @@ def design_text(plant: PlantParams, chosen, frozen, opamp: str) -> str:
     moved = [f"{refs[(b.name, p.ref)]} {eng(p.value, 'ohm' if p.kind == 'R' else 'F')} -> "
              f"{eng(new[b.name][p.ref], 'ohm' if p.kind == 'R' else 'F')}"
              for b in old for p in b.parts if new[b.name][p.ref] != p.value]
-    return (f"design: NOT the frozen board: redesigned by the rule for {name}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz "
-            f"(its open-loop unity-gain crossover, ngspice .ac); {len(moved)} part value(s) differ from "
-            f"{frozen.source}" + (": " + ", ".join(moved) if moved else ""))
+    return (f"design: NOT {board}: redesigned by the rule for {name}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz "
+            f"(its open-loop unity-gain crossover, ngspice .ac); {len(moved)} part value(s) differ from it"
+            + (": " + ", ".join(moved) if moved else ""))
 
 
 def write_monte_carlo(folder: Path, mc: MonteCarlo) -> list[Path]:
