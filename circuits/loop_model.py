@@ -36,7 +36,8 @@ def circuit_blocks(gains: SmcDobGains, cs: CircuitSpec = CircuitSpec(), opamp: s
 
 def opamp_gbw(opamp: str) -> float:
     """[Hz] the GBW of a built-in model, or of a vendor model ``FILE:SUBCKT[:PINS]`` as ngspice measures it
-    (`circuits.vendor.measured_gbw`); inf for the ideal op-amp."""
+    (`circuits.vendor.measured_gbw`) or as its spec gives it (`circuits.vendor.GBW_TAG`); inf for the ideal
+    op-amp."""
     if opamp in OPAMP_MODELS:
         return OPAMP_MODELS[opamp].gbw
     from piezo_smc.circuits.vendor import measured_gbw
@@ -46,5 +47,7 @@ def opamp_gbw(opamp: str) -> float:
 def analog_loop(plant: PlantParams, cs: CircuitSpec = CircuitSpec(), opamp: str = "tl07x") -> ContinuousLoop:
     """The analog realization's loop model (the design rule's input for `analog` and `ideal`); a vendor
     model's loop takes its measured GBW, and its name says so."""
-    name = opamp if opamp in OPAMP_MODELS else f"{opamp.split(':')[1]}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz measured"
+    from piezo_smc.circuits.vendor import given_gbw
+    name = opamp if opamp in OPAMP_MODELS else (f"{opamp.split(':')[1]}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz "
+                                                + ("given" if given_gbw(opamp)[1] else "measured"))
     return ContinuousLoop(plant, lambda g: circuit_blocks(g, cs, opamp), name=f"analog circuit ({name})")

@@ -303,9 +303,9 @@ def parse_pins(text: str) -> tuple[str, ...]:
 
 
 def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
-    """Resolve ``FILE:SUBCKT[:PINS]`` (`pins` overrides the spec's); one-line `VendorModelError`s for a
-    missing file, an unknown subcircuit and a wrong pin count."""
-    parts = spec.split(":")
+    """Resolve ``FILE:SUBCKT[:PINS]`` (`pins` overrides the spec's; a `GBW_TAG` is ignored here); one-line
+    `VendorModelError`s for a missing file, an unknown subcircuit and a wrong pin count."""
+    parts = given_gbw(spec)[0].split(":")
     if len(parts) >= 3 and "," in parts[-1]:
         pins = pins or parts[-1]
         parts = parts[:-1]
@@ -592,10 +592,24 @@ def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
 _GBW_LINE = "piezo-smc-vendor-gbw: "
 
 
+#: How a spec carries a GBW the user gave for the rule's loop model (``verify --redesign --gbw HZ``):
+#: ``FILE:SUBCKT:PINS@gbw=3e+06`` (`given_gbw`); the design's key then holds it.
+GBW_TAG = "@gbw="
+
+
+def given_gbw(spec: str) -> tuple[str, float | None]:
+    """(the spec without its `GBW_TAG`, the GBW it gives [Hz] or None)."""
+    base, tag, value = spec.rpartition(GBW_TAG)
+    return (base, float(value)) if tag else (spec, None)
+
+
 @lru_cache(maxsize=32)
 def checked_opamp(spec: str) -> VendorOpAmp:
-    """The vendor model ``FILE:SUBCKT[:PINS]`` as `check_loads` returns it (once per process)."""
-    return check_loads(vendor_opamp(spec))
+    """The vendor model ``FILE:SUBCKT[:PINS]`` as `check_loads` returns it (once per process); with a
+    `GBW_TAG`, its GBW the one given instead of the measured one."""
+    base, gbw = given_gbw(spec)
+    oa = check_loads(vendor_opamp(base))
+    return oa if gbw is None else replace(oa, gbw=gbw)
 
 
 def measured_gbw(spec: str) -> float:

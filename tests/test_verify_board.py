@@ -223,3 +223,24 @@ def test_the_sensitivity_table_names_the_parts_that_need_0_1_percent(default_run
     line = next(ln for ln in done.stdout.splitlines() if "need a tighter tolerance than the board" in ln)
     assert line.split(": ", 1)[1] == ", ".join(f"{d} 0.1 %" for d in wanted)
     assert f"parts need tighter tolerances ({', '.join(wanted)})" in done.stdout.splitlines()[-1]
+
+
+@pytest.mark.ngspice
+@pytest.mark.slow
+def test_a_redesign_on_a_given_gbw_of_3_mhz_is_the_frozen_boards_values(tmp_path):
+    """--gbw 3e6 (the TL07x datasheet's): the rule's loop model is then the built-in TL07x's, and its answer
+    has the frozen board's every value; the line says the GBW was given, and the design is still named."""
+    done = _cli("verify", "--opamp", PARTS401, "--redesign", "--gbw", "3e6", "--out", str(tmp_path / "v"))
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr
+    assert ("design: NOT the frozen board designs/analog-tl07x.toml: redesigned by the rule for TL07X_P401, GBW 3 MHz "
+            "(given with --gbw); 0 part value(s) differ from it\n") in done.stdout
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--opamp", PARTS401, "--gbw", "3e6"], "--gbw is the GBW of a redesign's loop model: give it with --redesign"),
+    (["--redesign"], "--redesign: the built-in tl07x has its own design already"),
+])
+def test_redesign_options_out_of_place_are_one_line(tmp_path, argv, words):
+    done = _cli("verify", *argv, "--out", str(tmp_path / "v"))
+    errors = [ln for ln in done.stderr.splitlines() if not ln.startswith("piezo-smc: warning: ")]
+    assert done.returncode == 2 and len(errors) == 1 and words in errors[0]

@@ -111,9 +111,17 @@ def _verify_design(args):
     if args.redesign and ":" not in args.opamp:
         raise UsageError(f"--redesign: the built-in {args.opamp} has its own design already; --redesign asks for "
                          "the rule on a vendor model's loop (--opamp FILE.lib:SUBCKT)")
+    if args.gbw is not None and not args.redesign:
+        raise UsageError("--gbw is the GBW of a redesign's loop model: give it with --redesign")
     if ":" in args.opamp and not args.redesign:
         return plant, frozen, frozen
-    return plant, analog_design(plant, base, rule, args.opamp), frozen
+    return plant, analog_design(plant, base, rule, _design_opamp(args)), frozen
+
+
+def _design_opamp(args) -> str:
+    """The op-amp spec the rule designs on: ``--opamp``, with ``--gbw`` in it (`circuits.vendor.GBW_TAG`)."""
+    from piezo_smc.circuits.vendor import GBW_TAG
+    return args.opamp if args.gbw is None else f"{args.opamp}{GBW_TAG}{args.gbw!r}"
 
 
 def cmd_verify(args) -> int:
@@ -134,7 +142,7 @@ def cmd_verify(args) -> int:
     if chosen is not frozen:
         board = replace(board, source=f"{board.source}, redesigned for {args.opamp.split(':')[1]}: not the frozen board")
     check_replaceable(args.out)
-    print(vf.design_text(plant, chosen, frozen, args.opamp))
+    print(vf.design_text(plant, chosen, frozen, _design_opamp(args)))
     executor = _executor(args) if args.monte_carlo else None
     ms_bound = load_rule(args.params).max_sensitivity
     with atomic_dir(args.out) as stage:

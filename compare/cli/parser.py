@@ -167,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="with a vendor --opamp: design the board by the rule on that model's loop (its GBW "
                              "measured as the open-loop unity-gain crossover) instead of checking the frozen "
                              "TL07x board with it (the default)")
+    verify.add_argument("--gbw", type=_positive(float), metavar="HZ",
+                        help="with --redesign: the GBW [Hz] the rule's loop model takes (e.g. the datasheet's) "
+                             "instead of the measured crossover")
     verify.add_argument("--monte-carlo", type=_positive(int, maximum=MAX_MONTE_CARLO), default=None, metavar="N",
                         help="also judge N closed loops built from seeded drawn parts (100 take a few minutes)")
     verify.add_argument("--parts", type=Path, metavar="FILE.csv",

@@ -218,8 +218,10 @@ def design_text(plant: PlantParams, chosen, frozen, opamp: str) -> str:
     moved = [f"{refs[(b.name, p.ref)]} {eng(p.value, 'ohm' if p.kind == 'R' else 'F')} -> "
              f"{eng(new[b.name][p.ref], 'ohm' if p.kind == 'R' else 'F')}"
              for b in old for p in b.parts if new[b.name][p.ref] != p.value]
+    from piezo_smc.circuits.vendor import given_gbw
+    where = "given with --gbw" if given_gbw(opamp)[1] else "its open-loop unity-gain crossover, ngspice .ac"
     return (f"design: NOT {board}: redesigned by the rule for {name}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz "
-            f"(its open-loop unity-gain crossover, ngspice .ac); {len(moved)} part value(s) differ from it"
+            f"({where}); {len(moved)} part value(s) differ from it"
             + (": " + ", ".join(moved) if moved else ""))
 
 
