@@ -15,12 +15,19 @@ among them), any other dot card, an include outside the folder, an include cycle
 `MAX_MODEL_BYTES` are refused with one line. The deck gets the cards inline, never the path.
 `check_loads` runs ngspice on the model in a child process with `CHECK_TIMEOUT_S` and
 `CHECK_MEMORY_BYTES`, so that a model on which ngspice crashes or runs away is one line; it also
-measures the model's GBW (its unity follower's -3 dB bandwidth, `gbw_of`), which the design rule's
-loop model uses (`circuits.loop_model`): one design per op-amp model in every command.
+measures the model's GBW (its open-loop gain's unity crossover, `gbw_of`), which the design rule's
+loop model uses for a redesign (`circuits.loop_model`, ``verify --redesign``, ``run``, ``design``); by default
+``verify`` checks the frozen TL07x board with the vendor model in each op-amp section.
+
+Vendor files as they come: a line of control bytes only (the DOS end-of-file 0x1A after ``.ends`` of TI's
+"Parts 4.01" files) is dropped with a note (`VendorOpAmp.notes`, printed as a warning), one inside a card
+refused. Down to the element, a model is data: XSPICE ``A`` elements, ``.model`` types outside
+`MODEL_TYPES` (code models) and any card naming a file (`FILE_WORD`) are refused before ngspice runs.
 
 PSpice syntax: a file using PSpice-only constructs (`PSPICE_MARKERS`: ``VALUE=``, ``TABLE``,
-``LAPLACE``, ``.FUNC``...) is run with ngspice's PSpice compatibility mode
-(``ngbehavior=ps``), announced by a ``* ngbehavior=ps`` line that `circuits.ngspice.run` obeys.
+``LAPLACE``, ``.FUNC``, ``if()``, ``VSWITCH``...) is run with ngspice's PSpice compatibility mode
+`PSPICE_MODE` (``psa``: ngspice 39's ``ps`` translates only included files, not the inlined cards),
+announced by a ``* ngbehavior=psa`` line that `circuits.ngspice.run` obeys.
 
 `boyle_model` writes the classic Boyle et al. (IEEE JSSC 1974) macromodel with a JFET input
 pair, the structure of TI's PSpice TL071 model, from A0, GBW, SR, rails and Rout:
@@ -38,6 +45,7 @@ import os
 import re
 import shlex
 import signal
+import stat
 import subprocess
 import sys
 from dataclasses import dataclass, field, replace
@@ -51,7 +59,10 @@ from piezo_smc.circuits.opamps import OPAMP_MODELS, OPAMPS, OpAmp
 PINS = ("in+", "in-", "v+", "v-", "out")
 #: Supply of a vendor model's power pins [V] (+-15 V, the datasheet conditions of tl07x/op27).
 SUPPLY = 15.0
-PSPICE_MARKERS = re.compile(r"(\bvalue\s*=|\btable\b|\blaplace\b|^\s*\.func\b|\bif\s*\(|\blimit\s*\()",
+#: ngspice 39's PSpice mode for a file with `PSPICE_MARKERS`: "psa" (PSpice syntax in every card; "ps" translates
+#: only included files, and the deck gets the cards inline: VSWITCH and if() then failed to load).
+PSPICE_MODE = "psa"
+PSPICE_MARKERS = re.compile(r"(\bvalue\s*=|\btable\b|\blaplace\b|^\s*\.func\b|\bif\s*\(|\blimit\s*\(|\b[vi]switch\b)",
                             re.IGNORECASE | re.MULTILINE)
 #: Miller capacitor of the generated Boyle model [F] (the value of TI's TL071 model).
 BOYLE_C2 = 15e-12
@@ -64,6 +75,18 @@ THERMAL_VOLTAGE = 0.025865     # [V] at 27 C
 
 #: The dot cards a model file may hold (besides ``.include``/``.lib``, inlined, and ``.end``, dropped).
 CARDS = (".subckt", ".ends", ".model", ".param", ".func")
+#: The ``.model`` types a model file may use: SPICE's primitive devices (ngspice manual ch. 7-11, and PSpice's
+#: VSWITCH/ISWITCH, which ngspice's PSpice mode reads as SW/CSW). Anything else is an XSPICE code model
+#: (``filesource``, ``d_source``...: C code that may read files), refused.
+MODEL_TYPES = frozenset({"r", "res", "c", "cap", "l", "ind", "sw", "csw", "vswitch", "iswitch", "urc", "ltra",
+                         "d", "npn", "pnp", "njf", "pjf", "nmos", "pmos", "nmf", "pmf", "nhfet", "phfet",
+                         "vdmos"})
+#: A word that names a file (``file=``, ``input_file=``...): refused in any card, so ngspice never opens a path
+#: the model names.
+FILE_WORD = re.compile(r"\b(?:\w+_)?file\b", re.IGNORECASE)
+#: Control bytes (C0 but tab, LF, CR; DEL), e.g. the DOS end-of-file 0x1A after ``.ends`` of TI's "Parts 4.01"
+#: files: dropped with a note on a line of their own, refused inside a card.
+CONTROL_BYTES = re.compile(r"[\x00-\x08\x0b-\x0c\x0e-\x1f\x7f]")
 #: A model file, or all the files it includes together, larger than this [bytes] is refused.
 MAX_MODEL_BYTES = 4 << 20
 #: Includes nested deeper than this [files] are refused.
@@ -95,6 +118,7 @@ class VendorOpAmp:
     cards: str = field(default="", repr=False, compare=False)     # `model_cards` of `path`
     gbw: float = field(default=math.inf, compare=False)            # [Hz] measured by `check_loads`
     aids: bool = field(default=False, compare=False)               # its operating point needs `ngspice.OP_AIDS`
+    notes: tuple[str, ...] = field(default=(), compare=False)      # what `model_cards` dropped (control bytes)
 
     @property
     def name(self) -> str:
@@ -127,11 +151,18 @@ class VendorOpAmp:
         return "\n".join(lines)
 
 
-def _logical_lines(text: str) -> list[tuple[int, str]]:
-    """(first line number, text) of every card: continuation lines joined, comments dropped."""
+def _logical_lines(text: str, notes: list[str] | None = None, where: str = "") -> list[tuple[int, str]]:
+    """(first line number, text) of every card: continuation lines joined, comments dropped; a line of
+    control bytes only is dropped with a note in `notes` (`where`: the file), one inside a card refused."""
     out: list[tuple[int, str]] = []
     for number, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
+        if notes is not None and CONTROL_BYTES.search(line):
+            shown = " ".join(f"0x{ord(c):02x}" for c in dict.fromkeys(CONTROL_BYTES.findall(line)))
+            if CONTROL_BYTES.sub("", line).strip():
+                raise VendorModelError(f"{where}:{number}: control byte {shown} inside a card; remove it")
+            notes.append(f"{where}:{number}: control byte {shown} dropped (a DOS end-of-file mark is one)")
+            continue
         if line.startswith("+") and out:
             out[-1] = (out[-1][0], out[-1][1] + " " + line[1:])
         elif line and not line.startswith("*"):
@@ -140,12 +171,16 @@ def _logical_lines(text: str) -> list[tuple[int, str]]:
 
 
 def _read_model(path: Path, used: int) -> str:
+    """The text of model file `path` (`used` bytes read before it): a regular file (a FIFO or a device is
+    refused at once, opened without blocking), all files together at most `MAX_MODEL_BYTES`."""
     try:
-        size = path.stat().st_size
-        if used + size > MAX_MODEL_BYTES:
-            raise VendorModelError(f"op-amp model file {path}: {used + size} bytes with its includes, over the "
-                                   f"{MAX_MODEL_BYTES} a model may have")
-        with open(path, "rb") as f:
+        with os.fdopen(os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC), "rb") as f:
+            info = os.fstat(f.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                raise VendorModelError(f"op-amp model file {path}: not a regular file")
+            if used + info.st_size > MAX_MODEL_BYTES:
+                raise VendorModelError(f"op-amp model file {path}: {used + info.st_size} bytes with its includes, "
+                                       f"over the {MAX_MODEL_BYTES} a model may have")
             data = f.read(MAX_MODEL_BYTES + 1 - used)
         if used + len(data) > MAX_MODEL_BYTES:                # it grew while being read
             raise VendorModelError(f"op-amp model file {path}: over the {MAX_MODEL_BYTES} bytes a model may have")
@@ -154,12 +189,23 @@ def _read_model(path: Path, used: int) -> str:
         raise VendorModelError(f"op-amp model file {path}: cannot read it ({exc.strerror})") from None
 
 
-def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], section: str | None) -> list[str]:
-    """The allowed cards of `path` (`section` of it for ``.lib FILE SECTION``), includes inlined."""
+def _names_no_file(line: str, where: str) -> str:
+    """`line`, unless a word of it names a file (`FILE_WORD`): then a one-line `VendorModelError`."""
+    found = FILE_WORD.search(line)
+    if found:
+        raise VendorModelError(f"{where}: {line[:60]!r} names a file ({found.group(0)}); a model file is data: "
+                               "piezo-smc lets ngspice open no file a model names")
+    return line
+
+
+def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], section: str | None,
+           notes: list[str]) -> list[str]:
+    """The allowed cards of `path` (`section` of it for ``.lib FILE SECTION``), includes inlined; the control
+    bytes dropped are noted in `notes`."""
     text = _read_model(path, used[0])
     used[0] += len(text.encode())
     out, current, found = [], None, section is None
-    for number, line in _logical_lines(text):
+    for number, line in _logical_lines(text, notes, str(path)):
         words = line.split()
         card, where = words[0].lower(), f"{path}:{number}"
         if card in (".include", ".inc", ".lib"):
@@ -191,10 +237,10 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
                                        "(a cycle); remove that line")
             if len(stack) + 1 >= MAX_INCLUDE_DEPTH:
                 raise VendorModelError(f"{where}: includes nested over {MAX_INCLUDE_DEPTH} files deep")
-            if not target.is_file():
+            if not target.exists():
                 raise VendorModelError(f"{where}: {words[0]} {words[1]}: no such file beside the model")
             out += _cards(target, folder, stack + (path,), used, words[2].lower() if card == ".lib" and
-                          len(words) > 2 else None)
+                          len(words) > 2 else None, notes)
         elif card == ".control":
             raise VendorModelError(f"{where}: a .control block runs ngspice commands (shell among them); a model "
                                    f"file may hold only {', '.join(CARDS)} and element lines")
@@ -204,9 +250,19 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
             if card not in CARDS:
                 raise VendorModelError(f"{where}: {words[0]} is not a model card; a model file may hold only "
                                        f"{', '.join(CARDS)} and element lines")
-            out.append(line)
+            if card == ".model":
+                kind = re.match(r"\.model\s+\S+\s+([A-Za-z_]\w*)", line, re.IGNORECASE)
+                if kind is None or kind.group(1).lower() not in MODEL_TYPES:
+                    raise VendorModelError(f"{where}: {line[:60]!r}: model type "
+                                           f"{kind.group(1) if kind else '(none)'!r} is not a SPICE primitive (an "
+                                           "XSPICE code model runs C code that may read files); allowed: "
+                                           f"{', '.join(sorted(MODEL_TYPES))}")
+            out.append(_names_no_file(line, where))
+        elif card[0] == "a":
+            raise VendorModelError(f"{where}: {words[0]!r} is an XSPICE code-model instance (A element: C code that "
+                                   "may read files); a model file may hold SPICE primitives only")
         elif card[0].isalpha():
-            out.append(line)
+            out.append(_names_no_file(line, where))
         else:
             raise VendorModelError(f"{where}: {words[0][:20]!r} starts no SPICE card")
     if not found:
@@ -214,11 +270,11 @@ def _cards(path: Path, folder: Path, stack: tuple[Path, ...], used: list[int], s
     return out
 
 
-def model_cards(path: Path) -> str:
+def model_cards(path: Path, notes: list[str] | None = None) -> str:
     """The cards of model file `path` that ngspice may see (module docstring); one-line
-    `VendorModelError` for anything else."""
+    `VendorModelError` for anything else; what was dropped goes into `notes`."""
     path = Path(path).resolve()
-    return "\n".join(_cards(path, path.parent, (), [0], None))
+    return "\n".join(_cards(path, path.parent, (), [0], None, [] if notes is None else notes))
 
 
 def subckt_ports(text: str) -> dict[str, list[str]]:
@@ -247,18 +303,19 @@ def parse_pins(text: str) -> tuple[str, ...]:
 
 
 def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
-    """Resolve ``FILE:SUBCKT[:PINS]`` (`pins` overrides the spec's); one-line `VendorModelError`s for a
-    missing file, an unknown subcircuit and a wrong pin count."""
-    parts = spec.split(":")
+    """Resolve ``FILE:SUBCKT[:PINS]`` (`pins` overrides the spec's; a `GBW_TAG` is ignored here); one-line
+    `VendorModelError`s for a missing file, an unknown subcircuit and a wrong pin count."""
+    parts = given_gbw(spec)[0].split(":")
     if len(parts) >= 3 and "," in parts[-1]:
         pins = pins or parts[-1]
         parts = parts[:-1]
     if len(parts) < 2 or not parts[-1] or not ":".join(parts[:-1]):
         raise VendorModelError(f"op-amp {spec!r}: a vendor model is written FILE.lib:SUBCKT")
     path, name = Path(":".join(parts[:-1])).expanduser(), parts[-1]
-    if not path.is_file():
+    if not path.exists():
         raise VendorModelError(f"op-amp model file {path} does not exist")
-    text = model_cards(path)
+    notes: list[str] = []
+    text = model_cards(path, notes)
     found = subckt_ports(text)
     match = {k.lower(): k for k in found}
     if name.lower() not in match:
@@ -270,7 +327,8 @@ def vendor_opamp(spec: str, pins: str | None = None) -> VendorOpAmp:
         raise VendorModelError(f"{path}:{real} has {len(found[real])} ports ({' '.join(found[real])}) but the pin "
                                f"order {','.join(order)} names {len(order)}; give its order with --pins "
                                f"(or FILE:SUBCKT:{','.join(PINS)})")
-    return VendorOpAmp(path.resolve(), real, order, "ps" if PSPICE_MARKERS.search(text) else "", cards=text)
+    return VendorOpAmp(path.resolve(), real, order, PSPICE_MODE if PSPICE_MARKERS.search(text) else "", cards=text,
+                       notes=tuple(notes))
 
 
 def resolve_opamp(name: str) -> OpAmp | VendorOpAmp:
@@ -344,43 +402,65 @@ def _swapped(oa: VendorOpAmp, a: str, b: str) -> str:
     return ",".join({a: b, b: a}.get(p, p) for p in oa.pins)
 
 
-def _supplies_reversed(oa: VendorOpAmp, probes: list[str]) -> str | None:
-    """The one line for swapped supply pins when `oa` finds no operating point as wired but passes the
-    check deck's .op with v+ and v- exchanged (the model's V- to V+ protection diode conducts at 30 V
-    when they are reversed), else None."""
+def _working(oa: VendorOpAmp, pins: str, probes: list[str]) -> dict | None:
+    """The check deck's operating point with the pin order `pins` (as ``--pins`` takes it), found afresh (plain,
+    then with the aids), when it passes `_pin_fault`; None when it does not: an order is suggested only once
+    it works, so the advice never leads back to the start."""
     from piezo_smc.circuits import ngspice
-    other = replace(oa, pins=tuple(_swapped(oa, "v+", "v-").split(",")))
+    other = replace(oa, pins=tuple(pins.split(",")), aids=False)
     try:
-        vec = ngspice.run(_check_deck(other) + "\n.op", probes, deck="supply probe")
+        vec = ngspice.run(_check_deck(other) + "\n.op", probes, deck="pin probe")
     except ngspice.NgspiceError:
         return None
     v = {k: float(x[0].real) for k, x in vec.items()}
-    if _pin_fault(other, v):
+    return None if _pin_fault(other, v) else v
+
+
+def _supplies_reversed(oa: VendorOpAmp, probes: list[str], wired: str) -> str | None:
+    """The one line for swapped supply pins when `oa` works with v+ and v- exchanged (the model's V- to V+
+    protection diode conducts at 30 V when they are reversed; `wired`: what it does as wired), else None."""
+    if "v+" not in oa.pins:
         return None
-    return (f"{oa.path}:{oa.subckt_model}: pins v+,v- look swapped (no operating point as wired; with them "
-            f"exchanged it follows 1 V with {v['v(out)']:.4g} V and swings {v['v(oln)']:.3g}..{v['v(ol)']:.3g} V "
-            f"open loop): give --pins {','.join(other.pins)}")
+    pins = _swapped(oa, "v+", "v-")
+    v = _working(oa, pins, probes)
+    if v is None:
+        return None
+    return (f"{oa.path}:{oa.subckt_model}: pins v+,v- look swapped ({wired}; with them exchanged it follows 1 V "
+            f"with {v['v(out)']:.4g} V and swings {v['v(oln)']:.3g}..{v['v(ol)']:.3g} V open loop): give --pins {pins}")
 
 
-def _pin_fault(oa: VendorOpAmp, v: dict) -> str | None:
-    """The one line that names the pin that looks wrong from the check deck's operating point `v`, or None."""
+def _diagnosis(oa: VendorOpAmp, v: dict, probes: list[str]) -> str | None:
+    """The one line on a wrong pin order from the check deck's operating point `v` (None: none seen): the
+    supplies checked first, then the swap `_pin_fault` suggests, advised only when it works (`_working`)."""
+    fault = _pin_fault(oa, v)
+    if fault is None:
+        return None
+    text, suggestion = fault
+    supplies = _supplies_reversed(oa, probes, "as wired: " + text.removeprefix(f"{oa.path}:{oa.subckt_model}: "))
+    if supplies:
+        return supplies
+    if suggestion and _working(oa, suggestion, probes) is not None:
+        return f"{text}: give --pins {suggestion}"
+    return f"{text}; check the pin order ({','.join(oa.pins)}) against the model's header and give it with --pins"
+
+
+def _pin_fault(oa: VendorOpAmp, v: dict) -> tuple[str, str | None] | None:
+    """What looks wrong from the check deck's operating point `v` and the order that would mend it (or None),
+    or None when nothing does."""
     where = f"{oa.path}:{oa.subckt_model}"
     for role, branch in (("in+", "vd#branch"), ("in-", "vm#branch")):
         if abs(v[branch]) > INPUT_CURRENT_MAX:
             return (f"{where}: pins out,{role} look swapped (the {role} pin drives {abs(v[branch]):.3g} A into the "
-                    f"source holding it; an input draws < {INPUT_CURRENT_MAX:g} A): give --pins "
-                    f"{_swapped(oa, 'out', role)}")
+                    f"source holding it; an input draws < {INPUT_CURRENT_MAX:g} A)", _swapped(oa, "out", role))
     gain = (v["v(ol)"] - v["v(oln)"]) / 2e-3
     if abs(v["v(ol)"] - v["v(oln)"]) < MIN_OPEN_LOOP_SWING:
         return (f"{where}: pin out does not move ({v['v(oln)']:.3g} V at -1 mV, {v['v(ol)']:.3g} V at +1 mV open "
-                f"loop; expected >= {MIN_OPEN_LOOP_SWING:g} V apart): out looks like another pin; check --pins "
-                f"({','.join(oa.pins)})")
+                f"loop; expected >= {MIN_OPEN_LOOP_SWING:g} V apart): out looks like another pin", None)
     if gain < 0:
-        return (f"{where}: pins in+,in- look swapped (gain {gain:.3g} V/V between -1 mV and +1 mV; expected > 0): "
-                f"give --pins {_swapped(oa, 'in+', 'in-')}")
+        return (f"{where}: pins in+,in- look swapped (gain {gain:.3g} V/V between -1 mV and +1 mV; expected > 0)",
+                _swapped(oa, "in+", "in-"))
     if abs(v["v(out)"] - 1.0) > 0.01:
-        return (f"{where} gives {v['v(out)']:.4g} V as a follower of 1 V (expected 1 V within 1 %): check the pin "
-                f"order ({','.join(oa.pins)}; --pins)")
+        return f"{where} gives {v['v(out)']:.4g} V as a follower of 1 V (expected 1 V within 1 %)", None
     return None
 
 
@@ -396,34 +476,46 @@ def _load_checks(oa: VendorOpAmp) -> tuple[float, bool]:
         except ngspice.OperatingPointError:
             oa = replace(oa, aids=True)                  # every later deck of the model gets them from the start
             vec = ngspice.run(_check_deck(oa) + "\n.op", probes, deck=name)
-        fault = _pin_fault(oa, {k: float(x[0].real) for k, x in vec.items()})
+        fault = _diagnosis(oa, {k: float(x[0].real) for k, x in vec.items()}, probes)
         if fault:
             raise VendorModelError(fault)
-        deck = _check_deck(oa)
-        ac = ngspice.run(deck.replace("Vin in 0 dc 1", "Vin in 0 dc 1 ac 1") + "\n.ac dec 20 1 1e9",
-                         ["frequency", "v(out)"], deck=name)
-        ngspice.run(deck.replace("Vin in 0 dc 1", "Vin in 0 pulse(0 1 1e-6 1e-6)") + "\n.tran 1e-6 1e-4",
+        ac = ngspice.run(_open_loop_deck(oa), ["frequency", "v(out)"], deck=name)
+        ngspice.run(_check_deck(oa).replace("Vin in 0 dc 1", "Vin in 0 pulse(0 1 1e-6 1e-6)") + "\n.tran 1e-6 1e-4",
                     ["v(out)"], deck=name)
     except ngspice.OperatingPointError as exc:
-        raise VendorModelError(("v+" in oa.pins and _supplies_reversed(oa, probes)) or
+        raise VendorModelError(_supplies_reversed(oa, probes, "no operating point as wired") or
                                str(ngspice.OperatingPointError(f"{name} (load-check deck)", exc.words))) from None
     except ngspice.NgspiceError as exc:
         raise VendorModelError(f"ngspice cannot use {oa.path}:{oa.subckt_model}: {exc}") from None
     return gbw_of(ac["frequency"].real, np.abs(ac["v(out)"])), oa.aids
 
 
-def gbw_of(frequency: np.ndarray, follower: np.ndarray) -> float:
-    """[Hz] the unity follower's -3 dB frequency (log-interpolated): the GBW of a one-pole op-amp; inf
-    when the response stays above -3 dB up to the last frequency."""
-    below = np.nonzero(follower < follower[0] / math.sqrt(2.0))[0]
+#: The open-loop deck's DC feedback (out to IN- through `OPEN_LOOP_L`, IN- to ground through `OPEN_LOOP_C`):
+#: a follower at DC (the operating point stays inside the rails), open at 1 Hz and above, where the loop
+#: through them is 1/(1 - w^2 L C) ~ 2.5e-11 of the gain (A0 <= 1e7: under 3e-4) [H], [F].
+OPEN_LOOP_L = 1e9
+OPEN_LOOP_C = 1.0
+
+
+def _open_loop_deck(oa: VendorOpAmp) -> str:
+    """The model's open-loop gain v(out)/v(in) by .ac (1 Hz - 1 GHz) into 10 kohm, DC-biased as a follower."""
+    return "\n".join([f"* open-loop gain of {oa.subckt_model}", oa.subckt(), "Vin in 0 dc 0 ac 1",
+                      f"X1 in fb out {oa.subckt_name}", f"Lfb out fb {OPEN_LOOP_L:g}", f"Cfb fb 0 {OPEN_LOOP_C:g}",
+                      "Rload out 0 10k", ".ac dec 20 1 1e9"])
+
+
+def gbw_of(frequency: np.ndarray, open_loop: np.ndarray) -> float:
+    """[Hz] the open-loop gain's unity crossover |A| = 1 (log-interpolated): the GBW of a one-pole op-amp
+    (a second pole near it lowers it: the loop sees that too); inf when |A| stays above 1 to the last
+    frequency."""
+    below = np.nonzero(open_loop < 1.0)[0]
     if below.size == 0:
         return math.inf
     i = int(below[0])
     if i == 0:
         return float(frequency[0])
-    lf, lm = np.log(frequency[i - 1:i + 1]), np.log(follower[i - 1:i + 1])
-    target = math.log(follower[0] / math.sqrt(2.0))
-    return float(math.exp(lf[0] + (target - lm[0]) * (lf[1] - lf[0]) / (lm[1] - lm[0])))
+    lf, lm = np.log(frequency[i - 1:i + 1]), np.log(open_loop[i - 1:i + 1])
+    return float(math.exp(lf[0] - lm[0] * (lf[1] - lf[0]) / (lm[1] - lm[0])))
 
 
 def _limits(parent: int, memory: int, seconds: float) -> None:
@@ -488,7 +580,8 @@ def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
     """`oa` if ngspice loads it (.op, .ac and .tran, in a child process: `sandboxed`), it follows 1 V
     as a unity follower (within 1 %) and, open loop, its output rises from -1 mV to +1 mV at the inputs
     (a static follower cannot tell swapped inputs); a one-line `VendorModelError` otherwise, naming the
-    pins that look wrong (`_pin_fault`, `_supplies_reversed`) or with ngspice's own message. The returned
+    pins that look wrong (`_diagnosis`: the supplies first, an order advised only when it works) or with
+    ngspice's own message. The returned
     `oa` carries its measured GBW and whether its operating point needs `ngspice.OP_AIDS`."""
     out = sandboxed([f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"], f"{oa.path}:{oa.subckt_model}")
     found = [ln.removeprefix(_GBW_LINE).split() for ln in out.splitlines() if ln.startswith(_GBW_LINE)]
@@ -499,10 +592,24 @@ def check_loads(oa: VendorOpAmp) -> VendorOpAmp:
 _GBW_LINE = "piezo-smc-vendor-gbw: "
 
 
+#: How a spec carries a GBW the user gave for the rule's loop model (``verify --redesign --gbw HZ``):
+#: ``FILE:SUBCKT:PINS@gbw=3e+06`` (`given_gbw`); the design's key then holds it.
+GBW_TAG = "@gbw="
+
+
+def given_gbw(spec: str) -> tuple[str, float | None]:
+    """(the spec without its `GBW_TAG`, the GBW it gives [Hz] or None)."""
+    base, tag, value = spec.rpartition(GBW_TAG)
+    return (base, float(value)) if tag else (spec, None)
+
+
 @lru_cache(maxsize=32)
 def checked_opamp(spec: str) -> VendorOpAmp:
-    """The vendor model ``FILE:SUBCKT[:PINS]`` as `check_loads` returns it (once per process)."""
-    return check_loads(vendor_opamp(spec))
+    """The vendor model ``FILE:SUBCKT[:PINS]`` as `check_loads` returns it (once per process); with a
+    `GBW_TAG`, its GBW the one given instead of the measured one."""
+    base, gbw = given_gbw(spec)
+    oa = check_loads(vendor_opamp(base))
+    return oa if gbw is None else replace(oa, gbw=gbw)
 
 
 def measured_gbw(spec: str) -> float:

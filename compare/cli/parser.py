@@ -164,7 +164,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "judge N circuits built from drawn parts (and a worst-case corner): stability, margins and "
                     "noise-free tracking error of yannier-fig8 and fig10. Writes DIR/bom.csv, bom.md, "
                     "loop_gain.png, schematics/ and (Monte Carlo) montecarlo.csv, montecarlo.png, "
-                    "worst_draw.csv. Exit 1 if a block misses its tolerance or the yield its target.")
+                    "worst_draw.csv. Exit 1 if a block misses its tolerance, the board's loop is unstable or past the "
+                    "rule's M_s bound, a part is looser than the sensitivity table allows, or (Monte Carlo) a "
+                    "tracking corner or the yield's 95 % lower bound misses its target.")
     verify.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
     verify.add_argument("--opamp", default="tl07x", metavar="NAME|FILE.lib:SUBCKT",
                         help="op-amp model: ideal, tl07x (default), op27, or a vendor subcircuit by path "
@@ -172,6 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--pins", metavar="ORDER",
                         help="the vendor subcircuit's port order by role, e.g. out,in-,in+,v+,v- "
                              "(default in+,in-,v+,v-,out; in+,in-,out without supply pins)")
+    verify.add_argument("--redesign", action="store_true",
+                        help="with a vendor --opamp: design the board by the rule on that model's loop (its GBW "
+                             "measured as the open-loop unity-gain crossover) instead of checking the frozen "
+                             "TL07x board with it (the default)")
+    verify.add_argument("--gbw", type=_positive(float), metavar="HZ",
+                        help="with --redesign: the GBW [Hz] the rule's loop model takes (e.g. the datasheet's) "
+                             "instead of the measured crossover")
     verify.add_argument("--monte-carlo", type=_positive(int, maximum=MAX_MONTE_CARLO), default=None, metavar="N",
                         help="also judge N closed loops built from seeded drawn parts (100 take a few minutes)")
     verify.add_argument("--parts", type=Path, metavar="FILE.csv",

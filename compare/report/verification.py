@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, FIXED_ROWS, GAIN_NAMED, MC_EXPERIMENTS,
-                                                MC_MAX_STEP, TRACKING_CORNERS, YIELD_TARGET, Cause, MonteCarlo,
-                                                StaticError)
+                                                MC_MAX_STEP, TRACKING_CORNERS, YIELD_CONFIDENCE, YIELD_TARGET,
+                                                Cause, MonteCarlo, StaticError, draws_needed)
 from piezo_smc.compare.report.tables import md_table
 
 
@@ -91,10 +91,34 @@ def summary(mc: MonteCarlo, n: int, seed: int, board, opamp: str, ms_bound: floa
                  + f"): its realized loop's 1 Hz tracking error |1 - T| {100 * cause.gain_error:.3f} % (a = 0), "
                  f"{because}; all its parts: worst_draw.csv")
     ok = sum(r["ok"] for r in sample)
+    corners_text = ", ".join(f"{mc.rows[k]['label']} " + ("within" if mc.rows[k]["ok"] else "MISSES") + " the spec"
+                             for k in TRACKING_CORNERS)
+    lines.append(f"  tracking corners (the worst the parts allow, part of the verdict): {corners_text}")
     lines.append(f"  yield: {ok}/{len(sample)} = {100 * mc.yield_:.1f} % stable and within nominal + "
-                 f"{ERROR_SPEC * 1e9:g} nm (target {100 * YIELD_TARGET:g} %: "
-                 f"{'PASS' if mc.yield_ >= YIELD_TARGET else 'FAIL'}); {len(mc.rows)} judged in {mc.wall_s:.0f} s wall")
+                 f"{ERROR_SPEC * 1e9:g} nm; its exact one-sided {100 * YIELD_CONFIDENCE:g} % lower bound "
+                 f"(Clopper-Pearson) {100 * mc.yield_bound:.1f} % against the target {100 * YIELD_TARGET:g} %: "
+                 + _yield_word(mc) + f"; {len(mc.rows)} judged in {mc.wall_s:.0f} s wall")
     return "\n".join(lines)
+
+
+def _yield_word(mc: MonteCarlo) -> str:
+    n = len(mc.sample)
+    if mc.yield_bound >= YIELD_TARGET:
+        return "PASS"
+    if n < draws_needed():
+        return (f"FAIL, too few draws ({n}: even {n}/{n} bounds it below {100 * YIELD_TARGET:g} %; give "
+                f"--monte-carlo {draws_needed()} or more)")
+    return "FAIL"
+
+
+def monte_carlo_failures(mc: MonteCarlo) -> list[str]:
+    """What fails the Monte Carlo's part of the verdict: a tracking corner past the spec, a yield whose lower
+    bound misses `YIELD_TARGET` (or too few draws to show it)."""
+    out = [f"{mc.rows[k]['label']} misses the tracking spec" for k in TRACKING_CORNERS if not mc.rows[k]["ok"]]
+    if mc.yield_bound < YIELD_TARGET:
+        out.append("yield " + ("not shown: too few draws" if len(mc.sample) < draws_needed() else
+                               f"bound {100 * mc.yield_bound:.1f} % below the target {100 * YIELD_TARGET:g} %"))
+    return out
 
 
 def montecarlo_figure(path: Path, mc: MonteCarlo) -> Path:
@@ -206,4 +230,28 @@ def margins_text(found: dict) -> str:
         for what, m in both.items():
             out.append(f"  {name:10s} {what:8s} PM {m.pm:6.1f} deg at {m.crossover:7.0f} Hz, GM {m.gm_up:5.2f} "
                        f"({m.gm_up_db:4.1f} dB), Ms {m.ms:4.2f}")
+    return "\n".join(out)
+
+
+def sensitivity_table(rows: list, refs: dict, pp: float, spec: float, headroom: float, rss_pp: float,
+                      rss_ms: float) -> str:
+    """The per-part sensitivity lines of `verify` (`rows`: (`circuits.montecarlo.PartSensitivity`, pp error per %
+    [m], the range it needs [1], its range on the board [1]); `refs`: (block, part) -> designator; `spec` [m]
+    and `headroom` [1]: the budgets; `rss_pp` [m], `rss_ms` [1]: the board's own rss of the parts' changes)."""
+    out = [f"\nSensitivity per part (realized loop, ideal op-amps; no Monte Carlo): per +1 % of the part, M_s and the "
+           f"pp error on {MC_EXPERIMENTS[0]}'s {pp * 1e6:.4g} um (1 Hz: |d(1 - T)| x pp, at the board's values or at "
+           f"its first-order tracking corner, whichever is larger). Every part at its range on the board: rss "
+           f"{rss_pp * 1e9:.2f} nm of the {spec * 1e9:g} nm spec, M_s {rss_ms:.3f} of its {headroom:.3f} headroom "
+           "to the rule's bound; 'needs': the range that brings both within budget, the largest share tightened "
+           "10x at a time",
+           f"  {'part':6s} {'block.part':22s} {'dM_s/%':>8s} {'pp nm/%':>9s} {'board':>8s} {'needs':>8s}"]
+    tight = []
+    for s, per_pct, needs, board_range in rows:
+        ref = refs[(s.block, s.part)]
+        flag = needs < board_range
+        if flag:
+            tight.append(f"{ref} {100 * needs:.3g} %")
+        out.append(f"  {ref:6s} {s.block + '.' + s.part:22s} {s.ms_per_pct:+8.4f} {per_pct * 1e9:9.3f} "
+                   f"{100 * board_range:7.3g}% {100 * needs:7.3g}%" + ("  <- tighter than the board's" if flag else ""))
+    out.append("  parts that need a tighter tolerance than the board gives them: " + (", ".join(tight) or "none"))
     return "\n".join(out)

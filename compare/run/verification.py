@@ -18,9 +18,12 @@ matched groups. Each draw (`circuits.montecarlo`) is judged three ways:
   (scale-factor) error that a one-point calibration removes, and the dynamic pp that remains.
 
 Yield: stable and every pp error within `ERROR_SPEC` of the nominal circuit's (the nominal
-triangle of Fig. 10 alone has ~77 nm noise-free: its corners, not the parts). The verdict holds the yield to
-`YIELD_TARGET` (the spec and the result types: `compare.cases.acceptance`; the words and figures:
-`compare.report.verification`). Functions for the lead's `run` and report: `write_bom`,
+triangle of Fig. 10 alone has ~77 nm noise-free: its corners, not the parts). The verdict holds the yield's
+exact lower bound to `YIELD_TARGET` and both tracking corners to the spec (the spec and the result types:
+`compare.cases.acceptance`; the words and figures: `compare.report.verification`). Every verify, Monte Carlo
+or not, judges the board's closed loop (`closed_loop_verdict`: realized poles, M_s against the rule's bound)
+and each part's sensitivity (`sensitivity_text`: which parts need a tighter range); `design_text` says
+which design is checked (the frozen board, or a vendor model's redesign). Functions for the lead's `run` and report: `write_bom`,
 `loop_gain_figure`, `circuits.schematics.write_schematics`.
 """
 
@@ -130,6 +133,96 @@ def _cause(plant: PlantParams, blocks: list, nominal_draw: Draw, draw: Draw, gro
     return Cause(abs(tracking_error(plant, blocks, draw.values)),
                  tuple(Culprit(refs[(b, p)], b, p, draw.values[b][p] / nom[b][p] - 1, move)
                        for b, p, move in gain_error_parts(plant, blocks, draw.values, groups)))
+
+
+def closed_loop_verdict(plant: PlantParams, spec: DesignSpec, board: Board, found: dict, ms_bound: float
+                        ) -> tuple[str, list[str]]:
+    """The stability and M_s lines of every `verify` and its failures (empty: none): the closed-loop poles of
+    `board`'s realized block TFs (ideal op-amps) around the linear plant on both hysteresis brackets
+    (`circuits.montecarlo.realized_poles`: stable iff every Re < 0), and the circuit's M_s (ngspice .ac,
+    `found` of `loop_gain_figure`) against the rule's bound `ms_bound`."""
+    blocks = board.blocks(controller_blocks(plant, design(plant, spec)))
+    worst = {name: float(np.max(realized_poles(plant, blocks, board.values, pl.stage.bw_alpha).real))
+             for name, pl in brackets(plant).items()}
+    stable = all(re < 0 for re in worst.values())
+    poles = ", ".join(f"{re:+.0f} 1/s at {name}" for name, re in worst.items())
+    ms = {name: both["circuit"].ms for name, both in found.items()}
+    within = all(m <= ms_bound for m in ms.values())
+    lines = [f"\nClosed loop of this board (realized block TFs, ideal op-amps, linear plant): "
+             + (f"stable, rightmost pole {poles}" if stable else f"UNSTABLE: rightmost pole {poles} (Re >= 0)"),
+             "Peak sensitivity of the circuit (ngspice .ac): "
+             + ", ".join(f"M_s {m:.2f} at {name}" for name, m in ms.items())
+             + (f", within the rule's bound {ms_bound:g}" if within else f": PAST the rule's bound {ms_bound:g}")]
+    return "\n".join(lines), (([] if stable else ["closed loop UNSTABLE"])
+                              + ([] if within else [f"M_s past the rule's bound {ms_bound:g}"]))
+
+
+#: How much `sensitivity_text` tightens a part at a time [1] (1 % -> 0.1 %), and its most steps.
+TIGHTEN_FACTOR = 10.0
+TIGHTEN_STEPS = 200
+
+
+def sensitivity_text(plant: PlantParams, spec: DesignSpec, board: Board, ms_bound: float) -> tuple[str, list[str]]:
+    """The per-part sensitivity table of `verify` (`circuits.montecarlo.part_sensitivities`) and the parts that
+    need a tighter range: the root sum of squares of every part's change (per % times its range) is held to the
+    tracking spec `ERROR_SPEC` on Fig. 8's reference and to the M_s headroom to `ms_bound`; while either is
+    exceeded, the part with the largest share (of its budget) is tightened `TIGHTEN_FACTOR`x (first order: the
+    slopes stay those of the board). Returns the text and the failure (empty: none) when a part needs a tighter
+    range than the board gives it."""
+    from piezo_smc.circuits.montecarlo import part_range, part_sensitivities, realized_ms
+    blocks = board.blocks(controller_blocks(plant, design(plant, spec)))
+    found = part_sensitivities(plant, blocks, board)
+    ms = realized_ms(plant, blocks, board.values, (0.0, plant.stage.bw_alpha))
+    pp = _reference_pp(MC_EXPERIMENTS[0])
+    ranges = np.array([100 * part_range(board, s.block, s.part) for s in found])                    # [%]
+    slopes = np.array([[max(s.tracking_per_pct, s.tracking_per_pct_at_corner) * pp / ERROR_SPEC,
+                        abs(s.ms_per_pct) / (ms_bound - ms)] for s in found])                       # [1/%] of budget
+    needs = ranges.copy()
+    for _ in range(TIGHTEN_STEPS):
+        share = slopes * needs[:, None]
+        if np.all(np.sqrt(np.sum(share ** 2, axis=0)) <= 1.0):
+            break
+        needs[int(np.argmax(np.max(share, axis=1)))] /= TIGHTEN_FACTOR
+    rss = np.sqrt(np.sum((slopes * ranges[:, None]) ** 2, axis=0))
+    rows = [(s, slopes[k, 0] * ERROR_SPEC, needs[k] / 100, ranges[k] / 100) for k, s in enumerate(found)]
+    text = words.sensitivity_table(rows, designators(blocks), pp, ERROR_SPEC, ms_bound - ms,
+                                   rss[0] * ERROR_SPEC, rss[1] * (ms_bound - ms))
+    tight = [designators(blocks)[(s.block, s.part)] for s, _, need, have in rows if need < have]
+    return text, ([f"parts need tighter tolerances ({', '.join(tight)})"] if tight else [])
+
+
+def _reference_pp(experiment: str) -> float:
+    """[m] the pp of an experiment's reference over its run (Fig. 8: 35.69 um)."""
+    e = ex.EXPERIMENTS[experiment]
+    t = np.linspace(0.0, e.duration, 20001)
+    return float(np.ptp(e.reference(t)))
+
+
+def design_text(plant: PlantParams, chosen, frozen, opamp: str) -> str:
+    """The line that says which design `verify` checks (`laws.design_rule.Design`s): the frozen board with a
+    vendor model in each op-amp section, or a redesign named as not the frozen one, with the GBW it used
+    and every part value it changes."""
+    if ":" not in opamp:
+        return f"design: {chosen.source}, {chosen.model}"
+    name = opamp.split(":")[1]
+    board = (f"the frozen board {frozen.source.removeprefix('frozen (').rstrip(')')}" if frozen.source.startswith("frozen")
+             else f"the TL07x board ({frozen.source})")
+    if chosen is frozen:
+        return (f"design: {board}, {frozen.model}; each op-amp section simulated by the vendor model {name} "
+                f"(--redesign: the rule on {name}'s own loop instead)")
+    from piezo_smc.circuits.bom import eng
+    from piezo_smc.circuits.loop_model import opamp_gbw
+    old = controller_blocks(plant, design(plant, frozen.spec))
+    new = {b.name: b.values() for b in controller_blocks(plant, design(plant, chosen.spec))}
+    refs = designators(old)
+    moved = [f"{refs[(b.name, p.ref)]} {eng(p.value, 'ohm' if p.kind == 'R' else 'F')} -> "
+             f"{eng(new[b.name][p.ref], 'ohm' if p.kind == 'R' else 'F')}"
+             for b in old for p in b.parts if new[b.name][p.ref] != p.value]
+    from piezo_smc.circuits.vendor import given_gbw
+    where = "given with --gbw" if given_gbw(opamp)[1] else "its open-loop unity-gain crossover, ngspice .ac"
+    return (f"design: NOT {board}: redesigned by the rule for {name}, GBW {opamp_gbw(opamp) / 1e6:.3g} MHz "
+            f"({where}); {len(moved)} part value(s) differ from it"
+            + (": " + ", ".join(moved) if moved else ""))
 
 
 def write_monte_carlo(folder: Path, mc: MonteCarlo) -> list[Path]:
