@@ -258,7 +258,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                  decomposition: Sequence[dict] = (), beats: dict[tuple[str, str], dict] | None = None,
                  systems: Sequence[tuple] = (), extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
-                 params_file: str | None = None) -> str:
+                 params_file: str | None = None, frequency: dict | None = None) -> str:
     """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures);
     return `terminal_summary(rows)` with the C-law check's lines.
 
@@ -269,7 +269,9 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     beats : the heartbeat's ensembles, {(variant, realization): row};
     systems : (`compare.cases.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
-    sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS.
+    sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS;
+    frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
+        (`compare.run.frequency`), its summary under "frequency" in summary.json.
     """
     names = {e.name for e in experiments}
     main = [r for r in rows if r["experiment"] in names]
@@ -307,6 +309,9 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     checked_laws = lawcheck.markdown(main, list(budget_rows))
     if checked_laws:
         doc.add(checked_laws)
+    if frequency:
+        doc.add(frequency["markdown"])
+        doc.figures([Figure(c, Path(p)) for c, p in frequency["figures"]], single=True)
     sweep_section(doc, sweep)
     if extra_sections:
         doc.add("## Verification")
@@ -318,6 +323,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     provenance_section(doc, facts)
     write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),
                                                        "decomposition": list(decomposition),
-                                                       "provenance": facts})
+                                                       "provenance": facts,
+                                                       **({"frequency": frequency["summary"]} if frequency else {})})
     doc.write(stage / "summary.md", stage / "report.html")
     return terminal_summary(main) + lawcheck.terminal(main, list(budget_rows))

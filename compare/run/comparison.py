@@ -368,6 +368,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
+    frequency = _frequency_section(plan, stage, executor, rows) if _has_frequency(runs) else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], pngs))
@@ -375,4 +376,23 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                         dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
                         decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
                         sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                        params_file=plan.params_file)
+                        params_file=plan.params_file, frequency=frequency)
+
+
+def _has_frequency(plan: Plan) -> bool:
+    """Whether the run is a default comparison (every realization, the design rule, the budget): then it gets
+    the frequency-domain section (`compare.run.frequency`)."""
+    return (plan.budget and not plan.fixed_gains and bool(plan.experiments)
+            and {"ideal", "analog", "dsp"} <= set(plan.realizations))
+
+
+def _frequency_section(plan: Plan, stage: Path, executor, rows: list[dict]) -> dict:
+    """`compare.run.frequency.frequency_work` and its figures, laid out by `compare.report.frequency`."""
+    from piezo_smc.compare.report import frequency as words
+    from piezo_smc.compare.run import frequency as fr
+    done = fr.frequency_work(plan.plant, plan.rule, plan.options, stage, executor, rows)
+    band = (1.0 / plan.rule.gain_headroom, plan.rule.gain_headroom)
+    figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), band,
+                            plan.rule.max_sensitivity, stage / "figures", fr.STEP_AT)
+    return {"markdown": words.markdown(done["summary"], plan.rule.max_sensitivity), "figures": figures,
+            "summary": done["summary"]}

@@ -1,0 +1,226 @@
+"""The report's "Every loop in the frequency domain" section: figures and tables of `compare.run.frequency`.
+
+Figures (into the run's figures folder): Bode of L, Nyquist with the M_s circle, |S| and |T|, for the
+circuit and the DSP design side by side on shared axes (both hysteresis brackets, the rule's loop-gain band
+shaded, the crossovers and the M_s peak marked, ngspice `.ac` points on the circuit's), and the step
+responses of the three realizations. Tables: every frozen design's margins, the noise read-out, the checks,
+the step figures.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from piezo_smc.compare.report.figures import REALIZATION_COLOURS, _pyplot, _save
+from piezo_smc.compare.report.tables import md_table, nm
+
+#: Line colours of the two hysteresis brackets (a = 0, a = A) and style of the rule's gain band.
+BRACKET_COLOURS = ("#1f77b4", "#ff7f0e")
+BAND_ALPHA = 0.18
+
+
+def _panels(plt, rows: int, sharey: bool = True):
+    return plt.subplots(rows, 2, figsize=(11, 3.4 * rows + 0.6), sharey="row" if sharey else False, squeeze=False)
+
+
+def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band: tuple[float, float],
+                path: Path) -> Path:
+    """|L| [dB] and arg L [deg] of the two designs `names` (columns), both brackets, the band shaded."""
+    plt = _pyplot()
+    fig, ax = _panels(plt, 2)
+    for col, name in enumerate(names):
+        c = designs[name]
+        for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
+            mag = 20 * np.log10(np.abs(L))
+            ax[0, col].semilogx(c["f"], mag, color=colour, label=f"a = {a:.3g} (model)")
+            ax[0, col].fill_between(c["f"], mag + 20 * math.log10(band[0]), mag + 20 * math.log10(band[1]),
+                                    color=colour, alpha=BAND_ALPHA, lw=0)
+            ax[1, col].semilogx(c["f"], np.degrees(np.unwrap(np.angle(L))), color=colour)
+            if col == 0 and a in ac:
+                f, Ls = ac[a]
+                ax[0, col].semilogx(f, 20 * np.log10(np.abs(Ls)), "o", ms=3, mfc="none", color=colour,
+                                    label=f"a = {a:.3g} (ngspice .ac)")
+                ax[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(Ls))), "o", ms=3, mfc="none", color=colour)
+        for fig_ in c["figures"]:
+            if fig_.gain_factor == 1.0:
+                for fc in fig_.crossovers_hz:
+                    ax[0, col].axvline(fc, color="k", lw=0.6, ls=":")
+        ax[0, col].axhline(0.0, color="k", lw=0.8)
+        ax[1, col].axhline(-180.0, color="k", lw=0.8)
+        ax[0, col].set_title(c["loop"], fontsize=9)
+        ax[1, col].set_xlabel("frequency [Hz]")
+        ax[0, col].legend(fontsize=7)
+    ax[0, 0].set_ylabel("|L| [dB] (band: loop gain x%.3g .. x%.3g)" % band)
+    ax[1, 0].set_ylabel("arg L [deg]")
+    for a_ in ax.ravel():
+        a_.grid(True, which="both", alpha=0.3)
+        a_.set_xlim(1.0, 1e6)
+    ax[0, 0].set_ylim(-60, 100)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def nyquist_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
+    """L in the complex plane near -1, both brackets, and the circle |1 + L| = 1 / M_s of the rule's bound."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(1, 2, figsize=(11, 5), sharex=True, sharey=True)
+    for col, name in enumerate(names):
+        c = designs[name]
+        for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
+            ax[col].plot(L.real, L.imag, color=colour, label=f"a = {a:.3g}")
+            peak = np.argmax(np.abs(1 / (1 + L)))
+            ax[col].plot(L.real[peak], L.imag[peak], "x", color=colour, ms=8,
+                         label=f"M_s = {1 / abs(1 + L[peak]):.2f} at {c['f'][peak]:.4g} Hz")
+        th = np.linspace(0, 2 * math.pi, 200)
+        ax[col].plot(-1 + np.cos(th) / max_sensitivity, np.sin(th) / max_sensitivity, "k--", lw=1,
+                     label=f"|1 + L| = 1/{max_sensitivity:g} (rule's M_s bound)")
+        ax[col].plot([-1], [0], "k+", ms=10)
+        ax[col].set_title(c["loop"], fontsize=9)
+        ax[col].set_xlabel("Re L")
+        ax[col].legend(fontsize=7, loc="lower right")
+        ax[col].grid(True, alpha=0.3)
+        ax[col].set_aspect("equal")
+    ax[0].set_ylabel("Im L")
+    ax[0].set_xlim(-3, 2)
+    ax[0].set_ylim(-3, 2)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
+    """|S| and |T| [dB] of the two designs, both brackets, the M_s bound dashed."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for col, name in enumerate(names):
+        c = designs[name]
+        for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
+            ax[col].semilogx(c["f"], 20 * np.log10(np.abs(1 / (1 + L))), color=colour, label=f"|S|, a = {a:.3g}")
+            ax[col].semilogx(c["f"], 20 * np.log10(np.abs(L / (1 + L))), color=colour, ls="--",
+                             label=f"|T|, a = {a:.3g}")
+        ax[col].axhline(20 * math.log10(max_sensitivity), color="k", lw=0.8, ls=":", label="M_s bound")
+        ax[col].set_title(c["loop"], fontsize=9)
+        ax[col].set_xlabel("frequency [Hz]")
+        ax[col].set_xlim(1.0, 1e6)
+        ax[col].grid(True, which="both", alpha=0.3)
+        ax[col].legend(fontsize=7)
+    ax[0].set_ylabel("[dB]")
+    ax[0].set_ylim(-60, 12)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def step_figure(traces: dict[str, tuple], height: float, at: float, path: Path) -> Path:
+    """The step responses x(t) [nm] of every realization on one axis, with the 1 % band."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for name, (t, x) in traces.items():
+        for a_, span in zip(ax, (0.01, None)):
+            keep = (t >= at) & ((t <= at + span) if span else True)
+            a_.plot((t[keep] - at) * 1e3, x[keep] * 1e9, color=REALIZATION_COLOURS.get(name, "k"), label=name)
+    for a_, title in zip(ax, ("first 10 ms", "whole run: the slow tail")):
+        a_.axhspan(height * 0.99e9, height * 1.01e9, color="k", alpha=0.1, label="±1 %")
+        a_.set_xlabel("time after the step [ms]")
+        a_.set_title(title, fontsize=9)
+        a_.grid(True, alpha=0.3)
+    ax[0].set_ylabel("stage position x [nm]")
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _ms(v) -> str:
+    return "-" if v is None else f"{v * 1e3:.3g}"
+
+
+def _num(v, digits: int = 3) -> str:
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
+
+
+def markdown(summary: dict, max_sensitivity: float) -> str:
+    """The section's text and tables from its summary (`compare.run.frequency.frequency_work`)."""
+    parts = ["## Every loop in the frequency domain",
+             "L is the loop broken at the controller output (L = -P L_y, the design rule's), S = 1/(1 + L), "
+             "T = L/(1 + L); every case of the rule: hysteresis a = 0 and a = Bouc-Wen A, loop gain x0.8 .. x1.25. "
+             "Margins from python-control (`control.stability_margins` on L's frequency response): a loop that "
+             "crosses |L| = 1 several times has a phase margin per crossover; the delay margin is PM / w_c at "
+             "each, the smallest kept. GM up: the factor the loop gain may rise by before a phase crossover "
+             "reaches -1."]
+    body = []
+    for d in summary["designs"]:
+        for c in d["cases"]:
+            body.append([d["design"], f"{c['hysteresis_slope']:.3g}", f"{c['gain_factor']:.3g}",
+                         "yes" if c["stable"] else "no",
+                         ", ".join(f"{f:.4g}" for f in c["crossovers_hz"]),
+                         ", ".join(f"{p:.1f}" for p in c["phase_margins_deg"]),
+                         _num(c["gain_margin_up"]), f"{c['ms']:.3f}", f"{c['ms_hz']:.4g}",
+                         f"{c['delay_margin_s'] * 1e6:.0f}"])
+    parts.append(md_table(["design", "a", "gain x", "stable", "crossovers [Hz]", "PM [deg]", "GM up", "M_s",
+                           "M_s at [Hz]", "delay margin [us]"], body))
+    ac = summary["ngspice_ac"]
+    parts.append("**The circuit's model against ngspice `.ac`** (the loop-gain deck, the sized parts, TL07x) at "
+                 f"{ac[0]['frequency_hz']:g} Hz: " + "; ".join(
+                     f"a = {r['hysteresis_slope']:.3g}: |L| {r['model_gain']:.4g} vs {r['ngspice_gain']:.4g} "
+                     f"({r['gain_error'] * 100:.2f} %), phase {r['phase_error_deg']:.2f} deg: "
+                     f"{'agrees' if r['agrees'] else 'DISAGREES'}" for r in ac)
+                 + " (tolerance 5 % and 2 deg: the op-amp poles the model leaves out, the parts' E-series rounding).")
+    sc = summary["sine_check"]
+    parts.append("**The DSP's sampled loop against a simulated sine** (1 um pp, linear plant a = 0, no noise, ideal "
+                 "converters; x/x_d fitted by least squares at the sample instants after 0.1 s):\n\n" + md_table(
+                     ["f [Hz]", "|x/x_d| simulated", "|x/x_d| sampled loop", "phase sim. [deg]",
+                      "phase loop [deg]", "|ratio - 1|", "within"],
+                     [[f"{r['frequency_hz']:g}", f"{r['measured_gain']:.5f}", f"{r['predicted_gain']:.5f}",
+                       f"{r['measured_phase_deg']:.2f}", f"{r['predicted_phase_deg']:.2f}",
+                       f"{r['relative_error']:.1e}", f"{r['tolerance']:.0e}: {'yes' if r['agrees'] else 'NO'}"]
+                      for r in sc]))
+    noise = []
+    for d in summary["designs"]:
+        for bracket, v in d["noise"].items():
+            if isinstance(v, dict):
+                noise.append([d["design"], bracket, nm(v["measured_error_rms_m"]), nm(v["position_rms_m"]),
+                              nm(v["position_rms_m"] * PP_PER_RMS)])
+    parts.append("### Sensor noise alone, per design\n\nFrom the noise PSD (`plants.pea`: white noise at 50 kHz "
+                 "through a first-order 10 kHz low-pass, 5.04 nm RMS; the DSP reads it every 5th sample) through "
+                 "|S| (the measured error, what a row's RMS holds) and |T (1 + s/w_s)| (the stage position; the DSP's at "
+                 f"its sample instants). Expected pp over the 1 s window ~ {PP_PER_RMS:.2g} x RMS (the extreme values "
+                 "of ~10^4 independent Gaussian samples; an estimate, pp is an extreme-value statistic).\n\n"
+                 + md_table(["design", "bracket", "measured-error RMS [nm]", "position RMS [nm]",
+                             "position pp expected [nm]"], noise))
+    rows = summary["noise"]
+    if rows:
+        parts.append("Beside the run's rows (ensemble means of the measured error's RMS): the row also holds the "
+                     "tracking error, uncorrelated with the noise, so the read-out is its lower bound.\n\n" + md_table(
+                         ["experiment", "realization", "row RMS [nm]", "noise RMS, brackets [nm]",
+                          "tracking RMS implied [nm]"],
+                         [[r["experiment"], r["realization"], nm(r["row_rms_m"]),
+                           f"{nm(r['noise_rms_low_m'])} .. {nm(r['noise_rms_high_m'])}",
+                           nm(r["tracking_rms_implied_m"])] for r in rows]))
+    parts.append(f"### Step and settling\n\nA {summary['step_height_m'] * 1e9:g} nm position step, noise-free (noise "
+                 "is not what it measures; the DSP with ideal converters, whose quantization alone kicks it by ±20 nm), from "
+                 "rest; rise 10-90 %, overshoot, settling into ±1 %.\n\n" + md_table(
+                     ["realization", "rise [ms]", "overshoot [%]", "1 % settling [ms]"],
+                     [[r["realization"], _ms(r["rise_s"]), f"{r['overshoot_pct']:.1f}", _ms(r["settling_s"])]
+                      for r in summary["step"]]))
+    return "\n\n".join(parts)
+
+
+#: pp / RMS of n independent Gaussian samples, E[max - min] ~ 2 sqrt(2 ln n), with n = 2 B T_w for the noise's
+#: 10 kHz band B over the 1 s window T_w: 8.9 (a read-out, not a bound: a design whose |T| narrows the band has
+#: fewer independent samples; the noise-dominated fig6 ideal row has 48.8 nm / 5.57 nm = 8.8).
+PP_PER_RMS = 2 * math.sqrt(2 * math.log(2 * 10e3 * 1.0))
+
+
+def figures(curves: dict, summary: dict, names: tuple[str, str], band: tuple[float, float], max_sensitivity: float,
+            folder: Path, at: float) -> list[tuple[str, Path]]:
+    """(caption, PNG) of every figure of the section, into `folder`."""
+    d = curves["designs"]
+    return [("Bode of L: circuit (model, ngspice .ac points) and DSP, both brackets, the rule's gain band shaded, "
+             "crossovers dotted", bode_figure(d, curves["ac"], names, band, folder / "frequency_bode.png")),
+            ("Nyquist of L near -1, with the rule's M_s circle",
+             nyquist_figure(d, names, max_sensitivity, folder / "frequency_nyquist.png")),
+            ("|S| and |T|: circuit and DSP", sensitivity_figure(d, names, max_sensitivity,
+                                                               folder / "frequency_sensitivity.png")),
+            ("Step response of every realization (noise-free)",
+             step_figure(curves["steps"], summary["step_height_m"], at, folder / "frequency_step.png"))]

@@ -1,0 +1,279 @@
+"""Every loop in the frequency domain, its sensor noise, its step response and its error against frequency.
+
+What `piezo-smc run` adds for the default comparison (`frequency_work`):
+
+- **Frequency domain of every frozen design** (`compare.run.design.FROZEN`, the default plant): L, S, T
+  on both hysteresis brackets (a = 0, a = Bouc-Wen A) and the rule's loop-gain band (x 1/h .. x h),
+  crossovers, margins, M_s and delay margin (`laws.frequency.loop_figures`). The circuit's model beside
+  ngspice `.ac` of the circuit (`circuits.loop_gain.circuit_loop_gain`, both brackets); the DSP's sampled
+  loop checked by simulated sines (`sine_check`).
+- **Noise read-out** per design (`laws.frequency.noise_readout`), beside the run's rows.
+- **Step**: a `STEP_HEIGHT` position step per realization, NOISE-FREE (noise is not what it measures):
+  rise time, overshoot, 1 % settling time.
+- **Sweep**: the circuit's and the DSP's error against reference frequency, `compare.run.sweep`'s
+  machinery at `SWEEP_HZ` (1 Hz is the main table's), NOISE-FREE (the error of tracking, not of noise).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from piezo_smc.compare.cases.experiments import Experiment
+from piezo_smc.compare.report.build import SWEEP_FOLDER
+from piezo_smc.compare.run import sweep as sw
+from piezo_smc.compare.run.design import _get, _model, frozen_keys, resolve
+from piezo_smc.compare.run.runner import Task, run_task
+from piezo_smc.laws.design_rule import DesignRule, cases
+from piezo_smc.laws.frequency import loop_figures, loop_gain, noise_readout
+from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.pea import NOISE_RATE, PlantParams
+
+#: The designs drawn (the others are tabulated): the circuit's and the DSP's of the default run.
+CIRCUIT_DESIGN = "analog-tl07x"
+DSP_DESIGN = "dsp-10kHz-euler-delay0.2"
+#: Bode grid [Hz]: 1 Hz .. 1 MHz for the continuous loops, to the Nyquist frequency for a sampled one.
+BODE_POINTS = 600
+
+#: The small step [m]: 100 nm, ~1 % of the Fig. 7 sine, where the op-amps and the HV amplifier stay linear.
+STEP_HEIGHT = 100e-9
+#: When the step comes [s] (the loop at rest before it) and how long the run lasts [s]: the Euler DSP's
+#: slowest mode (37 1/s on the a = A bracket) needs ln(100) / 37 = 0.12 s to come within 1 %.
+STEP_AT = 0.01
+STEP_RUN = 0.25
+#: The DSP's step runs with ideal converters: its 16-bit ADC and DAC steps alone kick the loop into bursts of
+#: +-20 nm at rest (the error budget's impairments), which would hide the loop's own 1 % settling.
+STEP_OPTIONS = {"dsp": {"adc": None, "dac": None}}
+#: The settling band [1] of the step.
+SETTLING_BAND = 0.01
+
+#: Reference frequencies [Hz] of the sweep's points (noise-free, analog and DSP).
+SWEEP_HZ = (20.0, 50.0, 100.0, 200.0)
+
+#: The DSP sine check: a 1 um pp sine on the linear plant (a = 0, no noise, ideal converters) at these
+#: frequencies [Hz], fitted after `SINE_SETTLE` [s] at the sample instants.
+SINE_CHECK_HZ = (20.0, 200.0, 1000.0)
+SINE_PP = 1e-6
+SINE_SETTLE = 0.1
+#: Tolerance [1] on |measured / predicted - 1|: the start-up's slowest mode (73 1/s on a = 0) has decayed
+#: to e^-7.3 = 7e-4 of its size by `SINE_SETTLE`; the least-squares fit on the sample instants is exact
+#: for a sine (no converters, a linear plant), so 2e-3 holds that residual with room (measured: <= 2.2e-4).
+SINE_TOLERANCE = 2e-3
+
+
+@dataclass(frozen=True)
+class Step:
+    """x_d = `height` [m] from `at` [s] on, 0 before."""
+
+    height: float
+    at: float
+
+    def __call__(self, t):
+        return np.where(np.asarray(t, float) >= self.at, self.height, 0.0)
+
+
+def step_experiment() -> Experiment:
+    return Experiment("step-100nm", "-", f"a {STEP_HEIGHT * 1e9:g} nm position step at {STEP_AT:g} s, noise-free "
+                      "(the DSP: ideal converters)",
+                      Step(STEP_HEIGHT, STEP_AT), "-", None, None, duration=STEP_RUN, startup=STEP_AT)
+
+
+def step_figures(t: np.ndarray, x: np.ndarray, height: float = STEP_HEIGHT, at: float = STEP_AT) -> dict[str, float]:
+    """Rise time 10-90 % [s], overshoot [%] and `SETTLING_BAND` settling time [s] (from the step) of x(t) [m]."""
+    after = t >= at
+    t, x = t[after] - at, x[after]
+    rise = t[np.argmax(x >= 0.9 * height)] - t[np.argmax(x >= 0.1 * height)]
+    outside = np.nonzero(np.abs(x - height) > SETTLING_BAND * height)[0]
+    settled = outside.size == 0 or outside[-1] < len(t) - 1
+    return {"rise_s": float(rise), "overshoot_pct": float(max(0.0, (x.max() - height) / height * 100)),
+            "settling_s": float(t[outside[-1] + 1]) if outside.size and settled else (0.0 if settled else None)}
+
+
+def _case_label(a: float, k: float) -> str:
+    return f"a = {a:.3g}, x{k:.3g}"
+
+
+def _bode_grid(model) -> np.ndarray:
+    top = 1e6 if model.dt is None else 0.5 / model.dt
+    return np.logspace(0.0, math.log10(top), BODE_POINTS)[:-1 if model.dt else None]
+
+
+def design_frequency(stem: str, key: tuple, rule: DesignRule) -> tuple[dict, dict]:
+    """(summary, curves) of one frozen design: every case's `LoopFigures`, the noise read-out on both brackets,
+    and the curves L(f) of both brackets at the nominal gain for the figures."""
+    from piezo_smc.discrete.frequency import position_plant
+    from piezo_smc.discrete.law import SampledLoop
+    d = _get(key)
+    model, plant = _model(key), key[1]
+    gains = design(plant, d.spec)
+    figures = [loop_figures(model, gains, a, k) for a, k in cases(plant, rule)]
+    noisy = PlantParams().sensor
+    noise = {}
+    for a in (0.0, plant.stage.bw_alpha):
+        if isinstance(model, SampledLoop):
+            ratio = NOISE_RATE * model.dt
+            if abs(ratio - round(ratio)) > 1e-9:
+                noise = {"no_readout": f"the {1 / model.dt:g} Hz rate does not divide the noise sequence's "
+                                       f"{NOISE_RATE:g} Hz"}
+                break
+            r = noise_readout(model, gains, noisy, a, position_plant(plant, model, a))
+        else:
+            r = noise_readout(model, gains, noisy, a)
+        noise[f"a={a:.4g}"] = {"measured_error_rms_m": r.measured_rms, "position_rms_m": r.position_rms}
+    f = _bode_grid(model)
+    summary = {"design": stem, "loop": model.name, "cases": [{
+        "hysteresis_slope": c.hysteresis_slope, "gain_factor": c.gain_factor, "stable": c.stable,
+        "crossovers_hz": list(c.crossovers_hz), "phase_margins_deg": list(c.phase_margins_deg),
+        "delay_margins_s": list(c.delay_margins_s), "phase_margin_deg": c.phase_margin_deg,
+        "delay_margin_s": c.delay_margin_s, "gain_margin_up": c.gm_up, "gain_margin_down": c.gm_down,
+        "ms": c.ms, "ms_hz": c.ms_hz} for c in figures], "noise": noise}
+    curves = {"f": f, "L": {a: loop_gain(model, gains, a, 1.0, f) for a in (0.0, plant.stage.bw_alpha)},
+              "figures": figures, "sampled": model.dt is not None, "loop": model.name}
+    return summary, curves
+
+
+def circuit_ac(plant: PlantParams, spec: DesignSpec, opamp: str = "tl07x") -> dict[float, tuple]:
+    """ngspice `.ac` of the circuit as designed, both brackets: a -> (f [Hz], L)."""
+    from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain
+    gains = design(plant, spec)
+    return {pl.stage.bw_alpha: circuit_loop_gain(pl, gains, opamp) for pl in brackets(plant).values()}
+
+
+def sine_check(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: str, delay: float,
+               f: float) -> dict[str, float]:
+    """A `SINE_PP` sine at `f` [Hz] through the DSP loop simulation (linear plant a = 0, no noise, ideal
+    converters): the measured x / x_d at the sample instants by least squares, and the sampled loop's
+    prediction (`discrete.frequency.reference_response`)."""
+    from piezo_smc.compare.cases.references import Sine
+    from piezo_smc.discrete.frequency import reference_response
+    from piezo_smc.discrete.law import SampledLoop
+    from piezo_smc.discrete.loop import simulate_dsp
+    linear = replace(plant, stage=replace(plant.stage, bw_alpha=0.0), sensor=replace(plant.sensor, noise_rms=0.0))
+    periods = max(2, round(0.02 * f))
+    r = simulate_dsp(Sine(SINE_PP, f), SINE_SETTLE + periods / f, linear, spec, sample_rate=sample_rate,
+                     method=method, delay=delay, adc=None, dac=None)
+    T = 1.0 / sample_rate
+    k = np.round(r.time / T)
+    at = (np.abs(r.time - k * T) < 1e-3 * T) & (r.time >= SINE_SETTLE)
+    w = 2 * math.pi * f
+    basis = np.column_stack([np.cos(w * r.time[at]), np.sin(w * r.time[at]), np.ones(int(at.sum()))])
+    c, *_ = np.linalg.lstsq(basis, r.position[at], rcond=None)
+    measured = complex(-c[0], c[1]) / (0.5 * SINE_PP)       # x_d = pp/2 (1 - cos w t)
+    predicted = complex(reference_response(linear, design(linear, spec), SampledLoop(linear, sample_rate, method,
+                                                                                     delay), 0.0, np.array([f]))[0])
+    return {"frequency_hz": f, "measured_gain": abs(measured), "predicted_gain": abs(predicted),
+            "measured_phase_deg": math.degrees(np.angle(measured)), "predicted_phase_deg": math.degrees(np.angle(predicted)),
+            "relative_error": abs(measured / predicted - 1), "tolerance": SINE_TOLERANCE,
+            "agrees": bool(abs(measured / predicted - 1) <= SINE_TOLERANCE)}
+
+
+def _frequency_domain(rule: DesignRule) -> tuple[list[dict], dict[str, dict]]:
+    """Every frozen design's `design_frequency` (a job: one worker, ~3 CPU-s)."""
+    out = [design_frequency(stem, key, rule) for stem, key in frozen_keys()]
+    return [s for s, _ in out], {s["design"]: c for s, c in out}
+
+
+def _item(item):
+    """What the executor runs: a step simulation (`run_task`) or a (label, function, arguments) job."""
+    return run_task(item) if isinstance(item, Task) else item[1](*item[2])
+
+
+def frequency_work(plant: PlantParams, rule: DesignRule, options: dict[str, dict[str, Any]], stage: Path,
+                   executor, rows: list[dict]) -> dict[str, Any]:
+    """Everything of the module docstring, the sweep into `stage`/`SWEEP_FOLDER`; returns the section's
+    data: "summary" (for summary.json) and "curves" (arrays for `compare.report.frequency`)."""
+    quiet = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
+    sweep_stage = stage / SWEEP_FOLDER
+    sweep_stage.mkdir(exist_ok=True)
+    sw.run_sweep(sw.plan(SWEEP_HZ, (), ["analog", "dsp"], quiet, DesignSpec(), options, rule), executor, sweep_stage)
+    sweep_rows = json.loads((sweep_stage / "sweep.json").read_text())["rows"]
+    steps = resolve([Task(step_experiment(), r, quiet, DesignSpec(), {**options.get(r, {}), **STEP_OPTIONS.get(r, {})},
+                          label="@step") for r in ("ideal", "analog", "dsp")], rule, options.get("analog", {}), executor)
+    default = PlantParams()
+    circuit = _get(dict(frozen_keys())[CIRCUIT_DESIGN]).spec
+    dsp_key = dict(frozen_keys())[DSP_DESIGN]
+    dsp = _get(dsp_key).spec
+    rate, method, delay = dsp_key[4]
+    jobs = [("frequency domain", _frequency_domain, (rule,)), ("ngspice .ac", circuit_ac, (default, circuit))]
+    jobs += [(f"sine check {f:g} Hz", sine_check, (default, dsp, rate, method, delay, f)) for f in SINE_CHECK_HZ]
+    done = executor.map(_item, steps + jobs, label=lambda x: x.key if isinstance(x, Task) else x[0])
+    step_runs, (tables, curves), ac, checks = done[:3], done[3], done[4], done[5:]
+    step_rows = [{"realization": t.realization, **step_figures(res.time, res.position)}
+                 for t, (_, res) in zip(steps, step_runs)]
+    summary = {"designs": tables, "ngspice_ac": ac_check(ac), "sine_check": list(checks),
+               "noise": noise_against_rows(tables + [ideal_noise()], rows), "step": step_rows,
+               "step_height_m": STEP_HEIGHT, "sweep": [{"realization": r["realization"].split("@")[0],
+                                                         "frequency_hz": r["frequency_hz"],
+                                                         "error_pp_m": r["error_pp_m"], "error_pct": r["error_pct"]}
+                                                        for r in sweep_rows]}
+    traces = {t.realization: (res.time, res.position) for t, (_, res) in zip(steps, step_runs)}
+    return {"summary": summary, "curves": {"designs": curves, "ac": ac, "steps": traces}}
+
+
+#: Frequency [Hz] at which the circuit's model is compared with ngspice `.ac`: inside the band where the
+#: loop gain is shaped (|L| ~ 6), below the crossover (~2 kHz).
+AC_CHECK_HZ = 1000.0
+#: Tolerance of that comparison: |L| within 5 % and arg L within 2 deg. The model leaves out the summers'
+#: and filters' op-amp poles and finite open-loop gain (`circuits.loop_model`), and the circuit runs the sized
+#: parts (E96 resistors, E12 capacitors: a few % off the exact figures); measured 1.4 % and 0.23 deg.
+AC_GAIN_TOLERANCE = 0.05
+AC_PHASE_TOLERANCE_DEG = 2.0
+
+
+def ac_check(ac: dict[float, tuple]) -> list[dict]:
+    """The circuit's model against ngspice `.ac` (`circuit_ac`) at `AC_CHECK_HZ`, per bracket (interpolated in log f)."""
+    key = dict(frozen_keys())[CIRCUIT_DESIGN]
+    model, plant = _model(key), key[1]
+    gains = design(plant, _get(key).spec)
+    out = []
+    for a, (f, L) in ac.items():
+        spice = complex(np.interp(math.log(AC_CHECK_HZ), np.log(f), L.real)
+                        + 1j * np.interp(math.log(AC_CHECK_HZ), np.log(f), L.imag))
+        mine = complex(loop_gain(model, gains, a, 1.0, np.array([AC_CHECK_HZ]))[0])
+        gain_err, phase_err = abs(abs(mine) / abs(spice) - 1), abs(math.degrees(np.angle(mine / spice)))
+        out.append({"hysteresis_slope": a, "frequency_hz": AC_CHECK_HZ, "ngspice_gain": abs(spice),
+                    "model_gain": abs(mine), "gain_error": gain_err, "phase_error_deg": phase_err,
+                    "agrees": bool(gain_err <= AC_GAIN_TOLERANCE and phase_err <= AC_PHASE_TOLERANCE_DEG)})
+    return out
+
+
+#: Which loop each realization's rows run on: the ideal law has the circuit's design on the law's own loop.
+IDEAL_LOOP = "ideal law (the circuit's design)"
+ROW_DESIGNS = {"ideal": IDEAL_LOOP, "analog": CIRCUIT_DESIGN, "dsp": DSP_DESIGN}
+
+
+def ideal_noise() -> dict:
+    """The noise read-out of the ideal law's loop (`ContinuousLoop`) with the circuit's design, both brackets."""
+    from piezo_smc.laws.design_rule import ContinuousLoop
+    key = dict(frozen_keys())[CIRCUIT_DESIGN]
+    plant = key[1]
+    gains = design(plant, _get(key).spec)
+    out = {}
+    for a in (0.0, plant.stage.bw_alpha):
+        r = noise_readout(ContinuousLoop(plant), gains, PlantParams().sensor, a)
+        out[f"a={a:.4g}"] = {"measured_error_rms_m": r.measured_rms, "position_rms_m": r.position_rms}
+    return {"design": IDEAL_LOOP, "noise": out}
+
+
+def noise_against_rows(tables: list[dict], rows: list[dict]) -> list[dict]:
+    """Per main row of the run: its measured-error RMS beside the noise read-out of its design (both brackets).
+    The row also holds the tracking error (uncorrelated with the noise: the two add in quadrature), so the
+    read-out is a lower bound and sqrt(row^2 - noise^2) the tracking part it implies."""
+    by = {t["design"]: t["noise"] for t in tables}
+    out = []
+    for r in rows:
+        design_ = ROW_DESIGNS.get(r.get("realization", ""))
+        rms = r.get("error_rms_m")
+        if design_ is None or rms is None or "ensemble" not in r:
+            continue
+        noise = by[design_]
+        low, high = sorted(v["measured_error_rms_m"] for v in noise.values())
+        out.append({"experiment": r["experiment"], "realization": r["realization"], "design": design_,
+                    "row_rms_m": rms, "noise_rms_low_m": low, "noise_rms_high_m": high,
+                    "tracking_rms_implied_m": math.sqrt(max(rms ** 2 - high ** 2, 0.0))})
+    return out
