@@ -15,6 +15,7 @@ nav:
       - The DSP: dsp.md
       - Calibration: calibration.md
       - The report: report.md
+      - The frequency domain: frequency.md
       - Liu et al. (2005): liu.md
 markdown_extensions:
   - admonition

@@ -5,9 +5,10 @@ read-out against a simulated ensemble at rest."""
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from piezo_smc.compare.run import frequency as fr
-from piezo_smc.compare.run.design import _get, _model, frozen_keys
+from piezo_smc.compare.run.design import _get, frozen_keys
 from piezo_smc.laws.design_rule import ContinuousLoop
 from piezo_smc.laws.frequency import noise_readout
 from piezo_smc.laws.ideal import simulate_ideal
@@ -58,3 +59,31 @@ def test_step_figures_read_a_first_order_response():
     assert abs(got["rise_s"] - 1e-3 * np.log(9)) < 2e-6
     assert abs(got["settling_s"] - 1e-3 * np.log(100)) < 2e-6
     assert got["overshoot_pct"] == 0.0
+
+
+@pytest.mark.ngspice
+def test_the_section_has_bode_nyquist_and_sensitivity_figures_for_the_circuit_and_the_dsp(tmp_path):
+    """The section's work (its jobs run here, in order), finished and laid out: the figures exist, the text names
+    both designs, every check agrees, and summary.json's part carries the margins of every frozen design."""
+    from piezo_smc.compare.report import frequency as words
+    from piezo_smc.compare.run.executors import LocalExecutor
+    from piezo_smc.laws.design_rule import DesignRule
+    plant, rule = PlantParams(), DesignRule()
+    work = fr.frequency_jobs(plant, rule, {}, LocalExecutor(1, progress=False))
+    done = fr.finish(work, [job[1](*job[2]) for job in work.jobs], tmp_path, [])
+    (tmp_path / "figures").mkdir()
+    figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), (0.8, 1.25),
+                            rule.max_sensitivity, tmp_path / "figures", fr.STEP_AT)
+    captions = " ".join(c for c, _ in figures)
+    assert all(p.is_file() and p.stat().st_size > 10_000 for _, p in figures)
+    assert "Bode" in captions and "Nyquist" in captions and "|S| and |T|" in captions
+    text = words.markdown(done["summary"])
+    assert fr.CIRCUIT_DESIGN in text and fr.DSP_DESIGN in text
+    summary = done["summary"]
+    assert {d["design"] for d in summary["designs"]} == {stem for stem, _ in frozen_keys()}
+    assert all(len(d["cases"]) == 6 and all(c["stable"] for c in d["cases"]) for d in summary["designs"])
+    assert all(r["agrees"] for r in summary["ngspice_ac"] + summary["sine_check"])
+    dsp = next(r for r in summary["step"] if r["realization"] == "dsp")
+    analog = next(r for r in summary["step"] if r["realization"] == "analog")
+    assert dsp["settling_s"] > 10 * analog["settling_s"]          # the Euler design's slow tail
+    assert (tmp_path / "sweep" / "sweep.json").is_file() and len(summary["sweep"]) == 2 * len(fr.SWEEP_HZ)

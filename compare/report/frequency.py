@@ -22,15 +22,11 @@ BRACKET_COLOURS = ("#1f77b4", "#ff7f0e")
 BAND_ALPHA = 0.18
 
 
-def _panels(plt, rows: int, sharey: bool = True):
-    return plt.subplots(rows, 2, figsize=(11, 3.4 * rows + 0.6), sharey="row" if sharey else False, squeeze=False)
-
-
 def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band: tuple[float, float],
                 path: Path) -> Path:
     """|L| [dB] and arg L [deg] of the two designs `names` (columns), both brackets, the band shaded."""
     plt = _pyplot()
-    fig, ax = _panels(plt, 2)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.4), sharex=True, sharey="row")
     for col, name in enumerate(names):
         c = designs[name]
         for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
@@ -139,7 +135,7 @@ def _num(v, digits: int = 3) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
 
 
-def markdown(summary: dict, max_sensitivity: float) -> str:
+def markdown(summary: dict) -> str:
     """The section's text and tables from its summary (`compare.run.frequency.frequency_work`)."""
     parts = ["## Every loop in the frequency domain",
              "L is the loop broken at the controller output (L = -P L_y, the design rule's), S = 1/(1 + L), "

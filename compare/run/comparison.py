@@ -352,13 +352,21 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
     verify = "analog" in plan.realizations and bool(runs.experiments)
 
+    frequency_work = []
+
     def side(circuit: DesignSpec) -> list[Job]:
         jobs = [(e.name, _scripted_job, ((e, stage / e.system, plan.system_options.get(e.system, {})),))
                 for e in scripted]
-        return jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
+        if _has_frequency(runs):
+            from piezo_smc.compare.run.frequency import frequency_jobs
+            frequency_work.append(frequency_jobs(plan.plant, plan.rule, plan.options, executor))
+        frequency = frequency_work[0].jobs if frequency_work else []
+        return jobs + frequency + (_verification_jobs(plan, stage, circuit) if verify else [])
 
     rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side)
-    outcomes, checked = side_results[:len(scripted)], side_results[len(scripted):]
+    outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
+    frequency_results = side_results[:len(frequency_work[0].jobs)] if frequency_work else []
+    checked = side_results[len(frequency_results):]
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -368,7 +376,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
-    frequency = _frequency_section(plan, stage, executor, rows) if _has_frequency(runs) else None
+    frequency = _frequency_section(plan, stage, frequency_work[0], frequency_results, rows) if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], pngs))
@@ -386,13 +394,14 @@ def _has_frequency(plan: Plan) -> bool:
             and {"ideal", "analog", "dsp"} <= set(plan.realizations))
 
 
-def _frequency_section(plan: Plan, stage: Path, executor, rows: list[dict]) -> dict:
-    """`compare.run.frequency.frequency_work` and its figures, laid out by `compare.report.frequency`."""
+def _frequency_section(plan: Plan, stage: Path, work, results: list, rows: list[dict]) -> dict:
+    """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its figures,
+    laid out by `compare.report.frequency`."""
     from piezo_smc.compare.report import frequency as words
     from piezo_smc.compare.run import frequency as fr
-    done = fr.frequency_work(plan.plant, plan.rule, plan.options, stage, executor, rows)
+    done = fr.finish(work, results, stage, rows)
     band = (1.0 / plan.rule.gain_headroom, plan.rule.gain_headroom)
     figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), band,
                             plan.rule.max_sensitivity, stage / "figures", fr.STEP_AT)
-    return {"markdown": words.markdown(done["summary"], plan.rule.max_sensitivity), "figures": figures,
+    return {"markdown": words.markdown(done["summary"]), "figures": figures,
             "summary": done["summary"]}

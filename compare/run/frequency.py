@@ -1,6 +1,7 @@
 """Every loop in the frequency domain, its sensor noise, its step response and its error against frequency.
 
-What `piezo-smc run` adds for the default comparison (`frequency_work`):
+What `piezo-smc run` adds for the default comparison (`frequency_jobs`, on the run's executor beside its
+ensembles, then `finish`):
 
 - **Frequency domain of every frozen design** (`compare.run.design.FROZEN`, the default plant): L, S, T
   on both hysteresis brackets (a = 0, a = Bouc-Wen A) and the rule's loop-gain band (x 1/h .. x h),
@@ -178,40 +179,70 @@ def _frequency_domain(rule: DesignRule) -> tuple[list[dict], dict[str, dict]]:
     return [s for s, _ in out], {s["design"]: c for s, c in out}
 
 
-def _item(item):
-    """What the executor runs: a step simulation (`run_task`) or a (label, function, arguments) job."""
-    return run_task(item) if isinstance(item, Task) else item[1](*item[2])
+@dataclass(frozen=True)
+class Work:
+    """The section's work as items for the run's executor (`jobs`: (label, function, arguments), the
+    `compare.run.comparison.Job` form), and what `finish` needs to read their results back."""
+
+    sweep: sw.SweepPlan
+    sweep_tasks: list[Task]
+    steps: list[Task]
+    jobs: list[tuple]
 
 
-def frequency_work(plant: PlantParams, rule: DesignRule, options: dict[str, dict[str, Any]], stage: Path,
-                   executor, rows: list[dict]) -> dict[str, Any]:
-    """Everything of the module docstring, the sweep into `stage`/`SWEEP_FOLDER`; returns the section's
-    data: "summary" (for summary.json) and "curves" (arrays for `compare.report.frequency`)."""
+def frequency_jobs(plant: PlantParams, rule: DesignRule, options: dict[str, dict[str, Any]], executor) -> Work:
+    """Every simulation and analysis of the module docstring as jobs, to share the run's executor with its
+    ensembles (no pool of its own). The designs are the run's (resolved already: `executor` only searches
+    one the run has not)."""
     quiet = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
-    sweep_stage = stage / SWEEP_FOLDER
-    sweep_stage.mkdir(exist_ok=True)
-    sw.run_sweep(sw.plan(SWEEP_HZ, (), ["analog", "dsp"], quiet, DesignSpec(), options, rule), executor, sweep_stage)
-    sweep_rows = json.loads((sweep_stage / "sweep.json").read_text())["rows"]
+    analog_options = options.get("analog", {})
+    sweep = sw.plan(SWEEP_HZ, (), ["analog", "dsp"], quiet, DesignSpec(), options, rule)
+    sweep_tasks = resolve(sweep.frequency_tasks, rule, analog_options, executor)
     steps = resolve([Task(step_experiment(), r, quiet, DesignSpec(), {**options.get(r, {}), **STEP_OPTIONS.get(r, {})},
-                          label="@step") for r in ("ideal", "analog", "dsp")], rule, options.get("analog", {}), executor)
+                          label="@step") for r in ("ideal", "analog", "dsp")], rule, analog_options, executor)
     default = PlantParams()
     circuit = _get(dict(frozen_keys())[CIRCUIT_DESIGN]).spec
     dsp_key = dict(frozen_keys())[DSP_DESIGN]
     dsp = _get(dsp_key).spec
     rate, method, delay = dsp_key[4]
-    jobs = [("frequency domain", _frequency_domain, (rule,)), ("ngspice .ac", circuit_ac, (default, circuit))]
+    jobs = [(f"{t.key}", run_task, (t,)) for t in sweep_tasks + steps]
+    jobs += [("frequency domain", _frequency_domain, (rule,)), ("ngspice .ac", circuit_ac, (default, circuit))]
     jobs += [(f"sine check {f:g} Hz", sine_check, (default, dsp, rate, method, delay, f)) for f in SINE_CHECK_HZ]
-    done = executor.map(_item, steps + jobs, label=lambda x: x.key if isinstance(x, Task) else x[0])
-    step_runs, (tables, curves), ac, checks = done[:3], done[3], done[4], done[5:]
+    return Work(sweep, sweep_tasks, steps, jobs)
+
+
+class _Done:
+    """An executor that hands back runs already made (in the order asked): `compare.run.sweep.run_sweep` then
+    writes the sweep from the run's own results."""
+
+    def __init__(self, results: list):
+        self._results = results
+
+    def map(self, fn, items, label=str, what=""):
+        items = list(items)
+        if len(items) != len(self._results):
+            raise RuntimeError(f"frequency: {len(items)} sweep runs asked, {len(self._results)} made")
+        return list(self._results)
+
+
+def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str, Any]:
+    """The section from the results of `work.jobs` (in order), the sweep into `stage`/`SWEEP_FOLDER`; returns
+    "summary" (for summary.json) and "curves" (arrays for `compare.report.frequency`). `rows`: the run's."""
+    n, m = len(work.sweep_tasks), len(work.steps)
+    sweep_stage = stage / SWEEP_FOLDER
+    sweep_stage.mkdir(exist_ok=True)
+    sw.run_sweep(work.sweep, _Done(results[:n]), sweep_stage)
+    sweep_rows = json.loads((sweep_stage / "sweep.json").read_text())["rows"]
+    step_runs, (tables, curves), ac, checks = results[n:n + m], results[n + m], results[n + m + 1], results[n + m + 2:]
     step_rows = [{"realization": t.realization, **step_figures(res.time, res.position)}
-                 for t, (_, res) in zip(steps, step_runs)]
+                 for t, (_, res) in zip(work.steps, step_runs)]
     summary = {"designs": tables, "ngspice_ac": ac_check(ac), "sine_check": list(checks),
                "noise": noise_against_rows(tables + [ideal_noise()], rows), "step": step_rows,
                "step_height_m": STEP_HEIGHT, "sweep": [{"realization": r["realization"].split("@")[0],
                                                          "frequency_hz": r["frequency_hz"],
                                                          "error_pp_m": r["error_pp_m"], "error_pct": r["error_pct"]}
                                                         for r in sweep_rows]}
-    traces = {t.realization: (res.time, res.position) for t, (_, res) in zip(steps, step_runs)}
+    traces = {t.realization: (res.time, res.position) for t, (_, res) in zip(work.steps, step_runs)}
     return {"summary": summary, "curves": {"designs": curves, "ac": ac, "steps": traces}}
 
 
