@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from piezo_smc.compare.report.figures import REALIZATION_COLOURS, _pyplot, _save
-from piezo_smc.compare.report.tables import md_table, nm
+from piezo_smc.compare.report.tables import md_table, nm, pct
 
 #: Line colours of the two hysteresis brackets (a = 0, a = A) and style of the rule's gain band.
 BRACKET_COLOURS = ("#1f77b4", "#ff7f0e")
@@ -115,7 +115,8 @@ def step_figure(traces: dict[str, tuple], height: float, at: float, path: Path) 
     for name, (t, x) in traces.items():
         for a_, span in zip(ax, (0.01, None)):
             keep = (t >= at) & ((t <= at + span) if span else True)
-            a_.plot((t[keep] - at) * 1e3, x[keep] * 1e9, color=REALIZATION_COLOURS.get(name, "k"), label=name)
+            a_.plot((t[keep] - at) * 1e3, x[keep] * 1e9, color=REALIZATION_COLOURS.get(name, "k"), label=name,
+                    ls="--" if name == "ideal" else "-", zorder=3 if name == "ideal" else 2)
     for a_, title in zip(ax, ("first 10 ms", "whole run: the slow tail")):
         a_.axhspan(height * 0.99e9, height * 1.01e9, color="k", alpha=0.1, label="±1 %")
         a_.set_xlabel("time after the step [ms]")
@@ -161,37 +162,45 @@ def markdown(summary: dict) -> str:
                      f"a = {r['hysteresis_slope']:.3g}: |L| {r['model_gain']:.4g} vs {r['ngspice_gain']:.4g} "
                      f"({r['gain_error'] * 100:.2f} %), phase {r['phase_error_deg']:.2f} deg: "
                      f"{'agrees' if r['agrees'] else 'DISAGREES'}" for r in ac)
-                 + " (tolerance 5 % and 2 deg: the op-amp poles the model leaves out, the parts' E-series rounding).")
+                 + f" (tolerance {ac[0]['gain_tolerance'] * 100:g} % and {ac[0]['phase_tolerance_deg']:g} deg: the "
+                 "op-amp poles the model leaves out, the parts' E-series rounding).")
     sc = summary["sine_check"]
-    parts.append("**The DSP's sampled loop against a simulated sine** (1 um pp, linear plant a = 0, no noise, ideal "
-                 "converters; x/x_d fitted by least squares at the sample instants after 0.1 s):\n\n" + md_table(
+    parts.append(f"**The DSP's sampled loop against a simulated sine** ({sc[0]['pp_m'] * 1e6:g} um pp, linear plant "
+                 "a = 0, no noise, ideal converters; x/x_d fitted by least squares at the sample instants after "
+                 f"{sc[0]['settle_s']:g} s):\n\n" + md_table(
                      ["f [Hz]", "|x/x_d| simulated", "|x/x_d| sampled loop", "phase sim. [deg]",
                       "phase loop [deg]", "|ratio - 1|", "within"],
                      [[f"{r['frequency_hz']:g}", f"{r['measured_gain']:.5f}", f"{r['predicted_gain']:.5f}",
                        f"{r['measured_phase_deg']:.2f}", f"{r['predicted_phase_deg']:.2f}",
                        f"{r['relative_error']:.1e}", f"{r['tolerance']:.0e}: {'yes' if r['agrees'] else 'NO'}"]
                       for r in sc]))
-    noise = []
+    noise, sensor = [], summary["sensor_noise"]
     for d in summary["designs"]:
         for bracket, v in d["noise"].items():
             if isinstance(v, dict):
                 noise.append([d["design"], bracket, nm(v["measured_error_rms_m"]), nm(v["position_rms_m"]),
-                              nm(v["position_rms_m"] * PP_PER_RMS)])
-    parts.append("### Sensor noise alone, per design\n\nFrom the noise PSD (`plants.pea`: white noise at 50 kHz "
-                 "through a first-order 10 kHz low-pass, 5.04 nm RMS; the DSP reads it every 5th sample) through "
-                 "|S| (the measured error, what a row's RMS holds) and |T (1 + s/w_s)| (the stage position; the DSP's at "
-                 f"its sample instants). Expected pp over the 1 s window ~ {PP_PER_RMS:.2g} x RMS (the extreme values "
-                 "of ~10^4 independent Gaussian samples; an estimate, pp is an extreme-value statistic).\n\n"
+                              nm(v["position_rms_m"] * sensor["pp_per_rms"])])
+    parts.append("### Sensor noise alone, per design\n\nFrom the noise PSD (`plants.pea`: white noise at "
+                 f"{sensor['sequence_rate_hz'] / 1e3:g} kHz through a first-order {sensor['bandwidth_hz'] / 1e3:g} kHz "
+                 f"low-pass, {sensor['noise_rms_m'] * 1e9:.3g} nm RMS; the continuous loops read its cubic spline, the "
+                 "DSP its samples at its own rate) through |S| (the measured error, what a row's RMS holds) and "
+                 "|T (1 + s/w_s)| (the stage position; the DSP's at its sample instants). Expected pp over the "
+                 f"{sensor['window_s']:g} s window ~ {sensor['pp_per_rms']:.2g} x RMS (E[max - min] of 2 B T_w "
+                 "independent Gaussian samples: an estimate, pp is an extreme-value statistic, which is why the "
+                 "checks compare RMS).\n\n"
                  + md_table(["design", "bracket", "measured-error RMS [nm]", "position RMS [nm]",
                              "position pp expected [nm]"], noise))
     rows = summary["noise"]
     if rows:
-        parts.append("Beside the run's rows (ensemble means of the measured error's RMS): the row also holds the "
-                     "tracking error, uncorrelated with the noise, so the read-out is its lower bound.\n\n" + md_table(
-                         ["experiment", "realization", "row RMS [nm]", "noise RMS, brackets [nm]",
-                          "tracking RMS implied [nm]"],
-                         [[r["experiment"], r["realization"], nm(r["row_rms_m"]),
+        parts.append("Beside the run's rows (the measured error's RMS): a row also holds the tracking error, "
+                     "uncorrelated with the noise (the two add in quadrature), and its hysteresis moves between the "
+                     "brackets, so a noise-dominated row sits at or a little above the read-out; a row well above it "
+                     "is tracking-dominated (sqrt(row^2 - read-out^2): the tracking part).\n\n" + md_table(
+                         ["experiment", "realization", "loop", "row RMS [nm]", "noise RMS, brackets [nm]",
+                          "row / read-out", "tracking part [nm]"],
+                         [[r["experiment"], r["realization"], r["design"], nm(r["row_rms_m"]),
                            f"{nm(r['noise_rms_low_m'])} .. {nm(r['noise_rms_high_m'])}",
+                           f"{r['row_rms_m'] / r['noise_rms_high_m']:.3f} .. {r['row_rms_m'] / r['noise_rms_low_m']:.3f}",
                            nm(r["tracking_rms_implied_m"])] for r in rows]))
     parts.append(f"### Step and settling\n\nA {summary['step_height_m'] * 1e9:g} nm position step, noise-free (noise "
                  "is not what it measures; the DSP with ideal converters, whose quantization alone kicks it by ±20 nm), from "
@@ -199,13 +208,16 @@ def markdown(summary: dict) -> str:
                      ["realization", "rise [ms]", "overshoot [%]", "1 % settling [ms]"],
                      [[r["realization"], _ms(r["rise_s"]), f"{r['overshoot_pct']:.1f}", _ms(r["settling_s"])]
                       for r in summary["step"]]))
+    sweep = summary["sweep"]
+    if sweep:
+        top = max(r["frequency_hz"] for r in sweep)
+        at_top = {r["realization"]: r["error_pct"] for r in sweep if r["frequency_hz"] == top}
+        parts.append("### Error against reference frequency\n\nThe sweep below (noise-free, the 10.8 um pp sine, "
+                     "each realization on its own design) answers the paper's \"high frequency operation\": at "
+                     f"{top:g} Hz the circuit's error is {pct(at_top.get('analog'))} % and the DSP's "
+                     f"{pct(at_top.get('dsp'))} % of the pp reference (its |x/x_d| dips between its crossovers, "
+                     "the sine check above).")
     return "\n\n".join(parts)
-
-
-#: pp / RMS of n independent Gaussian samples, E[max - min] ~ 2 sqrt(2 ln n), with n = 2 B T_w for the noise's
-#: 10 kHz band B over the 1 s window T_w: 8.9 (a read-out, not a bound: a design whose |T| narrows the band has
-#: fewer independent samples; the noise-dominated fig6 ideal row has 48.8 nm / 5.57 nm = 8.8).
-PP_PER_RMS = 2 * math.sqrt(2 * math.log(2 * 10e3 * 1.0))
 
 
 def figures(curves: dict, summary: dict, names: tuple[str, str], band: tuple[float, float], max_sensitivity: float,

@@ -169,7 +169,8 @@ def sine_check(plant: PlantParams, spec: DesignSpec, sample_rate: float, method:
                                                                                      delay), 0.0, np.array([f]))[0])
     return {"frequency_hz": f, "measured_gain": abs(measured), "predicted_gain": abs(predicted),
             "measured_phase_deg": math.degrees(np.angle(measured)), "predicted_phase_deg": math.degrees(np.angle(predicted)),
-            "relative_error": abs(measured / predicted - 1), "tolerance": SINE_TOLERANCE,
+            "relative_error": abs(measured / predicted - 1), "tolerance": SINE_TOLERANCE, "pp_m": SINE_PP,
+            "settle_s": SINE_SETTLE,
             "agrees": bool(abs(measured / predicted - 1) <= SINE_TOLERANCE)}
 
 
@@ -238,7 +239,7 @@ def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str
                  for t, (_, res) in zip(work.steps, step_runs)]
     summary = {"designs": tables, "ngspice_ac": ac_check(ac), "sine_check": list(checks),
                "noise": noise_against_rows(tables + [ideal_noise()], rows), "step": step_rows,
-               "step_height_m": STEP_HEIGHT, "sweep": [{"realization": r["realization"].split("@")[0],
+               "sensor_noise": sensor_noise(PlantParams().sensor), "step_height_m": STEP_HEIGHT, "sweep": [{"realization": r["realization"].split("@")[0],
                                                          "frequency_hz": r["frequency_hz"],
                                                          "error_pp_m": r["error_pp_m"], "error_pct": r["error_pct"]}
                                                         for r in sweep_rows]}
@@ -269,8 +270,23 @@ def ac_check(ac: dict[float, tuple]) -> list[dict]:
         gain_err, phase_err = abs(abs(mine) / abs(spice) - 1), abs(math.degrees(np.angle(mine / spice)))
         out.append({"hysteresis_slope": a, "frequency_hz": AC_CHECK_HZ, "ngspice_gain": abs(spice),
                     "model_gain": abs(mine), "gain_error": gain_err, "phase_error_deg": phase_err,
+                    "gain_tolerance": AC_GAIN_TOLERANCE, "phase_tolerance_deg": AC_PHASE_TOLERANCE_DEG,
                     "agrees": bool(gain_err <= AC_GAIN_TOLERANCE and phase_err <= AC_PHASE_TOLERANCE_DEG)})
     return out
+
+
+#: The evaluation window [s] the expected pp is read over (the reference runs' 1 s after their start-up).
+EVALUATION_WINDOW = 1.0
+
+
+def sensor_noise(sensor) -> dict[str, float]:
+    """The noise's figures for the section, and the expected pp / RMS over `EVALUATION_WINDOW`: E[max - min]
+    ~ 2 sqrt(2 ln n) of n = 2 B T_w independent Gaussian samples (B the noise's band [Hz]): 8.9 for 10 kHz and
+    1 s (a read-out, not a bound: a |T| narrower than B leaves fewer independent samples; the noise-dominated
+    fig6 ideal row has 48.8 nm / 5.57 nm = 8.8)."""
+    n = 2 * sensor.bandwidth_hz * EVALUATION_WINDOW
+    return {"noise_rms_m": sensor.noise_rms, "bandwidth_hz": sensor.bandwidth_hz, "sequence_rate_hz": NOISE_RATE,
+            "window_s": EVALUATION_WINDOW, "pp_per_rms": 2 * math.sqrt(2 * math.log(n))}
 
 
 #: Which loop each realization's rows run on: the ideal law has the circuit's design on the law's own loop.
@@ -292,9 +308,10 @@ def ideal_noise() -> dict:
 
 
 def noise_against_rows(tables: list[dict], rows: list[dict]) -> list[dict]:
-    """Per main row of the run: its measured-error RMS beside the noise read-out of its design (both brackets).
-    The row also holds the tracking error (uncorrelated with the noise: the two add in quadrature), so the
-    read-out is a lower bound and sqrt(row^2 - noise^2) the tracking part it implies."""
+    """Per main row of the run: its measured-error RMS beside the noise read-out of its loop (both brackets).
+    The row also holds the tracking error (uncorrelated with the noise: the two add in quadrature), so
+    sqrt(row^2 - noise^2), the upper bracket's, is the tracking part it implies (0 when the row is at or
+    below the read-out: a noise-dominated row)."""
     by = {t["design"]: t["noise"] for t in tables}
     out = []
     for r in rows:
