@@ -60,6 +60,7 @@ class LoopFigures:
     gm_down: float
     ms: float
     ms_hz: float
+    decay: float
 
     @property
     def phase_margin_deg(self) -> float:
@@ -87,7 +88,7 @@ def loop_figures(model: LoopModel, gains: SmcDobGains, hysteresis_slope: float, 
         tuple(fc for fc, _ in crossings), tuple(pm for _, pm in crossings),
         tuple(math.radians(pm) / (2 * math.pi * fc) for fc, pm in crossings),
         min((g for g in gms if g > 1), default=math.inf), max((g for g in gms if g < 1), default=0.0),
-        rule.sensitivity_peak, rule.peak_hz)
+        rule.sensitivity_peak, rule.peak_hz, rule.decay)
 
 
 def noise_psd(sensor: SensorParams, f: np.ndarray, rate: float = NOISE_RATE) -> np.ndarray:

@@ -40,10 +40,20 @@ def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band
                 ax[0, col].semilogx(f, 20 * np.log10(np.abs(Ls)), "o", ms=3, mfc="none", color=colour,
                                     label=f"a = {a:.3g} (ngspice .ac)")
                 ax[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(Ls))), "o", ms=3, mfc="none", color=colour)
-        for fig_ in c["figures"]:
-            if fig_.gain_factor == 1.0:
-                for fc in fig_.crossovers_hz:
-                    ax[0, col].axvline(fc, color="k", lw=0.6, ls=":")
+        notes = []
+        for fig_ in (x for x in c["figures"] if x.gain_factor == 1.0):
+            colour = BRACKET_COLOURS[list(c["L"]).index(fig_.hysteresis_slope)]
+            for fc in fig_.crossovers_hz:
+                ax[0, col].axvline(fc, color=colour, lw=0.7, ls=":")
+            worst = int(np.argmin(fig_.phase_margins_deg))
+            fc = fig_.crossovers_hz[worst]
+            phase = np.interp(math.log(fc), np.log(c["f"]),
+                              np.degrees(np.unwrap(np.angle(c["L"][fig_.hysteresis_slope]))))
+            ax[1, col].plot([fc], [phase], "v", color=colour, ms=7)
+            notes.append(f"a = {fig_.hysteresis_slope:.3g}: PM {fig_.phase_margin_deg:.1f} deg at {fc:.4g} Hz (v), "
+                         f"delay margin (smallest) {fig_.delay_margin_s * 1e6:.0f} us, GM x{fig_.gm_up:.2f}, M_s {fig_.ms:.2f}")
+        ax[1, col].text(0.02, 0.03, "\n".join(notes), transform=ax[1, col].transAxes, fontsize=7, va="bottom",
+                        bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
         ax[0, col].axhline(0.0, color="k", lw=0.8)
         ax[1, col].axhline(-180.0, color="k", lw=0.8)
         ax[0, col].set_title(c["loop"], fontsize=9)
@@ -139,6 +149,7 @@ def _num(v, digits: int = 3) -> str:
 def markdown(summary: dict) -> str:
     """The section's text and tables from its summary (`compare.run.frequency.frequency_work`)."""
     parts = ["## Every loop in the frequency domain",
+             "Every frozen design (`designs/*.toml`: the default plant and rule). "
              "L is the loop broken at the controller output (L = -P L_y, the design rule's), S = 1/(1 + L), "
              "T = L/(1 + L); every case of the rule: hysteresis a = 0 and a = Bouc-Wen A, loop gain x0.8 .. x1.25. "
              "Margins from python-control (`control.stability_margins` on L's frequency response): a loop that "
@@ -153,9 +164,9 @@ def markdown(summary: dict) -> str:
                          ", ".join(f"{f:.4g}" for f in c["crossovers_hz"]),
                          ", ".join(f"{p:.1f}" for p in c["phase_margins_deg"]),
                          _num(c["gain_margin_up"]), f"{c['ms']:.3f}", f"{c['ms_hz']:.4g}",
-                         f"{c['delay_margin_s'] * 1e6:.0f}"])
+                         f"{c['delay_margin_s'] * 1e6:.0f}", f"{c['decay_per_s']:.4g}"])
     parts.append(md_table(["design", "a", "gain x", "stable", "crossovers [Hz]", "PM [deg]", "GM up", "M_s",
-                           "M_s at [Hz]", "delay margin [us]"], body))
+                           "M_s at [Hz]", "delay margin [us]", "slowest mode [1/s]"], body))
     ac = summary["ngspice_ac"]
     parts.append("**The circuit's model against ngspice `.ac`** (the loop-gain deck, the sized parts, TL07x) at "
                  f"{ac[0]['frequency_hz']:g} Hz: " + "; ".join(
@@ -194,8 +205,8 @@ def markdown(summary: dict) -> str:
     if rows:
         parts.append("Beside the run's rows (the measured error's RMS): a row also holds the tracking error, "
                      "uncorrelated with the noise (the two add in quadrature), and its hysteresis moves between the "
-                     "brackets, so a noise-dominated row sits at or a little above the read-out; a row well above it "
-                     "is tracking-dominated (sqrt(row^2 - read-out^2): the tracking part).\n\n" + md_table(
+                     "brackets, so a noise-dominated row sits near the read-out (within its ensemble's spread); a row well "
+                     "above it is tracking-dominated (sqrt(row^2 - read-out^2), the upper bracket's: the tracking part).\n\n" + md_table(
                          ["experiment", "realization", "loop", "row RMS [nm]", "noise RMS, brackets [nm]",
                           "row / read-out", "tracking part [nm]"],
                          [[r["experiment"], r["realization"], r["design"], nm(r["row_rms_m"]),
@@ -203,16 +214,21 @@ def markdown(summary: dict) -> str:
                            f"{r['row_rms_m'] / r['noise_rms_high_m']:.3f} .. {r['row_rms_m'] / r['noise_rms_low_m']:.3f}",
                            nm(r["tracking_rms_implied_m"])] for r in rows]))
     parts.append(f"### Step and settling\n\nA {summary['step_height_m'] * 1e9:g} nm position step, noise-free (noise "
-                 "is not what it measures; the DSP with ideal converters, whose quantization alone kicks it by ±20 nm), from "
+                 "is not what it measures; the DSP with ideal converters, whose 16-bit steps alone kick it past the 1 % band), from "
                  "rest; rise 10-90 %, overshoot, settling into ±1 %.\n\n" + md_table(
-                     ["realization", "rise [ms]", "overshoot [%]", "1 % settling [ms]"],
-                     [[r["realization"], _ms(r["rise_s"]), f"{r['overshoot_pct']:.1f}", _ms(r["settling_s"])]
-                      for r in summary["step"]]))
+                     ["realization", "rise [ms]", "overshoot [%]", "1 % settling [ms]", "slowest mode [1/s]",
+                      "ln(100) / slowest [ms]"],
+                     [[r["realization"], _ms(r["rise_s"]), f"{r['overshoot_pct']:.1f}", _ms(r["settling_s"]),
+                       f"{r['slowest_mode_per_s']:.4g}", _ms(r["settling_predicted_s"])] for r in summary["step"]])
+                 + "\n\nThe slowest mode is its loop's at the nominal gain on the a = A bracket (a step from rest: "
+                 "Bouc-Wen's h' = A v'); ln(100) / that rate is the time its own decay takes to 1 %, the tail the "
+                 "DSP's settling follows (every case's slowest mode: the margins table's decay column).")
     sweep = summary["sweep"]
     if sweep:
         top = max(r["frequency_hz"] for r in sweep)
         at_top = {r["realization"]: r["error_pct"] for r in sweep if r["frequency_hz"] == top}
-        parts.append("### Error against reference frequency\n\nThe sweep below (noise-free, the 10.8 um pp sine, "
+        parts.append("### Error against reference frequency\n\nThe sweep below (noise-free, the "
+                     f"{summary['sweep_pp_m'] * 1e6:g} um pp sine, "
                      "each realization on its own design) answers the paper's \"high frequency operation\": at "
                      f"{top:g} Hz the circuit's error is {pct(at_top.get('analog'))} % and the DSP's "
                      f"{pct(at_top.get('dsp'))} % of the pp reference (its |x/x_d| dips between its crossovers, "

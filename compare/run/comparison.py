@@ -400,8 +400,9 @@ def _frequency_section(plan: Plan, stage: Path, work, results: list, rows: list[
     from piezo_smc.compare.report import frequency as words
     from piezo_smc.compare.run import frequency as fr
     done = fr.finish(work, results, stage, rows)
-    band = (1.0 / plan.rule.gain_headroom, plan.rule.gain_headroom)
+    frozen = DesignRule()                                  # the frozen designs' rule
+    band = (1.0 / frozen.gain_headroom, frozen.gain_headroom)
     figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), band,
-                            plan.rule.max_sensitivity, stage / "figures", fr.STEP_AT)
+                            frozen.max_sensitivity, stage / "figures", fr.STEP_AT)
     return {"markdown": words.markdown(done["summary"]), "figures": figures,
             "summary": done["summary"]}

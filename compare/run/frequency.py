@@ -3,7 +3,8 @@
 What `piezo-smc run` adds for the default comparison (`frequency_jobs`, on the run's executor beside its
 ensembles, then `finish`):
 
-- **Frequency domain of every frozen design** (`compare.run.design.FROZEN`, the default plant): L, S, T
+- **Frequency domain of every frozen design** (`compare.run.design.FROZEN`, the default plant and rule,
+  whatever the run's): L, S, T
   on both hysteresis brackets (a = 0, a = Bouc-Wen A) and the rule's loop-gain band (x 1/h .. x h),
   crossovers, margins, M_s and delay margin (`laws.frequency.loop_figures`). The circuit's model beside
   ngspice `.ac` of the circuit (`circuits.loop_gain.circuit_loop_gain`, both brackets); the DSP's sampled
@@ -48,7 +49,8 @@ STEP_HEIGHT = 100e-9
 STEP_AT = 0.01
 STEP_RUN = 0.25
 #: The DSP's step runs with ideal converters: its 16-bit ADC and DAC steps alone kick the loop into bursts of
-#: +-20 nm at rest (the error budget's impairments), which would hide the loop's own 1 % settling.
+#: +-20 nm about the 100 nm step (the error budget's impairments; seen 2026-12-22), which would hide the loop's
+#: own 1 % settling.
 STEP_OPTIONS = {"dsp": {"adc": None, "dac": None}}
 #: The settling band [1] of the step.
 SETTLING_BAND = 0.01
@@ -132,10 +134,26 @@ def design_frequency(stem: str, key: tuple, rule: DesignRule) -> tuple[dict, dic
         "crossovers_hz": list(c.crossovers_hz), "phase_margins_deg": list(c.phase_margins_deg),
         "delay_margins_s": list(c.delay_margins_s), "phase_margin_deg": c.phase_margin_deg,
         "delay_margin_s": c.delay_margin_s, "gain_margin_up": c.gm_up, "gain_margin_down": c.gm_down,
-        "ms": c.ms, "ms_hz": c.ms_hz} for c in figures], "noise": noise}
+        "ms": c.ms, "ms_hz": c.ms_hz, "decay_per_s": c.decay} for c in figures], "noise": noise}
     curves = {"f": f, "L": {a: loop_gain(model, gains, a, 1.0, f) for a in (0.0, plant.stage.bw_alpha)},
               "figures": figures, "sampled": model.dt is not None, "loop": model.name}
     return summary, curves
+
+
+def slowest_modes() -> dict[str, float]:
+    """realization -> the slowest closed-loop mode's decay rate [1/s] of its loop at the nominal gain on the
+    a = A bracket (a step from rest: Bouc-Wen's h' = A v' there): the ideal law's loop with the circuit's
+    design, the circuit's model, the DSP's sampled loop."""
+    from piezo_smc.laws.design_rule import ContinuousLoop, case_margins
+    keys = dict(frozen_keys())
+    out = {}
+    for name, stem in (("ideal", CIRCUIT_DESIGN), ("analog", CIRCUIT_DESIGN), ("dsp", DSP_DESIGN)):
+        key = keys[stem]
+        plant = key[1]
+        model = ContinuousLoop(plant) if name == "ideal" else _model(key)
+        out[name] = case_margins(model, design(plant, _get(key).spec), plant.stage.bw_alpha, 1.0,
+                                 classical=False).decay
+    return out
 
 
 def circuit_ac(plant: PlantParams, spec: DesignSpec, opamp: str = "tl07x") -> dict[float, tuple]:
@@ -174,9 +192,10 @@ def sine_check(plant: PlantParams, spec: DesignSpec, sample_rate: float, method:
             "agrees": bool(abs(measured / predicted - 1) <= SINE_TOLERANCE)}
 
 
-def _frequency_domain(rule: DesignRule) -> tuple[list[dict], dict[str, dict]]:
-    """Every frozen design's `design_frequency` (a job: one worker, ~3 CPU-s)."""
-    out = [design_frequency(stem, key, rule) for stem, key in frozen_keys()]
+def _frequency_domain() -> tuple[list[dict], dict[str, dict]]:
+    """Every frozen design's `design_frequency` on the cases of the rule they were made by (the default
+    `DesignRule`, like the plant: `frozen_keys`); a job, one worker, ~3 CPU-s."""
+    out = [design_frequency(stem, key, key[3]) for stem, key in frozen_keys()]
     return [s for s, _ in out], {s["design"]: c for s, c in out}
 
 
@@ -189,6 +208,7 @@ class Work:
     sweep_tasks: list[Task]
     steps: list[Task]
     jobs: list[tuple]
+    default_plant: bool          # the run's plant is the frozen designs' (its rows are compared with the read-out)
 
 
 def frequency_jobs(plant: PlantParams, rule: DesignRule, options: dict[str, dict[str, Any]], executor) -> Work:
@@ -207,9 +227,10 @@ def frequency_jobs(plant: PlantParams, rule: DesignRule, options: dict[str, dict
     dsp = _get(dsp_key).spec
     rate, method, delay = dsp_key[4]
     jobs = [(f"{t.key}", run_task, (t,)) for t in sweep_tasks + steps]
-    jobs += [("frequency domain", _frequency_domain, (rule,)), ("ngspice .ac", circuit_ac, (default, circuit))]
+    jobs += [("frequency domain", _frequency_domain, ()), ("ngspice .ac", circuit_ac, (default, circuit))]
     jobs += [(f"sine check {f:g} Hz", sine_check, (default, dsp, rate, method, delay, f)) for f in SINE_CHECK_HZ]
-    return Work(sweep, sweep_tasks, steps, jobs)
+    seedless = replace(plant, sensor=replace(plant.sensor, noise_seed=default.sensor.noise_seed))
+    return Work(sweep, sweep_tasks, steps, jobs, seedless == default)
 
 
 class _Done:
@@ -235,11 +256,14 @@ def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str
     sw.run_sweep(work.sweep, _Done(results[:n]), sweep_stage)
     sweep_rows = json.loads((sweep_stage / "sweep.json").read_text())["rows"]
     step_runs, (tables, curves), ac, checks = results[n:n + m], results[n + m], results[n + m + 1], results[n + m + 2:]
-    step_rows = [{"realization": t.realization, **step_figures(res.time, res.position)}
+    decay = slowest_modes()
+    step_rows = [{"realization": t.realization, **step_figures(res.time, res.position),
+                  "slowest_mode_per_s": decay[t.realization],
+                  "settling_predicted_s": math.log(1 / SETTLING_BAND) / decay[t.realization]}
                  for t, (_, res) in zip(work.steps, step_runs)]
     summary = {"designs": tables, "ngspice_ac": ac_check(ac), "sine_check": list(checks),
-               "noise": noise_against_rows(tables + [ideal_noise()], rows), "step": step_rows,
-               "sensor_noise": sensor_noise(PlantParams().sensor), "step_height_m": STEP_HEIGHT, "sweep": [{"realization": r["realization"].split("@")[0],
+               "noise": noise_against_rows(tables + [ideal_noise()], rows) if work.default_plant else [], "step": step_rows,
+               "sensor_noise": sensor_noise(PlantParams().sensor), "step_height_m": STEP_HEIGHT, "sweep_pp_m": sw.SWEEP_PP, "sweep": [{"realization": r["realization"].split("@")[0],
                                                          "frequency_hz": r["frequency_hz"],
                                                          "error_pp_m": r["error_pp_m"], "error_pct": r["error_pct"]}
                                                         for r in sweep_rows]}
