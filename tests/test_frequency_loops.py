@@ -87,3 +87,20 @@ def test_the_section_has_bode_nyquist_and_sensitivity_figures_for_the_circuit_an
     analog = next(r for r in summary["step"] if r["realization"] == "analog")
     assert dsp["settling_s"] > 10 * analog["settling_s"]          # the Euler design's slow tail
     assert (tmp_path / "sweep" / "sweep.json").is_file() and len(summary["sweep"]) == 2 * len(fr.SWEEP_HZ)
+
+
+def test_the_report_carries_the_section_and_summary_json_its_numbers(tmp_path):
+    """`build_report` with a frequency section: its heading and figure in the report, its summary in summary.json."""
+    import json
+
+    from PIL import Image
+
+    from piezo_smc.compare.report.build import build_report
+    png = tmp_path / "bode.png"
+    Image.new("RGB", (64, 40), "white").save(png)
+    summary = {"designs": [{"design": "analog-tl07x", "cases": [{"ms": 1.81}]}]}
+    build_report(tmp_path, [], [], [], frequency={"markdown": "## Every loop in the frequency domain\n\ntext",
+                                                  "figures": [("Bode of L", png)], "summary": summary})
+    assert "## Every loop in the frequency domain" in (tmp_path / "summary.md").read_text()
+    assert "Bode of L" in (tmp_path / "report.html").read_text()
+    assert json.loads((tmp_path / "summary.json").read_text())["frequency"] == summary

@@ -174,7 +174,11 @@ def markdown(summary: dict) -> str:
                      f"({r['gain_error'] * 100:.2f} %), phase {r['phase_error_deg']:.2f} deg: "
                      f"{'agrees' if r['agrees'] else 'DISAGREES'}" for r in ac)
                  + f" (tolerance {ac[0]['gain_tolerance'] * 100:g} % and {ac[0]['phase_tolerance_deg']:g} deg: the "
-                 "op-amp poles the model leaves out, the parts' E-series rounding).")
+                 "op-amp poles the model leaves out, the parts' E-series rounding). Margins at the nominal gain, "
+                 "ngspice (`circuits.loop_gain.margins` on its sweep) vs the model: " + "; ".join(
+                     f"a = {r['hysteresis_slope']:.3g}: PM {r['ngspice_pm_deg']:.1f} vs {r['model_pm_deg']:.1f} deg at "
+                     f"{r['ngspice_crossover_hz']:.4g} vs {r['model_crossover_hz']:.4g} Hz, M_s {r['ngspice_ms']:.3f} vs "
+                     f"{r['model_ms']:.3f}" for r in ac) + ".")
     sc = summary["sine_check"]
     parts.append(f"**The DSP's sampled loop against a simulated sine** ({sc[0]['pp_m'] * 1e6:g} um pp, linear plant "
                  "a = 0, no noise, ideal converters; x/x_d fitted by least squares at the sample instants after "

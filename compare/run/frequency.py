@@ -283,18 +283,23 @@ AC_PHASE_TOLERANCE_DEG = 2.0
 
 def ac_check(ac: dict[float, tuple]) -> list[dict]:
     """The circuit's model against ngspice `.ac` (`circuit_ac`) at `AC_CHECK_HZ`, per bracket (interpolated in log f)."""
+    from piezo_smc.circuits.loop_gain import margins
     key = dict(frozen_keys())[CIRCUIT_DESIGN]
     model, plant = _model(key), key[1]
     gains = design(plant, _get(key).spec)
     out = []
     for a, (f, L) in ac.items():
+        spice_margins, mine_margins = margins(f, L), loop_figures(model, gains, a, 1.0)
         spice = complex(np.interp(math.log(AC_CHECK_HZ), np.log(f), L.real)
                         + 1j * np.interp(math.log(AC_CHECK_HZ), np.log(f), L.imag))
         mine = complex(loop_gain(model, gains, a, 1.0, np.array([AC_CHECK_HZ]))[0])
         gain_err, phase_err = abs(abs(mine) / abs(spice) - 1), abs(math.degrees(np.angle(mine / spice)))
         out.append({"hysteresis_slope": a, "frequency_hz": AC_CHECK_HZ, "ngspice_gain": abs(spice),
                     "model_gain": abs(mine), "gain_error": gain_err, "phase_error_deg": phase_err,
-                    "gain_tolerance": AC_GAIN_TOLERANCE, "phase_tolerance_deg": AC_PHASE_TOLERANCE_DEG,
+                    "ngspice_pm_deg": spice_margins.pm, "ngspice_crossover_hz": spice_margins.crossover,
+                    "ngspice_ms": spice_margins.ms, "model_pm_deg": mine_margins.phase_margin_deg,
+                    "model_crossover_hz": mine_margins.crossovers_hz[int(np.argmin(mine_margins.phase_margins_deg))],
+                    "model_ms": mine_margins.ms, "gain_tolerance": AC_GAIN_TOLERANCE, "phase_tolerance_deg": AC_PHASE_TOLERANCE_DEG,
                     "agrees": bool(gain_err <= AC_GAIN_TOLERANCE and phase_err <= AC_PHASE_TOLERANCE_DEG)})
     return out
 
