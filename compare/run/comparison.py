@@ -352,21 +352,17 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
     verify = "analog" in plan.realizations and bool(runs.experiments)
 
-    frequency_work = []
+    frequency_work = _frequency_work(plan, executor) if _has_frequency(runs) else None
+    frequency_jobs = frequency_work.jobs if frequency_work else []
 
     def side(circuit: DesignSpec) -> list[Job]:
         jobs = [(e.name, _scripted_job, ((e, stage / e.system, plan.system_options.get(e.system, {})),))
                 for e in scripted]
-        if _has_frequency(runs):
-            from piezo_smc.compare.run.frequency import frequency_jobs
-            frequency_work.append(frequency_jobs(plan.plant, plan.rule, plan.options, executor))
-        frequency = frequency_work[0].jobs if frequency_work else []
-        return jobs + frequency + (_verification_jobs(plan, stage, circuit) if verify else [])
+        return jobs + frequency_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 
     rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side)
     outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
-    frequency_results = side_results[:len(frequency_work[0].jobs)] if frequency_work else []
-    checked = side_results[len(frequency_results):]
+    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -376,7 +372,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
-    frequency = _frequency_section(plan, stage, frequency_work[0], frequency_results, rows) if frequency_work else None
+    frequency = _frequency_section(stage, frequency_work, frequency_results, rows) if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], pngs))
@@ -394,7 +390,13 @@ def _has_frequency(plan: Plan) -> bool:
             and {"ideal", "analog", "dsp"} <= set(plan.realizations))
 
 
-def _frequency_section(plan: Plan, stage: Path, work, results: list, rows: list[dict]) -> dict:
+def _frequency_work(plan: Plan, executor):
+    """The frequency-domain section's jobs (`compare.run.frequency.frequency_jobs`), run beside the ensembles."""
+    from piezo_smc.compare.run.frequency import frequency_jobs
+    return frequency_jobs(plan.plant, plan.rule, plan.options, executor)
+
+
+def _frequency_section(stage: Path, work, results: list, rows: list[dict]) -> dict:
     """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its figures,
     laid out by `compare.report.frequency`."""
     from piezo_smc.compare.report import frequency as words

@@ -55,8 +55,9 @@ STEP_OPTIONS = {"dsp": {"adc": None, "dac": None}}
 #: The settling band [1] of the step.
 SETTLING_BAND = 0.01
 
-#: Reference frequencies [Hz] of the sweep's points (noise-free, analog and DSP).
-SWEEP_HZ = (20.0, 50.0, 100.0, 200.0)
+#: Reference frequencies [Hz] of the sweep's points (noise-free, analog and DSP; 1 Hz is the main table's, and its
+#: noise-free 2 s analog run alone would cost 1.7 CPU-s, the other ten together ~2).
+SWEEP_HZ = (5.0, 20.0, 50.0, 100.0, 200.0)
 
 #: The DSP sine check: a 1 um pp sine on the linear plant (a = 0, no noise, ideal converters) at these
 #: frequencies [Hz], fitted after `SINE_SETTLE` [s] at the sample instants.
