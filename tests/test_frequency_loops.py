@@ -104,3 +104,24 @@ def test_the_report_carries_the_section_and_summary_json_its_numbers(tmp_path):
     assert "## Every loop in the frequency domain" in (tmp_path / "summary.md").read_text()
     assert "Bode of L" in (tmp_path / "report.html").read_text()
     assert json.loads((tmp_path / "summary.json").read_text())["frequency"] == summary
+
+
+@pytest.mark.parametrize("rate", [50e3, 10e3])
+def test_the_noise_psd_integrates_to_the_noise_variance(rate):
+    from piezo_smc.laws.frequency import noise_psd
+    sensor = PlantParams().sensor
+    f = np.linspace(0.0, rate / 2, 200001)
+    assert abs(np.trapezoid(noise_psd(sensor, f, rate), f) / sensor.noise_rms ** 2 - 1) < 1e-6
+
+
+def test_the_delay_margin_is_the_delay_that_destabilizes_the_loop():
+    """The ideal law's loop with the circuit's design: stable behind 0.9 x its delay margin, unstable behind 1.1 x
+    (the delay as the rule's Pade approximant, exact in phase to ~5 rad: beyond the crossovers here)."""
+    from piezo_smc.laws.design_rule import case_margins
+    from piezo_smc.laws.frequency import loop_figures
+    plant = PlantParams()
+    gains = design(plant, _get(_frozen(fr.CIRCUIT_DESIGN)).spec)
+    margin = loop_figures(ContinuousLoop(plant), gains, 0.0, 1.0).delay_margin_s
+    assert 10e-6 < margin < 1e-3
+    assert case_margins(ContinuousLoop(plant, delay=0.9 * margin), gains, 0.0, 1.0, classical=False).stable
+    assert not case_margins(ContinuousLoop(plant, delay=1.1 * margin), gains, 0.0, 1.0, classical=False).stable
