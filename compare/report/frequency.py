@@ -41,7 +41,7 @@ def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band
                                     label=f"a = {a:.3g} (ngspice .ac)")
                 ax[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(Ls))), "o", ms=3, mfc="none", color=colour)
         notes = []
-        for fig_ in (x for x in c["figures"] if x.gain_factor == 1.0):
+        for fig_ in (x for x in c["figures"] if x.gain_factor == 1.0 and x.crossovers_hz):
             colour = BRACKET_COLOURS[list(c["L"]).index(fig_.hysteresis_slope)]
             for fc in fig_.crossovers_hz:
                 ax[0, col].axvline(fc, color=colour, lw=0.7, ls=":")
@@ -164,7 +164,8 @@ def markdown(summary: dict) -> str:
                          ", ".join(f"{f:.4g}" for f in c["crossovers_hz"]),
                          ", ".join(f"{p:.1f}" for p in c["phase_margins_deg"]),
                          _num(c["gain_margin_up"]), f"{c['ms']:.3f}", f"{c['ms_hz']:.4g}",
-                         f"{c['delay_margin_s'] * 1e6:.0f}", f"{c['decay_per_s']:.4g}"])
+                         "-" if c["delay_margin_s"] is None else f"{c['delay_margin_s'] * 1e6:.0f}",
+                         f"{c['decay_per_s']:.4g}"])
     parts.append(md_table(["design", "a", "gain x", "stable", "crossovers [Hz]", "PM [deg]", "GM up", "M_s",
                            "M_s at [Hz]", "delay margin [us]", "slowest mode [1/s]"], body))
     ac = summary["ngspice_ac"]
@@ -195,6 +196,7 @@ def markdown(summary: dict) -> str:
             if isinstance(v, dict):
                 noise.append([d["design"], bracket, nm(v["measured_error_rms_m"]), nm(v["position_rms_m"]),
                               nm(v["position_rms_m"] * sensor["pp_per_rms"])])
+    missing = [f"{d['design']} ({d['noise']['no_readout']})" for d in summary["designs"] if "no_readout" in d["noise"]]
     parts.append("### Sensor noise alone, per design\n\nFrom the noise PSD (`plants.pea`: white noise at "
                  f"{sensor['sequence_rate_hz'] / 1e3:g} kHz through a first-order {sensor['bandwidth_hz'] / 1e3:g} kHz "
                  f"low-pass, {sensor['noise_rms_m'] * 1e9:.3g} nm RMS; the continuous loops read its cubic spline, the "
@@ -204,7 +206,8 @@ def markdown(summary: dict) -> str:
                  "independent Gaussian samples: an estimate, pp is an extreme-value statistic, which is why the "
                  "checks compare RMS).\n\n"
                  + md_table(["design", "bracket", "measured-error RMS [nm]", "position RMS [nm]",
-                             "position pp expected [nm]"], noise))
+                             "position pp expected [nm]"], noise)
+                 + (f"\n\nNo read-out for {'; '.join(missing)}." if missing else ""))
     rows = summary["noise"]
     if rows:
         parts.append("Beside the run's rows (the measured error's RMS): a row also holds the tracking error, "

@@ -30,7 +30,7 @@ from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.report.build import SWEEP_FOLDER
 from piezo_smc.compare.run import sweep as sw
 from piezo_smc.compare.run.design import _get, _model, frozen_keys, resolve
-from piezo_smc.compare.run.runner import Task, run_task
+from piezo_smc.compare.run.runner import Task, _plain, run_task
 from piezo_smc.laws.design_rule import DesignRule, cases
 from piezo_smc.laws.frequency import loop_figures, loop_gain, noise_readout
 from piezo_smc.laws.smc_dob import DesignSpec, design
@@ -98,10 +98,6 @@ def step_figures(t: np.ndarray, x: np.ndarray, height: float = STEP_HEIGHT, at: 
             "settling_s": float(t[outside[-1] + 1]) if outside.size and settled else (0.0 if settled else None)}
 
 
-def _case_label(a: float, k: float) -> str:
-    return f"a = {a:.3g}, x{k:.3g}"
-
-
 def _bode_grid(model) -> np.ndarray:
     top = 1e6 if model.dt is None else 0.5 / model.dt
     return np.logspace(0.0, math.log10(top), BODE_POINTS)[:-1 if model.dt else None]
@@ -137,7 +133,7 @@ def design_frequency(stem: str, key: tuple, rule: DesignRule) -> tuple[dict, dic
         "delay_margin_s": c.delay_margin_s, "gain_margin_up": c.gm_up, "gain_margin_down": c.gm_down,
         "ms": c.ms, "ms_hz": c.ms_hz, "decay_per_s": c.decay} for c in figures], "noise": noise}
     curves = {"f": f, "L": {a: loop_gain(model, gains, a, 1.0, f) for a in (0.0, plant.stage.bw_alpha)},
-              "figures": figures, "sampled": model.dt is not None, "loop": model.name}
+              "figures": figures, "loop": model.name}
     return summary, curves
 
 
@@ -250,7 +246,8 @@ class _Done:
 
 def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str, Any]:
     """The section from the results of `work.jobs` (in order), the sweep into `stage`/`SWEEP_FOLDER`; returns
-    "summary" (for summary.json) and "curves" (arrays for `compare.report.frequency`). `rows`: the run's."""
+    "summary" (for summary.json: JSON-safe, None for an infinite margin) and "curves" (arrays for
+    `compare.report.frequency`). `rows`: the run's."""
     n, m = len(work.sweep_tasks), len(work.steps)
     sweep_stage = stage / SWEEP_FOLDER
     sweep_stage.mkdir(exist_ok=True)
@@ -269,7 +266,7 @@ def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str
                                                          "error_pp_m": r["error_pp_m"], "error_pct": r["error_pct"]}
                                                         for r in sweep_rows]}
     traces = {t.realization: (res.time, res.position) for t, (_, res) in zip(work.steps, step_runs)}
-    return {"summary": summary, "curves": {"designs": curves, "ac": ac, "steps": traces}}
+    return {"summary": _plain(summary), "curves": {"designs": curves, "ac": ac, "steps": traces}}
 
 
 #: Frequency [Hz] at which the circuit's model is compared with ngspice `.ac`: inside the band where the
