@@ -363,13 +363,17 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     scripted = [e for e in plan.experiments if isinstance(e, Scripted)]
     verify = "analog" in plan.realizations and bool(runs.experiments)
 
+    frequency_work = _frequency_work(plan, executor) if _has_frequency(runs) else None
+    frequency_jobs = frequency_work.jobs if frequency_work else []
+
     def side(circuit: DesignSpec) -> list[Job]:
         jobs = [(e.name, _scripted_job, ((e, stage / e.system, _system_options(plan, e.system)),))
                 for e in scripted]
-        return jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
+        return jobs + frequency_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 
     rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side)
-    outcomes, checked = side_results[:len(scripted)], side_results[len(scripted):]
+    outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
+    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
@@ -379,6 +383,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
+    frequency = _frequency_section(stage, frequency_work, frequency_results, rows) if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], pngs))
@@ -386,4 +391,31 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                         dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
                         decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
                         sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                        params_file=plan.params_file)
+                        params_file=plan.params_file, frequency=frequency)
+
+
+def _has_frequency(plan: Plan) -> bool:
+    """Whether the run is a default comparison (every realization, the design rule, the budget): then it gets
+    the frequency-domain section (`compare.run.frequency`)."""
+    return (plan.budget and not plan.fixed_gains and bool(plan.experiments)
+            and {"ideal", "analog", "dsp"} <= set(plan.realizations))
+
+
+def _frequency_work(plan: Plan, executor):
+    """The frequency-domain section's jobs (`compare.run.frequency.frequency_jobs`), run beside the ensembles."""
+    from piezo_smc.compare.run.frequency import frequency_jobs
+    return frequency_jobs(plan.plant, plan.rule, plan.options, executor)
+
+
+def _frequency_section(stage: Path, work, results: list, rows: list[dict]) -> dict:
+    """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its figures,
+    laid out by `compare.report.frequency`."""
+    from piezo_smc.compare.report import frequency as words
+    from piezo_smc.compare.run import frequency as fr
+    done = fr.finish(work, results, stage, rows)
+    frozen = DesignRule()                                  # the frozen designs' rule
+    band = (1.0 / frozen.gain_headroom, frozen.gain_headroom)
+    figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), band,
+                            frozen.max_sensitivity, stage / "figures", fr.STEP_AT)
+    return {"markdown": words.markdown(done["summary"]), "figures": figures,
+            "summary": done["summary"]}
