@@ -40,6 +40,7 @@ from typing import Callable
 import numba
 import numpy as np
 
+from piezo_smc.discrete import firmware as fw_law
 from piezo_smc.discrete.cbuild import compiled
 from piezo_smc.discrete.codegen import LawTarget, dac_code_stats, describe_gains, law_sources
 from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
@@ -169,7 +170,7 @@ def _exact_maps(st, amp, sensor_bandwidth_hz: float, hs: float) -> tuple[np.ndar
 
 @numba.njit(cache=True)
 def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, out_every,
-              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a, c_step,
+              adc, dac, sensitivity, n_delay, switch, exact, Phi, G, e_a, fw, c_step,
               s, xc, uh, rec, adc_codes, dac_codes, start, stop, r):
     """Run periods `start` .. `stop` - 1 of `n_samples` from the plant state `s` and law state `xc` at tick
     `start` (both advanced in place), with `r` rows recorded so far; record every `out_every`-th of the
@@ -178,7 +179,8 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
     Per tick: the DAC value into `uh`, the ADC and the DAC code into `adc_codes`, `dac_codes` (-1 for an
     ideal converter; packed converters, adc[0] == 0: ideal). `switch` = sub-step index at which the DAC
     takes the value computed `n_delay` ticks earlier (fractional delay). `c_step` None: the law
-    (A, B, C, D); else the compiled C law's ``dac_code = c_step(adc_code, x_ref)`` (both converters real).
+    (A, B, C, D), or where `fw` is not empty the firmware law of `discrete.firmware` (its coefficients `fw`,
+    its state `xc`); else the compiled C law's ``dac_code = c_step(adc_code, x_ref)`` (both converters real).
     """
     h = T / substeps
     nc = A.shape[0]
@@ -195,7 +197,7 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
             code = quantize(v, adc[1], adc[2], adc[3], adc[4] != 0.0)
             adc_codes[k] = np.int32(code)
             v = adc[1] + code * adc[2]                    # the code's value [V]
-        if c_step is None:
+        if c_step is None and fw.size == 0:
             xm = v / sensitivity
             u = D[0, 0] * xdk + D[0, 1] * xm
             for a in range(nc):
@@ -212,6 +214,9 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
                 dac_codes[k] = np.int32(code)
                 u = dac[1] + code * dac[2]
             uh[k] = u
+        elif c_step is None:
+            dac_codes[k] = fw_law.step(fw, xc, adc_codes[k], xdk)
+            uh[k] = dac[1] + dac_codes[k] * dac[2]
         else:
             dac_codes[k] = c_step(adc_codes[k], xdk)
             uh[k] = dac[1] + dac_codes[k] * dac[2]
@@ -266,7 +271,7 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
                  spec: DesignSpec | None = None, *, sample_rate: float = 10e3, method: str = "euler",
                  adc: Converter | None = _DEFAULT_ADC, dac: Converter | None = _DEFAULT_DAC,
                  delay: float = DEFAULT_DELAY, plant_step: float | None = None, integrator: str = "exact",
-                 law: str = "python") -> TrackingResult:
+                 law: str = "python", firmware: bool = False) -> TrackingResult:
     """The DSP realization over [0, `duration`] [s]; traces on the `OUTPUT_STEP` grid.
 
     Parameters
@@ -291,12 +296,16 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
         A C run also runs the Python law on the same noise and reference: metadata
         ``law_check`` counts the DAC codes that differ in closed loop and on a replay of the
         Python run's ADC codes; ``signals["python_measured"]`` is the Python run's x_s + n [m]
+    firmware : the firmware law of `discrete.firmware` (anti-windup on the written DAC value, latched
+        fault, bumpless start; both converters real) in Python and, for a C `law`, as generated C;
+        default False: the paper's law, which `piezo-smc run` simulates
     """
     return _run(reference, duration, plant, required_design(spec, "simulate_dsp"), sample_rate, method, adc, dac,
-                delay, plant_step, integrator, law)[0]
+                delay, plant_step, integrator, law, firmware)[0]
 
 
-def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law):
+def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law,
+         firmware=False):
     """`simulate_dsp`'s result and the Python law's per-sample ``adc`` and ``dac`` codes and ``x_ref`` [m]."""
     T = check_rate(sample_rate)
     check_method(method)
@@ -314,6 +323,8 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
             raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
     if law not in LAWS:
         raise ParameterError(f"law: must be one of {', '.join(LAWS)}, got {law!r}")
+    if firmware and (adc is None or dac is None):
+        raise ParameterError("firmware: the firmware law reads and writes converter codes; give both converters")
     g = design(plant, spec)
     substeps, aligned = plant_substeps(T, plant_step)
     h = T / substeps
@@ -326,21 +337,24 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
     noise = noise_sequence(plant.sensor, n_samples * T + T)
     A, B, C, D = _law_matrices(g, T, method)
     Phi, Gam, e_a = exact_maps(plant, h)
+    fw = fw_law.packed(fw_law.coefficients(g, T, method, adc, dac, plant.sensor.sensitivity)) if firmware \
+        else np.empty(0)
+    nc = len(fw_law.STATE) if firmware else A.shape[0]
     args = (plant.packed(), A, B, C, D, xd, noise, NOISE_RATE, T, substeps, n_samples, n_total,
             out_every, packed(adc), packed(dac), plant.sensor.sensitivity, n_delay, switch,
-            integrator == "exact", Phi, Gam, e_a)
+            integrator == "exact", Phi, Gam, e_a, fw)
     start = _time.perf_counter()
-    rec, adc_codes, dac_codes = _python_law_run(reference, args, A.shape[0])
+    rec, adc_codes, dac_codes = _python_law_run(reference, args, nc)
     wall = _time.perf_counter() - start
     n_out = int(math.floor(duration / OUTPUT_STEP * (1 + 1e-12))) + 1
     t = np.arange(n_out) * OUTPUT_STEP
     extra, signals = {}, {}
     if law != "python":
-        c = c_law(g, T, method, LAWS[law], adc, dac, plant.sensor.sensitivity)
+        c = c_law(g, T, method, LAWS[law], adc, dac, plant.sensor.sensitivity, firmware)
         python = _traces(rec, t, h, aligned)
         c.reset()
         start = _time.perf_counter()
-        rec, c_adc, c_dac = _whole_run(args, A.shape[0], c.step)
+        rec, c_adc, c_dac = _whole_run(args, nc, c.step)
         wall = _time.perf_counter() - start
         extra["law_check"] = {"closed_loop": dac_code_stats(c_dac, dac_codes),
                               "replay": dac_code_stats(c.replay(adc_codes, xd), dac_codes)}
@@ -352,7 +366,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
         control=u, signals=signals, units={"python_measured": "m"} if signals else {},
         info=run_info("dsp", plant, spec, g, solver, ("numba", "control")),
         metadata={
-            "law": law, **extra,
+            "law": law, **({"firmware": True} if firmware else {}), **extra,
             "realization": "dsp",
             "solver": solver,
             "sample_rate_hz": float(sample_rate), "method": method,
@@ -422,18 +436,20 @@ def _traces(rec: np.ndarray, t: np.ndarray, h: float, aligned: bool) -> tuple[np
 
 def law_io(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
            spec: DesignSpec | None = None, *, sample_rate: float = 10e3, method: str = "euler",
-           adc: Converter = _DEFAULT_ADC, dac: Converter = _DEFAULT_DAC, delay: float = DEFAULT_DELAY
-           ) -> dict[str, np.ndarray]:
+           adc: Converter = _DEFAULT_ADC, dac: Converter = _DEFAULT_DAC, delay: float = DEFAULT_DELAY,
+           firmware: bool = False) -> dict[str, np.ndarray]:
     """The Python law's inputs and outputs per sample of a `simulate_dsp` run: ``adc`` codes,
-    ``x_ref`` [m], ``dac`` codes (what a generated C law is checked on)."""
+    ``x_ref`` [m], ``dac`` codes (what a generated C law is checked on); `firmware`: the firmware law's."""
     if adc is None or dac is None:
         raise ParameterError("law_io: the codes need both converters (an ideal one has none)")
     return _run(reference, duration, plant, required_design(spec, "law_io"), sample_rate, method, adc, dac, delay, None,
-                "exact", "python")[1]
+                "exact", "python", firmware)[1]
 
 
-def c_law(gains, T: float, method: str, precision: str, adc: Converter, dac: Converter, sensitivity: float):
-    """The generated C law of these figures, compiled (`discrete.cbuild.compiled`)."""
-    target = LawTarget(gains, T, method, precision, adc, dac, sensitivity, describe_gains(gains, T, method))
+def c_law(gains, T: float, method: str, precision: str, adc: Converter, dac: Converter, sensitivity: float,
+          firmware: bool = False):
+    """The generated C law of these figures (`firmware`: the firmware law), compiled (`discrete.cbuild.compiled`)."""
+    target = LawTarget(gains, T, method, precision, adc, dac, sensitivity, describe_gains(gains, T, method),
+                       firmware)
     files = law_sources(target, "loop")
     return compiled(files["piezo_law.h"], files["piezo_law.c"])

@@ -118,12 +118,12 @@ def test_the_check_fails_on_a_wrong_code(tmp_path):
     assert done.returncode != 0 and "1 DAC codes differ" in done.stdout and "FAIL" in done.stdout
 
 
-@pytest.mark.parametrize("precision", ["float32", "q15"])
-def test_other_precisions_check_their_own_codes(tmp_path, capsys, precision):
+@pytest.mark.parametrize("precision, law", [("float32", "firmware"), ("q15", "paper")])
+def test_other_precisions_check_their_own_codes(tmp_path, capsys, precision, law):
     """The fourth column (the law's codes at generation) must match exactly; the Python law's
     are counted, and an altered own code fails the check."""
     out = tmp_path / precision
-    assert main(["codegen", "--out", str(out), "--precision", precision]) == 0
+    assert main(["codegen", "--out", str(out), "--precision", precision, "--law", law]) == 0
     printed = capsys.readouterr().out
     done = subprocess.run(["make", "-C", str(out), "check"], capture_output=True, text=True)
     assert done.returncode == 0 and "this law's own recorded codes 0 differ: PASS" in done.stdout, done.stdout

@@ -293,7 +293,7 @@ def cmd_codegen(args) -> int:
     from piezo_smc.compare.run.codegen import write_law
     plant, spec = load_params(args.params)
     text = write_law(args.out, plant, spec, load_rule(args.params), precision=args.precision, method=args.method,
-                     sample_rate=args.sample_rate or 10e3, delay=args.delay)
+                     sample_rate=args.sample_rate or 10e3, delay=args.delay, law=args.law)
     print(text, end="")
     return EXIT_OK
 

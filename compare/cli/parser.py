@@ -296,6 +296,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "(16/32-bit fixed point with saturation)")
     gen.add_argument("--method", choices=["euler", "backward", "tustin"], default="euler",
                      help="discretization (default euler, the paper's; docs/dsp.md)")
+    gen.add_argument("--law", choices=["firmware", "paper"], default="firmware",
+                     help="firmware (default: anti-windup on the written value, a latched fault writing mid-scale, "
+                          "bumpless start, ADC range check; double and float32) or paper (the paper's law, which "
+                          "run simulates)")
     gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="sample rate [Hz] (default 10000)")
     gen.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
                      help="compute delay [samples] the design is made for (default 0.2, the DS1102's latency)")

@@ -2,7 +2,8 @@
 
 The design comes from `compare.run.design.dsp_design` (the rule on the sampled loop); the
 recording is the Python law's run of `RECORDED` on noise seed 1 (`discrete.loop.law_io`);
-the generator is `discrete.codegen`.
+the generator is `discrete.codegen`. The law is the firmware law of `discrete.firmware` by default
+(anti-windup, latched fault, bumpless start), or the paper's (`LAWS`); `run` simulates the paper's.
 """
 
 from __future__ import annotations
@@ -21,14 +22,18 @@ from piezo_smc.discrete.loop import law_io
 from piezo_smc.discrete.platform import DEFAULT_DELAY
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec, design
+from piezo_smc.plants.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 #: The experiment whose ADC codes the generated check replays.
 RECORDED = "yannier-fig6"
+#: The laws codegen writes: the firmware law (default) and the paper's.
+LAWS = ("firmware", "paper")
 
 
 def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule, *, precision: str = "double",
-              method: str = "euler", sample_rate: float = 10e3, delay: float | None = None) -> str:
+              method: str = "euler", sample_rate: float = 10e3, delay: float | None = None,
+              law: str = "firmware") -> str:
     """Write the module into `out` [folder]; return what `codegen` prints.
 
     `out` is written as `run` writes its results (`compare.run.output.atomic_dir`): refused when it
@@ -36,6 +41,9 @@ def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule,
     or not this user's alone; built in a staging folder and swapped in whole, so a failure leaves the
     old folder as it was. Everything is computed before anything is written."""
     check_replaceable(out)
+    if law not in LAWS:
+        raise ParameterError(f"law: must be one of {', '.join(LAWS)}, got {law!r}")
+    firmware = law == "firmware"
     delay = DEFAULT_DELAY if delay is None else delay
     T = check_rate(sample_rate)
     d = dsp_design(plant, spec, rule, sample_rate, method, delay)
@@ -45,10 +53,11 @@ def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule,
         f"design: the rule on the sampled loop at {sample_rate:g} Hz, compute delay {delay:g} samples "
         f"(piezo-smc design --realization dsp): surface/reaching {s.surface_hz:.5g} Hz, tau {s.tau:.5g} s, "
         f"observer {s.observer_hz:.5g} Hz, gain_scale {s.gain_scale:.5g}",)
-    target = cg.LawTarget(gains, T, method, precision, ADC(), DAC(), plant.sensor.sensitivity, describe)
+    target = cg.LawTarget(gains, T, method, precision, ADC(), DAC(), plant.sensor.sensitivity, describe, firmware)
     exp = EXPERIMENTS[RECORDED]
     seeded = dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, noise_seed=1))
-    io = law_io(exp.reference, exp.duration, seeded, s, sample_rate=sample_rate, method=method, delay=delay)
+    io = law_io(exp.reference, exp.duration, seeded, s, sample_rate=sample_rate, method=method, delay=delay,
+                firmware=firmware)
     version = package_version()
     measured = None
     if precision != "double":                     # the law's own codes, which the check must reproduce
@@ -62,7 +71,7 @@ def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule,
         for name, text in files.items():
             (stage / name).write_text(text)
     lines = [f"wrote {out}: {', '.join(files)}",
-             f"law: {method}, {precision}, {sample_rate:g} Hz, designed for a compute delay of {delay:g} samples",
+             f"law: {law} ({method}, {precision}, {sample_rate:g} Hz), designed for a compute delay of {delay:g} samples",
              f"recorded.txt: {recorded}, with the Python law's DAC codes"]
     if measured is not None:
         lines.append(f"{precision} vs the float64 Python law on that replay: {measured['differing']} of "
