@@ -91,3 +91,31 @@ def test_a_band_point_without_a_design_is_named_in_its_row_and_the_run_goes_on(t
     band = next(r for r in summary["rows"] if r["realization"] == "dsp")["delay_band"]
     assert band["error_pp_m"][-1] is None and "compute delay 1 samples" in band["no_design"]["1"]
     assert "no design at 1 sample" in (tmp_path / "res" / "summary.md").read_text()
+
+
+def _fig8_row():
+    """A decomposition row with the increments of yannier-fig8 (run of 2026-12-22, 8 seeds) [m]."""
+    chain = dict(zip(STEPS, (59.2e-9, 159.8e-9, 98.4e-9, 99.1e-9, 154.7e-9)))
+    values = [50.2e-9, *chain.values()]
+    return {"experiment": "yannier-fig8", "circuit_m": 50.2e-9, "circuit_realization": "analog",
+            "steps": {s: {"error_pp_m": v, "std_m": 1e-9, "n": 8} for s, v in chain.items()},
+            "increments_m": {s: b - a for s, a, b in zip(STEPS, values, values[1:])}, "noise_free_m": 132.7e-9,
+            "coefficients_s2": {"circuit": 5.245e-8, "continuous law behind the hold + delay": 1.672e-6,
+                                "the law as Tustin code": 1.543e-6, "the law as built": 1.887e-5}}
+
+
+def test_the_headline_takes_the_direct_path_and_labels_the_detours():
+    """fig8's largest chain step is the Tustin detour (+101 nm), a loop the DSP does not run; the headline
+    names the largest step of the direct path (circuit -> the paper's law -> ADC -> DAC), the DAC's."""
+    from piezo_smc.compare.cases.variants import DETOURS, DIRECT
+    from piezo_smc.compare.report.sections import direct_increments, headline
+    row = _fig8_row()
+    direct = direct_increments(row)
+    assert list(direct) == list(DIRECT)
+    assert sum(direct.values()) == pytest.approx(row["steps"][STEPS[-1]]["error_pp_m"] - row["circuit_m"], abs=1e-15)
+    assert direct[DIRECT[0]] == pytest.approx(48.2e-9, abs=1e-12)
+    text = headline([row])
+    assert "yannier-fig8: 12-bit DAC, +56 nm (whole gap +104 nm)" in text
+    assert not any(f"yannier-fig8: {d}" in text for d in DETOURS)
+    table = decomposition_markdown([row])
+    assert all(f"{d} (detour)" in table for d in DETOURS)

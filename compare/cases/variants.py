@@ -105,6 +105,13 @@ def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[s
 #: compute delay, the DSP with Tustin blocks, the DSP's own law); the converters do not enter a design.
 STEPS = ("hold + compute delay", "sampling (the law as Tustin code)", "the law's own discretization",
          "16-bit ADC", "12-bit DAC")
+#: The steps through loops the DSP does not run (a continuous law behind the hold and delay, the law as
+#: Tustin code with the circuit's 20 kHz differentiator pole): a detour on the way to the paper's law,
+#: which splits the law's cost but is no part of the DSP as built.
+DETOURS = STEPS[:2]
+#: The direct path from the circuit to the DSP as built: the paper's law with ideal converters (the
+#: detours and the law's own discretization in one step), then the two converters.
+DIRECT = ("the paper's law (ideal converters)",) + STEPS[3:]
 
 
 #: The as-built DSP without sensor noise (one run: deterministic), the noise's share apart from the chain.

@@ -3,7 +3,8 @@
 Every verdict is computed from the rows and a stated tolerance (`AGREEMENT_FACTOR`);
 every table goes through `compare.report.tables.md_table`. A row MAY carry a noise ensemble
 (``row["ensemble"]``, then ``error_pp_m``/``error_pct`` hold its mean) and a DSP row a
-band over the compute delay (``row["delay_band"]``); without them plain values show.
+band over the compute delay (``row["delay_band"]``); without them plain values show. A design whose
+searched figure sits at its search bound (`search_bounds_hit`) is flagged where its row shows.
 """
 
 from __future__ import annotations
@@ -14,11 +15,38 @@ from typing import Any
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.laws.design_rule import BOUNDS, FIGURE_DIGITS
 
 #: A simulated figure "lands within" the paper when sim/paper is in [1/F, F].
 AGREEMENT_FACTOR = 1.5
 #: The experiments of the paper's headline ratio: DSP at Fig. 6 over analog at Fig. 8.
 HEADLINE = ("yannier-fig6", "yannier-fig8")
+
+
+def search_bounds_hit(spec: dict | None) -> list[str]:
+    """The searched figures of a design (a run's ``settings["spec"]``) at a bound of the rule's search
+    (`laws.design_rule.BOUNDS`), to the rule's rounding (`FIGURE_DIGITS` significant digits): there the
+    design is shaped by the search's limit, not by the loop. E.g. ["gain_scale 0.1 at its lower bound"]."""
+    hit = []
+    for name, (lo, hi) in BOUNDS.items():
+        value = (spec or {}).get(name)
+        for bound, side in ((lo, "lower"), (hi, "upper")):
+            if value is not None and abs(value / bound - 1.0) <= 10.0 ** (1 - FIGURE_DIGITS):
+                hit.append(f"{name} {value:g} at its {side} bound")
+    return hit
+
+
+def bound_note(spec: dict | None) -> str:
+    """"design at a search bound: ..." for a design at one (`search_bounds_hit`), else ""."""
+    hit = search_bounds_hit(spec)
+    return "design at a search bound: " + ", ".join(hit) if hit else ""
+
+
+def band_bounds(row: dict) -> str:
+    """The delay band's designs at a search bound, e.g. "; at 1 sample the design at a search bound: ..."."""
+    band = row.get("delay_band") or {}
+    notes = [(d, bound_note(spec)) for d, spec in zip(band.get("delay_samples", []), band.get("spec") or [])]
+    return "".join(f"; at {d:g} sample{'' if d <= 1 else 's'} the {note}" for d, note in notes if note)
 
 
 def _by(rows):
@@ -125,7 +153,8 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
             cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + (" **no tracking**" if lost else ""),
                       "-" if r is None else _pct_spread(r)]
         paper_row = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
-        cells += [standard_error(by.get((exp, "dsp"), {})), delay_band(by.get((exp, "dsp"), {})),
+        cells += [standard_error(by.get((exp, "dsp"), {})),
+                  delay_band(by.get((exp, "dsp"), {})) + band_bounds(by.get((exp, "dsp"), {})),
                   _ratio_text(paper_row and sim_over_paper(paper_row)), _ratio_text(dsp_over_analog(rows, exp), 1)]
         body.append(cells)
     keep = [i for i in range(len(head)) if i < 4 + 2 * len(realizations) or any(c[i] != "-" for c in body)]

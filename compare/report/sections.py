@@ -13,8 +13,9 @@ from typing import Any, Sequence
 
 from piezo_smc.compare.cases.heartbeat import REALIZATIONS, VARIANTS
 from piezo_smc.compare.cases.metrics import tracking_lost
-from piezo_smc.compare.cases.variants import NOISE_FREE, STEPS, dac_of, dac_step
+from piezo_smc.compare.cases.variants import DETOURS, DIRECT, NOISE_FREE, STEPS, dac_of, dac_step
 from piezo_smc.compare.report.figures import bar_chart
+from piezo_smc.compare.report.findings import bound_note
 from piezo_smc.compare.report.tables import md_table, pct
 from piezo_smc.plants.pea import PlantParams
 
@@ -38,7 +39,8 @@ def budget_markdown(rows: list[dict[str, Any]]) -> str:
             body.append([r["experiment"], r["realization"], r["variant"] + " (**no design**: the rule holds M_s on "
                          "no gains here)", "-", "-", "-"])
             continue
-        variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if tracking_lost(r) else "")
+        variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if tracking_lost(r) else "") \
+            + "".join(f" ({n})" for n in [bound_note((r.get("settings") or {}).get("spec"))] if n)
         body.append([r["experiment"], r["realization"], variant, f"{r['error_pp_m'] * 1e9:.1f}", pct(r["error_pct"]),
                      "-" if change is None else f"{change * 1e9:+.1f}"])
     return md_table(["experiment", "realization", "variant", "pp error [nm]", "error [%]",
@@ -76,28 +78,47 @@ def decomposition_markdown(rows: list[dict[str, Any]]) -> str:
     if not rows:
         return ""
     nmv = lambda v: "no design" if v is None else f"{v * 1e9:.1f}"      # noqa: E731 - one table's format
+    inc = lambda v: "-" if v is None else f"{v * 1e9:+.1f}"             # noqa: E731
     n = max((r["steps"][s] or {}).get("n", 1) for r in rows for s in STEPS)
-    chain = md_table(["experiment", f"circuit ({rows[0]['circuit_realization']})"] + [f"+ {s}" for s in STEPS]
+    direct = md_table(["experiment", "DSP - circuit [nm]"] + [f"+ {s}" for s in DIRECT],
+                      [[r["experiment"], nmv(_gap(r))] + [inc(v) for v in direct_increments(r).values()] for r in rows])
+    chain = md_table(["experiment", f"circuit ({rows[0]['circuit_realization']})"] + [f"+ {_label(s)}" for s in STEPS]
                      + [NOISE_FREE],
                      [[r["experiment"], nmv(r["circuit_m"])] + [nmv((r["steps"][s] or {}).get("error_pp_m"))
                                                                 for s in STEPS]
                       + [nmv(r["noise_free_m"])] for r in rows])
-    steps = md_table(["experiment", "DSP - circuit [nm]"] + list(STEPS),
-                     [[r["experiment"], nmv(_gap(r))]
-                      + [(lambda v: "-" if v is None else f"{v * 1e9:+.1f}")(r["increments_m"][s]) for s in STEPS]
-                      for r in rows])
+    steps = md_table(["experiment", "DSP - circuit [nm]"] + [_label(s) for s in STEPS],
+                     [[r["experiment"], nmv(_gap(r))] + [inc(r["increments_m"][s]) for s in STEPS] for r in rows])
     c = rows[0]["coefficients_s2"]
     coeffs = md_table(["loop, each designed by the rule", "error coefficient [s^2]", "x circuit"],
                       [[k, "no design" if v is None else f"{v:.4g}",
                         "-" if v is None or not c["circuit"] else f"{v / c['circuit']:.3g}"] for k, v in c.items()])
     return ("## Why the DSP is worse, taken apart\n\n" + headline(rows) + "\n\n"
-            f"Each column adds one property of the 10 kHz code to the one before (pp error [nm], mean over {n} "
-            "noise seeds, the same seeds in every column, so the steps are paired; the circuit's column is the main "
-            "table's). Every step's loop is designed by the same rule for itself; the converters change no "
+            "The direct path, from the circuit to the DSP as built through the paper's law (pp error increments "
+            f"[nm], mean over {n} noise seeds, paired):\n\n" + direct + "\n\n"
+            "The chain in detail: each column adds one property of the 10 kHz code to the one before (pp error "
+            f"[nm], mean over {n} noise seeds, the same seeds in every column, so the steps are paired; the "
+            "circuit's column is the main table's). The detours are loops the DSP does not run (a continuous law "
+            "behind the hold and delay; the law as Tustin code, which keeps the circuit's differentiator "
+            "pole); they split the law's cost, and on the noise-dominated sines their steps are large and cancel. "
+            "Every step's loop is designed by the same rule for itself; the converters change no "
             "design. The last column is the as-built DSP without sensor noise (one run).\n\n" + chain
             + "\n\nThe increments (each column minus the one before) [nm]; pp errors of noisy runs are extreme "
               "values, so the increments need not add up exactly:\n\n" + steps
             + "\n\nWhat the rule allows each loop (the frozen designs, `designs/`):\n\n" + coeffs)
+
+
+def _label(step: str) -> str:
+    """A step's column heading: detours marked as such."""
+    return f"{step} (detour)" if step in DETOURS else step
+
+
+def direct_increments(row: dict[str, Any]) -> dict[str, float | None]:
+    """The direct path's steps [m] (`DIRECT`): circuit -> the paper's law with ideal converters, then each
+    converter (None where a step had no design)."""
+    law = row["steps"][STEPS[2]]
+    first = None if law is None or row["circuit_m"] is None else law["error_pp_m"] - row["circuit_m"]
+    return {DIRECT[0]: first, **{s: row["increments_m"][s] for s in DIRECT[1:]}}
 
 
 def _gap(row: dict[str, Any]) -> float | None:
@@ -107,24 +128,30 @@ def _gap(row: dict[str, Any]) -> float | None:
 
 
 def headline(rows: list[dict[str, Any]]) -> str:
-    """The sentences the numbers say: the coefficients' split, and per experiment its largest step."""
-    c = rows[0]["coefficients_s2"]
-    names = list(c)
-    text = ""
-    if all(v for v in c.values()):
-        delay, tustin, own = (c[k] / c["circuit"] for k in names[1:4])
-        text = (f"The same rule gives the continuous law behind the hold and compute delay {delay:.0f}x the "
-                f"circuit's error coefficient, the law as Tustin code at the same rate {tustin:.0f}x, and the "
-                f"law as built {own:.0f}x: about {tustin:.0f}x is the cost of sampling (hold + delay) and "
-                f"{own / tustin:.0f}x that of the law's own discretization. ")
+    """The sentences the numbers say: per experiment the largest step of the direct path (circuit -> the
+    DSP as built through the paper's law), then the coefficients' split along the detours."""
     parts = []
     for r in rows:
-        inc = {s: v for s, v in r["increments_m"].items() if v is not None}
+        inc = {s: v for s, v in direct_increments(r).items() if v is not None}
         if inc and _gap(r) is not None:
             big = max(inc, key=inc.get)
             parts.append(f"{r['experiment']}: {big}, {inc[big] * 1e9:+.0f} nm (whole gap {_gap(r) * 1e9:+.0f} nm)")
-    return text + ("The largest step of each experiment's gap (steps can be negative, so one can exceed the "
-                   "whole): " + "; ".join(parts) + "." if parts else "")
+    text = ("The largest step of each experiment's gap on the direct path, circuit -> the paper's law with ideal "
+            "converters -> + ADC -> + DAC (steps can be negative, so one can exceed the whole): "
+            + "; ".join(parts) + ". " if parts else "")
+    c = rows[0]["coefficients_s2"]
+    names = list(c)
+    if all(v for v in c.values()):
+        delay, tustin, own = (c[k] / c["circuit"] for k in names[1:4])
+        text += (f"In the rule's terms the circuit's error coefficient becomes {own:.0f}x as the paper's law; "
+                 f"through the detours, the continuous law behind the hold and compute delay is {delay:.0f}x and "
+                 f"the law as Tustin code at the same rate {tustin:.0f}x. The {own / tustin:.0f}x from Tustin to "
+                 "the paper's law is derivative bandwidth, not Euler as such: the Tustin code keeps the circuit's "
+                 "differentiator pole (above the Nyquist frequency), whose derivatives barely lag up to ~1 kHz, "
+                 "while a backward difference lags wT/2 near the crossover; the rule buys that phase back with "
+                 "stiffness. The Tustin code pays in sensor noise (its derivatives' gain at Nyquist is the pole's, "
+                 "w_d, against 2/T), which the rule does not see (docs/dsp.md).")
+    return text
 
 
 def heartbeat_markdown(rows: dict[tuple[str, str], dict]) -> str:

@@ -223,6 +223,8 @@ def _simulate(plan: Plan, executor, side=None):
                                       "error_pp_std_m": [band[d]["ensemble"]["error_pp_m"]["std"] if d in band else None
                                                          for d in DELAY_BAND],
                                       "error_pct": [band[d]["error_pct"] if d in band else None for d in DELAY_BAND],
+                                      "spec": [(band[d].get("settings") or {}).get("spec") if d in band else None
+                                               for d in DELAY_BAND],
                                       "no_design": {f"{d:g}": str(no_design[(e.name, r, d)]) for d in DELAY_BAND
                                                     if (e.name, r, d) in no_design}}
             main.append(row_)
