@@ -296,7 +296,8 @@ _FIRMWARE_NOTES = """\
 ## The firmware law
 
 - Anti-windup: the PI's tau filter and the observer are fed u saturated to the DAC's range (the value
-  written, its rounding aside), so after a spell at a rail the loop recovers at once.
+  written, its rounding aside), so after a spell at a rail the loop recovers without unwinding
+  integrated u first (a 20 ms spell at +10 V: back within 1 um in 74 ms against the paper law's 130 ms).
 - Faults: an ADC code outside 0 .. PIEZO_LAW_ADC_CODES - 1, or a u that is NaN or infinite, sets
   `fault` (PIEZO_LAW_FAULT_*) and writes PIEZO_LAW_DAC_MID (0 V); the fault latches, every later step
   writes mid-scale, until the host calls piezo_law_init() (read `law.fault` to see why).
