@@ -55,7 +55,7 @@ class LawTarget:
     """Everything the generated code depends on: gains, period T [s], method, precision, converters,
     sensor gain [V/m]; `describe` lines go into the source's header comment. `firmware`: the law of
     `discrete.firmware` (anti-windup on the written value, a latched fault writing mid-scale, bumpless
-    start, ADC range check, no division per sample; double and float32), else the paper's law."""
+    start, ADC range check, no division per sample; in fixed point the same in words), else the paper's law."""
 
     gains: SmcDobGains
     T: float
@@ -70,9 +70,6 @@ class LawTarget:
     def __post_init__(self) -> None:
         check_method(self.method)
         check_precision(self.precision)
-        if self.firmware and self.precision in FIXED:
-            raise ParameterError(f"precision {self.precision}: the firmware law is written for double and float32 "
-                                 "(the C31's arithmetic); use the paper's law for fixed point (codegen --law paper)")
         for name, conv in (("adc", self.adc), ("dac", self.dac)):
             if not isinstance(conv, Converter):
                 raise ParameterError(f"{name}: the C law reads and writes converter codes; an ideal "
@@ -588,13 +585,9 @@ piezo_law_ref piezo_law_ref_of(double x_m)
 
 int32_t piezo_law_step(piezo_law_state *s, int32_t adc_code, piezo_law_ref x_ref)
 {
-    const piezo_law_fix x_m = sat(((piezo_law_acc)adc_code - ADC_MID) * ADC_TO_P);   /* [p] */
+${prologue}    const piezo_law_fix x_m = sat(((piezo_law_acc)adc_code - ADC_MID) * ADC_TO_P);   /* [p] */
     const piezo_law_fix e = sat((piezo_law_acc)x_ref - x_m);                           /* [p] */
-${body}    {
-        const piezo_law_acc code = DAC_MID + (((piezo_law_acc)u + DAC_HALF) >> DAC_SHIFT);
-        return (int32_t)(code < 0 ? 0 : code > PIEZO_LAW_DAC_CODES - 1 ? PIEZO_LAW_DAC_CODES - 1 : code);
-    }
-}
+${body}}
 """)
 _FIXED_UNITS = {"e_prev": "p", "e_d_prev": "p", "e_dd_prev": "p", "x_m_prev": "p", "x_d_prev": "p",
                 "x_dd_prev": "p", "u_tilde": "q", "u_hat": "q", "w_tau": "q", "w_obs": "q"}
@@ -650,13 +643,38 @@ def _fixed_sources(target: LawTarget, version: str) -> dict[str, str]:
     fields = ["e_prev", "e_d_prev", "x_m_prev", "x_d_prev"] + ([] if plain else ["e_dd_prev", "x_dd_prev"]) \
         + (["u_tilde", "u_hat"] if euler else ["w_tau", "w_obs"])
     body = []
+    if target.firmware:
+        lines += [f"#define Q_TOP ((piezo_law_acc){(2 ** (dac.bits - 1) - 1) * 2 ** (bits - dac.bits)}L)  "
+                  "/* q of the top DAC code (code 0 is the word's minimum) */"]
+        body += ["if (!s->started) {                 /* bumpless start: the differences begin at this reading */",
+                 "    s->e_prev = e;", "    s->x_m_prev = x_m;", "    s->started = 1;", "}"]
     for out, (inp, prev_in, prev_out) in _DIFF.items():
         diff = f"(piezo_law_acc){inp} - s->{prev_in}"
         rhs = f"sat({diff})" if plain else f"sat({M('DIFF_N', f'sat({diff})')} - {M('DIFF_D', f's->{prev_out}')})"
         body.append(f"const piezo_law_fix {out} = {rhs};")
     body += [f"const piezo_law_fix phi_k = sat({M('A0', 'e')} + {M('A1', 'e_d')} + {M('A2', 'e_dd')});",
              f"const piezo_law_fix obs_k = sat({M('B2', 'x_dd')});"]
-    if euler:
+    code = ["const piezo_law_acc y = DAC_MID + (((piezo_law_acc)u + DAC_HALF) >> DAC_SHIFT);",
+            "const int32_t code = (int32_t)(y < 0 ? 0 : y > PIEZO_LAW_DAC_CODES - 1 ? PIEZO_LAW_DAC_CODES - 1 : y);"]
+    written = ["const piezo_law_fix u_w = (piezo_law_fix)(u > Q_TOP ? Q_TOP : u);  /* written [q], rounding aside */",
+               "const piezo_law_fix smc_w = sat((piezo_law_acc)u_w - u_hat);",
+               "const piezo_law_fix dob_w = sat((piezo_law_acc)u_w - obs_k);"]
+    if euler and target.firmware:
+        body += ["const piezo_law_fix u_tilde = s->u_tilde;",
+                 "const piezo_law_fix u_smc = sat((piezo_law_acc)u_tilde + phi_k);",
+                 "const piezo_law_fix u_hat = s->u_hat;",
+                 "const piezo_law_fix u = sat((piezo_law_acc)u_smc + u_hat);", *code, *written,
+                 f"s->u_tilde = sat(u_tilde + {M('T_OVER_TAU', 'sat((piezo_law_acc)smc_w - u_tilde)')});",
+                 f"s->u_hat = sat(u_hat + {M('G_T', 'sat((piezo_law_acc)dob_w - u_hat)')});"]
+    elif target.firmware:
+        body += [f"const piezo_law_fix u_smc = sat({M('TAU_LOOP', 'sat((piezo_law_acc)s->w_tau + phi_k)')});",
+                 f"const piezo_law_fix u_hat = sat({M('OBS_LOOP', 'sat(' + M('OBS_N0', 'sat((piezo_law_acc)u_smc - obs_k)') + ' + s->w_obs)')});",
+                 "const piezo_law_fix u = sat((piezo_law_acc)u_smc + u_hat);", *code, *written,
+                 f"const piezo_law_fix tilde_w = sat({M('TAU_N0', 'smc_w')} + s->w_tau);",
+                 f"const piezo_law_fix hat_w = sat({M('OBS_N0', 'dob_w')} + s->w_obs);",
+                 f"s->w_tau = sat({M('TAU_N1', 'smc_w')} - {M('TAU_D1', 'tilde_w')});",
+                 f"s->w_obs = sat({M('OBS_N1', 'dob_w')} - {M('OBS_D1', 'hat_w')});"]
+    elif euler:
         body += ["const piezo_law_fix u_tilde = s->u_tilde;",
                  "const piezo_law_fix u_smc = sat((piezo_law_acc)u_tilde + phi_k);",
                  "const piezo_law_fix u_hat = s->u_hat;",
@@ -675,14 +693,20 @@ def _fixed_sources(target: LawTarget, version: str) -> dict[str, str]:
     body += [f"s->{prev_in} = {inp};" for inp, prev_in, _ in _DIFF.values()]
     if not plain:
         body += ["s->e_dd_prev = e_dd;", "s->x_dd_prev = x_dd;"]
-    names = {"method": method, "precision": prec, "version": version, "rate_hz": repr(1.0 / T), **_law_names(False)}
+    if not target.firmware:
+        body += ["{", *(f"    {c}" for c in code), "    return code;", "}"]
+    else:
+        body.append("return code;")
+    names = {"method": method, "precision": prec, "version": version, "rate_hz": repr(1.0 / T),
+             **_law_names(target.firmware)}
+    flags = "".join(f"    int32_t {f};  /* {what} */\n" for f, what in _FLAGS) if target.firmware else ""
     header = _HEADER.substitute(
         names, adc_codes=adc.n_codes, dac_codes=dac.n_codes,
         ref_unit="[p]",
         types=f"/** Every signal and state: {bits}-bit fixed point, saturating. */\ntypedef {fix} piezo_law_fix;\n"
               f"/** The reference x_ref [p]: p = {p_volt:.6g} V of sensor voltage, 0 at the ADC's mid-scale. */\n"
               "typedef piezo_law_fix piezo_law_ref;",
-        fields="".join(f"    piezo_law_fix {f};  /* [{_FIXED_UNITS[f]}] */\n" for f in fields))
+        fields=flags + "".join(f"    piezo_law_fix {f};  /* [{_FIXED_UNITS[f]}] */\n" for f in fields))
     nearest = dac.rounding == "nearest"
     v_zero = adc.v_min + 2 ** (adc.bits - 1) * adc.lsb
     source = _FIXED_SOURCE.substitute(
@@ -695,5 +719,6 @@ def _fixed_sources(target: LawTarget, version: str) -> dict[str, str]:
         dac_half=2 ** (bits - dac.bits - 1) if nearest else 0, rounding="round to nearest" if nearest else "truncate",
         ref_per_m=_literal(target.sensitivity / p_volt, "double"), ref_at_0=_literal(-v_zero / p_volt, "double"),
         fix_max=f"{2 ** (bits - 1) - 1}L", fix_min=f"(-{2 ** (bits - 1) - 1}L - 1)",
-        init="".join(f"    s->{f} = 0;\n" for f in fields), body="".join(f"    {line}\n" for line in body))
+        init="".join(f"    s->{f} = 0;\n" for f in [*(f for f, _ in _FLAGS if target.firmware), *fields]),
+        body="".join(f"    {line}\n" for line in body), prologue=_FIRMWARE_PROLOGUE if target.firmware else "")
     return {"piezo_law.h": header, "piezo_law.c": source}

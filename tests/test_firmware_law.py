@@ -14,7 +14,7 @@ import pytest
 
 from piezo_smc.compare.cli.main import main
 from piezo_smc.discrete import cbuild, firmware
-from piezo_smc.discrete.codegen import LawTarget, describe_gains, law_sources
+from piezo_smc.discrete.codegen import CFLAGS, PRECISIONS, LawTarget, describe_gains, law_sources
 from piezo_smc.discrete.converters import ADC, DAC
 from piezo_smc.discrete.law import METHODS
 from piezo_smc.discrete.loop import simulate_dsp
@@ -61,11 +61,36 @@ def test_codegen_paper_law_stays_bit_exact(tmp_path):
     assert done.returncode == 0 and "(all must match) 0 differ: PASS" in done.stdout, done.stdout
 
 
-def test_fixed_point_firmware_is_refused_in_one_line(tmp_path, capsys):
-    assert main(["codegen", "--out", str(tmp_path / "law"), "--precision", "q15"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--law paper" in err[0]
-    assert not (tmp_path / "law").exists()
+@pytest.mark.parametrize("precision", PRECISIONS)
+@pytest.mark.parametrize("method", METHODS)
+def test_the_firmware_law_compiles_without_warnings_and_calls_nothing(tmp_path, method, precision):
+    """As the paper's law (test_codegen): -Wall -Wextra -pedantic -Werror, no undefined symbol."""
+    g = design(PLANT, _spec(method))
+    target = LawTarget(g, 1e-4, method, precision, ADC(), DAC(), PLANT.sensor.sensitivity,
+                       describe_gains(g, 1e-4, method), True)
+    for name, text in law_sources(target, "test").items():
+        (tmp_path / name).write_text(text)
+    obj = tmp_path / "piezo_law.o"
+    done = subprocess.run(["gcc", *CFLAGS.split(), "-Werror", "-c", "piezo_law.c", "-o", str(obj)], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert done.returncode == 0 and not done.stderr, done.stderr
+    assert subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split() == []
+
+
+@pytest.mark.parametrize("precision", ["q15", "q31"])
+def test_fixed_point_firmware_checks_its_own_codes_and_latches_a_fault(tmp_path, precision):
+    """`codegen --precision q15|q31` writes the firmware law too (no Python twin: the check compares the law's
+    own codes, as for the paper's fixed-point law); an ADC code out of range latches mid-scale."""
+    out = tmp_path / precision
+    assert main(["codegen", "--out", str(out), "--precision", precision]) == 0
+    done = subprocess.run(["make", "-C", str(out), "check"], capture_output=True, text=True)
+    assert done.returncode == 0 and "this law's own recorded codes 0 differ: PASS" in done.stdout, done.stdout
+    header, source = ((out / n).read_text() for n in ("piezo_law.h", "piezo_law.c"))
+    law = cbuild.compiled(header, source)
+    adc = np.full(40, MID * 16)
+    adc[10] = ADC().n_codes
+    codes = law.replay(adc, np.full(40, 1e-6))
+    assert np.all(codes[10:] == MID) and np.any(codes[:10] != MID)
 
 
 @pytest.mark.parametrize("method", ["euler", "tustin"])

@@ -298,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="discretization (default euler, the paper's; docs/dsp.md)")
     gen.add_argument("--law", choices=["firmware", "paper"], default="firmware",
                      help="firmware (default: anti-windup on the written value, a latched fault writing mid-scale, "
-                          "bumpless start, ADC range check; double and float32) or paper (the paper's law, which "
+                          "bumpless start, ADC range check) or paper (the paper's law, which "
                           "run simulates)")
     gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="sample rate [Hz] (default 10000)")
     gen.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",

@@ -35,7 +35,7 @@ def write_law(out: Path, plant: PlantParams, spec: DesignSpec, rule: DesignRule,
               method: str = "euler", sample_rate: float = 10e3, delay: float | None = None,
               law: str = "firmware") -> str:
     """Write the module into `out` [folder]; return what `codegen` prints. `law`: one of `LAWS`, the firmware
-    law of `discrete.firmware` (double and float32) or the paper's.
+    law of `discrete.firmware` or the paper's.
 
     `out` is written as `run` writes its results (`compare.run.output.atomic_dir`): refused when it
     holds anything codegen did not write (its manifest lists what it did), is a link, the current folder
