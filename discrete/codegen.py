@@ -17,7 +17,9 @@ The ADC and DAC arithmetic is `discrete.converters`' (value = v_min + code lsb; 
 floor((u - v_min)/lsb + 1/2), saturated), with no libm: floor of a number >= 1 is the cast.
 No allocation, no globals: the state is the caller's struct. 'q15'/'q31' (`_FIXED_SOURCE`)
 write the same equations in 16/32-bit words with saturation, positions in ADC code steps and
-controls in fractions of a DAC code.
+controls in fractions of a DAC code. ``LawTarget.firmware`` writes the firmware law of
+`discrete.firmware` instead of the paper's: anti-windup on the written value, a latched fault that
+writes mid-scale (ADC code out of range, u not finite), a bumpless start, reciprocals as constants.
 """
 
 from __future__ import annotations
