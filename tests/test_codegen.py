@@ -238,10 +238,30 @@ def test_run_with_the_c_law_counts_and_shows_the_codes(tmp_path, capsys):
                  "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
     n = 64 * 15000                                # 64 seeds (the DSP's first batch; SE < 1 nm) x 1.5 s at 10 kHz
-    assert f"C law c vs Python, yannier-fig6 main (all seeds): 0 of {n} DAC codes differ" in printed
+    assert (f"C law c vs Python, yannier-fig6 main (all seeds): 0 of {n} DAC codes differ in closed loop, "
+            f"0 of {n} on replay (largest 0), as expected of the same float64 arithmetic") in printed
     doc = json.loads((out / "summary.json").read_text())
     check = doc["rows"][0]["law_check"]
     assert check["closed_loop"]["differing"] == 0 and check["error_pp_m"] == check["python_error_pp_m"]
     c32 = next(r for r in doc["budget"] if r["variant"].startswith("C float32"))
     assert c32["law_check"]["replay"]["max_difference"] == 1
     assert "## The generated C law in the loop" in (out / "summary.md").read_text()
+
+
+def _law_row(law: str, closed: int, replay: int) -> dict:
+    part = lambda k: {"samples": 15000, "differing": k, "max_difference": min(k, 2)}
+    return {"experiment": "yannier-fig6", "law_check": {"law": law, "runs": 1, "closed_loop": part(closed),
+                                                         "replay": part(replay), "error_pp_m": 84.08e-9,
+                                                         "python_error_pp_m": 81.41e-9}}
+
+
+def test_the_end_of_run_says_what_each_c_law_is_expected_to_do():
+    """A double C law is expected to give the Python law's codes, another arithmetic to part from it:
+    the lines say which, and a double law that differs is named as not expected."""
+    from piezo_smc.compare.report.lawcheck import terminal
+    same, differs, f32 = terminal([_law_row("c", 0, 0), _law_row("c", 3, 0), _law_row("c-float32", 9516, 6)],
+                                  []).splitlines()
+    assert same.endswith("as expected of the same float64 arithmetic")
+    assert "3 of 15000 DAC codes differ" in differs and "NOT expected" in differs
+    assert f32.startswith("C law c-float32 vs Python, yannier-fig6 main (all seeds): pp 84.08 nm (C) vs 81.41 nm")
+    assert "as expected: 9516 of 15000 DAC codes differ in closed loop, 6 of 15000 on replay (largest 2)" in f32

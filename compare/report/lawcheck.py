@@ -44,11 +44,17 @@ _HEAD = ["experiment", "run", "C law", "runs", "differing DAC codes (closed loop
          "largest [codes]", "pp C [nm]", "pp Python [nm]", "C - Python [nm]"]
 
 
+def _checks(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> list[tuple[str, str, dict[str, Any]]]:
+    """(experiment, run, combined law check) per checked run: the main rows' ensembles, then the budget's C
+    rows (seed 1)."""
+    out = [(r["experiment"], "main (all seeds)", r["law_check"]) for r in main if r.get("law_check")]
+    out += [(r["experiment"], f"budget: {r['variant']}", combine([r])) for r in budget if r.get("law_check")]
+    return out
+
+
 def table_rows(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> list[list[str]]:
     """Cells per checked run: the main rows' ensembles, then the budget's C rows (seed 1)."""
-    cells = [_cells(r["experiment"], "main (all seeds)", r["law_check"]) for r in main if r.get("law_check")]
-    cells += [_cells(r["experiment"], f"budget: {r['variant']}", combine([r])) for r in budget if r.get("law_check")]
-    return cells
+    return [_cells(*check) for check in _checks(main, budget)]
 
 
 def markdown(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> str:
@@ -69,9 +75,20 @@ def markdown(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> str:
 
 def terminal(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> str:
     """Lines for the end of `run` (the main rows and the budget's C-law rows; the report has
-    every checked run), or "" when no run used a C law."""
+    every checked run), or "" when no run used a C law. Each says what is expected: a double C law
+    equal to the Python law code for code; another arithmetic (float32, fixed point) parting from it
+    after its first differing code, so that there the pp error is the comparison."""
     lines = []
-    for c in table_rows(main, [r for r in budget if r["variant"] in C_LAWS]):
-        lines.append(f"C law {c[2]} vs Python, {c[0]} {c[1]}: {c[4]} DAC codes differ in closed loop, {c[5]} on "
-                     f"replay (largest {c[6]}); pp {c[7]} nm (C) vs {c[8]} nm (Python)")
+    for experiment, what, c in _checks(main, budget):
+        cells = _cells(experiment, what, c)
+        counts = f"{cells[4]} DAC codes differ in closed loop, {cells[5]} on replay (largest {cells[6]})"
+        head = f"C law {c['law']} vs Python, {experiment} {what}"
+        if c["law"] == "c":
+            same = c["closed_loop"]["differing"] == 0 and c["replay"]["differing"] == 0
+            verdict = ("as expected of the same float64 arithmetic" if same
+                       else "NOT expected of the same float64 arithmetic: see docs/dsp.md")
+            lines.append(f"{head}: {counts}, {verdict}")
+        else:
+            lines.append(f"{head}: pp {cells[7]} nm (C) vs {cells[8]} nm (Python); another arithmetic, so the "
+                         f"two loops part after the first differing code, as expected: {counts}")
     return "\n".join(lines) + "\n" if lines else ""
