@@ -1,14 +1,54 @@
-"""Logs without a terminal (CI, `| tee`): whole lines, no progress-bar redraws."""
+"""Logs without a terminal (CI, `| tee`): whole lines, named phases, at most one progress line per period."""
 
+import re
 import subprocess
 import sys
 
+from piezo_smc.compare.run.executors import _Lines
 
-def test_a_run_logged_to_a_pipe_writes_whole_lines(tmp_path):
+#: the phases a run's log names (`compare.run.comparison`)
+PHASE = re.compile(r"^(designs|simulations|ensemble growth|captures): (.*)$")
+#: the log prints elapsed seconds to 0.1 s
+PRINTED = 0.1
+
+
+def _phases(stderr: str) -> dict[str, list[str]]:
+    phases: dict[str, list[str]] = {}
+    for line in stderr.splitlines():
+        if m := PHASE.match(line):
+            phases.setdefault(m[1], []).append(m[2])
+    return phases
+
+
+def _check_throttled(texts: list[str]) -> None:
+    """A phase's lines: its start, progress lines at least `_Lines.PERIOD` apart, its end."""
+    assert re.fullmatch(r"\d+ to do", texts[0]), texts
+    assert re.fullmatch(r"(\d+)/\1 done in [0-9.]+ s", texts[-1]), texts
+    elapsed = [0.0] + [float(re.match(r"\d+/\d+ done after ([0-9.]+) s", t)[1]) for t in texts[1:-1]]
+    assert all(b - a >= _Lines.PERIOD - PRINTED for a, b in zip(elapsed, elapsed[1:])), texts
+
+
+def test_a_run_logged_to_a_pipe_names_its_phases_and_throttles_its_lines(tmp_path):
     out = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--reference", "sine:pp=10e-6,f=100",
-                          "--realizations", "ideal", "--seeds", "3", "--jobs", "1", "--out", str(tmp_path / "r")],
-                         capture_output=True, text=True, timeout=300)
+                          "--realizations", "ideal", "dsp", "--seeds", "3", "--jobs", "1", "--out", str(tmp_path / "r")],
+                         capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "\r" not in out.stderr and "\x1b[" not in out.stderr
-    lines = [line for line in out.stderr.splitlines() if line.startswith("simulating: ")]
-    assert [line.split()[1] for line in lines] == ["1/3", "2/3", "3/3"]
+    phases = _phases(out.stderr)
+    assert {"simulations", "captures"} <= set(phases), out.stderr
+    assert not [line for line in out.stderr.splitlines() if line.startswith("simulating")]
+    for texts in phases.values():
+        _check_throttled(texts)
+
+
+def test_the_lines_come_once_per_period_and_at_the_end(capsys):
+    now = [0.0]
+    lines = _Lines(100, "simulations", clock=lambda: now[0])
+    for _ in range(100):              # one item per 0.5 s: 50 s in all
+        now[0] += 0.5
+        lines.set_postfix_str("x seed 1")
+        lines.update()
+    texts = _phases(capsys.readouterr().err)["simulations"]
+    assert texts[0] == "100 to do" and texts[-1] == "100/100 done in 50.0 s"
+    assert texts[1:-1] == [f"{20 * k}/100 done after {10.0 * k:.1f} s (running x seed 1)" for k in (1, 2, 3, 4)]
+    _check_throttled(texts)

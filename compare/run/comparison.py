@@ -19,6 +19,7 @@ from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
+from piezo_smc.compare.run.executors import Phase
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
 from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
@@ -145,7 +146,8 @@ def _resolve(plan: Plan, tasks: list[Task], executor, optional=lambda task: Fals
     `optional` task the rule finds no design for is an `Infeasible` message instead."""
     if plan.fixed_gains:
         tasks = [replace(t, spec=plan.spec) for t in tasks]
-    return resolve(tasks, plan.rule, plan.options.get("analog", {}), executor, plan.fixed_gains, optional)
+    return resolve(tasks, plan.rule, plan.options.get("analog", {}), Phase(executor, "designs"), plan.fixed_gains,
+                   optional)
 
 
 _COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
@@ -155,6 +157,15 @@ def _order(task: Task) -> tuple[int, int]:
     """Where a task runs: longest realization first, then by seed, so that a worker's next run mostly
     finds its noise table already made (`plants.pea.noise_sequence`)."""
     return _COST[task.realization], task.seed
+
+
+def _label(item) -> str:
+    """A work item's name in the progress: a task's key, its compute delay when given (the DSP's band), and its
+    seed; a side job's name."""
+    if not isinstance(item, Task):
+        return item[0]
+    delay = f" delay {item.options['delay']:g}" if "delay" in item.options else ""
+    return f"{item.key}{delay} seed {item.seed}"
 
 
 def _ident(task: Task) -> tuple:
@@ -203,7 +214,7 @@ def _simulate(plan: Plan, executor, side=None):
     jobs = side(circuit) if side else []
     first = sum(t.realization == "analog" for t in todo)
     items = todo[:first] + jobs + todo[first:]
-    done = executor.map(_work, items, label=lambda x: f"{x.key} seed {x.seed}" if isinstance(x, Task) else x[0])
+    done = executor.map(_work, items, label=_label, what="simulations")
     result = {_ident(t): out for t, out in zip(items, done) if isinstance(t, Task)}
     side_results = [out for t, out in zip(items, done) if not isinstance(t, Task)]
     if plan.dsp_seeds is None:
@@ -303,7 +314,7 @@ def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any
         todo = sorted((t for ts in new.values() for t in ts), key=_order)
         if not todo:
             return
-        for t, out in zip(todo, executor.map(_work, todo, label=lambda x: f"{x.key} seed {x.seed}")):
+        for t, out in zip(todo, executor.map(_work, todo, label=_label, what="ensemble growth")):
             result[_ident(t)] = out
         for key, ts in new.items():
             groups[key] = groups[key] + ts
@@ -374,7 +385,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     traces.mkdir()
     figs.mkdir()
     drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs)) for task, result in main]
-    pngs = executor.map(_work, drawing, label=lambda job: job[0], what="drawing")      # 0.3 s each: on the workers
+    pngs = executor.map(_work, drawing, label=lambda job: job[0], what="captures")      # 0.3 s each: on the workers
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]

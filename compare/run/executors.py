@@ -43,24 +43,27 @@ def default_jobs() -> int:
 
 
 def _bar(total: int, progress: bool, what: str = "simulating"):
-    """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) plain lines (`_Lines`); `what`
-    names the work ("simulating", "drawing")."""
+    """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) throttled whole lines (`_Lines`);
+    `what` names the phase ("designs", "simulations", "captures")."""
     from tqdm import tqdm
     if progress and not sys.stderr.isatty():
         return _Lines(total, what)
-    return tqdm(total=total, desc=what, unit="run" if what == "simulating" else "item", disable=not progress,
-                leave=True)
+    return tqdm(total=total, desc=what, unit="item", disable=not progress, leave=True)
 
 
 class _Lines:
-    """Progress as whole lines on stderr, for logs without a terminal: one per finished run while there are
-    at most `EVERY` runs, else one per `1/EVERY` of them (and the last), each with the runs in flight."""
+    """Progress of one phase as whole lines on stderr, for logs without a terminal (tqdm's own `mininterval`
+    would still redraw one line with carriage returns): one line when the phase starts, at most one per
+    `PERIOD` [s] while it runs (with the items in flight), and one when it ends. `clock`: seconds, monotonic."""
 
-    EVERY = 50
+    PERIOD = 10.0
 
-    def __init__(self, total: int, what: str = "simulating"):
-        self.total, self.done, self.running, self.started = total, 0, "", time.perf_counter()
-        self.what = what
+    def __init__(self, total: int, what: str = "simulating", clock: Callable[[], float] = time.monotonic):
+        self.total, self.what, self.clock = total, what, clock
+        self.done, self.running = 0, ""
+        self.started = self.last = clock()
+        if total:
+            self._say(f"{total} to do")
 
     def __enter__(self):
         return self
@@ -68,16 +71,31 @@ class _Lines:
     def __exit__(self, *exc):
         return False
 
+    def _say(self, text: str) -> None:
+        print(f"{self.what}: {text}", file=sys.stderr, flush=True)
+
     def set_postfix_str(self, text: str) -> None:
         self.running = text
 
     def update(self, n: int = 1) -> None:
-        before, self.done = self.done, self.done + n
-        step = max(1, self.total // self.EVERY)
-        if self.done // step > before // step or self.done == self.total:
-            print(f"{self.what}: {self.done}/{self.total} done after {time.perf_counter() - self.started:.1f} s"
-                  + (f" (running {self.running})" if self.running and self.done < self.total else ""),
-                  file=sys.stderr, flush=True)
+        self.done += n
+        now = self.clock()
+        if self.done >= self.total:
+            self._say(f"{self.done}/{self.total} done in {now - self.started:.1f} s")
+        elif now - self.last >= self.PERIOD:
+            self.last = now
+            self._say(f"{self.done}/{self.total} done after {now - self.started:.1f} s"
+                      + (f" (running {self.running})" if self.running else ""))
+
+
+class Phase:
+    """`executor` with every `map` logged as the phase `what` (its own counter and lines in the log)."""
+
+    def __init__(self, executor: Executor, what: str):
+        self.executor, self.what = executor, what
+
+    def map(self, fn, items, label=str, what=None):
+        return self.executor.map(fn, items, label, what or self.what)
 
 
 def _die_with(parent: int) -> None:
