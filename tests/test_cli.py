@@ -39,7 +39,6 @@ def _one_line_error(capsys, argv):
 
 
 @pytest.mark.parametrize("argv, text", [
-    (["run", "--experiments", "yannier-fig99"], "unknown experiment"),
     (["run", "--reference", "sine:pp=abc"], "not a number"),
     (["run", "--reference", "wobble:pp=1e-6"], "unknown kind"),
     (["run", "--opamp", "lm741"], "unknown op-amp model"),
@@ -128,6 +127,7 @@ def test_analog_options_reach_the_run_and_are_recorded(tmp_path, capsys):
     (["run", "--reference", "sine:pp=1e-6", "--experiments", "liu-fig14"], "either --reference or --experiments"),
     (["verify", "--monte-carlo", "3", "--seed", "-1"], "must be a whole number >= 0 and <= 9.22337e+18"),
     (["run", "--jobs", "1.5"], "is not a whole number"),
+    (["run", "--experiments", "yannier-fig99"], "unknown experiment"),
     (["run", "--bogus"], "see 'piezo-smc run --help'"),
     (["sweep", "--frequencies", "1e9"], "above 5000 Hz"),
     (["sweep", "--frequencies", "1e-6"], "keep it under 20 s"),

@@ -11,7 +11,7 @@ from pathlib import Path
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
-                                          realization_options, system_options, warn_unused_options)
+                                          realization_options, settable, system_options, warn_unused_options)
 from piezo_smc.compare.run import registry
 from piezo_smc.compare.run.console import emit
 
@@ -143,7 +143,7 @@ def cmd_verify(args) -> int:
         board = replace(board, source=f"{board.source}, redesigned for {args.opamp.split(':')[1]}: not the frozen board")
     check_replaceable(args.out)
     print(vf.design_text(plant, chosen, frozen, _design_opamp(args)))
-    executor = _executor(args) if args.monte_carlo else None
+    executor = _executor(args, "Monte Carlo circuits") if args.monte_carlo else None
     ms_bound = load_rule(args.params).max_sensitivity
     with atomic_dir(args.out) as stage:
         failures = [] if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed,
@@ -206,14 +206,15 @@ def _user_model_memory(args) -> int | None:
     return WORKER_MEMORY_BYTES if ":" in (getattr(args, "opamp", None) or "") else None
 
 
-def _executor(args):
-    from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor
+def _executor(args, phase: str):
+    """A Dask executor on ``--scheduler``, else local processes; its progress named `phase`."""
+    from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor, Phase
     if getattr(args, "scheduler", None):
         try:
-            return DaskExecutor(args.scheduler, progress=not args.quiet)
+            return Phase(DaskExecutor(args.scheduler, progress=not args.quiet), phase)
         except ConnectionError as exc:
             raise UsageError(str(exc)) from None
-    return LocalExecutor(args.jobs, progress=not args.quiet, memory=_user_model_memory(args))
+    return Phase(LocalExecutor(args.jobs, progress=not args.quiet, memory=_user_model_memory(args)), phase)
 
 
 def cmd_netlists(args) -> int:
@@ -254,10 +255,11 @@ def cmd_sweep(args) -> int:
                    args.realizations, plant, spec, {}, load_rule(args.params))
     check_replaceable(args.out)
     _preflight_sweep(args, plant, spec)
-    executor = _executor(args)
+    executor = _executor(args, "sweep")
     with atomic_dir(args.out) as stage:
         text = sw.run_sweep(plan, executor, stage)
-    emit(text, args.out)
+    emit(f"{text.rstrip()}\npage: {args.out / 'sweep.html'} (beside it: sweep.md, sweep.json and the figures)\n",
+         args.out)
     return EXIT_OK
 
 
@@ -274,12 +276,16 @@ def _preflight_sweep(args, plant, spec) -> None:
 def cmd_calibrate(args) -> int:
     from piezo_smc.compare.run import preflight
     from piezo_smc.compare.run.calibration import calibrate
+    from piezo_smc.plants.pea import PlantParams
     plant, spec = load_params(args.params)
     if args.realization == "analog":
         preflight.check_buildable(plant, spec)
     value = calibrate(plant, spec, realization=args.realization, rule=load_rule(args.params))
+    used = "the default, in plants/pea.py" if plant.sensor.noise_rms == PlantParams().sensor.noise_rms \
+        else f"from {args.params}"
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
-          f"yannier-fig8 match the paper's 50 nm pp (frozen value: {plant.sensor.noise_rms * 1e9:.3f} nm)")
+          f"yannier-fig8 match the paper's 50 nm pp (the value in use: {plant.sensor.noise_rms * 1e9:.3f} nm, {used})")
+    print(f"the line for the [sensor] table of a --params file:\nnoise_rms = {value:.4g}")
     return EXIT_OK
 
 
@@ -335,6 +341,14 @@ def cmd_codegen(args) -> int:
     return EXIT_OK
 
 
+#: `params`' column saying whether a --params file can set an entry ("toml") or not ("fixed": the code's)
+WHERE_SET = {True: "toml ", False: "fixed"}
+
+
+def _where_set(name: str) -> str:
+    return WHERE_SET[settable(name)]
+
+
 def cmd_params(args) -> int:
     from piezo_smc.discrete.platform import DS1102Timing
     from piezo_smc.laws.design_rule import DesignRule
@@ -354,7 +368,8 @@ def cmd_params(args) -> int:
     for name, value, unit, source in rows:
         if value != defaults[name]:
             source = f"from {args.params} (default {defaults[name]:g})"
-        print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {source}")
+        print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {_where_set(name)} {source}")
     for name, value, unit, source in system_rows:
-        print(f"{name:<{width}}  {str(value) if isinstance(value, bool) else format(value, '.6g'):<12} {unit:<6} {source}")
+        print(f"{name:<{width}}  {str(value) if isinstance(value, bool) else format(value, '.6g'):<12} {unit:<6} "
+              f"{_where_set(name)} {source}")
     return EXIT_OK

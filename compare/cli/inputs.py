@@ -3,6 +3,7 @@ layer would refuse (refused here, exit 2), and the options each realization and 
 
 from __future__ import annotations
 
+import difflib
 import sys
 from pathlib import Path
 
@@ -14,8 +15,27 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 MAX_PARAMS_BYTES = 1 << 20
 
 
+#: The tables a parameter file may have; every entry of theirs is settable but `RUNNER_SET`.
+TOML_TABLES = ("stage", "amplifier", "sensor", "design", "rule")
+#: Entries of those tables that the runner sets for each experiment, refused in a file.
+RUNNER_SET = ("sensor.noise_onset",)
+
+
+def settable(name: str) -> bool:
+    """Whether a parameter file can set the entry `name` (``table.key``, as `piezo-smc params` lists it)."""
+    return name.split(".", 1)[0] in TOML_TABLES and name not in RUNNER_SET
+
+
 class UsageError(ValueError):
     """Bad command-line input (exit 2)."""
+
+
+def did_you_mean(name: str, known) -> str:
+    """The words " (did you mean X?)" for the `known` names that contain `name` or are close to it (difflib);
+    "" when none is."""
+    known = list(known)
+    close = [k for k in known if name.lower() in k.lower()] or difflib.get_close_matches(name, known, n=3, cutoff=0.5)
+    return f" (did you mean {' or '.join(close[:3])}?)" if close else ""
 
 
 def check_params_file(path: Path) -> None:
@@ -41,13 +61,13 @@ def load_params(path: Path | None):
         return PlantParams(), DesignSpec()
     from piezo_smc.plants.config import read_toml
     check_params_file(path)
-    known = {"stage", "amplifier", "sensor", "design", "rule"}
+    known = set(TOML_TABLES)
     tables = read_toml(path)
     unknown = sorted(set(tables) - known)
     if unknown:
         raise ParameterError(f"{path}: unknown table [{unknown[0]}]; known: {', '.join(sorted(known))}")
     sensor = tables.get("sensor")
-    if isinstance(sensor, dict) and "noise_onset" in sensor:
+    if isinstance(sensor, dict) and any(f"sensor.{key}" in RUNNER_SET for key in sensor):
         raise ParameterError(f"{path}: sensor.noise_onset is set by the runner for each experiment (its evaluation "
                              "start minus NOISE_SETTLE); it cannot be given")
     try:
@@ -83,7 +103,8 @@ def check_choices(args) -> None:
             for note in oa.notes:
                 print(f"piezo-smc: warning: --opamp: {note}", file=sys.stderr)
         elif args.opamp not in OPAMPS:
-            raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
+            raise UsageError(f"--opamp {args.opamp!r}: unknown op-amp model{did_you_mean(args.opamp, OPAMPS)}; "
+                             f"choose from {', '.join(OPAMPS)} "
                              "or give a vendor model FILE.lib:SUBCKT")
     if getattr(args, "max_step", None) is not None:
         from piezo_smc.circuits.closed_loop import MAX_STEP_RANGE
@@ -93,7 +114,8 @@ def check_choices(args) -> None:
     for _, option in ex.SYSTEM_OPTIONS:
         value = getattr(args, option.dest, None)
         if value is not None and value not in (choices := option.choices()):
-            raise UsageError(f"{option.flag} {value!r}: unknown {option.noun}; choose from {', '.join(choices)}")
+            raise UsageError(f"{option.flag} {value!r}: unknown {option.noun}{did_you_mean(value, choices)}; "
+                             f"choose from {', '.join(choices)}")
 
 
 def realization_options(args) -> dict[str, dict]:

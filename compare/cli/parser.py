@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import math
 from pathlib import Path
 
 from piezo_smc.compare.run import registry as ex
 from piezo_smc.compare.cli import commands
-from piezo_smc.compare.cli.inputs import EXIT_USAGE
+from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean
 from piezo_smc.compare.report.build import package_version
 from piezo_smc.compare.run.console import one_line, shorten
 from piezo_smc.discrete.law import MAX_DELAY
@@ -25,6 +26,11 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(EXIT_USAGE, f"piezo-smc: error: {one_line(message)} (see '{self.prog} --help')\n")
+
+
+#: The help of every command's --params: the tables a parameter file may have (`compare.cli.inputs.load_params`).
+PARAMS_HELP = ("TOML with tables [stage], [amplifier], [sensor], [design], [rule] overriding the defaults "
+               "(`piezo-smc params` lists every entry and which a file can set)")
 
 
 #: Upper bounds of the command line's counts, checked before anything is allocated.
@@ -55,26 +61,61 @@ def _positive(kind, minimum: float = 0.0, strict: bool = True, maximum: float | 
     return parse
 
 
+def _tokens(text: str) -> list[str]:
+    """The values of one list argument: separated by commas, spaces or both."""
+    return text.replace(",", " ").split()
+
+
+class _List(argparse.Action):
+    """A list option that takes its values separated by commas, by spaces (several arguments) or both:
+    ``--realizations ideal,dsp`` = ``--realizations ideal dsp``; each argument is parsed by the option's
+    type into a list and the lists are joined (`unique`: each value once, in the order given; at most
+    `most` values: a sweep's points)."""
+
+    def __init__(self, *args, unique: bool = True, most: int | None = None, **kwargs):
+        super().__init__(*args, nargs="+", **kwargs)
+        self.unique, self.most = unique, most
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        joined = [v for part in values for v in part]
+        if self.most is not None and len(joined) > self.most:
+            raise argparse.ArgumentError(self, f"{len(joined)} values; a sweep takes at most {self.most}")
+        setattr(namespace, self.dest, list(dict.fromkeys(joined)) if self.unique else joined)
+
+
 def _floats(text: str) -> list[float]:
     try:
-        values = [float(v) for v in text.split(",") if v.strip()]
+        values = [float(v) for v in _tokens(text)]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{shorten(repr(text))} is not a comma-separated list of numbers") from None
+        raise argparse.ArgumentTypeError(f"{shorten(repr(text))} is not a list of numbers") from None
     if not values or any(not (v > 0 and v < float("inf")) for v in values):
         raise argparse.ArgumentTypeError(f"{shorten(repr(text))}: every value must be a positive number")
-    if len(values) > MAX_POINTS:
-        raise argparse.ArgumentTypeError(f"{len(values)} values; a sweep takes at most {MAX_POINTS}")
     return values
 
 
 def _realizations(text: str) -> list[str]:
     from piezo_smc.compare.run.runner import REALIZATIONS
-    names = [s.strip() for s in text.split(",") if s.strip()]
+    names = _tokens(text)
     bad = [n for n in names if n not in REALIZATIONS]
     if bad or not names:
-        raise argparse.ArgumentTypeError(
-            f"unknown realization {bad[0] if bad else text!r}; choose from {','.join(REALIZATIONS)}")
+        name = bad[0] if bad else text
+        raise argparse.ArgumentTypeError(f"unknown realization {shorten(repr(name))}{did_you_mean(name, REALIZATIONS)}; "
+                                         f"choose from {', '.join(REALIZATIONS)}")
     return names
+
+
+def _experiments(text: str) -> list[str]:
+    """Experiment names or globs (any case), each matching at least one experiment."""
+    known = list(ex.REGISTRY)
+    patterns = _tokens(text)
+    for pattern in patterns:
+        if not any(fnmatch.fnmatchcase(k.lower(), pattern.lower()) for k in known):
+            raise argparse.ArgumentTypeError(
+                f"unknown experiment {shorten(repr(pattern))}{did_you_mean(pattern, known)}; known: "
+                f"{', '.join(known)} (globs like 'yannier-*' work)")
+    if not patterns:
+        raise argparse.ArgumentTypeError(f"{shorten(repr(text))}: give an experiment name")
+    return patterns
 
 
 def _celsius_range(text: str) -> tuple[float, float]:
@@ -102,15 +143,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "DIR/report.html, DIR/figures/*.png and DIR/traces/*.csv; print the table at the end. "
                     "The folder is replaced only when every run succeeded. Runs go in parallel, one "
                     "process per core, with progress shown (a bar on a terminal, whole lines in a log).")
-    run.add_argument("--realizations", type=_realizations, default=None, metavar="LIST",
-                     help="comma-separated: ideal,analog,dsp (default: all three)")
-    run.add_argument("--experiments", nargs="+", metavar="NAME_OR_GLOB",
-                     help=f"experiment names or globs (default: all): {', '.join(ex.REGISTRY)}")
+    run.add_argument("--realizations", type=_realizations, action=_List, default=None, metavar="NAME",
+                     help="separated by commas or spaces: ideal,analog,dsp (default: all three)")
+    run.add_argument("--experiments", type=_experiments, action=_List, metavar="NAME_OR_GLOB",
+                     help=f"experiment names or globs, separated by commas or spaces (default: all): "
+                          f"{', '.join(ex.REGISTRY)}")
     run.add_argument("--reference", metavar="KIND:key=value,...",
                      help="your own reference instead of the paper's, SI values, "
                           "e.g. sine:pp=20e-6,f=10 (kinds: sine, triangle, pulse, heartbeat)")
-    run.add_argument("--params", type=Path, metavar="FILE.toml",
-                     help="TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults")
+    run.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     run.add_argument("--sample-rate", type=_positive(float), metavar="HZ",
                      help="DSP sample rate [Hz] (default 10000, the paper's)")
     run.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N",
@@ -155,19 +196,18 @@ def build_parser() -> argparse.ArgumentParser:
                           "leaves the stage's reach (to see the divergence or the saturation)")
     run.set_defaults(func=commands.cmd_run)
 
-    params_help = "TOML with tables [stage], [amplifier], [sensor], [design] overriding the defaults"
     verify = sub.add_parser(
         "verify", help="check the circuit before building it: BOM, per-block .ac, loop gain, closed-loop Monte Carlo",
         description="Size every op-amp block from the law's gains (E-series parts), print the bill of "
                     "materials, run an ngspice .ac per block against its ideal transfer function, and the loop "
                     "gain broken at the HV-amplifier input (margins, M_s, Bode plot). With --monte-carlo N, "
-                    "judge N circuits built from drawn parts (and a worst-case corner): stability, margins and "
+                    "judge N circuits built from drawn parts and three worst-case corners (the M_s corner and two tracking corners): stability, margins and "
                     "noise-free tracking error of yannier-fig8 and fig10. Writes DIR/bom.csv, bom.md, "
                     "loop_gain.png, schematics/ and (Monte Carlo) montecarlo.csv, montecarlo.png, "
                     "worst_draw.csv. Exit 1 if a block misses its tolerance, the board's loop is unstable or past the "
                     "rule's M_s bound, a part is looser than the sensitivity table allows, or (Monte Carlo) a "
                     "tracking corner or the yield's 95 % lower bound misses its target.")
-    verify.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    verify.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     verify.add_argument("--opamp", default="tl07x", metavar="NAME|FILE.lib:SUBCKT",
                         help="op-amp model: ideal, tl07x (default), op27, or a vendor subcircuit by path "
                              "(pins IN+ IN- V+ V- OUT unless --pins; powered from +-15 V)")
@@ -209,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where the decks live (default: netlists/ of this checkout, for the default "
                            "parameters; with --params give a folder of your own); only files headed by "
                            "'* generated by `piezo-smc netlists`' are replaced, other files are left alone")
-    nets.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    nets.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     nets.set_defaults(func=commands.cmd_netlists)
 
     board = sub.add_parser(
@@ -219,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "points), schematics/, the closed loop's position noise by ngspice .noise beside the "
                     "sensor's (noise.csv, noise.png) and the static error over temperature from the parts' "
                     "TCRs (drift.csv); board.md says it in words.")
-    board.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    board.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     board.add_argument("--parts", type=Path, metavar="FILE.csv",
                        help="your board: a bom.csv as verify writes it, edited (default: the shipped BOM)")
     board.add_argument("--noise-opamp", action="append", default=None, metavar="NAME|FILE.lib:SUBCKT",
@@ -236,14 +276,16 @@ def build_parser() -> argparse.ArgumentParser:
         description="A 10.8 um pp sine swept in frequency on both realizations, and the DSP swept in sample "
                     "rate at 1 Hz against the analog circuit's error: where does the DSP meet the circuit? "
                     "Points run on local processes, or on a Dask cluster with --scheduler.")
-    sweep.add_argument("--frequencies", type=_floats, default=None, metavar="HZ,...",
+    sweep.add_argument("--frequencies", type=_floats, action=_List, unique=False, most=MAX_POINTS, default=None,
+                       metavar="HZ",
                        help="reference frequencies [Hz] (default 1,5,20,50,100,200)")
-    sweep.add_argument("--sample-rates", type=_floats, default=None, metavar="HZ,...",
+    sweep.add_argument("--sample-rates", type=_floats, action=_List, unique=False, most=MAX_POINTS, default=None,
+                       metavar="HZ",
                        help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000)")
-    sweep.add_argument("--realizations", type=_realizations, default=["analog", "dsp"], metavar="LIST",
-                       help="comma-separated (default analog,dsp)")
+    sweep.add_argument("--realizations", type=_realizations, action=_List, default=["analog", "dsp"], metavar="NAME",
+                       help="separated by commas or spaces (default analog,dsp)")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    sweep.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+    sweep.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     sweep.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N", help="local worker processes")
     sweep.add_argument("--out", type=Path, default=Path("results-sweep"), metavar="DIR",
                        help="output folder (default results-sweep)")
@@ -254,9 +296,10 @@ def build_parser() -> argparse.ArgumentParser:
         "calibrate", help="recompute the one calibrated value (sensor noise) on yannier-fig8",
         description="Bisect sensor.noise_rms until the ensemble mean (seeds 1..8) of the analog circuit's pp "
                     "error on yannier-fig8 equals the paper's 50 nm: the ideal loop's ensemble plus the "
-                    "circuit's ngspice offset, as `run` computes it. Prints the value; it does not edit any "
-                    "file (the frozen value lives in plants/pea.py).")
-    cal.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+                    "circuit's ngspice offset, as `run` computes it. Prints the value and the line for a --params "
+                    "file; it edits no file (the default, which every run uses unless a file sets it, is in "
+                    "plants/pea.py).")
+    cal.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     cal.add_argument("--realization", default="analog", choices=["analog", "ideal"],
                      help="analog (default: the circuit the paper measured fig8 on) or ideal (the ideal "
                           "loop as a 10x faster stand-in, within ~1 nm of the circuit)")
@@ -272,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "rule are frozen, reviewed files (designs/*.toml) that every command reads; other "
                     "parameters are searched (and cached), and the output says which it was. --write "
                     "re-searches and rewrites the frozen files; --check verifies them (exit 1 when one breaks "
-                    "the rule, sits more than 1 %% above the search's error coefficient, or lists other cases "
+                    "the rule, sits more than 1 % above the search's error coefficient, or lists other cases "
                     "or parts than its figures give).")
     des.add_argument("--realization", choices=["analog", "dsp"], default="analog",
                      help="analog (default: the circuit's loop, also the ideal loop's gains) or dsp")
@@ -280,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     des.add_argument("--delay", type=_positive(float, 0, strict=False, maximum=MAX_DELAY), metavar="SAMPLES",
                      help="dsp: compute delay [samples] (default 0.2, the DS1102's latency)")
     des.add_argument("--opamp", metavar="NAME", help="analog: op-amp model (default tl07x)")
-    des.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help + ", [rule]")
+    des.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     frozen = des.add_mutually_exclusive_group()
     frozen.add_argument("--write", action="store_true",
                         help="search every frozen design afresh and rewrite its file (review the diff)")
@@ -308,12 +351,14 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="sample rate [Hz] (default 10000)")
     gen.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
                      help="compute delay [samples] the design is made for (default 0.2, the DS1102's latency)")
-    gen.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help + ", [rule]")
+    gen.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     gen.set_defaults(func=commands.cmd_codegen)
 
     par = sub.add_parser("params", help="list every parameter with its value, unit and source",
-                         description="Every plant and design parameter with value, unit and source or reason.")
-    par.add_argument("--params", type=Path, metavar="FILE.toml", help=params_help)
+                         description="Every parameter with its value, unit, whether a --params file can set it (toml) or "
+                                     "the code fixes it (fixed: the DSP platform's timing, the other systems' "
+                                     "tables, the runner's noise onset), and its source or reason.")
+    par.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     par.set_defaults(func=commands.cmd_params)
     for command in sub.choices.values():          # unknown options are reported by their command
         command.set_defaults(command_parser=command)

@@ -30,7 +30,7 @@ _PR_SET_PDEATHSIG = 1
 
 class Executor(Protocol):
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], label: Callable[[Any], str] = str,
-            what: str = "simulating") -> list: ...
+            what: str = "simulations") -> list: ...
 
 
 class WorkerDied(RuntimeError):
@@ -42,7 +42,7 @@ def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
-def _bar(total: int, progress: bool, what: str = "simulating"):
+def _bar(total: int, progress: bool, what: str = "simulations"):
     """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) throttled whole lines (`_Lines`);
     `what` names the phase ("designs", "simulations", "captures")."""
     from tqdm import tqdm
@@ -58,7 +58,7 @@ class _Lines:
 
     PERIOD = 10.0
 
-    def __init__(self, total: int, what: str = "simulating", clock: Callable[[], float] = time.monotonic):
+    def __init__(self, total: int, what: str = "simulations", clock: Callable[[], float] = time.monotonic):
         self.total, self.what, self.clock = total, what, clock
         self.done, self.running = 0, ""
         self.started = self.last = clock()
@@ -194,7 +194,7 @@ class LocalExecutor:
         self.progress = progress
         self.memory = memory
 
-    def map(self, fn, items, label=str, what="simulating"):
+    def map(self, fn, items, label=str, what="simulations"):
         items = list(items)
         with _bar(len(items), self.progress, what) as bar:
             if (self.jobs <= 1 or len(items) <= 1) and self.memory is None:
@@ -337,7 +337,7 @@ class DaskExecutor:
         self.client, self.address = made[0], address
         self.progress = progress
 
-    def map(self, fn, items, label=str, what="simulating"):
+    def map(self, fn, items, label=str, what="simulations"):
         import asyncio
         from concurrent.futures import CancelledError
         from distributed import as_completed as dask_completed
