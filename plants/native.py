@@ -176,10 +176,17 @@ def _load(name: str, target: Path, what: str):
     return module
 
 
+#: True: a line on stderr before each build (a command's progress output sets it,
+#: `compare.run.executors.announce_silent_steps`)
+say_builds = False
+
+
 def _build(name: str, cdef: str, source: str, target: Path, what: str) -> None:
     """Compile into a work folder beside `target`, then put the module and its checksum in place."""
     import cffi
-    compiler(what)
+    cc = compiler(what)
+    if say_builds:
+        print(f"piezo-smc: compiling C with {cc} ({what}; once, kept in {target.parent})", file=sys.stderr, flush=True)
     make_cache_folder(target.parent)
     work = Path(tempfile.mkdtemp(prefix=name + ".", dir=target.parent))
     try:

@@ -52,3 +52,32 @@ def test_the_lines_come_once_per_period_and_at_the_end(capsys):
     assert texts[0] == "100 to do" and texts[-1] == "100/100 done in 50.0 s"
     assert texts[1:-1] == [f"{20 * k}/100 done after {10.0 * k:.1f} s (running x seed 1)" for k in (1, 2, 3, 4)]
     _check_throttled(texts)
+
+
+ANNOUNCED = """
+import numba
+from piezo_smc.compare.run.executors import announce_silent_steps
+from piezo_smc.plants import native
+announce_silent_steps()
+
+@numba.njit(cache=False)
+def kernel(x):
+    return 2.0 * x
+
+assert kernel(1.5) == 3.0
+assert kernel(2.5) == 5.0                  # compiled already: no second line
+native.extension("test-kind", "_piezo_test", "double twice(double x);",
+                 "double twice(double x) { return 2.0 * x; }", "the test module")
+"""
+
+
+def test_the_silent_steps_are_announced(tmp_path):
+    """numba compiling and a C build each say so on stderr before they start (a fresh clone: minutes)."""
+    import os
+    done = subprocess.run([sys.executable, "-c", ANNOUNCED], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PIEZO_SMC_CACHE": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 2, done.stderr
+    assert lines[0].startswith("piezo-smc: numba is compiling the simulation kernels (__main__.kernel first")
+    assert lines[1].startswith("piezo-smc: compiling C with ") and "(the test module; once, kept in " in lines[1]

@@ -116,15 +116,46 @@ def _die_with(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+_announcing = False
+
+
+def announce_silent_steps() -> None:
+    """From now on, in this process, a line on stderr before each step that is otherwise silent for seconds
+    to minutes: numba compiling the kernels (a cache miss: the first run after an install or an edit of
+    them; numba's event API says when) and the C compiler building an extension (`plants.native`)."""
+    global _announcing
+    if _announcing:
+        return
+    _announcing = True
+    from numba.core import event
+    from piezo_smc.plants import native
+
+    class Compiling(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            if not self.said:
+                self.said = True
+                kernel = ev.data["dispatcher"].py_func
+                print(f"piezo-smc: numba is compiling the simulation kernels ({kernel.__module__}.{kernel.__name__} "
+                      "first; once after an install or an edit, then cached)", file=sys.stderr, flush=True)
+
+        def on_end(self, ev):
+            pass
+
+    event.register("numba:compile", Compiling())
+    native.say_builds = True
+
+
 #: Address space [bytes] of a worker running ngspice on a user's (vendor) model: ~9x what a noisy
 #: fig8 transient's worker peaks at (0.88 GB of virtual memory measured here).
 WORKER_MEMORY_BYTES = 8 << 30
 
 
-def _worker_init(parent: int, memory: int | None = None) -> None:
+def _worker_init(parent: int, memory: int | None = None, announce: bool = False) -> None:
     """Runs first in every worker: the parent's handlers undone, death with the parent arranged, no core
     file when it crashes (ngspice on a vendor model: `WorkerDied` says so in one line), at most
-    `memory` bytes of address space when given."""
+    `memory` bytes of address space when given, the silent steps announced when `announce`."""
     import resource
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
     if memory is not None:
@@ -133,6 +164,8 @@ def _worker_init(parent: int, memory: int | None = None) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     _die_with(parent)
+    if announce:
+        announce_silent_steps()
 
 
 def _deaths(workers: list, wait_s: float = 1.0) -> str:
@@ -193,6 +226,8 @@ class LocalExecutor:
         self.jobs = jobs or default_jobs()
         self.progress = progress
         self.memory = memory
+        if progress:
+            announce_silent_steps()
 
     def map(self, fn, items, label=str, what="simulations"):
         items = list(items)
@@ -214,7 +249,7 @@ class LocalExecutor:
         `jobs` oldest in flight are the ones running (the progress names those)."""
         before = set(multiprocessing.active_children())
         jobs = min(self.jobs, len(items))
-        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(), self.memory))
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(), self.memory, self.progress))
         out: dict[int, Any] = {}
         running: dict = {}
         queue = iter(range(len(items)))
