@@ -3,6 +3,7 @@
 import re
 import subprocess
 import sys
+import time
 
 from piezo_smc.compare.run.executors import _Lines
 
@@ -28,17 +29,30 @@ def _check_throttled(texts: list[str]) -> None:
     assert all(b - a >= _Lines.PERIOD - PRINTED for a, b in zip(elapsed, elapsed[1:])), texts
 
 
+#: a line reaches the reader this much [s] later than it was printed, at most (a pipe on a loaded machine)
+DELIVERY = 0.1 * _Lines.PERIOD
+
+
 def test_a_run_logged_to_a_pipe_names_its_phases_and_throttles_its_lines(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--reference", "sine:pp=10e-6,f=100",
-                          "--realizations", "ideal", "dsp", "--seeds", "3", "--jobs", "1", "--out", str(tmp_path / "r")],
-                         capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
-    assert "\r" not in out.stderr and "\x1b[" not in out.stderr
-    phases = _phases(out.stderr)
-    assert {"simulations", "captures"} <= set(phases), out.stderr
-    assert not [line for line in out.stderr.splitlines() if line.startswith("simulating")]
+    """A DSP-only run of ~1000 short seeds (~20 CPU-s: long enough for the throttle to act): every phase has its
+    start, its end and progress lines at least a period apart, by the times printed and by the times read."""
+    proc = subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--reference",
+                             "sine:pp=10e-6,f=1", "--realizations", "dsp", "--seeds", "3", "--dsp-seeds", "1000",
+                             "--no-budget", "--jobs", "1", "--out", str(tmp_path / "r")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    read = [(time.monotonic(), line.rstrip("\n")) for line in proc.stderr]
+    assert proc.wait(timeout=600) == 0, read
+    stderr = "\n".join(line for _, line in read)
+    assert "\r" not in stderr and "\x1b[" not in stderr
+    phases = _phases(stderr)
+    assert {"simulations", "captures"} <= set(phases), stderr
+    assert not [line for _, line in read if line.startswith("simulating")]
     for texts in phases.values():
         _check_throttled(texts)
+    for name in phases:
+        mine = [(t, line) for t, line in read if line.startswith(f"{name}: ")]
+        progress = [mine[0][0]] + [t for t, line in mine if " done after " in line]
+        assert all(b - a >= _Lines.PERIOD - DELIVERY for a, b in zip(progress, progress[1:])), mine
 
 
 def test_the_lines_come_once_per_period_and_at_the_end(capsys):
