@@ -33,6 +33,11 @@ PARAMS_HELP = ("TOML with tables [stage], [amplifier], [sensor], [design], [rule
                "(`piezo-smc params` lists every entry and which a file can set)")
 
 
+#: The help of every command's --quiet (`compare.run.executors`: what the progress output is).
+QUIET_HELP = ("no progress output: neither the bar (on a terminal) nor the phases' lines (in a log), nor the "
+              "line before numba compiles or a C build")
+
+
 #: Upper bounds of the command line's counts, checked before anything is allocated.
 MAX_SEEDS = 1000             # noise seeds per figure (each one more run of every noisy figure)
 MAX_JOBS = 256               # worker processes
@@ -187,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "c-float32 (single precision, the C31's), c-q15 / c-q31 (fixed point); a C law also runs "
                           "the Python law beside it and the report counts the DAC codes that differ")
     run.add_argument("--no-budget", action="store_true", help="skip the error-budget runs")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     run.add_argument("--parts", type=Path, metavar="FILE.csv",
                      help="analog: simulate your board, a bom.csv as verify writes it with your values "
                           "(see verify --parts)")
@@ -237,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="local worker processes (default: one per core)")
     verify.add_argument("--out", type=Path, default=Path("results-verify"), metavar="DIR",
                         help="output folder (default results-verify)")
-    verify.add_argument("--quiet", action="store_true", help="no progress bar")
+    verify.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     verify.set_defaults(func=commands.cmd_verify)
 
     nets = sub.add_parser(
@@ -289,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N", help="local worker processes")
     sweep.add_argument("--out", type=Path, default=Path("results-sweep"), metavar="DIR",
                        help="output folder (default results-sweep)")
-    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     sweep.set_defaults(func=commands.cmd_sweep)
 
     cal = sub.add_parser(
