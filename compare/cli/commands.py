@@ -342,11 +342,12 @@ def cmd_codegen(args) -> int:
 
 
 #: `params`' column saying whether a --params file can set an entry ("toml") or not ("fixed": the code's)
-WHERE_SET = {True: "toml ", False: "fixed"}
+WHERE_SET = {True: "toml", False: "fixed"}
 
 
 def _where_set(name: str) -> str:
-    return WHERE_SET[settable(name)]
+    """`params`' column of the entry `name`, padded to one width."""
+    return f"{WHERE_SET[settable(name)]:<5}"
 
 
 def cmd_params(args) -> int:
