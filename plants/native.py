@@ -177,7 +177,7 @@ def _load(name: str, target: Path, what: str):
 
 
 #: True: a line on stderr before each build (a command's progress output sets it,
-#: `compare.run.executors.announce_silent_steps`)
+#: `compare.run.executors.silent_steps_announced`)
 say_builds = False
 
 
@@ -186,7 +186,9 @@ def _build(name: str, cdef: str, source: str, target: Path, what: str) -> None:
     import cffi
     cc = compiler(what)
     if say_builds:
-        print(f"piezo-smc: compiling C with {cc} ({what}; once, kept in {target.parent})", file=sys.stderr, flush=True)
+        sys.stderr.write(f"piezo-smc: compiling C with {cc} ({what}, {name}; kept in {target.parent} for the "
+                         "next runs)\n")
+        sys.stderr.flush()                   # one write: the workers' lines do not interleave
     make_cache_folder(target.parent)
     work = Path(tempfile.mkdtemp(prefix=name + ".", dir=target.parent))
     try:

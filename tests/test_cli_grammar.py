@@ -39,7 +39,8 @@ def test_sweep_points_take_commas_and_spaces():
 
 @pytest.mark.parametrize("argv, says", [
     (["run", "--experiments", "fig6"], "unknown experiment 'fig6' (did you mean yannier-fig6?)"),
-    (["run", "--experiments", "yannier-fig6,yanier-fig7"], "unknown experiment 'yanier-fig7' (did you mean yannier-fig7"),
+    (["run", "--experiments", "yannier-fig6,yanier-fig7"],
+     "unknown experiment 'yanier-fig7' (did you mean yannier-fig7"),
     (["run", "--realizations", "ideal", "dps"], "unknown realization 'dps' (did you mean dsp?)"),
     (["sweep", "--realizations", "analgo"], "unknown realization 'analgo' (did you mean analog?)"),
 ])

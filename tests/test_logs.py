@@ -70,18 +70,22 @@ def test_the_lines_come_once_per_period_and_at_the_end(capsys):
 
 ANNOUNCED = """
 import numba
-from piezo_smc.compare.run.executors import announce_silent_steps
+from piezo_smc.compare.run.executors import silent_steps_announced
 from piezo_smc.plants import native
-announce_silent_steps()
 
 @numba.njit(cache=False)
 def kernel(x):
     return 2.0 * x
 
-assert kernel(1.5) == 3.0
-assert kernel(2.5) == 5.0                  # compiled already: no second line
-native.extension("test-kind", "_piezo_test", "double twice(double x);",
-                 "double twice(double x) { return 2.0 * x; }", "the test module")
+def build(source):
+    native.extension("test-kind", "_piezo_test", "double twice(double x);", source, "the test module")
+
+with silent_steps_announced():
+    assert kernel(1.5) == 3.0
+    assert kernel(2.5) == 5.0              # compiled already: no second line
+    build("double twice(double x) { return 2.0 * x; }")
+assert kernel(1j) == 2j                    # compiled again, outside: no line
+build("double twice(double x) { return x + x; }")
 """
 
 
@@ -94,4 +98,4 @@ def test_the_silent_steps_are_announced(tmp_path):
     lines = done.stderr.splitlines()
     assert len(lines) == 2, done.stderr
     assert lines[0].startswith("piezo-smc: numba is compiling the simulation kernels (__main__.kernel first")
-    assert lines[1].startswith("piezo-smc: compiling C with ") and "(the test module; once, kept in " in lines[1]
+    assert lines[1].startswith("piezo-smc: compiling C with ") and "(the test module, _piezo_test_" in lines[1]

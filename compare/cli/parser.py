@@ -104,8 +104,8 @@ def _realizations(text: str) -> list[str]:
     bad = [n for n in names if n not in REALIZATIONS]
     if bad or not names:
         name = bad[0] if bad else text
-        raise argparse.ArgumentTypeError(f"unknown realization {shorten(repr(name))}{did_you_mean(name, REALIZATIONS)}; "
-                                         f"choose from {', '.join(REALIZATIONS)}")
+        raise argparse.ArgumentTypeError(f"unknown realization {shorten(repr(name))}"
+                                         f"{did_you_mean(name, REALIZATIONS)}; choose from {', '.join(REALIZATIONS)}")
     return names
 
 
@@ -206,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Size every op-amp block from the law's gains (E-series parts), print the bill of "
                     "materials, run an ngspice .ac per block against its ideal transfer function, and the loop "
                     "gain broken at the HV-amplifier input (margins, M_s, Bode plot). With --monte-carlo N, "
-                    "judge N circuits built from drawn parts and three worst-case corners (the M_s corner and two tracking corners): stability, margins and "
+                    "judge N circuits built from drawn parts and three worst-case corners (the M_s corner and "
+                    "two tracking corners): stability, margins and "
                     "noise-free tracking error of yannier-fig8 and fig10. Writes DIR/bom.csv, bom.md, "
                     "loop_gain.png, schematics/ and (Monte Carlo) montecarlo.csv, montecarlo.png, "
                     "worst_draw.csv. Exit 1 if a block misses its tolerance, the board's loop is unstable or past the "

@@ -12,6 +12,7 @@ once, not waited for.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import multiprocessing
 import os
@@ -116,19 +117,15 @@ def _die_with(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-_announcing = False
+def _line(text: str) -> None:
+    """`text` on stderr in one write: the workers' lines and the main process's do not interleave."""
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
 
 
-def announce_silent_steps() -> None:
-    """From now on, in this process, a line on stderr before each step that is otherwise silent for seconds
-    to minutes: numba compiling the kernels (a cache miss: the first run after an install or an edit of
-    them; numba's event API says when) and the C compiler building an extension (`plants.native`)."""
-    global _announcing
-    if _announcing:
-        return
-    _announcing = True
+def _compile_listener():
+    """A numba event listener that says on stderr, once, that numba starts compiling (a cache miss)."""
     from numba.core import event
-    from piezo_smc.plants import native
 
     class Compiling(event.Listener):
         said = False
@@ -137,14 +134,27 @@ def announce_silent_steps() -> None:
             if not self.said:
                 self.said = True
                 kernel = ev.data["dispatcher"].py_func
-                print(f"piezo-smc: numba is compiling the simulation kernels ({kernel.__module__}.{kernel.__name__} "
-                      "first; once after an install or an edit, then cached)", file=sys.stderr, flush=True)
+                _line(f"piezo-smc: numba is compiling the simulation kernels ({kernel.__module__}.{kernel.__name__} "
+                      f"first; once after an install or an edit, then cached)")
 
         def on_end(self, ev):
             pass
+    return Compiling()
 
-    event.register("numba:compile", Compiling())
-    native.say_builds = True
+
+@contextlib.contextmanager
+def silent_steps_announced():
+    """Within: a line on stderr before each step that is otherwise silent for seconds to minutes: numba
+    compiling the kernels (a cache miss: the first run after an install or an edit of them; numba's event
+    API says when) and the C compiler building an extension (`plants.native`)."""
+    from numba.core import event
+    from piezo_smc.plants import native
+    before, native.say_builds = native.say_builds, True
+    try:
+        with event.install_listener("numba:compile", _compile_listener()):
+            yield
+    finally:
+        native.say_builds = before
 
 
 #: Address space [bytes] of a worker running ngspice on a user's (vendor) model: ~9x what a noisy
@@ -164,8 +174,11 @@ def _worker_init(parent: int, memory: int | None = None, announce: bool = False)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     _die_with(parent)
-    if announce:
-        announce_silent_steps()
+    if announce:                                # as `silent_steps_announced`, for the worker's life
+        from numba.core import event
+        from piezo_smc.plants import native
+        event.register("numba:compile", _compile_listener())
+        native.say_builds = True
 
 
 def _deaths(workers: list, wait_s: float = 1.0) -> str:
@@ -226,19 +239,18 @@ class LocalExecutor:
         self.jobs = jobs or default_jobs()
         self.progress = progress
         self.memory = memory
-        if progress:
-            announce_silent_steps()
 
     def map(self, fn, items, label=str, what="simulations"):
         items = list(items)
         with _bar(len(items), self.progress, what) as bar:
             if (self.jobs <= 1 or len(items) <= 1) and self.memory is None:
                 out = []
-                for item in items:
-                    bar.set_postfix_str(label(item))
-                    out.append(fn(item))
-                    check_interrupt()
-                    bar.update()
+                with silent_steps_announced() if self.progress else contextlib.nullcontext():   # not in a forked pool
+                    for item in items:
+                        bar.set_postfix_str(label(item))
+                        out.append(fn(item))
+                        check_interrupt()
+                        bar.update()
             else:
                 out = self._pool_map(fn, items, label, bar)
             bar.set_postfix_str("done")
@@ -249,7 +261,8 @@ class LocalExecutor:
         `jobs` oldest in flight are the ones running (the progress names those)."""
         before = set(multiprocessing.active_children())
         jobs = min(self.jobs, len(items))
-        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(), self.memory, self.progress))
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                                   initargs=(os.getpid(), self.memory, self.progress))
         out: dict[int, Any] = {}
         running: dict = {}
         queue = iter(range(len(items)))
