@@ -142,19 +142,31 @@ def _compile_listener():
     return Compiling()
 
 
-@contextlib.contextmanager
-def silent_steps_announced():
-    """Within: a line on stderr before each step that is otherwise silent for seconds to minutes: numba
-    compiling the kernels (a cache miss: the first run after an install or an edit of them; numba's event
-    API says when) and the C compiler building an extension (`plants.native`)."""
+def _announce_silent_steps() -> Callable[[], None]:
+    """From now on, in this process, a line on stderr before each step that is otherwise silent for seconds
+    to minutes: numba compiling the kernels (a cache miss: the first run after an install or an edit of
+    them; numba's event API says when) and the C compiler building an extension (`plants.native`).
+    Returns the function that stops it."""
     from numba.core import event
     from piezo_smc.plants import native
-    before, native.say_builds = native.say_builds, True
-    try:
-        with event.install_listener("numba:compile", _compile_listener()):
-            yield
-    finally:
+    listener, before = _compile_listener(), native.say_builds
+    event.register("numba:compile", listener)
+    native.say_builds = True
+
+    def stop():
+        event.unregister("numba:compile", listener)
         native.say_builds = before
+    return stop
+
+
+@contextlib.contextmanager
+def silent_steps_announced():
+    """Within: the silent steps announced (`_announce_silent_steps`)."""
+    stop = _announce_silent_steps()
+    try:
+        yield
+    finally:
+        stop()
 
 
 #: Address space [bytes] of a worker running ngspice on a user's (vendor) model: ~9x what a noisy
@@ -174,11 +186,8 @@ def _worker_init(parent: int, memory: int | None = None, announce: bool = False)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     _die_with(parent)
-    if announce:                                # as `silent_steps_announced`, for the worker's life
-        from numba.core import event
-        from piezo_smc.plants import native
-        event.register("numba:compile", _compile_listener())
-        native.say_builds = True
+    if announce:
+        _announce_silent_steps()                 # for the worker's life
 
 
 def _deaths(workers: list, wait_s: float = 1.0) -> str:
