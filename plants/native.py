@@ -176,10 +176,19 @@ def _load(name: str, target: Path, what: str):
     return module
 
 
+#: True: a line on stderr before each build (a command's progress output sets it,
+#: `compare.run.executors.silent_steps_announced`)
+say_builds = False
+
+
 def _build(name: str, cdef: str, source: str, target: Path, what: str) -> None:
     """Compile into a work folder beside `target`, then put the module and its checksum in place."""
     import cffi
-    compiler(what)
+    cc = compiler(what)
+    if say_builds:
+        sys.stderr.write(f"piezo-smc: compiling C with {cc} ({what}, {name}; kept in {target.parent} for the "
+                         "next runs)\n")
+        sys.stderr.flush()                   # one write: the workers' lines do not interleave
     make_cache_folder(target.parent)
     work = Path(tempfile.mkdtemp(prefix=name + ".", dir=target.parent))
     try:

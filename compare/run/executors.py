@@ -12,6 +12,7 @@ once, not waited for.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import multiprocessing
 import os
@@ -30,7 +31,7 @@ _PR_SET_PDEATHSIG = 1
 
 class Executor(Protocol):
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], label: Callable[[Any], str] = str,
-            what: str = "simulating") -> list: ...
+            what: str = "simulations") -> list: ...
 
 
 class WorkerDied(RuntimeError):
@@ -42,25 +43,28 @@ def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
-def _bar(total: int, progress: bool, what: str = "simulating"):
-    """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) plain lines (`_Lines`); `what`
-    names the work ("simulating", "drawing")."""
+def _bar(total: int, progress: bool, what: str = "simulations"):
+    """A progress bar on a terminal (tqdm); elsewhere (CI, a pipe, a file) throttled whole lines (`_Lines`);
+    `what` names the phase ("designs", "simulations", "captures")."""
     from tqdm import tqdm
     if progress and not sys.stderr.isatty():
         return _Lines(total, what)
-    return tqdm(total=total, desc=what, unit="run" if what == "simulating" else "item", disable=not progress,
-                leave=True)
+    return tqdm(total=total, desc=what, unit="item", disable=not progress, leave=True)
 
 
 class _Lines:
-    """Progress as whole lines on stderr, for logs without a terminal: one per finished run while there are
-    at most `EVERY` runs, else one per `1/EVERY` of them (and the last), each with the runs in flight."""
+    """Progress of one phase as whole lines on stderr, for logs without a terminal (tqdm's own `mininterval`
+    would still redraw one line with carriage returns): one line when the phase starts, at most one per
+    `PERIOD` [s] while it runs (with the items in flight), and one when it ends. `clock`: seconds, monotonic."""
 
-    EVERY = 50
+    PERIOD = 10.0
 
-    def __init__(self, total: int, what: str = "simulating"):
-        self.total, self.done, self.running, self.started = total, 0, "", time.perf_counter()
-        self.what = what
+    def __init__(self, total: int, what: str = "simulations", clock: Callable[[], float] = time.monotonic):
+        self.total, self.what, self.clock = total, what, clock
+        self.done, self.running = 0, ""
+        self.started = self.last = clock()
+        if total:
+            self._say(f"{total} to do")
 
     def __enter__(self):
         return self
@@ -68,16 +72,31 @@ class _Lines:
     def __exit__(self, *exc):
         return False
 
+    def _say(self, text: str) -> None:
+        print(f"{self.what}: {text}", file=sys.stderr, flush=True)
+
     def set_postfix_str(self, text: str) -> None:
         self.running = text
 
     def update(self, n: int = 1) -> None:
-        before, self.done = self.done, self.done + n
-        step = max(1, self.total // self.EVERY)
-        if self.done // step > before // step or self.done == self.total:
-            print(f"{self.what}: {self.done}/{self.total} done after {time.perf_counter() - self.started:.1f} s"
-                  + (f" (running {self.running})" if self.running and self.done < self.total else ""),
-                  file=sys.stderr, flush=True)
+        self.done += n
+        now = self.clock()
+        if self.done >= self.total:
+            self._say(f"{self.done}/{self.total} done in {now - self.started:.1f} s")
+        elif now - self.last >= self.PERIOD:
+            self.last = now
+            self._say(f"{self.done}/{self.total} done after {now - self.started:.1f} s"
+                      + (f" (running {self.running})" if self.running else ""))
+
+
+class Phase:
+    """`executor` with every `map` logged as the phase `what` (its own counter and lines in the log)."""
+
+    def __init__(self, executor: Executor, what: str):
+        self.executor, self.what = executor, what
+
+    def map(self, fn, items, label=str, what=None):
+        return self.executor.map(fn, items, label, what or self.what)
 
 
 def _die_with(parent: int) -> None:
@@ -98,15 +117,67 @@ def _die_with(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+def _line(text: str) -> None:
+    """`text` on stderr in one write: the workers' lines and the main process's do not interleave."""
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
+
+
+def _compile_listener():
+    """A numba event listener that says on stderr, once, that numba starts compiling (a cache miss)."""
+    from numba.core import event
+
+    class Compiling(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            if not self.said:
+                self.said = True
+                kernel = ev.data["dispatcher"].py_func
+                _line(f"piezo-smc: numba is compiling the simulation kernels ({kernel.__module__}.{kernel.__name__} "
+                      f"first; once after an install or an edit, then cached)")
+
+        def on_end(self, ev):
+            pass
+    return Compiling()
+
+
+def _announce_silent_steps() -> Callable[[], None]:
+    """From now on, in this process, a line on stderr before each step that is otherwise silent for seconds
+    to minutes: numba compiling the kernels (a cache miss: the first run after an install or an edit of
+    them; numba's event API says when) and the C compiler building an extension (`plants.native`).
+    Returns the function that stops it."""
+    from numba.core import event
+    from piezo_smc.plants import native
+    listener, before = _compile_listener(), native.say_builds
+    event.register("numba:compile", listener)
+    native.say_builds = True
+
+    def stop():
+        event.unregister("numba:compile", listener)
+        native.say_builds = before
+    return stop
+
+
+@contextlib.contextmanager
+def silent_steps_announced():
+    """Within: the silent steps announced (`_announce_silent_steps`)."""
+    stop = _announce_silent_steps()
+    try:
+        yield
+    finally:
+        stop()
+
+
 #: Address space [bytes] of a worker running ngspice on a user's (vendor) model: ~9x what a noisy
 #: fig8 transient's worker peaks at (0.88 GB of virtual memory measured here).
 WORKER_MEMORY_BYTES = 8 << 30
 
 
-def _worker_init(parent: int, memory: int | None = None) -> None:
+def _worker_init(parent: int, memory: int | None = None, announce: bool = False) -> None:
     """Runs first in every worker: the parent's handlers undone, death with the parent arranged, no core
     file when it crashes (ngspice on a vendor model: `WorkerDied` says so in one line), at most
-    `memory` bytes of address space when given."""
+    `memory` bytes of address space when given, the silent steps announced when `announce`."""
     import resource
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
     if memory is not None:
@@ -115,6 +186,8 @@ def _worker_init(parent: int, memory: int | None = None) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     _die_with(parent)
+    if announce:
+        _announce_silent_steps()                 # for the worker's life
 
 
 def _deaths(workers: list, wait_s: float = 1.0) -> str:
@@ -176,16 +249,17 @@ class LocalExecutor:
         self.progress = progress
         self.memory = memory
 
-    def map(self, fn, items, label=str, what="simulating"):
+    def map(self, fn, items, label=str, what="simulations"):
         items = list(items)
         with _bar(len(items), self.progress, what) as bar:
             if (self.jobs <= 1 or len(items) <= 1) and self.memory is None:
                 out = []
-                for item in items:
-                    bar.set_postfix_str(label(item))
-                    out.append(fn(item))
-                    check_interrupt()
-                    bar.update()
+                with silent_steps_announced() if self.progress else contextlib.nullcontext():   # not in a forked pool
+                    for item in items:
+                        bar.set_postfix_str(label(item))
+                        out.append(fn(item))
+                        check_interrupt()
+                        bar.update()
             else:
                 out = self._pool_map(fn, items, label, bar)
             bar.set_postfix_str("done")
@@ -196,7 +270,8 @@ class LocalExecutor:
         `jobs` oldest in flight are the ones running (the progress names those)."""
         before = set(multiprocessing.active_children())
         jobs = min(self.jobs, len(items))
-        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(), self.memory))
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                                   initargs=(os.getpid(), self.memory, self.progress))
         out: dict[int, Any] = {}
         running: dict = {}
         queue = iter(range(len(items)))
@@ -319,7 +394,7 @@ class DaskExecutor:
         self.client, self.address = made[0], address
         self.progress = progress
 
-    def map(self, fn, items, label=str, what="simulating"):
+    def map(self, fn, items, label=str, what="simulations"):
         import asyncio
         from concurrent.futures import CancelledError
         from distributed import as_completed as dask_completed
