@@ -92,6 +92,19 @@ def reset() -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def _differences(c, pole, value, previous, d_previous, dd_previous):
+    """The first and second difference of `value` [its unit / s, / s^2]: backward, or through the
+    derivative pole where `pole` (its previous outputs `d_previous`, `dd_previous`)."""
+    d = c[_N0] * (value - previous)
+    if pole:
+        d = d - c[_D1] * d_previous
+    dd = c[_N0] * (d - d_previous)
+    if pole:
+        dd = dd - c[_D1] * dd_previous
+    return d, dd
+
+
+@numba.njit(cache=True)
 def step(c, s, adc_code, x_ref):
     """One sample: DAC code of ADC code `adc_code` and reference `x_ref` [m]; law `c` (`packed`), state
     `s` (`STATE`, advanced in place). The generated firmware C's piezo_law_step, operation for operation."""
@@ -108,18 +121,8 @@ def step(c, s, adc_code, x_ref):
         s[_XP] = x_m
         s[_STARTED] = 1.0
     pole = c[_POLE] != 0.0
-    e_d = c[_N0] * (e - s[_EP])
-    if pole:
-        e_d = e_d - c[_D1] * s[_EDP]
-    e_dd = c[_N0] * (e_d - s[_EDP])
-    if pole:
-        e_dd = e_dd - c[_D1] * s[_EDDP]
-    x_d = c[_N0] * (x_m - s[_XP])
-    if pole:
-        x_d = x_d - c[_D1] * s[_XDP]
-    x_dd = c[_N0] * (x_d - s[_XDP])
-    if pole:
-        x_dd = x_dd - c[_D1] * s[_XDDP]
+    e_d, e_dd = _differences(c, pole, e, s[_EP], s[_EDP], s[_EDDP])
+    x_d, x_dd = _differences(c, pole, x_m, s[_XP], s[_XDP], s[_XDDP])
     phi = c[_DC] * e + c[_DPC] * e_d + e_dd
     euler = c[_EULER] != 0.0
     if euler:
