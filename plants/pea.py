@@ -97,7 +97,7 @@ class SensorParams:
     noise_rms: float = param(
         5.039e-9, "m", "0..1e-6",
         "calibrated on the 8-seed ensemble mean of yannier-fig8 (analog circuit as designed by the rule, "
-        "35.69 um sine) to the paper's 50 nm pp (`piezo-smc calibrate`, docs/calibration.md); frozen")
+        "35.69 um sine) to the paper's 50 nm pp (`piezo-smc calibrate`, docs/calibration.md); the default of every run, a --params file may set another")
     noise_seed: float = param(1, "1", "integer 0..4294967295", "seed of the noise generator (reproducible "
                                    "runs); an ensemble of N uses noise_seed .. noise_seed + N - 1")
     noise_onset: float = param(

@@ -1,8 +1,8 @@
 """Experiments of Liu et al. (2005), the piezo-VCM dual-stage positioner, and their audit.
 
-They are scripted experiments of the registry (`compare.cases.experiments.SYSTEMS['liu']`,
-``SCRIPTED['liu-fig11'..'liu-fig15']``): each ``run_figNN(out_dir, parameter_set=PAPER_SETS[0],
-quick=False) -> compare.cases.experiments.Outcome``; ``audit_markdown(parameter_set)`` closes the
+They are scripted experiments of the registry (`compare.run.registry`: ``SYSTEMS['liu']``,
+its scripted ``liu-fig11`` .. ``liu-fig15``): each ``run_figNN(out_dir, parameter_set=PAPER_SETS[0],
+quick=False) -> compare.cases.experiments.Outcome``; ``audit_markdown(parameter_set, rows)`` closes the
 report's Liu section; ``PAPER_SETS`` names the selectable parameter sets (first = default).
 
 Modules: `sets` (parameter sets and Fig. 15 variants), `fig11` (with Fig. 12), `fig13`,
