@@ -20,6 +20,8 @@ from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.executors import Phase
+from piezo_smc.compare.run import dsp_space
+from piezo_smc.compare.run.dsp_space import BEST_DSP, best_tasks
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
 from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
@@ -128,6 +130,8 @@ def _groups(plan: Plan) -> dict[tuple, list[Task]]:
                     band = replace(base, options={**base.options, "delay": d})
                     groups[(e.name, r, d)] = [replace(ens.seeded(band, s), traces=False)
                                               for s in ens.seeds(plan.plant, n)]
+                if plan.budget and not plan.fixed_gains:         # the best 10 kHz code (docs/dsp.md), on the DSP's seeds
+                    groups[(e.name, BEST_DSP)] = [replace(t, traces=False) for t in best_tasks(groups[(e.name, r)])]
     if plan.budget and "yannier-fig11" in [e.name for e in plan.experiments] and n > 1:
         for label, e in heartbeat.experiments():
             for r in heartbeat.REALIZATIONS:
@@ -192,7 +196,7 @@ def _simulate(plan: Plan, executor, side=None):
     everything = [t for k in keys for t in groups[k]] + raw + gap + ([analog] if analog else [])
     # the band's other delays, the budget's variants and the gap's steps may have no design: said in their rows
     optional = {id(t) for k in keys if len(k) == 3 and k[1] == "dsp" and k[2] != _main_delay(groups[k[:2]][0])
-                for t in groups[k]} | {id(t) for t in raw + gap}
+                for t in groups[k]} | {id(t) for t in raw + gap} | {id(t) for k in keys if k[1:] == (BEST_DSP,) for t in groups[k]}
     resolved = _resolve(plan, everything, executor, lambda t: id(t) in optional)   # every design, in parallel
     it = iter(resolved)
     groups = {k: [next(it) for _ in groups[k]] for k in keys}
@@ -251,6 +255,8 @@ def _simulate(plan: Plan, executor, side=None):
                                                     if (e.name, r, d) in no_design}}
             main.append(row_)
             traces.append((tasks[0], result[_ident(tasks[0])][1]))
+    best = [rows_of(groups[(e.name, BEST_DSP)]) for e in plan.experiments if (e.name, BEST_DSP) in groups]
+    main += [ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run") for b in best]
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{"experiment": f.experiment.name, "realization": f.realization + f.label, "error_pp_m": None,
                "error_pct": None, "no_design": str(t)} if isinstance(t, Infeasible)
@@ -400,9 +406,10 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], pngs))
+    dsp_sections = dsp_space.report_sections(stage, rows, Phase(executor, "designs")) if _has_frequency(runs) else []
     return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
                         dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
-                        decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
+                        decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification + dsp_sections,
                         sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
                         params_file=plan.params_file, frequency=frequency)
 

@@ -553,16 +553,20 @@ def design_for(realization: str, plant: PlantParams, base: DesignSpec, rule: Des
 
 def prepare(tasks, rule: DesignRule, analog_options: dict[str, Any], executor) -> None:
     """Compute every design `tasks` need that is not yet known, on `executor` (in parallel)."""
+    prepare_keys([_key(t.realization, t.plant, t.spec, rule, t.options, analog_options) for t in tasks
+                  if t.options.get("gains") != FIXED], executor)
+
+
+def prepare_keys(wanted: list[tuple], executor) -> None:
+    """Compute the designs of the keys `wanted` (`_make_key`) that are not yet known, on `executor` (in parallel)."""
     keys = []
-    for t in tasks:
-        if t.options.get("gains") != FIXED:
-            k = _key(t.realization, t.plant, t.spec, rule, t.options, analog_options)
-            if k not in _DESIGNS and k not in keys:
-                known = _frozen(k) or _loaded(k)
-                if known is not None:
-                    _DESIGNS[k] = known
-                else:
-                    keys.append(k)
+    for k in wanted:
+        if k not in _DESIGNS and k not in keys:
+            known = _frozen(k) or _loaded(k)
+            if known is not None:
+                _DESIGNS[k] = known
+            else:
+                keys.append(k)
     if keys:
         for k, d in zip(keys, executor.map(_compute_or_why, keys, label=lambda k: f"design {k[0]}")):
             _DESIGNS[k] = _stored(k, d)
