@@ -397,6 +397,10 @@ def _gradient(theta: np.ndarray) -> np.ndarray:
     return -np.array([2.0, 1.0, 1.0, 1.0])
 
 
+#: How `Design.binding` names a searched figure at its search bound ("gain_scale" + this).
+BOUND_SUFFIX = " at its search bound"
+
+
 def _binding(margins: list[CaseMargins], rule: DesignRule, theta: np.ndarray,
              filter_rate_max: float = math.inf) -> str:
     """Which constraints are active at the chosen point (within 2 % of their limit)."""
@@ -404,7 +408,7 @@ def _binding(margins: list[CaseMargins], rule: DesignRule, theta: np.ndarray,
               for c in margins if c.sensitivity_peak >= rule.max_sensitivity * 0.98]
     for name, value, (lo, hi) in zip(SEARCHED, theta, _log_bounds(filter_rate_max)):
         if value <= lo + 0.02 or value >= hi - 0.02:
-            active.append(f"{name} at its search bound")
+            active.append(name + BOUND_SUFFIX)
     return "; ".join(active) if active else "none within 2 % (the optimizer stopped on its tolerance)"
 
 

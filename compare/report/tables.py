@@ -85,9 +85,10 @@ def delay_band(row: dict) -> str:
 
 def designs_markdown(rows: Sequence[tuple]) -> str:
     """A table of designs: rows of (label, `DesignSpec`, error coefficient [s^2], the search's best [s^2],
-    worst M_s [1], file name)."""
+    worst M_s [1], file name, the searched figures at a search bound (e.g. ["gain_scale"]; empty: none))."""
     return md_table(["design", "C = D [Hz]", "tau [ms]", "g [Hz]", "k", "error coefficient [s^2]",
-                     "search's best [s^2]", "worst M_s", "file"],
+                     "search's best [s^2]", "worst M_s", "at a search bound", "file"],
                     [[label, f"{s.surface_hz:.4g}", f"{s.tau * 1e3:.4g}", f"{s.observer_hz:.4g}", f"{s.gain_scale:.4g}",
-                      f"{coefficient:.4g}", f"{searched:.4g}", f"{worst_ms:.4f}", f"`{file}`"]
-                     for label, s, coefficient, searched, worst_ms, file in rows])
+                      f"{coefficient:.4g}", f"{searched:.4g}", f"{worst_ms:.4f}",
+                      "**" + ", ".join(bound) + "**" if bound else "none", f"`{file}`"]
+                     for label, s, coefficient, searched, worst_ms, file, bound in rows])

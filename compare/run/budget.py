@@ -75,9 +75,15 @@ def decomposition_tasks(plant: PlantParams, spec: DesignSpec, options: dict[str,
 
 
 def decomposition_rows(circuit: dict[str, dict], steps: dict[tuple[str, str], dict],
-                       coefficients: dict[str, float]) -> list[dict[str, Any]]:
+                       coefficients: dict[str, float], at_bound: dict[str, list[str]] | None = None
+                       ) -> list[dict[str, Any]]:
     """One row per experiment: the circuit's mean (`circuit`: experiment -> main row), each step's mean
-    (`steps`: (experiment, step) -> aggregated row), the increments [m], and the rule's coefficients."""
+    (`steps`: (experiment, step) -> aggregated row), the increments [m], and the rule's coefficients by loop,
+    a loop whose design has searched figures at a search bound (`at_bound`: loop -> names, e.g. ["gain_scale"])
+    flagged in its name (all but the "circuit", the key the ratios are taken against; its design is flagged in
+    the frozen designs' table)."""
+    coefficients = {k if k == "circuit" or not (at_bound or {}).get(k) else
+                    f"{k} (design with {', '.join(at_bound[k])} at its search bound)": v for k, v in coefficients.items()}
     out = []
     for exp, base in circuit.items():
         done = {s: steps[(exp, s)] for s in STEPS + (NOISE_FREE,)}      # None: no design for that step

@@ -285,7 +285,7 @@ def _decomposition_tasks(plan: Plan) -> list[Task]:
 def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, rows_of) -> list[dict]:
     """The decomposition's rows from its runs (`gap`: resolved `raw`, an `Infeasible` where a step has no
     design) and the main rows (`compare.run.budget.decomposition_rows`)."""
-    from piezo_smc.compare.run.design import design_for
+    from piezo_smc.compare.run.design import at_search_bound, design_for
     from piezo_smc.plants.config import ParameterError
     circuit_real = "analog" if "analog" in plan.realizations else "ideal"
     circuit = {r["experiment"]: r for r in main if r["realization"] == circuit_real}
@@ -299,13 +299,14 @@ def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, row
     step = {name: (real, opts) for name, real, _, opts in variants}
     loops = {"circuit": ("analog", analog_options), "continuous law behind the hold + delay": step[var.STEPS[0]],
              "the law as Tustin code": step[var.STEPS[1]], "the law as built": step[var.STEPS[4]]}
-    coefficients = {}
+    coefficients, at_bound = {}, {}
     for name, (real, opts) in loops.items():
         try:
-            coefficients[name] = design_for(real, plan.plant, plan.spec, plan.rule, opts, analog_options).error_coefficient
+            d = design_for(real, plan.plant, plan.spec, plan.rule, opts, analog_options)
+            coefficients[name], at_bound[name] = d.error_coefficient, at_search_bound(d)
         except ParameterError:
             coefficients[name] = None
-    return bud.decomposition_rows(circuit, steps, coefficients)
+    return bud.decomposition_rows(circuit, steps, coefficients, at_bound)
 
 
 def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any], executor) -> None:

@@ -1,0 +1,31 @@
+"""Designs at a search bound are flagged where they appear: the frozen designs' table (compare.report.tables
+.designs_markdown) and the gap's coefficients (compare.run.budget.decomposition_rows)."""
+
+from piezo_smc.compare.cases.variants import NOISE_FREE, STEPS
+from piezo_smc.compare.run.budget import decomposition_rows
+from piezo_smc.compare.run.design import _get, at_search_bound, frozen_keys, frozen_markdown
+from piezo_smc.laws.design_rule import BOUNDS
+
+
+def test_the_one_sample_design_is_flagged_in_the_frozen_table_and_the_others_are_not():
+    keys = dict(frozen_keys())
+    d = _get(keys["dsp-10kHz-euler-delay1"])
+    assert at_search_bound(d) == ["gain_scale"] and d.spec.gain_scale == BOUNDS["gain_scale"][0]
+    assert at_search_bound(_get(keys["dsp-10kHz-euler-delay0.2"])) == []
+    rows = [line for line in frozen_markdown().splitlines() if line.startswith("| ") and "toml" in line]
+    flagged = [line for line in rows if "| **gain_scale** |" in line]
+    assert len(flagged) == 1 and "delay1.toml" in flagged[0]
+    assert all("| none |" in line for line in rows if line not in flagged)
+
+
+def test_the_gaps_coefficients_name_a_loop_whose_design_is_at_a_bound():
+    circuit = {"yannier-fig6": {"experiment": "yannier-fig6", "error_pp_m": 5e-8, "realization": "analog"}}
+    steps = {("yannier-fig6", s): None for s in STEPS + (NOISE_FREE,)}            # no step designed: not needed here
+    coefficients = {"circuit": 5e-8, "the law as Tustin code": 1.5e-6, "the law as built": 1.8e-4}
+    [row] = decomposition_rows(circuit, steps, coefficients,
+                               {"circuit": ["tau"], "the law as Tustin code": [], "the law as built": ["gain_scale"]})
+    assert list(row["coefficients_s2"]) == ["circuit", "the law as Tustin code",
+                                            "the law as built (design with gain_scale at its search bound)"]
+    assert list(row["coefficients_s2"].values()) == list(coefficients.values())
+    [plain] = decomposition_rows(circuit, steps, coefficients)
+    assert plain["coefficients_s2"] == coefficients
