@@ -186,6 +186,6 @@ def test_budget_reuses_the_main_run_as_built(tmp_path):
     assert sum(t.label == " [as built]" for t in seen) == 0
     idents = [(t.realization, t.plant, t.spec, repr(sorted(t.options.items()))) for t in seen]
     assert len(idents) == len(set(idents))
-    # 2 seeds x (default delay + the band's other three delays) + the budget's variants but 'as built'
-    # and 'no compute delay' (the band's delay-0 run on seed 1)
-    assert len(seen) == 2 * 4 + len(doc["budget"]) - 2
+    # 2 seeds x (default delay + the band's other three delays + the best 10 kHz code, dsp-best) + the budget's
+    # variants but 'as built' and 'no compute delay' (the band's delay-0 run on seed 1)
+    assert len(seen) == 2 * 5 + len(doc["budget"]) - 2
