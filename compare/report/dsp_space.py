@@ -83,6 +83,9 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
     by = {(r["experiment"], r["realization"]): r for r in rows}
     experiments = list(dict.fromkeys(r["experiment"] for r in rows if r.get("realization") == "dsp-best"))
     columns = [(real, name) for real, name in ROW_COLUMNS if any((e, real) in by for e in experiments)]
+    seeds = {name: sorted({by[(e, real)].get("ensemble", {}).get("n", 1) for e in experiments if (e, real) in by})
+             for real, name in columns}
+    how = "; ".join(f"{name} {'/'.join(map(str, n))}" for name, n in seeds.items())
     table = md_table(["experiment"] + [f"{name} [nm]" for _, name in columns],
                      [[e] + [spread(by[(e, real)], "error_pp_m", 1e9, 1) if (e, real) in by else "-"
                              for real, _ in columns] for e in experiments])
@@ -98,7 +101,8 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
               f" x the circuit's; {verdict}). The noise position RMS is the stage's own motion; the measured "
               "error the paper's scope shows holds the sensor noise itself through S (its column), which the rule "
               "as written does not weigh. Its runs, as built (16-bit ADC, 12-bit DAC, compute "
-              "delay), beside the paper's Euler code and the circuit (pp error [nm]):\n\n" + table)
+              "delay), beside the paper's Euler code and the circuit (pp error [nm], mean ± one standard deviation "
+              f"over the noise seeds; seeds: {how}):\n\n" + table)
 
 
 def sections(data: dict[str, Any], rows: list[dict[str, Any]], figures: Path) -> list[tuple[str, str, list]]:

@@ -17,7 +17,7 @@ from piezo_smc.compare.run.frequency import CIRCUIT_DESIGN
 from piezo_smc.compare.run.runner import Task
 from piezo_smc.discrete.frequency import position_plant
 from piezo_smc.discrete.platform import DEFAULT_DELAY, PAPER_SAMPLE_RATE
-from piezo_smc.laws.design_rule import DesignRule
+from piezo_smc.laws.design_rule import BOUND_SUFFIX, DesignRule
 from piezo_smc.laws.frequency import NoiseReadout, noise_readout
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
@@ -61,13 +61,9 @@ class Point:
     source: str = ""                # where the design came from (frozen file, cache, search)
 
     @property
-    def label(self) -> str:
-        return f"{self.method}" + ("" if self.differentiator_hz is None else f", w_d {self.differentiator_hz / 1e3:g} kHz")
-
-    @property
     def at_bound(self) -> bool:
         """True when a searched figure sits at its search bound (the bound, not the physics, stops it)."""
-        return "search bound" in self.binding
+        return BOUND_SUFFIX in self.binding
 
 
 def pick(front: list[Point], circuit_noise_rms: float, factor: float = NOISE_FACTOR) -> tuple[Point, bool]:
