@@ -93,3 +93,4 @@ def test_a_run_has_the_best_codes_row_beside_the_papers(tmp_path):
     assert best["settings"]["method"] == ds.BEST_METHOD and paper["settings"]["method"] == "euler"
     assert best["settings"]["spec"]["differentiator_hz"] == ds.BEST_DIFFERENTIATOR_HZ
     assert best["settings"]["spec"] != paper["settings"]["spec"]          # its own design, not the Euler code's
+    assert paper["paper_error_pp_m"] is not None and best["paper_error_pp_m"] is None   # the paper ran the Euler code

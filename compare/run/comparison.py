@@ -256,7 +256,8 @@ def _simulate(plan: Plan, executor, side=None):
             main.append(row_)
             traces.append((tasks[0], result[_ident(tasks[0])][1]))
     best = [rows_of(groups[(e.name, BEST_DSP)]) for e in plan.experiments if (e.name, BEST_DSP) in groups]
-    main += [ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run") for b in best]
+    main += [{**ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run"),
+              "paper_error_pp_m": None, "paper_error_pct": None} for b in best]      # the paper ran its Euler code
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{"experiment": f.experiment.name, "realization": f.realization + f.label, "error_pp_m": None,
                "error_pct": None, "no_design": str(t)} if isinstance(t, Infeasible)
