@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -132,6 +133,23 @@ def piecewise(steps, t: float) -> float:
     return val
 
 
+@lru_cache(maxsize=16)
+def _filter_matrices(bw: float, T: float) -> tuple[np.ndarray, ...]:
+    """(Ad, Bd, Cd, Dd) of `DerivativeFilter` for ``bw`` [Hz] and ``T`` [s], computed once per pair (read-only)."""
+    from scipy.signal import cont2discrete
+
+    w = 2 * np.pi * bw
+    # scaled states q = (p, p'/w, p''/w^2) keep the matrices well conditioned
+    A = w * np.array([[0, 1, 0], [0, 0, 1], [-1, -3, -3]], dtype=float)
+    B = w * np.array([[0.0], [0.0], [1.0]])
+    C = np.diag([1.0, w, w * w])
+    Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, np.zeros((3, 1))), T, method="bilinear")
+    out = (Ad, Bd[:, 0], Cd, Dd[:, 0])
+    for m in out:
+        m.flags.writeable = False
+    return out
+
+
 class DerivativeFilter:
     """Third-order critically damped state-variable filter giving (x, x', x'') [m, m/s, m/s^2].
 
@@ -148,15 +166,7 @@ class DerivativeFilter:
     """
 
     def __init__(self, bw: float, T: float):
-        from scipy.signal import cont2discrete
-
-        w = 2 * np.pi * bw
-        # scaled states q = (p, p'/w, p''/w^2) keep the matrices well conditioned
-        A = w * np.array([[0, 1, 0], [0, 0, 1], [-1, -3, -3]], dtype=float)
-        B = w * np.array([[0.0], [0.0], [1.0]])
-        C = np.diag([1.0, w, w * w])
-        Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, np.zeros((3, 1))), T, method="bilinear")
-        self.Ad, self.Bd, self.Cd, self.Dd = Ad, Bd[:, 0], Cd, Dd[:, 0]
+        self.Ad, self.Bd, self.Cd, self.Dd = _filter_matrices(float(bw), float(T))
         self.s = np.zeros(3)
 
     def reset(self, x0: float) -> None:

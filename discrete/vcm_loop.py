@@ -15,11 +15,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from piezo_smc.discrete.converters import Converter
-from piezo_smc.discrete.vcm_dsp import (CommandDelay, IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, sense_samples,
+from piezo_smc.discrete.converters import Converter, quantize
+from piezo_smc.discrete.vcm_dsp import (IVSCLoop, SampledConfig, pzt_dac, sense, sense_samples,
                                           vcm_dac)
 from piezo_smc.laws.result import TrackingResult
-from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
+from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_law
 from piezo_smc.plants.kernels import zoh
 from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
                                         STAIRCASE_PERIOD_S)
@@ -48,36 +48,81 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     """
     A, B, _ = vcm_rigid_matrices(plant)
     Ad, Bd = zoh(A, B, cfg.T)
-    m = plant.m_total
-    n = int(round(t_end * cfg.fs))
     loop = IVSCLoop(design, cfg)
     loop.reset(0.0)
-    delay = CommandDelay(cfg.delay_samples, 0.0)
-    xs = np.zeros(3)
-    out = {k: np.zeros(n) for k in ("t", "r", "x", "y", "u", "ueq", "du", "v", "a", "I", "F",
-                                    "sigma")}
-    for k in range(n):
-        t = k * cfg.T
-        r = piecewise(steps, t)
-        F = piecewise(disturbance, t)
-        acc = (-plant.c_v * xs[XI1_DOT] + plant.Kv * xs[IV] - F) / m
-        if ideal:
-            y = xs[XI1]
-            U, ueq, du, sig = ivsc_control(y, xs[XI1_DOT], acc, loop.Z, r, design)
-            loop.Z += cfg.T * (r - y)
-        else:
-            y = sense(xs[XI1], cfg)
-            U, ueq, du, sig = loop.step(y, r)
-            U = vcm_dac(U, cfg)
-        xn = Ad @ xs + Bd @ np.array([delay(U), F])
-        for key, val in (("t", t), ("r", r), ("x", xs[XI1]), ("y", y), ("u", U), ("ueq", ueq),
-                         ("du", du), ("v", xs[XI1_DOT]), ("a", acc), ("I", xs[IV]), ("F", F),
-                         ("sigma", sig)):
-            out[key][k] = val
-        xs = xn
-    return TrackingResult(out["t"], out["r"], out["x"], out["y"], out["u"],
+    f = loop.filt
+    lsb = (cfg.vcm_max - cfg.vcm_min) / (2 ** cfg.dac_bits)
+    ts, rs = (np.array(v, dtype=np.float64).reshape(-1) for v in zip(*steps)) if steps else (np.zeros(0),) * 2
+    td, Fd = (np.array(v, dtype=np.float64).reshape(-1) for v in zip(*disturbance)) if disturbance else (np.zeros(0),) * 2
+    out = _design_model_kernel(
+        np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), np.array([plant.c_v, plant.Kv, plant.m_total]),
+        design.law_vector, ideal, np.ascontiguousarray(f.Ad), np.ascontiguousarray(f.Bd), f.Cd,
+        np.ascontiguousarray(f.Dd), f.s.copy(), loop.Z, cfg.T, int(round(t_end * cfg.fs)), ts, rs, td, Fd,
+        cfg.delay_samples, np.array([cfg.vcm_min, lsb, float(2 ** cfg.dac_bits), cfg.sensor_min, cfg.sensor_max,
+                                     cfg.sensor_lsb]))
+    rec = dict(zip(_DESIGN_MODEL_SIGNALS, out))
+    return TrackingResult(rec["t"], rec["r"], rec["x"], rec["y"], rec["u"],
                           {"realization": "model" if ideal else "dsp", "fs_Hz": cfg.fs},
-                          {k: out[k] for k in ("ueq", "du", "v", "a", "I", "F", "sigma")})
+                          {k: rec[k] for k in ("ueq", "du", "v", "a", "I", "F", "sigma")})
+
+
+#: The rows of `_design_model_kernel`'s output, in order.
+_DESIGN_MODEL_SIGNALS = ("t", "r", "x", "y", "u", "ueq", "du", "v", "a", "I", "F", "sigma")
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _step_value(ts, vals, t):
+    """`discrete.vcm_dsp.piecewise` of the steps ``(ts[i] [s], vals[i])`` at ``t`` [s]."""
+    val = 0.0
+    for i in range(ts.shape[0]):
+        if t >= ts[i] - 1e-12:
+            val = vals[i]
+    return val
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _design_model_kernel(Ad, Bd, mech, law, ideal, fA, fB, fC, fD, fs0, Z, T, n, ts, rs, td, Fd, delay_n, conv):
+    """The sample loop of `run_ivsc_design_model`, the same operations in the same order as its
+    Python form (`vcm_dsp.IVSCLoop`, `sense`, `vcm_dac`, `CommandDelay`; see tests/test_vcm_compiled.py).
+
+    ``mech`` = (c_v [N s/m], Kv [N/A], m [kg]); ``conv`` = (VCM DAC lo [V], lsb [V], codes, sensor min,
+    max, lsb [m]); ``fA..fD``, ``fs0``: the derivative filter's matrices and state.  Returns the rows of
+    `_DESIGN_MODEL_SIGNALS`, one column per sample.
+    """
+    cv, Kv, m = mech[0], mech[1], mech[2]
+    v_lo, v_lsb, codes, s_min, s_max, s_lsb = conv[0], conv[1], conv[2], conv[3], conv[4], conv[5]
+    out = np.zeros((12, n))
+    xs = np.zeros(3)
+    fs = fs0.copy()
+    queue = np.zeros(max(delay_n, 1))
+    head = 0
+    for k in range(n):
+        t = k * T
+        r = _step_value(ts, rs, t)
+        F = _step_value(td, Fd, t)
+        acc = (-cv * xs[1] + Kv * xs[2] - F) / m
+        if ideal:
+            y = xs[0]
+            U, ueq, du, sig = ivsc_law(y, xs[1], acc, Z, r, law)
+        else:
+            y = np.rint(min(max(xs[0], s_min), s_max) / s_lsb) * s_lsb
+            est = np.empty(3)           # numpy's C @ s for this F-ordered C: row sums left to right, not BLAS
+            for i in range(3):
+                est[i] = fC[i, 0] * fs[0] + fC[i, 1] * fs[1] + fC[i, 2] * fs[2] + fD[i] * y
+            fs = np.dot(fA, fs) + fB * y
+            U, ueq, du, sig = ivsc_law(y, est[1], est[2], Z, r, law)
+            U = v_lo + quantize(U, v_lo, v_lsb, codes, False) * v_lsb
+        Z += T * (r - y)
+        applied = U
+        if delay_n > 0:
+            applied = queue[head]
+            queue[head] = U
+            head = (head + 1) % delay_n
+        xn = np.dot(Ad, xs) + np.dot(Bd, np.array([applied, F]))
+        out[0, k], out[1, k], out[2, k], out[3, k], out[4, k], out[5, k] = t, r, xs[0], y, U, ueq
+        out[6, k], out[7, k], out[8, k], out[9, k], out[10, k], out[11, k] = du, xs[1], acc, xs[2], F, sig
+        xs = xn
+    return out
 
 
 def run_ivsc_threebody(design: IVSCDesign, plant: VCMPlantParams, cfg: SampledConfig, t_end: float,

@@ -8,7 +8,9 @@ switching-gain bounds (Eq. 22-24), the modified sign function (Eq. 25) and the c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
+import numba
 import numpy as np
 
 from piezo_smc.plants.vcm import VCM_LIMIT_V, VCMPlantParams
@@ -122,6 +124,13 @@ class IVSCDesign:
     def poles(self) -> np.ndarray:
         return poles_from_gains(self.c1, self.c2, self.KI)
 
+    @cached_property
+    def law_vector(self) -> np.ndarray:
+        """The design as the float vector `ivsc_law` takes: â2, â3, b̂, c1, c2, KI, phi1..4, δ0, δ1, u_max,
+        u_ff, 1.0 for Eq. 20 (0.0 for the measured X3), in SI units as the attributes."""
+        return np.array([self.a2, self.a3, self.b, self.c1, self.c2, self.KI, *self.phi, self.delta0, self.delta1,
+                         self.u_max, self.u_ff, 1.0 if self.ueq_form == "eq20" else 0.0], dtype=np.float64)
+
     def reaching_rate(self) -> float:
         """``c2 - â3`` [1/s] for Eq. 20, 0 for ``'measured-x3'``: on the nominal plant without ΔU
         ``sigma_dot = (c2 - a3) sigma`` (Eq. 20) or 0 (measured X3), so a positive value means the
@@ -129,7 +138,8 @@ class IVSCDesign:
         return self.c2 - self.a3 if self.ueq_form == "eq20" else 0.0
 
 
-def chattering_function(sigma: float, e: float, delta0: float, delta1: float) -> float:
+@numba.njit(cache=True, error_model="numpy")
+def chattering_function(sigma, e, delta0, delta1):
     """Modified sign function M_delta of Eq. 25: ``sigma / (|sigma| + delta0 + delta1 |e|)`` [-].
 
     Parameters
@@ -138,6 +148,26 @@ def chattering_function(sigma: float, e: float, delta0: float, delta1: float) ->
     e : float  position error X1 - r [m]
     """
     return sigma / (abs(sigma) + delta0 + delta1 * abs(e))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ivsc_law(X1, X2, X3, Z, r, g):
+    """`ivsc_control` for the design's `IVSCDesign.law_vector` ``g`` (compiled: the sampled loops call it)."""
+    a2, a3, b, c1, c2, KI = g[0], g[1], g[2], g[3], g[4], g[5]
+    p1, p2, p3, p4, delta0, delta1, u_max, u_ff = g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13]
+    s_int = X1 - KI * Z
+    sigma = c1 * s_int + c2 * X2 + X3
+    x3_term = (c2 - a3) * (c1 * s_int + c2 * X2) if g[14] > 0.5 else (a3 - c2) * X3
+    ueq = (c1 * KI * (r - X1) - c1 * X2 + a2 * X2 + x3_term) / b
+    if u_ff != 0.0:
+        ueq += u_ff * np.sign(r - X1)
+    du = (p1 * abs(s_int) + p2 * abs(X2) + p3 * abs(X3) + p4) * chattering_function(sigma, X1 - r, delta0, delta1)
+    u = ueq + du
+    if -u_max > u:          # min(max(u, -u_max), u_max), NaN passed through as Python's min/max do
+        u = -u_max
+    if u_max < u:
+        u = u_max
+    return u, ueq, du, sigma
 
 
 def ivsc_control(X1: float, X2: float, X3: float, Z: float, r: float, d: IVSCDesign
@@ -161,17 +191,7 @@ def ivsc_control(X1: float, X2: float, X3: float, Z: float, r: float, d: IVSCDes
     dU : float  [V]  ΔU, Eq. 21
     sigma : float  [m/s^2]  switching function, Eq. 17
     """
-    s_int = X1 - d.KI * Z
-    sigma = d.c1 * s_int + d.c2 * X2 + X3
-    x3_term = (d.c2 - d.a3) * (d.c1 * s_int + d.c2 * X2) if d.ueq_form == "eq20" else (d.a3 - d.c2) * X3
-    ueq = (d.c1 * d.KI * (r - X1) - d.c1 * X2 + d.a2 * X2 + x3_term) / d.b
-    if d.u_ff:
-        ueq += d.u_ff * np.sign(r - X1)
-    p1, p2, p3, p4 = d.phi
-    du = (p1 * abs(s_int) + p2 * abs(X2) + p3 * abs(X3) + p4) * \
-        chattering_function(sigma, X1 - r, d.delta0, d.delta1)
-    u = min(max(ueq + du, -d.u_max), d.u_max)
-    return u, ueq, du, sigma
+    return ivsc_law(X1, X2, X3, Z, r, d.law_vector)
 
 
 def switching_gain_bounds(d: IVSCDesign, a2: float, a3: float, b: float) -> tuple[float, float, float]:
