@@ -234,43 +234,59 @@ def _markdown(rows, sens, p, duration, lo, hi, wall) -> str:
 
 
 def _fig11(out_dir, results, truth, set_name):
+    """Panels (a)-(e): the running RLS estimate of each parameter per case (one legend, below), Table 1 dotted;
+    (f) the chirp response against the +-250 um sensor reading."""
     plt = pyplot()
-    fig, ax = plt.subplots(3, 2, figsize=(11, 9))
+    fig, ax = plt.subplots(3, 2, figsize=(10, 9.5), sharex=True)
     shown = [c for c in results if c in ("noise-free", "noisy", "noisy, +-250 um window")
              or (c.startswith("noisy, in-range chirp") and c.endswith("Hz"))]
+    panels = "abcdef"
     for case in shown:
         data, _, hist, _, _ = results[case]
         for i, name in enumerate(UNITS):
-            unit, sc = UNITS[name]
-            a = ax.flat[i]
-            a.plot(data["t"], hist[:, i] * sc, label=case)
-            a.axhline(truth[name] * sc, color="k", ls=":", lw=0.8)
-            a.set_ylim(truth[name] * sc * 0.5, truth[name] * sc * 1.5)
-            a.set_title(f"{name} [{unit}]  (Table 1 dotted)")
-            a.set_xlabel("t [s]")
-            a.legend(fontsize=7, loc="upper right")     # loc='best' scans 40 000-point lines: seconds
+            ax.flat[i].plot(data["t"], hist[:, i] * UNITS[name][1], label=case)
+    for i, name in enumerate(UNITS):
+        unit, sc = UNITS[name]
+        a = ax.flat[i]
+        a.axhline(truth[name] * sc, color="k", ls=":", lw=0.8, label="Table 1")
+        a.set_ylim(truth[name] * sc * 0.5, truth[name] * sc * 1.5)
+        a.set_title(f"({panels[i]}) {name} [{unit}]")
     data = results["noisy, +-250 um window"][0]
     a = ax.flat[5]
     a.plot(data["t"], data["x_true"] * 1e6, lw=0.8, label="true x")
     a.plot(data["t"], data["x_meas"] * 1e6, lw=0.8, label="sensor reading (+-250 um)")
-    a.set_title("chirp response, displacement [um]")
-    a.set_xlabel("t [s]")
-    a.legend(fontsize=7, loc="upper right")
-    return save(fig, out_dir, "liu-fig11", f"liu-fig11: RLS estimates of the VCM, set '{set_name}' (cf. paper Fig. 11)")
+    a.set_title("(f) chirp response, displacement [um]")
+    a.legend(fontsize=9, loc="upper right")             # loc='best' scans 40 000-point lines: seconds
+    for a in ax[-1]:
+        a.set_xlabel("t [s]")
+    handles, labels = ax.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=9)
+    return save(fig, out_dir, "liu-fig11", f"liu-fig11: RLS estimates of the VCM, set '{set_name}' (cf. paper Fig. 11)",
+                bottom=0.07)
 
 
 def _fig12(out_dir, results, lo, hi, set_name):
+    """Left: recorded (the noisy case) and the identified model re-simulated, per quantity; right: their
+    difference, recorded - identified, in the same unit."""
     plt = pyplot()
     data, reg, _, sim, w = results["noisy"]
     t = data["t"][w]
-    fig, ax = plt.subplots(3, 1, figsize=(10, 8))
-    for a, (meas, est, label) in zip(ax, ((reg["v"][w] * 1e3, sim[w, XI1_DOT] * 1e3, "velocity [mm/s]"),
-                                          (data["x_meas"][w] * 1e3, sim[w, XI1] * 1e3, "displacement [mm]"),
-                                          (data["I_meas"][w] * 1e3, sim[w, IV] * 1e3, "current [mA]"))):
-        a.plot(t, meas, lw=0.8, label="recorded (noisy case)")
-        a.plot(t, est, "--", lw=0.8, label="identified model")
-        a.set_ylabel(label)
+    fig, ax = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
+    quantities = ((reg["v"][w], sim[w, XI1_DOT], "velocity", "mm/s", 1e3, "mm/s", 1e3),
+                  (data["x_meas"][w], sim[w, XI1], "displacement", "mm", 1e3, "um", 1e6),
+                  (data["I_meas"][w], sim[w, IV], "current", "mA", 1e3, "mA", 1e3))
+    for i, (meas, est, name, unit, scale, res_unit, res_scale) in enumerate(quantities):
+        a, r = ax[i]
+        a.plot(t, meas * scale, lw=1.4, label="recorded (noisy case)")
+        a.plot(t, est * scale, "--", lw=1.0, color="k", label="identified model")
+        a.set_ylabel(f"{name} [{unit}]")
+        a.set_title(f"({'ace'[i]}) {name}")
+        r.plot(t, (meas - est) * res_scale, lw=0.8, color="#d62728")
+        r.axhline(0.0, color="k", lw=0.5)
+        r.set_ylabel(f"recorded - identified [{res_unit}]")
+        r.set_title(f"({'bdf'[i]}) residual, {name}")
+    ax[0, 0].legend(fontsize=9, loc="lower left")
+    for a in ax[-1]:
         a.set_xlabel("t [s]")
-        a.legend(fontsize=7, loc="upper right")
     return save(fig, out_dir, "liu-fig12", f"liu-fig12: recorded vs estimated, {lo:g}-{hi:g} s, set '{set_name}' "
                 "(cf. paper Fig. 12(b))")

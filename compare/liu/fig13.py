@@ -162,27 +162,39 @@ def run_fig13(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     return Outcome("liu-fig13", rows + robust, [_fig13(out_dir, traces, s.name)], "\n".join(md))
 
 
+def _colours(set_name: str) -> dict:
+    """Colour of each (realization, reading) in the figure."""
+    return {("model", set_name): "#1f77b4", ("dsp", set_name): "#d62728", ("dsp", "24-bit DAC"): "#2ca02c",
+            ("model", "unsaturated"): "#9467bd", ("model", "printed gains, um states"): "#7f7f7f"}
+
+
 def _fig13(out_dir, traces, set_name):
+    """Left column (a) without the load step, right column (b) with 10 N from 0.5 s; rows: position,
+    velocity, acceleration, control. One colour per case (legend in the top row), U solid, dU dotted,
+    Ueq dashed."""
     plt = pyplot()
-    fig, ax = plt.subplots(3, 2, figsize=(12, 10))
+    colours = _colours(set_name)
+    fig, ax = plt.subplots(4, 2, figsize=(10, 11), sharex=True)
     for (real, reading, F), tr in traces.items():
-        lab = f"{real}, {reading}"
         col = 0 if F == 0.0 else 1
-        x_scale = 1e6 if col == 0 else 1e3
-        ax[0, col].plot(tr.time, tr.position * x_scale, label=lab)
+        c = colours[(real, reading)]
+        ax[0, col].plot(tr.time, tr.position * (1e6 if col == 0 else 1e3), color=c, label=f"{real}, {reading}")
         if reading.startswith("printed gains"):          # its dU chatter (tens of V) would hide the others
             continue
-        ax[1, col].plot(tr.time, tr.signals["v"] * 1e3, label=lab + " v [mm/s]")
-        ax[1, col].plot(tr.time, tr.signals["a"], ls=":", label=lab + " a [m/s^2]")
-        ax[2, col].plot(tr.time, tr.control, label=lab + " U")
-        ax[2, col].plot(tr.time, tr.signals["du"], ls=":", label=lab + " dU")
+        ax[1, col].plot(tr.time, tr.signals["v"] * 1e3, color=c)
+        ax[2, col].plot(tr.time, tr.signals["a"], color=c)
+        ax[3, col].plot(tr.time, tr.control, color=c, lw=1.0)
+        ax[3, col].plot(tr.time, tr.signals["du"], color=c, ls=":", lw=1.0)
         if real == "model" and reading == set_name:
-            ax[2, col].plot(tr.time, tr.signals["ueq"], ls="--", lw=0.8, label=lab + " Ueq")
-    ax[0, 0].set_ylabel("position x [um]")
-    ax[0, 1].set_ylabel("position x [mm] (10 N from 0.5 s)")
-    ax[1, 0].set_ylabel("velocity [mm/s], acceleration [m/s^2]")
-    ax[2, 0].set_ylabel("U, dU, Ueq [V]")
-    for a in ax.flat:
-        a.set_xlabel("t [s]")
-        a.legend(fontsize=6)
+            ax[3, col].plot(tr.time, tr.signals["ueq"], color=c, ls="--", lw=0.8)
+    for col, (panel, load) in enumerate((("a", "no load step"), ("b", "10 N load step at 0.5 s"))):
+        ax[0, col].set_title(f"({panel}) {load}")
+        ax[0, col].set_ylabel(f"position x [{'um' if col == 0 else 'mm'}]")
+        ax[1, col].set_ylabel("velocity [mm/s]")
+        ax[2, col].set_ylabel("acceleration [m/s^2]")
+        ax[3, col].set_ylabel("U, dU (dotted), Ueq (dashed) [V]")
+        ax[3, col].set_xlabel("t [s]")
+        ax[0, col].legend(fontsize=9, loc="lower right")
+    ax[1, 0].annotate("printed gains, um states: position only\n(its dU chatters by tens of V)", (0.3, 0.9),
+                      xycoords="axes fraction", fontsize=8, color=colours[("model", "printed gains, um states")])
     return save(fig, out_dir, "liu-fig13", f"liu-fig13: IVSC, set '{set_name}' (cf. paper Fig. 13(a)(b))")

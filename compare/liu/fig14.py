@@ -77,8 +77,10 @@ def run_fig14(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
 
 
 def _fig14(out_dir, st, amps, steps, pred, conv, dts, set_name):
+    from matplotlib.ticker import NullFormatter
+
     plt = pyplot()
-    fig, ax = plt.subplots(3, 2, figsize=(11, 10))
+    fig, ax = plt.subplots(3, 2, figsize=(10, 10))
     ax[0, 0].plot(st["t"], st["x"] * 1e6)
     a2 = ax[0, 0].twinx()
     a2.plot(st["t"], st["V_pzt"], "r", lw=0.5)
@@ -91,10 +93,11 @@ def _fig14(out_dir, st, amps, steps, pred, conv, dts, set_name):
                      label=f"paper {STEP_7_8V_M*1e6:g} um ({STEP_BAND_V[0]:g}-{STEP_BAND_V[1]:g} V)")
     ax[0, 1].set_xlabel("pulse amplitude [V]")
     ax[0, 1].set_ylabel("step [um]")
-    ax[0, 1].legend(fontsize=7)
+    ax[0, 1].set_title("(b) step per pulse")
+    ax[0, 1].legend(fontsize=9)
     t_pulse = np.repeat(amps, len(st["t"]) // len(amps))         # amplitude of the running period
-    panels = ((ax[1, 0], STEP_BAND_V, 1e6, "um", "(b) micrometre motion"),
-              (ax[1, 1], SMALL_BAND_V, 1e9, "nm", "(c) nanometre motion"))
+    panels = ((ax[1, 0], STEP_BAND_V, 1e6, "um", "(c) micrometre motion"),
+              (ax[1, 1], SMALL_BAND_V, 1e9, "nm", "(d) nanometre motion"))
     for a, band, scale, unit, title in panels:
         m = (t_pulse >= band[0] - 1e-9) & (t_pulse <= band[1] + 1e-9)
         if m.any():
@@ -106,10 +109,13 @@ def _fig14(out_dir, st, amps, steps, pred, conv, dts, set_name):
     for V, vals in conv.items():
         vals = np.array(vals)
         ax[2, 0].loglog(dts[:-1], np.abs(vals[:-1] - vals[-1]) * 1e9 + 1e-6, "o-", label=f"{V} V pulse")
+    ax[2, 0].set_xticks(dts[:-1], [f"{d:.0e}" for d in dts[:-1]])       # the steps run, no overlapping minor labels
+    ax[2, 0].xaxis.set_minor_formatter(NullFormatter())
+    ax[2, 0].yaxis.set_minor_formatter(NullFormatter())
     ax[2, 0].set_xlabel("integrator step dt [s]")
     ax[2, 0].set_ylabel(f"|step(dt) - step({dts[-1]:g})| [nm]")
-    ax[2, 0].legend(fontsize=7)
-    ax[2, 0].set_title("integrator convergence")
+    ax[2, 0].legend(fontsize=9)
+    ax[2, 0].set_title("(e) integrator convergence")
     ax[2, 1].axis("off")
     for a in (ax[0, 0], ax[1, 0], ax[1, 1]):
         a.set_xlabel("t [s]")

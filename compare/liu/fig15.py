@@ -130,19 +130,21 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
 def _fig15(out_dir, traces, set_name):
     plt = pyplot()
     tr = traces["suite"]
-    fig, ax = plt.subplots(4, 1, figsize=(10, 13))
+    fig, ax = plt.subplots(4, 1, figsize=(10, 12))
     for variant, t in traces.items():
         ax[0].plot(t.time, t.position * 1e6, lw=0.9, label=f"x, {variant}")
     ax[0].plot(tr.time, tr.reference * 1e6, "k:", lw=0.8, label="r")
     ax[0].set_ylabel("x [um]")
     ax[0].set_title("(a) displacement")
+    ax[1].set_ylabel("voltage [V]")
+    ax[2].set_ylabel("voltage [V]")
     ax[1].plot(tr.time, tr.signals["V_vcm_f"], label="VCM forward [V]")
     ax[1].plot(tr.time, tr.signals["V_vcm_b"], label="VCM backward [V]")
     ax[1].plot(tr.time, tr.signals["V_pzt"], label="PZT pulse [V]")
-    ax[1].set_title("(a) voltage commands, suite")
+    ax[1].set_title("(b) voltage commands, suite")
     ax[2].plot(tr.time, tr.signals["du"], lw=0.7, label="dU [V]")
     ax[2].plot(tr.time, tr.signals["ueq"], "--", lw=0.8, label="Ueq [V]")
-    ax[2].set_title("(b) IVSC: dU and Ueq, suite")
+    ax[2].set_title("(c) IVSC: dU and Ueq, suite")
     err = (tr.position - tr.reference) * 1e9
     ax[3].plot(tr.time, err, lw=0.8, label="true error, suite")
     ax[3].step(tr.time, (tr.measured - tr.reference) * 1e9, where="post", lw=0.6, label="sensor reading - r")
@@ -152,8 +154,8 @@ def _fig15(out_dir, traces, set_name):
     if fine.any():
         ax[3].set_xlim(tr.time[fine][0], tr.time[-1])
     ax[3].set_ylabel("error [nm]")
-    ax[3].set_title(f"enlarged final approach (+-{ZOOM_NM} nm)")
+    ax[3].set_title(f"(d) enlarged final approach (+-{ZOOM_NM} nm)")
     for a in ax:
         a.set_xlabel("t [s]")
-        a.legend(fontsize=7)
+        a.legend(fontsize=9, loc="upper right")
     return save(fig, out_dir, "liu-fig15", f"liu-fig15: dual switching controller, set '{set_name}' (cf. paper Fig. 15)")
