@@ -22,7 +22,7 @@ test: install test-deps
 	$(PY) -m pytest -m "not slow" -n auto
 
 test-slow: install test-deps
-	$(PY) -m pytest -m slow
+	$(PY) -m pytest -m slow --durations=15
 
 bench: install
 	$(PY) scripts/benchmark.py
