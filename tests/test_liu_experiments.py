@@ -13,10 +13,6 @@ from piezo_smc.laws.vcm_switch import Mode
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
 from piezo_smc.plants.vcm_threebody import single_pulse_step
 
-REQUIRED = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct",
-            "paper_error_pp_m", "paper_error_pct"}
-
-
 def test_interface(monkeypatch, tmp_path):
     """The registry's Liu entries are scripted experiments that reach the runners here, with the system's
     options; the system's closing section, parameters and parameter sets are this package's."""
@@ -49,21 +45,6 @@ def test_derivative_filter_constant_acceleration():
     for tk in np.arange(200) * 1e-3:
         x, v, a = f.update(1e-3 * tk ** 2)
     assert a == pytest.approx(2e-3, rel=1e-6)
-
-
-@pytest.mark.slow
-def test_fig11_rls_converges_and_window_clips(tmp_path):
-    out = liu.run_fig11(tmp_path, quick=True)
-    rows = {r["case"]: r for r in out.rows}
-    assert all(REQUIRED <= set(r) for r in out.rows)
-    # tolerance: 10 s quick chirp; noise-free 2 % (observed 1.5 %, 0.4 % for the full 40 s),
-    # with 10 nm / 0.1 mA sensor noise 5 %
-    assert rows["noise-free"]["max_relerr"] < 0.02
-    assert rows["noisy"]["max_relerr"] < 0.05
-    # 0.05 V on the free VCM: 0.177 m/s/V x 0.05 V / (2 pi 0.9 Hz) = 1.6 mm amplitude >> 250 um
-    assert rows["noisy"]["peak_displacement_m"] > 1e-3
-    assert rows["noisy, +-250 um window"]["clipped_fraction"] > 0.5
-    assert all(p.exists() for p in out.figures) and len(out.figures) == 2
 
 
 def test_fig13_stated_poles_time_and_separate_verdicts(tmp_path):

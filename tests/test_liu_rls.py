@@ -46,8 +46,28 @@ def test_window_helpers():
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    return {r["case"]: r for r in liu.run_fig11(tmp_path_factory.mktemp("fig11"), quick=True).rows}
+def outcome(tmp_path_factory):
+    """liu-fig11's quick variant, run once for this module's tests."""
+    return liu.run_fig11(tmp_path_factory.mktemp("fig11"), quick=True)
+
+
+@pytest.fixture(scope="module")
+def quick(outcome):
+    return {r["case"]: r for r in outcome.rows}
+
+
+def test_fig11_rls_converges_and_window_clips(outcome, quick):
+    required = {"experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct", "paper_error_pp_m",
+                "paper_error_pct"}
+    assert all(required <= set(r) for r in outcome.rows)
+    # tolerance: 10 s quick chirp; noise-free 2 % (observed 1.5 %, 0.4 % for the full 40 s),
+    # with 10 nm / 0.1 mA sensor noise 5 %
+    assert quick["noise-free"]["max_relerr"] < 0.02
+    assert quick["noisy"]["max_relerr"] < 0.05
+    # 0.05 V on the free VCM: 0.177 m/s/V x 0.05 V / (2 pi 0.9 Hz) = 1.6 mm amplitude >> 250 um
+    assert quick["noisy"]["peak_displacement_m"] > 1e-3
+    assert quick["noisy, +-250 um window"]["clipped_fraction"] > 0.5
+    assert all(p.exists() for p in outcome.figures) and len(outcome.figures) == 2
 
 
 def test_in_range_chirp_is_not_clipped_and_identifies(quick):
