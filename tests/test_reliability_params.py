@@ -79,12 +79,18 @@ def test_every_documented_parameter_changes_the_run_or_is_refused(tmp_path, caps
     rows = _documented(capsys)
     assert len(rows) > 30
     fixed = ("--realizations", "ideal,dsp,analog", "--gains", "fixed", "--simulate-anyway")
+    # without the analog realization (no ngspice): a value that changes the ideal or DSP run is used, as it
+    # would change them beside the analog one (each realization runs on its own); the others run `fixed`
+    first = ("--realizations", "ideal,dsp", "--gains", "fixed", "--simulate-anyway")
     rule = ("--realizations", "ideal,dsp")
     baseline = {}
-    for name, extra in (("fixed", fixed), ("rule", rule)):
+    for name, extra in (("fixed", fixed), ("first", first), ("rule", rule)):
         code, out = _run(tmp_path, f"base-{name}", None, *extra)
         assert code == 0
         baseline[name] = _what(out)
+    rows_full, traces_full = baseline["fixed"]
+    assert baseline["first"] == ([r for r in rows_full if r[0] != "analog"],
+                                 {k: v for k, v in traces_full.items() if "analog" not in k})
     capsys.readouterr()
     ignored = []
     for i, (name, value) in enumerate(rows):
@@ -92,6 +98,11 @@ def test_every_documented_parameter_changes_the_run_or_is_refused(tmp_path, caps
         toml = f"[{table}]\n{key} = {_changed(name, value)}\n" if "." not in key else \
             f"[{table}.{key.rsplit('.', 1)[0]}]\n{key.rsplit('.', 1)[1]} = {_changed(name, value)}\n"
         mode = "rule" if table == "rule" else "fixed"
+        if mode == "fixed":
+            code, out = _run(tmp_path, f"q{i}", toml, *first)
+            capsys.readouterr()
+            if code == 0 and _what(out) != baseline["first"]:
+                continue
         code, out = _run(tmp_path, f"p{i}", toml, *(rule if mode == "rule" else fixed))
         err = capsys.readouterr().err
         if code == 2:

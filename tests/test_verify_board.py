@@ -178,7 +178,15 @@ def test_parts_over_the_size_limit_is_refused(tmp_path):
 @pytest.mark.slow
 def test_formula_cells_are_quoted_and_read_back(default_run, tmp_path):
     """A series cell '=HYPERLINK(...)' and a match group '@SUM(A1)': quoted with an apostrophe in bom.csv and
-    bom.md, and that bom.csv fed back gives the same board (the same cells written again)."""
+    bom.md, and that bom.csv fed back gives the same board (the same cells written again: read and written by
+    the functions `verify --parts` reads and writes it with, without a second ngspice verify)."""
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.circuits.bom import check_parts_file, read_bom
+    from piezo_smc.compare.run.design import analog_design
+    from piezo_smc.compare.run.verification import write_bom
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec, design
+    from piezo_smc.plants.pea import PlantParams
     _, folder = default_run
     rows = list(csv.reader((folder / "bom.csv").open()))
     head = rows[0]
@@ -196,7 +204,12 @@ def test_formula_cells_are_quoted_and_read_back(default_run, tmp_path):
     assert written["R5"]["series"] == '\'=HYPERLINK("http://x","E96")' and written["R1"]["match"] == "'@SUM(A1)"
     md = (first / "bom.md").read_text()
     assert "'=HYPERLINK" in md and "| =" not in md and "'@SUM(A1)" in md
-    assert _cli("verify", "--parts", str(first / "bom.csv"), "--out", str(second)).returncode == 0
+    plant = PlantParams()
+    spec = analog_design(plant, DesignSpec(), DesignRule()).spec
+    check_parts_file(first / "bom.csv")
+    board = read_bom(first / "bom.csv", controller_blocks(plant, design(plant, spec)), "tl07x")
+    second.mkdir()
+    write_bom(second, plant, spec, "tl07x", board)
     assert (second / "bom.csv").read_text() == (first / "bom.csv").read_text()
 
 
