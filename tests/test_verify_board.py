@@ -110,14 +110,21 @@ def test_c5_a_decade_low_is_unstable_and_fails(default_run, tmp_path):
 @pytest.mark.ngspice
 @pytest.mark.slow
 def test_a_differentiator_edit_beyond_its_tolerance_never_passes(default_run, tmp_path):
-    """C2 (diff_e1's Cf) x10: f_f -90 %, beyond its 10 % tolerance: a fault, and a failure."""
+    """C2 (diff_e1's Cf) x10: f_f -90 %, beyond its 10 % tolerance: a fault, and a failure; on the same board
+    R16 (gain_k's feedback resistor 18.7 k) + 5 %: that block named at fault too, from the part read."""
     _, folder = default_run
-    done = _cli("verify", "--parts", str(_edited(folder / "bom.csv", tmp_path, "C2", "220 pF")), "--out",
-                str(tmp_path / "v"))
+    mine = _edited(_edited(folder / "bom.csv", tmp_path, "C2", "220 pF"), tmp_path, "R16", "19.64 kohm")
+    done = _cli("verify", "--parts", str(mine), "--out", str(tmp_path / "v"))
     assert done.returncode == 1
     assert "-89.868 % (tolerance 10 %)  <- FAULT" in done.stdout
     assert "block at fault (a failure): diff_e1, from C2 (Cf +900.00 %)" in done.stdout
     assert "verify: PASS" not in done.stdout and "blocks: FAIL" in done.stdout
+    assert "R16    gain_k.Rf" in done.stdout and "+5.027 %" in done.stdout
+    assert "block at fault (a failure): gain_k, from R16 (Rf +5.03 %)" in done.stdout
+    assert "verify: FAIL (a block at fault" in done.stdout
+    assert "Loop gain broken at the HV-amplifier input" in done.stdout and "Static error at rest" in done.stdout
+    rows = {r["designator"]: r for r in csv.DictReader((tmp_path / "v" / "bom.csv").open())}
+    assert rows["R16"]["value"] == "19.64 kohm" and rows["C2"]["value"] == "220 pF"     # the board's BOM, as read
 
 
 def _model(tmp_path: Path, extra: str) -> str:

@@ -71,18 +71,3 @@ def test_run_parts_needs_the_analog_realization(capsys, tmp_path):
     code, err = _one_line_error(capsys, ["run", "--parts", str(mine), "--realizations", "ideal",
                                          "--experiments", "yannier-fig8", "--out", str(tmp_path / "o")])
     assert code == 2 and "--parts" in err and not (tmp_path / "o").exists()
-
-
-@pytest.mark.ngspice
-@pytest.mark.slow
-def test_verify_parts_names_the_block_at_fault(capsys, tmp_path):
-    mine = _edited_bom(tmp_path, "R16", "19.64 kohm")             # gain_k's feedback resistor 18.7 k + 5 %
-    out = tmp_path / "v"
-    assert main(["verify", "--parts", str(mine), "--out", str(out)]) == 1
-    text = capsys.readouterr().out
-    assert "R16    gain_k.Rf" in text and "+5.027 %" in text
-    assert "block at fault (a failure): gain_k, from R16 (Rf +5.03 %)" in text and "blocks: FAIL" in text
-    assert "verify: FAIL (a block at fault" in text
-    assert "Loop gain broken at the HV-amplifier input" in text and "Static error at rest" in text
-    rows = {r["designator"]: r for r in csv.DictReader((out / "bom.csv").open())}
-    assert rows["R16"]["value"] == "19.64 kohm"                    # the board's BOM, as read
