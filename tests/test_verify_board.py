@@ -110,14 +110,21 @@ def test_c5_a_decade_low_is_unstable_and_fails(default_run, tmp_path):
 @pytest.mark.ngspice
 @pytest.mark.slow
 def test_a_differentiator_edit_beyond_its_tolerance_never_passes(default_run, tmp_path):
-    """C2 (diff_e1's Cf) x10: f_f -90 %, beyond its 10 % tolerance: a fault, and a failure."""
+    """C2 (diff_e1's Cf) x10: f_f -90 %, beyond its 10 % tolerance: a fault, and a failure; on the same board
+    R16 (gain_k's feedback resistor 18.7 k) + 5 %: that block named at fault too, from the part read."""
     _, folder = default_run
-    done = _cli("verify", "--parts", str(_edited(folder / "bom.csv", tmp_path, "C2", "220 pF")), "--out",
-                str(tmp_path / "v"))
+    mine = _edited(_edited(folder / "bom.csv", tmp_path, "C2", "220 pF"), tmp_path, "R16", "19.64 kohm")
+    done = _cli("verify", "--parts", str(mine), "--out", str(tmp_path / "v"))
     assert done.returncode == 1
     assert "-89.868 % (tolerance 10 %)  <- FAULT" in done.stdout
     assert "block at fault (a failure): diff_e1, from C2 (Cf +900.00 %)" in done.stdout
     assert "verify: PASS" not in done.stdout and "blocks: FAIL" in done.stdout
+    assert "R16    gain_k.Rf" in done.stdout and "+5.027 %" in done.stdout
+    assert "block at fault (a failure): gain_k, from R16 (Rf +5.03 %)" in done.stdout
+    assert "verify: FAIL (a block at fault" in done.stdout
+    assert "Loop gain broken at the HV-amplifier input" in done.stdout and "Static error at rest" in done.stdout
+    rows = {r["designator"]: r for r in csv.DictReader((tmp_path / "v" / "bom.csv").open())}
+    assert rows["R16"]["value"] == "19.64 kohm" and rows["C2"]["value"] == "220 pF"     # the board's BOM, as read
 
 
 def _model(tmp_path: Path, extra: str) -> str:
@@ -178,7 +185,15 @@ def test_parts_over_the_size_limit_is_refused(tmp_path):
 @pytest.mark.slow
 def test_formula_cells_are_quoted_and_read_back(default_run, tmp_path):
     """A series cell '=HYPERLINK(...)' and a match group '@SUM(A1)': quoted with an apostrophe in bom.csv and
-    bom.md, and that bom.csv fed back gives the same board (the same cells written again)."""
+    bom.md, and that bom.csv fed back gives the same board (the same cells written again: read and written by
+    the functions `verify --parts` reads and writes it with, without a second ngspice verify)."""
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.circuits.bom import check_parts_file, read_bom
+    from piezo_smc.compare.run.design import analog_design
+    from piezo_smc.compare.run.verification import write_bom
+    from piezo_smc.laws.design_rule import DesignRule
+    from piezo_smc.laws.smc_dob import DesignSpec, design
+    from piezo_smc.plants.pea import PlantParams
     _, folder = default_run
     rows = list(csv.reader((folder / "bom.csv").open()))
     head = rows[0]
@@ -196,7 +211,12 @@ def test_formula_cells_are_quoted_and_read_back(default_run, tmp_path):
     assert written["R5"]["series"] == '\'=HYPERLINK("http://x","E96")' and written["R1"]["match"] == "'@SUM(A1)"
     md = (first / "bom.md").read_text()
     assert "'=HYPERLINK" in md and "| =" not in md and "'@SUM(A1)" in md
-    assert _cli("verify", "--parts", str(first / "bom.csv"), "--out", str(second)).returncode == 0
+    plant = PlantParams()
+    spec = analog_design(plant, DesignSpec(), DesignRule()).spec
+    check_parts_file(first / "bom.csv")
+    board = read_bom(first / "bom.csv", controller_blocks(plant, design(plant, spec)), "tl07x")
+    second.mkdir()
+    write_bom(second, plant, spec, "tl07x", board)
     assert (second / "bom.csv").read_text() == (first / "bom.csv").read_text()
 
 
