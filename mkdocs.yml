@@ -6,6 +6,8 @@ docs_dir: docs
 site_dir: site
 nav:
   - Home: index.md
+  - What it finds: findings.md
+  - Command line: cli.md
   - User guide: guide.md
   - Examples: examples.md
   - API reference: api.md
@@ -13,11 +15,14 @@ nav:
       - The design rule: design.md
       - The analog circuit: analog.md
       - The DSP: dsp.md
+      - The DSP law as C code: codegen.md
       - Calibration: calibration.md
       - The report: report.md
       - The frequency domain: frequency.md
       - Liu et al. (2005): liu.md
       - Disturbance rejection: disturbance.md
+      - Layers and installed names: layers.md
+      - Speed: performance.md
 markdown_extensions:
   - admonition
   - toc:

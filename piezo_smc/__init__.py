@@ -22,14 +22,16 @@ from typing import TYPE_CHECKING
 
 #: The public names (`compare.api.public.__all__`; a test holds the two equal).
 __all__ = ["REALIZATIONS", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult", "ExperimentResult",
-           "Heartbeat", "Metrics", "PlantParams", "Pulse", "RunInfo", "RunOptions", "Sine", "Statistic",
-           "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate", "verify"]
+           "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine",
+           "Statistic", "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate",
+           "verify"]
 
 if TYPE_CHECKING:                           # static tools see the names and their types
     from piezo_smc.compare.api.public import (REALIZATIONS, Design, DesignRejected, DesignRule, DesignSpec,
-                                              EnsembleResult, ExperimentResult, Heartbeat, Metrics, PlantParams, Pulse,
-                                              RunInfo, RunOptions, Sine, Statistic, TrackingResult, Triangle, design,
-                                              experiment, experiments, plant, simulate, verify)
+                                              EnsembleResult, ExperimentResult, Heartbeat, LoadSine, LoadStep, Metrics,
+                                              PlantParams, Pulse, Rest, RunInfo, RunOptions, Sine, Statistic,
+                                              TrackingResult, Triangle, design, experiment, experiments, plant,
+                                              simulate, verify)
 
 
 def __getattr__(name: str):

@@ -195,3 +195,43 @@ def test_an_experiment_reproduces_the_frozen_predictions():
         assert len(e.seeds) == frozen["n"]
         assert e.error_pp.mean == pytest.approx(frozen["mean_m"], abs=_tolerance(frozen)), name
         assert e.error_pp.se == pytest.approx(frozen["se_m"], rel=0.05), name
+
+
+def test_a_reference_beyond_the_stroke_is_refused_as_run_refuses_it():
+    """`simulate` checks the reach as `run` does (`compare.run.preflight.check_reach`, the stage's -1.46..108.7 um
+    at the default rails): a span wider than the stroke and an offset past its upper end are each one
+    ValueError naming the end and the fix; check=False runs it (the stage saturates short of the reference: the
+    stroke's ends are a slow cycle's, a 5 Hz one overshoots them by a few um)."""
+    from piezo_smc.plants.pea import stroke
+    low, high = stroke(ps.PlantParams())
+    wide = ps.Sine(pp=2 * (high - low), f=5)
+    with pytest.raises(ValueError, match=r"^the reference spans .* wider than the .* um the stage reaches at the "
+                                         r"amplifier rails .*: lower its pp .* give simulate\(\.\.\., check=False\)"):
+        ps.simulate("ideal", wide)
+    with pytest.raises(ValueError, match=r"^the reference reaches .* above the upper end .*lower its offset"):
+        ps.simulate("dsp", ps.Sine(pp=10e-6, f=5, offset=high))
+    with pytest.raises(ValueError, match=r"^the reference .* wider than"):      # a function with a duration
+        ps.simulate("ideal", lambda t: wide(t), duration=0.3)
+    saturated = ps.simulate("ideal", wide, check=False)            # the rails hold it: it spans ~0.53 x its 220 um
+    assert np.ptp(saturated.position) < 0.75 * wide.pp
+
+
+@pytest.mark.parametrize("realization", ["ideal", "dsp"])
+def test_a_load_with_the_observer_off_is_the_disturbance_experiments_run(realization):
+    """`simulate(..., load=, observer=)` is the disturbance experiments' run (`compare.run.disturbance.simulate`)
+    to the bit, observer on and off, and the load moves the stage at rest (the observer off: further)."""
+    from piezo_smc.compare.cases import disturbance as dist
+    from piezo_smc.compare.run import disturbance as dz
+    plant = ps.PlantParams()
+    quiet = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
+    step = dist.DISTURBANCES["disturbance-step-rest"][0]
+    level = dist.force_level(plant)
+    spec = ps.design(realization).spec
+    peak = {}
+    for observer in (True, False):
+        theirs = dz.simulate(realization, step, plant, spec, level, observer)
+        mine = ps.simulate(realization, ps.Rest(), plant=quiet, design=spec, duration=step.duration,
+                           load=ps.LoadStep(level, step.onset), observer=observer)
+        assert np.array_equal(mine.position, theirs.position) and np.array_equal(mine.control, theirs.control)
+        peak[observer] = np.max(np.abs(mine.position))
+    assert 0 < peak[True] < peak[False]

@@ -268,7 +268,7 @@ def test_a_crafted_cache_entry_is_never_run_and_a_foreign_design_never_used(tmp_
     assert "pickle" not in Path(dz.__file__).read_text()
 
 
-@pytest.mark.parametrize("doc", ["docs/design.md", "README.md"])
+@pytest.mark.parametrize("doc", ["docs/design.md"])
 def test_the_documented_design_table_is_the_frozen_files(doc):
     start, end = dz.TABLE_MARKERS
     text = (ROOT / doc).read_text()

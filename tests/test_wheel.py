@@ -1,5 +1,5 @@
 """The wheel is the tool: built from the checkout, installed into a fresh virtual environment outside it, it
-checks its frozen designs, runs an experiment and the API example.
+checks its frozen designs and its netlists, runs an experiment and the API example.
 
 The wheel is built by pip in its isolated build environment (setuptools>=77 of pyproject's build-system, from
 PyPI or pip's cache, as `make install` gets it), from a copy of the checkout's files. The fresh environment
@@ -24,6 +24,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: The frozen designs the wheel must carry (`compare.run.design.FROZEN`, one file each).
 DESIGNS = sorted(p.name for p in (ROOT / "designs").glob("*.toml"))
+#: The checked-in SPICE decks and their README the wheel must carry (what `netlists --check` reads).
+NETLISTS = sorted(p.name for p in (ROOT / "netlists").iterdir())
 
 
 def _run(cmd, cwd, env=None, timeout=900) -> subprocess.CompletedProcess:
@@ -71,10 +73,12 @@ def installed(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_the_wheel_carries_the_frozen_designs_and_only_piezo_smc(installed):
+def test_the_wheel_carries_the_frozen_designs_the_netlists_and_only_piezo_smc(installed):
     *_, wheel, _ = installed
     names = zipfile.ZipFile(wheel).namelist()
     assert sorted(n.rsplit("/", 1)[1] for n in names if n.startswith("piezo_smc/designs/")) == DESIGNS
+    assert sorted(n.rsplit("/", 1)[1] for n in names if n.startswith("piezo_smc/netlists/")) == NETLISTS
+    assert "piezo_smc/netlists/closed_loop_fig8.cir" in names
     (metadata,) = {n.split("/")[0] for n in names} - {"piezo_smc"}
     assert metadata.endswith(".dist-info")
 
@@ -97,6 +101,14 @@ def test_design_check_and_the_frozen_designs_from_the_wheel(installed):
     assert check.count("holds the rule") == len(DESIGNS), check
     shown = _run([bin_ / "piezo-smc", "design"], cwd=work).stdout
     assert "source: frozen (designs/analog-tl07x.toml)" in shown, shown
+
+
+@pytest.mark.slow
+def test_the_netlists_shipped_are_current(installed):
+    """`netlists --check` from the wheel finds its decks (piezo_smc/netlists) and each one current."""
+    _, bin_, work, _, site = installed
+    check = _run([bin_ / "piezo-smc", "netlists", "--check"], cwd=work).stdout
+    assert check.strip() == f"netlists in {site / 'piezo_smc' / 'netlists'} are current", check
 
 
 @pytest.mark.slow

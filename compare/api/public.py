@@ -24,13 +24,14 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 from piezo_smc.circuits.blocks import CircuitSpec
 from piezo_smc.circuits.closed_loop import MAX_STEP
 from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.compare.cases.disturbance import LoadSine, LoadStep, Rest
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
 from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FROZEN, design_for, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.executors import LocalExecutor
-from piezo_smc.compare.run.preflight import DSP_METHOD
+from piezo_smc.compare.run.preflight import DSP_METHOD, SIMULATE_ANYWAY, Unworkable, check_reach
 from piezo_smc.compare.run.registry import REGISTRY
 from piezo_smc.compare.run.runner import REALIZATIONS, Task, realization as simulate_function, run_tasks
 from piezo_smc.discrete.law import SampledLoop
@@ -42,8 +43,9 @@ from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams, load_plant
 
 __all__ = ["REALIZATIONS", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult", "ExperimentResult",
-           "Heartbeat", "Metrics", "PlantParams", "Pulse", "RunInfo", "RunOptions", "Sine", "Statistic",
-           "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate", "verify"]
+           "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine",
+           "Statistic", "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate",
+           "verify"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
 _FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
@@ -156,7 +158,7 @@ def check_design(realization: str, spec: DesignSpec, *, plant: PlantParams | Non
 def simulate(realization: str, reference: Callable, *, plant: PlantParams | None = None,
              design: Design | DesignSpec | None = None, duration: float | None = None,
              options: RunOptions | None = None, rule: DesignRule | None = None, check: bool = True,
-             nodes: bool = True) -> TrackingResult:
+             nodes: bool = True, load: Callable | None = None, observer: bool = True) -> TrackingResult:
     """One closed-loop run of `realization` (``'ideal'``, ``'analog'`` in ngspice, ``'dsp'``) on `reference`
     (t [s] -> x_d [m]; `Sine`, `Triangle`, `Pulse`, `Heartbeat` or any function), from rest.
 
@@ -164,10 +166,16 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
         design `run` uses (`design(realization, ...)`).  duration : [s], default the reference's run length
         (a start-up of at least one period and 0.1 s, then one period: `compare.cases.references.run_length`).
     options : `RunOptions`;  rule : the design rule (default `DesignRule()`), of the default design and the check;
-    check : refuse a given design that the rule's cases reject on this loop (`check_design`); False runs it as
-        it is.
+    check : refuse a given design that the rule's cases reject on this loop (`check_design`), and a reference
+        that leaves the positions the stage reaches at the amplifier rails (`ValueError` naming the end of the
+        stroke it passes and the fix, as `run` refuses it); False runs either as it is, to watch it diverge or
+        saturate.
     nodes : the analog run also returns its op-amp outputs, phi, u_smc and the observer's estimate u_hat as
         ``result.signals`` (`circuits.closed_loop.node_signals`).
+    load : t [s] -> the load force F_ext [N] on the stage (`LoadStep`, `LoadSine` or any function; None: none),
+        as the disturbance experiments apply it (`Rest` holds the stage at x_d = 0 meanwhile).
+    observer : False runs the law without its disturbance observer (its estimate u_hat is 0, u = u_smc; the
+        circuit's observer disconnected), the disturbance experiments' "observer off".
     """
     _known(realization)
     plant, options, rule = plant or PlantParams(), options or RunOptions(), rule or DesignRule()
@@ -184,10 +192,26 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
             raise ValueError("duration: give the run's length [s] for a reference that is not Sine, Triangle, Pulse "
                              "or Heartbeat")
         duration = run_length(reference)
+    if check:
+        _check_reach(reference, duration, plant)
     kwargs = options.realization_options(realization)
     if realization == "analog" and nodes:
         kwargs["nodes"] = True
+    if load is not None or not observer:
+        kwargs.update(load=load, observer=observer)
     return simulate_function(realization)(reference, duration, plant, spec, **kwargs)
+
+
+def _check_reach(reference: Callable, duration: float, plant: PlantParams) -> None:
+    """`run`'s reach check (`compare.run.preflight.check_reach`) of `reference` over [0, `duration`] [s], its
+    way out said for a script (``check=False``, not the command line's option)."""
+    try:
+        check_reach([replace(custom(reference), duration=duration) if hasattr(reference, "period") else
+                     Experiment("custom", "-", f"reference {reference!r}", reference, "none", None, None,
+                                duration=duration, startup=0.0)], plant)
+    except Unworkable as exc:                     # its message begins with the experiment's name, "custom"
+        said = str(exc).replace(f"give {SIMULATE_ANYWAY}", "give simulate(..., check=False)")
+        raise ValueError(f"the reference{said.removeprefix('custom')}") from None
 
 
 @dataclass(frozen=True)
