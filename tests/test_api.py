@@ -235,3 +235,36 @@ def test_a_load_with_the_observer_off_is_the_disturbance_experiments_run(realiza
         assert np.array_equal(mine.position, theirs.position) and np.array_equal(mine.control, theirs.control)
         peak[observer] = np.max(np.abs(mine.position))
     assert 0 < peak[True] < peak[False]
+
+
+def test_verify_board_refuses_a_folder_it_did_not_write_before_printing(tmp_path):
+    """`verify_board` replaces its folder as `run` does: one holding a file piezo-smc did not write is refused
+    (an OSError naming it) before anything is printed or simulated."""
+    import io
+
+    from piezo_smc.compare.run.output import OutputError
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "todo.txt").write_text("mine\n")
+    printed = io.StringIO()
+    with pytest.raises(OutputError, match="todo.txt"):
+        ps.verify_board(mine, out=printed)
+    assert printed.getvalue() == "" and (mine / "todo.txt").read_text() == "mine\n"
+
+
+@pytest.mark.slow
+@pytest.mark.ngspice
+def test_verify_board_is_what_the_command_line_prints(tmp_path):
+    """``piezo-smc verify`` is a client of `verify_board`: the command's output is the function's, then the
+    files written and the verdict; the frozen board passes and its files are there."""
+    import io
+
+    printed = io.StringIO()
+    verdict = ps.verify_board(tmp_path / "api", out=printed)
+    assert verdict.passed and verdict.failures == ()
+    assert all((tmp_path / "api" / name.rstrip("/")).exists() for name in verdict.files)
+    done = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "verify", "--out", str(tmp_path / "cli")],
+                          capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == printed.getvalue() + (f"written: {tmp_path / 'cli'}/bom.csv, bom.md, loop_gain.png, "
+                                                "schematics/\nverify: PASS\n")

@@ -1,4 +1,5 @@
-"""The public API: the plant, the frozen designs, one simulation, an experiment's ensembles, verification.
+"""The public API: the plant, the frozen designs, one simulation, an experiment's ensembles, verification
+(`verify`: the blocks; `verify_board`: the whole of ``piezo-smc verify``, into a folder).
 
     import piezo_smc as ps
     plant = ps.plant()                                   # the default stage, amplifier and sensor
@@ -42,10 +43,10 @@ from piezo_smc.laws.result import Metrics, RunInfo, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams, load_plant
 
-__all__ = ["REALIZATIONS", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult", "ExperimentResult",
-           "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine",
-           "Statistic", "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate",
-           "verify"]
+__all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
+           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
+           "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "design", "experiment", "experiments",
+           "plant", "simulate", "verify", "verify_board"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
 _FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
@@ -105,18 +106,21 @@ def plant(params: str | Path | None = None) -> PlantParams:
 
 
 def design(realization: str = "analog", *, plant: PlantParams | None = None, options: RunOptions | None = None,
-           rule: DesignRule | None = None) -> Design:
-    """The design `run` uses for `realization` (``'ideal'`` shares the circuit's): for the default plant and
-    rule the frozen one (`designs/*.toml`), else the design rule's search (cached). ``.spec`` holds the
+           rule: DesignRule | None = None, base: DesignSpec | None = None) -> Design:
+    """The design `run` uses for `realization` (``'ideal'`` shares the circuit's): for the default plant, rule
+    and base the frozen one (`designs/*.toml`), else the design rule's search (cached). ``.spec`` holds the
     figures, ``.margins`` every case of the rule, ``.source`` where it came from. A `ValueError` when the
-    rule finds none."""
+    rule finds none. `options`: the loop's sample rate, delay and method (``'dsp'``) or op-amp (``'analog'``);
+    `base`: the rule's start and its fixed figures (default `DesignSpec()`; a parameter file's ``[design]``
+    table, `piezo-smc params`)."""
     _known(realization)
-    return _designed(realization, plant or PlantParams(), options or RunOptions(), rule or DesignRule())
+    return _designed(realization, plant or PlantParams(), options or RunOptions(), rule or DesignRule(), base)
 
 
-def _designed(realization: str, plant: PlantParams, options: RunOptions, rule: DesignRule) -> Design:
+def _designed(realization: str, plant: PlantParams, options: RunOptions, rule: DesignRule,
+              base: DesignSpec | None = None) -> Design:
     """`design`'s answer (`compare.run.design.design_for` with `options`' keys; the ideal loop gets the circuit's)."""
-    return design_for(realization, plant, DesignSpec(), rule, options.realization_options(realization),
+    return design_for(realization, plant, base or DesignSpec(), rule, options.realization_options(realization),
                       options.realization_options("analog"))
 
 
@@ -374,3 +378,84 @@ def verify(*, plant: PlantParams | None = None, design: Design | DesignSpec | No
     spec = (_designed("analog", plant, RunOptions(opamp=opamp), DesignRule()).spec if design is None else
             design.spec if isinstance(design, Design) else design)
     return verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, out=out)
+
+
+#: The files `verify_board` writes into its folder (with `monte_carlo`: `MONTE_CARLO_FILES` too).
+BOARD_FILES = ("bom.csv", "bom.md", "loop_gain.png", "schematics/")
+MONTE_CARLO_FILES = ("montecarlo.csv", "montecarlo.png", "worst_draw.csv")
+
+
+@dataclass(frozen=True)
+class BoardVerdict:
+    """What `verify_board` found: `failures` names each check at fault (empty: the board passes); `files`
+    the files it wrote into its folder."""
+
+    failures: tuple[str, ...]
+    files: tuple[str, ...]
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+
+def verify_board(folder: str | Path, *, plant: PlantParams | None = None, design: Design | None = None,
+                 frozen: Design | None = None, opamp: str | None = None, design_opamp: str | None = None,
+                 board=None, rule: DesignRule | None = None, monte_carlo: int = 0, seed: int = 1, executor=None,
+                 out: TextIO | None = None) -> BoardVerdict:
+    """The whole of ``piezo-smc verify``: the checks of a board before it is built, printed to `out` (default
+    stdout) and written into `folder` (replaced whole, as `run`'s folder: only when every check ran; refused
+    when it holds anything piezo-smc did not write). `BOARD_FILES`, with `monte_carlo` N also
+    `MONTE_CARLO_FILES`.
+
+    The checks: `verify`'s BOM, realized-vs-designed values and block ``.ac``; the loop gain broken at the
+    HV-amplifier input (margins, M_s; ngspice ``.ac``); the board's closed-loop poles and M_s against the
+    rule's bound; the per-part sensitivity table (a part looser than it allows fails); the op-amps' static
+    error; with `monte_carlo` N, N boards of drawn parts (`seed`) and the worst-case corners on `executor`
+    (default local processes), their yield and tracking corners.
+
+    plant : default `plant()`;  design : the `Design` the board realizes (default the frozen board's,
+        `design("analog")`);  frozen : the frozen board's `Design`, for the line saying which design is checked
+        (default `design("analog")`);  opamp : the op-amp model in every section (default `RunOptions().opamp`;
+        a vendor ``FILE.lib:SUBCKT:PINS``);  design_opamp : the op-amp spec `design` was made on (default
+        `opamp`);  board : a `circuits.parts` board (default the shipped BOM, `circuits.parts.shipped_board`);
+    rule : its ``max_sensitivity`` is the M_s bound (default `DesignRule()`).
+    """
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.circuits.parts import shipped_board
+    from piezo_smc.circuits.schematics import write_schematics
+    from piezo_smc.circuits.verify import verify as verify_blocks
+    from piezo_smc.compare.report import verification as words
+    from piezo_smc.compare.run import verification as vf
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.preflight import check_buildable
+    from piezo_smc.laws.smc_dob import design as gains_of
+    plant, rule, opamp = plant or PlantParams(), rule or DesignRule(), opamp or RunOptions().opamp
+    frozen = frozen or _designed("analog", plant, RunOptions(), rule)
+    design = design or frozen
+    spec, folder = design.spec, Path(folder)
+    check_buildable(plant, spec)
+    board = board or shipped_board(controller_blocks(plant, gains_of(plant, spec)))
+    check_replaceable(folder)
+    print(vf.design_text(plant, design, frozen, design_opamp or opamp), file=out)
+    executor = executor or (LocalExecutor(None, progress=False) if monte_carlo else None)
+    ms_bound = rule.max_sensitivity
+    with atomic_dir(folder) as stage:
+        failures = [] if verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, board=board,
+                                       out=out) else ["a block at fault"]
+        found, _ = vf.loop_gain_figure(stage, plant, spec, opamp, board.values)
+        print(words.margins_text(found), file=out)
+        text, loop_failures = vf.closed_loop_verdict(plant, spec, board, found, ms_bound)
+        print(text, file=out)
+        failures += loop_failures
+        text, part_failures = vf.sensitivity_text(plant, spec, board, ms_bound)
+        print(text, file=out)
+        failures += part_failures
+        print(words.static_text(vf.static_error(plant, spec, opamp, board.values)), file=out)
+        vf.write_bom(stage, plant, spec, opamp, board)
+        write_schematics(stage / "schematics", plant, spec)
+        if monte_carlo:
+            mc = vf.run_monte_carlo(plant, spec, opamp, monte_carlo, seed, board, executor)
+            print(words.summary(mc, monte_carlo, seed, board, opamp, ms_bound), file=out)
+            vf.write_monte_carlo(stage, mc)
+            failures += words.monte_carlo_failures(mc)
+    return BoardVerdict(tuple(failures), BOARD_FILES + (MONTE_CARLO_FILES if monte_carlo else ()))

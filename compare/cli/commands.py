@@ -8,6 +8,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from piezo_smc.compare.api.public import REALIZATIONS, RunOptions, design, verify_board
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
@@ -16,6 +17,8 @@ from piezo_smc.compare.run import registry
 from piezo_smc.compare.run.console import emit
 
 NETLIST_DIR = Path(__file__).resolve().parents[2] / "netlists"
+#: The run options every command starts from (the sample rate, the op-amp ...: one source, `RunOptions`).
+DEFAULTS = RunOptions()
 
 
 def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
@@ -36,7 +39,6 @@ def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
 
 def cmd_run(args) -> int:
     from piezo_smc.compare.run.comparison import Plan, run_plan
-    from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, SEEDS
     from piezo_smc.compare.run.executors import LocalExecutor
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
 
@@ -55,7 +57,7 @@ def cmd_run(args) -> int:
             raise UsageError(f"--gains fixed runs the [design] table as given, so the [rule] table of {args.params} "
                              "would be ignored: remove it or use --gains rule")
     runs = [e for e in experiments if isinstance(e, ex.Experiment)]        # the reference runs
-    realizations = args.realizations or ["ideal", "analog", "dsp"]
+    realizations = args.realizations or list(REALIZATIONS)
     warn_unused_options(args, realizations if runs else [], {e.system for e in experiments})
     check_replaceable(args.out)
     _preflight(args, runs, realizations, plant, spec)
@@ -71,7 +73,7 @@ def cmd_run(args) -> int:
                 system_options=system_options(args),
                 budget=not args.no_budget and args.reference is None,
                 params_file=None if args.params is None else str(args.params), rule=load_rule(args.params),
-                seeds=args.seeds or SEEDS, analog_seeds=args.analog_seeds or ANALOG_SEEDS,
+                seeds=args.seeds or DEFAULTS.seeds, analog_seeds=args.analog_seeds or DEFAULTS.analog_seeds,
                 dsp_seeds=args.dsp_seeds or args.seeds,
                 fixed_gains=args.gains == "fixed")
     executor = LocalExecutor(args.jobs, progress=not args.quiet, memory=_user_model_memory(args))
@@ -85,9 +87,9 @@ def cmd_run(args) -> int:
 def _circuit_design(args):
     """(plant, the circuit's spec by the design rule) of a command's --params and --opamp (a vendor model's
     loop with its measured GBW, as `run` and `design` design it)."""
-    from piezo_smc.compare.run.design import analog_design
-    plant, spec = load_params(args.params)
-    return plant, analog_design(plant, spec, load_rule(args.params), getattr(args, "opamp", None) or "tl07x").spec
+    plant, base = load_params(args.params)
+    options = replace(DEFAULTS, opamp=getattr(args, "opamp", None) or DEFAULTS.opamp)
+    return plant, design("analog", plant=plant, options=options, rule=load_rule(args.params), base=base).spec
 
 
 def _board(args, plant, spec):
@@ -95,19 +97,18 @@ def _board(args, plant, spec):
     from piezo_smc.circuits.blocks import controller_blocks
     from piezo_smc.circuits.bom import read_bom
     from piezo_smc.circuits.parts import parse_tolerance, shipped_board
-    from piezo_smc.laws.smc_dob import design
-    blocks = controller_blocks(plant, design(plant, spec))
-    board = shipped_board(blocks) if args.parts is None else read_bom(args.parts, blocks, args.opamp or "tl07x")
+    from piezo_smc.laws.smc_dob import design as gains_of
+    blocks = controller_blocks(plant, gains_of(plant, spec))
+    board = shipped_board(blocks) if args.parts is None else read_bom(args.parts, blocks, args.opamp or DEFAULTS.opamp)
     return board.with_tolerance(parse_tolerance(args.tolerance)) if getattr(args, "tolerance", None) else board
 
 
 def _verify_design(args):
     """(plant, the design verify checks, the frozen TL07x design): a vendor model checks the frozen board
     (each op-amp section its model) unless ``--redesign`` asks for the rule on its own loop."""
-    from piezo_smc.compare.run.design import analog_design
     plant, base = load_params(args.params)
     rule = load_rule(args.params)
-    frozen = analog_design(plant, base, rule, "tl07x")
+    frozen = design("analog", plant=plant, rule=rule, base=base)
     if args.redesign and ":" not in args.opamp:
         raise UsageError(f"--redesign: the built-in {args.opamp} has its own design already; --redesign asks for "
                          "the rule on a vendor model's loop (--opamp FILE.lib:SUBCKT)")
@@ -115,7 +116,8 @@ def _verify_design(args):
         raise UsageError("--gbw is the GBW of a redesign's loop model: give it with --redesign")
     if ":" in args.opamp and not args.redesign:
         return plant, frozen, frozen
-    return plant, analog_design(plant, base, rule, _design_opamp(args)), frozen
+    return plant, design("analog", plant=plant, options=replace(DEFAULTS, opamp=_design_opamp(args)), rule=rule,
+                         base=base), frozen
 
 
 def _design_opamp(args) -> str:
@@ -125,49 +127,24 @@ def _design_opamp(args) -> str:
 
 
 def cmd_verify(args) -> int:
-    from piezo_smc.circuits.schematics import write_schematics
-    from piezo_smc.circuits.verify import verify
-    from piezo_smc.compare.report import verification as words
-    from piezo_smc.compare.run import verification as vf
-    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     from piezo_smc.compare.run.preflight import check_buildable
     check_choices(args)
     if args.parts is not None:
         from piezo_smc.circuits.bom import check_parts_file
         check_parts_file(args.parts)
     plant, chosen, frozen = _verify_design(args)
-    spec = chosen.spec
-    check_buildable(plant, spec)
-    board = _board(args, plant, spec)
+    check_buildable(plant, chosen.spec)
+    board = _board(args, plant, chosen.spec)
     if chosen is not frozen:
         board = replace(board, source=f"{board.source}, redesigned for {args.opamp.split(':')[1]}: not the frozen board")
-    check_replaceable(args.out)
-    print(vf.design_text(plant, chosen, frozen, _design_opamp(args)))
-    executor = _executor(args, "Monte Carlo circuits") if args.monte_carlo else None
-    ms_bound = load_rule(args.params).max_sensitivity
-    with atomic_dir(args.out) as stage:
-        failures = [] if verify(plant, spec, opamp=args.opamp, monte_carlo=args.monte_carlo or 0, seed=args.seed,
-                                board=board) else ["a block at fault"]
-        found, _ = vf.loop_gain_figure(stage, plant, spec, args.opamp, board.values)
-        print(words.margins_text(found))
-        text, loop_failures = vf.closed_loop_verdict(plant, spec, board, found, ms_bound)
-        print(text)
-        failures += loop_failures
-        text, part_failures = vf.sensitivity_text(plant, spec, board, ms_bound)
-        print(text)
-        failures += part_failures
-        print(words.static_text(vf.static_error(plant, spec, args.opamp, board.values)))
-        vf.write_bom(stage, plant, spec, args.opamp, board)
-        write_schematics(stage / "schematics", plant, spec)
-        if args.monte_carlo:
-            mc = vf.run_monte_carlo(plant, spec, args.opamp, args.monte_carlo, args.seed, board, executor)
-            print(words.summary(mc, args.monte_carlo, args.seed, board, args.opamp, ms_bound))
-            vf.write_monte_carlo(stage, mc)
-            failures += words.monte_carlo_failures(mc)
-    print(f"written: {args.out}/bom.csv, bom.md, loop_gain.png, schematics/"
-          + (", montecarlo.csv, montecarlo.png, worst_draw.csv" if args.monte_carlo else ""))
-    print(f"verify: {'FAIL (' + '; '.join(failures) + ')' if failures else 'PASS'}")
-    return EXIT_FAILED if failures else EXIT_OK
+    verdict = verify_board(args.out, plant=plant, design=chosen, frozen=frozen, opamp=args.opamp,
+                           design_opamp=_design_opamp(args), board=board, rule=load_rule(args.params),
+                           monte_carlo=args.monte_carlo or 0, seed=args.seed,
+                           executor=_executor(args, "Monte Carlo circuits") if args.monte_carlo else None)
+    first, *rest = verdict.files
+    print(f"written: {args.out}/{first}, {', '.join(rest)}")
+    print(f"verify: {'FAIL (' + '; '.join(verdict.failures) + ')' if verdict.failures else 'PASS'}")
+    return EXIT_FAILED if verdict.failures else EXIT_OK
 
 
 def cmd_board(args) -> int:
@@ -176,7 +153,7 @@ def cmd_board(args) -> int:
     from piezo_smc.compare.run.board import FILES, write_board
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     from piezo_smc.compare.run.preflight import check_buildable
-    models = ["tl07x"]
+    models = [DEFAULTS.opamp]
     for name in args.noise_opamp or []:
         if ":" in name:
             try:
@@ -269,7 +246,7 @@ def _preflight_sweep(args, plant, spec) -> None:
     if "analog" in args.realizations:
         preflight.check_buildable(plant, spec)
     if "dsp" in args.realizations:
-        for fs in sorted({10e3, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # 10 kHz: the frequency sweep's
+        for fs in sorted({DEFAULTS.sample_rate, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # the frequency sweep's
             preflight.warn_code_noise(plant, spec, ["dsp"], fs)
 
 
@@ -290,9 +267,7 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_design(args) -> int:
-    from piezo_smc.compare.run.design import analog_design, dsp_design
     from piezo_smc.compare.run.design import design_text
-    from piezo_smc.discrete.platform import DEFAULT_DELAY
     check_choices(args)
     if args.write or args.check:
         return _frozen_designs(args)
@@ -303,12 +278,14 @@ def cmd_design(args) -> int:
     if args.realization == "dsp":
         if args.opamp is not None:
             raise UsageError("--opamp is for --realization analog")
-        d = dsp_design(plant, spec, rule, args.sample_rate or 10e3, "euler",
-                       DEFAULT_DELAY if args.delay is None else args.delay)
+        options = replace(DEFAULTS, sample_rate=args.sample_rate or DEFAULTS.sample_rate,
+                          delay=DEFAULTS.delay if args.delay is None else args.delay)
+        d = design("dsp", plant=plant, options=options, rule=rule, base=spec)
     else:
         if args.sample_rate is not None or args.delay is not None:
             raise UsageError("--sample-rate and --delay are for --realization dsp")
-        d = analog_design(plant, spec, rule, args.opamp or "tl07x")
+        d = design("analog", plant=plant, options=replace(DEFAULTS, opamp=args.opamp or DEFAULTS.opamp), rule=rule,
+                   base=spec)
     print(design_text(d, plant), end="")
     return EXIT_OK
 
@@ -336,7 +313,7 @@ def cmd_codegen(args) -> int:
     from piezo_smc.compare.run.codegen import write_law
     plant, spec = load_params(args.params)
     text = write_law(args.out, plant, spec, load_rule(args.params), precision=args.precision, method=args.method,
-                     sample_rate=args.sample_rate or 10e3, delay=args.delay, law=args.law)
+                     sample_rate=args.sample_rate or DEFAULTS.sample_rate, delay=args.delay, law=args.law)
     print(text, end="")
     return EXIT_OK
 

@@ -9,9 +9,11 @@ from pathlib import Path
 
 from piezo_smc.compare.run import registry as ex
 from piezo_smc.compare.cli import commands
+from piezo_smc.compare.cli.commands import DEFAULTS
 from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean
 from piezo_smc.compare.report.build import package_version
 from piezo_smc.compare.run.console import one_line, shorten
+from piezo_smc.compare.run.ensemble import DSP_SEEDS
 from piezo_smc.discrete.law import MAX_DELAY
 
 DESCRIPTION = """\
@@ -44,6 +46,12 @@ MAX_JOBS = 256               # worker processes
 MAX_MONTE_CARLO = 100_000    # Monte Carlo circuits (each one ngspice closed loop)
 MAX_SEED = 2**63 - 1         # a Monte Carlo seed numpy takes
 MAX_POINTS = 200             # values of a sweep's --frequencies or --sample-rates
+
+
+def _opamps() -> str:
+    """The built-in op-amp models, the default marked: "ideal, tl07x (default), op27"."""
+    from piezo_smc.circuits.opamps import OPAMPS
+    return ", ".join(f"{n} (default)" if n == DEFAULTS.opamp else n for n in OPAMPS)
 
 
 def _positive(kind, minimum: float = 0.0, strict: bool = True, maximum: float | None = None):
@@ -158,36 +166,36 @@ def build_parser() -> argparse.ArgumentParser:
                           "e.g. sine:pp=20e-6,f=10 (kinds: sine, triangle, pulse, heartbeat)")
     run.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     run.add_argument("--sample-rate", type=_positive(float), metavar="HZ",
-                     help="DSP sample rate [Hz] (default 10000, the paper's)")
+                     help=f"DSP sample rate [Hz] (default {DEFAULTS.sample_rate:g}, the paper's)")
     run.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N",
                      help="worker processes (default: one per core)")
     run.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
-    run.add_argument("--opamp", metavar="NAME", help="op-amp model of the analog circuit: ideal, tl07x (default), op27, "
+    run.add_argument("--opamp", metavar="NAME", help=f"op-amp model of the analog circuit: {_opamps()}, "
                                                    "or a vendor model FILE.lib:SUBCKT[:PINS] (see verify --pins)")
     run.add_argument("--max-step", type=_positive(float), metavar="SECONDS",
-                     help="analog: ngspice transient max step [s] between 1e-07 and 0.001 (default 2e-05; noise-free runs "
+                     help=f"analog: ngspice transient max step [s] between 1e-07 and 0.001 (default {DEFAULTS.max_step:g}; noise-free runs "
                           "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
     for _, option in ex.SYSTEM_OPTIONS:
         run.add_argument(option.flag, metavar="NAME", help=option.help)
     run.add_argument("--seeds", type=_positive(int, maximum=MAX_SEEDS), default=None, metavar="N",
-                     help="noise seeds per noisy figure (default 8): every row is the mean over seeds s..s+N-1, "
+                     help=f"noise seeds per noisy figure (default {DEFAULTS.seeds}): every row is the mean over seeds s..s+N-1, "
                           "with its spread (s: [sensor] noise_seed, default 1)")
     run.add_argument("--dsp-seeds", type=_positive(int, maximum=MAX_SEEDS), default=None, metavar="M",
-                     help="seeds of the DSP's main rows (default: 64, then more in batches of 64 until the "
+                     help=f"seeds of the DSP's main rows (default: {DSP_SEEDS}, then more in batches of {DSP_SEEDS} until the "
                           "standard error of every DSP mean is below 1 nm, at most 1024; --seeds N alone runs "
                           "the DSP on N seeds too); the DSP's delay band runs on --seeds")
     run.add_argument("--analog-seeds", type=_positive(int, maximum=MAX_SEEDS), default=None, metavar="K",
-                     help="seeds the analog circuit runs in ngspice (default 1); the rest of its ensemble comes "
+                     help=f"seeds the analog circuit runs in ngspice (default {DEFAULTS.analog_seeds}); the rest of its ensemble comes "
                           "from the ideal loop by control variate (K >= N: ngspice on every seed)")
     run.add_argument("--delay", type=_positive(float, 0, strict=False, maximum=MAX_DELAY), metavar="SAMPLES",
-                     help="DSP compute delay [samples] (default 0.2: the DS1102's 22 us latency on the loop's "
+                     help=f"DSP compute delay [samples] (default {DEFAULTS.delay:g}: the DS1102's 22 us latency on the loop's "
                           "0.1-sample sub-step, see `piezo-smc params`); the report also shows the DSP over 0..1 "
                           "sample")
     run.add_argument("--gains", choices=["rule", "fixed"], default="rule",
                      help="rule (default): each realization designed by the design rule for its own loop "
                           "(`piezo-smc design`); fixed: every realization runs the [design] table as given")
     run.add_argument("--dsp-law", choices=["python", "c", "c-float32", "c-q15", "c-q31"], default=None,
-                     help="what computes the DSP's DAC codes: python (default, the law's state space), c (the "
+                     help=f"what computes the DSP's DAC codes: {DEFAULTS.law} (default, the law's state space), c (the "
                           "generated C law in double, built with the system compiler through cffi at first use), "
                           "c-float32 (single precision, the C31's), c-q15 / c-q31 (fixed point); a C law also runs "
                           "the Python law beside it and the report counts the DAC codes that differ")
@@ -214,8 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "rule's M_s bound, a part is looser than the sensitivity table allows, or (Monte Carlo) a "
                     "tracking corner or the yield's 95 % lower bound misses its target.")
     verify.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
-    verify.add_argument("--opamp", default="tl07x", metavar="NAME|FILE.lib:SUBCKT",
-                        help="op-amp model: ideal, tl07x (default), op27, or a vendor subcircuit by path "
+    verify.add_argument("--opamp", default=DEFAULTS.opamp, metavar="NAME|FILE.lib:SUBCKT",
+                        help=f"op-amp model: {_opamps()}, or a vendor subcircuit by path "
                              "(pins IN+ IN- V+ V- OUT unless --pins; powered from +-15 V)")
     verify.add_argument("--pins", metavar="ORDER",
                         help="the vendor subcircuit's port order by role, e.g. out,in-,in+,v+,v- "
@@ -269,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     board.add_argument("--parts", type=Path, metavar="FILE.csv",
                        help="your board: a bom.csv as verify writes it, edited (default: the shipped BOM)")
     board.add_argument("--noise-opamp", action="append", default=None, metavar="NAME|FILE.lib:SUBCKT",
-                       help="an op-amp model for the noise analysis beside tl07x (repeatable), e.g. a vendor "
+                       help=f"an op-amp model for the noise analysis beside {DEFAULTS.opamp} (repeatable), e.g. a vendor "
                             "model whose devices carry noise")
     board.add_argument("--temperature", type=_celsius_range, default=(0.0, 50.0), metavar="LOW..HIGH",
                        help="range of the static-error drift in degC (default 0..50)")
@@ -325,10 +333,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "or parts than its figures give).")
     des.add_argument("--realization", choices=["analog", "dsp"], default="analog",
                      help="analog (default: the circuit's loop, also the ideal loop's gains) or dsp")
-    des.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="dsp: sample rate [Hz] (default 10000)")
+    des.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help=f"dsp: sample rate [Hz] (default {DEFAULTS.sample_rate:g})")
     des.add_argument("--delay", type=_positive(float, 0, strict=False, maximum=MAX_DELAY), metavar="SAMPLES",
-                     help="dsp: compute delay [samples] (default 0.2, the DS1102's latency)")
-    des.add_argument("--opamp", metavar="NAME", help="analog: op-amp model (default tl07x)")
+                     help=f"dsp: compute delay [samples] (default {DEFAULTS.delay:g}, the DS1102's latency)")
+    des.add_argument("--opamp", metavar="NAME", help=f"analog: op-amp model (default {DEFAULTS.opamp})")
     des.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     frozen = des.add_mutually_exclusive_group()
     frozen.add_argument("--write", action="store_true",
@@ -352,15 +360,15 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--precision", choices=["double", "float32", "q15", "q31"], default="double",
                      help="arithmetic of the law: double (default), float32 (the DS1102's TMS320C31), q15 or q31 "
                           "(16/32-bit fixed point with saturation)")
-    gen.add_argument("--method", choices=["euler", "backward", "tustin"], default="euler",
-                     help="discretization (default euler, the paper's; docs/dsp.md)")
+    gen.add_argument("--method", choices=["euler", "backward", "tustin"], default=DEFAULTS.method,
+                     help=f"discretization (default {DEFAULTS.method}, the paper's; docs/dsp.md)")
     gen.add_argument("--law", choices=["firmware", "paper"], default="firmware",
                      help="firmware (default: anti-windup on the written value, a latched fault writing mid-scale, "
                           "bumpless start, ADC range check) or paper (the paper's law, which "
                           "run simulates)")
-    gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help="sample rate [Hz] (default 10000)")
+    gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help=f"sample rate [Hz] (default {DEFAULTS.sample_rate:g})")
     gen.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
-                     help="compute delay [samples] the design is made for (default 0.2, the DS1102's latency)")
+                     help=f"compute delay [samples] the design is made for (default {DEFAULTS.delay:g}, the DS1102's latency)")
     gen.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     gen.set_defaults(func=commands.cmd_codegen)
 
