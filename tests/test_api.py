@@ -268,3 +268,15 @@ def test_verify_board_is_what_the_command_line_prints(tmp_path):
     assert done.returncode == 0, done.stderr
     assert done.stdout == printed.getvalue() + (f"written: {tmp_path / 'cli'}/bom.csv, bom.md, loop_gain.png, "
                                                 "schematics/\nverify: PASS\n")
+
+
+def test_codegen_writes_the_module_the_command_line_writes(tmp_path, capsys):
+    """``piezo-smc codegen`` is a client of `codegen`: the same law, byte for byte, for the same options (the
+    20 kHz design here, the command's --sample-rate), and the same words printed (its folder named)."""
+    from piezo_smc.compare.cli.main import main
+    text = ps.codegen(tmp_path / "api", options=ps.RunOptions(sample_rate=20e3), precision="float32")
+    assert main(["codegen", "--out", str(tmp_path / "cli"), "--sample-rate", "20000", "--precision", "float32"]) == 0
+    assert capsys.readouterr().out == text.replace(str(tmp_path / "api"), str(tmp_path / "cli"))
+    for name in ("piezo_law.c", "piezo_law.h", "recorded.txt"):
+        assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    assert "20000" in (tmp_path / "api" / "piezo_law.h").read_text()

@@ -45,8 +45,8 @@ from piezo_smc.plants.pea import PlantParams, load_plant
 
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
-           "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "design", "experiment", "experiments",
-           "plant", "simulate", "verify", "verify_board"]
+           "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
+           "experiment", "experiments", "plant", "simulate", "verify", "verify_board"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
 _FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
@@ -459,3 +459,33 @@ def verify_board(folder: str | Path, *, plant: PlantParams | None = None, design
             vf.write_monte_carlo(stage, mc)
             failures += words.monte_carlo_failures(mc)
     return BoardVerdict(tuple(failures), BOARD_FILES + (MONTE_CARLO_FILES if monte_carlo else ()))
+
+
+def codegen(folder: str | Path, *, plant: PlantParams | None = None, base: DesignSpec | None = None,
+            rule: DesignRule | None = None, options: RunOptions | None = None, precision: str = "double",
+            law: str = "firmware") -> str:
+    """The DSP law of the design `run` uses (`design("dsp", ...)` for `options`' sample rate, method and delay)
+    as a C99 module with its replay check in `folder` (``make -C folder check``), what ``piezo-smc codegen``
+    writes; returns what it prints. `precision`: ``'double'``, ``'float32'``, ``'q15'`` or ``'q31'``; `law`:
+    ``'firmware'`` (anti-windup, a latched fault, bumpless start) or ``'paper'``. `folder` is replaced whole,
+    as `run`'s folder (`compare.run.codegen.write_law`)."""
+    from piezo_smc.compare.run.codegen import write_law
+    options = options or RunOptions()
+    return write_law(Path(folder), plant or PlantParams(), base or DesignSpec(), rule or DesignRule(),
+                     precision=precision, method=options.method, sample_rate=options.sample_rate,
+                     delay=options.delay, law=law)
+
+
+def calibrate(realization: str = "analog", *, plant: PlantParams | None = None, base: DesignSpec | None = None,
+              rule: DesignRule | None = None) -> float:
+    """The sensor noise RMS [m] that makes `realization`'s ensemble mean pp error on yannier-fig8 the paper's
+    50 nm, as ``piezo-smc calibrate`` finds it (`compare.run.calibration.calibrate`: a bisection; ``'analog'``
+    the ideal ensemble plus the circuit's ngspice offset, ``'ideal'`` the ideal loop alone). Edits nothing:
+    the value goes into a parameter file's ``[sensor]`` table as ``noise_rms``."""
+    from piezo_smc.compare.run import preflight
+    from piezo_smc.compare.run.calibration import calibrate as bisect
+    plant = plant or PlantParams()
+    base = base or DesignSpec()
+    if realization == "analog":
+        preflight.check_buildable(plant, base)
+    return bisect(plant, base, realization=realization, rule=rule or DesignRule())

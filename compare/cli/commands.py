@@ -8,7 +8,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from piezo_smc.compare.api.public import REALIZATIONS, RunOptions, design, verify_board
+from piezo_smc.compare.api.public import REALIZATIONS, RunOptions, calibrate, codegen, design, verify_board
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
@@ -251,13 +251,9 @@ def _preflight_sweep(args, plant, spec) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from piezo_smc.compare.run import preflight
-    from piezo_smc.compare.run.calibration import calibrate
     from piezo_smc.plants.pea import PlantParams
     plant, spec = load_params(args.params)
-    if args.realization == "analog":
-        preflight.check_buildable(plant, spec)
-    value = calibrate(plant, spec, realization=args.realization, rule=load_rule(args.params))
+    value = calibrate(args.realization, plant=plant, base=spec, rule=load_rule(args.params))
     used = "the default, in plants/pea.py" if plant.sensor.noise_rms == PlantParams().sensor.noise_rms \
         else f"from {args.params}"
     print(f"sensor.noise_rms = {value:.4g} m ({value * 1e9:.3f} nm RMS) makes {args.realization} "
@@ -310,10 +306,11 @@ def _frozen_designs(args) -> int:
 
 
 def cmd_codegen(args) -> int:
-    from piezo_smc.compare.run.codegen import write_law
     plant, spec = load_params(args.params)
-    text = write_law(args.out, plant, spec, load_rule(args.params), precision=args.precision, method=args.method,
-                     sample_rate=args.sample_rate or DEFAULTS.sample_rate, delay=args.delay, law=args.law)
+    options = replace(DEFAULTS, sample_rate=args.sample_rate or DEFAULTS.sample_rate, method=args.method,
+                      delay=DEFAULTS.delay if args.delay is None else args.delay)
+    text = codegen(args.out, plant=plant, base=spec, rule=load_rule(args.params), options=options,
+                   precision=args.precision, law=args.law)
     print(text, end="")
     return EXIT_OK
 
