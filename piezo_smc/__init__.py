@@ -24,14 +24,14 @@ from typing import TYPE_CHECKING
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
            "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
-           "experiment", "experiments", "plant", "simulate", "verify", "verify_board"]
+           "experiment", "experiments", "plant", "run", "simulate", "verify", "verify_board"]
 
 if TYPE_CHECKING:                           # static tools see the names and their types
     from piezo_smc.compare.api.public import (REALIZATIONS, BoardVerdict, Design, DesignRejected, DesignRule,
                                               DesignSpec, EnsembleResult, ExperimentResult, Heartbeat, LoadSine,
                                               LoadStep, Metrics, PlantParams, Pulse, Rest, RunInfo, RunOptions, Sine,
                                               Statistic, TrackingResult, Triangle, calibrate, codegen, design,
-                                              experiment, experiments, plant, simulate, verify, verify_board)
+                                              experiment, experiments, plant, run, simulate, verify, verify_board)
 
 
 def __getattr__(name: str):

@@ -280,3 +280,42 @@ def test_codegen_writes_the_module_the_command_line_writes(tmp_path, capsys):
     for name in ("piezo_law.c", "piezo_law.h", "recorded.txt"):
         assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
     assert "20000" in (tmp_path / "api" / "piezo_law.h").read_text()
+
+
+def test_run_options_given_are_the_ones_that_differ_from_the_defaults():
+    """What a run's plan carries per realization: only what differs from `RunOptions()` (an unchanged default is
+    no option), so `ps.run` and ``piezo-smc run`` with the same values make the same plan."""
+    assert ps.RunOptions().given() == {}
+    assert ps.RunOptions(sample_rate=20e3, opamp="op27", seeds=3).given() == {"dsp": {"sample_rate": 20e3},
+                                                                            "analog": {"opamp": "op27"}}
+    assert ps.RunOptions(sample_rate=ps.RunOptions().sample_rate).given() == {}
+
+
+@pytest.mark.slow
+def test_run_writes_what_the_command_line_writes(tmp_path):
+    """``piezo-smc run`` is a client of `run`: one reference on the ideal and the DSP loop, two seeds, the DSP
+    at 20 kHz, gives the same rows (every figure to the bit, the timings aside) from the function as from the
+    command."""
+    import json
+    table = ps.run(tmp_path / "api", experiments=[ps.Sine(pp=10e-6, f=5)], realizations=("ideal", "dsp"),
+                   options=ps.RunOptions(sample_rate=20e3, seeds=2, dsp_seeds=2), budget=False)
+    done = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--reference",
+                           "sine:pp=10e-6,f=5", "--realizations", "ideal,dsp", "--seeds", "2", "--sample-rate", "20000",
+                           "--quiet", "--out", str(tmp_path / "cli")], capture_output=True, text=True, cwd=ROOT,
+                          timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(table)
+    rows = [json.loads((tmp_path / side / "summary.json").read_text())["rows"] for side in ("api", "cli")]
+    assert [r["realization"] for r in rows[0]] == ["ideal", "dsp"] and len(rows[0]) == len(rows[1])
+    assert _untimed(rows[0]) == _untimed(rows[1])
+
+
+#: A row's figures that are the machine's time, not the run's result.
+TIMINGS = ("wall_s", "real_time_factor")
+
+
+def _untimed(value):
+    """`value` (rows of summary.json) without its `TIMINGS`, at every depth."""
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k not in TIMINGS}
+    return [_untimed(v) for v in value] if isinstance(value, list) else value

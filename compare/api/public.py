@@ -46,7 +46,7 @@ from piezo_smc.plants.pea import PlantParams, load_plant
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
            "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
-           "experiment", "experiments", "plant", "simulate", "verify", "verify_board"]
+           "experiment", "experiments", "plant", "run", "simulate", "verify", "verify_board"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
 _FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
@@ -78,6 +78,14 @@ class RunOptions:
     seeds: int = SEEDS
     analog_seeds: int = ANALOG_SEEDS
     dsp_seeds: int | None = None
+
+    def given(self) -> dict[str, dict[str, Any]]:
+        """The options of each realization that differ from `RunOptions()`'s, by realization (what a run's plan
+        carries: ``{"dsp": {"sample_rate": 20000.0}}``; an unchanged default is no option)."""
+        default = RunOptions()
+        out = {r: {k: v for k, v in self.realization_options(r).items() if v != default.realization_options(r)[k]}
+               for r in REALIZATIONS}
+        return {r: o for r, o in out.items() if o}
 
     def realization_options(self, realization: str) -> dict[str, Any]:
         """The keyword options of `realization`'s simulate function (and of its design's key)."""
@@ -489,3 +497,43 @@ def calibrate(realization: str = "analog", *, plant: PlantParams | None = None, 
     if realization == "analog":
         preflight.check_buildable(plant, base)
     return bisect(plant, base, realization=realization, rule=rule or DesignRule())
+
+
+def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment | Scripted | Callable] | None = None,
+        realizations: Sequence[str] = REALIZATIONS, plant: PlantParams | None = None, base: DesignSpec | None = None,
+        options: RunOptions | None = None, rule: DesignRule | None = None,
+        systems: Mapping[str, Mapping[str, Any]] | None = None, budget: bool = True, fixed_gains: bool = False,
+        board_values: Mapping[str, Any] | None = None, params_file: str | Path | None = None, executor=None) -> str:
+    """The whole of ``piezo-smc run`` into the folder `out`: summary.json, summary.md, report.html, figures/,
+    traces/ (`compare.run.comparison.run_plan`); returns the table it prints. `out` is replaced whole, only when
+    every run succeeded, and refused when it holds anything piezo-smc did not write (`compare.run.output`).
+
+    experiments : names of `experiments()` (default all), the registry's entries, or references (`Sine` ...:
+        one custom experiment each);  realizations : of the reference runs;  plant, base, rule : as `design`;
+    options : `RunOptions` (its counts of seeds; the DSP's and the circuit's options where they differ from
+        the defaults);  systems : a system's own options, e.g. ``{"liu": {"parameter_set": "robust"}}``;
+    budget : the error-budget runs;  fixed_gains : every realization runs `base` as given (no design rule);
+    board_values : the circuit's part values (a ``--parts`` board's ``.values``);  params_file : the parameter
+        file the plant came from, for the provenance;  executor : default local processes, one per core.
+    The checks before a run (`compare.run.preflight`: reach, stability with fixed gains, a buildable circuit)
+    are the caller's: ``piezo-smc run`` makes them, `simulate` makes the reach and design checks.
+    """
+    from piezo_smc.compare.run.comparison import Plan, run_plan
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    options = options or RunOptions()
+    chosen = [REGISTRY[e] if isinstance(e, str) and e in REGISTRY else e if isinstance(e, (Experiment, Scripted))
+              else experiment(e).entry for e in (experiments if experiments is not None else list(REGISTRY))]
+    for r in realizations:
+        _known(r)
+    given = options.given()
+    if board_values is not None:
+        given.setdefault("analog", {})["values"] = dict(board_values)
+    plan = Plan(chosen, list(realizations), plant or PlantParams(), base or DesignSpec(), given,
+                system_options={k: dict(v) for k, v in (systems or {}).items()}, budget=budget,
+                params_file=None if params_file is None else str(params_file), rule=rule or DesignRule(),
+                seeds=options.seeds, analog_seeds=options.analog_seeds, dsp_seeds=options.dsp_seeds,
+                fixed_gains=fixed_gains)
+    out = Path(out)
+    check_replaceable(out)
+    with atomic_dir(out) as stage:
+        return run_plan(plan, stage, executor or LocalExecutor(None, progress=False))

@@ -8,7 +8,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from piezo_smc.compare.api.public import REALIZATIONS, RunOptions, calibrate, codegen, design, verify_board
+from piezo_smc.compare.api.public import REALIZATIONS, RunOptions, calibrate, codegen, design, run, verify_board
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
@@ -38,9 +38,8 @@ def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
 
 
 def cmd_run(args) -> int:
-    from piezo_smc.compare.run.comparison import Plan, run_plan
     from piezo_smc.compare.run.executors import LocalExecutor
-    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.output import check_replaceable
 
     started = time.perf_counter()
     check_choices(args)
@@ -64,21 +63,19 @@ def cmd_run(args) -> int:
     if args.dsp_law not in (None, "python") and "dsp" in realizations and runs:
         from piezo_smc.plants.native import compiler
         compiler()                                       # one line, exit 2, before anything runs
-    options = realization_options(args)
+    values = None
     if args.parts is not None:
         if "analog" not in realizations or not runs:
             raise UsageError("--parts is the analog circuit's board: select the analog realization and an experiment")
-        options.setdefault("analog", {})["values"] = _board(args, *_circuit_design(args)).values
-    plan = Plan(experiments, realizations, plant, spec, options,
-                system_options=system_options(args),
-                budget=not args.no_budget and args.reference is None,
-                params_file=None if args.params is None else str(args.params), rule=load_rule(args.params),
-                seeds=args.seeds or DEFAULTS.seeds, analog_seeds=args.analog_seeds or DEFAULTS.analog_seeds,
-                dsp_seeds=args.dsp_seeds or args.seeds,
-                fixed_gains=args.gains == "fixed")
+        values = _board(args, *_circuit_design(args)).values
+    given = {k: v for by_realization in realization_options(args).values() for k, v in by_realization.items()}
+    options = replace(DEFAULTS, **given, seeds=args.seeds or DEFAULTS.seeds,
+                      analog_seeds=args.analog_seeds or DEFAULTS.analog_seeds, dsp_seeds=args.dsp_seeds or args.seeds)
     executor = LocalExecutor(args.jobs, progress=not args.quiet, memory=_user_model_memory(args))
-    with atomic_dir(args.out) as stage:
-        table = run_plan(plan, stage, executor)
+    table = run(args.out, experiments=experiments, realizations=realizations, plant=plant, base=spec, options=options,
+                rule=load_rule(args.params), systems=system_options(args),
+                budget=not args.no_budget and args.reference is None, fixed_gains=args.gains == "fixed",
+                board_values=values, params_file=args.params, executor=executor)
     emit(f"{table}report: {args.out / 'report.html'} (beside it: summary.md, summary.json, figures/, traces/)\n"
          f"elapsed: {time.perf_counter() - started:.1f} s\n", args.out)
     return EXIT_OK
