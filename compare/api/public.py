@@ -8,6 +8,7 @@
     result.metrics(0.2).error_pp                         # [m] over the window from 0.2 s on
     fig8 = ps.experiment("yannier-fig8").run(realizations=("ideal", "dsp"), seeds=4)
     fig8["dsp"].error_pp.mean, fig8["dsp"].error_pp.se   # [m] the ensemble's mean and standard error
+    ps.run("results")                                    # the whole of `piezo-smc run`, into a folder
 
 Defaults are the designs `piezo-smc run` uses: the frozen ones for the default plant
 (`compare.run.design`), the design rule's search for any other plant. A design given by hand is
