@@ -25,6 +25,10 @@ def test_the_site_builds_without_warnings(tmp_path):
         assert docstring.split("\n")[0].split("`")[0].strip() in api
     examples = (tmp_path / "site" / "examples" / "index.html").read_text()
     assert "One reference, the three realizations, the frozen designs" in examples        # the script itself
+    findings = (tmp_path / "site" / "findings" / "index.html").read_text()
+    headline = (ROOT / "README.md").read_text().split("[start:headline]", 1)[1].split("[end:headline]", 1)[0]
+    rows = [line.split("|")[1].strip() for line in headline.splitlines() if line.startswith("| yannier-")]
+    assert len(rows) == 6 and all(row in findings for row in rows)     # the README's table, one source
 
 
 def test_the_reference_documents_every_public_function_and_type():
@@ -41,6 +45,21 @@ def test_the_readme_points_to_the_api_docs():
     readme = (ROOT / "README.md").read_text()
     section = readme.split("## Python API", 1)[1].split("\n## ", 1)[0]
     assert "import piezo_smc as ps" in section and "make docs" in section and "docs/guide.md" in section
+
+
+def test_every_page_the_readme_links_is_in_the_sites_nav():
+    """The README is a newcomer's page: the detail it points to lives in docs/, each page in mkdocs.yml's nav."""
+    import yaml
+    linked = set(re.findall(r"\]\(docs/([\w-]+\.md)\)", (ROOT / "README.md").read_text()))
+
+    def pages(entry):
+        if isinstance(entry, str):
+            return {entry}
+        items = entry.values() if isinstance(entry, dict) else entry
+        return set().union(*(pages(e) for e in items))
+    nav = pages(yaml.safe_load((ROOT / "mkdocs.yml").read_text())["nav"])
+    assert {"cli.md", "findings.md", "layers.md", "codegen.md", "performance.md"} <= linked
+    assert linked <= nav and all((ROOT / "docs" / page).is_file() for page in linked), linked - nav
 
 
 def _printed_block(page: str) -> list[str]:
