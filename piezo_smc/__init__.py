@@ -24,14 +24,16 @@ from typing import TYPE_CHECKING
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
            "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
-           "experiment", "experiments", "plant", "run", "simulate", "verify", "verify_board"]
+           "experiment", "experiments", "plant", "run", "simulate", "stale_netlists", "verify", "verify_board",
+           "write_netlists"]
 
 if TYPE_CHECKING:                           # static tools see the names and their types
     from piezo_smc.compare.api.public import (REALIZATIONS, BoardVerdict, Design, DesignRejected, DesignRule,
                                               DesignSpec, EnsembleResult, ExperimentResult, Heartbeat, LoadSine,
                                               LoadStep, Metrics, PlantParams, Pulse, Rest, RunInfo, RunOptions, Sine,
                                               Statistic, TrackingResult, Triangle, calibrate, codegen, design,
-                                              experiment, experiments, plant, run, simulate, verify, verify_board)
+                                              experiment, experiments, plant, run, simulate, stale_netlists, verify,
+                                              verify_board, write_netlists)
 
 
 def __getattr__(name: str):

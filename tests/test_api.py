@@ -319,3 +319,15 @@ def _untimed(value):
     if isinstance(value, dict):
         return {k: _untimed(v) for k, v in value.items() if k not in TIMINGS}
     return [_untimed(v) for v in value] if isinstance(value, list) else value
+
+
+def test_the_netlists_written_are_the_checked_in_ones_and_an_edit_is_stale(tmp_path):
+    """`write_netlists` writes the decks `piezo-smc netlists` checks in (the package's netlists/ is current);
+    a deck edited afterwards is the one `stale_netlists` names."""
+    assert public.NETLISTS_DIR == ROOT / "netlists" and ps.stale_netlists() == []
+    paths = ps.write_netlists(tmp_path)
+    assert sorted(p.name for p in paths) == sorted(p.name for p in (ROOT / "netlists").glob("*") if p.name != "README.md")
+    assert all(p.read_text() == (ROOT / "netlists" / p.name).read_text() for p in paths)
+    assert ps.stale_netlists(tmp_path) == []
+    (tmp_path / "closed_loop_fig8.cir").write_text("* edited\n")
+    assert ps.stale_netlists(tmp_path) == ["closed_loop_fig8.cir"]

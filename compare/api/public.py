@@ -47,7 +47,8 @@ from piezo_smc.plants.pea import PlantParams, load_plant
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
            "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
-           "experiment", "experiments", "plant", "run", "simulate", "verify", "verify_board"]
+           "experiment", "experiments", "plant", "run", "simulate", "stale_netlists", "verify", "verify_board",
+           "write_netlists"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
 _FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
@@ -538,3 +539,37 @@ def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment |
     check_replaceable(out)
     with atomic_dir(out) as stage:
         return run_plan(plan, stage, executor or LocalExecutor(None, progress=False))
+
+
+#: The checked-in SPICE decks of the default parameters (netlists/ beside the layers: the checkout's top-level
+#: folder, or piezo_smc/netlists in an installed wheel).
+NETLISTS_DIR = Path(__file__).resolve().parents[2] / "netlists"
+
+
+def _netlist_inputs(plant: PlantParams | None, base: DesignSpec | None, rule: DesignRule | None):
+    """(plant, the circuit's design spec, the analog experiments) of the decks, the circuit checked buildable."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.run.preflight import check_buildable
+    plant = plant or PlantParams()
+    spec = design("analog", plant=plant, rule=rule, base=base).spec
+    check_buildable(plant, spec)
+    return plant, spec, [e for e in EXPERIMENTS.values() if e.paper_realization == "analog"]
+
+
+def write_netlists(folder: str | Path = NETLISTS_DIR, *, plant: PlantParams | None = None,
+                   base: DesignSpec | None = None, rule: DesignRule | None = None) -> list[Path]:
+    """Write every block deck and closed-loop deck of the circuit's design into `folder` (default
+    `NETLISTS_DIR`), each standalone for ``ngspice -b``, as ``piezo-smc netlists`` does; return their paths.
+    Only files headed by piezo-smc's mark are replaced; a user's file by such a name is refused
+    (`compare.run.output.replace_files`), other files are left alone."""
+    from piezo_smc.circuits.netlist_files import MARK, decks
+    from piezo_smc.compare.run.output import replace_files
+    return replace_files(Path(folder), decks(*_netlist_inputs(plant, base, rule)), MARK)
+
+
+def stale_netlists(folder: str | Path = NETLISTS_DIR, *, plant: PlantParams | None = None,
+                   base: DesignSpec | None = None, rule: DesignRule | None = None) -> list[str]:
+    """The names of the decks missing from `folder` or differing from what `write_netlists` would write
+    (empty: current), as ``piezo-smc netlists --check`` finds them."""
+    from piezo_smc.circuits.netlist_files import stale_netlists as stale
+    return stale(Path(folder), *_netlist_inputs(plant, base, rule))

@@ -6,9 +6,9 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
-from piezo_smc.compare.api.public import REALIZATIONS, RunOptions, calibrate, codegen, design, run, verify_board
+from piezo_smc.compare.api.public import (NETLISTS_DIR, REALIZATIONS, RunOptions, calibrate, codegen, design, run,
+                                          stale_netlists, verify_board, write_netlists)
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
@@ -16,7 +16,6 @@ from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, chec
 from piezo_smc.compare.run import registry
 from piezo_smc.compare.run.console import emit
 
-NETLIST_DIR = Path(__file__).resolve().parents[2] / "netlists"
 #: The run options every command starts from (the sample rate, the op-amp ...: one source, `RunOptions`).
 DEFAULTS = RunOptions()
 
@@ -192,19 +191,15 @@ def _executor(args, phase: str):
 
 
 def cmd_netlists(args) -> int:
-    from piezo_smc.circuits.netlist_files import MARK, decks, stale_netlists
-    from piezo_smc.compare.run.output import replace_files
-    from piezo_smc.compare.run.preflight import check_buildable
-    plant, spec = _circuit_design(args)
-    check_buildable(plant, spec)
-    analog = [e for e in ex.EXPERIMENTS.values() if e.paper_realization == "analog"]
     if args.params is not None and args.dir is None:
         raise UsageError("--params needs --dir: the checked-in netlists/ hold the default parameters' decks")
-    folder = NETLIST_DIR if args.dir is None else args.dir
+    folder = NETLISTS_DIR if args.dir is None else args.dir
+    plant, base = load_params(args.params)
+    circuit = {"plant": plant, "base": base, "rule": load_rule(args.params)}
     if args.check:
         if not folder.is_dir():
             raise UsageError(f"--dir {folder}: no such folder")
-        stale = stale_netlists(folder, plant, spec, analog)
+        stale = stale_netlists(folder, **circuit)
         if stale:
             again = " ".join(["piezo-smc netlists"] + ([] if args.dir is None else ["--dir", str(args.dir)])
                              + ([] if args.params is None else ["--params", str(args.params)]))
@@ -212,7 +207,7 @@ def cmd_netlists(args) -> int:
             return EXIT_FAILED
         print(f"netlists in {folder} are current")
         return EXIT_OK
-    paths = replace_files(folder, decks(plant, spec, analog), MARK)
+    paths = write_netlists(folder, **circuit)
     print(f"wrote {len(paths)} decks into {folder}")
     return EXIT_OK
 
