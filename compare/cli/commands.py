@@ -7,8 +7,9 @@ import sys
 import time
 from dataclasses import replace
 
-from piezo_smc.compare.api.public import (NETLISTS_DIR, REALIZATIONS, RunOptions, calibrate, codegen, design, run,
-                                          stale_netlists, verify_board, write_netlists)
+from piezo_smc.compare.api.public import (NETLISTS_DIR, REALIZATIONS, DesignRule, DesignSpec, PlantParams, RunOptions,
+                                          calibrate, codegen, design, run, stale_netlists, verify_board,
+                                          write_netlists)
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
@@ -243,7 +244,6 @@ def _preflight_sweep(args, plant, spec) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from piezo_smc.plants.pea import PlantParams
     plant, spec = load_params(args.params)
     value = calibrate(args.realization, plant=plant, base=spec, rule=load_rule(args.params))
     used = "the default, in plants/pea.py" if plant.sensor.noise_rms == PlantParams().sensor.noise_rms \
@@ -318,10 +318,7 @@ def _where_set(name: str) -> str:
 
 def cmd_params(args) -> int:
     from piezo_smc.discrete.platform import DS1102Timing
-    from piezo_smc.laws.design_rule import DesignRule
-    from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.config import describe
-    from piezo_smc.plants.pea import PlantParams
 
     def table(plant, spec, rule):
         return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
