@@ -195,3 +195,139 @@ def test_an_experiment_reproduces_the_frozen_predictions():
         assert len(e.seeds) == frozen["n"]
         assert e.error_pp.mean == pytest.approx(frozen["mean_m"], abs=_tolerance(frozen)), name
         assert e.error_pp.se == pytest.approx(frozen["se_m"], rel=0.05), name
+
+
+def test_a_reference_beyond_the_stroke_is_refused_as_run_refuses_it():
+    """`simulate` checks the reach as `run` does (`compare.run.preflight.check_reach`, the stage's -1.46..108.7 um
+    at the default rails): a span wider than the stroke and an offset past its upper end are each one
+    ValueError naming the end and the fix; check=False runs it (the stage saturates short of the reference: the
+    stroke's ends are a slow cycle's, a 5 Hz one overshoots them by a few um)."""
+    from piezo_smc.plants.pea import stroke
+    low, high = stroke(ps.PlantParams())
+    wide = ps.Sine(pp=2 * (high - low), f=5)
+    with pytest.raises(ValueError, match=r"^the reference spans .* wider than the .* um the stage reaches at the "
+                                         r"amplifier rails .*: lower its pp .* give simulate\(\.\.\., check=False\)"):
+        ps.simulate("ideal", wide)
+    with pytest.raises(ValueError, match=r"^the reference reaches .* above the upper end .*lower its offset"):
+        ps.simulate("dsp", ps.Sine(pp=10e-6, f=5, offset=high))
+    with pytest.raises(ValueError, match=r"^the reference .* wider than"):      # a function with a duration
+        ps.simulate("ideal", lambda t: wide(t), duration=0.3)
+    saturated = ps.simulate("ideal", wide, check=False)            # the rails hold it: it spans ~0.53 x its 220 um
+    assert np.ptp(saturated.position) < 0.75 * wide.pp
+
+
+@pytest.mark.parametrize("realization", ["ideal", "dsp"])
+def test_a_load_with_the_observer_off_is_the_disturbance_experiments_run(realization):
+    """`simulate(..., load=, observer=)` is the disturbance experiments' run (`compare.run.disturbance.simulate`)
+    to the bit, observer on and off, and the load moves the stage at rest (the observer off: further)."""
+    from piezo_smc.compare.cases import disturbance as dist
+    from piezo_smc.compare.run import disturbance as dz
+    plant = ps.PlantParams()
+    quiet = replace(plant, sensor=replace(plant.sensor, noise_rms=0.0))
+    step = dist.DISTURBANCES["disturbance-step-rest"][0]
+    level = dist.force_level(plant)
+    spec = ps.design(realization).spec
+    peak = {}
+    for observer in (True, False):
+        theirs = dz.simulate(realization, step, plant, spec, level, observer)
+        mine = ps.simulate(realization, ps.Rest(), plant=quiet, design=spec, duration=step.duration,
+                           load=ps.LoadStep(level, step.onset), observer=observer)
+        assert np.array_equal(mine.position, theirs.position) and np.array_equal(mine.control, theirs.control)
+        peak[observer] = np.max(np.abs(mine.position))
+    assert 0 < peak[True] < peak[False]
+
+
+def test_verify_board_refuses_a_folder_it_did_not_write_before_printing(tmp_path):
+    """`verify_board` replaces its folder as `run` does: one holding a file piezo-smc did not write is refused
+    (an OSError naming it) before anything is printed or simulated."""
+    import io
+
+    from piezo_smc.compare.run.output import OutputError
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "todo.txt").write_text("mine\n")
+    printed = io.StringIO()
+    with pytest.raises(OutputError, match="todo.txt"):
+        ps.verify_board(mine, out=printed)
+    assert printed.getvalue() == "" and (mine / "todo.txt").read_text() == "mine\n"
+
+
+@pytest.mark.slow
+@pytest.mark.ngspice
+def test_verify_board_is_what_the_command_line_prints(tmp_path):
+    """``piezo-smc verify`` is a client of `verify_board`: the command's output is the function's, then the
+    files written and the verdict; the frozen board passes and its files are there."""
+    import io
+
+    printed = io.StringIO()
+    verdict = ps.verify_board(tmp_path / "api", out=printed)
+    assert verdict.passed and verdict.failures == ()
+    assert all((tmp_path / "api" / name.rstrip("/")).exists() for name in verdict.files)
+    done = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "verify", "--out", str(tmp_path / "cli")],
+                          capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == printed.getvalue() + (f"written: {tmp_path / 'cli'}/bom.csv, bom.md, loop_gain.png, "
+                                                "schematics/\nverify: PASS\n")
+
+
+def test_codegen_writes_the_module_the_command_line_writes(tmp_path, capsys):
+    """``piezo-smc codegen`` is a client of `codegen`: the same law, byte for byte, for the same options (the
+    20 kHz design here, the command's --sample-rate), and the same words printed (its folder named)."""
+    from piezo_smc.compare.cli.main import main
+    text = ps.codegen(tmp_path / "api", options=ps.RunOptions(sample_rate=20e3), precision="float32")
+    assert main(["codegen", "--out", str(tmp_path / "cli"), "--sample-rate", "20000", "--precision", "float32"]) == 0
+    assert capsys.readouterr().out == text.replace(str(tmp_path / "api"), str(tmp_path / "cli"))
+    for name in ("piezo_law.c", "piezo_law.h", "recorded.txt"):
+        assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    assert "20000" in (tmp_path / "api" / "piezo_law.h").read_text()
+
+
+def test_run_options_given_are_the_ones_that_differ_from_the_defaults():
+    """What a run's plan carries per realization: only what differs from `RunOptions()` (an unchanged default is
+    no option), so `ps.run` and ``piezo-smc run`` with the same values make the same plan."""
+    assert ps.RunOptions().given() == {}
+    assert ps.RunOptions(sample_rate=20e3, opamp="op27", seeds=3).given() == {"dsp": {"sample_rate": 20e3},
+                                                                            "analog": {"opamp": "op27"}}
+    assert ps.RunOptions(sample_rate=ps.RunOptions().sample_rate).given() == {}
+
+
+@pytest.mark.slow
+def test_run_writes_what_the_command_line_writes(tmp_path):
+    """``piezo-smc run`` is a client of `run`: one reference on the ideal and the DSP loop, two seeds, the DSP
+    at 20 kHz, gives the same rows (every figure to the bit, the timings aside) from the function as from the
+    command."""
+    import json
+    table = ps.run(tmp_path / "api", experiments=[ps.Sine(pp=10e-6, f=5)], realizations=("ideal", "dsp"),
+                   options=ps.RunOptions(sample_rate=20e3, seeds=2, dsp_seeds=2), budget=False)
+    done = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--reference",
+                           "sine:pp=10e-6,f=5", "--realizations", "ideal,dsp", "--seeds", "2", "--sample-rate", "20000",
+                           "--quiet", "--out", str(tmp_path / "cli")], capture_output=True, text=True, cwd=ROOT,
+                          timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(table)
+    rows = [json.loads((tmp_path / side / "summary.json").read_text())["rows"] for side in ("api", "cli")]
+    assert [r["realization"] for r in rows[0]] == ["ideal", "dsp"] and len(rows[0]) == len(rows[1])
+    assert _untimed(rows[0]) == _untimed(rows[1])
+
+
+#: A row's figures that are the machine's time, not the run's result.
+TIMINGS = ("wall_s", "real_time_factor")
+
+
+def _untimed(value):
+    """`value` (rows of summary.json) without its `TIMINGS`, at every depth."""
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k not in TIMINGS}
+    return [_untimed(v) for v in value] if isinstance(value, list) else value
+
+
+def test_the_netlists_written_are_the_checked_in_ones_and_an_edit_is_stale(tmp_path):
+    """`write_netlists` writes the decks `piezo-smc netlists` checks in (the package's netlists/ is current);
+    a deck edited afterwards is the one `stale_netlists` names."""
+    assert public.NETLISTS_DIR == ROOT / "netlists" and ps.stale_netlists() == []
+    paths = ps.write_netlists(tmp_path)
+    assert sorted(p.name for p in paths) == sorted(p.name for p in (ROOT / "netlists").glob("*") if p.name != "README.md")
+    assert all(p.read_text() == (ROOT / "netlists" / p.name).read_text() for p in paths)
+    assert ps.stale_netlists(tmp_path) == []
+    (tmp_path / "closed_loop_fig8.cir").write_text("* edited\n")
+    assert ps.stale_netlists(tmp_path) == ["closed_loop_fig8.cir"]

@@ -1,4 +1,5 @@
-"""The public API: the plant, the frozen designs, one simulation, an experiment's ensembles, verification.
+"""The public API: the plant, the frozen designs, one simulation, an experiment's ensembles, verification
+(`verify`: the blocks; `verify_board`: the whole of ``piezo-smc verify``, into a folder).
 
     import piezo_smc as ps
     plant = ps.plant()                                   # the default stage, amplifier and sensor
@@ -7,6 +8,7 @@
     result.metrics(0.2).error_pp                         # [m] over the window from 0.2 s on
     fig8 = ps.experiment("yannier-fig8").run(realizations=("ideal", "dsp"), seeds=4)
     fig8["dsp"].error_pp.mean, fig8["dsp"].error_pp.se   # [m] the ensemble's mean and standard error
+    ps.run("results")                                    # the whole of `piezo-smc run`, into a folder
 
 Defaults are the designs `piezo-smc run` uses: the frozen ones for the default plant
 (`compare.run.design`), the design rule's search for any other plant. A design given by hand is
@@ -24,13 +26,14 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 from piezo_smc.circuits.blocks import CircuitSpec
 from piezo_smc.circuits.closed_loop import MAX_STEP
 from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.compare.cases.disturbance import LoadSine, LoadStep, Rest
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
 from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FROZEN, design_for, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.executors import LocalExecutor
-from piezo_smc.compare.run.preflight import DSP_METHOD
+from piezo_smc.compare.run.preflight import DSP_METHOD, SIMULATE_ANYWAY, Unworkable, check_reach
 from piezo_smc.compare.run.registry import REGISTRY
 from piezo_smc.compare.run.runner import REALIZATIONS, Task, realization as simulate_function, run_tasks
 from piezo_smc.discrete.law import SampledLoop
@@ -41,9 +44,11 @@ from piezo_smc.laws.result import Metrics, RunInfo, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams, load_plant
 
-__all__ = ["REALIZATIONS", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult", "ExperimentResult",
-           "Heartbeat", "Metrics", "PlantParams", "Pulse", "RunInfo", "RunOptions", "Sine", "Statistic",
-           "TrackingResult", "Triangle", "design", "experiment", "experiments", "plant", "simulate", "verify"]
+__all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
+           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
+           "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
+           "experiment", "experiments", "plant", "run", "simulate", "stale_netlists", "verify", "verify_board",
+           "write_netlists"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
 _FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
@@ -76,6 +81,14 @@ class RunOptions:
     analog_seeds: int = ANALOG_SEEDS
     dsp_seeds: int | None = None
 
+    def given(self) -> dict[str, dict[str, Any]]:
+        """The options of each realization that differ from `RunOptions()`'s, by realization (what a run's plan
+        carries: ``{"dsp": {"sample_rate": 20000.0}}``; an unchanged default is no option)."""
+        default = RunOptions()
+        out = {r: {k: v for k, v in self.realization_options(r).items() if v != default.realization_options(r)[k]}
+               for r in REALIZATIONS}
+        return {r: o for r, o in out.items() if o}
+
     def realization_options(self, realization: str) -> dict[str, Any]:
         """The keyword options of `realization`'s simulate function (and of its design's key)."""
         _known(realization)
@@ -103,18 +116,21 @@ def plant(params: str | Path | None = None) -> PlantParams:
 
 
 def design(realization: str = "analog", *, plant: PlantParams | None = None, options: RunOptions | None = None,
-           rule: DesignRule | None = None) -> Design:
-    """The design `run` uses for `realization` (``'ideal'`` shares the circuit's): for the default plant and
-    rule the frozen one (`designs/*.toml`), else the design rule's search (cached). ``.spec`` holds the
+           rule: DesignRule | None = None, base: DesignSpec | None = None) -> Design:
+    """The design `run` uses for `realization` (``'ideal'`` shares the circuit's): for the default plant, rule
+    and base the frozen one (`designs/*.toml`), else the design rule's search (cached). ``.spec`` holds the
     figures, ``.margins`` every case of the rule, ``.source`` where it came from. A `ValueError` when the
-    rule finds none."""
+    rule finds none. `options`: the loop's sample rate, delay and method (``'dsp'``) or op-amp (``'analog'``);
+    `base`: the rule's start and its fixed figures (default `DesignSpec()`; a parameter file's ``[design]``
+    table, `piezo-smc params`)."""
     _known(realization)
-    return _designed(realization, plant or PlantParams(), options or RunOptions(), rule or DesignRule())
+    return _designed(realization, plant or PlantParams(), options or RunOptions(), rule or DesignRule(), base)
 
 
-def _designed(realization: str, plant: PlantParams, options: RunOptions, rule: DesignRule) -> Design:
+def _designed(realization: str, plant: PlantParams, options: RunOptions, rule: DesignRule,
+              base: DesignSpec | None = None) -> Design:
     """`design`'s answer (`compare.run.design.design_for` with `options`' keys; the ideal loop gets the circuit's)."""
-    return design_for(realization, plant, DesignSpec(), rule, options.realization_options(realization),
+    return design_for(realization, plant, base or DesignSpec(), rule, options.realization_options(realization),
                       options.realization_options("analog"))
 
 
@@ -156,7 +172,7 @@ def check_design(realization: str, spec: DesignSpec, *, plant: PlantParams | Non
 def simulate(realization: str, reference: Callable, *, plant: PlantParams | None = None,
              design: Design | DesignSpec | None = None, duration: float | None = None,
              options: RunOptions | None = None, rule: DesignRule | None = None, check: bool = True,
-             nodes: bool = True) -> TrackingResult:
+             nodes: bool = True, load: Callable | None = None, observer: bool = True) -> TrackingResult:
     """One closed-loop run of `realization` (``'ideal'``, ``'analog'`` in ngspice, ``'dsp'``) on `reference`
     (t [s] -> x_d [m]; `Sine`, `Triangle`, `Pulse`, `Heartbeat` or any function), from rest.
 
@@ -164,10 +180,16 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
         design `run` uses (`design(realization, ...)`).  duration : [s], default the reference's run length
         (a start-up of at least one period and 0.1 s, then one period: `compare.cases.references.run_length`).
     options : `RunOptions`;  rule : the design rule (default `DesignRule()`), of the default design and the check;
-    check : refuse a given design that the rule's cases reject on this loop (`check_design`); False runs it as
-        it is.
+    check : refuse a given design that the rule's cases reject on this loop (`check_design`), and a reference
+        that leaves the positions the stage reaches at the amplifier rails (`ValueError` naming the end of the
+        stroke it passes and the fix, as `run` refuses it); False runs either as it is, to watch it diverge or
+        saturate.
     nodes : the analog run also returns its op-amp outputs, phi, u_smc and the observer's estimate u_hat as
         ``result.signals`` (`circuits.closed_loop.node_signals`).
+    load : t [s] -> the load force F_ext [N] on the stage (`LoadStep`, `LoadSine` or any function; None: none),
+        as the disturbance experiments apply it (`Rest` holds the stage at x_d = 0 meanwhile).
+    observer : False runs the law without its disturbance observer (its estimate u_hat is 0, u = u_smc; the
+        circuit's observer disconnected), the disturbance experiments' "observer off".
     """
     _known(realization)
     plant, options, rule = plant or PlantParams(), options or RunOptions(), rule or DesignRule()
@@ -184,10 +206,26 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
             raise ValueError("duration: give the run's length [s] for a reference that is not Sine, Triangle, Pulse "
                              "or Heartbeat")
         duration = run_length(reference)
+    if check:
+        _check_reach(reference, duration, plant)
     kwargs = options.realization_options(realization)
     if realization == "analog" and nodes:
         kwargs["nodes"] = True
+    if load is not None or not observer:
+        kwargs.update(load=load, observer=observer)
     return simulate_function(realization)(reference, duration, plant, spec, **kwargs)
+
+
+def _check_reach(reference: Callable, duration: float, plant: PlantParams) -> None:
+    """`run`'s reach check (`compare.run.preflight.check_reach`) of `reference` over [0, `duration`] [s], its
+    way out said for a script (``check=False``, not the command line's option)."""
+    try:
+        check_reach([replace(custom(reference), duration=duration) if hasattr(reference, "period") else
+                     Experiment("custom", "-", f"reference {reference!r}", reference, "none", None, None,
+                                duration=duration, startup=0.0)], plant)
+    except Unworkable as exc:                     # its message begins with the experiment's name, "custom"
+        said = str(exc).replace(f"give {SIMULATE_ANYWAY}", "give simulate(..., check=False)")
+        raise ValueError(f"the reference{said.removeprefix('custom')}") from None
 
 
 @dataclass(frozen=True)
@@ -350,3 +388,188 @@ def verify(*, plant: PlantParams | None = None, design: Design | DesignSpec | No
     spec = (_designed("analog", plant, RunOptions(opamp=opamp), DesignRule()).spec if design is None else
             design.spec if isinstance(design, Design) else design)
     return verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, out=out)
+
+
+#: The files `verify_board` writes into its folder (with `monte_carlo`: `MONTE_CARLO_FILES` too).
+BOARD_FILES = ("bom.csv", "bom.md", "loop_gain.png", "schematics/")
+MONTE_CARLO_FILES = ("montecarlo.csv", "montecarlo.png", "worst_draw.csv")
+
+
+@dataclass(frozen=True)
+class BoardVerdict:
+    """What `verify_board` found: `failures` names each check at fault (empty: the board passes); `files`
+    the files it wrote into its folder."""
+
+    failures: tuple[str, ...]
+    files: tuple[str, ...]
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+
+def verify_board(folder: str | Path, *, plant: PlantParams | None = None, design: Design | None = None,
+                 frozen: Design | None = None, opamp: str | None = None, design_opamp: str | None = None,
+                 board=None, rule: DesignRule | None = None, monte_carlo: int = 0, seed: int = 1, executor=None,
+                 out: TextIO | None = None) -> BoardVerdict:
+    """The whole of ``piezo-smc verify``: the checks of a board before it is built, printed to `out` (default
+    stdout) and written into `folder` (replaced whole, as `run`'s folder: only when every check ran; refused
+    when it holds anything piezo-smc did not write). `BOARD_FILES`, with `monte_carlo` N also
+    `MONTE_CARLO_FILES`.
+
+    The checks: `verify`'s BOM, realized-vs-designed values and block ``.ac``; the loop gain broken at the
+    HV-amplifier input (margins, M_s; ngspice ``.ac``); the board's closed-loop poles and M_s against the
+    rule's bound; the per-part sensitivity table (a part looser than it allows fails); the op-amps' static
+    error; with `monte_carlo` N, N boards of drawn parts (`seed`) and the worst-case corners on `executor`
+    (default local processes), their yield and tracking corners.
+
+    plant : default `plant()`;  design : the `Design` the board realizes (default the frozen board's,
+        `design("analog")`);  frozen : the frozen board's `Design`, for the line saying which design is checked
+        (default `design("analog")`);  opamp : the op-amp model in every section (default `RunOptions().opamp`;
+        a vendor ``FILE.lib:SUBCKT:PINS``);  design_opamp : the op-amp spec `design` was made on (default
+        `opamp`);  board : a `circuits.parts` board (default the shipped BOM, `circuits.parts.shipped_board`);
+    rule : its ``max_sensitivity`` is the M_s bound (default `DesignRule()`).
+    """
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.circuits.parts import shipped_board
+    from piezo_smc.circuits.schematics import write_schematics
+    from piezo_smc.circuits.verify import verify as verify_blocks
+    from piezo_smc.compare.report import verification as words
+    from piezo_smc.compare.run import verification as vf
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.preflight import check_buildable
+    from piezo_smc.laws.smc_dob import design as gains_of
+    plant, rule, opamp = plant or PlantParams(), rule or DesignRule(), opamp or RunOptions().opamp
+    frozen = frozen or _designed("analog", plant, RunOptions(), rule)
+    design = design or frozen
+    spec, folder = design.spec, Path(folder)
+    check_buildable(plant, spec)
+    board = board or shipped_board(controller_blocks(plant, gains_of(plant, spec)))
+    check_replaceable(folder)
+    print(vf.design_text(plant, design, frozen, design_opamp or opamp), file=out)
+    executor = executor or (LocalExecutor(None, progress=False) if monte_carlo else None)
+    ms_bound = rule.max_sensitivity
+    with atomic_dir(folder) as stage:
+        failures = [] if verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, board=board,
+                                       out=out) else ["a block at fault"]
+        found, _ = vf.loop_gain_figure(stage, plant, spec, opamp, board.values)
+        print(words.margins_text(found), file=out)
+        text, loop_failures = vf.closed_loop_verdict(plant, spec, board, found, ms_bound)
+        print(text, file=out)
+        failures += loop_failures
+        text, part_failures = vf.sensitivity_text(plant, spec, board, ms_bound)
+        print(text, file=out)
+        failures += part_failures
+        print(words.static_text(vf.static_error(plant, spec, opamp, board.values)), file=out)
+        vf.write_bom(stage, plant, spec, opamp, board)
+        write_schematics(stage / "schematics", plant, spec)
+        if monte_carlo:
+            mc = vf.run_monte_carlo(plant, spec, opamp, monte_carlo, seed, board, executor)
+            print(words.summary(mc, monte_carlo, seed, board, opamp, ms_bound), file=out)
+            vf.write_monte_carlo(stage, mc)
+            failures += words.monte_carlo_failures(mc)
+    return BoardVerdict(tuple(failures), BOARD_FILES + (MONTE_CARLO_FILES if monte_carlo else ()))
+
+
+def codegen(folder: str | Path, *, plant: PlantParams | None = None, base: DesignSpec | None = None,
+            rule: DesignRule | None = None, options: RunOptions | None = None, precision: str = "double",
+            law: str = "firmware") -> str:
+    """The DSP law of the design `run` uses (`design("dsp", ...)` for `options`' sample rate, method and delay)
+    as a C99 module with its replay check in `folder` (``make -C folder check``), what ``piezo-smc codegen``
+    writes; returns what it prints. `precision`: ``'double'``, ``'float32'``, ``'q15'`` or ``'q31'``; `law`:
+    ``'firmware'`` (anti-windup, a latched fault, bumpless start) or ``'paper'``. `folder` is replaced whole,
+    as `run`'s folder (`compare.run.codegen.write_law`)."""
+    from piezo_smc.compare.run.codegen import write_law
+    options = options or RunOptions()
+    return write_law(Path(folder), plant or PlantParams(), base or DesignSpec(), rule or DesignRule(),
+                     precision=precision, method=options.method, sample_rate=options.sample_rate,
+                     delay=options.delay, law=law)
+
+
+def calibrate(realization: str = "analog", *, plant: PlantParams | None = None, base: DesignSpec | None = None,
+              rule: DesignRule | None = None) -> float:
+    """The sensor noise RMS [m] that makes `realization`'s ensemble mean pp error on yannier-fig8 the paper's
+    50 nm, as ``piezo-smc calibrate`` finds it (`compare.run.calibration.calibrate`: a bisection; ``'analog'``
+    the ideal ensemble plus the circuit's ngspice offset, ``'ideal'`` the ideal loop alone). Edits nothing:
+    the value goes into a parameter file's ``[sensor]`` table as ``noise_rms``."""
+    from piezo_smc.compare.run import preflight
+    from piezo_smc.compare.run.calibration import calibrate as bisect
+    plant = plant or PlantParams()
+    base = base or DesignSpec()
+    if realization == "analog":
+        preflight.check_buildable(plant, base)
+    return bisect(plant, base, realization=realization, rule=rule or DesignRule())
+
+
+def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment | Scripted | Callable] | None = None,
+        realizations: Sequence[str] = REALIZATIONS, plant: PlantParams | None = None, base: DesignSpec | None = None,
+        options: RunOptions | None = None, rule: DesignRule | None = None,
+        systems: Mapping[str, Mapping[str, Any]] | None = None, budget: bool = True, fixed_gains: bool = False,
+        board_values: Mapping[str, Any] | None = None, params_file: str | Path | None = None, executor=None) -> str:
+    """The whole of ``piezo-smc run`` into the folder `out`: summary.json, summary.md, report.html, figures/,
+    traces/ (`compare.run.comparison.run_plan`); returns the table it prints. `out` is replaced whole, only when
+    every run succeeded, and refused when it holds anything piezo-smc did not write (`compare.run.output`).
+
+    experiments : names of `experiments()` (default all), the registry's entries, or references (`Sine` ...:
+        one custom experiment each);  realizations : of the reference runs;  plant, base, rule : as `design`;
+    options : `RunOptions` (its counts of seeds; the DSP's and the circuit's options where they differ from
+        the defaults);  systems : a system's own options, e.g. ``{"liu": {"parameter_set": "robust"}}``;
+    budget : the error-budget runs;  fixed_gains : every realization runs `base` as given (no design rule);
+    board_values : the circuit's part values (a ``--parts`` board's ``.values``);  params_file : the parameter
+        file the plant came from, for the provenance;  executor : default local processes, one per core.
+    The checks before a run (`compare.run.preflight`: reach, stability with fixed gains, a buildable circuit)
+    are the caller's: ``piezo-smc run`` makes them, `simulate` makes the reach and design checks.
+    """
+    from piezo_smc.compare.run.comparison import Plan, run_plan
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    options = options or RunOptions()
+    chosen = [REGISTRY[e] if isinstance(e, str) and e in REGISTRY else e if isinstance(e, (Experiment, Scripted))
+              else experiment(e).entry for e in (experiments if experiments is not None else list(REGISTRY))]
+    for r in realizations:
+        _known(r)
+    given = options.given()
+    if board_values is not None:
+        given.setdefault("analog", {})["values"] = dict(board_values)
+    plan = Plan(chosen, list(realizations), plant or PlantParams(), base or DesignSpec(), given,
+                system_options={k: dict(v) for k, v in (systems or {}).items()}, budget=budget,
+                params_file=None if params_file is None else str(params_file), rule=rule or DesignRule(),
+                seeds=options.seeds, analog_seeds=options.analog_seeds, dsp_seeds=options.dsp_seeds,
+                fixed_gains=fixed_gains)
+    out = Path(out)
+    check_replaceable(out)
+    with atomic_dir(out) as stage:
+        return run_plan(plan, stage, executor or LocalExecutor(None, progress=False))
+
+
+#: The checked-in SPICE decks of the default parameters (netlists/ beside the layers: the checkout's top-level
+#: folder, or piezo_smc/netlists in an installed wheel).
+NETLISTS_DIR = Path(__file__).resolve().parents[2] / "netlists"
+
+
+def _netlist_inputs(plant: PlantParams | None, base: DesignSpec | None, rule: DesignRule | None):
+    """(plant, the circuit's design spec, the analog experiments) of the decks, the circuit checked buildable."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.run.preflight import check_buildable
+    plant = plant or PlantParams()
+    spec = design("analog", plant=plant, rule=rule, base=base).spec
+    check_buildable(plant, spec)
+    return plant, spec, [e for e in EXPERIMENTS.values() if e.paper_realization == "analog"]
+
+
+def write_netlists(folder: str | Path = NETLISTS_DIR, *, plant: PlantParams | None = None,
+                   base: DesignSpec | None = None, rule: DesignRule | None = None) -> list[Path]:
+    """Write every block deck and closed-loop deck of the circuit's design into `folder` (default
+    `NETLISTS_DIR`), each standalone for ``ngspice -b``, as ``piezo-smc netlists`` does; return their paths.
+    Only files headed by piezo-smc's mark are replaced; a user's file by such a name is refused
+    (`compare.run.output.replace_files`), other files are left alone."""
+    from piezo_smc.circuits.netlist_files import MARK, decks
+    from piezo_smc.compare.run.output import replace_files
+    return replace_files(Path(folder), decks(*_netlist_inputs(plant, base, rule)), MARK)
+
+
+def stale_netlists(folder: str | Path = NETLISTS_DIR, *, plant: PlantParams | None = None,
+                   base: DesignSpec | None = None, rule: DesignRule | None = None) -> list[str]:
+    """The names of the decks missing from `folder` or differing from what `write_netlists` would write
+    (empty: current), as ``piezo-smc netlists --check`` finds them."""
+    from piezo_smc.circuits.netlist_files import stale_netlists as stale
+    return stale(Path(folder), *_netlist_inputs(plant, base, rule))
