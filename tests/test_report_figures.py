@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from piezo_smc.compare.report.html import display_size
 from piezo_smc.compare.report.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
                                               sweep_figure, variant_colours, _realization_colour)
 from piezo_smc.laws.result import TrackingResult
@@ -25,8 +26,22 @@ def test_a_capture_is_a_small_palette_png(tmp_path):
     result = TrackingResult(t, ref, ref - 20e-9, ref - 20e-9 + noise, 0 * t)
     path = scope_figure(result, "test", 0.3, tmp_path / "scope.png", 110e-9)
     with Image.open(path) as image:
-        assert image.mode == "P" and image.size == (640, 440)
+        assert image.mode == "P" and image.size == (1280, 920)          # drawn at 2x ...
+    assert display_size(path.read_bytes()) == (640, 460)               # ... of the page's size
     assert path.stat().st_size < 60_000
+
+
+def test_an_experiment_s_captures_share_one_error_scale(tmp_path):
+    """Two captures of one experiment, errors 20 nm and 400 nm pp: both drawn on the scale that holds 400 nm
+    (the error trace of the small one spans 1/20 of the large one's divisions, not the same height)."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.report.build import error_spans
+    t = np.arange(0, 1.5, 1e-5)
+    ref = EXPERIMENTS["yannier-fig6"].reference(t)
+    results = [TrackingResult(t, ref, ref + e * np.sin(9 * t), ref + e * np.sin(9 * t), 0 * t) for e in (10e-9, 200e-9)]
+    spans = error_spans([(EXPERIMENTS["yannier-fig6"], real, r) for real, r in zip(("ideal", "dsp"), results)])
+    assert spans == {"yannier-fig6": pytest.approx(400e-9, rel=1e-3)}
+    assert scope_scales(1.0, 4.5e-6, spans["yannier-fig6"])[2] == pytest.approx(200e-9)
 
 
 def test_every_variant_has_its_own_colour():
@@ -41,7 +56,7 @@ def test_budget_chart_draws_what_it_has(tmp_path):
                                                   "ideal op-amps": [None, 49.0], "lost": [None, None]},
                      "budget", "pp error [nm]", tmp_path / "b.png")
     with Image.open(path) as image:
-        assert image.size[0] == 900
+        assert image.size[0] == 1800
 
 
 def test_log_ticks_read_as_plain_numbers():

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, ClassVar
 
-from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length, startup
+from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, describe, run_length, startup
 
 #: Evaluation starts at 0.5 s, after the first reversal of each 1 Hz reference: from there
 #: the hysteresis is on its major loop (noise-free, the [0.5, 1.5] s window gives the pp of
@@ -192,5 +192,5 @@ def select(patterns: list[str] | None, known: list[str]) -> list[str]:
 
 def custom(reference) -> Experiment:
     """An experiment from a user's `--reference` (timing: `compare.cases.references.run_length`)."""
-    return Experiment("custom", "-", f"user reference {reference!r}", reference, "none", None, None,
+    return Experiment("custom", "-", describe(reference), reference, "none", None, None,
                       duration=run_length(reference), startup=startup(reference))

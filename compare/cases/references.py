@@ -200,6 +200,32 @@ def parse_reference(text: str):
     return ref
 
 
+def _length_words(metres: float) -> str:
+    """A length [m] as a reader writes it: "20 um", "500 nm", "1.5 mm" (4 significant digits)."""
+    for factor, unit in ((1e-3, "mm"), (1e-6, "um"), (1e-9, "nm")):
+        if abs(metres) >= factor:
+            return f"{metres / factor:.4g} {unit}"
+    return f"{metres / 1e-12:.4g} pm"
+
+
+def describe(ref) -> str:
+    """A reference in words, from its own fields: e.g. "triangle 20 um pp, 5 Hz", "pulse 10 um pp, 1 s period
+    from 0.5 s", with every field the user set off its default (offset, ramp, QRS width) after the shape."""
+    kind = next((k for k, cls in KINDS.items() if type(ref) is cls), type(ref).__name__.lower())
+    text = f"{kind} {_length_words(ref.pp)} pp"
+    if isinstance(ref, Pulse):
+        text += f", {ref.period:g} s period from {ref.start:g} s"
+    else:
+        text += f", {ref.f:g} Hz" + (f" ({ref.f * 60:g} beats/min)" if isinstance(ref, Heartbeat) else "")
+    defaults = {f.name: f.default for f in fields(ref)}
+    if ref.offset != defaults["offset"]:
+        text += f", offset {_length_words(ref.offset)}"
+    if isinstance(ref, Heartbeat):
+        text += "".join(f", {label} {getattr(ref, key):g}{unit}" for key, label, unit in
+                        (("ramp", "ramp", " s"), ("qrs_width", "QRS width x", "")) if getattr(ref, key) != defaults[key])
+    return text
+
+
 def check_timing(ref, what: str) -> None:
     """A `ReferenceError` naming `what` when `ref` is too fast for the output grid or too long to run."""
     f = 1.0 / ref.period

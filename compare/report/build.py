@@ -17,12 +17,12 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
                                                sim_over_paper)
-from piezo_smc.compare.report.figures import scope_figure, sweep_figure
+from piezo_smc.compare.report.figures import error_span, scope_figure, sweep_figure
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
@@ -108,9 +108,10 @@ def provenance_section(doc: Document, facts: dict[str, str]) -> None:
 
 
 # ----------------------------------------------------------------------------- terminal
-def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
+def terminal_summary(rows: list[dict[str, Any]], width: int = 100, names: dict[str, str] | None = None) -> str:
     """The compact aligned table printed at the end of `run`: pp error [nm] per realization, and
-    sim/paper; columns that do not fit `width` are dropped from the right."""
+    sim/paper; columns that do not fit `width` are dropped from the right; `names`: the experiments'
+    shown names (`shown_name`)."""
     rows = [r for r in rows if r.get("error_pp_m") is not None and r.get("reference_pp_m") is not None]
     if not rows:
         return ""
@@ -122,7 +123,7 @@ def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
         paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
         ratio = paper and sim_over_paper(paper)
         figure = printed(exp, rows)
-        cells = [exp, f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
+        cells = [(names or {}).get(exp, exp), f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
                  "-" if figure is None else f"{nm(figure[0])} {figure[2]}"]
         for real in reals:
             r = by.get((exp, real))
@@ -148,8 +149,18 @@ def title(rows: list[dict[str, Any]]) -> str:
     return f"piezo-smc {package_version()}: {what}"
 
 
+def shown_name(experiment) -> str:
+    """The name a reader sees: a paper's experiment by its name, the user's own (`--reference`) by its
+    description, the reference in words (`compare.cases.references.describe`)."""
+    return experiment.name if experiment.name in EXPERIMENTS else experiment.description
+
+
 def _caption(row: dict) -> str:
+    """A capture's caption: the realization's pp error (an ensemble's mean ± sigma and min..max, said so)."""
+    n = (row.get("ensemble") or {}).get("n", 1)
     text = f"{row['realization']}: {spread(row, 'error_pp_m', 1e9, 1, extremes=True)} nm pp ({pct(row['error_pct'])} %)"
+    if n > 1:
+        text += f", mean ± sigma (min..max) of {n} noise seeds"
     if tracking_lost(row):
         text += ", no tracking"
     if row.get("paper_error_pp_m") is not None:
@@ -160,22 +171,28 @@ def _caption(row: dict) -> str:
 
 
 def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]]) -> None:
-    """One h3 per experiment: what it is, and its realizations' scope captures side by side."""
+    """One h3 per experiment: what it is, and its realizations' scope captures in one row."""
     if not scopes:
         return
-    doc.add("## Experiments\n\nEach capture: channel 1 the reference (dashed), channel 2 the measured position "
-            "on the same scale, channel 3 the error on its own; the markers at the left are each channel's zero. "
-            "Click a capture for full size.")
+    doc.add("## Experiments\n\nEach capture: channel 1 the reference (yellow, dashed) over channel 2 the measured "
+            "position (green), on one scale and one zero (the marker 1,2 at the left); channel 3 the error (blue), "
+            "on one scale for all of an experiment's captures, so that their errors compare by eye. A capture "
+            "shows one noise draw (named in its title); its caption has the ensemble's numbers. Click a capture "
+            "for full size.")
     for e in experiments:
         mine = [(row, path) for row, path in scopes if row["experiment"] == e.name]
         if not mine:
             continue
-        paper = ("" if e.paper_error_pp is None else
-                 f" The paper: {nm(e.paper_error_pp)} nm pp ({pct(e.paper_error_pct)} %) on the {e.paper_realization}.")
-        figure = "" if e.figure in ("", "-") else f" ({e.figure})"
-        doc.add(f"### {e.name}{figure}\n\n{e.description}; evaluated after {e.startup:g} s of "
-                f"{e.duration:g} s.{paper}")
-        doc.figures([Figure(_caption(row), path) for row, path in mine])
+        if e.name not in EXPERIMENTS:
+            doc.add(f"### {shown_name(e)}\n\nYour reference (`--reference`): {e.description}; evaluated after "
+                    f"{e.startup:g} s of {e.duration:g} s.")
+        else:
+            paper = ("" if e.paper_error_pp is None else
+                     f" The paper: {nm(e.paper_error_pp)} nm pp ({pct(e.paper_error_pct)} %) on the {e.paper_realization}.")
+            figure = "" if e.figure in ("", "-") else f" ({e.figure})"
+            doc.add(f"### {e.name}{figure}\n\n{e.description}; evaluated after {e.startup:g} s of "
+                    f"{e.duration:g} s.{paper}")
+        doc.figures([Figure(_caption(row), path) for row, path in mine], row=True)
 
 
 def sweep_table(rows: list[dict[str, Any]]) -> str:
@@ -203,15 +220,28 @@ def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
                  if (Path(folder) / name).is_file()])
 
 
-def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> list[Path]:
+def error_spans(runs: Sequence[tuple[Any, str, Any]]) -> dict[str, float]:
+    """{experiment name: the largest pp error [m] of its (experiment, realization, `TrackingResult`) runs after
+    its start-up}: the span each experiment's shared error scale must hold."""
+    spans: dict[str, float] = {}
+    for exp, _, result in runs:
+        spans[exp.name] = max(spans.get(exp.name, 0.0), error_span(result, exp.startup))
+    return spans
+
+
+def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]], spans: dict[str, float] | None = None,
+                  trace: str = "") -> list[Path]:
     """One oscilloscope-style capture per (experiment, realization, `TrackingResult`), into
-    `folder`/EXPERIMENT_REALIZATION.png, with the paper's printed pp where it measured that realization."""
+    `folder`/EXPERIMENT_REALIZATION.png; `spans`: each experiment's shared error span [m] (`error_spans`;
+    default: the captures given); `trace`: the draw shown, e.g. "noise seed 1"."""
+    spans = spans or error_spans(runs)
     out = []
     for exp, real, result in runs:
-        paper_pp, _ = exp.paper_figures(real)
-        title = f"{exp.name} ({exp.figure}) - {real}"
-        out.append(scope_figure(result, title, exp.startup, folder / f"{exp.name}_{real}.png", paper_pp))
+        figure = "" if exp.figure in ("", "-") else f" ({exp.figure})"
+        out.append(scope_figure(result, f"{shown_name(exp)}{figure} - {real}", exp.startup,
+                                folder / f"{exp.name}_{real}.png", spans[exp.name], trace))
     return out
+
 
 def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[str, Any]],
                 rate_rows: list[dict[str, Any]], ngspice: str | None, plant, pp: float) -> None:
@@ -240,6 +270,12 @@ def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[st
 def _outcome_caption(experiment: str, png: Path) -> str:
     stem = png.stem.replace("_", " ")
     return experiment if stem == experiment else f"{experiment}: {stem}"
+
+
+def _full_size(png: Path) -> Path | None:
+    """The SVG drawn beside a PNG (a schematic), for the reader to zoom into; None without one."""
+    svg = png.with_suffix(".svg")
+    return svg if svg.is_file() else None
 
 
 def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
@@ -273,21 +309,23 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
         (`compare.run.frequency`), its summary under "frequency" in summary.json.
     """
-    names = {e.name for e in experiments}
-    main = [r for r in rows if r["experiment"] in names]
+    shown = {e.name: shown_name(e) for e in experiments}
+    main = [r for r in rows if r["experiment"] in shown]
+    with_paper = any(r.get("paper_error_pp_m") is not None for r in main)
     doc = Document(title(main) if main or not systems
                    else f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in systems))
     if main:
         doc.add("## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
-                "the paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
-                "paper measured (fig6-7 DSP, fig8-11 analog).")
-        doc.add(markdown_table(main))
+                "the paper's oscilloscope error channel)" + ("; `paper` is the figure printed for the realization "
+                                                             "the paper measured (fig6-7 DSP, fig8-11 analog)."
+                                                             if with_paper else "."))
+        doc.add(markdown_table(main, shown))
         doc.add(ensemble_note(main))
         if params_file:
             doc.add(f"**Parameters from `{params_file}`** (`piezo-smc params --params {params_file}` lists "
                     "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
                     "included, is a prediction.")
-        elif any(r.get("paper_error_pp_m") is not None for r in main):
+        elif with_paper:
             noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
             doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
                     f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "
@@ -295,7 +333,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                     "number is a documented choice or a source value (`piezo-smc params` lists them), and every "
                     "other row is a prediction.")
         doc.add(agreement_markdown(main, calibrated=not params_file))
-        doc.add(ratio_markdown(main))
+        doc.add(ratio_markdown(main, shown))
     if decomposition:
         doc.add(decomposition_markdown(list(decomposition)))
     experiment_sections(doc, experiments, scopes)
@@ -317,7 +355,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.add("## Verification")
         for heading, text, figures in extra_sections:
             doc.add(f"### {heading}\n\n{text}")
-            doc.figures([Figure(c, Path(p)) for c, p in figures], single=True)
+            doc.figures([Figure(c, Path(p), _full_size(Path(p))) for c, p in figures], single=True)
     system_sections(doc, systems)
     facts = provenance(rows, ngspice, plant, params_file)
     provenance_section(doc, facts)
@@ -326,4 +364,4 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                                                        "provenance": facts,
                                                        **({"frequency": frequency["summary"]} if frequency else {})})
     doc.write(stage / "summary.md", stage / "report.html")
-    return terminal_summary(main) + lawcheck.terminal(main, list(budget_rows))
+    return terminal_summary(main, names=shown) + lawcheck.terminal(main, list(budget_rows))

@@ -1,10 +1,10 @@
 """Figures in the style of the paper's oscilloscope captures (Agilent 54622D).
 
 A black screen of 10 x 8 divisions; channel 1 the reference (dashed, drawn over
-channel 2 so both stay visible, as a scope user would set it), channel 2 the
-measured position on the same scale and offset, channel 3 the error on its own
-scale; each channel's zero level is marked at the left edge, as on the scope.
-The pp values go in the caption, as in the paper. Every figure is written as a
+channel 2 so both stay visible), channel 2 the measured position on the same scale
+and zero, channel 3 the error on a scale shared by an experiment's captures; each zero
+level is marked at the left edge, as on the scope, and the time base is numbered below.
+The error statistics go in the caption (the ensemble's), as in the paper. Every figure is written as a
 PNG at `DPI` with a reduced palette (lossless to the eye, a third of the bytes).
 matplotlib is imported here only, with the Agg backend.
 """
@@ -23,8 +23,9 @@ REALIZATION_COLOURS = {"ideal": "#7f7f7f", "analog": "#1f77b4", "dsp": "#d62728"
 #: Distinct colours for up to 12 variants of one chart (tab10 and two more).
 VARIANT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
                    "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#000000")
-#: PNG resolution [dots per inch]: the figures are sized in inches for the page at this value.
-DPI = 100
+#: PNG resolution [dots per inch]: twice the page's `compare.report.html.DISPLAY_DPI` (the figures are sized
+#: in inches for the page and shown at half their pixels, sharp on a 2x screen and when zoomed).
+DPI = 200
 _STEPS = (1, 2, 5)
 
 
@@ -63,7 +64,7 @@ def _save(fig, path: Path, **kwargs) -> Path:
     plt.close(fig)
     buffer.seek(0)
     with Image.open(buffer) as image:
-        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True, dpi=(DPI, DPI))
     return Path(path)
 
 
@@ -74,23 +75,38 @@ def scope_scales(window: float, ref_pp: float, err_pp: float) -> tuple[float, fl
     return (window / 10 if window > 0 else 1.0), _per_div(ref_pp, 3.6), _per_div(err_pp, 2.2)
 
 
+def error_span(result: TrackingResult, startup: float) -> float:
+    """The pp [m] of a capture's error channel after `startup` [s] (the span its scale must hold)."""
+    return float(np.ptp(result.error[result.time >= startup]))
+
+
+def _time_text(seconds: float, step: float) -> str:
+    """A time-axis label of `seconds` [s]: in ms when a division (`step` [s]) is under 0.1 s, else in s."""
+    return f"{seconds * 1e3:.4g}" if step < 0.1 else f"{seconds:.4g}"
+
+
 def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
-                 paper_error_pp: float | None = None) -> Path:
+                 error_pp: float | None = None, trace: str = "") -> Path:
     """One capture: reference, measured position and error after `startup` [s].
 
     The time base spreads the evaluated window over all 10 divisions (the scope's fine
-    time adjustment); the vertical scales are 1-2-5 steps.
+    time adjustment), numbered below the screen; the vertical scales are 1-2-5 steps. The
+    error's scale fits `error_pp` [m] when given (the largest of an experiment's captures,
+    so that its captures share one error scale), else this capture's own pp. The reference
+    is drawn dashed over the position, on its scale and zero (one marker, "1,2"). The
+    figure carries no error statistic (the caption has the ensemble's); `trace` names the
+    draw shown, e.g. "noise seed 1".
     """
     plt = _pyplot()
     sel = result.time >= startup
     t = result.time[sel] - result.time[sel][0]
     ref, pos, err = result.reference[sel], result.measured[sel], result.error[sel]
-    ref_pp, err_pp = np.ptp(ref), np.ptp(err)
-    t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, err_pp)
+    ref_pp = np.ptp(ref)
+    t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, np.ptp(err) if error_pp is None else error_pp)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     fig.patch.set_facecolor("#101010")
-    fig.subplots_adjust(left=0.07, right=0.99, top=0.85, bottom=0.02)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.1)
     ax.set_facecolor("black")
     ax.set_xlim(0, 10 * t_div)
     ax.set_ylim(-4, 4)
@@ -99,14 +115,18 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     for y in range(-4, 5):
         ax.axhline(y, color="#3a3a3a", lw=0.6)
     mid, err_mid = 0.5 * (ref.max() + ref.min()), 0.5 * (err.max() + err.min())
-    # [div] channel centres: the reference is offset 0.6 div above the position (same scale)
-    offsets = {"1": 1.6, "2": 1.0, "3": -2.55}
-    ax.plot(t, (pos - mid) / pos_div + offsets["2"], color=CHANNEL_COLOURS["2"], lw=1.1)
-    ax.plot(t, (ref - mid) / pos_div + offsets["1"], color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
+    offsets = {"12": 1.0, "3": -2.55}          # [div] channel centres: reference and position share one
+    ax.plot(t, (pos - mid) / pos_div + offsets["12"], color=CHANNEL_COLOURS["2"], lw=1.1)
+    ax.plot(t, (ref - mid) / pos_div + offsets["12"], color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
     ax.plot(t, (err - err_mid) / err_div + offsets["3"], color=CHANNEL_COLOURS["3"], lw=0.8)
-    for channel, zero in (("1", -mid / pos_div), ("2", -mid / pos_div), ("3", -err_mid / err_div)):
-        _zero_marker(ax, zero + offsets[channel], channel, CHANNEL_COLOURS[channel])
-    ax.set_xticks([]), ax.set_yticks([])
+    _zero_marker(ax, -mid / pos_div + offsets["12"], "1,2", CHANNEL_COLOURS["2"])
+    _zero_marker(ax, -err_mid / err_div + offsets["3"], "3", CHANNEL_COLOURS["3"])
+    unit = "ms" if t_div < 0.1 else "s"
+    ax.set_xticks([x * t_div for x in range(11)], [_time_text(x * t_div, t_div) for x in range(11)],
+                  color="#d0d0d0", fontsize=9)
+    ax.tick_params(axis="x", length=0, pad=3)
+    ax.set_yticks([])
+    ax.text(1.0, -0.075, f"t [{unit}]", transform=ax.transAxes, color="#d0d0d0", fontsize=9, ha="right", va="top")
     labels = ((f"1 ref {_length(pos_div)}/div", CHANNEL_COLOURS["1"]),
               (f"2 pos {_length(pos_div)}/div", CHANNEL_COLOURS["2"]),
               (f"3 err {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
@@ -114,10 +134,9 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     for i, (text, colour) in enumerate(labels):
         ax.text(0.01 + 0.25 * i, 0.012, text, transform=ax.transAxes, color=colour, fontsize=10,
                 family="monospace", bbox={"facecolor": "black", "edgecolor": "none", "pad": 1})
-    paper = f"; paper {paper_error_pp * 1e9:.0f} nm" if paper_error_pp is not None else ""
     fig.suptitle(title, color="white", fontsize=12)
-    ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp, error {err_pp * 1e9:.1f} nm pp "
-                 f"({100 * err_pp / ref_pp:.3g} %){paper}", color="#d0d0d0", fontsize=10.5)
+    ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp" + (f"; the trace of {trace}" if trace else ""),
+                 color="#d0d0d0", fontsize=10.5)
     return _save(fig, path, facecolor=fig.get_facecolor())
 
 

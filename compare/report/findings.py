@@ -124,12 +124,28 @@ def printed(exp: str, rows: list[dict]) -> tuple[float, float | None, str] | Non
     return e.paper_error_pp, e.paper_error_pct, e.paper_realization
 
 
-def markdown_table(rows: list[dict[str, Any]]) -> str:
+#: A tracking row is flagged **large** when its pp error exceeds this share of the reference's pp [%]
+#: (the paper's worst printed figure is 2.5 %; the default run's worst ~3 %).
+LARGE_ERROR_PCT = 10.0
+
+
+def large_error(row: dict) -> bool:
+    """Whether a row that tracks has a pp error above `LARGE_ERROR_PCT` of its reference's pp."""
+    return row.get("error_pct") is not None and row["error_pct"] > LARGE_ERROR_PCT and not tracking_lost(row)
+
+
+def markdown_table(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+    """The findings as two tables: the headline (`headline_table`) and its diagnostics
+    (`diagnostics_table`) apart, so that the headline fits a narrow page."""
+    return headline_table(rows, names) + "\n" + diagnostics_table(rows, names)
+
+
+def headline_table(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
     """Paper vs each realization, one line per experiment: pp error [nm] and [%].
 
-    `paper` names the realization the paper measured; `sim/paper` divides that
-    realization's simulated pp error by the printed one; `dsp/analog` is the
-    equal-reference ratio of error percentages. Columns that would be all "-" are left out.
+    The realizations' columns come from the rows, in their order (a new realization is a new
+    column); `paper` names the realization the paper measured, and its columns are left out when no
+    experiment has a paper figure. `names` maps an experiment to the name shown (default: its own).
     """
     realizations = list(dict.fromkeys(r["realization"] for r in rows))
     experiments = list(dict.fromkeys(r["experiment"] for r in rows))
@@ -137,34 +153,58 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     head = ["experiment", "reference pp [um]", "paper [nm]", "paper [%]"]
     for real in realizations:
         head += [f"{real} [nm]", f"{real} [%]"]
-    head += ["dsp mean: standard error [nm] (seeds)", "dsp, delay band", "sim/paper", "dsp/analog"]
-    body, any_lost = [], False
+    body, any_lost, any_large = [], False, False
     for exp in experiments:
         first = next(r for r in rows if r["experiment"] == exp)
         paper = printed(exp, rows)
         ref_pp = first.get("reference_pp_m")
-        cells = [exp, "-" if ref_pp is None else f"{ref_pp * 1e6:.2f}",
+        cells = [(names or {}).get(exp, exp), "-" if ref_pp is None else f"{ref_pp * 1e6:.2f}",
                  "-" if paper is None else f"{nm(paper[0])} ({paper[2]})",
                  "-" if paper is None else pct(paper[1])]
         for real in realizations:
             r = by.get((exp, real))
-            lost = r is not None and tracking_lost(r)
-            any_lost = any_lost or lost
-            cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + (" **no tracking**" if lost else ""),
+            lost, large = r is not None and tracking_lost(r), r is not None and large_error(r)
+            any_lost, any_large = any_lost or lost, any_large or large
+            flag = " **no tracking**" if lost else " **large**" if large else ""
+            cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + flag,
                       "-" if r is None else _pct_spread(r)]
-        paper_row = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
-        cells += [standard_error(by.get((exp, "dsp"), {})),
-                  delay_band(by.get((exp, "dsp"), {})) + band_bounds(by.get((exp, "dsp"), {})),
-                  _ratio_text(paper_row and sim_over_paper(paper_row)), _ratio_text(dsp_over_analog(rows, exp), 1)]
         body.append(cells)
-    keep = [i for i in range(len(head)) if i < 4 + 2 * len(realizations) or any(c[i] != "-" for c in body)]
+    keep = list(range(len(head)))
     if all(c[2] == "-" for c in body):
         keep = [i for i in keep if i not in (2, 3)]
     text = md_table([head[i] for i in keep], [[c[i] for i in keep] for c in body])
     if any_lost:
         text += ("\n**no tracking**: the pp error exceeds the reference's own pp, so the loop was unstable or "
                  "saturated and the figure is not a tracking error (check the parameters).\n")
+    if any_large:
+        text += (f"\n**large**: the pp error is above {LARGE_ERROR_PCT:g} % of the reference's pp (the paper's "
+                 "worst is 2.5 %): the loop tracks, but this reference asks more than it can follow (lower the "
+                 "frequency or look at the captures).\n")
     return text
+
+
+def diagnostics_table(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+    """Beside the headline, per experiment: each realization's RMS error [nm], the DSP mean's standard
+    error and delay band, sim/paper and dsp/analog; columns that would be all "-" are left out ("" when
+    every one would be)."""
+    realizations = list(dict.fromkeys(r["realization"] for r in rows))
+    by = _by(rows)
+    head = (["experiment"] + [f"{real} RMS [nm]" for real in realizations]
+            + ["dsp mean: standard error [nm] (seeds)", "dsp, delay band", "sim/paper", "dsp/analog"])
+    body = []
+    for exp in dict.fromkeys(r["experiment"] for r in rows):
+        paper_row = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
+        dsp = by.get((exp, "dsp"), {})
+        body.append([(names or {}).get(exp, exp)]
+                    + [spread(by.get((exp, real), {}), "error_rms_m", 1e9, 1) for real in realizations]
+                    + [standard_error(dsp), delay_band(dsp) + band_bounds(dsp),
+                       _ratio_text(paper_row and sim_over_paper(paper_row)), _ratio_text(dsp_over_analog(rows, exp), 1)])
+    keep = [0] + [i for i in range(1, len(head)) if any(c[i] != "-" for c in body)]
+    if len(keep) == 1:
+        return ""
+    return ("Diagnostics: the RMS of each error (the pp's companion, less sensitive to one noise extreme), how well "
+            "the DSP's mean is known, its spread over the compute delay, and the ratios:\n\n"
+            + md_table([head[i] for i in keep], [[c[i] for i in keep] for c in body]))
 
 
 def _pct_spread(row: dict) -> str:
@@ -230,17 +270,20 @@ def paper_headline() -> tuple[float, float] | None:
     return rounded, unrounded
 
 
-def ratio_markdown(rows: list[dict[str, Any]]) -> str:
-    """The DSP/analog ratios: at equal reference first (with their spread), then the paper's
-    cross-amplitude headline beside the simulated one (its denominator is the calibrated row)."""
+def ratio_markdown(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+    """The DSP/analog ratios: at equal reference first (with their spread), then, when both of its experiments
+    ran, the paper's cross-amplitude headline beside the simulated one (its denominator is the calibrated row).
+    `names`: the experiments' shown names."""
     equal = [(exp, dsp_over_analog(rows, exp)) for exp in dict.fromkeys(r["experiment"] for r in rows)]
     equal = [(exp, v) for exp, v in equal if v is not None]
     cross = dsp_over_analog(rows, *HEADLINE)
     if not equal and cross is None:
         return ""
-    body = [[f"DSP % / analog % at equal reference, {exp}", "-", _ratio_text(v, 1)] for exp, v in equal]
+    body = [[f"DSP % / analog % at equal reference, {(names or {}).get(exp, exp)}", "-", _ratio_text(v, 1)]
+            for exp, v in equal]
     paper = paper_headline()
-    if cross is not None and paper is not None:
+    with_headline = cross is not None and paper is not None
+    if with_headline:
         rounded, unrounded = paper
         dsp, ana = (EXPERIMENTS[n] for n in HEADLINE)
         body.append([f"DSP {HEADLINE[0]} % / analog {HEADLINE[1]} % (the paper's, different amplitudes)",
@@ -250,6 +293,9 @@ def ratio_markdown(rows: list[dict[str, Any]]) -> str:
                      _ratio_text(cross, 1) + " (denominator calibrated)"])
     spread_note = (" ± is one sigma, propagated to first order from both ensembles (taken as independent)."
                    if any(v[1] is not None for _, v in equal) else "")
+    if not with_headline:
+        return ("### DSP vs analog at equal reference\n\nThe DSP's error % over the analog circuit's on the same "
+                f"reference.{spread_note}\n\n" + md_table(["ratio", "simulated"], [[b[0], b[2]] for b in body]))
     return ("### DSP vs analog: the ratios\n\nThe fair comparison is at equal reference (first rows). The paper's "
             "\"almost 18 times better\" divides the DSP's error at 4.5 um (Fig. 6) by the analog circuit's at "
             "35.69 um (Fig. 8); in the simulation that denominator is the one calibrated row, so the simulated "

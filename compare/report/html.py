@@ -1,9 +1,12 @@
 """A report as one markdown document with figure groups: written as summary markdown
 (figures linked) and as a one-page, self-contained HTML report (figures inlined).
 
-The HTML page has a table of contents built from the h2/h3 headings, tables that
-scroll inside themselves on a narrow screen (never the page), scope captures side
-by side in a grid, and a click on any figure opens it at full size.
+The HTML page has a table of contents built from the h2/h3 headings, tables whose cells
+wrap so that they fit the page from 900 px up (a table wider still scrolls inside itself,
+never the page), an experiment's captures in one row at every width, and a click on any
+figure opens it at full size. Figures are drawn at `compare.report.figures.DPI` and shown at
+`DISPLAY_DPI` px per inch (their PNG's pHYs chunk says the dots per inch), i.e. at 2x; a
+figure may link a full-size file (a schematic's SVG) under its caption.
 """
 
 from __future__ import annotations
@@ -25,21 +28,25 @@ nav.toc { background: #f6f6f6; border: 1px solid #ddd; padding: 0.4em 1.2em; mar
 nav.toc ul { margin: 0.2em 0; padding-left: 1.2em; } nav.toc li { margin: 0.1em 0; }
 .scroll { overflow-x: auto; max-width: 100%; margin: 0.8em 0; }
 table { border-collapse: collapse; font-size: 0.88em; }
-th, td { border: 1px solid #bbb; padding: 0.22em 0.55em; white-space: nowrap; }
-td:not([style*="right"]) { white-space: normal; min-width: 7em; max-width: 36em; }
-th { background: #f0f0f0; }
+th, td { border: 1px solid #bbb; padding: 0.22em 0.55em; white-space: normal; overflow-wrap: break-word; }
+td:not([style*="right"]) { max-width: 36em; }
+th { overflow-wrap: anywhere; }
+@media (max-width: 1100px) { table { font-size: 0.8em; } th, td { padding: 0.2em 0.35em; } }
+th { background: #f0f0f0; font-weight: 600; }
 td { font-variant-numeric: tabular-nums; }
 .figs { display: grid; grid-template-columns: repeat(auto-fill, minmax(min(100%, 400px), 1fr)); gap: 0.8em;
         margin: 0.8em 0; }
 .figs.single { grid-template-columns: 1fr; justify-items: start; }
+.figs.row { grid-template-columns: repeat(var(--columns), minmax(0, 1fr)); gap: 0.5em; }
 figure { margin: 0; min-width: 0; }
-figure img { width: 100%; height: auto; cursor: zoom-in; border: 1px solid #ddd; }
-.figs.single figure img { width: auto; max-width: 100%; }
+figure img { max-width: 100%; height: auto; cursor: zoom-in; border: 1px solid #ddd; box-sizing: border-box; }
+.figs:not(.single) figure img { width: 100%; }
 figcaption { font-size: 0.85em; color: #444; }
 code { background: #f3f3f3; padding: 0 0.2em; overflow-wrap: anywhere; }
 p, li { overflow-wrap: anywhere; }
 dialog.zoom { padding: 0; border: none; max-width: 98vw; max-height: 98vh; background: #000; }
 dialog.zoom img { display: block; max-width: 98vw; max-height: 98vh; cursor: zoom-out; }
+figcaption a.full { white-space: nowrap; }
 dialog.zoom::backdrop { background: rgba(0, 0, 0, 0.75); }
 """
 
@@ -56,12 +63,17 @@ zoom.addEventListener('click', () => zoom.close());
 """
 
 
+#: CSS px per inch a figure is shown at: a figure drawn at 200 dpi shows at half its pixels (2x).
+DISPLAY_DPI = 100
+
+
 @dataclass(frozen=True)
 class Figure:
-    """One PNG with its caption (plain text)."""
+    """One PNG with its caption (plain text) and, optionally, a full-size file to link (e.g. an SVG)."""
 
     caption: str
     path: Path
+    full: Path | None = None
 
 
 @dataclass
@@ -70,18 +82,19 @@ class Document:
 
     title: str
     parts: list[str] = field(default_factory=list)
-    groups: list[tuple[list[Figure], bool]] = field(default_factory=list)
+    groups: list[tuple[list[Figure], str]] = field(default_factory=list)
 
     def add(self, text: str) -> None:
         """Append markdown (a heading, a paragraph, a table); empty text adds nothing."""
         if text and text.strip():
             self.parts.append(text.strip("\n") + "\n")
 
-    def figures(self, figures: list[Figure], single: bool = False) -> None:
-        """Append a group of figures: side by side, or one per row at natural size (`single`)."""
+    def figures(self, figures: list[Figure], single: bool = False, row: bool = False) -> None:
+        """Append a group of figures: side by side in a grid that wraps, one per row at their display size
+        (`single`), or all in one row at every width (`row`: e.g. an experiment's captures)."""
         if figures:
             self.parts.append(f"{_token(len(self.groups))}\n")
-            self.groups.append((list(figures), single))
+            self.groups.append((list(figures), "single" if single else "row" if row else ""))
 
     def markdown(self, base: Path) -> str:
         """The document as markdown, each figure an image link relative to `base`."""
@@ -96,9 +109,11 @@ class Document:
         md = markdown.Markdown(extensions=["tables", "fenced_code", "toc"])
         body = md.convert("\n".join(self.parts))
         body = body.replace("<table>", '<div class="scroll"><table>').replace("</table>", "</table></div>")
-        for i, (figs, single) in enumerate(self.groups):
+        body = body.replace(" ± ", " ±&nbsp;")           # "50.0 ± 1.5" wraps before the ±, never after it
+        for i, (figs, kind) in enumerate(self.groups):
             block = "\n".join(_figure_html(f, base) for f in figs)
-            body = body.replace(f"<p>{_token(i)}</p>", f'<div class="figs{" single" if single else ""}">\n{block}\n</div>')
+            columns = f' style="--columns: {len(figs)}"' if kind == "row" else ""
+            body = body.replace(f"<p>{_token(i)}</p>", f'<div class="figs {kind}"{columns}>\n{block}\n</div>')
         return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
                 f"<meta name='viewport' content='width=device-width, initial-scale=1'>"
                 f"<title>{html.escape(self.title)}</title><style>{STYLE}</style></head><body>\n"
@@ -127,14 +142,37 @@ def _png_size(data: bytes) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+def _png_dpi(data: bytes) -> float:
+    """The dots per inch of a PNG's pHYs chunk (metres as unit); `DISPLAY_DPI` without one."""
+    at = 8
+    while at + 8 <= len(data):
+        length, kind = struct.unpack(">I4s", data[at:at + 8])
+        if kind == b"pHYs" and length == 9:
+            x, _, unit = struct.unpack(">IIB", data[at + 8:at + 17])
+            return x * 0.0254 if unit == 1 and x > 0 else DISPLAY_DPI
+        if kind in (b"IDAT", b"IEND"):
+            break
+        at += 12 + length
+    return DISPLAY_DPI
+
+
+def display_size(data: bytes) -> tuple[int, int]:
+    """(width, height) [CSS px] a PNG shows at: its size in inches (pHYs) at `DISPLAY_DPI`."""
+    width, height = _png_size(data)
+    scale = DISPLAY_DPI / _png_dpi(data)
+    return round(width * scale), round(height * scale)
+
+
 def _figure_html(fig: Figure, base: Path) -> str:
     data = Path(fig.path).read_bytes()
-    width, height = _png_size(data)
+    width, height = display_size(data)
     caption = html.escape(fig.caption)
     src = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+    full = ("" if fig.full is None else
+            f' <a class="full" href="{html.escape(_relative(fig.full, base))}">full size ({Path(fig.full).suffix[1:].upper()})</a>')
     return (f'<figure><a class="zoom" href="{html.escape(_relative(fig.path, base))}" title="click for full size">'
             f'<img alt="{caption}" src="{src}" width="{width}" height="{height}"></a>'
-            f"<figcaption>{caption}</figcaption></figure>")
+            f"<figcaption>{caption}{full}</figcaption></figure>")
 
 
 def _toc(tokens: list[dict]) -> str:

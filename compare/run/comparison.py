@@ -13,7 +13,7 @@ from typing import Any
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, scope_figures
+from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, error_spans, scope_figures
 from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
@@ -364,10 +364,12 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec, loop_gain, drawn
     return verification_sections(opamp, bom, differences, margins_text(found), bode, drawn)
 
 
-def _trace_files(task: Task, result, traces: Path, figs: Path) -> Path:
-    """A main run's traces (`traces`/EXPERIMENT_REALIZATION.csv) and scope capture (in `figs`, its path returned)."""
+def _trace_files(task: Task, result, traces: Path, figs: Path, spans: dict[str, float]) -> Path:
+    """A main run's traces (`traces`/EXPERIMENT_REALIZATION.csv) and scope capture (in `figs`, its path returned;
+    `spans`: every experiment's shared error span, `compare.report.build.error_spans`)."""
     result.to_csv(traces / f"{task.experiment.name}_{task.realization}.csv")
-    return scope_figures(figs, [(task.experiment, task.realization, result)])[0]
+    trace = f"noise seed {task.seed}" if task.plant.sensor.noise_rms > 0 else ""
+    return scope_figures(figs, [(task.experiment, task.realization, result)], spans, trace)[0]
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
@@ -390,7 +392,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
-    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs)) for task, result in main]
+    spans = error_spans([(task.experiment, task.realization, result) for task, result in main])
+    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs, spans)) for task, result in main]
     pngs = executor.map(_work, drawing, label=lambda job: job[0], what="captures")      # 0.3 s each: on the workers
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
