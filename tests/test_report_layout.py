@@ -66,7 +66,7 @@ def test_sections_in_reading_order(tmp_path):
                            sweep=sweep)
     text = (tmp_path / "summary.md").read_text()
     h2 = [h for h in headings(text) if h.startswith("## ")]
-    assert h2 == ["## Findings", "## Experiments", "## Error budget: one impairment removed at a time",
+    assert h2 == ["## Findings", "## Experiments", "## Error budget: one change at a time",
                   "## Heartbeat: sensitivity to the assumed beat (fig11)",
                   "## Sweep: where does the DSP meet the circuit?",
                   "## Verification", "## Liu et al. (2005): piezo + voice-coil dual-stage positioner", "## Provenance"]
@@ -88,6 +88,26 @@ def test_a_custom_run_shows_only_what_it_has(tmp_path):
     assert "sim/paper" not in text and "dsp/analog" not in text and "paper [nm]" not in text
     assert "Against the paper" not in text and "ratios" not in text
     assert "| 201 |" in text and "201." not in text
+
+
+def test_a_user_s_run_reads_as_theirs(tmp_path):
+    """A --reference run with all three realizations, the DSP at 30 %: named from its spec everywhere, no paper
+    wording or 18-times section, the DSP's cell flagged with the stated threshold."""
+    from piezo_smc.compare.cases.references import Triangle, parse_reference
+    from piezo_smc.compare.report.findings import LARGE_ERROR_PCT
+    exp = custom(parse_reference("triangle:pp=20e-6,f=5"))
+    assert exp.reference == Triangle(20e-6, 5.0) and exp.description == "triangle 20 um pp, 5 Hz"
+    rows = [row("custom", real, pp, 20e-6) for real, pp in (("ideal", 90e-9), ("analog", 91e-9), ("dsp", 6e-6))]
+    summary = build_report(tmp_path, rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows])
+    text = (tmp_path / "summary.md").read_text()
+    assert "### triangle 20 um pp, 5 Hz" in text and "| triangle 20 um pp, 5 Hz |" in text
+    assert "custom" not in text.replace("custom_", "") and "Triangle(" not in text
+    assert "paper" not in text.lower() and "18 times" not in text and "fig6" not in text
+    assert "| 6000.0 (**large**) | 30.0 |" in text and f"above {LARGE_ERROR_PCT:g} % of the reference's pp" in text
+    assert "| 90.0 | 0.450 |" in text                              # the ideal loop's cell: not flagged
+    head = summary.splitlines()[0].split()
+    assert head[0] == "experiment" and "paper" not in head and "sim/paper" not in head
+    assert summary.splitlines()[2].startswith("triangle 20 um pp, 5 Hz")
 
 
 def table_rows(markdown_text: str) -> list[list[str]]:

@@ -131,6 +131,8 @@ def terminal_summary(rows: list[dict[str, Any]], width: int = 100, names: dict[s
                          else spread(r, "error_pp_m", 1e9, 1).replace(" ± ", "±"))
         cells.append("-" if not ratio else f"{ratio[0]:.2f}")
         lines.append(cells)
+    shown = [i for i in range(len(head)) if i < 2 or any(c[i] != "-" for c in lines)]     # no empty paper columns
+    head, lines = [head[i] for i in shown], [[c[i] for i in shown] for c in lines]
     widths = [max(len(c[i]) for c in [head] + lines) for i in range(len(head))]
     keep = len(head)
     while keep > 2 and sum(widths[:keep]) + 2 * (keep - 1) > width:
@@ -315,10 +317,11 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     doc = Document(title(main) if main or not systems
                    else f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in systems))
     if main:
-        doc.add("## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
-                "the paper's oscilloscope error channel)" + ("; `paper` is the figure printed for the realization "
-                                                             "the paper measured (fig6-7 DSP, fig8-11 analog)."
-                                                             if with_paper else "."))
+        scope = "the paper's oscilloscope error channel" if with_paper else "an oscilloscope's error channel shows it"
+        paper = ("; `paper` is the figure printed for the realization the paper measured (fig6-7 DSP, fig8-11 analog)"
+                 if with_paper else "")
+        doc.add(f"## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
+                f"{scope}){paper}.")
         doc.add(markdown_table(main, shown))
         doc.add(ensemble_note(main))
         if params_file:
@@ -340,7 +343,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     if budget_rows:
         (stage / "figures").mkdir(exist_ok=True)
         doc.add(budget_section(list(budget_rows), plant, dsp_options))
-        doc.figures([Figure("error budget: pp error with one impairment removed at a time",
+        doc.figures([Figure("error budget: each variant's pp error beside the as-built loop's (dashed), on seed 1",
                             budget_chart(list(budget_rows), stage / "figures" / "error_budget.png"))], single=True)
     if beats:
         doc.add(heartbeat_markdown(beats))

@@ -148,40 +148,62 @@ def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
             family="monospace", fontweight="bold", transform=ax.get_yaxis_transform(), clip_on=False)
 
 
+#: The budget chart's colours, by what a variant does to the pp error against the as-built bar.
+BUDGET_COLOURS = {"as built": "#555555", "lower": "#2a9d4b", "higher": "#c0392b"}
+
+
+def _bar_text(value: float) -> str:
+    """A bar's value [nm] as read: "81.2", "126", "1028" (never "1.03e+03")."""
+    return f"{value:.1f}" if value < 100 else f"{value:.0f}"
+
+
 def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: str, xlabel: str,
-              path: Path) -> Path:
-    """Horizontal bars on a log scale, one panel per label (e.g. error budget: experiment x
-    impairment removed); a None value draws no bar and leaves no gap. Each variant keeps one
-    colour in every panel; each bar carries its value. Variants with no value anywhere are
-    named under the chart."""
+              path: Path, baseline: str | None = None) -> Path:
+    """Horizontal bars, one panel per label (e.g. error budget: experiment x variant), each panel on its
+    own linear axis from 0 (so that 81 and 126 read apart); a None value draws no bar and leaves no gap.
+    With `baseline` (a group's name, e.g. "as built") its bar is grey and drawn as a dashed line across its
+    panel, and every other bar is green where it is below it and red where above (`BUDGET_COLOURS`);
+    without, each group keeps one colour in every panel. Each bar carries its value; groups with no
+    value anywhere are named under the chart."""
     plt = _pyplot()
     names = list(groups)
     colour = variant_colours(names)
     panels = [[(n, groups[n][i]) for n in names if groups[n][i] is not None] for i in range(len(labels))]
-    shown = [(label, bars) for label, bars in zip(labels, panels) if bars]
-    values = [v for _, bars in shown for _, v in bars]
+    shown = [(i, label, bars) for i, (label, bars) in enumerate(zip(labels, panels)) if bars]
     missing = [n for n in names if all(v is None for v in groups[n])]
-    height = 0.9 + sum(0.28 * len(b) + 0.45 for _, b in shown) + 0.25 * bool(missing)
-    fig, axes = plt.subplots(max(1, len(shown)), 1, sharex=True, squeeze=False, figsize=(9, height),
-                             gridspec_kw={"height_ratios": [len(b) + 0.6 for _, b in shown] or [1]})
-    for ax, (label, bars) in zip(axes[:, 0], shown):
+    height = 1.1 + sum(0.28 * len(b) + 0.55 for _, _, b in shown) + 0.25 * bool(missing)
+    fig, axes = plt.subplots(max(1, len(shown)), 1, squeeze=False, figsize=(9, height),
+                             gridspec_kw={"height_ratios": [len(b) + 0.9 for _, _, b in shown] or [1]})
+    for ax, (i, label, bars) in zip(axes[:, 0], shown):
+        base = None if baseline is None else groups[baseline][i]
+        def paint(name, value):
+            if base is None:
+                return colour[name]
+            if name == baseline:
+                return BUDGET_COLOURS["as built"]
+            return BUDGET_COLOURS["lower" if value < base else "higher"]
         y = np.arange(len(bars))
-        drawn = ax.barh(y, [v for _, v in bars], height=0.75, color=[colour[n] for n, _ in bars])
-        ax.bar_label(drawn, [f"{v:.3g}" for _, v in bars], fontsize=8, padding=3)
+        drawn = ax.barh(y, [v for _, v in bars], height=0.75, color=[paint(n, v) for n, v in bars])
+        ax.bar_label(drawn, [_bar_text(v) for _, v in bars], fontsize=8, padding=3)
+        if base is not None:
+            ax.axvline(base, color=BUDGET_COLOURS["as built"], ls="--", lw=1)
         ax.set_yticks(y, [n for n, _ in bars], fontsize=8)
         ax.set_ylim(len(bars) - 0.4, -0.6)
+        ax.set_xlim(0, 1.18 * max(v for _, v in bars))       # room for the value labels
         ax.set_title(label, loc="left", fontsize=9, fontweight="bold")
-        ax.grid(axis="x", alpha=0.3, which="both")
-    ax = axes[-1, 0]
-    ax.set_xscale("log")
-    if values:
-        ax.set_xlim(min(values) / 1.5, max(values) * 2.2)    # room for the value labels
-    plain_ticks(ax.xaxis)
-    ax.set_xlabel(xlabel)
+        ax.grid(axis="x", alpha=0.3)
+        ax.tick_params(axis="x", labelsize=8)
+    axes[-1, 0].set_xlabel(xlabel)
     fig.suptitle(title, fontsize=11)
+    notes = []
+    if baseline is not None:
+        notes.append(f"dashed line and grey bar: {baseline}; green: lower than it; red: higher")
     if missing:
-        fig.text(0.01, 0.005, "not drawn: " + "; ".join(missing), fontsize=8, color="#a00000")
-    fig.tight_layout(rect=(0, 0.03 if missing else 0, 1, 1))
+        notes.append("not drawn: " + "; ".join(missing))
+    for k, note in enumerate(notes):
+        fig.text(0.01, 0.005 + 0.022 * k * 9 / height, note, fontsize=8,
+                 color="#a00000" if note.startswith("not drawn") else "#333333")
+    fig.tight_layout(rect=(0, 0.035 * len(notes) * 4 / height, 1, 1))
     return _save(fig, path)
 
 

@@ -165,7 +165,7 @@ def headline_table(rows: list[dict[str, Any]], names: dict[str, str] | None = No
             r = by.get((exp, real))
             lost, large = r is not None and tracking_lost(r), r is not None and large_error(r)
             any_lost, any_large = any_lost or lost, any_large or large
-            flag = " **no tracking**" if lost else " **large**" if large else ""
+            flag = " **no tracking**" if lost else " (**large**)" if large else ""
             cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + flag,
                       "-" if r is None else _pct_spread(r)]
         body.append(cells)
@@ -177,9 +177,9 @@ def headline_table(rows: list[dict[str, Any]], names: dict[str, str] | None = No
         text += ("\n**no tracking**: the pp error exceeds the reference's own pp, so the loop was unstable or "
                  "saturated and the figure is not a tracking error (check the parameters).\n")
     if any_large:
-        text += (f"\n**large**: the pp error is above {LARGE_ERROR_PCT:g} % of the reference's pp (the paper's "
-                 "worst is 2.5 %): the loop tracks, but this reference asks more than it can follow (lower the "
-                 "frequency or look at the captures).\n")
+        text += (f"\n**large**: the pp error is above {LARGE_ERROR_PCT:g} % of the reference's pp: the loop "
+                 "tracks, but this reference asks more than it follows well (see its captures; a lower frequency "
+                 "or a smaller pp asks less).\n")
     return text
 
 

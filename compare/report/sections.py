@@ -52,17 +52,23 @@ def budget_section(rows: list[dict[str, Any]], plant: PlantParams, dsp_options: 
     without the DSP), or "" without budget rows."""
     if not rows:
         return ""
-    return ("## Error budget: one impairment removed at a time\n\n"
-            f"Every variant runs on noise seed {plant.sensor.noise_seed:g}, so the changes are paired "
+    return ("## Error budget: one change at a time\n\n"
+            "Each variant changes one thing of the realization as built: most remove an impairment (ideal "
+            "converters, no delay, 100 kHz sampling, a noise-free sensor), some put one in (the circuit's gains "
+            f"unretuned, the C law, the DAC step's factors halved or doubled). Every variant runs on noise seed {plant.sensor.noise_seed:g}, so the changes are paired "
             "(the same noise draw); the main table has the ensembles. \"re-designed\": the design rule "
             "re-designs the loop for the change, as it would for that platform. "
             + (dac_step_note(plant, dsp_options) if dsp_options is not None else "")
             + "\n\n" + budget_markdown(rows))
 
 
+#: The budget's variant every other is measured against (`compare.run.budget.budget_rows`).
+AS_BUILT = "as built"
+
+
 def budget_chart(rows: list[dict[str, Any]], path: Path) -> Path:
-    """The budget's bar chart into `path`: one group per variant, one bar per experiment and realization
-    (a variant that lost tracking is named but not drawn)."""
+    """The budget's bar chart into `path`: one panel per experiment and realization, one bar per variant, the
+    as-built bar as the line each is compared with (a variant that lost tracking is named but not drawn)."""
     labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in rows))
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     lost = {r["variant"] for r in rows if tracking_lost(r)}
@@ -70,7 +76,9 @@ def budget_chart(rows: list[dict[str, Any]], path: Path) -> Path:
               [next((None if tracking_lost(r) else r["error_pp_m"] * 1e9 for r in rows
                      if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
                for lab in labels] for v in variants}
-    return bar_chart(labels, groups, "Error budget: pp error with one impairment removed", "pp error [nm]", path)
+    baseline = next((v for v in variants if v == AS_BUILT), None)
+    return bar_chart(labels, groups, "Error budget: pp error of each variant beside the as-built loop (seed 1)",
+                     "pp error [nm]", path, baseline)
 
 
 def decomposition_markdown(rows: list[dict[str, Any]]) -> str:
