@@ -14,6 +14,7 @@ from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, FIXED_
                                                 MC_MAX_STEP, TRACKING_CORNERS, YIELD_CONFIDENCE, YIELD_TARGET,
                                                 Cause, MonteCarlo, StaticError, draws_needed)
 from piezo_smc.compare.report.tables import md_table
+from piezo_smc.laws.design_rule import DesignRule
 
 
 def _short(e: str) -> str:
@@ -121,31 +122,45 @@ def monte_carlo_failures(mc: MonteCarlo) -> list[str]:
     return out
 
 
+#: Bins across a histogram's axis (from the lowest draw, nominal or spec to the highest): a bar is at least
+#: 1/HISTOGRAM_BINS of the axis wide, so three draws near the nominal show as bars beside the spec line.
+HISTOGRAM_BINS = 40
+
+
+def _bins(values: np.ndarray, marks: tuple[float, ...] = ()) -> np.ndarray:
+    """`HISTOGRAM_BINS` equal bins spanning `values` and the vertical `marks` drawn beside them."""
+    span = np.concatenate([values[np.isfinite(values)], np.asarray(marks, float)])
+    lo, hi = (float(span.min()), float(span.max())) if span.size else (0.0, 1.0)
+    pad = 0.05 * (hi - lo) or 0.5 * abs(lo) or 1.0
+    return np.linspace(lo - pad, hi + pad, HISTOGRAM_BINS + 1)
+
+
 def montecarlo_figure(path: Path, mc: MonteCarlo) -> Path:
     """Histograms of the draws' pp errors (spec and nominal marked) and phase margins into `path` (PNG)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from piezo_smc.compare.report.figures import _pyplot, _save
+    plt = _pyplot()
     rows, sample = mc.rows, mc.sample
     fig, axes = plt.subplots(1, len(MC_EXPERIMENTS) + 1, figsize=(4.2 * (len(MC_EXPERIMENTS) + 1), 3.4))
     for ax, e in zip(axes, MC_EXPERIMENTS):
         pp = np.array([r[f"pp_{e}"] for r in sample]) * 1e9
-        ax.hist(pp[np.isfinite(pp)], bins=20, color="tab:blue")
-        ax.axvline((rows[0][f"pp_{e}"] + ERROR_SPEC) * 1e9, color="tab:red", ls="--",
-                   label=f"spec: nominal + {ERROR_SPEC * 1e9:g} nm")
-        ax.axvline(rows[0][f"pp_{e}"] * 1e9, color="k", lw=1, label="nominal")
+        nominal, spec = rows[0][f"pp_{e}"] * 1e9, (rows[0][f"pp_{e}"] + ERROR_SPEC) * 1e9
+        ax.hist(pp[np.isfinite(pp)], bins=_bins(pp, (nominal, spec)), color="tab:blue")
+        ax.axvline(spec, color="tab:red", ls="--", label=f"spec: nominal + {ERROR_SPEC * 1e9:g} nm")
+        ax.axvline(nominal, color="k", lw=1, label="nominal")
         ax.set(xlabel=f"{e}: noise-free pp true error [nm]", ylabel="draws")
         ax.legend(fontsize=7)
     ax = axes[-1]
+    pms = {key: np.array([r[f"pm_deg_{key}"] for r in sample], float) for key in BRACKET_KEYS}
+    bins = _bins(np.concatenate(list(pms.values())))
     for key, colour in zip(BRACKET_KEYS, ("tab:blue", "tab:orange")):
-        ax.hist([r[f"pm_deg_{key}"] for r in sample], bins=20, alpha=0.6, color=colour, label=f"bracket {key}")
+        ax.hist(pms[key][np.isfinite(pms[key])], bins=bins, alpha=0.6, color=colour, label=f"bracket {key}")
     ax.set(xlabel="phase margin (ngspice .ac) [deg]", ylabel="draws")
     ax.legend(fontsize=7)
-    fig.suptitle(f"{len(sample)} drawn circuits: yield {100 * mc.yield_:.0f} %", fontsize=10)
+    fig.suptitle(f"{len(sample)} drawn circuits: {sum(r['ok'] for r in sample)} within the spec, yield's one-sided "
+                 f"{100 * YIELD_CONFIDENCE:g} % lower bound {100 * mc.yield_bound:.0f} % (target "
+                 f"{100 * YIELD_TARGET:g} %)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def bom_markdown(lines: list) -> str:
@@ -160,54 +175,70 @@ BODE_HZ = (1.0, 1.0e5)
 BODE_FLOOR_DB = -60.0
 
 
-def bode_figure(path: Path, curves: dict, opamp: str, ms_bound: float) -> Path:
-    """Bode plot of the circuit's L(jw) beside the ideal law's, both brackets, the phase and gain margins
-    marked, and |S| = |1/(1 + L)| beside it with the rule's M_s bound, into `path` (PNG).
+def _phase_crossing(f: np.ndarray, L: np.ndarray, gm_db: float) -> float:
+    """The frequency [Hz] where |L| is `gm_db` below 0 dB past the -180 deg crossing (nan without one)."""
+    phase = np.degrees(np.unwrap(np.angle(L)))
+    past = phase < -180
+    if not np.any(past):
+        return math.nan
+    return float(np.exp(np.interp(-gm_db, -20 * np.log10(np.abs(L[past])), np.log(f[past]))))
+
+
+def bode_figure(path: Path, curves: dict, opamp: str, ms_bound: float,
+                headroom: float = DesignRule().gain_headroom) -> Path:
+    """Bode plot of the circuit's L(jw) beside the ideal law's, both brackets, and |S| = |1/(1 + L)| beside it
+    with the rule's M_s bound, into `path` (PNG). Marked: each crossover's phase margin (a dot), each gain
+    margin (an arrow from |L| up to 0 dB at the phase crossover), each M_s peak at the nominal gain and, for
+    the circuit, at the gain x `headroom` the rule holds its bound at (its worst case, as the designs table's
+    "worst M_s"); the numbers are listed in a box, not on the curves.
 
     curves : {bracket name: (f [Hz], L circuit, L ideal, `Margins` of the circuit)}"""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig = plt.figure(figsize=(11, 5.5))
+    from piezo_smc.compare.report.figures import _pyplot, _save
+    plt = _pyplot()
+    fig = plt.figure(figsize=(11, 5.8))
     grid = fig.add_gridspec(2, 2, width_ratios=(3, 2))
     ax_m, ax_s = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[:, 1])
     ax_p = fig.add_subplot(grid[1, 0], sharex=ax_m)
-    for k, ((name, (f, L, Li, m)), colour) in enumerate(zip(curves.items(), ("tab:blue", "tab:orange"))):
+    notes = []
+    for (name, (f, L, Li, m)), colour in zip(curves.items(), ("tab:blue", "tab:orange")):
         show = (f >= BODE_HZ[0]) & (f <= BODE_HZ[1])
         for resp, style, what in ((L, "-", f"circuit ({opamp})"), (Li, ":", "ideal law")):
             ax_m.semilogx(f[show], 20 * np.log10(np.abs(resp[show])), style, color=colour, label=f"{what}, {name}")
             ax_p.semilogx(f[show], np.degrees(np.unwrap(np.angle(resp)))[show], style, color=colour)
             ax_s.semilogx(f[show], 20 * np.log10(np.abs(1 / (1 + resp[show]))), style, color=colour,
-                          label=f"{what}, {name}")
-        ax_p.plot([m.crossover], [m.pm - 180], "o", color=colour)
-        ax_p.annotate(f"PM {m.pm:.1f} deg at {m.crossover:.0f} Hz ({name})", (m.crossover, m.pm - 180), fontsize=7,
-                      xytext=(8, 10 - 14 * k), textcoords="offset points")
-        phase = np.degrees(np.unwrap(np.angle(L)))
-        if math.isfinite(m.gm_up):
-            fg = float(np.exp(np.interp(-m.gm_up_db, -20 * np.log10(np.abs(L[phase < -180])),
-                                        np.log(f[phase < -180])))) if np.any(phase < -180) else math.nan
-            if math.isfinite(fg):
-                ax_m.vlines(fg, -m.gm_up_db, 0, color=colour, lw=2)
-                ax_m.annotate(f"GM {m.gm_up:.2f} ({m.gm_up_db:.1f} dB, {name})", (fg, -m.gm_up_db), fontsize=7,
-                              xytext=(6, -12 - 10 * k), textcoords="offset points")
-        ax_s.plot([f[np.argmax(np.abs(1 / (1 + L)))]], [20 * np.log10(m.ms)], "o", color=colour)
-        ax_s.annotate(f"M_s {m.ms:.2f} ({name})", (f[np.argmax(np.abs(1 / (1 + L)))], 20 * np.log10(m.ms)),
-                      fontsize=7, xytext=(-70, 8 + 10 * k), textcoords="offset points")
+                          label=f"{what}, {name}, gain x1")
+        worst = np.abs(1 / (1 + headroom * L))
+        ax_s.semilogx(f[show], 20 * np.log10(worst[show]), "-.", color=colour, lw=0.9,
+                      label=f"circuit, {name}, gain x{headroom:g}")
+        ax_p.plot([m.crossover], [m.pm - 180], "o", color=colour, ms=5)
+        ax_s.plot([f[np.argmax(np.abs(1 / (1 + L)))]], [20 * np.log10(m.ms)], "o", color=colour, ms=4)
+        ax_s.plot([f[np.argmax(worst)]], [20 * np.log10(worst.max())], "D", color=colour, ms=4)
+        gm = ""
+        fg = _phase_crossing(f, L, m.gm_up_db) if math.isfinite(m.gm_up) else math.nan
+        if math.isfinite(fg):
+            ax_m.annotate("", xy=(fg, 0), xytext=(fg, -m.gm_up_db),
+                          arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.4})
+            ax_m.plot([fg], [-m.gm_up_db], "o", color=colour, ms=4)
+            gm = f", GM {m.gm_up:.2f} ({m.gm_up_db:.1f} dB) at {fg:.0f} Hz"
+        notes.append(f"{name}: PM {m.pm:.1f} deg at {m.crossover:.0f} Hz{gm}; "
+                     f"M_s {m.ms:.2f} at gain x1, {worst.max():.2f} at x{headroom:g}")
     ax_s.axhline(20 * np.log10(ms_bound), color="tab:red", ls="--", lw=0.8, label=f"rule's bound M_s = {ms_bound:g}")
     ax_m.axhline(0, color="k", lw=0.6)
     ax_p.axhline(-180, color="k", lw=0.6)
     ax_m.set(ylabel="|L| [dB]", ylim=(BODE_FLOOR_DB, None),
              title="loop gain L, broken at the HV-amplifier input (ngspice .ac)")
     ax_p.set(xlabel="frequency [Hz]", ylabel="arg L [deg]", ylim=(-400, 0))
-    ax_s.set(xlabel="frequency [Hz]", ylabel="|S| = |1/(1 + L)| [dB]", ylim=(-40, 12), title="sensitivity")
-    ax_m.legend(fontsize=6)
-    ax_s.legend(fontsize=6, loc="lower right")
+    ax_s.set(xlabel="frequency [Hz]", ylabel="|S| = |1/(1 + L)| [dB]", ylim=(-40, 12),
+             title=f"sensitivity\n(M_s: dot at gain x1, diamond at x{headroom:g}, the rule's worst case)")
+    ax_m.legend(fontsize=6.5, loc="lower left")
+    ax_s.legend(fontsize=6.5, loc="lower right")
+    ax_p.text(0.01, 0.03, "circuit (dot: the crossover's PM; arrow on |L|: the GM)\n" + "\n".join(notes),
+              transform=ax_p.transAxes, fontsize=7, va="bottom",
+              bbox={"facecolor": "white", "edgecolor": "#bbbbbb", "alpha": 0.9})
     for ax in (ax_m, ax_p, ax_s):
         ax.grid(True, which="both", lw=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def static_text(static: StaticError | str) -> str:
