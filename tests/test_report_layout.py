@@ -156,3 +156,21 @@ def test_terminal_summary_fits_and_aligns(width):
 def test_provenance_states_the_seeds_as_runs(seeds, text):
     from piezo_smc.compare.report.build import seed_ranges
     assert seed_ranges(seeds) == text
+
+
+def test_the_heartbeat_s_first_row_is_the_main_table_s():
+    """'as in the main table' shows the main table's fig11 ensembles (their own seed counts), not the heartbeat
+    variants' smaller ensemble of the same beat."""
+    from piezo_smc.compare.cases.heartbeat import VARIANTS
+    from piezo_smc.compare.report.sections import heartbeat_markdown
+
+    def ens(mean, std, n):
+        return {"n": n, "error_pp_m": {"mean": mean, "std": std, "min": mean, "max": mean}}
+    main = [row("yannier-fig11", "dsp", 4745.2e-9, 21.7e-6, ensemble=ens(4745.2e-9, 9.4e-9, 64)),
+            row("yannier-fig11", "ideal", 60e-9, 21.7e-6, ensemble=ens(60e-9, 2e-9, 8))]
+    beats = {(label, r): row("yannier-fig11", r, 1e-6, ensemble=ens(4742.2e-9 + k * 1e-9, 6.5e-9, 8))
+             for k, (label, _, _) in enumerate(VARIANTS) for r in ("ideal", "dsp")}
+    text = heartbeat_markdown(beats, main)
+    assert f"| {VARIANTS[0][0]} | 60.0 ± 2.0 | 4745.2 ± 9.4 |" in text
+    assert f"| {VARIANTS[1][0]} | 4743.2 ± 6.5 | 4743.2 ± 6.5 |" in text
+    assert "main table: dsp 64, ideal 8; variants: dsp 8, ideal 8" in text

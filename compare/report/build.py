@@ -346,7 +346,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.figures([Figure("error budget: each variant's pp error beside the as-built loop's (dashed), on seed 1",
                             budget_chart(list(budget_rows), stage / "figures" / "error_budget.png"))], single=True)
     if beats:
-        doc.add(heartbeat_markdown(beats))
+        doc.add(heartbeat_markdown(beats, main))
     checked_laws = lawcheck.markdown(main, list(budget_rows))
     if checked_laws:
         doc.add(checked_laws)

@@ -16,7 +16,7 @@ from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.cases.variants import DETOURS, DIRECT, NOISE_FREE, STEPS, dac_of, dac_step
 from piezo_smc.compare.report.figures import bar_chart
 from piezo_smc.compare.report.findings import bound_note
-from piezo_smc.compare.report.tables import md_table, pct
+from piezo_smc.compare.report.tables import md_table, pct, spread
 from piezo_smc.plants.pea import PlantParams
 
 
@@ -162,22 +162,27 @@ def headline(rows: list[dict[str, Any]]) -> str:
     return text
 
 
-def heartbeat_markdown(rows: dict[tuple[str, str], dict]) -> str:
-    """The table from {(variant label, realization): ensemble row}."""
-    body = []
-    for label, _, _ in VARIANTS:
+def heartbeat_markdown(rows: dict[tuple[str, str], dict], main: Sequence[dict] = ()) -> str:
+    """The table from {(variant label, realization): ensemble row}; the first variant's cells are the main
+    table's fig11 rows (`main`) where they are given, so that "as in the main table" is that table."""
+    experiment = "yannier-fig11"
+    mains = {r["realization"]: r for r in main if r["experiment"] == experiment}
+    body, seeds = [], {}
+    for k, (label, _, _) in enumerate(VARIANTS):
         cells = [label]
         for r in REALIZATIONS:
-            row = rows.get((label, r))
+            row = mains.get(r) if k == 0 and r in mains else rows.get((label, r))
             if row is None:
                 cells.append("-")
                 continue
-            e = row["ensemble"]["error_pp_m"]
-            cells.append(f"{e['mean'] * 1e9:.1f} ± {e['std'] * 1e9:.1f}")
+            n = (row.get("ensemble") or {}).get("n", 1)
+            seeds.setdefault("main table" if k == 0 and r in mains else "variants", set()).add(f"{r} {n}")
+            cells.append(spread(row, "error_pp_m", 1e9, 1))
         body.append(cells)
+    counts = "; ".join(f"{where}: {', '.join(sorted(v))}" for where, v in seeds.items())
     return ("## Heartbeat: sensitivity to the assumed beat (fig11)\n\n"
             "The paper gives no waveform or rate; ours is McSharry et al. 2003, Table 1, at 60 beats/min. "
-            "pp error [nm], mean ± 1 sigma over the seeds:\n\n"
+            f"pp error [nm], mean ± 1 sigma over the seeds ({counts}):\n\n"
             + md_table(["beat", "ideal loop [nm]", "DSP [nm]"], body))
 
 
