@@ -6,6 +6,7 @@ moves into place only when every run succeeded.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
+from piezo_smc.compare.run.console import say
 from piezo_smc.compare.run.executors import Phase
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
 from piezo_smc.compare.run.runner import Task, run_task
@@ -403,11 +405,17 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked) if verify else []
     scopes = list(zip(rows[:len(main)], pngs))
-    return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
-                        dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
-                        decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
-                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                        params_file=plan.params_file, frequency=frequency)
+    logged, started = getattr(executor, "progress", False), time.monotonic()      # the report phase's lines
+    if logged:
+        say("report: writing summary.json, summary.md and report.html")
+    summary = build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
+                           dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
+                           decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
+                           sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
+                           params_file=plan.params_file, frequency=frequency)
+    if logged:
+        say(f"report: done in {time.monotonic() - started:.1f} s")
+    return summary
 
 
 def _has_frequency(plan: Plan) -> bool:
