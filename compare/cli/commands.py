@@ -252,7 +252,7 @@ def cmd_sweep(args) -> int:
         if twice:
             raise UsageError(f"{option}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
     plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
-                   args.realizations, plant, spec, {}, load_rule(args.params))
+                   args.realizations, plant, spec, {}, load_rule(args.params), args.seeds or sw.SWEEP_SEEDS)
     check_replaceable(args.out)
     _preflight_sweep(args, plant, spec)
     executor = _executor(args, "sweep")

@@ -12,6 +12,7 @@ from piezo_smc.compare.cli import commands
 from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean
 from piezo_smc.compare.report.build import package_version
 from piezo_smc.compare.run.console import one_line, shorten
+from piezo_smc.compare.run.sweep import SWEEP_SEEDS
 from piezo_smc.discrete.law import MAX_DELAY
 
 DESCRIPTION = """\
@@ -287,9 +288,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="reference frequencies [Hz] (default 1,5,20,50,100,200)")
     sweep.add_argument("--sample-rates", type=_floats, action=_List, unique=False, most=MAX_POINTS, default=None,
                        metavar="HZ",
-                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000)")
+                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000), each at 1 Hz; "
+                            "their analog line is the 1 Hz point of --frequencies (give 1 there to draw it), and the "
+                            "frequency sweep's DSP runs at 10 kHz whatever the rates")
     sweep.add_argument("--realizations", type=_realizations, action=_List, default=["analog", "dsp"], metavar="NAME",
                        help="separated by commas or spaces (default analog,dsp)")
+    sweep.add_argument("--seeds", type=_positive(int, maximum=MAX_SEEDS), default=None, metavar="N",
+                       help=f"noise seeds per point (default {SWEEP_SEEDS}): each point is their mean, ± one sigma")
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
     sweep.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     sweep.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N", help="local worker processes")

@@ -20,8 +20,8 @@ from typing import Any, Iterable, Sequence
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
-                                               sim_over_paper)
+from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, pct_spread, printed,
+                                               ratio_markdown, sim_over_paper)
 from piezo_smc.compare.report.figures import error_span, scope_figure, sweep_figure
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
@@ -198,16 +198,21 @@ def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[t
 
 
 def sweep_table(rows: list[dict[str, Any]]) -> str:
-    """The sweep's points: which sweep, realization, frequency, sample rate, pp error, %, wall time."""
+    """The sweep's points: which sweep, realization, frequency, sample rate, pp error (± one sigma over its
+    seeds), %, seeds, wall time."""
     body = [["sample rate" if r.get("sample_rate_hz") else "frequency", r["realization"].split("@")[0],
              f"{r['frequency_hz']:g}", f"{r['sample_rate_hz']:g}" if r.get("sample_rate_hz") else "-",
-             nm(r["error_pp_m"]), pct(r["error_pct"]), f"{r['wall_s']:.2f}"] for r in rows]
+             spread(r, "error_pp_m", 1e9, 1), pct_spread(r), str((r.get("ensemble") or {}).get("n", 1)),
+             f"{r['wall_s']:.2f}"] for r in rows]
     return md_table(["sweep", "realization", "frequency [Hz]", "sample rate [Hz]", "pp error [nm]", "error [%]",
-                     "wall [s]"], body)
+                     "seeds", "wall [s]"], body)
 
 
 #: A sweep in the run's folder (written by `piezo-smc sweep --out DIR/sweep`) goes into the report.
 SWEEP_FOLDER = "sweep"
+SWEEP_NOTE = ("The frequency sweep's DSP runs at 10 kHz; the sample-rate sweep runs at 1 Hz, its analog line is the "
+              "frequency sweep's 1 Hz analog point (so the two sweeps are coupled there). A point with noise is the "
+              "mean over its seeds (`seeds`), ± one sigma; its figure draws the sigma as an error bar.")
 SWEEP_FIGURES = (("sweep_frequency.png", "error vs reference frequency"),
                  ("sweep_sample_rate.png", "DSP error vs sample rate, the analog circuit as the line to meet"))
 
@@ -217,7 +222,7 @@ def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
     if folder is None or not (Path(folder) / "sweep.json").is_file():
         return
     rows = json.loads((Path(folder) / "sweep.json").read_text())["rows"]
-    doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + sweep_table(rows))
+    doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + SWEEP_NOTE + "\n\n" + sweep_table(rows))
     doc.figures([Figure(caption, Path(folder) / name) for name, caption in SWEEP_FIGURES
                  if (Path(folder) / name).is_file()])
 
@@ -245,24 +250,33 @@ def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]], spans: dic
     return out
 
 
+def _pct_sigma(row: dict) -> float:
+    """A sweep row's error % sigma over its seeds (0 for one run)."""
+    stats = ((row.get("ensemble") or {}).get("error_pct") or {}) if (row.get("ensemble") or {}).get("n", 1) > 1 else {}
+    return stats.get("std") or 0.0
+
+
 def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[str, Any]],
                 rate_rows: list[dict[str, Any]], ngspice: str | None, plant, pp: float) -> None:
     """The sweep's two figures and its page (`stage`/sweep.md, sweep.html) from its rows (`rows` = the
     frequency rows, then the sample-rate rows; `pp`: the swept sine's pp [m])."""
     by_real: dict[str, list[float]] = {}
+    sigma: dict[str, list[float]] = {}
     freqs = sorted({r["frequency_hz"] for r in freq_rows})
     for r in sorted(freq_rows, key=lambda r: r["frequency_hz"]):
         by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
+        sigma.setdefault(r["realization"].split("@")[0], []).append(_pct_sigma(r))
     if freq_rows:
         sweep_figure(freqs, by_real, "reference frequency [Hz]",
-                     f"{pp * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0])
+                     f"{pp * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0], errors=sigma)
     if rate_rows:
         rates = [r["sample_rate_hz"] / 1e3 for r in rate_rows]
         analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
         lines = {"analog circuit at 1 Hz": analog["error_pct"]} if analog else {}
-        versus = " vs the analog circuit" if analog else " (no analog 1 Hz run to compare)"
+        versus = " vs the analog circuit" if analog else " (no analog 1 Hz point to compare: give 1 among --frequencies)"
         sweep_figure(rates, {"dsp": [r["error_pct"] for r in rate_rows]}, "DSP sample rate [kHz]",
-                     f"{pp * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
+                     f"{pp * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines,
+                     errors={"dsp": [_pct_sigma(r) for r in rate_rows]})
     doc = Document(f"piezo-smc {package_version()} sweep")
     sweep_section(doc, stage)
     provenance_section(doc, provenance(rows, ngspice, plant))

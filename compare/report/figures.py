@@ -221,16 +221,21 @@ def plain_ticks(axis) -> None:
 
 
 def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, title: str, path: Path,
-                 lines: dict[str, float] | None = None) -> Path:
+                 lines: dict[str, float] | None = None, errors: dict[str, list[float]] | None = None) -> Path:
     """Error % against a swept quantity (log-log), one line per realization in its
-    `REALIZATION_COLOURS` colour (the first word of a series' name picks it); `lines` are
-    horizontal reference levels [%] drawn dashed in their realization's colour."""
+    `REALIZATION_COLOURS` colour (the first word of a series' name picks it), with ± `errors` [%] (one
+    sigma per point) as error bars where given; `lines` are horizontal reference levels [%] drawn dashed
+    in their realization's colour."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, values in series.items():
-        ax.loglog(x, values, marker="o", label=name, color=_realization_colour(name))
+        sigma = (errors or {}).get(name)
+        ax.errorbar(x, values, yerr=sigma if sigma and any(sigma) else None, marker="o", label=name,
+                    color=_realization_colour(name), capsize=3)
     for name, level in (lines or {}).items():
         ax.axhline(level, color=_realization_colour(name), ls="--", lw=1.3, label=name)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("pp error / pp reference [%]")
     ax.set_title(title)

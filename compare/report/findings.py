@@ -167,7 +167,7 @@ def headline_table(rows: list[dict[str, Any]], names: dict[str, str] | None = No
             any_lost, any_large = any_lost or lost, any_large or large
             flag = " **no tracking**" if lost else " (**large**)" if large else ""
             cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + flag,
-                      "-" if r is None else _pct_spread(r)]
+                      "-" if r is None else pct_spread(r)]
         body.append(cells)
     keep = list(range(len(head)))
     if all(c[2] == "-" for c in body):
@@ -207,7 +207,8 @@ def diagnostics_table(rows: list[dict[str, Any]], names: dict[str, str] | None =
             + md_table([head[i] for i in keep], [[c[i] for i in keep] for c in body]))
 
 
-def _pct_spread(row: dict) -> str:
+def pct_spread(row: dict) -> str:
+    """A row's error [%] as "mean ± sigma" over its ensemble (digits as the mean's), else plain."""
     stats = _ensemble(row, "error_pct")
     if not stats:
         return pct(row.get("error_pct"))
