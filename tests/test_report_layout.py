@@ -174,3 +174,17 @@ def test_the_heartbeat_s_first_row_is_the_main_table_s():
     assert f"| {VARIANTS[0][0]} | 60.0 ± 2.0 | 4745.2 ± 9.4 |" in text
     assert f"| {VARIANTS[1][0]} | 4743.2 ± 6.5 | 4743.2 ± 6.5 |" in text
     assert "main table: dsp 64, ideal 8; variants: dsp 8, ideal 8" in text
+
+
+def test_the_static_offset_is_in_the_findings(tmp_path):
+    """The circuit's offset at rest (`verify`'s static error) sits in the findings, beside the pp headline it
+    is larger than, and in summary.json."""
+    from piezo_smc.compare.cases.acceptance import StaticError
+    static = StaticError("tl07x", 3e-3, 10e-3, 200e-12, 335e-9, 2790e-9, (("U2A", "phi_summer", -70e-9 / 1e-3),))
+    rows = yannier_rows()
+    build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [], static=static)
+    text = (tmp_path / "summary.md").read_text()
+    findings = text[text.index("## Findings"):text.index("### Against the paper")]
+    assert "**Static offset at rest**" in findings and "335 nm at 1 sigma (rss), 2790 nm worst case" in findings
+    doc = json.loads((tmp_path / "summary.json").read_text())
+    assert doc["static_offset"] == {"opamp": "tl07x", "rss_m": 335e-9, "worst_m": 2790e-9}

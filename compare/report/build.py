@@ -26,6 +26,7 @@ from piezo_smc.compare.report.figures import error_span, scope_figure, sweep_fig
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.compare.report.verification import static_markdown
 
 
 def package_version() -> str:
@@ -283,6 +284,13 @@ def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[st
     doc.write(stage / "sweep.md", stage / "sweep.html")
 
 
+def _static_json(static) -> dict[str, Any]:
+    """The static offset for summary.json: [m] at 1 sigma and worst case, or the reason there is none."""
+    if isinstance(static, str):
+        return {"reason": static}
+    return {"opamp": static.opamp, "rss_m": static.rss, "worst_m": static.worst}
+
+
 def _outcome_caption(experiment: str, png: Path) -> str:
     stem = png.stem.replace("_", " ")
     return experiment if stem == experiment else f"{experiment}: {stem}"
@@ -310,7 +318,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                  decomposition: Sequence[dict] = (), beats: dict[tuple[str, str], dict] | None = None,
                  systems: Sequence[tuple] = (), extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
-                 params_file: str | None = None, frequency: dict | None = None) -> str:
+                 params_file: str | None = None, frequency: dict | None = None, static=None) -> str:
     """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures);
     return `terminal_summary(rows)` with the C-law check's lines.
 
@@ -323,7 +331,9 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS;
     frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
-        (`compare.run.frequency`), its summary under "frequency" in summary.json.
+        (`compare.run.frequency`), its summary under "frequency" in summary.json;
+    static : the analog circuit's static offset at rest (`compare.cases.acceptance.StaticError`, or why there is
+        none), in the findings and summary.json; None without the circuit.
     """
     shown = {e.name: shown_name(e) for e in experiments}
     main = [r for r in rows if r["experiment"] in shown]
@@ -349,6 +359,8 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                     "(`piezo-smc calibrate` recomputes it); every other "
                     "number is a documented choice or a source value (`piezo-smc params` lists them), and every "
                     "other row is a prediction.")
+        if static is not None:
+            doc.add(static_markdown(static))
         doc.add(agreement_markdown(main, calibrated=not params_file))
         doc.add(ratio_markdown(main, shown))
     if decomposition:
@@ -379,6 +391,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),
                                                        "decomposition": list(decomposition),
                                                        "provenance": facts,
+                                                       **({"static_offset": _static_json(static)} if static else {}),
                                                        **({"frequency": frequency["summary"]} if frequency else {})})
     doc.write(stage / "summary.md", stage / "report.html")
     return terminal_summary(main, names=shown) + lawcheck.terminal(main, list(budget_rows))

@@ -254,6 +254,16 @@ def static_text(static: StaticError | str) -> str:
             + ". A static offset: an offset calibration (or trim) removes it, the pp error does not see it")
 
 
+def static_markdown(static: StaticError | str) -> str:
+    """The findings' paragraph on the circuit's static offset at rest (`static`: as `static_text`'s)."""
+    if isinstance(static, str):
+        return f"**Static offset at rest** (the analog circuit): not computed: {static}."
+    return (f"**Static offset at rest** (the analog circuit, from its op-amps' stated input offsets and bias "
+            f"currents, ngspice .op; {static.opamp}): {static.rss * 1e9:.0f} nm at 1 sigma (rss), "
+            f"{static.worst * 1e9:.0f} nm worst case, beside the pp errors above, which do not see it (a pp is "
+            "offset-free); an offset calibration or trim removes it (`piezo-smc verify` lists its sources).")
+
+
 def margins_text(found: dict) -> str:
     """The loop-gain lines `verify` prints (`found`: {bracket: {'circuit': Margins, 'ideal': Margins}})."""
     out = ["\nLoop gain broken at the HV-amplifier input (ngspice .ac, 1 Hz - 1 MHz) vs the ideal law:"]

@@ -341,7 +341,8 @@ def _verification_jobs(plan: Plan, stage: Path, circuit: DesignSpec) -> list[Job
     folder.mkdir(exist_ok=True)
     values = plan.options.get("analog", {}).get("values")          # run --parts: the user's board
     return [("loop gain", vf.loop_gain_figure, (folder, plan.plant, circuit, _opamp(plan), values)),
-            ("schematics", write_schematics, (folder / "schematics", plan.plant, circuit))]
+            ("schematics", write_schematics, (folder / "schematics", plan.plant, circuit)),
+            ("static error", vf.static_error, (plan.plant, circuit, _opamp(plan), values))]
 
 
 def _board_differences(plan: Plan, circuit: DesignSpec, values: dict) -> list[tuple]:
@@ -403,7 +404,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
 
     frequency = _frequency_section(stage, frequency_work, frequency_results, rows) if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
-    verification = _verification(plan, stage, circuit, *checked) if verify else []
+    verification = _verification(plan, stage, circuit, *checked[:2]) if verify else []
+    static = checked[2] if verify else None                    # the circuit's offset at rest, for the findings
     scopes = list(zip(rows[:len(main)], pngs))
     logged, started = getattr(executor, "progress", False), time.monotonic()      # the report phase's lines
     if logged:
@@ -412,7 +414,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                            dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
                            decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
                            sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                           params_file=plan.params_file, frequency=frequency)
+                           params_file=plan.params_file, frequency=frequency, static=static)
     if logged:
         say(f"report: done in {time.monotonic() - started:.1f} s")
     return summary
