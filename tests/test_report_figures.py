@@ -99,3 +99,24 @@ def test_traces_csv_is_every_tenth_sample_in_si_units(tmp_path):
     expected = np.column_stack([t, ref, result.position, result.measured, result.error, result.control])[::10]
     np.testing.assert_allclose(values, expected, rtol=1e-8, atol=0)
     assert rows[2][0] == "0.0001" and rows[1][5] == "-0.5"
+
+
+def test_the_error_spectrum_reads_a_sine_s_amplitude():
+    """A 20 nm sine at 7 Hz and a 3 nm one at 300 Hz on a 1 s window (bin-centred): the spectrum reads 20 and 3 nm
+    at their bins (Hann's amplitude correction), and far less between them (Hann's sidelobes)."""
+    from piezo_smc.compare.report.figures import error_spectrum
+    t = np.arange(0, 1.0, 1e-5)
+    f, a = error_spectrum(t, 20e-9 * np.sin(2 * np.pi * 7 * t) + 3e-9 * np.cos(2 * np.pi * 300 * t) + 5e-9)
+    assert f[0] == pytest.approx(1.0)
+    assert a[f == 7][0] == pytest.approx(20e-9, rel=1e-6) and a[f == 300][0] == pytest.approx(3e-9, rel=1e-6)
+    between = (f > 20) & (f < 280)
+    assert a[between].max() < 1e-3 * 3e-9
+
+
+def test_the_spectra_share_one_axis(tmp_path):
+    from piezo_smc.compare.report.figures import spectrum_figure
+    t = np.arange(0, 1.0, 1e-5)
+    path = spectrum_figure({r: (t, k * 1e-9 * np.sin(2 * np.pi * 7 * t)) for k, r in enumerate(REALIZATION_COLOURS, 1)},
+                           "spectra", tmp_path / "s.png")
+    with Image.open(path) as image:
+        assert image.size == (1400, 680) and display_size(path.read_bytes()) == (700, 340)

@@ -22,7 +22,7 @@ from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, pct_spread, printed,
                                                ratio_markdown, sim_over_paper)
-from piezo_smc.compare.report.figures import error_span, scope_figure, sweep_figure
+from piezo_smc.compare.report.figures import error_span, scope_figure, spectrum_figure, sweep_figure
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
@@ -173,8 +173,10 @@ def _caption(row: dict) -> str:
     return text
 
 
-def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]]) -> None:
-    """One h3 per experiment: what it is, and its realizations' scope captures in one row."""
+def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
+                        spectra: dict[str, Path] | None = None) -> None:
+    """One h3 per experiment: what it is, its realizations' scope captures in one row, and their error spectra
+    on one axis (`spectra`: experiment name -> PNG, where drawn)."""
     if not scopes:
         return
     doc.add("## Experiments\n\nEach capture: channel 1 the reference (yellow, dashed) over channel 2 the measured "
@@ -196,6 +198,9 @@ def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[t
             doc.add(f"### {e.name}{figure}\n\n{e.description}; evaluated after {e.startup:g} s of "
                     f"{e.duration:g} s.{paper}")
         doc.figures([Figure(_caption(row), path) for row, path in mine], row=True)
+        if (spectra or {}).get(e.name):
+            doc.figures([Figure("the error's amplitude spectrum of each realization (the captures' noise draw; a "
+                                "sine of amplitude A on a 1 Hz bin reads A)", spectra[e.name])], single=True)
 
 
 def sweep_table(rows: list[dict[str, Any]]) -> str:
@@ -255,6 +260,15 @@ def _pct_sigma(row: dict) -> float:
     """A sweep row's error % sigma over its seeds (0 for one run)."""
     stats = ((row.get("ensemble") or {}).get("error_pct") or {}) if (row.get("ensemble") or {}).get("n", 1) > 1 else {}
     return stats.get("std") or 0.0
+
+
+def spectra_figure(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> Path:
+    """The error spectra of one experiment's (experiment, realization, `TrackingResult`) runs on one axis,
+    over its evaluated window, into `folder`/EXPERIMENT_spectra.png."""
+    exp = runs[0][0]
+    errors = {real: (r.time[r.time >= exp.startup], r.error[r.time >= exp.startup]) for _, real, r in runs}
+    return spectrum_figure(errors, f"{shown_name(exp)}: error amplitude spectrum of each realization (the captures' "
+                           "draw)", folder / f"{exp.name}_spectra.png")
 
 
 def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[str, Any]],
@@ -318,7 +332,8 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                  decomposition: Sequence[dict] = (), beats: dict[tuple[str, str], dict] | None = None,
                  systems: Sequence[tuple] = (), extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
-                 params_file: str | None = None, frequency: dict | None = None, static=None) -> str:
+                 params_file: str | None = None, frequency: dict | None = None, static=None,
+                 spectra: dict[str, Path] | None = None) -> str:
     """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures);
     return `terminal_summary(rows)` with the C-law check's lines.
 
@@ -333,7 +348,8 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
         (`compare.run.frequency`), its summary under "frequency" in summary.json;
     static : the analog circuit's static offset at rest (`compare.cases.acceptance.StaticError`, or why there is
-        none), in the findings and summary.json; None without the circuit.
+        none), in the findings and summary.json; None without the circuit;
+    spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures.
     """
     shown = {e.name: shown_name(e) for e in experiments}
     main = [r for r in rows if r["experiment"] in shown]
@@ -365,7 +381,7 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.add(ratio_markdown(main, shown))
     if decomposition:
         doc.add(decomposition_markdown(list(decomposition)))
-    experiment_sections(doc, experiments, scopes)
+    experiment_sections(doc, experiments, scopes, spectra)
     if budget_rows:
         (stage / "figures").mkdir(exist_ok=True)
         doc.add(budget_section(list(budget_rows), plant, dsp_options))

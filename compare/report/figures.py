@@ -140,6 +140,42 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     return _save(fig, path, facecolor=fig.get_facecolor())
 
 
+def error_spectrum(time: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(f [Hz], amplitude [m]) of `error` [m] on the uniform grid `time` [s]: the one-sided amplitude spectrum
+    through a Hann window, scaled so that a sine of amplitude A on a bin reads A (the DC bin left out)."""
+    error = np.asarray(error, float) - np.mean(error)
+    window = np.hanning(error.size)
+    amplitude = 2 * np.abs(np.fft.rfft(error * window)) / window.sum()
+    f = np.fft.rfftfreq(error.size, float(time[1] - time[0]))
+    return f[1:], amplitude[1:]
+
+
+#: The error spectra's frequency axis [Hz]: the evaluated window's 1 Hz resolution up to 25 kHz (half the
+#: 50 kHz of the traces' 10 us grid would be the end; the DSP's own Nyquist, 5 kHz, sits inside).
+SPECTRUM_HZ = (1.0, 25e3)
+
+
+def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str, path: Path) -> Path:
+    """The error's amplitude spectrum (`error_spectrum`) of each realization on one log-log axis, in its
+    `REALIZATION_COLOURS` colour; `errors`: realization -> (time [s], error [m]) over the evaluated window."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    for name, (t, e) in errors.items():
+        f, a = error_spectrum(t, e)
+        keep = (f >= SPECTRUM_HZ[0]) & (f <= SPECTRUM_HZ[1])
+        ax.loglog(f[keep], a[keep] * 1e9, color=_realization_colour(name), lw=0.9, label=name)
+    ax.set_xlim(*SPECTRUM_HZ)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("error amplitude [nm]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    from matplotlib.ticker import FuncFormatter
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))      # decades as 1, 10, 100, never 10^2
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
     """A channel's zero level [div] as a marker left of the screen; an arrow at the edge when off screen."""
     shown = min(max(level, -3.85), 3.85)

@@ -37,7 +37,7 @@ td { font-variant-numeric: tabular-nums; }
 .figs { display: grid; grid-template-columns: repeat(auto-fill, minmax(min(100%, 400px), 1fr)); gap: 0.8em;
         margin: 0.8em 0; }
 .figs.single { grid-template-columns: 1fr; justify-items: start; }
-.figs.row { grid-template-columns: repeat(var(--columns), minmax(0, 1fr)); gap: 0.5em; }
+.figs.row { grid-template-columns: repeat(var(--columns), minmax(0, var(--cell))); gap: 0.5em; }
 figure { margin: 0; min-width: 0; }
 figure img { max-width: 100%; height: auto; cursor: zoom-in; border: 1px solid #ddd; box-sizing: border-box; }
 .figs:not(.single) figure img { width: 100%; }
@@ -112,7 +112,8 @@ class Document:
         body = body.replace(" ± ", " ±&nbsp;")           # "50.0 ± 1.5" wraps before the ±, never after it
         for i, (figs, kind) in enumerate(self.groups):
             block = "\n".join(_figure_html(f, base) for f in figs)
-            columns = f' style="--columns: {len(figs)}"' if kind == "row" else ""
+            cell = max(display_size(Path(f.path).read_bytes())[0] for f in figs)     # no wider than shown at 2x
+            columns = f' style="--columns: {len(figs)}; --cell: {cell}px"' if kind == "row" else ""
             body = body.replace(f"<p>{_token(i)}</p>", f'<div class="figs {kind}"{columns}>\n{block}\n</div>')
         return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
                 f"<meta name='viewport' content='width=device-width, initial-scale=1'>"

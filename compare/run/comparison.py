@@ -14,7 +14,7 @@ from typing import Any
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, error_spans, scope_figures
+from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, error_spans, scope_figures, spectra_figure
 from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
@@ -397,7 +397,11 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     figs.mkdir()
     spans = error_spans([(task.experiment, task.realization, result) for task, result in main])
     drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs, spans)) for task, result in main]
-    pngs = executor.map(_work, drawing, label=lambda job: job[0], what="captures")      # 0.3 s each: on the workers
+    names = list(dict.fromkeys(task.experiment.name for task, _ in main))
+    drawing += [(f"{name} error spectra", spectra_figure,
+                 (figs, [(t.experiment, t.realization, r) for t, r in main if t.experiment.name == name])) for name in names]
+    drawn = executor.map(_work, drawing, label=lambda job: job[0], what="captures")     # 0.5 s each: on the workers
+    pngs, spectra = drawn[:len(main)], dict(zip(names, drawn[len(main):]))
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
@@ -414,7 +418,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                            dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
                            decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification,
                            sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                           params_file=plan.params_file, frequency=frequency, static=static)
+                           params_file=plan.params_file, frequency=frequency, static=static, spectra=spectra)
     if logged:
         say(f"report: done in {time.monotonic() - started:.1f} s")
     return summary
