@@ -30,7 +30,6 @@ nav.toc ul { margin: 0.2em 0; padding-left: 1.2em; } nav.toc li { margin: 0.1em 
 table { border-collapse: collapse; font-size: 0.88em; }
 th, td { border: 1px solid #bbb; padding: 0.22em 0.55em; white-space: normal; overflow-wrap: break-word; }
 td:not([style*="right"]) { max-width: 36em; }
-th { overflow-wrap: anywhere; }
 @media (max-width: 1100px) { table { font-size: 0.8em; } th, td { padding: 0.2em 0.35em; } }
 th { background: #f0f0f0; font-weight: 600; }
 td { font-variant-numeric: tabular-nums; }
