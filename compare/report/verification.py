@@ -229,10 +229,12 @@ def bode_figure(path: Path, curves: dict, opamp: str, ms_bound: float,
              title="loop gain L, broken at the HV-amplifier input (ngspice .ac)")
     ax_p.set(xlabel="frequency [Hz]", ylabel="arg L [deg]", ylim=(-400, 0))
     ax_s.set(xlabel="frequency [Hz]", ylabel="|S| = |1/(1 + L)| [dB]", ylim=(-40, 12),
-             title=f"sensitivity\n(M_s: dot at gain x1, diamond at x{headroom:g}, the rule's worst case)")
+             title=f"sensitivity (M_s: dot at gain x1,\ndiamond at x{headroom:g})")
     ax_m.legend(fontsize=6.5, loc="lower left")
-    ax_s.legend(fontsize=6.5, loc="lower right")
-    ax_p.text(0.01, 0.03, "circuit (dot: the crossover's PM; arrow on |L|: the GM)\n" + "\n".join(notes),
+    ax_s.legend(fontsize=6.5, loc="lower left")
+    ax_p.text(0.01, 0.03, f"circuit (dot: the crossover's PM; arrow on |L|: the GM; gain x{headroom:g}: the top of the "
+              f"rule's range\nx1/{headroom:g}..x{headroom:g}, over which the designs' worst M_s (model) is taken)\n"
+              + "\n".join(notes),
               transform=ax_p.transAxes, fontsize=7, va="bottom",
               bbox={"facecolor": "white", "edgecolor": "#bbbbbb", "alpha": 0.9})
     for ax in (ax_m, ax_p, ax_s):
