@@ -55,9 +55,8 @@ def drift_rows(d: Drift) -> list[tuple]:
 
 def noise_figure(path: Path, results: list[NoiseResult]) -> Path:
     """Position noise densities [m/rtHz] per group against frequency, one panel per result."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from piezo_smc.compare.report.figures import _pyplot, _save
+    plt = _pyplot()
     fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 4), squeeze=False)
     for ax, r in zip(axes[0], results):
         for g in GROUPS:
@@ -66,6 +65,4 @@ def noise_figure(path: Path, results: list[NoiseResult]) -> Path:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

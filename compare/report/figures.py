@@ -106,7 +106,7 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
 
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
     fig.patch.set_facecolor("#101010")
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.1)
+    fig.subplots_adjust(left=0.07, right=0.965, top=0.86, bottom=0.1)      # room for the last time label
     ax.set_facecolor("black")
     ax.set_xlim(0, 10 * t_div)
     ax.set_ylim(-4, 4)
