@@ -46,3 +46,24 @@ def test_a_few_draws_beside_a_far_spec_line_still_show_as_bars():
     assert edges[0] <= 50.0 and edges[-1] >= 70.0 and len(edges) == HISTOGRAM_BINS + 1
     assert np.diff(edges) == pytest.approx(np.full(HISTOGRAM_BINS, span / HISTOGRAM_BINS))
     assert np.histogram(pp, edges)[0].sum() == 3
+
+
+def test_three_monte_carlo_draws_show_as_bars(tmp_path):
+    """`verify --monte-carlo 3`: three draws within 0.02 nm of each other, the spec line 20 nm away. The first
+    panel (no legend patch in its colour) holds visible blue bars: at least a bar's worth of pixels."""
+    from piezo_smc.compare.cases.acceptance import BRACKET_KEYS, ERROR_SPEC, FIXED_ROWS, MC_EXPERIMENTS, MonteCarlo
+    from piezo_smc.compare.report.verification import montecarlo_figure
+
+    def draw(label, pp):
+        return {"label": label, "ok": True, "stable": True, **{f"pp_{e}": pp for e in MC_EXPERIMENTS},
+                **{f"pm_deg_{k}": 40.0 + 100 * (pp - 50e-9) * 1e9 for k in BRACKET_KEYS}}
+    rows = [draw(f"fixed {k}", 50e-9) for k in range(FIXED_ROWS)] + [draw(f"draw {k}", (50 + 0.01 * k) * 1e-9)
+                                                                      for k in (1, 2, 3)]
+    path = montecarlo_figure(tmp_path / "mc.png", MonteCarlo(rows, [], 0.0, [], {}))
+    assert ERROR_SPEC >= 10e-9                                   # the spec line sits far from the draws
+    with Image.open(path) as image:
+        rgb = np.asarray(image.convert("RGB"), float)
+    panel = rgb[:, : rgb.shape[1] // (len(MC_EXPERIMENTS) + 1)]
+    blue = np.linalg.norm(panel - np.array([31, 119, 180]), axis=2) < 40     # matplotlib's tab:blue
+    width = panel.shape[1] * 0.8 / HISTOGRAM_BINS                             # one bin of the axis [px], about
+    assert blue.sum() > 5 * width, blue.sum()
