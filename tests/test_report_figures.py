@@ -120,3 +120,14 @@ def test_the_spectra_share_one_axis(tmp_path):
                            "spectra", tmp_path / "s.png")
     with Image.open(path) as image:
         assert image.size == (1400, 680) and display_size(path.read_bytes()) == (700, 340)
+
+
+def test_the_spectrum_s_envelope_keeps_every_peak():
+    from piezo_smc.compare.report.figures import peak_envelope
+    f = np.arange(1.0, 25001.0)
+    a = np.random.default_rng(3).random(f.size)
+    a[[4, 999, 17000]] = [5.0, 7.0, 9.0]                              # peaks at 5 Hz, 1 kHz, 17 kHz
+    fe, ae = peak_envelope(f, a, per_decade=100)
+    assert fe.size <= 100 * np.log10(25000) + 2 and np.all(np.diff(fe) > 0)
+    assert {(5.0, 5.0), (1000.0, 7.0), (17001.0, 9.0)} <= set(zip(fe, ae))
+    assert np.array_equal(fe[:9], f[:9])                              # below 10 Hz every bin is its own slice

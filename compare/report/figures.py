@@ -150,6 +150,21 @@ def error_spectrum(time: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.
     return f[1:], amplitude[1:]
 
 
+#: Points per decade the spectra are drawn with (`peak_envelope`): finer than the figure's pixels per decade.
+SPECTRUM_POINTS_PER_DECADE = 300
+
+
+def peak_envelope(f: np.ndarray, a: np.ndarray, per_decade: int = SPECTRUM_POINTS_PER_DECADE
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(f, a) of a spectrum on ascending `f` > 0 reduced to at most `per_decade` points per decade: each the
+    largest `a` of its log-spaced slice (at its frequency), so no peak is lost; slices of one point pass."""
+    slices = np.floor(np.log10(f) * per_decade)
+    starts = np.flatnonzero(np.r_[True, slices[1:] != slices[:-1]])
+    peaks = np.maximum.reduceat(a, starts)
+    at = starts + np.array([np.argmax(a[i:j]) for i, j in zip(starts, np.r_[starts[1:], a.size])])
+    return f[at], peaks
+
+
 #: The error spectra's frequency axis [Hz]: the evaluated window's 1 Hz resolution up to 25 kHz (half the
 #: 50 kHz of the traces' 10 us grid would be the end; the DSP's own Nyquist, 5 kHz, sits inside).
 SPECTRUM_HZ = (1.0, 25e3)
@@ -163,7 +178,8 @@ def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str
     for name, (t, e) in errors.items():
         f, a = error_spectrum(t, e)
         keep = (f >= SPECTRUM_HZ[0]) & (f <= SPECTRUM_HZ[1])
-        ax.loglog(f[keep], a[keep] * 1e9, color=_realization_colour(name), lw=0.9, label=name)
+        f, a = peak_envelope(f[keep], a[keep])
+        ax.loglog(f, a * 1e9, color=_realization_colour(name), lw=0.9, label=name)
     ax.set_xlim(*SPECTRUM_HZ)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("error amplitude [nm]")
