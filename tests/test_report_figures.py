@@ -131,3 +131,15 @@ def test_the_spectrum_s_envelope_keeps_every_peak():
     assert fe.size <= 100 * np.log10(25000) + 2 and np.all(np.diff(fe) > 0)
     assert {(5.0, 5.0), (1000.0, 7.0), (17001.0, 9.0)} <= set(zip(fe, ae))
     assert np.array_equal(fe[:9], f[:9])                              # below 10 Hz every bin is its own slice
+
+
+def test_peak_detect_keeps_every_extreme_in_two_points_a_column():
+    from piezo_smc.compare.report.figures import peak_detect
+    t = np.arange(100_003) * 1e-5
+    y = np.random.default_rng(5).normal(size=t.size)
+    y[[17, 50_000, 100_002]] = [9.0, -9.0, 8.0]                       # spikes, one in the remainder
+    tp, yp = peak_detect(t, y, columns=1000)
+    assert tp.size <= 2 * 1000 + 2 and np.all(np.diff(tp) > 0)
+    assert yp.max() == 9.0 and yp.min() == -9.0 and 8.0 in yp
+    k = t.size // 1000                                               # every column's own extremes are kept
+    assert np.isin(y[:1000 * k].reshape(1000, k).max(axis=1), yp).all()

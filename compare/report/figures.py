@@ -75,6 +75,27 @@ def scope_scales(window: float, ref_pp: float, err_pp: float) -> tuple[float, fl
     return (window / 10 if window > 0 else 1.0), _per_div(ref_pp, 3.6), _per_div(err_pp, 2.2)
 
 
+#: Columns a capture's traces are reduced to (`peak_detect`): more than the 2x PNG's pixels across the screen.
+SCOPE_COLUMNS = 1600
+
+
+def peak_detect(t: np.ndarray, y: np.ndarray, columns: int = SCOPE_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
+    """A trace as a scope's peak-detect mode draws it: its points split into `columns` equal slices (the last
+    takes the remainder), each drawn as its minimum and its maximum in the order they occur, so every
+    extreme stays on screen and the line costs 2 points a column; a trace of no more points passes unchanged."""
+    if t.size <= 2 * columns:
+        return t, y
+    k = y.size // columns
+    blocks = y[:k * columns].reshape(columns, k)
+    first = np.arange(columns) * k
+    at = [first + blocks.argmin(axis=1), first + blocks.argmax(axis=1)]
+    if y.size > k * columns:
+        tail = y[k * columns:]
+        at += [k * columns + np.array([tail.argmin(), tail.argmax()])]
+    at = np.unique(np.concatenate(at))
+    return t[at], y[at]
+
+
 def error_span(result: TrackingResult, startup: float) -> float:
     """The pp [m] of a capture's error channel after `startup` [s] (the span its scale must hold)."""
     return float(np.ptp(result.error[result.time >= startup]))
@@ -116,9 +137,9 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
         ax.axhline(y, color="#3a3a3a", lw=0.6)
     mid, err_mid = 0.5 * (ref.max() + ref.min()), 0.5 * (err.max() + err.min())
     offsets = {"12": 1.0, "3": -2.55}          # [div] channel centres: reference and position share one
-    ax.plot(t, (pos - mid) / pos_div + offsets["12"], color=CHANNEL_COLOURS["2"], lw=1.1)
-    ax.plot(t, (ref - mid) / pos_div + offsets["12"], color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
-    ax.plot(t, (err - err_mid) / err_div + offsets["3"], color=CHANNEL_COLOURS["3"], lw=0.8)
+    ax.plot(*peak_detect(t, (pos - mid) / pos_div + offsets["12"]), color=CHANNEL_COLOURS["2"], lw=1.1)
+    ax.plot(*peak_detect(t, (ref - mid) / pos_div + offsets["12"]), color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
+    ax.plot(*peak_detect(t, (err - err_mid) / err_div + offsets["3"]), color=CHANNEL_COLOURS["3"], lw=0.8)
     _zero_marker(ax, -mid / pos_div + offsets["12"], "1,2", CHANNEL_COLOURS["2"])
     _zero_marker(ax, -err_mid / err_div + offsets["3"], "3", CHANNEL_COLOURS["3"])
     unit = "ms" if t_div < 0.1 else "s"
