@@ -85,3 +85,12 @@ def test_a_one_run_ensemble_prints_plain():
     """A noise-free run is an "ensemble" of one: no "± 0.0"."""
     r = row("yannier-fig8", "analog", 50e-9, 35.69e-6, ensemble={**ensemble(50e-9, 0.0, 35.69e-6), "n": 1})
     assert spread(r, "error_pp_m", 1e9, 1) == "50.0" and "±" not in markdown_table([r])
+
+
+def test_a_small_sigma_gets_the_digits_to_show():
+    """fig11's DSP: 21.87 % ± 0.043 reads "21.87 ± 0.04", not "21.9 ± 0.0"; 0.140 ± 0.004 keeps its digits."""
+    from piezo_smc.compare.report.findings import pct_spread
+    r = row("yannier-fig11", "dsp", 4745.2e-9, 21.7e-6, ensemble=ensemble(4745.2e-9, 9.4e-9, 21.7e-6))
+    assert pct_spread(r) == "21.87 ± 0.04"
+    r = row("yannier-fig8", "analog", 50e-9, 35.69e-6, ensemble=ensemble(50e-9, 1.5e-9, 35.69e-6))
+    assert pct_spread(r) == "0.140 ± 0.004"

@@ -207,13 +207,24 @@ def diagnostics_table(rows: list[dict[str, Any]], names: dict[str, str] | None =
             + md_table([head[i] for i in keep], [[c[i] for i in keep] for c in body]))
 
 
+#: At most this many decimals more than a mean's own 3 significant digits, for its sigma to show.
+SIGMA_DECIMALS_MORE = 2
+
+
 def pct_spread(row: dict) -> str:
-    """A row's error [%] as "mean ± sigma" over its ensemble (digits as the mean's), else plain."""
+    """A row's error [%] as "mean ± sigma" over its ensemble, else plain: the mean's 3 significant digits, more
+    decimals where the sigma would round to 0 there (up to `SIGMA_DECIMALS_MORE`: "21.87 ± 0.04", not "21.9 ± 0.0")."""
     stats = _ensemble(row, "error_pct")
     if not stats:
         return pct(row.get("error_pct"))
     mean = pct(stats["mean"])
-    decimals = len(mean.partition(".")[2]) if "e" not in mean else 2
+    if "e" in mean:
+        return f"{mean} ± {stats['std']:.2e}"
+    decimals = shown = len(mean.partition(".")[2])
+    while stats["std"] > 0 and round(stats["std"], decimals) == 0 and decimals < shown + SIGMA_DECIMALS_MORE:
+        decimals += 1
+    if decimals > shown:
+        mean = f"{stats['mean']:.{decimals}f}"
     return f"{mean} ± {stats['std']:.{decimals}f}"
 
 
