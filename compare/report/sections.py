@@ -55,7 +55,8 @@ def budget_section(rows: list[dict[str, Any]], plant: PlantParams, dsp_options: 
     return ("## Error budget: one change at a time\n\n"
             "Each variant changes one thing of the realization as built: most remove an impairment (ideal "
             "converters, no delay, 100 kHz sampling, a noise-free sensor), some put one in (the circuit's gains "
-            f"unretuned, the C law, the DAC step's factors halved or doubled). Every variant runs on noise seed {plant.sensor.noise_seed:g}, so the changes are paired "
+            "unretuned, the C law, the DAC step's factors halved or doubled). Every variant runs on noise seed "
+            f"{plant.sensor.noise_seed:g}, so the changes are paired "
             "(the same noise draw); the main table has the ensembles. \"re-designed\": the design rule "
             "re-designs the loop for the change, as it would for that platform. "
             + (dac_step_note(plant, dsp_options) if dsp_options is not None else "")

@@ -399,7 +399,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs, spans)) for task, result in main]
     names = list(dict.fromkeys(task.experiment.name for task, _ in main))
     drawing += [(f"{name} error spectra", spectra_figure,
-                 (figs, [(t.experiment, t.realization, r) for t, r in main if t.experiment.name == name])) for name in names]
+                 (figs, [(t.experiment, t.realization, r) for t, r in main if t.experiment.name == name]))
+                for name in names]
     drawn = executor.map(_work, drawing, label=lambda job: job[0], what="captures")     # 0.5 s each: on the workers
     pngs, spectra = drawn[:len(main)], dict(zip(names, drawn[len(main):]))
     budget_rows = bud.budget_rows(budget)
