@@ -27,7 +27,7 @@ def test_run_ideal_writes_summary(tmp_path, capsys):
     assert row["experiment"] == "yannier-fig6" and row["realization"] == "ideal"
     assert row["paper_error_pp_m"] is None          # the paper measured fig6 on the DSP only
     assert row["reference_pp_m"] == pytest.approx(4.5e-6, rel=1e-4)
-    assert (out / "summary.md").read_text().count("| yannier-fig6 |") == 1     # one row of the table
+    assert (out / "summary.md").read_text().count("| yannier-fig6 |") == 2     # one row: headline, diagnostics
     assert "yannier-fig6" in capsys.readouterr().out      # the table is printed at the end
 
 
