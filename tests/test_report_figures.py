@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from piezo_smc.compare.report.html import display_size
 from piezo_smc.compare.report.figures import (REALIZATION_COLOURS, bar_chart, plain_ticks, scope_figure, scope_scales,
                                               sweep_figure, variant_colours, _realization_colour)
 from piezo_smc.laws.result import TrackingResult
@@ -25,8 +26,22 @@ def test_a_capture_is_a_small_palette_png(tmp_path):
     result = TrackingResult(t, ref, ref - 20e-9, ref - 20e-9 + noise, 0 * t)
     path = scope_figure(result, "test", 0.3, tmp_path / "scope.png", 110e-9)
     with Image.open(path) as image:
-        assert image.mode == "P" and image.size == (640, 440)
+        assert image.mode == "P" and image.size == (1280, 920)          # drawn at 2x ...
+    assert display_size(path.read_bytes()) == (640, 460)               # ... of the page's size
     assert path.stat().st_size < 60_000
+
+
+def test_an_experiment_s_captures_share_one_error_scale(tmp_path):
+    """Two captures of one experiment, errors 20 nm and 400 nm pp: both drawn on the scale that holds 400 nm
+    (the error trace of the small one spans 1/20 of the large one's divisions, not the same height)."""
+    from piezo_smc.compare.cases.experiments import EXPERIMENTS
+    from piezo_smc.compare.report.build import error_spans
+    t = np.arange(0, 1.5, 1e-5)
+    ref = EXPERIMENTS["yannier-fig6"].reference(t)
+    results = [TrackingResult(t, ref, ref + e * np.sin(9 * t), ref + e * np.sin(9 * t), 0 * t) for e in (10e-9, 200e-9)]
+    spans = error_spans([(EXPERIMENTS["yannier-fig6"], real, r) for real, r in zip(("ideal", "dsp"), results)])
+    assert spans == {"yannier-fig6": pytest.approx(400e-9, rel=1e-3)}
+    assert scope_scales(1.0, 4.5e-6, spans["yannier-fig6"])[2] == pytest.approx(200e-9)
 
 
 def test_every_variant_has_its_own_colour():
@@ -41,7 +56,7 @@ def test_budget_chart_draws_what_it_has(tmp_path):
                                                   "ideal op-amps": [None, 49.0], "lost": [None, None]},
                      "budget", "pp error [nm]", tmp_path / "b.png")
     with Image.open(path) as image:
-        assert image.size[0] == 900
+        assert image.size[0] == 1800
 
 
 def test_log_ticks_read_as_plain_numbers():
@@ -84,3 +99,47 @@ def test_traces_csv_is_every_tenth_sample_in_si_units(tmp_path):
     expected = np.column_stack([t, ref, result.position, result.measured, result.error, result.control])[::10]
     np.testing.assert_allclose(values, expected, rtol=1e-8, atol=0)
     assert rows[2][0] == "0.0001" and rows[1][5] == "-0.5"
+
+
+def test_the_error_spectrum_reads_a_sine_s_amplitude():
+    """A 20 nm sine at 7 Hz and a 3 nm one at 300 Hz on a 1 s window (bin-centred): the spectrum reads 20 and 3 nm
+    at their bins (Hann's amplitude correction), and far less between them (Hann's sidelobes)."""
+    from piezo_smc.compare.report.figures import error_spectrum
+    t = np.arange(0, 1.0, 1e-5)
+    f, a = error_spectrum(t, 20e-9 * np.sin(2 * np.pi * 7 * t) + 3e-9 * np.cos(2 * np.pi * 300 * t) + 5e-9)
+    assert f[0] == pytest.approx(1.0)
+    assert a[f == 7][0] == pytest.approx(20e-9, rel=1e-6) and a[f == 300][0] == pytest.approx(3e-9, rel=1e-6)
+    between = (f > 20) & (f < 280)
+    assert a[between].max() < 1e-3 * 3e-9
+
+
+def test_the_spectra_share_one_axis(tmp_path):
+    from piezo_smc.compare.report.figures import spectrum_figure
+    t = np.arange(0, 1.0, 1e-5)
+    path = spectrum_figure({r: (t, k * 1e-9 * np.sin(2 * np.pi * 7 * t)) for k, r in enumerate(REALIZATION_COLOURS, 1)},
+                           "spectra", tmp_path / "s.png")
+    with Image.open(path) as image:
+        assert image.size == (1400, 680) and display_size(path.read_bytes()) == (700, 340)
+
+
+def test_the_spectrum_s_envelope_keeps_every_peak():
+    from piezo_smc.compare.report.figures import peak_envelope
+    f = np.arange(1.0, 25001.0)
+    a = np.random.default_rng(3).random(f.size)
+    a[[4, 999, 17000]] = [5.0, 7.0, 9.0]                              # peaks at 5 Hz, 1 kHz, 17 kHz
+    fe, ae = peak_envelope(f, a, per_decade=100)
+    assert fe.size <= 100 * np.log10(25000) + 2 and np.all(np.diff(fe) > 0)
+    assert {(5.0, 5.0), (1000.0, 7.0), (17001.0, 9.0)} <= set(zip(fe, ae))
+    assert np.array_equal(fe[:9], f[:9])                              # below 10 Hz every bin is its own slice
+
+
+def test_peak_detect_keeps_every_extreme_in_two_points_a_column():
+    from piezo_smc.compare.report.figures import peak_detect
+    t = np.arange(100_003) * 1e-5
+    y = np.random.default_rng(5).normal(size=t.size)
+    y[[17, 50_000, 100_002]] = [9.0, -9.0, 8.0]                       # spikes, one in the remainder
+    tp, yp = peak_detect(t, y, columns=1000)
+    assert tp.size <= 2 * 1000 + 2 and np.all(np.diff(tp) > 0)
+    assert yp.max() == 9.0 and yp.min() == -9.0 and 8.0 in yp
+    k = t.size // 1000                                               # every column's own extremes are kept
+    assert np.isin(y[:1000 * k].reshape(1000, k).max(axis=1), yp).all()

@@ -66,7 +66,7 @@ def test_sections_in_reading_order(tmp_path):
                            sweep=sweep)
     text = (tmp_path / "summary.md").read_text()
     h2 = [h for h in headings(text) if h.startswith("## ")]
-    assert h2 == ["## Findings", "## Experiments", "## Error budget: one impairment removed at a time",
+    assert h2 == ["## Findings", "## Experiments", "## Error budget: one change at a time",
                   "## Heartbeat: sensitivity to the assumed beat (fig11)",
                   "## Sweep: where does the DSP meet the circuit?",
                   "## Verification", "## Liu et al. (2005): piezo + voice-coil dual-stage positioner", "## Provenance"]
@@ -88,6 +88,26 @@ def test_a_custom_run_shows_only_what_it_has(tmp_path):
     assert "sim/paper" not in text and "dsp/analog" not in text and "paper [nm]" not in text
     assert "Against the paper" not in text and "ratios" not in text
     assert "| 201 |" in text and "201." not in text
+
+
+def test_a_user_s_run_reads_as_theirs(tmp_path):
+    """A --reference run with all three realizations, the DSP at 30 %: named from its spec everywhere, no paper
+    wording or 18-times section, the DSP's cell flagged with the stated threshold."""
+    from piezo_smc.compare.cases.references import Triangle, parse_reference
+    from piezo_smc.compare.report.findings import LARGE_ERROR_PCT
+    exp = custom(parse_reference("triangle:pp=20e-6,f=5"))
+    assert exp.reference == Triangle(20e-6, 5.0) and exp.description == "triangle 20 um pp, 5 Hz"
+    rows = [row("custom", real, pp, 20e-6) for real, pp in (("ideal", 90e-9), ("analog", 91e-9), ("dsp", 6e-6))]
+    summary = build_report(tmp_path, rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows])
+    text = (tmp_path / "summary.md").read_text()
+    assert "### triangle 20 um pp, 5 Hz" in text and "| triangle 20 um pp, 5 Hz |" in text
+    assert "custom" not in text.replace("custom_", "") and "Triangle(" not in text
+    assert "paper" not in text.lower() and "18 times" not in text and "fig6" not in text
+    assert "| 6000.0 (**large**) | 30.0 |" in text and f"above {LARGE_ERROR_PCT:g} % of the reference's pp" in text
+    assert "| 90.0 | 0.450 |" in text                              # the ideal loop's cell: not flagged
+    head = summary.splitlines()[0].split()
+    assert head[0] == "experiment" and "paper" not in head and "sim/paper" not in head
+    assert summary.splitlines()[2].startswith("triangle 20 um pp, 5 Hz")
 
 
 def table_rows(markdown_text: str) -> list[list[str]]:
@@ -136,3 +156,35 @@ def test_terminal_summary_fits_and_aligns(width):
 def test_provenance_states_the_seeds_as_runs(seeds, text):
     from piezo_smc.compare.report.build import seed_ranges
     assert seed_ranges(seeds) == text
+
+
+def test_the_heartbeat_s_first_row_is_the_main_table_s():
+    """'as in the main table' shows the main table's fig11 ensembles (their own seed counts), not the heartbeat
+    variants' smaller ensemble of the same beat."""
+    from piezo_smc.compare.cases.heartbeat import VARIANTS
+    from piezo_smc.compare.report.sections import heartbeat_markdown
+
+    def ens(mean, std, n):
+        return {"n": n, "error_pp_m": {"mean": mean, "std": std, "min": mean, "max": mean}}
+    main = [row("yannier-fig11", "dsp", 4745.2e-9, 21.7e-6, ensemble=ens(4745.2e-9, 9.4e-9, 64)),
+            row("yannier-fig11", "ideal", 60e-9, 21.7e-6, ensemble=ens(60e-9, 2e-9, 8))]
+    beats = {(label, r): row("yannier-fig11", r, 1e-6, ensemble=ens(4742.2e-9 + k * 1e-9, 6.5e-9, 8))
+             for k, (label, _, _) in enumerate(VARIANTS) for r in ("ideal", "dsp")}
+    text = heartbeat_markdown(beats, main)
+    assert f"| {VARIANTS[0][0]} | 60.0 ± 2.0 | 4745.2 ± 9.4 |" in text
+    assert f"| {VARIANTS[1][0]} | 4743.2 ± 6.5 | 4743.2 ± 6.5 |" in text
+    assert "main table: dsp 64, ideal 8; variants: dsp 8, ideal 8" in text
+
+
+def test_the_static_offset_is_in_the_findings(tmp_path):
+    """The circuit's offset at rest (`verify`'s static error) sits in the findings, beside the pp headline it
+    is larger than, and in summary.json."""
+    from piezo_smc.compare.cases.acceptance import StaticError
+    static = StaticError("tl07x", 3e-3, 10e-3, 200e-12, 335e-9, 2790e-9, (("U2A", "phi_summer", -70e-9 / 1e-3),))
+    rows = yannier_rows()
+    build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [], static=static)
+    text = (tmp_path / "summary.md").read_text()
+    findings = text[text.index("## Findings"):text.index("### Against the paper")]
+    assert "**Static offset at rest**" in findings and "335 nm at 1 sigma (rss), 2790 nm worst case" in findings
+    doc = json.loads((tmp_path / "summary.json").read_text())
+    assert doc["static_offset"] == {"opamp": "tl07x", "rss_m": 335e-9, "worst_m": 2790e-9}

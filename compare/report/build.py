@@ -17,15 +17,16 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION
+from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, printed, ratio_markdown,
-                                               sim_over_paper)
-from piezo_smc.compare.report.figures import scope_figure, sweep_figure
+from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, pct_spread, printed,
+                                               ratio_markdown, sim_over_paper)
+from piezo_smc.compare.report.figures import error_span, scope_figure, spectrum_figure, sweep_figure
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.compare.report.verification import static_markdown
 
 
 def package_version() -> str:
@@ -108,9 +109,10 @@ def provenance_section(doc: Document, facts: dict[str, str]) -> None:
 
 
 # ----------------------------------------------------------------------------- terminal
-def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
+def terminal_summary(rows: list[dict[str, Any]], width: int = 100, names: dict[str, str] | None = None) -> str:
     """The compact aligned table printed at the end of `run`: pp error [nm] per realization, and
-    sim/paper; columns that do not fit `width` are dropped from the right."""
+    sim/paper; columns that do not fit `width` are dropped from the right; `names`: the experiments'
+    shown names (`shown_name`)."""
     rows = [r for r in rows if r.get("error_pp_m") is not None and r.get("reference_pp_m") is not None]
     if not rows:
         return ""
@@ -122,7 +124,7 @@ def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
         paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
         ratio = paper and sim_over_paper(paper)
         figure = printed(exp, rows)
-        cells = [exp, f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
+        cells = [(names or {}).get(exp, exp), f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
                  "-" if figure is None else f"{nm(figure[0])} {figure[2]}"]
         for real in reals:
             r = by.get((exp, real))
@@ -130,6 +132,8 @@ def terminal_summary(rows: list[dict[str, Any]], width: int = 100) -> str:
                          else spread(r, "error_pp_m", 1e9, 1).replace(" ± ", "±"))
         cells.append("-" if not ratio else f"{ratio[0]:.2f}")
         lines.append(cells)
+    shown = [i for i in range(len(head)) if i < 2 or any(c[i] != "-" for c in lines)]     # no empty paper columns
+    head, lines = [head[i] for i in shown], [[c[i] for i in shown] for c in lines]
     widths = [max(len(c[i]) for c in [head] + lines) for i in range(len(head))]
     keep = len(head)
     while keep > 2 and sum(widths[:keep]) + 2 * (keep - 1) > width:
@@ -148,8 +152,18 @@ def title(rows: list[dict[str, Any]]) -> str:
     return f"piezo-smc {package_version()}: {what}"
 
 
+def shown_name(experiment) -> str:
+    """The name a reader sees: a paper's experiment by its name, the user's own (`--reference`) by its
+    description, the reference in words (`compare.cases.references.describe`)."""
+    return experiment.name if experiment.name in EXPERIMENTS else experiment.description
+
+
 def _caption(row: dict) -> str:
+    """A capture's caption: the realization's pp error (an ensemble's mean ± sigma and min..max, said so)."""
+    n = (row.get("ensemble") or {}).get("n", 1)
     text = f"{row['realization']}: {spread(row, 'error_pp_m', 1e9, 1, extremes=True)} nm pp ({pct(row['error_pct'])} %)"
+    if n > 1:
+        text += f", mean ± sigma (min..max) of {n} noise seeds"
     if tracking_lost(row):
         text += ", no tracking"
     if row.get("paper_error_pp_m") is not None:
@@ -159,36 +173,52 @@ def _caption(row: dict) -> str:
     return text
 
 
-def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]]) -> None:
-    """One h3 per experiment: what it is, and its realizations' scope captures side by side."""
+def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
+                        spectra: dict[str, Path] | None = None) -> None:
+    """One h3 per experiment: what it is, its realizations' scope captures in one row, and their error spectra
+    on one axis (`spectra`: experiment name -> PNG, where drawn)."""
     if not scopes:
         return
-    doc.add("## Experiments\n\nEach capture: channel 1 the reference (dashed), channel 2 the measured position "
-            "on the same scale, channel 3 the error on its own; the markers at the left are each channel's zero. "
-            "Click a capture for full size.")
+    doc.add("## Experiments\n\nEach capture: channel 1 the reference (yellow, dashed) over channel 2 the measured "
+            "position (green), on one scale and one zero (the marker 1,2 at the left); channel 3 the error (blue), "
+            "on one scale for all of an experiment's captures, so that their errors compare by eye. A capture "
+            "shows one noise draw (named in its title); its caption has the ensemble's numbers. Click a capture "
+            "for full size.")
     for e in experiments:
         mine = [(row, path) for row, path in scopes if row["experiment"] == e.name]
         if not mine:
             continue
-        paper = ("" if e.paper_error_pp is None else
-                 f" The paper: {nm(e.paper_error_pp)} nm pp ({pct(e.paper_error_pct)} %) on the {e.paper_realization}.")
-        figure = "" if e.figure in ("", "-") else f" ({e.figure})"
-        doc.add(f"### {e.name}{figure}\n\n{e.description}; evaluated after {e.startup:g} s of "
-                f"{e.duration:g} s.{paper}")
-        doc.figures([Figure(_caption(row), path) for row, path in mine])
+        if e.name not in EXPERIMENTS:
+            doc.add(f"### {shown_name(e)}\n\nYour reference (`--reference`): {e.description}; evaluated after "
+                    f"{e.startup:g} s of {e.duration:g} s.")
+        else:
+            paper = ("" if e.paper_error_pp is None else
+                     f" The paper: {nm(e.paper_error_pp)} nm pp ({pct(e.paper_error_pct)} %) on the {e.paper_realization}.")
+            figure = "" if e.figure in ("", "-") else f" ({e.figure})"
+            doc.add(f"### {e.name}{figure}\n\n{e.description}; evaluated after {e.startup:g} s of "
+                    f"{e.duration:g} s.{paper}")
+        doc.figures([Figure(_caption(row), path) for row, path in mine], row=True)
+        if (spectra or {}).get(e.name):
+            doc.figures([Figure("the error's amplitude spectrum of each realization (the captures' noise draw; a "
+                                "sine of amplitude A on a 1 Hz bin reads A)", spectra[e.name])], single=True)
 
 
 def sweep_table(rows: list[dict[str, Any]]) -> str:
-    """The sweep's points: which sweep, realization, frequency, sample rate, pp error, %, wall time."""
+    """The sweep's points: which sweep, realization, frequency, sample rate, pp error (± one sigma over its
+    seeds), %, seeds, wall time."""
     body = [["sample rate" if r.get("sample_rate_hz") else "frequency", r["realization"].split("@")[0],
              f"{r['frequency_hz']:g}", f"{r['sample_rate_hz']:g}" if r.get("sample_rate_hz") else "-",
-             nm(r["error_pp_m"]), pct(r["error_pct"]), f"{r['wall_s']:.2f}"] for r in rows]
+             spread(r, "error_pp_m", 1e9, 1), pct_spread(r), str((r.get("ensemble") or {}).get("n", 1)),
+             f"{r['wall_s']:.2f}"] for r in rows]
     return md_table(["sweep", "realization", "frequency [Hz]", "sample rate [Hz]", "pp error [nm]", "error [%]",
-                     "wall [s]"], body)
+                     "seeds", "wall [s]"], body)
 
 
 #: A sweep in the run's folder (written by `piezo-smc sweep --out DIR/sweep`) goes into the report.
 SWEEP_FOLDER = "sweep"
+SWEEP_NOTE = ("The frequency sweep's DSP runs at 10 kHz; the sample-rate sweep runs at 1 Hz, its analog line is the "
+              "frequency sweep's 1 Hz analog point (so the two sweeps are coupled there). A point with noise is the "
+              "mean over its seeds (`seeds`), ± one sigma; its figure draws the sigma as an error bar.")
 SWEEP_FIGURES = (("sweep_frequency.png", "error vs reference frequency"),
                  ("sweep_sample_rate.png", "DSP error vs sample rate, the analog circuit as the line to meet"))
 
@@ -198,48 +228,92 @@ def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
     if folder is None or not (Path(folder) / "sweep.json").is_file():
         return
     rows = json.loads((Path(folder) / "sweep.json").read_text())["rows"]
-    doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + sweep_table(rows))
+    doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + SWEEP_NOTE + "\n\n" + sweep_table(rows))
     doc.figures([Figure(caption, Path(folder) / name) for name, caption in SWEEP_FIGURES
                  if (Path(folder) / name).is_file()])
 
 
-def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> list[Path]:
+def error_spans(runs: Sequence[tuple[Any, str, Any]]) -> dict[str, float]:
+    """{experiment name: the largest pp error [m] of its (experiment, realization, `TrackingResult`) runs after
+    its start-up}: the span each experiment's shared error scale must hold."""
+    spans: dict[str, float] = {}
+    for exp, _, result in runs:
+        spans[exp.name] = max(spans.get(exp.name, 0.0), error_span(result, exp.startup))
+    return spans
+
+
+def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]], spans: dict[str, float] | None = None,
+                  trace: str = "") -> list[Path]:
     """One oscilloscope-style capture per (experiment, realization, `TrackingResult`), into
-    `folder`/EXPERIMENT_REALIZATION.png, with the paper's printed pp where it measured that realization."""
+    `folder`/EXPERIMENT_REALIZATION.png; `spans`: each experiment's shared error span [m] (`error_spans`;
+    default: the captures given); `trace`: the draw shown, e.g. "noise seed 1"."""
+    spans = spans or error_spans(runs)
     out = []
     for exp, real, result in runs:
-        paper_pp, _ = exp.paper_figures(real)
-        title = f"{exp.name} ({exp.figure}) - {real}"
-        out.append(scope_figure(result, title, exp.startup, folder / f"{exp.name}_{real}.png", paper_pp))
+        figure = "" if exp.figure in ("", "-") else f" ({exp.figure})"
+        out.append(scope_figure(result, f"{shown_name(exp)}{figure} - {real}", exp.startup,
+                                folder / f"{exp.name}_{real}.png", spans[exp.name], trace))
     return out
+
+
+def _pct_sigma(row: dict) -> float:
+    """A sweep row's error % sigma over its seeds (0 for one run)."""
+    stats = ((row.get("ensemble") or {}).get("error_pct") or {}) if (row.get("ensemble") or {}).get("n", 1) > 1 else {}
+    return stats.get("std") or 0.0
+
+
+def spectra_figure(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> Path:
+    """The error spectra of one experiment's (experiment, realization, `TrackingResult`) runs on one axis,
+    over its evaluated window, into `folder`/EXPERIMENT_spectra.png."""
+    exp = runs[0][0]
+    errors = {real: (r.time[r.time >= exp.startup], r.error[r.time >= exp.startup]) for _, real, r in runs}
+    return spectrum_figure(errors, f"{shown_name(exp)}: error amplitude spectrum of each realization (the captures' "
+                           "draw)", folder / f"{exp.name}_spectra.png")
+
 
 def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[str, Any]],
                 rate_rows: list[dict[str, Any]], ngspice: str | None, plant, pp: float) -> None:
     """The sweep's two figures and its page (`stage`/sweep.md, sweep.html) from its rows (`rows` = the
     frequency rows, then the sample-rate rows; `pp`: the swept sine's pp [m])."""
     by_real: dict[str, list[float]] = {}
+    sigma: dict[str, list[float]] = {}
     freqs = sorted({r["frequency_hz"] for r in freq_rows})
     for r in sorted(freq_rows, key=lambda r: r["frequency_hz"]):
         by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
+        sigma.setdefault(r["realization"].split("@")[0], []).append(_pct_sigma(r))
     if freq_rows:
         sweep_figure(freqs, by_real, "reference frequency [Hz]",
-                     f"{pp * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0])
+                     f"{pp * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0], errors=sigma)
     if rate_rows:
         rates = [r["sample_rate_hz"] / 1e3 for r in rate_rows]
         analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
         lines = {"analog circuit at 1 Hz": analog["error_pct"]} if analog else {}
-        versus = " vs the analog circuit" if analog else " (no analog 1 Hz run to compare)"
+        versus = " vs the analog circuit" if analog else " (no analog 1 Hz point to compare: give 1 among --frequencies)"
         sweep_figure(rates, {"dsp": [r["error_pct"] for r in rate_rows]}, "DSP sample rate [kHz]",
-                     f"{pp * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines)
+                     f"{pp * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines,
+                     errors={"dsp": [_pct_sigma(r) for r in rate_rows]})
     doc = Document(f"piezo-smc {package_version()} sweep")
     sweep_section(doc, stage)
     provenance_section(doc, provenance(rows, ngspice, plant))
     doc.write(stage / "sweep.md", stage / "sweep.html")
 
 
+def _static_json(static) -> dict[str, Any]:
+    """The static offset for summary.json: [m] at 1 sigma and worst case, or the reason there is none."""
+    if isinstance(static, str):
+        return {"reason": static}
+    return {"opamp": static.opamp, "rss_m": static.rss, "worst_m": static.worst}
+
+
 def _outcome_caption(experiment: str, png: Path) -> str:
     stem = png.stem.replace("_", " ")
     return experiment if stem == experiment else f"{experiment}: {stem}"
+
+
+def _full_size(png: Path) -> Path | None:
+    """The SVG drawn beside a PNG (a schematic), for the reader to zoom into; None without one."""
+    svg = png.with_suffix(".svg")
+    return svg if svg.is_file() else None
 
 
 def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
@@ -258,7 +332,8 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                  decomposition: Sequence[dict] = (), beats: dict[tuple[str, str], dict] | None = None,
                  systems: Sequence[tuple] = (), extra_sections: Sequence[tuple[str, str, Sequence]] = (),
                  sweep: Path | None = None, ngspice: str | None = None, plant=None,
-                 params_file: str | None = None, frequency: dict | None = None) -> str:
+                 params_file: str | None = None, frequency: dict | None = None, static=None,
+                 spectra: dict[str, Path] | None = None) -> str:
     """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures);
     return `terminal_summary(rows)` with the C-law check's lines.
 
@@ -271,41 +346,49 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS;
     frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
-        (`compare.run.frequency`), its summary under "frequency" in summary.json.
+        (`compare.run.frequency`), its summary under "frequency" in summary.json;
+    static : the analog circuit's static offset at rest (`compare.cases.acceptance.StaticError`, or why there is
+        none), in the findings and summary.json; None without the circuit;
+    spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures.
     """
-    names = {e.name for e in experiments}
-    main = [r for r in rows if r["experiment"] in names]
+    shown = {e.name: shown_name(e) for e in experiments}
+    main = [r for r in rows if r["experiment"] in shown]
+    with_paper = any(r.get("paper_error_pp_m") is not None for r in main)
     doc = Document(title(main) if main or not systems
                    else f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in systems))
     if main:
-        doc.add("## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
-                "the paper's oscilloscope error channel); `paper` is the figure printed for the realization the "
-                "paper measured (fig6-7 DSP, fig8-11 analog).")
-        doc.add(markdown_table(main))
+        scope = "the paper's oscilloscope error channel" if with_paper else "an oscilloscope's error channel shows it"
+        paper = ("; `paper` is the figure printed for the realization the paper measured (fig6-7 DSP, fig8-11 analog)"
+                 if with_paper else "")
+        doc.add(f"## Findings\n\npp tracking error after each experiment's start-up window (measured position, as "
+                f"{scope}){paper}.")
+        doc.add(markdown_table(main, shown))
         doc.add(ensemble_note(main))
         if params_file:
             doc.add(f"**Parameters from `{params_file}`** (`piezo-smc params --params {params_file}` lists "
                     "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
                     "included, is a prediction.")
-        elif any(r.get("paper_error_pp_m") is not None for r in main):
+        elif with_paper:
             noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
             doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
                     f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "
                     "(`piezo-smc calibrate` recomputes it); every other "
                     "number is a documented choice or a source value (`piezo-smc params` lists them), and every "
                     "other row is a prediction.")
+        if static is not None:
+            doc.add(static_markdown(static))
         doc.add(agreement_markdown(main, calibrated=not params_file))
-        doc.add(ratio_markdown(main))
+        doc.add(ratio_markdown(main, shown))
     if decomposition:
         doc.add(decomposition_markdown(list(decomposition)))
-    experiment_sections(doc, experiments, scopes)
+    experiment_sections(doc, experiments, scopes, spectra)
     if budget_rows:
         (stage / "figures").mkdir(exist_ok=True)
         doc.add(budget_section(list(budget_rows), plant, dsp_options))
-        doc.figures([Figure("error budget: pp error with one impairment removed at a time",
+        doc.figures([Figure("error budget: each variant's pp error beside the as-built loop's (dashed), on seed 1",
                             budget_chart(list(budget_rows), stage / "figures" / "error_budget.png"))], single=True)
     if beats:
-        doc.add(heartbeat_markdown(beats))
+        doc.add(heartbeat_markdown(beats, main))
     checked_laws = lawcheck.markdown(main, list(budget_rows))
     if checked_laws:
         doc.add(checked_laws)
@@ -317,13 +400,14 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
         doc.add("## Verification")
         for heading, text, figures in extra_sections:
             doc.add(f"### {heading}\n\n{text}")
-            doc.figures([Figure(c, Path(p)) for c, p in figures], single=True)
+            doc.figures([Figure(c, Path(p), _full_size(Path(p))) for c, p in figures], single=True)
     system_sections(doc, systems)
     facts = provenance(rows, ngspice, plant, params_file)
     provenance_section(doc, facts)
     write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),
                                                        "decomposition": list(decomposition),
                                                        "provenance": facts,
+                                                       **({"static_offset": _static_json(static)} if static else {}),
                                                        **({"frequency": frequency["summary"]} if frequency else {})})
     doc.write(stage / "summary.md", stage / "report.html")
-    return terminal_summary(main) + lawcheck.terminal(main, list(budget_rows))
+    return terminal_summary(main, names=shown) + lawcheck.terminal(main, list(budget_rows))

@@ -1,10 +1,10 @@
 """Figures in the style of the paper's oscilloscope captures (Agilent 54622D).
 
 A black screen of 10 x 8 divisions; channel 1 the reference (dashed, drawn over
-channel 2 so both stay visible, as a scope user would set it), channel 2 the
-measured position on the same scale and offset, channel 3 the error on its own
-scale; each channel's zero level is marked at the left edge, as on the scope.
-The pp values go in the caption, as in the paper. Every figure is written as a
+channel 2 so both stay visible), channel 2 the measured position on the same scale
+and zero, channel 3 the error on a scale shared by an experiment's captures; each zero
+level is marked at the left edge, as on the scope, and the time base is numbered below.
+The error statistics go in the caption (the ensemble's), as in the paper. Every figure is written as a
 PNG at `DPI` with a reduced palette (lossless to the eye, a third of the bytes).
 matplotlib is imported here only, with the Agg backend.
 """
@@ -23,8 +23,9 @@ REALIZATION_COLOURS = {"ideal": "#7f7f7f", "analog": "#1f77b4", "dsp": "#d62728"
 #: Distinct colours for up to 12 variants of one chart (tab10 and two more).
 VARIANT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
                    "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#000000")
-#: PNG resolution [dots per inch]: the figures are sized in inches for the page at this value.
-DPI = 100
+#: PNG resolution [dots per inch]: twice the page's `compare.report.html.DISPLAY_DPI` (the figures are sized
+#: in inches for the page and shown at half their pixels, sharp on a 2x screen and when zoomed).
+DPI = 200
 _STEPS = (1, 2, 5)
 
 
@@ -63,7 +64,7 @@ def _save(fig, path: Path, **kwargs) -> Path:
     plt.close(fig)
     buffer.seek(0)
     with Image.open(buffer) as image:
-        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True, dpi=(DPI, DPI))
     return Path(path)
 
 
@@ -74,23 +75,59 @@ def scope_scales(window: float, ref_pp: float, err_pp: float) -> tuple[float, fl
     return (window / 10 if window > 0 else 1.0), _per_div(ref_pp, 3.6), _per_div(err_pp, 2.2)
 
 
+#: Columns a capture's traces are reduced to (`peak_detect`): more than the 2x PNG's pixels across the screen.
+SCOPE_COLUMNS = 1600
+
+
+def peak_detect(t: np.ndarray, y: np.ndarray, columns: int = SCOPE_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
+    """A trace as a scope's peak-detect mode draws it: its points split into `columns` equal slices (the last
+    takes the remainder), each drawn as its minimum and its maximum in the order they occur, so every
+    extreme stays on screen and the line costs 2 points a column; a trace of no more points passes unchanged."""
+    if t.size <= 2 * columns:
+        return t, y
+    k = y.size // columns
+    blocks = y[:k * columns].reshape(columns, k)
+    first = np.arange(columns) * k
+    at = [first + blocks.argmin(axis=1), first + blocks.argmax(axis=1)]
+    if y.size > k * columns:
+        tail = y[k * columns:]
+        at += [k * columns + np.array([tail.argmin(), tail.argmax()])]
+    at = np.unique(np.concatenate(at))
+    return t[at], y[at]
+
+
+def error_span(result: TrackingResult, startup: float) -> float:
+    """The pp [m] of a capture's error channel after `startup` [s] (the span its scale must hold)."""
+    return float(np.ptp(result.error[result.time >= startup]))
+
+
+def _time_text(seconds: float, step: float) -> str:
+    """A time-axis label of `seconds` [s]: in ms when a division (`step` [s]) is under 0.1 s, else in s."""
+    return f"{seconds * 1e3:.4g}" if step < 0.1 else f"{seconds:.4g}"
+
+
 def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
-                 paper_error_pp: float | None = None) -> Path:
+                 error_pp: float | None = None, trace: str = "") -> Path:
     """One capture: reference, measured position and error after `startup` [s].
 
     The time base spreads the evaluated window over all 10 divisions (the scope's fine
-    time adjustment); the vertical scales are 1-2-5 steps.
+    time adjustment), numbered below the screen; the vertical scales are 1-2-5 steps. The
+    error's scale fits `error_pp` [m] when given (the largest of an experiment's captures,
+    so that its captures share one error scale), else this capture's own pp. The reference
+    is drawn dashed over the position, on its scale and zero (one marker, "1,2"). The
+    figure carries no error statistic (the caption has the ensemble's); `trace` names the
+    draw shown, e.g. "noise seed 1".
     """
     plt = _pyplot()
     sel = result.time >= startup
     t = result.time[sel] - result.time[sel][0]
     ref, pos, err = result.reference[sel], result.measured[sel], result.error[sel]
-    ref_pp, err_pp = np.ptp(ref), np.ptp(err)
-    t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, err_pp)
+    ref_pp = np.ptp(ref)
+    t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, np.ptp(err) if error_pp is None else error_pp)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     fig.patch.set_facecolor("#101010")
-    fig.subplots_adjust(left=0.07, right=0.99, top=0.85, bottom=0.02)
+    fig.subplots_adjust(left=0.07, right=0.965, top=0.86, bottom=0.1)      # room for the last time label
     ax.set_facecolor("black")
     ax.set_xlim(0, 10 * t_div)
     ax.set_ylim(-4, 4)
@@ -99,14 +136,18 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     for y in range(-4, 5):
         ax.axhline(y, color="#3a3a3a", lw=0.6)
     mid, err_mid = 0.5 * (ref.max() + ref.min()), 0.5 * (err.max() + err.min())
-    # [div] channel centres: the reference is offset 0.6 div above the position (same scale)
-    offsets = {"1": 1.6, "2": 1.0, "3": -2.55}
-    ax.plot(t, (pos - mid) / pos_div + offsets["2"], color=CHANNEL_COLOURS["2"], lw=1.1)
-    ax.plot(t, (ref - mid) / pos_div + offsets["1"], color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
-    ax.plot(t, (err - err_mid) / err_div + offsets["3"], color=CHANNEL_COLOURS["3"], lw=0.8)
-    for channel, zero in (("1", -mid / pos_div), ("2", -mid / pos_div), ("3", -err_mid / err_div)):
-        _zero_marker(ax, zero + offsets[channel], channel, CHANNEL_COLOURS[channel])
-    ax.set_xticks([]), ax.set_yticks([])
+    offsets = {"12": 1.0, "3": -2.55}          # [div] channel centres: reference and position share one
+    ax.plot(*peak_detect(t, (pos - mid) / pos_div + offsets["12"]), color=CHANNEL_COLOURS["2"], lw=1.1)
+    ax.plot(*peak_detect(t, (ref - mid) / pos_div + offsets["12"]), color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
+    ax.plot(*peak_detect(t, (err - err_mid) / err_div + offsets["3"]), color=CHANNEL_COLOURS["3"], lw=0.8)
+    _zero_marker(ax, -mid / pos_div + offsets["12"], "1,2", CHANNEL_COLOURS["2"])
+    _zero_marker(ax, -err_mid / err_div + offsets["3"], "3", CHANNEL_COLOURS["3"])
+    unit = "ms" if t_div < 0.1 else "s"
+    ax.set_xticks([x * t_div for x in range(11)], [_time_text(x * t_div, t_div) for x in range(11)],
+                  color="#d0d0d0", fontsize=9)
+    ax.tick_params(axis="x", length=0, pad=3)
+    ax.set_yticks([])
+    ax.text(1.0, -0.075, f"t [{unit}]", transform=ax.transAxes, color="#d0d0d0", fontsize=9, ha="right", va="top")
     labels = ((f"1 ref {_length(pos_div)}/div", CHANNEL_COLOURS["1"]),
               (f"2 pos {_length(pos_div)}/div", CHANNEL_COLOURS["2"]),
               (f"3 err {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
@@ -114,11 +155,62 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     for i, (text, colour) in enumerate(labels):
         ax.text(0.01 + 0.25 * i, 0.012, text, transform=ax.transAxes, color=colour, fontsize=10,
                 family="monospace", bbox={"facecolor": "black", "edgecolor": "none", "pad": 1})
-    paper = f"; paper {paper_error_pp * 1e9:.0f} nm" if paper_error_pp is not None else ""
     fig.suptitle(title, color="white", fontsize=12)
-    ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp, error {err_pp * 1e9:.1f} nm pp "
-                 f"({100 * err_pp / ref_pp:.3g} %){paper}", color="#d0d0d0", fontsize=10.5)
+    ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp" + (f"; the trace of {trace}" if trace else ""),
+                 color="#d0d0d0", fontsize=10.5)
     return _save(fig, path, facecolor=fig.get_facecolor())
+
+
+def error_spectrum(time: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(f [Hz], amplitude [m]) of `error` [m] on the uniform grid `time` [s]: the one-sided amplitude spectrum
+    through a Hann window, scaled so that a sine of amplitude A on a bin reads A (the DC bin left out)."""
+    error = np.asarray(error, float) - np.mean(error)
+    window = np.hanning(error.size)
+    amplitude = 2 * np.abs(np.fft.rfft(error * window)) / window.sum()
+    f = np.fft.rfftfreq(error.size, float(time[1] - time[0]))
+    return f[1:], amplitude[1:]
+
+
+#: Points per decade the spectra are drawn with (`peak_envelope`): finer than the figure's pixels per decade.
+SPECTRUM_POINTS_PER_DECADE = 300
+
+
+def peak_envelope(f: np.ndarray, a: np.ndarray, per_decade: int = SPECTRUM_POINTS_PER_DECADE
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(f, a) of a spectrum on ascending `f` > 0 reduced to at most `per_decade` points per decade: each the
+    largest `a` of its log-spaced slice (at its frequency), so no peak is lost; slices of one point pass."""
+    slices = np.floor(np.log10(f) * per_decade)
+    starts = np.flatnonzero(np.r_[True, slices[1:] != slices[:-1]])
+    peaks = np.maximum.reduceat(a, starts)
+    at = starts + np.array([np.argmax(a[i:j]) for i, j in zip(starts, np.r_[starts[1:], a.size])])
+    return f[at], peaks
+
+
+#: The error spectra's frequency axis [Hz]: the evaluated window's 1 Hz resolution up to 25 kHz (half the
+#: 50 kHz of the traces' 10 us grid would be the end; the DSP's own Nyquist, 5 kHz, sits inside).
+SPECTRUM_HZ = (1.0, 25e3)
+
+
+def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str, path: Path) -> Path:
+    """The error's amplitude spectrum (`error_spectrum`) of each realization on one log-log axis, in its
+    `REALIZATION_COLOURS` colour; `errors`: realization -> (time [s], error [m]) over the evaluated window."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    for name, (t, e) in errors.items():
+        f, a = error_spectrum(t, e)
+        keep = (f >= SPECTRUM_HZ[0]) & (f <= SPECTRUM_HZ[1])
+        f, a = peak_envelope(f[keep], a[keep])
+        ax.loglog(f, a * 1e9, color=_realization_colour(name), lw=0.9, label=name)
+    ax.set_xlim(*SPECTRUM_HZ)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("error amplitude [nm]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    from matplotlib.ticker import FuncFormatter
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))      # decades as 1, 10, 100, never 10^2
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
@@ -129,40 +221,62 @@ def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
             family="monospace", fontweight="bold", transform=ax.get_yaxis_transform(), clip_on=False)
 
 
+#: The budget chart's colours, by what a variant does to the pp error against the as-built bar.
+BUDGET_COLOURS = {"as built": "#555555", "lower": "#2a9d4b", "higher": "#c0392b"}
+
+
+def _bar_text(value: float) -> str:
+    """A bar's value [nm] as read: "81.2", "126", "1028" (never "1.03e+03")."""
+    return f"{value:.1f}" if value < 100 else f"{value:.0f}"
+
+
 def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: str, xlabel: str,
-              path: Path) -> Path:
-    """Horizontal bars on a log scale, one panel per label (e.g. error budget: experiment x
-    impairment removed); a None value draws no bar and leaves no gap. Each variant keeps one
-    colour in every panel; each bar carries its value. Variants with no value anywhere are
-    named under the chart."""
+              path: Path, baseline: str | None = None) -> Path:
+    """Horizontal bars, one panel per label (e.g. error budget: experiment x variant), each panel on its
+    own linear axis from 0 (so that 81 and 126 read apart); a None value draws no bar and leaves no gap.
+    With `baseline` (a group's name, e.g. "as built") its bar is grey and drawn as a dashed line across its
+    panel, and every other bar is green where it is below it and red where above (`BUDGET_COLOURS`);
+    without, each group keeps one colour in every panel. Each bar carries its value; groups with no
+    value anywhere are named under the chart."""
     plt = _pyplot()
     names = list(groups)
     colour = variant_colours(names)
     panels = [[(n, groups[n][i]) for n in names if groups[n][i] is not None] for i in range(len(labels))]
-    shown = [(label, bars) for label, bars in zip(labels, panels) if bars]
-    values = [v for _, bars in shown for _, v in bars]
+    shown = [(i, label, bars) for i, (label, bars) in enumerate(zip(labels, panels)) if bars]
     missing = [n for n in names if all(v is None for v in groups[n])]
-    height = 0.9 + sum(0.28 * len(b) + 0.45 for _, b in shown) + 0.25 * bool(missing)
-    fig, axes = plt.subplots(max(1, len(shown)), 1, sharex=True, squeeze=False, figsize=(9, height),
-                             gridspec_kw={"height_ratios": [len(b) + 0.6 for _, b in shown] or [1]})
-    for ax, (label, bars) in zip(axes[:, 0], shown):
+    height = 1.1 + sum(0.28 * len(b) + 0.55 for _, _, b in shown) + 0.25 * bool(missing)
+    fig, axes = plt.subplots(max(1, len(shown)), 1, squeeze=False, figsize=(9, height),
+                             gridspec_kw={"height_ratios": [len(b) + 0.9 for _, _, b in shown] or [1]})
+    for ax, (i, label, bars) in zip(axes[:, 0], shown):
+        base = None if baseline is None else groups[baseline][i]
+        def paint(name, value):
+            if base is None:
+                return colour[name]
+            if name == baseline:
+                return BUDGET_COLOURS["as built"]
+            return BUDGET_COLOURS["lower" if value < base else "higher"]
         y = np.arange(len(bars))
-        drawn = ax.barh(y, [v for _, v in bars], height=0.75, color=[colour[n] for n, _ in bars])
-        ax.bar_label(drawn, [f"{v:.3g}" for _, v in bars], fontsize=8, padding=3)
+        drawn = ax.barh(y, [v for _, v in bars], height=0.75, color=[paint(n, v) for n, v in bars])
+        ax.bar_label(drawn, [_bar_text(v) for _, v in bars], fontsize=8, padding=3)
+        if base is not None:
+            ax.axvline(base, color=BUDGET_COLOURS["as built"], ls="--", lw=1)
         ax.set_yticks(y, [n for n, _ in bars], fontsize=8)
         ax.set_ylim(len(bars) - 0.4, -0.6)
+        ax.set_xlim(0, 1.18 * max(v for _, v in bars))       # room for the value labels
         ax.set_title(label, loc="left", fontsize=9, fontweight="bold")
-        ax.grid(axis="x", alpha=0.3, which="both")
-    ax = axes[-1, 0]
-    ax.set_xscale("log")
-    if values:
-        ax.set_xlim(min(values) / 1.5, max(values) * 2.2)    # room for the value labels
-    plain_ticks(ax.xaxis)
-    ax.set_xlabel(xlabel)
+        ax.grid(axis="x", alpha=0.3)
+        ax.tick_params(axis="x", labelsize=8)
+    axes[-1, 0].set_xlabel(xlabel)
     fig.suptitle(title, fontsize=11)
+    notes = []
+    if baseline is not None:
+        notes.append(f"dashed line and grey bar: {baseline}; green: lower than it; red: higher")
     if missing:
-        fig.text(0.01, 0.005, "not drawn: " + "; ".join(missing), fontsize=8, color="#a00000")
-    fig.tight_layout(rect=(0, 0.03 if missing else 0, 1, 1))
+        notes.append("not drawn: " + "; ".join(missing))
+    for k, note in enumerate(notes):
+        fig.text(0.01, 0.005 + 0.022 * k * 9 / height, note, fontsize=8,
+                 color="#a00000" if note.startswith("not drawn") else "#333333")
+    fig.tight_layout(rect=(0, 0.035 * len(notes) * 4 / height, 1, 1))
     return _save(fig, path)
 
 
@@ -180,16 +294,21 @@ def plain_ticks(axis) -> None:
 
 
 def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, title: str, path: Path,
-                 lines: dict[str, float] | None = None) -> Path:
+                 lines: dict[str, float] | None = None, errors: dict[str, list[float]] | None = None) -> Path:
     """Error % against a swept quantity (log-log), one line per realization in its
-    `REALIZATION_COLOURS` colour (the first word of a series' name picks it); `lines` are
-    horizontal reference levels [%] drawn dashed in their realization's colour."""
+    `REALIZATION_COLOURS` colour (the first word of a series' name picks it), with ± `errors` [%] (one
+    sigma per point) as error bars where given; `lines` are horizontal reference levels [%] drawn dashed
+    in their realization's colour."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, values in series.items():
-        ax.loglog(x, values, marker="o", label=name, color=_realization_colour(name))
+        sigma = (errors or {}).get(name)
+        ax.errorbar(x, values, yerr=sigma if sigma and any(sigma) else None, marker="o", label=name,
+                    color=_realization_colour(name), capsize=3)
     for name, level in (lines or {}).items():
         ax.axhline(level, color=_realization_colour(name), ls="--", lw=1.3, label=name)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("pp error / pp reference [%]")
     ax.set_title(title)

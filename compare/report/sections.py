@@ -16,7 +16,7 @@ from piezo_smc.compare.cases.metrics import tracking_lost
 from piezo_smc.compare.cases.variants import DETOURS, DIRECT, NOISE_FREE, STEPS, dac_of, dac_step
 from piezo_smc.compare.report.figures import bar_chart
 from piezo_smc.compare.report.findings import bound_note
-from piezo_smc.compare.report.tables import md_table, pct
+from piezo_smc.compare.report.tables import md_table, pct, spread
 from piezo_smc.plants.pea import PlantParams
 
 
@@ -52,17 +52,24 @@ def budget_section(rows: list[dict[str, Any]], plant: PlantParams, dsp_options: 
     without the DSP), or "" without budget rows."""
     if not rows:
         return ""
-    return ("## Error budget: one impairment removed at a time\n\n"
-            f"Every variant runs on noise seed {plant.sensor.noise_seed:g}, so the changes are paired "
+    return ("## Error budget: one change at a time\n\n"
+            "Each variant changes one thing of the realization as built: most remove an impairment (ideal "
+            "converters, no delay, 100 kHz sampling, a noise-free sensor), some put one in (the circuit's gains "
+            "unretuned, the C law, the DAC step's factors halved or doubled). Every variant runs on noise seed "
+            f"{plant.sensor.noise_seed:g}, so the changes are paired "
             "(the same noise draw); the main table has the ensembles. \"re-designed\": the design rule "
             "re-designs the loop for the change, as it would for that platform. "
             + (dac_step_note(plant, dsp_options) if dsp_options is not None else "")
             + "\n\n" + budget_markdown(rows))
 
 
+#: The budget's variant every other is measured against (`compare.run.budget.budget_rows`).
+AS_BUILT = "as built"
+
+
 def budget_chart(rows: list[dict[str, Any]], path: Path) -> Path:
-    """The budget's bar chart into `path`: one group per variant, one bar per experiment and realization
-    (a variant that lost tracking is named but not drawn)."""
+    """The budget's bar chart into `path`: one panel per experiment and realization, one bar per variant, the
+    as-built bar as the line each is compared with (a variant that lost tracking is named but not drawn)."""
     labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in rows))
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     lost = {r["variant"] for r in rows if tracking_lost(r)}
@@ -70,7 +77,9 @@ def budget_chart(rows: list[dict[str, Any]], path: Path) -> Path:
               [next((None if tracking_lost(r) else r["error_pp_m"] * 1e9 for r in rows
                      if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
                for lab in labels] for v in variants}
-    return bar_chart(labels, groups, "Error budget: pp error with one impairment removed", "pp error [nm]", path)
+    baseline = next((v for v in variants if v == AS_BUILT), None)
+    return bar_chart(labels, groups, "Error budget: pp error of each variant beside the as-built loop (seed 1)",
+                     "pp error [nm]", path, baseline)
 
 
 def decomposition_markdown(rows: list[dict[str, Any]]) -> str:
@@ -154,22 +163,27 @@ def headline(rows: list[dict[str, Any]]) -> str:
     return text
 
 
-def heartbeat_markdown(rows: dict[tuple[str, str], dict]) -> str:
-    """The table from {(variant label, realization): ensemble row}."""
-    body = []
-    for label, _, _ in VARIANTS:
+def heartbeat_markdown(rows: dict[tuple[str, str], dict], main: Sequence[dict] = ()) -> str:
+    """The table from {(variant label, realization): ensemble row}; the first variant's cells are the main
+    table's fig11 rows (`main`) where they are given, so that "as in the main table" is that table."""
+    experiment = "yannier-fig11"
+    mains = {r["realization"]: r for r in main if r["experiment"] == experiment}
+    body, seeds = [], {}
+    for k, (label, _, _) in enumerate(VARIANTS):
         cells = [label]
         for r in REALIZATIONS:
-            row = rows.get((label, r))
+            row = mains.get(r) if k == 0 and r in mains else rows.get((label, r))
             if row is None:
                 cells.append("-")
                 continue
-            e = row["ensemble"]["error_pp_m"]
-            cells.append(f"{e['mean'] * 1e9:.1f} ± {e['std'] * 1e9:.1f}")
+            n = (row.get("ensemble") or {}).get("n", 1)
+            seeds.setdefault("main table" if k == 0 and r in mains else "variants", set()).add(f"{r} {n}")
+            cells.append(spread(row, "error_pp_m", 1e9, 1))
         body.append(cells)
+    counts = "; ".join(f"{where}: {', '.join(sorted(v))}" for where, v in seeds.items())
     return ("## Heartbeat: sensitivity to the assumed beat (fig11)\n\n"
             "The paper gives no waveform or rate; ours is McSharry et al. 2003, Table 1, at 60 beats/min. "
-            "pp error [nm], mean ± 1 sigma over the seeds:\n\n"
+            f"pp error [nm], mean ± 1 sigma over the seeds ({counts}):\n\n"
             + md_table(["beat", "ideal loop [nm]", "DSP [nm]"], body))
 
 

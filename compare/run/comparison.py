@@ -6,6 +6,7 @@ moves into place only when every run succeeded.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -13,12 +14,13 @@ from typing import Any
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, scope_figures
+from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, error_spans, scope_figures, spectra_figure
 from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
+from piezo_smc.compare.run.console import say
 from piezo_smc.compare.run.executors import Phase
 from piezo_smc.compare.run import dsp_space
 from piezo_smc.compare.run.dsp_space import BEST_DSP, best_tasks
@@ -347,7 +349,8 @@ def _verification_jobs(plan: Plan, stage: Path, circuit: DesignSpec) -> list[Job
     folder.mkdir(exist_ok=True)
     values = plan.options.get("analog", {}).get("values")          # run --parts: the user's board
     return [("loop gain", vf.loop_gain_figure, (folder, plan.plant, circuit, _opamp(plan), values)),
-            ("schematics", write_schematics, (folder / "schematics", plan.plant, circuit))]
+            ("schematics", write_schematics, (folder / "schematics", plan.plant, circuit)),
+            ("static error", vf.static_error, (plan.plant, circuit, _opamp(plan), values))]
 
 
 def _board_differences(plan: Plan, circuit: DesignSpec, values: dict) -> list[tuple]:
@@ -372,10 +375,12 @@ def _verification(plan: Plan, stage: Path, circuit: DesignSpec, loop_gain, drawn
     return verification_sections(opamp, bom, differences, margins_text(found), bode, drawn)
 
 
-def _trace_files(task: Task, result, traces: Path, figs: Path) -> Path:
-    """A main run's traces (`traces`/EXPERIMENT_REALIZATION.csv) and scope capture (in `figs`, its path returned)."""
+def _trace_files(task: Task, result, traces: Path, figs: Path, spans: dict[str, float]) -> Path:
+    """A main run's traces (`traces`/EXPERIMENT_REALIZATION.csv) and scope capture (in `figs`, its path returned;
+    `spans`: every experiment's shared error span, `compare.report.build.error_spans`)."""
     result.to_csv(traces / f"{task.experiment.name}_{task.realization}.csv")
-    return scope_figures(figs, [(task.experiment, task.realization, result)])[0]
+    trace = f"noise seed {task.seed}" if task.plant.sensor.noise_rms > 0 else ""
+    return scope_figures(figs, [(task.experiment, task.realization, result)], spans, trace)[0]
 
 
 def run_plan(plan: Plan, stage: Path, executor) -> str:
@@ -398,22 +403,35 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
-    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs)) for task, result in main]
-    pngs = executor.map(_work, drawing, label=lambda job: job[0], what="captures")      # 0.3 s each: on the workers
+    spans = error_spans([(task.experiment, task.realization, result) for task, result in main])
+    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs, spans)) for task, result in main]
+    names = list(dict.fromkeys(task.experiment.name for task, _ in main))
+    drawing += [(f"{name} error spectra", spectra_figure,
+                 (figs, [(t.experiment, t.realization, r) for t, r in main if t.experiment.name == name]))
+                for name in names]
+    drawn = executor.map(_work, drawing, label=lambda job: job[0], what="captures")     # 0.5 s each: on the workers
+    pngs, spectra = drawn[:len(main)], dict(zip(names, drawn[len(main):]))
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
 
     frequency = _frequency_section(stage, frequency_work, frequency_results, rows) if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
-    verification = _verification(plan, stage, circuit, *checked) if verify else []
+    verification = _verification(plan, stage, circuit, *checked[:2]) if verify else []
+    static = checked[2] if verify else None                    # the circuit's offset at rest, for the findings
     scopes = list(zip(rows[:len(main)], pngs))
     dsp_sections = dsp_space.report_sections(stage, rows, Phase(executor, "designs")) if _has_frequency(runs) else []
-    return build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
-                        dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
-                        decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification + dsp_sections,
-                        sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                        params_file=plan.params_file, frequency=frequency)
+    logged, started = getattr(executor, "progress", False), time.monotonic()      # the report phase's lines
+    if logged:
+        say("report: writing summary.json, summary.md and report.html")
+    summary = build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
+                           dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
+                           decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification + dsp_sections,
+                           sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
+                           params_file=plan.params_file, frequency=frequency, static=static, spectra=spectra)
+    if logged:
+        say(f"report: done in {time.monotonic() - started:.1f} s")
+    return summary
 
 
 def _has_frequency(plan: Plan) -> bool:
