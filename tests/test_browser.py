@@ -24,7 +24,7 @@ from PIL import Image
 import piezo_smc.compare.report.html as html
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cli.main import main
-from piezo_smc.compare.report.build import build_report, error_spans, scope_figures
+from piezo_smc.compare.report.build import ReportContent, build_report, error_spans, scope_figures
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.laws.result import TrackingResult
@@ -217,9 +217,9 @@ def synthetic_report(tmp_path_factory) -> Path:
     schematic = stage / "controller.png"
     Image.new("RGB", (1500, 900), "white").save(schematic, dpi=(150, 150))     # as circuits.schematics draws it
     (stage / "controller.svg").write_text("<svg xmlns='http://www.w3.org/2000/svg' width='10' height='10'/>")
-    build_report(stage, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig10"]], scopes,
+    build_report(stage, ReportContent(rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig10"]], scopes,
                  budget_rows=budget, plant=PlantParams(),
-                 extra_sections=[("Schematics", "The controller.", [("the controller", schematic)])])
+                 extra_sections=[("Schematics", "The controller.", [("the controller", schematic)])]))
     return stage / "report.html"
 
 

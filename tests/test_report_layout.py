@@ -11,7 +11,7 @@ import pytest
 
 from piezo_smc.compare.cases.experiments import EXPERIMENTS, custom
 from piezo_smc.compare.cases.references import Sine
-from piezo_smc.compare.report.build import SWEEP_FIGURES, build_report
+from piezo_smc.compare.report.build import SWEEP_FIGURES, ReportContent, build_report
 from piezo_smc.compare.run.registry import SYSTEMS
 from piezo_smc.plants.pea import PlantParams
 
@@ -59,11 +59,11 @@ def test_sections_in_reading_order(tmp_path):
 
     budget = [{**rows[2], "variant": "as built", "change_vs_built_m": 0.0}]
     beat = {**rows[2], "ensemble": {"error_pp_m": {"mean": 60e-9, "std": 2e-9}}}
-    summary = build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
+    summary = build_report(tmp_path, ReportContent(rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
                            budget_rows=budget, plant=PlantParams(), beats={("as in the main table", "dsp"): beat},
                            systems=[(SYSTEMS["liu"], [Liu()], "### Liu audit\n")],
                            extra_sections=[("Bill of materials", "the BOM", [("schematic", png(tmp_path / "s.png"))])],
-                           sweep=sweep)
+                           sweep=sweep))
     text = (tmp_path / "summary.md").read_text()
     h2 = [h for h in headings(text) if h.startswith("## ")]
     assert h2 == ["## Findings", "## Experiments", "## Error budget: one change at a time",
@@ -82,7 +82,7 @@ def test_sections_in_reading_order(tmp_path):
 def test_a_custom_run_shows_only_what_it_has(tmp_path):
     exp = custom(Sine(20e-6, 10.0))
     rows = [row("custom", "ideal", 50e-9, 20e-6), row("custom", "dsp", 40.2e-6, 20e-6)]   # dsp: 201 %
-    build_report(tmp_path, rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows])
+    build_report(tmp_path, ReportContent(rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows]))
     text = (tmp_path / "summary.md").read_text()
     assert "analog vs DSP" not in text and "calibrat" not in text.lower()
     assert "sim/paper" not in text and "dsp/analog" not in text and "paper [nm]" not in text
@@ -98,7 +98,7 @@ def test_a_user_s_run_reads_as_theirs(tmp_path):
     exp = custom(parse_reference("triangle:pp=20e-6,f=5"))
     assert exp.reference == Triangle(20e-6, 5.0) and exp.description == "triangle 20 um pp, 5 Hz"
     rows = [row("custom", real, pp, 20e-6) for real, pp in (("ideal", 90e-9), ("analog", 91e-9), ("dsp", 6e-6))]
-    summary = build_report(tmp_path, rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows])
+    summary = build_report(tmp_path, ReportContent(rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows]))
     text = (tmp_path / "summary.md").read_text()
     assert "### triangle 20 um pp, 5 Hz" in text and "| triangle 20 um pp, 5 Hz |" in text
     assert "custom" not in text.replace("custom_", "") and "Triangle(" not in text
@@ -128,8 +128,8 @@ def test_every_table_row_has_its_header_s_cells(tmp_path):
     rows[0]["realization"] = "ideal |fast|"
     from piezo_smc.compare.report.tables import md_table
     extra = ("Pipes", md_table(["quantity", "peak |U| [V]"], [["|phi4| >= 9.08", "1.5"]]), [])
-    build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [],
-                 extra_sections=[extra])
+    build_report(tmp_path, ReportContent(rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [],
+                 extra_sections=[extra]))
     tables = table_rows((tmp_path / "summary.md").read_text())
     assert len(tables) >= 4
     for table in tables:
@@ -182,7 +182,7 @@ def test_the_static_offset_is_in_the_findings(tmp_path):
     from piezo_smc.compare.cases.acceptance import StaticError
     static = StaticError("tl07x", 3e-3, 10e-3, 200e-12, 335e-9, 2790e-9, (("U2A", "phi_summer", -70e-9 / 1e-3),))
     rows = yannier_rows()
-    build_report(tmp_path, rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [], static=static)
+    build_report(tmp_path, ReportContent(rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [], static=static))
     text = (tmp_path / "summary.md").read_text()
     findings = text[text.index("## Findings"):text.index("### Against the paper")]
     assert "**Static offset at rest**" in findings and "335 nm at 1 sigma (rss), 2790 nm worst case" in findings

@@ -13,6 +13,7 @@ import datetime
 import json
 import platform
 import subprocess
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -327,15 +328,9 @@ def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
         doc.add(closing)
 
 
-def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
-                 *, budget_rows: Sequence[dict] = (), dsp_options: dict[str, Any] | None = None,
-                 decomposition: Sequence[dict] = (), beats: dict[tuple[str, str], dict] | None = None,
-                 systems: Sequence[tuple] = (), extra_sections: Sequence[tuple[str, str, Sequence]] = (),
-                 sweep: Path | None = None, ngspice: str | None = None, plant=None,
-                 params_file: str | None = None, frequency: dict | None = None, static=None,
-                 spectra: dict[str, Path] | None = None) -> str:
-    """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures);
-    return `terminal_summary(rows)` with the C-law check's lines.
+@dataclass(frozen=True)
+class ReportContent:
+    """Everything one report shows (`build_report` writes it).
 
     rows : every summary row (reference runs and scripted); experiments : the reference runs (`Experiment`s);
     scopes : (row, PNG) per main run; budget_rows : the error budget's (`compare.run.budget.budget_rows`);
@@ -344,18 +339,41 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
     beats : the heartbeat's ensembles, {(variant, realization): row};
     systems : (`compare.cases.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
-    sweep : a folder holding a sweep (see `sweep_section`); plant : for the noise seed/RMS;
+    sweep : a folder holding a sweep (see `sweep_section`); ngspice : its version, None without the circuit;
+    plant : for the noise seed/RMS; params_file : the run's --params file, None for the defaults;
     frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
         (`compare.run.frequency`), its summary under "frequency" in summary.json;
     static : the analog circuit's static offset at rest (`compare.cases.acceptance.StaticError`, or why there is
         none), in the findings and summary.json; None without the circuit;
     spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures.
     """
-    shown = {e.name: shown_name(e) for e in experiments}
-    main = [r for r in rows if r["experiment"] in shown]
+
+    rows: Sequence[dict[str, Any]] = ()
+    experiments: Sequence = ()
+    scopes: Sequence[tuple[dict, Path]] = ()
+    budget_rows: Sequence[dict] = ()
+    dsp_options: dict[str, Any] | None = None
+    decomposition: Sequence[dict] = ()
+    beats: dict[tuple[str, str], dict] | None = None
+    systems: Sequence[tuple] = ()
+    extra_sections: Sequence[tuple[str, str, Sequence]] = ()
+    sweep: Path | None = None
+    ngspice: str | None = None
+    plant: Any = None
+    params_file: str | None = None
+    frequency: dict | None = None
+    static: Any = None
+    spectra: dict[str, Path] | None = None
+
+
+def build_report(stage: Path, content: ReportContent) -> str:
+    """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures) from
+    `content`; return `terminal_summary` of its main rows with the C-law check's lines."""
+    shown = {e.name: shown_name(e) for e in content.experiments}
+    main = [r for r in content.rows if r["experiment"] in shown]
     with_paper = any(r.get("paper_error_pp_m") is not None for r in main)
-    doc = Document(title(main) if main or not systems
-                   else f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in systems))
+    doc = Document(title(main) if main or not content.systems else
+                   f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in content.systems))
     if main:
         scope = "the paper's oscilloscope error channel" if with_paper else "an oscilloscope's error channel shows it"
         paper = ("; `paper` is the figure printed for the realization the paper measured (fig6-7 DSP, fig8-11 analog)"
@@ -364,50 +382,53 @@ def build_report(stage: Path, rows: list[dict[str, Any]], experiments: Sequence,
                 f"{scope}){paper}.")
         doc.add(markdown_table(main, shown))
         doc.add(ensemble_note(main))
-        if params_file:
-            doc.add(f"**Parameters from `{params_file}`** (`piezo-smc params --params {params_file}` lists "
-                    "them). The calibration was made with the defaults, so with other parameters every row, fig8 "
-                    "included, is a prediction.")
+        if content.params_file:
+            doc.add(f"**Parameters from `{content.params_file}`** (`piezo-smc params --params "
+                    f"{content.params_file}` lists them). The calibration was made with the defaults, so with "
+                    "other parameters every row, fig8 included, is a prediction.")
         elif with_paper:
-            noise = "" if plant is None else f" = {plant.sensor.noise_rms * 1e9:.3f} nm RMS"
+            noise = "" if content.plant is None else f" = {content.plant.sensor.noise_rms * 1e9:.3f} nm RMS"
             doc.add(f"One value is calibrated: `sensor.noise_rms`{noise}, on the ensemble mean of "
                     f"`{CALIBRATION_EXPERIMENT}` ({CALIBRATION_REALIZATION}, the paper's 50 nm pp), then frozen "
                     "(`piezo-smc calibrate` recomputes it); every other "
                     "number is a documented choice or a source value (`piezo-smc params` lists them), and every "
                     "other row is a prediction.")
-        if static is not None:
-            doc.add(static_markdown(static))
-        doc.add(agreement_markdown(main, calibrated=not params_file))
+        if content.static is not None:
+            doc.add(static_markdown(content.static))
+        doc.add(agreement_markdown(main, calibrated=not content.params_file))
         doc.add(ratio_markdown(main, shown))
-    if decomposition:
-        doc.add(decomposition_markdown(list(decomposition)))
-    experiment_sections(doc, experiments, scopes, spectra)
-    if budget_rows:
+    if content.decomposition:
+        doc.add(decomposition_markdown(list(content.decomposition)))
+    experiment_sections(doc, content.experiments, content.scopes, content.spectra)
+    if content.budget_rows:
         (stage / "figures").mkdir(exist_ok=True)
-        doc.add(budget_section(list(budget_rows), plant, dsp_options))
+        doc.add(budget_section(list(content.budget_rows), content.plant, content.dsp_options))
+        chart = budget_chart(list(content.budget_rows), stage / "figures" / "error_budget.png")
         doc.figures([Figure("error budget: each variant's pp error beside the as-built loop's (dashed), on seed 1",
-                            budget_chart(list(budget_rows), stage / "figures" / "error_budget.png"))], single=True)
-    if beats:
-        doc.add(heartbeat_markdown(beats, main))
-    checked_laws = lawcheck.markdown(main, list(budget_rows))
+                            chart)], single=True)
+    if content.beats:
+        doc.add(heartbeat_markdown(content.beats, main))
+    checked_laws = lawcheck.markdown(main, list(content.budget_rows))
     if checked_laws:
         doc.add(checked_laws)
-    if frequency:
-        doc.add(frequency["markdown"])
-        doc.figures([Figure(c, Path(p)) for c, p in frequency["figures"]], single=True)
-    sweep_section(doc, sweep)
-    if extra_sections:
+    if content.frequency:
+        doc.add(content.frequency["markdown"])
+        doc.figures([Figure(c, Path(p)) for c, p in content.frequency["figures"]], single=True)
+    sweep_section(doc, content.sweep)
+    if content.extra_sections:
         doc.add("## Verification")
-        for heading, text, figures in extra_sections:
+        for heading, text, figures in content.extra_sections:
             doc.add(f"### {heading}\n\n{text}")
             doc.figures([Figure(c, Path(p), _full_size(Path(p))) for c, p in figures], single=True)
-    system_sections(doc, systems)
-    facts = provenance(rows, ngspice, plant, params_file)
+    system_sections(doc, content.systems)
+    facts = provenance(content.rows, content.ngspice, content.plant, content.params_file)
     provenance_section(doc, facts)
-    write_json(stage / "summary.json", rows, ngspice, {"params_file": params_file, "budget": list(budget_rows),
-                                                       "decomposition": list(decomposition),
-                                                       "provenance": facts,
-                                                       **({"static_offset": _static_json(static)} if static else {}),
-                                                       **({"frequency": frequency["summary"]} if frequency else {})})
+    extra = {"params_file": content.params_file, "budget": list(content.budget_rows),
+             "decomposition": list(content.decomposition), "provenance": facts}
+    if content.static:
+        extra["static_offset"] = _static_json(content.static)
+    if content.frequency:
+        extra["frequency"] = content.frequency["summary"]
+    write_json(stage / "summary.json", content.rows, content.ngspice, extra)
     doc.write(stage / "summary.md", stage / "report.html")
-    return terminal_summary(main, names=shown) + lawcheck.terminal(main, list(budget_rows))
+    return terminal_summary(main, names=shown) + lawcheck.terminal(main, list(content.budget_rows))

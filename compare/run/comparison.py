@@ -14,7 +14,8 @@ from typing import Any
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.build import SWEEP_FOLDER, build_report, error_spans, scope_figures, spectra_figure
+from piezo_smc.compare.report.build import (SWEEP_FOLDER, ReportContent, build_report, error_spans, scope_figures,
+                                           spectra_figure)
 from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
@@ -424,11 +425,13 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     logged, started = getattr(executor, "progress", False), time.monotonic()      # the report phase's lines
     if logged:
         say("report: writing summary.json, summary.md and report.html")
-    summary = build_report(stage, rows, runs.experiments, scopes, budget_rows=budget_rows,
-                           dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
-                           decomposition=decomposition, beats=beats, systems=systems, extra_sections=verification + dsp_sections,
-                           sweep=stage / SWEEP_FOLDER, ngspice=ngspice, plant=plan.plant if runs.experiments else None,
-                           params_file=plan.params_file, frequency=frequency, static=static, spectra=spectra)
+    content = ReportContent(rows, runs.experiments, scopes, budget_rows=budget_rows,
+                            dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
+                            decomposition=decomposition, beats=beats, systems=systems,
+                            extra_sections=verification + dsp_sections, sweep=stage / SWEEP_FOLDER, ngspice=ngspice,
+                            plant=plan.plant if runs.experiments else None, params_file=plan.params_file,
+                            frequency=frequency, static=static, spectra=spectra)
+    summary = build_report(stage, content)
     if logged:
         say(f"report: done in {time.monotonic() - started:.1f} s")
     return summary
