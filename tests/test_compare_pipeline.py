@@ -10,7 +10,7 @@ from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.run.comparison import Plan, _work, run_plan
 from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor
 from piezo_smc.compare.run.output import atomic_dir
-from piezo_smc.compare.run.runner import Task, run_tasks
+from piezo_smc.compare.run.runner import Batch, Task, run_tasks
 from piezo_smc.compare.run.sweep import plan as sweep_plan, run_sweep
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
@@ -171,11 +171,12 @@ def test_budget_reuses_the_main_run_as_built(tmp_path):
     seen = []
 
     class Counting(LocalExecutor):
-        def map(self, fn, items, label=str, what="simulating"):
+        def map(self, fn, items, label=str, what="simulating", more=None):
             items = list(items)
-            if fn is _work:                         # the simulations, beside the side jobs
-                seen.extend(t for t in items if isinstance(t, Task))
-            return super().map(fn, items, label, what)
+            if fn is _work:                         # the simulations (one or a batch of seeds), beside the side jobs
+                seen.extend(t for item in items for t in (item.tasks if isinstance(item, Batch) else [item])
+                            if isinstance(t, Task))
+            return super().map(fn, items, label, what, more)
 
     plan = Plan([EXPERIMENTS["yannier-fig6"]], ["dsp"], seeds=2, dsp_seeds=2)
     with atomic_dir(tmp_path / "res") as stage:

@@ -21,7 +21,7 @@ from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.executors import Phase
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
-from piezo_smc.compare.run.runner import Task, run_task
+from piezo_smc.compare.run.runner import Batch, Task, run_batch, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
@@ -93,9 +93,11 @@ def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> l
 Job = tuple[str, Any, tuple]
 
 
-def _work(item: "Task | Job"):
-    """What the executor runs: a simulation (`run_task`) or a `Job`."""
-    return run_task(item) if isinstance(item, Task) else item[1](*item[2])
+def _work(item: "Task | Batch | Job"):
+    """What the executor runs: a simulation (`run_task`), a batch of them (`run_batch`) or a `Job`."""
+    if isinstance(item, Task):
+        return run_task(item)
+    return run_batch(item) if isinstance(item, Batch) else item[1](*item[2])
 
 
 def _groups(plan: Plan) -> dict[tuple, list[Task]]:
@@ -150,22 +152,70 @@ def _resolve(plan: Plan, tasks: list[Task], executor, optional=lambda task: Fals
                    optional)
 
 
-_COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
+#: Expected CPU [s] of one run per second of experiment it simulates, by realization and whether the sensor is
+#: noisy; a DSP run with a generated C law adds `C_LAW_COST` (its build). Measured on a default run's items
+#: (2026-12-22, 2 cores, loaded: the order is all they set, never a number).
+_COST_PER_S = {("analog", True): 3.0, ("analog", False): 0.8, ("ideal", True): 0.08, ("ideal", False): 0.08,
+               ("dsp", True): 0.02, ("dsp", False): 0.02}
+C_LAW_COST = 2.5
+#: Expected CPU [s] of the side jobs by name, measured like `_COST_PER_S`; another job: `JOB_COST`, a job that
+#: runs a `Task`: that task's.
+JOB_COSTS = {"liu-fig15": 15.0, "liu-fig13": 5.0, "liu-fig11": 4.0, "liu-fig14": 3.5, "schematics": 3.5,
+             "disturbance-sine": 3.5, "frequency domain": 3.0, "disturbance-step-rest": 2.0, "loop gain": 1.8}
+JOB_COST = 1.5
 
 
-def _order(task: Task) -> tuple[int, int]:
-    """Where a task runs: longest realization first, then by seed, so that a worker's next run mostly
-    finds its noise table already made (`plants.pea.noise_sequence`)."""
-    return _COST[task.realization], task.seed
+def _cost(item) -> float:
+    """The expected CPU [s] of a work item (`_COST_PER_S`, `JOB_COSTS`)."""
+    if isinstance(item, Batch):
+        return sum(_cost(t) for t in item.tasks)
+    if isinstance(item, Task):
+        law = C_LAW_COST if item.options.get("law", "python") != "python" else 0.0
+        return _COST_PER_S[(item.realization, ens.is_noisy(item))] * item.experiment.duration + law
+    if item[1] is run_task:
+        return _cost(item[2][0])
+    return JOB_COSTS.get(item[0], JOB_COST)
+
+
+def _order(item) -> tuple[float, int]:
+    """Where a work item runs: the most expensive first (`_cost`), so that the short ones fill the pool's tail;
+    then by seed, so that a worker's next run mostly finds its noise table already made
+    (`plants.pea.noise_sequence`)."""
+    return -_cost(item), _first(item).seed if not isinstance(item, tuple) else 0
+
+
+def _first(item) -> Task:
+    return item.tasks[0] if isinstance(item, Batch) else item
+
+
+#: Seeds per work item of an ideal or DSP ensemble (`_batched`): ~15 ms of CPU a seed, so ~0.25 s an item, one
+#: trip to a worker instead of 16, and short enough to even out the pool's tail.
+BATCH = 16
+
+
+def _batched(tasks: list[Task]) -> list[Task | Batch]:
+    """`tasks` with the seeds of each ideal or DSP run (the same run but its seed, `_ident`) as `Batch`es of up to
+    `BATCH` in seed order; an analog run, a run that keeps its traces and a run on one seed alone."""
+    runs: dict[tuple, list[Task]] = {}
+    alone: list[Task | Batch] = []
+    for t in sorted(tasks, key=lambda t: t.seed):
+        if t.realization == "analog" or t.traces:
+            alone.append(t)
+        else:
+            runs.setdefault(_ident(ens.seeded(t, 0)), []).append(t)
+    chunks = [ts[i:i + BATCH] for ts in runs.values() for i in range(0, len(ts), BATCH)]
+    return alone + [Batch(tuple(c)) if len(c) > 1 else c[0] for c in chunks]
 
 
 def _label(item) -> str:
     """A work item's name in the progress: a task's key, its compute delay when given (the DSP's band), and its
-    seed; a side job's name."""
-    if not isinstance(item, Task):
+    seed (a batch's seed range); a side job's name."""
+    if isinstance(item, tuple):
         return item[0]
-    delay = f" delay {item.options['delay']:g}" if "delay" in item.options else ""
-    return f"{item.key}{delay} seed {item.seed}"
+    task = _first(item)
+    delay = f" delay {task.options['delay']:g}" if "delay" in task.options else ""
+    seeds = f"seeds {task.seed}..{item.tasks[-1].seed}" if isinstance(item, Batch) else f"seed {task.seed}"
+    return f"{task.key}{delay} {seeds}"
 
 
 def _ident(task: Task) -> tuple:
@@ -175,12 +225,14 @@ def _ident(task: Task) -> tuple:
             repr(sorted(task.options.items())))
 
 
-def _simulate(plan: Plan, executor, side=None):
+def _simulate(plan: Plan, executor, side=None, draw=None):
     """Run the ensembles and the budget; return (main rows, traces, budget rows, heartbeat rows,
-    the circuit's spec, the results of `side`).
+    the circuit's spec, the results of `side`, the decomposition's rows); traces: (task, its result, what
+    `draw` returned for it or None) of each main row's traced run.
 
-    `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, after
-    the ngspice runs and before the ideal and DSP runs (longest first)."""
+    `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, queued by
+    expected cost with them (`_order`). `draw(task, result) -> Job`: run in the same queue as soon as a main
+    row's traced run is done (its capture)."""
     groups = _groups(plan)
     keys = list(groups)
     analog = Task(plan.experiments[0], "analog", plan.plant, plan.spec, dict(plan.options.get("analog", {}))) \
@@ -210,14 +262,24 @@ def _simulate(plan: Plan, executor, side=None):
     for t in flat + [t for t in extra + gap if not isinstance(t, Infeasible)]:   # a budget's "as built" is a main run
         if _ident(t) not in unique or t.traces:
             unique[_ident(t)] = t
-    todo = sorted(unique.values(), key=_order)
     jobs = side(circuit) if side else []
-    first = sum(t.realization == "analog" for t in todo)
-    items = todo[:first] + jobs + todo[first:]
-    done = executor.map(_work, items, label=_label, what="simulations")
-    result = {_ident(t): out for t, out in zip(items, done) if isinstance(t, Task)}
-    side_results = [out for t, out in zip(items, done) if not isinstance(t, Task)]
-    if plan.dsp_seeds is None:
+    items = sorted(_batched(list(unique.values())) + jobs, key=_order)
+    growth = _Growth(groups) if plan.dsp_seeds is None else None
+    traced = {_ident(groups[(e.name, r)][0]) for e in plan.experiments for r in plan.realizations} if draw else set()
+    drawing: dict[tuple, Job] = {}
+
+    def more(item, out) -> list:
+        new = growth.more(item, out) if growth else []
+        if isinstance(item, Task) and _ident(item) in traced:
+            drawing[_ident(item)] = draw(item, out[1])
+            new = new + [drawing[_ident(item)]]
+        return new
+    done = executor.map(_work, items, label=_label, what="simulations", more=more if growth or draw else None)
+    added = [*(growth.added if growth else []), *drawing.values()]
+    result = _results(items + added, done)
+    side_results = [out for item, out in zip(items, done) if isinstance(item, tuple)]
+    drawn = {id(job): out for job, out in zip(items + added, done) if isinstance(job, tuple)}
+    if growth:
         _grow_dsp_ensembles(groups, result, executor)
 
     def rows_of(tasks):
@@ -250,7 +312,8 @@ def _simulate(plan: Plan, executor, side=None):
                                       "no_design": {f"{d:g}": str(no_design[(e.name, r, d)]) for d in DELAY_BAND
                                                     if (e.name, r, d) in no_design}}
             main.append(row_)
-            traces.append((tasks[0], result[_ident(tasks[0])][1]))
+            job = drawing.get(_ident(tasks[0]))
+            traces.append((tasks[0], result[_ident(tasks[0])][1], None if job is None else drawn[id(job)]))
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{"experiment": f.experiment.name, "realization": f.realization + f.label, "error_pp_m": None,
                "error_pct": None, "no_design": str(t)} if isinstance(t, Infeasible)
@@ -302,22 +365,73 @@ def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, row
     return bud.decomposition_rows(circuit, steps, coefficients)
 
 
+def _results(items: list, done: list) -> dict[tuple, Any]:
+    """Each simulation's output by `_ident`, from the work `items` (tasks, batches, jobs) and what they returned."""
+    result = {}
+    for item, out in zip(items, done):
+        if isinstance(item, Task):
+            result[_ident(item)] = out
+        elif isinstance(item, Batch):
+            result.update((_ident(t), o) for t, o in zip(item.tasks, out))
+    return result
+
+
+def _growing(groups: dict[tuple, list[Task]]) -> list[tuple]:
+    """The keys of the noisy main DSP ensembles (the ones `_grow_dsp_ensembles` grows)."""
+    return [k for k, ts in groups.items() if len(k) == 2 and k[1] == "dsp" and ens.is_noisy(ts[0]) and len(ts) > 1]
+
+
+def _more_seeds(tasks: list[Task], n: int) -> list[Task]:
+    """The seeds after `tasks`' up to `n` in all, as ensemble members of `tasks`' run."""
+    first = tasks[0].seed
+    return [replace(ens.seeded(tasks[0], s), traces=False) for s in range(first + len(tasks), first + n)]
+
+
+class _Growth:
+    """The executor's `more` of the simulations: once every seed of a noisy main DSP ensemble's first batch has
+    run, the seeds `ensemble.seeds_predicted` gives from its spread, submitted at once (batched, `added` in the
+    order handed out), so that they run beside the rest of the queue instead of in rounds after it."""
+
+    def __init__(self, groups: dict[tuple, list[Task]]):
+        self.groups = {k: groups[k] for k in _growing(groups)}
+        self.waiting = {k: {_ident(t) for t in ts} for k, ts in self.groups.items()}
+        self.rows: dict[tuple, dict] = {}
+        self.added: list[Batch] = []
+
+    def more(self, item, out) -> list[Batch]:
+        if not isinstance(item, (Task, Batch)):
+            return []
+        pairs = [(item, out)] if isinstance(item, Task) else zip(item.tasks, out)
+        self.rows.update((_ident(t), o[0]) for t, o in pairs)
+        new: list[Batch] = []
+        for key, tasks in self.groups.items():
+            if self.waiting[key] and self.waiting[key] <= self.rows.keys():
+                self.waiting[key] = set()
+                need = ens.seeds_predicted([self.rows[_ident(t)]["error_pp_m"] for t in tasks])
+                new += _batched(_more_seeds(tasks, need))
+        self.added += new
+        return new
+
+
+#: Rounds of `ensemble.seeds_needed` an ensemble grows by at most.
+GROWTH_ROUNDS = 8
+
+
 def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any], executor) -> None:
     """More seeds for every noisy main DSP ensemble until its standard error is below
-    `ensemble.DSP_STANDARD_ERROR` (`ensemble.seeds_needed`); `groups` and `result` grow in place."""
-    for _ in range(8):                                   # each round re-estimates sigma on all seeds so far
-        new: dict[tuple, list[Task]] = {}
-        for key, tasks in groups.items():
-            if len(key) == 2 and key[1] == "dsp" and ens.is_noisy(tasks[0]) and len(tasks) > 1:
-                need = ens.seeds_needed([result[_ident(t)][0]["error_pp_m"] for t in tasks])
-                first = tasks[0].seed
-                new[key] = [replace(ens.seeded(tasks[0], s), traces=False)
-                            for s in range(first + len(tasks), first + need)]
-        todo = sorted((t for ts in new.values() for t in ts), key=_order)
-        if not todo:
+    `ensemble.DSP_STANDARD_ERROR` (`ensemble.seeds_needed`, re-estimated round by round on all seeds so far, at most
+    `GROWTH_ROUNDS`); a seed already in `result` (`_Growth`'s, run beside the queue) is not run again, so only the
+    rounds the prediction fell short of run here. `groups` and `result` grow in place."""
+    for _ in range(GROWTH_ROUNDS):
+        new = {key: _more_seeds(groups[key], ens.seeds_needed([result[_ident(t)][0]["error_pp_m"]
+                                                                 for t in groups[key]]))
+               for key in _growing(groups)}
+        new = {key: ts for key, ts in new.items() if ts}
+        if not new:
             return
-        for t, out in zip(todo, executor.map(_work, todo, label=_label, what="ensemble growth")):
-            result[_ident(t)] = out
+        todo = sorted(_batched([t for ts in new.values() for t in ts if _ident(t) not in result]), key=_order)
+        if todo:
+            result.update(_results(todo, executor.map(_work, todo, label=_label, what="ensemble growth")))
         for key, ts in new.items():
             groups[key] = groups[key] + ts
             if (*key, _main_delay(groups[key][0])) in groups:
@@ -384,14 +498,17 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                 for e in scripted]
         return jobs + frequency_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 
-    rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side)
-    outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
-    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
-    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs)) for task, result in main]
-    pngs = executor.map(_work, drawing, label=lambda job: job[0], what="captures")      # 0.3 s each: on the workers
+
+    def draw(task: Task, result) -> Job:                  # 0.3 s each: on the workers, beside the simulations
+        return f"{task.key} capture", _trace_files, (task, result, traces, figs)
+
+    rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side, draw)
+    outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
+    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
+    pngs = [png for _, _, png in main]
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]

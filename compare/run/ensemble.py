@@ -70,6 +70,22 @@ def seeds_needed(values: list[float | None], target: float = DSP_STANDARD_ERROR,
     return min(most, max(len(values) + batch, -(-n // batch) * batch))
 
 
+#: The DSP's seeds are submitted at once from the first batch's spread: `seeds_needed` of it times this, in whole
+#: batches. The sample variance of 64 draws scatters by sqrt(2/63) = 18 %, so 1.25 covers the rounds that
+#: `seeds_needed` then replays on the results unless the first batch is quieter than 1.4 sigma of that scatter;
+#: a shortfall runs after (`compare.run.comparison._grow_dsp_ensembles`), the seeds beyond the count are unused.
+GROWTH_SAFETY = 1.25
+
+
+def seeds_predicted(values: list[float | None], batch: int = DSP_SEEDS, most: int = DSP_MAX_SEEDS) -> int:
+    """The seeds to run at once on the evidence of the first batch's `values`: `seeds_needed` times
+    `GROWTH_SAFETY`, in whole batches (at most `most`); `len(values)` when they already suffice."""
+    need = seeds_needed(values, batch=batch, most=most)
+    if need == len(values):
+        return need
+    return min(most, math.ceil(need * GROWTH_SAFETY / batch) * batch)
+
+
 def _stats(values: list[float | None]) -> dict[str, float | None]:
     v = np.array([np.nan if x is None else x for x in values], dtype=float)
     if not np.all(np.isfinite(v)):

@@ -16,12 +16,14 @@ import contextlib
 import ctypes
 import multiprocessing
 import os
+import re
 import signal
 import sys
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Protocol
 
 from piezo_smc.compare.run.console import check_interrupt
@@ -30,8 +32,12 @@ _PR_SET_PDEATHSIG = 1
 
 
 class Executor(Protocol):
+    """`map(fn, items)`: `fn` of each item, in item order. `more(item, result) -> list` (optional), called in this
+    process as each item finishes, returns items to run after the others in the same map; their results follow
+    the items' in the order `more` returned them."""
+
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], label: Callable[[Any], str] = str,
-            what: str = "simulations") -> list: ...
+            what: str = "simulations", more: Callable[[Any, Any], list] | None = None) -> list: ...
 
 
 class WorkerDied(RuntimeError):
@@ -89,14 +95,55 @@ class _Lines:
                       + (f" (running {self.running})" if self.running else ""))
 
 
+def _timed_call(fn, item) -> tuple[Any, float, float, float]:
+    """(fn(item), its start and end on the system's monotonic clock [s], its CPU time in this process [s])."""
+    start, cpu = time.monotonic(), time.process_time()
+    out = fn(item)
+    return out, start, time.monotonic(), time.process_time() - cpu
+
+
+def idle_seconds(spans: list[tuple[float, float]], begin: float, end: float, workers: int) -> float:
+    """Seconds of [`begin`, `end`] during which fewer than `workers` of the items' `spans` (start, end) [s] ran."""
+    events = sorted([(max(a, begin), 1) for a, _ in spans] + [(min(b, end), -1) for _, b in spans])
+    idle, busy, last = 0.0, 0, begin
+    for t, step in events:
+        if busy < workers:
+            idle += max(0.0, t - last)
+        busy, last = busy + step, max(last, t)
+    return idle + (max(0.0, end - last) if busy < workers else 0.0)
+
+
+@dataclass
+class PhaseProfile:
+    """What one phase (one `map`) cost: wall [s], the items' CPU [s], and the seconds with fewer busy workers
+    than `workers` (the pool's tail and any gap between items)."""
+
+    what: str
+    items: int
+    workers: int
+    wall_s: float
+    cpu_s: float
+    idle_s: float
+
+    def line(self) -> str:
+        """The log's line of this phase (`scripts/benchmark.py` reads it back)."""
+        return (f"profile: {self.what}: {self.items} items, {self.wall_s:.2f} s wall, {self.cpu_s:.2f} CPU-s, "
+                f"{self.idle_s:.2f} s with fewer than {self.workers} busy")
+
+
+#: A profile line of the log (`PhaseProfile.line`).
+PROFILE_LINE = re.compile(r"^profile: (?P<what>[^:]+): (?P<items>\d+) items, (?P<wall>[0-9.]+) s wall, "
+                          r"(?P<cpu>[0-9.]+) CPU-s, (?P<idle>[0-9.]+) s with fewer than (?P<workers>\d+) busy$")
+
+
 class Phase:
     """`executor` with every `map` logged as the phase `what` (its own counter and lines in the log)."""
 
     def __init__(self, executor: Executor, what: str):
         self.executor, self.what = executor, what
 
-    def map(self, fn, items, label=str, what=None):
-        return self.executor.map(fn, items, label, what or self.what)
+    def map(self, fn, items, label=str, what=None, more=None):
+        return self.executor.map(fn, items, label, what or self.what, more)
 
 
 def _die_with(parent: int) -> None:
@@ -242,48 +289,62 @@ class LocalExecutor:
     """A process pool of `jobs` workers (1: run in this process, easiest to debug).
 
     memory : address space of each worker [bytes] (`WORKER_MEMORY_BYTES` for a user's model);
-    given, the items always run in workers, never in this process."""
+    given, the items always run in workers, never in this process.
+    Every `map` adds its `PhaseProfile` to `profiles` (and, in a log without a terminal, its line)."""
 
     def __init__(self, jobs: int | None = None, progress: bool = True, memory: int | None = None):
         self.jobs = jobs or default_jobs()
         self.progress = progress
         self.memory = memory
+        self.profiles: list[PhaseProfile] = []
 
-    def map(self, fn, items, label=str, what="simulations"):
+    def map(self, fn, items, label=str, what="simulations", more=None):
         items = list(items)
+        begin = time.monotonic()
         with _bar(len(items), self.progress, what) as bar:
-            if (self.jobs <= 1 or len(items) <= 1) and self.memory is None:
-                out = []
+            def added(item, result) -> None:
+                new = more(item, result) if more else []
+                items.extend(new)
+                bar.total += len(new)
+            if (self.jobs <= 1 or len(items) <= 1 and more is None) and self.memory is None:
+                timed, workers = [], 1
                 with silent_steps_announced() if self.progress else contextlib.nullcontext():   # not in a forked pool
-                    for item in items:
+                    for item in items:                      # grows while it runs (`added`)
                         bar.set_postfix_str(label(item))
-                        out.append(fn(item))
+                        timed.append(_timed_call(fn, item))
                         check_interrupt()
+                        added(item, timed[-1][0])
                         bar.update()
             else:
-                out = self._pool_map(fn, items, label, bar)
+                workers = min(self.jobs, len(items)) if more is None else self.jobs
+                timed = self._pool_map(fn, items, label, bar, added, workers)
             bar.set_postfix_str("done")
-        return out
+        end = time.monotonic()
+        profile = PhaseProfile(what, len(items), workers, end - begin, sum(t[3] for t in timed),
+                               idle_seconds([t[1:3] for t in timed], begin, end, workers))
+        self.profiles.append(profile)
+        if self.progress and items and not sys.stderr.isatty():
+            _line(profile.line())
+        return [t[0] for t in timed]
 
-    def _pool_map(self, fn, items, label, bar) -> list:
-        """`fn` over `items` with `PER_WORKER` in flight per worker; the pool hands them out in order, so the
-        `jobs` oldest in flight are the ones running (the progress names those)."""
+    def _pool_map(self, fn, items, label, bar, added, jobs: int) -> list:
+        """`_timed_call` of `fn` over `items` on `jobs` workers with `PER_WORKER` in flight per worker; the pool
+        hands them out in order, so the `jobs` oldest in flight are the ones running (the progress names those).
+        `added(item, result)` extends `items` as each finishes, before the next is submitted."""
         before = set(multiprocessing.active_children())
-        jobs = min(self.jobs, len(items))
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
                                    initargs=(os.getpid(), self.memory, self.progress))
         out: dict[int, Any] = {}
         running: dict = {}
-        queue = iter(range(len(items)))
+        queued = [0]                   # items submitted so far (`items` may grow)
 
-        def submit_next():
-            i = next(queue, None)
-            if i is not None:
-                running[pool.submit(fn, items[i])] = i
+        def fill():
+            while len(running) < PER_WORKER * jobs and queued[0] < len(items):
+                running[pool.submit(_timed_call, fn, items[queued[0]])] = queued[0]
+                queued[0] += 1
 
         try:
-            for _ in range(PER_WORKER * jobs):
-                submit_next()
+            fill()
             workers: list = []
             while running:
                 # the pool may start its workers one submit at a time: keep every one seen, to name the one that dies
@@ -301,8 +362,9 @@ class LocalExecutor:
                         _stop(pool, before)
                         raise WorkerDied(f"a worker process died ({dead or 'no exit status'}) with "
                                          f"{in_flight} in flight; the other runs were cancelled") from None
+                    added(items[i], out[i][0])
                     bar.update()
-                    submit_next()
+                    fill()
         except BaseException:
             _stop(pool, before)
             raise
@@ -394,7 +456,7 @@ class DaskExecutor:
         self.client, self.address = made[0], address
         self.progress = progress
 
-    def map(self, fn, items, label=str, what="simulations"):
+    def map(self, fn, items, label=str, what="simulations", more=None):
         import asyncio
         from concurrent.futures import CancelledError
         from distributed import as_completed as dask_completed
@@ -405,8 +467,18 @@ class DaskExecutor:
             futures = self.client.map(fn, items, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             with _bar(len(items), self.progress, what) as bar:
-                for fut in dask_completed(futures):
-                    out[index[fut.key]] = fut.result()
+                finished = dask_completed(futures)
+                for fut in finished:
+                    i = index[fut.key]
+                    out[i] = fut.result()
+                    new = more(items[i], out[i]) if more else []
+                    if new:
+                        added = self.client.map(fn, new, pure=False)
+                        index.update({f.key: len(items) + k for k, f in enumerate(added)})
+                        items += new
+                        futures += added
+                        finished.update(added)
+                        bar.total += len(new)
                     bar.update()
         except (asyncio.CancelledError, CancelledError, OSError, TimeoutError) as exc:
             lost = isinstance(exc, (asyncio.CancelledError, CancelledError)) or self.client.status != "running"

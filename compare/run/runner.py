@@ -95,6 +95,18 @@ def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult | None]:
     return row(task, result, wall), (result if task.traces else None)
 
 
+@dataclass(frozen=True)
+class Batch:
+    """Several tasks as one work item (an ensemble's seeds: one trip to a worker instead of one each)."""
+
+    tasks: tuple[Task, ...]
+
+
+def run_batch(batch: Batch) -> list[tuple[dict[str, Any], TrackingResult | None]]:
+    """`run_task` of each of `batch`'s tasks, in order, in this process (the same runs, so the same rows)."""
+    return [run_task(t) for t in batch.tasks]
+
+
 def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
     """The summary.json row of one run (SI units; None where the paper has no figure)."""
     exp = task.experiment

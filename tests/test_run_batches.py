@@ -1,0 +1,203 @@
+"""The run's queue: ensembles as batches of seeds (the same rows as one run a seed), and the DSP ensembles'
+growth submitted at once (the same seed counts as the rounds of `ensemble.seeds_needed`)."""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, Experiment
+from piezo_smc.compare.run import comparison as cmp
+from piezo_smc.compare.run import ensemble as ens
+from piezo_smc.compare.run.executors import LocalExecutor, idle_seconds
+from piezo_smc.compare.run.runner import Batch, Task
+
+#: Row fields that time the run (the only ones a batch may change).
+TIMING = ("wall_s", "real_time_factor")
+
+
+def _untimed(value):
+    """`value` without its timing fields, at any depth."""
+    if isinstance(value, dict):
+        return {k: _untimed(v) for k, v in value.items() if k not in TIMING}
+    if isinstance(value, list):
+        return [_untimed(v) for v in value]
+    return value
+
+
+def _short(name: str) -> Experiment:
+    """Experiment `name` cut to 0.15 s, its window from 0.1 s (a few ms of CPU a seed)."""
+    return replace(EXPERIMENTS[name], duration=0.15, startup=0.1)
+
+
+def test_batched_and_per_seed_ensembles_give_identical_rows(monkeypatch):
+    """A plan's main rows (ideal and DSP ensembles on 5 seeds, the DSP's delay band) with the seeds in batches of
+    `BATCH` and one work item a seed: the same numbers to the bit (timing fields aside)."""
+    plan = cmp.Plan([_short("yannier-fig6")], ["ideal", "dsp"], seeds=5, dsp_seeds=5, budget=False)
+    executor = LocalExecutor(1, progress=False)
+    batched = cmp._simulate(plan, executor)[0]
+    monkeypatch.setattr(cmp, "BATCH", 1)
+    seen, batched_of = [], cmp._batched
+
+    def recorded(tasks):
+        seen.extend(batched_of(tasks))
+        return batched_of(tasks)
+    monkeypatch.setattr(cmp, "_batched", recorded)
+    single = cmp._simulate(plan, executor)[0]
+    assert not any(isinstance(item, Batch) for item in seen)
+    assert [r["ensemble"]["n"] for r in batched] == [5, 5]
+    assert _untimed(batched) == _untimed(single)
+
+
+def test_a_batch_holds_one_run_on_consecutive_seeds():
+    """`_batched`: every ideal or DSP member in exactly one batch of at most `BATCH` seeds of one run, the analog
+    runs, the runs that keep traces and a run on one seed alone."""
+    fig6, fig7 = EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig7"]
+    tasks = [ens.seeded(Task(e, r, traces=False), s) for e in (fig6, fig7) for r in ("ideal", "dsp", "analog")
+             for s in range(1, 2 * cmp.BATCH + 4)]
+    tasks[0] = replace(tasks[0], traces=True)
+    tasks.append(ens.seeded(Task(fig6, "dsp", options={"delay": 0.0}, traces=False), 1))
+    items = cmp._batched(tasks)
+    members = [t for item in items for t in (item.tasks if isinstance(item, Batch) else [item])]
+    assert sorted(map(id, members)) == sorted(map(id, tasks))
+    for item in items:
+        if isinstance(item, Batch):
+            run = {cmp._ident(ens.seeded(t, 0)) for t in item.tasks}
+            assert len(run) == 1 and 2 <= len(item.tasks) <= cmp.BATCH
+            assert [t.seed for t in item.tasks] == list(range(item.tasks[0].seed, item.tasks[0].seed + len(item.tasks)))
+            assert not any(t.traces or t.realization == "analog" for t in item.tasks)
+    assert tasks[0] in items and tasks[-1] in items
+
+
+def test_the_queue_runs_the_most_expensive_first():
+    """`_order`: liu-fig15 (the longest job), then a noisy ngspice transient, the loop-gain job, a noise-free
+    transient, a batch of 16 short DSP runs; a job that runs a task costs that task."""
+    fig8 = EXPERIMENTS["yannier-fig8"]
+    noisy = ens.seeded(Task(fig8, "analog"), 1)
+    quiet = replace(noisy, plant=replace(noisy.plant, sensor=replace(noisy.plant.sensor, noise_rms=0.0)))
+    batch = Batch(tuple(ens.seeded(Task(fig8, "dsp", traces=False), s) for s in range(1, cmp.BATCH + 1)))
+    fig15, loop_gain, sweep = ("liu-fig15", print, ()), ("loop gain", print, ()), ("sweep", cmp.run_task, (quiet,))
+    assert sorted([batch, quiet, loop_gain, noisy, fig15], key=cmp._order) == [fig15, noisy, loop_gain, quiet, batch]
+    assert cmp._cost(sweep) == cmp._cost(quiet)
+
+
+class _Rows:
+    """An executor that 'runs' a task by looking its seed's pp error up in `pp` [m] (and counts what it ran)."""
+
+    def __init__(self, pp: dict[int, float]):
+        self.pp, self.ran = pp, []
+
+    def out(self, task: Task):
+        return {"error_pp_m": self.pp[task.seed]}, None
+
+    def map(self, fn, items, label=str, what="", more=None):
+        assert more is None
+        self.ran += [t for item in items for t in item.tasks]
+        return [[self.out(t) for t in item.tasks] for item in items]
+
+
+def _rounds(values: list[float], first: int) -> int:
+    """The seed count of the rounds of `ensemble.seeds_needed` from `first` seeds (the rule the growth keeps)."""
+    n = first
+    for _ in range(cmp.GROWTH_ROUNDS):
+        need = ens.seeds_needed(values[:n])
+        if need == n:
+            break
+        n = need
+    return n
+
+
+@pytest.mark.parametrize("quiet_first_batch", [False, True])
+def test_the_growth_submitted_at_once_keeps_the_rounds_seed_count(monkeypatch, quiet_first_batch):
+    """The DSP ensemble's seeds predicted from its first batch and handed to the queue at once (`_Growth`), then
+    the rounds replayed on them (`_grow_dsp_ensembles`): the seed count of the rounds run one after another; no
+    seed runs twice, and only a shortfall (a first batch quieter than the rest) runs after the queue."""
+    batch = 8
+    monkeypatch.setattr(ens, "seeds_needed", functools.partial(ens.seeds_needed, batch=batch))
+    monkeypatch.setattr(ens, "seeds_predicted", functools.partial(ens.seeds_predicted, batch=batch))
+    rng = np.random.default_rng(3)
+    spread = rng.standard_normal(ens.DSP_MAX_SEEDS) * 6e-9
+    if quiet_first_batch:
+        spread[:batch] *= 0.4
+    pp = {s + 1: 100e-9 + v for s, v in enumerate(spread)}
+    task = Task(EXPERIMENTS["yannier-fig8"], "dsp")
+    first = [replace(ens.seeded(task, s), traces=s == 1) for s in range(1, batch + 1)]
+    groups = {("yannier-fig8", "dsp"): first}
+    executor = _Rows(pp)
+    growth = cmp._Growth(groups)
+    result = {}
+    queue = list(first)
+    while queue:                                  # the queue, its items finishing one by one
+        item = queue.pop(0)
+        out = executor.out(item) if isinstance(item, Task) else [executor.out(t) for t in item.tasks]
+        result.update(cmp._results([item], [out]))
+        queue += growth.more(item, out)
+    predicted = len(result)
+    cmp._grow_dsp_ensembles(groups, result, executor)
+    values = [pp[s] for s in sorted(pp)]
+    n = _rounds(values, batch)
+    assert n > batch                              # the case grows
+    assert [t.seed for t in groups[("yannier-fig8", "dsp")]] == list(range(1, n + 1))
+    assert len({t.seed for t in executor.ran}) == len(executor.ran)
+    assert not {t.seed for t in executor.ran} & set(range(1, predicted + 1))
+    assert bool(executor.ran) == (n > predicted) == quiet_first_batch
+    assert predicted == ens.seeds_predicted(values[:batch])
+
+
+def test_seeds_predicted_are_the_rule_with_its_safety_in_whole_batches():
+    values = list(np.random.default_rng(1).standard_normal(64) * 20e-9)
+    need = ens.seeds_needed(values)
+    assert need > 64
+    assert ens.seeds_predicted(values) == math.ceil(need * ens.GROWTH_SAFETY / 64) * 64
+    assert ens.seeds_predicted(list(np.full(64, 1e-7) + np.arange(64) * 1e-12)) == 64
+
+
+def test_idle_seconds_count_the_time_with_fewer_busy_workers():
+    """Two workers over [0, 10] s: both busy on [1, 4] and [5, 6], one on [0, 1], [4, 5] and [6, 8], none on [8, 10]."""
+    spans = [(0.0, 4.0), (1.0, 6.0), (5.0, 8.0)]
+    assert idle_seconds(spans, 0.0, 10.0, 2) == pytest.approx(6.0)
+    assert idle_seconds(spans, 0.0, 10.0, 1) == pytest.approx(2.0)
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+class _MoreBelow4:
+    """`more`: two items after each item under 4 (1 -> 4, 5; 2 -> 8, 9; 3 -> 12, 13), recorded as handed out."""
+
+    def __init__(self):
+        self.handed: list[int] = []
+
+    def __call__(self, item: int, result: int) -> list[int]:
+        assert result == item * item
+        new = [4 * item, 4 * item + 1] if item < 4 else []
+        self.handed += new
+        return new
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_more_items_run_in_the_same_map_after_the_others(jobs):
+    """`LocalExecutor.map(..., more=)`: the items `more` returns run in the same map; their results follow the
+    items' in the order returned; the phase's profile counts them."""
+    executor, more = LocalExecutor(jobs, progress=False), _MoreBelow4()
+    out = executor.map(_square, [1, 2, 3], more=more)
+    assert sorted(more.handed) == [4, 5, 8, 9, 12, 13]
+    assert out == [1, 4, 9] + [x * x for x in more.handed]
+    assert executor.profiles[-1].items == 9
+
+
+def test_more_items_on_a_dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    from piezo_smc.compare.run.executors import DaskExecutor
+    more = _MoreBelow4()
+    with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        executor = DaskExecutor(cluster.scheduler_address, progress=False)
+        out = executor.map(_square, [1, 2, 3], more=more)
+        executor.client.close()
+    assert sorted(more.handed) == [4, 5, 8, 9, 12, 13]
+    assert out == [1, 4, 9] + [x * x for x in more.handed]
