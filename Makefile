@@ -25,7 +25,7 @@ test-slow: install test-deps
 	$(PY) -m pytest -m slow
 
 bench: install
-	$(PY) scripts/benchmark.py
+	$(PY) scripts/benchmark.py --full-run
 
 netlists: install
 	$(VENV)/bin/piezo-smc netlists

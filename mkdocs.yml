@@ -18,6 +18,7 @@ nav:
       - The frequency domain: frequency.md
       - Liu et al. (2005): liu.md
       - Disturbance rejection: disturbance.md
+      - Speed: speed.md
 markdown_extensions:
   - admonition
   - toc:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import resource
 import shutil
 import subprocess
@@ -325,25 +326,106 @@ def bench_dask(spec) -> None:
           f"2 workers {walls[2]:.2f} s  ->  {walls[1] / walls[2]:.2f}x scaling", flush=True)
 
 
+#: The generated profile `--write-profile` writes (docs/speed.md includes it).
+PROFILE_MD = Path(__file__).resolve().parent.parent / "docs" / "speed_profile.md"
+
+
+def _main_cpu(pid: int) -> float:
+    """CPU seconds (user + system) process `pid` has used so far, its own only (/proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+#: A phase's first line in the run's log (`compare.run.executors._Lines`).
+PHASE_START = re.compile(r"^(?P<what>[a-z][a-z ]*): \d+ to do$")
+
+
+def run_phases(argv: list[str]) -> tuple[list[dict], float, float, int]:
+    """`piezo-smc run` with `argv` in a subprocess, its log read line by line. Per phase, in order: the executor's
+    maps (their start lines and profile lines, `compare.run.executors.PhaseProfile`) and the serial stretches
+    between them (start-up, the main process's work, the report): wall [s], CPU in the workers and in the
+    main process [s] (/proc at each boundary), seconds with fewer busy cores than workers (a serial stretch's
+    whole wall). Returns (phases, total wall [s], total CPU [s] of the run and its workers, workers)."""
+    from piezo_smc.compare.run.executors import PROFILE_LINE, default_jobs
+    cpu0, begin = _cpu_children(), time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", *argv],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    phases: list[dict] = []
+    mark, main_mark = begin, 0.0                  # the last boundary: its time [s], the main process's CPU then [s]
+
+    def close(name: str, now: float, main: float, workers_cpu: float = 0.0, fewer: float | None = None, **kw):
+        nonlocal mark, main_mark
+        phases.append({"phase": name, "wall": now - mark, "workers_cpu": workers_cpu, "main_cpu": main - main_mark,
+                       "fewer": now - mark if fewer is None else fewer, **kw})
+        mark, main_mark = now, main
+
+    tail: list[str] = []
+    for line in proc.stderr:
+        now, line = time.monotonic(), line.strip()
+        tail = [*tail[-19:], line]
+        start, done = PHASE_START.match(line), PROFILE_LINE.match(line)
+        if not (start or done):
+            continue
+        try:
+            main = _main_cpu(proc.pid)
+        except (OSError, IndexError):            # it has just ended
+            main = main_mark
+        if start:
+            close("start-up" if not phases else f"main process, before {start['what']}", now, main)
+        else:
+            close(done["what"], now, main, float(done["cpu"]), float(done["idle"]), items=int(done["items"]))
+    if proc.wait() != 0:
+        raise SystemExit("\n".join(tail) + f"\npiezo-smc run {' '.join(argv)} failed (exit {proc.returncode})")
+    end, total = time.monotonic(), _cpu_children() - cpu0
+    rest = total - sum(p["workers_cpu"] + p["main_cpu"] for p in phases)
+    close("report and exit", end, main_mark + rest)
+    return phases, end - begin, total, default_jobs()
+
+
+def print_phases(phases: list[dict], wall: float, cpu: float, workers: int) -> str:
+    """The per-phase lines (printed) and the same as a markdown table (returned)."""
+    rows = []
+    for p in phases:
+        items = f"{p['items']} items" if "items" in p else "serial"
+        print(f"phase   : {p['phase']:<34s} {p['wall']:6.2f} s wall, {p['workers_cpu'] + p['main_cpu']:6.2f} CPU-s "
+              f"({p['workers_cpu']:.2f} in the workers, {p['main_cpu']:.2f} main), {p['fewer']:5.2f} s with fewer "
+              f"than {workers} busy ({items})", flush=True)
+        rows.append(f"| {p['phase']} | {items} | {p['wall']:.2f} | {p['workers_cpu']:.2f} | {p['main_cpu']:.2f} | "
+                    f"{p['fewer']:.2f} |")
+    fewer = sum(p["fewer"] for p in phases)
+    print(f"run     : whole `piezo-smc run` in {wall:.1f} s wall, {cpu:.1f} CPU-s, {fewer:.1f} s with fewer than "
+          f"{workers} busy", flush=True)
+    return "\n".join([f"| phase | items | wall [s] | CPU in the workers [s] | CPU in the main process [s] | "
+                      f"fewer than {workers} busy [s] |", "|---|---|---:|---:|---:|---:|", *rows,
+                      f"| **whole run** | | **{wall:.2f}** | **{cpu:.2f}** (both) | | **{fewer:.2f}** |"])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="shorter analog and DSP spans")
     ap.add_argument("--repeat", type=int, default=3, help="best of N for the fast lines")
-    ap.add_argument("--full-run", action="store_true", help="also time the whole `piezo-smc run`")
+    ap.add_argument("--full-run", action="store_true", help="also time the whole `piezo-smc run`, phase by phase")
+    ap.add_argument("--only-run", action="store_true", help="only the whole run, phase by phase (no peer comparisons)")
+    ap.add_argument("--write-profile", action="store_true",
+                    help=f"with the whole run: its phase table into {PROFILE_MD.name} (docs/speed.md shows it)")
     args = ap.parse_args(argv)
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    a_spec = analog_design(PLANT, DesignSpec(), DesignRule()).spec
-    d_spec = dsp_design(PLANT, DesignSpec(), DesignRule()).spec
-    bench_dsp(d_spec, 0.1 if args.quick else 0.5, args.repeat)
-    bench_ideal(a_spec, args.repeat)
-    bench_dask(a_spec)
-    bench_analog(a_spec, 0.05 if args.quick else 0.2, args.repeat)
-    if args.full_run:
+    load = os.getloadavg()[0]
+    print(f"load average {load:.2f} on {os.cpu_count()} cores")
+    if not args.only_run:
+        a_spec = analog_design(PLANT, DesignSpec(), DesignRule()).spec
+        d_spec = dsp_design(PLANT, DesignSpec(), DesignRule()).spec
+        bench_dsp(d_spec, 0.1 if args.quick else 0.5, args.repeat)
+        bench_ideal(a_spec, args.repeat)
+        bench_dask(a_spec)
+        bench_analog(a_spec, 0.05 if args.quick else 0.2, args.repeat)
+    if args.full_run or args.only_run or args.write_profile:
         with tempfile.TemporaryDirectory() as tmp:
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--quiet", "--out", str(Path(tmp) / "r")],
-                           check=True, stdout=subprocess.DEVNULL)
-            print(f"run     : whole `piezo-smc run` in {time.perf_counter() - start:.1f} s wall")
+            table = print_phases(*run_phases(["--out", str(Path(tmp) / "r")]))
+        if args.write_profile:
+            PROFILE_MD.write_text(f"<!-- written by `python scripts/benchmark.py --write-profile`; do not edit -->\n"
+                                  f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {os.cpu_count()} "
+                                  f"cores, load average {load:.2f} before the run:\n\n{table}\n")
+            print(f"profile : written to {PROFILE_MD}")
     return 0
 
 

@@ -45,7 +45,7 @@ def test_a_run_logged_to_a_pipe_names_its_phases_and_throttles_its_lines(tmp_pat
     stderr = "\n".join(line for _, line in read)
     assert "\r" not in stderr and "\x1b[" not in stderr
     phases = _phases(stderr)
-    assert {"simulations", "captures"} <= set(phases), stderr
+    assert "simulations" in phases, stderr               # the captures are drawn in its queue
     assert not [line for _, line in read if line.startswith("simulating")]
     for texts in phases.values():
         _check_throttled(texts)

@@ -201,3 +201,20 @@ def test_more_items_on_a_dask_cluster():
         executor.client.close()
     assert sorted(more.handed) == [4, 5, 8, 9, 12, 13]
     assert out == [1, 4, 9] + [x * x for x in more.handed]
+
+
+def test_a_phase_profile_line_reads_back():
+    """The log's profile line (`PhaseProfile.line`) is what `scripts/benchmark.py` parses (`PROFILE_LINE`)."""
+    from piezo_smc.compare.run.executors import PROFILE_LINE, PhaseProfile
+    line = PhaseProfile("ensemble growth", 12, 2, 3.456, 6.5, 0.25).line()
+    m = PROFILE_LINE.match(line)
+    assert m and (m["what"], m["items"], m["workers"], m["wall"], m["cpu"], m["idle"]) == \
+        ("ensemble growth", "12", "2", "3.46", "6.50", "0.25")
+
+
+def test_the_side_jobs_results_come_in_their_order_not_the_queues():
+    """`_simulate`'s `side` jobs run where their cost puts them (liu-fig15 first), their results come back in
+    the order `side` gave them."""
+    plan = cmp.Plan([_short("yannier-fig6")], ["ideal"], seeds=2, budget=False)
+    side = lambda circuit: [("loop gain", _square, (2,)), ("liu-fig15", _square, (3,)), ("other", _square, (4,))]
+    assert cmp._simulate(plan, LocalExecutor(1, progress=False), side)[5] == [4, 9, 16]

@@ -277,8 +277,8 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
     done = executor.map(_work, items, label=_label, what="simulations", more=more if growth or draw else None)
     added = [*(growth.added if growth else []), *drawing.values()]
     result = _results(items + added, done)
-    side_results = [out for item, out in zip(items, done) if isinstance(item, tuple)]
     drawn = {id(job): out for job, out in zip(items + added, done) if isinstance(job, tuple)}
+    side_results = [drawn[id(job)] for job in jobs]                 # in `side`'s order, not the queue's
     if growth:
         _grow_dsp_ensembles(groups, result, executor)
 
