@@ -218,3 +218,19 @@ def test_the_side_jobs_results_come_in_their_order_not_the_queues():
     plan = cmp.Plan([_short("yannier-fig6")], ["ideal"], seeds=2, budget=False)
     side = lambda circuit: [("loop gain", _square, (2,)), ("liu-fig15", _square, (3,)), ("other", _square, (4,))]
     assert cmp._simulate(plan, LocalExecutor(1, progress=False), side)[5] == [4, 9, 16]
+
+
+def _captured(seed: int, points: int) -> tuple[int, int]:
+    return seed, points
+
+
+def test_captures_and_growth_handed_out_together_keep_their_results(monkeypatch):
+    """`_simulate` with `draw` and a growing DSP ensemble: the captures (queued as the traced runs finish, here
+    the ideal's before the DSP's growth) each get their own run's result, and the DSP row its grown seeds."""
+    monkeypatch.setattr(ens, "seeds_needed", functools.partial(ens.seeds_needed, target=0.3e-9))
+    monkeypatch.setattr(cmp, "_COST_PER_S", {**cmp._COST_PER_S, ("ideal", True): 100.0})
+    plan = cmp.Plan([_short("yannier-fig6")], ["ideal", "dsp"], seeds=2, budget=False)
+    draw = lambda task, result: ("capture", _captured, (task.seed, len(result.time)))
+    rows, traces, *_ = cmp._simulate(plan, LocalExecutor(1, progress=False), draw=draw)
+    assert rows[1]["ensemble"]["n"] > ens.DSP_SEEDS
+    assert [drawn for _, _, drawn in traces] == [(task.seed, len(result.time)) for task, result, _ in traces]

@@ -267,15 +267,16 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
     growth = _Growth(groups) if plan.dsp_seeds is None else None
     traced = {_ident(groups[(e.name, r)][0]) for e in plan.experiments for r in plan.realizations} if draw else set()
     drawing: dict[tuple, Job] = {}
+    added: list = []                                   # what `more` handed the executor, in its order
 
     def more(item, out) -> list:
         new = growth.more(item, out) if growth else []
         if isinstance(item, Task) and _ident(item) in traced:
             drawing[_ident(item)] = draw(item, out[1])
             new = new + [drawing[_ident(item)]]
+        added.extend(new)
         return new
     done = executor.map(_work, items, label=_label, what="simulations", more=more if growth or draw else None)
-    added = [*(growth.added if growth else []), *drawing.values()]
     result = _results(items + added, done)
     drawn = {id(job): out for job, out in zip(items + added, done) if isinstance(job, tuple)}
     side_results = [drawn[id(job)] for job in jobs]                 # in `side`'s order, not the queue's
@@ -389,14 +390,13 @@ def _more_seeds(tasks: list[Task], n: int) -> list[Task]:
 
 class _Growth:
     """The executor's `more` of the simulations: once every seed of a noisy main DSP ensemble's first batch has
-    run, the seeds `ensemble.seeds_predicted` gives from its spread, submitted at once (batched, `added` in the
-    order handed out), so that they run beside the rest of the queue instead of in rounds after it."""
+    run, the seeds `ensemble.seeds_predicted` gives from its spread, submitted at once (batched), so that they
+    run beside the rest of the queue instead of in rounds after it."""
 
     def __init__(self, groups: dict[tuple, list[Task]]):
         self.groups = {k: groups[k] for k in _growing(groups)}
         self.waiting = {k: {_ident(t) for t in ts} for k, ts in self.groups.items()}
         self.rows: dict[tuple, dict] = {}
-        self.added: list[Batch] = []
 
     def more(self, item, out) -> list[Batch]:
         if not isinstance(item, (Task, Batch)):
@@ -409,7 +409,6 @@ class _Growth:
                 self.waiting[key] = set()
                 need = ens.seeds_predicted([self.rows[_ident(t)]["error_pp_m"] for t in tasks])
                 new += _batched(_more_seeds(tasks, need))
-        self.added += new
         return new
 
 
