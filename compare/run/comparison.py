@@ -185,6 +185,7 @@ def _order(item) -> tuple[float, int]:
 
 
 def _first(item) -> Task:
+    """A task's self, a batch's first task."""
     return item.tasks[0] if isinstance(item, Batch) else item
 
 
