@@ -53,22 +53,26 @@ def test_batched_and_per_seed_ensembles_give_identical_rows(monkeypatch):
     assert _untimed(batched) == _untimed(single)
 
 
-def test_a_batch_holds_one_run_on_consecutive_seeds():
-    """`_batched`: every ideal or DSP member in exactly one batch of at most `BATCH` seeds of one run, the analog
-    runs, the runs that keep traces and a run on one seed alone."""
+def test_batches_take_the_runs_in_seed_order():
+    """`_batched`: every ideal or DSP member in exactly one batch of 2..`BATCH` runs of one realization, the
+    batches in seed order and within a seed in the given order (the noise tables and start-ups a worker reuses);
+    the analog runs, the runs that keep traces and a batch of one alone."""
     fig6, fig7 = EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig7"]
     tasks = [ens.seeded(Task(e, r, traces=False), s) for e in (fig6, fig7) for r in ("ideal", "dsp", "analog")
              for s in range(1, 2 * cmp.BATCH + 4)]
     tasks[0] = replace(tasks[0], traces=True)
-    tasks.append(ens.seeded(Task(fig6, "dsp", options={"delay": 0.0}, traces=False), 1))
+    tasks.append(ens.seeded(Task(fig6, "analog", traces=False), 1))
     items = cmp._batched(tasks)
     members = [t for item in items for t in (item.tasks if isinstance(item, Batch) else [item])]
     assert sorted(map(id, members)) == sorted(map(id, tasks))
+    for real in ("ideal", "dsp"):
+        mine = [t for item in items if isinstance(item, Batch) for t in item.tasks if t.realization == real]
+        expected = sorted((t for t in tasks[1:] if t.realization == real), key=lambda t: t.seed)
+        assert [id(t) for t in mine] == [id(t) for t in expected[:len(mine)]]
+        assert len(expected) - len(mine) <= 1                      # a batch of one at the end runs alone
     for item in items:
         if isinstance(item, Batch):
-            run = {cmp._ident(ens.seeded(t, 0)) for t in item.tasks}
-            assert len(run) == 1 and 2 <= len(item.tasks) <= cmp.BATCH
-            assert [t.seed for t in item.tasks] == list(range(item.tasks[0].seed, item.tasks[0].seed + len(item.tasks)))
+            assert 2 <= len(item.tasks) <= cmp.BATCH and len({t.realization for t in item.tasks}) == 1
             assert not any(t.traces or t.realization == "analog" for t in item.tasks)
     assert tasks[0] in items and tasks[-1] in items
 
@@ -152,7 +156,8 @@ def test_seeds_predicted_are_the_rule_with_its_safety_in_whole_batches():
     values = list(np.random.default_rng(1).standard_normal(64) * 20e-9)
     need = ens.seeds_needed(values)
     assert need > 64
-    assert ens.seeds_predicted(values) == math.ceil(need * ens.GROWTH_SAFETY / 64) * 64
+    raw = (np.std(values, ddof=1) / ens.DSP_STANDARD_ERROR) ** 2 + 1
+    assert ens.seeds_predicted(values) == max(need, math.ceil(raw * ens.GROWTH_SAFETY / 64) * 64) > need
     assert ens.seeds_predicted(list(np.full(64, 1e-7) + np.arange(64) * 1e-12)) == 64
 
 

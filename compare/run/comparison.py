@@ -189,34 +189,35 @@ def _first(item) -> Task:
     return item.tasks[0] if isinstance(item, Batch) else item
 
 
-#: Seeds per work item of an ideal or DSP ensemble (`_batched`): ~15 ms of CPU a seed, so ~0.25 s an item, one
-#: trip to a worker instead of 16, and short enough to even out the pool's tail.
+#: Runs per work item of the ideal and DSP ensembles (`_batched`): ~15-100 ms of CPU a run, so ~0.2-1.5 s an
+#: item, one trip to a worker instead of 16, and short enough to even out the pool's tail.
 BATCH = 16
 
 
 def _batched(tasks: list[Task]) -> list[Task | Batch]:
-    """`tasks` with the seeds of each ideal or DSP run (the same run but its seed, `_ident`) as `Batch`es of up to
-    `BATCH` in seed order; an analog run, a run that keeps its traces and a run on one seed alone."""
-    runs: dict[tuple, list[Task]] = {}
-    alone: list[Task | Batch] = []
-    for t in sorted(tasks, key=lambda t: t.seed):
-        if t.realization == "analog" or t.traces:
-            alone.append(t)
-        else:
-            runs.setdefault(_ident(ens.seeded(t, 0)), []).append(t)
-    chunks = [ts[i:i + BATCH] for ts in runs.values() for i in range(0, len(ts), BATCH)]
+    """`tasks` with the ideal and DSP runs that keep no traces as `Batch`es of up to `BATCH`, taken in seed
+    order and, within a seed, in `tasks`' order: a worker's next run then mostly finds its seed's noise table
+    made (`plants.pea.noise_sequence` keeps 8) and its run's noise-free start-up too (`laws.result.StartUps`).
+    An analog run, a run that keeps its traces and a batch of one alone."""
+    alone = [t for t in tasks if t.realization == "analog" or t.traces]
+    short = [t for t in tasks if not (t.realization == "analog" or t.traces)]
+    chunks = []
+    for real in dict.fromkeys(t.realization for t in short):
+        ordered = sorted((t for t in short if t.realization == real), key=lambda t: t.seed)
+        chunks += [ordered[i:i + BATCH] for i in range(0, len(ordered), BATCH)]
     return alone + [Batch(tuple(c)) if len(c) > 1 else c[0] for c in chunks]
 
 
 def _label(item) -> str:
     """A work item's name in the progress: a task's key, its compute delay when given (the DSP's band), and its
-    seed (a batch's seed range); a side job's name."""
+    seed (a batch's first run and its count); a side job's name."""
     if isinstance(item, tuple):
         return item[0]
     task = _first(item)
     delay = f" delay {task.options['delay']:g}" if "delay" in task.options else ""
-    seeds = f"seeds {task.seed}..{item.tasks[-1].seed}" if isinstance(item, Batch) else f"seed {task.seed}"
-    return f"{task.key}{delay} {seeds}"
+    if isinstance(item, Batch):
+        return f"{task.key}{delay} seed {task.seed} and {len(item.tasks) - 1} more runs"
+    return f"{task.key}{delay} seed {task.seed}"
 
 
 def _ident(task: Task) -> tuple:

@@ -70,20 +70,23 @@ def seeds_needed(values: list[float | None], target: float = DSP_STANDARD_ERROR,
     return min(most, max(len(values) + batch, -(-n // batch) * batch))
 
 
-#: The DSP's seeds are submitted at once from the first batch's spread: `seeds_needed` of it times this, in whole
-#: batches. The sample variance of 64 draws scatters by sqrt(2/63) = 18 %, so 1.25 covers the rounds that
-#: `seeds_needed` then replays on the results unless the first batch is quieter than 1.4 sigma of that scatter;
-#: a shortfall runs after (`compare.run.comparison._grow_dsp_ensembles`), the seeds beyond the count are unused.
+#: The DSP's seeds are submitted at once from the first batch's spread s: (s / target)^2 + 1 times this, in whole
+#: batches, and at least `seeds_needed` of it. The sample variance of 64 draws scatters by sqrt(2/63) = 18 %, so
+#: 1.25 covers the rounds that `seeds_needed` then replays on the results unless the first batch is quieter than
+#: 1.4 sigma of that scatter; a shortfall runs after (`compare.run.comparison._grow_dsp_ensembles`), the seeds
+#: past the count are unused.
 GROWTH_SAFETY = 1.25
 
 
-def seeds_predicted(values: list[float | None], batch: int = DSP_SEEDS, most: int = DSP_MAX_SEEDS) -> int:
-    """The seeds to run at once on the evidence of the first batch's `values`: `seeds_needed` times
-    `GROWTH_SAFETY`, in whole batches (at most `most`); `len(values)` when they already suffice."""
-    need = seeds_needed(values, batch=batch, most=most)
+def seeds_predicted(values: list[float | None], target: float = DSP_STANDARD_ERROR, batch: int = DSP_SEEDS,
+                    most: int = DSP_MAX_SEEDS) -> int:
+    """The seeds to run at once on the evidence of the first batch's `values`: ((s / `target`)^2 + 1) times
+    `GROWTH_SAFETY` in whole batches, at least `seeds_needed` and at most `most`; `len(values)` when they suffice."""
+    need = seeds_needed(values, target=target, batch=batch, most=most)
     if need == len(values):
         return need
-    return min(most, math.ceil(need * GROWTH_SAFETY / batch) * batch)
+    raw = (_stats(values)["std"] / target) ** 2 + 1
+    return min(most, max(need, math.ceil(raw * GROWTH_SAFETY / batch) * batch))
 
 
 def _stats(values: list[float | None]) -> dict[str, float | None]:
