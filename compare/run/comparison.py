@@ -233,7 +233,7 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
     `draw` returned for it or None) of each main row's traced run.
 
     `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, queued by
-    expected cost with them (`_order`). `draw(task, result) -> Job`: run in the same queue as soon as a main
+    expected cost with the runs that are not batched (`_order`); the batches (`_batched`) after them. `draw(task, result) -> Job`: run in the same queue as soon as a main
     row's traced run is done (its capture)."""
     groups = _groups(plan)
     keys = list(groups)
@@ -265,7 +265,9 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
         if _ident(t) not in unique or t.traces:
             unique[_ident(t)] = t
     jobs = side(circuit) if side else []
-    items = sorted(_batched(list(unique.values())) + jobs, key=_order)
+    runs = _batched(list(unique.values()))
+    batches = [b for b in runs if isinstance(b, Batch)]             # in seed order: the noise tables are reused
+    items = sorted([t for t in runs if not isinstance(t, Batch)] + jobs, key=_order) + batches
     growth = _Growth(groups) if plan.dsp_seeds is None else None
     traced = {_ident(groups[(e.name, r)][0]) for e in plan.experiments for r in plan.realizations} if draw else set()
     drawing: dict[tuple, Job] = {}
