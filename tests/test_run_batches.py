@@ -157,7 +157,7 @@ def test_seeds_predicted_are_the_rule_with_its_safety_in_whole_batches():
     need = ens.seeds_needed(values)
     assert need > 64
     raw = (np.std(values, ddof=1) / ens.DSP_STANDARD_ERROR) ** 2 + 1
-    assert ens.seeds_predicted(values) == max(need, math.ceil(raw * ens.GROWTH_SAFETY / 64) * 64) > need
+    assert ens.seeds_predicted(values) == max(need, math.ceil(raw * ens.GROWTH_SAFETY / 64) * 64)
     assert ens.seeds_predicted(list(np.full(64, 1e-7) + np.arange(64) * 1e-12)) == 64
 
 

@@ -71,11 +71,12 @@ def seeds_needed(values: list[float | None], target: float = DSP_STANDARD_ERROR,
 
 
 #: The DSP's seeds are submitted at once from the first batch's spread s: (s / target)^2 + 1 times this, in whole
-#: batches, and at least `seeds_needed` of it. The sample variance of 64 draws scatters by sqrt(2/63) = 18 %, so
-#: 1.25 covers the rounds that `seeds_needed` then replays on the results unless the first batch is quieter than
-#: 1.4 sigma of that scatter; a shortfall runs after (`compare.run.comparison._grow_dsp_ensembles`), the seeds
-#: past the count are unused.
-GROWTH_SAFETY = 1.25
+#: batches, and at least `seeds_needed` of it; the rounds of `seeds_needed` are then replayed on the results
+#: and a shortfall runs after (`compare.run.comparison._grow_dsp_ensembles`), the seeds past the count unused.
+#: 1.0 (the first round's count): 1.25 (the sample variance of 64 draws scatters by sqrt(2/63) = 18 %) left no
+#: round after it on the default run but ran 128 seeds no row used (~3.5 CPU-s), more than the one short
+#: round it saves (64 seeds, 0.6 s wall; measured 2026-12-22 with `scripts/benchmark.py --only-run`).
+GROWTH_SAFETY = 1.0
 
 
 def seeds_predicted(values: list[float | None], target: float = DSP_STANDARD_ERROR, batch: int = DSP_SEEDS,
