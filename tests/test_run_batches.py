@@ -152,13 +152,16 @@ def test_the_growth_submitted_at_once_keeps_the_rounds_seed_count(monkeypatch, q
     assert predicted == ens.seeds_predicted(values[:batch])
 
 
-def test_seeds_predicted_are_the_rule_with_its_safety_in_whole_batches():
+def test_seeds_predicted_are_the_rule_with_its_safety_in_whole_batches(monkeypatch):
+    """At least the first round of `seeds_needed`, more with a safety above 1, all when the values suffice."""
     values = list(np.random.default_rng(1).standard_normal(64) * 20e-9)
     need = ens.seeds_needed(values)
     assert need > 64
     raw = (np.std(values, ddof=1) / ens.DSP_STANDARD_ERROR) ** 2 + 1
     assert ens.seeds_predicted(values) == max(need, math.ceil(raw * ens.GROWTH_SAFETY / 64) * 64)
     assert ens.seeds_predicted(list(np.full(64, 1e-7) + np.arange(64) * 1e-12)) == 64
+    monkeypatch.setattr(ens, "GROWTH_SAFETY", 1.25)
+    assert ens.seeds_predicted(values) == math.ceil(raw * 1.25 / 64) * 64 > need
 
 
 def test_idle_seconds_count_the_time_with_fewer_busy_workers():
