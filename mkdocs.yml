@@ -22,7 +22,8 @@ nav:
       - Liu et al. (2005): liu.md
       - Disturbance rejection: disturbance.md
       - Layers and installed names: layers.md
-      - Speed: performance.md
+      - Speed, where a run's time goes: speed.md
+      - Speed against the peers, and its history: performance.md
 markdown_extensions:
   - admonition
   - toc:

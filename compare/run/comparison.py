@@ -26,7 +26,7 @@ from piezo_smc.compare.run.executors import Phase
 from piezo_smc.compare.run import dsp_space
 from piezo_smc.compare.run.dsp_space import BEST_DSP, best_tasks
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
-from piezo_smc.compare.run.runner import Task, run_task
+from piezo_smc.compare.run.runner import Batch, Task, run_batch, run_task
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
@@ -98,9 +98,11 @@ def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> l
 Job = tuple[str, Any, tuple]
 
 
-def _work(item: "Task | Job"):
-    """What the executor runs: a simulation (`run_task`) or a `Job`."""
-    return run_task(item) if isinstance(item, Task) else item[1](*item[2])
+def _work(item: "Task | Batch | Job"):
+    """What the executor runs: a simulation (`run_task`), a batch of them (`run_batch`) or a `Job`."""
+    if isinstance(item, Task):
+        return run_task(item)
+    return run_batch(item) if isinstance(item, Batch) else item[1](*item[2])
 
 
 def _groups(plan: Plan) -> dict[tuple, list[Task]]:
@@ -157,22 +159,72 @@ def _resolve(plan: Plan, tasks: list[Task], executor, optional=lambda task: Fals
                    optional)
 
 
-_COST = {"analog": 0, "ideal": 1, "dsp": 2}          # longest first: the ngspice runs start at once
+#: Expected CPU [s] of one run per second of experiment it simulates, by realization and whether the sensor is
+#: noisy; a DSP run with a generated C law adds `C_LAW_COST` (its build). Measured on a default run's items
+#: (2026-12-22, 2 cores, loaded: the order is all they set, never a number).
+_COST_PER_S = {("analog", True): 3.0, ("analog", False): 0.8, ("ideal", True): 0.08, ("ideal", False): 0.08,
+               ("dsp", True): 0.02, ("dsp", False): 0.02}
+C_LAW_COST = 2.5
+#: Expected CPU [s] of the side jobs by name, measured like `_COST_PER_S`; another job: `JOB_COST`, a job that
+#: runs a `Task`: that task's.
+JOB_COSTS = {"liu-fig15": 15.0, "liu-fig13": 5.0, "liu-fig11": 4.0, "liu-fig14": 3.5, "schematics": 3.5,
+             "disturbance-sine": 3.5, "frequency domain": 3.0, "disturbance-step-rest": 2.0, "loop gain": 1.8}
+JOB_COST = 1.5
 
 
-def _order(task: Task) -> tuple[int, int]:
-    """Where a task runs: longest realization first, then by seed, so that a worker's next run mostly
-    finds its noise table already made (`plants.pea.noise_sequence`)."""
-    return _COST[task.realization], task.seed
+def _cost(item) -> float:
+    """The expected CPU [s] of a work item (`_COST_PER_S`, `JOB_COSTS`)."""
+    if isinstance(item, Batch):
+        return sum(_cost(t) for t in item.tasks)
+    if isinstance(item, Task):
+        law = C_LAW_COST if item.options.get("law", "python") != "python" else 0.0
+        return _COST_PER_S[(item.realization, ens.is_noisy(item))] * item.experiment.duration + law
+    if item[1] is run_task:
+        return _cost(item[2][0])
+    return JOB_COSTS.get(item[0], JOB_COST)
+
+
+def _order(item) -> tuple[float, int]:
+    """Where a work item runs: the most expensive first (`_cost`), so that the short ones fill the pool's tail;
+    then by seed, so that a worker's next run mostly finds its noise table already made
+    (`plants.pea.noise_sequence`)."""
+    return -_cost(item), _first(item).seed if not isinstance(item, tuple) else 0
+
+
+def _first(item) -> Task:
+    """A task's self, a batch's first task."""
+    return item.tasks[0] if isinstance(item, Batch) else item
+
+
+#: Runs per work item of the ideal and DSP ensembles (`_batched`): ~15-100 ms of CPU a run, so ~0.2-1.5 s an
+#: item, one trip to a worker instead of 16, and short enough to even out the pool's tail.
+BATCH = 16
+
+
+def _batched(tasks: list[Task]) -> list[Task | Batch]:
+    """`tasks` with the ideal and DSP runs that keep no traces as `Batch`es of up to `BATCH`, taken in seed
+    order and, within a seed, in `tasks`' order: a worker's next run then mostly finds its seed's noise table
+    made (`plants.pea.noise_sequence` keeps 8) and its run's noise-free start-up too (`laws.result.StartUps`).
+    An analog run, a run that keeps its traces and a batch of one alone."""
+    alone = [t for t in tasks if t.realization == "analog" or t.traces]
+    short = [t for t in tasks if not (t.realization == "analog" or t.traces)]
+    chunks = []
+    for real in dict.fromkeys(t.realization for t in short):
+        ordered = sorted((t for t in short if t.realization == real), key=lambda t: t.seed)
+        chunks += [ordered[i:i + BATCH] for i in range(0, len(ordered), BATCH)]
+    return alone + [Batch(tuple(c)) if len(c) > 1 else c[0] for c in chunks]
 
 
 def _label(item) -> str:
     """A work item's name in the progress: a task's key, its compute delay when given (the DSP's band), and its
-    seed; a side job's name."""
-    if not isinstance(item, Task):
+    seed (a batch's first run and its count); a side job's name."""
+    if isinstance(item, tuple):
         return item[0]
-    delay = f" delay {item.options['delay']:g}" if "delay" in item.options else ""
-    return f"{item.key}{delay} seed {item.seed}"
+    task = _first(item)
+    delay = f" delay {task.options['delay']:g}" if "delay" in task.options else ""
+    if isinstance(item, Batch):
+        return f"{task.key}{delay} seed {task.seed} and {len(item.tasks) - 1} more runs"
+    return f"{task.key}{delay} seed {task.seed}"
 
 
 def _ident(task: Task) -> tuple:
@@ -182,12 +234,15 @@ def _ident(task: Task) -> tuple:
             repr(sorted(task.options.items())))
 
 
-def _simulate(plan: Plan, executor, side=None):
+def _simulate(plan: Plan, executor, side=None, draw=None):
     """Run the ensembles and the budget; return (main rows, traces, budget rows, heartbeat rows,
-    the circuit's spec, the results of `side`).
+    the circuit's spec, the results of `side`, the decomposition's rows); traces: (task, its result, (its
+    capture, its experiment's spectra) as `draw`'s jobs returned them, or None) of each main row's traced run.
 
-    `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, after
-    the ngspice runs and before the ideal and DSP runs (longest first)."""
+    `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, queued by
+    expected cost with the runs that are not batched (`_order`); the batches (`_batched`) after them.
+    `draw([(task, result), ...]) -> [Job, ...]`: one experiment's traced runs (in `plan.realizations`' order)
+    to its capture jobs (one a run, in that order) and its spectra job, queued as soon as all of them are done."""
     groups = _groups(plan)
     keys = list(groups)
     analog = Task(plan.experiments[0], "analog", plan.plant, plan.spec, dict(plan.options.get("analog", {}))) \
@@ -217,14 +272,32 @@ def _simulate(plan: Plan, executor, side=None):
     for t in flat + [t for t in extra + gap if not isinstance(t, Infeasible)]:   # a budget's "as built" is a main run
         if _ident(t) not in unique or t.traces:
             unique[_ident(t)] = t
-    todo = sorted(unique.values(), key=_order)
     jobs = side(circuit) if side else []
-    first = sum(t.realization == "analog" for t in todo)
-    items = todo[:first] + jobs + todo[first:]
-    done = executor.map(_work, items, label=_label, what="simulations")
-    result = {_ident(t): out for t, out in zip(items, done) if isinstance(t, Task)}
-    side_results = [out for t, out in zip(items, done) if not isinstance(t, Task)]
-    if plan.dsp_seeds is None:
+    runs = _batched(list(unique.values()))
+    batches = [b for b in runs if isinstance(b, Batch)]             # in seed order: the noise tables are reused
+    items = sorted([t for t in runs if not isinstance(t, Batch)] + jobs, key=_order) + batches
+    growth = _Growth(groups) if plan.dsp_seeds is None else None
+    traced = {_ident(groups[(e.name, r)][0]): (e.name, i) for e in plan.experiments
+              for i, r in enumerate(plan.realizations)} if draw else {}
+    finished: dict[str, dict[int, tuple[Task, Any]]] = {}
+    drawing: dict[str, list[Job]] = {}
+    added: list = []                                   # what `more` handed the executor, in its order
+
+    def more(item, out) -> list:
+        new = growth.more(item, out) if growth else []
+        if isinstance(item, Task) and _ident(item) in traced:     # an experiment drawn once all its traced runs are
+            name, i = traced[_ident(item)]                        # done: its captures share one error scale
+            finished.setdefault(name, {})[i] = (item, out[1])
+            if len(finished[name]) == len(plan.realizations):
+                drawing[name] = draw([finished[name][k] for k in sorted(finished[name])])
+                new = new + drawing[name]
+        added.extend(new)
+        return new
+    done = executor.map(_work, items, label=_label, what="simulations", more=more if growth or draw else None)
+    result = _results(items + added, done)
+    drawn = {id(job): out for job, out in zip(items + added, done) if isinstance(job, tuple)}
+    side_results = [drawn[id(job)] for job in jobs]                 # in `side`'s order, not the queue's
+    if growth:
         _grow_dsp_ensembles(groups, result, executor)
 
     def rows_of(tasks):
@@ -257,7 +330,9 @@ def _simulate(plan: Plan, executor, side=None):
                                       "no_design": {f"{d:g}": str(no_design[(e.name, r, d)]) for d in DELAY_BAND
                                                     if (e.name, r, d) in no_design}}
             main.append(row_)
-            traces.append((tasks[0], result[_ident(tasks[0])][1]))
+            figures = [drawn[id(job)] for job in drawing.get(e.name, [])]    # its captures, then its spectra
+            traces.append((tasks[0], result[_ident(tasks[0])][1],
+                           (figures[plan.realizations.index(r)], figures[-1]) if figures else None))
     best = [rows_of(groups[(e.name, BEST_DSP)]) for e in plan.experiments if (e.name, BEST_DSP) in groups]
     main += [{**ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run"),
               "paper_error_pp_m": None, "paper_error_pct": None} for b in best]      # the paper ran its Euler code
@@ -313,22 +388,71 @@ def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, row
     return bud.decomposition_rows(circuit, steps, coefficients, at_bound)
 
 
+def _results(items: list, done: list) -> dict[tuple, Any]:
+    """Each simulation's output by `_ident`, from the work `items` (tasks, batches, jobs) and what they returned."""
+    result = {}
+    for item, out in zip(items, done):
+        if isinstance(item, Task):
+            result[_ident(item)] = out
+        elif isinstance(item, Batch):
+            result.update((_ident(t), o) for t, o in zip(item.tasks, out))
+    return result
+
+
+def _growing(groups: dict[tuple, list[Task]]) -> list[tuple]:
+    """The keys of the noisy main DSP ensembles (the ones `_grow_dsp_ensembles` grows)."""
+    return [k for k, ts in groups.items() if len(k) == 2 and k[1] == "dsp" and ens.is_noisy(ts[0]) and len(ts) > 1]
+
+
+def _more_seeds(tasks: list[Task], n: int) -> list[Task]:
+    """The seeds after `tasks`' up to `n` in all, as ensemble members of `tasks`' run."""
+    first = tasks[0].seed
+    return [replace(ens.seeded(tasks[0], s), traces=False) for s in range(first + len(tasks), first + n)]
+
+
+class _Growth:
+    """The executor's `more` of the simulations: once every seed of a noisy main DSP ensemble's first batch has
+    run, the seeds `ensemble.seeds_predicted` gives from its spread, submitted at once (batched), so that they
+    run beside the rest of the queue instead of in rounds after it."""
+
+    def __init__(self, groups: dict[tuple, list[Task]]):
+        self.groups = {k: groups[k] for k in _growing(groups)}
+        self.waiting = {k: {_ident(t) for t in ts} for k, ts in self.groups.items()}
+        self.rows: dict[tuple, dict] = {}
+
+    def more(self, item, out) -> list[Batch]:
+        if not isinstance(item, (Task, Batch)):
+            return []
+        pairs = [(item, out)] if isinstance(item, Task) else zip(item.tasks, out)
+        self.rows.update((_ident(t), o[0]) for t, o in pairs)
+        new: list[Batch] = []
+        for key, tasks in self.groups.items():
+            if self.waiting[key] and self.waiting[key] <= self.rows.keys():
+                self.waiting[key] = set()
+                need = ens.seeds_predicted([self.rows[_ident(t)]["error_pp_m"] for t in tasks])
+                new += _batched(_more_seeds(tasks, need))
+        return new
+
+
+#: Rounds of `ensemble.seeds_needed` an ensemble grows by at most.
+GROWTH_ROUNDS = 8
+
+
 def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any], executor) -> None:
     """More seeds for every noisy main DSP ensemble until its standard error is below
-    `ensemble.DSP_STANDARD_ERROR` (`ensemble.seeds_needed`); `groups` and `result` grow in place."""
-    for _ in range(8):                                   # each round re-estimates sigma on all seeds so far
-        new: dict[tuple, list[Task]] = {}
-        for key, tasks in groups.items():
-            if len(key) == 2 and key[1] == "dsp" and ens.is_noisy(tasks[0]) and len(tasks) > 1:
-                need = ens.seeds_needed([result[_ident(t)][0]["error_pp_m"] for t in tasks])
-                first = tasks[0].seed
-                new[key] = [replace(ens.seeded(tasks[0], s), traces=False)
-                            for s in range(first + len(tasks), first + need)]
-        todo = sorted((t for ts in new.values() for t in ts), key=_order)
-        if not todo:
+    `ensemble.DSP_STANDARD_ERROR` (`ensemble.seeds_needed`, re-estimated round by round on all seeds so far, at most
+    `GROWTH_ROUNDS`); a seed already in `result` (`_Growth`'s, run beside the queue) is not run again, so only the
+    rounds the prediction fell short of run here. `groups` and `result` grow in place."""
+    for _ in range(GROWTH_ROUNDS):
+        new = {key: _more_seeds(groups[key], ens.seeds_needed([result[_ident(t)][0]["error_pp_m"]
+                                                                 for t in groups[key]]))
+               for key in _growing(groups)}
+        new = {key: ts for key, ts in new.items() if ts}
+        if not new:
             return
-        for t, out in zip(todo, executor.map(_work, todo, label=_label, what="ensemble growth")):
-            result[_ident(t)] = out
+        todo = sorted(_batched([t for ts in new.values() for t in ts if _ident(t) not in result]), key=_order)
+        if todo:
+            result.update(_results(todo, executor.map(_work, todo, label=_label, what="ensemble growth")))
         for key, ts in new.items():
             groups[key] = groups[key] + ts
             if (*key, _main_delay(groups[key][0])) in groups:
@@ -398,20 +522,21 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                 for e in scripted]
         return jobs + frequency_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 
-    rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side)
-    outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
-    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
     figs.mkdir()
-    spans = error_spans([(task.experiment, task.realization, result) for task, result in main])
-    drawing = [(f"{task.key} capture", _trace_files, (task, result, traces, figs, spans)) for task, result in main]
-    names = list(dict.fromkeys(task.experiment.name for task, _ in main))
-    drawing += [(f"{name} error spectra", spectra_figure,
-                 (figs, [(t.experiment, t.realization, r) for t, r in main if t.experiment.name == name]))
-                for name in names]
-    drawn = executor.map(_work, drawing, label=lambda job: job[0], what="captures")     # 0.5 s each: on the workers
-    pngs, spectra = drawn[:len(main)], dict(zip(names, drawn[len(main):]))
+
+    def draw(runs: list[tuple[Task, Any]]) -> list[Job]:    # one experiment's traced runs, drawn on the workers
+        spans = error_spans([(task.experiment, task.realization, result) for task, result in runs])
+        return [(f"{task.key} capture", _trace_files, (task, result, traces, figs, spans)) for task, result in runs] \
+            + [(f"{runs[0][0].experiment.name} error spectra", spectra_figure,
+                (figs, [(task.experiment, task.realization, result) for task, result in runs]))]
+
+    rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side, draw)
+    outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
+    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
+    pngs = [capture for _, _, (capture, _) in main]
+    spectra = {task.experiment.name: spectrum for task, _, (_, spectrum) in main}
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)
     rows += [r for _, outs, _ in systems for o in outs for r in o.rows]

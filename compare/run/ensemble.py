@@ -70,6 +70,26 @@ def seeds_needed(values: list[float | None], target: float = DSP_STANDARD_ERROR,
     return min(most, max(len(values) + batch, -(-n // batch) * batch))
 
 
+#: The DSP's seeds are submitted at once from the first batch's spread s: (s / target)^2 + 1 times this, in whole
+#: batches, and at least `seeds_needed` of it; the rounds of `seeds_needed` are then replayed on the results
+#: and a shortfall runs after (`compare.run.comparison._grow_dsp_ensembles`), the seeds past the count unused.
+#: 1.0 (the first round's count): 1.25 (the sample variance of 64 draws scatters by sqrt(2/63) = 18 %) left no
+#: round after it on the default run but ran 128 seeds no row used (~3.5 CPU-s), more than the one short
+#: round it saves (64 seeds, 0.6 s wall; measured 2026-12-22 with `scripts/benchmark.py --only-run`).
+GROWTH_SAFETY = 1.0
+
+
+def seeds_predicted(values: list[float | None], target: float = DSP_STANDARD_ERROR, batch: int = DSP_SEEDS,
+                    most: int = DSP_MAX_SEEDS) -> int:
+    """The seeds to run at once on the evidence of the first batch's `values`: ((s / `target`)^2 + 1) times
+    `GROWTH_SAFETY` in whole batches, at least `seeds_needed` and at most `most`; `len(values)` when they suffice."""
+    need = seeds_needed(values, target=target, batch=batch, most=most)
+    if need == len(values):
+        return need
+    raw = (_stats(values)["std"] / target) ** 2 + 1
+    return min(most, max(need, math.ceil(raw * GROWTH_SAFETY / batch) * batch))
+
+
 def _stats(values: list[float | None]) -> dict[str, float | None]:
     v = np.array([np.nan if x is None else x for x in values], dtype=float)
     if not np.all(np.isfinite(v)):
