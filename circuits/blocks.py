@@ -40,7 +40,7 @@ import control
 
 from piezo_smc.circuits.sizing import Part, check_part, nearest, pick_ratio, pick_rc, CAPACITORS, RESISTORS
 from piezo_smc.laws.smc_dob import SmcDobGains
-from piezo_smc.plants.config import ParameterError, param
+from piezo_smc.support.config import ParameterError, param
 from piezo_smc.plants.pea import PlantParams
 
 

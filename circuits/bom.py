@@ -21,7 +21,7 @@ from pathlib import Path
 from piezo_smc.circuits.blocks import Block
 from piezo_smc.circuits.ngspice import OperatingPointError
 from piezo_smc.circuits.parts import Board, PartSpec, check_value, parse_distribution, parse_percent, parse_value
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 #: op-amp model -> (orderable package, op-amps per package). OP27 is a single; a vendor model fills the
 #: TL074's sections (`_package`).

@@ -5,7 +5,7 @@ and the synchronization callback twice per time point: six calls per point on th
 As Python (cffi) callbacks they took ~45 % of the ngspice thread of a noisy run (perf, 2026-12-17);
 these C functions evaluate the same per-interval cubic tables (`circuits.ngspice.Table`) with the
 same operations in the same order, so a run is bit-identical to the Python callbacks' run.
-Built by `plants.native` at first use (cache folder ``ngspice-sources``); without a compiler and
+Built by `support.native` at first use (cache folder ``ngspice-sources``); without a compiler and
 without a build from before, `circuits.ngspice` keeps its Python callbacks.
 """
 
@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from piezo_smc.plants import native
+from piezo_smc.support import native
 
 #: Sources one run can name (the closed loop has two).
 MAX_SOURCES = 16

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from piezo_smc.circuits.blocks import Block
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 #: Tolerances of the loose parts (uniform within +-): E96 1 % metal film, E12 5 % C0G/film.
 DEFAULT_TOLERANCE = {"R": 0.01, "C": 0.05}

@@ -3,7 +3,7 @@
 Resistors come from E96 (1 %) between `R_MIN` and `R_MAX`, capacitors from E12
 between `C_MIN` and `C_MAX` (film/C0G ranges an analog designer would use).
 Every part is a `Part`; a bad value (zero, negative, NaN) raises
-`plants.config.ParameterError` naming the part.
+`support.config.ParameterError` naming the part.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import bisect
 import math
 from dataclasses import dataclass
 
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 E12 = (1.0, 1.2, 1.5, 1.8, 2.2, 2.7, 3.3, 3.9, 4.7, 5.6, 6.8, 8.2)
 E96 = (1.00, 1.02, 1.05, 1.07, 1.10, 1.13, 1.15, 1.18, 1.21, 1.24, 1.27, 1.30, 1.33, 1.37, 1.40, 1.43,

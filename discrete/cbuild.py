@@ -1,4 +1,4 @@
-"""The generated C law compiled for the loop: built at first use by `plants.native` (cffi and the
+"""The generated C law compiled for the loop: built at first use by `support.native` (cffi and the
 system compiler) and kept in its cache ($PIEZO_SMC_CACHE/c-law, else
 $XDG_CACHE_HOME/piezo-smc/c-law, ~/.cache by default; PIEZO_SMC_CACHE=off: a temporary folder).
 Beside the law the module holds one state and three entry points for the numba loop (scalars only)::
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.plants import native
+from piezo_smc.support import native
 
-#: The cache folder of built laws (`plants.native.build_dir`).
+#: The cache folder of built laws (`support.native.build_dir`).
 KIND = "c-law"
 
 _GLUE = """

@@ -34,7 +34,7 @@ from piezo_smc.discrete import firmware as fw
 from piezo_smc.discrete.converters import Converter
 from piezo_smc.discrete.law import block_polynomials, check_method
 from piezo_smc.laws.smc_dob import SmcDobGains
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 #: Arithmetic of the generated law: C type of every signal (q15/q31: fixed point, below).
 PRECISIONS = {"double": "double", "float32": "float", "q15": "int16_t", "q31": "int32_t"}

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 ROUNDING = ("nearest", "truncate")
 

@@ -33,8 +33,8 @@ import scipy.signal
 
 from piezo_smc.laws.smc_dob import (DesignSpec, SmcDobGains, controller, design, law_polynomials, linear_plant,
                                      without_observer)
-from piezo_smc.plants.config import ParameterError
-from piezo_smc.plants.kernels import zoh
+from piezo_smc.support.config import ParameterError
+from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.pea import PlantParams
 
 METHODS = ("euler", "backward", "tustin")

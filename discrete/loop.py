@@ -48,8 +48,8 @@ from piezo_smc.discrete.law import check_delay, check_method, check_rate, discre
 from piezo_smc.discrete.platform import DEFAULT_DELAY
 from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, design
-from piezo_smc.plants.config import ParameterError
-from piezo_smc.plants.kernels import rk4_stage
+from piezo_smc.support.config import ParameterError
+from piezo_smc.support.kernels import rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
                                   plant_rhs)
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from piezo_smc.laws.ideal import IDEAL_STEP
-from piezo_smc.plants.config import param
+from piezo_smc.support.config import param
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import numpy as np
 
 from piezo_smc.discrete.converters import quantize
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_control
-from piezo_smc.plants.config import param
+from piezo_smc.support.config import param
 from piezo_smc.plants.liu_paper import CONVERTER_BITS, SENSOR_LSB_M, SENSOR_SPAN_M
 from piezo_smc.plants.vcm import VCM_LIMIT_V
 from piezo_smc.plants.vcm_threebody import DT_DEFAULT

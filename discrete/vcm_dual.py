@@ -29,7 +29,7 @@ from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ifc import IFCController, IFCDesign
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
 from piezo_smc.laws.vcm_switch import DualSwitch, Mode
-from piezo_smc.plants.config import param
+from piezo_smc.support.config import param
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, SWITCH_EPS_M
 from piezo_smc.plants.vcm import VCMPlantParams
 from piezo_smc.plants.vcm_threebody import ThreeBodyPlant

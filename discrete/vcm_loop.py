@@ -1,7 +1,7 @@
 """Sampled runs of Liu et al. (2005) on the rigid VCM and the open-loop PZT staircase.
 
 * Fig. 13: the IVSC on the rigid VCM design model of Eq. 2-3 / 16, exact ZOH between
-  samples (`plants.kernels.zoh`), with exact states (the paper's simulation) or the DSP of
+  samples (`support.kernels.zoh`), with exact states (the paper's simulation) or the DSP of
   `discrete.vcm_dsp`;
 * Fig. 11-12: the chirp identification data and the regressors of Eq. 12;
 * Fig. 14: the PZT pulse train under a held VCM voltage on the three-body plant.
@@ -20,7 +20,7 @@ from piezo_smc.discrete.vcm_dsp import (IVSCLoop, SampledConfig, pzt_dac, sense,
                                           vcm_dac)
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_law
-from piezo_smc.plants.kernels import zoh
+from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
                                         STAIRCASE_PERIOD_S)
 from piezo_smc.plants.vcm import IV, XI1, XI1_DOT, VCMPlantParams, vcm_rigid_matrices

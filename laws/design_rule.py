@@ -28,7 +28,7 @@ import scipy.optimize
 import scipy.stats
 
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, design, polyadd
-from piezo_smc.plants.config import ParameterError, from_mapping, param, validate
+from piezo_smc.support.config import ParameterError, from_mapping, param, validate
 from piezo_smc.plants.pea import PlantParams
 
 

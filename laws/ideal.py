@@ -30,7 +30,7 @@ import numpy as np
 
 from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, blocks, controller, design, without_observer
-from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
+from piezo_smc.support.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
                                   plant_rhs)
 

@@ -34,7 +34,7 @@ from typing import Any, Mapping
 import control
 import numpy as np
 
-from piezo_smc.plants.config import from_mapping, param, read_toml
+from piezo_smc.support.config import from_mapping, param, read_toml
 from piezo_smc.plants.pea import PlantParams
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from piezo_smc.plants.config import param
+from piezo_smc.support.config import param
 from piezo_smc.plants.liu_paper import IFC_HOLD_V, SENSOR_LSB_M, STAIRCASE_PERIOD_S
 
 

@@ -27,8 +27,8 @@ from typing import Any, Mapping
 import numba
 import numpy as np
 
-from piezo_smc.plants.config import ParameterError, from_mapping, param, read_toml
-from piezo_smc.plants.kernels import rk4_stage
+from piezo_smc.support.config import ParameterError, from_mapping, param, read_toml
+from piezo_smc.support.kernels import rk4_stage
 
 #: Sample rate of the generated sensor-noise sequence [Hz]: 5x the sensor's
 #: 10 kHz bandwidth. Every realization evaluates the same interpolant of it

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from piezo_smc.plants.config import param
+from piezo_smc.support.config import param
 from piezo_smc.plants.liu_paper import G_PAPER, PRELOAD_N
 
 #: VCM amplifier range +-VCM_LIMIT_V [V] (chosen: not printed): the IVSC saturates there and the

@@ -12,7 +12,7 @@ from piezo_smc.circuits.opamps import SPREADS
 from piezo_smc.circuits.parts import DEFAULT_TOLERANCE, Board, PartSpec, parse_tolerance, shipped_board
 from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import controller, design, loop_poles
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 PLANT = PlantParams()

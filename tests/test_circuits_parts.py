@@ -14,7 +14,7 @@ from piezo_smc.compare.cli.main import main
 from piezo_smc.compare.run.design import analog_design
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec, design
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 PLANT = PlantParams()

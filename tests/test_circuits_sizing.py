@@ -9,7 +9,7 @@ from piezo_smc.circuits.opamps import OPAMPS
 from piezo_smc.circuits.sizing import E96, Part, check_part, pick_rc, pick_ratio, RESISTORS, CAPACITORS
 from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.smc_dob import design
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 

@@ -14,7 +14,7 @@ import pytest
 from piezo_smc.compare.cli.inputs import TOML_TABLES, load_params, settable
 from piezo_smc.compare.cli.main import main
 from piezo_smc.compare.cli.parser import build_parser
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "params.toml"
 

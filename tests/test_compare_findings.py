@@ -49,7 +49,7 @@ def test_calibration_on_the_ideal_stand_in_lands_near_the_frozen_value():
 
 def test_calibration_refuses_the_dsp_and_unreachable_targets():
     from piezo_smc.compare.run.calibration import CalibrationFailed, calibrate
-    from piezo_smc.plants.config import ParameterError
+    from piezo_smc.support.config import ParameterError
     with pytest.raises(ParameterError, match="calibrate on one of analog, ideal"):
         calibrate(realization="dsp")
     with pytest.raises(CalibrationFailed, match="cannot reach it by noise alone"):

@@ -15,7 +15,7 @@ from piezo_smc.compare.run.design import analog_design, dsp_design
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DS1102Timing
 from piezo_smc.laws.design_rule import ContinuousLoop, DesignRule, assess, case_margins, cases, design_rule
 from piezo_smc.laws.smc_dob import DesignSpec, design, loop_poles, polyadd
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 PLANT, SPEC, RULE = PlantParams(), DesignSpec(), DesignRule()

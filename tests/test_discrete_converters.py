@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from piezo_smc.discrete.converters import ADC, DAC, Converter
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 bits = st.integers(min_value=1, max_value=16)
 ranges = st.tuples(st.floats(-50, 50), st.floats(0.01, 100)).map(lambda t: (t[0], t[0] + t[1]))

@@ -11,7 +11,7 @@ from piezo_smc.discrete.law import (METHODS, SampledLoop, _assemble, closed_loop
                                     discrete_law, first_order, is_stable, sampled_plant)
 from piezo_smc.laws.design_rule import case_margins
 from piezo_smc.laws.smc_dob import DesignSpec, design, linear_plant, loop_poles
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 T = 1e-4

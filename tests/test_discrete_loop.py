@@ -15,7 +15,7 @@ from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.result import OUTPUT_STEP
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 #: The design rule's starting figures (hand-picked gains): what these tests of the loop itself were written on;

@@ -16,7 +16,7 @@ import piezo_smc.compare.run.design as dz
 from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.laws.design_rule import DesignRule, choose
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,7 +9,7 @@ from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cases.metrics import tracking_metrics
 from piezo_smc.laws.ideal import simulate_ideal
 from piezo_smc.laws.smc_dob import DesignSpec, blocks, controller, design, design_spec, loop_poles
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import simulate_open_loop
 
 #: The design rule's starting figures (hand-picked gains): what these tests of the loop itself were written on;

@@ -10,11 +10,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ALLOWED = {
-    "plants": {"plants"},
-    "laws": {"plants", "laws"},
-    "circuits": {"plants", "laws", "circuits"},
-    "discrete": {"plants", "laws", "discrete"},
-    "compare": {"plants", "laws", "circuits", "discrete", "compare"},
+    "support": {"support"},
+    "plants": {"support", "plants"},
+    "laws": {"support", "plants", "laws"},
+    "circuits": {"support", "plants", "laws", "circuits"},
+    "discrete": {"support", "plants", "laws", "discrete"},
+    "compare": {"support", "plants", "laws", "circuits", "discrete", "compare"},
 }
 
 
@@ -223,7 +224,7 @@ def imports_by_string(source: str) -> list[str]:
     """Where `source` imports a module by a name it computes or holds in a string, which the import checks
     above (and static tools) cannot see: a call of ``import_module`` or ``__import__``, or a
     ``'piezo_smc.module:attribute'`` string. (Loading a compiled file by its path,
-    `importlib.util.spec_from_file_location` in `plants.native`, names no module of the project.)"""
+    `importlib.util.spec_from_file_location` in `support.native`, names no module of the project.)"""
     found = []
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Call):

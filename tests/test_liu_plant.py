@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from piezo_smc.plants.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage, zoh
+from piezo_smc.support.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage, zoh
 from piezo_smc.plants.vcm import PRELOAD_PLANT, TABLE_PLANT, friction_force, vcm_rigid_matrices
 from piezo_smc.plants.vcm_threebody import IX, STATE_NAMES, ThreeBodyPlant, single_pulse_step
 
@@ -14,7 +14,7 @@ def test_table_values_and_split():
     assert p.m_shaft + p.m_hammer == pytest.approx(p.m_total)
     assert p.Fn == pytest.approx(p.M * 9.8, rel=1e-4)  # Table 2 Fn is the weight
     assert PRELOAD_PLANT.Fn == pytest.approx(p.Fn + 12.0, rel=1e-4)
-    from piezo_smc.plants.config import describe
+    from piezo_smc.support.config import describe
     assert all(unit and src for _, _, unit, src in describe(p))
 
 

@@ -71,7 +71,7 @@ def test_the_lines_come_once_per_period_and_at_the_end(capsys):
 ANNOUNCED = """
 import numba
 from piezo_smc.compare.run.executors import silent_steps_announced
-from piezo_smc.plants import native
+from piezo_smc.support import native
 
 @numba.njit(cache=False)
 def kernel(x):

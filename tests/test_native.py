@@ -1,4 +1,4 @@
-"""The one build of C extensions (plants/native.py): by content into the cache, loaded only when it is ours."""
+"""The one build of C extensions (support/native.py): by content into the cache, loaded only when it is ours."""
 
 import os
 import subprocess
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.plants import native
+from piezo_smc.support import native
 
 CDEF = "double twice(double x);"
 SOURCE = "double twice(double x) { return 2.0 * x; }"
@@ -56,7 +56,7 @@ def test_a_missing_compiler_names_it(monkeypatch):
 def _child(cache: str, umask: int | None = None) -> str:
     """Build or load the test module in a fresh process (this one never maps the file: truncating a loaded
     extension in place would crash it with SIGBUS); returns 'twice(4.0) path'."""
-    code = (f"import os, sys; {'' if umask is None else f'os.umask({umask}); '}from piezo_smc.plants import native; "
+    code = (f"import os, sys; {'' if umask is None else f'os.umask({umask}); '}from piezo_smc.support import native; "
             "m = native.extension('test-kind', '_piezo_test', sys.argv[1], sys.argv[2], 'the test module'); "
             "print(m.lib.twice(4.0), m.__file__)")
     done = subprocess.run([sys.executable, "-c", code, CDEF, SOURCE], capture_output=True, text=True, timeout=120,

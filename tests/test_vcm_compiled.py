@@ -10,7 +10,7 @@ from piezo_smc.compare.liu.sets import get_set
 from piezo_smc.discrete.vcm_dsp import CommandDelay, IVSCLoop, SampledConfig, piecewise, sense, vcm_dac
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ivsc import chattering_function, ivsc_control
-from piezo_smc.plants.kernels import zoh
+from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import DISTURBANCE_N, DISTURBANCE_T_S, REFERENCE_STEPS
 from piezo_smc.plants.vcm import IV, TABLE_PLANT, XI1, XI1_DOT, vcm_rigid_matrices
 

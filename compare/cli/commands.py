@@ -51,7 +51,7 @@ def cmd_run(args) -> int:
     else:
         experiments = [registry.REGISTRY[n] for n in ex.select(args.experiments, list(registry.REGISTRY))]
     if args.gains == "fixed" and args.params is not None:
-        from piezo_smc.plants.config import read_toml
+        from piezo_smc.support.config import read_toml
         if "rule" in read_toml(args.params):
             raise UsageError(f"--gains fixed runs the [design] table as given, so the [rule] table of {args.params} "
                              "would be ignored: remove it or use --gains rule")
@@ -61,7 +61,7 @@ def cmd_run(args) -> int:
     check_replaceable(args.out)
     _preflight(args, runs, realizations, plant, spec)
     if args.dsp_law not in (None, "python") and "dsp" in realizations and runs:
-        from piezo_smc.plants.native import compiler
+        from piezo_smc.support.native import compiler
         compiler()                                       # one line, exit 2, before anything runs
     values = None
     if args.parts is not None:
@@ -318,7 +318,7 @@ def _where_set(name: str) -> str:
 
 def cmd_params(args) -> int:
     from piezo_smc.discrete.platform import DS1102Timing
-    from piezo_smc.plants.config import describe
+    from piezo_smc.support.config import describe
 
     def table(plant, spec, rule):
         return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]

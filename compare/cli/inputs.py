@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from piezo_smc.compare.run import registry as ex
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 #: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
@@ -59,7 +59,7 @@ def load_params(path: Path | None):
     from piezo_smc.plants.pea import PlantParams, load_plant
     if path is None:
         return PlantParams(), DesignSpec()
-    from piezo_smc.plants.config import read_toml
+    from piezo_smc.support.config import read_toml
     check_params_file(path)
     known = set(TOML_TABLES)
     tables = read_toml(path)
@@ -82,7 +82,7 @@ def load_rule(path: Path | None):
     from piezo_smc.laws.design_rule import design_rule
     if path is None:
         return design_rule()
-    from piezo_smc.plants.config import read_toml
+    from piezo_smc.support.config import read_toml
     try:
         return design_rule(read_toml(path).get("rule", {}))
     except ParameterError as exc:

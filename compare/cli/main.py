@@ -21,7 +21,7 @@ from piezo_smc.compare.cli.parser import build_parser
 from piezo_smc.compare.run.console import (EXIT_INTERRUPTED, INTERRUPTED, StdoutLost, catch_interrupts, one_line, say,
                                            silence_stdout)
 from piezo_smc.compare.run.output import OutputError
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 
 def main(argv: list[str] | None = None) -> int:

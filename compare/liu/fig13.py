@@ -22,7 +22,7 @@ from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_ivsc import IVSCDesign
-from piezo_smc.plants.kernels import zoh
+from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import (ADJUSTED_SENTENCE, DISTURBANCE_N, DISTURBANCE_T_S, FIG13_LEVEL_M, FIG13_T_LEVEL_S,
                                         FIG13_T_RECOVER_S,
                                         PRINTED_DELTA, PRINTED_PHI, REFERENCE_STEPS, SWITCH_EPS_M)

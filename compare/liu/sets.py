@@ -171,7 +171,7 @@ def liu_parameters(parameter_set: str = PAPER_SETS[0]) -> list[tuple[str, object
     """(name, value, unit, source) of every Liu parameter of a set, for ``piezo-smc params``:
     ``liu.plant.*``, ``liu.dsp.*`` (sampling and converters), ``liu.dual.*`` (switching), ``liu.ifc.*``."""
     from piezo_smc.discrete.vcm_dsp import SampledConfig
-    from piezo_smc.plants.config import describe
+    from piezo_smc.support.config import describe
 
     s = get_set(parameter_set)
     rows = []

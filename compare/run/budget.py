@@ -24,7 +24,7 @@ from piezo_smc.plants.pea import PlantParams
 @lru_cache(maxsize=1)
 def c_compiler() -> bool:
     """Whether the C law can be built here; prints one warning line when it cannot."""
-    from piezo_smc.plants.native import CompilerMissing, compiler
+    from piezo_smc.support.native import CompilerMissing, compiler
     try:
         compiler()
         return True

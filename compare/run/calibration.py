@@ -25,7 +25,7 @@ from piezo_smc.compare.run.ensemble import seeds as ens_seeds
 from piezo_smc.compare.run.runner import Task, run_task
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 #: What `calibrate` may fit to the paper's analog figure: the circuit, or the ideal loop as a

@@ -22,7 +22,7 @@ from piezo_smc.discrete.loop import law_io
 from piezo_smc.discrete.platform import DEFAULT_DELAY
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec, design
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 #: The experiment whose ADC codes the generated check replays.

@@ -365,7 +365,7 @@ def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, row
     """The decomposition's rows from its runs (`gap`: resolved `raw`, an `Infeasible` where a step has no
     design) and the main rows (`compare.run.budget.decomposition_rows`)."""
     from piezo_smc.compare.run.design import at_search_bound, design_for
-    from piezo_smc.plants.config import ParameterError
+    from piezo_smc.support.config import ParameterError
     circuit_real = "analog" if "analog" in plan.realizations else "ideal"
     circuit = {r["experiment"]: r for r in main if r["realization"] == circuit_real}
     by: dict[tuple[str, str], list] = {}

@@ -20,7 +20,7 @@ Where a design comes from, first hit wins:
    an entry edited by anyone who cannot read the secret fails it and is searched again (one line
    on stderr), as is one whose design breaks the rule. Entries are data: read bounded, never
    through a link, the spec is read, the margins are recomputed. The cache is used only under the
-   build cache's rule (`plants.native.cache_folder`: the folders this user's, no one else may
+   build cache's rule (`support.native.cache_folder`: the folders this user's, no one else may
    write them); ``PIEZO_SMC_CACHE=off`` turns it off.
 3. **Searched** (~2-5 s a design), in parallel on the executor for a run (`prepare`).
 """
@@ -48,8 +48,8 @@ from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY
 from piezo_smc.laws.design_rule import BOUND_SUFFIX, TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants import native
-from piezo_smc.plants.config import ParameterError, from_mapping
+from piezo_smc.support import native
+from piezo_smc.support.config import ParameterError, from_mapping
 from piezo_smc.plants.pea import PlantParams
 
 #: Option values that ask for the task's spec as given.
@@ -381,7 +381,7 @@ _SOURCES = ("plants", "laws", "circuits", "discrete")
 
 
 def cache_dir() -> Path | None:
-    """Where designs are kept: `plants.native.cache_folder`('designs') under $PIEZO_SMC_CACHE, else
+    """Where designs are kept: `support.native.cache_folder`('designs') under $PIEZO_SMC_CACHE, else
     $XDG_CACHE_HOME/piezo-smc (~/.cache); None when 'off', or when the folder or the root is not this
     user's alone (the build cache's rule: the designs are then searched, nothing is read or written)."""
     return native.cache_folder("designs")

@@ -192,10 +192,10 @@ def _compile_listener():
 def _announce_silent_steps() -> Callable[[], None]:
     """From now on, in this process, a line on stderr before each step that is otherwise silent for seconds
     to minutes: numba compiling the kernels (a cache miss: the first run after an install or an edit of
-    them; numba's event API says when) and the C compiler building an extension (`plants.native`).
+    them; numba's event API says when) and the C compiler building an extension (`support.native`).
     Returns the function that stops it."""
     from numba.core import event
-    from piezo_smc.plants import native
+    from piezo_smc.support import native
     listener, before = _compile_listener(), native.say_builds
     event.register("numba:compile", listener)
     native.say_builds = True

@@ -6,7 +6,7 @@ that holds files of its own (`replace_files`: netlists, design --write).
 
 1. refuses an `out` that is a file, a symbolic link, a mount point, the current folder
    (or one above it), a name too long for its staging folder, a folder that is not this
-   user's alone or is made in one others may meddle in (`plants.native.not_private`), or a
+   user's alone or is made in one others may meddle in (`support.native.not_private`), or a
    folder holding anything the manifest `MARKER` does not list with its size and SHA-256;
 2. takes the lock ``.NAME.lock`` beside `out` (``fcntl.flock`` on a file created with
    O_EXCL | O_NOFOLLOW and signed with this run's PID and host): a second run on the same
@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Iterator
 
 from piezo_smc.compare.run.console import check_interrupt
-from piezo_smc.plants import native
+from piezo_smc.support import native
 
 
 class OutputError(OSError):
@@ -84,7 +84,7 @@ def _checked_kind(out: Path) -> None:
 
 def _checked_owner(out: Path) -> None:
     """Refuse an `out` that is not this user's alone, or that sits in a folder others could meddle in
-    (`plants.native.not_private`: the rule of the build cache)."""
+    (`support.native.not_private`: the rule of the build cache)."""
     why = native.not_private(out)
     if why is not None:
         raise OutputError(f"output {out} is {why}; piezo-smc writes only into folders that are yours alone "

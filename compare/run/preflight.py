@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.config import ParameterError, describe
+from piezo_smc.support.config import ParameterError, describe
 from piezo_smc.plants.pea import PlantParams
 
 #: the command-line flag that skips the loop and reach checks (named in their messages)

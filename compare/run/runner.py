@@ -18,7 +18,7 @@ from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.metrics import tracking_metrics
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 from piezo_smc.plants.pea import PlantParams
 
 #: The realizations' names (`realization` gives each one's simulate function).

@@ -33,7 +33,7 @@ import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-from piezo_smc.plants.config import ParameterError
+from piezo_smc.support.config import ParameterError
 
 #: The compiler flags of every build (C99, optimized, each product rounded on its own).
 FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")
