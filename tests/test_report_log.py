@@ -15,7 +15,7 @@ def test_the_report_phase_is_named_in_the_log(tmp_path):
     assert phases[-2:] == ["report", "report"], lines
     assert lines[-2] == "report: writing summary.json, summary.md and report.html"
     assert re.fullmatch(r"report: done in [0-9.]+ s", lines[-1]), lines
-    assert phases.index("captures") < phases.index("report")
+    assert phases.index("simulations") < phases.index("report")      # the captures are drawn among the simulations
 
 
 def test_a_quiet_run_logs_no_report_phase(tmp_path):
