@@ -7,14 +7,17 @@ from piezo_smc.compare.run.design import _get, at_search_bound, frozen_keys, fro
 from piezo_smc.laws.design_rule import BOUNDS
 
 
-def test_the_one_sample_design_is_flagged_in_the_frozen_table_and_the_others_are_not():
+def test_the_designs_at_a_bound_are_flagged_in_the_frozen_table_and_the_others_are_not():
+    """The 1-sample Euler design and the front's 1.5 kHz Tustin law have gain_scale at its lower bound."""
     keys = dict(frozen_keys())
-    d = _get(keys["dsp-10kHz-euler-delay1"])
-    assert at_search_bound(d) == ["gain_scale"] and d.spec.gain_scale == BOUNDS["gain_scale"][0]
+    at_bound = ("dsp-10kHz-euler-delay1", "dsp-10kHz-tustin-wd1.5kHz-delay0.2")
+    for stem in at_bound:
+        d = _get(keys[stem])
+        assert at_search_bound(d) == ["gain_scale"] and d.spec.gain_scale == BOUNDS["gain_scale"][0]
     assert at_search_bound(_get(keys["dsp-10kHz-euler-delay0.2"])) == []
     rows = [line for line in frozen_markdown().splitlines() if line.startswith("| ") and "toml" in line]
     flagged = [line for line in rows if "| **gain_scale** |" in line]
-    assert len(flagged) == 1 and "delay1.toml" in flagged[0]
+    assert sorted(line.split("`")[-2] for line in flagged) == sorted(f"{stem}.toml" for stem in at_bound)
     assert all("| none |" in line for line in rows if line not in flagged)
 
 

@@ -51,7 +51,7 @@ __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRu
            "write_netlists"]
 
 #: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
-_FROZEN_OPAMP = next(args[0] for _, kind, args in FROZEN if kind == "analog")
+_FROZEN_OPAMP = next(args[0] for _, kind, args, *_ in FROZEN if kind == "analog")
 
 
 @dataclass(frozen=True)

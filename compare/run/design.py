@@ -56,13 +56,19 @@ from piezo_smc.plants.pea import PlantParams
 FIXED = "fixed"
 #: Where the frozen designs live (committed with the code).
 FROZEN_DIR = Path(__file__).resolve().parents[2] / "designs"
-#: The designs the default runs use, frozen: (file stem, realization, loop options). The DSP's
-#: are the paper's 10 kHz Euler law at every delay of the report's band, and the 100 kHz budget row.
+#: The DSP design space's Tustin laws off the circuit's derivative pole (`compare.run.dsp_space.GRID`) [Hz]:
+#: frozen like the rest, so that the front reads the same on every machine.
+FRONT_POLES = (1.5e3, 3e3, 6e3, 10e3)
+#: The designs the default runs use, frozen: (file stem, realization, loop options[, the derivative pole of
+#: the base spec [Hz] where it is not the default's]). The DSP's are the paper's 10 kHz Euler law at every
+#: delay of the report's band, the 100 kHz budget row, the Tustin law and the design space's front.
 FROZEN = (("analog-tl07x", "analog", ("tl07x", CircuitSpec())),
           *((f"dsp-10kHz-euler-delay{d:g}", "dsp", (10e3, "euler", d)) for d in DELAY_BAND),
           ("dsp-100kHz-euler-delay0.2", "dsp", (100e3, "euler", DEFAULT_DELAY)),
           ("dsp-10kHz-tustin-delay0.2", "dsp", (10e3, "tustin", DEFAULT_DELAY)),
-          ("continuous-delay70us", "continuous", (HOLD_AND_DELAY,)))
+          ("continuous-delay70us", "continuous", (HOLD_AND_DELAY,)),
+          *((f"dsp-10kHz-tustin-wd{pole / 1e3:g}kHz-delay0.2", "dsp", (10e3, "tustin", DEFAULT_DELAY), pole)
+            for pole in FRONT_POLES))
 #: `design --check`: a frozen design may sit at most this fraction above the search's best error
 #: coefficient (the tie-break gives up 0.5 %, the rounding to four digits a little more).
 CHECK_MARGIN = 0.01
@@ -139,8 +145,9 @@ def _searched(key: tuple) -> Design | Infeasible:
 
 def frozen_keys() -> list[tuple[str, tuple]]:
     """(file stem, key) of every frozen design: the default plant, spec and rule."""
-    plant, base, rule = PlantParams(), DesignSpec(), DesignRule()
-    return [(stem, _make_key(kind, plant, base, rule, args)) for stem, kind, args in FROZEN]
+    plant, rule = PlantParams(), DesignRule()
+    return [(stem, _make_key(kind, plant, DesignSpec(differentiator_hz=pole[0]) if pole else DesignSpec(), rule, args))
+            for stem, kind, args, *pole in FROZEN]
 
 
 @lru_cache(maxsize=4)
@@ -245,7 +252,7 @@ def _table(name: str, values: dict[str, Any], array: bool = False) -> list[str]:
 
 def frozen_text(stem: str, key: tuple, d: Design) -> str:
     """The TOML of a frozen design: its inputs, rule, figures, search result, cases (and the circuit's parts)."""
-    kind, plant, _, rule, args = key
+    kind, plant, base, rule, args = key
     lines = [f"# Frozen design `{stem}`: the design rule (docs/design.md) on the {d.model} loop, for the",
              "# default plant and rule. Reviewed data: run, verify, netlists and design read it.",
              "# `piezo-smc design --write` regenerates it; `piezo-smc design --check` (make test) fails when it no",
@@ -253,7 +260,8 @@ def frozen_text(stem: str, key: tuple, d: Design) -> str:
              f"schema = {SCHEMA}", ""]
     options = (f"op-amp {args[0]}, {args[1]!r}" if kind == "analog" else
                f"the ideal law behind a {args[0] * 1e6:.4g} us delay" if kind == "continuous" else
-               f"sample rate {args[0]:g} Hz, {args[1]} law, compute delay {args[2]:g} samples")
+               f"sample rate {args[0]:g} Hz, {args[1]} law, compute delay {args[2]:g} samples"
+               + _pole_words(base))
     lines += _table("inputs", {"realization": kind, "loop": d.model, "options": options, "sha256": _digest(key)})
     lines += _table("rule", asdict(rule))
     lines += _table("spec", asdict(d.spec))
@@ -267,6 +275,12 @@ def frozen_text(stem: str, key: tuple, d: Design) -> str:
     for part in (circuit_parts(plant, d.spec, args[1]) if kind == "analog" else []):
         lines += _table("part", part, array=True)
     return "\n".join(lines)
+
+
+def _pole_words(base: DesignSpec) -> str:
+    """", derivative pole 1500 Hz" where `base`'s is not the default spec's, else nothing."""
+    pole = base.differentiator_hz
+    return "" if pole == DesignSpec().differentiator_hz else f", derivative pole {pole:g} Hz"
 
 
 def circuit_parts(plant: PlantParams, spec: DesignSpec, circuit: CircuitSpec = CircuitSpec()) -> list[dict]:
@@ -290,7 +304,7 @@ def write_frozen(folder: Path = FROZEN_DIR, executor=None) -> list[Path]:
     Written by `compare.run.output.replace_files`: the checkout's designs/ holds committed files, so a
     file there is replaced only when it begins with `FROZEN_MARK` (a user's own file by such a name,
     or a link, is refused before anything is written), and all files are put in place together."""
-    check_files(folder, [f"{stem}.toml" for stem, _, _ in FROZEN], FROZEN_MARK)     # before the searches
+    check_files(folder, [f"{stem}.toml" for stem, *_ in FROZEN], FROZEN_MARK)     # before the searches
     keys = frozen_keys()
     found = list(executor.map(_compute, [k for _, k in keys], label=lambda k: f"design {k[0]}")
                  if executor is not None else map(_compute, [k for _, k in keys]))
@@ -368,7 +382,7 @@ def frozen_markdown(folder: Path = FROZEN_DIR) -> str:
         d = _frozen(key, folder)
         label = ("analog circuit (TL07x)" if key[0] == "analog" else
                  f"continuous law behind {key[4][0] * 1e6:.4g} us (hold + delay)" if key[0] == "continuous" else
-                 f"DSP {key[4][0] / 1e3:g} kHz, {key[4][1]}, delay {key[4][2]:g}")
+                 f"DSP {key[4][0] / 1e3:g} kHz, {key[4][1]}, delay {key[4][2]:g}{_pole_words(key[2])}")
         rows.append((label, d.spec, d.error_coefficient, d.searched_coefficient,
                      max(c.sensitivity_peak for c in d.margins), f"{stem}.toml", at_search_bound(d)))
     return designs_markdown(rows)
@@ -377,7 +391,7 @@ def frozen_markdown(folder: Path = FROZEN_DIR) -> str:
 # --- the cache of searched designs -----------------------------------------------------------------
 
 #: The layers whose code a design depends on (their source is part of the cache key).
-_SOURCES = ("plants", "laws", "circuits", "discrete")
+_SOURCES = ("support", "plants", "laws", "circuits", "discrete")
 
 
 def cache_dir() -> Path | None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from piezo_smc.compare.run.design import _get, _make_key, _model, frozen_keys, prepare_keys
+from piezo_smc.compare.run.design import FRONT_POLES, _get, _make_key, _model, frozen_keys, prepare_keys
 from piezo_smc.compare.run.frequency import CIRCUIT_DESIGN
 from piezo_smc.compare.run.runner import Task
 from piezo_smc.discrete.frequency import position_plant
@@ -27,9 +27,10 @@ from piezo_smc.plants.pea import PlantParams
 NOISE_FACTOR = 2.0
 
 
-#: The front's grid: per method, the derivative poles [Hz] searched (None: the method's derivative is a backward
-#: difference (z - 1)/(T z), which has no pole to set: one point, the paper's Euler code).
-GRID = {"euler": (None,), "tustin": (1.5e3, 3e3, 6e3, 10e3, 20e3)}
+#: The front's grid: per method, the derivative poles [Hz] designed (None: the method's derivative is a backward
+#: difference (z - 1)/(T z), which has no pole to set: one point, the paper's Euler code). Every point is a
+#: frozen design (`compare.run.design.FRONT_POLES`, and at the circuit's pole dsp-10kHz-tustin-delay0.2).
+GRID = {"euler": (None,), "tustin": (*FRONT_POLES, DesignSpec().differentiator_hz)}
 
 
 #: "The best 10 kHz code": the pick of `pick` from `front()` (2026-12-22, the default plant and rule;
