@@ -188,3 +188,19 @@ def test_the_static_offset_is_in_the_findings(tmp_path):
     assert "**Static offset at rest**" in findings and "335 nm at 1 sigma (rss), 2790 nm worst case" in findings
     doc = json.loads((tmp_path / "summary.json").read_text())
     assert doc["static_offset"] == {"opamp": "tl07x", "rss_m": 335e-9, "worst_m": 2790e-9}
+
+
+def test_the_dsp_design_space_is_a_section_of_its_own(tmp_path):
+    """The DSP design space's section (`ReportContent.dsp_space`) is a top-level section after the findings, not a
+    part of the verification."""
+    from PIL import Image
+    front = tmp_path / "front.png"
+    Image.new("RGB", (64, 40), "white").save(front)
+    section = ("The DSP design space", "the front's table", [("the front", front)])
+    extra = ("Bill of materials", "the BOM", [])
+    build_report(tmp_path, ReportContent(yannier_rows(), [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]],
+                                         [], dsp_space=[section], extra_sections=[extra]))
+    text = (tmp_path / "summary.md").read_text()
+    assert text.index("## Findings") < text.index("## The DSP design space") < text.index("## Verification")
+    assert "### The DSP design space" not in text
+    assert "the front" in (tmp_path / "report.html").read_text()

@@ -338,6 +338,8 @@ class ReportContent:
     decomposition : the DSP/analog gap's rows (`compare.run.budget.decomposition_rows`), after the findings;
     beats : the heartbeat's ensembles, {(variant, realization): row};
     systems : (`compare.cases.experiments.System`, its `Outcome`s, its closing markdown) per system with scripted experiments;
+    dsp_space : the DSP design space's sections (`compare.report.dsp_space.sections`): (title, markdown,
+        [(caption, PNG), ...]), each its own section after the gap's decomposition;
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); ngspice : its version, None without the circuit;
     plant : for the noise seed/RMS; params_file : the run's --params file, None for the defaults;
@@ -356,6 +358,7 @@ class ReportContent:
     decomposition: Sequence[dict] = ()
     beats: dict[tuple[str, str], dict] | None = None
     systems: Sequence[tuple] = ()
+    dsp_space: Sequence[tuple[str, str, Sequence]] = ()
     extra_sections: Sequence[tuple[str, str, Sequence]] = ()
     sweep: Path | None = None
     ngspice: str | None = None
@@ -399,6 +402,9 @@ def build_report(stage: Path, content: ReportContent) -> str:
         doc.add(ratio_markdown(main, shown))
     if content.decomposition:
         doc.add(decomposition_markdown(list(content.decomposition)))
+    for heading, text, figures in content.dsp_space:
+        doc.add(f"## {heading}\n\n{text}")
+        doc.figures([Figure(c, Path(p)) for c, p in figures], single=True)
     experiment_sections(doc, content.experiments, content.scopes, content.spectra)
     if content.budget_rows:
         (stage / "figures").mkdir(exist_ok=True)

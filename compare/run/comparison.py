@@ -552,8 +552,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
         say("report: writing summary.json, summary.md and report.html")
     content = ReportContent(rows, runs.experiments, scopes, budget_rows=budget_rows,
                             dsp_options=plan.options.get("dsp", {}) if "dsp" in plan.realizations else None,
-                            decomposition=decomposition, beats=beats, systems=systems,
-                            extra_sections=verification + dsp_sections, sweep=stage / SWEEP_FOLDER, ngspice=ngspice,
+                            decomposition=decomposition, beats=beats, systems=systems, dsp_space=dsp_sections,
+                            extra_sections=verification, sweep=stage / SWEEP_FOLDER, ngspice=ngspice,
                             plant=plan.plant if runs.experiments else None, params_file=plan.params_file,
                             frequency=frequency, static=static, spectra=spectra)
     summary = build_report(stage, content)
