@@ -20,6 +20,7 @@ from pathlib import Path
 
 from piezo_smc.circuits.blocks import Block
 from piezo_smc.circuits.ngspice import OperatingPointError
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.circuits.parts import Board, PartSpec, check_value, parse_distribution, parse_percent, parse_value
 from piezo_smc.support.config import ParameterError
 
@@ -128,7 +129,7 @@ def _package(opamp: str) -> tuple[str, int]:
     if opamp in PACKAGES:
         return PACKAGES[opamp]
     from piezo_smc.circuits.vendor import vendor_opamp
-    package, per = PACKAGES["tl07x"]
+    package, per = PACKAGES[BOARD_OPAMP]
     return f"{package}, each section simulated by the vendor model {vendor_opamp(opamp).subckt_model}", per
 
 
@@ -141,7 +142,7 @@ def opamp_designators(blocks: list[Block], per_package: int) -> dict[str, str]:
     return out
 
 
-def netlist_names(blocks: list[Block], opamp: str = "tl07x") -> dict[str, dict[str, str]]:
+def netlist_names(blocks: list[Block], opamp: str = BOARD_OPAMP) -> dict[str, dict[str, str]]:
     """block -> part ref -> its element name in the netlists: the BOM's designator (``Rin`` -> ``R5``; the
     op-amp ``X1`` -> ``XU1A``)."""
     refs = designators(blocks)
@@ -149,7 +150,7 @@ def netlist_names(blocks: list[Block], opamp: str = "tl07x") -> dict[str, dict[s
     return {b.name: {**{p.ref: refs[(b.name, p.ref)] for p in b.parts}, "X1": f"X{units[b.name]}"} for b in blocks}
 
 
-def block_label(block: str, blocks: list[Block], opamp: str = "tl07x") -> str:
+def block_label(block: str, blocks: list[Block], opamp: str = BOARD_OPAMP) -> str:
     """A block with its op-amp's element name in the netlists and its package: 'tau_filter (XU4A, U4)'."""
     unit = opamp_designators(blocks, _package(opamp)[1])[block]
     return f"{block} (X{unit}, {unit.rstrip('ABCD')})"
@@ -180,7 +181,7 @@ def decoupling(blocks: list[Block], per_package: int) -> list[tuple[str, str, st
     return out + [(f"C{n_c + 2 * n_pkg + k + 1}", *BULK) for k in range(2)]
 
 
-def bom_lines(blocks: list[Block], board: Board, opamp: str = "tl07x") -> list[BomLine]:
+def bom_lines(blocks: list[Block], board: Board, opamp: str = BOARD_OPAMP) -> list[BomLine]:
     """One line per part of `board` (its values and specs), then the op-amp packages, the unused
     sections and the decoupling."""
     refs = designators(blocks)
@@ -215,7 +216,7 @@ def write_bom_csv(path: Path, lines: list[BomLine]) -> Path:
     return path
 
 
-def read_bom(path: Path, blocks: list[Block], opamp: str = "tl07x") -> Board:
+def read_bom(path: Path, blocks: list[Block], opamp: str = BOARD_OPAMP) -> Board:
     """The board of a ``bom.csv`` (as `write_bom_csv` writes it, edited by a user) for the sized `blocks`.
 
     Every part of `blocks` needs a row (a row may name several designators, ``R1, R2``); a row of an

@@ -29,7 +29,7 @@ import numpy as np
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import WIRING, CircuitSpec, Block, controller_blocks, scales
 from piezo_smc.circuits.bom import netlist_names
-from piezo_smc.circuits.opamps import LINEAR_REGION, OpAmp
+from piezo_smc.circuits.opamps import BOARD_OPAMP, LINEAR_REGION, OpAmp
 from piezo_smc.circuits.plant_circuit import plant_subckt
 from piezo_smc.circuits.vendor import resolve_opamp
 from piezo_smc.laws.result import OUTPUT_STEP, TrackingResult, required_design, run_info
@@ -200,7 +200,7 @@ def node_signals(vec: dict[str, np.ndarray], at, plant: PlantParams, circuit: Ci
 
 
 def simulate_analog(reference: Reference, duration: float, plant: PlantParams = PlantParams(),
-                    spec: DesignSpec | None = None, *, opamp: str = "tl07x",
+                    spec: DesignSpec | None = None, *, opamp: str = BOARD_OPAMP,
                     max_step: float = MAX_STEP, circuit: CircuitSpec = CircuitSpec(),
                     tran_options: str = TRAN_OPTIONS, smooth_noise: bool = True,
                     quiet_max_step: float = QUIET_MAX_STEP,

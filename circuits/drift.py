@@ -23,6 +23,7 @@ from piezo_smc.circuits.blocks import controller_blocks
 from piezo_smc.circuits.bom import designators
 from piezo_smc.circuits.loop_gain import loop_netlist, offset_sensitivity
 from piezo_smc.circuits.ngspice import run_batch
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.circuits.parts import Board
 from piezo_smc.laws.smc_dob import SmcDobGains
 from piezo_smc.plants.pea import PlantParams
@@ -85,7 +86,7 @@ class Drift:
 
 
 def sensitivities(plant: PlantParams, gains: SmcDobGains, values: dict, reference: float,
-                  opamp: str = "tl07x") -> dict[tuple[str, str], float]:
+                  opamp: str = BOARD_OPAMP) -> dict[tuple[str, str], float]:
     """(block, part) -> d(x_d - x)/d(ln R) [m] of every resistor: ngspice ``.sens v(xum)`` (its ``_scale``
     entries, d x / d(scale) with R = scale R) of the closed loop at rest holding x_d = `reference` [m]."""
     deck = loop_netlist(plant, gains, opamp, values=values).rsplit("\n", 1)[0]
@@ -108,7 +109,7 @@ def sensitivities(plant: PlantParams, gains: SmcDobGains, values: dict, referenc
 
 
 def drift(plant: PlantParams, gains: SmcDobGains, board: Board, reference: float,
-          range_c: tuple[float, float] = RANGE_C, opamp: str = "tl07x") -> Drift:
+          range_c: tuple[float, float] = RANGE_C, opamp: str = BOARD_OPAMP) -> Drift:
     """`Drift` of `board` (module docstring); the op-amps' offset drift only for a model in `OFFSET_DRIFT`."""
     blocks = controller_blocks(plant, gains)
     refs = designators(blocks)

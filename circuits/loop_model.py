@@ -15,13 +15,13 @@ import math
 import numpy as np
 
 from piezo_smc.circuits.blocks import CircuitSpec
-from piezo_smc.circuits.opamps import OPAMP_MODELS
+from piezo_smc.circuits.opamps import BOARD_OPAMP, OPAMP_MODELS
 from piezo_smc.laws.design_rule import ContinuousLoop
 from piezo_smc.laws.smc_dob import SmcDobGains, block_polynomials
 from piezo_smc.plants.pea import PlantParams
 
 
-def circuit_blocks(gains: SmcDobGains, cs: CircuitSpec = CircuitSpec(), opamp: str = "tl07x"
+def circuit_blocks(gains: SmcDobGains, cs: CircuitSpec = CircuitSpec(), opamp: str = BOARD_OPAMP
                    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The law's dynamic blocks, (num, den) in s, with the circuit's extra differentiator poles."""
     b = block_polynomials(gains)
@@ -44,7 +44,7 @@ def opamp_gbw(opamp: str) -> float:
     return measured_gbw(opamp)
 
 
-def analog_loop(plant: PlantParams, cs: CircuitSpec = CircuitSpec(), opamp: str = "tl07x") -> ContinuousLoop:
+def analog_loop(plant: PlantParams, cs: CircuitSpec = CircuitSpec(), opamp: str = BOARD_OPAMP) -> ContinuousLoop:
     """The analog realization's loop model (the design rule's input for `analog` and `ideal`); a vendor
     model's loop takes its measured GBW, and its name says so."""
     from piezo_smc.circuits.vendor import given_gbw

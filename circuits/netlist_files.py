@@ -28,14 +28,14 @@ from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
 from piezo_smc.circuits.bom import netlist_names
 from piezo_smc.circuits.closed_loop import MAX_STEP, TRAN_OPTIONS, closed_loop_netlist
 from piezo_smc.circuits.loop_gain import SWEEP_HZ, SWEEP_POINTS, brackets, loop_netlist
-from piezo_smc.circuits.opamps import OPAMP_MODELS
+from piezo_smc.circuits.opamps import BOARD_OPAMP, OPAMP_MODELS
 from piezo_smc.circuits.plant_circuit import plant_subckt
 from piezo_smc.circuits.vendor import boyle_model
 from piezo_smc.circuits.verify import ac_netlist
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import NOISE_RATE, PlantParams
 
-OPAMP = "tl07x"
+OPAMP = BOARD_OPAMP
 #: The Boyle-style model of `OPAMP` generated from its datasheet figures, to try ``--opamp FILE.lib:SUBCKT`` on:
 #: ``piezo-smc verify --opamp netlists/tl07x_boyle.lib:TL07X_BOYLE``.
 BOYLE_LIB = f"{OPAMP}_boyle.lib"

@@ -28,6 +28,7 @@ import numpy as np
 from piezo_smc.circuits.blocks import CircuitSpec, controller_blocks
 from piezo_smc.circuits.closed_loop import controller_netlist
 from piezo_smc.circuits.ngspice import run_batch
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.circuits.plant_circuit import plant_subckt
 from piezo_smc.laws.smc_dob import SmcDobGains
 from piezo_smc.plants.pea import PlantParams
@@ -82,7 +83,7 @@ def _noisy_opamp(name: str, density: float) -> str:
                       f"Ren inp inpn {noise_resistance(density):.6g}", f"X1 inpn inn out {name}", ".ends"])
 
 
-def noise_deck(plant: PlantParams, gains: SmcDobGains, opamp: str = "tl07x", values: dict | None = None,
+def noise_deck(plant: PlantParams, gains: SmcDobGains, opamp: str = BOARD_OPAMP, values: dict | None = None,
                cs: CircuitSpec = CircuitSpec()) -> str:
     """The `.noise` deck (module docstring); writes ``noise.raw`` (ASCII) into its folder."""
     from piezo_smc.circuits.vendor import resolve_opamp
@@ -133,7 +134,7 @@ def group_of(device: str) -> str | None:
     return "resistors" if path[0] == "xctl" else None
 
 
-def position_noise(plant: PlantParams, gains: SmcDobGains, opamp: str = "tl07x", values: dict | None = None,
+def position_noise(plant: PlantParams, gains: SmcDobGains, opamp: str = BOARD_OPAMP, values: dict | None = None,
                    bracket: str = "a=0") -> NoiseResult:
     """`NoiseResult` of the closed loop run by ``ngspice -b`` (its per-device contributions summed by group)."""
     with tempfile.TemporaryDirectory(prefix="piezo-smc-noise-") as tmp:

@@ -145,3 +145,5 @@ SPREADS: dict[str, Spread] = {
 
 #: The built-in names accepted by `--opamp` (besides a vendor model ``FILE.lib:SUBCKT``).
 OPAMPS = tuple(OPAMP_MODELS)
+#: The op-amp of the paper's board (TL07x): every default of the circuits, the frozen board's and the runs'.
+BOARD_OPAMP = "tl07x"

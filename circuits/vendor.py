@@ -54,7 +54,7 @@ from functools import lru_cache
 import numpy as np
 from pathlib import Path
 
-from piezo_smc.circuits.opamps import OPAMP_MODELS, OPAMPS, OpAmp
+from piezo_smc.circuits.opamps import BOARD_OPAMP, OPAMPS, OPAMP_MODELS, OpAmp
 
 PINS = ("in+", "in-", "v+", "v-", "out")
 #: Supply of a vendor model's power pins [V] (+-15 V, the datasheet conditions of tl07x/op27).
@@ -374,7 +374,7 @@ def boyle_model(name: str, gain: float, gbw: float, slew: float, rail_low: float
         ".ends", ""])
 
 
-def write_boyle_lib(path: Path, opamp_name: str = "tl07x") -> Path:
+def write_boyle_lib(path: Path, opamp_name: str = BOARD_OPAMP) -> Path:
     """Write the Boyle model of built-in op-amp `opamp_name` to `path` as subckt ``<NAME>_BOYLE``."""
     oa = OPAMP_MODELS[opamp_name]
     path = Path(path)

@@ -31,7 +31,7 @@ import numpy as np
 from piezo_smc.circuits import ngspice
 from piezo_smc.circuits.blocks import Block, CircuitSpec, controller_blocks
 from piezo_smc.circuits.bom import block_label, designators, differences, eng
-from piezo_smc.circuits.opamps import OPAMPS
+from piezo_smc.circuits.opamps import BOARD_OPAMP, OPAMPS
 from piezo_smc.circuits.parts import Board, draw_values, shipped_board
 from piezo_smc.circuits.plant_circuit import hv_amp_subckt, strain_gauge_subckt
 from piezo_smc.circuits.sizing import E12, E96
@@ -233,7 +233,7 @@ def off_series(blocks: list[Block], board: Board) -> list[str]:
     return out
 
 
-def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), opamp: str = "tl07x",
+def verify(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(), opamp: str = BOARD_OPAMP,
            monte_carlo: int = 0, seed: int = 1, out: TextIO | None = None,
            circuit: CircuitSpec = CircuitSpec(), board: Board | None = None) -> bool:
     """Print BOM, the realized-vs-designed table, per-block .ac table and (if `monte_carlo` > 0) the parts'

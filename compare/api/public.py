@@ -26,11 +26,12 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 from piezo_smc.circuits.blocks import CircuitSpec
 from piezo_smc.circuits.closed_loop import MAX_STEP
 from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases.disturbance import LoadSine, LoadStep, Rest
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
 from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
 from piezo_smc.compare.run import ensemble as ens
-from piezo_smc.compare.run.design import FROZEN, design_for, resolve
+from piezo_smc.compare.run.design import design_for, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.executors import LocalExecutor
 from piezo_smc.compare.run.preflight import DSP_METHOD, SIMULATE_ANYWAY, Unworkable, check_reach
@@ -50,9 +51,6 @@ __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRu
            "experiment", "experiments", "plant", "run", "simulate", "stale_netlists", "verify", "verify_board",
            "write_netlists"]
 
-#: The op-amp of the frozen board (`compare.run.design.FROZEN`'s analog design).
-_FROZEN_OPAMP = next(args[0] for _, kind, args, *_ in FROZEN if kind == "analog")
-
 
 @dataclass(frozen=True)
 class RunOptions:
@@ -63,7 +61,8 @@ class RunOptions:
     method : str  the DSP law's discretization (`compare.run.preflight.DSP_METHOD`: the paper's Euler)
     delay : float  the DSP's compute delay [samples] (`discrete.platform.DEFAULT_DELAY`, the DS1102's)
     law : str  the DSP law's code, ``'python'`` or a generated C law (`discrete.loop.LAWS`)
-    opamp : str  the circuit's op-amp model (the frozen board's), or a vendor ``FILE.lib:SUBCKT``
+    opamp : str  the circuit's op-amp model (the frozen board's, `circuits.opamps.BOARD_OPAMP`), or a vendor
+        ``FILE.lib:SUBCKT``
     max_step : float  the ngspice transient's max step [s] (`circuits.closed_loop.MAX_STEP`)
     seeds : int  noise seeds of an experiment's ensembles (`compare.run.ensemble.SEEDS`)
     analog_seeds : int  of them simulated in ngspice, the rest by control variate (`ANALOG_SEEDS`)
@@ -75,7 +74,7 @@ class RunOptions:
     method: str = DSP_METHOD
     delay: float = DEFAULT_DELAY
     law: str = next(iter(LAWS))
-    opamp: str = _FROZEN_OPAMP
+    opamp: str = BOARD_OPAMP
     max_step: float = MAX_STEP
     seeds: int = SEEDS
     analog_seeds: int = ANALOG_SEEDS
@@ -384,7 +383,7 @@ def verify(*, plant: PlantParams | None = None, design: Design | DesignSpec | No
     (default stdout); with `monte_carlo` N, the parts' spread over N drawn boards (`seed`). True when every
     block is within its tolerance. Default design: the frozen board's."""
     from piezo_smc.circuits.verify import verify as verify_blocks
-    plant, opamp = plant or PlantParams(), opamp or _FROZEN_OPAMP
+    plant, opamp = plant or PlantParams(), opamp or BOARD_OPAMP
     spec = (_designed("analog", plant, RunOptions(opamp=opamp), DesignRule()).spec if design is None else
             design.spec if isinstance(design, Design) else design)
     return verify_blocks(plant, spec, opamp=opamp, monte_carlo=monte_carlo, seed=seed, out=out)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from piezo_smc.circuits.drift import OFFSET_DRIFT, TCR, Drift
 from piezo_smc.circuits.noise import BAND_HZ, EN_DENSITY, NoiseResult
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 
 GROUPS = ("resistors", "op-amps", "sensor")
 
@@ -32,7 +33,7 @@ def noise_text(results: list[NoiseResult]) -> str:
     return "\n".join(lines)
 
 
-def drift_text(d: Drift, opamp: str = "tl07x") -> str:
+def drift_text(d: Drift, opamp: str = BOARD_OPAMP) -> str:
     """The static error's worst case over the range, its largest shares, and the TCRs used."""
     lines = [f"Static error over {d.range_c[0]:g}..{d.range_c[1]:g} C (worst case, +-{d.span:g} K from 25 C) holding "
              f"x_d = {d.reference * 1e6:.4g} um: {d.total * 1e9:.3f} nm = resistors {d.parts * 1e9:.4f} nm + op-amp "

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.report import lawcheck
@@ -462,8 +463,8 @@ def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any
 def _opamp(plan: Plan) -> str:
     """The built-in op-amp model the verification section uses (a vendor file's runs use TL07x there)."""
     from piezo_smc.circuits.opamps import OPAMPS
-    opamp = plan.options.get("analog", {}).get("opamp", "tl07x")
-    return opamp if opamp in OPAMPS else "tl07x"
+    opamp = plan.options.get("analog", {}).get("opamp", BOARD_OPAMP)
+    return opamp if opamp in OPAMPS else BOARD_OPAMP
 
 
 def _verification_jobs(plan: Plan, stage: Path, circuit: DesignSpec) -> list[Job]:

@@ -43,6 +43,7 @@ from typing import Any
 
 from piezo_smc.circuits.blocks import CircuitSpec
 from piezo_smc.circuits.loop_model import analog_loop
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.run.output import check_files, replace_files
 from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY
@@ -62,7 +63,7 @@ FRONT_POLES = (1.5e3, 3e3, 6e3, 10e3)
 #: The designs the default runs use, frozen: (file stem, realization, loop options[, the derivative pole of
 #: the base spec [Hz] where it is not the default's]). The DSP's are the paper's 10 kHz Euler law at every
 #: delay of the report's band, the 100 kHz budget row, the Tustin law and the design space's front.
-FROZEN = (("analog-tl07x", "analog", ("tl07x", CircuitSpec())),
+FROZEN = ((f"analog-{BOARD_OPAMP}", "analog", (BOARD_OPAMP, CircuitSpec())),
           *((f"dsp-10kHz-euler-delay{d:g}", "dsp", (10e3, "euler", d)) for d in DELAY_BAND),
           ("dsp-100kHz-euler-delay0.2", "dsp", (100e3, "euler", DEFAULT_DELAY)),
           ("dsp-10kHz-tustin-delay0.2", "dsp", (10e3, "tustin", DEFAULT_DELAY)),
@@ -541,7 +542,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-def analog_design(plant: PlantParams, base: DesignSpec, rule: DesignRule, opamp: str = "tl07x",
+def analog_design(plant: PlantParams, base: DesignSpec, rule: DesignRule, opamp: str = BOARD_OPAMP,
                   circuit: CircuitSpec = CircuitSpec()) -> Design:
     """The rule on the circuit's loop (law + differentiator feedback pole + op-amp GBW + plant)."""
     return _get(_make_key("analog", plant, base, rule, (opamp, circuit)))
@@ -562,7 +563,7 @@ def _key(realization: str, plant: PlantParams, base: DesignSpec, rule: DesignRul
     if realization == "ideal" and options.get("loop_delay", 0.0) > 0:
         return _make_key("continuous", plant, base, rule, (float(options["loop_delay"]),))
     opts = options if realization == "analog" else (analog_options or {})
-    return _make_key("analog", plant, base, rule, (opts.get("opamp", "tl07x"), opts.get("circuit", CircuitSpec())))
+    return _make_key("analog", plant, base, rule, (opts.get("opamp", BOARD_OPAMP), opts.get("circuit", CircuitSpec())))
 
 
 def design_for(realization: str, plant: PlantParams, base: DesignSpec, rule: DesignRule,

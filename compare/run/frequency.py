@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.report.build import SWEEP_FOLDER
 from piezo_smc.compare.run import sweep as sw
@@ -153,7 +154,7 @@ def slowest_modes() -> dict[str, float]:
     return out
 
 
-def circuit_ac(plant: PlantParams, spec: DesignSpec, opamp: str = "tl07x") -> dict[float, tuple]:
+def circuit_ac(plant: PlantParams, spec: DesignSpec, opamp: str = BOARD_OPAMP) -> dict[float, tuple]:
     """ngspice `.ac` of the circuit as designed, both brackets: a -> (f [Hz], L)."""
     from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain
     gains = design(plant, spec)

@@ -43,6 +43,7 @@ from piezo_smc.circuits.closed_loop import simulate_analog
 from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain, margins
 from piezo_smc.circuits.montecarlo import (Draw, corners, draw_parts, gain_error_parts, nominal, realized_poles,
                                            tracking_error)
+from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.circuits.parts import Board
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.acceptance import (BRACKET_KEYS, ERROR_SPEC, MC_EXPERIMENTS, MC_MAX_STEP,
@@ -249,7 +250,7 @@ def write_monte_carlo(folder: Path, mc: MonteCarlo) -> list[Path]:
 
 
 def write_bom(folder: Path, plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(),
-              opamp: str = "tl07x", board: Board | None = None) -> tuple[Path, str]:
+              opamp: str = BOARD_OPAMP, board: Board | None = None) -> tuple[Path, str]:
     """Write ``folder/bom.csv`` and ``folder/bom.md`` of `board` (default: the shipped one); return the
     CSV path and the markdown table (for the report: ``path, table = write_bom(results, plant, spec)``)."""
     from piezo_smc.circuits.parts import shipped_board
@@ -262,7 +263,7 @@ def write_bom(folder: Path, plant: PlantParams = PlantParams(), spec: DesignSpec
 
 
 def loop_gain_figure(folder: Path, plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(),
-                     opamp: str = "tl07x", values: dict | None = None) -> tuple[dict, Path]:
+                     opamp: str = BOARD_OPAMP, values: dict | None = None) -> tuple[dict, Path]:
     """The circuit's L(jw) (ngspice .ac) and the ideal law's on both brackets, their margins, and the Bode
     plot ``folder/loop_gain.png`` (`compare.report.verification.bode_figure`); `values`: the board's parts
     (block -> part -> value; default as sized). Returns ({bracket: {'circuit': Margins, 'ideal': Margins}},
