@@ -238,8 +238,9 @@ def test_run_with_the_c_law_counts_and_shows_the_codes(tmp_path, capsys):
                  "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
     n = 64 * 15000                                # 64 seeds (the DSP's first batch; SE < 1 nm) x 1.5 s at 10 kHz
-    assert (f"C law c vs Python, yannier-fig6 main (all seeds): 0 of {n} DAC codes differ in closed loop, "
-            f"0 of {n} on replay (largest 0), as expected of the same float64 arithmetic") in printed
+    for realization in ("dsp", "dsp-best"):       # the paper's DSP and the best 10 kHz code, each on its seeds
+        assert (f"C law c vs Python, yannier-fig6 {realization} (all seeds): 0 of {n} DAC codes differ in closed "
+                f"loop, 0 of {n} on replay (largest 0), as expected of the same float64 arithmetic") in printed
     doc = json.loads((out / "summary.json").read_text())
     check = doc["rows"][0]["law_check"]
     assert check["closed_loop"]["differing"] == 0 and check["error_pp_m"] == check["python_error_pp_m"]
@@ -250,7 +251,7 @@ def test_run_with_the_c_law_counts_and_shows_the_codes(tmp_path, capsys):
 
 def _law_row(law: str, closed: int, replay: int) -> dict:
     part = lambda k: {"samples": 15000, "differing": k, "max_difference": min(k, 2)}
-    return {"experiment": "yannier-fig6", "law_check": {"law": law, "runs": 1, "closed_loop": part(closed),
+    return {"experiment": "yannier-fig6", "realization": "dsp", "law_check": {"law": law, "runs": 1, "closed_loop": part(closed),
                                                          "replay": part(replay), "error_pp_m": 84.08e-9,
                                                          "python_error_pp_m": 81.41e-9}}
 
@@ -263,5 +264,5 @@ def test_the_end_of_run_says_what_each_c_law_is_expected_to_do():
                                   []).splitlines()
     assert same.endswith("as expected of the same float64 arithmetic")
     assert "3 of 15000 DAC codes differ" in differs and "NOT expected" in differs
-    assert f32.startswith("C law c-float32 vs Python, yannier-fig6 main (all seeds): pp 84.08 nm (C) vs 81.41 nm")
+    assert f32.startswith("C law c-float32 vs Python, yannier-fig6 dsp (all seeds): pp 84.08 nm (C) vs 81.41 nm")
     assert "as expected: 9516 of 15000 DAC codes differ in closed loop, 6 of 15000 on replay (largest 2)" in f32

@@ -45,9 +45,9 @@ _HEAD = ["experiment", "run", "C law", "runs", "differing DAC codes (closed loop
 
 
 def _checks(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> list[tuple[str, str, dict[str, Any]]]:
-    """(experiment, run, combined law check) per checked run: the main rows' ensembles, then the budget's C
-    rows (seed 1)."""
-    out = [(r["experiment"], "main (all seeds)", r["law_check"]) for r in main if r.get("law_check")]
+    """(experiment, run, combined law check) per checked run: the main rows' ensembles (by realization: the
+    paper's DSP and the best 10 kHz code), then the budget's C rows (seed 1)."""
+    out = [(r["experiment"], f"{r['realization']} (all seeds)", r["law_check"]) for r in main if r.get("law_check")]
     out += [(r["experiment"], f"budget: {r['variant']}", combine([r])) for r in budget if r.get("law_check")]
     return out
 

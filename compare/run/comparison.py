@@ -335,8 +335,13 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
             traces.append((tasks[0], result[_ident(tasks[0])][1],
                            (figures[plan.realizations.index(r)], figures[-1]) if figures else None))
     best = [rows_of(groups[(e.name, BEST_DSP)]) for e in plan.experiments if (e.name, BEST_DSP) in groups]
-    main += [{**ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run"),
-              "paper_error_pp_m": None, "paper_error_pct": None} for b in best]      # the paper ran its Euler code
+    for b in best:                                                     # the paper ran its Euler code: no paper figure
+        row_ = {**ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run"),
+                "paper_error_pp_m": None, "paper_error_pct": None}
+        check = lawcheck.combine(b)                                    # a C law's checks over the seeds, as the DSP's
+        if check:
+            row_["law_check"] = check
+        main.append(row_)
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
     budget = [{"experiment": f.experiment.name, "realization": f.realization + f.label, "error_pp_m": None,
                "error_pct": None, "no_design": str(t)} if isinstance(t, Infeasible)
