@@ -105,8 +105,6 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
               f"over the noise seeds; seeds: {how}):\n\n" + table)
 
 
-def sections(data: dict[str, Any], rows: list[dict[str, Any]], figures: Path) -> list[tuple[str, str, list]]:
-    """The section as the report's (heading, markdown, [(caption, PNG)]) with its figure drawn into `figures`."""
-    figures.mkdir(exist_ok=True)
-    png = front_figure(data, figures / "dsp_design_space.png")
+def sections(data: dict[str, Any], rows: list[dict[str, Any]], png: Path) -> list[tuple[str, str, list]]:
+    """The section as the report's (heading, markdown, [(caption, PNG)]), `png` its figure (`front_figure`)."""
     return [(HEADING, markdown(data, rows), [("the DSP's stiffness/noise front per method", png)])]

@@ -169,7 +169,8 @@ C_LAW_COST = 2.5
 #: Expected CPU [s] of the side jobs by name, measured like `_COST_PER_S`; another job: `JOB_COST`, a job that
 #: runs a `Task`: that task's.
 JOB_COSTS = {"liu-fig15": 15.0, "liu-fig13": 5.0, "liu-fig11": 4.0, "liu-fig14": 3.5, "schematics": 3.5,
-             "disturbance-sine": 3.5, "frequency domain": 3.0, "disturbance-step-rest": 2.0, "loop gain": 1.8}
+             "disturbance-sine": 3.5, "dsp design space": 3.5, "frequency domain": 3.0, "disturbance-step-rest": 2.0,
+             "loop gain": 1.8}
 JOB_COST = 1.5
 
 
@@ -522,11 +523,12 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
 
     frequency_work = _frequency_work(plan, executor) if _has_frequency(runs) else None
     frequency_jobs = frequency_work.jobs if frequency_work else []
+    dsp_jobs = [("dsp design space", dsp_space.front_job, (stage / "figures",))] if _has_frequency(runs) else []
 
     def side(circuit: DesignSpec) -> list[Job]:
         jobs = [(e.name, _scripted_job, ((e, stage / e.system, _system_options(plan, e.system)),))
                 for e in scripted]
-        return jobs + frequency_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
+        return jobs + frequency_jobs + dsp_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
@@ -540,7 +542,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
 
     rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side, draw)
     outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
-    frequency_results, checked = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
+    frequency_results, side_results = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
+    front, checked = side_results[:len(dsp_jobs)], side_results[len(dsp_jobs):]
     pngs = [capture for _, _, (capture, _) in main]
     spectra = {task.experiment.name: spectrum for task, _, (_, spectrum) in main}
     budget_rows = bud.budget_rows(budget)
@@ -552,7 +555,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     verification = _verification(plan, stage, circuit, *checked[:2]) if verify else []
     static = checked[2] if verify else None                    # the circuit's offset at rest, for the findings
     scopes = list(zip(rows[:len(main)], pngs))
-    dsp_sections = dsp_space.report_sections(stage, rows, Phase(executor, "designs")) if _has_frequency(runs) else []
+    dsp_sections = dsp_space.report_sections(front[0], rows) if front else []
     logged, started = getattr(executor, "progress", False), time.monotonic()      # the report phase's lines
     if logged:
         say("report: writing summary.json, summary.md and report.html")

@@ -111,10 +111,10 @@ def front(rule: DesignRule = DesignRule(), plant: PlantParams = PlantParams(), d
     return [_point(method, w_d, key) for method, w_d, key in keys]
 
 
-def section_data(executor=None) -> dict:
+def section_data() -> dict:
     """What the report's section (`compare.report.dsp_space`) lays out: the front of the default plant and rule
-    (the frozen designs'), the circuit's point, the rule's factor and its pick, as plain data."""
-    points = front(executor=executor)
+    (the frozen designs': no search), the circuit's point, the rule's factor and its pick, as plain data."""
+    points = front()
     circuit = _point("circuit", None, dict(frozen_keys())[CIRCUIT_DESIGN])
     best, met = pick(points, circuit.noise_position_rms)
     plain = lambda p: {"method": p.method, "differentiator_hz": p.differentiator_hz,    # noqa: E731
@@ -125,8 +125,17 @@ def section_data(executor=None) -> dict:
             "best": plain(best), "met": met, "delay_samples": DEFAULT_DELAY}
 
 
-def report_sections(stage: Path, rows: list[dict], executor) -> list[tuple[str, str, list]]:
-    """The report's section (`compare.report.dsp_space.sections`, figure into `stage`/figures) for a run's `rows`;
-    the front's designs not yet known are searched on `executor` (`compare.run.executors.Phase`)."""
+def front_job(figures: Path) -> tuple[dict, Path]:
+    """`section_data` and its figure (into `figures`): a run's side job (~3 CPU-s), on a worker beside the
+    simulations, since neither depends on them."""
+    from piezo_smc.compare.report.dsp_space import front_figure
+    data = section_data()
+    figures.mkdir(exist_ok=True)
+    return data, front_figure(data, figures / "dsp_design_space.png")
+
+
+def report_sections(drawn: tuple[dict, Path], rows: list[dict]) -> list[tuple[str, str, list]]:
+    """The report's section (`compare.report.dsp_space.sections`) from `front_job`'s result and a run's `rows`."""
     from piezo_smc.compare.report.dsp_space import sections
-    return sections(section_data(executor), rows, stage / "figures")
+    data, png = drawn
+    return sections(data, rows, png)
