@@ -194,11 +194,11 @@ def test_design_write_regenerates_its_files_and_leaves_the_others(tmp_path):
     notes.write_text("my notes\n")
     out = _cli("design", "--write", "--dir", str(path.parent))
     assert out.returncode == 0, out.stderr
-    for stem, _, _ in dz.FROZEN:
+    for stem, *_ in dz.FROZEN:
         assert (path.parent / f"{stem}.toml").read_bytes() == (dz.FROZEN_DIR / f"{stem}.toml").read_bytes(), stem
     assert notes.read_text() == "my notes\n"
     assert sorted(p.name for p in path.parent.iterdir()) == sorted(
-        [f"{stem}.toml" for stem, _, _ in dz.FROZEN] + ["NOTES.md"])
+        [f"{stem}.toml" for stem, *_ in dz.FROZEN] + ["NOTES.md"])
 
 
 def test_a_malformed_frozen_file_is_one_line(tmp_path):
