@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from piezo_smc.compare.run.design import FRONT_POLES, _get, _make_key, _model, frozen_keys, prepare_keys
+from piezo_smc.compare.run.design import FRONT_POLES, _get, _make_key, _model, frozen_keys
 from piezo_smc.compare.run.frequency import CIRCUIT_DESIGN
 from piezo_smc.compare.run.runner import Task
 from piezo_smc.discrete.frequency import position_plant
@@ -100,15 +100,12 @@ def _front_keys(rule: DesignRule, plant: PlantParams, delay: float) -> list[tupl
             for method, poles in GRID.items() for w_d in poles]
 
 
-def front(rule: DesignRule = DesignRule(), plant: PlantParams = PlantParams(), delay: float = DEFAULT_DELAY,
-          executor=None) -> list[Point]:
-    """Every design of `GRID` at the paper's sample rate and `delay` [samples], designed by `rule` (frozen,
-    cached or searched, on `executor` in parallel when given: `compare.run.design`), with its noise position
-    RMS. A point the rule finds no design for raises `ParameterError`."""
-    keys = _front_keys(rule, plant, delay)
-    if executor is not None:
-        prepare_keys([k for _, _, k in keys], executor)
-    return [_point(method, w_d, key) for method, w_d, key in keys]
+def front(rule: DesignRule = DesignRule(), plant: PlantParams = PlantParams(),
+          delay: float = DEFAULT_DELAY) -> list[Point]:
+    """Every design of `GRID` at the paper's sample rate and `delay` [samples], designed by `rule` (frozen for
+    the defaults, else cached or searched: `compare.run.design`), with its noise position RMS. A point the rule
+    finds no design for raises `ParameterError`."""
+    return [_point(method, w_d, key) for method, w_d, key in _front_keys(rule, plant, delay)]
 
 
 def section_data() -> dict:
