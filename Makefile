@@ -1,6 +1,6 @@
 # piezo-smc: `make run` regenerates results/, `make test` runs the test suite without the
-# tests marked slow (on every core, pytest-xdist), `make test-slow` the slow ones, one at a
-# time (they time signals and start multi-process runs); CI runs both (.ci/run).
+# tests marked slow (on every core, pytest-xdist), `make test-slow` the slow ones: two at a time,
+# then those that signal processes at chosen moments (marked alone) one at a time; CI runs both (.ci/run).
 # `make docs` builds the documentation site into site/ (mkdocs, warnings as errors; the quick tests build it too).
 # All install what is missing first (Debian packages for ngspice, then a .venv);
 # the tests also install Debian's Chromium for the browser test of the report.
@@ -22,7 +22,8 @@ test: install test-deps
 	$(PY) -m pytest -m "not slow" -n auto
 
 test-slow: install test-deps
-	$(PY) -m pytest -m slow --durations=15
+	$(PY) -m pytest -m "slow and not alone" -n 2 --durations=15
+	$(PY) -m pytest -m "slow and alone" --durations=5
 
 bench: install
 	$(PY) scripts/benchmark.py --full-run

@@ -13,7 +13,7 @@ import pytest
 from piezo_smc.compare.run.console import EXIT_INTERRUPTED, INTERRUPTED
 
 #: Each test starts the program and signals it: the slow group (`make test-slow`).
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 HANG_GUARD_S = 300.0          # [s] a run that never ends fails
 FAST = ["run", "--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "--no-budget", "--quiet", "--jobs", "1"]

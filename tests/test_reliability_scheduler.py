@@ -15,7 +15,7 @@ import pytest
 pytest.importorskip("distributed")
 
 #: Starts a scheduler, a worker and a sweep: the slow group (`make test-slow`).
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 HANG_GUARD_S = 300.0          # [s] generous: the machine may be shared and loaded
 DASK = Path(sys.executable).with_name("dask")

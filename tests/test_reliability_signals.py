@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 #: Each test starts whole runs and signals them: the slow group (`make test-slow`).
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 HANG_GUARD_S = 300.0          # [s] generous: the machine may be shared and loaded
 FAST = ["--realizations", "ideal", "--reference", "sine:pp=10e-6,f=20", "--no-budget", "--quiet", "--jobs", "1"]
