@@ -79,6 +79,28 @@ def test_the_section_flags_a_design_at_a_search_bound_and_names_the_pick():
     assert text.count("(at a search bound)") == 1 and "tustin, w_d 1.5 kHz **(at a search bound)**" in text
     assert "**The best 10 kHz code: tustin, w_d 20 kHz**" in text
     assert "| yannier-fig8 | 50.0 | 150.0 | 160.0 |" in text
+    assert "**Where \"best\" is worse:** yannier-fig8 +10.0 nm. That is the best code's noise price" in text
+    assert "puts 4.60 nm RMS of sensor noise into the measured error" in text
+
+
+def test_the_section_says_where_the_best_code_is_worse_and_only_there():
+    """fig8 as in docs/dsp.md (159.2 ± 12.9 nm, SE 1.61, against 150.5, SE 0.83): +8.7 nm, 4.8 SE of the
+    difference; fig10 (the best code far below) is not named; with no such experiment nothing is said."""
+    point = lambda method, w_d, noise: {"method": method, "differentiator_hz": w_d,   # noqa: E731
+                                        "error_coefficient_s2": 1e-6, "noise_position_rms_m": noise,
+                                        "noise_measured_rms_m": noise, "binding": "", "at_bound": False,
+                                        "source": "frozen"}
+    data = {"front": [point("euler", None, 5.36e-9), point("tustin", 20e3, 6.49e-9)],
+            "circuit": point("circuit", None, 5.99e-9), "factor": 2.0, "best": point("tustin", 20e3, 6.49e-9),
+            "met": True, "delay_samples": 0.2}
+    ens = lambda mean, se: {"n": 64, "error_pp_m": {"mean": mean, "std": se * 8, "se": se}}   # noqa: E731
+    rows = [{"experiment": e, "realization": r, "error_pp_m": m, "ensemble": ens(m, se)} for e, r, m, se in
+            (("yannier-fig8", "dsp", 150.5e-9, 0.83e-9), ("yannier-fig8", "dsp-best", 159.2e-9, 1.61e-9),
+             ("yannier-fig10", "dsp", 1028e-9, 0.96e-9), ("yannier-fig10", "dsp-best", 277e-9, 3.12e-9))]
+    text = markdown(data, rows)
+    assert "**Where \"best\" is worse:** yannier-fig8 +8.7 nm (4.8 SE)." in text and "yannier-fig10 +" not in text
+    assert "puts 6.49 nm RMS of sensor noise into the measured error against the paper's Euler code's 5.36 nm" in text
+    assert "Where \"best\" is worse" not in markdown(data, rows[2:])
 
 
 @pytest.mark.slow

@@ -102,7 +102,39 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
               "error the paper's scope shows holds the sensor noise itself through S (its column), which the rule "
               "as written does not weigh. Its runs, as built (16-bit ADC, 12-bit DAC, compute "
               "delay), beside the paper's Euler code and the circuit (pp error [nm], mean ± one standard deviation "
-              f"over the noise seeds; seeds: {how}):\n\n" + table)
+              f"over the noise seeds; seeds: {how}):\n\n" + table + noise_price(data, rows))
+
+
+def _mean_and_se(row: dict[str, Any]) -> tuple[float, float]:
+    """A row's pp error [m]: (the ensemble's mean, its standard error; 0 for a single run)."""
+    stats = (row.get("ensemble") or {}).get("error_pp_m") or {}
+    if (row.get("ensemble") or {}).get("n", 0) > 1 and stats.get("mean") is not None:
+        return stats["mean"], stats["se"] or 0.0
+    return row["error_pp_m"], 0.0
+
+
+def noise_price(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+    """The sentence that says where the best code's pp error is above the paper's Euler code's, by how much (nm
+    and standard errors of the difference, the two SEs combined as if independent) and why: the sensor noise
+    its wider derivative band puts into the measured error, which neither rule weighs ("" without both rows)."""
+    by = {(r["experiment"], r["realization"]): r for r in rows}
+    worse = []
+    for e in dict.fromkeys(r["experiment"] for r in rows):
+        if (e, "dsp") in by and (e, "dsp-best") in by:
+            (paper, se_p), (best, se_b) = _mean_and_se(by[(e, "dsp")]), _mean_and_se(by[(e, "dsp-best")])
+            if best > paper:
+                se = (se_p ** 2 + se_b ** 2) ** 0.5
+                worse.append(f"{e} {(best - paper) * 1e9:+.1f} nm" + (f" ({(best - paper) / se:.1f} SE)" if se else ""))
+    if not worse:
+        return ""
+    euler = next((p for p in data["front"] if p["method"] == "euler"), None)
+    b = data["best"]
+    than = "" if euler is None else f" against the paper's Euler code's {euler['noise_measured_rms_m'] * 1e9:.2f} nm"
+    return ("\n\n**Where \"best\" is worse:** " + "; ".join(worse) + ". That is the best code's noise price, "
+            f"not a lag: its wider derivative band puts {b['noise_measured_rms_m'] * 1e9:.2f} nm RMS of sensor noise "
+            f"into the measured error{than} (the front's column), which neither the design rule (stiffness) nor "
+            "the second rule (the stage's own noise motion) weighs. \"The best 10 kHz code\" is the second "
+            "rule's pick, the stiffest design within the noise cap, not the least error on every reference.")
 
 
 def sections(data: dict[str, Any], rows: list[dict[str, Any]], png: Path) -> list[tuple[str, str, list]]:
