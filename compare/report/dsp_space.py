@@ -89,14 +89,20 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
     table = md_table(["experiment"] + [f"{name} [nm]" for _, name in columns],
                      [[e] + [spread(by[(e, real)], "error_pp_m", 1e9, 1) if (e, real) in by else "-"
                              for real, _ in columns] for e in experiments])
+    flagged = ("" if not any(p["at_bound"] for p in data["front"] + [best]) else
+               "\n\nA design flagged **at a search bound** has a searched figure at its search bound (its "
+               "\"binds\" column names it): the bound, not the loop, stops it. For gain_scale's lower bound that is "
+               "the rule asking for k -> 0, where the SMC's e'' path vanishes and the law becomes a PI with the "
+               "observer; the bound keeps the paper's law (docs/design.md, \"Where the search's bounds bind\").")
     return (f"Each point is the design rule's optimum on the 10 kHz loop with that method and derivative pole "
             f"(`compare.run.dsp_space`, docs/dsp.md); the noise is the sensor noise alone through the loop to "
             f"the stage position, read in the frequency domain (`laws.frequency.noise_readout`, a = 0, nominal "
             f"loop gain). The rule for the best 10 kHz code, written down before this front was computed: the "
             f"stiffest design whose noise position RMS is at most {data['factor']:g} x the circuit's "
             f"({c['noise_position_rms_m'] * 1e9:.2f} nm). Euler's backward difference has no pole to set: one "
-            f"point.\n\n" + front
-            + f"\n\n**The best 10 kHz code: {point_label(best)}** (error coefficient "
+            f"point.\n\n" + front + flagged
+            + f"\n\n**The best 10 kHz code: {point_label(best)}**"
+              + (" **(at a search bound)**" if best["at_bound"] else "") + " (error coefficient "
               f"{best['error_coefficient_s2']:.4g} s^2, {best['error_coefficient_s2'] / c['error_coefficient_s2']:.3g}"
               f" x the circuit's; {verdict}). The noise position RMS is the stage's own motion; the measured "
               "error the paper's scope shows holds the sensor noise itself through S (its column), which the rule "

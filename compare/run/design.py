@@ -47,7 +47,7 @@ from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.run.output import check_files, replace_files
 from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY
-from piezo_smc.laws.design_rule import BOUND_SUFFIX, TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
+from piezo_smc.laws.design_rule import BOUND_SUFFIX, BOUNDS, TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.support import native
 from piezo_smc.support.config import ParameterError, from_mapping
@@ -628,7 +628,7 @@ def design_text(d: Design, plant: PlantParams) -> str:
         gm = "inf" if c.gain_margin == float("inf") else f"{c.gain_margin:.2f}"
         lines.append(f"  {c.label:<32} {'yes' if c.stable else 'NO':>6} {c.sensitivity_peak:>5.2f} {c.peak_hz:>8.4g} "
                      f"{gm:>6} {c.phase_margin_deg:>8.1f} {c.crossover_hz:>8.4g} {c.decay:>13.4g}")
-    lines += ["", f"binding: {d.binding}",
+    lines += ["", f"binding: {d.binding}", *_bound_note(d),
               f"tie-break: the search's best coefficient {d.searched_coefficient:.4g} s^2, target "
               f"{d.target_coefficient:.4g} s^2 (+{TIE_FRACTION:.2%}, rounded up), then the largest distance to the "
               "M_s bound, figures rounded to 4 digits",
@@ -636,6 +636,18 @@ def design_text(d: Design, plant: PlantParams) -> str:
                                        f" ({d.evaluations} loop evaluations; not a frozen design: the parameters "
                                        "differ from the defaults of designs/)")]
     return "\n".join(lines) + "\n"
+
+
+def _bound_note(d: Design) -> list[str]:
+    """What a design at a search bound means, for `design_text` (nothing when none binds)."""
+    at = at_search_bound(d)
+    if not at:
+        return []
+    if at == ["gain_scale"] and d.spec.gain_scale <= BOUNDS["gain_scale"][0]:
+        return ["  gain_scale at its lower bound: the rule's optimum lies beyond it, towards k -> 0 where the SMC's e'' "
+                "path vanishes (a PI with the observer); the bound is the law's structure (docs/design.md, "
+                "\"A stiffer plant\")"]
+    return [f"  {', '.join(at)} at the search bound: the bound, not the loop, stops this design (docs/design.md)"]
 
 
 def resolve(tasks, rule: DesignRule, analog_options: dict[str, Any], executor, fixed: bool = False,
