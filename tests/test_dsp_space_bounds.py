@@ -25,6 +25,19 @@ def test_the_designs_at_a_bound_are_flagged_in_the_frozen_table_and_the_others_a
     note = "gain_scale at its lower bound: the rule's optimum lies beyond it"
     assert note in design_text(_get(keys["dsp-10kHz-euler-delay1"]), PlantParams())
     assert "at its lower bound" not in design_text(_get(keys["dsp-10kHz-euler-delay0.2"]), PlantParams())
+    assert "search bound" not in design_text(_get(keys["dsp-10kHz-euler-delay0.2"]), PlantParams())
+
+
+def test_the_design_text_names_any_other_figure_at_a_bound():
+    """A bound other than k's lower one (C = D at 20 kHz, tau at the code's 2/T: docs/design.md, "A stiffer plant",
+    k's bound at 1e-6) gets the general line, naming the figures."""
+    import dataclasses
+    d = _get(dict(frozen_keys())["dsp-10kHz-euler-delay0.2"])
+    bounds = "; surface_hz = reaching_hz at its search bound; tau at its search bound"
+    at = dataclasses.replace(d, binding=d.binding + bounds)
+    text = design_text(at, PlantParams())
+    assert "  surface_hz = reaching_hz, tau at the search bound: the bound, not the loop, stops this design" in text
+    assert "k -> 0" not in text
 
 
 def test_the_gaps_coefficients_name_a_loop_whose_design_is_at_a_bound():
