@@ -22,18 +22,20 @@ from typing import TYPE_CHECKING
 
 #: The public names (`compare.api.public.__all__`; a test holds the two equal).
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
-           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
-           "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
-           "experiment", "experiments", "plant", "run", "simulate", "stale_netlists", "verify", "verify_board",
-           "write_netlists"]
+           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter", "Params", "PlantParams",
+           "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
+           "calibrate", "codegen", "design", "executor", "experiment", "experiments", "params", "plant", "read_params",
+           "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board", "write_board", "write_netlists"]
 
 if TYPE_CHECKING:                           # static tools see the names and their types
     from piezo_smc.compare.api.public import (REALIZATIONS, BoardVerdict, Design, DesignRejected, DesignRule,
                                               DesignSpec, EnsembleResult, ExperimentResult, Heartbeat, LoadSine,
-                                              LoadStep, Metrics, PlantParams, Pulse, Rest, RunInfo, RunOptions, Sine,
-                                              Statistic, TrackingResult, Triangle, calibrate, codegen, design,
-                                              experiment, experiments, plant, run, simulate, stale_netlists, verify,
-                                              verify_board, write_netlists)
+                                              LoadStep, Metrics, Parameter, Params, PlantParams, Pulse, Rest,
+                                              RunInfo, RunOptions, Sine, Statistic, TrackingResult, Triangle,
+                                              board_parts, calibrate, codegen, design, executor, experiment,
+                                              experiments, params, plant, read_params, run, simulate,
+                                              stale_netlists, sweep, verify, verify_board, write_board,
+                                              write_netlists)
 
 
 def __getattr__(name: str):

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cli.inputs import TOML_TABLES, load_params, settable
+from piezo_smc.compare.api.parameters import TOML_TABLES, settable
+from piezo_smc.compare.cli.inputs import load_params
 from piezo_smc.compare.cli.main import main
 from piezo_smc.compare.cli.parser import build_parser
 from piezo_smc.support.config import ParameterError

@@ -27,15 +27,18 @@ from piezo_smc.circuits.blocks import CircuitSpec
 from piezo_smc.circuits.closed_loop import MAX_STEP
 from piezo_smc.circuits.loop_model import analog_loop
 from piezo_smc.circuits.opamps import BOARD_OPAMP
+from piezo_smc.compare.api.parameters import Parameter, Params, parameter_table
+from piezo_smc.compare.api.parameters import read_params as read_parameter_file
 from piezo_smc.compare.cases.disturbance import LoadSine, LoadStep, Rest
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
 from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
 from piezo_smc.compare.run import ensemble as ens
+from piezo_smc.compare.run.board import FILES as PCB_FILES
 from piezo_smc.compare.run.design import design_for, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.executors import LocalExecutor
-from piezo_smc.compare.run.preflight import DSP_METHOD, SIMULATE_ANYWAY, Unworkable, check_reach
-from piezo_smc.compare.run.registry import REGISTRY
+from piezo_smc.compare.run.preflight import DSP_METHOD, Unworkable, check_reach
+from piezo_smc.compare.run.registry import REGISTRY, SYSTEMS
 from piezo_smc.compare.run.runner import REALIZATIONS, Task, realization as simulate_function, run_tasks
 from piezo_smc.discrete.law import SampledLoop
 from piezo_smc.discrete.loop import LAWS
@@ -43,13 +46,14 @@ from piezo_smc.discrete.platform import DEFAULT_DELAY, PAPER_SAMPLE_RATE
 from piezo_smc.laws.design_rule import ContinuousLoop, Design, DesignRule, assess
 from piezo_smc.laws.result import Metrics, RunInfo, TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.pea import PlantParams, load_plant
+from piezo_smc.plants.pea import PlantParams
+from piezo_smc.support.config import ParameterError
 
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
-           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "PlantParams", "Pulse", "Rest", "RunInfo",
-           "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "calibrate", "codegen", "design",
-           "experiment", "experiments", "plant", "run", "simulate", "stale_netlists", "verify", "verify_board",
-           "write_netlists"]
+           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter", "Params", "PlantParams",
+           "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
+           "calibrate", "codegen", "design", "executor", "experiment", "experiments", "params", "plant", "read_params",
+           "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board", "write_board", "write_netlists"]
 
 
 @dataclass(frozen=True)
@@ -98,20 +102,22 @@ class RunOptions:
         return {}
 
 
-class DesignRejected(ValueError):
+class DesignRejected(ParameterError):
     """A design that the design rule's cases refuse on the loop it was to run on (the message names the
-    figures and the case); ``simulate(..., check=False)`` runs it anyway."""
+    figures and the case); ``simulate(..., check=False)`` runs it anyway. A `ValueError`, as every refusal of
+    bad input by the API (`support.config.ParameterError`)."""
 
 
 def _known(realization: str) -> None:
     if realization not in REALIZATIONS:
-        raise ValueError(f"unknown realization {realization!r}; choose from {', '.join(REALIZATIONS)}")
+        raise ParameterError(f"unknown realization {realization!r}; choose from {', '.join(REALIZATIONS)}")
 
 
 def plant(params: str | Path | None = None) -> PlantParams:
     """The stage, HV amplifier and sensor: the documented defaults, or those of the ``[stage]``,
-    ``[amplifier]`` and ``[sensor]`` tables of the TOML file `params` (the keys of ``piezo-smc params``)."""
-    return PlantParams() if params is None else load_plant(params)
+    ``[amplifier]`` and ``[sensor]`` tables of the TOML file `params` (the keys of ``piezo-smc params``; the
+    file checked as `read_params` checks it)."""
+    return read_parameter_file(params).plant
 
 
 def design(realization: str = "analog", *, plant: PlantParams | None = None, options: RunOptions | None = None,
@@ -202,7 +208,7 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
         raise TypeError(f"design must be a Design (piezo_smc.design) or a DesignSpec, got {type(design).__name__}")
     if duration is None:
         if not hasattr(reference, "period"):
-            raise ValueError("duration: give the run's length [s] for a reference that is not Sine, Triangle, Pulse "
+            raise ParameterError("duration: give the run's length [s] for a reference that is not Sine, Triangle, Pulse "
                              "or Heartbeat")
         duration = run_length(reference)
     if check:
@@ -216,15 +222,14 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
 
 
 def _check_reach(reference: Callable, duration: float, plant: PlantParams) -> None:
-    """`run`'s reach check (`compare.run.preflight.check_reach`) of `reference` over [0, `duration`] [s], its
+    """`run`'s reach check (`compare.run.preflight.check_reach`) of `reference` from 0 to `duration` [s], its
     way out said for a script (``check=False``, not the command line's option)."""
     try:
         check_reach([replace(custom(reference), duration=duration) if hasattr(reference, "period") else
                      Experiment("custom", "-", f"reference {reference!r}", reference, "none", None, None,
-                                duration=duration, startup=0.0)], plant)
+                                duration=duration, startup=0.0)], plant, anyway="simulate(..., check=False)")
     except Unworkable as exc:                     # its message begins with the experiment's name, "custom"
-        said = str(exc).replace(f"give {SIMULATE_ANYWAY}", "give simulate(..., check=False)")
-        raise ValueError(f"the reference{said.removeprefix('custom')}") from None
+        raise ParameterError(f"the reference{str(exc).removeprefix('custom')}") from None
 
 
 @dataclass(frozen=True)
@@ -299,7 +304,7 @@ class ExperimentRunner:
         executor = executor or LocalExecutor(jobs, progress=False)
         if isinstance(self.entry, Scripted):
             if out is None:
-                raise ValueError(f"{self.name} writes its figures: give out=FOLDER")
+                raise ParameterError(f"{self.name} writes its figures: give out=FOLDER")
             return self.entry.run(Path(out), {})
         for r in realizations:
             _known(r)
@@ -372,7 +377,7 @@ def experiment(name: str | Callable) -> ExperimentRunner:
     if callable(name):
         return ExperimentRunner(custom(name))
     if name not in REGISTRY:
-        raise ValueError(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
+        raise ParameterError(f"unknown experiment {name!r}; known: {', '.join(REGISTRY)}")
     return ExperimentRunner(REGISTRY[name])
 
 
@@ -504,7 +509,8 @@ def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment |
         realizations: Sequence[str] = REALIZATIONS, plant: PlantParams | None = None, base: DesignSpec | None = None,
         options: RunOptions | None = None, rule: DesignRule | None = None,
         systems: Mapping[str, Mapping[str, Any]] | None = None, budget: bool = True, fixed_gains: bool = False,
-        board_values: Mapping[str, Any] | None = None, params_file: str | Path | None = None, executor=None) -> str:
+        board_values: Mapping[str, Any] | None = None, params_file: str | Path | None = None, executor=None,
+        check: bool = True) -> str:
     """The whole of ``piezo-smc run`` into the folder `out`: summary.json, summary.md, report.html, figures/,
     traces/ (`compare.run.comparison.run_plan`); returns the table it prints. `out` is replaced whole, only when
     every run succeeded, and refused when it holds anything piezo-smc did not write (`compare.run.output`).
@@ -516,11 +522,15 @@ def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment |
     budget : the error-budget runs;  fixed_gains : every realization runs `base` as given (no design rule);
     board_values : the circuit's part values (a ``--parts`` board's ``.values``);  params_file : the parameter
         file the plant came from, for the provenance;  executor : default local processes, one per core.
-    The checks before a run (`compare.run.preflight`: reach, stability with fixed gains, a buildable circuit)
-    are the caller's: ``piezo-smc run`` makes them, `simulate` makes the reach and design checks.
+    check : the checks ``piezo-smc run`` makes before it simulates (`compare.run.preflight.check_run`), made
+        here the same: a `ValueError` naming the parameter and the fix when a reference leaves the stage's
+        stroke or, with `fixed_gains`, the loop's linearized poles are unstable; False runs them anyway (the
+        command line's ``--simulate-anyway``). An analog circuit no E-series part realizes, or a C law
+        (``options.law``) without a C compiler, is refused either way.
     """
     from piezo_smc.compare.run.comparison import Plan, run_plan
     from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.preflight import RUN_ANYWAY, check_run
     options = options or RunOptions()
     chosen = [REGISTRY[e] if isinstance(e, str) and e in REGISTRY else e if isinstance(e, (Experiment, Scripted))
               else experiment(e).entry for e in (experiments if experiments is not None else list(REGISTRY))]
@@ -536,6 +546,9 @@ def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment |
                 fixed_gains=fixed_gains)
     out = Path(out)
     check_replaceable(out)
+    check_run([e for e in chosen if isinstance(e, Experiment)], list(realizations), plan.plant, plan.spec,
+              given.get("dsp", {}).get("sample_rate"), fixed_gains=fixed_gains, check=check,
+              c_law=options.law != "python", anyway=RUN_ANYWAY)           # a rate of None: the default's
     with atomic_dir(out) as stage:
         return run_plan(plan, stage, executor or LocalExecutor(None, progress=False))
 
@@ -572,3 +585,133 @@ def stale_netlists(folder: str | Path = NETLISTS_DIR, *, plant: PlantParams | No
     (empty: current), as ``piezo-smc netlists --check`` finds them."""
     from piezo_smc.circuits.netlist_files import stale_netlists as stale
     return stale(Path(folder), *_netlist_inputs(plant, base, rule))
+
+
+def read_params(path: str | Path | None = None) -> Params:
+    """A TOML parameter file (the ``[stage]``, ``[amplifier]``, ``[sensor]``, ``[design]`` and ``[rule]`` tables:
+    the entries `params` marks settable) read once and checked, as ``--params`` reads it: ``.plant``, ``.base``
+    (the design rule's start and fixed figures), ``.rule``. None: the defaults. A `ValueError` naming the file
+    and the entry when it cannot be used (`compare.api.parameters.read_params`)."""
+    return read_parameter_file(path)
+
+
+def params(path: str | Path | None = None) -> list[Parameter]:
+    """Every parameter, as ``piezo-smc params`` lists it: the plant's, ``design.*``, ``rule.*``, the DSP
+    platform's and the other systems' (Liu, disturbance), each a `Parameter` with its value (SI), unit, whether
+    a parameter file can set it and its source; the values of the file `path` (read once) where it sets them."""
+    return parameter_table(read_parameter_file(path), [row for system in SYSTEMS.values()
+                                                       for row in system.parameters()])
+
+
+def executor(jobs: int | None = None, *, scheduler: str | None = None, progress: bool = False,
+             phase: str | None = None, vendor_model: bool = False):
+    """Where the API's ensembles run (the `executor` of `run`, `sweep`, `verify_board`, `ExperimentRunner.run`):
+    `jobs` local worker processes (None: one per core), or the Dask scheduler at `scheduler` (``tcp://HOST:PORT``;
+    a `ValueError` when none answers there); a progress bar named `phase` when `progress` (on a terminal only);
+    `vendor_model`: each worker limited to `compare.run.executors.WORKER_MEMORY_BYTES`, for ngspice on a
+    user's model file."""
+    from piezo_smc.compare.run.executors import WORKER_MEMORY_BYTES, DaskExecutor, Phase
+    if scheduler:
+        try:
+            chosen = DaskExecutor(scheduler, progress=progress)
+        except ConnectionError as exc:
+            raise ParameterError(str(exc)) from None
+    else:
+        chosen = LocalExecutor(jobs, progress=progress, memory=WORKER_MEMORY_BYTES if vendor_model else None)
+    return chosen if phase is None else Phase(chosen, phase)
+
+
+def sweep(out: str | Path = "results-sweep", *, frequencies: Sequence[float] | None = None,
+          sample_rates: Sequence[float] | None = None, realizations: Sequence[str] = ("analog", "dsp"),
+          seeds: int | None = None, plant: PlantParams | None = None, base: DesignSpec | None = None,
+          rule: DesignRule | None = None, executor=None) -> str:
+    """The whole of ``piezo-smc sweep`` into the folder `out` (sweep.html, sweep.md, sweep.json, the figures;
+    replaced whole, as `run`'s folder): a 10.8 um sine at each of `frequencies` [Hz] (default
+    `compare.run.sweep.DEFAULT_FREQUENCIES`) on `realizations`, and the DSP at each of `sample_rates` [Hz]
+    (default `DEFAULT_SAMPLE_RATES`) on a 1 Hz sine; every point a mean over `seeds` noise seeds (default
+    `SWEEP_SEEDS`) and designed by the rule for its own loop. Returns the table it prints. The checks before it
+    are the command's: a buildable circuit (a `ValueError`), the DSP's code-noise warning at each rate."""
+    from piezo_smc.compare.run import preflight, sweep as sw
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    plant, base, rule = plant or PlantParams(), base or DesignSpec(), rule or DesignRule()
+    sample_rates = tuple(sw.DEFAULT_SAMPLE_RATES if sample_rates is None else sample_rates)
+    for r in realizations:
+        _known(r)
+    plan = sw.plan(tuple(sw.DEFAULT_FREQUENCIES if frequencies is None else frequencies), sample_rates,
+                   list(realizations), plant, base, {}, rule, seeds or sw.SWEEP_SEEDS)
+    out = Path(out)
+    check_replaceable(out)
+    if "analog" in realizations:
+        preflight.check_buildable(plant, base)
+    if "dsp" in realizations:
+        for fs in sorted({RunOptions().sample_rate, *sample_rates}):          # the frequency sweep's rate too
+            preflight.warn_code_noise(plant, base, ["dsp"], fs)
+    with atomic_dir(out) as stage:
+        return sw.run_sweep(plan, executor or LocalExecutor(None, progress=False), stage)
+
+
+def board_parts(parts: str | Path | None = None, *, plant: PlantParams | None = None,
+                design: Design | DesignSpec | None = None, opamp: str | None = None,
+                tolerance: str | None = None):
+    """The circuit's parts for `design` (default the frozen board's): the shipped BOM (`circuits.parts`), or
+    the ``bom.csv`` `parts` as `verify_board` writes it, edited (values, tolerances, distributions, matched
+    groups; a `ValueError` naming the line and the field of a bad row). `tolerance` (``'R=1%,C=5%'``) puts
+    every unmatched part of a kind at that tolerance. What `verify_board`, `write_board` and `run`'s
+    `board_values` (its ``.values``) take. A circuit no E-series part realizes is a `ValueError`."""
+    from piezo_smc.circuits.blocks import controller_blocks
+    from piezo_smc.circuits.bom import check_parts_file, read_bom
+    from piezo_smc.circuits.parts import parse_tolerance, shipped_board
+    from piezo_smc.compare.run.preflight import check_buildable
+    from piezo_smc.laws.smc_dob import design as gains_of
+    plant = plant or PlantParams()
+    if parts is not None:
+        check_parts_file(Path(parts))
+    spec = _spec_of(design, plant)
+    check_buildable(plant, spec)
+    blocks = controller_blocks(plant, gains_of(plant, spec))
+    board = shipped_board(blocks) if parts is None else read_bom(Path(parts), blocks, opamp or BOARD_OPAMP)
+    return board.with_tolerance(parse_tolerance(tolerance)) if tolerance else board
+
+
+def _spec_of(design: Design | DesignSpec | None, plant: PlantParams) -> DesignSpec:
+    """The figures of `design`; None: the frozen board's (`design("analog")` for `plant`)."""
+    if design is None:
+        return _designed("analog", plant, RunOptions(), DesignRule()).spec
+    return design.spec if isinstance(design, Design) else design
+
+
+def write_board(folder: str | Path = "results-board", *, plant: PlantParams | None = None,
+                design: Design | DesignSpec | None = None, board=None, noise_opamps: Sequence[str] = (),
+                temperature: tuple[float, float] = (0.0, 50.0)) -> str:
+    """The whole of ``piezo-smc board`` into `folder` (replaced whole, as `run`'s folder): the board a builder
+    holds, ``board.net`` (a KiCad netlist), ``schematics/``, the closed loop's own noise at the stage by ngspice
+    ``.noise`` (``noise.csv``, ``noise.png``: the board's op-amp and each of `noise_opamps`, a name or a vendor
+    ``FILE.lib:SUBCKT``) beside the sensor's, and the static error over `temperature` (LOW, HIGH) [C]
+    (``drift.csv``); ``board.md`` says it in words, which it returns (the files: `PCB_FILES`). `design`: default the frozen board's;
+    `board`: its parts (`board_parts`; default the shipped BOM)."""
+    from piezo_smc.circuits.opamps import OPAMPS
+    from piezo_smc.circuits.vendor import VendorModelError, check_loads, vendor_opamp
+    from piezo_smc.compare.run.board import write_board as write
+    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
+    from piezo_smc.compare.run.preflight import check_buildable
+    models = [BOARD_OPAMP]
+    for name in noise_opamps:
+        if ":" in name:
+            try:
+                oa = check_loads(vendor_opamp(name))
+            except VendorModelError as exc:
+                raise ParameterError(f"noise op-amp: {exc}") from None
+            name = f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"
+        elif name not in OPAMPS:
+            raise ParameterError(f"noise op-amp {name!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
+                             "or give a vendor model FILE.lib:SUBCKT")
+        if name not in models:
+            models.append(name)
+    plant = plant or PlantParams()
+    spec = _spec_of(design, plant)
+    check_buildable(plant, spec)
+    board = board or board_parts(plant=plant, design=spec)
+    folder = Path(folder)
+    check_replaceable(folder)
+    with atomic_dir(folder) as stage:
+        return write(stage, plant, spec, board, tuple(models), temperature)

@@ -7,13 +7,13 @@ import sys
 import time
 from dataclasses import replace
 
-from piezo_smc.compare.api.public import (NETLISTS_DIR, REALIZATIONS, DesignRule, DesignSpec, PlantParams, RunOptions,
-                                          calibrate, codegen, design, run, stale_netlists, verify_board,
-                                          write_netlists)
+from piezo_smc.compare.api.public import (NETLISTS_DIR, PCB_FILES, REALIZATIONS, PlantParams, RunOptions,
+                                          board_parts, calibrate, codegen, design, executor, params, read_params, run,
+                                          stale_netlists, sweep, verify_board, write_board, write_netlists)
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
-                                          realization_options, settable, system_options, warn_unused_options)
+                                          realization_options, system_options, warn_unused_options)
 from piezo_smc.compare.run import registry
 from piezo_smc.compare.run.console import emit
 
@@ -21,26 +21,7 @@ from piezo_smc.compare.run.console import emit
 DEFAULTS = RunOptions()
 
 
-def _preflight(args, experiments, realizations: list[str], plant, spec) -> None:
-    """Before any simulation: the circuit can be built, the loop can work, the references are in reach."""
-    from piezo_smc.compare.run import preflight
-    if "analog" in realizations:
-        preflight.check_buildable(plant, spec)
-    if not experiments:
-        return
-    preflight.warn_python_callbacks(realizations)
-    preflight.warn_code_noise(plant, spec, realizations, args.sample_rate)
-    if args.simulate_anyway:
-        return
-    if args.gains == "fixed":          # the rule's own designs are stable, or it says why not
-        preflight.check_loop(plant, spec, realizations, args.sample_rate)
-    preflight.check_reach(experiments, plant)
-
-
 def cmd_run(args) -> int:
-    from piezo_smc.compare.run.executors import LocalExecutor
-    from piezo_smc.compare.run.output import check_replaceable
-
     started = time.perf_counter()
     check_choices(args)
     plant, spec = load_params(args.params)
@@ -51,18 +32,12 @@ def cmd_run(args) -> int:
     else:
         experiments = [registry.REGISTRY[n] for n in ex.select(args.experiments, list(registry.REGISTRY))]
     if args.gains == "fixed" and args.params is not None:
-        from piezo_smc.support.config import read_toml
-        if "rule" in read_toml(args.params):
+        if "rule" in read_params(args.params).tables:
             raise UsageError(f"--gains fixed runs the [design] table as given, so the [rule] table of {args.params} "
                              "would be ignored: remove it or use --gains rule")
     runs = [e for e in experiments if isinstance(e, ex.Experiment)]        # the reference runs
     realizations = args.realizations or list(REALIZATIONS)
     warn_unused_options(args, realizations if runs else [], {e.system for e in experiments})
-    check_replaceable(args.out)
-    _preflight(args, runs, realizations, plant, spec)
-    if args.dsp_law not in (None, "python") and "dsp" in realizations and runs:
-        from piezo_smc.support.native import compiler
-        compiler()                                       # one line, exit 2, before anything runs
     values = None
     if args.parts is not None:
         if "analog" not in realizations or not runs:
@@ -71,11 +46,11 @@ def cmd_run(args) -> int:
     given = {k: v for by_realization in realization_options(args).values() for k, v in by_realization.items()}
     options = replace(DEFAULTS, **given, seeds=args.seeds or DEFAULTS.seeds,
                       analog_seeds=args.analog_seeds or DEFAULTS.analog_seeds, dsp_seeds=args.dsp_seeds or args.seeds)
-    executor = LocalExecutor(args.jobs, progress=not args.quiet, memory=_user_model_memory(args))
     table = run(args.out, experiments=experiments, realizations=realizations, plant=plant, base=spec, options=options,
                 rule=load_rule(args.params), systems=system_options(args),
                 budget=not args.no_budget and args.reference is None, fixed_gains=args.gains == "fixed",
-                board_values=values, params_file=args.params, executor=executor)
+                board_values=values, params_file=args.params, executor=_executor(args, None),
+                check=not args.simulate_anyway)
     emit(f"{table}report: {args.out / 'report.html'} (beside it: summary.md, summary.json, figures/, traces/)\n"
          f"elapsed: {time.perf_counter() - started:.1f} s\n", args.out)
     return EXIT_OK
@@ -91,13 +66,8 @@ def _circuit_design(args):
 
 def _board(args, plant, spec):
     """The board of ``--parts FILE`` (or the shipped BOM) for the circuit's design, with ``--tolerance``."""
-    from piezo_smc.circuits.blocks import controller_blocks
-    from piezo_smc.circuits.bom import read_bom
-    from piezo_smc.circuits.parts import parse_tolerance, shipped_board
-    from piezo_smc.laws.smc_dob import design as gains_of
-    blocks = controller_blocks(plant, gains_of(plant, spec))
-    board = shipped_board(blocks) if args.parts is None else read_bom(args.parts, blocks, args.opamp or DEFAULTS.opamp)
-    return board.with_tolerance(parse_tolerance(args.tolerance)) if getattr(args, "tolerance", None) else board
+    return board_parts(args.parts, plant=plant, design=spec, opamp=args.opamp or DEFAULTS.opamp,
+                       tolerance=getattr(args, "tolerance", None))
 
 
 def _verify_design(args):
@@ -124,13 +94,8 @@ def _design_opamp(args) -> str:
 
 
 def cmd_verify(args) -> int:
-    from piezo_smc.compare.run.preflight import check_buildable
     check_choices(args)
-    if args.parts is not None:
-        from piezo_smc.circuits.bom import check_parts_file
-        check_parts_file(args.parts)
     plant, chosen, frozen = _verify_design(args)
-    check_buildable(plant, chosen.spec)
     board = _board(args, plant, chosen.spec)
     if chosen is not frozen:
         board = replace(board, source=f"{board.source}, redesigned for {args.opamp.split(':')[1]}: not the frozen board")
@@ -145,50 +110,22 @@ def cmd_verify(args) -> int:
 
 
 def cmd_board(args) -> int:
-    from piezo_smc.circuits.opamps import OPAMPS
-    from piezo_smc.circuits.vendor import VendorModelError, check_loads, vendor_opamp
-    from piezo_smc.compare.run.board import FILES, write_board
-    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
-    from piezo_smc.compare.run.preflight import check_buildable
-    models = [DEFAULTS.opamp]
-    for name in args.noise_opamp or []:
-        if ":" in name:
-            try:
-                oa = check_loads(vendor_opamp(name))
-            except VendorModelError as exc:
-                raise UsageError(f"--noise-opamp: {exc}") from None
-            name = f"{oa.path}:{oa.subckt_model}:{','.join(oa.pins)}"
-        elif name not in OPAMPS:
-            raise UsageError(f"--noise-opamp {name!r}: unknown op-amp model; choose from {', '.join(OPAMPS)} "
-                             "or give a vendor model FILE.lib:SUBCKT")
-        if name not in models:
-            models.append(name)
     plant, spec = _circuit_design(args)
-    check_buildable(plant, spec)
-    board = _board(args, plant, spec)
-    check_replaceable(args.out)
-    with atomic_dir(args.out) as stage:
-        text = write_board(stage, plant, spec, board, tuple(models), args.temperature)
+    text = write_board(args.out, plant=plant, design=spec, board=_board(args, plant, spec),
+                       noise_opamps=args.noise_opamp or (), temperature=args.temperature)
     print(text)
-    print(f"written: {', '.join(f'{args.out}/{f}' for f in FILES)}")
+    print(f"written: {', '.join(f'{args.out}/{f}' for f in PCB_FILES)}")
     return EXIT_OK
 
 
-def _user_model_memory(args) -> int | None:
-    """The workers' memory limit [bytes] when ngspice runs on a user's model (`--opamp FILE:SUBCKT`)."""
-    from piezo_smc.compare.run.executors import WORKER_MEMORY_BYTES
-    return WORKER_MEMORY_BYTES if ":" in (getattr(args, "opamp", None) or "") else None
-
-
 def _executor(args, phase: str):
-    """A Dask executor on ``--scheduler``, else local processes; its progress named `phase`."""
-    from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor, Phase
-    if getattr(args, "scheduler", None):
-        try:
-            return Phase(DaskExecutor(args.scheduler, progress=not args.quiet), phase)
-        except ConnectionError as exc:
-            raise UsageError(str(exc)) from None
-    return Phase(LocalExecutor(args.jobs, progress=not args.quiet, memory=_user_model_memory(args)), phase)
+    """A Dask executor on ``--scheduler``, else local processes (memory-limited on a user's op-amp model); its
+    progress named `phase`."""
+    try:
+        return executor(args.jobs, scheduler=getattr(args, "scheduler", None), progress=not args.quiet, phase=phase,
+                        vendor_model=":" in (getattr(args, "opamp", None) or ""))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def cmd_netlists(args) -> int:
@@ -214,33 +151,17 @@ def cmd_netlists(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from piezo_smc.compare.run import sweep as sw
-    from piezo_smc.compare.run.output import atomic_dir, check_replaceable
     plant, spec = load_params(args.params)
     for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
         twice = sorted({v for v in values or [] if values.count(v) > 1})
         if twice:
             raise UsageError(f"{option}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
-    plan = sw.plan(args.frequencies or sw.DEFAULT_FREQUENCIES, args.sample_rates or sw.DEFAULT_SAMPLE_RATES,
-                   args.realizations, plant, spec, {}, load_rule(args.params), args.seeds or sw.SWEEP_SEEDS)
-    check_replaceable(args.out)
-    _preflight_sweep(args, plant, spec)
-    executor = _executor(args, "sweep")
-    with atomic_dir(args.out) as stage:
-        text = sw.run_sweep(plan, executor, stage)
+    text = sweep(args.out, frequencies=args.frequencies, sample_rates=args.sample_rates,
+                 realizations=args.realizations, seeds=args.seeds, plant=plant, base=spec,
+                 rule=load_rule(args.params), executor=_executor(args, "sweep"))
     emit(f"{text.rstrip()}\npage: {args.out / 'sweep.html'} (beside it: sweep.md, sweep.json and the figures)\n",
          args.out)
     return EXIT_OK
-
-
-def _preflight_sweep(args, plant, spec) -> None:
-    """The sweep's checks before simulating (the design rule gives each point stable gains or says why not)."""
-    from piezo_smc.compare.run import preflight, sweep as sw
-    if "analog" in args.realizations:
-        preflight.check_buildable(plant, spec)
-    if "dsp" in args.realizations:
-        for fs in sorted({DEFAULTS.sample_rate, *(args.sample_rates or sw.DEFAULT_SAMPLE_RATES)}):   # the frequency sweep's
-            preflight.warn_code_noise(plant, spec, ["dsp"], fs)
 
 
 def cmd_calibrate(args) -> int:
@@ -311,29 +232,10 @@ def cmd_codegen(args) -> int:
 WHERE_SET = {True: "toml", False: "fixed"}
 
 
-def _where_set(name: str) -> str:
-    """`params`' column of the entry `name`, padded to one width."""
-    return f"{WHERE_SET[settable(name)]:<5}"
-
-
 def cmd_params(args) -> int:
-    from piezo_smc.discrete.platform import DS1102Timing
-    from piezo_smc.support.config import describe
-
-    def table(plant, spec, rule):
-        return (describe(plant) + [("design." + n, v, u, src) for n, v, u, src in describe(spec)]
-                + [("rule." + n, v, u, src) for n, v, u, src in describe(rule)]
-                + [("dsp_platform." + n, v, u, src) for n, v, u, src in describe(DS1102Timing())])
-
-    defaults = {name: value for name, value, _, _ in table(PlantParams(), DesignSpec(), DesignRule())}
-    rows = table(*load_params(args.params), load_rule(args.params))
-    system_rows = [r for system in registry.SYSTEMS.values() for r in system.parameters()]
-    width = max(len(r[0]) for r in rows + system_rows)
-    for name, value, unit, source in rows:
-        if value != defaults[name]:
-            source = f"from {args.params} (default {defaults[name]:g})"
-        print(f"{name:<{width}}  {value:<12.6g} {unit:<6} {_where_set(name)} {source}")
-    for name, value, unit, source in system_rows:
-        print(f"{name:<{width}}  {str(value) if isinstance(value, bool) else format(value, '.6g'):<12} {unit:<6} "
-              f"{_where_set(name)} {source}")
+    rows = params(args.params)
+    width = max(len(r.name) for r in rows)
+    for r in rows:
+        value = str(r.value) if isinstance(r.value, bool) else format(r.value, ".6g")
+        print(f"{r.name:<{width}}  {value:<12} {r.unit:<6} {WHERE_SET[r.settable]:<5} {r.source}")
     return EXIT_OK

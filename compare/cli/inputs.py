@@ -7,23 +7,10 @@ import difflib
 import sys
 from pathlib import Path
 
+from piezo_smc.compare.api.public import read_params
 from piezo_smc.compare.run import registry as ex
-from piezo_smc.support.config import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-#: a parameter file larger than this [bytes] is refused unread (a real one is a few hundred bytes)
-MAX_PARAMS_BYTES = 1 << 20
-
-
-#: The tables a parameter file may have; every entry of theirs is settable but `RUNNER_SET`.
-TOML_TABLES = ("stage", "amplifier", "sensor", "design", "rule")
-#: Entries of those tables that the runner sets for each experiment, refused in a file.
-RUNNER_SET = ("sensor.noise_onset",)
-
-
-def settable(name: str) -> bool:
-    """Whether a parameter file can set the entry `name` (``table.key``, as `piezo-smc params` lists it)."""
-    return name.split(".", 1)[0] in TOML_TABLES and name not in RUNNER_SET
 
 
 class UsageError(ValueError):
@@ -38,55 +25,15 @@ def did_you_mean(name: str, known) -> str:
     return f" (did you mean {' or '.join(close[:3])}?)" if close else ""
 
 
-def check_params_file(path: Path) -> None:
-    """Refuse a parameter file that is not a regular file or is too large to be one (read nothing)."""
-    try:
-        info = path.stat()
-    except FileNotFoundError:
-        return                                  # read_toml says "not found"
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
-    import stat
-    if not stat.S_ISREG(info.st_mode):
-        raise ParameterError(f"{path}: not a regular file; give a TOML file")
-    if info.st_size > MAX_PARAMS_BYTES:
-        raise ParameterError(f"{path}: {info.st_size} bytes, over the {MAX_PARAMS_BYTES} a parameter file may have")
-
-
 def load_params(path: Path | None):
-    """(plant, design spec): defaults, or overridden by the tables of the TOML file `path`."""
-    from piezo_smc.laws.smc_dob import DesignSpec, load_design
-    from piezo_smc.plants.pea import PlantParams, load_plant
-    if path is None:
-        return PlantParams(), DesignSpec()
-    from piezo_smc.support.config import read_toml
-    check_params_file(path)
-    known = set(TOML_TABLES)
-    tables = read_toml(path)
-    unknown = sorted(set(tables) - known)
-    if unknown:
-        raise ParameterError(f"{path}: unknown table [{unknown[0]}]; known: {', '.join(sorted(known))}")
-    sensor = tables.get("sensor")
-    if isinstance(sensor, dict) and any(f"sensor.{key}" in RUNNER_SET for key in sensor):
-        raise ParameterError(f"{path}: sensor.noise_onset is set by the runner for each experiment (its evaluation "
-                             "start minus NOISE_SETTLE); it cannot be given")
-    try:
-        return load_plant(path), load_design(path)
-    except ParameterError as exc:
-        message = str(exc)
-        raise ParameterError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+    """(plant, design spec): defaults, or overridden by the tables of the TOML file `path` (`piezo_smc.read_params`)."""
+    given = read_params(path)
+    return given.plant, given.base
 
 
 def load_rule(path: Path | None):
-    """The design rule's constants: defaults, or the [rule] table of `path`."""
-    from piezo_smc.laws.design_rule import design_rule
-    if path is None:
-        return design_rule()
-    from piezo_smc.support.config import read_toml
-    try:
-        return design_rule(read_toml(path).get("rule", {}))
-    except ParameterError as exc:
-        raise ParameterError(f"{path}: {exc}") from None
+    """The design rule's constants: defaults, or the [rule] table of `path` (`piezo_smc.read_params`)."""
+    return read_params(path).rule
 
 
 def check_choices(args) -> None:

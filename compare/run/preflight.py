@@ -24,6 +24,8 @@ from piezo_smc.plants.pea import PlantParams
 
 #: the command-line flag that skips the loop and reach checks (named in their messages)
 SIMULATE_ANYWAY = "--simulate-anyway"
+#: what skips them in `piezo_smc.run` (the same checks; its messages name both ways)
+RUN_ANYWAY = f"run(..., check=False) ({SIMULATE_ANYWAY} on the command line)"
 #: the DSP's law discretization (`discrete.loop.simulate_dsp`'s default; its delay: `discrete.platform`)
 DSP_METHOD = "euler"
 #: share of the DAC span that the ADC's code step may move u through the Euler second difference
@@ -59,9 +61,11 @@ def check_buildable(plant: PlantParams, spec: DesignSpec) -> None:
         raise Unworkable(f"the analog circuit cannot be built: {exc}{_suspects(plant, spec)}") from None
 
 
-def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
+def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None,
+               anyway: str = SIMULATE_ANYWAY) -> None:
     """Refuse a loop whose linearized poles with `spec` as given are unstable, for each realization asked
-    (with the design rule, `compare.run.design` chooses stable gains itself or says it cannot)."""
+    (with the design rule, `compare.run.design` chooses stable gains itself or says it cannot); the message
+    names `anyway`, the way to run it all the same."""
     from piezo_smc.laws.smc_dob import design, loop_poles
     continuous = [r for r in realizations if r in ("ideal", "analog")]
     if continuous:
@@ -71,9 +75,9 @@ def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sa
             raise Unworkable(
                 f"the {'/'.join(continuous)} loop is unstable with these parameters: a linearized pole at "
                 f"Re s = {worst:+.4g} 1/s (hysteresis slope 0 and {plant.stage.bw_alpha:g}){_suspects(plant, spec)}; "
-                f"change them, or give {SIMULATE_ANYWAY} to watch it diverge")
+                f"change them, or give {anyway} to watch it diverge")
     if "dsp" in realizations:
-        check_dsp(plant, spec, sample_rate)
+        check_dsp(plant, spec, sample_rate, anyway)
 
 
 def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
@@ -87,7 +91,8 @@ def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
     return fs
 
 
-def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -> None:
+def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None,
+              anyway: str = SIMULATE_ANYWAY) -> None:
     """Refuse a DSP loop whose sampled, linearized poles leave the unit circle (a = 0 and a = A)."""
     from piezo_smc.discrete.law import closed_loop_poles
     from piezo_smc.discrete.platform import DEFAULT_DELAY
@@ -101,7 +106,7 @@ def check_dsp(plant: PlantParams, spec: DesignSpec, sample_rate: float | None) -
                      for a in (0.0, plant.stage.bw_alpha))
     if not radius < 1.0:
         raise Unworkable(f"the DSP loop is unstable at {rate}: a linearized pole at |z| = {radius:.4g}"
-                         f"{_suspects(plant, spec)}; change them, raise --sample-rate, or give {SIMULATE_ANYWAY}")
+                         f"{_suspects(plant, spec)}; change them, raise --sample-rate, or give {anyway}")
 
 
 def warn_code_noise(plant: PlantParams, spec: DesignSpec, realizations: list[str], sample_rate: float | None) -> None:
@@ -136,15 +141,15 @@ def warn_python_callbacks(realizations: list[str]) -> None:
               f"CPU of the analog runs): {exc}", file=sys.stderr)
 
 
-def check_reach(experiments, plant: PlantParams) -> None:
+def check_reach(experiments, plant: PlantParams, anyway: str = SIMULATE_ANYWAY) -> None:
     """Refuse a reference that leaves the positions the stage reaches at the amplifier rails, naming the end
     of the stroke it passes and the fix: a span wider than the stroke needs a smaller pp; one past the upper
     end a lower offset (or pp), one past the lower end a higher offset (the papers' experiments have none:
-    for those the stroke, i.e. the rails, is the fix)."""
+    for those the stroke, i.e. the rails, is the fix); `anyway` is the way to run it all the same."""
     from piezo_smc.plants.pea import stroke
     lo, hi = stroke(plant)
     stroke_text = f"the {lo * 1e6:.4g}..{hi * 1e6:.4g} um the stage reaches at the amplifier rails (hysteresis included)"
-    anyway = f"or give {SIMULATE_ANYWAY} to see the saturation"
+    anyway = f"or give {anyway} to see the saturation"
     for e in experiments:
         x = e.reference(np.linspace(0, e.duration, 20001))
         low, high = float(x.min()), float(x.max())
@@ -166,3 +171,25 @@ def check_reach(experiments, plant: PlantParams) -> None:
                f"lower amplifier.rail_low (now {plant.amplifier.rail_low:g} V)")
         raise Unworkable(f"{e.name} goes down to {low * 1e6:.4g} um, below the lower end of {stroke_text}: {fix}, "
                          f"{anyway}")
+
+
+def check_run(runs, realizations: list[str], plant: PlantParams, spec: DesignSpec, sample_rate: float | None,
+              *, fixed_gains: bool, check: bool = True, c_law: bool = False, anyway: str = SIMULATE_ANYWAY) -> None:
+    """Every check before a run (`piezo_smc.run`, ``piezo-smc run``): the circuit can be built (when the analog
+    realization is asked), the ngspice callbacks and the ADC's code noise (warnings), a C compiler for a
+    generated C law (`c_law`); then, unless not `check`, the loop's poles when the design runs as given
+    (`fixed_gains`) and every reference run's reach. `runs` are the reference experiments of the run."""
+    if "analog" in realizations:
+        check_buildable(plant, spec)
+    if not runs:
+        return
+    warn_python_callbacks(realizations)
+    warn_code_noise(plant, spec, realizations, sample_rate)
+    if c_law and "dsp" in realizations:
+        from piezo_smc.support.native import compiler
+        compiler()
+    if not check:
+        return
+    if fixed_gains:                    # the rule's own designs are stable, or it says why not
+        check_loop(plant, spec, realizations, sample_rate, anyway)
+    check_reach(runs, plant, anyway)
