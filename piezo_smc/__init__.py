@@ -24,18 +24,19 @@ from typing import TYPE_CHECKING
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter", "Params", "PlantParams",
            "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
-           "calibrate", "codegen", "design", "executor", "experiment", "experiments", "params", "plant", "read_params",
-           "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board", "write_board", "write_netlists"]
+           "calibrate", "check_designs", "codegen", "design", "design_text", "executor", "experiment", "experiments",
+           "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board",
+           "write_board", "write_designs", "write_netlists"]
 
 if TYPE_CHECKING:                           # static tools see the names and their types
     from piezo_smc.compare.api.public import (REALIZATIONS, BoardVerdict, Design, DesignRejected, DesignRule,
                                               DesignSpec, EnsembleResult, ExperimentResult, Heartbeat, LoadSine,
                                               LoadStep, Metrics, Parameter, Params, PlantParams, Pulse, Rest,
                                               RunInfo, RunOptions, Sine, Statistic, TrackingResult, Triangle,
-                                              board_parts, calibrate, codegen, design, executor, experiment,
-                                              experiments, params, plant, read_params, run, simulate,
-                                              stale_netlists, sweep, verify, verify_board, write_board,
-                                              write_netlists)
+                                              board_parts, calibrate, check_designs, codegen, design, design_text,
+                                              executor, experiment, experiments, params, plant, read_params, run,
+                                              simulate, stale_netlists, sweep, verify, verify_board, write_board,
+                                              write_designs, write_netlists)
 
 
 def __getattr__(name: str):

@@ -52,8 +52,9 @@ from piezo_smc.support.config import ParameterError
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter", "Params", "PlantParams",
            "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
-           "calibrate", "codegen", "design", "executor", "experiment", "experiments", "params", "plant", "read_params",
-           "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board", "write_board", "write_netlists"]
+           "calibrate", "check_designs", "codegen", "design", "design_text", "executor", "experiment", "experiments",
+           "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board",
+           "write_board", "write_designs", "write_netlists"]
 
 
 @dataclass(frozen=True)
@@ -715,3 +716,27 @@ def write_board(folder: str | Path = "results-board", *, plant: PlantParams | No
     check_replaceable(folder)
     with atomic_dir(folder) as stage:
         return write(stage, plant, spec, board, tuple(models), temperature)
+
+
+def design_text(design: Design, plant: PlantParams | None = None) -> str:
+    """What ``piezo-smc design`` prints of `design` (a `design(...)`): the rule, the chosen figures and gains,
+    every case with its margins, the binding constraint and where the design came from."""
+    from piezo_smc.compare.run.design import design_text as text
+    return text(design, plant or PlantParams())
+
+
+def check_designs(folder: str | Path | None = None) -> list[tuple[str, bool, str]]:
+    """(file, passed, why) for every frozen design in `folder` (default the shipped ``designs/``,
+    `compare.run.design.FROZEN_DIR`), as ``piezo-smc design --check`` finds them: present and made for today's
+    inputs, every case of the rule stable within its M_s bound, the figures within the check's margin of a
+    fresh search's, the cases and parts it lists those its figures give."""
+    from piezo_smc.compare.run.design import FROZEN_DIR, check_frozen
+    return check_frozen(FROZEN_DIR if folder is None else Path(folder))
+
+
+def write_designs(folder: str | Path | None = None, *, executor=None) -> list[Path]:
+    """Search every frozen design afresh (the default plant and rule; minutes) and write its file into `folder`
+    (default ``designs/``), as ``piezo-smc design --write`` does; return the paths. Only files headed by
+    piezo-smc's mark are replaced, all together (`compare.run.design.write_frozen`)."""
+    from piezo_smc.compare.run.design import FROZEN_DIR, write_frozen
+    return write_frozen(FROZEN_DIR if folder is None else Path(folder), executor)

@@ -8,13 +8,14 @@ import time
 from dataclasses import replace
 
 from piezo_smc.compare.api.public import (NETLISTS_DIR, PCB_FILES, REALIZATIONS, PlantParams, RunOptions,
-                                          board_parts, calibrate, codegen, design, executor, params, read_params, run,
-                                          stale_netlists, sweep, verify_board, write_board, write_netlists)
-from piezo_smc.compare.cases import experiments as ex
+                                          board_parts, calibrate, check_designs, codegen, design, design_text,
+                                          executor, experiment, params, read_params, run, stale_netlists, sweep,
+                                          verify_board, write_board, write_designs, write_netlists)
+from piezo_smc.compare.api.public import experiments as experiment_names
+from piezo_smc.compare.cases.experiments import Experiment, select
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
                                           realization_options, system_options, warn_unused_options)
-from piezo_smc.compare.run import registry
 from piezo_smc.compare.run.console import emit
 
 #: The run options every command starts from (the sample rate, the op-amp ...: one source, `RunOptions`).
@@ -28,14 +29,14 @@ def cmd_run(args) -> int:
     if args.reference is not None and args.experiments:
         raise UsageError("--reference replaces the papers' experiments: give either --reference or --experiments")
     if args.reference is not None:
-        experiments = [ex.custom(parse_reference(args.reference))]
+        experiments = [experiment(parse_reference(args.reference)).entry]
     else:
-        experiments = [registry.REGISTRY[n] for n in ex.select(args.experiments, list(registry.REGISTRY))]
+        experiments = [experiment(n).entry for n in select(args.experiments, experiment_names())]
     if args.gains == "fixed" and args.params is not None:
         if "rule" in read_params(args.params).tables:
             raise UsageError(f"--gains fixed runs the [design] table as given, so the [rule] table of {args.params} "
                              "would be ignored: remove it or use --gains rule")
-    runs = [e for e in experiments if isinstance(e, ex.Experiment)]        # the reference runs
+    runs = [e for e in experiments if isinstance(e, Experiment)]        # the reference runs
     realizations = args.realizations or list(REALIZATIONS)
     warn_unused_options(args, realizations if runs else [], {e.system for e in experiments})
     values = None
@@ -176,7 +177,6 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_design(args) -> int:
-    from piezo_smc.compare.run.design import design_text
     check_choices(args)
     if args.write or args.check:
         return _frozen_designs(args)
@@ -201,18 +201,16 @@ def cmd_design(args) -> int:
 
 def _frozen_designs(args) -> int:
     """`design --write` / `design --check` on the frozen designs (default plant and rule only)."""
-    from piezo_smc.compare.run.design import FROZEN_DIR, check_frozen, write_frozen
     given = [f"--{n.replace('_', '-')}" for n in ("realization", "sample_rate", "delay", "opamp", "params")
              if getattr(args, n) not in (None, "analog")]
     if given:
         raise UsageError(f"{given[0]} does not apply to --write/--check: the frozen designs are the default "
                          "plant's and rule's (designs/*.toml)")
-    folder = args.dir or FROZEN_DIR
     if args.write:
-        for path in write_frozen(folder):
+        for path in write_designs(args.dir):
             print(f"wrote {path}")
         return EXIT_OK
-    results = check_frozen(folder)
+    results = check_designs(args.dir)
     for name, ok, why in results:
         print(f"{'PASS' if ok else 'FAIL'} {name}: {why}")
     return EXIT_OK if all(ok for _, ok, _ in results) else EXIT_FAILED

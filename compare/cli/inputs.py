@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from piezo_smc.compare.api.public import read_params
-from piezo_smc.compare.run import registry as ex
+from piezo_smc.compare.run.registry import SYSTEM_OPTIONS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -58,7 +58,7 @@ def check_choices(args) -> None:
         lo, hi = MAX_STEP_RANGE
         if not lo <= args.max_step <= hi:
             raise UsageError(f"--max-step {args.max_step:g}: must be between {lo:g} and {hi:g} s")
-    for _, option in ex.SYSTEM_OPTIONS:
+    for _, option in SYSTEM_OPTIONS:
         value = getattr(args, option.dest, None)
         if value is not None and value not in (choices := option.choices()):
             raise UsageError(f"{option.flag} {value!r}: unknown {option.noun}{did_you_mean(value, choices)}; "
@@ -85,7 +85,7 @@ def system_options(args) -> dict[str, dict]:
     """The options of each system given on the command line (`compare.run.comparison.Plan.system_options`),
     e.g. ``{"liu": {"parameter_set": "robust"}}`` for ``--liu-set robust``."""
     chosen: dict[str, dict] = {}
-    for system, option in ex.SYSTEM_OPTIONS:
+    for system, option in SYSTEM_OPTIONS:
         value = getattr(args, option.dest, None)
         if value is not None:
             chosen.setdefault(system.name, {})[option.keyword] = value
@@ -98,7 +98,7 @@ def warn_unused_options(args, realizations: list[str], systems: set[str]) -> Non
     given = [("--opamp", args.opamp, "analog" in realizations), ("--max-step", args.max_step, "analog" in realizations),
              ("--sample-rate", args.sample_rate, "dsp" in realizations),
              ("--dsp-law", args.dsp_law, "dsp" in realizations)]
-    given += [(option.flag, getattr(args, option.dest), system.name in systems) for system, option in ex.SYSTEM_OPTIONS]
+    given += [(option.flag, getattr(args, option.dest), system.name in systems) for system, option in SYSTEM_OPTIONS]
     for opt, value, used in given:
         if value is not None and not used:
             print(f"piezo-smc: warning: {opt} is ignored: no selected run uses it", file=sys.stderr)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 
-from piezo_smc.compare.cases import experiments as ex
+from piezo_smc.compare.cases.experiments import UnknownExperiment
 from piezo_smc.compare.cases.references import ReferenceError
 from piezo_smc.compare.cli.inputs import EXIT_FAILED, EXIT_OK, EXIT_USAGE, UsageError
 from piezo_smc.compare.cli.parser import build_parser
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as exc:
             raise StdoutLost(f"cannot write to standard output ({exc.strerror or exc})") from None
         return code
-    except (ParameterError, ReferenceError, ex.UnknownExperiment, OutputError, UsageError,
+    except (ParameterError, ReferenceError, UnknownExperiment, OutputError, UsageError,
             OperatingPointError) as exc:                  # a model on which no operating point is found
         say(f"piezo-smc: error: {one_line(str(exc))}")
         return EXIT_USAGE

@@ -7,7 +7,7 @@ import fnmatch
 import math
 from pathlib import Path
 
-from piezo_smc.compare.run import registry as ex
+from piezo_smc.compare.run.registry import REGISTRY, SYSTEM_OPTIONS
 from piezo_smc.compare.cli import commands
 from piezo_smc.compare.cli.commands import DEFAULTS
 from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean
@@ -108,7 +108,7 @@ def _floats(text: str) -> list[float]:
 
 
 def _realizations(text: str) -> list[str]:
-    from piezo_smc.compare.run.runner import REALIZATIONS
+    from piezo_smc.compare.api.public import REALIZATIONS
     names = _tokens(text)
     bad = [n for n in names if n not in REALIZATIONS]
     if bad or not names:
@@ -120,7 +120,7 @@ def _realizations(text: str) -> list[str]:
 
 def _experiments(text: str) -> list[str]:
     """Experiment names or globs (any case), each matching at least one experiment."""
-    known = list(ex.REGISTRY)
+    known = list(REGISTRY)
     patterns = _tokens(text)
     for pattern in patterns:
         if not any(fnmatch.fnmatchcase(k.lower(), pattern.lower()) for k in known):
@@ -161,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="separated by commas or spaces: ideal,analog,dsp (default: all three)")
     run.add_argument("--experiments", type=_experiments, action=_List, metavar="NAME_OR_GLOB",
                      help=f"experiment names or globs, separated by commas or spaces (default: all): "
-                          f"{', '.join(ex.REGISTRY)}")
+                          f"{', '.join(REGISTRY)}")
     run.add_argument("--reference", metavar="KIND:key=value,...",
                      help="your own reference instead of the paper's, SI values, "
                           "e.g. sine:pp=20e-6,f=10 (kinds: sine, triangle, pulse, heartbeat)")
@@ -176,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--max-step", type=_positive(float), metavar="SECONDS",
                      help=f"analog: ngspice transient max step [s] between 1e-07 and 0.001 (default {DEFAULTS.max_step:g}; noise-free runs "
                           "keep their error up to 1e-4 and run 4x faster, see docs/analog.md)")
-    for _, option in ex.SYSTEM_OPTIONS:
+    for _, option in SYSTEM_OPTIONS:
         run.add_argument(option.flag, metavar="NAME", help=option.help)
     run.add_argument("--seeds", type=_positive(int, maximum=MAX_SEEDS), default=None, metavar="N",
                      help=f"noise seeds per noisy figure (default {DEFAULTS.seeds}): every row is the mean over seeds s..s+N-1, "
