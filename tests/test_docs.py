@@ -31,14 +31,16 @@ def test_the_site_builds_without_warnings(tmp_path):
     assert len(rows) == 6 and all(row in findings for row in rows)     # the README's table, one source
 
 
-def test_the_reference_documents_every_public_function_and_type():
-    """Each name of `piezo_smc.__all__` defined by the API or the result module has its `:::` entry in
-    docs/api.md (the rest are the parameter and reference types of the layers, documented there)."""
-    from piezo_smc.compare.api import public
-    documented = set(re.findall(r"^::: piezo_smc\.[\w.]+\.(\w+)$", (ROOT / "docs" / "api.md").read_text(), re.M))
-    own = {n for n in ps.__all__ if getattr(getattr(ps, n), "__module__", "") in
-           (public.__name__, "piezo_smc.laws.result")}
-    assert own and own <= documented, own - documented
+def test_the_reference_documents_every_public_name():
+    """Each name of `piezo_smc.__all__` has its `:::` entry in docs/api.md, at the object `ps` gives (so the
+    strict build renders its docstring and its members' docstrings, and a name added to the API without its
+    entry fails here)."""
+    import importlib
+    entries = re.findall(r"^::: (piezo_smc\.[\w.]+)\.(\w+)$", (ROOT / "docs" / "api.md").read_text(), re.M)
+    documented = {name: getattr(importlib.import_module(module), name) for module, name in entries}
+    missing = [n for n in ps.__all__ if n not in documented]
+    assert not missing, missing
+    assert all(documented[n] is getattr(ps, n) for n in ps.__all__)
 
 
 def test_the_readme_points_to_the_api_docs():

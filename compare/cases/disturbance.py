@@ -73,7 +73,7 @@ class LoadStep:
         return self.level * np.clip((np.asarray(t, float) - self.at) / self.rise, 0.0, 1.0)
 
     def kinks(self, duration: float) -> list[float]:
-        """The ramp's corners in [0, duration] [s] (breakpoints for ngspice)."""
+        """The ramp's corners from 0 to `duration` [s] (breakpoints for ngspice)."""
         return [k for k in (self.at, self.at + self.rise) if k <= duration]
 
 

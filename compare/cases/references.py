@@ -48,7 +48,7 @@ class Triangle(_Periodic):
     """Symmetric triangle from `offset` up to `offset + pp` and back, frequency f [Hz]."""
 
     def kinks(self, duration: float) -> list[float]:
-        """The corners in [0, duration] [s] (where the slope turns), for the solver's breakpoints."""
+        """The corners from 0 to `duration` [s] (where the slope turns), for the solver's breakpoints."""
         half = 0.5 * self.period
         return [k * half for k in range(1, int(duration / half + 1e-9) + 1)]
 
