@@ -64,6 +64,19 @@ def test_every_page_the_readme_links_is_in_the_sites_nav():
     assert linked <= nav and all((ROOT / "docs" / page).is_file() for page in linked), linked - nav
 
 
+@pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_every_example_uses_the_public_api_only(script):
+    """An example imports the package only as ``import piezo_smc as ps`` and names only `ps.__all__`'s names."""
+    import ast
+    tree = ast.parse(script.read_text())
+    ours = [a for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names if a.name.startswith("piezo_smc")]
+    assert [(a.name, a.asname) for a in ours] == [("piezo_smc", "ps")]
+    assert not [n.module for n in ast.walk(tree)
+                if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("piezo_smc")]
+    used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and getattr(n.value, "id", "") == "ps"}
+    assert used and used <= set(ps.__all__), used - set(ps.__all__)
+
+
 def _printed_block(page: str) -> list[str]:
     """The lines of the ```text block after "It prints" in docs/`page`."""
     text = (ROOT / "docs" / page).read_text()

@@ -130,7 +130,10 @@ def test_a_short_run_from_the_wheel(installed):
 @pytest.mark.slow
 @pytest.mark.ngspice
 def test_the_api_example_from_the_wheel(installed):
+    """The example prints from the wheel the table docs/examples.md shows: the frozen designs' figures and
+    errors (seeded runs: the same digits)."""
     python, _, work, _, _ = installed
     shutil.copy(ROOT / "examples" / "three_realizations.py", work)
     printed = _run([python, "three_realizations.py"], cwd=work).stdout
-    assert [line.split()[0] for line in printed.splitlines()[1:4]] == ["ideal", "analog", "dsp"], printed
+    shown = (ROOT / "docs" / "examples.md").read_text().split("It prints", 1)[1].split("```text\n", 1)[1]
+    assert printed.splitlines()[:4] == shown.split("```", 1)[0].splitlines(), printed

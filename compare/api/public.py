@@ -688,8 +688,8 @@ def write_board(folder: str | Path = "results-board", *, plant: PlantParams | No
     holds, ``board.net`` (a KiCad netlist), ``schematics/``, the closed loop's own noise at the stage by ngspice
     ``.noise`` (``noise.csv``, ``noise.png``: the board's op-amp and each of `noise_opamps`, a name or a vendor
     ``FILE.lib:SUBCKT``) beside the sensor's, and the static error over `temperature` (LOW, HIGH) [C]
-    (``drift.csv``); ``board.md`` says it in words, which it returns (the files: `PCB_FILES`). `design`: default the frozen board's;
-    `board`: its parts (`board_parts`; default the shipped BOM)."""
+    (``drift.csv``); ``board.md`` says it in words, which it returns (the files: `PCB_FILES`). `design`:
+    default the frozen board's; `board`: its parts (`board_parts`; default the shipped BOM)."""
     from piezo_smc.circuits.opamps import OPAMPS
     from piezo_smc.circuits.vendor import VendorModelError, check_loads, vendor_opamp
     from piezo_smc.compare.run.board import write_board as write

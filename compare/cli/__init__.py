@@ -3,5 +3,7 @@
 texts (`parser`), the checks of what was typed and the exit codes 0/1/2 (`inputs`; 130 is
 `compare.run.console`'s), and one function per subcommand (`commands`).
 
-Owns argument parsing and exit codes only; imports `run`, `report` and `cases`, and no room imports it.
+Owns argument parsing and exit codes only: every command calls the public API (`compare.api`), and from the
+rooms and layers below it takes only what checks the options typed, the constants its help shows, the error
+types of its exit codes and the terminal's output (`tests/test_cli_api_client.py`). No room imports it.
 """
