@@ -4,6 +4,9 @@ site_name: piezo-smc
 site_description: SMC + disturbance-observer control of a piezo stage, as op-amp circuits (ngspice) and as DSP code
 docs_dir: docs
 site_dir: site
+# Pulled into speed.md by a snippet (scripts/benchmark.py writes it), not a page of its own.
+exclude_docs: |
+  speed_profile.md
 nav:
   - Home: index.md
   - What it finds: findings.md
