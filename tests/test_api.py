@@ -92,6 +92,16 @@ def test_a_design_past_the_rules_bound_is_refused():
         public.check_design(realization, ps.design(realization).spec)
 
 
+def test_the_refusal_names_an_unstable_case_before_one_past_the_bound():
+    """The frozen DSP design with K x4: M_s 6.7 at the loop gain x0.8, unstable linearized at x1 and x1.25
+    (measured); the message names the unstable case, not the first case the rule lists."""
+    bold = replace(ps.design("dsp").spec, gain_scale=4 * ps.design("dsp").spec.gain_scale)
+    with pytest.raises(ps.DesignRejected, match=r"dsp loop .* is unstable \(its slowest mode grows at [\d.]+ 1/s\) "
+                                                 r"at a = 0, loop gain x1 \(6 of 6 cases .* with "
+                                                 r"design\.gain_scale = 0\.9752 \(its design's 0\.2438\);"):
+        ps.simulate("dsp", REFERENCE, design=bold)
+
+
 def test_the_lower_level_simulations_take_no_default_design():
     """`simulate_dsp(reference, duration, plant)` once ran the hand-picked gains silently: now it asks."""
     from piezo_smc.discrete.loop import simulate_dsp

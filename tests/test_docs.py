@@ -77,20 +77,32 @@ def test_every_example_uses_the_public_api_only(script):
     assert used and used <= set(ps.__all__), used - set(ps.__all__)
 
 
-def _printed_block(page: str) -> list[str]:
-    """The lines of the ```text block after "It prints" in docs/`page`."""
-    text = (ROOT / "docs" / page).read_text()
-    return text.split("It prints", 1)[1].split("```text\n", 1)[1].split("```", 1)[0].splitlines()
+def _printed_block(page: str, script: str) -> list[str]:
+    """The lines of the ```text block after "It prints" in the section of docs/`page` that shows `script`
+    (none: the page quotes no output of it)."""
+    section = (ROOT / "docs" / page).read_text().split(f'--8<-- "examples/{script}"', 1)[1].split("\n## ", 1)[0]
+    if "It prints" not in section:
+        return []
+    return section.split("It prints", 1)[1].split("```text\n", 1)[1].split("```", 1)[0].splitlines()
+
+
+def test_the_examples_page_quotes_the_output_of_its_scripts():
+    """The page shows every script of examples/, and quotes the output of those two (the test below compares
+    it with what they print)."""
+    page = (ROOT / "docs" / "examples.md").read_text()
+    assert all(f'--8<-- "examples/{p.name}"' in page for p in EXAMPLES)
+    quoted = [p.name for p in EXAMPLES if _printed_block("examples.md", p.name)]
+    assert {"three_realizations.py", "unstable_design.py"} <= set(quoted), quoted
 
 
 @pytest.mark.slow
 @pytest.mark.ngspice
 @pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
 def test_every_example_runs(script, tmp_path):
-    """Each script in examples/ runs as a user would run it (from another folder); the one the examples page
-    quotes prints that table (the runs are seeded: the same digits on every run)."""
+    """Each script in examples/ runs as a user would run it (from another folder); those the examples page
+    quotes print what it quotes (the runs are seeded: the same digits on every run)."""
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     assert out.stdout.strip()
-    if script.name == "three_realizations.py":
-        assert out.stdout.splitlines()[:4] == _printed_block("examples.md")
+    quoted = _printed_block("examples.md", script.name)
+    assert out.stdout.splitlines()[:len(quoted)] == quoted

@@ -152,15 +152,15 @@ def _loop_model(realization: str, plant: PlantParams, options: RunOptions):
 def check_design(realization: str, spec: DesignSpec, *, plant: PlantParams | None = None,
                  options: RunOptions | None = None, rule: DesignRule | None = None) -> None:
     """Refuse `spec` for `realization` with a `DesignRejected` unless every case of the design rule holds on
-    that realization's loop (stable, M_s within the rule's bound): the message names the case, and the figures
-    that differ from the realization's own design."""
+    that realization's loop (stable, M_s within the rule's bound): the message names the worst case (an
+    unstable one before any M_s past the bound), and the figures that differ from the realization's own design."""
     plant, options, rule = plant or PlantParams(), options or RunOptions(), rule or DesignRule()
     model = _loop_model(realization, plant, options)
     margins = assess(model, plant, spec, rule)
     bad = [c for c in margins if not (c.stable and c.sensitivity_peak <= rule.max_sensitivity)]
     if not bad:
         return
-    worst = bad[0]
+    worst = next((c for c in bad if not c.stable), None) or max(bad, key=lambda c: c.sensitivity_peak)
     why = (f"is unstable (its slowest mode grows at {-worst.decay:.4g} 1/s)" if not worst.stable else
            f"has M_s {worst.sensitivity_peak:.4g}, above the rule's bound {rule.max_sensitivity:g},")
     try:
