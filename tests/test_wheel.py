@@ -1,5 +1,5 @@
 """The wheel is the tool: built from the checkout, installed into a fresh virtual environment outside it, it
-checks its frozen designs and its netlists, runs an experiment and the API example.
+checks its frozen designs and its netlists, runs an experiment and the API examples.
 
 The wheel is built by pip in its isolated build environment (setuptools>=77 of pyproject's build-system, from
 PyPI or pip's cache, as `make install` gets it), from a copy of the checkout's files. The fresh environment
@@ -129,11 +129,13 @@ def test_a_short_run_from_the_wheel(installed):
 
 @pytest.mark.slow
 @pytest.mark.ngspice
-def test_the_api_example_from_the_wheel(installed):
-    """The example prints from the wheel the table docs/examples.md shows: the frozen designs' figures and
-    errors (seeded runs: the same digits)."""
+@pytest.mark.parametrize("script", ["three_realizations.py", "unstable_design.py"])
+def test_the_api_examples_from_the_wheel(installed, script):
+    """The examples print from the wheel what docs/examples.md shows: the frozen designs' figures and errors,
+    and the refusal of a design the rule rejects (seeded runs: the same digits)."""
     python, _, work, _, _ = installed
-    shutil.copy(ROOT / "examples" / "three_realizations.py", work)
-    printed = _run([python, "three_realizations.py"], cwd=work).stdout
-    shown = (ROOT / "docs" / "examples.md").read_text().split("It prints", 1)[1].split("```text\n", 1)[1]
-    assert printed.splitlines()[:4] == shown.split("```", 1)[0].splitlines(), printed
+    shutil.copy(ROOT / "examples" / script, work)
+    printed = _run([python, script], cwd=work).stdout
+    section = (ROOT / "docs" / "examples.md").read_text().split(f'--8<-- "examples/{script}"', 1)[1]
+    shown = section.split("It prints", 1)[1].split("```text\n", 1)[1].split("```", 1)[0].splitlines()
+    assert printed.splitlines()[:len(shown)] == shown, printed
