@@ -31,14 +31,16 @@ def test_the_site_builds_without_warnings(tmp_path):
     assert len(rows) == 6 and all(row in findings for row in rows)     # the README's table, one source
 
 
-def test_the_reference_documents_every_public_function_and_type():
-    """Each name of `piezo_smc.__all__` defined by the API or the result module has its `:::` entry in
-    docs/api.md (the rest are the parameter and reference types of the layers, documented there)."""
-    from piezo_smc.compare.api import public
-    documented = set(re.findall(r"^::: piezo_smc\.[\w.]+\.(\w+)$", (ROOT / "docs" / "api.md").read_text(), re.M))
-    own = {n for n in ps.__all__ if getattr(getattr(ps, n), "__module__", "") in
-           (public.__name__, "piezo_smc.laws.result")}
-    assert own and own <= documented, own - documented
+def test_the_reference_documents_every_public_name():
+    """Each name of `piezo_smc.__all__` has its `:::` entry in docs/api.md, at the object `ps` gives (so the
+    strict build renders its docstring and its members' docstrings, and a name added to the API without its
+    entry fails here)."""
+    import importlib
+    entries = re.findall(r"^::: (piezo_smc\.[\w.]+)\.(\w+)$", (ROOT / "docs" / "api.md").read_text(), re.M)
+    documented = {name: getattr(importlib.import_module(module), name) for module, name in entries}
+    missing = [n for n in ps.__all__ if n not in documented]
+    assert not missing, missing
+    assert all(documented[n] is getattr(ps, n) for n in ps.__all__)
 
 
 def test_the_readme_points_to_the_api_docs():
@@ -62,20 +64,45 @@ def test_every_page_the_readme_links_is_in_the_sites_nav():
     assert linked <= nav and all((ROOT / "docs" / page).is_file() for page in linked), linked - nav
 
 
-def _printed_block(page: str) -> list[str]:
-    """The lines of the ```text block after "It prints" in docs/`page`."""
-    text = (ROOT / "docs" / page).read_text()
-    return text.split("It prints", 1)[1].split("```text\n", 1)[1].split("```", 1)[0].splitlines()
+@pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_every_example_uses_the_public_api_only(script):
+    """An example imports the package only as ``import piezo_smc as ps`` and names only `ps.__all__`'s names."""
+    import ast
+    tree = ast.parse(script.read_text())
+    ours = [a for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names if a.name.startswith("piezo_smc")]
+    assert [(a.name, a.asname) for a in ours] == [("piezo_smc", "ps")]
+    assert not [n.module for n in ast.walk(tree)
+                if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("piezo_smc")]
+    used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and getattr(n.value, "id", "") == "ps"}
+    assert used and used <= set(ps.__all__), used - set(ps.__all__)
+
+
+def _printed_block(page: str, script: str) -> list[str]:
+    """The lines of the ```text block after "It prints" in the section of docs/`page` that shows `script`
+    (none: the page quotes no output of it)."""
+    section = (ROOT / "docs" / page).read_text().split(f'--8<-- "examples/{script}"', 1)[1].split("\n## ", 1)[0]
+    if "It prints" not in section:
+        return []
+    return section.split("It prints", 1)[1].split("```text\n", 1)[1].split("```", 1)[0].splitlines()
+
+
+def test_the_examples_page_quotes_the_output_of_its_scripts():
+    """The page shows every script of examples/, and quotes the output of those two (the test below compares
+    it with what they print)."""
+    page = (ROOT / "docs" / "examples.md").read_text()
+    assert all(f'--8<-- "examples/{p.name}"' in page for p in EXAMPLES)
+    quoted = [p.name for p in EXAMPLES if _printed_block("examples.md", p.name)]
+    assert {"three_realizations.py", "unstable_design.py"} <= set(quoted), quoted
 
 
 @pytest.mark.slow
 @pytest.mark.ngspice
 @pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
 def test_every_example_runs(script, tmp_path):
-    """Each script in examples/ runs as a user would run it (from another folder); the one the examples page
-    quotes prints that table (the runs are seeded: the same digits on every run)."""
+    """Each script in examples/ runs as a user would run it (from another folder); those the examples page
+    quotes print what it quotes (the runs are seeded: the same digits on every run)."""
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     assert out.stdout.strip()
-    if script.name == "three_realizations.py":
-        assert out.stdout.splitlines()[:4] == _printed_block("examples.md")
+    quoted = _printed_block("examples.md", script.name)
+    assert out.stdout.splitlines()[:len(quoted)] == quoted
