@@ -222,7 +222,8 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
     Returns
     -------
     TrackingResult; signals: ueq, du [V], mode (`Mode` values), side (+1 forward, -1 backward),
-    V_pzt, V_vcm_f, V_vcm_b [V]; metadata['moves']: one dict per move (`Move` fields).
+    V_pzt, V_vcm_f, V_vcm_b [V]; metadata['moves']: one dict per move (`Move` fields); metadata['latch_held']:
+    `DualSwitch.latch_held` at the end (False: the same run with ``dual.latch`` False is this run).
     """
     pl = ThreeBodyPlant(plant, cfg.dt_plant)
     ctl = DualController(pl, design, ifc, cfg, dual)
@@ -246,5 +247,6 @@ def run_dual(plant: VCMPlantParams, design: IVSCDesign, ifc: IFCDesign, cfg: Sam
         pl.advance(delay(u), cfg.T)
     moves = [asdict(m) | {"phase": m.phase.value} for m in ctl.moves]
     return TrackingResult(rec["t"], rec["r"], rec["x"], rec["y"], rec["u"],
-                          {"realization": "dsp", "fs_Hz": cfg.fs, "moves": moves},
+                          {"realization": "dsp", "fs_Hz": cfg.fs, "moves": moves,
+                           "latch_held": ctl.switch.latch_held},
                           {k: rec[k] for k in keys[5:]})

@@ -35,6 +35,11 @@ class DualSwitch:
     eps : float  [m]  rough/fine switching error (10 um, Eq. 15)
     tol : float  [m]  final accuracy (10 nm)
     latch : bool  keep the fine stage once entered (the suite) or follow Eq. 15 every sample (the paper)
+
+    Attributes
+    ----------
+    latch_held : bool  True once the latch kept a fine or done mode where Eq. 15 gave sw = 1: until then
+        a switch without the latch has returned the same modes from the same inputs
     """
 
     def __init__(self, eps: float, tol: float, latch: bool = True):
@@ -43,6 +48,7 @@ class DualSwitch:
         self.latch = latch
         self.mode = Mode.ROUGH
         self._r: float | None = None
+        self.latch_held = False
 
     def update(self, r: float, X1: float, at_rest: bool) -> Mode:
         """Mode for reference ``r`` [m], measured position ``X1`` [m] and whether the table rests."""
@@ -51,8 +57,11 @@ class DualSwitch:
             self.mode = Mode.ROUGH
         e = abs(r - X1)
         sw = switch_sw(r, X1, self.eps)
-        if not self.latch and sw == 1:
-            self.mode = Mode.ROUGH
+        if sw == 1 and self.mode is not Mode.ROUGH:
+            if self.latch:
+                self.latch_held = True
+            else:
+                self.mode = Mode.ROUGH
         if self.mode is Mode.ROUGH and sw == 0:
             self.mode = Mode.FINE
         if self.mode is Mode.FINE and e <= self.tol and at_rest:

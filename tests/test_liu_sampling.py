@@ -1,6 +1,7 @@
 """The Liu laws as sampled code: Eq. 15 without the latch, the compute delay, the sample-rate sweep."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ import pytest
 from piezo_smc.compare import liu
 from piezo_smc.compare.liu import sampling
 from piezo_smc.discrete.vcm_dsp import CommandDelay, SampledConfig
+from piezo_smc.discrete.vcm_dual import run_dual
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_switch import DualSwitch, Mode
 
@@ -17,10 +19,27 @@ def test_eq15_without_latch_returns_to_the_rough_stage():
     for sw in (latched, printed):
         assert sw.update(450e-6, 0.0, False) is Mode.ROUGH
         assert sw.update(450e-6, 445e-6, False) is Mode.FINE
+    assert not latched.latch_held
     # an excursion out of the 10 um band after the switch: only Eq. 15 as printed restarts the IVSC
     assert latched.update(450e-6, 430e-6, False) is Mode.FINE
     assert printed.update(450e-6, 430e-6, False) is Mode.ROUGH
+    assert latched.latch_held and not printed.latch_held
     assert printed.update(450e-6, 449.995e-6, True) is Mode.DONE
+
+
+def test_run_whose_latch_never_held_is_the_no_latch_run():
+    """The latch is the switch's only difference: a run it never acted in is the no-latch run to the bit
+    (what lets `sampling.dual_rows` reuse liu-fig15's own run)."""
+    s = liu.get_set("stated")
+    cfg = SampledConfig(dt_plant=2e-7)
+    a = run_dual(s.plant, s.fig15, s.ifc, cfg, [(0.0, 450e-6)], 1.2, s.dual)
+    b = run_dual(s.plant, s.fig15, s.ifc, cfg, [(0.0, 450e-6)], 1.2, replace(s.dual, latch=False))
+    assert a.metadata["latch_held"] is False and b.metadata["latch_held"] is False
+    assert a.metadata["moves"][0]["t_done"] is not None           # the move went through rough, fine and done
+    for k in ("position", "measured", "control"):
+        assert np.array_equal(getattr(a, k), getattr(b, k))
+    assert all(np.array_equal(a.signals[k], b.signals[k]) for k in a.signals)
+    assert a.metadata["moves"] == b.metadata["moves"]
 
 
 def test_command_delay():

@@ -20,7 +20,7 @@ from piezo_smc.compare.liu.fig15_moves import run_moves
 from piezo_smc.compare.liu.fig15_seeds import SEEDS, T_END_FORWARD_S, seed_rows, seeds_markdown
 from piezo_smc.compare.liu.fig15_sensitivity import flips, sensitivity_markdown, sensitivity_rows
 from piezo_smc.compare.liu.fig15_settling import settling_markdown, settling_rows
-from piezo_smc.compare.liu.sampling import dual_markdown, dual_rows
+from piezo_smc.compare.liu.sampling import T_NO_LATCH_S, dual_markdown, dual_rows
 from piezo_smc.compare.liu.sets import PAPER_SETS, LiuSet, fig15_variants
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
@@ -74,9 +74,9 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     t0, s, out_dir = start(out_dir, parameter_set)
     cfg = SampledConfig(dt_plant=DT_FIG15)
     t_end = T_END_QUICK if quick else T_END
-    rows, traces = [], {}
+    rows, traces, runs = [], {}, {}
     for variant, vs in fig15_variants(s).items():
-        tr, moves = run_moves(vs, cfg, t_end)
+        tr, moves = runs[variant] = run_moves(vs, cfg, t_end)
         traces[variant] = tr
         rows += [row("liu-fig15", "dsp", parameter_set=s.name, variant=variant, **mv,
                      **({f"paper_{k}_s": v for k, v in FIG15_FORWARD_S.items()} if mv["direction"] == "forward" else {}))
@@ -84,7 +84,7 @@ def run_fig15(out_dir: Path, parameter_set: str = PAPER_SETS[0], quick: bool = F
     sens = [] if quick else sensitivity_rows(s, cfg, t_end)
     seeds = [] if quick else seed_rows(s, cfg, T_END_FORWARD_S, range(1, SEEDS + 1))
     settling = [] if quick else settling_rows(s, cfg)
-    sampled = [] if quick else dual_rows(s, cfg)
+    sampled = [] if quick else dual_rows(s, cfg, runs["suite"] if t_end == T_NO_LATCH_S else None)
     for r in rows:
         if r["variant"] == "suite":
             mark_fragility(r, sens, seeds)

@@ -61,15 +61,22 @@ def ivsc_markdown(rows: list[dict]) -> str:
                         f"{T_IVSC_S:g} s?"], table))
 
 
-def dual_rows(s: LiuSet, cfg: SampledConfig) -> list[dict]:
+def dual_rows(s: LiuSet, cfg: SampledConfig, latched=None) -> list[dict]:
     """liu-fig15 rows: the `suite` forward move per (fs, delay) of `DUAL_GRID` (the PZT pulse is one sample
-    long, so its width follows fs), and both moves with Eq. 15 as printed (no latch)."""
+    long, so its width follows fs), and both moves with Eq. 15 as printed (no latch).
+
+    ``latched``: ``run_moves(s, cfg, T_NO_LATCH_S)`` if already run, or None.  Where its latch never held
+    a mode (``metadata['latch_held']`` False) it is the no-latch run itself, sample for sample, and is not
+    run again."""
     rows = []
     for fs, delay in DUAL_GRID:
         _, (mv,) = run_moves(s, replace(cfg, fs=fs, delay_samples=delay), T_DUAL_S)
         rows.append(row("liu-fig15", "dsp", parameter_set=s.name, variant=f"suite, {fs:g} Hz, delay {delay}",
                         fs_Hz=fs, delay_samples=delay, **mv, chatters=mv["fine_entries"] > 1))
-    tr, moves = run_moves(replace(s, dual=replace(s.dual, latch=False)), cfg, T_NO_LATCH_S)
+    if latched is not None and not latched[0].metadata["latch_held"]:
+        tr, moves = latched
+    else:
+        tr, moves = run_moves(replace(s, dual=replace(s.dual, latch=False)), cfg, T_NO_LATCH_S)
     changes = int(np.count_nonzero(np.diff(tr.signals["mode"]) != 0))
     rows += [row("liu-fig15", "dsp", parameter_set=s.name, variant="suite, Eq. 15 without latch", **mv,
                  chatters=mv["fine_entries"] > 1, mode_changes=changes) for mv in moves]
