@@ -32,7 +32,7 @@ netlists: install
 	$(VENV)/bin/piezo-smc netlists
 
 docs: install
-	$(VENV)/bin/mkdocs build --strict --site-dir site
+	$(PY) -m mkdocs build --strict --site-dir site
 
 install: system-deps $(STAMP)
 
