@@ -46,7 +46,8 @@ from piezo_smc.discrete.codegen import LawTarget, dac_code_stats, describe_gains
 from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
 from piezo_smc.discrete.law import check_delay, check_method, check_rate, discrete_law
 from piezo_smc.discrete.platform import DEFAULT_DELAY
-from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
+from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, TrackingResult, output_grid, required_design, run_info,
+                                   sampled)
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.support.config import ParameterError
 from piezo_smc.support.kernels import rk4_stage
@@ -107,8 +108,9 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
     [N] per global sub-step (held over it; empty: none), entering through the map's column `Gf`."""
     loaded = f_sub.shape[0] > 0
     target = min(max(p[7] * u, p[10]), p[11])
+    phase = i % out_every                     # (i + j) % out_every, counted (no division a sub-step)
     for j in range(n):
-        if (i + j) % out_every == 0 and i + j <= n_total:
+        if phase == 0 and i + j <= n_total:
             rec[r, 0] = s[0]
             rec[r, 1] = s[4] + noise_at(noise, rate, (i + j) * hs)
             rec[r, 2] = u
@@ -137,6 +139,9 @@ def _exact_steps(s, u, hs, n, p, Phi, G, e_a, i, out_every, n_total, rec, r, noi
             else:
                 s[4] = acc
         s[2] = h1
+        phase += 1
+        if phase == out_every:
+            phase = 0
     return r
 
 
@@ -381,7 +386,7 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
     rec, adc_codes, dac_codes = _python_law_run(reference, args, nc)
     wall = _time.perf_counter() - start
     n_out = int(math.floor(duration / OUTPUT_STEP * (1 + 1e-12))) + 1
-    t = np.arange(n_out) * OUTPUT_STEP
+    t = output_grid(n_out)
     extra, signals = {}, {}
     if law != "python":
         c = c_law(g, T, method, LAWS[law], adc, dac, plant.sensor.sensitivity, firmware)

@@ -28,7 +28,8 @@ from typing import Callable
 import numba
 import numpy as np
 
-from piezo_smc.laws.result import OUTPUT_STEP, StartUps, TrackingResult, required_design, run_info, sampled
+from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, TrackingResult, output_grid, required_design, run_info,
+                                   sampled)
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, blocks, controller, design, without_observer
 from piezo_smc.support.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
@@ -40,10 +41,10 @@ IDEAL_STEP = 5e-6
 
 
 @numba.njit(cache=True, inline="always")
-def _law_output(s, t, xd, C, D, noise, rate):
-    """(the control u [V], the measured position x_m [m]) of the joint state `s` at time `t` [s]."""
+def _law_output(s, n, xd, C, D):
+    """(the control u [V], the measured position x_m [m]) of the joint state `s` with the sensor noise `n` [m]."""
     npl = N_STATES
-    xm = s[4] + noise_at(noise, rate, t)
+    xm = s[4] + n
     u = D[0, 0] * xd + D[0, 1] * xm
     for j in range(C.shape[1]):
         u += C[0, j] * s[npl + j]
@@ -51,14 +52,13 @@ def _law_output(s, t, xd, C, D, noise, rate):
 
 
 @numba.njit(cache=True)
-def _loop_rhs(s, t, xd, f_ext, A, B, C, D, p, noise, rate, out, plant_out, drive):
-    """Joint derivative of [plant state, law state] into `out` under the load force `f_ext` [N]; returns the
-    control u [V].
+def _loop_rhs(s, u, xm, xd, f_ext, A, B, p, out, plant_out, drive):
+    """Joint derivative of [plant state, law state] into `out` for the control `u` [V] and the measured position
+    `xm` [m] of `s` (`_law_output`) under the load force `f_ext` [N].
 
     The plant is driven by u itself when `drive` is NaN, else by `drive` (the delayed u)."""
     npl = N_STATES
     nc = A.shape[0]
-    u, xm = _law_output(s, t, xd, C, D, noise, rate)
     plant_rhs(s, u if math.isnan(drive) else drive, f_ext, p, plant_out)
     for j in range(npl):
         out[j] = plant_out[j]
@@ -67,7 +67,6 @@ def _loop_rhs(s, t, xd, f_ext, A, B, C, D, p, noise, rate, out, plant_out, drive
         for j in range(nc):
             acc += A[i, j] * s[npl + j]
         out[npl + i] = acc
-    return u
 
 
 @numba.njit(cache=True)
@@ -75,24 +74,36 @@ def _simulate(s, A, B, C, D, p, xd_half, f_half, noise, rate, dt, n_steps, out_e
               u_hist):
     """Steps `start` .. `stop` - 1 of the run from the joint state `s` at step `start` (advanced in place):
     each records its row into `rec` (x, xm, u, xd; every `out_every` steps) and its control into `u_hist`,
-    then advances `s` by one step; step `n_steps` records only. Returns the rows written so far."""
+    then advances `s` by one step; step `n_steps` records only. Returns the rows written so far.
+
+    The noise is read once per stage time (the two middle stages share theirs) and the first stage's control is
+    the one recorded, computed once: the same values as one evaluation a use."""
     n = s.shape[0]
     k = np.empty((4, n))
     y = np.empty(n)
     po = np.empty(N_STATES)
+    stage_noise = np.empty(4)
     r = (start + out_every - 1) // out_every
+    phase = start % out_every                    # i % out_every, counted
     for i in range(start, stop):
         t = i * dt
-        u = _law_output(s, t, xd_half[2 * i], C, D, noise, rate)[0]
+        stage_noise[0] = noise_at(noise, rate, t + RK4_NODES[0] * dt)
+        u, xm = _law_output(s, stage_noise[0], xd_half[2 * i], C, D)
         u_hist[i] = u
-        if i % out_every == 0:
+        if phase == 0:
             rec[r, 0] = s[0]
-            rec[r, 1] = s[4] + noise_at(noise, rate, t)
+            rec[r, 1] = xm
             rec[r, 2] = u
             rec[r, 3] = xd_half[2 * i]
             r += 1
+        phase += 1
+        if phase == out_every:
+            phase = 0
         if i == n_steps:
             break
+        stage_noise[1] = noise_at(noise, rate, t + RK4_NODES[1] * dt)
+        stage_noise[2] = stage_noise[1]
+        stage_noise[3] = noise_at(noise, rate, t + RK4_NODES[3] * dt)
         y[:] = s
         for q in range(4):
             drive = math.nan
@@ -102,8 +113,9 @@ def _simulate(s, A, B, C, D, p, xd_half, f_half, noise, rate, dt, n_steps, out_e
                 hi = u_hist[j + 1] if j + 1 >= 0 else 0.0
                 drive = lo + 0.5 * RK4_HALF_STEPS[q] * (hi - lo)
             half = 2 * i + RK4_HALF_STEPS[q]
-            _loop_rhs(y, t + RK4_NODES[q] * dt, xd_half[half], f_half[half], A, B, C, D, p, noise, rate,
-                      k[q], po, drive)
+            if q > 0:
+                u, xm = _law_output(y, stage_noise[q], xd_half[half], C, D)
+            _loop_rhs(y, u, xm, xd_half[half], f_half[half], A, B, p, k[q], po, drive)
             rk4_stage(q, s, dt, k, y)
     return r
 
@@ -177,7 +189,7 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     r = _simulate(s, *args, quiet, n_steps + 1, rec, u_hist)
     wall = _time.perf_counter() - start
     rec = rec[:r]
-    t = np.arange(rec.shape[0]) * OUTPUT_STEP
+    t = output_grid(rec.shape[0])
     solver = f"fixed-step RK4 (numba {numba.__version__})"
     return TrackingResult(
         time=t, reference=rec[:, 3], position=rec[:, 0], measured=rec[:, 1], control=rec[:, 2],

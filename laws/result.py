@@ -18,6 +18,7 @@ from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
 #: Common output grid of every realization [s]: 100 kHz, fine enough that the
@@ -36,6 +37,15 @@ def sampled(reference, count: int, step: float) -> np.ndarray:
     except TypeError:                     # not hashable: evaluate it here
         return np.asarray(reference(np.arange(count) * step), dtype=float)
     return _sampled(reference, int(count), float(step))
+
+
+@lru_cache(maxsize=8)
+def output_grid(count: int) -> np.ndarray:
+    """The times k `OUTPUT_STEP` [s], k = 0..`count` - 1, read-only: once per process and length (an ensemble's
+    runs share their time axis)."""
+    out = np.arange(int(count)) * OUTPUT_STEP
+    out.setflags(write=False)
+    return out
 
 
 @lru_cache(maxsize=16)
@@ -93,25 +103,58 @@ class Metrics:
     error_max_abs: float
 
 
+@numba.njit(cache=True)
+def _window(t, ref, err, start, stop):
+    """One pass over the samples with `start` <= t <= `stop` [s]: (their count, the first one's index, whether
+    they are one contiguous run, min and max of `ref`, min and max of `err`, max |err|; NaN where a NaN is
+    among them, as numpy's reductions give)."""
+    n, first, last = 0, -1, -1
+    r_lo, r_hi, e_lo, e_hi, e_abs = np.inf, -np.inf, np.inf, -np.inf, 0.0
+    r_nan, e_nan = False, False
+    for i in range(t.shape[0]):
+        if not (t[i] >= start and t[i] <= stop):
+            continue
+        if first < 0:
+            first = i
+        last = i
+        n += 1
+        r, e = ref[i], err[i]
+        r_nan |= r != r
+        e_nan |= e != e
+        r_lo, r_hi = min(r_lo, r), max(r_hi, r)
+        e_lo, e_hi, e_abs = min(e_lo, e), max(e_hi, e), max(e_abs, abs(e))
+    nan = np.nan
+    return (n, first, n == last - first + 1, nan if r_nan else r_lo, nan if r_nan else r_hi,
+            nan if e_nan else e_lo, nan if e_nan else e_hi, nan if e_nan else e_abs)
+
+
 def tracking_metrics(time: np.ndarray, reference: np.ndarray, error: np.ndarray,
                      startup: float, stop: float | None = None) -> Metrics:
     """Metrics of `error` [m] against `reference` [m] for the samples with `startup` <= `time` [s]
     (and `time` <= `stop` [s] when given). The percentage is pp error over pp reference, the
-    papers' definition (110 nm / 4.5 um = 2.44 %, printed 2.5 %)."""
-    t = np.asarray(time)
-    sel = t >= startup if stop is None else (t >= startup) & (t <= stop)
-    if not np.any(sel):
+    papers' definition (110 nm / 4.5 um = 2.44 %, printed 2.5 %).
+
+    The extremes in one compiled pass (`_window`; min and max are exact, so the numbers are numpy's
+    ``ptp`` and ``max(abs)`` to the bit), the RMS by numpy's pairwise sum over the same samples."""
+    t = np.asarray(time, dtype=float)
+    ref, err = np.asarray(reference, dtype=float), np.asarray(error, dtype=float)
+    n, first, contiguous, r_lo, r_hi, e_lo, e_hi, e_abs = _window(
+        t, ref, err, float(startup), np.inf if stop is None else float(stop))
+    if not n:
         raise ValueError(f"the window from {startup} s{'' if stop is None else f' to {stop} s'} leaves no samples "
                          f"(the run covers {t[0]}..{t[-1]} s)")
-    ref, err = np.asarray(reference)[sel], np.asarray(error)[sel]
-    ref_pp = float(np.ptp(ref))
-    err_pp = float(np.ptp(err))
+    if contiguous:
+        window = err[first:first + n]
+    else:
+        window = err[(t >= startup) if stop is None else (t >= startup) & (t <= stop)]
+    ref_pp = float(r_hi - r_lo)
+    err_pp = float(e_hi - e_lo)
     return Metrics(
         reference_pp=ref_pp,
         error_pp=err_pp,
         error_pct=100.0 * err_pp / ref_pp if ref_pp > 0 else float("nan"),
-        error_rms=float(np.sqrt(np.mean(err**2))),
-        error_max_abs=float(np.max(np.abs(err))),
+        error_rms=float(np.sqrt(np.mean(window**2))),
+        error_max_abs=float(e_abs),
     )
 
 

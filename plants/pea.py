@@ -317,10 +317,20 @@ def _noise(noise_rms: float, bandwidth_hz: float, seed: int, onset: float, n: in
 def noise_free_steps(table: np.ndarray, step: float, most: int, rate: float = NOISE_RATE) -> int:
     """How many first steps of `step` [s] (at most `most`) end before `table` (a `noise_table`) turns
     non-zero, with two steps to spare: every seed's run agrees up to there (all of it for a noise-free one)."""
-    noisy = np.flatnonzero(table.any(axis=1))
-    if not len(noisy):
+    first = _first_nonzero_row(table)
+    if first < 0:
         return most
-    return int(min(most, max(0, math.floor(noisy[0] / rate / step) - 2)))
+    return int(min(most, max(0, math.floor(first / rate / step) - 2)))
+
+
+@numba.njit(cache=True)
+def _first_nonzero_row(table):
+    """The index of `table`'s first row with a non-zero entry (-1: none), scanning no further."""
+    for i in range(table.shape[0]):
+        for j in range(table.shape[1]):
+            if table[i, j] != 0.0:
+                return i
+    return -1
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
