@@ -51,7 +51,11 @@ def _law_output(s, n, xd, C, D):
     return u, xm
 
 
-@numba.njit(cache=True)
+#: `plants.pea.plant_rhs` itself (its Python source), compiled to be inlined in `_loop_rhs`.
+_plant_rhs = numba.njit(inline="always")(plant_rhs.py_func)
+
+
+@numba.njit(cache=True, inline="always")
 def _loop_rhs(s, u, xm, xd, f_ext, A, B, p, out, plant_out, drive):
     """Joint derivative of [plant state, law state] into `out` for the control `u` [V] and the measured position
     `xm` [m] of `s` (`_law_output`) under the load force `f_ext` [N].
@@ -59,7 +63,7 @@ def _loop_rhs(s, u, xm, xd, f_ext, A, B, p, out, plant_out, drive):
     The plant is driven by u itself when `drive` is NaN, else by `drive` (the delayed u)."""
     npl = N_STATES
     nc = A.shape[0]
-    plant_rhs(s, u if math.isnan(drive) else drive, f_ext, p, plant_out)
+    _plant_rhs(s, u if math.isnan(drive) else drive, f_ext, p, plant_out)
     for j in range(npl):
         out[j] = plant_out[j]
     for i in range(nc):
