@@ -11,8 +11,9 @@ and the same per call with the law's discretization included. The figure is simu
 wall time. `scripts/benchmark.py` sets it against python-control's `input_output_response`.
 
 `--ensembles`: every ideal and DSP run of the default plan (`piezo-smc run`'s ensembles: 8 ideal seeds, 64
-DSP seeds, the delay band, the best 10 kHz code, the heartbeat variants; distinct runs once), in seed order as
-the run's batches take them, in this one process with traces kept; the CPU seconds (`time.process_time`) of
+DSP seeds, the delay band, the best 10 kHz code, the heartbeat variants; distinct runs once) in the order of
+the run's batches (`compare.run.comparison._batched`: by realization, then seed), in this one process with
+traces kept; the CPU seconds (`time.process_time`) of
 each realization's runs and, per run, its row (timing fields aside) and the SHA-256 of its traces. Run it
 once to compile (numba caches per source file) and once to measure. `--compare`: how many runs differ (to
 the bit) and the CPU seconds of both.
@@ -59,7 +60,8 @@ def ensembles(out: str, only: int | None) -> None:
     for t in cmp._resolve(plan, tasks, LocalExecutor(1, progress=False), lambda t: True):
         if not isinstance(t, Infeasible):
             unique.setdefault(cmp._ident(t), t)
-    tasks = sorted(unique.values(), key=lambda t: t.seed)[:only]
+    items = cmp._batched([replace(t, traces=False) for t in unique.values()])   # the run's order of them
+    tasks = [t for item in items for t in (item.tasks if isinstance(item, cmp.Batch) else [item])][:only]
     runs, cpu = [], {}
     for t in tasks:
         t = replace(t, traces=True)
