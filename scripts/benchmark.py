@@ -273,9 +273,9 @@ def bench_dsp(spec, duration: float, repeat: int) -> None:
 
 def bench_ideal(spec, repeat: int) -> None:
     from scipy.integrate import solve_ivp
-    from piezo_smc.laws.ideal import _loop_rhs, simulate_ideal
+    from piezo_smc.laws.ideal import _law_output, _loop_rhs, simulate_ideal
     from piezo_smc.laws.smc_dob import controller, design
-    from piezo_smc.plants.pea import N_STATES, NOISE_RATE, noise_sequence
+    from piezo_smc.plants.pea import N_STATES, NOISE_RATE, noise_at, noise_sequence
     span = 0.05
     from piezo_smc.laws import ideal
 
@@ -290,8 +290,9 @@ def bench_ideal(spec, repeat: int) -> None:
     out, po = np.empty(N_STATES + A.shape[0]), np.empty(N_STATES)
 
     def rhs(t, y):
-        _loop_rhs(y, t, float(FIG8.reference(np.array([t]))[0]), A, B, C, D, p, noise, NOISE_RATE, out, po,
-                  math.nan)                          # NaN: the plant driven by the law's own u (no delay)
+        xd = float(FIG8.reference(np.array([t]))[0])
+        u, xm = _law_output(y, noise_at(noise, NOISE_RATE, t), xd, C, D)
+        _loop_rhs(y, u, xm, xd, 0.0, A, B, p, out, po, math.nan)   # NaN: the plant driven by u itself (no delay)
         return out.copy()
 
     dx_ours = np.max(np.abs(fast.position - ref_run.position))
