@@ -33,11 +33,10 @@ def main() -> int:
         plan = Plan([EXPERIMENTS[n] for n in PAIR], ["dsp"], options={"dsp": {"delay": d}}, budget=False,
                     seeds=8, dsp_seeds=SEEDS)
         main_rows = _simulate(plan, LocalExecutor(progress=False))[0]
-        sim = {r["experiment"]: r for r in main_rows}
-        ratios = [sim[n]["error_pp_m"] / paper[n] for n in PAIR]
-        rows.append((d, [sim[n]["error_pp_m"] for n in PAIR],
-                     [sim[n]["ensemble"]["error_pp_m"]["se"] for n in PAIR], ratios))
-        print(f"delay {d:.1f}: " + ", ".join(f"{n} {sim[n]['error_pp_m'] * 1e9:.1f} nm" for n in PAIR), flush=True)
+        sim = {r.experiment: r for r in main_rows if r.name == "dsp"}
+        ratios = [sim[n].error_pp_m / paper[n] for n in PAIR]
+        rows.append((d, [sim[n].error_pp_m for n in PAIR], [sim[n].ensemble.error_pp_m.se for n in PAIR], ratios))
+        print(f"delay {d:.1f}: " + ", ".join(f"{n} {sim[n].error_pp_m * 1e9:.1f} nm" for n in PAIR), flush=True)
     cost = np.array([sum(math.log(r) ** 2 for r in ratios) for *_, ratios in rows])
     fine = np.linspace(DELAYS[0], DELAYS[-1], 1001)
     curves = [np.interp(fine, DELAYS, [math.log(ratios[i]) for *_, ratios in rows]) for i in range(len(PAIR))]

@@ -35,7 +35,7 @@ def perturbed_means(names: list[str]) -> dict[str, float]:
     moved = replace(plant, stage=replace(plant.stage, stiffness=plant.stage.stiffness * (1 + PERTURBATION)))
     plan = Plan([EXPERIMENTS[n] for n in names], ["dsp"], moved, spec, budget=False, fixed_gains=True)
     rows = _simulate(plan, LocalExecutor(progress=False))[0]
-    return {r["experiment"]: r["error_pp_m"] for r in rows if r["realization"] == "dsp"}   # not another DSP row
+    return {r.experiment: r.error_pp_m for r in rows if r.name == "dsp"}   # not another DSP row
 
 
 def main(argv=None) -> int:

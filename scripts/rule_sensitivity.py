@@ -34,7 +34,7 @@ def _designs(rule: DesignRule):
 
 
 def _pp(task: Task) -> float:
-    return run_task(task)[0]["error_pp_m"]
+    return run_task(task)[0].error_pp_m
 
 
 def main(argv=None) -> int:

@@ -15,6 +15,7 @@ import argparse
 import numpy as np
 
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.rows import RunRow
 from piezo_smc.compare.run.design import analog_design
 from piezo_smc.compare.run.ensemble import aggregate, control_variate, seeded
 from piezo_smc.compare.run.executors import LocalExecutor
@@ -24,7 +25,7 @@ from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
 
 
-def _row(task: Task) -> dict:
+def _row(task: Task) -> RunRow:
     return run_task(task)[0]
 
 
@@ -41,19 +42,19 @@ def main(argv=None) -> int:
              for s in range(1, args.seeds + 1)]
     rows = LocalExecutor(args.jobs).map(_row, tasks, label=lambda t: f"{t.key} seed {t.seed}")
     analog, ideal = rows[:args.seeds], rows[args.seeds:]
-    full = aggregate(analog, "ngspice on every seed")["ensemble"]["error_pp_m"]
+    full = aggregate(analog, "ngspice on every seed").ensemble.error_pp_m
     print(f"{exp.name}: pp error [nm] over seeds 1..{args.seeds}")
-    print(f"  ngspice, every seed:  mean {full['mean'] * 1e9:.2f}  sigma {full['std'] * 1e9:.2f}  "
-          f"min..max {full['min'] * 1e9:.2f}..{full['max'] * 1e9:.2f}")
-    d = np.array([a["error_pp_m"] - i["error_pp_m"] for a, i in zip(analog, ideal)]) * 1e9
+    print(f"  ngspice, every seed:  mean {full.mean * 1e9:.2f}  sigma {full.std * 1e9:.2f}  "
+          f"min..max {full.min * 1e9:.2f}..{full.max * 1e9:.2f}")
+    d = np.array([a.error_pp_m - i.error_pp_m for a, i in zip(analog, ideal)]) * 1e9
     print(f"  analog - ideal per seed [nm]: {', '.join(f'{x:+.2f}' for x in d)} (sigma {d.std(ddof=1):.2f})")
     for k in (1, 2, 4):
         if k >= args.seeds:
             continue
-        cv = control_variate(analog[:k], ideal)["ensemble"]["error_pp_m"]
-        print(f"  control variate, ngspice on {k} seed(s): mean {cv['mean'] * 1e9:.2f}  "
-              f"(residual {(cv['mean'] - full['mean']) * 1e9:+.2f} nm)  min..max {cv['min'] * 1e9:.2f}.."
-              f"{cv['max'] * 1e9:.2f}")
+        cv = control_variate(analog[:k], ideal).ensemble.error_pp_m
+        print(f"  control variate, ngspice on {k} seed(s): mean {cv.mean * 1e9:.2f}  "
+              f"(residual {(cv.mean - full.mean) * 1e9:+.2f} nm)  min..max {cv.min * 1e9:.2f}.."
+              f"{cv.max * 1e9:.2f}")
     return 0
 
 

@@ -159,7 +159,7 @@ def test_an_experiment_runs_as_run_does():
         assert e.seeds == (1, 2, 3) and e.trace.info.seed == 1
         base = Task(short, realization, ps.PlantParams(), ps.design(realization).spec,
                     ps.RunOptions().realization_options(realization))
-        rows = [run_task(ens.seeded(base, s))[0]["error_pp_m"] for s in (1, 2, 3)]
+        rows = [run_task(ens.seeded(base, s))[0].error_pp_m for s in (1, 2, 3)]
         assert e.error_pp.mean == pytest.approx(np.mean(rows), rel=1e-12)
         assert e.error_pp.std == pytest.approx(np.std(rows, ddof=1), rel=1e-9)
         assert e.error_pp.se == pytest.approx(np.std(rows, ddof=1) / np.sqrt(3), rel=1e-9)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
@@ -22,6 +23,7 @@ import pytest
 from PIL import Image
 
 import piezo_smc.compare.report.html as html
+from piezo_smc.compare.cases.rows import BudgetRow, DelayBand, Ensemble, Stat
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cli.main import main
 from piezo_smc.compare.report.build import ReportContent, build_report, error_spans, scope_figures
@@ -185,11 +187,10 @@ LAYOUT = """() => {
 REALIZATIONS = ("ideal", "analog", "dsp", "dsp-best")
 
 
-def _ensemble(mean: float, ref_pp: float, n: int = 64) -> dict:
-    stats = {"mean": mean, "std": 0.07 * mean, "min": 0.8 * mean, "max": 1.3 * mean, "se": 0.07 * mean / n ** 0.5}
-    return {"n": n, "seeds": list(range(1, n + 1)), "method": "plain mean", "error_pp_m": stats,
-            "error_pct": {k: 100 * v / ref_pp for k, v in stats.items()},
-            "error_rms_m": {k: v / 4 for k, v in stats.items()}}
+def _ensemble(mean: float, ref_pp: float, n: int = 64) -> Ensemble:
+    stats = Stat(mean, 0.07 * mean, 0.07 * mean / n ** 0.5, 0.8 * mean, 1.3 * mean)
+    pct = Stat(*(100 * v / ref_pp for v in (stats.mean, stats.std, stats.se, stats.min, stats.max)))
+    return Ensemble(n, tuple(range(1, n + 1)), "plain mean", "+-1 sigma", stats, pct, Stat(None, None, None, None, None))
 
 
 @pytest.fixture(scope="module")
@@ -204,15 +205,15 @@ def synthetic_report(tmp_path_factory) -> Path:
         e = EXPERIMENTS[name]
         ref = e.reference(t)
         for real, pp in zip(REALIZATIONS, pps):
-            extra = {"ensemble": _ensemble(pp, e.reference.pp), "error_rms_m": pp / 4}
+            extra = {"ensemble": _ensemble(pp, e.reference.pp)}
             if real == "dsp":
-                extra["delay_band"] = {"delay_samples": [0.0, 0.2, 0.5, 1.0], "error_pp_m": [70.6e-9, pp, 1.5 * pp, 3e-6],
-                                       "error_pct": [1.0, 2.0, 3.0, 8.66]}
-            rows.append(row(name, real, pp, e.reference.pp, **extra))
+                extra["delay_band"] = DelayBand((0.0, 0.2, 0.5, 1.0), (70.6e-9, pp, 1.5 * pp, 3e-6), (None,) * 4,
+                                                (1.0, 2.0, 3.0, 8.66), (None,) * 4)
+            rows.append(replace(row(name, real, pp, e.reference.pp, **extra), error_rms_m=pp / 4))
             error = 0.5 * pp * np.sin(2 * np.pi * 7 * t)
             runs.append((e, real, TrackingResult(t, ref, ref + error, ref + error, 0 * t)))
     scopes = list(zip(rows, scope_figures(stage / "figures", runs, error_spans(runs), "noise seed 1")))
-    budget = [{**r, "variant": v, "change_vs_built_m": d} for r in rows if r["realization"] == "dsp"
+    budget = [BudgetRow(r.experiment, r.realization, v, r, d) for r in rows if r.realization == "dsp"
               for v, d in (("as built", 0.0), ("ideal ADC (re-designed)", -12e-9), ("100 kHz (re-designed)", -40e-9))]
     schematic = stage / "controller.png"
     Image.new("RGB", (1500, 900), "white").save(schematic, dpi=(150, 150))     # as circuits.schematics draws it

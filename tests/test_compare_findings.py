@@ -24,17 +24,17 @@ def test_dsp_worse_than_the_circuits_design_on_every_sine():
     plan = Plan([EXPERIMENTS[n] for n in ("yannier-fig6", "yannier-fig7", "yannier-fig8")], ["ideal", "dsp"],
                 budget=False, seeds=4)
     rows = _simulate(plan, LocalExecutor(progress=False))[0]
-    by = {(r["experiment"], r["realization"]): r for r in rows}
+    by = {(r.experiment, r.name): r for r in rows}
     for name in ("yannier-fig6", "yannier-fig7", "yannier-fig8"):
-        ideal, dsp = by[name, "ideal"]["ensemble"]["error_pp_m"], by[name, "dsp"]["ensemble"]["error_pp_m"]
-        assert dsp["min"] > ideal["max"], name           # not an overlap of spreads: a clear gap
+        ideal, dsp = by[name, "ideal"].ensemble.error_pp_m, by[name, "dsp"].ensemble.error_pp_m
+        assert dsp.min > ideal.max, name           # not an overlap of spreads: a clear gap
 
 
 def test_same_seed_same_numbers():
     task = seeded(Task(dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.6, startup=0.5), "dsp"), 3)
     a, _ = run_task(task)
     b, _ = run_task(task)
-    assert a["error_pp_m"] == b["error_pp_m"] and a["seed"] == 3
+    assert a.error_pp_m == b.error_pp_m and a.seed == 3
 
 
 @pytest.mark.slow

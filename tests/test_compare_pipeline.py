@@ -7,6 +7,7 @@ import pytest
 
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.rows import Variant
 from piezo_smc.compare.run.comparison import Plan, _work, run_plan
 from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor
 from piezo_smc.compare.run.output import atomic_dir
@@ -76,9 +77,10 @@ def test_failed_run_leaves_old_results(tmp_path):
 
 
 def test_local_pool_keeps_order():
-    tasks = [Task(dataclasses.replace(SHORT, duration=0.05, startup=0.01), "ideal", label=f"#{i}") for i in range(3)]
+    tasks = [Task(dataclasses.replace(SHORT, duration=0.05, startup=0.01), "ideal", variant=Variant(budget=f"#{i}"))
+             for i in range(3)]
     rows = [r for _, r, _ in run_tasks(tasks, LocalExecutor(2, progress=False))]
-    assert [r["realization"] for r in rows] == ["ideal#0", "ideal#1", "ideal#2"]
+    assert [r.variant.budget for r in rows] == ["#0", "#1", "#2"]
 
 
 def test_sweep_on_a_dask_local_cluster(tmp_path):

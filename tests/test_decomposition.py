@@ -12,6 +12,7 @@ import pytest
 
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cases.references import Sine
+from piezo_smc.compare.cases.rows import GapRow, GapStep
 from piezo_smc.compare.cases.variants import STEPS
 from piezo_smc.compare.report.sections import decomposition_markdown
 from piezo_smc.compare.run.comparison import Plan, _simulate
@@ -62,14 +63,14 @@ def test_the_chain_ends_at_the_dsp_as_built_and_its_increments_add_up():
     plan = Plan([EXPERIMENTS["yannier-fig6"]], ["ideal", "dsp"], seeds=2, dsp_seeds=2)
     main, *_, decomposition = _simulate(plan, LocalExecutor(progress=False))
     [row] = decomposition
-    dsp = next(r for r in main if r["realization"] == "dsp")
-    ideal = next(r for r in main if r["realization"] == "ideal")
-    assert row["steps"][STEPS[-1]]["error_pp_m"] == dsp["error_pp_m"]       # the same seeds, paired
-    assert row["circuit_m"] == ideal["error_pp_m"]
-    total = sum(row["increments_m"].values())
-    assert total == pytest.approx(dsp["error_pp_m"] - ideal["error_pp_m"], abs=1e-15)
-    assert row["steps"][STEPS[0]]["n"] == 2
-    c = row["coefficients_s2"]
+    dsp = next(r for r in main if r.name == "dsp")
+    ideal = next(r for r in main if r.name == "ideal")
+    assert row.steps[STEPS[-1]].error_pp_m == dsp.error_pp_m       # the same seeds, paired
+    assert row.circuit_m == ideal.error_pp_m
+    total = sum(row.increments_m.values())
+    assert total == pytest.approx(dsp.error_pp_m - ideal.error_pp_m, abs=1e-15)
+    assert row.steps[STEPS[0]].n == 2
+    c = row.coefficients_s2
     frozen = {f: read_frozen(FROZEN_DIR / f"{f}.toml")["search"]["error_coefficient"]
               for f in ("analog-tl07x", "continuous-delay70us", "dsp-10kHz-tustin-delay0.2", "dsp-10kHz-euler-delay0.2")}
     assert [f"{v:.4g}" for v in c.values()] == [f"{v:.4g}" for v in frozen.values()]
@@ -97,11 +98,11 @@ def _fig8_row():
     """A decomposition row with the increments of yannier-fig8 (run of 2026-12-22, 8 seeds) [m]."""
     chain = dict(zip(STEPS, (59.2e-9, 159.8e-9, 98.4e-9, 99.1e-9, 154.7e-9)))
     values = [50.2e-9, *chain.values()]
-    return {"experiment": "yannier-fig8", "circuit_m": 50.2e-9, "circuit_realization": "analog",
-            "steps": {s: {"error_pp_m": v, "std_m": 1e-9, "n": 8} for s, v in chain.items()},
-            "increments_m": {s: b - a for s, a, b in zip(STEPS, values, values[1:])}, "noise_free_m": 132.7e-9,
-            "coefficients_s2": {"circuit": 5.245e-8, "continuous law behind the hold + delay": 1.672e-6,
-                                "the law as Tustin code": 1.543e-6, "the law as built": 1.887e-5}}
+    return GapRow(experiment="yannier-fig8", circuit_m=50.2e-9, circuit_realization="analog",
+                  steps={s: GapStep(v, 1e-9, 8) for s, v in chain.items()},
+                  increments_m={s: b - a for s, a, b in zip(STEPS, values, values[1:])}, noise_free_m=132.7e-9,
+                  coefficients_s2={"circuit": 5.245e-8, "continuous law behind the hold + delay": 1.672e-6,
+                                   "the law as Tustin code": 1.543e-6, "the law as built": 1.887e-5})
 
 
 def test_the_headline_takes_the_direct_path_and_labels_the_detours():
@@ -112,7 +113,7 @@ def test_the_headline_takes_the_direct_path_and_labels_the_detours():
     row = _fig8_row()
     direct = direct_increments(row)
     assert list(direct) == list(DIRECT)
-    assert sum(direct.values()) == pytest.approx(row["steps"][STEPS[-1]]["error_pp_m"] - row["circuit_m"], abs=1e-15)
+    assert sum(direct.values()) == pytest.approx(row.steps[STEPS[-1]].error_pp_m - row.circuit_m, abs=1e-15)
     assert direct[DIRECT[0]] == pytest.approx(48.2e-9, abs=1e-12)
     text = headline([row])
     assert "yannier-fig8: 12-bit DAC, +56 nm (whole gap +104 nm)" in text

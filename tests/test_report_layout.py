@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cases.experiments import EXPERIMENTS, custom
+from piezo_smc.compare.cases.experiments import EXPERIMENTS, Outcome, custom
 from piezo_smc.compare.cases.references import Sine
+from piezo_smc.compare.cases.rows import BudgetRow, Ensemble, RunRow, Stat, Variant
 from piezo_smc.compare.report.build import SWEEP_FIGURES, ReportContent, build_report
 from piezo_smc.compare.run.registry import SYSTEMS
 from piezo_smc.plants.pea import PlantParams
@@ -24,15 +26,28 @@ def png(path: Path) -> Path:
     return path
 
 
-def row(exp: str, real: str, pp: float, ref_pp: float = 10e-6, **extra) -> dict:
+def row(exp: str, real: str, pp: float, ref_pp: float = 10e-6, variant: Variant = Variant(), **extra) -> RunRow:
+    """A synthetic run row (`extra`: e.g. ``ensemble=``, ``delay_band=``)."""
     e = EXPERIMENTS.get(exp)
     paper_pp, paper_pct = e.paper_figures(real) if e else (None, None)
-    return {"experiment": exp, "realization": real, "reference_pp_m": ref_pp, "error_pp_m": pp,
-            "error_pct": 100 * pp / ref_pp, "paper_error_pp_m": paper_pp, "paper_error_pct": paper_pct,
-            "wall_s": 1.0, "settings": {}, **extra}
+    return RunRow(experiment=exp, realization=real, variant=variant, reference_pp_m=ref_pp, error_pp_m=pp,
+                  error_pct=100 * pp / ref_pp, paper_error_pp_m=paper_pp, paper_error_pct=paper_pct, error_rms_m=None,
+                  error_max_abs_m=None, true_error_pp_m=None, seed=1, noise_onset_s=0.0, startup_s=0.0,
+                  duration_s=1.0, wall_s=1.0, solver="", settings={}, **extra)
 
 
-def yannier_rows() -> list[dict]:
+def stat(mean: float, std: float, low: float | None = None, high: float | None = None) -> Stat:
+    """A statistic of `mean` +- `std` (min..max: `low`..`high`, default the mean)."""
+    return Stat(mean, std, None, mean if low is None else low, mean if high is None else high)
+
+
+def ensemble_of(n: int, pp: Stat, pct: Stat | None = None) -> Ensemble:
+    """An ensemble of `n` seeds with the pp error's statistic `pp` (and the error %'s `pct`)."""
+    none = Stat(None, None, None, None, None)
+    return Ensemble(n, tuple(range(1, n + 1)), "every seed", "+-1 sigma", pp, pct or none, none)
+
+
+def yannier_rows() -> list[RunRow]:
     rows = []
     for exp, pps in {"yannier-fig6": (50e-9, 60e-9, 104e-9), "yannier-fig8": (49e-9, 50e-9, 150e-9)}.items():
         ref = EXPERIMENTS[exp].reference.pp
@@ -46,22 +61,20 @@ def headings(markdown_text: str) -> list[str]:
 
 def test_sections_in_reading_order(tmp_path):
     rows = yannier_rows()
-    scopes = [(r, png(tmp_path / f"{r['experiment']}_{r['realization']}.png")) for r in rows]
+    scopes = [(r, png(tmp_path / f"{r.experiment}_{r.realization}.png")) for r in rows]
     sweep = tmp_path / "sweep"
     sweep.mkdir()
     (sweep / "sweep.json").write_text(json.dumps({"rows": [
-        {**row("sine-1Hz", "dsp@1Hz", 120e-9), "frequency_hz": 1.0, "sample_rate_hz": None}]}))
+        row("sine-1Hz", "dsp", 120e-9, variant=Variant(frequency_hz=1.0)).to_dict()]}))
     png(sweep / SWEEP_FIGURES[0][0])
 
-    class Liu:
-        experiment, figures = "liu-fig13", [png(tmp_path / "liu-fig13.png")]
-        markdown = "### liu-fig13 -- IVSC\n\nA table."
+    liu = Outcome("liu-fig13", [], [png(tmp_path / "liu-fig13.png")], "### liu-fig13 -- IVSC\n\nA table.")
 
-    budget = [{**rows[2], "variant": "as built", "change_vs_built_m": 0.0}]
-    beat = {**rows[2], "ensemble": {"error_pp_m": {"mean": 60e-9, "std": 2e-9}}}
+    budget = [BudgetRow(rows[2].experiment, rows[2].realization, "as built", rows[2], 0.0)]
+    beat = replace(rows[2], ensemble=ensemble_of(8, stat(60e-9, 2e-9)))
     summary = build_report(tmp_path, ReportContent(rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], scopes,
                            budget_rows=budget, plant=PlantParams(), beats={("as in the main table", "dsp"): beat},
-                           systems=[(SYSTEMS["liu"], [Liu()], "### Liu audit\n")],
+                           systems=[(SYSTEMS["liu"], [liu], "### Liu audit\n")],
                            extra_sections=[("Bill of materials", "the BOM", [("schematic", png(tmp_path / "s.png"))])],
                            sweep=sweep))
     text = (tmp_path / "summary.md").read_text()
@@ -82,7 +95,7 @@ def test_sections_in_reading_order(tmp_path):
 def test_a_custom_run_shows_only_what_it_has(tmp_path):
     exp = custom(Sine(20e-6, 10.0))
     rows = [row("custom", "ideal", 50e-9, 20e-6), row("custom", "dsp", 40.2e-6, 20e-6)]   # dsp: 201 %
-    build_report(tmp_path, ReportContent(rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows]))
+    build_report(tmp_path, ReportContent(rows, [exp], [(r, png(tmp_path / f"{r.realization}.png")) for r in rows]))
     text = (tmp_path / "summary.md").read_text()
     assert "analog vs DSP" not in text and "calibrat" not in text.lower()
     assert "sim/paper" not in text and "dsp/analog" not in text and "paper [nm]" not in text
@@ -98,7 +111,7 @@ def test_a_user_s_run_reads_as_theirs(tmp_path):
     exp = custom(parse_reference("triangle:pp=20e-6,f=5"))
     assert exp.reference == Triangle(20e-6, 5.0) and exp.description == "triangle 20 um pp, 5 Hz"
     rows = [row("custom", real, pp, 20e-6) for real, pp in (("ideal", 90e-9), ("analog", 91e-9), ("dsp", 6e-6))]
-    summary = build_report(tmp_path, ReportContent(rows, [exp], [(r, png(tmp_path / f"{r['realization']}.png")) for r in rows]))
+    summary = build_report(tmp_path, ReportContent(rows, [exp], [(r, png(tmp_path / f"{r.realization}.png")) for r in rows]))
     text = (tmp_path / "summary.md").read_text()
     assert "### triangle 20 um pp, 5 Hz" in text and "| triangle 20 um pp, 5 Hz |" in text
     assert "custom" not in text.replace("custom_", "") and "Triangle(" not in text
@@ -125,7 +138,7 @@ def table_rows(markdown_text: str) -> list[list[str]]:
 def test_every_table_row_has_its_header_s_cells(tmp_path):
     """A pipe in a cell (Liu's `|phi4|`, `peak |U| [V]`) must not add a column anywhere."""
     rows = yannier_rows()
-    rows[0]["realization"] = "ideal |fast|"
+    rows[0] = replace(rows[0], realization="ideal |fast|")
     from piezo_smc.compare.report.tables import md_table
     extra = ("Pipes", md_table(["quantity", "peak |U| [V]"], [["|phi4| >= 9.08", "1.5"]]), [])
     build_report(tmp_path, ReportContent(rows, [EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig8"]], [],
@@ -139,10 +152,8 @@ def test_every_table_row_has_its_header_s_cells(tmp_path):
 @pytest.mark.parametrize("width", [100, 60])
 def test_terminal_summary_fits_and_aligns(width):
     from piezo_smc.compare.report.build import terminal_summary
-    rows = yannier_rows()
-    for r in rows:
-        r["ensemble"] = {"n": 8, "seeds": list(range(1, 9)), "error_pp_m": {
-            "mean": r["error_pp_m"], "std": 1.5e-9, "min": r["error_pp_m"] - 3e-9, "max": r["error_pp_m"] + 3e-9}}
+    rows = [replace(r, ensemble=ensemble_of(8, stat(r.error_pp_m, 1.5e-9, r.error_pp_m - 3e-9, r.error_pp_m + 3e-9)))
+            for r in yannier_rows()]
     lines = terminal_summary(rows, width).splitlines()
     table = [line for line in lines if not line.startswith("(")]
     assert max(len(line) for line in lines) <= width
@@ -165,7 +176,7 @@ def test_the_heartbeat_s_first_row_is_the_main_table_s():
     from piezo_smc.compare.report.sections import heartbeat_markdown
 
     def ens(mean, std, n):
-        return {"n": n, "error_pp_m": {"mean": mean, "std": std, "min": mean, "max": mean}}
+        return ensemble_of(n, stat(mean, std))
     main = [row("yannier-fig11", "dsp", 4745.2e-9, 21.7e-6, ensemble=ens(4745.2e-9, 9.4e-9, 64)),
             row("yannier-fig11", "ideal", 60e-9, 21.7e-6, ensemble=ens(60e-9, 2e-9, 8))]
     beats = {(label, r): row("yannier-fig11", r, 1e-6, ensemble=ens(4742.2e-9 + k * 1e-9, 6.5e-9, 8))

@@ -3,7 +3,11 @@ verdicts computed from the rows and the stated tolerance."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
+
+from piezo_smc.compare.cases.rows import DelayBand, Ensemble, Stat
 
 from piezo_smc.compare.report.findings import (AGREEMENT_FACTOR, agreement, dsp_over_analog, markdown_table, paper_headline,
                                                ratio_markdown)
@@ -12,11 +16,11 @@ from piezo_smc.compare.report.tables import delay_band, pct, spread
 from test_report_layout import row, yannier_rows
 
 
-def ensemble(mean_m: float, std_m: float, ref_pp: float) -> dict:
-    stats = {"mean": mean_m, "std": std_m, "min": mean_m - 2 * std_m, "max": mean_m + 2 * std_m}
+def ensemble(mean_m: float, std_m: float, ref_pp: float, n: int = 8) -> Ensemble:
+    stats = Stat(mean_m, std_m, None, mean_m - 2 * std_m, mean_m + 2 * std_m)
     scale = 100 / ref_pp
-    return {"n": 8, "seeds": list(range(1, 9)), "method": "ideal-loop control variate",
-            "error_pp_m": stats, "error_pct": {k: v * scale for k, v in stats.items()}, "true_error_pp_m": stats}
+    pct_stats = Stat(mean_m * scale, std_m * scale, None, (mean_m - 2 * std_m) * scale, (mean_m + 2 * std_m) * scale)
+    return Ensemble(n, tuple(range(1, n + 1)), "ideal-loop control variate", "+-1 sigma", stats, pct_stats, stats)
 
 
 def test_ensemble_cells_read_mean_plus_minus_sigma():
@@ -29,9 +33,8 @@ def test_ensemble_cells_read_mean_plus_minus_sigma():
 
 
 def test_delay_band_over_zero_to_one_sample():
-    r = row("yannier-fig6", "dsp", 104e-9, delay_band={"delay_samples": [0, 0.25, 0.5, 1.0],
-                                                       "error_pp_m": [70.6e-9, 80e-9, 90e-9, 104.1e-9],
-                                                       "error_pct": [1.57, 1.8, 2.0, 2.31]})
+    r = row("yannier-fig6", "dsp", 104e-9, delay_band=DelayBand((0, 0.25, 0.5, 1.0), (70.6e-9, 80e-9, 90e-9, 104.1e-9),
+                                                                (None,) * 4, (1.57, 1.8, 2.0, 2.31), (None,) * 4))
     assert delay_band(r) == "70.6..104.1 nm over 0..1 sample"
     assert "70.6..104.1 nm over 0..1 sample" in markdown_table([r])
     assert "delay band" not in markdown_table([row("yannier-fig6", "dsp", 104e-9)])     # absent: no column
@@ -57,11 +60,8 @@ def test_ratios_equal_amplitude_first_and_the_cross_ratio_marked_calibrated():
 
 
 def test_ratio_spread_propagates_both_ensembles():
-    rows = yannier_rows()
-    by = {(r["experiment"], r["realization"]): r for r in rows}
-    d, a = by["yannier-fig6", "dsp"], by["yannier-fig6", "analog"]
-    d["ensemble"] = ensemble(d["error_pp_m"], 0.1 * d["error_pp_m"], d["reference_pp_m"])
-    a["ensemble"] = ensemble(a["error_pp_m"], 0.1 * a["error_pp_m"], a["reference_pp_m"])
+    rows = [r if (r.experiment, r.realization) not in {("yannier-fig6", "dsp"), ("yannier-fig6", "analog")} else
+            replace(r, ensemble=ensemble(r.error_pp_m, 0.1 * r.error_pp_m, r.reference_pp_m)) for r in yannier_rows()]
     ratio, sigma = dsp_over_analog(rows, "yannier-fig6")
     assert ratio == pytest.approx(104 / 60) and sigma == pytest.approx(ratio * 0.1 * 2 ** 0.5)
     assert "one sigma" in ratio_markdown(rows)
@@ -72,18 +72,18 @@ def test_ratio_spread_propagates_both_ensembles():
 def test_within_the_stated_tolerance(ratio, within):
     r = row("yannier-fig10", "analog", ratio * 54e-9, 35.6e-6)
     (found,) = agreement([r])
-    assert found["within"] is within and found["role"] == "prediction"
+    assert found.within is within and found.role == "prediction"
 
 
 def test_the_calibrated_row_is_not_counted_as_a_prediction():
     r = row("yannier-fig8", "analog", 50e-9, 35.69e-6)
-    assert agreement([r])[0]["role"] == "calibration"
-    assert agreement([r], calibrated=False)[0]["role"] == "prediction"      # a --params run: all predictions
+    assert agreement([r])[0].role == "calibration"
+    assert agreement([r], calibrated=False)[0].role == "prediction"      # a --params run: all predictions
 
 
 def test_a_one_run_ensemble_prints_plain():
     """A noise-free run is an "ensemble" of one: no "± 0.0"."""
-    r = row("yannier-fig8", "analog", 50e-9, 35.69e-6, ensemble={**ensemble(50e-9, 0.0, 35.69e-6), "n": 1})
+    r = row("yannier-fig8", "analog", 50e-9, 35.69e-6, ensemble=ensemble(50e-9, 0.0, 35.69e-6, n=1))
     assert spread(r, "error_pp_m", 1e9, 1) == "50.0" and "±" not in markdown_table([r])
 
 

@@ -21,7 +21,9 @@ TIMING = ("wall_s", "real_time_factor")
 
 
 def _untimed(value):
-    """`value` without its timing fields, at any depth."""
+    """`value` without its timing fields, at any depth (a row as summary.json holds it)."""
+    if hasattr(value, "to_dict"):
+        value = value.to_dict()
     if isinstance(value, dict):
         return {k: _untimed(v) for k, v in value.items() if k not in TIMING}
     if isinstance(value, list):
@@ -49,7 +51,7 @@ def test_batched_and_per_seed_ensembles_give_identical_rows(monkeypatch):
     monkeypatch.setattr(cmp, "_batched", recorded)
     single = cmp._simulate(plan, executor)[0]
     assert not any(isinstance(item, Batch) for item in seen)
-    assert [r["ensemble"]["n"] for r in batched] == [5, 5]
+    assert [r.ensemble.n for r in batched] == [5, 5]
     assert _untimed(batched) == _untimed(single)
 
 
@@ -242,6 +244,6 @@ def test_captures_and_growth_handed_out_together_keep_their_results(monkeypatch)
     draw = lambda runs: [("capture", _captured, (task.realization, len(result.time))) for task, result in runs] \
         + [("spectra", _captured, (runs[0][0].experiment.name, len(runs)))]
     rows, traces, *_ = cmp._simulate(plan, LocalExecutor(1, progress=False), draw=draw)
-    assert rows[1]["ensemble"]["n"] > ens.DSP_SEEDS
+    assert rows[1].ensemble.n > ens.DSP_SEEDS
     assert [drawn for _, _, drawn in traces] == [((task.realization, len(result.time)), ("yannier-fig6", 2))
                                                  for task, result, _ in traces]

@@ -30,6 +30,7 @@ from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases.disturbance import LoadSine, LoadStep, Rest
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
 from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
+from piezo_smc.compare.cases.rows import RunRow, Stat
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import design_for, resolve
 from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
@@ -239,8 +240,8 @@ class Statistic:
     max: float | None
 
     @classmethod
-    def of(cls, stats: Mapping[str, Any]) -> "Statistic":
-        return cls(*(stats.get(k) for k in ("mean", "std", "se", "min", "max")))
+    def of(cls, stats: Stat) -> "Statistic":
+        return cls(stats.mean, stats.std, stats.se, stats.min, stats.max)
 
 
 @dataclass(frozen=True)
@@ -251,7 +252,8 @@ class EnsembleResult:
     seeds : the seeds of the ensemble;  method : how the mean was made (every seed, or the analog's control
         variate: ngspice on `RunOptions.analog_seeds` seeds plus the ideal loop's ensemble)
     paper_error_pp : [m] the paper's figure for this realization (None: none printed)
-    trace : the first seed's `TrackingResult`;  row : the summary row `run` writes (SI, JSON-ready)
+    trace : the first seed's `TrackingResult`;  row : the summary row (`compare.cases.rows.RunRow`; its
+        `to_dict()` is what `run` writes into summary.json)
     """
 
     experiment: str
@@ -263,7 +265,7 @@ class EnsembleResult:
     true_error_pp: Statistic
     paper_error_pp: float | None
     trace: TrackingResult
-    row: dict = field(repr=False)
+    row: RunRow = field(repr=False)
 
 
 @dataclass(frozen=True)
@@ -342,9 +344,9 @@ def _ensembles(e: Experiment, realizations: list[str], plant: PlantParams, optio
         else:
             agg = ens.aggregate(rows, f"{r} on every seed ({len(rows)})" if noisy and len(rows) > 1
                                 else "noise-free: one run")
-        stats = agg["ensemble"]
-        out[r] = EnsembleResult(e.name, r, tuple(stats["seeds"]), stats["method"], Statistic.of(stats["error_pp_m"]),
-                                Statistic.of(stats["error_pct"]), Statistic.of(stats["true_error_pp_m"]),
+        stats = agg.ensemble
+        out[r] = EnsembleResult(e.name, r, stats.seeds, stats.method, Statistic.of(stats.error_pp_m),
+                                Statistic.of(stats.error_pct), Statistic.of(stats.true_error_pp_m),
                                 e.paper_figures(r)[0], done[r][0][1], agg)
     return ExperimentResult(e.name, out)
 
@@ -352,7 +354,7 @@ def _ensembles(e: Experiment, realizations: list[str], plant: PlantParams, optio
 def _grow(tasks: list[Task], done: list, executor) -> None:
     """More DSP seeds until the standard error of the mean pp error is below 1 nm (`ensemble.seeds_needed`)."""
     for _ in range(8):
-        need = ens.seeds_needed([row["error_pp_m"] for row, _ in done])
+        need = ens.seeds_needed([row.error_pp_m for row, _ in done])
         if need <= len(tasks):
             return
         more = [replace(ens.seeded(tasks[0], s), traces=False) for s in range(tasks[0].seed + len(tasks),

@@ -101,7 +101,8 @@ class Outcome:
     """What a scripted experiment returns to the runner.
 
     experiment : str  e.g. ``'liu-fig15'``
-    rows : list of dict  summary.json rows (SI values, ``experiment`` and ``realization`` keys)
+    rows : list of dict  summary.json rows (SI values, ``experiment`` and ``realization`` keys; the system's own
+        records, whose fields differ per experiment: the reference runs' rows are `compare.cases.rows.RunRow`)
     figures : list of Path  PNG files written
     markdown : str  its report section (with its own h3)
     """
@@ -110,6 +111,11 @@ class Outcome:
     rows: list[dict]
     figures: list[Path]
     markdown: str
+
+    @property
+    def seeds(self) -> list[int]:
+        """The noise seeds of its rows' ensembles (a row's ``ensemble["seeds"]``), for the run's provenance."""
+        return [s for r in self.rows for s in (r.get("ensemble") or {}).get("seeds", []) if s is not None]
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,8 @@ from piezo_smc.plants.pea import PlantParams
 
 DSP_EXPERIMENTS = ("yannier-fig6", "yannier-fig7")
 ANALOG_EXPERIMENTS = ("yannier-fig8",)
+#: The budget's variant every other is measured against: the realization as built.
+AS_BUILT = "as built"
 
 
 def _amp(plant: PlantParams, factor: float) -> PlantParams:
@@ -42,7 +44,7 @@ def dsp_variants(plant: PlantParams, options: dict[str, Any],
     c_rows = [(label, plant, {**options, "law": law}) for label, law in C_LAWS.items()
               if options.get("law") != law and c_law]
     return [
-        ("as built", plant, dict(options)),
+        (AS_BUILT, plant, dict(options)),
         *c_rows,
         ("ideal ADC", plant, {**python, "adc": None}),
         ("ideal DAC", plant, {**python, "dac": None}),
@@ -93,7 +95,7 @@ def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[s
     """(label, plant, options) for the analog budget (the circuit's design kept for every variant; each runs at
     its experiment's ngspice tolerance, which meets the rule of scripts/bench_reltol.py for it, ``--variants``)."""
     return [
-        ("as built", plant, dict(options)),
+        (AS_BUILT, plant, dict(options)),
         ("ideal op-amps", plant, {**options, "opamp": "ideal", "gains": CIRCUIT_GAINS}),
         ("HV amplifier 10x bandwidth", _amp(plant, 10.0), {**options, "gains": CIRCUIT_GAINS}),
         ("noise-free sensor", _quiet(plant), {**options, "gains": CIRCUIT_GAINS}),
@@ -116,10 +118,6 @@ DIRECT = ("the paper's law (ideal converters)",) + STEPS[3:]
 
 #: The as-built DSP without sensor noise (one run: deterministic), the noise's share apart from the chain.
 NOISE_FREE = "as built, noise-free sensor"
-
-
-#: The decomposition's label prefix of a task (its rows are told apart from the budget's by it).
-DECOMPOSITION = " {gap: "
 
 
 def decomposition_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, str, PlantParams, dict]]:

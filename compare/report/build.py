@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
-from piezo_smc.compare.cases.metrics import tracking_lost
+from piezo_smc.compare.cases.rows import BudgetRow, GapRow, RunRow
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, pct_spread, printed,
                                                ratio_markdown, sim_over_paper)
@@ -39,7 +39,7 @@ def package_version() -> str:
 
 
 def write_json(path: Path, rows: list[dict[str, Any]], ngspice: str | None, extra: dict | None = None) -> None:
-    """summary.json: {"version", "ngspice", "rows", ...extra}."""
+    """summary.json: {"version", "ngspice", "rows", ...extra}; `rows` as JSON holds them (`RunRow.to_dict`)."""
     doc = {"version": package_version(), "ngspice": ngspice, "rows": rows, **(extra or {})}
     path.write_text(json.dumps(doc, indent=2, allow_nan=False, default=_json_default) + "\n")
 
@@ -66,16 +66,16 @@ def source_commit() -> str:
     return head + ("+dirty" if dirty else "")
 
 
-def _settings(rows: Iterable[dict], realization: str, key: str) -> str:
-    values = {str(r.get("settings", {}).get(key)) for r in rows
-              if str(r.get("realization")).split("@")[0].split(" [")[0] == realization
-              and r.get("settings", {}).get(key) is not None}
+def _settings(rows: Iterable[RunRow], realization: str, key: str) -> str:
+    values = {str(r.settings.get(key)) for r in rows if r.realization == realization and r.settings.get(key) is not None}
     return ", ".join(sorted(values)) or "-"
 
 
-def provenance(rows: list[dict], ngspice: str | None, plant=None, params_file: str | None = None) -> dict[str, str]:
-    """What a reader needs to reproduce the run: date, commit, versions, solver settings, inputs."""
-    seeds = sorted({s for r in rows for s in (r.get("ensemble") or {}).get("seeds", []) if s is not None})
+def provenance(rows: list[RunRow], ngspice: str | None, plant=None, params_file: str | None = None,
+               other_seeds: Iterable[int] = ()) -> dict[str, str]:
+    """What a reader needs to reproduce the run: date, commit, versions, solver settings, inputs (`other_seeds`:
+    the noise seeds of the scripted experiments' rows, `compare.cases.experiments.Outcome.seeds`)."""
+    seeds = sorted({s for r in rows if r.ensemble for s in r.ensemble.seeds} | set(other_seeds))
     one_draw = "one draw per run" + ("" if plant is None else f" (seed {plant.sensor.noise_seed:g})")
     return {
         "date (UTC)": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S"),
@@ -110,26 +110,26 @@ def provenance_section(doc: Document, facts: dict[str, str]) -> None:
 
 
 # ----------------------------------------------------------------------------- terminal
-def terminal_summary(rows: list[dict[str, Any]], width: int = 100, names: dict[str, str] | None = None) -> str:
+def terminal_summary(rows: list[RunRow], width: int = 100, names: dict[str, str] | None = None) -> str:
     """The compact aligned table printed at the end of `run`: pp error [nm] per realization, and
     sim/paper; columns that do not fit `width` are dropped from the right; `names`: the experiments'
     shown names (`shown_name`)."""
-    rows = [r for r in rows if r.get("error_pp_m") is not None and r.get("reference_pp_m") is not None]
+    rows = [r for r in rows if r.error_pp_m is not None and r.reference_pp_m is not None]
     if not rows:
         return ""
-    reals = list(dict.fromkeys(r["realization"] for r in rows))
-    by = {(r["experiment"], r["realization"]): r for r in rows}
+    reals = list(dict.fromkeys(r.name for r in rows))
+    by = {(r.experiment, r.name): r for r in rows}
     head = ["experiment", "ref [um]", "paper [nm]"] + [f"{real} [nm]" for real in reals] + ["sim/paper"]
     lines = []
-    for exp in dict.fromkeys(r["experiment"] for r in rows):
-        paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
+    for exp in dict.fromkeys(r.experiment for r in rows):
+        paper = next((r for r in rows if r.experiment == exp and r.paper_error_pp_m is not None), None)
         ratio = paper and sim_over_paper(paper)
         figure = printed(exp, rows)
-        cells = [(names or {}).get(exp, exp), f"{by[next(k for k in by if k[0] == exp)]['reference_pp_m'] * 1e6:.2f}",
+        cells = [(names or {}).get(exp, exp), f"{by[next(k for k in by if k[0] == exp)].reference_pp_m * 1e6:.2f}",
                  "-" if figure is None else f"{nm(figure[0])} {figure[2]}"]
         for real in reals:
             r = by.get((exp, real))
-            cells.append("-" if r is None else "LOST" if tracking_lost(r)
+            cells.append("-" if r is None else "LOST" if r.tracking_lost
                          else spread(r, "error_pp_m", 1e9, 1).replace(" ± ", "±"))
         cells.append("-" if not ratio else f"{ratio[0]:.2f}")
         lines.append(cells)
@@ -146,9 +146,9 @@ def terminal_summary(rows: list[dict[str, Any]], width: int = 100, names: dict[s
 
 
 # ----------------------------------------------------------------------------- the report
-def title(rows: list[dict[str, Any]]) -> str:
+def title(rows: list[RunRow]) -> str:
     """The report's title: "analog vs DSP" only when both ran."""
-    reals = [r for r in dict.fromkeys(row["realization"] for row in rows if row.get("error_pp_m") is not None)]
+    reals = [r for r in dict.fromkeys(row.name for row in rows if row.error_pp_m is not None)]
     what = "analog vs DSP" if {"analog", "dsp"} <= set(reals) else (", ".join(reals) or "results")
     return f"piezo-smc {package_version()}: {what}"
 
@@ -159,22 +159,22 @@ def shown_name(experiment) -> str:
     return experiment.name if experiment.name in EXPERIMENTS else experiment.description
 
 
-def _caption(row: dict) -> str:
+def _caption(row: RunRow) -> str:
     """A capture's caption: the realization's pp error (an ensemble's mean ± sigma and min..max, said so)."""
-    n = (row.get("ensemble") or {}).get("n", 1)
-    text = f"{row['realization']}: {spread(row, 'error_pp_m', 1e9, 1, extremes=True)} nm pp ({pct(row['error_pct'])} %)"
+    n = row.ensemble.n if row.ensemble else 1
+    text = f"{row.name}: {spread(row, 'error_pp_m', 1e9, 1, extremes=True)} nm pp ({pct(row.error_pct)} %)"
     if n > 1:
         text += f", mean ± sigma (min..max) of {n} noise seeds"
-    if tracking_lost(row):
+    if row.tracking_lost:
         text += ", no tracking"
-    if row.get("paper_error_pp_m") is not None:
-        text += f"; paper {nm(row['paper_error_pp_m'])} nm"
-    if row.get("delay_band"):
+    if row.paper_error_pp_m is not None:
+        text += f"; paper {nm(row.paper_error_pp_m)} nm"
+    if row.delay_band:
         text += f"; {delay_band(row)}"
     return text
 
 
-def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[dict, Path]],
+def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[tuple[RunRow, Path]],
                         spectra: dict[str, Path] | None = None) -> None:
     """One h3 per experiment: what it is, its realizations' scope captures in one row, and their error spectra
     on one axis (`spectra`: experiment name -> PNG, where drawn)."""
@@ -186,7 +186,7 @@ def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[t
             "shows one noise draw (named in its title); its caption has the ensemble's numbers. Click a capture "
             "for full size.")
     for e in experiments:
-        mine = [(row, path) for row, path in scopes if row["experiment"] == e.name]
+        mine = [(row, path) for row, path in scopes if row.experiment == e.name]
         if not mine:
             continue
         if e.name not in EXPERIMENTS:
@@ -204,13 +204,13 @@ def experiment_sections(doc: Document, experiments: Sequence, scopes: Sequence[t
                                 "sine of amplitude A on a 1 Hz bin reads A)", spectra[e.name])], single=True)
 
 
-def sweep_table(rows: list[dict[str, Any]]) -> str:
+def sweep_table(rows: list[RunRow]) -> str:
     """The sweep's points: which sweep, realization, frequency, sample rate, pp error (± one sigma over its
     seeds), %, seeds, wall time."""
-    body = [["sample rate" if r.get("sample_rate_hz") else "frequency", r["realization"].split("@")[0],
-             f"{r['frequency_hz']:g}", f"{r['sample_rate_hz']:g}" if r.get("sample_rate_hz") else "-",
-             spread(r, "error_pp_m", 1e9, 1), pct_spread(r), str((r.get("ensemble") or {}).get("n", 1)),
-             f"{r['wall_s']:.2f}"] for r in rows]
+    body = [["sample rate" if r.variant.sample_rate_hz else "frequency", r.realization,
+             f"{r.variant.frequency_hz:g}", f"{r.variant.sample_rate_hz:g}" if r.variant.sample_rate_hz else "-",
+             spread(r, "error_pp_m", 1e9, 1), pct_spread(r), str(r.ensemble.n if r.ensemble else 1),
+             f"{r.wall_s:.2f}"] for r in rows]
     return md_table(["sweep", "realization", "frequency [Hz]", "sample rate [Hz]", "pp error [nm]", "error [%]",
                      "seeds", "wall [s]"], body)
 
@@ -228,7 +228,7 @@ def sweep_section(doc: Document, folder: Path | None, level: int = 2) -> None:
     """The sweep held in `folder` (sweep.json and its figures), when there is one."""
     if folder is None or not (Path(folder) / "sweep.json").is_file():
         return
-    rows = json.loads((Path(folder) / "sweep.json").read_text())["rows"]
+    rows = [RunRow.from_dict(r) for r in json.loads((Path(folder) / "sweep.json").read_text())["rows"]]
     doc.add(f"{'#' * level} Sweep: where does the DSP meet the circuit?\n\n" + SWEEP_NOTE + "\n\n" + sweep_table(rows))
     doc.figures([Figure(caption, Path(folder) / name) for name, caption in SWEEP_FIGURES
                  if (Path(folder) / name).is_file()])
@@ -257,10 +257,10 @@ def scope_figures(folder: Path, runs: Sequence[tuple[Any, str, Any]], spans: dic
     return out
 
 
-def _pct_sigma(row: dict) -> float:
+def _pct_sigma(row: RunRow) -> float:
     """A sweep row's error % sigma over its seeds (0 for one run)."""
-    stats = ((row.get("ensemble") or {}).get("error_pct") or {}) if (row.get("ensemble") or {}).get("n", 1) > 1 else {}
-    return stats.get("std") or 0.0
+    stats = row.ensemble.error_pct if row.ensemble and row.ensemble.n > 1 else None
+    return (stats.std if stats else None) or 0.0
 
 
 def spectra_figure(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> Path:
@@ -272,25 +272,25 @@ def spectra_figure(folder: Path, runs: Sequence[tuple[Any, str, Any]]) -> Path:
                            "draw)", folder / f"{exp.name}_spectra.png")
 
 
-def write_sweep(stage: Path, rows: list[dict[str, Any]], freq_rows: list[dict[str, Any]],
-                rate_rows: list[dict[str, Any]], ngspice: str | None, plant, pp: float) -> None:
+def write_sweep(stage: Path, rows: list[RunRow], freq_rows: list[RunRow], rate_rows: list[RunRow],
+                ngspice: str | None, plant, pp: float) -> None:
     """The sweep's two figures and its page (`stage`/sweep.md, sweep.html) from its rows (`rows` = the
     frequency rows, then the sample-rate rows; `pp`: the swept sine's pp [m])."""
     by_real: dict[str, list[float]] = {}
     sigma: dict[str, list[float]] = {}
-    freqs = sorted({r["frequency_hz"] for r in freq_rows})
-    for r in sorted(freq_rows, key=lambda r: r["frequency_hz"]):
-        by_real.setdefault(r["realization"].split("@")[0], []).append(r["error_pct"])
-        sigma.setdefault(r["realization"].split("@")[0], []).append(_pct_sigma(r))
+    freqs = sorted({r.variant.frequency_hz for r in freq_rows})
+    for r in sorted(freq_rows, key=lambda r: r.variant.frequency_hz):
+        by_real.setdefault(r.realization, []).append(r.error_pct)
+        sigma.setdefault(r.realization, []).append(_pct_sigma(r))
     if freq_rows:
         sweep_figure(freqs, by_real, "reference frequency [Hz]",
                      f"{pp * 1e6:g} µm pp sine: error vs frequency", stage / SWEEP_FIGURES[0][0], errors=sigma)
     if rate_rows:
-        rates = [r["sample_rate_hz"] / 1e3 for r in rate_rows]
-        analog = next((r for r in freq_rows if r["realization"].startswith("analog") and r["frequency_hz"] == 1.0), None)
-        lines = {"analog circuit at 1 Hz": analog["error_pct"]} if analog else {}
+        rates = [r.variant.sample_rate_hz / 1e3 for r in rate_rows]
+        analog = next((r for r in freq_rows if r.realization == "analog" and r.variant.frequency_hz == 1.0), None)
+        lines = {"analog circuit at 1 Hz": analog.error_pct} if analog else {}
         versus = " vs the analog circuit" if analog else " (no analog 1 Hz point to compare: give 1 among --frequencies)"
-        sweep_figure(rates, {"dsp": [r["error_pct"] for r in rate_rows]}, "DSP sample rate [kHz]",
+        sweep_figure(rates, {"dsp": [r.error_pct for r in rate_rows]}, "DSP sample rate [kHz]",
                      f"{pp * 1e6:g} µm pp 1 Hz sine: DSP{versus}", stage / SWEEP_FIGURES[1][0], lines,
                      errors={"dsp": [_pct_sigma(r) for r in rate_rows]})
     doc = Document(f"piezo-smc {package_version()} sweep")
@@ -332,8 +332,9 @@ def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
 class ReportContent:
     """Everything one report shows (`build_report` writes it).
 
-    rows : every summary row (reference runs and scripted); experiments : the reference runs (`Experiment`s);
-    scopes : (row, PNG) per main run; budget_rows : the error budget's (`compare.run.budget.budget_rows`);
+    rows : the reference runs' rows (the scripted experiments' are their outcomes', in `systems`); experiments :
+    the reference runs (`Experiment`s); scopes : (row, PNG) per main run; budget_rows : the error budget's
+    (`compare.run.budget.budget_rows`);
     dsp_options : the run's DSP options (the budget's DAC-step note), None without the DSP;
     decomposition : the DSP/analog gap's rows (`compare.run.budget.decomposition_rows`), after the findings;
     beats : the heartbeat's ensembles, {(variant, realization): row};
@@ -350,13 +351,13 @@ class ReportContent:
     spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures.
     """
 
-    rows: Sequence[dict[str, Any]] = ()
+    rows: Sequence[RunRow] = ()
     experiments: Sequence = ()
-    scopes: Sequence[tuple[dict, Path]] = ()
-    budget_rows: Sequence[dict] = ()
+    scopes: Sequence[tuple[RunRow, Path]] = ()
+    budget_rows: Sequence[BudgetRow] = ()
     dsp_options: dict[str, Any] | None = None
-    decomposition: Sequence[dict] = ()
-    beats: dict[tuple[str, str], dict] | None = None
+    decomposition: Sequence[GapRow] = ()
+    beats: dict[tuple[str, str], RunRow] | None = None
     systems: Sequence[tuple] = ()
     dsp_space: Sequence[tuple[str, str, Sequence]] = ()
     extra_sections: Sequence[tuple[str, str, Sequence]] = ()
@@ -373,8 +374,8 @@ def build_report(stage: Path, content: ReportContent) -> str:
     """Write `stage`/summary.json, summary.md and report.html (and the budget's chart into `stage`/figures) from
     `content`; return `terminal_summary` of its main rows with the C-law check's lines."""
     shown = {e.name: shown_name(e) for e in content.experiments}
-    main = [r for r in content.rows if r["experiment"] in shown]
-    with_paper = any(r.get("paper_error_pp_m") is not None for r in main)
+    main = [r for r in content.rows if r.experiment in shown]
+    with_paper = any(r.paper_error_pp_m is not None for r in main)
     doc = Document(title(main) if main or not content.systems else
                    f"piezo-smc {package_version()}: " + ", ".join(system.title for system, _, _ in content.systems))
     if main:
@@ -427,14 +428,17 @@ def build_report(stage: Path, content: ReportContent) -> str:
             doc.add(f"### {heading}\n\n{text}")
             doc.figures([Figure(c, Path(p), _full_size(Path(p))) for c, p in figures], single=True)
     system_sections(doc, content.systems)
-    facts = provenance(content.rows, content.ngspice, content.plant, content.params_file)
+    scripted = [o for _, outcomes, _ in content.systems for o in outcomes]
+    facts = provenance(list(content.rows), content.ngspice, content.plant, content.params_file,
+                       [s for o in scripted for s in o.seeds])
     provenance_section(doc, facts)
-    extra = {"params_file": content.params_file, "budget": list(content.budget_rows),
-             "decomposition": list(content.decomposition), "provenance": facts}
+    extra = {"params_file": content.params_file, "budget": [r.to_dict() for r in content.budget_rows],
+             "decomposition": [r.to_dict() for r in content.decomposition], "provenance": facts}
     if content.static:
         extra["static_offset"] = _static_json(content.static)
     if content.frequency:
         extra["frequency"] = content.frequency["summary"]
-    write_json(stage / "summary.json", content.rows, content.ngspice, extra)
+    write_json(stage / "summary.json", [r.to_dict() for r in content.rows] + [r for o in scripted for r in o.rows],
+               content.ngspice, extra)
     doc.write(stage / "summary.md", stage / "report.html")
     return terminal_summary(main, names=shown) + lawcheck.terminal(main, list(content.budget_rows))

@@ -11,12 +11,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from piezo_smc.compare.cases.rows import RunRow, Variant
 from piezo_smc.compare.report.tables import md_table, spread
 
 #: The section's heading.
 HEADING = "The DSP design space: derivative bandwidth and method (the best 10 kHz code)"
 #: The realizations of its rows table, in order, with their column names.
-ROW_COLUMNS = (("analog", "circuit"), ("dsp", "DSP, the paper's Euler code"), ("dsp-best", "DSP, the best 10 kHz code"))
+ROW_COLUMNS = (("analog", "circuit"), ("dsp", "DSP, the paper's Euler code"),
+               (Variant(best=True).name("dsp"), "DSP, the best 10 kHz code"))
 
 
 def point_label(p: dict[str, Any]) -> str:
@@ -62,7 +64,7 @@ def front_figure(data: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+def markdown(data: dict[str, Any], rows: list[RunRow]) -> str:
     """The section's text: the front's table, the rule and its pick, and the rows of the circuit, the paper's
     Euler code and the best code (pp error, mean ± one standard deviation over the seeds)."""
     c = data["circuit"]
@@ -80,10 +82,11 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
     best = data["best"]
     verdict = (f"its noise {best['noise_position_rms_m'] * 1e9:.2f} nm is within the cap {cap * 1e9:.2f} nm"
                if data["met"] else f"no design of the front is within the cap {cap * 1e9:.2f} nm: the quietest is taken")
-    by = {(r["experiment"], r["realization"]): r for r in rows}
-    experiments = list(dict.fromkeys(r["experiment"] for r in rows if r.get("realization") == "dsp-best"))
+    by = {(r.experiment, r.name): r for r in rows}
+    experiments = list(dict.fromkeys(r.experiment for r in rows if r.variant.best))
     columns = [(real, name) for real, name in ROW_COLUMNS if any((e, real) in by for e in experiments)]
-    seeds = {name: sorted({by[(e, real)].get("ensemble", {}).get("n", 1) for e in experiments if (e, real) in by})
+    seeds = {name: sorted({by[(e, real)].ensemble.n if by[(e, real)].ensemble else 1
+                           for e in experiments if (e, real) in by})
              for real, name in columns}
     how = "; ".join(f"{name} {'/'.join(map(str, n))}" for name, n in seeds.items())
     table = md_table(["experiment"] + [f"{name} [nm]" for _, name in columns],
@@ -105,6 +108,6 @@ def markdown(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
               f"over the noise seeds; seeds: {how}):\n\n" + table)
 
 
-def sections(data: dict[str, Any], rows: list[dict[str, Any]], png: Path) -> list[tuple[str, str, list]]:
+def sections(data: dict[str, Any], rows: list[RunRow], png: Path) -> list[tuple[str, str, list]]:
     """The section as the report's (heading, markdown, [(caption, PNG)]), `png` its figure (`front_figure`)."""
     return [(HEADING, markdown(data, rows), [("the DSP's stiffness/noise front per method", png)])]

@@ -1,19 +1,19 @@
 """The report's findings: the main table, how far each row lands from the paper, the headline ratios.
 
 Every verdict is computed from the rows and a stated tolerance (`AGREEMENT_FACTOR`);
-every table goes through `compare.report.tables.md_table`. A row MAY carry a noise ensemble
-(``row["ensemble"]``, then ``error_pp_m``/``error_pct`` hold its mean) and a DSP row a
-band over the compute delay (``row["delay_band"]``); without them plain values show. A design whose
+every table goes through `compare.report.tables.md_table`. A row (`compare.cases.rows.RunRow`) MAY carry a
+noise ensemble (``row.ensemble``, then ``error_pp_m``/``error_pct`` hold its mean) and a DSP row a
+band over the compute delay (``row.delay_band``); without them plain values show. A design whose
 searched figure sits at its search bound (`search_bounds_hit`) is flagged where its row shows.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
 
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
-from piezo_smc.compare.cases.metrics import tracking_lost
+from piezo_smc.compare.cases.rows import RunRow, Stat
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
 from piezo_smc.laws.design_rule import BOUNDS, FIGURE_DIGITS
 
@@ -42,40 +42,38 @@ def bound_note(spec: dict | None) -> str:
     return "design at a search bound: " + ", ".join(hit) if hit else ""
 
 
-def band_bounds(row: dict) -> str:
+def band_bounds(row: RunRow | None) -> str:
     """The delay band's designs at a search bound, e.g. "; at 1 sample the design at a search bound: ..."."""
-    band = row.get("delay_band") or {}
-    notes = [(d, bound_note(spec)) for d, spec in zip(band.get("delay_samples", []), band.get("spec") or [])]
+    band = row.delay_band if row is not None else None
+    notes = [] if band is None else [(d, bound_note(spec)) for d, spec in zip(band.delay_samples, band.spec)]
     return "".join(f"; at {d:g} sample{'' if d <= 1 else 's'} the {note}" for d, note in notes if note)
 
 
-def _by(rows):
-    return {(r["experiment"], r["realization"]): r for r in rows}
+def _by(rows: list[RunRow]) -> dict[tuple[str, str], RunRow]:
+    return {(r.experiment, r.name): r for r in rows}
 
 
-def _ensemble(row: dict | None, key: str) -> dict | None:
+def _ensemble(row: RunRow | None, key: str) -> Stat | None:
     """The ensemble statistics of `key` when `row` is the mean of more than one run, else None."""
-    ensemble = (row or {}).get("ensemble") or {}
-    stats = ensemble.get(key) if ensemble.get("n", 0) > 1 else None
-    return stats if stats and stats.get("mean") is not None else None
+    return None if row is None else row.stat(key)
 
 
-def standard_error(row: dict) -> str:
+def standard_error(row: RunRow | None) -> str:
     """A row's standard error of the mean [nm] and its seed count, e.g. "0.58 (64)" ("-" without an ensemble)."""
     stats = _ensemble(row, "error_pp_m")
-    return "-" if not stats or stats.get("se") is None else f"{stats['se'] * 1e9:.2f} ({row['ensemble']['n']})"
+    return "-" if not stats or stats.se is None else f"{stats.se * 1e9:.2f} ({row.ensemble.n})"
 
 
-def ensemble_note(rows: list[dict[str, Any]]) -> str:
+def ensemble_note(rows: list[RunRow]) -> str:
     """What "±" means in the tables, when any row carries an ensemble ("" otherwise)."""
-    runs = [r for r in rows if (r.get("ensemble") or {}).get("n", 0) > 1]
+    runs = [r for r in rows if r.ensemble and r.ensemble.n > 1]
     if not runs:
         return ""
     sizes = {}
     for r in runs:
-        sizes.setdefault(r["realization"], set()).add(r["ensemble"]["n"])
+        sizes.setdefault(r.name, set()).add(r.ensemble.n)
     counts = "; ".join(f"{real} {'/'.join(map(str, sorted(n)))}" for real, n in sizes.items())
-    methods = sorted({r["ensemble"].get("method", "") for r in runs if r["realization"] == "analog"} - {""})
+    methods = sorted({r.ensemble.method for r in runs if r.name == "analog"} - {""})
     how = f" (analog: {methods[0]})" if len(methods) == 1 else ""
     return (f"Noisy figures are the mean over noise seeds ({counts}){how}; ± is one standard deviation of the "
             "ensemble, min..max are in each experiment's captions. The DSP's main rows take seeds in batches of 64 "
@@ -83,13 +81,13 @@ def ensemble_note(rows: list[dict[str, Any]]) -> str:
             "runs on the ideal loop's seed count.")
 
 
-def sim_over_paper(row: dict) -> tuple[float, float | None] | None:
+def sim_over_paper(row: RunRow) -> tuple[float, float | None] | None:
     """(simulated / paper pp, its ± 1 sigma from the ensemble or None) of a row with a paper figure."""
-    if row.get("paper_error_pp_m") is None or row.get("error_pp_m") is None:
+    if row.paper_error_pp_m is None or row.error_pp_m is None:
         return None
     stats = _ensemble(row, "error_pp_m")
-    ratio = row["error_pp_m"] / row["paper_error_pp_m"]
-    return ratio, None if not stats else stats["std"] / row["paper_error_pp_m"]
+    ratio = row.error_pp_m / row.paper_error_pp_m
+    return ratio, None if not stats else stats.std / row.paper_error_pp_m
 
 
 def _ratio_text(value: tuple[float, float | None] | None, digits: int = 2) -> str:
@@ -99,25 +97,25 @@ def _ratio_text(value: tuple[float, float | None] | None, digits: int = 2) -> st
     return f"{ratio:.{digits}f}" + ("" if sigma is None else f" ± {sigma:.{digits}f}")
 
 
-def dsp_over_analog(rows: list[dict], exp: str, exp_analog: str | None = None) -> tuple[float, float | None] | None:
+def dsp_over_analog(rows: list[RunRow], exp: str, exp_analog: str | None = None) -> tuple[float, float | None] | None:
     """DSP % at `exp` over analog % at `exp_analog` (default: the same experiment), with ± 1 sigma
     by first-order propagation of both ensembles' spreads (taken as independent) when both have one."""
     by = _by(rows)
     d, a = by.get((exp, "dsp")), by.get((exp_analog or exp, "analog"))
-    if not (d and a) or not a.get("error_pct") or d.get("error_pct") is None:
+    if not (d and a) or not a.error_pct or d.error_pct is None:
         return None
-    ratio = d["error_pct"] / a["error_pct"]
+    ratio = d.error_pct / a.error_pct
     sd, sa = _ensemble(d, "error_pct"), _ensemble(a, "error_pct")
     if not (sd and sa):
         return ratio, None
-    return ratio, ratio * math.hypot(sd["std"] / sd["mean"], sa["std"] / sa["mean"])
+    return ratio, ratio * math.hypot(sd.std / sd.mean, sa.std / sa.mean)
 
 
-def printed(exp: str, rows: list[dict]) -> tuple[float, float | None, str] | None:
+def printed(exp: str, rows: list[RunRow]) -> tuple[float, float | None, str] | None:
     """(pp [m], % , realization) the paper printed for `exp`, from a row or the registry."""
-    paper = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
+    paper = next((r for r in rows if r.experiment == exp and r.paper_error_pp_m is not None), None)
     if paper is not None:
-        return paper["paper_error_pp_m"], paper["paper_error_pct"], paper["realization"]
+        return paper.paper_error_pp_m, paper.paper_error_pct, paper.name
     e = EXPERIMENTS.get(exp)
     if e is None or e.paper_error_pp is None:
         return None
@@ -129,41 +127,41 @@ def printed(exp: str, rows: list[dict]) -> tuple[float, float | None, str] | Non
 LARGE_ERROR_PCT = 10.0
 
 
-def large_error(row: dict) -> bool:
+def large_error(row: RunRow) -> bool:
     """Whether a row that tracks has a pp error above `LARGE_ERROR_PCT` of its reference's pp."""
-    return row.get("error_pct") is not None and row["error_pct"] > LARGE_ERROR_PCT and not tracking_lost(row)
+    return row.error_pct is not None and row.error_pct > LARGE_ERROR_PCT and not row.tracking_lost
 
 
-def markdown_table(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+def markdown_table(rows: list[RunRow], names: dict[str, str] | None = None) -> str:
     """The findings as two tables: the headline (`headline_table`) and its diagnostics
     (`diagnostics_table`) apart, so that the headline fits a narrow page."""
     return headline_table(rows, names) + "\n" + diagnostics_table(rows, names)
 
 
-def headline_table(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+def headline_table(rows: list[RunRow], names: dict[str, str] | None = None) -> str:
     """Paper vs each realization, one line per experiment: pp error [nm] and [%].
 
     The realizations' columns come from the rows, in their order (a new realization is a new
     column); `paper` names the realization the paper measured, and its columns are left out when no
     experiment has a paper figure. `names` maps an experiment to the name shown (default: its own).
     """
-    realizations = list(dict.fromkeys(r["realization"] for r in rows))
-    experiments = list(dict.fromkeys(r["experiment"] for r in rows))
+    realizations = list(dict.fromkeys(r.name for r in rows))
+    experiments = list(dict.fromkeys(r.experiment for r in rows))
     by = _by(rows)
     head = ["experiment", "reference pp [um]", "paper [nm]", "paper [%]"]
     for real in realizations:
         head += [f"{real} [nm]", f"{real} [%]"]
     body, any_lost, any_large = [], False, False
     for exp in experiments:
-        first = next(r for r in rows if r["experiment"] == exp)
+        first = next(r for r in rows if r.experiment == exp)
         paper = printed(exp, rows)
-        ref_pp = first.get("reference_pp_m")
+        ref_pp = first.reference_pp_m
         cells = [(names or {}).get(exp, exp), "-" if ref_pp is None else f"{ref_pp * 1e6:.2f}",
                  "-" if paper is None else f"{nm(paper[0])} ({paper[2]})",
                  "-" if paper is None else pct(paper[1])]
         for real in realizations:
             r = by.get((exp, real))
-            lost, large = r is not None and tracking_lost(r), r is not None and large_error(r)
+            lost, large = r is not None and r.tracking_lost, r is not None and large_error(r)
             any_lost, any_large = any_lost or lost, any_large or large
             flag = " **no tracking**" if lost else " (**large**)" if large else ""
             cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + flag,
@@ -183,20 +181,21 @@ def headline_table(rows: list[dict[str, Any]], names: dict[str, str] | None = No
     return text
 
 
-def diagnostics_table(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+def diagnostics_table(rows: list[RunRow], names: dict[str, str] | None = None) -> str:
     """Beside the headline, per experiment: each realization's RMS error [nm], the DSP mean's standard
     error and delay band, sim/paper and dsp/analog; columns that would be all "-" are left out ("" when
     every one would be)."""
-    realizations = list(dict.fromkeys(r["realization"] for r in rows))
+    realizations = list(dict.fromkeys(r.name for r in rows))
     by = _by(rows)
     head = (["experiment"] + [f"{real} RMS [nm]" for real in realizations]
             + ["dsp mean: standard error [nm] (seeds)", "dsp, delay band", "sim/paper", "dsp/analog"])
     body = []
-    for exp in dict.fromkeys(r["experiment"] for r in rows):
-        paper_row = next((r for r in rows if r["experiment"] == exp and r.get("paper_error_pp_m") is not None), None)
-        dsp = by.get((exp, "dsp"), {})
+    for exp in dict.fromkeys(r.experiment for r in rows):
+        paper_row = next((r for r in rows if r.experiment == exp and r.paper_error_pp_m is not None), None)
+        dsp = by.get((exp, "dsp"))
         body.append([(names or {}).get(exp, exp)]
-                    + [spread(by.get((exp, real), {}), "error_rms_m", 1e9, 1) for real in realizations]
+                    + ["-" if (exp, real) not in by else spread(by[(exp, real)], "error_rms_m", 1e9, 1)
+                       for real in realizations]
                     + [standard_error(dsp), delay_band(dsp) + band_bounds(dsp),
                        _ratio_text(paper_row and sim_over_paper(paper_row)), _ratio_text(dsp_over_analog(rows, exp), 1)])
     keep = [0] + [i for i in range(1, len(head)) if any(c[i] != "-" for c in body)]
@@ -211,24 +210,35 @@ def diagnostics_table(rows: list[dict[str, Any]], names: dict[str, str] | None =
 SIGMA_DECIMALS_MORE = 2
 
 
-def pct_spread(row: dict) -> str:
+def pct_spread(row: RunRow) -> str:
     """A row's error [%] as "mean ± sigma" over its ensemble, else plain: the mean's 3 significant digits, more
     decimals where the sigma would round to 0 there (up to `SIGMA_DECIMALS_MORE`: "21.87 ± 0.04", not "21.9 ± 0.0")."""
     stats = _ensemble(row, "error_pct")
     if not stats:
-        return pct(row.get("error_pct"))
-    mean = pct(stats["mean"])
+        return pct(row.error_pct)
+    mean = pct(stats.mean)
     if "e" in mean:
-        return f"{mean} ± {stats['std']:.2e}"
+        return f"{mean} ± {stats.std:.2e}"
     decimals = shown = len(mean.partition(".")[2])
-    while stats["std"] > 0 and round(stats["std"], decimals) == 0 and decimals < shown + SIGMA_DECIMALS_MORE:
+    while stats.std > 0 and round(stats.std, decimals) == 0 and decimals < shown + SIGMA_DECIMALS_MORE:
         decimals += 1
     if decimals > shown:
-        mean = f"{stats['mean']:.{decimals}f}"
-    return f"{mean} ± {stats['std']:.{decimals}f}"
+        mean = f"{stats.mean:.{decimals}f}"
+    return f"{mean} ± {stats.std:.{decimals}f}"
 
 
-def agreement(rows: list[dict[str, Any]], calibrated: bool = True) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class Agreement:
+    """A row with a paper figure against it: sim/paper (with its ± 1 sigma or None), whether it lands within
+    `AGREEMENT_FACTOR`, and its role ("calibration" or "prediction")."""
+
+    row: RunRow
+    ratio: tuple[float, float | None]
+    within: bool
+    role: str
+
+
+def agreement(rows: list[RunRow], calibrated: bool = True) -> list[Agreement]:
     """Every row with a paper figure: sim/paper, whether it lands within `AGREEMENT_FACTOR`,
     and its role (the one calibration when `calibrated`, else a prediction)."""
     out = []
@@ -236,38 +246,36 @@ def agreement(rows: list[dict[str, Any]], calibrated: bool = True) -> list[dict[
         value = sim_over_paper(r)
         if value is None:
             continue
-        role = "calibration" if calibrated and (r["experiment"], r["realization"]) == (
+        role = "calibration" if calibrated and (r.experiment, r.name) == (
             CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION) else "prediction"
-        within = 1 / AGREEMENT_FACTOR <= value[0] <= AGREEMENT_FACTOR and not tracking_lost(r)
-        out.append({"row": r, "ratio": value, "within": within, "role": role})
+        within = 1 / AGREEMENT_FACTOR <= value[0] <= AGREEMENT_FACTOR and not r.tracking_lost
+        out.append(Agreement(r, value, within, role))
     return out
 
 
-def agreement_markdown(rows: list[dict[str, Any]], calibrated: bool = True) -> str:
+def agreement_markdown(rows: list[RunRow], calibrated: bool = True) -> str:
     """What lands within `AGREEMENT_FACTOR` of the paper and what does not, as a list and a table."""
     found = agreement(rows, calibrated)
     if not found:
         return ""
 
     def names(items):
-        return ", ".join(f"{a['row']['experiment']} {a['row']['realization']} ({_ratio_text(a['ratio'])}x)"
-                         for a in items) or "none"
-    predictions = [a for a in found if a["role"] == "prediction"]
-    inside = [a for a in predictions if a["within"]]
-    outside = [a for a in predictions if not a["within"]]
+        return ", ".join(f"{a.row.experiment} {a.row.name} ({_ratio_text(a.ratio)}x)" for a in items) or "none"
+    predictions = [a for a in found if a.role == "prediction"]
+    inside = [a for a in predictions if a.within]
+    outside = [a for a in predictions if not a.within]
     lines = [f"### Against the paper (tolerance: within {AGREEMENT_FACTOR:g}x)\n",
              f"A simulated pp error lands within {AGREEMENT_FACTOR:g}x of the paper's when sim/paper is between "
              f"{1 / AGREEMENT_FACTOR:.2f} and {AGREEMENT_FACTOR:g}.\n",
              f"- **Within {AGREEMENT_FACTOR:g}x** ({len(inside)} of {len(predictions)} predictions): {names(inside)}",
              f"- **Outside {AGREEMENT_FACTOR:g}x** ({len(outside)} of {len(predictions)}): {names(outside)}"]
-    calibration = [a for a in found if a["role"] == "calibration"]
+    calibration = [a for a in found if a.role == "calibration"]
     if calibration:
         lines.append(f"- **Calibrated, not a prediction**: {names(calibration)}")
     table = md_table(["experiment", "realization", "paper [nm]", "simulated [nm]", "sim/paper",
                       f"within {AGREEMENT_FACTOR:g}x", "role"],
-                     [[a["row"]["experiment"], a["row"]["realization"], nm(a["row"]["paper_error_pp_m"]),
-                       spread(a["row"], "error_pp_m", 1e9, 1), _ratio_text(a["ratio"]),
-                       "yes" if a["within"] else "no", a["role"]] for a in found])
+                     [[a.row.experiment, a.row.name, nm(a.row.paper_error_pp_m), spread(a.row, "error_pp_m", 1e9, 1),
+                       _ratio_text(a.ratio), "yes" if a.within else "no", a.role] for a in found])
     return "\n".join(lines) + "\n\n" + table
 
 
@@ -282,11 +290,11 @@ def paper_headline() -> tuple[float, float] | None:
     return rounded, unrounded
 
 
-def ratio_markdown(rows: list[dict[str, Any]], names: dict[str, str] | None = None) -> str:
+def ratio_markdown(rows: list[RunRow], names: dict[str, str] | None = None) -> str:
     """The DSP/analog ratios: at equal reference first (with their spread), then, when both of its experiments
     ran, the paper's cross-amplitude headline beside the simulated one (its denominator is the calibrated row).
     `names`: the experiments' shown names."""
-    equal = [(exp, dsp_over_analog(rows, exp)) for exp in dict.fromkeys(r["experiment"] for r in rows)]
+    equal = [(exp, dsp_over_analog(rows, exp)) for exp in dict.fromkeys(r.experiment for r in rows)]
     equal = [(exp, v) for exp, v in equal if v is not None]
     cross = dsp_over_analog(rows, *HEADLINE)
     if not equal and cross is None:

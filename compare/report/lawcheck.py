@@ -13,13 +13,14 @@ from typing import Any
 
 import numpy as np
 
+from piezo_smc.compare.cases.rows import BudgetRow, RunRow
 from piezo_smc.compare.cases.variants import C_LAWS
 from piezo_smc.compare.report.tables import md_table
 
 
-def combine(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+def combine(rows: list[RunRow]) -> dict[str, Any] | None:
     """One ensemble's law checks summed (codes) and averaged (pp) over its runs; None without a C law."""
-    checks = [r["law_check"] for r in rows if r.get("law_check")]
+    checks = [r.law_check for r in rows if r.law_check]
     if not checks:
         return None
     out = {"law": checks[0]["law"], "runs": len(checks)}
@@ -44,20 +45,20 @@ _HEAD = ["experiment", "run", "C law", "runs", "differing DAC codes (closed loop
          "largest [codes]", "pp C [nm]", "pp Python [nm]", "C - Python [nm]"]
 
 
-def _checks(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> list[tuple[str, str, dict[str, Any]]]:
+def _checks(main: list[RunRow], budget: list[BudgetRow]) -> list[tuple[str, str, dict[str, Any]]]:
     """(experiment, run, combined law check) per checked run: the main rows' ensembles (by realization: the
     paper's DSP and the best 10 kHz code), then the budget's C rows (seed 1)."""
-    out = [(r["experiment"], f"{r['realization']} (all seeds)", r["law_check"]) for r in main if r.get("law_check")]
-    out += [(r["experiment"], f"budget: {r['variant']}", combine([r])) for r in budget if r.get("law_check")]
+    out = [(r.experiment, f"{r.name} (all seeds)", r.law_check) for r in main if r.law_check]
+    out += [(r.experiment, f"budget: {r.variant}", combine([r.run])) for r in budget if r.run and r.run.law_check]
     return out
 
 
-def table_rows(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> list[list[str]]:
+def table_rows(main: list[RunRow], budget: list[BudgetRow]) -> list[list[str]]:
     """Cells per checked run: the main rows' ensembles, then the budget's C rows (seed 1)."""
     return [_cells(*check) for check in _checks(main, budget)]
 
 
-def markdown(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> str:
+def markdown(main: list[RunRow], budget: list[BudgetRow]) -> str:
     """The report's section, or "" when no run used a C law."""
     cells = table_rows(main, budget)
     if not cells:
@@ -73,7 +74,7 @@ def markdown(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> str:
             "loop's pp is the measure).\n\n" + md_table(_HEAD, cells))
 
 
-def terminal(main: list[dict[str, Any]], budget: list[dict[str, Any]]) -> str:
+def terminal(main: list[RunRow], budget: list[BudgetRow]) -> str:
     """Lines for the end of `run` (the main rows and the budget's C-law rows; the report has
     every checked run), or "" when no run used a C law. Each says what is expected: a double C law
     equal to the Python law code for code; another arithmetic (float32, fixed point) parting from it

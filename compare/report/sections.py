@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from piezo_smc.compare.cases.heartbeat import REALIZATIONS, VARIANTS
-from piezo_smc.compare.cases.metrics import tracking_lost
-from piezo_smc.compare.cases.variants import DETOURS, DIRECT, NOISE_FREE, STEPS, dac_of, dac_step
+from piezo_smc.compare.cases.rows import BudgetRow, GapRow, RunRow
+from piezo_smc.compare.cases.variants import AS_BUILT, DETOURS, DIRECT, NOISE_FREE, STEPS, dac_of, dac_step
 from piezo_smc.compare.report.figures import bar_chart
 from piezo_smc.compare.report.findings import bound_note
 from piezo_smc.compare.report.tables import md_table, pct, spread
@@ -30,24 +30,24 @@ def dac_step_note(plant: PlantParams, options: dict[str, Any]) -> str:
             "DSP variants halve and double each factor (the law's K = m/(T G) follows both, so only the step moves).")
 
 
-def budget_markdown(rows: list[dict[str, Any]]) -> str:
+def budget_markdown(rows: list[BudgetRow]) -> str:
     """One table: experiment, realization, variant, pp error [nm], change [nm]."""
     body = []
     for r in rows:
-        change = r["change_vs_built_m"]
-        if r.get("no_design"):
-            body.append([r["experiment"], r["realization"], r["variant"] + " (**no design**: the rule holds M_s on "
+        change = r.change_vs_built_m
+        if r.run is None:
+            body.append([r.experiment, r.realization, r.variant + " (**no design**: the rule holds M_s on "
                          "no gains here)", "-", "-", "-"])
             continue
-        variant = r["variant"] + (" (**no tracking: loop unstable or saturated**)" if tracking_lost(r) else "") \
-            + "".join(f" ({n})" for n in [bound_note((r.get("settings") or {}).get("spec"))] if n)
-        body.append([r["experiment"], r["realization"], variant, f"{r['error_pp_m'] * 1e9:.1f}", pct(r["error_pct"]),
+        variant = r.variant + (" (**no tracking: loop unstable or saturated**)" if r.tracking_lost else "") \
+            + "".join(f" ({n})" for n in [bound_note(r.run.settings.get("spec"))] if n)
+        body.append([r.experiment, r.realization, variant, f"{r.run.error_pp_m * 1e9:.1f}", pct(r.run.error_pct),
                      "-" if change is None else f"{change * 1e9:+.1f}"])
     return md_table(["experiment", "realization", "variant", "pp error [nm]", "error [%]",
                      "change vs as built [nm]"], body)
 
 
-def budget_section(rows: list[dict[str, Any]], plant: PlantParams, dsp_options: dict[str, Any] | None) -> str:
+def budget_section(rows: list[BudgetRow], plant: PlantParams, dsp_options: dict[str, Any] | None) -> str:
     """The error budget's section (`rows`: `budget_rows`; `dsp_options`: the run's DSP options, None
     without the DSP), or "" without budget rows."""
     if not rows:
@@ -63,42 +63,38 @@ def budget_section(rows: list[dict[str, Any]], plant: PlantParams, dsp_options: 
             + "\n\n" + budget_markdown(rows))
 
 
-#: The budget's variant every other is measured against (`compare.run.budget.budget_rows`).
-AS_BUILT = "as built"
-
-
-def budget_chart(rows: list[dict[str, Any]], path: Path) -> Path:
+def budget_chart(rows: list[BudgetRow], path: Path) -> Path:
     """The budget's bar chart into `path`: one panel per experiment and realization, one bar per variant, the
     as-built bar as the line each is compared with (a variant that lost tracking is named but not drawn)."""
-    labels = list(dict.fromkeys(f"{r['experiment']} {r['realization']}" for r in rows))
-    variants = list(dict.fromkeys(r["variant"] for r in rows))
-    lost = {r["variant"] for r in rows if tracking_lost(r)}
+    labels = list(dict.fromkeys(f"{r.experiment} {r.realization}" for r in rows))
+    variants = list(dict.fromkeys(r.variant for r in rows))
+    lost = {r.variant for r in rows if r.tracking_lost}
     groups = {v + (" (no tracking: not drawn)" if v in lost else ""):
-              [next((None if tracking_lost(r) else r["error_pp_m"] * 1e9 for r in rows
-                     if f"{r['experiment']} {r['realization']}" == lab and r["variant"] == v), None)
+              [next((None if r.tracking_lost else r.run.error_pp_m * 1e9 for r in rows
+                     if f"{r.experiment} {r.realization}" == lab and r.variant == v), None)
                for lab in labels] for v in variants}
     baseline = next((v for v in variants if v == AS_BUILT), None)
     return bar_chart(labels, groups, "Error budget: pp error of each variant beside the as-built loop (seed 1)",
                      "pp error [nm]", path, baseline)
 
 
-def decomposition_markdown(rows: list[dict[str, Any]]) -> str:
+def decomposition_markdown(rows: list[GapRow]) -> str:
     """The section: the chain's pp errors, its increments, the rule's coefficients and the headline."""
     if not rows:
         return ""
     nmv = lambda v: "no design" if v is None else f"{v * 1e9:.1f}"      # noqa: E731 - one table's format
     inc = lambda v: "-" if v is None else f"{v * 1e9:+.1f}"             # noqa: E731
-    n = max((r["steps"][s] or {}).get("n", 1) for r in rows for s in STEPS)
+    n = max(1 if r.steps[s] is None else r.steps[s].n for r in rows for s in STEPS)
     direct = md_table(["experiment", "DSP - circuit [nm]"] + [f"+ {s}" for s in DIRECT],
-                      [[r["experiment"], nmv(_gap(r))] + [inc(v) for v in direct_increments(r).values()] for r in rows])
-    chain = md_table(["experiment", f"circuit ({rows[0]['circuit_realization']})"] + [f"+ {_label(s)}" for s in STEPS]
+                      [[r.experiment, nmv(_gap(r))] + [inc(v) for v in direct_increments(r).values()] for r in rows])
+    chain = md_table(["experiment", f"circuit ({rows[0].circuit_realization})"] + [f"+ {_label(s)}" for s in STEPS]
                      + [NOISE_FREE],
-                     [[r["experiment"], nmv(r["circuit_m"])] + [nmv((r["steps"][s] or {}).get("error_pp_m"))
-                                                                for s in STEPS]
-                      + [nmv(r["noise_free_m"])] for r in rows])
+                     [[r.experiment, nmv(r.circuit_m)] + [nmv(None if r.steps[s] is None else r.steps[s].error_pp_m)
+                                                          for s in STEPS]
+                      + [nmv(r.noise_free_m)] for r in rows])
     steps = md_table(["experiment", "DSP - circuit [nm]"] + [_label(s) for s in STEPS],
-                     [[r["experiment"], nmv(_gap(r))] + [inc(r["increments_m"][s]) for s in STEPS] for r in rows])
-    c = rows[0]["coefficients_s2"]
+                     [[r.experiment, nmv(_gap(r))] + [inc(r.increments_m[s]) for s in STEPS] for r in rows])
+    c = rows[0].coefficients_s2
     coeffs = md_table(["loop, each designed by the rule", "error coefficient [s^2]", "x circuit"],
                       [[k, "no design" if v is None else f"{v:.4g}",
                         "-" if v is None or not c["circuit"] else f"{v / c['circuit']:.3g}"] for k, v in c.items()])
@@ -122,21 +118,21 @@ def _label(step: str) -> str:
     return f"{step} (detour)" if step in DETOURS else step
 
 
-def direct_increments(row: dict[str, Any]) -> dict[str, float | None]:
+def direct_increments(row: GapRow) -> dict[str, float | None]:
     """The direct path's steps [m] (`DIRECT`): circuit -> the paper's law with ideal converters, then each
     converter (None where a step had no design)."""
-    law = row["steps"][STEPS[2]]
-    first = None if law is None or row["circuit_m"] is None else law["error_pp_m"] - row["circuit_m"]
-    return {DIRECT[0]: first, **{s: row["increments_m"][s] for s in DIRECT[1:]}}
+    law = row.steps[STEPS[2]]
+    first = None if law is None or row.circuit_m is None else law.error_pp_m - row.circuit_m
+    return {DIRECT[0]: first, **{s: row.increments_m[s] for s in DIRECT[1:]}}
 
 
-def _gap(row: dict[str, Any]) -> float | None:
+def _gap(row: GapRow) -> float | None:
     """The as-built DSP's pp error minus the circuit's [m] (None when a step had no design)."""
-    last = row["steps"][STEPS[-1]]
-    return None if last is None or row["circuit_m"] is None else last["error_pp_m"] - row["circuit_m"]
+    last = row.steps[STEPS[-1]]
+    return None if last is None or row.circuit_m is None else last.error_pp_m - row.circuit_m
 
 
-def headline(rows: list[dict[str, Any]]) -> str:
+def headline(rows: list[GapRow]) -> str:
     """The sentences the numbers say: per experiment the largest step of the direct path (circuit -> the
     DSP as built through the paper's law), then the coefficients' split along the detours."""
     parts = []
@@ -144,11 +140,11 @@ def headline(rows: list[dict[str, Any]]) -> str:
         inc = {s: v for s, v in direct_increments(r).items() if v is not None}
         if inc and _gap(r) is not None:
             big = max(inc, key=inc.get)
-            parts.append(f"{r['experiment']}: {big}, {inc[big] * 1e9:+.0f} nm (whole gap {_gap(r) * 1e9:+.0f} nm)")
+            parts.append(f"{r.experiment}: {big}, {inc[big] * 1e9:+.0f} nm (whole gap {_gap(r) * 1e9:+.0f} nm)")
     text = ("The largest step of each experiment's gap on the direct path, circuit -> the paper's law with ideal "
             "converters -> + ADC -> + DAC (steps can be negative, so one can exceed the whole): "
             + "; ".join(parts) + ". " if parts else "")
-    c = rows[0]["coefficients_s2"]
+    c = rows[0].coefficients_s2
     names = list(c)
     if all(v for v in c.values()):
         delay, tustin, own = (c[k] / c["circuit"] for k in names[1:4])
@@ -163,11 +159,11 @@ def headline(rows: list[dict[str, Any]]) -> str:
     return text
 
 
-def heartbeat_markdown(rows: dict[tuple[str, str], dict], main: Sequence[dict] = ()) -> str:
+def heartbeat_markdown(rows: dict[tuple[str, str], RunRow], main: Sequence[RunRow] = ()) -> str:
     """The table from {(variant label, realization): ensemble row}; the first variant's cells are the main
     table's fig11 rows (`main`) where they are given, so that "as in the main table" is that table."""
     experiment = "yannier-fig11"
-    mains = {r["realization"]: r for r in main if r["experiment"] == experiment}
+    mains = {r.name: r for r in main if r.experiment == experiment}
     body, seeds = [], {}
     for k, (label, _, _) in enumerate(VARIANTS):
         cells = [label]
@@ -176,7 +172,7 @@ def heartbeat_markdown(rows: dict[tuple[str, str], dict], main: Sequence[dict] =
             if row is None:
                 cells.append("-")
                 continue
-            n = (row.get("ensemble") or {}).get("n", 1)
+            n = row.ensemble.n if row.ensemble else 1
             seeds.setdefault("main table" if k == 0 and r in mains else "variants", set()).add(f"{r} {n}")
             cells.append(spread(row, "error_pp_m", 1e9, 1))
         body.append(cells)

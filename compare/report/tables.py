@@ -9,6 +9,8 @@ from __future__ import annotations
 import re
 from typing import Sequence
 
+from piezo_smc.compare.cases.rows import RunRow
+
 _FIGURE = r"\d[\d.,\s]*(e[+\-]?\d+)?"
 _NUMBER = re.compile(rf"^[\s*~<>=+\-−±]*{_FIGURE}(±\s*{_FIGURE})?\s*(%|nm|um|µm|mm|m|V|s|x|\w{{0,3}})?[\s*]*(\(.*\))?$")
 
@@ -53,28 +55,27 @@ def nm(value: float | None) -> str:
     return "-" if value is None else f"{value * 1e9:.1f}"
 
 
-def spread(row: dict, key: str, scale: float, digits: int, extremes: bool = False) -> str:
-    """``row[key]`` scaled, as "mean ± sigma" when the row carries an ensemble of more than one
+def spread(row: RunRow, key: str, scale: float, digits: int, extremes: bool = False) -> str:
+    """The row's figure `key` scaled, as "mean ± sigma" when the row carries an ensemble of more than one
     run, with " (min..max)" when `extremes`; the plain value otherwise ("-" when missing)."""
-    ensemble = row.get("ensemble") or {}
-    stats = ensemble.get(key) if ensemble.get("n", 0) > 1 else None
-    if not stats or stats.get("mean") is None:
-        value = row.get(key)
+    stats = row.stat(key)
+    if stats is None:
+        value = getattr(row, key)
         return "-" if value is None else f"{value * scale:.{digits}f}"
-    text = f"{stats['mean'] * scale:.{digits}f} ± {stats['std'] * scale:.{digits}f}"
+    text = f"{stats.mean * scale:.{digits}f} ± {stats.std * scale:.{digits}f}"
     if extremes:
-        text += f" ({stats['min'] * scale:.{digits}f}..{stats['max'] * scale:.{digits}f})"
+        text += f" ({stats.min * scale:.{digits}f}..{stats.max * scale:.{digits}f})"
     return text
 
 
-def delay_band(row: dict) -> str:
+def delay_band(row: RunRow | None) -> str:
     """A DSP row's pp error over its compute delays: "lo..hi nm over 0..1 sample" ("-" without one)."""
-    band = row.get("delay_band")
-    if not band or not band.get("error_pp_m"):
+    band = row.delay_band if row is not None else None
+    if not band or not band.error_pp_m:
         return "-"
-    pairs = [(d, e) for d, e in zip(band["delay_samples"], band["error_pp_m"]) if e is not None]
-    missing = [d for d, e in zip(band["delay_samples"], band["error_pp_m"]) if e is None]
-    unit = "sample" if max(band["delay_samples"]) <= 1 else "samples"
+    pairs = [(d, e) for d, e in zip(band.delay_samples, band.error_pp_m) if e is not None]
+    missing = [d for d, e in zip(band.delay_samples, band.error_pp_m) if e is None]
+    unit = "sample" if max(band.delay_samples) <= 1 else "samples"
     note = f"; no design at {', '.join(f'{d:g}' for d in missing)} {unit}" if missing else ""
     if not pairs:
         return note[2:]

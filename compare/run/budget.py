@@ -14,8 +14,10 @@ from functools import lru_cache
 from typing import Any
 
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
-from piezo_smc.compare.cases.variants import (ANALOG_EXPERIMENTS, CIRCUIT_GAINS, DECOMPOSITION, DSP_EXPERIMENTS,
-                                              NOISE_FREE, STEPS, analog_variants, decomposition_variants, dsp_variants)
+from piezo_smc.compare.cases.rows import BudgetRow, GapRow, GapStep, RunRow, Variant
+from piezo_smc.compare.cases.variants import (ANALOG_EXPERIMENTS, AS_BUILT, CIRCUIT_GAINS, DSP_EXPERIMENTS,
+                                              NOISE_FREE, STEPS, analog_variants, decomposition_variants,
+                                              dsp_variants)
 from piezo_smc.compare.run.runner import Task
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
@@ -50,33 +52,35 @@ def budget_tasks(plant: PlantParams, spec: DesignSpec, realizations: list[str],
             for label, p, opts in variants(plant, options.get(real, {})):
                 fixed = opts.get("gains") == CIRCUIT_GAINS
                 opts = {**opts, "gains": FIXED} if fixed else opts
-                tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, label=f" [{label}]"))
+                tasks.append(Task(EXPERIMENTS[name], real, p, spec, opts, variant=Variant(budget=label)))
     return tasks
 
 
-def budget_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Budget rows annotated with the change against 'as built' [m]."""
-    base = {(r["experiment"], r["realization"].split(" [")[0]): r["error_pp_m"]
-            for r in rows if r["realization"].endswith("[as built]")}
+def budget_rows(runs: list[tuple[Task, RunRow | str]]) -> list[BudgetRow]:
+    """The budget's rows from its tasks and, for each, its run's row or why it has no design, with the change
+    against its experiment's and realization's 'as built' [m]."""
+    base = {(t.experiment.name, t.realization): r.error_pp_m for t, r in runs
+            if isinstance(r, RunRow) and t.variant.budget == AS_BUILT}
     out = []
-    for r in rows:
-        real, _, label = r["realization"].partition(" [")
-        ref = base.get((r["experiment"], real))
-        out.append({**r, "realization": real, "variant": label.rstrip("]"),
-                    "change_vs_built_m": None if ref is None or r["error_pp_m"] is None else r["error_pp_m"] - ref})
+    for t, r in runs:
+        ref = base.get((t.experiment.name, t.realization))
+        run = r if isinstance(r, RunRow) else None
+        change = None if ref is None or run is None or run.error_pp_m is None else run.error_pp_m - ref
+        out.append(BudgetRow(t.experiment.name, t.realization, t.variant.budget, run, change,
+                             None if run is not None else r))
     return out
 
 
 def decomposition_tasks(plant: PlantParams, spec: DesignSpec, options: dict[str, Any],
                         experiments: list) -> list[Task]:
     """The decomposition's runs (unseeded) for the reference experiments being run."""
-    return [Task(e, real, p, spec, opts, label=f"{DECOMPOSITION}{step}}}")
+    return [Task(e, real, p, spec, opts, variant=Variant(gap_step=step))
             for e in experiments for step, real, p, opts in decomposition_variants(plant, options.get("dsp", {}))]
 
 
-def decomposition_rows(circuit: dict[str, dict], steps: dict[tuple[str, str], dict],
+def decomposition_rows(circuit: dict[str, RunRow], steps: dict[tuple[str, str], RunRow | None],
                        coefficients: dict[str, float], at_bound: dict[str, list[str]] | None = None
-                       ) -> list[dict[str, Any]]:
+                       ) -> list[GapRow]:
     """One row per experiment: the circuit's mean (`circuit`: experiment -> main row), each step's mean
     (`steps`: (experiment, step) -> aggregated row), the increments [m], and the rule's coefficients by loop,
     a loop whose design has searched figures at a search bound (`at_bound`: loop -> names, e.g. ["gain_scale"])
@@ -87,13 +91,12 @@ def decomposition_rows(circuit: dict[str, dict], steps: dict[tuple[str, str], di
     out = []
     for exp, base in circuit.items():
         done = {s: steps[(exp, s)] for s in STEPS + (NOISE_FREE,)}      # None: no design for that step
-        chain = [base["error_pp_m"]] + [None if done[s] is None else done[s]["error_pp_m"] for s in STEPS]
-        out.append({"experiment": exp, "circuit_m": chain[0], "circuit_realization": base["realization"],
-                    "steps": {s: None if done[s] is None else
-                              {"error_pp_m": v, "std_m": done[s]["ensemble"]["error_pp_m"]["std"],
-                               "n": done[s]["ensemble"]["n"]} for s, v in zip(STEPS, chain[1:])},
-                    "increments_m": {s: (None if a is None or b is None else b - a)
-                                     for s, a, b in zip(STEPS, chain, chain[1:])},
-                    "noise_free_m": None if done[NOISE_FREE] is None else done[NOISE_FREE]["error_pp_m"],
-                    "coefficients_s2": coefficients})
+        chain = [base.error_pp_m] + [None if done[s] is None else done[s].error_pp_m for s in STEPS]
+        out.append(GapRow(
+            experiment=exp, circuit_m=chain[0], circuit_realization=base.name,
+            steps={s: None if done[s] is None else GapStep(v, done[s].ensemble.error_pp_m.std, done[s].ensemble.n)
+                   for s, v in zip(STEPS, chain[1:])},
+            increments_m={s: (None if a is None or b is None else b - a) for s, a, b in zip(STEPS, chain, chain[1:])},
+            noise_free_m=None if done[NOISE_FREE] is None else done[NOISE_FREE].error_pp_m,
+            coefficients_s2=coefficients))
     return out

@@ -61,13 +61,13 @@ def calibrate(plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec(
         return seeded(Task(exp, "ideal", p, spec, traces=False), seed)
 
     def ideal_mean(noise: float) -> float:
-        return float(np.mean([run_task(with_noise(noise, s))[0]["error_pp_m"] for s in ens_seeds(plant, seeds)]))
+        return float(np.mean([run_task(with_noise(noise, s))[0].error_pp_m for s in ens_seeds(plant, seeds)]))
 
     def offset(noise: float) -> float:
         if realization == "ideal" or noise == 0:
             return 0.0
         t = with_noise(noise, int(plant.sensor.noise_seed))
-        d = run_task(dataclasses.replace(t, realization="analog"))[0]["error_pp_m"] - run_task(t)[0]["error_pp_m"]
+        d = run_task(dataclasses.replace(t, realization="analog"))[0].error_pp_m - run_task(t)[0].error_pp_m
         report(f"  circuit offset at noise_rms = {noise * 1e9:.3f} nm: {d * 1e9:+.2f} nm "
                f"(analog - ideal, seed {t.seed})")
         return d

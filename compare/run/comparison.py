@@ -14,6 +14,7 @@ from typing import Any
 from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
+from piezo_smc.compare.cases.rows import DelayBand, GapRow, RunRow
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.build import (SWEEP_FOLDER, ReportContent, build_report, error_spans, scope_figures,
                                            spectra_figure)
@@ -317,36 +318,29 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
             else:
                 row_ = ens.aggregate(rows, f"{r} on every seed ({len(rows)})" if noisy else "noise-free: one run")
             if r == "dsp":
-                check = lawcheck.combine(rows)
-                if check:
-                    row_["law_check"] = check
                 band = {d: ens.aggregate(rows_of(groups[(e.name, r, d)]), "") for d in DELAY_BAND
                         if (e.name, r, d) in groups}
-                row_["delay_band"] = {"delay_samples": list(DELAY_BAND),
-                                      "error_pp_m": [band[d]["error_pp_m"] if d in band else None for d in DELAY_BAND],
-                                      "error_pp_std_m": [band[d]["ensemble"]["error_pp_m"]["std"] if d in band else None
-                                                         for d in DELAY_BAND],
-                                      "error_pct": [band[d]["error_pct"] if d in band else None for d in DELAY_BAND],
-                                      "spec": [(band[d].get("settings") or {}).get("spec") if d in band else None
-                                               for d in DELAY_BAND],
-                                      "no_design": {f"{d:g}": str(no_design[(e.name, r, d)]) for d in DELAY_BAND
-                                                    if (e.name, r, d) in no_design}}
+                row_ = replace(row_, law_check=lawcheck.combine(rows), delay_band=DelayBand(
+                    delay_samples=tuple(DELAY_BAND),
+                    error_pp_m=tuple(band[d].error_pp_m if d in band else None for d in DELAY_BAND),
+                    error_pp_std_m=tuple(band[d].ensemble.error_pp_m.std if d in band else None for d in DELAY_BAND),
+                    error_pct=tuple(band[d].error_pct if d in band else None for d in DELAY_BAND),
+                    spec=tuple(band[d].settings.get("spec") if d in band else None for d in DELAY_BAND),
+                    no_design={f"{d:g}": str(no_design[(e.name, r, d)]) for d in DELAY_BAND
+                               if (e.name, r, d) in no_design}))
             main.append(row_)
             figures = [drawn[id(job)] for job in drawing.get(e.name, [])]    # its captures, then its spectra
             traces.append((tasks[0], result[_ident(tasks[0])][1],
                            (figures[plan.realizations.index(r)], figures[-1]) if figures else None))
     best = [rows_of(groups[(e.name, BEST_DSP)]) for e in plan.experiments if (e.name, BEST_DSP) in groups]
     for b in best:                                                     # the paper ran its Euler code: no paper figure
-        row_ = {**ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run"),
-                "paper_error_pp_m": None, "paper_error_pct": None}
-        check = lawcheck.combine(b)                                    # a C law's checks over the seeds, as the DSP's
-        if check:
-            row_["law_check"] = check
-        main.append(row_)
+        row_ = ens.aggregate(b, f"{BEST_DSP} on every seed ({len(b)})" if len(b) > 1 else "noise-free: one run")
+        main.append(replace(row_, paper_error_pp_m=None, paper_error_pct=None,   # a C law's checks over the seeds
+                            law_check=lawcheck.combine(b)))
+
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
-    budget = [{"experiment": f.experiment.name, "realization": f.realization + f.label, "error_pp_m": None,
-               "error_pct": None, "no_design": str(t)} if isinstance(t, Infeasible)
-              else {**result[_ident(t)][0], "realization": t.realization + t.label} for t, f in zip(extra, raw)]
+    budget = [(f, str(t) if isinstance(t, Infeasible) else replace(result[_ident(t)][0], variant=t.variant))
+              for t, f in zip(extra, raw)]
     decomposition = _decomposition(plan, main, gap_raw, gap, rows_of) if gap else []
     return main, traces, budget, beats, circuit, side_results, decomposition
 
@@ -368,16 +362,16 @@ def _decomposition_tasks(plan: Plan) -> list[Task]:
             for s in ens.seeds(plan.plant, n if ens.is_noisy(t) else 1)]
 
 
-def _decomposition(plan: Plan, main: list[dict], raw: list[Task], gap: list, rows_of) -> list[dict]:
+def _decomposition(plan: Plan, main: list[RunRow], raw: list[Task], gap: list, rows_of) -> list[GapRow]:
     """The decomposition's rows from its runs (`gap`: resolved `raw`, an `Infeasible` where a step has no
     design) and the main rows (`compare.run.budget.decomposition_rows`)."""
     from piezo_smc.compare.run.design import at_search_bound, design_for
     from piezo_smc.support.config import ParameterError
     circuit_real = "analog" if "analog" in plan.realizations else "ideal"
-    circuit = {r["experiment"]: r for r in main if r["realization"] == circuit_real}
+    circuit = {r.experiment: r for r in main if r.name == circuit_real}
     by: dict[tuple[str, str], list] = {}
     for t, done in zip(raw, gap):
-        by.setdefault((t.experiment.name, t.label[len(var.DECOMPOSITION):-1]), []).append(done)
+        by.setdefault((t.experiment.name, t.variant.gap_step), []).append(done)
     steps = {k: None if any(isinstance(t, Infeasible) for t in ts) else ens.aggregate(rows_of(ts), "")
              for k, ts in by.items()}
     analog_options = plan.options.get("analog", {})
@@ -425,7 +419,7 @@ class _Growth:
     def __init__(self, groups: dict[tuple, list[Task]]):
         self.groups = {k: groups[k] for k in _growing(groups)}
         self.waiting = {k: {_ident(t) for t in ts} for k, ts in self.groups.items()}
-        self.rows: dict[tuple, dict] = {}
+        self.rows: dict[tuple, RunRow] = {}
 
     def more(self, item, out) -> list[Batch]:
         if not isinstance(item, (Task, Batch)):
@@ -436,7 +430,7 @@ class _Growth:
         for key, tasks in self.groups.items():
             if self.waiting[key] and self.waiting[key] <= self.rows.keys():
                 self.waiting[key] = set()
-                need = ens.seeds_predicted([self.rows[_ident(t)]["error_pp_m"] for t in tasks])
+                need = ens.seeds_predicted([self.rows[_ident(t)].error_pp_m for t in tasks])
                 new += _batched(_more_seeds(tasks, need))
         return new
 
@@ -451,7 +445,7 @@ def _grow_dsp_ensembles(groups: dict[tuple, list[Task]], result: dict[tuple, Any
     `GROWTH_ROUNDS`); a seed already in `result` (`_Growth`'s, run beside the queue) is not run again, so only the
     rounds the prediction fell short of run here. `groups` and `result` grow in place."""
     for _ in range(GROWTH_ROUNDS):
-        new = {key: _more_seeds(groups[key], ens.seeds_needed([result[_ident(t)][0]["error_pp_m"]
+        new = {key: _more_seeds(groups[key], ens.seeds_needed([result[_ident(t)][0].error_pp_m
                                                                  for t in groups[key]]))
                for key in _growing(groups)}
         new = {key: ts for key, ts in new.items() if ts}
@@ -547,8 +541,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     pngs = [capture for _, _, (capture, _) in main]
     spectra = {task.experiment.name: spectrum for task, _, (_, spectrum) in main}
     budget_rows = bud.budget_rows(budget)
-    systems = _systems(plan, scripted, outcomes)
-    rows += [r for _, outs, _ in systems for o in outs for r in o.rows]
+    systems = _systems(plan, scripted, outcomes)          # their rows are their outcomes' (summary.json after these)
 
     frequency = _frequency_section(stage, frequency_work, frequency_results, rows) if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
@@ -584,7 +577,7 @@ def _frequency_work(plan: Plan, executor):
     return frequency_jobs(plan.plant, plan.rule, plan.options, executor)
 
 
-def _frequency_section(stage: Path, work, results: list, rows: list[dict]) -> dict:
+def _frequency_section(stage: Path, work, results: list, rows: list[RunRow]) -> dict:
     """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its figures,
     laid out by `compare.report.frequency`."""
     from piezo_smc.compare.report import frequency as words

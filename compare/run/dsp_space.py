@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from piezo_smc.compare.cases.rows import RunRow, Variant
 from piezo_smc.compare.run.design import FRONT_POLES, _get, _make_key, _model, frozen_keys
 from piezo_smc.compare.run.frequency import CIRCUIT_DESIGN
 from piezo_smc.compare.run.runner import Task
@@ -36,15 +37,15 @@ GRID = {"euler": (None,), "tustin": (*FRONT_POLES, DesignSpec().differentiator_h
 #: "The best 10 kHz code": the pick of `pick` from `front()` (2026-12-22, the default plant and rule;
 #: tests/test_dsp_space.py checks that it still is), the design frozen as designs/dsp-10kHz-tustin-delay0.2.toml.
 BEST_METHOD, BEST_DIFFERENTIATOR_HZ = "tustin", 20e3
-#: The realization name of its rows in a run's summary (a DSP task labelled "-best").
-BEST_DSP = "dsp-best"
+#: The realization name of its rows in a run's summary (a DSP task of `Variant(best=True)`).
+BEST_DSP = Variant(best=True).name("dsp")
 
 
 def best_tasks(dsp: list[Task]) -> list[Task]:
     """The DSP's tasks (`compare.run.runner.Task`, realization 'dsp') as the best code's: its method and
     derivative pole, designed by the rule on its own loop, the row named `BEST_DSP`."""
     return [replace(t, spec=replace(t.spec, differentiator_hz=BEST_DIFFERENTIATOR_HZ),
-                    options={**t.options, "method": BEST_METHOD}, label=BEST_DSP[len(t.realization):]) for t in dsp]
+                    options={**t.options, "method": BEST_METHOD}, variant=Variant(best=True)) for t in dsp]
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ def front_job(figures: Path) -> tuple[dict, Path]:
     return data, front_figure(data, figures / "dsp_design_space.png")
 
 
-def report_sections(drawn: tuple[dict, Path], rows: list[dict]) -> list[tuple[str, str, list]]:
+def report_sections(drawn: tuple[dict, Path], rows: list[RunRow]) -> list[tuple[str, str, list]]:
     """The report's section (`compare.report.dsp_space.sections`) from `front_job`'s result and a run's `rows`."""
     from piezo_smc.compare.report.dsp_space import sections
     data, png = drawn

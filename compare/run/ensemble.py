@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any
-
 import numpy as np
+
+from piezo_smc.compare.cases.rows import AVERAGED, ENSEMBLE_FIGURES, ControlVariateStat, Ensemble, RunRow, Stat
 
 #: Default ensemble size (seeds noise_seed .. noise_seed + SEEDS - 1).
 SEEDS = 8
@@ -37,8 +37,6 @@ DSP_STANDARD_ERROR = 1e-9
 DSP_MAX_SEEDS = 1024
 #: Noise starts this long before an experiment's evaluation window [s].
 NOISE_SETTLE = 0.05
-#: Row fields averaged over an ensemble.
-FIELDS = ("error_pp_m", "error_pct", "true_error_pp_m", "error_rms_m", "error_max_abs_m")
 #: What the spread means, as the report prints it.
 SPREAD = "+-1 sigma (sample standard deviation over the seeds) and min..max"
 
@@ -64,9 +62,9 @@ def seeds_needed(values: list[float | None], target: float = DSP_STANDARD_ERROR,
                  most: int = DSP_MAX_SEEDS) -> int:
     """How many seeds make sigma / sqrt(n) < `target` on the evidence of `values` (whole batches, at most `most`)."""
     s = _stats(values)
-    if s["std"] is None or s["se"] < target:
+    if s.std is None or s.se < target:
         return len(values)
-    n = math.ceil((s["std"] / target) ** 2) + 1
+    n = math.ceil((s.std / target) ** 2) + 1
     return min(most, max(len(values) + batch, -(-n // batch) * batch))
 
 
@@ -86,54 +84,49 @@ def seeds_predicted(values: list[float | None], target: float = DSP_STANDARD_ERR
     need = seeds_needed(values, target=target, batch=batch, most=most)
     if need == len(values):
         return need
-    raw = (_stats(values)["std"] / target) ** 2 + 1
+    raw = (_stats(values).std / target) ** 2 + 1
     return min(most, max(need, math.ceil(raw * GROWTH_SAFETY / batch) * batch))
 
 
-def _stats(values: list[float | None]) -> dict[str, float | None]:
+def _stats(values: list[float | None]) -> Stat:
     v = np.array([np.nan if x is None else x for x in values], dtype=float)
     if not np.all(np.isfinite(v)):
-        return {"mean": None, "std": None, "se": None, "min": None, "max": None}
+        return Stat(None, None, None, None, None)
     std = float(v.std(ddof=1)) if len(v) > 1 else 0.0
-    return {"mean": float(v.mean()), "std": std, "se": std / math.sqrt(len(v)),
-            "min": float(v.min()), "max": float(v.max())}
+    return Stat(float(v.mean()), std, std / math.sqrt(len(v)), float(v.min()), float(v.max()))
 
 
-def aggregate(rows: list[dict[str, Any]], method: str) -> dict[str, Any]:
-    """One row from the rows of an ensemble: the first row's settings, the means, and `ensemble`."""
-    out = dict(rows[0])
-    stats = {f: _stats([r[f] for r in rows]) for f in FIELDS}
-    for f in FIELDS:
-        out[f] = stats[f]["mean"]
-    out["wall_s"] = float(sum(r["wall_s"] for r in rows))
-    out["ensemble"] = {"n": len(rows), "seeds": [r["seed"] for r in rows], "method": method, "spread": SPREAD,
-                       **{f: stats[f] for f in ("error_pp_m", "error_pct", "true_error_pp_m")}}
-    return out
+def aggregate(rows: list[RunRow], method: str) -> RunRow:
+    """One row from the rows of an ensemble: the first row's settings, the means, and its `Ensemble`."""
+    stats = {f: _stats([getattr(r, f) for r in rows]) for f in AVERAGED}
+    return replace(rows[0], **{f: stats[f].mean for f in AVERAGED}, wall_s=float(sum(r.wall_s for r in rows)),
+                   ensemble=Ensemble(len(rows), tuple(r.seed for r in rows), method, SPREAD,
+                                     *(stats[f] for f in ENSEMBLE_FIGURES)))
 
 
-def control_variate(analog: list[dict[str, Any]], ideal: list[dict[str, Any]]) -> dict[str, Any]:
+def control_variate(analog: list[RunRow], ideal: list[RunRow]) -> RunRow:
     """The analog row from ngspice runs on some seeds and the ideal loop's ensemble (see module doc)."""
-    by_seed = {r["seed"]: r for r in ideal}
+    by_seed = {r.seed: r for r in ideal}
     if len(analog) >= len(ideal):
         return aggregate(analog, f"ngspice on every seed ({len(analog)})")
-    paired = [(a, by_seed[a["seed"]]) for a in analog]
+    paired = [(a, by_seed[a.seed]) for a in analog]
     base = aggregate(ideal, "")
-    out = dict(analog[0])
-    ens: dict[str, Any] = {"n": len(ideal), "seeds": [r["seed"] for r in ideal], "spread": SPREAD,
-                           "ngspice_seeds": [a["seed"] for a in analog],
-                           "method": (f"control variate: ngspice on seed(s) {', '.join(str(a['seed']) for a in analog)} "
-                                      f"+ the ideal loop on seeds {ideal[0]['seed']}..{ideal[-1]['seed']}")}
-    for f in FIELDS:
-        diffs = [a[f] - i[f] for a, i in paired if a[f] is not None and i[f] is not None]
+    means, kept = {}, {}
+    for f in AVERAGED:
+        diffs = [getattr(a, f) - getattr(i, f) for a, i in paired
+                 if getattr(a, f) is not None and getattr(i, f) is not None]
         offset = float(np.mean(diffs)) if len(diffs) == len(paired) else math.nan
-        mean = base[f]
-        out[f] = None if mean is None or not math.isfinite(offset) else mean + offset
-        if f in ("error_pp_m", "error_pct", "true_error_pp_m"):
-            s = base["ensemble"][f]
-            shift = {k: (None if s[k] is None or not math.isfinite(offset) else s[k] + offset)
+        mean = getattr(base, f)
+        means[f] = None if mean is None or not math.isfinite(offset) else mean + offset
+        if f in ENSEMBLE_FIGURES:
+            s = base.ensemble.stat(f)
+            shift = {k: (None if getattr(s, k) is None or not math.isfinite(offset) else getattr(s, k) + offset)
                      for k in ("mean", "min", "max")}
-            ens[f] = {**shift, "std": s["std"], "se": s["se"], "offset": offset if math.isfinite(offset) else None,
-                      "ngspice": [a[f] for a in analog]}
-    out["ensemble"] = ens
-    out["wall_s"] = float(sum(a["wall_s"] for a in analog))
-    return out
+            kept[f] = ControlVariateStat(**shift, std=s.std, se=s.se,
+                                         offset=offset if math.isfinite(offset) else None,
+                                         ngspice=tuple(getattr(a, f) for a in analog))
+    method = (f"control variate: ngspice on seed(s) {', '.join(str(a.seed) for a in analog)} "
+              f"+ the ideal loop on seeds {ideal[0].seed}..{ideal[-1].seed}")
+    return replace(analog[0], **means, wall_s=float(sum(a.wall_s for a in analog)),
+                   ensemble=Ensemble(len(ideal), tuple(r.seed for r in ideal), method, SPREAD,
+                                     *(kept[f] for f in ENSEMBLE_FIGURES), ngspice_seeds=tuple(a.seed for a in analog)))

@@ -28,6 +28,7 @@ import numpy as np
 
 from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases.experiments import Experiment
+from piezo_smc.compare.cases.rows import RunRow
 from piezo_smc.compare.report.build import SWEEP_FOLDER
 from piezo_smc.compare.run import sweep as sw
 from piezo_smc.compare.run.design import _get, _model, frozen_keys, resolve
@@ -217,8 +218,8 @@ def frequency_jobs(plant: PlantParams, rule: DesignRule, options: dict[str, dict
     analog_options = options.get("analog", {})
     sweep = sw.plan(SWEEP_HZ, (), ["analog", "dsp"], quiet, DesignSpec(), options, rule)
     sweep_tasks = resolve(sweep.frequency_tasks, rule, analog_options, executor)
-    steps = resolve([Task(step_experiment(), r, quiet, DesignSpec(), {**options.get(r, {}), **STEP_OPTIONS.get(r, {})},
-                          label="@step") for r in ("ideal", "analog", "dsp")], rule, analog_options, executor)
+    steps = resolve([Task(step_experiment(), r, quiet, DesignSpec(), {**options.get(r, {}), **STEP_OPTIONS.get(r, {})})
+                     for r in ("ideal", "analog", "dsp")], rule, analog_options, executor)
     default = PlantParams()
     circuit = _get(dict(frozen_keys())[CIRCUIT_DESIGN]).spec
     dsp_key = dict(frozen_keys())[DSP_DESIGN]
@@ -245,7 +246,7 @@ class _Done:
         return list(self._results)
 
 
-def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str, Any]:
+def finish(work: Work, results: list, stage: Path, rows: list[RunRow]) -> dict[str, Any]:
     """The section from the results of `work.jobs` (in order), the sweep into `stage`/`SWEEP_FOLDER`; returns
     "summary" (for summary.json: JSON-safe, None for an infinite margin) and "curves" (arrays for
     `compare.report.frequency`). `rows`: the run's."""
@@ -253,7 +254,7 @@ def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str
     sweep_stage = stage / SWEEP_FOLDER
     sweep_stage.mkdir(exist_ok=True)
     sw.run_sweep(work.sweep, _Done(results[:n]), sweep_stage)
-    sweep_rows = json.loads((sweep_stage / "sweep.json").read_text())["rows"]
+    sweep_rows = [RunRow.from_dict(r) for r in json.loads((sweep_stage / "sweep.json").read_text())["rows"]]
     step_runs, (tables, curves), ac, checks = results[n:n + m], results[n + m], results[n + m + 1], results[n + m + 2:]
     decay = slowest_modes()
     step_rows = [{"realization": t.realization, **step_figures(res.time, res.position),
@@ -262,9 +263,9 @@ def finish(work: Work, results: list, stage: Path, rows: list[dict]) -> dict[str
                  for t, (_, res) in zip(work.steps, step_runs)]
     summary = {"designs": tables, "ngspice_ac": ac_check(ac), "sine_check": list(checks),
                "noise": noise_against_rows(tables + [ideal_noise()], rows) if work.default_plant else [], "step": step_rows,
-               "sensor_noise": sensor_noise(PlantParams().sensor), "step_height_m": STEP_HEIGHT, "sweep_pp_m": sw.SWEEP_PP, "sweep": [{"realization": r["realization"].split("@")[0],
-                                                         "frequency_hz": r["frequency_hz"],
-                                                         "error_pp_m": r["error_pp_m"], "error_pct": r["error_pct"]}
+               "sensor_noise": sensor_noise(PlantParams().sensor), "step_height_m": STEP_HEIGHT, "sweep_pp_m": sw.SWEEP_PP, "sweep": [{"realization": r.realization,
+                                                         "frequency_hz": r.variant.frequency_hz,
+                                                         "error_pp_m": r.error_pp_m, "error_pct": r.error_pct}
                                                         for r in sweep_rows]}
     traces = {t.realization: (res.time, res.position) for t, (_, res) in zip(work.steps, step_runs)}
     return {"summary": _plain(summary), "curves": {"designs": curves, "ac": ac, "steps": traces}}
@@ -335,7 +336,7 @@ def ideal_noise() -> dict:
     return {"design": IDEAL_LOOP, "noise": out}
 
 
-def noise_against_rows(tables: list[dict], rows: list[dict]) -> list[dict]:
+def noise_against_rows(tables: list[dict], rows: list[RunRow]) -> list[dict]:
     """Per main row of the run: its measured-error RMS beside the noise read-out of its loop (both brackets).
     The row also holds the tracking error (uncorrelated with the noise: the two add in quadrature), so
     sqrt(row^2 - noise^2), the upper bracket's, is the tracking part it implies (0 when the row is at or
@@ -343,13 +344,13 @@ def noise_against_rows(tables: list[dict], rows: list[dict]) -> list[dict]:
     by = {t["design"]: t["noise"] for t in tables}
     out = []
     for r in rows:
-        design_ = ROW_DESIGNS.get(r.get("realization", ""))
-        rms = r.get("error_rms_m")
-        if design_ is None or rms is None or "ensemble" not in r:
+        design_ = ROW_DESIGNS.get(r.name)
+        rms = r.error_rms_m
+        if design_ is None or rms is None or r.ensemble is None:
             continue
         noise = by[design_]
         low, high = sorted(v["measured_error_rms_m"] for v in noise.values())
-        out.append({"experiment": r["experiment"], "realization": r["realization"], "design": design_,
+        out.append({"experiment": r.experiment, "realization": r.name, "design": design_,
                     "row_rms_m": rms, "noise_rms_low_m": low, "noise_rms_high_m": high,
                     "tracking_rms_implied_m": math.sqrt(max(rms ** 2 - high ** 2, 0.0))})
     return out

@@ -16,6 +16,7 @@ import numpy as np
 
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.cases.rows import RunRow, Variant
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.support.config import ParameterError
@@ -38,12 +39,12 @@ class Task:
     plant: PlantParams = PlantParams()
     spec: DesignSpec = DesignSpec()
     options: dict[str, Any] = field(default_factory=dict)
-    label: str = ""
+    variant: Variant = Variant()    # what the task varies from its realization as built (its rows carry it)
     traces: bool = True             # False: return the row only (ensemble members)
 
     @property
     def key(self) -> str:
-        return f"{self.experiment.name}/{self.realization}{self.label}"
+        return f"{self.experiment.name}/{self.variant.label(self.realization)}"
 
     @property
     def seed(self) -> int:
@@ -74,7 +75,7 @@ def solver_options(task: Task) -> dict[str, Any]:
     return {"tran_options": tran_options(reltol), **task.options}
 
 
-def run_task(task: Task) -> tuple[dict[str, Any], TrackingResult | None]:
+def run_task(task: Task) -> tuple[RunRow, TrackingResult | None]:
     """Simulate one task; return its summary row and its traces (None unless `task.traces`)."""
     exp = task.experiment
     start = time.perf_counter()
@@ -102,42 +103,32 @@ class Batch:
     tasks: tuple[Task, ...]
 
 
-def run_batch(batch: Batch) -> list[tuple[dict[str, Any], TrackingResult | None]]:
+def run_batch(batch: Batch) -> list[tuple[RunRow, TrackingResult | None]]:
     """`run_task` of each of `batch`'s tasks, in order, in this process (the same runs, so the same rows)."""
     return [run_task(t) for t in batch.tasks]
 
 
-def row(task: Task, result: TrackingResult, wall: float) -> dict[str, Any]:
-    """The summary.json row of one run (SI units; None where the paper has no figure)."""
+def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
+    """The summary row of one run (SI units; None where the paper has no figure or a figure is not finite)."""
     exp = task.experiment
     m = tracking_metrics(result.time, result.reference, result.error, exp.startup)
     true = tracking_metrics(result.time, result.reference, result.true_error, exp.startup)
     paper_pp, paper_pct = exp.paper_figures(task.realization)
-    out = {
-        "experiment": exp.name,
-        "realization": task.realization + task.label,
-        "reference_pp_m": m.reference_pp,
-        "error_pp_m": m.error_pp,
-        "error_pct": m.error_pct,
-        "paper_error_pp_m": paper_pp,
-        "paper_error_pct": paper_pct,
-        "error_rms_m": m.error_rms,
-        "error_max_abs_m": m.error_max_abs,
-        "true_error_pp_m": true.error_pp,
-        "seed": task.seed,
-        "noise_onset_s": task.plant.sensor.noise_onset,
-        "startup_s": exp.startup,
-        "duration_s": exp.duration,
-        "wall_s": wall,
-        "solver": result.metadata.get("solver", ""),
-        "settings": {k: v for k, v in result.metadata.items() if k not in ("realization", "solver", "law_check")},
-    }
+    law_check = None
     if "python_measured" in result.signals:          # a C law's run: the Python law beside it, same window
         python = tracking_metrics(result.time, result.reference, result.reference - result.signals["python_measured"],
                                   exp.startup)
-        out["law_check"] = {"law": result.metadata["law"], **result.metadata["law_check"],
-                            "error_pp_m": m.error_pp, "python_error_pp_m": python.error_pp}
-    return _plain(out)
+        law_check = _plain({"law": result.metadata["law"], **result.metadata["law_check"],
+                            "error_pp_m": m.error_pp, "python_error_pp_m": python.error_pp})
+    return RunRow(
+        experiment=exp.name, realization=task.realization, variant=task.variant,
+        reference_pp_m=_plain(m.reference_pp), error_pp_m=_plain(m.error_pp), error_pct=_plain(m.error_pct),
+        paper_error_pp_m=_plain(paper_pp), paper_error_pct=_plain(paper_pct), error_rms_m=_plain(m.error_rms),
+        error_max_abs_m=_plain(m.error_max_abs), true_error_pp_m=_plain(true.error_pp), seed=task.seed,
+        noise_onset_s=_plain(task.plant.sensor.noise_onset), startup_s=_plain(exp.startup),
+        duration_s=_plain(exp.duration), wall_s=wall, solver=result.metadata.get("solver", ""),
+        settings=_plain({k: v for k, v in result.metadata.items() if k not in ("realization", "solver", "law_check")}),
+        law_check=law_check)
 
 
 def _plain(value):
@@ -155,7 +146,7 @@ def _plain(value):
     return value
 
 
-def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, dict[str, Any], TrackingResult]]:
+def run_tasks(tasks: Iterable[Task], executor=None) -> list[tuple[Task, RunRow, TrackingResult]]:
     """Run `tasks` on `executor` (default: local processes, one per core); keep task order."""
     from piezo_smc.compare.run.executors import LocalExecutor
     tasks = list(tasks)

@@ -19,6 +19,7 @@ from typing import Any
 
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.references import Sine, check_timing, run_length, startup
+from piezo_smc.compare.cases.rows import RunRow, Variant
 from piezo_smc.compare.report.build import sweep_table, write_json, write_sweep
 from piezo_smc.compare.run.design import resolve
 from piezo_smc.compare.run.ensemble import aggregate, seeded, seeds
@@ -60,24 +61,22 @@ def plan(frequencies, sample_rates, realizations, plant: PlantParams, spec: Desi
     """Tasks of both sweeps for the realizations asked (analog and/or dsp), each point on `n_seeds` noise seeds
     from `sensor.noise_seed` on (one when the sensor is noise-free)."""
     drawn = list(seeds(plant, n_seeds if plant.sensor.noise_rms > 0 else 1))
-    freq = [seeded(Task(sine_experiment(f), r, plant, spec, options.get(r, {}), label=f"@{f:g}Hz"), s)
+    freq = [seeded(Task(sine_experiment(f), r, plant, spec, options.get(r, {}), variant=Variant(frequency_hz=f)), s)
             for f in frequencies for r in realizations for s in drawn]
     rates = []
     if "dsp" in realizations:
         rates = [seeded(Task(sine_experiment(1.0), "dsp", plant, spec,
-                             {**options.get("dsp", {}), "sample_rate": fs}, label=f"@{fs:g}Sps"), s)
+                             {**options.get("dsp", {}), "sample_rate": fs},
+                             variant=Variant(frequency_hz=1.0, sample_rate_hz=fs)), s)
                  for fs in sample_rates for s in drawn]
     return SweepPlan(freq, rates, rule, options.get("analog", {}), len(drawn))
 
 
-def _points(tasks: list[Task], rows: list[dict[str, Any]], per_point: int) -> list[dict[str, Any]]:
-    """One row per point: its seeds' mean with the ensemble (`compare.run.ensemble.aggregate`), or the one run."""
-    out = []
-    for k in range(0, len(rows), per_point):
-        group, t = rows[k:k + per_point], tasks[k]
-        row = group[0] if per_point == 1 else aggregate(group, f"plain mean of {per_point} seeds")
-        out.append({**row, "frequency_hz": t.experiment.reference.f, "sample_rate_hz": t.options.get("sample_rate")})
-    return out
+def _points(rows: list[RunRow], per_point: int) -> list[RunRow]:
+    """One row per point: its seeds' mean with the ensemble (`compare.run.ensemble.aggregate`), or the one run
+    (the point's frequency and sample rate: its `Variant`)."""
+    return [rows[k] if per_point == 1 else aggregate(rows[k:k + per_point], f"plain mean of {per_point} seeds")
+            for k in range(0, len(rows), per_point)]
 
 
 def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
@@ -87,10 +86,10 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     """
     tasks = resolve(plan_.frequency_tasks + plan_.rate_tasks, plan_.rule, plan_.analog_options, executor)
     outcome = run_tasks(tasks, executor)
-    rows = _points(tasks, [row for _, row, _ in outcome], plan_.per_point)
+    rows = _points([row for _, row, _ in outcome], plan_.per_point)
     split = len(plan_.frequency_tasks) // plan_.per_point
     freq_rows, rate_rows = rows[:split], rows[split:]
-    ngspice = next((r["settings"]["ngspice"] for r in rows if "ngspice" in r.get("settings", {})), None)
-    write_json(stage / "sweep.json", rows, ngspice)
+    ngspice = next((r.settings["ngspice"] for r in rows if "ngspice" in r.settings), None)
+    write_json(stage / "sweep.json", [r.to_dict() for r in rows], ngspice)
     write_sweep(stage, rows, freq_rows, rate_rows, ngspice, tasks[0].plant if tasks else None, SWEEP_PP)
     return sweep_table(rows)
