@@ -157,10 +157,8 @@ def test_a_diverged_run_fails_with_one_line():
 
 def test_table_marks_runs_that_did_not_track():
     from piezo_smc.compare.report.findings import markdown_table
-    rows = [{"experiment": "custom", "realization": "dsp", "reference_pp_m": 10e-6, "error_pp_m": 0.8,
-             "error_pct": 8e6, "paper_error_pp_m": None, "paper_error_pct": None},
-            {"experiment": "custom", "realization": "ideal", "reference_pp_m": 10e-6, "error_pp_m": 50e-9,
-             "error_pct": 0.5, "paper_error_pp_m": None, "paper_error_pct": None}]
+    from test_report_layout import row
+    rows = [row("custom", "dsp", 0.8, 10e-6), row("custom", "ideal", 50e-9, 10e-6)]      # 8e6 % and 0.5 %
     text = markdown_table(rows)
     assert text.count("**no tracking**") == 2            # the dsp cell and the footnote
     assert "| 50.0 | 0.500 |" in text                    # trailing zeros kept

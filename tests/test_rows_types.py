@@ -10,6 +10,7 @@ import pytest
 
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
 from piezo_smc.compare.cases.rows import RunRow, Variant
+from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.comparison import Plan, _simulate
@@ -62,6 +63,13 @@ def test_summary_json_keeps_the_dict_rows_keys(simulated):
         keys = (["experiment", "realization", "error_pp_m", "error_pct", "no_design"] if r.run is None
                 else RUN_KEYS + (["law_check"] if r.run.law_check else [])) + ["variant", "change_vs_built_m"]
         assert list(d) == keys and d["realization"] == "dsp", d["variant"]
+    (c32,) = [r for r in budget_rows if r.variant.startswith("C float32")]
+    check = c32.to_dict()["law_check"]                      # one run's check: where the first code differs
+    assert list(check) == ["law", "closed_loop", "replay", "error_pp_m", "python_error_pp_m"]
+    assert set(check["closed_loop"]) == {"samples", "differing", "max_difference", "first_index"}
+    combined = lawcheck.combine([c32.run]).to_dict()         # combined over runs: how many, no index
+    assert list(combined) == ["law", "runs", "closed_loop", "replay", "error_pp_m", "python_error_pp_m"]
+    assert combined["runs"] == 1 and set(combined["replay"]) == {"samples", "differing", "max_difference"}
     (gap,) = decomposition
     assert set(gap.to_dict()) == GAP_KEYS
     assert all(s is None or set(s) == {"error_pp_m", "std_m", "n"} for s in gap.to_dict()["steps"].values())

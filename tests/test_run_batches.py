@@ -16,6 +16,8 @@ from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.executors import LocalExecutor, idle_seconds
 from piezo_smc.compare.run.runner import Batch, Task
 
+from test_report_layout import row
+
 #: Row fields that time the run (the only ones a batch may change).
 TIMING = ("wall_s", "real_time_factor")
 
@@ -98,7 +100,7 @@ class _Rows:
         self.pp, self.ran = pp, []
 
     def out(self, task: Task):
-        return {"error_pp_m": self.pp[task.seed]}, None
+        return replace(row(task.experiment.name, task.realization, self.pp[task.seed]), seed=task.seed), None
 
     def map(self, fn, items, label=str, what="", more=None):
         assert more is None

@@ -160,6 +160,46 @@ class DelayBand:
                 "spec": list(self.spec), "no_design": dict(self.no_design)}
 
 
+@dataclass(frozen=True)
+class CodeDifferences:
+    """How a C law's DAC codes differ from the Python law's (`discrete.codegen.dac_code_stats`): over `samples`
+    samples, `differing` codes, the largest |difference| [codes], and the first differing sample (None: none;
+    a check combined over runs keeps no index)."""
+
+    samples: int
+    differing: int
+    max_difference: int
+    first_index: int | None = None
+
+
+@dataclass(frozen=True)
+class LawCheck:
+    """A generated C law run beside the Python law on the same noise (`compare.report.lawcheck`): the C `law`,
+    the differing codes in closed loop and on a replay of the Python run's ADC codes, and the pp error of each
+    law over the window [m]; `runs`: the runs a combined check sums (None: one run's)."""
+
+    law: str
+    closed_loop: CodeDifferences
+    replay: CodeDifferences
+    error_pp_m: float
+    python_error_pp_m: float
+    runs: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        def codes(c: CodeDifferences) -> dict[str, Any]:
+            out = {"samples": c.samples, "differing": c.differing, "max_difference": c.max_difference}
+            return out if self.runs is not None else out | {"first_index": c.first_index}
+        head: dict[str, Any] = {"law": self.law} | ({} if self.runs is None else {"runs": self.runs})
+        return head | {"closed_loop": codes(self.closed_loop), "replay": codes(self.replay),
+                       "error_pp_m": self.error_pp_m, "python_error_pp_m": self.python_error_pp_m}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "LawCheck":
+        """The inverse of `to_dict`."""
+        return LawCheck(d["law"], CodeDifferences(**d["closed_loop"]), CodeDifferences(**d["replay"]),
+                        d["error_pp_m"], d["python_error_pp_m"], d.get("runs"))
+
+
 #: A row's figures that an ensemble averages (`compare.run.ensemble`).
 AVERAGED = ("error_pp_m", "error_pct", "true_error_pp_m", "error_rms_m", "error_max_abs_m")
 
@@ -199,7 +239,7 @@ class RunRow:
     wall_s: float
     solver: str
     settings: dict[str, Any]
-    law_check: dict[str, Any] | None = None
+    law_check: LawCheck | None = None
     ensemble: Ensemble | None = None
     delay_band: DelayBand | None = None
 
@@ -232,7 +272,7 @@ class RunRow:
                "noise_onset_s": self.noise_onset_s, "startup_s": self.startup_s, "duration_s": self.duration_s,
                "wall_s": self.wall_s, "solver": self.solver, "settings": self.settings}
         if self.law_check is not None:
-            out["law_check"] = self.law_check
+            out["law_check"] = self.law_check.to_dict()
         if self.ensemble is not None:
             out["ensemble"] = self.ensemble.to_dict()
         if self.delay_band is not None:
@@ -252,7 +292,7 @@ class RunRow:
             **{k: d[k] for k in ("reference_pp_m", "error_pp_m", "error_pct", "paper_error_pp_m", "paper_error_pct",
                                  "error_rms_m", "error_max_abs_m", "true_error_pp_m", "seed", "noise_onset_s",
                                  "startup_s", "duration_s", "wall_s", "solver", "settings")},
-            law_check=d.get("law_check"), ensemble=None if ensemble is None else Ensemble.from_dict(ensemble),
+            law_check=None if d.get("law_check") is None else LawCheck.from_dict(d["law_check"]), ensemble=None if ensemble is None else Ensemble.from_dict(ensemble),
             delay_band=None if band is None else DelayBand(**{k: v if k == "no_design" else tuple(v)
                                                             for k, v in band.items()}))
 

@@ -9,43 +9,40 @@ alone), and the pp error of each law over the experiment's window.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from piezo_smc.compare.cases.rows import BudgetRow, RunRow
+from piezo_smc.compare.cases.rows import BudgetRow, CodeDifferences, LawCheck, RunRow
 from piezo_smc.compare.cases.variants import C_LAWS
 from piezo_smc.compare.report.tables import md_table
 
 
-def combine(rows: list[RunRow]) -> dict[str, Any] | None:
+def combine(rows: list[RunRow]) -> LawCheck | None:
     """One ensemble's law checks summed (codes) and averaged (pp) over its runs; None without a C law."""
     checks = [r.law_check for r in rows if r.law_check]
     if not checks:
         return None
-    out = {"law": checks[0]["law"], "runs": len(checks)}
-    for part in ("closed_loop", "replay"):
-        out[part] = {"samples": sum(c[part]["samples"] for c in checks),
-                     "differing": sum(c[part]["differing"] for c in checks),
-                     "max_difference": max(c[part]["max_difference"] for c in checks)}
-    for f in ("error_pp_m", "python_error_pp_m"):
-        out[f] = float(np.mean([c[f] for c in checks]))
-    return out
+
+    def summed(parts: list[CodeDifferences]) -> CodeDifferences:
+        return CodeDifferences(sum(p.samples for p in parts), sum(p.differing for p in parts),
+                               max(p.max_difference for p in parts))
+    return LawCheck(checks[0].law, summed([c.closed_loop for c in checks]), summed([c.replay for c in checks]),
+                    float(np.mean([c.error_pp_m for c in checks])),
+                    float(np.mean([c.python_error_pp_m for c in checks])), runs=len(checks))
 
 
-def _cells(experiment: str, what: str, c: dict[str, Any]) -> list[str]:
-    closed, replay = c["closed_loop"], c["replay"]
-    return [experiment, what, c["law"], str(c["runs"]), f"{closed['differing']} of {closed['samples']}",
-            f"{replay['differing']} of {replay['samples']}", str(max(closed["max_difference"], replay["max_difference"])),
-            f"{c['error_pp_m'] * 1e9:.2f}", f"{c['python_error_pp_m'] * 1e9:.2f}",
-            f"{(c['error_pp_m'] - c['python_error_pp_m']) * 1e9:+.2f}"]
+def _cells(experiment: str, what: str, c: LawCheck) -> list[str]:
+    closed, replay = c.closed_loop, c.replay
+    return [experiment, what, c.law, str(c.runs), f"{closed.differing} of {closed.samples}",
+            f"{replay.differing} of {replay.samples}", str(max(closed.max_difference, replay.max_difference)),
+            f"{c.error_pp_m * 1e9:.2f}", f"{c.python_error_pp_m * 1e9:.2f}",
+            f"{(c.error_pp_m - c.python_error_pp_m) * 1e9:+.2f}"]
 
 
 _HEAD = ["experiment", "run", "C law", "runs", "differing DAC codes (closed loop)", "differing (replay)",
          "largest [codes]", "pp C [nm]", "pp Python [nm]", "C - Python [nm]"]
 
 
-def _checks(main: list[RunRow], budget: list[BudgetRow]) -> list[tuple[str, str, dict[str, Any]]]:
+def _checks(main: list[RunRow], budget: list[BudgetRow]) -> list[tuple[str, str, LawCheck]]:
     """(experiment, run, combined law check) per checked run: the main rows' ensembles (by realization: the
     paper's DSP and the best 10 kHz code), then the budget's C rows (seed 1)."""
     out = [(r.experiment, f"{r.name} (all seeds)", r.law_check) for r in main if r.law_check]
@@ -83,9 +80,9 @@ def terminal(main: list[RunRow], budget: list[BudgetRow]) -> str:
     for experiment, what, c in _checks(main, budget):
         cells = _cells(experiment, what, c)
         counts = f"{cells[4]} DAC codes differ in closed loop, {cells[5]} on replay (largest {cells[6]})"
-        head = f"C law {c['law']} vs Python, {experiment} {what}"
-        if c["law"] == "c":
-            same = c["closed_loop"]["differing"] == 0 and c["replay"]["differing"] == 0
+        head = f"C law {c.law} vs Python, {experiment} {what}"
+        if c.law == "c":
+            same = c.closed_loop.differing == 0 and c.replay.differing == 0
             verdict = ("as expected of the same float64 arithmetic" if same
                        else "NOT expected of the same float64 arithmetic: see docs/dsp.md")
             lines.append(f"{head}: {counts}, {verdict}")

@@ -16,7 +16,7 @@ import numpy as np
 
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.metrics import tracking_metrics
-from piezo_smc.compare.cases.rows import RunRow, Variant
+from piezo_smc.compare.cases.rows import CodeDifferences, LawCheck, RunRow, Variant
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.support.config import ParameterError
@@ -118,8 +118,9 @@ def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
     if "python_measured" in result.signals:          # a C law's run: the Python law beside it, same window
         python = tracking_metrics(result.time, result.reference, result.reference - result.signals["python_measured"],
                                   exp.startup)
-        law_check = _plain({"law": result.metadata["law"], **result.metadata["law_check"],
-                            "error_pp_m": m.error_pp, "python_error_pp_m": python.error_pp})
+        check = result.metadata["law_check"]
+        law_check = LawCheck(result.metadata["law"], CodeDifferences(**check["closed_loop"]),
+                             CodeDifferences(**check["replay"]), _plain(m.error_pp), _plain(python.error_pp))
     return RunRow(
         experiment=exp.name, realization=task.realization, variant=task.variant,
         reference_pp_m=_plain(m.reference_pp), error_pp_m=_plain(m.error_pp), error_pct=_plain(m.error_pct),
