@@ -95,12 +95,12 @@ def test_the_report_carries_the_section_and_summary_json_its_numbers(tmp_path):
 
     from PIL import Image
 
-    from piezo_smc.compare.report.build import ReportContent, build_report
+    from piezo_smc.compare.report.build import FrequencySection, ReportContent, build_report
     png = tmp_path / "bode.png"
     Image.new("RGB", (64, 40), "white").save(png)
     summary = {"designs": [{"design": "analog-tl07x", "cases": [{"ms": 1.81}]}]}
-    build_report(tmp_path, ReportContent([], [], [], frequency={"markdown": "## Every loop in the frequency domain\n\ntext",
-                                                  "figures": [("Bode of L", png)], "summary": summary}))
+    section = FrequencySection("## Every loop in the frequency domain\n\ntext", [("Bode of L", png)], summary)
+    build_report(tmp_path, ReportContent([], [], [], frequency=section))
     assert "## Every loop in the frequency domain" in (tmp_path / "summary.md").read_text()
     assert "Bode of L" in (tmp_path / "report.html").read_text()
     assert json.loads((tmp_path / "summary.json").read_text())["frequency"] == summary

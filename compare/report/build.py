@@ -329,6 +329,16 @@ def system_sections(doc: Document, systems: Sequence[tuple]) -> None:
 
 
 @dataclass(frozen=True)
+class FrequencySection:
+    """The frequency-domain section (`compare.run.frequency`, laid out by `compare.report.frequency`): its
+    Markdown, its figures as (caption, PNG), and its JSON-ready summary (summary.json's "frequency")."""
+
+    markdown: str
+    figures: Sequence[tuple[str, Path]]
+    summary: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class ReportContent:
     """Everything one report shows (`build_report` writes it).
 
@@ -344,8 +354,7 @@ class ReportContent:
     extra_sections : (title, markdown, [(caption, PNG), ...]) rendered under "Verification";
     sweep : a folder holding a sweep (see `sweep_section`); ngspice : its version, None without the circuit;
     plant : for the noise seed/RMS; params_file : the run's --params file, None for the defaults;
-    frequency : the frequency-domain section, {"markdown", "figures": [(caption, PNG)], "summary"}
-        (`compare.run.frequency`), its summary under "frequency" in summary.json;
+    frequency : the frequency-domain section (`FrequencySection`), its summary under "frequency" in summary.json;
     static : the analog circuit's static offset at rest (`compare.cases.acceptance.StaticError`, or why there is
         none), in the findings and summary.json; None without the circuit;
     spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures.
@@ -365,7 +374,7 @@ class ReportContent:
     ngspice: str | None = None
     plant: Any = None
     params_file: str | None = None
-    frequency: dict | None = None
+    frequency: FrequencySection | None = None
     static: Any = None
     spectra: dict[str, Path] | None = None
 
@@ -419,8 +428,8 @@ def build_report(stage: Path, content: ReportContent) -> str:
     if checked_laws:
         doc.add(checked_laws)
     if content.frequency:
-        doc.add(content.frequency["markdown"])
-        doc.figures([Figure(c, Path(p)) for c, p in content.frequency["figures"]], single=True)
+        doc.add(content.frequency.markdown)
+        doc.figures([Figure(c, Path(p)) for c, p in content.frequency.figures], single=True)
     sweep_section(doc, content.sweep)
     if content.extra_sections:
         doc.add("## Verification")
@@ -437,7 +446,7 @@ def build_report(stage: Path, content: ReportContent) -> str:
     if content.static:
         extra["static_offset"] = _static_json(content.static)
     if content.frequency:
-        extra["frequency"] = content.frequency["summary"]
+        extra["frequency"] = content.frequency.summary
     write_json(stage / "summary.json", [r.to_dict() for r in content.rows] + [r for o in scripted for r in o.rows],
                content.ngspice, extra)
     doc.write(stage / "summary.md", stage / "report.html")

@@ -16,8 +16,8 @@ from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
 from piezo_smc.compare.cases.rows import DelayBand, GapRow, RunRow
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.build import (SWEEP_FOLDER, ReportContent, build_report, error_spans, scope_figures,
-                                           spectra_figure)
+from piezo_smc.compare.report.build import (SWEEP_FOLDER, FrequencySection, ReportContent, build_report, error_spans,
+                                           scope_figures, spectra_figure)
 from piezo_smc.compare.report.sections import verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
@@ -577,7 +577,7 @@ def _frequency_work(plan: Plan, executor):
     return frequency_jobs(plan.plant, plan.rule, plan.options, executor)
 
 
-def _frequency_section(stage: Path, work, results: list, rows: list[RunRow]) -> dict:
+def _frequency_section(stage: Path, work, results: list, rows: list[RunRow]) -> FrequencySection:
     """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its figures,
     laid out by `compare.report.frequency`."""
     from piezo_smc.compare.report import frequency as words
@@ -587,5 +587,4 @@ def _frequency_section(stage: Path, work, results: list, rows: list[RunRow]) -> 
     band = (1.0 / frozen.gain_headroom, frozen.gain_headroom)
     figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), band,
                             frozen.max_sensitivity, stage / "figures", fr.STEP_AT)
-    return {"markdown": words.markdown(done["summary"]), "figures": figures,
-            "summary": done["summary"]}
+    return FrequencySection(words.markdown(done["summary"]), figures, done["summary"])
