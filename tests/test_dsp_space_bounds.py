@@ -6,6 +6,8 @@ from piezo_smc.compare.run.budget import decomposition_rows
 from piezo_smc.compare.run.design import _get, at_search_bound, frozen_keys, frozen_markdown
 from piezo_smc.laws.design_rule import BOUNDS
 
+from test_report_layout import row
+
 
 def test_the_designs_at_a_bound_are_flagged_in_the_frozen_table_and_the_others_are_not():
     """The 1-sample Euler design and the front's 1.5 kHz Tustin law have gain_scale at its lower bound."""
@@ -22,13 +24,13 @@ def test_the_designs_at_a_bound_are_flagged_in_the_frozen_table_and_the_others_a
 
 
 def test_the_gaps_coefficients_name_a_loop_whose_design_is_at_a_bound():
-    circuit = {"yannier-fig6": {"experiment": "yannier-fig6", "error_pp_m": 5e-8, "realization": "analog"}}
+    circuit = {"yannier-fig6": row("yannier-fig6", "analog", 5e-8)}
     steps = {("yannier-fig6", s): None for s in STEPS + (NOISE_FREE,)}            # no step designed: not needed here
     coefficients = {"circuit": 5e-8, "the law as Tustin code": 1.5e-6, "the law as built": 1.8e-4}
-    [row] = decomposition_rows(circuit, steps, coefficients,
+    [gap] = decomposition_rows(circuit, steps, coefficients,
                                {"circuit": ["tau"], "the law as Tustin code": [], "the law as built": ["gain_scale"]})
-    assert list(row["coefficients_s2"]) == ["circuit", "the law as Tustin code",
-                                            "the law as built (design with gain_scale at its search bound)"]
-    assert list(row["coefficients_s2"].values()) == list(coefficients.values())
+    assert list(gap.coefficients_s2) == ["circuit", "the law as Tustin code",
+                                         "the law as built (design with gain_scale at its search bound)"]
+    assert list(gap.coefficients_s2.values()) == list(coefficients.values())
     [plain] = decomposition_rows(circuit, steps, coefficients)
-    assert plain["coefficients_s2"] == coefficients
+    assert plain.coefficients_s2 == coefficients

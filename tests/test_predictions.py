@@ -35,14 +35,14 @@ def _tolerance(p) -> float:
 def _rerun(pairs, realizations):
     plan = Plan([EXPERIMENTS[p["experiment"]] for p in pairs], realizations, budget=False)
     rows = _simulate(plan, LocalExecutor(progress=False))[0]
-    return {(r["experiment"], r["realization"]): r for r in rows}
+    return {(r.experiment, r.name): r for r in rows}
 
 
 def test_dsp_predictions_hold():
     pairs = [p for p in FROZEN if p["realization"] == "dsp"]
     rows = _rerun(pairs, ["dsp"])
     for p in pairs:
-        now = rows[(p["experiment"], "dsp")]["error_pp_m"]
+        now = rows[(p["experiment"], "dsp")].error_pp_m
         assert now == pytest.approx(p["mean_m"], abs=_tolerance(p)), p["experiment"]
 
 
@@ -53,8 +53,8 @@ def test_analog_predictions_hold():
     rows = _rerun(pairs, ["analog"])
     for p in pairs:
         r = rows[(p["experiment"], "analog")]
-        assert r["ensemble"]["error_pp_m"]["offset"] == pytest.approx(p["ngspice_offset_m"], abs=0.5e-9)
-        assert r["error_pp_m"] == pytest.approx(p["mean_m"], abs=_tolerance(p)), p["experiment"]
+        assert r.ensemble.error_pp_m.offset == pytest.approx(p["ngspice_offset_m"], abs=0.5e-9)
+        assert r.error_pp_m == pytest.approx(p["mean_m"], abs=_tolerance(p)), p["experiment"]
 
 
 def test_calibrated_case_reproduces_the_paper_on_the_ideal_ensemble():
@@ -62,5 +62,5 @@ def test_calibrated_case_reproduces_the_paper_on_the_ideal_ensemble():
     50 nm within the calibration's tolerance (0.2 nm) and the ensemble's resolution."""
     p = next(p for p in FROZEN if p["experiment"] == "yannier-fig8")
     rows = _rerun([p], ["ideal"])
-    total = rows[("yannier-fig8", "ideal")]["error_pp_m"] + p["ngspice_offset_m"]
+    total = rows[("yannier-fig8", "ideal")].error_pp_m + p["ngspice_offset_m"]
     assert total == pytest.approx(50e-9, abs=0.2e-9 + _tolerance(p))
