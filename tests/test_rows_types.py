@@ -22,8 +22,11 @@ from piezo_smc.plants.pea import PlantParams
 RUN_KEYS = ["experiment", "realization", "reference_pp_m", "error_pp_m", "error_pct", "paper_error_pp_m",
             "paper_error_pct", "error_rms_m", "error_max_abs_m", "true_error_pp_m", "seed", "noise_onset_s",
             "startup_s", "duration_s", "wall_s", "solver", "settings"]
-STAT_KEYS = {"mean", "std", "se", "min", "max"}
-ENSEMBLE_KEYS = {"n", "seeds", "method", "spread", "error_pp_m", "error_pct", "true_error_pp_m"}
+STAT_KEYS = ["mean", "std", "se", "min", "max"]
+ENSEMBLE_KEYS = ["n", "seeds", "method", "spread", "error_pp_m", "error_pct", "true_error_pp_m"]
+#: A control variate's ensemble and statistic keys, in the order of the dict rows (`ensemble.control_variate`).
+CV_ENSEMBLE_KEYS = ["n", "seeds", "spread", "ngspice_seeds", "method", "error_pp_m", "error_pct", "true_error_pp_m"]
+CV_STAT_KEYS = ["mean", "min", "max", "std", "se", "offset", "ngspice"]
 BAND_KEYS = {"delay_samples", "error_pp_m", "error_pp_std_m", "error_pct", "spec", "no_design"}
 GAP_KEYS = {"experiment", "circuit_m", "circuit_realization", "steps", "increments_m", "noise_free_m",
             "coefficients_s2"}
@@ -52,8 +55,8 @@ def test_summary_json_keeps_the_dict_rows_keys(simulated):
     for name, row in rows.items():
         extra = ["ensemble", "delay_band"] if name == "dsp" else ["ensemble"]
         assert list(row) == RUN_KEYS + extra, name
-        assert set(row["ensemble"]) == ENSEMBLE_KEYS and row["ensemble"]["n"] == 2
-        assert all(set(row["ensemble"][f]) == STAT_KEYS for f in ("error_pp_m", "error_pct", "true_error_pp_m"))
+        assert list(row["ensemble"]) == ENSEMBLE_KEYS and row["ensemble"]["n"] == 2
+        assert all(list(row["ensemble"][f]) == STAT_KEYS for f in ("error_pp_m", "error_pct", "true_error_pp_m"))
     assert set(rows["dsp"]["delay_band"]) == BAND_KEYS
     assert rows["dsp-best"]["paper_error_pp_m"] is None and rows["dsp"]["realization"] == "dsp"
     budget_rows = bud.budget_rows(budget)
@@ -87,8 +90,8 @@ def test_the_control_variate_keeps_its_offset_and_ngspice_values():
     analog = [_synthetic("analog", 1, 50.5e-9)]
     row = ens.control_variate(analog, ideal)
     d = row.to_dict()["ensemble"]
-    assert set(d) == ENSEMBLE_KEYS | {"ngspice_seeds"} and d["ngspice_seeds"] == [1] and d["n"] == 4
-    assert set(d["error_pp_m"]) == STAT_KEYS | {"offset", "ngspice"}
+    assert list(d) == CV_ENSEMBLE_KEYS and d["ngspice_seeds"] == [1] and d["n"] == 4
+    assert all(list(d[f]) == CV_STAT_KEYS for f in ("error_pp_m", "error_pct", "true_error_pp_m"))
     assert d["error_pp_m"]["offset"] == pytest.approx(1.5e-9, abs=1e-18)
     assert row.error_pp_m == pytest.approx(np.mean([49, 50, 51, 52]) * 1e-9 + 1.5e-9, abs=1e-18)
     assert row.ensemble.error_pp_m.ngspice == (50.5e-9,)

@@ -126,9 +126,12 @@ class Ensemble:
         return getattr(self, name)
 
     def to_dict(self) -> dict[str, Any]:
-        head: dict[str, Any] = {"n": self.n, "seeds": list(self.seeds), "method": self.method, "spread": self.spread}
-        if self.ngspice_seeds is not None:
-            head["ngspice_seeds"] = list(self.ngspice_seeds)
+        """The ensemble as summary.json holds it (a control variate's keys in the order its dict rows had)."""
+        head: dict[str, Any] = {"n": self.n, "seeds": list(self.seeds)}
+        if self.ngspice_seeds is None:
+            head |= {"method": self.method, "spread": self.spread}
+        else:
+            head |= {"spread": self.spread, "ngspice_seeds": list(self.ngspice_seeds), "method": self.method}
         return head | {"error_pp_m": self.error_pp_m.to_dict(), "error_pct": self.error_pct.to_dict(),
                        "true_error_pp_m": self.true_error_pp_m.to_dict()}
 
