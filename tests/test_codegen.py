@@ -249,11 +249,13 @@ def test_run_with_the_c_law_counts_and_shows_the_codes(tmp_path, capsys):
     assert "## The generated C law in the loop" in (out / "summary.md").read_text()
 
 
-def _law_row(law: str, closed: int, replay: int) -> dict:
-    part = lambda k: {"samples": 15000, "differing": k, "max_difference": min(k, 2)}
-    return {"experiment": "yannier-fig6", "realization": "dsp", "law_check": {"law": law, "runs": 1, "closed_loop": part(closed),
-                                                         "replay": part(replay), "error_pp_m": 84.08e-9,
-                                                         "python_error_pp_m": 81.41e-9}}
+def _law_row(law: str, closed: int, replay: int):
+    """A DSP row of fig6 whose C law `law` differed in `closed` codes in closed loop and `replay` on replay."""
+    from piezo_smc.compare.cases.rows import CodeDifferences, LawCheck
+    from test_report_layout import row
+    part = lambda k: CodeDifferences(15000, k, min(k, 2))  # noqa: E731
+    return row("yannier-fig6", "dsp", 84.08e-9, law_check=LawCheck(law, part(closed), part(replay), 84.08e-9, 81.41e-9,
+                                                                 runs=1))
 
 
 def test_the_end_of_run_says_what_each_c_law_is_expected_to_do():

@@ -59,6 +59,7 @@ def test_calibration_refuses_the_dsp_and_unreachable_targets():
 def test_a_design_at_a_search_bound_is_flagged_where_its_row_shows():
     """The 1-sample-delay DSP design has k (gain_scale) at its search bound 0.1: the band's cell says so, computed
     from `laws.design_rule.BOUNDS`; the default design (k 0.2438) is not flagged."""
+    from piezo_smc.compare.cases.rows import BudgetRow, DelayBand
     from piezo_smc.compare.report.findings import markdown_table, search_bounds_hit
     from piezo_smc.compare.report.sections import budget_markdown
     from piezo_smc.compare.run.design import FROZEN_DIR, read_frozen
@@ -66,13 +67,14 @@ def test_a_design_at_a_search_bound_is_flagged_where_its_row_shows():
     spec = {d: read_frozen(FROZEN_DIR / f"dsp-10kHz-euler-delay{d:g}.toml")["spec"] for d in (0, 0.2, 0.5, 1)}
     assert search_bounds_hit(spec[1]) == [f"gain_scale {BOUNDS['gain_scale'][0]:g} at its lower bound"]
     assert [search_bounds_hit(spec[d]) for d in (0, 0.2, 0.5)] == [[], [], []]
-    row = {"experiment": "yannier-fig6", "realization": "dsp", "error_pp_m": 86e-9, "error_pct": 1.9, "reference_pp_m": 4.5e-6,
-           "settings": {"spec": spec[0.2]},
-           "delay_band": {"delay_samples": [0.0, 0.2, 0.5, 1.0], "error_pp_m": [79e-9, 86e-9, 101e-9, 146e-9],
-                          "spec": [spec[d] for d in (0, 0.2, 0.5, 1)], "no_design": {}}}
+    from test_report_layout import row as run_row
+    band = DelayBand((0.0, 0.2, 0.5, 1.0), (79e-9, 86e-9, 101e-9, 146e-9), (None,) * 4, (None,) * 4,
+                     tuple(spec[d] for d in (0, 0.2, 0.5, 1)))
+    row = dataclasses.replace(run_row("yannier-fig6", "dsp", 86e-9, 4.5e-6, delay_band=band),
+                              settings={"spec": spec[0.2]})
     text = markdown_table([row])
     assert "79.0..146.0 nm over 0..1 sample; at 1 sample the design at a search bound: gain_scale 0.1" in text
     assert text.count("search bound") == 1
-    budget = budget_markdown([{**row, "variant": "delay 1 (re-designed)", "change_vs_built_m": 60e-9,
-                               "settings": {"spec": spec[1]}}])
+    budget = budget_markdown([BudgetRow("yannier-fig6", "dsp", "delay 1 (re-designed)",
+                                        dataclasses.replace(row, settings={"spec": spec[1]}), 60e-9)])
     assert "delay 1 (re-designed) (design at a search bound: gain_scale 0.1 at its lower bound)" in budget

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from piezo_smc.compare.cases.rows import Variant
 from piezo_smc.compare.report.dsp_space import markdown
 from piezo_smc.compare.run import dsp_space as ds
 from piezo_smc.compare.run.design import _get, _make_key, check_frozen, frozen_keys
@@ -16,6 +17,8 @@ from piezo_smc.discrete.platform import DEFAULT_DELAY
 from piezo_smc.laws.design_rule import DesignRule, holds
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
+
+from test_report_layout import row
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -73,8 +76,8 @@ def test_the_section_flags_a_design_at_a_search_bound_and_names_the_pick():
     front = [_p("tustin", 1.5e3, 1.4e-4, 1.3e-9), _p("tustin", 20e3, 1.5e-6, 4.6e-9)]
     data = {"front": [plain(front[0], True), plain(front[1])], "circuit": plain(_p("circuit", None, 5e-8, 4e-9)),
             "factor": 2.0, "best": plain(front[1]), "met": True, "delay_samples": 0.2}
-    rows = [{"experiment": "yannier-fig8", "realization": r, "error_pp_m": v} for r, v in
-            (("analog", 50e-9), ("dsp", 150e-9), ("dsp-best", 160e-9))]
+    rows = [row("yannier-fig8", r, v, variant=Variant(best=best)) for r, v, best in
+            (("analog", 50e-9, False), ("dsp", 150e-9, False), ("dsp", 160e-9, True))]
     text = markdown(data, rows)
     assert text.count("(at a search bound)") == 1 and "tustin, w_d 1.5 kHz **(at a search bound)**" in text
     assert "**The best 10 kHz code: tustin, w_d 20 kHz**" in text
