@@ -7,6 +7,7 @@ import pytest
 
 from piezo_smc.compare.cases import experiments as ex
 from piezo_smc.compare.cases.experiments import EXPERIMENTS
+from piezo_smc.compare.cases.rows import Variant
 from piezo_smc.compare.run.comparison import Plan, _work, run_plan
 from piezo_smc.compare.run.executors import DaskExecutor, LocalExecutor
 from piezo_smc.compare.run.output import atomic_dir
@@ -76,9 +77,10 @@ def test_failed_run_leaves_old_results(tmp_path):
 
 
 def test_local_pool_keeps_order():
-    tasks = [Task(dataclasses.replace(SHORT, duration=0.05, startup=0.01), "ideal", label=f"#{i}") for i in range(3)]
+    tasks = [Task(dataclasses.replace(SHORT, duration=0.05, startup=0.01), "ideal", variant=Variant(budget=f"#{i}"))
+             for i in range(3)]
     rows = [r for _, r, _ in run_tasks(tasks, LocalExecutor(2, progress=False))]
-    assert [r["realization"] for r in rows] == ["ideal#0", "ideal#1", "ideal#2"]
+    assert [r.variant.budget for r in rows] == ["#0", "#1", "#2"]
 
 
 def test_sweep_on_a_dask_local_cluster(tmp_path):
@@ -155,10 +157,8 @@ def test_a_diverged_run_fails_with_one_line():
 
 def test_table_marks_runs_that_did_not_track():
     from piezo_smc.compare.report.findings import markdown_table
-    rows = [{"experiment": "custom", "realization": "dsp", "reference_pp_m": 10e-6, "error_pp_m": 0.8,
-             "error_pct": 8e6, "paper_error_pp_m": None, "paper_error_pct": None},
-            {"experiment": "custom", "realization": "ideal", "reference_pp_m": 10e-6, "error_pp_m": 50e-9,
-             "error_pct": 0.5, "paper_error_pp_m": None, "paper_error_pct": None}]
+    from test_report_layout import row
+    rows = [row("custom", "dsp", 0.8, 10e-6), row("custom", "ideal", 50e-9, 10e-6)]      # 8e6 % and 0.5 %
     text = markdown_table(rows)
     assert text.count("**no tracking**") == 2            # the dsp cell and the footnote
     assert "| 50.0 | 0.500 |" in text                    # trailing zeros kept
