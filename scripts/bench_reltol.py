@@ -59,7 +59,7 @@ def _run(job: tuple[str, str | None]) -> dict:
     extra = ({"tran_options": tran_options(CONVERGED_RELTOL), "max_step": CONVERGED_STEP,
               "quiet_max_step": CONVERGED_STEP} if options is None else {"tran_options": options})
     cpu = time.process_time()
-    r = simulate_analog(exp.reference, exp.duration, plant, spec, **given, **extra)
+    r = simulate_analog(exp.reference, exp.duration, plant, spec, **{**given, **extra})
     cpu = time.process_time() - cpu
     sel = r.time >= exp.startup
     return {"experiment": name, "options": options or f"converged (reltol {CONVERGED_RELTOL:g}, 1 us)",

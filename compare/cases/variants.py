@@ -91,12 +91,15 @@ C_LAWS = {C_FLOAT32: "c-float32", "C Q15 (16-bit fixed point; generated C law)":
 
 def analog_variants(plant: PlantParams, options: dict[str, Any]) -> list[tuple[str, PlantParams, dict]]:
     """(label, plant, options) for the analog budget (the circuit's design kept for every variant; each runs at
-    its experiment's ngspice tolerance, which meets the rule of scripts/bench_reltol.py for it, ``--variants``)."""
+    its experiment's ngspice tolerance, which meets the rule of scripts/bench_reltol.py for it, ``--variants``). The
+    noise-free one steps at the noisy runs' quiet start-up step (a given max step wins): noise-free the max step
+    sets the points, and fig8 at 100 us lies 0.001 nm from a converged run at a quarter of the CPU (docs/analog.md)."""
+    from piezo_smc.circuits.closed_loop import QUIET_MAX_STEP         # an analog run loads the circuit anyway
     return [
         ("as built", plant, dict(options)),
         ("ideal op-amps", plant, {**options, "opamp": "ideal", "gains": CIRCUIT_GAINS}),
         ("HV amplifier 10x bandwidth", _amp(plant, 10.0), {**options, "gains": CIRCUIT_GAINS}),
-        ("noise-free sensor", _quiet(plant), {**options, "gains": CIRCUIT_GAINS}),
+        ("noise-free sensor", _quiet(plant), {"max_step": QUIET_MAX_STEP, **options, "gains": CIRCUIT_GAINS}),
     ]
 
 
