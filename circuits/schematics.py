@@ -11,22 +11,16 @@ output (feedback, in parallel), and the non-inverting node's network (to an inpu
 The controller sheet shows each block as a box whose pins carry their net names: pins with the
 same name are one net (the netlist's node).
 
-A drawing is kept in the cache (`support.native.cache_folder`("schematics"), under the build cache's rule)
-by the SHA-256 of all it is drawn from: every block's lines, values and designators, `WIRING`, the source
-of the modules that draw and label it, and schemdraw's and matplotlib's versions. A run whose circuit
-is unchanged copies the sheets instead of drawing them again (~2.3 CPU-s, docs/speed.md). An entry is
-data, read only when its folder and files are this user's alone and no link, each file within
-`CACHE_FILE_MAX_BYTES` and matching the SHA-256 its manifest gives; else it is drawn again.
+The sheets are kept in the cache (`support.cache_entries`, under the build cache's rule) by the SHA-256 of
+all they are drawn from: every block's lines, values and designators, `WIRING`, the source of the modules
+that draw and label them, and schemdraw's and matplotlib's versions. A run whose circuit is unchanged
+copies them instead of drawing them again (~2.3 CPU-s, docs/speed.md); an entry that fails a check of
+`support.cache_entries` is drawn again.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
-import os
-import shutil
-import stat
-import tempfile
 from pathlib import Path
 
 from piezo_smc.circuits.blocks import WIRING, Block, CircuitSpec, controller_blocks
@@ -34,7 +28,7 @@ from piezo_smc.circuits.bom import eng, netlist_names
 from piezo_smc.circuits.pcb import TL074_SECTIONS, TL074_SUPPLY, VNEG, VPOS
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
-from piezo_smc.support.native import cache_folder, make_cache_folder, not_private
+from piezo_smc.support import cache_entries
 
 #: Grid of the drawings (schemdraw units) and the output formats.
 STEP = 3.0
@@ -230,19 +224,18 @@ def write_schematics(folder: Path, plant: PlantParams = PlantParams(), spec: Des
     names = netlist_names(blocks)
     key = drawing_key(blocks, names)
     files = [f"{stem}.{fmt}" for stem in ["controller", *(f"block_{b.name}" for b in blocks)] for fmt in FORMATS]
-    kept = _cached(key, files)
+    kept = cache_entries.kept(CACHE_KIND, key, files)
     if kept is not None:
-        return [_written(folder / name, kept[name]) for name in files]
+        return [cache_entries.write_new(folder / name, kept[name]) for name in files]
     paths = draw_controller(blocks, folder / "controller", names)
     for b in blocks:
         paths += draw_block(b, folder / f"block_{b.name}", names[b.name])
-    _keep(key, paths)
+    cache_entries.keep(CACHE_KIND, key, {p.name: p.read_bytes() for p in paths})
     return paths
 
 
-#: The cache folder of the drawings, the layout of an entry (a folder named by its key: the sheets and
-#: `MANIFEST`, their SHA-256), and the largest sheet read back [bytes] (drawn ones are 14-120 kB).
-CACHE_KIND, CACHE_SCHEMA, MANIFEST, CACHE_FILE_MAX_BYTES = "schematics", 1, "manifest.json", 1 << 22
+#: The cache folder of the drawings (`support.cache_entries`) and the layout of what they are keyed on.
+CACHE_KIND, CACHE_SCHEMA = "schematics", 1
 #: The modules whose code shapes a drawing (their source is part of the key).
 _DRAWN_BY = ("schematics.py", "bom.py", "pcb.py")
 
@@ -260,95 +253,3 @@ def drawing_key(blocks: list[Block], names: dict[str, dict[str, str]]) -> str:
         h.update(repr((b.name, b.title, b.inputs, b.output, b.lines, sorted(b.values().items()),
                        sorted(names[b.name].items()))).encode())
     return h.hexdigest()
-
-
-def _entry(key: str) -> Path | None:
-    folder = cache_folder(CACHE_KIND)
-    return None if folder is None else folder / key[:32]
-
-
-def _read_private(path: Path, limit: int) -> bytes | None:
-    """The regular file `path` of this user that no one else may write (never through a link) of at most
-    `limit` bytes, else None."""
-    if not_private(path) is not None:
-        return None
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
-    except OSError:
-        return None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_size > limit:
-            return None
-        data = b""
-        while len(data) <= limit:
-            chunk = os.read(fd, limit + 1 - len(data))
-            if not chunk:
-                break
-            data += chunk
-    finally:
-        os.close(fd)
-    return data if len(data) <= limit else None
-
-
-def _cached(key: str, files: list[str]) -> dict[str, bytes] | None:
-    """The sheets `files` (name -> bytes) of the cache entry of `key`, or None when there is none that passes
-    every check (module docstring)."""
-    entry = _entry(key)
-    if entry is None or not os.path.isdir(entry) or not_private(entry) is not None:
-        return None
-    raw = _read_private(entry / MANIFEST, CACHE_FILE_MAX_BYTES)
-    try:
-        manifest = json.loads(raw.decode("utf-8")) if raw is not None else None
-    except ValueError:
-        return None
-    if not (isinstance(manifest, dict) and manifest.get("schema") == CACHE_SCHEMA and manifest.get("key") == key
-            and isinstance(manifest.get("files"), dict) and sorted(manifest["files"]) == sorted(files)):
-        return None
-    out = {}
-    for name in files:
-        data = _read_private(entry / name, CACHE_FILE_MAX_BYTES)
-        if data is None or hashlib.sha256(data).hexdigest() != manifest["files"][name]:
-            return None
-        out[name] = data
-    return out
-
-
-def _written(path: Path, data: bytes) -> Path:
-    """`data` written to `path` (made or emptied; never through a link); returns `path`."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    return path
-
-
-def _keep(key: str, paths: list[Path]) -> None:
-    """The sheets `paths` kept as the cache entry of `key`: written whole into a private work folder, then
-    renamed into place (an entry another process made meanwhile stays). A failure leaves no entry and no
-    error: the cache only saves the drawing."""
-    entry = _entry(key)
-    if entry is None:
-        return
-    try:
-        make_cache_folder(entry.parent)
-        work = Path(tempfile.mkdtemp(prefix=f".{entry.name}.", dir=entry.parent))
-    except OSError:
-        return
-    try:
-        sums = {}
-        for path in paths:
-            data = path.read_bytes()
-            sums[path.name] = hashlib.sha256(data).hexdigest()
-            _private_file(work / path.name, data)
-        _private_file(work / MANIFEST, json.dumps({"schema": CACHE_SCHEMA, "key": key, "files": sums}).encode())
-        os.rename(work, entry)
-    except OSError:
-        pass
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
-
-
-def _private_file(path: Path, data: bytes) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
