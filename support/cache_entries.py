@@ -6,7 +6,8 @@ and each file's SHA-256), under the build cache's rule (`support.native.cache_fo
 folder this user's alone; none when the cache is off). An entry is data: it is read only when its folder and
 every file are this user's, no one else may write them and none is a link, each file is a regular file of at
 most `MAX_FILE_BYTES` and matches its SHA-256, and the manifest names exactly the files asked for; anything else
-is computed again. It is written whole into a private work folder and renamed into place, files 0600.
+is computed again. It is written whole into a private work folder and renamed into place, files 0600 (an entry
+of ours that fails its checks is replaced; one that is not ours, or a link, is left as it is).
 """
 
 from __future__ import annotations
@@ -95,6 +96,10 @@ def keep(kind: str, key: str, files: dict[str, bytes]) -> None:
             _private_file(work / name, data)
         sums = {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
         _private_file(work / MANIFEST, json.dumps({"schema": SCHEMA, "key": key, "files": sums}).encode())
+        if kept(kind, key, sorted(files)) is None and os.path.isdir(entry) and not_private(entry) is None:
+            stale = Path(tempfile.mkdtemp(prefix=f".{entry.name}.stale.", dir=entry.parent))
+            os.rename(entry, stale / "entry")            # an entry of ours that fails its checks: replaced
+            shutil.rmtree(stale, ignore_errors=True)
         os.rename(work, entry)
     except OSError:
         pass

@@ -18,6 +18,8 @@ ensembles, then `finish`):
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
 from dataclasses import dataclass, replace
@@ -30,12 +32,13 @@ from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.report.build import SWEEP_FOLDER
 from piezo_smc.compare.run import sweep as sw
-from piezo_smc.compare.run.design import _get, _model, frozen_keys, resolve
+from piezo_smc.compare.run.design import FROZEN_DIR, _get, _model, frozen_keys, resolve
 from piezo_smc.compare.run.runner import Task, _plain, run_task
 from piezo_smc.laws.design_rule import DesignRule, cases
-from piezo_smc.laws.frequency import loop_figures, loop_gain, noise_readout
+from piezo_smc.laws.frequency import LoopFigures, loop_figures, loop_gain, noise_readout
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import NOISE_RATE, PlantParams
+from piezo_smc.support import cache_entries
 
 #: The designs drawn (the others are tabulated): the circuit's and the DSP's of the default run.
 CIRCUIT_DESIGN = "analog-tl07x"
@@ -192,9 +195,77 @@ def sine_check(plant: PlantParams, spec: DesignSpec, sample_rate: float, method:
 
 def _frequency_domain() -> tuple[list[dict], dict[str, dict]]:
     """Every frozen design's `design_frequency` on the cases of the rule they were made by (the default
-    `DesignRule`, like the plant: `frozen_keys`); a job, one worker, ~3 CPU-s."""
-    out = [design_frequency(stem, key, key[3]) for stem, key in frozen_keys()]
-    return [s for s, _ in out], {s["design"]: c for s, c in out}
+    `DesignRule`, like the plant: `frozen_keys`); a job, one worker, ~4 CPU-s; from the cache when the frozen
+    designs and the code that computes them are those of a run before (`tables_key`, ~0.1 CPU-s)."""
+    stems = [stem for stem, _ in frozen_keys()]
+    key = tables_key()
+    kept = cache_entries.kept(CACHE_KIND, key, [TABLES_FILE])
+    if kept is not None:
+        try:
+            return _decoded(kept[TABLES_FILE], stems)
+        except (ValueError, TypeError, KeyError, AttributeError):     # a well-formed file of another shape
+            pass
+    out = [design_frequency(stem, key_, key_[3]) for stem, key_ in frozen_keys()]
+    tables, curves = [s for s, _ in out], {s["design"]: c for s, c in out}
+    cache_entries.keep(CACHE_KIND, key, {TABLES_FILE: _encoded(tables, curves)})
+    return tables, curves
+
+
+#: The cache folder of the frozen designs' tables (`support.cache_entries`), its file, the layout it is keyed on,
+#: and the layers whose code computes them (their source is part of the key, with this module and the designs').
+CACHE_KIND, TABLES_FILE, CACHE_SCHEMA = "frequency", "tables.json", 1
+_COMPUTED_BY = ("support", "plants", "laws", "circuits", "discrete")
+
+
+def tables_key() -> str:
+    """SHA-256 of everything `_frequency_domain` computes from: the frozen design files and keys, the source of
+    the layers and modules that compute the tables, and numpy's, scipy's and python-control's versions."""
+    import control
+    import scipy
+    from piezo_smc.compare.run import design as design_module
+    root = Path(__file__).resolve().parents[2]
+    h = hashlib.sha256(repr((CACHE_SCHEMA, np.__version__, scipy.__version__, control.__version__,
+                             frozen_keys())).encode())
+    sources = sorted(p for d in _COMPUTED_BY for p in (root / d).rglob("*.py"))
+    for path in sources + [Path(__file__).resolve(), Path(design_module.__file__).resolve()]:
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    for path in sorted(FROZEN_DIR.glob("*.toml")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def _number(x):
+    """A numpy scalar as the Python number JSON writes (float repr: read back to the bit)."""
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"{type(x).__name__} is not a number")
+
+
+def _encoded(tables: list[dict], curves: dict[str, dict]) -> bytes:
+    """`_frequency_domain`'s result as JSON (every float to the bit; L as its real and imaginary parts)."""
+    return json.dumps({"tables": tables, "curves": {stem: {
+        "f": c["f"].tolist(), "L": [[a, L.real.tolist(), L.imag.tolist()] for a, L in c["L"].items()],
+        "figures": [dataclasses.asdict(x) for x in c["figures"]], "loop": c["loop"]} for stem, c in curves.items()}},
+        default=_number).encode()
+
+
+def _decoded(data: bytes, stems: list[str]) -> tuple[list[dict], dict[str, dict]]:
+    """`_encoded`'s JSON read back, checked against the frozen designs `stems` (a ValueError, TypeError or
+    KeyError when it is not of that shape)."""
+    entry = json.loads(data.decode("utf-8"))
+    tables, curves = entry["tables"], entry["curves"]
+    if [t["design"] for t in tables] != stems or sorted(curves) != sorted(stems):
+        raise ValueError("not the frozen designs' tables")
+    out = {}
+    for stem, c in curves.items():
+        f = np.array(c["f"], float)
+        L = {float(a): np.array(re, float) + 1j * np.array(im, float) for a, re, im in c["L"]}
+        if f.ndim != 1 or any(v.shape != f.shape for v in L.values()):
+            raise ValueError("curves of unequal lengths")
+        figures = [LoopFigures(**{k: tuple(v) if isinstance(v, list) else v for k, v in x.items()})
+                   for x in c["figures"]]
+        out[stem] = {"f": f, "L": L, "figures": figures, "loop": str(c["loop"])}
+    return tables, out
 
 
 @dataclass(frozen=True)
