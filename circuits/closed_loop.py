@@ -147,10 +147,13 @@ def _stage(block: Block, names: dict[str, dict[str, str]]) -> str:
     return f"v(xctl.x{block.name}.{names[block.name]['X1'].lower()}.n1)"
 
 
-def _probes(blocks: list[Block], names: dict[str, dict[str, str]]) -> list[str]:
-    """The vectors `linear_violations` reads: each op-amp's v(n1) and inputs, the HV amplifier's v' ."""
+def _probes(blocks: list[Block], names: dict[str, dict[str, str]], models: dict[str, OpAmp]) -> list[str]:
+    """The vectors `linear_violations` reads: each op-amp's v(n1) and inputs (an ideal op-amp has neither rails
+    nor an input stage: none), the HV amplifier's v' ."""
     out = ["v(xplant.vdot)"]
     for b in blocks:
+        if models[b.name].name == "ideal":
+            continue
         out.append(_stage(b, names))
         out += [f"v(xctl.x{b.name}.{n})" for n in _opamp_nodes(b) if n != "0"]
     return out
@@ -165,6 +168,8 @@ def linear_violations(vec: dict[str, np.ndarray], blocks: list[Block], models: d
     margin, limit = LINEAR_REGION["rail_margin"], LINEAR_REGION["tanh_limit"]
     for b in blocks:
         m = models[b.name]
+        if m.name == "ideal":                          # no rails, no input stage: linear everywhere
+            continue
         v1 = vec[_stage(b, names)]
         if v1.max() > m.rail_high - margin or v1.min() < m.rail_low + margin:
             out.append(f"{b.name}'s op-amp output at {v1.max():.3g}/{v1.min():.3g} V, within {margin:g} V of a rail")
@@ -256,7 +261,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     deck = "closed_loop.cir (in memory; `piezo-smc netlists` writes its standalone twin)"
     blocks = controller_blocks(plant, gains, circuit)
     models = {b.name: (opamps or {}).get(b.name, resolve_opamp(opamp)) for b in blocks}
-    linear = stages == "auto" and all(isinstance(m, OpAmp) and m.name != "ideal" for m in models.values())
+    linear = stages == "auto" and all(isinstance(m, OpAmp) for m in models.values())
     kinks = getattr(reference, "kinks", lambda d: [])(duration)
     if load is not None:
         kinks = sorted(set(kinks) | set(getattr(load, "kinks", lambda d: [])(duration)))
@@ -268,7 +273,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, lines, circuit,
                                    tran_options, values=values, opamps=opamps, linear=attempt,
                                    load=load is not None, observer=observer)
-        probes = (_probes(blocks, names) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
+        probes = (_probes(blocks, names, models) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
         try:
             vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)", *probes], deck=deck, sources=sources,
@@ -286,9 +291,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
             break
         used = f"nonlinear models (the linear run left the linear region: {outside[0]})"
     if not linear:
-        used = ("nonlinear models" if stages == "nonlinear" else
-                "ideal op-amps (linear), the nonlinear HV amplifier" if opamp == "ideal" else
-                "the vendor model as it is, the nonlinear HV amplifier")
+        used = "nonlinear models" if stages == "nonlinear" else "the vendor model as it is, the nonlinear HV amplifier"
     wall = _time.perf_counter() - start
     t = vec["time"]
     if t[-1] < duration * (1 - 1e-9):

@@ -108,9 +108,17 @@ def test_a_triangles_corners_are_breakpoints_of_the_transient():
     assert r.metadata["time_points"] > 0
 
 
-def test_ideal_op_amps_have_no_twin_to_check():
-    r = simulate_analog(Sine(10e-6, 50.0), 0.02, QUIET, HAND_PICKED, opamp="ideal")
-    assert r.metadata["stages"] == "ideal op-amps (linear), the nonlinear HV amplifier"
+def test_ideal_op_amps_run_with_the_hv_amplifiers_twin_checked_on_the_trace():
+    """Ideal op-amps have no rails or input stage to check: only the HV amplifier is, and run as its twin
+    while it stays linear (the same circuit: within 0.5 nm of the clipping amplifier), else rerun."""
+    a = simulate_analog(Sine(10e-6, 50.0), 0.04, QUIET, HAND_PICKED, opamp="ideal")
+    assert a.metadata["stages"].startswith("linear twins")
+    b = simulate_analog(Sine(10e-6, 50.0), 0.04, QUIET, HAND_PICKED, opamp="ideal", stages="nonlinear")
+    assert np.max(np.abs(a.position - b.position)) < 0.5e-9
+    low_rail = replace(QUIET, amplifier=replace(QUIET.amplifier, rail_high=8.0))
+    r = simulate_analog(Sine(10e-6, 50.0), 0.04, low_rail, HAND_PICKED, opamp="ideal")
+    assert r.metadata["stages"].startswith("nonlinear models (the linear run left the linear region: "
+                                           "the HV amplifier's drive")
 
 
 def _benchmark():
