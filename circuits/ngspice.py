@@ -40,6 +40,11 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   `OperatingPointError` with ngspice's words and the node it named. ``ngspice -b`` takes a
   singular matrix for a warning and prints whatever the stepping left; the shared library's
   output is classified here, and a floating node is an error until `OP_AIDS` ties it down.
+- ngspice 39 calls ``clock()`` at every accepted time point to throttle its "Reference value" progress
+  print (``outitf.c``), a ``clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`` system call (212 758 of them in a noisy
+  fig8 transient; as many take 0.22 CPU-s in a C loop, in the transient's CPU-s they are below the noise);
+  ``set norefvalue``, set once per process, skips print and call (3 calls left; the traces are bit-identical),
+  as the checked-in decks do in their ``.control`` block.
 
 One ngspice instance per process (the shared library is not re-entrant);
 `compare.run.runner` uses processes for parallel runs.
@@ -279,6 +284,7 @@ def _shared():
             _load_failure = NgspiceError(f"ngSpice_Init_Sync returned {rc}")
             raise _load_failure
         _instance = inst                       # only now: every run of the process gets these callbacks
+        _command("set norefvalue", deck="(setup)")           # no clock() syscall per time point (module docstring)
         out = _command("version -f", deck="(version)")
         m = re.search(r"ngspice-(\S+)", out)
         _version = m.group(1) if m else str(inst.ngspice_version)

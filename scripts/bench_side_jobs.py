@@ -10,6 +10,9 @@
   beside a converged run of the variant (reltol 1e-5, 1 us; the ideal one with the nonlinear HV amplifier): time points, CPU-s, max |x - x_converged| on the
   window and the pp error's change (the ideal variant's converged run: ~1.7 million points, a few CPU-minutes).
 
+- every shared-ngspice transient: the noisy fig8 (seed 1) with ngspice 39's per-point clock() call (its progress
+  print) and with ``set norefvalue`` (`circuits.ngspice`), `PAIRS` pairs back to back, the traces compared to the bit.
+
 The caches are a private temporary folder, so the first pass computes and the second reads.
 """
 
@@ -19,6 +22,10 @@ import os
 import tempfile
 import time
 from pathlib import Path
+
+
+#: Back-to-back pairs of the noisy fig8 transient with and without ngspice's per-point clock() call.
+PAIRS = 5
 
 
 def _cpu(fn, *args):
@@ -84,6 +91,19 @@ def main() -> int:
             print(f"ideal op-amps variant {label}: {r.metadata['time_points']} points, {cpu:.2f} CPU-s, "
                   f"max |x - x_converged| {dx * 1e9:.3f} nm, pp {pp * 1e9:.3f} nm ({(pp - conv_pp) * 1e9:+.3f} against "
                   f"the converged run's)", flush=True)
+
+        from piezo_smc.circuits import ngspice
+        plant = seeded(Task(exp, "analog", PlantParams()), 1).plant             # as built, at the run's tolerance
+        for pair in range(PAIRS):
+            cpu, out = {}, {}
+            for setting in ("unset", "set"):                 # ngspice 39's clock() per point, then without it
+                ngspice._command(f"{setting} norefvalue", deck="(bench)")
+                cpu[setting], out[setting] = _cpu(simulate_analog, exp.reference, exp.duration, plant, spec)
+            same = all(np.array_equal(getattr(out["unset"], f), getattr(out["set"], f))
+                       for f in ("position", "measured", "control"))
+            print(f"noisy fig8 (seed 1), pair {pair + 1}: {out['set'].metadata['time_points']} points, "
+                  f"{cpu['unset']:.2f} CPU-s with the progress print's clock() per point, {cpu['set']:.2f} with "
+                  f"norefvalue; traces {'bit-identical' if same else 'DIFFERENT'}", flush=True)
     return 0
 
 

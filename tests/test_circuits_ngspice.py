@@ -25,6 +25,13 @@ def test_version_is_recorded():
 
 
 @pytest.mark.ngspice
+def test_the_progress_print_and_its_clock_call_per_point_are_off():
+    """`set norefvalue` once per process: ngspice 39 then makes no clock() system call per time point."""
+    ngspice.run("rc\nV1 a 0 1\nR1 a b 1k\nC1 b 0 1e-6\n.tran 1e-5 1e-3 uic\n", ["time"], deck="rc.cir")
+    assert "norefvalue" in ngspice._command("set", deck="(variables)").split()
+
+
+@pytest.mark.ngspice
 def test_bad_deck_is_one_line_error():
     with pytest.raises(ngspice.NgspiceError) as exc:
         ngspice.run("bad\nR1 a 0 1k\nXq a b foo\n.tran 1e-6 1e-3\n", ["time"], deck="bad.cir")
