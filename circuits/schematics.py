@@ -10,10 +10,17 @@ block input to the inverting node (input branches), parts between the inverting 
 output (feedback, in parallel), and the non-inverting node's network (to an input and to ground).
 The controller sheet shows each block as a box whose pins carry their net names: pins with the
 same name are one net (the netlist's node).
+
+The sheets are kept in the cache (`support.cache_entries`, under the build cache's rule) by the SHA-256 of
+all they are drawn from: every block's lines, values and designators, `WIRING`, the source of the modules
+that draw and label them, and schemdraw's and matplotlib's versions. A run whose circuit is unchanged
+copies them instead of drawing them again (~2.3 CPU-s, docs/speed.md); an entry that fails a check of
+`support.cache_entries` is drawn again.
 """
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 from piezo_smc.circuits.blocks import WIRING, Block, CircuitSpec, controller_blocks
@@ -21,6 +28,7 @@ from piezo_smc.circuits.bom import eng, netlist_names
 from piezo_smc.circuits.pcb import TL074_SECTIONS, TL074_SUPPLY, VNEG, VPOS
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.plants.pea import PlantParams
+from piezo_smc.support import cache_entries
 
 #: Grid of the drawings (schemdraw units) and the output formats.
 STEP = 3.0
@@ -208,12 +216,40 @@ def _saved(d, path_stem: Path) -> list[Path]:
 
 
 def write_schematics(folder: Path, plant: PlantParams = PlantParams(), spec: DesignSpec = DesignSpec()) -> list[Path]:
-    """Every block's schematic and the controller sheet into `folder` (SVG and PNG); returns the paths."""
+    """Every block's schematic and the controller sheet into `folder` (SVG and PNG); returns the paths.
+    Copied from the cache when the same circuit was drawn before (module docstring), else drawn and kept."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     blocks = controller_blocks(plant, design(plant, spec), CircuitSpec())
     names = netlist_names(blocks)
+    key = drawing_key(blocks, names)
+    files = [f"{stem}.{fmt}" for stem in ["controller", *(f"block_{b.name}" for b in blocks)] for fmt in FORMATS]
+    kept = cache_entries.kept(CACHE_KIND, key, files)
+    if kept is not None:
+        return [cache_entries.write_new(folder / name, kept[name]) for name in files]
     paths = draw_controller(blocks, folder / "controller", names)
     for b in blocks:
         paths += draw_block(b, folder / f"block_{b.name}", names[b.name])
+    cache_entries.keep(CACHE_KIND, key, {p.name: p.read_bytes() for p in paths})
     return paths
+
+
+#: The cache folder of the drawings (`support.cache_entries`) and the layout of what they are keyed on.
+CACHE_KIND, CACHE_SCHEMA = "schematics", 1
+#: The modules whose code shapes a drawing (their source is part of the key).
+_DRAWN_BY = ("schematics.py", "bom.py", "pcb.py")
+
+
+def drawing_key(blocks: list[Block], names: dict[str, dict[str, str]]) -> str:
+    """SHA-256 of everything the sheets of `blocks` are drawn from (module docstring)."""
+    import matplotlib
+    import schemdraw
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(repr((CACHE_SCHEMA, FORMATS, schemdraw.__version__, matplotlib.__version__,
+                             sorted(WIRING.items()))).encode())
+    for module in _DRAWN_BY:
+        h.update(module.encode() + b"\0" + (here / module).read_bytes())
+    for b in blocks:
+        h.update(repr((b.name, b.title, b.inputs, b.output, b.lines, sorted(b.values().items()),
+                       sorted(names[b.name].items()))).encode())
+    return h.hexdigest()
