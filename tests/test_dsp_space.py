@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from piezo_smc.compare.cases.rows import Variant
+from piezo_smc.compare.cases.rows import Stat, Variant
 from piezo_smc.compare.report.dsp_space import markdown
 from piezo_smc.compare.run import dsp_space as ds
 from piezo_smc.compare.run.design import _get, _make_key, check_frozen, frozen_keys
@@ -18,7 +18,7 @@ from piezo_smc.laws.design_rule import DesignRule, holds
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.plants.pea import PlantParams
 
-from test_report_layout import row
+from test_report_layout import ensemble_of, row
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -96,10 +96,10 @@ def test_the_section_says_where_the_best_code_is_worse_and_only_there():
     data = {"front": [point("euler", None, 5.36e-9), point("tustin", 20e3, 6.49e-9)],
             "circuit": point("circuit", None, 5.99e-9), "factor": 2.0, "best": point("tustin", 20e3, 6.49e-9),
             "met": True, "delay_samples": 0.2}
-    ens = lambda mean, se: {"n": 64, "error_pp_m": {"mean": mean, "std": se * 8, "se": se}}   # noqa: E731
-    rows = [{"experiment": e, "realization": r, "error_pp_m": m, "ensemble": ens(m, se)} for e, r, m, se in
-            (("yannier-fig8", "dsp", 150.5e-9, 0.83e-9), ("yannier-fig8", "dsp-best", 159.2e-9, 1.61e-9),
-             ("yannier-fig10", "dsp", 1028e-9, 0.96e-9), ("yannier-fig10", "dsp-best", 277e-9, 3.12e-9))]
+    ens = lambda mean, se: ensemble_of(64, Stat(mean, se * 8, se, mean, mean))   # noqa: E731
+    rows = [row(e, "dsp", m, variant=Variant(best=best), ensemble=ens(m, se)) for e, best, m, se in
+            (("yannier-fig8", False, 150.5e-9, 0.83e-9), ("yannier-fig8", True, 159.2e-9, 1.61e-9),
+             ("yannier-fig10", False, 1028e-9, 0.96e-9), ("yannier-fig10", True, 277e-9, 3.12e-9))]
     text = markdown(data, rows)
     assert "**Where \"best\" is worse:** yannier-fig8 +8.7 nm (4.8 SE)." in text and "yannier-fig10 +" not in text
     assert "puts 6.49 nm RMS of sensor noise into the measured error against the paper's Euler code's 5.36 nm" in text

@@ -114,21 +114,21 @@ def markdown(data: dict[str, Any], rows: list[RunRow]) -> str:
               f"over the noise seeds; seeds: {how}):\n\n" + table + noise_price(data, rows))
 
 
-def _mean_and_se(row: dict[str, Any]) -> tuple[float, float]:
+def _mean_and_se(row: RunRow) -> tuple[float, float]:
     """A row's pp error [m]: (the ensemble's mean, its standard error; 0 for a single run)."""
-    stats = (row.get("ensemble") or {}).get("error_pp_m") or {}
-    if (row.get("ensemble") or {}).get("n", 0) > 1 and stats.get("mean") is not None:
-        return stats["mean"], stats["se"] or 0.0
-    return row["error_pp_m"], 0.0
+    stats = row.ensemble.error_pp_m if row.ensemble else None
+    if row.ensemble and row.ensemble.n > 1 and stats.mean is not None:
+        return stats.mean, stats.se or 0.0
+    return row.error_pp_m, 0.0
 
 
-def noise_price(data: dict[str, Any], rows: list[dict[str, Any]]) -> str:
+def noise_price(data: dict[str, Any], rows: list[RunRow]) -> str:
     """The sentence that says where the best code's pp error is above the paper's Euler code's, by how much (nm
     and standard errors of the difference, the two SEs combined as if independent) and why: the sensor noise
     its wider derivative band puts into the measured error, which neither rule weighs ("" without both rows)."""
-    by = {(r["experiment"], r["realization"]): r for r in rows}
+    by = {(r.experiment, r.name): r for r in rows}
     worse = []
-    for e in dict.fromkeys(r["experiment"] for r in rows):
+    for e in dict.fromkeys(r.experiment for r in rows):
         if (e, "dsp") in by and (e, "dsp-best") in by:
             (paper, se_p), (best, se_b) = _mean_and_se(by[(e, "dsp")]), _mean_and_se(by[(e, "dsp-best")])
             if best > paper:

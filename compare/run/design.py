@@ -46,7 +46,7 @@ from piezo_smc.circuits.loop_model import analog_loop
 from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.run.output import check_files, replace_files
 from piezo_smc.discrete.law import SampledLoop
-from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY
+from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELAY, PAPER_SAMPLE_RATE
 from piezo_smc.laws.design_rule import BOUND_SUFFIX, BOUNDS, TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.support import native
@@ -557,7 +557,7 @@ def dsp_design(plant: PlantParams, base: DesignSpec, rule: DesignRule, sample_ra
 def _key(realization: str, plant: PlantParams, base: DesignSpec, rule: DesignRule, options: dict[str, Any],
          analog_options: dict[str, Any] | None = None) -> tuple:
     if realization == "dsp":
-        return _make_key("dsp", plant, base, rule, (float(options.get("sample_rate", 10e3)),
+        return _make_key("dsp", plant, base, rule, (float(options.get("sample_rate", PAPER_SAMPLE_RATE)),
                                                     options.get("method", "euler"),
                                                     float(options.get("delay", DEFAULT_DELAY))))
     if realization == "ideal" and options.get("loop_delay", 0.0) > 0:
