@@ -184,7 +184,7 @@ def test_budget_reuses_the_main_run_as_built(tmp_path):
     doc = json.loads((tmp_path / "res" / "summary.json").read_text())
     built = next(r for r in doc["budget"] if r["variant"] == "as built")
     assert built["seed"] == 1 and built["change_vs_built_m"] == 0.0
-    assert sum(t.label == " [as built]" for t in seen) == 0
+    assert sum(t.variant.budget == "as built" for t in seen) == 0
     idents = [(t.realization, t.plant, t.spec, repr(sorted(t.options.items()))) for t in seen]
     assert len(idents) == len(set(idents))
     # 2 seeds x (default delay + the band's other three delays + the best 10 kHz code, dsp-best) + the budget's
