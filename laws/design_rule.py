@@ -347,7 +347,7 @@ def evaluate(model: LoopModel, plant: PlantParams, spec: DesignSpec, rule: Desig
     """The `Design` of `spec` on `model`: every case's margins, the coefficient, what binds."""
     margins = assess(model, plant, spec, rule)
     return Design(model.name, spec, rule, margins, error_coefficient(plant, spec),
-                  _binding(margins, rule, _theta(spec), getattr(model, "filter_rate_max", math.inf)),
+                  _binding(margins, rule, spec, getattr(model, "filter_rate_max", math.inf)),
                   evaluations, searched, target, source)
 
 
@@ -399,16 +399,32 @@ def _gradient(theta: np.ndarray) -> np.ndarray:
 
 #: How `Design.binding` names a searched figure at its search bound ("gain_scale" + this).
 BOUND_SUFFIX = " at its search bound"
+#: A constraint is active ("binds") within this share of its limit: M_s above (1 - this) x its bound, a searched
+#: figure within this distance of a search bound in ln (a factor 1.0202), the one definition of "at a search bound".
+BINDING_SHARE = 0.02
 
 
-def _binding(margins: list[CaseMargins], rule: DesignRule, theta: np.ndarray,
+def bounds_hit(spec: DesignSpec, filter_rate_max: float = math.inf) -> list[tuple[str, str]]:
+    """The searched figures of `spec` at a bound of the rule's search: (name as in `SEARCHED`, "lower" or
+    "upper") for each within `BINDING_SHARE` of its bound in ln, e.g. [("gain_scale", "lower")]. The bounds are
+    `BOUNDS`, with 1/tau and g capped by the loop's `filter_rate_max` [1/s] (a sampled filter's own limit, 2/T
+    for the DSP: `discrete.law.SampledLoop`; inf for a continuous loop). `Design.binding` names exactly these."""
+    hit = []
+    for name, value, (lo, hi) in zip(SEARCHED, _theta(spec), _log_bounds(filter_rate_max)):
+        sides = ("upper", "lower") if name == "tau" else ("lower", "upper")     # the search runs on 1/tau
+        if value <= lo + BINDING_SHARE:
+            hit.append((name, sides[0]))
+        elif value >= hi - BINDING_SHARE:
+            hit.append((name, sides[1]))
+    return hit
+
+
+def _binding(margins: list[CaseMargins], rule: DesignRule, spec: DesignSpec,
              filter_rate_max: float = math.inf) -> str:
-    """Which constraints are active at the chosen point (within 2 % of their limit)."""
+    """Which constraints are active at the chosen point (within `BINDING_SHARE`, 2 %, of their limit)."""
     active = [f"M_s = {c.sensitivity_peak:.2f} at {c.peak_hz:.4g} Hz ({c.label})"
-              for c in margins if c.sensitivity_peak >= rule.max_sensitivity * 0.98]
-    for name, value, (lo, hi) in zip(SEARCHED, theta, _log_bounds(filter_rate_max)):
-        if value <= lo + 0.02 or value >= hi - 0.02:
-            active.append(name + BOUND_SUFFIX)
+              for c in margins if c.sensitivity_peak >= rule.max_sensitivity * (1.0 - BINDING_SHARE)]
+    active += [name + BOUND_SUFFIX for name, _ in bounds_hit(spec, filter_rate_max)]
     return "; ".join(active) if active else "none within 2 % (the optimizer stopped on its tolerance)"
 
 

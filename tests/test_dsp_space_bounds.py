@@ -108,3 +108,28 @@ def test_the_k_bound_does_not_shape_the_default_design_and_a_stiffer_stage_runs_
     relaxed = _euler_design(1200.0, monkeypatch, k_low=k_low / 10)
     assert relaxed.spec.gain_scale == k_low / 10 and "gain_scale" in at_search_bound(relaxed)
     assert relaxed.error_coefficient < stiff.error_coefficient / 2
+
+
+def test_at_a_search_bound_is_the_rules_two_percent_in_ln_and_knows_the_codes_own_filter_limit():
+    """`laws.design_rule.bounds_hit`, the one definition `Design.binding` (and so `at_search_bound`) and the report
+    use: a figure within 2 % of its bound in ln is at it (k 0.1002 and 0.102 on the 0.1 bound, not 0.1021 or 0.103);
+    a DSP's 1/tau and g are capped at 2/T (`discrete.law.SampledLoop.filter_rate_max`: tau 50 us, g 3183 Hz at
+    10 kHz), which a continuous loop's bounds do not have."""
+    import dataclasses
+    import math
+    from piezo_smc.discrete.law import SampledLoop
+    from piezo_smc.laws.design_rule import bounds_hit
+    from piezo_smc.laws.smc_dob import DesignSpec
+    base = _get(dict(frozen_keys())["dsp-10kHz-euler-delay0.2"]).spec
+    assert bounds_hit(base) == []
+    k_low = BOUNDS["gain_scale"][0]
+    for k, hit in ((k_low, True), (1.002 * k_low, True), (1.02 * k_low, True), (1.021 * k_low, False),
+                   (1.03 * k_low, False)):
+        assert bounds_hit(dataclasses.replace(base, gain_scale=k)) == ([("gain_scale", "lower")] if hit else []), k
+    top = SampledLoop(PlantParams(), 10e3).filter_rate_max
+    assert top == 2e4
+    fast = dataclasses.replace(base, tau=1.01 / top, observer_hz=0.99 * top / (2 * math.pi))
+    assert bounds_hit(fast, top) == [("tau", "lower"), ("observer_hz", "upper")]
+    assert bounds_hit(fast) == []
+    assert bounds_hit(DesignSpec(surface_hz=20e3, reaching_hz=20e3, tau=0.99, observer_hz=1.0, gain_scale=10.0)) == [
+        ("surface_hz = reaching_hz", "upper"), ("tau", "upper"), ("observer_hz", "lower"), ("gain_scale", "upper")]
