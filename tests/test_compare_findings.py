@@ -78,3 +78,30 @@ def test_a_design_at_a_search_bound_is_flagged_where_its_row_shows():
     budget = budget_markdown([BudgetRow("yannier-fig6", "dsp", "delay 1 (re-designed)",
                                         dataclasses.replace(row, settings={"spec": spec[1]}), 60e-9)])
     assert "delay 1 (re-designed) (design at a search bound: gain_scale 0.1 at its lower bound)" in budget
+
+
+def test_a_main_row_whose_design_is_at_a_bound_is_flagged_in_the_headline_by_the_rules_own_test():
+    """A stiffer plant's DSP row (its design at k's lower bound) is flagged in the main table, with a footnote
+    naming the design; the test is the rule's (`laws.design_rule.bounds_hit`: 2 % in ln), so k 0.1002 and 0.102 on
+    the 0.1 bound are flagged and 0.103 is not, and a DSP's tau at its code's 2/T limit (50 us at 10 kHz) is flagged
+    while the same tau on a continuous loop is not."""
+    from piezo_smc.compare.report.findings import bounds_footnote, headline_table, search_bounds_hit
+    from piezo_smc.compare.run.design import FROZEN_DIR, read_frozen
+    from test_report_layout import row as run_row
+    spec = read_frozen(FROZEN_DIR / "dsp-10kHz-euler-delay0.2.toml")["spec"]
+    assert search_bounds_hit(spec | {"gain_scale": 0.1002}, 10e3) == ["gain_scale 0.1002 at its lower bound"]
+    assert search_bounds_hit(spec | {"gain_scale": 0.102}) == ["gain_scale 0.102 at its lower bound"]
+    assert search_bounds_hit(spec | {"gain_scale": 0.103}, 10e3) == []
+    assert search_bounds_hit(spec | {"tau": 50.5e-6}, 10e3) == ["tau 5.05e-05 at its lower bound"]
+    assert search_bounds_hit(spec | {"tau": 50.5e-6}) == []
+    settings = {"spec": spec | {"gain_scale": 0.1}, "sample_rate_hz": 10e3}
+    rows = [run_row("yannier-fig6", "analog", 9e-9, 4.5e-6),
+            dataclasses.replace(run_row("yannier-fig6", "dsp", 86e-9, 4.5e-6), settings=settings),
+            dataclasses.replace(run_row("yannier-fig8", "dsp", 150e-9, 35.69e-6), settings=settings)]
+    text = headline_table(rows)
+    flagged = [line for line in text.splitlines() if "(**at a search bound**)" in line]
+    assert [line.split(" | ")[0] for line in flagged] == ["| yannier-fig6", "| yannier-fig8"]
+    assert "**at a search bound**: the design has a searched figure at a bound" in text
+    assert text.endswith("dsp (yannier-fig6, yannier-fig8): gain_scale 0.1 at its lower bound.\n")
+    assert bounds_footnote(rows, bold=False).startswith("at a search bound: the design")
+    assert "search bound" not in headline_table([rows[0], dataclasses.replace(rows[1], settings={"spec": spec})])

@@ -3,8 +3,8 @@
 Every verdict is computed from the rows and a stated tolerance (`AGREEMENT_FACTOR`);
 every table goes through `compare.report.tables.md_table`. A row (`compare.cases.rows.RunRow`) MAY carry a
 noise ensemble (``row.ensemble``, then ``error_pp_m``/``error_pct`` hold its mean) and a DSP row a
-band over the compute delay (``row.delay_band``); without them plain values show. A design whose
-searched figure sits at its search bound (`search_bounds_hit`) is flagged where its row shows.
+band over the compute delay (``row.delay_band``); without them plain values show. A row whose design has a
+searched figure at its search bound (`search_bounds_hit`, the design rule's own test) is flagged where it shows.
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.rows import RunRow, Stat
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
-from piezo_smc.laws.design_rule import BOUNDS, FIGURE_DIGITS
+from piezo_smc.laws.design_rule import bounds_hit
+from piezo_smc.laws.smc_dob import DesignSpec
+from piezo_smc.plants.pea import PlantParams
 
 #: A simulated figure "lands within" the paper when sim/paper is in [1/F, F].
 AGREEMENT_FACTOR = 1.5
@@ -23,30 +25,64 @@ AGREEMENT_FACTOR = 1.5
 HEADLINE = ("yannier-fig6", "yannier-fig8")
 
 
-def search_bounds_hit(spec: dict | None) -> list[str]:
-    """The searched figures of a design (a run's ``settings["spec"]``) at a bound of the rule's search
-    (`laws.design_rule.BOUNDS`), to the rule's rounding (`FIGURE_DIGITS` significant digits): there the
-    design is shaped by the search's limit, not by the loop. E.g. ["gain_scale 0.1 at its lower bound"]."""
-    hit = []
-    for name, (lo, hi) in BOUNDS.items():
-        value = (spec or {}).get(name)
-        for bound, side in ((lo, "lower"), (hi, "upper")):
-            if value is not None and abs(value / bound - 1.0) <= 10.0 ** (1 - FIGURE_DIGITS):
-                hit.append(f"{name} {value:g} at its {side} bound")
-    return hit
+def search_bounds_hit(spec: dict | None, sample_rate_hz: float | None = None) -> list[str]:
+    """The searched figures of a design (a run's ``settings["spec"]``) at a bound of the rule's search, by the
+    rule's own test (`laws.design_rule.bounds_hit`, what `Design.binding` names: within 2 % of a bound in ln; a
+    DSP's, `sample_rate_hz` [Hz] given, with 1/tau and g capped at its code's own limit,
+    `discrete.law.SampledLoop.filter_rate_max`): there the design is shaped by the search's limit, not by the loop.
+    E.g. ["gain_scale 0.1 at its lower bound"]."""
+    if not spec:
+        return []
+    design = DesignSpec(**{k: v for k, v in spec.items() if k in DesignSpec.__dataclass_fields__})
+    limit = math.inf
+    if sample_rate_hz is not None:
+        from piezo_smc.discrete.law import SampledLoop
+        limit = SampledLoop(PlantParams(), sample_rate_hz).filter_rate_max
+    return [f"{name} {getattr(design, name.split()[0]):g} at its {side} bound" for name, side in bounds_hit(design, limit)]
 
 
-def bound_note(spec: dict | None) -> str:
-    """"design at a search bound: ..." for a design at one (`search_bounds_hit`), else ""."""
-    hit = search_bounds_hit(spec)
+def row_bounds(row: RunRow | None) -> list[str]:
+    """`search_bounds_hit` of the design a row ran (its settings' spec and sample rate; [] for a row without a
+    spec in its settings: the analog and ideal realizations record none)."""
+    settings = {} if row is None else row.settings
+    return search_bounds_hit(settings.get("spec"), settings.get("sample_rate_hz"))
+
+
+def bound_note(row: RunRow | None) -> str:
+    """"design at a search bound: ..." for a row whose design is at one (`row_bounds`), else ""."""
+    hit = row_bounds(row)
     return "design at a search bound: " + ", ".join(hit) if hit else ""
 
 
 def band_bounds(row: RunRow | None) -> str:
     """The delay band's designs at a search bound, e.g. "; at 1 sample the design at a search bound: ..."."""
     band = row.delay_band if row is not None else None
-    notes = [] if band is None else [(d, bound_note(spec)) for d, spec in zip(band.delay_samples, band.spec)]
-    return "".join(f"; at {d:g} sample{'' if d <= 1 else 's'} the {note}" for d, note in notes if note)
+    rate = None if row is None else row.settings.get("sample_rate_hz")
+    hits = [] if band is None else [(d, search_bounds_hit(spec, rate)) for d, spec in zip(band.delay_samples, band.spec)]
+    return "".join(f"; at {d:g} sample{'' if d <= 1 else 's'} the design at a search bound: {', '.join(hit)}"
+                   for d, hit in hits if hit)
+
+
+#: The flag of a row whose design is at a search bound, in the tables (`bounds_footnote` says what it means).
+BOUND_FLAG = "at a search bound"
+
+
+def bounds_footnote(rows: list[RunRow], names: dict[str, str] | None = None, bold: bool = True) -> str:
+    """What the `BOUND_FLAG` means and which designs carry it, per realization and design, e.g. "...:
+    dsp (yannier-fig6, yannier-fig8): gain_scale 0.1 at its lower bound." ("" when no row's design is at a bound;
+    the flag in bold for Markdown when `bold`). The report's findings table and the terminal's both end with it."""
+    found: dict[tuple[str, tuple[str, ...]], list[str]] = {}
+    for r in rows:
+        hit = tuple(row_bounds(r))
+        if hit:
+            found.setdefault((r.name, hit), []).append((names or {}).get(r.experiment, r.experiment))
+    if not found:
+        return ""
+    which = "; ".join(f"{real} ({', '.join(dict.fromkeys(exps))}): {', '.join(hit)}" for (real, hit), exps in found.items())
+    flag = f"**{BOUND_FLAG}**" if bold else BOUND_FLAG
+    return (f"{flag}: the design has a searched figure at a bound of the rule's search (within 2 %), so the bound, "
+            f"not the loop, stops it and the row is not the rule's optimum (docs/design.md, \"A stiffer plant\"): "
+            f"{which}.\n")
 
 
 def _by(rows: list[RunRow]) -> dict[tuple[str, str], RunRow]:
@@ -164,6 +200,7 @@ def headline_table(rows: list[RunRow], names: dict[str, str] | None = None) -> s
             lost, large = r is not None and r.tracking_lost, r is not None and large_error(r)
             any_lost, any_large = any_lost or lost, any_large or large
             flag = " **no tracking**" if lost else " (**large**)" if large else ""
+            flag += f" (**{BOUND_FLAG}**)" if row_bounds(r) else ""
             cells += ["-" if r is None else spread(r, "error_pp_m", 1e9, 1) + flag,
                       "-" if r is None else pct_spread(r)]
         body.append(cells)
@@ -178,7 +215,8 @@ def headline_table(rows: list[RunRow], names: dict[str, str] | None = None) -> s
         text += (f"\n**large**: the pp error is above {LARGE_ERROR_PCT:g} % of the reference's pp: the loop "
                  "tracks, but this reference asks more than it follows well (see its captures; a lower frequency "
                  "or a smaller pp asks less).\n")
-    return text
+    footnote = bounds_footnote(rows, names)
+    return text + (f"\n{footnote}" if footnote else "")
 
 
 def diagnostics_table(rows: list[RunRow], names: dict[str, str] | None = None) -> str:

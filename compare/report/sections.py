@@ -40,7 +40,7 @@ def budget_markdown(rows: list[BudgetRow]) -> str:
                          "no gains here)", "-", "-", "-"])
             continue
         variant = r.variant + (" (**no tracking: loop unstable or saturated**)" if r.tracking_lost else "") \
-            + "".join(f" ({n})" for n in [bound_note(r.run.settings.get("spec"))] if n)
+            + "".join(f" ({n})" for n in [bound_note(r.run)] if n)
         body.append([r.experiment, r.realization, variant, f"{r.run.error_pp_m * 1e9:.1f}", pct(r.run.error_pct),
                      "-" if change is None else f"{change * 1e9:+.1f}"])
     return md_table(["experiment", "realization", "variant", "pp error [nm]", "error [%]",
