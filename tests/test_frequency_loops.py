@@ -79,6 +79,9 @@ def test_the_section_has_bode_nyquist_and_sensitivity_figures_for_the_circuit_an
     assert "Bode" in captions and "Nyquist" in captions and "|S| and |T|" in captions
     text = words.markdown(done["summary"])
     assert fr.CIRCUIT_DESIGN in text and fr.DSP_DESIGN in text
+    for stem in ("dsp-10kHz-euler-delay1", "dsp-10kHz-tustin-wd1.5kHz-delay0.2"):     # k at its lower bound
+        assert f"| {stem} (**gain_scale at a search bound**) |" in text
+    assert f"| {fr.DSP_DESIGN} |" in text and f"{fr.DSP_DESIGN} (**" not in text
     summary = done["summary"]
     assert {d["design"] for d in summary["designs"]} == {stem for stem, _ in frozen_keys()}
     assert all(len(d["cases"]) == 6 and all(c["stable"] for c in d["cases"]) for d in summary["designs"])
@@ -87,6 +90,17 @@ def test_the_section_has_bode_nyquist_and_sensitivity_figures_for_the_circuit_an
     analog = next(r for r in summary["step"] if r["realization"] == "analog")
     assert dsp["settling_s"] > 10 * analog["settling_s"]          # the Euler design's slow tail
     assert (tmp_path / "sweep" / "sweep.json").is_file() and len(summary["sweep"]) == 2 * len(fr.SWEEP_HZ)
+
+
+def test_each_designs_tables_carry_its_search_bounds_as_the_design_names_them():
+    """The section's summary of a design holds `at_search_bound` (the rule's `Design.binding`): the 1-sample Euler
+    design's k is at its lower bound, the default DSP design has none; the tables flag the first by name."""
+    from piezo_smc.compare.report.frequency import _design
+    from piezo_smc.laws.design_rule import DesignRule
+    at, _ = fr.design_frequency("dsp-10kHz-euler-delay1", _frozen("dsp-10kHz-euler-delay1"), DesignRule())
+    plain, _ = fr.design_frequency(fr.DSP_DESIGN, _frozen(fr.DSP_DESIGN), DesignRule())
+    assert (at["at_bound"], plain["at_bound"]) == (["gain_scale"], [])
+    assert _design(at) == "dsp-10kHz-euler-delay1 (**gain_scale at a search bound**)" and _design(plain) == fr.DSP_DESIGN
 
 
 def test_the_report_carries_the_section_and_summary_json_its_numbers(tmp_path):

@@ -3,8 +3,8 @@
 Figures (into the run's figures folder): Bode of L, Nyquist with the M_s circle, |S| and |T|, for the
 circuit and the DSP design side by side on shared axes (both hysteresis brackets, the rule's loop-gain band
 shaded, the crossovers and the M_s peak marked, ngspice `.ac` points on the circuit's), and the step
-responses of the three realizations. Tables: every frozen design's margins, the noise read-out, the checks,
-the step figures.
+responses of the three realizations. Tables: every frozen design's margins (a design at a search bound flagged),
+the noise read-out, the checks, the step figures.
 """
 
 from __future__ import annotations
@@ -146,6 +146,11 @@ def _num(v, digits: int = 3) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
 
 
+def _design(d: dict) -> str:
+    """A design's name in the tables, flagged when its searched figures sit at a search bound (its "at_bound")."""
+    return d["design"] + (f" (**{', '.join(d['at_bound'])} at a search bound**)" if d["at_bound"] else "")
+
+
 def markdown(summary: dict) -> str:
     """The section's text and tables from its summary (`compare.run.frequency.frequency_work`)."""
     parts = ["## Every loop in the frequency domain",
@@ -159,7 +164,7 @@ def markdown(summary: dict) -> str:
     body = []
     for d in summary["designs"]:
         for c in d["cases"]:
-            body.append([d["design"], f"{c['hysteresis_slope']:.3g}", f"{c['gain_factor']:.3g}",
+            body.append([_design(d), f"{c['hysteresis_slope']:.3g}", f"{c['gain_factor']:.3g}",
                          "yes" if c["stable"] else "no",
                          ", ".join(f"{f:.4g}" for f in c["crossovers_hz"]),
                          ", ".join(f"{p:.1f}" for p in c["phase_margins_deg"]),
@@ -168,6 +173,11 @@ def markdown(summary: dict) -> str:
                          f"{c['decay_per_s']:.4g}"])
     parts.append(md_table(["design", "a", "gain x", "stable", "crossovers [Hz]", "PM [deg]", "GM up", "M_s",
                            "M_s at [Hz]", "delay margin [us]", "slowest mode [1/s]"], body))
+    bound = [d["design"] for d in summary["designs"] if d["at_bound"]]
+    if bound:
+        parts.append(f"**At a search bound** ({', '.join(bound)}): a searched figure of the design sits at a bound of "
+                     "the rule's search (within 2 %, `Design.binding`), so the bound, not the loop, stops it; its "
+                     "margins are of a design the search's limit shaped (docs/design.md).")
     ac = summary["ngspice_ac"]
     parts.append("**The circuit's model against ngspice `.ac`** (the loop-gain deck, the sized parts, TL07x) at "
                  f"{ac[0]['frequency_hz']:g} Hz: " + "; ".join(
@@ -194,7 +204,7 @@ def markdown(summary: dict) -> str:
     for d in summary["designs"]:
         for bracket, v in d["noise"].items():
             if isinstance(v, dict):
-                noise.append([d["design"], bracket, nm(v["measured_error_rms_m"]), nm(v["position_rms_m"]),
+                noise.append([_design(d), bracket, nm(v["measured_error_rms_m"]), nm(v["position_rms_m"]),
                               nm(v["position_rms_m"] * sensor["pp_per_rms"])])
     missing = [f"{d['design']} ({d['noise']['no_readout']})" for d in summary["designs"] if "no_readout" in d["noise"]]
     parts.append("### Sensor noise alone, per design\n\nFrom the noise PSD (`plants.pea`: white noise at "

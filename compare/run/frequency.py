@@ -33,7 +33,7 @@ from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.rows import RunRow
 from piezo_smc.compare.report.build import SWEEP_FOLDER
 from piezo_smc.compare.run import sweep as sw
-from piezo_smc.compare.run.design import FROZEN_DIR, _get, _model, frozen_keys, resolve
+from piezo_smc.compare.run.design import FROZEN_DIR, _get, _model, at_search_bound, frozen_keys, resolve
 from piezo_smc.compare.run.runner import Task, _plain, run_task
 from piezo_smc.laws.design_rule import DesignRule, cases
 from piezo_smc.laws.frequency import LoopFigures, loop_figures, loop_gain, noise_readout
@@ -109,8 +109,9 @@ def _bode_grid(model) -> np.ndarray:
 
 
 def design_frequency(stem: str, key: tuple, rule: DesignRule) -> tuple[dict, dict]:
-    """(summary, curves) of one frozen design: every case's `LoopFigures`, the noise read-out on both brackets,
-    and the curves L(f) of both brackets at the nominal gain for the figures."""
+    """(summary, curves) of one frozen design: its searched figures at a search bound (`at_search_bound`, e.g.
+    ["gain_scale"]), every case's `LoopFigures`, the noise read-out on both brackets, and the curves L(f) of both
+    brackets at the nominal gain for the figures."""
     from piezo_smc.discrete.frequency import position_plant
     from piezo_smc.discrete.law import SampledLoop
     d = _get(key)
@@ -131,7 +132,7 @@ def design_frequency(stem: str, key: tuple, rule: DesignRule) -> tuple[dict, dic
             r = noise_readout(model, gains, noisy, a)
         noise[f"a={a:.4g}"] = {"measured_error_rms_m": r.measured_rms, "position_rms_m": r.position_rms}
     f = _bode_grid(model)
-    summary = {"design": stem, "loop": model.name, "cases": [{
+    summary = {"design": stem, "loop": model.name, "at_bound": at_search_bound(d), "cases": [{
         "hysteresis_slope": c.hysteresis_slope, "gain_factor": c.gain_factor, "stable": c.stable,
         "crossovers_hz": list(c.crossovers_hz), "phase_margins_deg": list(c.phase_margins_deg),
         "delay_margins_s": list(c.delay_margins_s), "phase_margin_deg": c.phase_margin_deg,
@@ -214,7 +215,7 @@ def _frequency_domain() -> tuple[list[dict], dict[str, dict]]:
 
 #: The cache folder of the frozen designs' tables (`support.cache_entries`), its file, the layout it is keyed on,
 #: and the layers whose code computes them (their source is part of the key, with this module and the designs').
-CACHE_KIND, TABLES_FILE, CACHE_SCHEMA = "frequency", "tables.json", 1
+CACHE_KIND, TABLES_FILE, CACHE_SCHEMA = "frequency", "tables.json", 2
 _COMPUTED_BY = ("support", "plants", "laws", "circuits", "discrete")
 
 
