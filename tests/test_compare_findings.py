@@ -103,5 +103,5 @@ def test_a_main_row_whose_design_is_at_a_bound_is_flagged_in_the_headline_by_the
     assert [line.split(" | ")[0] for line in flagged] == ["| yannier-fig6", "| yannier-fig8"]
     assert "**at a search bound**: the design has a searched figure at a bound" in text
     assert text.endswith("dsp (yannier-fig6, yannier-fig8): gain_scale 0.1 at its lower bound.\n")
-    assert bounds_footnote(rows, bold=False).startswith("at a search bound: the design")
+    assert bounds_footnote(rows, flag="(bound)").startswith("(bound): the design has a searched figure")
     assert "search bound" not in headline_table([rows[0], dataclasses.replace(rows[1], settings={"spec": spec})])

@@ -67,10 +67,10 @@ def band_bounds(row: RunRow | None) -> str:
 BOUND_FLAG = "at a search bound"
 
 
-def bounds_footnote(rows: list[RunRow], names: dict[str, str] | None = None, bold: bool = True) -> str:
-    """What the `BOUND_FLAG` means and which designs carry it, per realization and design, e.g. "...:
-    dsp (yannier-fig6, yannier-fig8): gain_scale 0.1 at its lower bound." ("" when no row's design is at a bound;
-    the flag in bold for Markdown when `bold`). The report's findings table and the terminal's both end with it."""
+def bounds_footnote(rows: list[RunRow], names: dict[str, str] | None = None, flag: str = f"**{BOUND_FLAG}**") -> str:
+    """What a table's `flag` on a row at a search bound means and which designs carry it, per realization and
+    design, e.g. "**at a search bound**: ...: dsp (yannier-fig6, yannier-fig8): gain_scale 0.1 at its lower bound."
+    ("" when no row's design is at a bound); `flag` as the table shows it (a terminal's plain text: its own)."""
     found: dict[tuple[str, tuple[str, ...]], list[str]] = {}
     for r in rows:
         hit = tuple(row_bounds(r))
@@ -79,7 +79,6 @@ def bounds_footnote(rows: list[RunRow], names: dict[str, str] | None = None, bol
     if not found:
         return ""
     which = "; ".join(f"{real} ({', '.join(dict.fromkeys(exps))}): {', '.join(hit)}" for (real, hit), exps in found.items())
-    flag = f"**{BOUND_FLAG}**" if bold else BOUND_FLAG
     return (f"{flag}: the design has a searched figure at a bound of the rule's search (within 2 %), so the bound, "
             f"not the loop, stops it and the row is not the rule's optimum (docs/design.md, \"A stiffer plant\"): "
             f"{which}.\n")
