@@ -105,3 +105,6 @@ def test_a_main_row_whose_design_is_at_a_bound_is_flagged_in_the_headline_by_the
     assert text.endswith("dsp (yannier-fig6, yannier-fig8): gain_scale 0.1 at its lower bound.\n")
     assert bounds_footnote(rows, flag="(bound)").startswith("(bound): the design has a searched figure")
     assert "search bound" not in headline_table([rows[0], dataclasses.replace(rows[1], settings={"spec": spec})])
+    from piezo_smc.compare.report.findings import agreement_markdown
+    paper = dataclasses.replace(rows[1], paper_error_pp_m=110e-9, paper_error_pct=2.5)
+    assert "| yannier-fig6 | dsp (**at a search bound**) | 110.0 |" in agreement_markdown([paper])

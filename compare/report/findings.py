@@ -311,7 +311,8 @@ def agreement_markdown(rows: list[RunRow], calibrated: bool = True) -> str:
         lines.append(f"- **Calibrated, not a prediction**: {names(calibration)}")
     table = md_table(["experiment", "realization", "paper [nm]", "simulated [nm]", "sim/paper",
                       f"within {AGREEMENT_FACTOR:g}x", "role"],
-                     [[a.row.experiment, a.row.name, nm(a.row.paper_error_pp_m), spread(a.row, "error_pp_m", 1e9, 1),
+                     [[a.row.experiment, a.row.name + (f" (**{BOUND_FLAG}**)" if row_bounds(a.row) else ""),
+                       nm(a.row.paper_error_pp_m), spread(a.row, "error_pp_m", 1e9, 1),
                        _ratio_text(a.ratio), "yes" if a.within else "no", a.role] for a in found])
     return "\n".join(lines) + "\n\n" + table
 
