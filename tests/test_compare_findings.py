@@ -108,3 +108,20 @@ def test_a_main_row_whose_design_is_at_a_bound_is_flagged_in_the_headline_by_the
     from piezo_smc.compare.report.findings import agreement_markdown
     paper = dataclasses.replace(rows[1], paper_error_pp_m=110e-9, paper_error_pct=2.5)
     assert "| yannier-fig6 | dsp (**at a search bound**) | 110.0 |" in agreement_markdown([paper])
+
+
+def test_the_terminal_table_flags_a_row_whose_design_is_at_a_bound():
+    """The table `run` prints marks the stiffer plant's DSP cell "(bound)" and ends with the footnote; a row
+    whose design binds nothing gets neither."""
+    from piezo_smc.compare.report.build import terminal_summary
+    from piezo_smc.compare.run.design import FROZEN_DIR, read_frozen
+    from test_report_layout import row as run_row
+    spec = read_frozen(FROZEN_DIR / "dsp-10kHz-euler-delay0.2.toml")["spec"]
+    dsp = run_row("yannier-fig6", "dsp", 86e-9, 4.5e-6)
+    bound = dataclasses.replace(dsp, settings={"spec": spec | {"gain_scale": 0.1}, "sample_rate_hz": 10e3})
+    text = terminal_summary([run_row("yannier-fig6", "analog", 9e-9, 4.5e-6), bound])
+    [line] = [ln for ln in text.splitlines() if ln.startswith("yannier-fig6")]
+    assert "86.0 (bound)" in line
+    assert "(bound): the design has a searched figure at a bound" in text and "gain_scale 0.1 at its lower bound" in text
+    plain = terminal_summary([dataclasses.replace(dsp, settings={"spec": spec, "sample_rate_hz": 10e3})])
+    assert "bound" not in plain

@@ -21,8 +21,8 @@ from typing import Any, Iterable, Sequence
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.rows import BudgetRow, GapRow, RunRow
 from piezo_smc.compare.report import lawcheck
-from piezo_smc.compare.report.findings import (agreement_markdown, ensemble_note, markdown_table, pct_spread, printed,
-                                               ratio_markdown, sim_over_paper)
+from piezo_smc.compare.report.findings import (agreement_markdown, bounds_footnote, ensemble_note, markdown_table,
+                                               pct_spread, printed, ratio_markdown, row_bounds, sim_over_paper)
 from piezo_smc.compare.report.figures import error_span, scope_figure, spectrum_figure, sweep_figure
 from piezo_smc.compare.report.html import Document, Figure
 from piezo_smc.compare.report.sections import budget_chart, budget_section, decomposition_markdown, heartbeat_markdown
@@ -130,7 +130,7 @@ def terminal_summary(rows: list[RunRow], width: int = 100, names: dict[str, str]
         for real in reals:
             r = by.get((exp, real))
             cells.append("-" if r is None else "LOST" if r.tracking_lost
-                         else spread(r, "error_pp_m", 1e9, 1).replace(" ± ", "±"))
+                         else spread(r, "error_pp_m", 1e9, 1).replace(" ± ", "±") + (" (bound)" if row_bounds(r) else ""))
         cells.append("-" if not ratio else f"{ratio[0]:.2f}")
         lines.append(cells)
     shown = [i for i in range(len(head)) if i < 2 or any(c[i] != "-" for c in lines)]     # no empty paper columns
@@ -142,7 +142,8 @@ def terminal_summary(rows: list[RunRow], width: int = 100, names: dict[str, str]
     def fmt(cells):
         return "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells[:keep], widths)))
     note = "" if not any("±" in c for line in lines for c in line) else "\n(± one sigma over the noise ensemble)"
-    return "\n".join([fmt(head), "  ".join("-" * w for w in widths[:keep])] + [fmt(c) for c in lines]) + note + "\n"
+    return ("\n".join([fmt(head), "  ".join("-" * w for w in widths[:keep])] + [fmt(c) for c in lines]) + note + "\n"
+            + bounds_footnote(rows, names, flag="(bound)"))
 
 
 # ----------------------------------------------------------------------------- the report
