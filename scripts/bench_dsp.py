@@ -73,7 +73,7 @@ def ensembles(out: str, only: int | None) -> None:
                   *(result.signals[k] for k in sorted(result.signals))):
             digest.update(np.ascontiguousarray(a).tobytes())
         runs.append({"key": t.key, "seed": t.seed, "options": repr(sorted(t.options.items())),
-                     "row": _untimed(row), "traces": digest.hexdigest()})
+                     "row": _untimed(row.to_dict()), "traces": digest.hexdigest()})
     print(f"{len(tasks)} runs; CPU [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in cpu.items()))
     with open(out, "w") as f:
         json.dump({"cpu_s": cpu, "runs": runs}, f)
