@@ -30,8 +30,8 @@ def sampled(reference, count: int, step: float) -> np.ndarray:
     """x_d [m] of `reference` (a function of time [s]) at k `step`, k = 0..`count` - 1, read-only.
 
     An ensemble's seeds share their reference: a hashable one (the experiments' frozen dataclasses)
-    is evaluated once per process and grid (`_sampled`; the heartbeat's 13 Gaussians took 38 % of an
-    ideal run), any other callable every time."""
+    is evaluated once per process and grid (`_sampled`, `SAMPLED_CACHE` of them; the heartbeat's 13 Gaussians
+    took 38 % of an ideal run), any other callable every time."""
     try:
         hash(reference)
     except TypeError:                     # not hashable: evaluate it here
@@ -48,7 +48,13 @@ def output_grid(count: int) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=16)
+#: Sampled references `sampled` keeps per process. The default run's ideal and DSP runs need 27 (9 references
+#: on the ideal's 2.5 us grid, 4.8 MB each, and on the DSP's two grids, 1.3 MB together: ~55 MB); a worker meets
+#: a seed's runs in turn, so a smaller memo misses every time (16: 156 evaluations, ~0.9 ms a DSP run).
+SAMPLED_CACHE = 32
+
+
+@lru_cache(maxsize=SAMPLED_CACHE)
 def _sampled(reference, count: int, step: float) -> np.ndarray:
     out = np.array(reference(np.arange(count) * step), dtype=float)
     out.setflags(write=False)
