@@ -57,6 +57,18 @@ def test_batched_and_per_seed_ensembles_give_identical_rows(monkeypatch):
     assert _untimed(batched) == _untimed(single)
 
 
+def test_the_default_runs_references_fit_the_sampled_memo():
+    """`laws.result.SAMPLED_CACHE` holds every sampled reference of the default run's ideal and DSP runs (the ideal
+    loop samples its reference on one grid, the DSP loop on two: its ticks and the output grid): a worker cycles
+    through a seed's runs, so a memo one entry short evaluates them at every run."""
+    from piezo_smc.laws.result import SAMPLED_CACHE
+    plan = cmp.Plan(list(EXPERIMENTS.values()), ["ideal", "dsp"])
+    runs = {(t.realization, t.experiment.reference, t.experiment.duration)
+            for group in cmp._groups(plan).values() for t in group if t.realization in ("ideal", "dsp")}
+    grids = sum({"ideal": 1, "dsp": 2}[real] for real, _, _ in runs)
+    assert 0 < grids <= SAMPLED_CACHE
+
+
 def test_batches_take_the_runs_in_seed_order():
     """`_batched`: every ideal or DSP member in exactly one batch of 2..`BATCH` runs of one realization, the
     batches in seed order and within a seed in the given order (the noise tables and start-ups a worker reuses);
