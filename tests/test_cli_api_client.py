@@ -20,7 +20,8 @@ HELPERS = {
                                       "one_line", "say", "shorten", "silence_stdout"},      # the terminal
     "piezo_smc.compare.cases.references": {"parse_reference", "ReferenceError"},            # --reference
     "piezo_smc.compare.cases.experiments": {"Experiment", "select", "UnknownExperiment"},   # --experiments
-    "piezo_smc.compare.run.registry": {"REGISTRY", "SYSTEM_OPTIONS"},        # the names, a system's own options
+    "piezo_smc.compare.run.registry": {"REGISTRY", "SYSTEM_OPTIONS", "ON_THE_STAGE"},   # the names, a system's
+                                                                         # own options, who runs on the stage
     "piezo_smc.circuits.opamps": {"OPAMPS"},                                 # --opamp's names
     "piezo_smc.circuits.vendor": {"GBW_TAG", "VendorModelError", "check_loads", "vendor_opamp"},   # --opamp FILE
     "piezo_smc.circuits.closed_loop": {"MAX_STEP_RANGE"},                    # --max-step's range

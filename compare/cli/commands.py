@@ -15,7 +15,8 @@ from piezo_smc.compare.api.public import experiments as experiment_names
 from piezo_smc.compare.cases.experiments import Experiment, select
 from piezo_smc.compare.cases.references import parse_reference
 from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, check_choices, load_params, load_rule,
-                                          realization_options, system_options, warn_unused_options)
+                                          realization_options, refuse_unused_options, refuse_without,
+                                          system_options)
 from piezo_smc.compare.run.console import emit
 
 #: The run options every command starts from (the sample rate, the op-amp ...: one source, `RunOptions`).
@@ -38,7 +39,8 @@ def cmd_run(args) -> int:
                              "would be ignored: remove it or use --gains rule")
     runs = [e for e in experiments if isinstance(e, Experiment)]        # the reference runs
     realizations = args.realizations or list(REALIZATIONS)
-    warn_unused_options(args, realizations if runs else [], {e.system for e in experiments})
+    refuse_unused_options(args, runs=bool(runs), realizations=realizations, systems={e.system for e in experiments},
+                          fixed_gains=args.gains == "fixed")
     values = None
     if args.parts is not None:
         if "analog" not in realizations or not runs:
@@ -96,6 +98,9 @@ def _design_opamp(args) -> str:
 
 def cmd_verify(args) -> int:
     check_choices(args)
+    refuse_without(args, ("seed", "scheduler", "jobs", "quiet"), args.monte_carlo is not None,
+                   "it is the Monte Carlo's (the draws' seed, where and how they run, their progress); give "
+                   "--monte-carlo N or remove it")
     plant, chosen, frozen = _verify_design(args)
     board = _board(args, plant, chosen.spec)
     if chosen is not frozen:
@@ -152,6 +157,8 @@ def cmd_netlists(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    refuse_without(args, ("sample_rates",), "dsp" in args.realizations,
+                   "the sample-rate sweep is the DSP's; add dsp to --realizations or remove it")
     plant, spec = load_params(args.params)
     for option, values in (("--frequencies", args.frequencies), ("--sample-rates", args.sample_rates)):
         twice = sorted({v for v in values or [] if values.count(v) > 1})

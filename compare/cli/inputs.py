@@ -1,5 +1,6 @@
 """What `piezo-smc` reads before it runs: exit codes, the parameter file, the names only a deep
-layer would refuse (refused here, exit 2), and the options each realization and system gets."""
+layer would refuse (refused here, exit 2), the options each realization and system gets, and the
+options given where nothing uses them (refused, exit 2)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,32 @@ import sys
 from pathlib import Path
 
 from piezo_smc.compare.api.public import read_params
-from piezo_smc.compare.run.registry import SYSTEM_OPTIONS
+from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEM_OPTIONS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 class UsageError(ValueError):
     """Bad command-line input (exit 2)."""
+
+
+#: Where an option's action records that the user gave it: the `dest`s in ``args.given_options``
+#: (`compare.cli.parser`'s actions).
+GIVEN = "given_options"
+
+
+def record_given(namespace, dest: str) -> None:
+    """Note on `namespace` that the option `dest` was given on the command line."""
+    found = getattr(namespace, GIVEN, None)
+    if found is None:
+        found = set()
+        setattr(namespace, GIVEN, found)
+    found.add(dest)
+
+
+def given(namespace, dest: str) -> bool:
+    """Whether the user gave the option `dest` (its default was not merely kept)."""
+    return dest in (getattr(namespace, GIVEN, None) or ())
 
 
 def did_you_mean(name: str, known) -> str:
@@ -92,13 +112,43 @@ def system_options(args) -> dict[str, dict]:
     return chosen
 
 
-def warn_unused_options(args, realizations: list[str], systems: set[str]) -> None:
-    """A warning line for each option that none of the selected runs uses (`realizations` of the reference
-    runs, the `systems` of the selected experiments)."""
-    given = [("--opamp", args.opamp, "analog" in realizations), ("--max-step", args.max_step, "analog" in realizations),
-             ("--sample-rate", args.sample_rate, "dsp" in realizations),
-             ("--dsp-law", args.dsp_law, "dsp" in realizations)]
-    given += [(option.flag, getattr(args, option.dest), system.name in systems) for system, option in SYSTEM_OPTIONS]
-    for opt, value, used in given:
-        if value is not None and not used:
-            print(f"piezo-smc: warning: {opt} is ignored: no selected run uses it", file=sys.stderr)
+def refuse_unused_options(args, *, runs: bool, realizations: list[str], systems: set[str],
+                          fixed_gains: bool) -> None:
+    """Refuse (`UsageError`, exit 2) the first option the user gave (`given`) that nothing selected uses: `runs`
+    whether the run has reference runs (a Yannier experiment or --reference; --no-budget is accepted with a
+    --reference, which has no budget: what it asks for holds), `realizations` theirs, `systems` those of the selected
+    experiments, `fixed_gains` --gains fixed. Every option is checked against what reads it in `compare.run`."""
+    stage = runs or bool(systems & ON_THE_STAGE)           # anything on the Yannier stage (plant, design, realizations)
+    no_run = "no selected experiment is a reference run (a yannier-* experiment or --reference)"
+    pick_run = "select a yannier-* experiment or give --reference"
+
+    def on(real: str) -> tuple[bool, str, str]:
+        if not runs:
+            return False, no_run, pick_run
+        return real in realizations, f"no selected run is on the {real} realization", f"add {real} to --realizations"
+
+    checks = {"realizations": (stage, "no selected experiment runs on the Yannier stage's realizations "
+                                      "(the liu-* experiments run their own models)", pick_run),
+              "params": (stage, "no selected experiment runs on the Yannier stage the file describes", pick_run),
+              "gains": (stage, "no selected experiment runs a design of the Yannier stage", pick_run),
+              "seeds": (runs, no_run, pick_run), "simulate_anyway": (runs, no_run, pick_run),
+              "no_budget": (runs, no_run, pick_run),          # with --reference too: a reference run has none
+              "sample_rate": on("dsp"), "delay": on("dsp"), "dsp_law": on("dsp"), "dsp_seeds": on("dsp"),
+              "max_step": on("analog"), "analog_seeds": on("analog")}
+    ideal_gains = runs and "ideal" in realizations and not fixed_gains      # the ideal loop gets the circuit's design
+    checks["opamp"] = (True, "", "") if ideal_gains else on("analog")
+    for system, option in SYSTEM_OPTIONS:
+        checks[option.dest] = (system.name in systems, f"no selected experiment is {system.title}'s",
+                               f"select one of its experiments ({system.name}-*)")
+    for dest, (used, why, fix) in checks.items():
+        if given(args, dest) and not used:
+            flag = next((o.flag for _, o in SYSTEM_OPTIONS if o.dest == dest), f"--{dest.replace('_', '-')}")
+            raise UsageError(f"{flag} changes nothing here: {why}; remove it or {fix}")
+
+
+def refuse_without(args, dests: tuple[str, ...], needed: bool, why: str) -> None:
+    """Refuse (`UsageError`) the first of the options `dests` the user gave when `needed` is false: `why` says
+    what it needs."""
+    for dest in dests:
+        if given(args, dest) and not needed:
+            raise UsageError(f"--{dest.replace('_', '-')} changes nothing here: {why}")

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import fnmatch
 import math
+import re
 from pathlib import Path
 
 from piezo_smc.compare.run.registry import REGISTRY, SYSTEM_OPTIONS
 from piezo_smc.compare.cli import commands
 from piezo_smc.compare.cli.commands import DEFAULTS
-from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean
+from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean, given, record_given
 from piezo_smc.compare.report.build import package_version
 from piezo_smc.compare.run.console import one_line, shorten
 from piezo_smc.compare.run.ensemble import DSP_SEEDS
@@ -31,8 +32,39 @@ codes. Every command calls the Python API (`import piezo_smc as ps`,
 docs/guide.md), so a script can do what the command line does."""
 
 
+class _StoreOnce(argparse._StoreAction):
+    """argparse's ``store``, refusing an option given twice (the last would silently win)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if given(namespace, self.dest):
+            raise argparse.ArgumentError(self, "given twice: give it once (the second would replace the first)")
+        record_given(namespace, self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
+class _StoreTrue(argparse._StoreTrueAction):
+    """argparse's ``store_true``, noting that the flag was given."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        record_given(namespace, self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
+#: A negative number, exponent included ("-1e4"), taken as an option's value (argparse's own pattern has no
+#: exponent, so ``--sample-rate -1e4`` read as a missing value instead of reaching the range check).
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors: what is wrong and where to read more."""
+    """argparse with one-line errors: what is wrong and where to read more; an option given twice refused,
+    the options the user gave recorded (`given`), negative numbers taken as values."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", "store", _StoreOnce)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store_true", _StoreTrue)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message):
         self.exit(EXIT_USAGE, f"piezo-smc: error: {one_line(message)} (see '{self.prog} --help')\n")
@@ -89,8 +121,9 @@ def _tokens(text: str) -> list[str]:
 
 class _List(argparse.Action):
     """A list option that takes its values separated by commas, by spaces (several arguments) or both:
-    ``--realizations ideal,dsp`` = ``--realizations ideal dsp``; each argument is parsed by the option's
-    type into a list and the lists are joined (`unique`: each value once, in the order given; at most
+    ``--realizations ideal,dsp`` = ``--realizations ideal dsp`` = ``--realizations ideal --realizations dsp``;
+    each argument is parsed by the option's type into a list and the lists are joined (those of a repeated
+    option too) (`unique`: each value once, in the order given; at most
     `most` values: a sweep's points)."""
 
     def __init__(self, *args, unique: bool = True, most: int | None = None, **kwargs):
@@ -99,6 +132,9 @@ class _List(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         joined = [v for part in values for v in part]
+        if given(namespace, self.dest):              # given again: the values join the earlier ones
+            joined = getattr(namespace, self.dest) + joined
+        record_given(namespace, self.dest)
         if self.most is not None and len(joined) > self.most:
             raise argparse.ArgumentError(self, f"{len(joined)} values; a sweep takes at most {self.most}")
         setattr(namespace, self.dest, list(dict.fromkeys(joined)) if self.unique else joined)
