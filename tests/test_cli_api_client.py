@@ -33,6 +33,7 @@ HELPERS = {
     "piezo_smc.compare.run.output": {"OutputError"},                         # exit 2
     "piezo_smc.circuits.ngspice": {"OperatingPointError"},                   # exit 2
     "piezo_smc.compare.run.runner": {"SimulationFailed"},                    # exit 1
+    "piezo_smc.compare.run.preflight": {"check_rate"},                       # design/codegen --sample-rate, as run
 }
 
 

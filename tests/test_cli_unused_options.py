@@ -59,6 +59,22 @@ def test_an_option_that_changes_nothing_is_refused(tmp_path, argv, says):
     assert says in err, err
 
 
+@pytest.mark.parametrize("argv", [["design", "--realization", "dsp", "--sample-rate", "100"],
+                                  ["codegen", "--sample-rate", "100"]])
+def test_design_and_codegen_refuse_the_rates_run_refuses(tmp_path, argv):
+    """The design of a DSP at 100 Hz would have its sliding surface above the sample rate: refused as `run` does."""
+    err = _refused(tmp_path, argv) if argv[0] == "codegen" else _design_refused(argv)
+    assert "--sample-rate 100: the DSP needs 600..1e+06 Hz (at least twice design.surface_hz = 300 Hz" in err, err
+
+
+def _design_refused(argv: list[str]) -> str:
+    """`piezo-smc design ARGV` (no --out): exit 2 and one line; return it."""
+    done = subprocess.run([sys.executable, "-m", "piezo_smc.compare.cli.entry", *argv], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and not done.stdout, (done.returncode, done.stderr)
+    return done.stderr
+
+
 def test_a_default_kept_is_not_given():
     """Only what the user typed is refused: the defaults (--gains rule, verify --seed 1) are not "given"."""
     from piezo_smc.compare.cli.inputs import given

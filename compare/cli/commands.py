@@ -18,6 +18,7 @@ from piezo_smc.compare.cli.inputs import (EXIT_FAILED, EXIT_OK, UsageError, chec
                                           realization_options, refuse_unused_options, refuse_without,
                                           system_options)
 from piezo_smc.compare.run.console import emit
+from piezo_smc.compare.run.preflight import check_rate
 
 #: The run options every command starts from (the sample rate, the op-amp ...: one source, `RunOptions`).
 DEFAULTS = RunOptions()
@@ -194,6 +195,7 @@ def cmd_design(args) -> int:
     if args.realization == "dsp":
         if args.opamp is not None:
             raise UsageError("--opamp is for --realization analog")
+        check_rate(spec, args.sample_rate)                  # the rates `run` takes (exit 2 outside them)
         options = replace(DEFAULTS, sample_rate=args.sample_rate or DEFAULTS.sample_rate,
                           delay=DEFAULTS.delay if args.delay is None else args.delay)
         d = design("dsp", plant=plant, options=options, rule=rule, base=spec)
@@ -225,6 +227,7 @@ def _frozen_designs(args) -> int:
 
 def cmd_codegen(args) -> int:
     plant, spec = load_params(args.params)
+    check_rate(spec, args.sample_rate)                      # the rates `run` takes (exit 2 outside them)
     options = replace(DEFAULTS, sample_rate=args.sample_rate or DEFAULTS.sample_rate, method=args.method,
                       delay=DEFAULTS.delay if args.delay is None else args.delay)
     text = codegen(args.out, plant=plant, base=spec, rule=load_rule(args.params), options=options,
