@@ -100,7 +100,16 @@ def test_the_options_that_matter_elsewhere_are_accepted():
     assert args.frequencies == [1.0, 5.0, 20.0]
 
 
-def test_a_negative_number_reaches_the_range_check(tmp_path):
+@pytest.mark.parametrize("argv, says", [
+    (["run", "--sample-rate", "-1e4"], "argument --sample-rate: must be a number > 0, got -1e4"),
+    (["run", "--delay", "-.5"], "argument --delay: must be a number >= 0 and <= 10, got -.5"),
+    (["codegen", "--delay", "50"], "argument --delay: must be a number >= 0 and <= 10, got 50"),
+])
+def test_a_negative_number_reaches_the_range_check(tmp_path, argv, says):
     """``--sample-rate -1e4`` is a value out of range, not a missing value."""
-    err = _refused(tmp_path, ["run", "--sample-rate", "-1e4"])
-    assert "argument --sample-rate: must be a number > 0, got -1e4" in err, err
+    err = _refused(tmp_path, argv)
+    assert says in err, err
+
+
+def test_a_negative_temperature_is_a_value():
+    assert build_parser().parse_args(["board", "--temperature", "-10..50"]).temperature == (-10.0, 50.0)

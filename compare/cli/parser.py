@@ -50,9 +50,10 @@ class _StoreTrue(argparse._StoreTrueAction):
         super().__call__(parser, namespace, values, option_string)
 
 
-#: A negative number, exponent included ("-1e4"), taken as an option's value (argparse's own pattern has no
-#: exponent, so ``--sample-rate -1e4`` read as a missing value instead of reaching the range check).
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+#: A value that begins with a minus and a digit ("-1e4", "-.5", "-10..50"): taken as an option's value, never as an
+#: option (no option of piezo-smc begins so). argparse's own pattern takes only plain numbers, so
+#: ``--sample-rate -1e4`` read as a missing value instead of reaching the range check.
+_NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -415,7 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "bumpless start, ADC range check) or paper (the paper's law, which "
                           "run simulates)")
     gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help=f"sample rate [Hz] (default {DEFAULTS.sample_rate:g})")
-    gen.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+    gen.add_argument("--delay", type=_positive(float, 0, strict=False, maximum=MAX_DELAY), metavar="SAMPLES",
                      help=f"compute delay [samples] the design is made for (default {DEFAULTS.delay:g}, the DS1102's latency)")
     gen.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     gen.set_defaults(func=commands.cmd_codegen)
