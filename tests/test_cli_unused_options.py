@@ -75,6 +75,13 @@ def _design_refused(argv: list[str]) -> str:
     return done.stderr
 
 
+def test_seed_counts_of_a_noise_free_sensor_are_refused(tmp_path):
+    quiet = tmp_path / "quiet.toml"
+    quiet.write_text("[sensor]\nnoise_rms = 0.0\n")
+    err = _refused(tmp_path, ["run", "--reference", "sine:pp=10e-6,f=20", "--params", str(quiet), "--seeds", "3"])
+    assert "--seeds changes nothing here: the sensor is noise-free (sensor.noise_rms = 0)" in err, err
+
+
 def test_a_default_kept_is_not_given():
     """Only what the user typed is refused: the defaults (--gains rule, verify --seed 1) are not "given"."""
     from piezo_smc.compare.cli.inputs import given

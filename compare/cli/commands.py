@@ -41,7 +41,7 @@ def cmd_run(args) -> int:
     runs = [e for e in experiments if isinstance(e, Experiment)]        # the reference runs
     realizations = args.realizations or list(REALIZATIONS)
     refuse_unused_options(args, runs=bool(runs), realizations=realizations, systems={e.system for e in experiments},
-                          fixed_gains=args.gains == "fixed")
+                          fixed_gains=args.gains == "fixed", noisy=plant.sensor.noise_rms > 0)
     values = None
     if args.parts is not None:
         if "analog" not in realizations or not runs:

@@ -113,11 +113,12 @@ def system_options(args) -> dict[str, dict]:
 
 
 def refuse_unused_options(args, *, runs: bool, realizations: list[str], systems: set[str],
-                          fixed_gains: bool) -> None:
+                          fixed_gains: bool, noisy: bool = True) -> None:
     """Refuse (`UsageError`, exit 2) the first option the user gave (`given`) that nothing selected uses: `runs`
     whether the run has reference runs (a Yannier experiment or --reference; --no-budget is accepted with a
     --reference, which has no budget: what it asks for holds), `realizations` theirs, `systems` those of the selected
-    experiments, `fixed_gains` --gains fixed. Every option is checked against what reads it in `compare.run`."""
+    experiments, `fixed_gains` --gains fixed, `noisy` whether the sensor has noise (without, every ensemble is one
+    run and the seed counts change nothing). Every option is checked against what reads it in `compare.run`."""
     stage = runs or bool(systems & ON_THE_STAGE)           # anything on the Yannier stage (plant, design, realizations)
     no_run = "no selected experiment is a reference run (a yannier-* experiment or --reference)"
     pick_run = "select a yannier-* experiment or give --reference"
@@ -137,6 +138,10 @@ def refuse_unused_options(args, *, runs: bool, realizations: list[str], systems:
               "max_step": on("analog"), "analog_seeds": on("analog")}
     ideal_gains = runs and "ideal" in realizations and not fixed_gains      # the ideal loop gets the circuit's design
     checks["opamp"] = (True, "", "") if ideal_gains else on("analog")
+    if runs and not noisy:
+        for dest in ("seeds", "dsp_seeds", "analog_seeds"):
+            checks[dest] = (False, "the sensor is noise-free (sensor.noise_rms = 0), so every ensemble is one run",
+                            "give the sensor noise")
     for system, option in SYSTEM_OPTIONS:
         checks[option.dest] = (system.name in systems, f"no selected experiment is {system.title}'s",
                                f"select one of its experiments ({system.name}-*)")
