@@ -291,9 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "R 1 %%, C 5 %%, the subtractor one 0.01 %% matched network)")
     verify.add_argument("--seed", type=_positive(int, 0, strict=False, maximum=MAX_SEED), default=1,
                         help="Monte Carlo seed, an integer >= 0 (default 1)")
-    verify.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the draws, e.g. tcp://10.0.0.5:8786")
+    verify.add_argument("--scheduler", metavar="ADDRESS", help="with --monte-carlo: Dask scheduler for the draws, e.g. tcp://10.0.0.5:8786")
     verify.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N",
-                        help="local worker processes (default: one per core)")
+                        help="with --monte-carlo: local worker processes (default: one per core)")
     verify.add_argument("--out", type=Path, default=Path("results-verify"), metavar="DIR",
                         help="output folder (default results-verify)")
     verify.add_argument("--quiet", action="store_true", help=QUIET_HELP)
@@ -340,7 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="reference frequencies [Hz] (default 1,5,20,50,100,200)")
     sweep.add_argument("--sample-rates", type=_floats, action=_List, unique=False, most=MAX_POINTS, default=None,
                        metavar="HZ",
-                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000), each at 1 Hz; "
+                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000), each at 1 Hz "
+                            "(with dsp in --realizations); "
                             "their analog line is the 1 Hz point of --frequencies (give 1 there to draw it), and the "
                             "frequency sweep's DSP runs at 10 kHz whatever the rates")
     sweep.add_argument("--realizations", type=_realizations, action=_List, default=["analog", "dsp"], metavar="NAME",
