@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import fnmatch
 import math
+import re
 from pathlib import Path
 
 from piezo_smc.compare.run.registry import REGISTRY, SYSTEM_OPTIONS
 from piezo_smc.compare.cli import commands
 from piezo_smc.compare.cli.commands import DEFAULTS
-from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean
+from piezo_smc.compare.cli.inputs import EXIT_USAGE, did_you_mean, given, record_given
 from piezo_smc.compare.report.build import package_version
 from piezo_smc.compare.run.console import one_line, shorten
 from piezo_smc.compare.run.ensemble import DSP_SEEDS
@@ -31,8 +32,40 @@ codes. Every command calls the Python API (`import piezo_smc as ps`,
 docs/guide.md), so a script can do what the command line does."""
 
 
+class _StoreOnce(argparse._StoreAction):
+    """argparse's ``store``, refusing an option given twice (the last would silently win)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if given(namespace, self.dest):
+            raise argparse.ArgumentError(self, "given twice: give it once (the second would replace the first)")
+        record_given(namespace, self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
+class _StoreTrue(argparse._StoreTrueAction):
+    """argparse's ``store_true``, noting that the flag was given."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        record_given(namespace, self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
+#: A value that begins with a minus and a digit ("-1e4", "-.5", "-10..50"): taken as an option's value, never as an
+#: option (no option of piezo-smc begins so). argparse's own pattern takes only plain numbers, so
+#: ``--sample-rate -1e4`` read as a missing value instead of reaching the range check.
+_NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors: what is wrong and where to read more."""
+    """argparse with one-line errors: what is wrong and where to read more; an option given twice refused,
+    the options the user gave recorded (`given`), negative numbers taken as values."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", "store", _StoreOnce)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store_true", _StoreTrue)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message):
         self.exit(EXIT_USAGE, f"piezo-smc: error: {one_line(message)} (see '{self.prog} --help')\n")
@@ -89,8 +122,9 @@ def _tokens(text: str) -> list[str]:
 
 class _List(argparse.Action):
     """A list option that takes its values separated by commas, by spaces (several arguments) or both:
-    ``--realizations ideal,dsp`` = ``--realizations ideal dsp``; each argument is parsed by the option's
-    type into a list and the lists are joined (`unique`: each value once, in the order given; at most
+    ``--realizations ideal,dsp`` = ``--realizations ideal dsp`` = ``--realizations ideal --realizations dsp``;
+    each argument is parsed by the option's type into a list and the lists are joined (those of a repeated
+    option too) (`unique`: each value once, in the order given; at most
     `most` values: a sweep's points)."""
 
     def __init__(self, *args, unique: bool = True, most: int | None = None, **kwargs):
@@ -99,6 +133,9 @@ class _List(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         joined = [v for part in values for v in part]
+        if given(namespace, self.dest):              # given again: the values join the earlier ones
+            joined = getattr(namespace, self.dest) + joined
+        record_given(namespace, self.dest)
         if self.most is not None and len(joined) > self.most:
             raise argparse.ArgumentError(self, f"{len(joined)} values; a sweep takes at most {self.most}")
         setattr(namespace, self.dest, list(dict.fromkeys(joined)) if self.unique else joined)
@@ -254,9 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "R 1 %%, C 5 %%, the subtractor one 0.01 %% matched network)")
     verify.add_argument("--seed", type=_positive(int, 0, strict=False, maximum=MAX_SEED), default=1,
                         help="Monte Carlo seed, an integer >= 0 (default 1)")
-    verify.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the draws, e.g. tcp://10.0.0.5:8786")
+    verify.add_argument("--scheduler", metavar="ADDRESS", help="with --monte-carlo: Dask scheduler for the draws, e.g. tcp://10.0.0.5:8786")
     verify.add_argument("--jobs", type=_positive(int, maximum=MAX_JOBS), metavar="N",
-                        help="local worker processes (default: one per core)")
+                        help="with --monte-carlo: local worker processes (default: one per core)")
     verify.add_argument("--out", type=Path, default=Path("results-verify"), metavar="DIR",
                         help="output folder (default results-verify)")
     verify.add_argument("--quiet", action="store_true", help=QUIET_HELP)
@@ -303,7 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="reference frequencies [Hz] (default 1,5,20,50,100,200)")
     sweep.add_argument("--sample-rates", type=_floats, action=_List, unique=False, most=MAX_POINTS, default=None,
                        metavar="HZ",
-                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000), each at 1 Hz; "
+                       help="DSP sample rates [Hz] (default 5000,10000,20000,50000,100000,200000), each at 1 Hz "
+                            "(with dsp in --realizations); "
                             "their analog line is the 1 Hz point of --frequencies (give 1 there to draw it), and the "
                             "frequency sweep's DSP runs at 10 kHz whatever the rates")
     sweep.add_argument("--realizations", type=_realizations, action=_List, default=["analog", "dsp"], metavar="NAME",
@@ -379,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "bumpless start, ADC range check) or paper (the paper's law, which "
                           "run simulates)")
     gen.add_argument("--sample-rate", type=_positive(float), metavar="HZ", help=f"sample rate [Hz] (default {DEFAULTS.sample_rate:g})")
-    gen.add_argument("--delay", type=_positive(float, 0, strict=False), metavar="SAMPLES",
+    gen.add_argument("--delay", type=_positive(float, 0, strict=False, maximum=MAX_DELAY), metavar="SAMPLES",
                      help=f"compute delay [samples] the design is made for (default {DEFAULTS.delay:g}, the DS1102's latency)")
     gen.add_argument("--params", type=Path, metavar="FILE.toml", help=PARAMS_HELP)
     gen.set_defaults(func=commands.cmd_codegen)
