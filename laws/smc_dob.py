@@ -34,7 +34,7 @@ from typing import Any, Mapping
 import control
 import numpy as np
 
-from piezo_smc.support.config import from_mapping, param, read_toml
+from piezo_smc.support.config import from_mapping, param, read_toml, validate
 from piezo_smc.plants.pea import PlantParams
 
 
@@ -54,6 +54,9 @@ class DesignSpec:
         20.0e3, "Hz", "1..1e10", "chosen: pole of each practical differentiator, 2x the sensor bandwidth")
     gain_scale: float = param(
         1.0, "1", "1e-3..1e3", "factor on K = m_N/(T_N G_hv): 1 is the analog design; the DSP retune lowers it")
+
+    def __post_init__(self) -> None:
+        validate(self, "design.")             # the parameter file's checks, for a spec made in a script too
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from typing import Any, Mapping
 import numba
 import numpy as np
 
-from piezo_smc.support.config import ParameterError, from_mapping, param, read_toml
+from piezo_smc.support.config import ParameterError, from_mapping, param, read_toml, validate
 from piezo_smc.support.kernels import rk4_stage
 
 #: Sample rate of the generated sensor-noise sequence [Hz]: 5x the sensor's
@@ -58,6 +58,9 @@ class StageParams:
     bw_beta: float = param(0.00833, "1/V", "0..10", "Flores & Rakotondrabe 2023: Bouc-Wen B")
     bw_gamma: float = param(0.00833, "1/V", "0..10", "Flores & Rakotondrabe 2023: Bouc-Wen Gamma")
 
+    def __post_init__(self) -> None:
+        validate(self, "stage.")          # the parameter file's checks, for a plant made in a script too
+
     @property
     def mass(self) -> float:
         """Effective mass m = k / w_n^2 [kg]."""
@@ -87,6 +90,9 @@ class AmplifierParams:
     rail_low: float = param(-20.0, "V", "-1e4..1e4", "chosen: usual -20 V .. +120 V piezo drive range")
     rail_high: float = param(120.0, "V", "-1e4..1e4", "chosen: usual -20 V .. +120 V piezo drive range")
 
+    def __post_init__(self) -> None:
+        validate(self, "amplifier.")          # the parameter file's checks, for a plant made in a script too
+
 
 @dataclass(frozen=True)
 class SensorParams:
@@ -104,6 +110,9 @@ class SensorParams:
         0.0, "s", ">= 0",
         "time the noise is switched on (zero before it); the runner sets each experiment's evaluation "
         "start minus `NOISE_SETTLE` (the loop forgets its noise history within a few ms)")
+
+    def __post_init__(self) -> None:
+        validate(self, "sensor.")          # the parameter file's checks, for a plant made in a script too
 
 
 @dataclass(frozen=True)
