@@ -10,6 +10,7 @@ observer's estimate). `metrics(window)` is the runner's definition of the tracki
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 from dataclasses import dataclass, field
@@ -20,6 +21,8 @@ from typing import Any
 
 import numba
 import numpy as np
+
+from piezo_smc.support.config import ParameterError
 
 #: Common output grid of every realization [s]: 100 kHz, fine enough that the
 #: pp of the sensor noise is read the same way everywhere.
@@ -285,10 +288,22 @@ class TrackingResult:
     def metrics(self, window: float | tuple[float, float], true_error: bool = False) -> Metrics:
         """The tracking metrics over `window` [s]: a start time (to the end of the run) or ``(start, stop)``;
         of the measured error (the paper's channel), or of the true error with `true_error`. The papers'
-        experiments are evaluated from their start-up on (`compare.cases.experiments.Experiment.startup`)."""
+        experiments are evaluated from their start-up on (`compare.cases.experiments.Experiment.startup`).
+        A `ParameterError` (a `ValueError`) naming `window` when it starts before 0 s, ends before it starts, or
+        leaves fewer than 2 samples (no pp error to speak of)."""
         start, stop = (window, None) if np.isscalar(window) else window
-        return tracking_metrics(self.time, self.reference, self.true_error if true_error else self.error,
-                                float(start), None if stop is None else float(stop))
+        start, stop = float(start), None if stop is None else float(stop)
+        span = f"the run covers {self.time[0]:g}..{self.time[-1]:g} s"
+        ends = math.isfinite(start) and start >= 0 and (stop is None or math.isfinite(stop) and stop > start)
+        if not ends:
+            raise ParameterError(f"window {window!r}: give a start >= 0 [s], or (start, stop) with stop > start; "
+                                 f"{span}")
+        t = np.asarray(self.time)
+        n = int(np.count_nonzero((t >= start) if stop is None else (t >= start) & (t <= stop)))
+        if n < 2:
+            raise ParameterError(f"window {window!r}: leaves {n} sample(s) of the run, fewer than the 2 a pp error "
+                                 f"needs; {span}: start it earlier")
+        return tracking_metrics(self.time, self.reference, self.true_error if true_error else self.error, start, stop)
 
     def to_pandas(self):
         """The signals as a `pandas.DataFrame` indexed by time [s], a column per signal, the units in

@@ -149,7 +149,9 @@ def test_results_folder_follows_the_umask(tmp_path):
 def test_a_diverged_run_fails_with_one_line():
     from piezo_smc.compare.run.runner import SimulationFailed, run_task
     plant = PlantParams()
-    plant = dataclasses.replace(plant, stage=dataclasses.replace(plant.stage, resonance_hz=1e9))
+    # within the parameter file's range (a plant out of it is refused when made), but a 1 MHz sensor pole is
+    # w h = 31 on the loops' 5 us fixed step, far past RK4's stability bound (2.8)
+    plant = dataclasses.replace(plant, sensor=dataclasses.replace(plant.sensor, bandwidth_hz=1e6))
     exp = dataclasses.replace(EXPERIMENTS["yannier-fig6"], duration=0.01, startup=0.005)
     with pytest.raises(SimulationFailed, match="diverged .* check the parameters"):
         run_task(Task(exp, "ideal", plant))

@@ -19,6 +19,8 @@ runs it anyway. Every name in `__all__` is re-exported by ``piezo_smc``; SI unit
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence, TextIO
@@ -31,7 +33,7 @@ from piezo_smc.compare.api.parameters import Parameter, Params, parameter_table
 from piezo_smc.compare.api.parameters import read_params as read_parameter_file
 from piezo_smc.compare.cases.disturbance import LoadSine, LoadStep, Rest
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted, custom
-from piezo_smc.compare.cases.references import Heartbeat, Pulse, Sine, Triangle, run_length
+from piezo_smc.compare.cases.references import KINDS, Heartbeat, Pulse, Sine, Triangle, check_timing, run_length
 from piezo_smc.compare.cases.rows import RunRow, Stat
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.board import FILES as PCB_FILES
@@ -74,6 +76,10 @@ class RunOptions:
     analog_seeds : int  of them simulated in ngspice, the rest by control variate (`ANALOG_SEEDS`)
     dsp_seeds : int or None  the DSP's seeds; None: from `DSP_SEEDS` on until the standard error of the
         mean is below 1 nm (as `run` does)
+
+    A count of seeds that is not a whole number >= 1 is refused when made; the op-amp and the sample rate
+    when a realization is to run on them (`simulate`, `design`, an experiment's ``run``), as the command
+    line refuses them.
     """
 
     sample_rate: float = PAPER_SAMPLE_RATE
@@ -85,6 +91,12 @@ class RunOptions:
     seeds: int = SEEDS
     analog_seeds: int = ANALOG_SEEDS
     dsp_seeds: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("seeds", "analog_seeds", "dsp_seeds"):
+            value = getattr(self, name)
+            if not (name == "dsp_seeds" and value is None):
+                _count(f"options.{name}", value, "noise seeds")
 
     def given(self) -> dict[str, dict[str, Any]]:
         """The options of each realization that differ from `RunOptions()`'s, by realization (what a run's plan
@@ -110,9 +122,31 @@ class DesignRejected(ParameterError):
     bad input by the API (`support.config.ParameterError`)."""
 
 
+def _count(name: str, value: Any, what: str) -> None:
+    """Refuse `value` unless it is a whole number >= 1 (a count of `what`), naming `name`."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ParameterError(f"{name}: must be a whole number >= 1 (the {what}), got {value!r}")
+
+
 def _known(realization: str) -> None:
     if realization not in REALIZATIONS:
         raise ParameterError(f"unknown realization {realization!r}; choose from {', '.join(REALIZATIONS)}")
+
+
+def _check_options(realizations: Sequence[str], options: RunOptions, spec: DesignSpec | None = None) -> None:
+    """Refuse `options` that cannot run `realizations`, before anything is designed or simulated, as the
+    command line refuses them: an unknown op-amp model for the circuit's loops (``'analog'``, and ``'ideal'``,
+    which shares its design; `circuits.vendor.resolve_opamp`), a DSP sample rate outside the range
+    `compare.run.preflight.check_rate` gives for `spec` (default `DesignSpec()`, the rule's start)."""
+    from piezo_smc.circuits.vendor import resolve_opamp
+    from piezo_smc.compare.run.preflight import check_rate
+    if {"analog", "ideal"} & set(realizations):
+        try:
+            resolve_opamp(options.opamp)
+        except ValueError as exc:
+            raise ParameterError(f"options.opamp: {exc}") from None
+    if "dsp" in realizations:
+        check_rate(spec or DesignSpec(), options.sample_rate, "options.sample_rate")
 
 
 def plant(params: str | Path | None = None) -> PlantParams:
@@ -131,7 +165,9 @@ def design(realization: str = "analog", *, plant: PlantParams | None = None, opt
     `base`: the rule's start and its fixed figures (default `DesignSpec()`; a parameter file's ``[design]``
     table, `piezo-smc params`)."""
     _known(realization)
-    return _designed(realization, plant or PlantParams(), options or RunOptions(), rule or DesignRule(), base)
+    options = options or RunOptions()
+    _check_options([realization], options, base)
+    return _designed(realization, plant or PlantParams(), options, rule or DesignRule(), base)
 
 
 def _designed(realization: str, plant: PlantParams, options: RunOptions, rule: DesignRule,
@@ -200,6 +236,14 @@ def simulate(realization: str, reference: Callable, *, plant: PlantParams | None
     """
     _known(realization)
     plant, options, rule = plant or PlantParams(), options or RunOptions(), rule or DesignRule()
+    given = design.spec if isinstance(design, Design) else design if isinstance(design, DesignSpec) else None
+    _check_options([realization], options, given)
+    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, numbers.Real)
+                                 or not math.isfinite(duration) or duration <= 0):
+        raise ParameterError(f"duration: must be a finite time > 0 [s] (None: the reference's run length), "
+                             f"got {duration!r}")
+    if isinstance(reference, tuple(KINDS.values())):
+        check_timing(reference, f"reference {reference!r}", length=duration is None)
     if design is None:
         spec = _designed(realization, plant, options, rule).spec                 # holds the rule by its making
     elif isinstance(design, (Design, DesignSpec)):
@@ -304,6 +348,10 @@ class ExperimentRunner:
         A scripted experiment (Liu et al.): runs once into the folder `out` (its figures) and returns its
         `Outcome` (rows, figures, report section); `options`, `seeds` and `realizations` do not apply.
         `executor`: a `compare.run.executors` executor; default local processes (`jobs`, one per core)."""
+        if seeds is not None:
+            _count("seeds", seeds, "noise seeds of each ensemble")
+        if jobs is not None:
+            _count("jobs", jobs, "local worker processes; None: one per core")
         executor = executor or LocalExecutor(jobs, progress=False)
         if isinstance(self.entry, Scripted):
             if out is None:
@@ -312,6 +360,7 @@ class ExperimentRunner:
         for r in realizations:
             _known(r)
         options = options or RunOptions()
+        _check_options(realizations, options)
         if seeds is not None:
             options = replace(options, seeds=seeds, dsp_seeds=seeds)
         return _ensembles(self.entry, list(realizations), plant or PlantParams(), options, rule or DesignRule(),
@@ -620,6 +669,8 @@ def executor(jobs: int | None = None, *, scheduler: str | None = None, progress:
         except ConnectionError as exc:
             raise ParameterError(str(exc)) from None
     else:
+        if jobs is not None:
+            _count("jobs", jobs, "local worker processes; None: one per core")
         chosen = LocalExecutor(jobs, progress=progress, memory=WORKER_MEMORY_BYTES if vendor_model else None)
     return chosen if phase is None else Phase(chosen, phase)
 

@@ -15,11 +15,12 @@ points of the rejection curve |x/F_ext|(f); its rows are named ``disturbance-sin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from piezo_smc.compare.cases.references import Sine
+from piezo_smc.support.config import ParameterError
 
 #: Load-force level as a fraction of the blocked force k x stroke [1]: 1 % (0.33 N on the default
 #: stage): without control it would deflect the stage by 1 % of its stroke (1.1 um); the loop holds it
@@ -53,6 +54,20 @@ SINE_FIT_MIN = 0.02
 SINE_SETTLE = 0.07
 
 
+def _refuse(load, positive: tuple[str, ...], non_negative: tuple[str, ...]) -> None:
+    """A `ParameterError` naming the field of `load` that is not a finite number, or not > 0 (`positive`) or
+    >= 0 (`non_negative`): a load made in a script is checked when made, before any run."""
+    for f in fields(load):
+        value = getattr(load, f.name)
+        name = f"{type(load).__name__}.{f.name}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"{name}: must be a finite number, got {value!r}")
+        if f.name in positive and not value > 0:
+            raise ParameterError(f"{name}: must be > 0, got {value!r}")
+        if f.name in non_negative and not value >= 0:
+            raise ParameterError(f"{name}: must be >= 0 [s], got {value!r}")
+
+
 @dataclass(frozen=True)
 class Rest:
     """x_d = 0: the stage held at rest."""
@@ -69,6 +84,9 @@ class LoadStep:
     at: float
     rise: float = STEP_RISE
 
+    def __post_init__(self) -> None:
+        _refuse(self, positive=("rise",), non_negative=("at",))
+
     def __call__(self, t):
         return self.level * np.clip((np.asarray(t, float) - self.at) / self.rise, 0.0, 1.0)
 
@@ -84,6 +102,9 @@ class LoadSine:
     amplitude: float
     frequency: float
     at: float
+
+    def __post_init__(self) -> None:
+        _refuse(self, positive=("frequency",), non_negative=("at",))
 
     def __call__(self, t):
         t = np.asarray(t, float)

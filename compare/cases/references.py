@@ -30,6 +30,9 @@ class _Periodic:
     f: float = 1.0
     offset: float = 0.0
 
+    def __post_init__(self) -> None:
+        _refuse_fields(self)
+
     @property
     def period(self) -> float:
         return 1.0 / self.f
@@ -66,6 +69,9 @@ class Pulse:
     period: float = 1.0
     start: float = 0.5
     offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        _refuse_fields(self)
 
     def __call__(self, t):
         t = np.asarray(t, float)
@@ -125,6 +131,9 @@ class Heartbeat:
     ramp: float = 0.2
     qrs_width: float = 1.0
 
+    def __post_init__(self) -> None:
+        _refuse_fields(self)
+
     @property
     def period(self) -> float:
         return 1.0 / self.f
@@ -156,6 +165,44 @@ MAX_AMPLITUDE = 1e-3
 MIN_AMPLITUDE = 1e-12
 
 
+#: The fields of the references that are a length, a frequency or a time > 0 (the others, `start`, `offset`,
+#: may be 0; `offset` negative).
+POSITIVE = ("pp", "f", "period", "ramp", "qrs_width")
+
+
+def field_problem(values: dict) -> str | None:
+    """What is wrong with a reference's field `values` (name -> value, SI), in words naming the field, or None:
+    the limits of `parse_reference` (``--reference``) and of every `Sine`, `Triangle`, `Pulse`, `Heartbeat`
+    made in a script (each checks itself when made)."""
+    for key, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{key} must be a number, got {value!r}"
+        if not math.isfinite(value):
+            return f"{key} must be finite, got {value!r}"
+    for key in POSITIVE:
+        if key in values and values[key] <= 0:
+            return f"{key} must be > 0, got {values[key]!r}"
+    if "pp" in values and values["pp"] < MIN_AMPLITUDE:
+        return (f"pp={values['pp']:g} m is below {MIN_AMPLITUDE:g} m, far under any sensor's noise; values are SI "
+                "(20 nm is 20e-9)")
+    if "ramp" in values and values["ramp"] < OUTPUT_STEP:
+        return (f"ramp={values['ramp']:g} s is shorter than the {OUTPUT_STEP:g} s output step; give 0.2 (the "
+                f"default) or any ramp >= {OUTPUT_STEP:g}")
+    for key in ("pp", "offset"):
+        if abs(values.get(key, 0.0)) > MAX_AMPLITUDE:
+            return f"{key}={values[key]} m is beyond any piezo stroke; values are SI (20 um is 20e-6)"
+    if values.get("start", 0.0) < 0:
+        return f"start must be >= 0, got {values['start']!r}"
+    return None
+
+
+def _refuse_fields(ref) -> None:
+    """A `ReferenceError` naming the class and the field when `ref`'s fields are out of `field_problem`'s limits."""
+    problem = field_problem({f.name: getattr(ref, f.name) for f in fields(ref)})
+    if problem:
+        raise ReferenceError(f"{type(ref).__name__}: {problem}")
+
+
 def parse_reference(text: str):
     """Build a reference from ``KIND:key=value,...`` (e.g. ``sine:pp=20e-6,f=10``)."""
     kind, _, body = text.partition(":")
@@ -175,26 +222,12 @@ def parse_reference(text: str):
             value = float(raw)
         except ValueError:
             raise ReferenceError(f"--reference {text!r}: {key.strip()}={raw!r} is not a number") from None
-        if not math.isfinite(value):
-            raise ReferenceError(f"--reference {text!r}: {key.strip()} must be finite")
         values[key.strip()] = value
     if "pp" not in values:
         raise ReferenceError(f"--reference {text!r}: pp (peak-to-peak amplitude [m]) is required; {USAGE}")
-    for key in ("pp", "f", "period", "ramp", "qrs_width"):
-        if key in values and values[key] <= 0:
-            raise ReferenceError(f"--reference {text!r}: {key} must be > 0")
-    if values["pp"] < MIN_AMPLITUDE:
-        raise ReferenceError(f"--reference {text!r}: pp={values['pp']:g} m is below {MIN_AMPLITUDE:g} m, far under "
-                             "any sensor's noise; values are SI (20 nm is 20e-9)")
-    if "ramp" in values and values["ramp"] < OUTPUT_STEP:
-        raise ReferenceError(f"--reference {text!r}: ramp={values['ramp']:g} s is shorter than the "
-                             f"{OUTPUT_STEP:g} s output step; give 0.2 (the default) or any ramp >= {OUTPUT_STEP:g}")
-    for key in ("pp", "offset"):
-        if abs(values.get(key, 0.0)) > MAX_AMPLITUDE:
-            raise ReferenceError(f"--reference {text!r}: {key}={values[key]} m is beyond any piezo stroke; "
-                                 "values are SI (20 um is 20e-6)")
-    if "start" in values and values["start"] < 0:
-        raise ReferenceError(f"--reference {text!r}: start must be >= 0")
+    problem = field_problem(values)
+    if problem:
+        raise ReferenceError(f"--reference {text!r}: {problem}")
     ref = cls(**values)
     check_timing(ref, f"--reference {text!r}")
     return ref
@@ -226,13 +259,14 @@ def describe(ref) -> str:
     return text
 
 
-def check_timing(ref, what: str) -> None:
-    """A `ReferenceError` naming `what` when `ref` is too fast for the output grid or too long to run."""
+def check_timing(ref, what: str, length: bool = True) -> None:
+    """A `ReferenceError` naming `what` when `ref` is too fast for the output grid or (`length`: its own run
+    length, `run_length`) too long to run."""
     f = 1.0 / ref.period
     if f > F_MAX:
         raise ReferenceError(f"{what}: frequency {f:g} Hz is above {F_MAX:g} Hz, "
                              "which the 10 us output grid cannot resolve")
-    if run_length(ref) > MAX_DURATION:
+    if length and run_length(ref) > MAX_DURATION:
         raise ReferenceError(f"{what}: the run would last {run_length(ref):g} s; "
                              f"keep it under {MAX_DURATION:g} s (f >= {2 / MAX_DURATION:g} Hz)")
 

@@ -80,13 +80,15 @@ def check_loop(plant: PlantParams, spec: DesignSpec, realizations: list[str], sa
         check_dsp(plant, spec, sample_rate, anyway)
 
 
-def check_rate(spec: DesignSpec, sample_rate: float | None) -> float:
-    """The DSP's sample rate [Hz] (default 10 kHz); refused outside 2 x design.surface_hz .. `MAX_SAMPLE_RATE`."""
+def check_rate(spec: DesignSpec, sample_rate: float | None, name: str = "--sample-rate") -> float:
+    """The DSP's sample rate [Hz] (default the paper's, `discrete.platform.PAPER_SAMPLE_RATE`); refused outside
+    2 x design.surface_hz .. `MAX_SAMPLE_RATE`, the message naming it `name` (the option, or a script's field)."""
     from piezo_smc.discrete.law import MAX_SAMPLE_RATE
-    fs = 10e3 if sample_rate is None else sample_rate
+    from piezo_smc.discrete.platform import PAPER_SAMPLE_RATE
+    fs = PAPER_SAMPLE_RATE if sample_rate is None else sample_rate
     floor = 2 * spec.surface_hz
     if not floor <= fs <= MAX_SAMPLE_RATE:
-        raise Unworkable(f"--sample-rate {fs:g}: the DSP needs {floor:g}..{MAX_SAMPLE_RATE:g} Hz (at least twice "
+        raise Unworkable(f"{name} {fs:g}: the DSP needs {floor:g}..{MAX_SAMPLE_RATE:g} Hz (at least twice "
                          f"design.surface_hz = {spec.surface_hz:g} Hz, the sliding surface's bandwidth)")
     return fs
 
