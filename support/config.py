@@ -12,12 +12,15 @@ passes "> 0" and breaks the linear algebra later).
 `from_mapping` builds a dataclass from a (TOML) mapping, refusing unknown keys,
 wrong types, NaN and values outside the constraint with a `ParameterError`
 whose message names the field, e.g. ``stage.mass: must be > 0, got -1.0``.
+The parameter dataclasses (the plant's tables, `DesignSpec`, `DesignRule`) call
+`validate` when made, so one made in a script meets the same checks.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from functools import lru_cache
 import re
 import tomllib
 from pathlib import Path
@@ -35,6 +38,7 @@ _CHECKS = {
 _RANGE = re.compile(r"^(integer )?([-+0-9.e]+)\.\.([-+0-9.e]+)$")
 
 
+@lru_cache(maxsize=None)
 def _check(check: str) -> tuple:
     """(test, message) of a constraint: one of `_CHECKS`, or a closed range ``lo..hi`` /
     ``integer lo..hi``."""
@@ -68,15 +72,19 @@ def validate(obj: Any, prefix: str = "") -> None:
             validate(value, name + ".")
             continue
         check = f.metadata.get("check")
-        if check is None:
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{name}: must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ParameterError(f"{name}: must be finite, got {value!r}")
-        ok, message = _check(check)
-        if not ok(value):
-            raise ParameterError(f"{name}: {message}, got {value!r}")
+        if check is not None:
+            _refuse(name, value, check)
+
+
+def _refuse(name: str, value: Any, check: str) -> None:
+    """A `ParameterError` naming `name` unless `value` is a finite number that meets `check`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name}: must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ParameterError(f"{name}: must be finite, got {value!r}")
+    ok, message = _check(check)
+    if not ok(value):
+        raise ParameterError(f"{name}: {message}, got {value!r}")
 
 
 def from_mapping(cls: type[T], mapping: Mapping[str, Any], prefix: str = "") -> T:
@@ -98,6 +106,9 @@ def from_mapping(cls: type[T], mapping: Mapping[str, Any], prefix: str = "") -> 
         elif isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         values[name] = value
+        check = fields[name].metadata.get("check")
+        if check is not None:                    # here, before a dataclass that checks itself names it its way
+            _refuse(prefix + name, value, check)
     obj = dataclasses.replace(defaults, **values)
     validate(obj, prefix)
     return obj
