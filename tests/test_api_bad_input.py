@@ -39,11 +39,14 @@ def test_a_plant_parameter_out_of_its_range_is_refused_when_made(table, field, v
         replace(plant, **{table: replace(getattr(plant, table), **{field: value})})
 
 
-def test_an_unknown_op_amp_is_refused_with_the_known_names():
+def test_an_unknown_op_amp_is_refused_with_the_known_names(tmp_path):
     with pytest.raises(ValueError, match=r"^options\.opamp: unknown op-amp 'bogus'; choose from .*tl07x"):
         ps.simulate("analog", REF, options=ps.RunOptions(opamp="bogus"))
     with pytest.raises(ValueError, match=r"^options\.opamp: unknown op-amp 'bogus'"):
         ps.design("ideal", options=ps.RunOptions(opamp="bogus"))      # the ideal loop shares the circuit's design
+    with pytest.raises(ValueError, match=r"^options\.opamp: unknown op-amp 'bogus'"):
+        ps.run(tmp_path / "r", realizations=["analog"], options=ps.RunOptions(opamp="bogus"))
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.parametrize("seeds", [0, -1, 1.5, True])
@@ -71,17 +74,17 @@ def test_a_worker_count_below_one_is_refused(jobs):
 
 
 @pytest.mark.parametrize("rate", [100.0, NAN, 1e9])
-def test_a_dsp_rate_the_command_line_refuses_is_refused(rate):
+def test_a_dsp_rate_the_command_line_refuses_is_refused(rate, tmp_path):
     """`piezo-smc run --sample-rate 100` says "the DSP needs 600..1e+06 Hz (at least twice design.surface_hz)";
-    `simulate` and `design` say the same of ``options.sample_rate``."""
+    `simulate` and an experiment's ``run`` say the same of ``options.sample_rate``, `run` what the command says."""
     options = ps.RunOptions(sample_rate=rate)
     says = rf"^options\.sample_rate {re.escape(f'{rate:g}')}: the DSP needs 600\.\.1e\+06 Hz "
     with pytest.raises(ValueError, match=says + r"\(at least twice design\.surface_hz = 300 Hz"):
         ps.simulate("dsp", REF, options=options)
     with pytest.raises(ValueError, match=r"^options\.sample_rate"):
-        ps.design("dsp", options=options)
-    with pytest.raises(ValueError, match=r"^options\.sample_rate"):
         ps.experiment("yannier-fig6").run(realizations=("dsp",), seeds=1, options=options)
+    with pytest.raises(ValueError, match=r"sample.rate .*: the DSP needs"):    # run's own check (check_run)
+        ps.run(tmp_path / "r", realizations=["dsp"], options=options)
 
 
 @pytest.mark.parametrize("make, says", [

@@ -133,11 +133,12 @@ def _known(realization: str) -> None:
         raise ParameterError(f"unknown realization {realization!r}; choose from {', '.join(REALIZATIONS)}")
 
 
-def _check_options(realizations: Sequence[str], options: RunOptions, spec: DesignSpec | None = None) -> None:
+def _check_options(realizations: Sequence[str], options: RunOptions, spec: DesignSpec | None = None,
+                   rate: bool = True) -> None:
     """Refuse `options` that cannot run `realizations`, before anything is designed or simulated, as the
     command line refuses them: an unknown op-amp model for the circuit's loops (``'analog'``, and ``'ideal'``,
-    which shares its design; `circuits.vendor.resolve_opamp`), a DSP sample rate outside the range
-    `compare.run.preflight.check_rate` gives for `spec` (default `DesignSpec()`, the rule's start)."""
+    which shares its design; `circuits.vendor.resolve_opamp`), and with `rate` a DSP sample rate outside the
+    range `compare.run.preflight.check_rate` gives for `spec` (default `DesignSpec()`, the rule's start)."""
     from piezo_smc.circuits.vendor import resolve_opamp
     from piezo_smc.compare.run.preflight import check_rate
     if {"analog", "ideal"} & set(realizations):
@@ -145,7 +146,7 @@ def _check_options(realizations: Sequence[str], options: RunOptions, spec: Desig
             resolve_opamp(options.opamp)
         except ValueError as exc:
             raise ParameterError(f"options.opamp: {exc}") from None
-    if "dsp" in realizations:
+    if rate and "dsp" in realizations:
         check_rate(spec or DesignSpec(), options.sample_rate, "options.sample_rate")
 
 
@@ -166,7 +167,7 @@ def design(realization: str = "analog", *, plant: PlantParams | None = None, opt
     table, `piezo-smc params`)."""
     _known(realization)
     options = options or RunOptions()
-    _check_options([realization], options, base)
+    _check_options([realization], options, base, rate=False)      # the command's `design` has no rate check
     return _designed(realization, plant or PlantParams(), options, rule or DesignRule(), base)
 
 
@@ -588,6 +589,7 @@ def run(out: str | Path = "results", *, experiments: Sequence[str | Experiment |
               else experiment(e).entry for e in (experiments if experiments is not None else list(REGISTRY))]
     for r in realizations:
         _known(r)
+    _check_options(realizations, options, base, rate=False)       # check_run checks the rate, as the command's
     given = options.given()
     if board_values is not None:
         given.setdefault("analog", {})["values"] = dict(board_values)
