@@ -53,8 +53,8 @@ from piezo_smc.plants.pea import PlantParams
 from piezo_smc.support.config import ParameterError
 
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
-           "ExperimentResult", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter", "Params", "PlantParams",
-           "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
+           "ExperimentResult", "ExperimentRunner", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter",
+           "Params", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
            "calibrate", "check_designs", "codegen", "design", "design_text", "executor", "experiment", "experiments",
            "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board",
            "write_board", "write_designs", "write_netlists"]
