@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING
 #: The public names (`compare.api.public.__all__`; a test holds the two equal).
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "ExperimentRunner", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter",
-           "Params", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
-           "calibrate", "check_designs", "codegen", "design", "design_text", "executor", "experiment", "experiments",
-           "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board",
-           "write_board", "write_designs", "write_netlists"]
+           "Params", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult",
+           "Triangle", "board_parts", "calibrate", "check_designs", "codegen", "design", "design_text", "executor",
+           "experiment", "experiments", "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep",
+           "verify", "verify_board", "write_board", "write_designs", "write_netlists"]
 
 if TYPE_CHECKING:                           # static tools see the names and their types
     from piezo_smc.compare.api.public import (REALIZATIONS, BoardVerdict, Design, DesignRejected, DesignRule,

@@ -54,10 +54,10 @@ from piezo_smc.support.config import ParameterError
 
 __all__ = ["REALIZATIONS", "BoardVerdict", "Design", "DesignRejected", "DesignRule", "DesignSpec", "EnsembleResult",
            "ExperimentResult", "ExperimentRunner", "Heartbeat", "LoadSine", "LoadStep", "Metrics", "Parameter",
-           "Params", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult", "Triangle", "board_parts",
-           "calibrate", "check_designs", "codegen", "design", "design_text", "executor", "experiment", "experiments",
-           "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep", "verify", "verify_board",
-           "write_board", "write_designs", "write_netlists"]
+           "Params", "PlantParams", "Pulse", "Rest", "RunInfo", "RunOptions", "Sine", "Statistic", "TrackingResult",
+           "Triangle", "board_parts", "calibrate", "check_designs", "codegen", "design", "design_text", "executor",
+           "experiment", "experiments", "params", "plant", "read_params", "run", "simulate", "stale_netlists", "sweep",
+           "verify", "verify_board", "write_board", "write_designs", "write_netlists"]
 
 
 @dataclass(frozen=True)
