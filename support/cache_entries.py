@@ -31,9 +31,9 @@ def _entry(kind: str, key: str) -> Path | None:
     return None if folder is None else folder / key[:32]
 
 
-def read_private(path: Path, limit: int = MAX_FILE_BYTES) -> bytes | None:
+def read_private(path: Path, limit: int = MAX_FILE_BYTES, unread: bool = False) -> bytes | None:
     """The regular file `path` of this user that no one else may write (never through a link), of at most
-    `limit` bytes, else None."""
+    `limit` bytes, else None; `unread`: that no one else may read either (mode 0600, a secret)."""
     if not_private(path) is not None:
         return None
     try:
@@ -41,7 +41,8 @@ def read_private(path: Path, limit: int = MAX_FILE_BYTES) -> bytes | None:
     except OSError:
         return None
     try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > limit or (unread and info.st_mode & 0o077):
             return None
         chunks, size = [], 0
         while size <= limit:

@@ -21,6 +21,15 @@ settings.load_profile("untimed")
 os.environ["PIEZO_SMC_CACHE"] = str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "piezo-smc")
 
 
+@pytest.fixture
+def private_cache(tmp_path, monkeypatch):
+    """An empty cache root of this test's own (0700, as `support.native.cache_folder` demands), in use."""
+    root = tmp_path / "cache"
+    root.mkdir(mode=0o700)
+    monkeypatch.setenv("PIEZO_SMC_CACHE", str(root))
+    return root
+
+
 @pytest.fixture(scope="session")
 def plant():
     return PlantParams()

@@ -12,14 +12,6 @@ from piezo_smc.laws.frequency import LoopFigures
 
 
 @pytest.fixture
-def cache(tmp_path, monkeypatch):
-    root = tmp_path / "cache"
-    root.mkdir(mode=0o700)
-    monkeypatch.setenv("PIEZO_SMC_CACHE", str(root))
-    return root
-
-
-@pytest.fixture
 def computed(monkeypatch):
     """A cheap stand-in for `design_frequency` (the cache's logic, not the margins'); returns its calls."""
     calls = []
@@ -33,7 +25,7 @@ def computed(monkeypatch):
     return calls
 
 
-def test_the_cached_tables_are_the_computed_ones_to_the_bit(cache, monkeypatch):
+def test_the_cached_tables_are_the_computed_ones_to_the_bit(private_cache, monkeypatch):
     tables, curves = fr._frequency_domain()
 
     def no_computing(*args):
@@ -52,10 +44,10 @@ def test_the_cached_tables_are_the_computed_ones_to_the_bit(cache, monkeypatch):
         assert [x.gm_up for x in read[stem]["figures"]] == [x.gm_up for x in c["figures"]]
 
 
-def test_an_edited_or_misshapen_entry_is_computed_again(cache, computed):
+def test_an_edited_or_misshapen_entry_is_computed_again(private_cache, computed):
     fr._frequency_domain()
     n = len(computed)
-    entry = next((cache / fr.CACHE_KIND).iterdir())
+    entry = next((private_cache / fr.CACHE_KIND).iterdir())
     tables = entry / fr.TABLES_FILE
     tables.write_bytes(tables.read_bytes().replace(b"model", b"modem"))      # the SHA-256 no longer matches
     assert fr._frequency_domain()[1][computed[0]]["loop"] == "model" and len(computed) == 2 * n

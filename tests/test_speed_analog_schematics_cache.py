@@ -14,14 +14,6 @@ from piezo_smc.plants.pea import PlantParams
 
 
 @pytest.fixture
-def cache(tmp_path, monkeypatch):
-    root = tmp_path / "cache"
-    root.mkdir(mode=0o700)
-    monkeypatch.setenv("PIEZO_SMC_CACHE", str(root))
-    return root
-
-
-@pytest.fixture
 def drawn(monkeypatch):
     """Fake drawings (the cache's logic, not schemdraw's): each call writes numbered sheets; returns the calls."""
     calls = []
@@ -41,7 +33,7 @@ def _sheets(folder):
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
-def test_a_second_run_copies_the_real_sheets_without_drawing(cache, tmp_path, monkeypatch):
+def test_a_second_run_copies_the_real_sheets_without_drawing(private_cache, tmp_path, monkeypatch):
     first = sch.write_schematics(tmp_path / "a")
     assert len(first) == 28 and all(p.stat().st_size > 1000 for p in first)
 
@@ -52,13 +44,13 @@ def test_a_second_run_copies_the_real_sheets_without_drawing(cache, tmp_path, mo
     second = sch.write_schematics(tmp_path / "b")
     assert [p.name for p in second] == [p.name for p in first]
     assert _sheets(tmp_path / "b") == _sheets(tmp_path / "a")
-    assert all(p.stat().st_mode & 0o777 == 0o600 for p in (cache / "schematics").rglob("*") if p.is_file())
+    assert all(p.stat().st_mode & 0o777 == 0o600 for p in (private_cache / "schematics").rglob("*") if p.is_file())
 
 
-def test_a_tampered_or_truncated_entry_is_drawn_again(cache, tmp_path, drawn):
+def test_a_tampered_or_truncated_entry_is_drawn_again(private_cache, tmp_path, drawn):
     sch.write_schematics(tmp_path / "a")
     assert len(drawn) == 14
-    entry = next((cache / "schematics").iterdir())
+    entry = next((private_cache / "schematics").iterdir())
     sheet = entry / "block_gain_k.png"
     os.chmod(sheet, 0o600)
     sheet.write_bytes(b"edited")
@@ -67,9 +59,9 @@ def test_a_tampered_or_truncated_entry_is_drawn_again(cache, tmp_path, drawn):
     assert (tmp_path / "b" / "block_gain_k.png").read_bytes() != b"edited"
 
 
-def test_an_entry_others_may_write_or_through_a_link_is_not_read(cache, tmp_path, drawn):
+def test_an_entry_others_may_write_or_through_a_link_is_not_read(private_cache, tmp_path, drawn):
     sch.write_schematics(tmp_path / "a")
-    entry = next((cache / "schematics").iterdir())
+    entry = next((private_cache / "schematics").iterdir())
     os.chmod(entry, 0o777)
     sch.write_schematics(tmp_path / "b")
     assert len(drawn) == 28

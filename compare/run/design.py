@@ -32,7 +32,6 @@ import hmac
 import json
 import math
 import os
-import stat
 import sys
 import tempfile
 import tomllib
@@ -50,6 +49,7 @@ from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND, HOLD_AND_DELA
 from piezo_smc.laws.design_rule import BOUND_SUFFIX, BOUNDS, TIE_FRACTION, ContinuousLoop, Design, DesignRule, choose, evaluate, holds
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.support import native
+from piezo_smc.support.cache_entries import read_private
 from piezo_smc.support.config import ParameterError, from_mapping
 from piezo_smc.plants.pea import PlantParams
 
@@ -426,32 +426,13 @@ def _cache_file(key: tuple) -> Path | None:
 SECRET_FILE, SECRET_BYTES, ENTRY_MAX_BYTES = "entries.key", 32, 1 << 16
 
 
-def _read_private(path: Path, limit: int, unread: bool = False) -> bytes | None:
-    """The regular file `path` of this user that no one else may write (never through a link), or None
-    when it is missing, is not so, or holds more than `limit` bytes; `unread`: nor read (mode 0600)."""
-    if native.not_private(path) is not None:
-        return None
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
-    except OSError:
-        return None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_size > limit or (unread and info.st_mode & 0o077):
-            return None
-        data = os.read(fd, limit + 1)
-    finally:
-        os.close(fd)
-    return data if len(data) <= limit else None
-
-
 def _secret(folder: Path, make: bool) -> bytes | None:
     """The per-user secret in `folder`: `SECRET_BYTES` random bytes in a file of this user only it may read
     (0600). With `make`, a missing one (or one that is not so: a link, readable by others) is made anew,
     written whole to a 0600 temporary file and put in place by one link or rename (every entry signed
     with an earlier one is then searched again)."""
     path = folder / SECRET_FILE
-    data = _read_private(path, SECRET_BYTES, unread=True)
+    data = read_private(path, SECRET_BYTES, unread=True)
     if data is not None and len(data) == SECRET_BYTES:
         return data
     if not make:
@@ -469,7 +450,7 @@ def _secret(folder: Path, make: bool) -> bytes | None:
                 pass
     finally:
         Path(tmp).unlink(missing_ok=True)
-    data = _read_private(path, SECRET_BYTES, unread=True)
+    data = read_private(path, SECRET_BYTES, unread=True)
     return data if data is not None and len(data) == SECRET_BYTES else None
 
 
@@ -486,7 +467,7 @@ def _loaded(key: tuple) -> Design | None:
     if path is None or not os.path.lexists(path):
         return None
     try:
-        raw = _read_private(path, ENTRY_MAX_BYTES)
+        raw = read_private(path, ENTRY_MAX_BYTES)
         if raw is None:
             raise ValueError(f"not a regular file of this user's alone of at most {ENTRY_MAX_BYTES} bytes")
         entry = json.loads(raw.decode("utf-8"))
