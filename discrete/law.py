@@ -52,6 +52,12 @@ def check_rate(sample_rate: float) -> float:
     return 1.0 / float(sample_rate)
 
 
+def filter_rate_max(sample_rate: float) -> float:
+    """The highest 1/tau and g [1/s] a first-order filter of the law runs stably as code at `sample_rate` [Hz]:
+    forward Euler needs T / tau < 2, so 2/T."""
+    return 2.0 / check_rate(sample_rate)
+
+
 def check_method(method: str) -> str:
     if method not in METHODS:
         raise ParameterError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
@@ -233,7 +239,7 @@ class SampledLoop:
 
     def __init__(self, plant: PlantParams, sample_rate: float, method: str = "euler", delay: float = 1.0):
         self.dt = check_rate(sample_rate)
-        self.filter_rate_max = 2.0 / self.dt
+        self.filter_rate_max = filter_rate_max(sample_rate)
         self.method = check_method(method)
         self.delay = check_delay(delay)
         self._plant = plant

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 from piezo_smc.compare.cases.experiments import CALIBRATION_EXPERIMENT, CALIBRATION_REALIZATION, EXPERIMENTS
 from piezo_smc.compare.cases.rows import RunRow, Stat
 from piezo_smc.compare.report.tables import delay_band, md_table, nm, pct, spread
+from piezo_smc.discrete.law import filter_rate_max
 from piezo_smc.laws.design_rule import bounds_hit
 from piezo_smc.laws.smc_dob import DesignSpec
-from piezo_smc.plants.pea import PlantParams
 
 #: A simulated figure "lands within" the paper when sim/paper is in [1/F, F].
 AGREEMENT_FACTOR = 1.5
@@ -29,15 +29,12 @@ def search_bounds_hit(spec: dict | None, sample_rate_hz: float | None = None) ->
     """The searched figures of a design (a run's ``settings["spec"]``) at a bound of the rule's search, by the
     rule's own test (`laws.design_rule.bounds_hit`, what `Design.binding` names: within 2 % of a bound in ln; a
     DSP's, `sample_rate_hz` [Hz] given, with 1/tau and g capped at its code's own limit,
-    `discrete.law.SampledLoop.filter_rate_max`): there the design is shaped by the search's limit, not by the loop.
+    `discrete.law.filter_rate_max`): there the design is shaped by the search's limit, not by the loop.
     E.g. ["gain_scale 0.1 at its lower bound"]."""
     if not spec:
         return []
     design = DesignSpec(**{k: v for k, v in spec.items() if k in DesignSpec.__dataclass_fields__})
-    limit = math.inf
-    if sample_rate_hz is not None:
-        from piezo_smc.discrete.law import SampledLoop
-        limit = SampledLoop(PlantParams(), sample_rate_hz).filter_rate_max
+    limit = math.inf if sample_rate_hz is None else filter_rate_max(sample_rate_hz)
     return [f"{name} {getattr(design, name.split()[0]):g} at its {side} bound" for name, side in bounds_hit(design, limit)]
 
 
