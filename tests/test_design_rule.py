@@ -107,7 +107,7 @@ def test_a_cached_design_is_the_searched_one_and_its_key_is_complete(tmp_path, m
     assert dz._loaded(key) == searched and dz._get(key) == searched
     assert dz._loaded(dz._key("dsp", plant, SPEC, DesignRule(max_sensitivity=2.1), {})) is None
     assert dz._loaded(dz._key("dsp", PLANT, SPEC, RULE, {})) is None
-    monkeypatch.setattr(dz, "_code_digest", lambda: "another version of the code")
+    monkeypatch.setattr(dz, "code_digest", lambda: "another version of the code")
     assert dz._loaded(key) is None
     monkeypatch.undo()
     monkeypatch.setenv("PIEZO_SMC_CACHE", str(tmp_path))

@@ -403,8 +403,8 @@ def cache_dir() -> Path | None:
 
 
 @lru_cache(maxsize=1)
-def _code_digest() -> str:
-    """SHA-256 of the source of every module a design is computed by."""
+def code_digest() -> str:
+    """SHA-256 of the source of every module a design is computed by (the layers `_SOURCES` and this module)."""
     root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
     for path in sorted(p for d in _SOURCES for p in (root / d).rglob("*.py")) + [Path(__file__).resolve()]:
@@ -413,7 +413,7 @@ def _code_digest() -> str:
 
 
 def _entry_name(key: tuple) -> str:
-    return hashlib.sha256((_code_digest() + repr(key)).encode()).hexdigest()
+    return hashlib.sha256((code_digest() + repr(key)).encode()).hexdigest()
 
 
 def _cache_file(key: tuple) -> Path | None:

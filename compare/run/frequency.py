@@ -33,7 +33,7 @@ from piezo_smc.compare.cases.experiments import Experiment
 from piezo_smc.compare.cases.rows import RunRow
 from piezo_smc.compare.report.build import SWEEP_FOLDER
 from piezo_smc.compare.run import sweep as sw
-from piezo_smc.compare.run.design import FROZEN_DIR, _get, _model, at_search_bound, frozen_keys, resolve
+from piezo_smc.compare.run.design import FROZEN_DIR, _get, _model, at_search_bound, code_digest, frozen_keys, resolve
 from piezo_smc.compare.run.runner import Task, _plain, run_task
 from piezo_smc.laws.design_rule import DesignRule, cases
 from piezo_smc.laws.frequency import LoopFigures, loop_figures, loop_gain, noise_readout
@@ -213,24 +213,19 @@ def _frequency_domain() -> tuple[list[dict], dict[str, dict]]:
     return tables, curves
 
 
-#: The cache folder of the frozen designs' tables (`support.cache_entries`), its file, the layout it is keyed on,
-#: and the layers whose code computes them (their source is part of the key, with this module and the designs').
+#: The cache folder of the frozen designs' tables (`support.cache_entries`), its file and the layout it is keyed on.
 CACHE_KIND, TABLES_FILE, CACHE_SCHEMA = "frequency", "tables.json", 2
-_COMPUTED_BY = ("support", "plants", "laws", "circuits", "discrete")
 
 
 def tables_key() -> str:
     """SHA-256 of everything `_frequency_domain` computes from: the frozen design files and keys, the source of
-    the layers and modules that compute the tables, and numpy's, scipy's and python-control's versions."""
+    the layers that compute the tables (`design.code_digest`, the design cache's) and of this module, and numpy's,
+    scipy's and python-control's versions."""
     import control
     import scipy
-    from piezo_smc.compare.run import design as design_module
-    root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256(repr((CACHE_SCHEMA, np.__version__, scipy.__version__, control.__version__,
-                             frozen_keys())).encode())
-    sources = sorted(p for d in _COMPUTED_BY for p in (root / d).rglob("*.py"))
-    for path in sources + [Path(__file__).resolve(), Path(design_module.__file__).resolve()]:
-        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+                             frozen_keys(), code_digest())).encode())
+    h.update(Path(__file__).read_bytes())
     for path in sorted(FROZEN_DIR.glob("*.toml")):
         h.update(path.name.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()
