@@ -70,19 +70,20 @@ def test_the_section_has_bode_nyquist_and_sensitivity_figures_for_the_circuit_an
     from piezo_smc.laws.design_rule import DesignRule
     plant, rule = PlantParams(), DesignRule()
     work = fr.frequency_jobs(plant, rule, {}, LocalExecutor(1, progress=False))
-    done = fr.finish(work, [job[1](*job[2]) for job in work.jobs], tmp_path, [])
+    results = [job[1](*job[2]) for job in work.jobs]
+    summary = fr.finish(work, results, tmp_path, [])
     (tmp_path / "figures").mkdir()
-    figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), (0.8, 1.25),
-                            rule.max_sensitivity, tmp_path / "figures", fr.STEP_AT)
+    curves = [results[work.jobs.index(job)] for job in fr.curve_jobs(work)]
+    label, draw, args = fr.figures_job(work, curves, tmp_path / "figures")
+    figures = draw(*args)
     captions = " ".join(c for c, _ in figures)
     assert all(p.is_file() and p.stat().st_size > 10_000 for _, p in figures)
     assert "Bode" in captions and "Nyquist" in captions and "|S| and |T|" in captions
-    text = words.markdown(done["summary"])
+    text = words.markdown(summary)
     assert fr.CIRCUIT_DESIGN in text and fr.DSP_DESIGN in text
     for stem in ("dsp-10kHz-euler-delay1", "dsp-10kHz-tustin-wd1.5kHz-delay0.2"):     # k at its lower bound
         assert f"| {stem} (**gain_scale at a search bound**) |" in text
     assert f"| {fr.DSP_DESIGN} |" in text and f"{fr.DSP_DESIGN} (**" not in text
-    summary = done["summary"]
     assert {d["design"] for d in summary["designs"]} == {stem for stem, _ in frozen_keys()}
     assert all(len(d["cases"]) == 6 and all(c["stable"] for c in d["cases"]) for d in summary["designs"])
     assert all(r["agrees"] for r in summary["ngspice_ac"] + summary["sine_check"])

@@ -49,7 +49,7 @@ def simulated():
 
 
 def test_summary_json_keeps_the_dict_rows_keys(simulated):
-    main, _, budget, _, _, _, decomposition = simulated
+    main, _, budget, *_, decomposition = simulated
     rows = {r.name: r.to_dict() for r in main}
     assert list(rows) == ["ideal", "dsp", "dsp-best"]
     for name, row in rows.items():

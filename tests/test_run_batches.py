@@ -261,3 +261,29 @@ def test_captures_and_growth_handed_out_together_keep_their_results(monkeypatch)
     assert rows[1].ensemble.n > ens.DSP_SEEDS
     assert [drawn for _, _, drawn in traces] == [((task.realization, len(result.time)), ("yannier-fig6", 2))
                                                  for task, result, _ in traces]
+
+
+def test_a_then_is_queued_once_the_jobs_it_needs_are_done_and_keeps_its_outputs():
+    """A `Then` on two side jobs gets their results in its own order and its job's result lands in its `outputs`;
+    one that needs work the run never does is an error, not a silent gap in the report."""
+    plan = cmp.Plan([_short("yannier-fig6")], ["ideal"], seeds=2, budget=False)
+    a, b = ("a", _square, (2,)), ("b", _square, (3,))
+    then = cmp.Then([b, a], lambda outs: [("difference", _square, (outs[0] - outs[1],))])
+    got = cmp._simulate(plan, LocalExecutor(2, progress=False), lambda circuit: [a, b], after=[then])
+    assert got[5] == [4, 9] and then.outputs == [25]
+    stray = cmp.Then([("never queued", _square, (1,))], lambda outs: [])
+    with pytest.raises(RuntimeError, match="never queued"):
+        cmp._simulate(plan, LocalExecutor(1, progress=False), lambda circuit: [a], after=[stray])
+
+
+def _rows(rows):
+    return rows
+
+
+def test_the_budget_chart_is_drawn_from_the_rows_the_budget_ends_with():
+    """`_simulate`'s `chart` job (queued once the budget's runs are done, beside the rest) gets the budget's rows
+    exactly as the run ends with them."""
+    from piezo_smc.compare.run import budget as bud
+    plan = cmp.Plan([_short("yannier-fig6")], ["ideal", "dsp"], seeds=2, dsp_seeds=2)
+    got = cmp._simulate(plan, LocalExecutor(2, progress=False), chart=lambda rows: ("chart", _rows, (rows,)))
+    assert got[6] and got[6] == bud.budget_rows(got[2])

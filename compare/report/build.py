@@ -358,7 +358,9 @@ class ReportContent:
     frequency : the frequency-domain section (`FrequencySection`), its summary under "frequency" in summary.json;
     static : the analog circuit's static offset at rest (`compare.cases.acceptance.StaticError`, or why there is
         none), in the findings and summary.json; None without the circuit;
-    spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures.
+    spectra : experiment name -> its error spectra's PNG (`spectra_figure`), under its captures;
+    budget_chart : the budget's bar chart (`compare.report.sections.budget_chart` of `budget_rows`) when drawn
+        already, else drawn here.
     """
 
     rows: Sequence[RunRow] = ()
@@ -378,6 +380,7 @@ class ReportContent:
     frequency: FrequencySection | None = None
     static: Any = None
     spectra: dict[str, Path] | None = None
+    budget_chart: Path | None = None
 
 
 def build_report(stage: Path, content: ReportContent) -> str:
@@ -420,7 +423,7 @@ def build_report(stage: Path, content: ReportContent) -> str:
     if content.budget_rows:
         (stage / "figures").mkdir(exist_ok=True)
         doc.add(budget_section(list(content.budget_rows), content.plant, content.dsp_options))
-        chart = budget_chart(list(content.budget_rows), stage / "figures" / "error_budget.png")
+        chart = content.budget_chart or budget_chart(list(content.budget_rows), stage / "figures" / "error_budget.png")
         doc.figures([Figure("error budget: each variant's pp error beside the as-built loop's (dashed), on seed 1",
                             chart)], single=True)
     if content.beats:

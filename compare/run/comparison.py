@@ -14,11 +14,11 @@ from typing import Any
 from piezo_smc.circuits.opamps import BOARD_OPAMP
 from piezo_smc.compare.cases import heartbeat, variants as var
 from piezo_smc.compare.cases.experiments import Experiment, Outcome, Scripted
-from piezo_smc.compare.cases.rows import DelayBand, GapRow, RunRow
+from piezo_smc.compare.cases.rows import BudgetRow, DelayBand, GapRow, RunRow
 from piezo_smc.compare.report import lawcheck
 from piezo_smc.compare.report.build import (SWEEP_FOLDER, FrequencySection, ReportContent, build_report, error_spans,
                                            scope_figures, spectra_figure)
-from piezo_smc.compare.report.sections import verification_sections
+from piezo_smc.compare.report.sections import budget_chart, verification_sections
 from piezo_smc.compare.run import budget as bud
 from piezo_smc.compare.run import ensemble as ens
 from piezo_smc.compare.run.design import FIXED, Infeasible, resolve
@@ -26,6 +26,7 @@ from piezo_smc.compare.run.ensemble import ANALOG_SEEDS, DSP_SEEDS, SEEDS
 from piezo_smc.compare.run.console import say
 from piezo_smc.compare.run.executors import Phase
 from piezo_smc.compare.run import dsp_space
+from piezo_smc.compare.run import frequency as fr
 from piezo_smc.compare.run.dsp_space import BEST_DSP, best_tasks
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
 from piezo_smc.compare.run.runner import Batch, Task, run_batch, run_task
@@ -98,6 +99,26 @@ def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> l
 #: A piece of work besides the simulations, run on the same executor: (label, function, arguments);
 #: the function is module-level (picklable) and writes into the staging folder.
 Job = tuple[str, Any, tuple]
+
+
+@dataclass
+class Then:
+    """Jobs made from the outputs of earlier work, queued on the run's executor the moment the last of it is done
+    (beside the simulations still running, not after them).
+
+    needs : the work it waits for: `Task`s (by `_ident`, also inside a `Batch`) and `Job`s (by identity)
+    make : (their outputs, in `needs`' order) -> the `Job`s to queue
+    outputs : what those jobs returned, in `make`'s order (filled by `_simulate`)
+    """
+
+    needs: list
+    make: Any
+    outputs: list = field(default_factory=list)
+
+
+def _need(item) -> Any:
+    """How a `Then` names a piece of work: a task by `_ident`, a job by its identity."""
+    return id(item) if isinstance(item, tuple) else _ident(item)
 
 
 def _work(item: "Task | Batch | Job"):
@@ -237,15 +258,18 @@ def _ident(task: Task) -> tuple:
             repr(sorted(task.options.items())))
 
 
-def _simulate(plan: Plan, executor, side=None, draw=None):
+def _simulate(plan: Plan, executor, side=None, draw=None, after=(), chart=None):
     """Run the ensembles and the budget; return (main rows, traces, budget rows, heartbeat rows,
-    the circuit's spec, the results of `side`, the decomposition's rows); traces: (task, its result, (its
-    capture, its experiment's spectra) as `draw`'s jobs returned them, or None) of each main row's traced run.
+    the circuit's spec, the results of `side`, what `chart`'s job returned (None without it), the decomposition's
+    rows); traces: (task, its result, (its capture, its experiment's spectra) as `draw`'s jobs returned them, or
+    None) of each main row's traced run.
 
     `side(circuit spec) -> list[Job]`: work that shares the executor with the simulations, queued by
     expected cost with the runs that are not batched (`_order`); the batches (`_batched`) after them.
     `draw([(task, result), ...]) -> [Job, ...]`: one experiment's traced runs (in `plan.realizations`' order)
-    to its capture jobs (one a run, in that order) and its spectra job, queued as soon as all of them are done."""
+    to its capture jobs (one a run, in that order) and its spectra job, queued as soon as all of them are done.
+    `after`: `Then`s on `side`'s jobs (their `outputs` filled). `chart(budget rows) -> Job`: queued once every
+    budget run is done."""
     groups = _groups(plan)
     keys = list(groups)
     analog = Task(plan.experiments[0], "analog", plan.plant, plan.spec, dict(plan.options.get("analog", {}))) \
@@ -280,26 +304,43 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
     batches = [b for b in runs if isinstance(b, Batch)]             # in seed order: the noise tables are reused
     items = sorted([t for t in runs if not isinstance(t, Batch)] + jobs, key=_order) + batches
     growth = _Growth(groups) if plan.dsp_seeds is None else None
-    traced = {_ident(groups[(e.name, r)][0]): (e.name, i) for e in plan.experiments
-              for i, r in enumerate(plan.realizations)} if draw else {}
-    finished: dict[str, dict[int, tuple[Task, Any]]] = {}
-    drawing: dict[str, list[Job]] = {}
+    drawing = {e.name: _drawing([groups[(e.name, r)][0] for r in plan.realizations], draw)
+               for e in plan.experiments} if draw else {}       # an experiment's captures share one error scale
+    budget_runs = [t for t in extra if not isinstance(t, Infeasible)]
+    charted = Then(budget_runs, lambda outs: [chart(bud.budget_rows(_budget(extra, raw, dict(
+        zip(map(_ident, budget_runs), outs)))))]) if chart and raw else None
+    waiting = [*drawing.values(), *after] + ([charted] if charted else [])
+    outputs: dict[Any, Any] = {}                       # by `_need`: what the work `waiting` needs returned
+    wanted = {_need(x) for t in waiting for x in t.needs}
+    made: dict[int, Then] = {}                         # id of a job a `Then` made -> that `Then`
     added: list = []                                   # what `more` handed the executor, in its order
 
+    def ready() -> list[Job]:
+        """The jobs of every waiting `Then` whose needs are all done."""
+        new = []
+        for then in [t for t in waiting if all(_need(x) in outputs for x in t.needs)]:
+            waiting.remove(then)
+            jobs_ = then.make([outputs[_need(x)] for x in then.needs])
+            made.update((id(j), then) for j in jobs_)
+            new += jobs_
+        return new
+
     def more(item, out) -> list:
-        new = growth.more(item, out) if growth else []
-        if isinstance(item, Task) and _ident(item) in traced:     # an experiment drawn once all its traced runs are
-            name, i = traced[_ident(item)]                        # done: its captures share one error scale
-            finished.setdefault(name, {})[i] = (item, out[1])
-            if len(finished[name]) == len(plan.realizations):
-                drawing[name] = draw([finished[name][k] for k in sorted(finished[name])])
-                new = new + drawing[name]
+        pairs = zip(item.tasks, out) if isinstance(item, Batch) else [(item, out)]
+        outputs.update((k, o) for k, o in ((_need(x), o) for x, o in pairs) if k in wanted)
+        new = (growth.more(item, out) if growth else []) + ready()
         added.extend(new)
         return new
-    done = executor.map(_work, items, label=_label, what="simulations", more=more if growth or draw else None)
+    items += ready()                                   # a `Then` that needs nothing
+    done = executor.map(_work, items, label=_label, what="simulations", more=more if growth or waiting else None)
+    if waiting:
+        raise RuntimeError(f"{len(waiting)} follow-up jobs were never queued: the work they need did not run")
     result = _results(items + added, done)
     drawn = {id(job): out for job, out in zip(items + added, done) if isinstance(job, tuple)}
     side_results = [drawn[id(job)] for job in jobs]                 # in `side`'s order, not the queue's
+    for job in items + added:
+        if id(job) in made:
+            made[id(job)].outputs.append(drawn[id(job)])
     if growth:
         _grow_dsp_ensembles(groups, result, executor)
 
@@ -329,7 +370,7 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
                     no_design={f"{d:g}": str(no_design[(e.name, r, d)]) for d in DELAY_BAND
                                if (e.name, r, d) in no_design}))
             main.append(row_)
-            figures = [drawn[id(job)] for job in drawing.get(e.name, [])]    # its captures, then its spectra
+            figures = drawing[e.name].outputs if drawing else []          # its captures, then its spectra
             traces.append((tasks[0], result[_ident(tasks[0])][1],
                            (figures[plan.realizations.index(r)], figures[-1]) if figures else None))
     best = [rows_of(groups[(e.name, BEST_DSP)]) for e in plan.experiments if (e.name, BEST_DSP) in groups]
@@ -339,10 +380,22 @@ def _simulate(plan: Plan, executor, side=None, draw=None):
                             law_check=lawcheck.combine(b)))
 
     beats = {k[1:]: ens.aggregate(rows_of(groups[k]), f"{k[2]} on every seed") for k in keys if k[0] == HEARTBEAT}
-    budget = [(f, str(t) if isinstance(t, Infeasible) else replace(result[_ident(t)][0], variant=t.variant))
-              for t, f in zip(extra, raw)]
+    budget = _budget(extra, raw, result)
     decomposition = _decomposition(plan, main, gap_raw, gap, rows_of) if gap else []
-    return main, traces, budget, beats, circuit, side_results, decomposition
+    return (main, traces, budget, beats, circuit, side_results, charted.outputs[0] if charted else None,
+            decomposition)
+
+
+def _drawing(traced: list[Task], draw) -> Then:
+    """The `Then` drawing one experiment's captures and spectra (`draw`) from its traced runs' results."""
+    return Then(traced, lambda outs: draw([(t, out[1]) for t, out in zip(traced, outs)]))
+
+
+def _budget(extra: list, raw: list[Task], result: dict[tuple, Any]) -> list[tuple[Task, RunRow | str]]:
+    """The budget's (task, its run's row or why it has no design), from its resolved tasks `extra` (an
+    `Infeasible` where a variant has no design), their plan `raw` and the runs' outputs by `_ident`."""
+    return [(f, str(t) if isinstance(t, Infeasible) else replace(result[_ident(t)][0], variant=t.variant))
+            for t, f in zip(extra, raw)]
 
 
 def _main_delay(task: Task) -> float:
@@ -534,7 +587,14 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
             + [(f"{runs[0][0].experiment.name} error spectra", spectra_figure,
                 (figs, [(task.experiment, task.realization, result) for task, result in runs]))]
 
-    rows, main, budget, beats, circuit, side_results, decomposition = _simulate(runs, executor, side, draw)
+    after = [Then(fr.curve_jobs(frequency_work), lambda outs: [fr.figures_job(frequency_work, outs, figs)])] \
+        if frequency_work else []
+
+    def chart(rows: list[BudgetRow]) -> Job:
+        return ("error budget chart", budget_chart, (rows, figs / "error_budget.png"))
+
+    rows, main, budget, beats, circuit, side_results, charted, decomposition = _simulate(
+        runs, executor, side, draw, after, chart)
     outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
     frequency_results, side_results = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     front, checked = side_results[:len(dsp_jobs)], side_results[len(dsp_jobs):]
@@ -543,7 +603,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)          # their rows are their outcomes' (summary.json after these)
 
-    frequency = _frequency_section(stage, frequency_work, frequency_results, rows) if frequency_work else None
+    frequency = _frequency_section(stage, frequency_work, frequency_results, rows, after[0].outputs[0]) \
+        if frequency_work else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked[:2]) if verify else []
     static = checked[2] if verify else None                    # the circuit's offset at rest, for the findings
@@ -557,7 +618,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
                             decomposition=decomposition, beats=beats, systems=systems, dsp_space=dsp_sections,
                             extra_sections=verification, sweep=stage / SWEEP_FOLDER, ngspice=ngspice,
                             plant=plan.plant if runs.experiments else None, params_file=plan.params_file,
-                            frequency=frequency, static=static, spectra=spectra)
+                            frequency=frequency, static=static, spectra=spectra, budget_chart=charted)
     summary = build_report(stage, content)
     if logged:
         say(f"report: done in {time.monotonic() - started:.1f} s")
@@ -573,18 +634,12 @@ def _has_frequency(plan: Plan) -> bool:
 
 def _frequency_work(plan: Plan, executor):
     """The frequency-domain section's jobs (`compare.run.frequency.frequency_jobs`), run beside the ensembles."""
-    from piezo_smc.compare.run.frequency import frequency_jobs
-    return frequency_jobs(plan.plant, plan.rule, plan.options, executor)
+    return fr.frequency_jobs(plan.plant, plan.rule, plan.options, executor)
 
 
-def _frequency_section(stage: Path, work, results: list, rows: list[RunRow]) -> FrequencySection:
-    """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its figures,
-    laid out by `compare.report.frequency`."""
+def _frequency_section(stage: Path, work, results: list, rows: list[RunRow], figures: list) -> FrequencySection:
+    """The frequency-domain section from its jobs' `results` (`compare.run.frequency.finish`) and its `figures`
+    (drawn by `compare.run.frequency.figures_job`), laid out by `compare.report.frequency`."""
     from piezo_smc.compare.report import frequency as words
-    from piezo_smc.compare.run import frequency as fr
-    done = fr.finish(work, results, stage, rows)
-    frozen = DesignRule()                                  # the frozen designs' rule
-    band = (1.0 / frozen.gain_headroom, frozen.gain_headroom)
-    figures = words.figures(done["curves"], done["summary"], (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), band,
-                            frozen.max_sensitivity, stage / "figures", fr.STEP_AT)
-    return FrequencySection(words.markdown(done["summary"]), figures, done["summary"])
+    summary = fr.finish(work, results, stage, rows)
+    return FrequencySection(words.markdown(summary), figures, summary)

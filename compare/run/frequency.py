@@ -314,15 +314,14 @@ class _Done:
 
 
 def finish(work: Work, results: list, stage: Path, rows: list[RunRow]) -> dict[str, Any]:
-    """The section from the results of `work.jobs` (in order), the sweep into `stage`/`SWEEP_FOLDER`; returns
-    "summary" (for summary.json: JSON-safe, None for an infinite margin) and "curves" (arrays for
-    `compare.report.frequency`). `rows`: the run's."""
+    """The section's summary (for summary.json: JSON-safe, None for an infinite margin) from the results of
+    `work.jobs` (in order), the sweep into `stage`/`SWEEP_FOLDER`. `rows`: the run's."""
     n, m = len(work.sweep_tasks), len(work.steps)
     sweep_stage = stage / SWEEP_FOLDER
     sweep_stage.mkdir(exist_ok=True)
     sw.run_sweep(work.sweep, _Done(results[:n]), sweep_stage)
     sweep_rows = [RunRow.from_dict(r) for r in json.loads((sweep_stage / "sweep.json").read_text())["rows"]]
-    step_runs, (tables, curves), ac, checks = results[n:n + m], results[n + m], results[n + m + 1], results[n + m + 2:]
+    step_runs, (tables, _), ac, checks = results[n:n + m], results[n + m], results[n + m + 1], results[n + m + 2:]
     decay = slowest_modes()
     step_rows = [{"realization": t.realization, **step_figures(res.time, res.position),
                   "slowest_mode_per_s": decay[t.realization],
@@ -334,8 +333,26 @@ def finish(work: Work, results: list, stage: Path, rows: list[RunRow]) -> dict[s
                                                          "frequency_hz": r.variant.frequency_hz,
                                                          "error_pp_m": r.error_pp_m, "error_pct": r.error_pct}
                                                         for r in sweep_rows]}
+    return _plain(summary)
+
+
+def curve_jobs(work: Work) -> list[tuple]:
+    """The jobs of `work.jobs` the section's figures are drawn from (`figures_job`): the steps, the tables, the `.ac`."""
+    n = len(work.sweep_tasks)
+    return work.jobs[n:n + len(work.steps) + 2]
+
+
+def figures_job(work: Work, outputs: list, folder: Path) -> tuple:
+    """The job (`compare.run.comparison.Job`) drawing the section's figures into `folder`, from the `outputs` of
+    `curve_jobs` (in their order); its result: (caption, PNG) of each figure."""
+    from piezo_smc.compare.report import frequency as words
+    *step_runs, (_, curves), ac = outputs
     traces = {t.realization: (res.time, res.position) for t, (_, res) in zip(work.steps, step_runs)}
-    return {"summary": _plain(summary), "curves": {"designs": curves, "ac": ac, "steps": traces}}
+    frozen = DesignRule()                                  # the frozen designs' rule
+    band = (1.0 / frozen.gain_headroom, frozen.gain_headroom)
+    return ("frequency figures", words.figures, ({"designs": curves, "ac": ac, "steps": traces},
+                                                 {"step_height_m": STEP_HEIGHT}, (CIRCUIT_DESIGN, DSP_DESIGN), band,
+                                                 frozen.max_sensitivity, folder, STEP_AT))
 
 
 #: Frequency [Hz] at which the circuit's model is compared with ngspice `.ac`: inside the band where the
