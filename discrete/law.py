@@ -24,6 +24,7 @@ h = a v (a = 0 and a = Bouc-Wen A bracket the small-signal gain).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import control
@@ -231,6 +232,19 @@ def is_stable(plant: PlantParams, spec: DesignSpec, sample_rate: float, method: 
                for a in (0.0, plant.stage.bw_alpha))
 
 
+@functools.lru_cache(maxsize=64)
+def _sampled_polynomials(plant: PlantParams, hysteresis_slope: float, T: float,
+                         delay: float) -> tuple[np.ndarray, np.ndarray]:
+    """(numerator, denominator) in z of the ZOH plant behind the compute `delay` (`sampled_plant`), at slope a and
+    period `T` [s]: one discretization per plant, a, T and delay in a process (~30 ms each; a run's designs share
+    them), not one per loop model. Read-only arrays: every caller scales a copy."""
+    P = sampled_plant(control.ss(linear_plant(plant, hysteresis_slope)), T, delay)
+    num, den = scipy.signal.ss2tf(np.asarray(P.A), np.asarray(P.B), np.asarray(P.C), np.asarray(P.D))
+    num, den = np.trim_zeros(np.asarray(num[0], float), "f"), np.asarray(den, float)
+    num.flags.writeable = den.flags.writeable = False
+    return num, den
+
+
 class SampledLoop:
     """The DSP realization's loop model for `laws.design_rule`: Euler law (or `method`), ZOH plant,
     compute `delay` [samples], at `sample_rate` [Hz]. Polynomials in z; tested equal (pole sets)
@@ -243,7 +257,6 @@ class SampledLoop:
         self.method = check_method(method)
         self.delay = check_delay(delay)
         self._plant = plant
-        self._plants: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.name = f"DSP at {float(sample_rate):g} Hz ({method}, compute delay {self.delay:.3g} samples)"
 
     def law(self, gains: SmcDobGains):
@@ -253,11 +266,7 @@ class SampledLoop:
         return Nl, Dl, np.concatenate([dd_roots, dd_roots])       # the e-chain's differentiators
 
     def plant(self, hysteresis_slope: float, gain_factor: float):
-        if hysteresis_slope not in self._plants:
-            P = sampled_plant(control.ss(linear_plant(self._plant, hysteresis_slope)), self.dt, self.delay)
-            num, den = scipy.signal.ss2tf(np.asarray(P.A), np.asarray(P.B), np.asarray(P.C), np.asarray(P.D))
-            self._plants[hysteresis_slope] = (np.trim_zeros(np.asarray(num[0], float), "f"), np.asarray(den, float))
-        num, den = self._plants[hysteresis_slope]
+        num, den = _sampled_polynomials(self._plant, hysteresis_slope, self.dt, self.delay)
         return gain_factor * num, den
 
     def frequencies(self) -> np.ndarray:
