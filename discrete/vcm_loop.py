@@ -12,6 +12,8 @@ SI units throughout.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numba
 import numpy as np
 
@@ -46,8 +48,7 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
         filtered derivatives, 16-bit DAC (the DSP realization). Both hold each command
         ``cfg.delay_samples`` samples before it reaches the coil.
     """
-    A, B, _ = vcm_rigid_matrices(plant)
-    Ad, Bd = zoh(A, B, cfg.T)
+    Ad, Bd = rigid_zoh(plant, cfg.T)
     loop = IVSCLoop(design, cfg)
     loop.reset(0.0)
     f = loop.filt
@@ -231,9 +232,19 @@ def regressors(data: dict[str, np.ndarray], fs: float, cutoff: float = 20.0
 
 def simulate_vcm(plant: VCMPlantParams, V: np.ndarray, fs: float) -> np.ndarray:
     """Rigid-VCM response (columns `plants.vcm.RIGID_NAMES`: xi1 [m], xi1_dot [m/s], Iv [A]) to a sampled voltage (ZOH)."""
+    Ad, Bd = rigid_zoh(plant, 1.0 / fs)
+    return _lti_run(Ad, np.ascontiguousarray(Bd[:, 0]), np.ascontiguousarray(V, dtype=float))
+
+
+@lru_cache(maxsize=64)
+def rigid_zoh(plant: VCMPlantParams, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd) of the rigid VCM (`plants.vcm.vcm_rigid_matrices`) under a ZOH of ``T`` [s] (`support.kernels.zoh`),
+    computed once per (plant, T): C-contiguous and read-only (liu-fig11 runs the same plant ~40 times)."""
     A, B, _ = vcm_rigid_matrices(plant)
-    Ad, Bd = zoh(A, B, 1.0 / fs)
-    return _lti_run(np.ascontiguousarray(Ad), np.ascontiguousarray(Bd[:, 0]), np.ascontiguousarray(V, dtype=float))
+    out = tuple(np.ascontiguousarray(m) for m in zoh(A, B, T))
+    for m in out:
+        m.flags.writeable = False
+    return out
 
 
 @numba.njit(cache=True)

@@ -12,13 +12,14 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def _rls_step(F, theta, psi, y, lam, literal=False):
+def _rls_step(F, theta, psi, y, lam, literal, Fpsi):
     """One RLS step (`RLS.update`) on `F` and `theta` in place; returns the estimate.
 
-    ``literal``: the gain F(k) psi(k) of Eq. 8 as printed instead of the normalized F(k+1) psi(k)."""
+    ``literal``: the gain F(k) psi(k) of Eq. 8 as printed instead of the normalized F(k+1) psi(k);
+    ``Fpsi``: work array of theta's length (overwritten with F psi)."""
     n = theta.shape[0]
-    Fpsi = np.zeros(n)
     for i in range(n):
+        Fpsi[i] = 0.0
         for j in range(n):
             Fpsi[i] += F[i, j] * psi[j]
     quad = 0.0                      # psi^T F psi and theta^T psi, summed first as numpy's dot does
@@ -43,13 +44,14 @@ def _identify(V, I, dI, v, a, lam, f0, use, km_fixed, literal):
     F1, th1 = np.eye(3) * f0, np.zeros(3)
     F2, th2 = np.eye(2) * f0, np.zeros(2)
     psi1, psi2 = np.empty(3), np.empty(2)
+    w1, w2 = np.empty(3), np.empty(2)
     hist = np.empty((len(V), 5))
     for k in range(len(V)):
         if use[k]:
             psi1[0], psi1[1], psi1[2] = dI[k], I[k], v[k]
-            _rls_step(F1, th1, psi1, V[k], lam, literal)
+            _rls_step(F1, th1, psi1, V[k], lam, literal, w1)
             psi2[0], psi2[1] = a[k], v[k]
-            _rls_step(F2, th2, psi2, (km_fixed if km_fixed > 0.0 else th1[2]) * I[k], lam, literal)
+            _rls_step(F2, th2, psi2, (km_fixed if km_fixed > 0.0 else th1[2]) * I[k], lam, literal, w2)
         hist[k, :3] = th1
         hist[k, 3:] = th2
     return hist
@@ -81,7 +83,8 @@ class RLS:
 
     def update(self, psi: np.ndarray, y: float) -> np.ndarray:
         """One RLS step with regressor ``psi`` and measurement ``y``; returns the new estimate."""
-        _rls_step(self.F, self.theta, np.asarray(psi, dtype=float), float(y), self.lam)
+        _rls_step(self.F, self.theta, np.asarray(psi, dtype=float), float(y), self.lam, False,
+                  np.empty(len(self.theta)))
         return self.theta.copy()
 
 

@@ -11,6 +11,7 @@ import numpy as np
 from piezo_smc.compare.cases.experiments import Outcome
 from piezo_smc.compare.liu.common import SPREAD, fmt, pyplot, row, save, seed_stats, start
 from piezo_smc.compare.liu.sets import PAPER_SETS
+from piezo_smc.compare.report.figures import peak_detect
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
 from piezo_smc.discrete.vcm_loop import identification_data, regressors, simulate_vcm
@@ -244,7 +245,7 @@ def _fig11(out_dir, results, truth, set_name):
     for case in shown:
         data, _, hist, _, _ = results[case]
         for i, name in enumerate(UNITS):
-            ax.flat[i].plot(data["t"], hist[:, i] * UNITS[name][1], label=case)
+            ax.flat[i].plot(*peak_detect(data["t"], hist[:, i] * UNITS[name][1]), label=case)
     for i, name in enumerate(UNITS):
         unit, sc = UNITS[name]
         a = ax.flat[i]
@@ -253,8 +254,8 @@ def _fig11(out_dir, results, truth, set_name):
         a.set_title(f"({panels[i]}) {name} [{unit}]")
     data = results["noisy, +-250 um window"][0]
     a = ax.flat[5]
-    a.plot(data["t"], data["x_true"] * 1e6, lw=0.8, label="true x")
-    a.plot(data["t"], data["x_meas"] * 1e6, lw=0.8, label="sensor reading (+-250 um)")
+    a.plot(*peak_detect(data["t"], data["x_true"] * 1e6), lw=0.8, label="true x")
+    a.plot(*peak_detect(data["t"], data["x_meas"] * 1e6), lw=0.8, label="sensor reading (+-250 um)")
     a.set_title("(f) chirp response, displacement [um]")
     a.legend(fontsize=9, loc="upper right")             # loc='best' scans 40 000-point lines: seconds
     for a in ax[-1]:
