@@ -18,15 +18,14 @@ import numba
 import numpy as np
 
 from piezo_smc.discrete.converters import Converter, quantize
-from piezo_smc.discrete.vcm_dsp import (IVSCLoop, SampledConfig, pzt_dac, sense, sense_samples,
-                                          vcm_dac)
+from piezo_smc.discrete.vcm_dsp import IVSCLoop, SampledConfig, pzt_dac, sense_samples
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.vcm_ivsc import IVSCDesign, ivsc_law
 from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
                                         STAIRCASE_PERIOD_S)
 from piezo_smc.plants.vcm import IV, XI1, XI1_DOT, VCMPlantParams, vcm_rigid_matrices
-from piezo_smc.plants.vcm_threebody import IX, ThreeBodyPlant
+from piezo_smc.plants.vcm_threebody import X_TABLE, ThreeBodyPlant, advance_states, kernel_params
 
 
 # --------------------------------------------------------------------------- Fig. 13
@@ -52,15 +51,13 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     loop = IVSCLoop(design, cfg)
     loop.reset(0.0)
     f = loop.filt
-    lsb = (cfg.vcm_max - cfg.vcm_min) / (2 ** cfg.dac_bits)
     ts, rs = (np.array(v, dtype=np.float64).reshape(-1) for v in zip(*steps)) if steps else (np.zeros(0),) * 2
     td, Fd = (np.array(v, dtype=np.float64).reshape(-1) for v in zip(*disturbance)) if disturbance else (np.zeros(0),) * 2
     out = _design_model_kernel(
         np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), np.array([plant.c_v, plant.Kv, plant.m_total]),
         design.law_vector, ideal, np.ascontiguousarray(f.Ad), np.ascontiguousarray(f.Bd), f.Cd,
         np.ascontiguousarray(f.Dd), f.s.copy(), loop.Z, cfg.T, int(round(t_end * cfg.fs)), ts, rs, td, Fd,
-        cfg.delay_samples, np.array([cfg.vcm_min, lsb, float(2 ** cfg.dac_bits), cfg.sensor_min, cfg.sensor_max,
-                                     cfg.sensor_lsb]))
+        cfg.delay_samples, _converters(cfg))
     rec = dict(zip(_DESIGN_MODEL_SIGNALS, out))
     return TrackingResult(rec["t"], rec["r"], rec["x"], rec["y"], rec["u"],
                           {"realization": "model" if ideal else "dsp", "fs_Hz": cfg.fs},
@@ -86,8 +83,7 @@ def _design_model_kernel(Ad, Bd, mech, law, ideal, fA, fB, fC, fD, fs0, Z, T, n,
     """The sample loop of `run_ivsc_design_model`, the same operations in the same order as its
     Python form (`vcm_dsp.IVSCLoop`, `sense`, `vcm_dac`, `CommandDelay`; see tests/test_vcm_compiled.py).
 
-    ``mech`` = (c_v [N s/m], Kv [N/A], m [kg]); ``conv`` = (VCM DAC lo [V], lsb [V], codes, sensor min,
-    max, lsb [m]); ``fA..fD``, ``fs0``: the derivative filter's matrices and state.  Returns the rows of
+    ``mech`` = (c_v [N s/m], Kv [N/A], m [kg]); ``conv``: `_converters`; ``fA..fD``, ``fs0``: the derivative filter's matrices and state.  Returns the rows of
     `_DESIGN_MODEL_SIGNALS`, one column per sample.
     """
     cv, Kv, m = mech[0], mech[1], mech[2]
@@ -107,10 +103,7 @@ def _design_model_kernel(Ad, Bd, mech, law, ideal, fA, fB, fC, fD, fs0, Z, T, n,
             U, ueq, du, sig = ivsc_law(y, xs[1], acc, Z, r, law)
         else:
             y = np.rint(min(max(xs[0], s_min), s_max) / s_lsb) * s_lsb
-            est = np.empty(3)           # numpy's C @ s for this F-ordered C: row sums left to right, not BLAS
-            for i in range(3):
-                est[i] = fC[i, 0] * fs[0] + fC[i, 1] * fs[1] + fC[i, 2] * fs[2] + fD[i] * y
-            fs = np.dot(fA, fs) + fB * y
+            est, fs = _filter_update(fA, fB, fC, fD, fs, y)
             U, ueq, du, sig = ivsc_law(y, est[1], est[2], Z, r, law)
             U = v_lo + quantize(U, v_lo, v_lsb, codes, False) * v_lsb
         Z += T * (r - y)
@@ -131,7 +124,8 @@ def run_ivsc_threebody(design: IVSCDesign, plant: VCMPlantParams, cfg: SampledCo
     """The IVSC alone (no fine stage) on the forward VCM of the three-body plant, table with friction.
 
     The forward hammer starts at its gap from the stuck table; the DSP reads the table position
-    (`sense`) and runs `IVSCLoop`; the backward actuator stays at 0 V.
+    (`sense`) and runs `IVSCLoop`; the backward actuator stays at 0 V.  The sample loop is compiled
+    (`_threebody_ivsc_kernel`: the Python loop's operations in its order, tests/test_vcm_compiled.py).
 
     Parameters
     ----------
@@ -144,18 +138,56 @@ def run_ivsc_threebody(design: IVSCDesign, plant: VCMPlantParams, cfg: SampledCo
     pl = ThreeBodyPlant(plant, cfg.dt_plant)
     loop = IVSCLoop(design, cfg)
     loop.reset(0.0)
-    n = int(round(t_end * cfg.fs))
-    out = {k: np.zeros(n) for k in ("t", "x", "y", "u", "ueq", "du")}
+    f = loop.filt
+    out = _threebody_ivsc_kernel(
+        pl.y, kernel_params(plant), pl.dt, _substeps(cfg), design.law_vector, np.ascontiguousarray(f.Ad),
+        np.ascontiguousarray(f.Bd), f.Cd, np.ascontiguousarray(f.Dd), f.s.copy(), loop.Z, cfg.T,
+        int(round(t_end * cfg.fs)), float(r), _converters(cfg))
+    rec = dict(zip(("t", "x", "y", "u", "ueq", "du"), out))
+    return TrackingResult(rec["t"], np.full(len(rec["t"]), r), rec["x"], rec["y"], rec["u"],
+                          {"realization": "dsp", "fs_Hz": cfg.fs}, {"ueq": rec["ueq"], "du": rec["du"]})
+
+
+def _substeps(cfg: SampledConfig) -> int:
+    """Integrator steps per sample, as `ThreeBodyPlant.advance` rounds them [-]."""
+    return int(round(cfg.T / cfg.dt_plant))
+
+
+def _converters(cfg: SampledConfig) -> np.ndarray:
+    """(VCM DAC lo [V], lsb [V], codes, sensor min, max, lsb [m]) of ``cfg`` for the compiled loops."""
+    lsb = (cfg.vcm_max - cfg.vcm_min) / (2 ** cfg.dac_bits)
+    return np.array([cfg.vcm_min, lsb, float(2 ** cfg.dac_bits), cfg.sensor_min, cfg.sensor_max, cfg.sensor_lsb])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _filter_update(fA, fB, fC, fD, fs, y):
+    """`vcm_dsp.DerivativeFilter.update` with numpy's arithmetic: the estimate (x, v, a) and the next state."""
+    est = np.empty(3)           # numpy's C @ s for this F-ordered C: row sums left to right, not BLAS
+    for i in range(3):
+        est[i] = fC[i, 0] * fs[0] + fC[i, 1] * fs[1] + fC[i, 2] * fs[2] + fD[i] * y
+    return est, np.dot(fA, fs) + fB * y
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _threebody_ivsc_kernel(y, prm, dt, nsub, law, fA, fB, fC, fD, fs0, Z, T, n, r, conv):
+    """The sample loop of `run_ivsc_threebody` (`sense`, `IVSCLoop.step`, `vcm_dac`, `ThreeBodyPlant.advance`
+    in that order) on the plant state ``y`` (advanced in place; ``prm``: `kernel_params`, ``nsub`` steps of
+    ``dt`` [s] a sample); ``conv``: `_converters`.  Returns the rows t, x, y, u, ueq, du, one column a sample."""
+    v_lo, v_lsb, codes, s_min, s_max, s_lsb = conv[0], conv[1], conv[2], conv[3], conv[4], conv[5]
+    out = np.zeros((6, n))
     u = np.zeros(5)
+    fs = fs0.copy()
+    no_rec = np.zeros((0, y.shape[0]))
     for k in range(n):
-        y = sense(pl.x, cfg)
-        U, ueq, du, _ = loop.step(y, r)
-        u[0] = vcm_dac(U, cfg)
-        for key, val in (("t", k * cfg.T), ("x", pl.x), ("y", y), ("u", u[0]), ("ueq", ueq), ("du", du)):
-            out[key][k] = val
-        pl.advance(u, cfg.T)
-    return TrackingResult(out["t"], np.full(n, r), out["x"], out["y"], out["u"],
-                          {"realization": "dsp", "fs_Hz": cfg.fs}, {"ueq": out["ueq"], "du": out["du"]})
+        x = y[X_TABLE]
+        ym = np.rint(min(max(x, s_min), s_max) / s_lsb) * s_lsb
+        est, fs = _filter_update(fA, fB, fC, fD, fs, ym)
+        U, ueq, du, _ = ivsc_law(ym, est[1], est[2], Z, r, law)
+        Z += T * (r - ym)
+        u[0] = v_lo + quantize(U, v_lo, v_lsb, codes, False) * v_lsb
+        out[0, k], out[1, k], out[2, k], out[3, k], out[4, k], out[5, k] = k * T, x, ym, u[0], ueq, du
+        advance_states(y, u, prm, dt, nsub, no_rec, 0)
+    return out
 
 
 # --------------------------------------------------------------------------- Fig. 11 data
@@ -267,12 +299,12 @@ def _lti_run(Ad, b, V):
 
 # --------------------------------------------------------------------------- Fig. 14
 def run_staircase(plant: VCMPlantParams, amplitudes: np.ndarray, cfg: SampledConfig,
-                  period: float = STAIRCASE_PERIOD_S, v_vcm: float = IFC_HOLD_V, record_every: int = 0
-                  ) -> dict[str, np.ndarray]:
+                  period: float = STAIRCASE_PERIOD_S, v_vcm: float = IFC_HOLD_V) -> dict[str, np.ndarray]:
     """Open-loop PZT pulse train under a constant VCM voltage (Fig. 14).
 
     Each period starts with a one-sample pulse (Eq. 36) of the next amplitude; the forward
-    hammer starts in static contact with the stuck table.
+    hammer starts in static contact with the stuck table.  The sample loop is compiled
+    (`_staircase_kernel`, tests/test_vcm_compiled.py).
 
     Parameters
     ----------
@@ -281,7 +313,6 @@ def run_staircase(plant: VCMPlantParams, amplitudes: np.ndarray, cfg: SampledCon
     cfg : SampledConfig  (fs gives the pulse width, dt_plant the integrator step)
     period : float  [s]  pulse period (0.1 s)
     v_vcm : float  [V]  held VCM voltage (2 V)
-    record_every : int  if > 0, also return a fine trace every this many integrator steps
 
     Returns
     -------
@@ -291,27 +322,30 @@ def run_staircase(plant: VCMPlantParams, amplitudes: np.ndarray, cfg: SampledCon
     pl = ThreeBodyPlant(plant, cfg.dt_plant)
     pl.contact_state(v_vcm)
     ns = int(round(period * cfg.fs))
-    n = ns * len(amplitudes)
-    t = np.arange(n) * cfg.T
-    x = np.zeros(n)
-    vp = np.zeros(n)
-    xb = np.zeros(len(amplitudes))
-    xa = np.zeros(len(amplitudes))
-    fine = []
-    u = np.array([v_vcm, 0.0, 0.0, 0.0, 0.0])
+    pulses = np.array([pzt_dac(A, cfg) for A in amplitudes], dtype=np.float64)
+    x, vp, xb, xa = _staircase_kernel(pl.y, kernel_params(plant), pl.dt, _substeps(cfg),
+                                      np.array([v_vcm, 0.0, 0.0, 0.0, 0.0]), pulses, ns)
+    return {"t": np.arange(len(x)) * cfg.T, "x": x, "V_pzt": vp, "x_before": xb, "x_after": xa}
+
+
+@numba.njit(cache=True)
+def _staircase_kernel(y, prm, dt, nsub, u0, pulses, ns):
+    """The sample loop of `run_staircase` on the plant state ``y`` (advanced in place): per period the DAC's
+    pulse ``pulses[j]`` [V] for one sample, then ``ns - 1`` samples at 0 V, ``nsub`` steps of ``dt`` [s] a
+    sample, inputs ``u0`` otherwise.  Returns x and V_pzt per sample, x before and after each period [m]."""
+    m = pulses.shape[0]
+    x, vp = np.zeros(ns * m), np.zeros(ns * m)
+    xb, xa = np.zeros(m), np.zeros(m)
+    u = u0.copy()
+    no_rec = np.zeros((0, y.shape[0]))
     k = 0
-    for j, A in enumerate(amplitudes):
-        xb[j] = pl.x
+    for j in range(m):
+        xb[j] = y[X_TABLE]
         for i in range(ns):
-            u[1] = pzt_dac(A, cfg) if i == 0 else 0.0
-            x[k] = pl.x
+            u[1] = pulses[j] if i == 0 else 0.0
+            x[k] = y[X_TABLE]
             vp[k] = u[1]
-            rec = pl.advance(u, cfg.T, record_every)
-            if record_every:
-                fine.append(rec[:, IX["x"]].copy())
+            advance_states(y, u, prm, dt, nsub, no_rec, 0)
             k += 1
-        xa[j] = pl.x
-    out = {"t": t, "x": x, "V_pzt": vp, "x_before": xb, "x_after": xa}
-    if record_every:
-        out["x_fine"] = np.concatenate(fine)
-    return out
+        xa[j] = y[X_TABLE]
+    return x, vp, xb, xa

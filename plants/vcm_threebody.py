@@ -44,7 +44,7 @@ INPUT_NAMES = ("V_vcm_f", "V_pzt_f", "V_vcm_b", "V_pzt_b", "F_ext")
 
 
 def kernel_params(p: VCMPlantParams) -> np.ndarray:
-    """Parameter vector of the numba kernel (order fixed by `_advance`)."""
+    """Parameter vector of the numba kernel (order fixed by `advance_states`)."""
     return np.array([p.m_shaft, p.m_hammer, p.M, p.c_v, p.L1, p.R1, p.Kv, p.Km, p.ks, p.cs, p.kc, p.cc,
                      p.xi_per_volt, p.mu_s, p.mu_k, p.Fn, p.v_s, p.sigma2, p.gap_forward, p.gap_backward],
                     dtype=np.float64)
@@ -59,7 +59,7 @@ def _contact(delta, ddelta, kc, cc):
 
 
 @numba.njit(cache=True)
-def _advance(y, u, prm, dt, nsteps, rec, every):
+def advance_states(y, u, prm, dt, nsteps, rec, every):
     """Advance the state ``y`` (in place) by ``nsteps`` steps of ``dt`` with inputs ``u`` held.
 
     If ``every > 0`` the state is written into ``rec`` every ``every`` steps.
@@ -186,10 +186,10 @@ class ThreeBodyPlant:
         u = np.asarray(u, dtype=np.float64)
         if record_every > 0:
             rec = np.zeros((n // record_every, N_STATE))
-            k = _advance(self.y, u, self._prm, self.dt, n, rec, record_every)
+            k = advance_states(self.y, u, self._prm, self.dt, n, rec, record_every)
             self.t += n * self.dt
             return rec[:k]
-        _advance(self.y, u, self._prm, self.dt, n, _NO_REC, 0)
+        advance_states(self.y, u, self._prm, self.dt, n, _NO_REC, 0)
         self.t += n * self.dt
         return _NO_REC
 

@@ -1,5 +1,7 @@
-"""The compiled Fig. 13 loop (`discrete.vcm_loop._design_model_kernel`) against the pure-Python loop it
-replaced (`python_design_model` below, kept here as the reference): the same traces bit for bit."""
+"""The compiled Liu loops against the pure-Python loops they replaced (kept here as the references): the
+Fig. 13 loop on the design model (`discrete.vcm_loop._design_model_kernel`, `python_design_model`), the IVSC on
+the three-body plant (`_threebody_ivsc_kernel`, `python_ivsc_threebody`) and the Fig. 14 staircase
+(`_staircase_kernel`, `python_staircase`): the same traces bit for bit."""
 
 from dataclasses import replace
 
@@ -7,12 +9,13 @@ import numpy as np
 import pytest
 
 from piezo_smc.compare.liu.sets import get_set
-from piezo_smc.discrete.vcm_dsp import CommandDelay, IVSCLoop, SampledConfig, piecewise, sense, vcm_dac
-from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
+from piezo_smc.discrete.vcm_dsp import CommandDelay, IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
+from piezo_smc.discrete.vcm_loop import run_ivsc_design_model, run_ivsc_threebody, run_staircase
 from piezo_smc.laws.vcm_ivsc import chattering_function, ivsc_control
 from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import DISTURBANCE_N, DISTURBANCE_T_S, REFERENCE_STEPS
-from piezo_smc.plants.vcm import IV, TABLE_PLANT, XI1, XI1_DOT, vcm_rigid_matrices
+from piezo_smc.plants.vcm import DAMPED_PLANT, IV, PRELOAD_PLANT, TABLE_PLANT, XI1, XI1_DOT, vcm_rigid_matrices
+from piezo_smc.plants.vcm_threebody import ThreeBodyPlant
 
 
 def python_ivsc_control(X1, X2, X3, Z, r, d):
@@ -81,3 +84,69 @@ def test_compiled_law_is_the_python_law_with_feed_forward_and_measured_x3():
         for X1, X2, X3, Z, r in rng.normal(0.0, [1e-4, 1e-3, 1e-2, 1e-5, 1e-4], size=(200, 5)):
             assert ivsc_control(X1, X2, X3, Z, r, d) == python_ivsc_control(X1, X2, X3, Z, r, d)
     assert np.isnan(chattering_function(0.0, 0.0, 0.0, 0.0))      # 0/0 as numpy gives it (NaN), not a raise
+
+
+def python_ivsc_threebody(design, plant, cfg, t_end, r):
+    """The sample loop of `run_ivsc_threebody` in Python, as it was: (x, y, u, ueq, du) per sample."""
+    pl = ThreeBodyPlant(plant, cfg.dt_plant)
+    loop = IVSCLoop(design, cfg)
+    loop.reset(0.0)
+    n = int(round(t_end * cfg.fs))
+    out = np.zeros((5, n))
+    u = np.zeros(5)
+    for k in range(n):
+        y = sense(pl.x, cfg)
+        U, ueq, du, _ = loop.step(y, r)
+        u[0] = vcm_dac(U, cfg)
+        out[:, k] = pl.x, y, u[0], ueq, du
+        pl.advance(u, cfg.T)
+    return out
+
+
+#: (set, its law, DSP, the table moves > 10 um within the run): the robust set's Fig. 13 law (phi1..3, delta1)
+#: pushes the 0.9 kg table by less than a nm in 0.25 s, the rough IVSC of Fig. 15 by tens of um.
+THREEBODY = [("stated", "fig15", SampledConfig(dt_plant=2e-7), True),         # the +-250 um window, as liu-fig15
+             ("robust", "fig13", SampledConfig(sensor_min=-np.inf, sensor_max=np.inf, dt_plant=2e-7), False),
+             ("stated", "fig15", SampledConfig(fs=2000.0, dac_bits=12, dt_plant=2.5e-7), True)]
+
+
+@pytest.mark.parametrize("set_name, law, cfg, moves", THREEBODY)
+def test_compiled_threebody_ivsc_is_the_python_loop_bit_for_bit(set_name, law, cfg, moves):
+    s = get_set(set_name)
+    d = getattr(s, law)
+    ref = python_ivsc_threebody(d, s.plant, cfg, 0.25, 450e-6)
+    tr = run_ivsc_threebody(d, s.plant, cfg, 0.25, 450e-6)
+    got = np.array([tr.position, tr.measured, tr.control, tr.signals["ueq"], tr.signals["du"]])
+    assert (np.ptp(ref[0]) > 10e-6) == moves and np.ptp(ref[2]) > 0.1     # the law acts, the table moves
+    assert np.array_equal(got, ref), f"first difference at sample {np.argwhere(got != ref)[0][1]}"
+    assert np.array_equal(tr.time, np.arange(len(tr.time)) * cfg.T)
+
+
+def python_staircase(plant, amplitudes, cfg, period, v_vcm):
+    """The sample loop of `run_staircase` in Python, as it was: (x, V_pzt) per sample, x before/after a period."""
+    pl = ThreeBodyPlant(plant, cfg.dt_plant)
+    pl.contact_state(v_vcm)
+    ns = int(round(period * cfg.fs))
+    x, vp, xb, xa = [], [], [], []
+    u = np.array([v_vcm, 0.0, 0.0, 0.0, 0.0])
+    for A in amplitudes:
+        xb.append(pl.x)
+        for i in range(ns):
+            u[1] = pzt_dac(A, cfg) if i == 0 else 0.0
+            x.append(pl.x)
+            vp.append(u[1])
+            pl.advance(u, cfg.T)
+        xa.append(pl.x)
+    return tuple(np.array(v) for v in (x, vp, xb, xa))
+
+
+@pytest.mark.parametrize("plant, amplitudes, v_vcm", [(TABLE_PLANT, (0.5, 7.5, 9.1), 2.0),
+                                                      (PRELOAD_PLANT, (11.0, 0.0, 12.0), 2.0),
+                                                      (DAMPED_PLANT, (8.0, 15.5), 1.8)])
+def test_compiled_staircase_is_the_python_loop_bit_for_bit(plant, amplitudes, v_vcm):
+    cfg = SampledConfig()
+    ref = python_staircase(plant, amplitudes, cfg, 0.02, v_vcm)
+    st = run_staircase(plant, np.array(amplitudes), cfg, period=0.02, v_vcm=v_vcm)
+    assert np.max(ref[3] - ref[2]) > 100e-9                  # a pulse has moved the table
+    for name, r in zip(("x", "V_pzt", "x_before", "x_after"), ref):
+        assert np.array_equal(st[name], r), name
