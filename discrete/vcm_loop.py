@@ -54,7 +54,7 @@ def run_ivsc_design_model(design: IVSCDesign, plant: VCMPlantParams, cfg: Sample
     ts, rs = (np.array(v, dtype=np.float64).reshape(-1) for v in zip(*steps)) if steps else (np.zeros(0),) * 2
     td, Fd = (np.array(v, dtype=np.float64).reshape(-1) for v in zip(*disturbance)) if disturbance else (np.zeros(0),) * 2
     out = _design_model_kernel(
-        np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), np.array([plant.c_v, plant.Kv, plant.m_total]),
+        Ad, Bd, np.array([plant.c_v, plant.Kv, plant.m_total]),
         design.law_vector, ideal, np.ascontiguousarray(f.Ad), np.ascontiguousarray(f.Bd), f.Cd,
         np.ascontiguousarray(f.Dd), f.s.copy(), loop.Z, cfg.T, int(round(t_end * cfg.fs)), ts, rs, td, Fd,
         cfg.delay_samples, _converters(cfg))
@@ -83,8 +83,8 @@ def _design_model_kernel(Ad, Bd, mech, law, ideal, fA, fB, fC, fD, fs0, Z, T, n,
     """The sample loop of `run_ivsc_design_model`, the same operations in the same order as its
     Python form (`vcm_dsp.IVSCLoop`, `sense`, `vcm_dac`, `CommandDelay`; see tests/test_vcm_compiled.py).
 
-    ``mech`` = (c_v [N s/m], Kv [N/A], m [kg]); ``conv``: `_converters`; ``fA..fD``, ``fs0``: the derivative filter's matrices and state.  Returns the rows of
-    `_DESIGN_MODEL_SIGNALS`, one column per sample.
+    ``mech`` = (c_v [N s/m], Kv [N/A], m [kg]); ``conv``: `_converters`; ``fA..fD``, ``fs0``: the derivative
+    filter's matrices and state.  Returns the rows of `_DESIGN_MODEL_SIGNALS`, one column per sample.
     """
     cv, Kv, m = mech[0], mech[1], mech[2]
     v_lo, v_lsb, codes, s_min, s_max, s_lsb = conv[0], conv[1], conv[2], conv[3], conv[4], conv[5]
