@@ -53,18 +53,22 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path: Path, **kwargs) -> Path:
-    """Write `fig` as a palette PNG (256 colours, adaptive) at `DPI` and close it."""
-    import io
-
+def _save(fig, path: Path) -> Path:
+    """Write `fig` at `DPI` as a palette PNG and close it: Agg's pixels (no PNG in between) reduced to 256 colours
+    by Pillow's fast octree (each pixel within 15/255 per channel; 6-8x faster than median cut), the figure's face
+    colour exact (the octree gives its bucket's mean). Figures are made at `DPI` (`plt.subplots(..., dpi=DPI)`)
+    so that a layout pass and the drawing share their text metrics."""
     from PIL import Image
-    plt = _pyplot()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI, pil_kwargs={"compress_level": 0}, **kwargs)   # compressed once, below
-    plt.close(fig)
-    buffer.seek(0)
-    with Image.open(buffer) as image:
-        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True, dpi=(DPI, DPI))
+    fig.set_dpi(DPI)
+    fig.canvas.draw()
+    image = Image.frombuffer("RGBA", fig.canvas.get_width_height(physical=True), fig.canvas.buffer_rgba()).convert("RGB")
+    _pyplot().close(fig)
+    palette = image.quantize(256, method=Image.Quantize.FASTOCTREE)
+    colours = palette.getpalette()
+    at = 3 * palette.getpixel((0, 0))
+    colours[at:at + 3] = image.getpixel((0, 0))              # a corner: the face colour
+    palette.putpalette(colours)
+    palette.save(path, dpi=(DPI, DPI))
     return Path(path)
 
 
@@ -125,7 +129,7 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     ref_pp = np.ptp(ref)
     t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, np.ptp(err) if error_pp is None else error_pp)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6), dpi=DPI)
     fig.patch.set_facecolor("#101010")
     fig.subplots_adjust(left=0.07, right=0.965, top=0.86, bottom=0.1)      # room for the last time label
     ax.set_facecolor("black")
@@ -158,7 +162,7 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     fig.suptitle(title, color="white", fontsize=12)
     ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp" + (f"; the trace of {trace}" if trace else ""),
                  color="#d0d0d0", fontsize=10.5)
-    return _save(fig, path, facecolor=fig.get_facecolor())
+    return _save(fig, path)
 
 
 def error_spectrum(time: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -195,7 +199,7 @@ def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str
     """The error's amplitude spectrum (`error_spectrum`) of each realization on one log-log axis, in its
     `REALIZATION_COLOURS` colour; `errors`: realization -> (time [s], error [m]) over the evaluated window."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 3.4))
+    fig, ax = plt.subplots(figsize=(7, 3.4), dpi=DPI)
     for name, (t, e) in errors.items():
         f, a = error_spectrum(t, e)
         keep = (f >= SPECTRUM_HZ[0]) & (f <= SPECTRUM_HZ[1])
@@ -245,7 +249,7 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     shown = [(i, label, bars) for i, (label, bars) in enumerate(zip(labels, panels)) if bars]
     missing = [n for n in names if all(v is None for v in groups[n])]
     height = 1.1 + sum(0.28 * len(b) + 0.55 for _, _, b in shown) + 0.25 * bool(missing)
-    fig, axes = plt.subplots(max(1, len(shown)), 1, squeeze=False, figsize=(9, height),
+    fig, axes = plt.subplots(max(1, len(shown)), 1, squeeze=False, figsize=(9, height), dpi=DPI,
                              gridspec_kw={"height_ratios": [len(b) + 0.9 for _, _, b in shown] or [1]})
     for ax, (i, label, bars) in zip(axes[:, 0], shown):
         base = None if baseline is None else groups[baseline][i]
@@ -300,7 +304,7 @@ def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, ti
     sigma per point) as error bars where given; `lines` are horizontal reference levels [%] drawn dashed
     in their realization's colour."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=DPI)
     for name, values in series.items():
         sigma = (errors or {}).get(name)
         ax.errorbar(x, values, yerr=sigma if sigma and any(sigma) else None, marker="o", label=name,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.report.figures import REALIZATION_COLOURS, _pyplot, _save
+from piezo_smc.compare.report.figures import DPI, REALIZATION_COLOURS, _pyplot, _save
 from piezo_smc.compare.report.tables import md_table, nm, pct
 
 #: Line colours of the two hysteresis brackets (a = 0, a = A) and style of the rule's gain band.
@@ -26,7 +26,7 @@ def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band
                 path: Path) -> Path:
     """|L| [dB] and arg L [deg] of the two designs `names` (columns), both brackets, the band shaded."""
     plt = _pyplot()
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7.4), sharex=True, sharey="row")
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.4), sharex=True, sharey="row", dpi=DPI)
     for col, name in enumerate(names):
         c = designs[name]
         for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
@@ -72,7 +72,7 @@ def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band
 def nyquist_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
     """L in the complex plane near -1, both brackets, and the circle |1 + L| = 1 / M_s of the rule's bound."""
     plt = _pyplot()
-    fig, ax = plt.subplots(1, 2, figsize=(11, 5), sharex=True, sharey=True)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 5), sharex=True, sharey=True, dpi=DPI)
     for col, name in enumerate(names):
         c = designs[name]
         for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
@@ -99,7 +99,7 @@ def nyquist_figure(designs: dict[str, dict], names: tuple[str, str], max_sensiti
 def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
     """|S| and |T| [dB] of the two designs, both brackets, the M_s bound dashed."""
     plt = _pyplot()
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True, dpi=DPI)
     for col, name in enumerate(names):
         c = designs[name]
         for colour, (a, L) in zip(BRACKET_COLOURS, c["L"].items()):
@@ -121,7 +121,7 @@ def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sen
 def step_figure(traces: dict[str, tuple], height: float, at: float, path: Path) -> Path:
     """The step responses x(t) [nm] of every realization on one axis, with the 1 % band."""
     plt = _pyplot()
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True, dpi=DPI)
     for name, (t, x) in traces.items():
         for a_, span in zip(ax, (0.01, None)):
             keep = (t >= at) & ((t <= at + span) if span else True)
