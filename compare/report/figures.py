@@ -72,6 +72,46 @@ def _save(fig, path: Path) -> Path:
     return Path(path)
 
 
+def _light_minor_ticks(fig) -> None:
+    """The minor ticks of `fig`'s log axes drawn as two artists per axis (their grid lines, where the axis has a
+    minor grid, and their tick marks), not as matplotlib's per-tick artists (five each, most of a log figure's
+    cost; the same pixels). Call once the view limits are final; a figure whose minor ticks carry labels (an
+    axis of under a decade) keeps them."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.markers import TICKDOWN, TICKLEFT
+    from matplotlib.ticker import NullLocator
+    import matplotlib as mpl
+    drawn = []
+    for ax in fig.axes:
+        for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+            if axis.get_scale() != "log":
+                continue
+            lo, hi = sorted(axis.get_view_interval())
+            locs = [v for v in axis.get_minorticklocs() if lo <= v <= hi]       # those drawn (the locator's overrun)
+            if any(axis.get_minor_formatter().format_ticks(locs)):
+                return
+            drawn.append((ax, axis, name, locs))
+    for ax, axis, name, locs in drawn:
+        tick = axis._minor_tick_kw
+        transform = ax.get_xaxis_transform() if name == "x" else ax.get_yaxis_transform()
+        ends = [[(v, 0), (v, 1)] if name == "x" else [(0, v), (1, v)] for v in locs]
+        if tick.get("gridOn", False):
+            ax.add_collection(LineCollection(ends, transform=transform, zorder=1.5,
+                                             colors=tick.get("grid_color", mpl.rcParams["grid.color"]),
+                                             linewidths=tick.get("grid_linewidth", mpl.rcParams["grid.linewidth"]),
+                                             linestyles=tick.get("grid_linestyle", mpl.rcParams["grid.linestyle"]),
+                                             alpha=tick.get("grid_alpha", mpl.rcParams["grid.alpha"])), autolim=False)
+        ax.add_line(Line2D(locs if name == "x" else np.zeros(len(locs)), np.zeros(len(locs)) if name == "x" else locs,
+                           transform=transform, linestyle="none", clip_on=False, zorder=1.5,
+                           marker=TICKDOWN if name == "x" else TICKLEFT,
+                           markersize=mpl.rcParams[f"{name}tick.minor.size"],
+                           markeredgewidth=mpl.rcParams[f"{name}tick.minor.width"],
+                           color=mpl.rcParams[f"{name}tick.color"]))
+    for ax, axis, name, locs in drawn:
+        axis.set_minor_locator(NullLocator())
+
+
 def scope_scales(window: float, ref_pp: float, err_pp: float) -> tuple[float, float, float]:
     """(time [s/div], position [m/div], error [m/div]) of a capture of `window` [s]: the window
     fills all 10 divisions (the scope's fine time base); the reference spans <= 3.6 of the 8
@@ -213,6 +253,7 @@ def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str
     from matplotlib.ticker import FuncFormatter
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))      # decades as 1, 10, 100, never 10^2
     ax.legend(fontsize=8)
+    _light_minor_ticks(fig)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -320,6 +361,7 @@ def sweep_figure(x: list[float], series: dict[str, list[float]], xlabel: str, ti
     plain_ticks(ax.xaxis)
     plain_ticks(ax.yaxis)
     ax.legend()
+    _light_minor_ticks(fig)
     fig.tight_layout()
     return _save(fig, path)
 

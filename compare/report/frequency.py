@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from piezo_smc.compare.report.figures import DPI, REALIZATION_COLOURS, _pyplot, _save
+from piezo_smc.compare.report.figures import DPI, REALIZATION_COLOURS, _light_minor_ticks, _pyplot, _save
 from piezo_smc.compare.report.tables import md_table, nm, pct
 
 #: Line colours of the two hysteresis brackets (a = 0, a = A) and style of the rule's gain band.
@@ -65,6 +65,7 @@ def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band
         a_.grid(True, which="both", alpha=0.3)
         a_.set_xlim(1.0, 1e6)
     ax[0, 0].set_ylim(-60, 100)
+    _light_minor_ticks(fig)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -114,6 +115,7 @@ def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sen
         ax[col].legend(fontsize=7)
     ax[0].set_ylabel("[dB]")
     ax[0].set_ylim(-60, 12)
+    _light_minor_ticks(fig)
     fig.tight_layout()
     return _save(fig, path)
 
