@@ -31,6 +31,19 @@ def test_a_capture_is_a_small_palette_png(tmp_path):
     assert path.stat().st_size < 60_000
 
 
+def test_a_capture_drawn_after_another_is_the_same_image(tmp_path):
+    """The captures share one figure per process (`_Screen`): a capture drawn after one of another scale, time base,
+    title and trace label is the same PNG, byte for byte, as when drawn first."""
+    t = np.arange(0, 1.3, 1e-5)
+    ref = 2.25e-6 * (1 - np.cos(2 * np.pi * t))
+    noise = np.random.default_rng(1).normal(0, 10e-9, t.size)
+    first = scope_figure(TrackingResult(t, ref, ref, ref + noise, 0 * t), "one", 0.3, tmp_path / "a.png", 110e-9)
+    big = TrackingResult(t[:20000], 40 * ref[:20000], 0 * t[:20000], 40 * ref[:20000] - 3e-6, 0 * t[:20000])
+    scope_figure(big, "another title", 0.0, tmp_path / "b.png", trace="noise seed 7")
+    again = scope_figure(TrackingResult(t, ref, ref, ref + noise, 0 * t), "one", 0.3, tmp_path / "c.png", 110e-9)
+    assert first.read_bytes() == again.read_bytes() != (tmp_path / "b.png").read_bytes()
+
+
 def test_an_experiment_s_captures_share_one_error_scale(tmp_path):
     """Two captures of one experiment, errors 20 nm and 400 nm pp: both drawn on the scale that holds 400 nm
     (the error trace of the small one spans 1/20 of the large one's divisions, not the same height)."""

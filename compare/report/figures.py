@@ -11,6 +11,8 @@ matplotlib is imported here only, with the Agg backend.
 
 from __future__ import annotations
 
+import functools
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -54,15 +56,21 @@ def _pyplot():
 
 
 def _save(fig, path: Path) -> Path:
-    """Write `fig` at `DPI` as a palette PNG and close it: Agg's pixels (no PNG in between) reduced to 256 colours
-    by Pillow's fast octree (each pixel within 15/255 per channel; 6-8x faster than median cut), the figure's face
-    colour exact (the octree gives its bucket's mean). Figures are made at `DPI` (`plt.subplots(..., dpi=DPI)`)
-    so that a layout pass and the drawing share their text metrics."""
+    """Write `fig` (`_write`) and close it."""
+    _write(fig, path)
+    _pyplot().close(fig)
+    return Path(path)
+
+
+def _write(fig, path: Path) -> Path:
+    """Write `fig` at `DPI` as a palette PNG: Agg's pixels (no PNG in between) reduced to 256 colours by Pillow's
+    fast octree (each pixel within 15/255 per channel; 6-8x faster than median cut), the figure's face colour
+    exact (the octree gives its bucket's mean). Figures are made at `DPI` (`plt.subplots(..., dpi=DPI)`) so that
+    a layout pass and the drawing share their text metrics."""
     from PIL import Image
     fig.set_dpi(DPI)
     fig.canvas.draw()
     image = Image.frombuffer("RGBA", fig.canvas.get_width_height(physical=True), fig.canvas.buffer_rgba()).convert("RGB")
-    _pyplot().close(fig)
     palette = image.quantize(256, method=Image.Quantize.FASTOCTREE)
     colours = palette.getpalette()
     at = 3 * palette.getpixel((0, 0))
@@ -160,49 +168,80 @@ def scope_figure(result: TrackingResult, title: str, startup: float, path: Path,
     so that its captures share one error scale), else this capture's own pp. The reference
     is drawn dashed over the position, on its scale and zero (one marker, "1,2"). The
     figure carries no error statistic (the caption has the ensemble's); `trace` names the
-    draw shown, e.g. "noise seed 1".
+    draw shown, e.g. "noise seed 1". Drawn on the process's one `_Screen` (every capture the same pixels as on
+    a screen of its own).
     """
-    plt = _pyplot()
+    from matplotlib.ticker import FixedFormatter
     sel = result.time >= startup
     t = result.time[sel] - result.time[sel][0]
     ref, pos, err = result.reference[sel], result.measured[sel], result.error[sel]
     ref_pp = np.ptp(ref)
     t_div, pos_div, err_div = scope_scales(t[-1], ref_pp, np.ptp(err) if error_pp is None else error_pp)
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.6), dpi=DPI)
-    fig.patch.set_facecolor("#101010")
-    fig.subplots_adjust(left=0.07, right=0.965, top=0.86, bottom=0.1)      # room for the last time label
-    ax.set_facecolor("black")
-    ax.set_xlim(0, 10 * t_div)
-    ax.set_ylim(-4, 4)
-    for x in range(11):
-        ax.axvline(x * t_div, color="#3a3a3a", lw=0.6)
-    for y in range(-4, 5):
-        ax.axhline(y, color="#3a3a3a", lw=0.6)
     mid, err_mid = 0.5 * (ref.max() + ref.min()), 0.5 * (err.max() + err.min())
     offsets = {"12": 1.0, "3": -2.55}          # [div] channel centres: reference and position share one
-    ax.plot(*peak_detect(t, (pos - mid) / pos_div + offsets["12"]), color=CHANNEL_COLOURS["2"], lw=1.1)
-    ax.plot(*peak_detect(t, (ref - mid) / pos_div + offsets["12"]), color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))
-    ax.plot(*peak_detect(t, (err - err_mid) / err_div + offsets["3"]), color=CHANNEL_COLOURS["3"], lw=0.8)
-    _zero_marker(ax, -mid / pos_div + offsets["12"], "1,2", CHANNEL_COLOURS["2"])
-    _zero_marker(ax, -err_mid / err_div + offsets["3"], "3", CHANNEL_COLOURS["3"])
-    unit = "ms" if t_div < 0.1 else "s"
-    ax.set_xticks([x * t_div for x in range(11)], [_time_text(x * t_div, t_div) for x in range(11)],
-                  color="#d0d0d0", fontsize=9)
-    ax.tick_params(axis="x", length=0, pad=3)
-    ax.set_yticks([])
-    ax.text(1.0, -0.075, f"t [{unit}]", transform=ax.transAxes, color="#d0d0d0", fontsize=9, ha="right", va="top")
-    labels = ((f"1 ref {_length(pos_div)}/div", CHANNEL_COLOURS["1"]),
-              (f"2 pos {_length(pos_div)}/div", CHANNEL_COLOURS["2"]),
-              (f"3 err {_length(err_div)}/div", CHANNEL_COLOURS["3"]),
-              (f"{t_div * 1e3:.3g} ms/div", "#d0d0d0"))
-    for i, (text, colour) in enumerate(labels):
-        ax.text(0.01 + 0.25 * i, 0.012, text, transform=ax.transAxes, color=colour, fontsize=10,
-                family="monospace", bbox={"facecolor": "black", "edgecolor": "none", "pad": 1})
-    fig.suptitle(title, color="white", fontsize=12)
-    ax.set_title(f"reference {ref_pp * 1e6:.2f} µm pp" + (f"; the trace of {trace}" if trace else ""),
-                 color="#d0d0d0", fontsize=10.5)
-    return _save(fig, path)
+    x = t / t_div                              # [div]
+    with _SCREEN_LOCK:
+        screen = _screen()
+        screen.traces["2"].set_data(*peak_detect(x, (pos - mid) / pos_div + offsets["12"]))
+        screen.traces["1"].set_data(*peak_detect(x, (ref - mid) / pos_div + offsets["12"]))
+        screen.traces["3"].set_data(*peak_detect(x, (err - err_mid) / err_div + offsets["3"]))
+        _zero_marker(screen.zeros["12"], -mid / pos_div + offsets["12"], "1,2")
+        _zero_marker(screen.zeros["3"], -err_mid / err_div + offsets["3"], "3")
+        screen.ax.xaxis.set_major_formatter(FixedFormatter([_time_text(i * t_div, t_div) for i in range(11)]))
+        screen.unit.set_text(f"t [{'ms' if t_div < 0.1 else 's'}]")
+        for text, label in zip(screen.labels, (f"1 ref {_length(pos_div)}/div", f"2 pos {_length(pos_div)}/div",
+                                               f"3 err {_length(err_div)}/div", f"{t_div * 1e3:.3g} ms/div")):
+            text.set_text(label)
+        screen.title.set_text(title)
+        screen.subtitle.set_text(f"reference {ref_pp * 1e6:.2f} µm pp" + (f"; the trace of {trace}" if trace else ""))
+        return _write(screen.fig, path)
+
+
+class _Screen:
+    """The capture's figure, made once per process and redrawn per capture (its screen, grid, channel labels and
+    markers are the same in every capture; making them cost half of drawing them): the black screen of 10 x 8
+    divisions in division units, the three traces (`traces`, by channel), the zero markers (`zeros`), the time
+    unit, the four scale labels, the title and the subtitle, every one set by `scope_figure`."""
+
+    def __init__(self):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        fig = self.fig = Figure(figsize=(6.4, 4.6), dpi=DPI, facecolor="#101010")
+        FigureCanvasAgg(fig)
+        ax = self.ax = fig.subplots()
+        fig.subplots_adjust(left=0.07, right=0.965, top=0.86, bottom=0.1)      # room for the last time label
+        ax.set_facecolor("black")
+        ax.set_xlim(0, 10)
+        ax.set_ylim(-4, 4)
+        for x in range(11):
+            ax.axvline(x, color="#3a3a3a", lw=0.6)
+        for y in range(-4, 5):
+            ax.axhline(y, color="#3a3a3a", lw=0.6)
+        self.traces = {"2": ax.plot([], [], color=CHANNEL_COLOURS["2"], lw=1.1)[0],
+                       "1": ax.plot([], [], color=CHANNEL_COLOURS["1"], lw=1.1, dashes=(6, 3))[0],
+                       "3": ax.plot([], [], color=CHANNEL_COLOURS["3"], lw=0.8)[0]}
+        self.zeros = {c: ax.text(-0.004, 0, "", color=CHANNEL_COLOURS[k], fontsize=10, va="center", ha="right",
+                                 family="monospace", fontweight="bold", transform=ax.get_yaxis_transform(),
+                                 clip_on=False) for c, k in (("12", "2"), ("3", "3"))}
+        ax.set_xticks(range(11))
+        ax.tick_params(axis="x", length=0, pad=3, labelcolor="#d0d0d0", labelsize=9)
+        ax.set_yticks([])
+        self.unit = ax.text(1.0, -0.075, "", transform=ax.transAxes, color="#d0d0d0", fontsize=9, ha="right",
+                            va="top")
+        self.labels = [ax.text(0.01 + 0.25 * i, 0.012, "", transform=ax.transAxes, color=colour, fontsize=10,
+                               family="monospace", bbox={"facecolor": "black", "edgecolor": "none", "pad": 1})
+                       for i, colour in enumerate((*CHANNEL_COLOURS.values(), "#d0d0d0"))]
+        self.title = fig.suptitle("", color="white", fontsize=12)
+        self.subtitle = ax.set_title("", color="#d0d0d0", fontsize=10.5)
+
+
+@functools.cache
+def _screen() -> _Screen:
+    """The process's `_Screen` (made at its first capture)."""
+    return _Screen()
+
+
+_SCREEN_LOCK = threading.Lock()
 
 
 def error_spectrum(time: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -258,12 +297,13 @@ def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str
     return _save(fig, path)
 
 
-def _zero_marker(ax, level: float, channel: str, colour: str) -> None:
-    """A channel's zero level [div] as a marker left of the screen; an arrow at the edge when off screen."""
+def _zero_marker(marker, level: float, channel: str) -> None:
+    """A channel's zero level [div] on its `marker` (a text left of the screen); an arrow at the edge when off
+    screen."""
     shown = min(max(level, -3.85), 3.85)
     mark = "\u25b8" if shown == level else ("\u25b4" if level > shown else "\u25be")
-    ax.text(-0.004, shown, f"{channel}{mark}", color=colour, fontsize=10, va="center", ha="right",
-            family="monospace", fontweight="bold", transform=ax.get_yaxis_transform(), clip_on=False)
+    marker.set_y(shown)
+    marker.set_text(f"{channel}{mark}")
 
 
 #: The budget chart's colours, by what a variant does to the pp error against the as-built bar.
