@@ -156,3 +156,61 @@ def test_peak_detect_keeps_every_extreme_in_two_points_a_column():
     assert yp.max() == 9.0 and yp.min() == -9.0 and 8.0 in yp
     k = t.size // 1000                                               # every column's own extremes are kept
     assert np.isin(y[:1000 * k].reshape(1000, k).max(axis=1), yp).all()
+
+
+def _fits_tight_layout(fig, slack: float = 0.12) -> list[str]:
+    """What is wrong with `fig`'s fixed layout against the one `Figure.tight_layout` gives it from matplotlib's
+    default layout (as the figures were laid out before): an axes (in inches) reaching past tight_layout's box by
+    more than a pixel (text would overlap or be cut), or leaving more than `slack` [in] of it unused."""
+    import matplotlib as mpl
+    w, h = fig.get_size_inches()
+    fixed = [ax.get_position().extents * (w, h, w, h) for ax in fig.axes]
+    fig.subplots_adjust(**{k: mpl.rcParams[f"figure.subplot.{k}"]
+                           for k in ("left", "right", "bottom", "top", "wspace", "hspace")})
+    fig.tight_layout()
+    tight = [ax.get_position().extents * (w, h, w, h) for ax in fig.axes]
+    pixel = 1 / fig.dpi
+    problems = []
+    for i, (f, t) in enumerate(zip(fixed, tight)):
+        over = np.r_[t[:2] - f[:2], f[2:] - t[2:]]                    # > 0: the fixed axes reaches past tight's
+        if over.max() > pixel or -over.min() > slack:
+            problems.append(f"axes {i}: fixed {np.round(f, 3)} in vs tight_layout {np.round(t, 3)} in")
+    return problems
+
+
+@pytest.mark.parametrize("nm", [1e-2, 1.0, 1e3])
+def test_the_spectrum_s_fixed_layout_is_tight_layout_s(nm):
+    """Spectra whose decades run from 10^-8 to 10^3 nm (the y labels' widths: exponents of one digit, which every
+    run's spectra have): `SPECTRUM_LAYOUT` holds the text as tight_layout would."""
+    from piezo_smc.compare.report.figures import _pyplot, _spectrum
+    t = np.arange(0, 1.0, 1e-5)
+    rng = np.random.default_rng(2)
+    errors = {r: (t, nm * 1e-9 * (np.sin(2 * np.pi * 7 * t) + 10 ** k * rng.normal(size=t.size)))
+              for k, r in enumerate(REALIZATION_COLOURS, -3)}
+    fig = _spectrum(errors, "yannier-fig11: error amplitude spectrum of each realization (the captures' draw)")
+    problems = _fits_tight_layout(fig)
+    _pyplot().close(fig)
+    assert not problems, problems
+
+
+def test_the_frequency_figures_fixed_layouts_are_tight_layout_s():
+    """On the frozen designs' curves (what the run draws; the ngspice points left out: they sit inside the axes)
+    and a step of the run's height with 45 % overshoot: each `LAYOUTS` holds the text as tight_layout would."""
+    from piezo_smc.compare.report import frequency as words
+    from piezo_smc.compare.report.figures import _pyplot
+    from piezo_smc.compare.run import frequency as fr
+    from piezo_smc.laws.design_rule import DesignRule
+    _, curves = fr._frequency_domain()
+    names, rule = (fr.CIRCUIT_DESIGN, fr.DSP_DESIGN), DesignRule()
+    t = np.linspace(0.0, fr.STEP_RUN, 25001)
+    rise = np.clip(t - fr.STEP_AT, 0, None)
+    steps = {r: (t, fr.STEP_HEIGHT * (1 - np.exp(-rise / tau) * np.cos(rise / tau)) * (t >= fr.STEP_AT))
+             for r, tau in (("ideal", 1e-3), ("analog", 1.2e-3), ("dsp", 2e-3))}
+    figures = {"bode": words._bode(curves, {}, names, (1 / rule.gain_headroom, rule.gain_headroom)),
+               "nyquist": words._nyquist(curves, names, rule.max_sensitivity),
+               "sensitivity": words._sensitivity(curves, names, rule.max_sensitivity),
+               "step": words._step(steps, fr.STEP_HEIGHT, fr.STEP_AT)}
+    problems = {kind: _fits_tight_layout(fig) for kind, fig in figures.items()}
+    for fig in figures.values():
+        _pyplot().close(fig)
+    assert not any(problems.values()), problems

@@ -272,11 +272,14 @@ def peak_envelope(f: np.ndarray, a: np.ndarray, per_decade: int = SPECTRUM_POINT
 #: The error spectra's frequency axis [Hz]: the evaluated window's 1 Hz resolution up to 25 kHz (half the
 #: 50 kHz of the traces' 10 us grid would be the end; the DSP's own Nyquist, 5 kHz, sits inside).
 SPECTRUM_HZ = (1.0, 25e3)
+#: The spectra's layout (`Figure.subplots_adjust`): `Figure.tight_layout`'s at `DPI`, the same for every
+#: spectrum (fixed axis, labels and font sizes; only the decades' 10^k labels change), which
+#: `tests/test_report_figures.py` holds it to; tight_layout measured the text on every draw.
+SPECTRUM_LAYOUT = {"left": 0.1102, "right": 0.9786, "bottom": 0.1708, "top": 0.9003}
 
 
-def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str, path: Path) -> Path:
-    """The error's amplitude spectrum (`error_spectrum`) of each realization on one log-log axis, in its
-    `REALIZATION_COLOURS` colour; `errors`: realization -> (time [s], error [m]) over the evaluated window."""
+def _spectrum(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str):
+    """`spectrum_figure`'s figure, laid out (`SPECTRUM_LAYOUT`), not written."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.4), dpi=DPI)
     for name, (t, e) in errors.items():
@@ -293,8 +296,15 @@ def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))      # decades as 1, 10, 100, never 10^2
     ax.legend(fontsize=8)
     _light_minor_ticks(fig)
-    fig.tight_layout()
-    return _save(fig, path)
+    fig.subplots_adjust(**SPECTRUM_LAYOUT)
+    return fig
+
+
+def spectrum_figure(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str, path: Path) -> Path:
+    """The error's amplitude spectrum (`error_spectrum`) of each realization on one log-log axis, in its
+    `REALIZATION_COLOURS` colour; `errors`: realization -> (time [s], error [m]) over the evaluated window;
+    written into `path` (`_save`)."""
+    return _save(_spectrum(errors, title), path)
 
 
 def _zero_marker(marker, level: float, channel: str) -> None:

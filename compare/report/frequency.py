@@ -20,11 +20,17 @@ from piezo_smc.compare.report.tables import md_table, nm, pct
 #: Line colours of the two hysteresis brackets (a = 0, a = A) and style of the rule's gain band.
 BRACKET_COLOURS = ("#1f77b4", "#ff7f0e")
 BAND_ALPHA = 0.18
+#: Each figure's layout (`Figure.subplots_adjust`): what `Figure.tight_layout` gives the frozen designs' curves at
+#: `DPI` (its text is of fixed size and known ranges; tight_layout measured it on every draw, a fifth of a figure's
+#: cost); `tests/test_report_figures.py` holds these to tight_layout's.
+LAYOUTS = {"bode": {"left": 0.0752, "right": 0.9340, "bottom": 0.0818, "top": 0.9556, "wspace": 0.175, "hspace": 0.076},
+           "nyquist": {"left": 0.0577, "right": 0.9834, "bottom": 0.1161, "top": 0.9343, "wspace": 0.055},
+           "sensitivity": {"left": 0.0670, "right": 0.9752, "bottom": 0.1513, "top": 0.9179, "wspace": 0.082},
+           "step": {"left": 0.0647, "right": 0.9768, "bottom": 0.1451, "top": 0.9179, "wspace": 0.040}}
 
 
-def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band: tuple[float, float],
-                path: Path) -> Path:
-    """|L| [dB] and arg L [deg] of the two designs `names` (columns), both brackets, the band shaded."""
+def _bode(designs: dict[str, dict], ac: dict, names: tuple[str, str], band: tuple[float, float]):
+    """`bode_figure`'s figure, laid out (`LAYOUTS`), not written."""
     plt = _pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.4), sharex=True, sharey="row", dpi=DPI)
     for col, name in enumerate(names):
@@ -66,12 +72,19 @@ def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band
         a_.set_xlim(1.0, 1e6)
     ax[0, 0].set_ylim(-60, 100)
     _light_minor_ticks(fig)
-    fig.tight_layout()
-    return _save(fig, path)
+    fig.subplots_adjust(**LAYOUTS["bode"])
+    return fig
 
 
-def nyquist_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
-    """L in the complex plane near -1, both brackets, and the circle |1 + L| = 1 / M_s of the rule's bound."""
+def bode_figure(designs: dict[str, dict], ac: dict, names: tuple[str, str], band: tuple[float, float],
+                path: Path) -> Path:
+    """|L| [dB] and arg L [deg] of the two designs `names` (columns), both brackets, the band shaded.
+    Written into `path` (`_save`)."""
+    return _save(_bode(designs, ac, names, band), path)
+
+
+def _nyquist(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float):
+    """`nyquist_figure`'s figure, laid out (`LAYOUTS`), not written."""
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(11, 5), sharex=True, sharey=True, dpi=DPI)
     for col, name in enumerate(names):
@@ -93,12 +106,18 @@ def nyquist_figure(designs: dict[str, dict], names: tuple[str, str], max_sensiti
     ax[0].set_ylabel("Im L")
     ax[0].set_xlim(-3, 2)
     ax[0].set_ylim(-3, 2)
-    fig.tight_layout()
-    return _save(fig, path)
+    fig.subplots_adjust(**LAYOUTS["nyquist"])
+    return fig
 
 
-def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
-    """|S| and |T| [dB] of the two designs, both brackets, the M_s bound dashed."""
+def nyquist_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
+    """L in the complex plane near -1, both brackets, and the circle |1 + L| = 1 / M_s of the rule's bound.
+    Written into `path` (`_save`)."""
+    return _save(_nyquist(designs, names, max_sensitivity), path)
+
+
+def _sensitivity(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float):
+    """`sensitivity_figure`'s figure, laid out (`LAYOUTS`), not written."""
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True, dpi=DPI)
     for col, name in enumerate(names):
@@ -116,12 +135,18 @@ def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sen
     ax[0].set_ylabel("[dB]")
     ax[0].set_ylim(-60, 12)
     _light_minor_ticks(fig)
-    fig.tight_layout()
-    return _save(fig, path)
+    fig.subplots_adjust(**LAYOUTS["sensitivity"])
+    return fig
 
 
-def step_figure(traces: dict[str, tuple], height: float, at: float, path: Path) -> Path:
-    """The step responses x(t) [nm] of every realization on one axis, with the 1 % band."""
+def sensitivity_figure(designs: dict[str, dict], names: tuple[str, str], max_sensitivity: float, path: Path) -> Path:
+    """|S| and |T| [dB] of the two designs, both brackets, the M_s bound dashed; written into `path`
+    (`_save`)."""
+    return _save(_sensitivity(designs, names, max_sensitivity), path)
+
+
+def _step(traces: dict[str, tuple], height: float, at: float):
+    """`step_figure`'s figure, laid out (`LAYOUTS`), not written."""
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(11, 4), sharey=True, dpi=DPI)
     for name, (t, x) in traces.items():
@@ -136,8 +161,14 @@ def step_figure(traces: dict[str, tuple], height: float, at: float, path: Path) 
         a_.grid(True, alpha=0.3)
     ax[0].set_ylabel("stage position x [nm]")
     ax[0].legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, path)
+    fig.subplots_adjust(**LAYOUTS["step"])
+    return fig
+
+
+def step_figure(traces: dict[str, tuple], height: float, at: float, path: Path) -> Path:
+    """The step responses x(t) [nm] of every realization on one axis, with the 1 % band; written into
+    `path` (`_save`)."""
+    return _save(_step(traces, height, at), path)
 
 
 def _ms(v) -> str:
