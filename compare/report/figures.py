@@ -343,19 +343,7 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     fig, axes = plt.subplots(max(1, len(shown)), 1, squeeze=False, figsize=(9, height), dpi=DPI,
                              gridspec_kw={"height_ratios": [len(b) + 0.9 for _, _, b in shown] or [1]})
     for ax, (i, label, bars) in zip(axes[:, 0], shown):
-        base = None if baseline is None else groups[baseline][i]
-        def paint(name, value):
-            if base is None:
-                return colour[name]
-            if name == baseline:
-                return BUDGET_COLOURS["as built"]
-            return BUDGET_COLOURS["lower" if value < base else "higher"]
-        y = np.arange(len(bars))
-        drawn = ax.barh(y, [v for _, v in bars], height=0.75, color=[paint(n, v) for n, v in bars])
-        ax.bar_label(drawn, [_bar_text(v) for _, v in bars], fontsize=8, padding=3)
-        if base is not None:
-            ax.axvline(base, color=BUDGET_COLOURS["as built"], ls="--", lw=1)
-        ax.set_yticks(y, [n for n, _ in bars], fontsize=8)
+        ax.set_yticks(np.arange(len(bars)), [n for n, _ in bars], fontsize=8)
         ax.set_ylim(len(bars) - 0.4, -0.6)
         ax.set_xlim(0, 1.18 * max(v for _, v in bars))       # room for the value labels
         ax.set_title(label, loc="left", fontsize=9, fontweight="bold")
@@ -371,7 +359,19 @@ def bar_chart(labels: list[str], groups: dict[str, list[float | None]], title: s
     for k, note in enumerate(notes):
         fig.text(0.01, 0.005 + 0.022 * k * 9 / height, note, fontsize=8,
                  color="#a00000" if note.startswith("not drawn") else "#333333")
-    fig.tight_layout(rect=(0, 0.035 * len(notes) * 4 / height, 1, 1))
+    fig.tight_layout(rect=(0, 0.035 * len(notes) * 4 / height, 1, 1))   # before the bars: inside their axes,
+    for ax, (i, label, bars) in zip(axes[:, 0], shown):                  # they would only cost it time
+        base = None if baseline is None else groups[baseline][i]
+        def paint(name, value):
+            if base is None:
+                return colour[name]
+            if name == baseline:
+                return BUDGET_COLOURS["as built"]
+            return BUDGET_COLOURS["lower" if value < base else "higher"]
+        drawn = ax.barh(np.arange(len(bars)), [v for _, v in bars], height=0.75, color=[paint(n, v) for n, v in bars])
+        ax.bar_label(drawn, [_bar_text(v) for _, v in bars], fontsize=8, padding=3)
+        if base is not None:
+            ax.axvline(base, color=BUDGET_COLOURS["as built"], ls="--", lw=1)
     return _save(fig, path)
 
 
