@@ -214,3 +214,22 @@ def test_the_frequency_figures_fixed_layouts_are_tight_layout_s():
     for fig in figures.values():
         _pyplot().close(fig)
     assert not any(problems.values()), problems
+
+
+def test_light_minor_ticks_draw_matplotlib_s_pixels(tmp_path):
+    """A log-log axis with a minor grid (two decades and a half on x, four on y): its minor ticks as
+    `_light_minor_ticks` draws them give the PNG matplotlib's own ticks give, byte for byte."""
+    from piezo_smc.compare.report.figures import DPI, _light_minor_ticks, _pyplot, _save
+    plt = _pyplot()
+    paths = []
+    for light in (False, True):
+        fig, ax = plt.subplots(figsize=(4, 3), dpi=DPI)
+        ax.loglog([3, 700], [0.02, 300], color="#d62728")
+        ax.set_xlim(2, 900)
+        ax.grid(True, which="both", alpha=0.3)
+        if light:
+            _light_minor_ticks(fig)
+            assert not ax.xaxis.get_minorticklocs().size                # matplotlib's minor ticks are gone
+        fig.subplots_adjust(left=0.15, bottom=0.15)
+        paths.append(_save(fig, tmp_path / f"{light}.png"))
+    assert paths[0].read_bytes() == paths[1].read_bytes()

@@ -83,8 +83,8 @@ def _write(fig, path: Path) -> Path:
 def _light_minor_ticks(fig) -> None:
     """The minor ticks of `fig`'s log axes drawn as two artists per axis (their grid lines, where the axis has a
     minor grid, and their tick marks), not as matplotlib's per-tick artists (five each, most of a log figure's
-    cost; the same pixels). Call once the view limits are final; a figure whose minor ticks carry labels (an
-    axis of under a decade) keeps them."""
+    cost; the same pixels for outward ticks below and left, matplotlib's default). Call once the view limits are
+    final; a figure whose minor ticks carry labels (an axis of under a decade) keeps matplotlib's."""
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
     from matplotlib.markers import TICKDOWN, TICKLEFT
@@ -113,9 +113,9 @@ def _light_minor_ticks(fig) -> None:
         ax.add_line(Line2D(locs if name == "x" else np.zeros(len(locs)), np.zeros(len(locs)) if name == "x" else locs,
                            transform=transform, linestyle="none", clip_on=False, zorder=1.5,
                            marker=TICKDOWN if name == "x" else TICKLEFT,
-                           markersize=mpl.rcParams[f"{name}tick.minor.size"],
-                           markeredgewidth=mpl.rcParams[f"{name}tick.minor.width"],
-                           color=mpl.rcParams[f"{name}tick.color"]))
+                           markersize=tick.get("size", mpl.rcParams[f"{name}tick.minor.size"]),
+                           markeredgewidth=tick.get("width", mpl.rcParams[f"{name}tick.minor.width"]),
+                           color=tick.get("color", mpl.rcParams[f"{name}tick.color"])))
     for ax, axis, name, locs in drawn:
         axis.set_minor_locator(NullLocator())
 
