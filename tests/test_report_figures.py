@@ -233,3 +233,14 @@ def test_light_minor_ticks_draw_matplotlib_s_pixels(tmp_path):
         fig.subplots_adjust(left=0.15, bottom=0.15)
         paths.append(_save(fig, tmp_path / f"{light}.png"))
     assert paths[0].read_bytes() == paths[1].read_bytes()
+
+
+def test_the_spectrum_figure_keeps_the_references_fundamental():
+    """A run's window of 100001 points at 10 us has bins at k x 0.99999 Hz: the drawn curve starts at the first,
+    where a 1 Hz reference's error sits, not at the second (1.99998 Hz) that a ">= 1 Hz" cut would leave."""
+    from piezo_smc.compare.report.figures import _pyplot, _spectrum
+    t = np.arange(100001) * 1e-5
+    fig = _spectrum({"ideal": (t, 40e-9 * np.sin(2 * np.pi * t / (t.size * 1e-5)))}, "spectra")
+    f = fig.axes[0].lines[0].get_xdata()
+    _pyplot().close(fig)
+    assert f[0] == pytest.approx(1 / (t.size * 1e-5), rel=1e-9)

@@ -286,7 +286,7 @@ def _spectrum(errors: dict[str, tuple[np.ndarray, np.ndarray]], title: str):
     fig, ax = plt.subplots(figsize=(7, 3.4), dpi=DPI)
     for name, (t, e) in errors.items():
         f, a = error_spectrum(t, e)
-        keep = (f >= SPECTRUM_HZ[0]) & (f <= SPECTRUM_HZ[1])
+        keep = (f > 0) & (f <= SPECTRUM_HZ[1])          # from the first bin: 1/window = 0.99999 Hz, the 1 Hz fundamental
         f, a = peak_envelope(f[keep], a[keep])
         ax.loglog(f, a * 1e9, color=_realization_colour(name), lw=0.9, label=name)
     ax.set_xlim(*SPECTRUM_HZ)
