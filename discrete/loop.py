@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 import time as _time
 from functools import lru_cache
-from typing import Callable
+from typing import Callable, Sequence
 
 import numba
 import numpy as np
@@ -46,13 +46,13 @@ from piezo_smc.discrete.codegen import LawTarget, dac_code_stats, describe_gains
 from piezo_smc.discrete.converters import ADC, DAC, Converter, packed, quantize
 from piezo_smc.discrete.law import check_delay, check_method, check_rate, discrete_law
 from piezo_smc.discrete.platform import DEFAULT_DELAY
-from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, TrackingResult, output_grid, required_design, run_info,
-                                   sampled)
+from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, Summary, TrackingResult, output_grid, required_design,
+                                   run_info, sampled, summary)
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.support.config import ParameterError
 from piezo_smc.support.kernels import rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
-                                  plant_rhs)
+                                  plant_rhs, unseeded)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
@@ -338,76 +338,125 @@ def simulate_dsp(reference: Reference, duration: float, plant: PlantParams = Pla
 def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law,
          load=None, observer=True, firmware=False):
     """`simulate_dsp`'s result and the Python law's per-sample ``adc`` and ``dac`` codes and ``x_ref`` [m]."""
-    T = check_rate(sample_rate)
-    check_method(method)
-    delay = check_delay(delay)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
-    if integrator not in INTEGRATORS:
-        raise ParameterError(f"integrator: must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
-    if plant_step is None:
-        plant_step = DEFAULT_PLANT_STEP[integrator]
-    if not (isinstance(plant_step, (int, float)) and math.isfinite(plant_step) and plant_step > 0):
-        raise ParameterError(f"plant_step: must be a number > 0 [s], got {plant_step!r}")
-    for name, conv in (("adc", adc), ("dac", dac)):
-        if conv is not None and not isinstance(conv, Converter):
-            raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
-    if law not in LAWS:
-        raise ParameterError(f"law: must be one of {', '.join(LAWS)}, got {law!r}")
-    if not observer and law != "python":
-        raise ParameterError(f"law: the observer-off law runs as the Python law only, got {law!r}")
-    if firmware and (adc is None or dac is None):
-        raise ParameterError("firmware: the firmware law reads and writes converter codes; give both converters")
-    if firmware and not observer:
-        raise ParameterError("firmware: the firmware law always runs its observer; observer=False takes the paper's law")
-    g = design(plant, spec)
-    substeps, aligned = plant_substeps(T, plant_step)
-    h = T / substeps
-    n_samples = max(1, math.ceil(duration / T * (1 - 1e-12)))
-    n_total = round(duration / h) if aligned else n_samples * substeps
-    out_every = round(OUTPUT_STEP / h) if aligned else 1
-    n_delay = int(math.floor(delay + 1e-12))
-    switch = min(substeps, round((delay - n_delay) * substeps))
-    xd = sampled(reference, n_samples, T)
-    noise = noise_sequence(plant.sensor, n_samples * T + T)
-    A, B, C, D = _law_matrices(g, T, method, observer)
-    Phi, Gam, e_a = exact_maps(plant, h)
-    if load is None:
-        f_sub, Gf = np.zeros(0), np.zeros(4)
-    else:
-        f_sub, Gf = np.asarray(load((np.arange(n_samples * substeps) + 0.5) * h), float), load_column(plant, h)
-    fw = fw_law.packed(fw_law.coefficients(g, T, method, adc, dac, plant.sensor.sensitivity)) if firmware \
-        else np.empty(0)
-    nc = len(fw_law.STATE) if firmware else A.shape[0]
-    args = (plant.packed(), A, B, C, D, xd, noise, NOISE_RATE, T, substeps, n_samples, n_total,
-            out_every, packed(adc), packed(dac), plant.sensor.sensitivity, n_delay, switch,
-            integrator == "exact", Phi, Gam, e_a, f_sub, Gf, fw)
+    loop = _Loop(reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator, law,
+                 load, observer, firmware)
+    args = loop.args(plant)
     start = _time.perf_counter()
-    rec, adc_codes, dac_codes = _python_law_run(reference, args, nc)
+    rec, adc_codes, dac_codes = _python_law_run(reference, args, loop.nc)
     wall = _time.perf_counter() - start
-    n_out = int(math.floor(duration / OUTPUT_STEP * (1 + 1e-12))) + 1
-    t = output_grid(n_out)
+    t = output_grid(loop.n_out)
     extra, signals = {}, {}
     if law != "python":
+        g, T = loop.gains, loop.T
         c = c_law(g, T, method, LAWS[law], adc, dac, plant.sensor.sensitivity, firmware)
-        python = _traces(rec, t, h, aligned)
+        python = _traces(rec, t, loop.h, loop.aligned)
         c.reset()
         start = _time.perf_counter()
-        rec, c_adc, c_dac = _whole_run(args, nc, c.step)
+        rec, c_adc, c_dac = _whole_run(args, loop.nc, c.step)
         wall = _time.perf_counter() - start
         extra["law_check"] = {"closed_loop": dac_code_stats(c_dac, dac_codes),
-                              "replay": dac_code_stats(c.replay(adc_codes, xd), dac_codes)}
+                              "replay": dac_code_stats(c.replay(adc_codes, loop.xd), dac_codes)}
         signals["python_measured"] = python[1]
-    x, xm, u = _traces(rec, t, h, aligned)
-    solver = f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us (numba {numba.__version__})"
+    x, xm, u = _traces(rec, t, loop.h, loop.aligned)
     result = TrackingResult(
         time=t[:len(x)], reference=sampled(reference, len(x), OUTPUT_STEP), position=x, measured=xm,
         control=u, signals=signals, units={"python_measured": "m"} if signals else {},
-        info=run_info("dsp", plant, spec, g, solver, ("numba", "control")),
-        metadata={
-            "law": law, **({"firmware": True} if firmware else {}), **extra,
-            "realization": "dsp",
-            "solver": solver,
+        info=run_info("dsp", plant, spec, loop.gains, loop.solver, ("numba", "control")),
+        metadata=loop.metadata(wall, extra))
+    return result, {"adc": adc_codes, "x_ref": loop.xd, "dac": dac_codes}
+
+
+def dsp_summaries(reference: Reference, duration: float, plants: Sequence[PlantParams], spec: DesignSpec,
+                  startup: float, *, sample_rate: float = 10e3, method: str = "euler",
+                  adc: Converter | None = _DEFAULT_ADC, dac: Converter | None = _DEFAULT_DAC,
+                  delay: float = DEFAULT_DELAY, plant_step: float | None = None, integrator: str = "exact",
+                  law: str = "python", load: Reference | None = None, observer: bool = True,
+                  firmware: bool = False) -> list[Summary]:
+    """`simulate_dsp`'s runs on each of `plants` (an ensemble's: the same loop, another noise seed each) as
+    `Summary`s over the window from `startup` [s] on, without their traces: the loop set up once, each plant's
+    run and its metrics in compiled code (`laws.result.summary`), the numbers of `simulate_dsp`'s traces to the
+    bit. The arguments as `simulate_dsp`'s, the Python `law` only (a C law's check needs its traces); the plants
+    differ in their sensor noise only."""
+    if law != "python":
+        raise ParameterError(f"law: dsp_summaries runs the Python law only, got {law!r}")
+    out = []
+    loop, same = None, None
+    for plant in plants:
+        if loop is None or unseeded(plant) != same:
+            same = unseeded(plant)
+            loop = _Loop(reference, duration, plant, required_design(spec, "dsp_summaries"), sample_rate, method, adc,
+                         dac, delay, plant_step, integrator, law, load, observer, firmware)
+            ref = sampled(reference, loop.n_out, OUTPUT_STEP)
+            work = np.empty(loop.n_out)
+        start = _time.perf_counter()
+        rec = _python_law_run(reference, loop.args(plant), loop.nc)[0]
+        wall = _time.perf_counter() - start
+        t = output_grid(loop.n_out)
+        if loop.aligned:
+            rec = rec[:t.size]
+            x, xm, u = rec[:, 0], rec[:, 1], rec[:, 2]
+        else:
+            x, xm, u = _traces(rec, t, loop.h, loop.aligned)
+        out.append(summary(t[:len(x)], ref[:len(x)], xm, x, u, startup, loop.metadata(wall, {}), work))
+    return out
+
+
+class _Loop:
+    """One DSP loop (`simulate_dsp`'s arguments but the sensor noise), checked and set up once for the runs on
+    any noise seed (`args`)."""
+
+    def __init__(self, reference, duration, plant, spec, sample_rate, method, adc, dac, delay, plant_step, integrator,
+                 law, load, observer, firmware):
+        T = check_rate(sample_rate)
+        check_method(method)
+        delay = check_delay(delay)
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        if integrator not in INTEGRATORS:
+            raise ParameterError(f"integrator: must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+        if plant_step is None:
+            plant_step = DEFAULT_PLANT_STEP[integrator]
+        if not (isinstance(plant_step, (int, float)) and math.isfinite(plant_step) and plant_step > 0):
+            raise ParameterError(f"plant_step: must be a number > 0 [s], got {plant_step!r}")
+        for name, conv in (("adc", adc), ("dac", dac)):
+            if conv is not None and not isinstance(conv, Converter):
+                raise ParameterError(f"{name}: must be a discrete.converters.Converter or None, got {conv!r}")
+        if law not in LAWS:
+            raise ParameterError(f"law: must be one of {', '.join(LAWS)}, got {law!r}")
+        if not observer and law != "python":
+            raise ParameterError(f"law: the observer-off law runs as the Python law only, got {law!r}")
+        if firmware and (adc is None or dac is None):
+            raise ParameterError("firmware: the firmware law reads and writes converter codes; give both converters")
+        if firmware and not observer:
+            raise ParameterError("firmware: the firmware law always runs its observer; observer=False takes the paper's law")
+        self.gains = g = design(plant, spec)
+        substeps, self.aligned = plant_substeps(T, plant_step)
+        h = T / substeps
+        self.T, self.h = T, h
+        n_samples = max(1, math.ceil(duration / T * (1 - 1e-12)))
+        n_total = round(duration / h) if self.aligned else n_samples * substeps
+        out_every = round(OUTPUT_STEP / h) if self.aligned else 1
+        n_delay = int(math.floor(delay + 1e-12))
+        switch = min(substeps, round((delay - n_delay) * substeps))
+        self.xd = xd = sampled(reference, n_samples, T)
+        self.noise_duration = n_samples * T + T
+        A, B, C, D = _law_matrices(g, T, method, observer)
+        Phi, Gam, e_a = exact_maps(plant, h)
+        if load is None:
+            f_sub, Gf = np.zeros(0), np.zeros(4)
+        else:
+            f_sub, Gf = np.asarray(load((np.arange(n_samples * substeps) + 0.5) * h), float), load_column(plant, h)
+        fw = fw_law.packed(fw_law.coefficients(g, T, method, adc, dac, plant.sensor.sensitivity)) if firmware \
+            else np.empty(0)
+        self.nc = len(fw_law.STATE) if firmware else A.shape[0]
+        # the noise's place (index 6) is filled in per run (`args`)
+        self._args = (plant.packed(), A, B, C, D, xd, None, NOISE_RATE, T, substeps, n_samples, n_total,
+                      out_every, packed(adc), packed(dac), plant.sensor.sensitivity, n_delay, switch,
+                      integrator == "exact", Phi, Gam, e_a, f_sub, Gf, fw)
+        self.n_out = int(math.floor(duration / OUTPUT_STEP * (1 + 1e-12))) + 1
+        self.solver = f"sampled-data loop, plant {_SOLVER[integrator]} {h * 1e6:.4g} us (numba {numba.__version__})"
+        self._metadata = {
+            "law": law, **({"firmware": True} if firmware else {}), "realization": "dsp", "solver": self.solver,
             "sample_rate_hz": float(sample_rate), "method": method,
             "delay_samples": n_delay + switch / substeps,          # the switch falls on a plant sub-step
             "gains": g.__dict__.copy(),
@@ -415,11 +464,23 @@ def _run(reference, duration, plant, spec, sample_rate, method, adc, dac, delay,
             "adc_bits": None if adc is None else adc.bits, "dac_bits": None if dac is None else dac.bits,
             "adc": None if adc is None else adc.__dict__.copy(), "dac": None if dac is None else dac.__dict__.copy(),
             "plant_step_s": h, "substeps": substeps,
-            "output_grid": "sub-steps on the grid" if aligned else "interpolated",
-            "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else float("inf"),
-            **({} if load is None and observer else {"load": repr(load), "observer": observer}),
-        })
-    return result, {"adc": adc_codes, "x_ref": xd, "dac": dac_codes}
+            "output_grid": "sub-steps on the grid" if self.aligned else "interpolated",
+            "wall_s": None, "real_time_factor": None,
+            **({} if load is None and observer else {"load": repr(load), "observer": observer})}
+        self.duration = duration
+
+    def args(self, plant: PlantParams) -> tuple:
+        """The kernel's arguments (`_simulate`'s up to `c_step`) for the run on `plant`'s sensor noise."""
+        noise = noise_sequence(plant.sensor, self.noise_duration)
+        return self._args[:6] + (noise,) + self._args[7:]
+
+    def metadata(self, wall: float, extra: dict) -> dict:
+        """A run's `TrackingResult.metadata`: `extra` (a C law's check) after the law's name, `wall` [s] the
+        kernel's time."""
+        m = self._metadata
+        head = {"law": m["law"], **({"firmware": True} if "firmware" in m else {})}
+        return {**head, **extra, **{k: v for k, v in m.items() if k not in head},
+                "wall_s": wall, "real_time_factor": self.duration / wall if wall > 0 else float("inf")}
 
 
 def _arrays(args, nc: int) -> tuple[np.ndarray, ...]:

@@ -23,17 +23,17 @@ from __future__ import annotations
 import math
 import time as _time
 from functools import lru_cache
-from typing import Callable
+from typing import Callable, Sequence
 
 import numba
 import numpy as np
 
-from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, TrackingResult, output_grid, required_design, run_info,
-                                   sampled)
+from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, Summary, TrackingResult, output_grid, required_design,
+                                   run_info, sampled, summary)
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, blocks, controller, design, without_observer
 from piezo_smc.support.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
-                                  plant_rhs)
+                                  plant_rhs, unseeded)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 #: The ideal loop's RK4 step [s] (a `loop_delay` is a whole number of it).
@@ -169,35 +169,74 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
     F_ext [N] on the stage (Eq. 10; None: none), sampled at the RK4 nodes; `observer` False runs the law
     without its disturbance observer (`laws.smc_dob.without_observer`: the estimate u_hat is 0).
     """
-    spec = required_design(spec, "simulate_ideal")
-    if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
-    out_every = round(OUTPUT_STEP / step)
-    if out_every < 1 or not math.isclose(out_every * step, OUTPUT_STEP, rel_tol=1e-9):
-        raise ValueError(f"step {step!r} s must divide the output step {OUTPUT_STEP} s")
-    delay_steps = round(loop_delay / step)
-    if not (math.isfinite(loop_delay) and loop_delay >= 0) or not math.isclose(delay_steps * step, loop_delay,
-                                                                                  rel_tol=1e-9, abs_tol=1e-15):
-        raise ValueError(f"loop_delay {loop_delay!r} s must be >= 0 and a whole number of {step!r} s steps")
-    gains = design(plant, spec) if gains is None else gains
-    n_steps = round(duration / step)
-    xd_half = sampled(reference, 2 * n_steps + 1, step / 2)
-    f_half = np.zeros(2 * n_steps + 1) if load is None else sampled(load, 2 * n_steps + 1, step / 2)
-    noise = noise_sequence(plant.sensor, duration + step)
-    A, B, C, D = _law_matrices(gains, observer)
-    p = plant.packed()
-    args = (A, B, C, D, p, xd_half, f_half, noise, NOISE_RATE, step, n_steps, out_every, delay_steps)
-    start = _time.perf_counter()
-    quiet = noise_free_steps(noise, step, n_steps)     # the start-up's steps
-    s, rec, u_hist = _start_up(reference, gains, p, args, quiet, load, observer)
-    r = _simulate(s, *args, quiet, n_steps + 1, rec, u_hist)
-    wall = _time.perf_counter() - start
-    rec = rec[:r]
+    loop = _Loop(reference, duration, plant, required_design(spec, "simulate_ideal"), gains, step, loop_delay, load,
+                 observer)
+    rec, wall = loop.run(plant)
     t = output_grid(rec.shape[0])
-    solver = f"fixed-step RK4 (numba {numba.__version__})"
     return TrackingResult(
         time=t, reference=rec[:, 3], position=rec[:, 0], measured=rec[:, 1], control=rec[:, 2],
-        metadata={"realization": "ideal", "solver": solver,
-                  "step_s": step, "loop_delay_s": loop_delay, "wall_s": wall, "gains": gains.__dict__.copy(),
-                  **({} if load is None and observer else {"load": repr(load), "observer": observer})},
-        info=run_info("ideal", plant, spec, gains, solver, ("numba",)))
+        metadata=loop.metadata(wall), info=run_info("ideal", plant, loop.spec, loop.gains, loop.solver, ("numba",)))
+
+
+def ideal_summaries(reference: Reference, duration: float, plants: Sequence[PlantParams], spec: DesignSpec,
+                    startup: float, gains: SmcDobGains | None = None, step: float = IDEAL_STEP,
+                    loop_delay: float = 0.0, load: Reference | None = None, observer: bool = True) -> list[Summary]:
+    """`simulate_ideal`'s runs on each of `plants` (an ensemble's: the same loop, another noise seed each) as
+    `Summary`s over the window from `startup` [s] on, without their traces: the loop set up once, each plant's
+    run and its metrics in compiled code (`laws.result.summary`), the numbers of `simulate_ideal`'s traces to the
+    bit. The arguments as `simulate_ideal`'s; the plants differ in their sensor noise only."""
+    out = []
+    loop, same = None, None
+    for plant in plants:
+        if loop is None or unseeded(plant) != same:
+            same = unseeded(plant)
+            loop = _Loop(reference, duration, plant, required_design(spec, "ideal_summaries"), gains, step,
+                         loop_delay, load, observer)
+        rec, wall = loop.run(plant)
+        t = output_grid(rec.shape[0])
+        out.append(summary(t, rec[:, 3], rec[:, 1], rec[:, 0], rec[:, 2], startup, loop.metadata(wall), loop.work))
+    return out
+
+
+class _Loop:
+    """One ideal loop (reference, duration, plant's dynamics, design, step, delay, load, observer) set up once
+    for the runs on any sensor noise (`run`)."""
+
+    def __init__(self, reference, duration, plant, spec, gains, step, loop_delay, load, observer):
+        if not (duration > 0 and math.isfinite(duration)):
+            raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        out_every = round(OUTPUT_STEP / step)
+        if out_every < 1 or not math.isclose(out_every * step, OUTPUT_STEP, rel_tol=1e-9):
+            raise ValueError(f"step {step!r} s must divide the output step {OUTPUT_STEP} s")
+        delay_steps = round(loop_delay / step)
+        if not (math.isfinite(loop_delay) and loop_delay >= 0) or not math.isclose(
+                delay_steps * step, loop_delay, rel_tol=1e-9, abs_tol=1e-15):
+            raise ValueError(f"loop_delay {loop_delay!r} s must be >= 0 and a whole number of {step!r} s steps")
+        self.reference, self.duration, self.spec, self.load, self.observer = reference, duration, spec, load, observer
+        self.step, self.loop_delay = step, loop_delay
+        self.gains = design(plant, spec) if gains is None else gains
+        self.n_steps = n_steps = round(duration / step)
+        xd_half = sampled(reference, 2 * n_steps + 1, step / 2)
+        f_half = np.zeros(2 * n_steps + 1) if load is None else sampled(load, 2 * n_steps + 1, step / 2)
+        A, B, C, D = _law_matrices(self.gains, observer)
+        self.p = plant.packed()
+        # the noise's place (index 7) is filled in per run
+        self.args = (A, B, C, D, self.p, xd_half, f_half, None, NOISE_RATE, step, n_steps, out_every, delay_steps)
+        self.solver = f"fixed-step RK4 (numba {numba.__version__})"
+        self.work = np.empty(n_steps // out_every + 1)
+
+    def run(self, plant: PlantParams) -> tuple[np.ndarray, float]:
+        """(records x, xm, u, xd per output step, the kernel's wall time [s]) of the run on `plant`'s noise."""
+        noise = noise_sequence(plant.sensor, self.duration + self.step)
+        args = self.args[:7] + (noise,) + self.args[8:]
+        start = _time.perf_counter()
+        quiet = noise_free_steps(noise, self.step, self.n_steps)     # the start-up's steps
+        s, rec, u_hist = _start_up(self.reference, self.gains, self.p, args, quiet, self.load, self.observer)
+        r = _simulate(s, *args, quiet, self.n_steps + 1, rec, u_hist)
+        return rec[:r], _time.perf_counter() - start
+
+    def metadata(self, wall: float) -> dict:
+        """The runs' `TrackingResult.metadata` (`wall` [s]: the run's kernel time)."""
+        return {"realization": "ideal", "solver": self.solver, "step_s": self.step, "loop_delay_s": self.loop_delay,
+                "wall_s": wall, "gains": self.gains.__dict__.copy(),
+                **({} if self.load is None and self.observer else {"load": repr(self.load), "observer": self.observer})}

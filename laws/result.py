@@ -167,6 +167,145 @@ def tracking_metrics(time: np.ndarray, reference: np.ndarray, error: np.ndarray,
     )
 
 
+@numba.njit(cache=True)
+def _block_sum(a, lo, n):
+    """numpy's pairwise sum of a[lo:lo + n] for n <= 128: 8 running sums (n < 8: one), then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):
+    """The sum of a[lo:lo + n] as numpy's ``add.reduce`` takes it on a contiguous float64 array, so to the bit:
+    its pairwise summation, a range above 128 split in two at a multiple of 8 below its half, each half summed
+    the same way, a range of at most 128 by `_block_sum`. Without recursion (a cached recursive numba function
+    crashed on loading): the tree walked depth first on a stack of (start, length, whether its left half is done,
+    that half's sum)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    los, ns = np.empty(64, np.int64), np.empty(64, np.int64)
+    right, left = np.zeros(64, np.bool_), np.empty(64)
+    los[0], ns[0], sp = lo, n, 1
+    while True:
+        i = sp - 1
+        if ns[i] > 128:                              # descend into the left half
+            half = ns[i] // 2
+            half -= half % 8
+            los[sp], ns[sp], right[sp] = los[i], half, False
+            sp += 1
+            continue
+        val = _block_sum(a, los[i], ns[i])
+        sp -= 1
+        while sp > 0:                                # hand the sum up: a left half's waits for its right half
+            i = sp - 1
+            if not right[i]:
+                left[i], right[i] = val, True
+                half = ns[i] // 2
+                half -= half % 8
+                los[sp], ns[sp], right[sp] = los[i] + half, ns[i] - half, False
+                sp += 1
+                break
+            val = left[i] + val
+            sp -= 1
+        if sp == 0:
+            return val
+
+
+@numba.njit(cache=True)
+def _summary(t, ref, measured, position, control, start, work):
+    """`tracking_metrics` of the measured and the true error (from `start` [s] to the end) and the finiteness
+    check of a run in one pass over its traces, the squared errors into `work` (as long as `t`) for the RMS:
+    (the first non-finite sample's index or -1, `_window`'s tuple of the measured error, the sum of its squares,
+    min and max of the true error)."""
+    bad = -1
+    for i in range(t.shape[0]):
+        if not (math.isfinite(position[i]) and math.isfinite(measured[i]) and math.isfinite(control[i])):
+            bad = i
+            break
+    n, first, last = 0, -1, -1
+    r_lo, r_hi, e_lo, e_hi, e_abs, x_lo, x_hi = np.inf, -np.inf, np.inf, -np.inf, 0.0, np.inf, -np.inf
+    r_nan, e_nan, x_nan = False, False, False
+    for i in range(t.shape[0]):
+        if not t[i] >= start:
+            continue
+        if first < 0:
+            first = i
+        last = i
+        r = ref[i]
+        e = r - measured[i]
+        x = r - position[i]
+        work[n] = e * e
+        n += 1
+        r_nan |= r != r
+        e_nan |= e != e
+        x_nan |= x != x
+        r_lo, r_hi = min(r_lo, r), max(r_hi, r)
+        e_lo, e_hi, e_abs = min(e_lo, e), max(e_hi, e), max(e_abs, abs(e))
+        x_lo, x_hi = min(x_lo, x), max(x_hi, x)
+    nan = np.nan
+    window = (n, first, n == last - first + 1, nan if r_nan else r_lo, nan if r_nan else r_hi,
+              nan if e_nan else e_lo, nan if e_nan else e_hi, nan if e_nan else e_abs)
+    return bad, window, _pairwise_sum(work, 0, n), nan if x_nan else x_lo, nan if x_nan else x_hi
+
+
+@dataclass(frozen=True)
+class Summary:
+    """A run without its traces: what its summary row takes (`compare.run.runner.row`).
+
+    metrics : `Metrics` of the measured error from the window's start on (as `tracking_metrics` gives them)
+    true_error_pp : float  [m] the pp of the true error x_d - x over the same window
+    diverged_at : float or None  [s] the first time with a non-finite position, measurement or control
+    metadata : dict  the realization's settings, as its `TrackingResult.metadata`
+    """
+
+    metrics: Metrics | None
+    true_error_pp: float | None
+    diverged_at: float | None
+    metadata: dict[str, Any]
+
+
+def summary(time: np.ndarray, reference: np.ndarray, measured: np.ndarray, position: np.ndarray,
+            control: np.ndarray, startup: float, metadata: dict[str, Any], work: np.ndarray) -> Summary:
+    """The `Summary` of a run's traces (times [s], x_d, x_meas, x [m], u [V]) over the window from `startup`
+    [s] on: in one compiled pass (`_summary`), the same numbers as `tracking_metrics` of the run's error and
+    true error to the bit (the RMS by numpy's pairwise sum). `work`: scratch of at least len(`time`) floats.
+    A diverged run (a non-finite sample) has no metrics; an empty window is `tracking_metrics`' ValueError."""
+    t = np.asarray(time, dtype=float)
+    bad, window, squares, x_lo, x_hi = _summary(t, reference, measured, position, control, float(startup), work)
+    if bad >= 0:
+        return Summary(None, None, float(t[bad]), metadata)
+    n, _, _, r_lo, r_hi, e_lo, e_hi, e_abs = window
+    if not n:
+        raise ValueError(f"the window from {startup} s leaves no samples (the run covers {t[0]}..{t[-1]} s)")
+    ref_pp, err_pp = float(r_hi - r_lo), float(e_hi - e_lo)
+    metrics = Metrics(reference_pp=ref_pp, error_pp=err_pp,
+                      error_pct=100.0 * err_pp / ref_pp if ref_pp > 0 else float("nan"),
+                      error_rms=float(np.sqrt(squares / n)), error_max_abs=float(e_abs))
+    return Summary(metrics, float(x_hi - x_lo), None, metadata)
+
+
 @lru_cache(maxsize=None)
 def versions(*packages: str) -> dict[str, str]:
     """Python's and each installed distribution's version (``'piezo-smc'``, ``'numpy'``, ...) for `RunInfo`;

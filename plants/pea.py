@@ -144,6 +144,12 @@ class PlantParams:
         return replace(self, stage=replace(self.stage, bw_alpha=0.0, bw_beta=0.0, bw_gamma=0.0))
 
 
+def unseeded(plant: PlantParams) -> PlantParams:
+    """`plant` with its noise seed and onset at 0: what an ensemble's plants (one a seed) share."""
+    from dataclasses import replace
+    return replace(plant, sensor=replace(plant.sensor, noise_seed=0, noise_onset=0.0))
+
+
 def plant_params(mapping: Mapping[str, Any] | None = None) -> PlantParams:
     """Default plant, overridden by a mapping with tables ``stage``, ``amplifier``, ``sensor``."""
     return from_mapping(PlantParams, mapping or {})
@@ -303,8 +309,11 @@ def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RA
                   float(sensor.noise_onset), n, float(rate), bool(smooth))
 
 
-#: Noise tables `noise_sequence` keeps per process (least recently used go first).
-NOISE_CACHE = 8
+#: Noise tables `noise_sequence` keeps per process (least recently used go first): a batch of the run's queue holds
+#: up to 16 seeds of one loop (`compare.run.comparison.BATCH`) and the batches after it mostly the same seeds of
+#: another loop of the same noise (every experiment's DSP loops share one table a seed, the ideal loops another),
+#: so two batches' worth (~75 MB at 2.4 MB a table); 8 rebuilt most tables at every batch.
+NOISE_CACHE = 32
 
 
 @lru_cache(maxsize=NOISE_CACHE)

@@ -69,27 +69,29 @@ def test_the_default_runs_references_fit_the_sampled_memo():
     assert 0 < grids <= SAMPLED_CACHE
 
 
-def test_batches_take_the_runs_in_seed_order():
-    """`_batched`: every ideal or DSP member in exactly one batch of 2..`BATCH` runs of one realization, the
-    batches in seed order and within a seed in the given order (the noise tables and start-ups a worker reuses);
-    the analog runs, the runs that keep traces and a batch of one alone."""
+def test_batches_take_one_loops_seeds_in_seed_order():
+    """`_batched`: every ideal or DSP member in exactly one batch of 2..`BATCH` seeds of one loop (`same_loop`: one
+    ensemble call), ascending; the batches by first seed, then realization, then the given order (the noise
+    tables and start-ups a worker reuses); the analog runs, the runs that keep traces and a batch of one alone."""
+    from piezo_smc.compare.run.runner import same_loop
     fig6, fig7 = EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig7"]
     tasks = [ens.seeded(Task(e, r, traces=False), s) for e in (fig6, fig7) for r in ("ideal", "dsp", "analog")
-             for s in range(1, 2 * cmp.BATCH + 4)]
+             for s in range(1, 2 * cmp.BATCH + 2)]
     tasks[0] = replace(tasks[0], traces=True)
     tasks.append(ens.seeded(Task(fig6, "analog", traces=False), 1))
     items = cmp._batched(tasks)
     members = [t for item in items for t in (item.tasks if isinstance(item, Batch) else [item])]
     assert sorted(map(id, members)) == sorted(map(id, tasks))
-    for real in ("ideal", "dsp"):
-        mine = [t for item in items if isinstance(item, Batch) for t in item.tasks if t.realization == real]
-        expected = sorted((t for t in tasks[1:] if t.realization == real), key=lambda t: t.seed)
-        assert [id(t) for t in mine] == [id(t) for t in expected[:len(mine)]]
-        assert len(expected) - len(mine) <= 1                      # a batch of one at the end runs alone
-    for item in items:
-        if isinstance(item, Batch):
-            assert 2 <= len(item.tasks) <= cmp.BATCH and len({t.realization for t in item.tasks}) == 1
-            assert not any(t.traces or t.realization == "analog" for t in item.tasks)
+    batches = [item for item in items if isinstance(item, Batch)]
+    for item in batches:
+        assert 2 <= len(item.tasks) <= cmp.BATCH and len({same_loop(t) for t in item.tasks}) == 1
+        assert [t.seed for t in item.tasks] == sorted(t.seed for t in item.tasks)
+        assert not any(t.traces or t.realization == "analog" for t in item.tasks)
+    loops = list(dict.fromkeys(same_loop(t) for t in tasks[1:] if t.realization != "analog"))
+    keys = [(b.tasks[0].seed, b.tasks[0].realization, loops.index(same_loop(b.tasks[0]))) for b in batches]
+    assert keys == sorted(keys) and len(batches) == 4 * 2
+    alone = [item for item in items if isinstance(item, Task) and item.realization != "analog" and not item.traces]
+    assert len(alone) == 3 and all(t.seed == 2 * cmp.BATCH + 1 for t in alone)   # 33 seeds: 16 + 16 + 1 (32 traceless)
     assert tasks[0] in items and tasks[-1] in items
 
 

@@ -199,23 +199,32 @@ def _first(item) -> Task:
     return item.tasks[0] if isinstance(item, Batch) else item
 
 
-#: Runs per work item of the ideal and DSP ensembles (`_batched`): ~15-100 ms of CPU a run, so ~0.2-1.5 s an
-#: item, one trip to a worker instead of 16, and short enough to even out the pool's tail.
+#: Runs per work item of the ideal and DSP ensembles (`_batched`): one loop's seeds, its runs in one ensemble call
+#: (`compare.run.runner.run_batch`: ~5 ms of CPU a DSP run, ~50 ms an ideal one), so ~0.1-1 s an item, one trip
+#: to a worker instead of 16, and short enough to even out the pool's tail.
 BATCH = 16
 
 
 def _batched(tasks: list[Task]) -> list[Task | Batch]:
-    """`tasks` with the ideal and DSP runs that keep no traces as `Batch`es of up to `BATCH`, taken in seed
-    order and, within a seed, in `tasks`' order: a worker's next run then mostly finds its seed's noise table
-    made (`plants.pea.noise_sequence` keeps 8) and its run's noise-free start-up too (`laws.result.StartUps`).
-    An analog run, a run that keeps its traces and a batch of one alone."""
+    """`tasks` with the ideal and DSP runs that keep no traces as `Batch`es of up to `BATCH` seeds of one loop
+    (`compare.run.runner.same_loop`: one ensemble call), in seed order within the loop; the batches in the order
+    of their first seed, then by realization and duration, then in `tasks`' order: a worker's next batch then
+    mostly finds its seeds' noise tables made (`plants.pea.noise_sequence`, `NOISE_CACHE` of them) and its
+    loop's noise-free start-up too (`laws.result.StartUps`). An analog run, a run that keeps its traces and a
+    batch of one alone."""
+    from piezo_smc.compare.run.runner import same_loop
     alone = [t for t in tasks if t.realization == "analog" or t.traces]
-    short = [t for t in tasks if not (t.realization == "analog" or t.traces)]
+    loops: dict[tuple, list[Task]] = {}
+    for t in tasks:
+        if not (t.realization == "analog" or t.traces):
+            loops.setdefault(same_loop(t), []).append(t)
     chunks = []
-    for real in dict.fromkeys(t.realization for t in short):
-        ordered = sorted((t for t in short if t.realization == real), key=lambda t: t.seed)
-        chunks += [ordered[i:i + BATCH] for i in range(0, len(ordered), BATCH)]
-    return alone + [Batch(tuple(c)) if len(c) > 1 else c[0] for c in chunks]
+    for order, members in enumerate(loops.values()):
+        ordered = sorted(members, key=lambda t: t.seed)
+        chunks += [(c[0].seed, c[0].realization, c[0].experiment.duration, order, c)
+                   for c in (ordered[i:i + BATCH] for i in range(0, len(ordered), BATCH))]
+    chunks.sort(key=lambda c: c[:4])
+    return alone + [Batch(tuple(c[-1])) if len(c[-1]) > 1 else c[-1][0] for c in chunks]
 
 
 def _label(item) -> str:

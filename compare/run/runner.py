@@ -9,18 +9,19 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 import numpy as np
 
 from piezo_smc.compare.cases.experiments import Experiment
-from piezo_smc.compare.cases.metrics import tracking_metrics
+from piezo_smc.compare.cases.metrics import Metrics, tracking_metrics
 from piezo_smc.compare.cases.rows import CodeDifferences, LawCheck, RunRow, Variant
 from piezo_smc.laws.result import TrackingResult
 from piezo_smc.laws.smc_dob import DesignSpec
 from piezo_smc.support.config import ParameterError
-from piezo_smc.plants.pea import PlantParams
+from piezo_smc.plants.pea import PlantParams, unseeded
 
 #: The realizations' names (`realization` gives each one's simulate function).
 REALIZATIONS = ("ideal", "analog", "dsp")
@@ -76,24 +77,38 @@ def solver_options(task: Task) -> dict[str, Any]:
 
 
 def run_task(task: Task) -> tuple[RunRow, TrackingResult | None]:
-    """Simulate one task; return its summary row and its traces (None unless `task.traces`)."""
+    """Simulate one task; return its summary row and its traces (None unless `task.traces`). A run without
+    traces of the ideal or DSP loop is `run_batch`'s (its row alone, the same numbers)."""
+    if not task.traces and summarized(task):
+        return run_batch(Batch((task,)))[0]
     exp = task.experiment
     start = time.perf_counter()
-    try:
+    with _failures(task):
         result = realization(task.realization)(exp.reference, exp.duration, task.plant, task.spec,
                                                **solver_options(task))
+    wall = time.perf_counter() - start
+    bad = ~(np.isfinite(result.position) & np.isfinite(result.measured) & np.isfinite(result.control))
+    if bad.any():
+        raise _diverged(task, result.time[np.argmax(bad)])
+    return row(task, result, wall), (result if task.traces else None)
+
+
+@contextmanager
+def _failures(task: Task):
+    """A simulation's failures as `SimulationFailed` naming `task` (a `ParameterError` as it is)."""
+    try:
+        yield
     except ParameterError:
         raise
     except (ValueError, OSError, RuntimeError, FloatingPointError) as exc:
         raise SimulationFailed(f"{task.key}: {exc}") from exc
     except MemoryError:
         raise SimulationFailed(f"{task.key}: out of memory (the run is too long for this machine)") from None
-    wall = time.perf_counter() - start
-    bad = ~(np.isfinite(result.position) & np.isfinite(result.measured) & np.isfinite(result.control))
-    if bad.any():
-        raise SimulationFailed(f"{task.key}: the simulation diverged (non-finite state from t = "
-                               f"{result.time[np.argmax(bad)]:.6g} s); check the parameters")
-    return row(task, result, wall), (result if task.traces else None)
+
+
+def _diverged(task: Task, at: float) -> SimulationFailed:
+    return SimulationFailed(f"{task.key}: the simulation diverged (non-finite state from t = {at:.6g} s); "
+                            "check the parameters")
 
 
 @dataclass(frozen=True)
@@ -103,9 +118,59 @@ class Batch:
     tasks: tuple[Task, ...]
 
 
+def summarized(task: Task) -> bool:
+    """Whether `task`'s row comes from a run without traces (`laws.ideal.ideal_summaries`,
+    `discrete.loop.dsp_summaries`): the ideal loop, and the DSP loop with the Python law (a C law's check reads
+    its traces)."""
+    return task.realization == "ideal" or (task.realization == "dsp" and task.options.get("law", "python") == "python")
+
+
+def same_loop(task: Task) -> tuple:
+    """What `task`'s runs share with another's but the noise seed: the same loop."""
+    e = task.experiment
+    return (e.name, repr(e.reference), e.duration, e.startup, task.realization, unseeded(task.plant), task.spec,
+            repr(sorted(task.options.items())))
+
+
 def run_batch(batch: Batch) -> list[tuple[RunRow, TrackingResult | None]]:
-    """`run_task` of each of `batch`'s tasks, in order, in this process (the same runs, so the same rows)."""
-    return [run_task(t) for t in batch.tasks]
+    """The rows (and traces, where a task keeps them) of `batch`'s tasks, in order, in this process: each run of
+    the same loop as the one before it on another seed (`same_loop`) without traces in one ensemble call
+    (`summarized`: the loop set up once, metrics in the compiled pass), the rest by `run_task`; the same
+    numbers as `run_task` of each with its traces."""
+    out: list[tuple[RunRow, TrackingResult | None]] = []
+    tasks = list(batch.tasks)
+    i = 0
+    while i < len(tasks):
+        if tasks[i].traces or not summarized(tasks[i]):
+            out.append(run_task(tasks[i]))
+            i += 1
+            continue
+        j = i + 1
+        while j < len(tasks) and not tasks[j].traces and same_loop(tasks[j]) == same_loop(tasks[i]):
+            j += 1
+        out += [(r, None) for r in _summary_rows(tasks[i:j])]
+        i = j
+    return out
+
+
+def _summary_rows(tasks: list[Task]) -> list[RunRow]:
+    """The rows of `tasks` (runs of one loop on their seeds) from the loop's ensemble call."""
+    first, exp = tasks[0], tasks[0].experiment
+    if first.realization == "ideal":
+        from piezo_smc.laws.ideal import ideal_summaries as summaries
+    else:
+        from piezo_smc.discrete.loop import dsp_summaries as summaries
+    start = time.perf_counter()
+    with _failures(first):
+        done = summaries(exp.reference, exp.duration, [t.plant for t in tasks], first.spec, exp.startup,
+                         **solver_options(first))
+    wall = (time.perf_counter() - start) / len(tasks)
+    rows = []
+    for task, s in zip(tasks, done):
+        if s.diverged_at is not None:
+            raise _diverged(task, s.diverged_at)
+        rows.append(_row(task, s.metrics, s.true_error_pp, s.metadata, wall, None))
+    return rows
 
 
 def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
@@ -113,7 +178,6 @@ def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
     exp = task.experiment
     m = tracking_metrics(result.time, result.reference, result.error, exp.startup)
     true = tracking_metrics(result.time, result.reference, result.true_error, exp.startup)
-    paper_pp, paper_pct = exp.paper_figures(task.realization)
     law_check = None
     if "python_measured" in result.signals:          # a C law's run: the Python law beside it, same window
         python = tracking_metrics(result.time, result.reference, result.reference - result.signals["python_measured"],
@@ -121,14 +185,22 @@ def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
         check = result.metadata["law_check"]
         law_check = LawCheck(result.metadata["law"], CodeDifferences(**check["closed_loop"]),
                              CodeDifferences(**check["replay"]), _plain(m.error_pp), _plain(python.error_pp))
+    return _row(task, m, true.error_pp, result.metadata, wall, law_check)
+
+
+def _row(task: Task, m: Metrics, true_error_pp: float, metadata: dict, wall: float,
+         law_check: LawCheck | None) -> RunRow:
+    """The summary row of a run of `task` with the metrics `m` and the true error's pp [m] over its window."""
+    exp = task.experiment
+    paper_pp, paper_pct = exp.paper_figures(task.realization)
     return RunRow(
         experiment=exp.name, realization=task.realization, variant=task.variant,
         reference_pp_m=_plain(m.reference_pp), error_pp_m=_plain(m.error_pp), error_pct=_plain(m.error_pct),
         paper_error_pp_m=_plain(paper_pp), paper_error_pct=_plain(paper_pct), error_rms_m=_plain(m.error_rms),
-        error_max_abs_m=_plain(m.error_max_abs), true_error_pp_m=_plain(true.error_pp), seed=task.seed,
+        error_max_abs_m=_plain(m.error_max_abs), true_error_pp_m=_plain(true_error_pp), seed=task.seed,
         noise_onset_s=_plain(task.plant.sensor.noise_onset), startup_s=_plain(exp.startup),
-        duration_s=_plain(exp.duration), wall_s=wall, solver=result.metadata.get("solver", ""),
-        settings=_plain({k: v for k, v in result.metadata.items() if k not in ("realization", "solver", "law_check")}),
+        duration_s=_plain(exp.duration), wall_s=wall, solver=metadata.get("solver", ""),
+        settings=_plain({k: v for k, v in metadata.items() if k not in ("realization", "solver", "law_check")}),
         law_check=law_check)
 
 
