@@ -2,7 +2,7 @@
 CPU seconds of a default run's ideal and DSP ensembles, with a digest of every run to compare two versions.
 
     .venv/bin/python scripts/bench_dsp.py [--repeats 5]
-    .venv/bin/python scripts/bench_dsp.py --ensembles OUT.json [--only N]
+    .venv/bin/python scripts/bench_dsp.py --ensembles OUT.json [--only N] [--seeds-from SUMMARY.json] [--traces]
     .venv/bin/python scripts/bench_dsp.py --compare BEFORE.json AFTER.json
 
 Best of N runs of the kernel (the numba loop; compilation excluded, it is cached), one run of
@@ -11,12 +11,13 @@ and the same per call with the law's discretization included. The figure is simu
 wall time. `scripts/benchmark.py` sets it against python-control's `input_output_response`.
 
 `--ensembles`: every ideal and DSP run of the default plan (`piezo-smc run`'s ensembles: 8 ideal seeds, 64
-DSP seeds, the delay band, the best 10 kHz code, the heartbeat variants; distinct runs once) in the order of
-the run's batches (`compare.run.comparison._batched`: by realization, then seed), in this one process with
-traces kept; the CPU seconds (`time.process_time`) of
-each realization's runs and, per run, its row (timing fields aside) and the SHA-256 of its traces. Run it
-once to compile (numba caches per source file) and once to measure. `--compare`: how many runs differ (to
-the bit) and the CPU seconds of both.
+DSP seeds or, with `--seeds-from SUMMARY.json`, a run's grown counts, the delay band, the best 10 kHz code,
+the heartbeat variants, the decomposition's steps; distinct runs once) as the run's work items
+(`compare.run.comparison._batched`) in their order, in this one process; the CPU seconds
+(`time.process_time`) of each realization's items and, per run, its row (timing fields aside); with `--traces`
+each run alone with its traces, and their SHA-256. Run it once to compile (numba caches per source file) and
+once to measure; on another version's source: ``PYTHONPATH=that/tree`` (a `git archive` of it). `--compare`: how
+many runs differ (to the bit; the traces where both have them) and the CPU seconds of both.
 """
 
 from __future__ import annotations
@@ -48,33 +49,58 @@ def _untimed(value):
     return value
 
 
-def ensembles(out: str, only: int | None) -> None:
+def _default_tasks(seeds_from: str | None) -> list:
+    """The default run's ideal and DSP runs (traces off), distinct, designs resolved: the plan's ensembles and the
+    decomposition's, the main DSP ensembles grown to the seed counts of `seeds_from`'s main rows (a summary.json)."""
     from piezo_smc.compare.run import comparison as cmp
+    from piezo_smc.compare.run import ensemble as ens
     from piezo_smc.compare.run.design import Infeasible
     from piezo_smc.compare.run.executors import LocalExecutor
-    from piezo_smc.compare.run.runner import run_task
     plan = cmp.Plan(list(EXPERIMENTS.values()), ["ideal", "dsp"])
     groups = cmp._groups(plan)
-    tasks = [t for k in groups for t in groups[k]]
+    if seeds_from:
+        grown = {r["experiment"]: r["ensemble"]["n"] for r in json.load(open(seeds_from))["rows"]
+                 if r.get("realization") == "dsp" and not r.get("variant") and r.get("ensemble")}
+        for key in cmp._growing(groups):
+            groups[key] = groups[key] + cmp._more_seeds(groups[key], grown.get(key[0], len(groups[key])))
+    tasks = [t for k in groups for t in groups[k]] + cmp._decomposition_tasks(plan)
     unique = {}
     for t in cmp._resolve(plan, tasks, LocalExecutor(1, progress=False), lambda t: True):
         if not isinstance(t, Infeasible):
-            unique.setdefault(cmp._ident(t), t)
-    items = cmp._batched([replace(t, traces=False) for t in unique.values()])   # the run's order of them
-    tasks = [t for item in items for t in (item.tasks if isinstance(item, cmp.Batch) else [item])][:only]
+            unique.setdefault(cmp._ident(t), replace(t, traces=False))
+    return list(unique.values())
+
+
+def ensembles(out: str, only: int | None, seeds_from: str | None, traces: bool) -> None:
+    from piezo_smc.compare.run import comparison as cmp
+    from piezo_smc.compare.run.runner import run_task
+    items = cmp._batched(_default_tasks(seeds_from))          # the run's work items, in its order
+    if only:
+        items = items[:only]
     runs, cpu = [], {}
-    for t in tasks:
-        t = replace(t, traces=True)
+    for item in items:
+        tasks = list(item.tasks) if isinstance(item, cmp.Batch) else [item]
         start = time.process_time()
-        row, result = run_task(t)
-        cpu[t.realization] = cpu.get(t.realization, 0.0) + time.process_time() - start
-        digest = hashlib.sha256()
-        for a in (result.time, result.reference, result.position, result.measured, result.control,
-                  *(result.signals[k] for k in sorted(result.signals))):
-            digest.update(np.ascontiguousarray(a).tobytes())
-        runs.append({"key": t.key, "seed": t.seed, "options": repr(sorted(t.options.items())),
-                     "row": _untimed(row.to_dict()), "traces": digest.hexdigest()})
-    print(f"{len(tasks)} runs; CPU [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in cpu.items()))
+        if traces:
+            done = [run_task(replace(t, traces=True)) for t in tasks]
+        else:
+            done = cmp._work(item)
+            done = done if isinstance(item, cmp.Batch) else [done]
+        real = tasks[0].realization
+        cpu[real] = cpu.get(real, 0.0) + time.process_time() - start
+        for t, (row, result) in zip(tasks, done):
+            run = {"key": t.key, "seed": t.seed, "options": repr(sorted(t.options.items())),
+                   "row": _untimed(row.to_dict())}
+            if result is not None:
+                digest = hashlib.sha256()
+                for a in (result.time, result.reference, result.position, result.measured, result.control,
+                          *(result.signals[k] for k in sorted(result.signals))):
+                    digest.update(np.ascontiguousarray(a).tobytes())
+                run["traces"] = digest.hexdigest()
+            runs.append(run)
+    runs.sort(key=lambda r: (r["key"], r["options"], r["seed"]))
+    print(f"{len(runs)} runs in {len(items)} items; CPU [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in cpu.items())
+          + f"; in all {sum(cpu.values()):.2f}")
     with open(out, "w") as f:
         json.dump({"cpu_s": cpu, "runs": runs}, f)
 
@@ -84,7 +110,9 @@ def compare(before: str, after: str) -> int:
     if len(a["runs"]) != len(b["runs"]):
         print(f"different runs: {len(a['runs'])} against {len(b['runs'])}")
         return 1
-    differ = [x["key"] for x, y in zip(a["runs"], b["runs"]) if x != y]
+    def same(x, y):                   # a run without traces: its row only
+        return x["row"] == y["row"] and x.get("traces", y.get("traces")) == y.get("traces", x.get("traces"))
+    differ = [x["key"] for x, y in zip(a["runs"], b["runs"]) if not same(x, y)]
     print(f"{len(a['runs'])} runs compared, {len(differ)} differ{': ' + ', '.join(differ[:5]) if differ else ''}")
     for k in a["cpu_s"]:
         print(f"{k}: {a['cpu_s'][k]:.2f} -> {b['cpu_s'][k]:.2f} CPU-s")
@@ -95,13 +123,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--ensembles", metavar="OUT.json", help="the default plan's ideal and DSP runs: CPU-s, digests")
-    ap.add_argument("--only", type=int, help="with --ensembles: the first N runs only")
+    ap.add_argument("--only", type=int, help="with --ensembles: the first N work items only")
+    ap.add_argument("--seeds-from", metavar="SUMMARY.json",
+                    help="with --ensembles: grow the main DSP ensembles to this run's seed counts")
+    ap.add_argument("--traces", action="store_true",
+                    help="with --ensembles: each run alone with its traces (their digests), not the run's batches")
     ap.add_argument("--compare", nargs=2, metavar=("BEFORE.json", "AFTER.json"))
     args = ap.parse_args(argv)
     if args.compare:
         return compare(*args.compare)
     if args.ensembles:
-        ensembles(args.ensembles, args.only)
+        ensembles(args.ensembles, args.only, args.seeds_from, args.traces)
         return 0
     e = EXPERIMENTS["yannier-fig6"]
     spec = dsp_design(PlantParams(), DesignSpec(), DesignRule()).spec
