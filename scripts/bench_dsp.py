@@ -90,7 +90,7 @@ def ensembles(out: str, only: int | None, seeds_from: str | None, traces: bool) 
         cpu[real] = cpu.get(real, 0.0) + time.process_time() - start
         for t, (row, result) in zip(tasks, done):
             run = {"key": t.key, "seed": t.seed, "options": repr(sorted(t.options.items())),
-                   "row": _untimed(row.to_dict())}
+                   "ident": hashlib.sha256(repr(cmp._ident(t)).encode()).hexdigest(), "row": _untimed(row.to_dict())}
             if result is not None:
                 digest = hashlib.sha256()
                 for a in (result.time, result.reference, result.position, result.measured, result.control,
@@ -98,7 +98,7 @@ def ensembles(out: str, only: int | None, seeds_from: str | None, traces: bool) 
                     digest.update(np.ascontiguousarray(a).tobytes())
                 run["traces"] = digest.hexdigest()
             runs.append(run)
-    runs.sort(key=lambda r: (r["key"], r["options"], r["seed"]))
+    runs.sort(key=lambda r: (r["key"], r["options"], r["seed"], r["ident"]))     # the key alone is not unique
     print(f"{len(runs)} runs in {len(items)} items; CPU [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in cpu.items())
           + f"; in all {sum(cpu.values()):.2f}")
     with open(out, "w") as f:
