@@ -282,6 +282,136 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
     return r
 
 
+@numba.njit(cache=True, inline="always")
+def _noise_of(noises, q, lo, rate, t):
+    """`plants.pea.noise_at` of seed `q`'s table in `noises` (its rows from `lo` on) at `t` [s]: the same value."""
+    pos = t * rate
+    i = int(pos)
+    f = pos - i
+    c = noises[q, i - lo]
+    return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
+
+
+@numba.njit(cache=True)
+def _lockstep(p, A, B, C, D, xd, noises, lo, rate, T, substeps, n_samples, n_total, out_every, adc, dac,
+              sensitivity, n_delay, switch, Phi, G, e_a, f_sub, Gf, s, xc, uh, rec, start, r):
+    """`_simulate` of the Python law with the exact integrator for the seeds q = 0..S-1 at once, from tick
+    `start` (plant states s[q], law states xc[q], DAC values uh[q], records rec[q], `r` rows so far: the
+    noise-free start-up) to the end: each seed's noise `noises[q]` (its table's rows from `lo` on). Every tick
+    takes the seeds in turn, and each sub-step of the exact map the seeds in turn, so that their independent
+    arithmetic overlaps; each seed's operations are `_simulate`'s in its order, so its records are to the bit.
+    A seed whose period could slew takes `_simulate`'s RK4 sub-steps alone. Returns the rows written."""
+    S = s.shape[0]
+    h = T / substeps
+    nc = A.shape[0]
+    xn = np.zeros(nc)
+    slopes = np.empty((4, N_STATES))
+    y = np.empty(N_STATES)
+    old_u, new_u, tgt = np.empty(S), np.empty(S), np.empty(S)
+    exact = np.empty(S, np.bool_)
+    loaded = f_sub.shape[0] > 0
+    i = start * substeps
+    for k in range(start, n_samples):
+        t = k * T
+        xdk = xd[k]
+        for q in range(S):
+            v = (s[q, 4] + _noise_of(noises, q, lo, rate, t)) * sensitivity
+            if adc[0] != 0.0:
+                code = quantize(v, adc[1], adc[2], adc[3], adc[4] != 0.0)
+                v = adc[1] + code * adc[2]
+            xm = v / sensitivity
+            u = D[0, 0] * xdk + D[0, 1] * xm
+            for a in range(nc):
+                u += C[0, a] * xc[q, a]
+            for a in range(nc):
+                acc = B[a, 0] * xdk + B[a, 1] * xm
+                for b in range(nc):
+                    acc += A[a, b] * xc[q, b]
+                xn[a] = acc
+            for a in range(nc):
+                xc[q, a] = xn[a]
+            if dac[0] != 0.0:
+                code = quantize(u, dac[1], dac[2], dac[3], dac[4] != 0.0)
+                u = dac[1] + code * dac[2]
+            uh[q, k] = u
+            new = uh[q, k - n_delay] if k - n_delay >= 0 else 0.0
+            old = uh[q, k - n_delay - 1] if k - n_delay - 1 >= 0 else 0.0
+            new_u[q], old_u[q] = new, old
+            t_old = min(max(p[7] * old, p[10]), p[11])
+            t_new = min(max(p[7] * new, p[10]), p[11])
+            exact[q] = abs(p[8] * (t_old - s[q, 3])) <= p[9] and abs(p[8] * (t_new - s[q, 3])) <= 0.5 * p[9]
+        r_tick = r
+        for seg in range(2):
+            n_seg = switch if seg == 0 else substeps - switch
+            i0 = i if seg == 0 else i + switch
+            for q in range(S):
+                u = old_u[q] if seg == 0 else new_u[q]
+                tgt[q] = min(max(p[7] * u, p[10]), p[11])
+            for j in range(n_seg):
+                ii = i0 + j
+                record = ii % out_every == 0 and ii <= n_total
+                for q in range(S):
+                    if not exact[q]:
+                        continue
+                    target = tgt[q]
+                    if record:
+                        rec[q, r, 0] = s[q, 0]
+                        rec[q, r, 1] = s[q, 4] + _noise_of(noises, q, lo, rate, ii * h)
+                        rec[q, r, 2] = old_u[q] if seg == 0 else new_u[q]
+                    v0 = s[q, 3]
+                    v1 = target + (v0 - target) * e_a
+                    h0 = s[q, 2]
+                    h1 = _bw_advance(h0, v0, v1, p[4], p[5], p[6])
+                    x0, x1, x3, x4 = s[q, 0], s[q, 1], s[q, 3], s[q, 4]
+                    slope = (h1 - h0) / h
+                    for a in range(4):
+                        acc = G[a, 0] * target + G[a, 1] * h0 + G[a, 2] * slope
+                        acc += Phi[a, 0] * x0
+                        acc += Phi[a, 1] * x1
+                        acc += Phi[a, 2] * x3
+                        acc += Phi[a, 3] * x4
+                        if loaded:
+                            acc += Gf[a] * f_sub[ii]
+                        if a == 0:
+                            s[q, 0] = acc
+                        elif a == 1:
+                            s[q, 1] = acc
+                        elif a == 2:
+                            s[q, 3] = acc
+                        else:
+                            s[q, 4] = acc
+                    s[q, 2] = h1
+                if record:
+                    r += 1
+        for q in range(S):                       # a period that could slew: RK4 sub-steps, as `_simulate`'s
+            if exact[q]:
+                continue
+            sq = s[q]
+            rq, iq = r_tick, i
+            for j in range(substeps):
+                u_applied = new_u[q] if j >= switch else old_u[q]
+                f_ext = f_sub[iq] if loaded else 0.0
+                if iq % out_every == 0 and iq <= n_total:
+                    rec[q, rq, 0] = sq[0]
+                    rec[q, rq, 1] = sq[4] + _noise_of(noises, q, lo, rate, iq * h)
+                    rec[q, rq, 2] = u_applied
+                    rq += 1
+                y[:] = sq
+                for st in range(4):
+                    _rhs(y, u_applied, f_ext, p, slopes[st])
+                    rk4_stage(st, sq, h, slopes, y)
+                iq += 1
+            r = rq
+        i += substeps
+    if i % out_every == 0 and i <= n_total:
+        for q in range(S):
+            rec[q, r, 0] = s[q, 0]
+            rec[q, r, 1] = s[q, 4] + _noise_of(noises, q, lo, rate, i * h)
+            rec[q, r, 2] = uh[q, n_samples - 1 - n_delay] if n_samples - 1 - n_delay >= 0 else 0.0
+        r += 1
+    return r
+
+
 def plant_substeps(T: float, plant_step: float) -> tuple[int, bool]:
     """(sub-steps per period, whether the sub-step divides `OUTPUT_STEP`) for period `T` [s]."""
     m0 = max(1, math.ceil(T / plant_step * (1 - 1e-9)))
@@ -380,25 +510,47 @@ def dsp_summaries(reference: Reference, duration: float, plants: Sequence[PlantP
     if law != "python":
         raise ParameterError(f"law: dsp_summaries runs the Python law only, got {law!r}")
     out = []
-    loop, same = None, None
+    for group in _same_loops(plants):
+        loop = _Loop(reference, duration, group[0], required_design(spec, "dsp_summaries"), sample_rate, method, adc,
+                     dac, delay, plant_step, integrator, law, load, observer, firmware)
+        ref, work = sampled(reference, loop.n_out, OUTPUT_STEP), np.empty(loop.n_out)
+        t = output_grid(loop.n_out)
+        out += [_summary_of(loop, rec, wall, t, ref, startup, work) for rec, wall in _runs(reference, loop, group)]
+    return out
+
+
+def _same_loops(plants: Sequence[PlantParams]) -> list[list[PlantParams]]:
+    """`plants` in runs of consecutive ones that differ in their noise seed and onset only (`plants.pea.unseeded`)."""
+    groups: list[list[PlantParams]] = []
     for plant in plants:
-        if loop is None or unseeded(plant) != same:
-            same = unseeded(plant)
-            loop = _Loop(reference, duration, plant, required_design(spec, "dsp_summaries"), sample_rate, method, adc,
-                         dac, delay, plant_step, integrator, law, load, observer, firmware)
-            ref = sampled(reference, loop.n_out, OUTPUT_STEP)
-            work = np.empty(loop.n_out)
+        if groups and unseeded(plant) == unseeded(groups[-1][0]):
+            groups[-1].append(plant)
+        else:
+            groups.append([plant])
+    return groups
+
+
+def _runs(reference, loop: "_Loop", plants: list[PlantParams]) -> list[tuple[np.ndarray, float]]:
+    """(records, kernel wall time [s]) of `loop`'s runs on `plants`' noise: `_lockstep_runs` for the Python law
+    with the exact integrator, else `_python_law_run` one by one."""
+    if loop.lockstep:
+        return _lockstep_runs(reference, loop, plants)
+    out = []
+    for plant in plants:
         start = _time.perf_counter()
         rec = _python_law_run(reference, loop.args(plant), loop.nc)[0]
-        wall = _time.perf_counter() - start
-        t = output_grid(loop.n_out)
-        if loop.aligned:
-            rec = rec[:t.size]
-            x, xm, u = rec[:, 0], rec[:, 1], rec[:, 2]
-        else:
-            x, xm, u = _traces(rec, t, loop.h, loop.aligned)
-        out.append(summary(t[:len(x)], ref[:len(x)], xm, x, u, startup, loop.metadata(wall, {}), work))
+        out.append((rec, _time.perf_counter() - start))
     return out
+
+
+def _summary_of(loop: "_Loop", rec, wall, t, ref, startup, work) -> Summary:
+    """The `Summary` of a run of `loop` from its kernel records `rec` (`wall` [s]: the kernel's time)."""
+    if loop.aligned:
+        rec = rec[:t.size]
+        x, xm, u = rec[:, 0], rec[:, 1], rec[:, 2]
+    else:
+        x, xm, u = _traces(rec, t, loop.h, loop.aligned)
+    return summary(t[:len(x)], ref[:len(x)], xm, x, u, startup, loop.metadata(wall, {}), work)
 
 
 class _Loop:
@@ -468,6 +620,7 @@ class _Loop:
             "wall_s": None, "real_time_factor": None,
             **({} if load is None and observer else {"load": repr(load), "observer": observer})}
         self.duration = duration
+        self.lockstep = law == "python" and not firmware and integrator == "exact"      # `_lockstep` runs it
 
     def args(self, plant: PlantParams) -> tuple:
         """The kernel's arguments (`_simulate`'s up to `c_step`) for the run on `plant`'s sensor noise."""
@@ -505,6 +658,14 @@ def _python_law_run(reference, args, nc: int) -> tuple[np.ndarray, np.ndarray, n
     """`_whole_run` of the Python law, its ticks before the sensor noise (`noise_free_steps`) simulated once
     per process for every seed of the same run when `reference` is hashable: the same kernel and
     arithmetic, so the same records and codes to the bit."""
+    ticks, (s, xc, uh, rec, adc_codes, dac_codes), r = _start_up(reference, args, nc)
+    r = _simulate(*args, None, s, xc, uh, rec, adc_codes, dac_codes, ticks, args[10], r)
+    return rec[:r], adc_codes, dac_codes
+
+
+def _start_up(reference, args, nc: int) -> tuple[int, tuple[np.ndarray, ...], int]:
+    """(the ticks before the sensor noise, `_arrays` with their state after them, the rows recorded): the
+    noise-free start-up of the Python law's run of `args`, from `_start_ups` when known."""
     n_samples = args[10]
     # the last tick stays for the second call, which records the end (a start-up never does)
     ticks = noise_free_steps(args[6], args[8], n_samples - 1)
@@ -521,8 +682,27 @@ def _python_law_run(reference, args, nc: int) -> tuple[np.ndarray, np.ndarray, n
         s[:], xc[:], uh[:ticks], adc_codes[:ticks], dac_codes[:ticks] = s0, xc0, uh0, adc0, dac0
         r = len(rec0)
         rec[:r] = rec0
-    r = _simulate(*args, None, s, xc, uh, rec, adc_codes, dac_codes, ticks, n_samples, r)
-    return rec[:r], adc_codes, dac_codes
+    return ticks, (s, xc, uh, rec, adc_codes, dac_codes), r
+
+
+def _lockstep_runs(reference, loop: "_Loop", plants: Sequence[PlantParams]) -> list[tuple[np.ndarray, float]]:
+    """(records, kernel wall time [s]) of the Python law's runs of `loop` on each of `plants`' noise, by
+    `_lockstep` from their common noise-free start-up: `_python_law_run`'s records to the bit. The wall time is
+    the call's share."""
+    args = [loop.args(plant) for plant in plants]
+    start = _time.perf_counter()
+    ticks, (s0, xc0, uh0, rec0, _, _), r = _start_up(reference, args[0], loop.nc)
+    if any(noise_free_steps(a[6], a[8], a[10] - 1) != ticks for a in args):     # another onset: one by one
+        return [(_python_law_run(reference, a, loop.nc)[0], 0.0) for a in args]
+    S = len(plants)
+    lo = max(0, int(ticks * loop.T * NOISE_RATE) - 2)         # the rows the ticks from `ticks` on read
+    noises = np.stack([a[6][lo:] for a in args])
+    s, xc, uh = np.repeat(s0[None], S, 0), np.repeat(xc0[None], S, 0), np.repeat(uh0[None], S, 0)
+    rec = np.repeat(rec0[None], S, 0)
+    x = args[0]
+    r = _lockstep(*x[:6], noises, lo, *x[7:18], *x[19:24], s, xc, uh, rec, ticks, r)
+    wall = (_time.perf_counter() - start) / S
+    return [(rec[q, :r], wall) for q in range(S)]
 
 
 def _traces(rec: np.ndarray, t: np.ndarray, h: float, aligned: bool) -> tuple[np.ndarray, ...]:

@@ -19,6 +19,8 @@ from piezo_smc.plants.pea import PlantParams
 #: Row fields that time the run (the only ones a batch may change).
 TIMING = ("wall_s", "real_time_factor")
 SEEDS = range(1, 5)
+#: A plant whose amplifier slews at 1.5 kV/s: the DSP loop's periods where it could slew take RK4 sub-steps.
+SLEWING = replace(PlantParams(), amplifier=replace(PlantParams().amplifier, slew_rate=1.5e3))
 
 
 def _untimed(value):
@@ -50,6 +52,7 @@ def _loops():
         "dsp, Tustin, ideal converters": _ensemble("yannier-fig9", "dsp", dsp,
                                                    {"method": "tustin", "adc": None, "dac": None}),
         "dsp, 7 kHz (interpolated grid)": _ensemble("yannier-fig10", "dsp", dsp, {"sample_rate": 7e3}),
+        "dsp, a slewing amplifier (RK4 periods among exact ones)": _ensemble("yannier-fig8", "dsp", dsp, {}, SLEWING),
     }
 
 
