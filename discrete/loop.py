@@ -51,8 +51,8 @@ from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, Summary, TrackingResul
 from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.support.config import ParameterError
 from piezo_smc.support.kernels import rk4_stage
-from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
-                                  plant_rhs, unseeded)
+from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_row_at,
+                                  noise_sequence, plant_rhs, unseeded)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
@@ -282,16 +282,6 @@ def _simulate(p, A, B, C, D, xd, noise, rate, T, substeps, n_samples, n_total, o
     return r
 
 
-@numba.njit(cache=True, inline="always")
-def _noise_of(noises, q, lo, rate, t):
-    """`plants.pea.noise_at` of seed `q`'s table in `noises` (its rows from `lo` on) at `t` [s]: the same value."""
-    pos = t * rate
-    i = int(pos)
-    f = pos - i
-    c = noises[q, i - lo]
-    return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
-
-
 @numba.njit(cache=True)
 def _lockstep(p, A, B, C, D, xd, noises, lo, rate, T, substeps, n_samples, n_total, out_every, adc, dac,
               sensitivity, n_delay, switch, Phi, G, e_a, f_sub, Gf, s, xc, uh, rec, start, r):
@@ -315,7 +305,7 @@ def _lockstep(p, A, B, C, D, xd, noises, lo, rate, T, substeps, n_samples, n_tot
         t = k * T
         xdk = xd[k]
         for q in range(S):
-            v = (s[q, 4] + _noise_of(noises, q, lo, rate, t)) * sensitivity
+            v = (s[q, 4] + noise_row_at(noises, q, lo, rate, t)) * sensitivity
             if adc[0] != 0.0:
                 code = quantize(v, adc[1], adc[2], adc[3], adc[4] != 0.0)
                 v = adc[1] + code * adc[2]
@@ -356,7 +346,7 @@ def _lockstep(p, A, B, C, D, xd, noises, lo, rate, T, substeps, n_samples, n_tot
                     target = tgt[q]
                     if record:
                         rec[q, r, 0] = s[q, 0]
-                        rec[q, r, 1] = s[q, 4] + _noise_of(noises, q, lo, rate, ii * h)
+                        rec[q, r, 1] = s[q, 4] + noise_row_at(noises, q, lo, rate, ii * h)
                         rec[q, r, 2] = old_u[q] if seg == 0 else new_u[q]
                     v0 = s[q, 3]
                     v1 = target + (v0 - target) * e_a
@@ -393,7 +383,7 @@ def _lockstep(p, A, B, C, D, xd, noises, lo, rate, T, substeps, n_samples, n_tot
                 f_ext = f_sub[iq] if loaded else 0.0
                 if iq % out_every == 0 and iq <= n_total:
                     rec[q, rq, 0] = sq[0]
-                    rec[q, rq, 1] = sq[4] + _noise_of(noises, q, lo, rate, iq * h)
+                    rec[q, rq, 1] = sq[4] + noise_row_at(noises, q, lo, rate, iq * h)
                     rec[q, rq, 2] = u_applied
                     rq += 1
                 y[:] = sq
@@ -406,7 +396,7 @@ def _lockstep(p, A, B, C, D, xd, noises, lo, rate, T, substeps, n_samples, n_tot
     if i % out_every == 0 and i <= n_total:
         for q in range(S):
             rec[q, r, 0] = s[q, 0]
-            rec[q, r, 1] = s[q, 4] + _noise_of(noises, q, lo, rate, i * h)
+            rec[q, r, 1] = s[q, 4] + noise_row_at(noises, q, lo, rate, i * h)
             rec[q, r, 2] = uh[q, n_samples - 1 - n_delay] if n_samples - 1 - n_delay >= 0 else 0.0
         r += 1
     return r

@@ -32,8 +32,8 @@ from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, Summary, TrackingResul
                                    run_info, sampled, summary)
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, blocks, controller, design, without_observer
 from piezo_smc.support.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
-from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_sequence,
-                                  plant_rhs, unseeded)
+from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_row_at,
+                                  noise_sequence, plant_rhs, unseeded)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 #: The ideal loop's RK4 step [s] (a `loop_delay` is a whole number of it).
@@ -124,6 +124,65 @@ def _simulate(s, A, B, C, D, p, xd_half, f_half, noise, rate, dt, n_steps, out_e
     return r
 
 
+@numba.njit(cache=True)
+def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, out_every, delay_steps, start, rec,
+              u_hist):
+    """`_simulate` for the seeds q = 0..S-1 at once from step `start` to the end: joint states s[q], records
+    rec[q], controls u_hist[q] (filled up to `start`: the noise-free start-up), each seed's noise `noises[q]`
+    (its table's rows from `lo` on). Each RK4 stage takes the seeds in turn, so that their independent
+    arithmetic overlaps; each seed's operations are `_simulate`'s in its order, so its records are to the bit.
+    Returns the rows written."""
+    S, n = s.shape
+    k = np.empty((S, 4, n))
+    y = np.empty((S, n))
+    po = np.empty(N_STATES)
+    stage_noise = np.empty((S, 4))
+    us, xms = np.empty(S), np.empty(S)
+    r = (start + out_every - 1) // out_every
+    phase = start % out_every
+    for i in range(start, n_steps + 1):
+        t = i * dt
+        for q in range(S):
+            stage_noise[q, 0] = noise_row_at(noises, q, lo, rate, t + RK4_NODES[0] * dt)
+            u, xm = _law_output(s[q], stage_noise[q, 0], xd_half[2 * i], C, D)
+            u_hist[q, i] = u
+            us[q], xms[q] = u, xm
+            if phase == 0:
+                rec[q, r, 0] = s[q, 0]
+                rec[q, r, 1] = xm
+                rec[q, r, 2] = u
+                rec[q, r, 3] = xd_half[2 * i]
+        if phase == 0:
+            r += 1
+        phase += 1
+        if phase == out_every:
+            phase = 0
+        if i == n_steps:
+            break
+        for q in range(S):
+            stage_noise[q, 1] = noise_row_at(noises, q, lo, rate, t + RK4_NODES[1] * dt)
+            stage_noise[q, 2] = stage_noise[q, 1]
+            stage_noise[q, 3] = noise_row_at(noises, q, lo, rate, t + RK4_NODES[3] * dt)
+            y[q, :] = s[q]
+        for st in range(4):
+            half = 2 * i + RK4_HALF_STEPS[st]
+            for q in range(S):
+                drive = math.nan
+                if delay_steps > 0:              # u at t + c dt - delay, c = 0, 1/2, 1/2, 1
+                    j = i - delay_steps
+                    lo_u = u_hist[q, j] if j >= 0 else 0.0
+                    hi_u = u_hist[q, j + 1] if j + 1 >= 0 else 0.0
+                    drive = lo_u + 0.5 * RK4_HALF_STEPS[st] * (hi_u - lo_u)
+                yq = y[q]
+                if st > 0:
+                    u, xm = _law_output(yq, stage_noise[q, st], xd_half[half], C, D)
+                else:
+                    u, xm = us[q], xms[q]
+                _loop_rhs(yq, u, xm, xd_half[half], f_half[half], A, B, p, k[q, st], po, drive)
+                rk4_stage(st, s[q], dt, k[q], yq)
+    return r
+
+
 #: Noise-free start-ups kept per process: the default run has 15 a seed (6 experiments, their 6 delayed
 #: loops, 3 heartbeat variants), ~2 MB each (0.45 s of rows and controls).
 _start_ups = StartUps(24)
@@ -186,16 +245,25 @@ def ideal_summaries(reference: Reference, duration: float, plants: Sequence[Plan
     run and its metrics in compiled code (`laws.result.summary`), the numbers of `simulate_ideal`'s traces to the
     bit. The arguments as `simulate_ideal`'s; the plants differ in their sensor noise only."""
     out = []
-    loop, same = None, None
-    for plant in plants:
-        if loop is None or unseeded(plant) != same:
-            same = unseeded(plant)
-            loop = _Loop(reference, duration, plant, required_design(spec, "ideal_summaries"), gains, step,
-                         loop_delay, load, observer)
-        rec, wall = loop.run(plant)
-        t = output_grid(rec.shape[0])
-        out.append(summary(t, rec[:, 3], rec[:, 1], rec[:, 0], rec[:, 2], startup, loop.metadata(wall), loop.work))
+    for group in _same_loops(plants):
+        loop = _Loop(reference, duration, group[0], required_design(spec, "ideal_summaries"), gains, step,
+                     loop_delay, load, observer)
+        for rec, wall in loop.runs(group):
+            t = output_grid(rec.shape[0])
+            out.append(summary(t, rec[:, 3], rec[:, 1], rec[:, 0], rec[:, 2], startup, loop.metadata(wall),
+                               loop.work))
     return out
+
+
+def _same_loops(plants: Sequence[PlantParams]) -> list[list[PlantParams]]:
+    """`plants` in runs of consecutive ones that differ in their noise seed and onset only (`plants.pea.unseeded`)."""
+    groups: list[list[PlantParams]] = []
+    for plant in plants:
+        if groups and unseeded(plant) == unseeded(groups[-1][0]):
+            groups[-1].append(plant)
+        else:
+            groups.append([plant])
+    return groups
 
 
 class _Loop:
@@ -234,6 +302,24 @@ class _Loop:
         s, rec, u_hist = _start_up(self.reference, self.gains, self.p, args, quiet, self.load, self.observer)
         r = _simulate(s, *args, quiet, self.n_steps + 1, rec, u_hist)
         return rec[:r], _time.perf_counter() - start
+
+    def runs(self, plants: list[PlantParams]) -> list[tuple[np.ndarray, float]]:
+        """`run` of each of `plants`, by `_lockstep` from their common noise-free start-up (the wall time: the
+        call's share); one by one when their noise starts at another step."""
+        noises = [noise_sequence(plant.sensor, self.duration + self.step) for plant in plants]
+        quiet = noise_free_steps(noises[0], self.step, self.n_steps)
+        if any(noise_free_steps(n, self.step, self.n_steps) != quiet for n in noises):
+            return [self.run(plant) for plant in plants]
+        start = _time.perf_counter()
+        args = self.args[:7] + (noises[0],) + self.args[8:]
+        s0, rec0, u0 = _start_up(self.reference, self.gains, self.p, args, quiet, self.load, self.observer)
+        S = len(plants)
+        lo = max(0, int(quiet * self.step * NOISE_RATE) - 2)      # the rows the steps from `quiet` on read
+        stacked = np.stack([n[lo:] for n in noises])
+        s, rec, u_hist = np.repeat(s0[None], S, 0), np.repeat(rec0[None], S, 0), np.repeat(u0[None], S, 0)
+        r = _lockstep(s, *self.args[:7], stacked, lo, *self.args[8:], quiet, rec, u_hist)
+        wall = (_time.perf_counter() - start) / S
+        return [(rec[q, :r], wall) for q in range(S)]
 
     def metadata(self, wall: float) -> dict:
         """The runs' `TrackingResult.metadata` (`wall` [s]: the run's kernel time)."""

@@ -241,6 +241,17 @@ def noise_at(table, rate, t):
     return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
 
 
+@numba.njit(cache=True, inline="always")
+def noise_row_at(tables, q, lo, rate, t):
+    """`noise_at` of the table `tables[q]` (an ensemble's tables stacked, each from its row `lo` on) at `t` [s]:
+    the same value."""
+    pos = t * rate
+    i = int(pos)
+    f = pos - i
+    c = tables[q, i - lo]
+    return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
+
+
 #: Zero samples before the first non-zero one through which `noise_table` solves the spline. Where the
 #: samples are 0 the spline's second derivatives decay by 2 - sqrt(3) = 0.268 per sample away from the
 #: noise, so 40 samples leave 0.268^40 = 1e-23 of them: the natural spline from t = 0, to rounding, at
