@@ -687,8 +687,9 @@ def _lockstep_runs(reference, loop: "_Loop", plants: Sequence[PlantParams]) -> l
     S = len(plants)
     lo = max(0, int(ticks * loop.T * NOISE_RATE) - 2)         # the rows the ticks from `ticks` on read
     noises = np.stack([a[6][lo:] for a in args])
-    s, xc, uh = np.repeat(s0[None], S, 0), np.repeat(xc0[None], S, 0), np.repeat(uh0[None], S, 0)
-    rec = np.repeat(rec0[None], S, 0)
+    s, xc = np.repeat(s0[None], S, 0), np.repeat(xc0[None], S, 0)
+    uh, rec = np.empty((S,) + uh0.shape), np.empty((S,) + rec0.shape)       # written before they are read
+    uh[:, :ticks], rec[:, :r] = uh0[:ticks], rec0[:r]
     x = args[0]
     r = _lockstep(*x[:6], noises, lo, *x[7:18], *x[19:24], s, xc, uh, rec, ticks, r)
     wall = (_time.perf_counter() - start) / S

@@ -316,7 +316,9 @@ class _Loop:
         S = len(plants)
         lo = max(0, int(quiet * self.step * NOISE_RATE) - 2)      # the rows the steps from `quiet` on read
         stacked = np.stack([n[lo:] for n in noises])
-        s, rec, u_hist = np.repeat(s0[None], S, 0), np.repeat(rec0[None], S, 0), np.repeat(u0[None], S, 0)
+        rows = (quiet + self.args[11] - 1) // self.args[11]                  # the start-up's records
+        s, rec, u_hist = np.repeat(s0[None], S, 0), np.empty((S,) + rec0.shape), np.empty((S,) + u0.shape)
+        rec[:, :rows], u_hist[:, :quiet] = rec0[:rows], u0[:quiet]               # the rest written before read
         r = _lockstep(s, *self.args[:7], stacked, lo, *self.args[8:], quiet, rec, u_hist)
         wall = (_time.perf_counter() - start) / S
         return [(rec[q, :r], wall) for q in range(S)]

@@ -144,8 +144,10 @@ class PlantParams:
         return replace(self, stage=replace(self.stage, bw_alpha=0.0, bw_beta=0.0, bw_gamma=0.0))
 
 
+@lru_cache(maxsize=4096)
 def unseeded(plant: PlantParams) -> PlantParams:
-    """`plant` with its noise seed and onset at 0: what an ensemble's plants (one a seed) share."""
+    """`plant` with its noise seed and onset at 0: what an ensemble's plants (one a seed) share (once per plant:
+    the parameter checks of `replace` took ~0.6 ms)."""
     from dataclasses import replace
     return replace(plant, sensor=replace(plant.sensor, noise_seed=0, noise_onset=0.0))
 

@@ -165,12 +165,24 @@ def _summary_rows(tasks: list[Task]) -> list[RunRow]:
         done = summaries(exp.reference, exp.duration, [t.plant for t in tasks], first.spec, exp.startup,
                          **solver_options(first))
     wall = (time.perf_counter() - start) / len(tasks)
-    rows = []
+    rows, settings = [], None
     for task, s in zip(tasks, done):
         if s.diverged_at is not None:
             raise _diverged(task, s.diverged_at)
-        rows.append(_row(task, s.metrics, s.true_error_pp, s.metadata, wall, None))
+        # one loop's settings but its runs' timing: made JSON-safe once (`_plain` took ~0.8 ms a row)
+        settings = _settings(s.metadata) if settings is None else \
+            {**settings, **{k: _plain(s.metadata[k]) for k in TIMING if k in s.metadata}}
+        rows.append(_row(task, s.metrics, s.true_error_pp, s.metadata, wall, None, settings))
     return rows
+
+
+#: The settings that time a run (the only ones that differ between the runs of one loop).
+TIMING = ("wall_s", "real_time_factor")
+
+
+def _settings(metadata: dict) -> dict:
+    """A row's settings: the realization's metadata but its name, solver and C-law check, JSON-safe."""
+    return _plain({k: v for k, v in metadata.items() if k not in ("realization", "solver", "law_check")})
 
 
 def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
@@ -189,8 +201,9 @@ def row(task: Task, result: TrackingResult, wall: float) -> RunRow:
 
 
 def _row(task: Task, m: Metrics, true_error_pp: float, metadata: dict, wall: float,
-         law_check: LawCheck | None) -> RunRow:
-    """The summary row of a run of `task` with the metrics `m` and the true error's pp [m] over its window."""
+         law_check: LawCheck | None, settings: dict | None = None) -> RunRow:
+    """The summary row of a run of `task` with the metrics `m` and the true error's pp [m] over its window
+    (`settings`: `_settings` of its `metadata`, when known)."""
     exp = task.experiment
     paper_pp, paper_pct = exp.paper_figures(task.realization)
     return RunRow(
@@ -200,8 +213,7 @@ def _row(task: Task, m: Metrics, true_error_pp: float, metadata: dict, wall: flo
         error_max_abs_m=_plain(m.error_max_abs), true_error_pp_m=_plain(true_error_pp), seed=task.seed,
         noise_onset_s=_plain(task.plant.sensor.noise_onset), startup_s=_plain(exp.startup),
         duration_s=_plain(exp.duration), wall_s=wall, solver=metadata.get("solver", ""),
-        settings=_plain({k: v for k, v in metadata.items() if k not in ("realization", "solver", "law_check")}),
-        law_check=law_check)
+        settings=_settings(metadata) if settings is None else settings, law_check=law_check)
 
 
 def _plain(value):
