@@ -127,59 +127,106 @@ def _simulate(s, A, B, C, D, p, xd_half, f_half, noise, rate, dt, n_steps, out_e
 @numba.njit(cache=True)
 def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, out_every, delay_steps, start, rec,
               u_hist):
-    """`_simulate` for the seeds q = 0..S-1 at once from step `start` to the end: joint states s[q], records
-    rec[q], controls u_hist[q] (filled up to `start`: the noise-free start-up), each seed's noise `noises[q]`
-    (its table's rows from `lo` on). Each RK4 stage takes the seeds in turn, so that their independent
-    arithmetic overlaps; each seed's operations are `_simulate`'s in its order, so its records are to the bit.
-    Returns the rows written."""
-    S, n = s.shape
-    k = np.empty((S, 4, n))
-    y = np.empty((S, n))
-    po = np.empty(N_STATES)
-    stage_noise = np.empty((S, 4))
-    us, xms = np.empty(S), np.empty(S)
+    """`_simulate` for the seeds q = 0..S-1 at once from step `start` to the end, the seed the last index of
+    every array (its lane): joint states s[:, q], records rec[:, :, q], controls u_hist[:, q] (filled up to
+    `start`: the noise-free start-up), noise tables noises[:, :, q] (their rows from `lo` on). The law's
+    arithmetic runs lane by lane in the innermost loops (vector instructions: the same IEEE operations), the
+    plant's `plants.pea.plant_rhs` seed by seed; each seed's operations are `_simulate`'s in its order, so its
+    records are to the bit. Returns the rows written."""
+    n, S = s.shape
+    npl = N_STATES
+    nc = A.shape[0]
+    k = np.empty((4, n, S))
+    y = np.empty((n, S))
+    ys, po = np.empty(n), np.empty(N_STATES)
+    sn = np.empty((4, S))
+    u, xm, acc, drive = np.empty(S), np.empty(S), np.empty(S), np.empty(S)
     r = (start + out_every - 1) // out_every
     phase = start % out_every
     for i in range(start, n_steps + 1):
         t = i * dt
+        for st in range(4):
+            if i == n_steps and st > 0:
+                break
+            if st == 2:                          # the two middle stages share their noise
+                for q in range(S):
+                    sn[2, q] = sn[1, q]
+                continue
+            pos = (t + RK4_NODES[st] * dt) * rate              # `noise_at`, every lane at one time
+            m = int(pos)
+            f = pos - m
+            for q in range(S):
+                sn[st, q] = noises[m - lo, 0, q] + f * (noises[m - lo, 1, q] + f * (noises[m - lo, 2, q]
+                                                                                   + f * noises[m - lo, 3, q]))
+        for q in range(S):                       # the first stage's control, recorded (`_law_output`)
+            xm[q] = s[4, q] + sn[0, q]
+            u[q] = D[0, 0] * xd_half[2 * i] + D[0, 1] * xm[q]
+        for j in range(nc):
+            c = C[0, j]
+            for q in range(S):
+                u[q] += c * s[npl + j, q]
         for q in range(S):
-            stage_noise[q, 0] = noise_row_at(noises, q, lo, rate, t + RK4_NODES[0] * dt)
-            u, xm = _law_output(s[q], stage_noise[q, 0], xd_half[2 * i], C, D)
-            u_hist[q, i] = u
-            us[q], xms[q] = u, xm
-            if phase == 0:
-                rec[q, r, 0] = s[q, 0]
-                rec[q, r, 1] = xm
-                rec[q, r, 2] = u
-                rec[q, r, 3] = xd_half[2 * i]
+            u_hist[i, q] = u[q]
         if phase == 0:
+            for q in range(S):
+                rec[r, 0, q] = s[0, q]
+                rec[r, 1, q] = xm[q]
+                rec[r, 2, q] = u[q]
+                rec[r, 3, q] = xd_half[2 * i]
             r += 1
         phase += 1
         if phase == out_every:
             phase = 0
         if i == n_steps:
             break
-        for q in range(S):
-            stage_noise[q, 1] = noise_row_at(noises, q, lo, rate, t + RK4_NODES[1] * dt)
-            stage_noise[q, 2] = stage_noise[q, 1]
-            stage_noise[q, 3] = noise_row_at(noises, q, lo, rate, t + RK4_NODES[3] * dt)
-            y[q, :] = s[q]
+        for j in range(n):
+            for q in range(S):
+                y[j, q] = s[j, q]
         for st in range(4):
             half = 2 * i + RK4_HALF_STEPS[st]
-            for q in range(S):
-                drive = math.nan
-                if delay_steps > 0:              # u at t + c dt - delay, c = 0, 1/2, 1/2, 1
-                    j = i - delay_steps
-                    lo_u = u_hist[q, j] if j >= 0 else 0.0
-                    hi_u = u_hist[q, j + 1] if j + 1 >= 0 else 0.0
-                    drive = lo_u + 0.5 * RK4_HALF_STEPS[st] * (hi_u - lo_u)
-                yq = y[q]
-                if st > 0:
-                    u, xm = _law_output(yq, stage_noise[q, st], xd_half[half], C, D)
-                else:
-                    u, xm = us[q], xms[q]
-                _loop_rhs(yq, u, xm, xd_half[half], f_half[half], A, B, p, k[q, st], po, drive)
-                rk4_stage(st, s[q], dt, k[q], yq)
+            xdh = xd_half[half]
+            if st > 0:                           # `_law_output` of the stage's state
+                for q in range(S):
+                    xm[q] = y[4, q] + sn[st, q]
+                    u[q] = D[0, 0] * xdh + D[0, 1] * xm[q]
+                for j in range(nc):
+                    c = C[0, j]
+                    for q in range(S):
+                        u[q] += c * y[npl + j, q]
+            if delay_steps > 0:                  # u at t + c dt - delay, c = 0, 1/2, 1/2, 1
+                j = i - delay_steps
+                for q in range(S):
+                    lo_u = u_hist[j, q] if j >= 0 else 0.0
+                    hi_u = u_hist[j + 1, q] if j + 1 >= 0 else 0.0
+                    drive[q] = lo_u + 0.5 * RK4_HALF_STEPS[st] * (hi_u - lo_u)
+            else:
+                for q in range(S):
+                    drive[q] = u[q]
+            for q in range(S):                   # the plant, seed by seed (`_loop_rhs`)
+                for j in range(npl):
+                    ys[j] = y[j, q]
+                _plant_rhs(ys, u[q] if math.isnan(drive[q]) else drive[q], f_half[half], p, po)
+                for j in range(npl):
+                    k[st, j, q] = po[j]
+            for a in range(nc):                  # the law's derivative (`_loop_rhs`), lane by lane
+                b0, b1 = B[a, 0], B[a, 1]
+                for q in range(S):
+                    acc[q] = b0 * xdh + b1 * xm[q]
+                for j in range(nc):
+                    c = A[a, j]
+                    for q in range(S):
+                        acc[q] += c * y[npl + j, q]
+                for q in range(S):
+                    k[st, npl + a, q] = acc[q]
+            if st < 3:                           # `rk4_stage`
+                c = dt * RK4_NODES[st + 1]
+                for j in range(n):
+                    for q in range(S):
+                        y[j, q] = s[j, q] + c * k[st, j, q]
+            else:
+                for j in range(n):
+                    for q in range(S):
+                        s[j, q] += dt / 6.0 * (k[0, j, q] + 2.0 * k[1, j, q] + 2.0 * k[2, j, q] + k[3, j, q])
     return r
 
 
@@ -315,13 +362,14 @@ class _Loop:
         s0, rec0, u0 = _start_up(self.reference, self.gains, self.p, args, quiet, self.load, self.observer)
         S = len(plants)
         lo = max(0, int(quiet * self.step * NOISE_RATE) - 2)      # the rows the steps from `quiet` on read
-        stacked = np.stack([n[lo:] for n in noises])
+        stacked = np.stack([n[lo:] for n in noises], axis=-1)                 # the seed last: its lane
         rows = (quiet + self.args[11] - 1) // self.args[11]                  # the start-up's records
-        s, rec, u_hist = np.repeat(s0[None], S, 0), np.empty((S,) + rec0.shape), np.empty((S,) + u0.shape)
-        rec[:, :rows], u_hist[:, :quiet] = rec0[:rows], u0[:quiet]               # the rest written before read
+        s = np.repeat(s0[:, None], S, 1)
+        rec, u_hist = np.empty(rec0.shape + (S,)), np.empty(u0.shape + (S,))
+        rec[:rows], u_hist[:quiet] = rec0[:rows, :, None], u0[:quiet, None]      # the rest written before read
         r = _lockstep(s, *self.args[:7], stacked, lo, *self.args[8:], quiet, rec, u_hist)
         wall = (_time.perf_counter() - start) / S
-        return [(rec[q, :r], wall) for q in range(S)]
+        return [(rec[:r, :, q], wall) for q in range(S)]
 
     def metadata(self, wall: float) -> dict:
         """The runs' `TrackingResult.metadata` (`wall` [s]: the run's kernel time)."""
