@@ -28,6 +28,11 @@ of T divides `OUTPUT_STEP` (e.g. 7 kHz), the step is T/ceil(T/plant_step), every
 sub-step is recorded and the traces are linearly interpolated onto the output
 grid (the control zero-order); metadata says "interpolated". A duration that is
 not a whole number of periods is run for ceil(duration/T) periods and cut.
+
+An ensemble's runs of one loop without their traces (`dsp_summaries`, what `piezo-smc run`'s batches take)
+share the noise-free start-up and then run together (`_lockstep`: each tick and each exact sub-step takes the
+seeds in turn, each seed's arithmetic that of `_simulate`), each run's metrics from one compiled pass over its
+records (`laws.result.summary`): the numbers of the traced runs to the bit (tests/test_batched_ensembles.py).
 """
 
 from __future__ import annotations
