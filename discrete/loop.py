@@ -529,7 +529,8 @@ def _runs(reference, loop: "_Loop", plants: list[PlantParams]) -> list[tuple[np.
     """(records, kernel wall time [s]) of `loop`'s runs on `plants`' noise: `_lockstep_runs` for the Python law
     with the exact integrator, else `_python_law_run` one by one."""
     if loop.lockstep:
-        return _lockstep_runs(reference, loop, plants)
+        return [run for i in range(0, len(plants), LOCKSTEP)
+                for run in _lockstep_runs(reference, loop, plants[i:i + LOCKSTEP])]
     out = []
     for plant in plants:
         start = _time.perf_counter()
@@ -678,6 +679,11 @@ def _start_up(reference, args, nc: int) -> tuple[int, tuple[np.ndarray, ...], in
         r = len(rec0)
         rec[:r] = rec0
     return ticks, (s, xc, uh, rec, adc_codes, dac_codes), r
+
+
+#: Seeds `_lockstep` runs together: 4 took 3.2-3.3 ms a 1.5 s run (fig8, 2 loaded cores), 2 and 8 3.6, 16 4.1-4.4
+#: (their records and noise tables in as many memory streams), one alone 4.6 (`_simulate` one by one: 4.5-4.7).
+LOCKSTEP = 4
 
 
 def _lockstep_runs(reference, loop: "_Loop", plants: Sequence[PlantParams]) -> list[tuple[np.ndarray, float]]:

@@ -18,7 +18,7 @@ from piezo_smc.plants.pea import PlantParams
 
 #: Row fields that time the run (the only ones a batch may change).
 TIMING = ("wall_s", "real_time_factor")
-SEEDS = range(1, 5)
+SEEDS = range(1, 7)                  # more than `discrete.loop.LOCKSTEP`: two lockstep groups
 #: A plant whose amplifier slews at 1.5 kV/s: the DSP loop's periods where it could slew take RK4 sub-steps.
 SLEWING = replace(PlantParams(), amplifier=replace(PlantParams().amplifier, slew_rate=1.5e3))
 
