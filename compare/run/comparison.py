@@ -200,7 +200,7 @@ def _first(item) -> Task:
 
 
 #: Runs per work item of the ideal and DSP ensembles (`_batched`): one loop's seeds, its runs in one ensemble call
-#: (`compare.run.runner.run_batch`: ~5 ms of CPU a DSP run, ~50 ms an ideal one), so ~0.1-1 s an item, one trip
+#: (`compare.run.runner.run_batch`: ~6 ms of CPU a DSP run, ~40 ms an ideal one), so ~0.1-0.7 s an item, one trip
 #: to a worker instead of 16, and short enough to even out the pool's tail.
 BATCH = 16
 
