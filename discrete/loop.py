@@ -576,7 +576,8 @@ class _Loop:
         if firmware and (adc is None or dac is None):
             raise ParameterError("firmware: the firmware law reads and writes converter codes; give both converters")
         if firmware and not observer:
-            raise ParameterError("firmware: the firmware law always runs its observer; observer=False takes the paper's law")
+            raise ParameterError("firmware: the firmware law always runs its observer; "
+                                 "observer=False takes the paper's law")
         self.gains = g = design(plant, spec)
         substeps, self.aligned = plant_substeps(T, plant_step)
         h = T / substeps

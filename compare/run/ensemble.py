@@ -29,9 +29,10 @@ from piezo_smc.compare.cases.rows import AVERAGED, ENSEMBLE_FIGURES, ControlVari
 SEEDS = 8
 #: Default number of seeds the analog circuit runs in ngspice (the rest by control variate).
 ANALOG_SEEDS = 1
-#: The DSP's main rows (~6 ms of CPU a run in a batch, `compare.run.runner.run_batch`) start on this many seeds and grow in batches of it until the
-#: standard error of the mean, sigma / sqrt(n), is below `DSP_STANDARD_ERROR` [m] (at most `DSP_MAX_SEEDS`):
-#: a mean that another machine, with the same frozen design, reproduces to well under 1 nm.
+#: The DSP's main rows (~6 ms of CPU a run in a batch, `compare.run.runner.run_batch`) start on this many seeds
+#: and grow in batches of it until the standard error of the mean, sigma / sqrt(n), is below
+#: `DSP_STANDARD_ERROR` [m] (at most `DSP_MAX_SEEDS`): a mean that another machine, with the same frozen design,
+#: reproduces to well under 1 nm.
 DSP_SEEDS = 64
 DSP_STANDARD_ERROR = 1e-9
 DSP_MAX_SEEDS = 1024
