@@ -128,11 +128,12 @@ def _simulate(s, A, B, C, D, p, xd_half, f_half, noise, rate, dt, n_steps, out_e
 
 
 @numba.njit(cache=True)
-def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, out_every, delay_steps, start, rec,
+def _lockstep(s, A, B, C, D, p, xd, column, f_half, noises, lo, rate, dt, n_steps, out_every, delay_steps, start, rec,
               u_hist):
     """`_simulate` for the seeds q = 0..S-1 at once from step `start` to the end, the seed the last index of
     every array (its lane): joint states s[:, q], records rec[:, :, q], controls u_hist[:, q] (filled up to
-    `start`: the noise-free start-up), noise tables noises[:, :, q] (their rows from `lo` on). The law's
+    `start`: the noise-free start-up), noise tables noises[:, :, q] (their rows from `lo` on), references
+    xd[:, column[q]] (`_simulate`'s xd_half: the lanes may run several experiments). The law's
     arithmetic runs lane by lane in the innermost loops (vector instructions: the same IEEE operations), the
     plant's `plants.pea.plant_rhs` seed by seed; each seed's operations are `_simulate`'s in its order, so its
     records are to the bit. Returns the rows written."""
@@ -143,7 +144,7 @@ def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, 
     y = np.empty((n, S))
     ys, po = np.empty(n), np.empty(N_STATES)
     sn = np.empty((4, S))
-    u, xm, acc, drive = np.empty(S), np.empty(S), np.empty(S), np.empty(S)
+    u, xm, acc, drive, xdh = np.empty(S), np.empty(S), np.empty(S), np.empty(S), np.empty(S)
     r = (start + out_every - 1) // out_every
     phase = start % out_every
     for i in range(start, n_steps + 1):
@@ -163,7 +164,7 @@ def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, 
                                                                                    + f * noises[m - lo, 3, q]))
         for q in range(S):                       # the first stage's control, recorded (`_law_output`)
             xm[q] = s[4, q] + sn[0, q]
-            u[q] = D[0, 0] * xd_half[2 * i] + D[0, 1] * xm[q]
+            u[q] = D[0, 0] * xd[2 * i, column[q]] + D[0, 1] * xm[q]
         for j in range(nc):
             c = C[0, j]
             for q in range(S):
@@ -175,7 +176,7 @@ def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, 
                 rec[r, 0, q] = s[0, q]
                 rec[r, 1, q] = xm[q]
                 rec[r, 2, q] = u[q]
-                rec[r, 3, q] = xd_half[2 * i]
+                rec[r, 3, q] = xd[2 * i, column[q]]
             r += 1
         phase += 1
         if phase == out_every:
@@ -187,11 +188,12 @@ def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, 
                 y[j, q] = s[j, q]
         for st in range(4):
             half = 2 * i + RK4_HALF_STEPS[st]
-            xdh = xd_half[half]
+            for q in range(S):
+                xdh[q] = xd[half, column[q]]
             if st > 0:                           # `_law_output` of the stage's state
                 for q in range(S):
                     xm[q] = y[4, q] + sn[st, q]
-                    u[q] = D[0, 0] * xdh + D[0, 1] * xm[q]
+                    u[q] = D[0, 0] * xdh[q] + D[0, 1] * xm[q]
                 for j in range(nc):
                     c = C[0, j]
                     for q in range(S):
@@ -214,7 +216,7 @@ def _lockstep(s, A, B, C, D, p, xd_half, f_half, noises, lo, rate, dt, n_steps, 
             for a in range(nc):                  # the law's derivative (`_loop_rhs`), lane by lane
                 b0, b1 = B[a, 0], B[a, 1]
                 for q in range(S):
-                    acc[q] = b0 * xdh + b1 * xm[q]
+                    acc[q] = b0 * xdh[q] + b1 * xm[q]
                 for j in range(nc):
                     c = A[a, j]
                     for q in range(S):
@@ -287,33 +289,64 @@ def simulate_ideal(reference: Reference, duration: float, plant: PlantParams = P
         metadata=loop.metadata(wall), info=run_info("ideal", plant, loop.spec, loop.gains, loop.solver, ("numba",)))
 
 
-def ideal_summaries(reference: Reference, duration: float, plants: Sequence[PlantParams], spec: DesignSpec,
-                    startup: float, gains: SmcDobGains | None = None, step: float = IDEAL_STEP,
-                    loop_delay: float = 0.0, load: Reference | None = None, observer: bool = True) -> list[Summary]:
-    """`simulate_ideal`'s runs on each of `plants` (an ensemble's: the same loop, another noise seed each) as
-    `Summary`s over the window from `startup` [s] on, without their traces: the loop set up once, each plant's
-    run and its metrics in compiled code (`laws.result.summary`), the numbers of `simulate_ideal`'s traces to the
-    bit. The arguments as `simulate_ideal`'s; the plants differ in their sensor noise only."""
+def ideal_summaries(references: Sequence[Reference], duration: float, plants: Sequence[PlantParams],
+                    spec: DesignSpec, startups: Sequence[float], gains: SmcDobGains | None = None,
+                    step: float = IDEAL_STEP, loop_delay: float = 0.0, load: Reference | None = None,
+                    observer: bool = True) -> list[Summary]:
+    """`simulate_ideal`'s runs of each reference of `references` on its plant of `plants` (an ensemble's: another
+    noise seed each) as `Summary`s over the window from its start of `startups` [s] on, without their traces:
+    each loop set up once, the consecutive runs whose plants differ in their noise only (their references may
+    differ: several experiments' ensembles) together in the lanes of one compiled call (`_lockstep`), each run's
+    metrics in one compiled pass (`laws.result.summary`), the numbers of `simulate_ideal`'s traces to the bit.
+    The other arguments as `simulate_ideal`'s."""
+    spec = required_design(spec, "ideal_summaries")
+    loops: dict[tuple, _Loop] = {}
     out = []
-    for group in _same_loops(plants):
-        loop = _Loop(reference, duration, group[0], required_design(spec, "ideal_summaries"), gains, step,
-                     loop_delay, load, observer)
-        for rec, wall in loop.runs(group):
+    i = 0
+    while i < len(plants):
+        j = i + 1
+        while j < len(plants) and unseeded(plants[j]) == unseeded(plants[i]):
+            j += 1
+        members = []
+        for k in range(i, j):
+            key = (repr(references[k]), unseeded(plants[k]))
+            if key not in loops:
+                loops[key] = _Loop(references[k], duration, plants[k], spec, gains, step, loop_delay, load, observer)
+            members.append((loops[key], plants[k]))
+        for (loop, _), (rec, wall), startup in zip(members, _lanes(members), startups[i:j]):
             t = output_grid(rec.shape[0])
             out.append(summary(t, rec[:, 3], rec[:, 1], rec[:, 0], rec[:, 2], startup, loop.metadata(wall),
                                loop.work))
+        i = j
     return out
 
 
-def _same_loops(plants: Sequence[PlantParams]) -> list[list[PlantParams]]:
-    """`plants` in runs of consecutive ones that differ in their noise seed and onset only (`plants.pea.unseeded`)."""
-    groups: list[list[PlantParams]] = []
-    for plant in plants:
-        if groups and unseeded(plant) == unseeded(groups[-1][0]):
-            groups[-1].append(plant)
-        else:
-            groups.append([plant])
-    return groups
+def _lanes(members: list[tuple["_Loop", PlantParams]]) -> list[tuple[np.ndarray, float]]:
+    """(records, the kernel's wall time [s]: the call's share) of each loop's run on its plant's noise, by
+    `_lockstep` from each loop's noise-free start-up, the loops alike but in their reference; one by one when
+    their noise starts at another step or their gains differ."""
+    first = members[0][0]
+    noises = [noise_sequence(plant.sensor, first.duration + first.step) for _, plant in members]
+    quiet = noise_free_steps(noises[0], first.step, first.n_steps)
+    if any(noise_free_steps(n, first.step, first.n_steps) != quiet for n in noises) or \
+            any(loop.gains != first.gains for loop, _ in members):
+        return [loop.run(plant) for loop, plant in members]
+    start = _time.perf_counter()
+    S, rows = len(members), (quiet + first.args[11] - 1) // first.args[11]     # the start-up's records
+    distinct = list({id(loop): loop for loop, _ in members}.values())          # a reference column each
+    column = np.array([next(c for c, d in enumerate(distinct) if d is loop) for loop, _ in members])
+    xd = np.stack([loop.args[5] for loop in distinct], axis=-1)
+    lo = max(0, int(quiet * first.step * NOISE_RATE) - 2)      # the rows the steps from `quiet` on read
+    stacked = np.stack([n[lo:] for n in noises], axis=-1)                 # the seed last: its lane
+    s = np.empty((first.args[0].shape[0] + N_STATES, S))
+    rec, u_hist = np.empty((first.n_steps // first.args[11] + 1, 4, S)), np.empty((first.n_steps + 1, S))
+    for q, ((loop, _), noise) in enumerate(zip(members, noises)):
+        args = loop.args[:7] + (noise,) + loop.args[8:]
+        s0, rec0, u0 = _start_up(loop.reference, loop.gains, loop.p, args, quiet, loop.load, loop.observer)
+        s[:, q], rec[:rows, :, q], u_hist[:quiet, q] = s0, rec0[:rows], u0[:quiet]   # the rest written before read
+    r = _lockstep(s, *first.args[:5], xd, column, first.args[6], stacked, lo, *first.args[8:], quiet, rec, u_hist)
+    wall = (_time.perf_counter() - start) / S
+    return [(rec[:r, :, q], wall) for q in range(S)]
 
 
 class _Loop:
@@ -352,27 +385,6 @@ class _Loop:
         s, rec, u_hist = _start_up(self.reference, self.gains, self.p, args, quiet, self.load, self.observer)
         r = _simulate(s, *args, quiet, self.n_steps + 1, rec, u_hist)
         return rec[:r], _time.perf_counter() - start
-
-    def runs(self, plants: list[PlantParams]) -> list[tuple[np.ndarray, float]]:
-        """`run` of each of `plants`, by `_lockstep` from their common noise-free start-up (the wall time: the
-        call's share); one by one when their noise starts at another step."""
-        noises = [noise_sequence(plant.sensor, self.duration + self.step) for plant in plants]
-        quiet = noise_free_steps(noises[0], self.step, self.n_steps)
-        if any(noise_free_steps(n, self.step, self.n_steps) != quiet for n in noises):
-            return [self.run(plant) for plant in plants]
-        start = _time.perf_counter()
-        args = self.args[:7] + (noises[0],) + self.args[8:]
-        s0, rec0, u0 = _start_up(self.reference, self.gains, self.p, args, quiet, self.load, self.observer)
-        S = len(plants)
-        lo = max(0, int(quiet * self.step * NOISE_RATE) - 2)      # the rows the steps from `quiet` on read
-        stacked = np.stack([n[lo:] for n in noises], axis=-1)                 # the seed last: its lane
-        rows = (quiet + self.args[11] - 1) // self.args[11]                  # the start-up's records
-        s = np.repeat(s0[:, None], S, 1)
-        rec, u_hist = np.empty(rec0.shape + (S,)), np.empty(u0.shape + (S,))
-        rec[:rows], u_hist[:quiet] = rec0[:rows, :, None], u0[:quiet, None]      # the rest written before read
-        r = _lockstep(s, *self.args[:7], stacked, lo, *self.args[8:], quiet, rec, u_hist)
-        wall = (_time.perf_counter() - start) / S
-        return [(rec[:r, :, q], wall) for q in range(S)]
 
     def metadata(self, wall: float) -> dict:
         """The runs' `TrackingResult.metadata` (`wall` [s]: the run's kernel time)."""

@@ -67,6 +67,20 @@ def test_batched_and_per_seed_ensembles_give_identical_rows(loop):
     assert len({r.error_pp_m for r, _ in batched}) == len(tasks)          # the seeds differ: a real ensemble
 
 
+def test_the_ideal_loops_of_two_experiments_share_a_call():
+    """The ideal ensembles of two experiments (another reference, the same dynamics: one `same_call`) in one
+    batch, seed by seed as `_batched` orders them: every row as their traced runs'."""
+    from piezo_smc.compare.run.runner import same_call
+    analog = ps.design("analog").spec
+    tasks = [t for pair in zip(_ensemble("yannier-fig6", "ideal", analog, {}),
+                               _ensemble("yannier-fig11", "ideal", analog, {})) for t in pair]
+    assert len({same_call(t) for t in tasks}) == 1
+    batched = run_batch(Batch(tuple(tasks)))
+    single = [run_task(replace(t, traces=True)) for t in tasks]
+    assert [_untimed(r) for r, _ in batched] == [_untimed(r) for r, _ in single]
+    assert len({r.reference_pp_m for r, _ in batched}) == 2
+
+
 def test_a_batch_of_several_loops_keeps_its_order_and_its_traced_run():
     """A batch mixing two loops, a traced run among them and a run alone (`run_task` without traces): its rows in
     the batch's order, the traced run's traces kept, the numbers as one run each."""

@@ -69,11 +69,12 @@ def test_the_default_runs_references_fit_the_sampled_memo():
     assert 0 < grids <= SAMPLED_CACHE
 
 
-def test_batches_take_one_loops_seeds_in_seed_order():
-    """`_batched`: every ideal or DSP member in exactly one batch of 2..`BATCH` seeds of one loop (`same_loop`: one
-    ensemble call), ascending; the batches by first seed, then realization, then the given order (the noise
-    tables and start-ups a worker reuses); the analog runs, the runs that keep traces and a batch of one alone."""
-    from piezo_smc.compare.run.runner import same_loop
+def test_batches_take_one_calls_runs_in_seed_order():
+    """`_batched`: every ideal or DSP member in exactly one batch of 2..`BATCH` runs of one ensemble call
+    (`same_call`: a DSP loop's seeds, the ideal loop's of both experiments), seeds ascending; the batches by
+    first seed, then realization, then the given order (the noise tables and start-ups a worker reuses); the
+    analog runs, the runs that keep traces and a batch of one alone."""
+    from piezo_smc.compare.run.runner import same_call
     fig6, fig7 = EXPERIMENTS["yannier-fig6"], EXPERIMENTS["yannier-fig7"]
     tasks = [ens.seeded(Task(e, r, traces=False), s) for e in (fig6, fig7) for r in ("ideal", "dsp", "analog")
              for s in range(1, 2 * cmp.BATCH + 2)]
@@ -84,14 +85,16 @@ def test_batches_take_one_loops_seeds_in_seed_order():
     assert sorted(map(id, members)) == sorted(map(id, tasks))
     batches = [item for item in items if isinstance(item, Batch)]
     for item in batches:
-        assert 2 <= len(item.tasks) <= cmp.BATCH and len({same_loop(t) for t in item.tasks}) == 1
+        assert 2 <= len(item.tasks) <= cmp.BATCH and len({same_call(t) for t in item.tasks}) == 1
         assert [t.seed for t in item.tasks] == sorted(t.seed for t in item.tasks)
         assert not any(t.traces or t.realization == "analog" for t in item.tasks)
-    loops = list(dict.fromkeys(same_loop(t) for t in tasks[1:] if t.realization != "analog"))
-    keys = [(b.tasks[0].seed, b.tasks[0].realization, loops.index(same_loop(b.tasks[0]))) for b in batches]
+    loops = list(dict.fromkeys(same_call(t) for t in tasks[1:] if t.realization != "analog"))
+    keys = [(b.tasks[0].seed, b.tasks[0].realization, loops.index(same_call(b.tasks[0]))) for b in batches]
     assert keys == sorted(keys) and len(batches) == 4 * 2
     alone = [item for item in items if isinstance(item, Task) and item.realization != "analog" and not item.traces]
-    assert len(alone) == 3 and all(t.seed == 2 * cmp.BATCH + 1 for t in alone)   # 33 seeds: 16 + 16 + 1 (32 traceless)
+    # the DSP: 33 seeds a loop, 16 + 16 + 1; the ideal: 32 + 33 traceless runs of one call, 4 x 16 + 1
+    assert len(alone) == 3 and all(t.seed == 2 * cmp.BATCH + 1 for t in alone)
+    assert sum(b.tasks[0].realization == "ideal" for b in batches) == 4
     assert tasks[0] in items and tasks[-1] in items
 
 

@@ -199,25 +199,25 @@ def _first(item) -> Task:
     return item.tasks[0] if isinstance(item, Batch) else item
 
 
-#: Runs per work item of the ideal and DSP ensembles (`_batched`): one loop's seeds, its runs in one ensemble call
+#: Runs per work item of the ideal and DSP ensembles (`_batched`): one ensemble call's runs
 #: (`compare.run.runner.run_batch`: ~6 ms of CPU a DSP run, ~40 ms an ideal one), so ~0.1-0.7 s an item, one trip
 #: to a worker instead of 16, and short enough to even out the pool's tail.
 BATCH = 16
 
 
 def _batched(tasks: list[Task]) -> list[Task | Batch]:
-    """`tasks` with the ideal and DSP runs that keep no traces as `Batch`es of up to `BATCH` seeds of one loop
-    (`compare.run.runner.same_loop`: one ensemble call), in seed order within the loop; the batches in the order
-    of their first seed, then by realization and duration, then in `tasks`' order: a worker's next batch then
-    mostly finds its seeds' noise tables made (`plants.pea.noise_sequence`, `NOISE_CACHE` of them) and its
-    loop's noise-free start-up too (`laws.result.StartUps`). An analog run, a run that keeps its traces and a
-    batch of one alone."""
-    from piezo_smc.compare.run.runner import same_loop
+    """`tasks` with the ideal and DSP runs that keep no traces as `Batch`es of up to `BATCH` runs of one ensemble
+    call (`compare.run.runner.same_call`: a DSP loop's seeds, the ideal loop's of several experiments), in seed
+    order (within a seed in `tasks`' order); the batches in the order of their first seed, then by realization
+    and duration, then in `tasks`' order: a worker's next batch then mostly finds its seeds' noise tables made
+    (`plants.pea.noise_sequence`, `NOISE_CACHE` of them) and its loops' noise-free start-ups too
+    (`laws.result.StartUps`). An analog run, a run that keeps its traces and a batch of one alone."""
+    from piezo_smc.compare.run.runner import same_call
     alone = [t for t in tasks if t.realization == "analog" or t.traces]
     loops: dict[tuple, list[Task]] = {}
     for t in tasks:
         if not (t.realization == "analog" or t.traces):
-            loops.setdefault(same_loop(t), []).append(t)
+            loops.setdefault(same_call(t), []).append(t)
     chunks = []
     for order, members in enumerate(loops.values()):
         ordered = sorted(members, key=lambda t: t.seed)

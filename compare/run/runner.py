@@ -132,9 +132,19 @@ def same_loop(task: Task) -> tuple:
             repr(sorted(task.options.items())))
 
 
+def same_call(task: Task) -> tuple:
+    """What the runs one ensemble call takes share (`run_batch`): for the ideal loop its dynamics (the loop but
+    its reference: `laws.ideal.ideal_summaries` runs several experiments' seeds in its lanes), for the DSP
+    `same_loop`."""
+    if task.realization != "ideal":
+        return same_loop(task)
+    return (task.experiment.duration, task.realization, unseeded(task.plant), task.spec,
+            repr(sorted(task.options.items())))
+
+
 def run_batch(batch: Batch) -> list[tuple[RunRow, TrackingResult | None]]:
     """The rows (and traces, where a task keeps them) of `batch`'s tasks, in order, in this process: each run of
-    the same loop as the one before it on another seed (`same_loop`) without traces in one ensemble call
+    the same loop as the one before it on another seed (`same_call`) without traces in one ensemble call
     (`summarized`: the loop set up once, metrics in the compiled pass), the rest by `run_task`; the same
     numbers as `run_task` of each with its traces."""
     out: list[tuple[RunRow, TrackingResult | None]] = []
@@ -146,7 +156,7 @@ def run_batch(batch: Batch) -> list[tuple[RunRow, TrackingResult | None]]:
             i += 1
             continue
         j = i + 1
-        while j < len(tasks) and not tasks[j].traces and same_loop(tasks[j]) == same_loop(tasks[i]):
+        while j < len(tasks) and not tasks[j].traces and same_call(tasks[j]) == same_call(tasks[i]):
             j += 1
         out += [(r, None) for r in _summary_rows(tasks[i:j])]
         i = j
@@ -154,16 +164,18 @@ def run_batch(batch: Batch) -> list[tuple[RunRow, TrackingResult | None]]:
 
 
 def _summary_rows(tasks: list[Task]) -> list[RunRow]:
-    """The rows of `tasks` (runs of one loop on their seeds) from the loop's ensemble call."""
+    """The rows of `tasks` (runs of one `same_call` on their seeds) from their ensemble call."""
     first, exp = tasks[0], tasks[0].experiment
-    if first.realization == "ideal":
-        from piezo_smc.laws.ideal import ideal_summaries as summaries
-    else:
-        from piezo_smc.discrete.loop import dsp_summaries as summaries
     start = time.perf_counter()
     with _failures(first):
-        done = summaries(exp.reference, exp.duration, [t.plant for t in tasks], first.spec, exp.startup,
-                         **solver_options(first))
+        if first.realization == "ideal":
+            from piezo_smc.laws.ideal import ideal_summaries
+            done = ideal_summaries([t.experiment.reference for t in tasks], exp.duration, [t.plant for t in tasks],
+                                   first.spec, [t.experiment.startup for t in tasks], **solver_options(first))
+        else:
+            from piezo_smc.discrete.loop import dsp_summaries
+            done = dsp_summaries(exp.reference, exp.duration, [t.plant for t in tasks], first.spec, exp.startup,
+                                 **solver_options(first))
     wall = (time.perf_counter() - start) / len(tasks)
     rows, settings = [], None
     for task, s in zip(tasks, done):
