@@ -16,9 +16,10 @@ drive is interpolated linearly between the accepted steps' controls (second orde
 The steps before the noise's first non-zero interval are the same for every seed: a process
 simulates them once per experiment, gains, plant and delay and starts each seed from there
 (`_start_up`; the same kernel and arithmetic, so the traces are the one-piece run's to the bit).
-An ensemble's runs of one loop without their traces (`ideal_summaries`, what `piezo-smc run`'s batches
-take) start from there together: `_lockstep` steps them in lanes, the seed the innermost index, and each
-run's metrics come from one compiled pass over its records (`laws.result.summary`), the same numbers.
+An ensemble's runs without their traces (`ideal_summaries`, what `piezo-smc run`'s batches take; several
+experiments' ensembles of the same loop dynamics together) start from there together: `_lockstep` steps
+them in lanes, the run the innermost index, and each run's metrics come from one compiled pass over its
+records (`laws.result.summary`), the same numbers.
 """
 
 from __future__ import annotations
