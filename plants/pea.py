@@ -144,6 +144,14 @@ class PlantParams:
         return replace(self, stage=replace(self.stage, bw_alpha=0.0, bw_beta=0.0, bw_gamma=0.0))
 
 
+@lru_cache(maxsize=4096)
+def unseeded(plant: PlantParams) -> PlantParams:
+    """`plant` with its noise seed and onset at 0: what an ensemble's plants (one a seed) share (once per plant:
+    the parameter checks of `replace` took ~0.6 ms)."""
+    from dataclasses import replace
+    return replace(plant, sensor=replace(plant.sensor, noise_seed=0, noise_onset=0.0))
+
+
 def plant_params(mapping: Mapping[str, Any] | None = None) -> PlantParams:
     """Default plant, overridden by a mapping with tables ``stage``, ``amplifier``, ``sensor``."""
     return from_mapping(PlantParams, mapping or {})
@@ -235,6 +243,17 @@ def noise_at(table, rate, t):
     return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
 
 
+@numba.njit(cache=True, inline="always")
+def noise_row_at(tables, q, lo, rate, t):
+    """`noise_at` of the table `tables[q]` (an ensemble's tables stacked, each from its row `lo` on) at `t` [s]:
+    the same value."""
+    pos = t * rate
+    i = int(pos)
+    f = pos - i
+    c = tables[q, i - lo]
+    return c[0] + f * (c[1] + f * (c[2] + f * c[3]))
+
+
 #: Zero samples before the first non-zero one through which `noise_table` solves the spline. Where the
 #: samples are 0 the spline's second derivatives decay by 2 - sqrt(3) = 0.268 per sample away from the
 #: noise, so 40 samples leave 0.268^40 = 1e-23 of them: the natural spline from t = 0, to rounding, at
@@ -303,8 +322,11 @@ def noise_sequence(sensor: SensorParams, duration: float, rate: float = NOISE_RA
                   float(sensor.noise_onset), n, float(rate), bool(smooth))
 
 
-#: Noise tables `noise_sequence` keeps per process (least recently used go first).
-NOISE_CACHE = 8
+#: Noise tables `noise_sequence` keeps per process (least recently used go first): a batch of the run's queue holds
+#: up to 16 seeds of one loop (`compare.run.comparison.BATCH`) and the batches after it mostly the same seeds of
+#: another loop of the same noise (every experiment's DSP loops share one table a seed, the ideal loops another),
+#: so two batches' worth (~75 MB at 2.4 MB a table); 8 rebuilt most tables at every batch.
+NOISE_CACHE = 32
 
 
 @lru_cache(maxsize=NOISE_CACHE)
