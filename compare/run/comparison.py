@@ -29,7 +29,7 @@ from piezo_smc.compare.run import dsp_space
 from piezo_smc.compare.run import frequency as fr
 from piezo_smc.compare.run.dsp_space import BEST_DSP, best_tasks
 from piezo_smc.compare.run.registry import ON_THE_STAGE, SYSTEMS
-from piezo_smc.compare.run.runner import Batch, Task, run_batch, run_task
+from piezo_smc.compare.run.runner import Batch, Task, run_batch, run_task, same_call
 from piezo_smc.discrete.platform import DEFAULT_DELAY, DELAY_BAND
 from piezo_smc.laws.design_rule import DesignRule
 from piezo_smc.laws.smc_dob import DesignSpec
@@ -233,7 +233,6 @@ def _batched(tasks: list[Task]) -> list[Task | Batch]:
     and duration, then in `tasks`' order: a worker's next batch then mostly finds its seeds' noise tables made
     (`plants.pea.noise_sequence`, `NOISE_CACHE` of them) and its loops' noise-free start-ups too
     (`laws.result.StartUps`). An analog run, a run that keeps its traces and a batch of one alone."""
-    from piezo_smc.compare.run.runner import same_call
     alone = [t for t in tasks if t.realization == "analog" or t.traces]
     loops: dict[tuple, list[Task]] = {}
     for t in tasks:
