@@ -44,6 +44,12 @@ MAX_STEP = 20e-6
 QUIET_MAX_STEP = 100e-6
 #: The fine `max_step` applies from this long [s] before the noise onset (five quiet steps).
 QUIET_MARGIN = 5 * QUIET_MAX_STEP
+#: The noisy window's step safety factor [1] (`circuits.ngspice.run`'s ``step_safety``): after each accepted
+#: point ngspice's proposed step (its truncation error's, with no margin) is taken at 0.8 of itself, the classical
+#: safety factor of step-size control. On the noisy fig8 (seed 1, reltol 5e-4) 33 % of ngspice's points were
+#: rejected and solved again; at 0.8, 16 %: 18 % fewer Newton iterations, at a max |x - x_converged| no larger
+#: (docs/analog.md "The step's safety factor"). Noise-free runs (no window) keep ngspice's own control.
+STEP_SAFETY = 0.8
 #: Accepted max steps [s]: below 0.1 us a 2 s run needs > 20 million points; above 1 ms the
 #: step is coarser than the loop (300 Hz surface, 2 kHz observer) and the reference.
 MAX_STEP_RANGE = (1e-7, 1e-3)
@@ -211,7 +217,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                     quiet_max_step: float = QUIET_MAX_STEP,
                     values: dict | None = None, opamps: dict | None = None,
                     stages: str = "auto", drive: str | None = None, nodes: bool = False,
-                    load: Reference | None = None, observer: bool = True) -> TrackingResult:
+                    load: Reference | None = None, observer: bool = True,
+                    step_safety: float = STEP_SAFETY) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
     reference : callable  t [s] -> x_d [m];  duration [s];  spec : the design figures, required
@@ -236,6 +243,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         reference's grid, entering the stage's subcircuit (`circuits.plant_circuit`); its `kinks` (a step's
         corners) are breakpoints. None: none (the deck as before)
     observer : False disconnects the observer (`controller_netlist`)
+    step_safety : the noisy window's step safety factor (`STEP_SAFETY`; 1: ngspice's own step control, as the
+        converged runs of scripts/bench_reltol.py take it)
     """
     spec = required_design(spec, "simulate_analog")
     if not (duration > 0 and math.isfinite(duration)):
@@ -277,7 +286,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
         try:
             vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)", *probes], deck=deck, sources=sources,
-                              step_cap=(noisy_from, max_step))
+                              step_cap=(noisy_from, max_step), step_safety=step_safety)
         except ngspice.NgspiceError as exc:
             if not attempt:
                 raise
@@ -316,6 +325,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                   "opamp": opamp, "parts": "as sized" if values is None else "given (a board or a draw)",
                   "max_step_s": max_step, "quiet_max_step_s": quiet_step,
                   "fine_from_s": min(noisy_from, duration), "wall_s": wall, "time_points": int(len(t)),
+                  "step_safety": step_safety if noisy_from < duration else 1.0,
                   "tran_options": tran_options, "stages": used, "noise": ("external source Vnz (noise_sequence's C2 cubic table)" if drive is None else "given sources")
                   + "; measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy(),

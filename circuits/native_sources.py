@@ -23,7 +23,7 @@ MAX_SOURCES = 16
 _CDEF = """
 void sources_clear(void);
 int sources_add(const char *name, const double *coeffs, long intervals, double rate);
-void step_cap_set(double from, double step);
+void step_cap_set(double from, double step, double safety);
 int vsrc_data(double *voltage, double t, char *name, int ident, void *user);
 int sync_data(double t, double *delta, double old_delta, int redo, int ident, int location, void *user);
 """
@@ -39,7 +39,7 @@ typedef struct {{ char name[NAME_LEN]; const double *c; long last; double rate; 
 
 static source_table tables[MAX_SOURCES];
 static int n_tables;
-static double cap_from = INFINITY, cap_step = INFINITY;
+static double cap_from = INFINITY, cap_step = INFINITY, cap_safety = 1.0;
 
 void sources_clear(void) {{ n_tables = 0; }}
 
@@ -56,7 +56,7 @@ int sources_add(const char *name, const double *coeffs, long intervals, double r
     return 0;
 }}
 
-void step_cap_set(double from, double step) {{ cap_from = from; cap_step = step; }}
+void step_cap_set(double from, double step, double safety) {{ cap_from = from; cap_step = step; cap_safety = safety; }}
 
 /* The value of source `name` at `t` (the cubic of its interval, held before 0, the last interval
    extended); a source without a table gives 0 V. */
@@ -81,10 +81,13 @@ int vsrc_data(double *voltage, double t, char *name, int ident, void *user)
 }}
 
 /* ngspice proposes the next step `*delta` (already capped by the .tran's tmax); from cap_from on it
-   may be at most cap_step. Returning 0 accepts the (capped) proposal. */
+   may be at most cap_step, and after an accepted point (location 1, no redo) from cap_from on the
+   proposal is taken at cap_safety of itself. Returning 0 accepts the (capped) proposal. */
 int sync_data(double t, double *delta, double old_delta, int redo, int ident, int location, void *user)
 {{
-    (void)old_delta; (void)redo; (void)ident; (void)location; (void)user;
+    (void)old_delta; (void)ident; (void)user;
+    if (location == 1 && !redo && t >= cap_from)
+        *delta *= cap_safety;
     if (*delta > cap_step && t + *delta > cap_from)
         *delta = cap_step;
     return 0;
@@ -121,9 +124,9 @@ class NativeSources:
         ffi, lib = self._module.ffi, self._module.lib
         return tuple(int(ffi.cast("uintptr_t", ffi.addressof(lib, f))) for f in ("vsrc_data", "sync_data"))
 
-    def load(self, sources: dict[str, tuple[np.ndarray, float]], step_cap: tuple[float, float]) -> None:
+    def load(self, sources: dict[str, tuple[np.ndarray, float]], step_cap: tuple[float, float, float]) -> None:
         """The next run's sources (name -> (n, 4) cubic coefficients per interval, rate [Hz]) and its step cap
-        (from time, max step) [s]."""
+        (from time [s], max step [s], safety factor [1]; `circuits.ngspice.run`)."""
         ffi, lib = self._module.ffi, self._module.lib
         lib.sources_clear()
         # the last run's tables live on until the next load: a run that `bg_halt` could not stop may still read them

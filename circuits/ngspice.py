@@ -164,8 +164,8 @@ class Table:
 
 _tables: dict = {}        # Python callbacks: source name pointer (cdata) or lower-case name -> Table
 _keep: list = []          # cffi objects that must outlive the shared library's use of them
-_step_cap = [float("inf"), float("inf")]    # [from time, max step] [s] of the running transient (`run`)
-_NO_CAP = (float("inf"), float("inf"))
+_step_cap = [float("inf"), float("inf"), 1.0]    # [from time [s], max step [s], safety [1]] of the running transient
+_NO_CAP = (float("inf"), float("inf"), 1.0)
 _native = None            # the C callbacks (`circuits.native_sources.NativeSources`), or None: Python's
 #: what serves the external sources and the step cap: "C", or "Python (why not C)"; set at init
 _callbacks = ""
@@ -203,7 +203,10 @@ def _sync_callback_factory(ffi):
     @ffi.callback("int (double, double *, double, int, int, int, void *)")
     def _sync_callback(t, delta, old_delta, redo, ident, location, user):
         # ngspice proposes the next step `delta` (already capped by the .tran's tmax); from
-        # cap[0] on it may be at most cap[1]. Returning 0 accepts the (capped) proposal.
+        # cap[0] on it may be at most cap[1], and after an accepted point (location 1, no redo) it is
+        # taken at cap[2] of itself. Returning 0 accepts the (capped) proposal.
+        if location == 1 and not redo and t >= cap[0]:
+            delta[0] *= cap[2]
         if delta[0] > cap[1] and t + delta[0] > cap[0]:
             delta[0] = cap[1]
         return 0
@@ -310,7 +313,7 @@ def _callbacks_for(ffi):
             ffi.cast("int (*)(double, double *, double, int, int, int, void *)", sync))   # GetSyncData *
 
 
-def _load_sources(sources: dict[str, Table], step_cap: tuple[float, float]) -> None:
+def _load_sources(sources: dict[str, Table], step_cap: tuple[float, float, float]) -> None:
     """Hand the next run's sources and step cap to the callbacks."""
     if _native is not None:
         _native.load({k.lower(): (v.coeffs, v.rate) for k, v in sources.items()}, step_cap)
@@ -400,7 +403,8 @@ def solver_name() -> str:
 
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         sources: dict[str, Table] | None = None,
-        step_cap: tuple[float, float] | None = None, aids: bool | None = None) -> dict[str, np.ndarray]:
+        step_cap: tuple[float, float] | None = None, aids: bool | None = None,
+        step_safety: float = 1.0) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors; an operating
     point that fails is retried once with `OP_AIDS`, then an `OperatingPointError` (`aids` True: with
     them from the start, as a ``* piezo-smc: op aids`` line in `netlist` asks; False: never).
@@ -410,15 +414,21 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     (lower case, e.g. ``vnoise``) to a `Table`;
     a source missing from `sources` gives 0 V. `step_cap` = (t_from, max_step) [s]: from
     t_from on a transient's steps are at most max_step (before it, the .tran's tmax), set
-    through shared ngspice's synchronization callback.
+    through shared ngspice's synchronization callback; `step_safety` (0.5 < s <= 1): from t_from on, the
+    step ngspice proposes after each accepted point is taken at s times itself (ngspice takes its truncation
+    error's step with no margin, so about a third of a noisy transient's points are rejected and solved
+    again; `circuits.closed_loop.STEP_SAFETY`). 1: ngspice's own control.
     `deck` names the netlist in error messages.
     """
     if re.search(r"^\* piezo-smc: op aids\s*$", netlist, re.MULTILINE):
         aids = True
     tries = {None: [netlist, f"{netlist}\n{OP_AIDS}"], False: [netlist], True: [f"{netlist}\n{OP_AIDS}"]}[aids]
+    if not 0.5 < step_safety <= 1.0:
+        raise ValueError(f"step_safety must be in (0.5, 1], got {step_safety!r}")
+    cap = (*(step_cap or _NO_CAP[:2]), float(step_safety))
     for k, text in enumerate(tries):
         try:
-            return _run_once(text, vectors, deck, sources, step_cap)
+            return _run_once(text, vectors, deck, sources, cap)
         except NgspiceError as exc:
             if not _OP_FAILURE.search(str(exc)):
                 raise
@@ -436,7 +446,7 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
     bad = next((k for k, v in (sources or {}).items() if not isinstance(v, Table)), None)
     if bad is not None:
         raise TypeError(f"external source {bad!r}: a circuits.ngspice.Table, got {type(sources[bad]).__name__}")
-    _load_sources(sources or {}, step_cap or _NO_CAP)
+    _load_sources(sources or {}, step_cap)
     lines = [ln for ln in netlist.splitlines() if ln.strip()]
     if any(re.match(r"\s*\.opt\w*\s.*\binterp\b", ln, re.IGNORECASE) for ln in lines):
         # outitf.c keeps a static `interpolated` that only ever turns on: every later circuit of this

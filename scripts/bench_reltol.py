@@ -13,8 +13,11 @@ this table says by how much it misses. An analog budget variant runs at its expe
 and ``--variants`` checks that it meets the rule there too.
 
     .venv/bin/python scripts/bench_reltol.py [--experiments yannier-fig8,...] [--variants] [--jobs 2]
+        [--step-safety S]
 
 ``--variants``: fig8's analog budget variants (`analog_variants`) instead of the experiments.
+``--step-safety``: the ladder's runs at this step safety factor (default the runs', `STEP_SAFETY`; 1: ngspice's
+own step control, the rule's first measurement). The converged runs always take ngspice's own (1).
 
 Prints one line per run (points, CPU-s, the two pp errors, max |dx| on the window) and, per
 experiment, the tolerance the rule gives. The converged runs take ~1.2-1.7 million points
@@ -40,8 +43,9 @@ CONVERGED_RELTOL = 1e-5
 CONVERGED_STEP = 1e-6
 
 
-def _run(job: tuple[str, str | None]) -> dict:
-    """One seed-1 transient of `job` = (experiment or fig8's budget variant, tran options; None = converged)."""
+def _run(job: tuple[str, str | None, float]) -> dict:
+    """One seed-1 transient of `job` = (experiment or fig8's budget variant, tran options, step safety factor;
+    options None = converged, at ngspice's own step control)."""
     from piezo_smc.circuits.closed_loop import simulate_analog, tran_options
     from piezo_smc.compare.cases.experiments import EXPERIMENTS
     from piezo_smc.compare.cases.metrics import tracking_metrics
@@ -49,7 +53,7 @@ def _run(job: tuple[str, str | None]) -> dict:
     from piezo_smc.laws.design_rule import DesignRule
     from piezo_smc.laws.smc_dob import DesignSpec
     from piezo_smc.plants.pea import PlantParams
-    name, options = job
+    name, options, safety = job
     spec = analog_design(PlantParams(), DesignSpec(), DesignRule(), "tl07x").spec
     if name in EXPERIMENTS:
         exp, given = EXPERIMENTS[name], {}
@@ -57,7 +61,8 @@ def _run(job: tuple[str, str | None]) -> dict:
     else:                                          # a budget variant: its plant and options, the circuit's gains
         exp, (plant, given) = EXPERIMENTS[VARIANTS_OF], _variants()[name]
     extra = ({"tran_options": tran_options(CONVERGED_RELTOL), "max_step": CONVERGED_STEP,
-              "quiet_max_step": CONVERGED_STEP} if options is None else {"tran_options": options})
+              "quiet_max_step": CONVERGED_STEP, "step_safety": 1.0} if options is None else
+             {"tran_options": options, "step_safety": safety})
     cpu = time.process_time()
     r = simulate_analog(exp.reference, exp.duration, plant, spec, **{**given, **extra})
     cpu = time.process_time() - cpu
@@ -96,7 +101,11 @@ def main(argv=None) -> int:
     p.add_argument("--experiments", default=",".join(EXPERIMENTS), help="comma-separated experiment names")
     p.add_argument("--variants", action="store_true", help=f"{VARIANTS_OF}'s analog budget variants instead")
     p.add_argument("--jobs", type=int, default=2)
+    from piezo_smc.circuits.closed_loop import STEP_SAFETY
+    p.add_argument("--step-safety", type=float, default=STEP_SAFETY, help=f"the ladder's (default {STEP_SAFETY:g})")
     args = p.parse_args(argv)
+    if not 0.5 < args.step_safety <= 1:
+        p.error(f"--step-safety {args.step_safety:g}: must be in (0.5, 1]")
     if args.jobs < 1:
         p.error(f"--jobs {args.jobs}: must be at least 1")
     names = list(_variants()) if args.variants else [n.strip() for n in args.experiments.split(",") if n.strip()]
@@ -104,9 +113,10 @@ def main(argv=None) -> int:
         if n not in EXPERIMENTS and not args.variants:
             p.error(f"unknown experiment {n!r}; choose from {', '.join(EXPERIMENTS)}")
     from piezo_smc.circuits.closed_loop import tran_options
-    jobs = [(n, None) for n in names] + [(n, tran_options(r)) for n in names for r in LADDER]
+    jobs = [(n, None, 1.0) for n in names] + [(n, tran_options(r), args.step_safety) for n in names for r in LADDER]
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; rule: |pp - pp_conv| <= "
-          f"{PP_BOUND * 1e9:g} nm (measured and true), max |dx| <= {DX_BOUND * 1e9:g} nm on the window", flush=True)
+          f"{PP_BOUND * 1e9:g} nm (measured and true), max |dx| <= {DX_BOUND * 1e9:g} nm on the window; the ladder at "
+          f"step safety {args.step_safety:g}", flush=True)
     with ProcessPoolExecutor(args.jobs) as pool:
         done = list(pool.map(_run, jobs))
     by = {(d["experiment"], d["options"]): d for d in done}

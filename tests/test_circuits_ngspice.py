@@ -96,6 +96,27 @@ def test_step_cap_limits_the_steps_from_its_time_on():
     assert np.max(free[len(free) // 2:]) > 0.5e-3
 
 
+@pytest.mark.ngspice
+def test_the_step_safety_takes_each_proposed_step_at_its_factor_from_its_time_on():
+    # An RC driven by an external table of random samples: the truncation error sets the steps, and ngspice
+    # grows a step up to 2x its last one. With step_safety 0.8 from t = 20 ms on, every step after an accepted
+    # point is 0.8 of ngspice's proposal, so no step there is more than 1.6x the one before; before 20 ms the
+    # points are ngspice's own, to the bit. A later run without it is back to ngspice's control.
+    import numpy as np
+    table = ngspice.Table(np.random.default_rng(1).standard_normal(2001), 4e4)
+    deck = "rnd\nVa a 0 external\nR1 a b 1k\nC1 b 0 10n\n.tran 1e-6 0.04 0 1e-4 uic\n"
+
+    def times(**kw):
+        return ngspice.run(deck, ["time"], deck="rnd.cir", sources={"va": table}, step_cap=(0.02, 1e-4), **kw)["time"]
+    own, safe, again = times(), times(step_safety=0.8), times()
+    early = np.searchsorted(own, 0.02)
+    assert np.array_equal(own[:early], safe[:early]) and np.array_equal(own, again)
+    growth = lambda t: np.diff(t)[1:] / np.diff(t)[:-1]
+    assert np.max(growth(own[early:])) > 1.9 and np.max(growth(safe[np.searchsorted(safe, 0.02) + 1:])) <= 1.6 * (1 + 1e-9)
+    with pytest.raises(ValueError, match="step_safety must be in"):
+        times(step_safety=0.5)
+
+
 _EXT_CAP = """ext
 Va a 0 external
 Vb b 0 external
@@ -111,7 +132,8 @@ from piezo_smc.circuits import ngspice
 ta = ngspice.Table(np.column_stack([np.sin(np.arange(500) * 0.1), np.cos(np.arange(500) * 0.1),
                                     -0.5 * np.sin(np.arange(500) * 0.1), np.full(500, 0.01)]), 1e4)
 tb = ngspice.Table(np.arange(501) * 1e-3, 1e4)
-vec = ngspice.run(sys.stdin.read(), ["time", "v(m)"], sources={"va": ta, "VB": tb}, step_cap=(0.02, 3e-6))
+vec = ngspice.run(sys.stdin.read(), ["time", "v(m)"], sources={"va": ta, "VB": tb}, step_cap=(0.02, 3e-6),
+                  step_safety=0.8)
 print(ngspice.solver_name().split(" in ")[-1].split(" ")[0], len(vec["time"]),
       hashlib.sha256(vec["time"].tobytes() + vec["v(m)"].tobytes()).hexdigest())
 """
@@ -120,7 +142,7 @@ print(ngspice.solver_name().split(" in ")[-1].split(" ")[0], len(vec["time"]),
 def test_the_c_callbacks_give_the_python_callbacks_run_to_the_bit():
     """The C source and step callbacks (`circuits.native_sources`) against the Python ones, which a
     process without a C compiler and without an earlier build uses: the same time points and values,
-    bit for bit, on a cubic table, a linear one and a step cap."""
+    bit for bit, on a cubic table, a linear one and a step cap with its safety factor."""
     def run(**env):
         done = subprocess.run([sys.executable, "-c", _EXT_RUN], input=_EXT_CAP, capture_output=True, text=True,
                               env={**os.environ, **env}, timeout=120)
