@@ -110,12 +110,13 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
                         max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
                         tran_options: str = TRAN_OPTIONS, title: str = "piezo-smc analog closed loop",
                         values: dict | None = None, opamps: dict | None = None, linear: bool = False,
-                        load: bool = False, observer: bool = True) -> str:
+                        load: bool = False, observer: bool = True, blocks: list[Block] | None = None) -> str:
     """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz (and
     ``fext``, the load force [N] as volts, with `load`); `values`, `opamps`: drawn parts and op-amps per block
     (`controller_netlist`); `linear`: the op-amps' and the HV amplifier's linear twins (`simulate_analog`
-    checks that the run stayed linear); `observer` False: the observer disconnected (`controller_netlist`)."""
-    blocks = controller_blocks(plant, gains, cs)
+    checks that the run stayed linear); `observer` False: the observer disconnected (`controller_netlist`);
+    `blocks`: ``controller_blocks(plant, gains, cs)`` when the caller has made them (sized again otherwise)."""
+    blocks = controller_blocks(plant, gains, cs) if blocks is None else blocks
     return "\n".join([
         f"* {title}",
         controller_netlist(blocks, opamp_name, values, opamps, linear, observer),
@@ -281,7 +282,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         lines = (drive or EXTERNAL_SOURCES) + ("" if load is None else "\nVfx fext 0 external") + corners
         text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, lines, circuit,
                                    tran_options, values=values, opamps=opamps, linear=attempt,
-                                   load=load is not None, observer=observer)
+                                   load=load is not None, observer=observer, blocks=blocks)
         probes = (_probes(blocks, names, models) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
         try:
