@@ -285,9 +285,10 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                                    load=load is not None, observer=observer, blocks=blocks)
         probes = (_probes(blocks, names, models) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
+        stats: dict = {}
         try:
             vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)", *probes], deck=deck, sources=sources,
-                              step_cap=(noisy_from, max_step), step_safety=step_safety)
+                              step_cap=(noisy_from, max_step), step_safety=step_safety, stats=stats)
         except ngspice.NgspiceError as exc:
             if not attempt:
                 raise
@@ -326,7 +327,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                   "opamp": opamp, "parts": "as sized" if values is None else "given (a board or a draw)",
                   "max_step_s": max_step, "quiet_max_step_s": quiet_step,
                   "fine_from_s": min(noisy_from, duration), "wall_s": wall, "time_points": int(len(t)),
-                  "step_safety": step_safety if noisy_from < duration else 1.0,
+                  "step_safety": step_safety if noisy_from < duration else 1.0, **stats,
                   "tran_options": tran_options, "stages": used, "noise": ("external source Vnz (noise_sequence's C2 cubic table)" if drive is None else "given sources")
                   + "; measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy(),

@@ -404,7 +404,7 @@ def solver_name() -> str:
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         sources: dict[str, Table] | None = None,
         step_cap: tuple[float, float] | None = None, aids: bool | None = None,
-        step_safety: float = 1.0) -> dict[str, np.ndarray]:
+        step_safety: float = 1.0, stats: dict | None = None) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors; an operating
     point that fails is retried once with `OP_AIDS`, then an `OperatingPointError` (`aids` True: with
     them from the start, as a ``* piezo-smc: op aids`` line in `netlist` asks; False: never).
@@ -418,6 +418,9 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     step ngspice proposes after each accepted point is taken at s times itself (ngspice takes its truncation
     error's step with no margin, so about a third of a noisy transient's points are rejected and solved
     again; `circuits.closed_loop.STEP_SAFETY`). 1: ngspice's own control.
+    `stats`: a dict that a transient fills with ngspice's counts (`rusage`): ``solved_points`` (every time point
+    it solved, the rejected ones too), ``rejected_points`` and ``newton_iterations`` - the cost of a run in
+    numbers a loaded machine does not move.
     `deck` names the netlist in error messages.
     """
     if re.search(r"^\* piezo-smc: op aids\s*$", netlist, re.MULTILINE):
@@ -428,7 +431,7 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     cap = (*(step_cap or _NO_CAP[:2]), float(step_safety))
     for k, text in enumerate(tries):
         try:
-            return _run_once(text, vectors, deck, sources, cap)
+            return _run_once(text, vectors, deck, sources, cap, stats)
         except NgspiceError as exc:
             if not _OP_FAILURE.search(str(exc)):
                 raise
@@ -436,7 +439,12 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
                 raise OperatingPointError(deck, str(exc).removeprefix(f"{deck}: ngspice: ")) from None
 
 
-def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) -> dict[str, np.ndarray]:
+#: `run`'s ``stats`` keys and the ngspice ``rusage`` words that give them.
+_STATS = {"solved_points": ("tranpoints", "Transient timepoints"), "rejected_points": ("rejected", "Rejected timepoints"),
+          "newton_iterations": ("traniter", "Transient iterations")}
+
+
+def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap, stats=None) -> dict[str, np.ndarray]:
     """`run` without the retry."""
     inst = _shared()
     from PySpice.Spice.NgSpice.Shared import ffi
@@ -478,6 +486,10 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
                 result[name] = np.frombuffer(ffi.buffer(info.v_realdata, n * 8), dtype=np.float64).copy()
         if "time" in result and len(result["time"]) < 2:
             raise NgspiceError(f"{deck}: ngspice: transient stopped at the start")
+        if stats is not None and "time" in result:
+            for key, (word, label) in _STATS.items():
+                found = re.search(rf"{label}\s*=\s*(\d+)", _command(f"rusage {word}", deck))
+                stats[key] = int(found.group(1)) if found else None
         return result
     finally:
         _load_sources({}, _NO_CAP)

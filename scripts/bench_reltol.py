@@ -19,7 +19,8 @@ and ``--variants`` checks that it meets the rule there too.
 ``--step-safety``: the ladder's runs at this step safety factor (default the runs', `STEP_SAFETY`; 1: ngspice's
 own step control, the rule's first measurement). The converged runs always take ngspice's own (1).
 
-Prints one line per run (points, CPU-s, the two pp errors, max |dx| on the window) and, per
+Prints one line per run (points, CPU-s, the two pp errors, max |dx| on the window, the time points ngspice
+solved with the rejected ones and its Newton iterations: the cost a loaded machine does not move) and, per
 experiment, the tolerance the rule gives. The converged runs take ~1.2-1.7 million points
 (60-90 CPU-s each).
 """
@@ -68,7 +69,8 @@ def _run(job: tuple[str, str | None, float]) -> dict:
     cpu = time.process_time() - cpu
     sel = r.time >= exp.startup
     return {"experiment": name, "options": options or f"converged (reltol {CONVERGED_RELTOL:g}, 1 us)",
-            "points": r.metadata["time_points"], "cpu_s": cpu, "stages": r.metadata.get("stages"),
+            "points": r.metadata["time_points"], "solved": r.metadata.get("solved_points"),
+            "iterations": r.metadata.get("newton_iterations"), "cpu_s": cpu, "stages": r.metadata.get("stages"),
             "pp": tracking_metrics(r.time, r.reference, r.error, exp.startup).error_pp,
             "true_pp": tracking_metrics(r.time, r.reference, r.true_error, exp.startup).error_pp,
             "x": r.position[sel]}
@@ -121,7 +123,7 @@ def main(argv=None) -> int:
         done = list(pool.map(_run, jobs))
     by = {(d["experiment"], d["options"]): d for d in done}
     print(f"{'experiment':14s} {'options':44s} {'points':>9s} {'CPU-s':>6s} {'pp [nm]':>8s} {'true pp':>8s} "
-          f"{'dpp':>6s} {'dtrue':>6s} {'max|dx|':>7s}")
+          f"{'dpp':>6s} {'dtrue':>6s} {'max|dx|':>7s} {'solved':>8s} {'Newton':>8s}")
     verdicts = {}
     for n in names:
         conv = next(d for d in done if d["experiment"] == n and d["options"].startswith("converged"))
@@ -135,8 +137,8 @@ def main(argv=None) -> int:
             ok = dpp <= PP_BOUND and dtrue <= PP_BOUND and dx <= DX_BOUND
             chosen = chosen or (r if ok else None)
             print(f"{'':14s} {d['options']:44s} {d['points']:9d} {d['cpu_s']:6.1f} {d['pp'] * 1e9:8.2f} "
-                  f"{d['true_pp'] * 1e9:8.2f} {dpp * 1e9:6.2f} {dtrue * 1e9:6.2f} {dx * 1e9:7.2f} "
-                  f"{'meets' if ok else 'misses'}  [{d['stages']}]")
+                  f"{d['true_pp'] * 1e9:8.2f} {dpp * 1e9:6.2f} {dtrue * 1e9:6.2f} {dx * 1e9:7.2f} {d['solved']:8d} "
+                  f"{d['iterations']:8d} {'meets' if ok else 'misses'}  [{d['stages']}]")
         verdicts[n] = chosen or FALLBACK
         print(f"{'':14s} -> reltol {verdicts[n]:g}" + ("" if chosen else " (no rung meets the rule: the fallback)"),
               flush=True)

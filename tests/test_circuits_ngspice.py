@@ -106,11 +106,21 @@ def test_the_step_safety_takes_each_proposed_step_at_its_factor_from_its_time_on
     table = ngspice.Table(np.random.default_rng(1).standard_normal(2001), 4e4)
     deck = "rnd\nVa a 0 external\nR1 a b 1k\nC1 b 0 10n\n.tran 1e-6 0.04 0 1e-4 uic\n"
 
+    counts = {}
+
     def times(**kw):
-        return ngspice.run(deck, ["time"], deck="rnd.cir", sources={"va": table}, step_cap=(0.02, 1e-4), **kw)["time"]
+        counts[kw.get("step_safety", 1.0)] = stats = {}
+        return ngspice.run(deck, ["time"], deck="rnd.cir", sources={"va": table}, step_cap=(0.02, 1e-4), stats=stats,
+                           **kw)["time"]
     own, safe, again = times(), times(step_safety=0.8), times()
     early = np.searchsorted(own, 0.02)
     assert np.array_equal(own[:early], safe[:early]) and np.array_equal(own, again)
+    # ngspice's own counts: every solved point is an accepted one (the output's, within ngspice's count of its
+    # start) or a rejected one, each at least one Newton iteration (~2); the safety factor rejects fewer
+    for t, c in ((own, counts[1.0]), (safe, counts[0.8])):
+        assert abs(c["solved_points"] - c["rejected_points"] - len(t)) <= 1
+        assert c["solved_points"] <= c["newton_iterations"] <= 3 * c["solved_points"]
+    assert counts[0.8]["rejected_points"] < 0.9 * counts[1.0]["rejected_points"]     # (half the run is the same)
     growth = lambda t: np.diff(t)[1:] / np.diff(t)[:-1]
     assert np.max(growth(own[early:])) > 1.9 and np.max(growth(safe[np.searchsorted(safe, 0.02) + 1:])) <= 1.6 * (1 + 1e-9)
     with pytest.raises(ValueError, match="step_safety must be in"):
