@@ -25,7 +25,9 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   the Python callbacks; `solver_name` says which ran.
 - The max step can change during a transient: shared ngspice's synchronization callback
   (``GetSyncData``, `_sync_callback`) caps every proposed step from a given time on (`run`'s
-  ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine).
+  ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine), and takes each
+  step ngspice proposes after an accepted point at a safety factor of itself (``step_safety``): ngspice
+  uses its truncation error's step with no margin and rejects a third of a noisy transient's points.
 - Interrupts: a transient runs in ngspice's own background thread (``bg_run``) while
   the calling thread waits in Python, where SIGINT/SIGTERM handlers run. An exception
   there (KeyboardInterrupt) halts the run with ngspice's ``bg_halt`` and propagates;
