@@ -47,8 +47,9 @@ QUIET_MARGIN = 5 * QUIET_MAX_STEP
 #: The noisy window's step safety factor [1] (`circuits.ngspice.run`'s ``step_safety``): after each accepted
 #: point ngspice's proposed step (its truncation error's, with no margin) is taken at 0.8 of itself, the classical
 #: safety factor of step-size control. On the noisy fig8 (seed 1, reltol 5e-4) 33 % of ngspice's points were
-#: rejected and solved again; at 0.8, 16 %: 18 % fewer Newton iterations, at a max |x - x_converged| no larger
-#: (docs/analog.md "The step's safety factor"). Noise-free runs (no window) keep ngspice's own control.
+#: rejected and solved again; at 0.8, 16 %: 15 % fewer Newton iterations (9-16 % over the six Yannier figures), max
+#: |x - x_converged| 0.61 -> 0.55 nm, every analog row within 0.22 nm (docs/analog.md "The step's safety factor").
+#: Noise-free runs (no window) keep ngspice's own control.
 STEP_SAFETY = 0.8
 #: Accepted max steps [s]: below 0.1 us a 2 s run needs > 20 million points; above 1 ms the
 #: step is coarser than the loop (300 Hz surface, 2 kHz observer) and the reference.
