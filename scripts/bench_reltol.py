@@ -22,7 +22,7 @@ own step control, the rule's first measurement). The converged runs always take 
 Prints one line per run (points, CPU-s, the two pp errors, max |dx| on the window, the time points ngspice
 solved with the rejected ones and its Newton iterations: the cost a loaded machine does not move) and, per
 experiment, the tolerance the rule gives. The converged runs take ~1.2-1.7 million points
-(60-90 CPU-s each).
+(21-23 CPU-s each with the C callbacks, the ideal op-amps variant's 46: 2026-12-22, a loaded machine).
 """
 
 from __future__ import annotations
