@@ -70,6 +70,14 @@ def tran_options(reltol: float) -> str:
 #: set its own (`compare.cases.experiments.Experiment.reltol`, by the rule of scripts/bench_reltol.py).
 TRAN_OPTIONS = tran_options(5e-4)
 
+#: ngspice's current tolerance of a deck with ideal op-amps (each a VCVS of gain 1e8, `circuits.opamps`): at the
+#: default abstol, 1e-12 A, Newton holds their output branch currents (0.1-1 mA) to ~1e-9 of themselves and needs
+#: 3.1 iterations a point instead of 2.5. 1e-10 A (1e-7 of the currents, far below reltol) is the smallest decade
+#: that drops them: fig8's ideal op-amps variant (seed 1) 466 568 -> 365 930 iterations, max |x - x_converged|
+#: 1.38 -> 1.55 nm (docs/analog.md "The ideal op-amps' current tolerance"). The TL07x deck does not move (abstol
+#: 1e-9: 548 847 -> 548 765 iterations, the same pp to 0.001 nm): its currents converge in two iterations anyway.
+IDEAL_OPTIONS = ".options abstol=1e-10"
+
 Reference = Callable[[np.ndarray], np.ndarray]
 
 
@@ -273,6 +281,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     blocks = controller_blocks(plant, gains, circuit)
     models = {b.name: (opamps or {}).get(b.name, resolve_opamp(opamp)) for b in blocks}
     linear = stages == "auto" and all(isinstance(m, OpAmp) for m in models.values())
+    if any(getattr(m, "name", "") == "ideal" for m in models.values()):
+        tran_options = f"{tran_options}\n{IDEAL_OPTIONS}"
     kinks = getattr(reference, "kinks", lambda d: [])(duration)
     if load is not None:
         kinks = sorted(set(kinks) | set(getattr(load, "kinks", lambda d: [])(duration)))

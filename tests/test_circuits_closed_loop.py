@@ -186,3 +186,24 @@ def test_an_experiment_runs_its_analog_transient_at_its_own_tolerance():
     assert TRAN_OPTIONS == tran_options(5e-4) == ".options reltol=5e-4 chgtol=5e-4"
     with pytest.raises(ValueError, match="reltol"):
         tran_options(0.0)
+
+
+def test_ideal_op_amps_converge_in_fewer_newton_iterations_at_their_current_tolerance(monkeypatch):
+    # The ideal VCVS (gain 1e8) at ngspice's default abstol takes extra Newton iterations a point in the noisy
+    # window (fig8: 3.1); at IDEAL_OPTIONS' 1e-10 A fewer (fig8: 2.5), on the same points within 5 %.
+    from piezo_smc.circuits import closed_loop
+    plant = replace(PlantParams(), sensor=replace(PlantParams().sensor, noise_onset=0.02))
+
+    def run():
+        r = simulate_analog(Sine(10e-6, 50.0), 0.06, plant, HAND_PICKED, opamp="ideal")
+        return r.metadata, r.position
+    tol, x = run()
+    monkeypatch.setattr(closed_loop, "IDEAL_OPTIONS", "")
+    default, x0 = run()
+    assert tol["tran_options"].endswith("\n.options abstol=1e-10") and "abstol" not in default["tran_options"]
+    per_point = {k: m["newton_iterations"] / m["solved_points"] for k, m in (("tol", tol), ("default", default))}
+    assert per_point["tol"] < 0.92 * per_point["default"]                 # measured 2.35 against 2.64
+    assert abs(tol["solved_points"] / default["solved_points"] - 1) < 0.05
+    # the same loop: this start-up from rest is solved only to ~30 nm by either (against reltol 1e-5 at 1 us: 28.3 and
+    # 31.4 nm); the tolerance's accuracy is measured on fig8's window against a converged run (docs/analog.md)
+    assert np.max(np.abs(x - x0)) < 0.01 * 10e-6
