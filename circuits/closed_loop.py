@@ -44,6 +44,13 @@ MAX_STEP = 20e-6
 QUIET_MAX_STEP = 100e-6
 #: The fine `max_step` applies from this long [s] before the noise onset (five quiet steps).
 QUIET_MARGIN = 5 * QUIET_MAX_STEP
+#: The noisy window's step safety factor [1] (`circuits.ngspice.run`'s ``step_safety``): after each accepted
+#: point ngspice's proposed step (its truncation error's, with no margin) is taken at 0.8 of itself, the classical
+#: safety factor of step-size control. On the noisy fig8 (seed 1, reltol 5e-4) 33 % of ngspice's points were
+#: rejected and solved again; at 0.8, 16 %: 15 % fewer Newton iterations (9-16 % over the six Yannier figures), max
+#: |x - x_converged| 0.61 -> 0.55 nm, every analog row within 0.22 nm (docs/analog.md "The step's safety factor").
+#: Noise-free runs (no window) keep ngspice's own control.
+STEP_SAFETY = 0.8
 #: Accepted max steps [s]: below 0.1 us a 2 s run needs > 20 million points; above 1 ms the
 #: step is coarser than the loop (300 Hz surface, 2 kHz observer) and the reference.
 MAX_STEP_RANGE = (1e-7, 1e-3)
@@ -62,6 +69,14 @@ def tran_options(reltol: float) -> str:
 #: 3.4 nm high on the steep QRS waves (docs/analog.md); 1.4x the points and CPU of 1e-3. An experiment may
 #: set its own (`compare.cases.experiments.Experiment.reltol`, by the rule of scripts/bench_reltol.py).
 TRAN_OPTIONS = tran_options(5e-4)
+
+#: ngspice's current tolerance of a deck with ideal op-amps (each a VCVS of gain 1e8, `circuits.opamps`): at the
+#: default abstol, 1e-12 A, Newton holds their output branch currents (0.1-1 mA) to ~1e-9 of themselves and needs
+#: 3.1 iterations a point instead of 2.5. 1e-10 A (1e-7 of the currents, far below reltol) is the smallest decade
+#: that drops them: fig8's ideal op-amps variant (seed 1) 466 568 -> 365 930 iterations, max |x - x_converged|
+#: 1.38 -> 1.55 nm (docs/analog.md "The ideal op-amps' current tolerance"). The TL07x deck does not move (abstol
+#: 1e-9: 548 847 -> 548 765 iterations, the same pp to 0.001 nm): its currents converge in two iterations anyway.
+IDEAL_OPTIONS = ".options abstol=1e-10"
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
@@ -104,12 +119,13 @@ def closed_loop_netlist(plant: PlantParams, gains: SmcDobGains, opamp_name: str,
                         max_step: float, source: str, cs: CircuitSpec = CircuitSpec(),
                         tran_options: str = TRAN_OPTIONS, title: str = "piezo-smc analog closed loop",
                         values: dict | None = None, opamps: dict | None = None, linear: bool = False,
-                        load: bool = False, observer: bool = True) -> str:
+                        load: bool = False, observer: bool = True, blocks: list[Block] | None = None) -> str:
     """The full closed-loop deck (without .control). `source` is the lines driving nodes xd and nz (and
     ``fext``, the load force [N] as volts, with `load`); `values`, `opamps`: drawn parts and op-amps per block
     (`controller_netlist`); `linear`: the op-amps' and the HV amplifier's linear twins (`simulate_analog`
-    checks that the run stayed linear); `observer` False: the observer disconnected (`controller_netlist`)."""
-    blocks = controller_blocks(plant, gains, cs)
+    checks that the run stayed linear); `observer` False: the observer disconnected (`controller_netlist`);
+    `blocks`: ``controller_blocks(plant, gains, cs)`` when the caller has made them (sized again otherwise)."""
+    blocks = controller_blocks(plant, gains, cs) if blocks is None else blocks
     return "\n".join([
         f"* {title}",
         controller_netlist(blocks, opamp_name, values, opamps, linear, observer),
@@ -211,7 +227,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                     quiet_max_step: float = QUIET_MAX_STEP,
                     values: dict | None = None, opamps: dict | None = None,
                     stages: str = "auto", drive: str | None = None, nodes: bool = False,
-                    load: Reference | None = None, observer: bool = True) -> TrackingResult:
+                    load: Reference | None = None, observer: bool = True,
+                    step_safety: float = STEP_SAFETY) -> TrackingResult:
     """Closed loop of the op-amp controller and the behavioural plant in ngspice, from rest.
 
     reference : callable  t [s] -> x_d [m];  duration [s];  spec : the design figures, required
@@ -236,6 +253,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         reference's grid, entering the stage's subcircuit (`circuits.plant_circuit`); its `kinks` (a step's
         corners) are breakpoints. None: none (the deck as before)
     observer : False disconnects the observer (`controller_netlist`)
+    step_safety : the noisy window's step safety factor (`STEP_SAFETY`; 1: ngspice's own step control, as the
+        converged runs of scripts/bench_reltol.py take it)
     """
     spec = required_design(spec, "simulate_analog")
     if not (duration > 0 and math.isfinite(duration)):
@@ -262,6 +281,8 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
     blocks = controller_blocks(plant, gains, circuit)
     models = {b.name: (opamps or {}).get(b.name, resolve_opamp(opamp)) for b in blocks}
     linear = stages == "auto" and all(isinstance(m, OpAmp) for m in models.values())
+    if any(getattr(m, "name", "") == "ideal" for m in models.values()):
+        tran_options = f"{tran_options}\n{IDEAL_OPTIONS}"
     kinks = getattr(reference, "kinks", lambda d: [])(duration)
     if load is not None:
         kinks = sorted(set(kinks) | set(getattr(load, "kinks", lambda d: [])(duration)))
@@ -272,12 +293,13 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
         lines = (drive or EXTERNAL_SOURCES) + ("" if load is None else "\nVfx fext 0 external") + corners
         text = closed_loop_netlist(plant, gains, opamp, duration, quiet_step, lines, circuit,
                                    tran_options, values=values, opamps=opamps, linear=attempt,
-                                   load=load is not None, observer=observer)
+                                   load=load is not None, observer=observer, blocks=blocks)
         probes = (_probes(blocks, names, models) if attempt else []) + ([f"v(xctl.{n})" for n in NODES] if nodes else [])
         text += f"\n.save v(xs) v(xum) v(u) {' '.join(probes)}\n.end\n"
+        stats: dict = {}
         try:
             vec = ngspice.run(text, ["time", "v(xs)", "v(xum)", "v(u)", *probes], deck=deck, sources=sources,
-                              step_cap=(noisy_from, max_step))
+                              step_cap=(noisy_from, max_step), step_safety=step_safety, stats=stats)
         except ngspice.NgspiceError as exc:
             if not attempt:
                 raise
@@ -316,6 +338,7 @@ def simulate_analog(reference: Reference, duration: float, plant: PlantParams = 
                   "opamp": opamp, "parts": "as sized" if values is None else "given (a board or a draw)",
                   "max_step_s": max_step, "quiet_max_step_s": quiet_step,
                   "fine_from_s": min(noisy_from, duration), "wall_s": wall, "time_points": int(len(t)),
+                  "step_safety": step_safety if noisy_from < duration else 1.0, **stats,
                   "tran_options": tran_options, "stages": used, "noise": ("external source Vnz (noise_sequence's C2 cubic table)" if drive is None else "given sources")
                   + "; measured = v(xs) + noise_values",
                   "gains": gains.__dict__.copy(), "circuit": circuit.__dict__.copy(),

@@ -25,7 +25,9 @@ numpy arrays back. What is adapted, and why (measured on Debian ngspice 39):
   the Python callbacks; `solver_name` says which ran.
 - The max step can change during a transient: shared ngspice's synchronization callback
   (``GetSyncData``, `_sync_callback`) caps every proposed step from a given time on (`run`'s
-  ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine).
+  ``step_cap``; the analog loop's noise-free start-up runs coarse, its noisy window fine), and takes each
+  step ngspice proposes after an accepted point at a safety factor of itself (``step_safety``): ngspice
+  uses its truncation error's step with no margin and rejects a third of a noisy transient's points.
 - Interrupts: a transient runs in ngspice's own background thread (``bg_run``) while
   the calling thread waits in Python, where SIGINT/SIGTERM handlers run. An exception
   there (KeyboardInterrupt) halts the run with ngspice's ``bg_halt`` and propagates;
@@ -164,8 +166,8 @@ class Table:
 
 _tables: dict = {}        # Python callbacks: source name pointer (cdata) or lower-case name -> Table
 _keep: list = []          # cffi objects that must outlive the shared library's use of them
-_step_cap = [float("inf"), float("inf")]    # [from time, max step] [s] of the running transient (`run`)
-_NO_CAP = (float("inf"), float("inf"))
+_step_cap = [float("inf"), float("inf"), 1.0]    # [from time [s], max step [s], safety [1]] of the running transient
+_NO_CAP = (float("inf"), float("inf"), 1.0)
 _native = None            # the C callbacks (`circuits.native_sources.NativeSources`), or None: Python's
 #: what serves the external sources and the step cap: "C", or "Python (why not C)"; set at init
 _callbacks = ""
@@ -203,7 +205,10 @@ def _sync_callback_factory(ffi):
     @ffi.callback("int (double, double *, double, int, int, int, void *)")
     def _sync_callback(t, delta, old_delta, redo, ident, location, user):
         # ngspice proposes the next step `delta` (already capped by the .tran's tmax); from
-        # cap[0] on it may be at most cap[1]. Returning 0 accepts the (capped) proposal.
+        # cap[0] on it may be at most cap[1], and after an accepted point (location 1, no redo) it is
+        # taken at cap[2] of itself. Returning 0 accepts the (capped) proposal.
+        if location == 1 and not redo and t >= cap[0]:
+            delta[0] *= cap[2]
         if delta[0] > cap[1] and t + delta[0] > cap[0]:
             delta[0] = cap[1]
         return 0
@@ -310,7 +315,7 @@ def _callbacks_for(ffi):
             ffi.cast("int (*)(double, double *, double, int, int, int, void *)", sync))   # GetSyncData *
 
 
-def _load_sources(sources: dict[str, Table], step_cap: tuple[float, float]) -> None:
+def _load_sources(sources: dict[str, Table], step_cap: tuple[float, float, float]) -> None:
     """Hand the next run's sources and step cap to the callbacks."""
     if _native is not None:
         _native.load({k.lower(): (v.coeffs, v.rate) for k, v in sources.items()}, step_cap)
@@ -400,7 +405,8 @@ def solver_name() -> str:
 
 def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
         sources: dict[str, Table] | None = None,
-        step_cap: tuple[float, float] | None = None, aids: bool | None = None) -> dict[str, np.ndarray]:
+        step_cap: tuple[float, float] | None = None, aids: bool | None = None,
+        step_safety: float = 1.0, stats: dict | None = None) -> dict[str, np.ndarray]:
     """Load `netlist` (its analysis card included), run it, return the named vectors; an operating
     point that fails is retried once with `OP_AIDS`, then an `OperatingPointError` (`aids` True: with
     them from the start, as a ``* piezo-smc: op aids`` line in `netlist` asks; False: never).
@@ -410,15 +416,24 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
     (lower case, e.g. ``vnoise``) to a `Table`;
     a source missing from `sources` gives 0 V. `step_cap` = (t_from, max_step) [s]: from
     t_from on a transient's steps are at most max_step (before it, the .tran's tmax), set
-    through shared ngspice's synchronization callback.
+    through shared ngspice's synchronization callback; `step_safety` (0.5 < s <= 1): from t_from on, the
+    step ngspice proposes after each accepted point is taken at s times itself (ngspice takes its truncation
+    error's step with no margin, so about a third of a noisy transient's points are rejected and solved
+    again; `circuits.closed_loop.STEP_SAFETY`). 1: ngspice's own control.
+    `stats`: a dict that a transient fills with ngspice's counts (`rusage`): ``solved_points`` (every time point
+    it solved, the rejected ones too), ``rejected_points`` and ``newton_iterations`` - the cost of a run in
+    numbers a loaded machine does not move.
     `deck` names the netlist in error messages.
     """
     if re.search(r"^\* piezo-smc: op aids\s*$", netlist, re.MULTILINE):
         aids = True
     tries = {None: [netlist, f"{netlist}\n{OP_AIDS}"], False: [netlist], True: [f"{netlist}\n{OP_AIDS}"]}[aids]
+    if not 0.5 < step_safety <= 1.0:
+        raise ValueError(f"step_safety must be in (0.5, 1], got {step_safety!r}")
+    cap = (*(step_cap or _NO_CAP[:2]), float(step_safety))
     for k, text in enumerate(tries):
         try:
-            return _run_once(text, vectors, deck, sources, step_cap)
+            return _run_once(text, vectors, deck, sources, cap, stats)
         except NgspiceError as exc:
             if not _OP_FAILURE.search(str(exc)):
                 raise
@@ -426,7 +441,12 @@ def run(netlist: str, vectors: list[str], deck: str = "(in memory)",
                 raise OperatingPointError(deck, str(exc).removeprefix(f"{deck}: ngspice: ")) from None
 
 
-def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) -> dict[str, np.ndarray]:
+#: `run`'s ``stats`` keys and the ngspice ``rusage`` words that give them.
+_STATS = {"solved_points": ("tranpoints", "Transient timepoints"), "rejected_points": ("rejected", "Rejected timepoints"),
+          "newton_iterations": ("traniter", "Transient iterations")}
+
+
+def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap, stats=None) -> dict[str, np.ndarray]:
     """`run` without the retry."""
     inst = _shared()
     from PySpice.Spice.NgSpice.Shared import ffi
@@ -436,7 +456,7 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
     bad = next((k for k, v in (sources or {}).items() if not isinstance(v, Table)), None)
     if bad is not None:
         raise TypeError(f"external source {bad!r}: a circuits.ngspice.Table, got {type(sources[bad]).__name__}")
-    _load_sources(sources or {}, step_cap or _NO_CAP)
+    _load_sources(sources or {}, step_cap)
     lines = [ln for ln in netlist.splitlines() if ln.strip()]
     if any(re.match(r"\s*\.opt\w*\s.*\binterp\b", ln, re.IGNORECASE) for ln in lines):
         # outitf.c keeps a static `interpolated` that only ever turns on: every later circuit of this
@@ -468,6 +488,10 @@ def _run_once(netlist: str, vectors: list[str], deck: str, sources, step_cap) ->
                 result[name] = np.frombuffer(ffi.buffer(info.v_realdata, n * 8), dtype=np.float64).copy()
         if "time" in result and len(result["time"]) < 2:
             raise NgspiceError(f"{deck}: ngspice: transient stopped at the start")
+        if stats is not None and "time" in result:
+            for key, (word, label) in _STATS.items():
+                found = re.search(rf"{label}\s*=\s*(\d+)", _command(f"rusage {word}", deck))
+                stats[key] = int(found.group(1)) if found else None
         return result
     finally:
         _load_sources({}, _NO_CAP)
