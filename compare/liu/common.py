@@ -101,14 +101,11 @@ def save(fig, out_dir: Path, name: str, title: str, bottom: float = 0.0) -> Path
     """Title, lay out (the axes above ``bottom``, a fraction of the height kept for a figure legend), write
     ``out_dir/name.png`` and close ``fig``; return the path.
 
-    Written at the report's figure resolution `compare.report.figures.DPI`, which the PNG's pHYs
-    chunk records: the report shows a figure at its size in inches at its display resolution."""
-    from piezo_smc.compare.report.figures import DPI
+    Laid out and written at the report's figure resolution `compare.report.figures.DPI` (one set of text
+    metrics for both), as the report's palette PNG (`compare.report.figures._save`: Agg's pixels, 256 colours),
+    whose pHYs chunk records it: the report shows a figure at its size in inches at its display resolution."""
+    from piezo_smc.compare.report.figures import DPI, _save
 
-    plt = pyplot()
     fig.suptitle(title)
     fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
-    path = Path(out_dir) / f"{name}.png"
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, Path(out_dir) / f"{name}.png")
