@@ -67,3 +67,45 @@ def test_three_monte_carlo_draws_show_as_bars(tmp_path):
     blue = np.linalg.norm(panel - np.array([31, 119, 180]), axis=2) < 40     # matplotlib's tab:blue
     width = panel.shape[1] * 0.8 / HISTOGRAM_BINS                             # one bin of the axis [px], about
     assert blue.sum() > 5 * width, blue.sum()
+
+
+
+def _fits(curves: dict) -> list[str]:
+    """`_fits_tight_layout` of the Bode figure of `curves`."""
+    from test_report_figures import _fits_tight_layout
+    from piezo_smc.compare.report.figures import _pyplot
+    from piezo_smc.compare.report.verification import _bode
+    from piezo_smc.laws.design_rule import DesignRule
+    rule = DesignRule()
+    fig = _bode(curves, "tl07x", rule.max_sensitivity, rule.gain_headroom)
+    problems = _fits_tight_layout(fig)
+    _pyplot().close(fig)
+    return problems
+
+
+def test_the_loop_gain_plot_s_fixed_layout_is_tight_layout_s():
+    """On a loop of the run's shape (|L| from 64 dB, one crossover near 1.5 kHz; every axis limit and text but the
+    top of |L| and the numbers listed is fixed): `BODE_LAYOUT` holds the text as tight_layout would."""
+    f = np.logspace(0, 6, 3001)
+    curves = {name: (f, _loop(f, k), _loop(f, k), margins(f, _loop(f, k)))
+              for name, k in (("a=0", 2 * np.pi * 1.5e3), ("a=0.40648", 2 * np.pi * 2.2e3))}
+    problems = _fits(curves)
+    assert not problems, problems
+
+
+@pytest.mark.ngspice
+def test_the_loop_gain_plot_s_fixed_layout_on_the_run_s_curves():
+    """On the curves `piezo-smc run` draws (the shipped design's circuit, ngspice .ac, both brackets; |L| from
+    95-99 dB and its numbers listed in the box): `BODE_LAYOUT` holds the text as tight_layout would."""
+    from piezo_smc.circuits.loop_gain import brackets, circuit_loop_gain, ideal_loop_gain
+    from piezo_smc.circuits.opamps import BOARD_OPAMP
+    from piezo_smc.laws.smc_dob import DesignSpec, design
+    from piezo_smc.plants.pea import PlantParams
+    plant = PlantParams()
+    gains = design(plant, DesignSpec())
+    curves = {}
+    for name, pl in brackets(plant).items():
+        f, L = circuit_loop_gain(pl, gains, BOARD_OPAMP)
+        curves[name] = (f, L, ideal_loop_gain(pl, gains, f), margins(f, L))
+    problems = _fits(curves)
+    assert not problems, problems

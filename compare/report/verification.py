@@ -187,15 +187,29 @@ def _phase_crossing(f: np.ndarray, L: np.ndarray, gm_db: float) -> float:
 def bode_figure(path: Path, curves: dict, opamp: str, ms_bound: float,
                 headroom: float = DesignRule().gain_headroom) -> Path:
     """Bode plot of the circuit's L(jw) beside the ideal law's, both brackets, and |S| = |1/(1 + L)| beside it
-    with the rule's M_s bound, into `path` (PNG). Marked: each crossover's phase margin (a dot), each gain
-    margin (an arrow from |L| up to 0 dB at the phase crossover), each M_s peak at the nominal gain and, for
-    the circuit, at the gain x `headroom` the rule holds its bound at (its worst case, as the designs table's
-    "worst M_s"); the numbers are listed in a box, not on the curves.
+    with the rule's M_s bound, into `path` (PNG, `compare.report.figures._save`). Marked: each crossover's phase
+    margin (a dot), each gain margin (an arrow from |L| up to 0 dB at the phase crossover), each M_s peak at the
+    nominal gain and, for the circuit, at the gain x `headroom` the rule holds its bound at (its worst case, as
+    the designs table's "worst M_s"); the numbers are listed in a box, not on the curves.
 
     curves : {bracket name: (f [Hz], L circuit, L ideal, `Margins` of the circuit)}"""
-    from piezo_smc.compare.report.figures import _pyplot, _save
+    from piezo_smc.compare.report.figures import _save
+    return _save(_bode(curves, opamp, ms_bound, headroom), path)
+
+
+#: The Bode figure's layout (`Figure.subplots_adjust`): what `Figure.tight_layout` gave the run's curves when the
+#: figure was laid out at matplotlib's 100 dpi (the same frames as before, a little wider than its layout at
+#: `compare.report.figures.DPI`, which rounds the texts narrower); its axes' limits and texts are fixed but for the
+#: top of |L| and the listed numbers, and tight_layout measured them on every draw (a third of the figure's cost).
+#: `tests/test_report_verification_figures.py` holds it to tight_layout's.
+BODE_LAYOUT = {"left": 0.076, "right": 0.9864, "bottom": 0.1051, "top": 0.8994, "wspace": 0.25, "hspace": 0.2236}
+
+
+def _bode(curves: dict, opamp: str, ms_bound: float, headroom: float):
+    """`bode_figure`'s figure, laid out (`BODE_LAYOUT`), not written."""
+    from piezo_smc.compare.report.figures import DPI, _light_minor_ticks, _pyplot
     plt = _pyplot()
-    fig = plt.figure(figsize=(11, 5.8))
+    fig = plt.figure(figsize=(11, 5.8), dpi=DPI)
     grid = fig.add_gridspec(2, 2, width_ratios=(3, 2))
     ax_m, ax_s = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[:, 1])
     ax_p = fig.add_subplot(grid[1, 0], sharex=ax_m)
@@ -238,9 +252,10 @@ def bode_figure(path: Path, curves: dict, opamp: str, ms_bound: float,
               transform=ax_p.transAxes, fontsize=7, va="bottom",
               bbox={"facecolor": "white", "edgecolor": "#bbbbbb", "alpha": 0.9})
     for ax in (ax_m, ax_p, ax_s):
-        ax.grid(True, which="both", lw=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+        ax.grid(True, which="both", linewidth=0.3)      # not lw: _light_minor_ticks reads grid_linewidth
+    _light_minor_ticks(fig)
+    fig.subplots_adjust(**BODE_LAYOUT)
+    return fig
 
 
 def static_text(static: StaticError | str) -> str:
