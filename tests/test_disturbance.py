@@ -186,3 +186,22 @@ def test_run_help_lists_and_a_run_reports_them(tmp_path, capsys):
     assert [(r["realization"], r["observer"]) for r in rows] == [("ideal", "on"), ("ideal", "off")]
     assert rows[1]["peak_deviation_m"] > rows[0]["peak_deviation_m"] > 0
     assert "What the observer buys" in (out / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("decades", [(-5, 1), (-6, 2), (-2, 1)])
+def test_the_rejection_figure_s_fixed_layout_is_tight_layout_s(decades):
+    """Curves spanning 10^-5..10^1 um/N (the run's), 10^-6..10^2 and 10^-2..10^1 (every decade labelled, its
+    exponent of one digit, negative or not), with simulated points on them: `REJECTION_LAYOUT` holds the text as
+    tight_layout would."""
+    from test_report_figures import _fits_tight_layout
+    from piezo_smc.compare.report.disturbance import CURVE_HZ, _rejection
+    from piezo_smc.compare.report.figures import _pyplot
+    lo, hi = decades
+    slope = np.logspace(lo, hi, CURVE_HZ.size) * 1e-6                     # [m/N]
+    curves = {(r, state): slope * (1 if state == "on" else 2) for r in run.REALIZATIONS for state in ("on", "off")}
+    rows = [{"realization": r, "observer": state, "frequency_hz": float(CURVE_HZ[k]),
+             "x_over_f_m_per_n": float(curves[(r, state)][k])} for (r, state) in curves for k in (50, 150, 250)]
+    fig = _rejection(rows, curves, slope[::-1])
+    problems = _fits_tight_layout(fig)
+    _pyplot().close(fig)
+    assert not problems, problems

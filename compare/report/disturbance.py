@@ -12,7 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from piezo_smc.compare.cases import disturbance as dist
-from piezo_smc.compare.report.figures import REALIZATION_COLOURS, _pyplot, _save
+from piezo_smc.compare.report.figures import DPI, REALIZATION_COLOURS, _light_minor_ticks, _pyplot, _save
 from piezo_smc.compare.report.tables import md_table
 
 #: Frequencies [Hz] of the predicted curves.
@@ -74,10 +74,22 @@ def rejection_figure(rows: Sequence[dict], curves: dict[tuple[str, str], np.ndar
                      path: Path) -> Path:
     """|x/F_ext| [um/N] against f [Hz] (`CURVE_HZ`), one panel per realization (shared axes): predicted lines
     (observer on solid, off dashed), simulated points (on filled, off open) and the stage alone without control
-    (`stage`, x/F of the flexure, dotted)."""
+    (`stage`, x/F of the flexure, dotted); written into `path` (`_save`)."""
+    return _save(_rejection(rows, curves, stage), path)
+
+
+#: The rejection figure's layout (`Figure.subplots_adjust`): what `Figure.tight_layout` gave the run's curves when
+#: the figure was laid out at matplotlib's 100 dpi (the same frames as before); its texts are fixed but for the
+#: y axis' decades (10^-5..10^1 on the run's), and tight_layout measured them on every draw (half the figure's
+#: cost). `tests/test_disturbance.py` holds it to tight_layout's.
+REJECTION_LAYOUT = {"left": 0.0616, "right": 0.9881, "bottom": 0.1604, "top": 0.83, "wspace": 0.0528}
+
+
+def _rejection(rows: Sequence[dict], curves: dict[tuple[str, str], np.ndarray], stage: np.ndarray):
+    """`rejection_figure`'s figure, laid out (`REJECTION_LAYOUT`), not written."""
     plt = _pyplot()
     reals = list(dict.fromkeys(r for r, _ in curves))
-    fig, axes = plt.subplots(1, len(reals), figsize=(4.2 * len(reals), 3.8), sharex=True, sharey=True)
+    fig, axes = plt.subplots(1, len(reals), figsize=(4.2 * len(reals), 3.8), sharex=True, sharey=True, dpi=DPI)
     for ax, real in zip(np.atleast_1d(axes), reals):
         colour = REALIZATION_COLOURS.get(real, "#333333")
         for state, style, face in (("on", "-", colour), ("off", "--", "none")):
@@ -93,8 +105,9 @@ def rejection_figure(rows: Sequence[dict], curves: dict[tuple[str, str], np.ndar
     np.atleast_1d(axes)[0].set_ylabel("|x / F_ext| [µm/N]")
     np.atleast_1d(axes)[0].legend(fontsize=8, loc="lower right")
     fig.suptitle("Load-force rejection at rest: lower is stiffer", fontsize=11)
-    fig.tight_layout()
-    return _save(fig, path)
+    _light_minor_ticks(fig)
+    fig.subplots_adjust(**REJECTION_LAYOUT)
+    return fig
 
 
 def closing_markdown(rows: Sequence[dict]) -> str:
