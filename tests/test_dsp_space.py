@@ -119,3 +119,26 @@ def test_a_run_has_the_best_codes_row_beside_the_papers(tmp_path):
     assert best["settings"]["spec"]["differentiator_hz"] == ds.BEST_DIFFERENTIATOR_HZ
     assert best["settings"]["spec"] != paper["settings"]["spec"]          # its own design, not the Euler code's
     assert paper["paper_error_pp_m"] is not None and best["paper_error_pp_m"] is None   # the paper ran the Euler code
+
+
+def test_the_front_figure_s_fixed_layout_is_tight_layout_s():
+    """On the run's front (the frozen designs' read-outs, rounded; the 1.5 kHz design at a search bound, its
+    annotation the longest): `FRONT_LAYOUT` holds the text as tight_layout would."""
+    from test_report_figures import _fits_tight_layout
+    from piezo_smc.compare.report.dsp_space import _front
+    from piezo_smc.compare.report.figures import _pyplot
+
+    def plain(method, w_d, coefficient, noise):
+        return {"method": method, "differentiator_hz": w_d, "error_coefficient_s2": coefficient,
+                "noise_position_rms_m": noise, "noise_measured_rms_m": noise, "binding": "M_s",
+                "at_bound": w_d == 1.5e3, "source": "frozen"}
+    front = [plain("euler", None, 1.89e-5, 2.31e-9)] + [plain("tustin", w_d, c, n) for w_d, c, n in
+                                                         ((1.5e3, 1.44e-4, 1.30e-9), (3e3, 1.82e-5, 2.24e-9),
+                                                          (6e3, 5.11e-6, 2.94e-9), (10e3, 2.70e-6, 3.55e-9),
+                                                          (20e3, 1.54e-6, 4.62e-9))]
+    data = {"front": front, "circuit": plain("circuit", None, 5.25e-8, 3.96e-9), "factor": 2.0, "best": front[-1],
+            "met": True, "delay_samples": DEFAULT_DELAY}
+    fig = _front(data)
+    problems = _fits_tight_layout(fig)
+    _pyplot().close(fig)
+    assert not problems, problems

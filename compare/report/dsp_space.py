@@ -28,12 +28,25 @@ def point_label(p: dict[str, Any]) -> str:
 
 
 def front_figure(data: dict[str, Any], path: Path) -> Path:
-    """The front into `path` (PNG): error coefficient [s^2] (log) against noise position RMS [nm], one marker per
-    method, the circuit's point, the rule's noise cap and its pick ringed."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7.0, 4.5))
+    """The front into `path` (PNG at `compare.report.figures.DPI`, `_save`): error coefficient [s^2] (log) against
+    noise position RMS [nm], one marker per method, the circuit's point, the rule's noise cap and its pick
+    ringed."""
+    from piezo_smc.compare.report.figures import _save
+    return _save(_front(data), path)
+
+
+#: The front figure's layout (`Figure.subplots_adjust`): what `Figure.tight_layout` gave the section's data (the
+#: frozen designs' front, the same in every run) when the figure was laid out at matplotlib's 100 dpi (the same
+#: frame as before); tight_layout measured its text on every draw. `tests/test_dsp_space.py` holds it to
+#: tight_layout's.
+FRONT_LAYOUT = {"left": 0.1109, "right": 0.9786, "bottom": 0.13, "top": 0.9193}
+
+
+def _front(data: dict[str, Any]):
+    """`front_figure`'s figure, laid out (`FRONT_LAYOUT`), not written."""
+    from piezo_smc.compare.report.figures import DPI, _light_minor_ticks, _pyplot
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 4.5), dpi=DPI)
     for method, marker in (("euler", "s"), ("tustin", "o")):
         pts = [p for p in data["front"] if p["method"] == method]
         pts.sort(key=lambda p: p["noise_position_rms_m"])
@@ -58,10 +71,9 @@ def front_figure(data: dict[str, Any], path: Path) -> Path:
     ax.set_title("DSP at 10 kHz, each point designed by the rule")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    _light_minor_ticks(fig)
+    fig.subplots_adjust(**FRONT_LAYOUT)
+    return fig
 
 
 def markdown(data: dict[str, Any], rows: list[RunRow]) -> str:
