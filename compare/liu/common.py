@@ -101,11 +101,14 @@ def save(fig, out_dir: Path, name: str, title: str, bottom: float = 0.0) -> Path
     """Title, lay out (the axes above ``bottom``, a fraction of the height kept for a figure legend), write
     ``out_dir/name.png`` and close ``fig``; return the path.
 
-    Laid out and written at the report's figure resolution `compare.report.figures.DPI` (one set of text
-    metrics for both), as the report's palette PNG (`compare.report.figures._save`: Agg's pixels, 256 colours),
-    whose pHYs chunk records it: the report shows a figure at its size in inches at its display resolution."""
-    from piezo_smc.compare.report.figures import DPI, _save
+    Log axes' minor ticks drawn light (`compare.report.figures._light_minor_ticks`: the same pixels); laid out
+    by `Figure.tight_layout` at the figure's own resolution (each figure's texts depend on its data and parameter
+    set); written at the report's figure resolution `compare.report.figures.DPI` as its palette PNG
+    (`compare.report.figures._save`: Agg's pixels, 256 colours), whose pHYs chunk records it: the report shows a
+    figure at its size in inches at its display resolution."""
+    from piezo_smc.compare.report.figures import _light_minor_ticks, _save
 
+    _light_minor_ticks(fig)
     fig.suptitle(title)
     fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
     return _save(fig, Path(out_dir) / f"{name}.png")
