@@ -55,8 +55,9 @@ def drift_rows(d: Drift) -> list[tuple]:
 
 
 def noise_figure(path: Path, results: list[NoiseResult]) -> Path:
-    """Position noise densities [m/rtHz] per group against frequency, one panel per result."""
-    from piezo_smc.compare.report.figures import _pyplot, _save
+    """Position noise densities [m/rtHz] per group against frequency, one panel per result (minor ticks drawn light,
+    `_light_minor_ticks`: the same pixels)."""
+    from piezo_smc.compare.report.figures import _light_minor_ticks, _pyplot, _save
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 4), squeeze=False)
     for ax, r in zip(axes[0], results):
@@ -65,5 +66,6 @@ def noise_figure(path: Path, results: list[NoiseResult]) -> Path:
         ax.set(xlabel="frequency [Hz]", ylabel="position noise [pm/rtHz]", title=f"{opamp_label(r.opamp)}, bracket {r.bracket}")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
+    _light_minor_ticks(fig)
     fig.tight_layout()
     return _save(fig, path)
