@@ -99,14 +99,14 @@ def test_batches_take_one_calls_runs_in_seed_order():
 
 
 def test_the_queue_runs_the_most_expensive_first():
-    """`_order`: liu-fig15 (the longest job), then a noisy ngspice transient, the loop-gain job, a noise-free
-    transient, a batch of 16 short DSP runs; a job that runs a task costs that task."""
+    """`_order`: liu-fig15 (the longest job), then a noisy ngspice transient, a noise-free one, the loop-gain job,
+    a batch of 16 short DSP runs; a job that runs a task costs that task."""
     fig8 = EXPERIMENTS["yannier-fig8"]
     noisy = ens.seeded(Task(fig8, "analog"), 1)
     quiet = replace(noisy, plant=replace(noisy.plant, sensor=replace(noisy.plant.sensor, noise_rms=0.0)))
     batch = Batch(tuple(ens.seeded(Task(fig8, "dsp", traces=False), s) for s in range(1, cmp.BATCH + 1)))
     fig15, loop_gain, sweep = ("liu-fig15", print, ()), ("loop gain", print, ()), ("sweep", cmp.run_task, (quiet,))
-    assert sorted([batch, quiet, loop_gain, noisy, fig15], key=cmp._order) == [fig15, noisy, loop_gain, quiet, batch]
+    assert sorted([batch, quiet, loop_gain, noisy, fig15], key=cmp._order) == [fig15, noisy, quiet, loop_gain, batch]
     assert cmp._cost(sweep) == cmp._cost(quiet)
 
 

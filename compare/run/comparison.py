@@ -183,16 +183,17 @@ def _resolve(plan: Plan, tasks: list[Task], executor, optional=lambda task: Fals
 
 
 #: Expected CPU [s] of one run per second of experiment it simulates, by realization and whether the sensor is
-#: noisy; a DSP run with a generated C law adds `C_LAW_COST` (its build). Measured on a default run's items
-#: (2026-12-22, 2 cores, loaded: the order is all they set, never a number).
-_COST_PER_S = {("analog", True): 3.0, ("analog", False): 0.8, ("ideal", True): 0.08, ("ideal", False): 0.08,
+#: noisy; a DSP run with a generated C law adds `C_LAW_COST` (its build, when not cached). Measured on a default
+#: run's items (2026-12-22, 2 cores, quiet, warm caches: the order is all they set, never a number).
+_COST_PER_S = {("analog", True): 2.0, ("analog", False): 0.8, ("ideal", True): 0.08, ("ideal", False): 0.08,
                ("dsp", True): 0.02, ("dsp", False): 0.02}
 C_LAW_COST = 2.5
-#: Expected CPU [s] of the side jobs by name, measured like `_COST_PER_S`; another job: `JOB_COST`, a job that
-#: runs a `Task`: that task's.
-JOB_COSTS = {"liu-fig15": 15.0, "liu-fig13": 5.0, "liu-fig11": 4.0, "liu-fig14": 3.5, "schematics": 3.5,
-             "disturbance-sine": 3.5, "dsp design space": 3.5, "frequency domain": 3.0, "disturbance-step-rest": 2.0,
-             "loop gain": 1.8}
+#: Expected CPU [s] of the side jobs by name, measured like `_COST_PER_S` (the schematics and the frequency
+#: domain's tables as computed, not as read from the cache: a fresh clone's run queues them early); another
+#: job: `JOB_COST`, a job that runs a `Task`: that task's.
+JOB_COSTS = {"liu-fig15": 11.0, "liu-fig14": 3.2, "liu-fig11": 2.2, "liu-fig13": 2.2, "schematics": 3.5,
+             "frequency domain": 3.0, "disturbance-sine": 2.0, "disturbance-step-tracking": 1.2,
+             "disturbance-sine-tracking": 1.0, "dsp design space": 0.5, "loop gain": 0.5, "disturbance-step-rest": 0.3}
 JOB_COST = 1.5
 
 
