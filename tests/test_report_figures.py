@@ -216,9 +216,11 @@ def test_the_frequency_figures_fixed_layouts_are_tight_layout_s():
     assert not any(problems.values()), problems
 
 
-def test_light_minor_ticks_draw_matplotlib_s_pixels(tmp_path):
-    """A log-log axis with a minor grid (two decades and a half on x, four on y): its minor ticks as
-    `_light_minor_ticks` draws them give the PNG matplotlib's own ticks give, byte for byte."""
+@pytest.mark.parametrize("grid", [{"alpha": 0.3}, {"lw": 1.5, "c": "#2ca02c"}, {"linewidth": 0.4, "color": "k"}])
+def test_light_minor_ticks_draw_matplotlib_s_pixels(tmp_path, grid):
+    """A log-log axis with a minor grid (two decades and a half on x, four on y), its style given by long or short
+    names (`grid`): its minor ticks as `_light_minor_ticks` draws them give the PNG matplotlib's own ticks give,
+    byte for byte."""
     from piezo_smc.compare.report.figures import DPI, _light_minor_ticks, _pyplot, _save
     plt = _pyplot()
     paths = []
@@ -226,7 +228,7 @@ def test_light_minor_ticks_draw_matplotlib_s_pixels(tmp_path):
         fig, ax = plt.subplots(figsize=(4, 3), dpi=DPI)
         ax.loglog([3, 700], [0.02, 300], color="#d62728")
         ax.set_xlim(2, 900)
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, which="both", **grid)
         if light:
             _light_minor_ticks(fig)
             assert not ax.xaxis.get_minorticklocs().size                # matplotlib's minor ticks are gone

@@ -104,12 +104,12 @@ def _light_minor_ticks(fig) -> None:
         tick = axis._minor_tick_kw
         transform = ax.get_xaxis_transform() if name == "x" else ax.get_yaxis_transform()
         ends = [[(v, 0), (v, 1)] if name == "x" else [(0, v), (1, v)] for v in locs]
+        def grid(key: str, alias: str):           # ax.grid(lw=...) keeps the short name: grid_lw
+            return tick.get(f"grid_{key}", tick.get(f"grid_{alias}", mpl.rcParams[f"grid.{key}"]))
         if tick.get("gridOn", False):
-            ax.add_collection(LineCollection(ends, transform=transform, zorder=1.5,
-                                             colors=tick.get("grid_color", mpl.rcParams["grid.color"]),
-                                             linewidths=tick.get("grid_linewidth", mpl.rcParams["grid.linewidth"]),
-                                             linestyles=tick.get("grid_linestyle", mpl.rcParams["grid.linestyle"]),
-                                             alpha=tick.get("grid_alpha", mpl.rcParams["grid.alpha"])), autolim=False)
+            ax.add_collection(LineCollection(ends, transform=transform, zorder=1.5, colors=grid("color", "c"),
+                                             linewidths=grid("linewidth", "lw"), linestyles=grid("linestyle", "ls"),
+                                             alpha=grid("alpha", "alpha")), autolim=False)
         ax.add_line(Line2D(locs if name == "x" else np.zeros(len(locs)), np.zeros(len(locs)) if name == "x" else locs,
                            transform=transform, linestyle="none", clip_on=False, zorder=1.5,
                            marker=TICKDOWN if name == "x" else TICKLEFT,
