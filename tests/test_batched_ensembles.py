@@ -16,22 +16,11 @@ from piezo_smc.compare.run.runner import Batch, SimulationFailed, Task, run_batc
 from piezo_smc.laws.result import summary, tracking_metrics
 from piezo_smc.plants.pea import PlantParams
 
-#: Row fields that time the run (the only ones a batch may change).
-TIMING = ("wall_s", "real_time_factor")
+from test_run_batches import _untimed         # a row without its timing fields
+
 SEEDS = range(1, 7)                  # more than `discrete.loop.LOCKSTEP`: two lockstep groups
 #: A plant whose amplifier slews at 1.5 kV/s: the DSP loop's periods where it could slew take RK4 sub-steps.
 SLEWING = replace(PlantParams(), amplifier=replace(PlantParams().amplifier, slew_rate=1.5e3))
-
-
-def _untimed(value):
-    """`value` without its timing fields, at any depth (a row as summary.json holds it)."""
-    if hasattr(value, "to_dict"):
-        value = value.to_dict()
-    if isinstance(value, dict):
-        return {k: _untimed(v) for k, v in value.items() if k not in TIMING}
-    if isinstance(value, list):
-        return [_untimed(v) for v in value]
-    return value
 
 
 def _ensemble(experiment: str, realization: str, spec, options: dict, plant: PlantParams = PlantParams()):
