@@ -8,7 +8,7 @@ import pytest
 from piezo_smc.compare import liu
 from piezo_smc.compare.liu import audit, fig13
 from piezo_smc.discrete.vcm_dsp import DerivativeFilter, SampledConfig
-from piezo_smc.discrete.vcm_dual import run_dual
+from piezo_smc.discrete.vcm_loop import run_dual
 from piezo_smc.laws.vcm_switch import Mode
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, PRINTED_GAINS, REFERENCE_STEPS, SENSOR_LSB_M, STATED_POLES
 from piezo_smc.plants.vcm_threebody import single_pulse_step

@@ -9,7 +9,7 @@ import pytest
 from piezo_smc.compare import liu
 from piezo_smc.compare.liu import sampling
 from piezo_smc.discrete.vcm_dsp import CommandDelay, SampledConfig
-from piezo_smc.discrete.vcm_dual import run_dual
+from piezo_smc.discrete.vcm_loop import run_dual
 from piezo_smc.discrete.vcm_loop import run_ivsc_design_model
 from piezo_smc.laws.vcm_switch import DualSwitch, Mode
 

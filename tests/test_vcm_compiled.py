@@ -1,16 +1,18 @@
 """The compiled Liu loops against the pure-Python loops they replaced (kept here as the references): the
 Fig. 13 loop on the design model (`discrete.vcm_loop._design_model_kernel`, `python_design_model`), the IVSC on
 the three-body plant (`_threebody_ivsc_kernel`, `python_ivsc_threebody`) and the Fig. 14 staircase
-(`_staircase_kernel`, `python_staircase`): the same traces bit for bit."""
+(`_staircase_kernel`, `python_staircase`), and the dual controller of Fig. 15 (`run_dual`, `_dual_kernel`) against
+the Python state machine `discrete.vcm_dual.run_dual`: the same traces bit for bit."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from piezo_smc.compare.liu.sets import get_set
+from piezo_smc.compare.liu.sets import fig15_variants, get_set
+from piezo_smc.discrete import vcm_dual
 from piezo_smc.discrete.vcm_dsp import CommandDelay, IVSCLoop, SampledConfig, piecewise, pzt_dac, sense, vcm_dac
-from piezo_smc.discrete.vcm_loop import run_ivsc_design_model, run_ivsc_threebody, run_staircase
+from piezo_smc.discrete.vcm_loop import run_dual, run_ivsc_design_model, run_ivsc_threebody, run_staircase
 from piezo_smc.laws.vcm_ivsc import chattering_function, ivsc_control
 from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import DISTURBANCE_N, DISTURBANCE_T_S, REFERENCE_STEPS
@@ -150,3 +152,43 @@ def test_compiled_staircase_is_the_python_loop_bit_for_bit(plant, amplitudes, v_
     assert np.max(ref[3] - ref[2]) > 100e-9                  # a pulse has moved the table
     for name, r in zip(("x", "V_pzt", "x_before", "x_after"), ref):
         assert np.array_equal(st[name], r), name
+
+
+#: (set, variant, DSP, its dual-controller settings changed, simulated time [s]) of the compiled Fig. 15 loop:
+#: both moves of liu-fig15 with the suite's IFC, the paper's IFC (no re-learning) and the paper's IVSC; the
+#: hand-overs of 'preload-12N'; a compute delay with position noise; Eq. 15 without the latch at 2 kHz; an
+#: IFC fitting its threshold (the Python loop).
+DUAL = [("stated", "suite", SampledConfig(dt_plant=2e-7), {}, 2.6),
+        ("stated", "paper-IFC", SampledConfig(dt_plant=2e-7), {}, 2.6),
+        ("stated", "paper-IVSC", SampledConfig(dt_plant=2e-7), {}, 2.6),
+        ("preload-12N", "suite", SampledConfig(dt_plant=2e-7), {}, 3.0),
+        ("damping-ratio", "suite", SampledConfig(dt_plant=2e-7, delay_samples=2, noise_x=3e-9, noise_seed=3), {}, 2.6),
+        ("stated", "suite", SampledConfig(fs=2000.0, dt_plant=2.5e-7), {"latch": False}, 2.6)]
+
+
+@pytest.mark.parametrize("set_name, variant, cfg, dual, t_end", DUAL)
+def test_compiled_dual_controller_is_the_python_loop_bit_for_bit(set_name, variant, cfg, dual, t_end):
+    """`discrete.vcm_loop.run_dual` (one compiled call per move) against `discrete.vcm_dual.run_dual`, the
+    Python state machine it replaced in liu-fig15: every signal and every move's record the same."""
+    s = fig15_variants(get_set(set_name))[variant]
+    d = replace(s.dual, **dual)
+    steps = [st for st in REFERENCE_STEPS if st[0] < t_end]
+    ref = vcm_dual.run_dual(s.plant, s.fig15, s.ifc, cfg, steps, t_end, d)
+    tr = run_dual(s.plant, s.fig15, s.ifc, cfg, steps, t_end, d)
+    assert len(ref.metadata["moves"]) == 2 and np.count_nonzero(ref.signals["V_pzt"]) > 0   # two moves, pulses
+    if set_name == "preload-12N":
+        assert sum(m["handovers"] for m in ref.metadata["moves"]) > 0
+    for name in ("time", "reference", "position", "measured", "control"):
+        assert np.array_equal(getattr(tr, name), getattr(ref, name)), name
+    assert tr.signals.keys() == ref.signals.keys()
+    for name, v in ref.signals.items():
+        assert np.array_equal(tr.signals[name], v), name
+    assert tr.metadata == ref.metadata
+
+
+def test_dual_controller_fitting_the_threshold_runs_the_python_loop():
+    s = get_set("stated")
+    ifc, cfg = replace(s.ifc, fit_v0=True), SampledConfig(dt_plant=2e-7)
+    ref = vcm_dual.run_dual(s.plant, s.fig15, ifc, cfg, [(0.0, 450e-6)], 1.2, s.dual)
+    tr = run_dual(s.plant, s.fig15, ifc, cfg, [(0.0, 450e-6)], 1.2, s.dual)
+    assert np.array_equal(tr.position, ref.position) and tr.metadata == ref.metadata

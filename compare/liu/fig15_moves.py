@@ -9,7 +9,7 @@ import numpy as np
 
 from piezo_smc.compare.liu.sets import LiuSet
 from piezo_smc.discrete.vcm_dsp import SampledConfig
-from piezo_smc.discrete.vcm_dual import run_dual
+from piezo_smc.discrete.vcm_loop import run_dual
 from piezo_smc.laws.vcm_switch import Mode
 from piezo_smc.plants.liu_paper import FINAL_TOL_M, REFERENCE_STEPS
 

@@ -8,7 +8,7 @@ from piezo_smc.compare.liu.common import fmt, fragile_exact, row, verdict, verdi
 from piezo_smc.compare.liu.sets import LiuSet
 from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SampledConfig
-from piezo_smc.discrete.vcm_dual import run_dual
+from piezo_smc.discrete.vcm_loop import run_dual
 from piezo_smc.plants.liu_paper import FINAL_TOL_M
 
 #: Forward targets of the default run [m] (from rest at 0; Fig. 15's 450 um is in its own table).
