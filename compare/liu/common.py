@@ -97,18 +97,32 @@ def pyplot():
     return plt
 
 
-def save(fig, out_dir: Path, name: str, title: str, bottom: float = 0.0) -> Path:
-    """Title, lay out (the axes above ``bottom``, a fraction of the height kept for a figure legend), write
-    ``out_dir/name.png`` and close ``fig``; return the path.
+#: Each figure's layout (`Figure.subplots_adjust`, fractions of the figure): every axes inside the box
+#: `Figure.tight_layout` gave it at its own resolution on each parameter set's run, full and quick (liu-fig11 with
+#: the axes above 0.07 of the height, its figure legend below): the outer edges the tightest of the twelve runs,
+#: wspace and hspace the widest axes that fit every run's columns and rows (measured 2026-12-22, docs/liu.md
+#: "Speed").  The sets and the quick run move the tick labels by at most 0.18 in (fig13's and fig15's y labels on
+#: 'printed-gains', fig14's twin axis on 'preload-12N' and in the quick run); tight_layout measured the text on
+#: every draw (~0.24 CPU-s a figure).  `tests/test_liu_figures.py` holds them to tight_layout's.
+LAYOUTS = {
+    "liu-fig11": {"left": 0.0518, "right": 0.9849, "bottom": 0.1316, "top": 0.9280, "wspace": 0.1392, "hspace": 0.1834},
+    "liu-fig12": {"left": 0.0787, "right": 0.9849, "bottom": 0.0732, "top": 0.9145, "wspace": 0.2469, "hspace": 0.2301},
+    "liu-fig13": {"left": 0.0987, "right": 0.9850, "bottom": 0.0532, "top": 0.9378, "wspace": 0.2390, "hspace": 0.1592},
+    "liu-fig14": {"left": 0.0777, "right": 0.9740, "bottom": 0.0586, "top": 0.9316, "wspace": 0.3248, "hspace": 0.3358},
+    "liu-fig15": {"left": 0.0877, "right": 0.9850, "bottom": 0.0488, "top": 0.9430, "wspace": 0.2000, "hspace": 0.3832},
+}
 
-    Log axes' minor ticks drawn light (`compare.report.figures._light_minor_ticks`: the same pixels); laid out
-    by `Figure.tight_layout` at the figure's own resolution (each figure's texts depend on its data and parameter
-    set); written at the report's figure resolution `compare.report.figures.DPI` as its palette PNG
-    (`compare.report.figures._save`: Agg's pixels, 256 colours), whose pHYs chunk records it: the report shows a
-    figure at its size in inches at its display resolution."""
+
+def save(fig, out_dir: Path, name: str, title: str) -> Path:
+    """Title, lay out (`LAYOUTS`), write ``out_dir/name.png`` and close ``fig``; return the path.
+
+    Log axes' minor ticks drawn light (`compare.report.figures._light_minor_ticks`: the same pixels); written at
+    the report's figure resolution `compare.report.figures.DPI` as its palette PNG (`compare.report.figures._save`:
+    Agg's pixels, 256 colours), whose pHYs chunk records it: the report shows a figure at its size in inches at
+    its display resolution."""
     from piezo_smc.compare.report.figures import _light_minor_ticks, _save
 
     _light_minor_ticks(fig)
     fig.suptitle(title)
-    fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
+    fig.subplots_adjust(**LAYOUTS[name])
     return _save(fig, Path(out_dir) / f"{name}.png")

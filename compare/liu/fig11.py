@@ -262,8 +262,7 @@ def _fig11(out_dir, results, truth, set_name):
         a.set_xlabel("t [s]")
     handles, labels = ax.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=9)
-    return save(fig, out_dir, "liu-fig11", f"liu-fig11: RLS estimates of the VCM, set '{set_name}' (cf. paper Fig. 11)",
-                bottom=0.07)
+    return save(fig, out_dir, "liu-fig11", f"liu-fig11: RLS estimates of the VCM, set '{set_name}' (cf. paper Fig. 11)")
 
 
 def _fig12(out_dir, results, lo, hi, set_name):
