@@ -29,8 +29,8 @@ from piezo_smc.support.kernels import zoh
 from piezo_smc.plants.liu_paper import (CHIRP_AMPLITUDE_V, CHIRP_DURATION_S, CHIRP_F0_HZ, CHIRP_F1_HZ, IFC_HOLD_V,
                                         STAIRCASE_PERIOD_S)
 from piezo_smc.plants.vcm import IV, XI1, XI1_DOT, VCMPlantParams, vcm_rigid_matrices
-from piezo_smc.plants.vcm_threebody import (I_B, I_F, S2_B, S2_F, U2_B, U2_F, V_TABLE, X_TABLE, ThreeBodyPlant, _contact,
-                                            advance_states, kernel_params)
+from piezo_smc.plants.vcm_threebody import (I_B, I_F, S2_B, S2_F, U2_B, U2_F, V_TABLE, X_TABLE, ThreeBodyPlant,
+                                            advance_states, contact_force, kernel_params)
 
 
 # --------------------------------------------------------------------------- Fig. 13
@@ -506,8 +506,8 @@ def _dual_kernel(y, fs, ifs, st, mv, queue, rec, k0, n, prm, dt, nsub, law, fA, 
         # DualController.step
         side = mv[2]
         if np.isnan(mv[3]):
-            fc = (_contact(y[S2_F] - y[X_TABLE] - gf, y[U2_F] - y[V_TABLE], kc, cc) if side > 0 else
-                  _contact(y[S2_B] + y[X_TABLE] - gb, y[U2_B] + y[V_TABLE], kc, cc))
+            fc = (contact_force(y[S2_F] - y[X_TABLE] - gf, y[U2_F] - y[V_TABLE], kc, cc) if side > 0 else
+                  contact_force(y[S2_B] + y[X_TABLE] - gb, y[U2_B] + y[V_TABLE], kc, cc))
             if fc > 0.0:
                 mv[3] = t
         ys, rsd = side * ym, side * r

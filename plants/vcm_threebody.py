@@ -51,7 +51,9 @@ def kernel_params(p: VCMPlantParams) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _contact(delta, ddelta, kc, cc):
+def contact_force(delta, ddelta, kc, cc):
+    """Unilateral Kelvin-Voigt contact of Eq. 5 [N]: ``kc delta + cc ddelta`` while the overlap ``delta`` [m] is
+    positive and the force pushes (0 otherwise); ``ddelta`` [m/s], ``kc`` [N/m], ``cc`` [N s/m]."""
     if delta <= 0.0:
         return 0.0
     f = kc * delta + cc * ddelta
@@ -83,8 +85,8 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
         # forces at the start of the step
         Fsf = ks * (s2f - s1f - ef) + cs * (u2f - u1f)
         Fsb = ks * (s2b - s1b - eb) + cs * (u2b - u1b)
-        Fcf = _contact(s2f - x - gf, u2f - v, kc, cc)
-        Fcb = _contact(s2b + x - gb, u2b + v, kc, cc)
+        Fcf = contact_force(s2f - x - gf, u2f - v, kc, cc)
+        Fcb = contact_force(s2b + x - gb, u2b + v, kc, cc)
         # actuator velocities (semi-implicit: velocities first, positions with new velocities)
         u1f += dt * (-cv * u1f + Fsf + Kv * If) / m1
         u2f += dt * (-Fsf - Fcf) / m2
@@ -210,8 +212,8 @@ class ThreeBodyPlant:
     def contact_forces(self) -> tuple[float, float]:
         """Current contact forces (forward, backward) [N] (the kernel's unilateral Eq. 5)."""
         p, y = self.params, self.y
-        ff = _contact(y[S2_F] - y[X_TABLE] - p.gap_forward, y[U2_F] - y[V_TABLE], p.kc, p.cc)
-        fb = _contact(y[S2_B] + y[X_TABLE] - p.gap_backward, y[U2_B] + y[V_TABLE], p.kc, p.cc)
+        ff = contact_force(y[S2_F] - y[X_TABLE] - p.gap_forward, y[U2_F] - y[V_TABLE], p.kc, p.cc)
+        fb = contact_force(y[S2_B] + y[X_TABLE] - p.gap_backward, y[U2_B] + y[V_TABLE], p.kc, p.cc)
         return ff, fb
 
 
