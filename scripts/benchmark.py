@@ -14,6 +14,9 @@ Each line gives both wall times and their ratio (best of `--repeat`), and how we
 - ideal: the loop's fixed-step RK4 (5 us) vs scipy `solve_ivp` LSODA and Radau at matched accuracy
 - a noise ensemble (8 seeds, ideal loop) on a Dask LocalCluster with 1 and 2 workers
 - with --full-run: the whole `piezo-smc run` into a temporary folder
+- with --yardstick N: N times the default `piezo-smc run --quiet` between two plain `ngspice -b` runs of the
+  frozen noisy fig8 deck (`../shared/yardstick/closed_loop_fig8.cir`, issue 36's yardstick), back to back, and
+  each ratio run / mean of the two decks beside it (the issue asks for <= 2.0); alone, nothing else runs
 The machine is shared: the load average is printed, and wall times scale with it.
 """
 
@@ -401,6 +404,47 @@ def print_phases(phases: list[dict], wall: float, cpu: float, workers: int) -> s
                       f"| **whole run** | | **{wall:.2f}** | **{cpu:.2f}** (both) | | **{fewer:.2f}** |"])
 
 
+#: The frozen deck `piezo-smc run` is timed against (docs/speed.md), beside the checkout.
+YARDSTICK = Path(__file__).resolve().parents[2] / "shared" / "yardstick" / "closed_loop_fig8.cir"
+
+
+def _wall(command: list[str], cwd: Path) -> float:
+    """Wall seconds of `command` run in `cwd`, its output discarded; a failure ends the script with its tail."""
+    start = time.monotonic()
+    done = subprocess.run(command, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(command[:3])} failed (exit {done.returncode}): {done.stderr[-400:]}")
+    return time.monotonic() - start
+
+
+def yardstick_ratios(trios: int, deck: Path = YARDSTICK) -> list[float]:
+    """`trios` times, back to back: `ngspice -b` on a copy of `deck` in a scratch folder, the default
+    `piezo-smc run --quiet` into another, the deck again; prints each trio's wall seconds and its ratio (the run
+    over the mean of the two decks beside it) and returns the ratios."""
+    ngspice = shutil.which("ngspice")
+    if not deck.is_file():
+        raise SystemExit(f"benchmark: the yardstick deck {deck} is not there; give the checkout its ../shared folder")
+    if ngspice is None:
+        raise SystemExit("benchmark: no ngspice on PATH (Debian: apt install ngspice; `make install` does)")
+    ratios = []
+    with tempfile.TemporaryDirectory() as tmp:
+        scratch = Path(tmp)
+        shutil.copy(deck, scratch / deck.name)
+        before = _wall([ngspice, "-b", deck.name], scratch)
+        for k in range(1, trios + 1):
+            run = _wall([sys.executable, "-m", "piezo_smc.compare.cli.main", "run", "--quiet", "--out",
+                         str(scratch / f"run{k}")], scratch)
+            after = _wall([ngspice, "-b", deck.name], scratch)
+            ratios.append(run / (0.5 * (before + after)))
+            print(f"yardstick: ngspice {before:.2f} s, piezo-smc run {run:.2f} s, ngspice {after:.2f} s: "
+                  f"ratio {ratios[-1]:.2f}", flush=True)
+            shutil.rmtree(scratch / f"run{k}")
+            before = after
+    if trios > 1:
+        print(f"yardstick: ratio mean {np.mean(ratios):.2f}, {min(ratios):.2f}..{max(ratios):.2f} over {trios} trios")
+    return ratios
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="shorter analog and DSP spans")
@@ -409,9 +453,17 @@ def main(argv=None) -> int:
     ap.add_argument("--only-run", action="store_true", help="only the whole run, phase by phase (no peer comparisons)")
     ap.add_argument("--write-profile", action="store_true",
                     help=f"with the whole run: its phase table into {PROFILE_MD.name} (docs/speed.md shows it)")
+    ap.add_argument("--yardstick", type=int, metavar="N", default=0,
+                    help="only this: N default runs, each between two `ngspice -b` of ../shared/yardstick's deck, "
+                         "and their ratios")
     args = ap.parse_args(argv)
+    if args.repeat < 1 or args.yardstick < 0:
+        ap.error("--repeat must be >= 1 and --yardstick >= 0")
     load = os.getloadavg()[0]
     print(f"load average {load:.2f} on {os.cpu_count()} cores")
+    if args.yardstick:
+        yardstick_ratios(args.yardstick)
+        return 0
     if not args.only_run:
         a_spec = analog_design(PLANT, DesignSpec(), DesignRule()).spec
         d_spec = dsp_design(PLANT, DesignSpec(), DesignRule()).spec

@@ -29,3 +29,9 @@ def test_the_ideal_line_runs_and_its_peers_agree(bench, capsys):
     for line in lines:
         ours, peer = (float(v) for v in re.search(r"ours ([\d.]+) nm, peer ([\d.]+) nm", line).groups())
         assert ours < MATCH_NM and peer < MATCH_NM, line
+
+
+def test_the_yardstick_without_its_deck_says_where_it_looked(bench, tmp_path):
+    """`--yardstick` without the frozen deck: one line naming the path it looked at, no run."""
+    with pytest.raises(SystemExit, match="none.cir is not there"):
+        bench.yardstick_ratios(1, tmp_path / "none.cir")
