@@ -596,14 +596,14 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
             + [(f"{runs[0][0].experiment.name} error spectra", spectra_figure,
                 (figs, [(task.experiment, task.realization, result) for task, result in runs]))]
 
-    after = [Then(fr.curve_jobs(frequency_work), lambda outs: [fr.figures_job(frequency_work, outs, figs)])] \
-        if frequency_work else []
+    frequency_figures = Then(fr.curve_jobs(frequency_work), lambda outs: [fr.figures_job(frequency_work, outs, figs)]) \
+        if frequency_work else None                      # the frequency-domain section's figures
 
     def chart(rows: list[BudgetRow]) -> Job:
         return ("error budget chart", budget_chart, (rows, figs / "error_budget.png"))
 
     rows, main, budget, beats, circuit, side_results, charted, decomposition = _simulate(
-        runs, executor, side, draw, after, chart)
+        runs, executor, side, draw, [frequency_figures] if frequency_figures else [], chart)
     outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
     frequency_results, side_results = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     front, checked = side_results[:len(dsp_jobs)], side_results[len(dsp_jobs):]
@@ -612,8 +612,8 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     budget_rows = bud.budget_rows(budget)
     systems = _systems(plan, scripted, outcomes)          # their rows are their outcomes' (summary.json after these)
 
-    frequency = _frequency_section(stage, frequency_work, frequency_results, rows, after[0].outputs[0]) \
-        if frequency_work else None
+    frequency = _frequency_section(stage, frequency_work, frequency_results, rows, frequency_figures.outputs[0]) \
+        if frequency_figures else None
     ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
     verification = _verification(plan, stage, circuit, *checked[:2]) if verify else []
     static = checked[2] if verify else None                    # the circuit's offset at rest, for the findings
