@@ -137,10 +137,11 @@ def _rounds(values: list[float], first: int) -> int:
 
 
 @pytest.mark.parametrize("quiet_first_batch", [False, True])
-def test_the_growth_submitted_at_once_keeps_the_rounds_seed_count(monkeypatch, quiet_first_batch):
+def test_the_growth_in_the_queue_keeps_the_rounds_seed_count(monkeypatch, quiet_first_batch):
     """The DSP ensemble's seeds predicted from its first batch and handed to the queue at once (`_Growth`), then
-    the rounds replayed on them (`_grow_dsp_ensembles`): the seed count of the rounds run one after another; no
-    seed runs twice, and only a shortfall (a first batch quieter than the rest) runs after the queue."""
+    the rounds replayed as their seeds finish, a shortfall (a first batch quieter than the rest) queued then:
+    the seed count of the rounds run one after another (`_grow_dsp_ensembles`, which then runs nothing); no
+    seed runs twice."""
     batch = 8
     monkeypatch.setattr(ens, "seeds_needed", functools.partial(ens.seeds_needed, batch=batch))
     monkeypatch.setattr(ens, "seeds_predicted", functools.partial(ens.seeds_predicted, batch=batch))
@@ -154,23 +155,24 @@ def test_the_growth_submitted_at_once_keeps_the_rounds_seed_count(monkeypatch, q
     groups = {("yannier-fig8", "dsp"): first}
     executor = _Rows(pp)
     growth = cmp._Growth(groups)
-    result = {}
+    result, queued = {}, list(first)
     queue = list(first)
     while queue:                                  # the queue, its items finishing one by one
         item = queue.pop(0)
         out = executor.out(item) if isinstance(item, Task) else [executor.out(t) for t in item.tasks]
         result.update(cmp._results([item], [out]))
-        queue += growth.more(item, out)
-    predicted = len(result)
+        new = growth.more(item, out)
+        queue += new
+        queued += [t for b in new for t in b.tasks]
     cmp._grow_dsp_ensembles(groups, result, executor)
     values = [pp[s] for s in sorted(pp)]
     n = _rounds(values, batch)
     assert n > batch                              # the case grows
     assert [t.seed for t in groups[("yannier-fig8", "dsp")]] == list(range(1, n + 1))
-    assert len({t.seed for t in executor.ran}) == len(executor.ran)
-    assert not {t.seed for t in executor.ran} & set(range(1, predicted + 1))
-    assert bool(executor.ran) == (n > predicted) == quiet_first_batch
-    assert predicted == ens.seeds_predicted(values[:batch])
+    assert sorted(t.seed for t in queued) == list(range(1, len(queued) + 1))        # each seed queued once
+    assert len(queued) == max(n, ens.seeds_predicted(values[:batch]))
+    assert executor.ran == []                     # nothing after the queue
+    assert (n > ens.seeds_predicted(values[:batch])) == quiet_first_batch
 
 
 def test_seeds_predicted_are_the_rule_with_its_safety_in_whole_batches(monkeypatch):

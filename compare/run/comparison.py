@@ -476,12 +476,15 @@ def _more_seeds(tasks: list[Task], n: int) -> list[Task]:
 class _Growth:
     """The executor's `more` of the simulations: once every seed of a noisy main DSP ensemble's first batch has
     run, the seeds `ensemble.seeds_predicted` gives from its spread, submitted at once (batched), so that they
-    run beside the rest of the queue instead of in rounds after it."""
+    run beside the rest of the queue instead of in rounds after it; then the rounds of `_grow_dsp_ensembles`
+    replayed as their seeds finish, a round's shortfall submitted then, so that none runs after the queue."""
 
     def __init__(self, groups: dict[tuple, list[Task]]):
         self.groups = {k: groups[k] for k in _growing(groups)}
-        self.waiting = {k: {_ident(t) for t in ts} for k, ts in self.groups.items()}
         self.rows: dict[tuple, RunRow] = {}
+        self.seeds = {k: len(ts) for k, ts in self.groups.items()}       # the seed count of the round so far
+        self.submitted = dict(self.seeds)                                 # the seeds queued so far
+        self.rounds = dict.fromkeys(self.groups, 0)                        # rounds replayed (None: done)
 
     def more(self, item, out) -> list[Batch]:
         if not isinstance(item, (Task, Batch)):
@@ -489,11 +492,28 @@ class _Growth:
         pairs = [(item, out)] if isinstance(item, Task) else zip(item.tasks, out)
         self.rows.update((_ident(t), o[0]) for t, o in pairs)
         new: list[Batch] = []
-        for key, tasks in self.groups.items():
-            if self.waiting[key] and self.waiting[key] <= self.rows.keys():
-                self.waiting[key] = set()
-                need = ens.seeds_predicted([self.rows[_ident(t)].error_pp_m for t in tasks])
-                new += _batched(_more_seeds(tasks, need))
+        for key in self.groups:
+            new += self._round(key)
+        return new
+
+    def _round(self, key: tuple) -> list[Batch]:
+        """The seeds to queue for `key`'s ensemble once its round's seeds have all run (`_grow_dsp_ensembles`'
+        rounds: the count `ensemble.seeds_needed` gives on all seeds so far, at most `GROWTH_ROUNDS`)."""
+        new: list[Batch] = []
+        while self.rounds[key] is not None:
+            tasks = self.groups[key] + _more_seeds(self.groups[key], self.seeds[key])
+            if not all(_ident(t) in self.rows for t in tasks):
+                break
+            values = [self.rows[_ident(t)].error_pp_m for t in tasks]
+            need = ens.seeds_needed(values)
+            if need == len(tasks) or self.rounds[key] == GROWTH_ROUNDS:
+                self.rounds[key] = None
+                break
+            want = max(need, ens.seeds_predicted(values)) if self.rounds[key] == 0 else need
+            if want > self.submitted[key]:
+                new += _batched(_more_seeds(tasks, want)[self.submitted[key] - len(tasks):])
+                self.submitted[key] = want
+            self.seeds[key], self.rounds[key] = need, self.rounds[key] + 1
         return new
 
 
