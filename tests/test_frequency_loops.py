@@ -71,6 +71,8 @@ def test_the_section_has_bode_nyquist_and_sensitivity_figures_for_the_circuit_an
     plant, rule = PlantParams(), DesignRule()
     work = fr.frequency_jobs(plant, rule, {}, LocalExecutor(1, progress=False))
     results = [job[1](*job[2]) for job in work.jobs]
+    _, write, args = fr.sweep_job(work, [results[work.jobs.index(job)] for job in fr.sweep_needs(work)], tmp_path)
+    write(*args)
     summary = fr.finish(work, results, tmp_path, [])
     (tmp_path / "figures").mkdir()
     curves = [results[work.jobs.index(job)] for job in fr.curve_jobs(work)]

@@ -60,15 +60,6 @@ class Plan:
     fixed_gains: bool = False          # True: every realization runs `spec` as given (no design rule)
 
 
-def ngspice_version() -> str | None:
-    """ngspice's version when the analog realization is usable here, else None."""
-    try:
-        from piezo_smc.circuits.ngspice import version
-        return version()
-    except Exception:       # noqa: BLE001 - any failure means: no ngspice to report
-        return None
-
-
 def _scripted_job(job: tuple[Scripted, Path, dict[str, Any]]) -> Outcome:
     experiment, out, options = job
     return experiment.run(out, options)
@@ -85,15 +76,26 @@ def _system_options(plan: Plan, name: str) -> dict[str, Any]:
     return options
 
 
-def _systems(plan: Plan, scripted: list[Scripted], outcomes: list[Outcome]) -> list[tuple]:
-    """Per system of the plan's scripted experiments (in order): (`System`, its outcomes, the
-    markdown closing its section; the closing also gets its outcomes' summary rows as ``rows``)."""
-    out = []
-    for name in dict.fromkeys(e.system for e in scripted):
-        outs = [o for e, o in zip(scripted, outcomes) if e.system == name]
-        closing = SYSTEMS[name].closing(**_system_options(plan, name), rows=[r for o in outs for r in o.rows])
-        out.append((SYSTEMS[name], outs, closing))
-    return out
+def _closings(plan: Plan, jobs: list) -> dict[str, "Then"]:
+    """Per system of the plan's scripted experiments' `jobs` (in order): the `Then` writing the markdown closing
+    its section once they are done (`_closing`; the closing also gets its outcomes' summary rows as ``rows``)."""
+    systems = dict.fromkeys(args[0][0].system for _, _, args in jobs)
+    return {name: Then([j for j in jobs if j[2][0][0].system == name],
+                       lambda outs, name=name: [(f"{name} closing", _closing, (name, _system_options(plan, name),
+                                                                               [r for o in outs for r in o.rows]))])
+            for name in systems}
+
+
+def _closing(name: str, options: dict[str, Any], rows: list[dict]) -> str:
+    """System `name`'s closing (`compare.cases.experiments.System.closing`) with its `options` and `rows`."""
+    return SYSTEMS[name].closing(**options, rows=rows)
+
+
+def _systems(scripted: list[Scripted], outcomes: list[Outcome], closings: dict[str, "Then"]) -> list[tuple]:
+    """Per system of the plan's scripted experiments (in order): (`System`, its outcomes, the markdown closing
+    its section, `closings`' output)."""
+    return [(SYSTEMS[name], [o for e, o in zip(scripted, outcomes) if e.system == name], then.outputs[0])
+            for name, then in closings.items()]
 
 
 #: A piece of work besides the simulations, run on the same executor: (label, function, arguments);
@@ -601,10 +603,12 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
     frequency_jobs = frequency_work.jobs if frequency_work else []
     dsp_jobs = [("dsp design space", dsp_space.front_job, (stage / "figures",))] if _has_frequency(runs) else []
 
+    scripted_jobs = [(e.name, _scripted_job, ((e, stage / e.system, _system_options(plan, e.system)),))
+                     for e in scripted]
+    closings = _closings(plan, scripted_jobs)            # their rows are their outcomes' (summary.json after these)
+
     def side(circuit: DesignSpec) -> list[Job]:
-        jobs = [(e.name, _scripted_job, ((e, stage / e.system, _system_options(plan, e.system)),))
-                for e in scripted]
-        return jobs + frequency_jobs + dsp_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
+        return scripted_jobs + frequency_jobs + dsp_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
 
     traces, figs = stage / "traces", stage / "figures"
     traces.mkdir()
@@ -618,23 +622,26 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
 
     frequency_figures = Then(fr.curve_jobs(frequency_work), lambda outs: [fr.figures_job(frequency_work, outs, figs)]) \
         if frequency_work else None                      # the frequency-domain section's figures
+    sweep_files = Then(fr.sweep_needs(frequency_work), lambda outs: [fr.sweep_job(frequency_work, outs, stage)]) \
+        if frequency_work else None                      # its sweep's files
 
     def chart(rows: list[BudgetRow]) -> Job:
         return ("error budget chart", budget_chart, (rows, figs / "error_budget.png"))
 
     rows, main, budget, beats, circuit, side_results, charted, decomposition = _simulate(
-        runs, executor, side, draw, [frequency_figures] if frequency_figures else [], chart)
+        runs, executor, side, draw, [*closings.values(), *([frequency_figures, sweep_files] if frequency_work else [])],
+        chart)
     outcomes, side_results = side_results[:len(scripted)], side_results[len(scripted):]
     frequency_results, side_results = side_results[:len(frequency_jobs)], side_results[len(frequency_jobs):]
     front, checked = side_results[:len(dsp_jobs)], side_results[len(dsp_jobs):]
     pngs = [capture for _, _, (capture, _) in main]
     spectra = {task.experiment.name: spectrum for task, _, (_, spectrum) in main}
     budget_rows = bud.budget_rows(budget)
-    systems = _systems(plan, scripted, outcomes)          # their rows are their outcomes' (summary.json after these)
+    systems = _systems(scripted, outcomes, closings)
 
     frequency = _frequency_section(stage, frequency_work, frequency_results, rows, frequency_figures.outputs[0]) \
         if frequency_figures else None
-    ngspice = ngspice_version() if "analog" in plan.realizations and runs.experiments else None
+    ngspice = next((r.settings["ngspice"] for r in rows if "ngspice" in r.settings), None)     # the analog runs'
     verification = _verification(plan, stage, circuit, *checked[:2]) if verify else []
     static = checked[2] if verify else None                    # the circuit's offset at rest, for the findings
     scopes = list(zip(rows[:len(main)], pngs))

@@ -299,28 +299,11 @@ def frequency_jobs(plant: PlantParams, rule: DesignRule, options: dict[str, dict
     return Work(sweep, sweep_tasks, steps, jobs, seedless == default)
 
 
-class _Done:
-    """An executor that hands back runs already made (in the order asked): `compare.run.sweep.run_sweep` then
-    writes the sweep from the run's own results."""
-
-    def __init__(self, results: list):
-        self._results = results
-
-    def map(self, fn, items, label=str, what=""):
-        items = list(items)
-        if len(items) != len(self._results):
-            raise RuntimeError(f"frequency: {len(items)} sweep runs asked, {len(self._results)} made")
-        return list(self._results)
-
-
 def finish(work: Work, results: list, stage: Path, rows: list[RunRow]) -> dict[str, Any]:
     """The section's summary (for summary.json: JSON-safe, None for an infinite margin) from the results of
-    `work.jobs` (in order), the sweep into `stage`/`SWEEP_FOLDER`. `rows`: the run's."""
+    `work.jobs` (in order) and the sweep `sweep_job` wrote into `stage`/`SWEEP_FOLDER`. `rows`: the run's."""
     n, m = len(work.sweep_tasks), len(work.steps)
-    sweep_stage = stage / SWEEP_FOLDER
-    sweep_stage.mkdir(exist_ok=True)
-    sw.run_sweep(work.sweep, _Done(results[:n]), sweep_stage)
-    sweep_rows = [RunRow.from_dict(r) for r in json.loads((sweep_stage / "sweep.json").read_text())["rows"]]
+    sweep_rows = [RunRow.from_dict(r) for r in json.loads((stage / SWEEP_FOLDER / "sweep.json").read_text())["rows"]]
     step_runs, (tables, _), ac, checks = results[n:n + m], results[n + m], results[n + m + 1], results[n + m + 2:]
     decay = slowest_modes()
     step_rows = [{"realization": t.realization, **step_figures(res.time, res.position),
@@ -334,6 +317,18 @@ def finish(work: Work, results: list, stage: Path, rows: list[RunRow]) -> dict[s
                                                          "error_pp_m": r.error_pp_m, "error_pct": r.error_pct}
                                                         for r in sweep_rows]}
     return _plain(summary)
+
+
+def sweep_needs(work: Work) -> list[tuple]:
+    """The jobs of `work.jobs` the sweep's files are written from (`sweep_job`): its runs."""
+    return work.jobs[:len(work.sweep_tasks)]
+
+
+def sweep_job(work: Work, outputs: list, stage: Path) -> tuple:
+    """The job (`compare.run.comparison.Job`) writing the sweep's files into `stage`/`SWEEP_FOLDER` from the
+    `outputs` of `sweep_needs` (`run_task`'s (row, traces), in their order): `compare.run.sweep.sweep_files`."""
+    return ("frequency sweep", sw.sweep_files, (work.sweep, work.sweep_tasks, [row for row, _ in outputs],
+                                                stage / SWEEP_FOLDER))
 
 
 def curve_jobs(work: Work) -> list[tuple]:

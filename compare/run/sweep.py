@@ -85,8 +85,14 @@ def run_sweep(plan_: SweepPlan, executor, stage: Path) -> str:
     A `stage` that is the `compare.report.build.SWEEP_FOLDER` of a run's folder goes into that run's report.
     """
     tasks = resolve(plan_.frequency_tasks + plan_.rate_tasks, plan_.rule, plan_.analog_options, executor)
-    outcome = run_tasks(tasks, executor)
-    rows = _points([row for _, row, _ in outcome], plan_.per_point)
+    return sweep_files(plan_, tasks, [row for _, row, _ in run_tasks(tasks, executor)], stage)
+
+
+def sweep_files(plan_: SweepPlan, tasks: list[Task], rows: list[RunRow], stage: Path) -> str:
+    """`run_sweep`'s files from its designed `tasks` and their `rows` (in order) into `stage` (made if missing);
+    its text table. The comparison writes its frequency sweep so, on a worker, once the runs are done."""
+    stage.mkdir(exist_ok=True)
+    rows = _points(rows, plan_.per_point)
     split = len(plan_.frequency_tasks) // plan_.per_point
     freq_rows, rate_rows = rows[:split], rows[split:]
     ngspice = next((r.settings["ngspice"] for r in rows if "ngspice" in r.settings), None)
