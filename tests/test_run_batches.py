@@ -294,3 +294,17 @@ def test_the_budget_chart_is_drawn_from_the_rows_the_budget_ends_with():
     plan = cmp.Plan([_short("yannier-fig6")], ["ideal", "dsp"], seeds=2, dsp_seeds=2)
     got = cmp._simulate(plan, LocalExecutor(2, progress=False), chart=lambda rows: ("chart", _rows, (rows,)))
     assert got[6] and got[6] == bud.budget_rows(got[2])
+
+
+def _blas_threads(_) -> list[int]:
+    import numpy  # noqa: F401 - load their BLAS, if not yet loaded
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
+    return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+
+def test_a_worker_runs_one_blas_thread():
+    """The workers are the parallelism: a worker's BLAS keeps one thread (its own idle threads spun ~2.5 CPU-s of
+    a default run beside the two workers), whatever this process's BLAS has."""
+    threads = LocalExecutor(2, progress=False).map(_blas_threads, [0, 1])
+    assert all(t and set(t) == {1} for t in threads)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import gc
 import multiprocessing
 import os
 import re
@@ -25,6 +26,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Protocol
+
+from threadpoolctl import threadpool_limits
 
 from piezo_smc.compare.run.console import check_interrupt
 
@@ -222,13 +225,15 @@ WORKER_MEMORY_BYTES = 8 << 30
 
 
 def _worker_init(parent: int, memory: int | None = None, announce: bool = False) -> None:
-    """Runs first in every worker: the parent's handlers undone, death with the parent arranged, no core
+    """Runs first in every worker: one BLAS thread, the parent's handlers undone, death with the parent arranged, no core
     file when it crashes (ngspice on a vendor model: `WorkerDied` says so in one line), at most
     `memory` bytes of address space when given, the silent steps announced when `announce`."""
     import resource
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
     if memory is not None:
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+    os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")    # one BLAS thread, also in a library
+    threadpool_limits(1)          # loaded later; the workers are the parallelism (BLAS's idle threads spun)
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # Ctrl-C reaches the whole group: the parent decides
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
@@ -343,6 +348,7 @@ class LocalExecutor:
                 running[pool.submit(_timed_call, fn, items[queued[0]])] = queued[0]
                 queued[0] += 1
 
+        gc.freeze()         # what this process holds stays out of the workers' collections (forked at the first submit)
         try:
             fill()
             workers: list = []
@@ -368,6 +374,8 @@ class LocalExecutor:
         except BaseException:
             _stop(pool, before)
             raise
+        finally:
+            gc.unfreeze()
         pool.shutdown(wait=True)
         return [out[i] for i in range(len(items))]
 
