@@ -349,6 +349,7 @@ class LocalExecutor:
                 queued[0] += 1
 
         gc.freeze()         # what this process holds stays out of the workers' collections (forked at the first submit)
+        limits = threadpool_limits(1)   # and its BLAS one thread meanwhile: idle BLAS threads spin beside the workers
         try:
             fill()
             workers: list = []
@@ -375,6 +376,7 @@ class LocalExecutor:
             _stop(pool, before)
             raise
         finally:
+            limits.restore_original_limits()
             gc.unfreeze()
         pool.shutdown(wait=True)
         return [out[i] for i in range(len(items))]
