@@ -66,6 +66,14 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
 
     If ``every > 0`` the state is written into ``rec`` every ``every`` steps.
     Returns the number of rows written.
+
+    The loop has no division: ``dt/m1``, ``dt/m2``, ``dt/M``, ``1/den`` and ``1/v_s`` are formed once
+    per call, with the other step-invariant products, for speed (the loop was bound by its five
+    divisions; replaying recorded liu-fig15 inputs, 1.5 s a run, the plant costs 0.126 instead of
+    0.172 CPU-s, 1.36x).  The scheme is unchanged; the results differ from dividing in the loop only
+    in rounding, which the Liu closed loops (stick-slip, quantized sensor) amplify to small moves.
+    numba's cache does not follow this function into its cached callers (`discrete.vcm_loop`): after
+    changing it, delete their ``__pycache__/vcm_loop.*.nb[ic]`` or they keep the old kernel.
     """
     m1 = prm[0]; m2 = prm[1]; M = prm[2]; cv = prm[3]; L = prm[4]; R = prm[5]
     Kv = prm[6]; Km = prm[7]; ks = prm[8]; cs = prm[9]; kc = prm[10]; cc = prm[11]
@@ -78,8 +86,16 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
     ef = xiV * Pf
     eb = xiV * Pb
     fs_static = mus * Fn
+    h1 = dt / m1                           # velocity steps per force [s/kg]
+    h2 = dt / m2
+    hM = dt / M
+    r_den = 1.0 / (1.0 + dt * R / L)       # implicit-in-R coil update: I <- (I + dt/L (V - Km u)) r_den
     a_L = dt / L
-    den = 1.0 + dt * R / L
+    aVf = a_L * Vf
+    aVb = a_L * Vb
+    aKm = a_L * Km
+    r_vs = 1.0 / vs                        # [s/m]
+    dmu = mus - muk
     nrec = 0
     for k in range(nsteps):
         # forces at the start of the step
@@ -88,32 +104,33 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
         Fcf = contact_force(s2f - x - gf, u2f - v, kc, cc)
         Fcb = contact_force(s2b + x - gb, u2b + v, kc, cc)
         # actuator velocities (semi-implicit: velocities first, positions with new velocities)
-        u1f += dt * (-cv * u1f + Fsf + Kv * If) / m1
-        u2f += dt * (-Fsf - Fcf) / m2
-        u1b += dt * (-cv * u1b + Fsb + Kv * Ib) / m1
-        u2b += dt * (-Fsb - Fcb) / m2
+        u1f += h1 * (-cv * u1f + Fsf + Kv * If)
+        u2f += h2 * (-Fsf - Fcf)
+        u1b += h1 * (-cv * u1b + Fsb + Kv * Ib)
+        u2b += h2 * (-Fsb - Fcb)
         # table with exact stick/slip decision
         Fapp = Fcf - Fcb + Fext
         if stuck > 0.5:
             if Fapp > fs_static:
                 stuck = 0.0
-                v = dt * (Fapp - fs_static) / M
+                v = hM * (Fapp - fs_static)
             elif Fapp < -fs_static:
                 stuck = 0.0
-                v = dt * (Fapp + fs_static) / M
+                v = hM * (Fapp + fs_static)
             else:
                 v = 0.0
         else:
-            mu = muk + (mus - muk) * np.exp(-(v / vs) * (v / vs))
+            w = v * r_vs
+            mu = muk + dmu * np.exp(-w * w)
             sg = 1.0 if v > 0.0 else -1.0
-            vn = v + dt * (Fapp - sg * mu * Fn - sig2 * v) / M
+            vn = v + hM * (Fapp - sg * mu * Fn - sig2 * v)
             if vn * sg <= 0.0:
                 vn = 0.0
                 stuck = 1.0
             v = vn
         # coil currents (implicit in R)
-        If = (If + a_L * (Vf - Km * u1f)) / den
-        Ib = (Ib + a_L * (Vb - Km * u1b)) / den
+        If = (If + aVf - aKm * u1f) * r_den
+        Ib = (Ib + aVb - aKm * u1b) * r_den
         # positions
         s1f += dt * u1f
         s2f += dt * u2f
