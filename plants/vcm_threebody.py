@@ -68,10 +68,11 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
     Returns the number of rows written.
 
     The loop has no division: ``dt/m1``, ``dt/m2``, ``dt/M``, ``1/den`` and ``1/v_s`` are formed once
-    per call, with the other step-invariant products, for speed (the loop was bound by its five
-    divisions; replaying recorded liu-fig15 inputs, 1.5 s a run, the plant costs 0.126 instead of
-    0.172 CPU-s, 1.36x).  The scheme is unchanged; the results differ from dividing in the loop only
-    in rounding, which the Liu closed loops (stick-slip, quantized sensor) amplify to small moves.
+    per call, with the other step-invariant products (``dt cv/m1``, ``dt Kv/m1``, ``dt/L V``), for speed:
+    the loop was bound by its seven divisions a step; replaying recorded liu-fig15 inputs, 1.5 s a
+    run, the plant costs 0.111 instead of 0.171 CPU-s (1.54x).  The scheme is unchanged; the results
+    differ from dividing in the loop only in rounding, which the Liu closed loops (stick-slip,
+    quantized sensor) amplify to small moves (docs/liu.md).
     numba's cache does not follow this function into its cached callers (`discrete.vcm_loop`): after
     changing it, delete their ``__pycache__/vcm_loop.*.nb[ic]`` or they keep the old kernel.
     """
@@ -88,6 +89,8 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
     fs_static = mus * Fn
     h1 = dt / m1                           # velocity steps per force [s/kg]
     h2 = dt / m2
+    c1 = 1.0 - h1 * cv                     # shaft velocity kept through a step of viscous damping [-]
+    h1Kv = h1 * Kv                         # shaft velocity step per coil current [m/(s A)]
     hM = dt / M
     r_den = 1.0 / (1.0 + dt * R / L)       # implicit-in-R coil update: I <- (I + dt/L (V - Km u)) r_den
     a_L = dt / L
@@ -104,9 +107,9 @@ def advance_states(y, u, prm, dt, nsteps, rec, every):
         Fcf = contact_force(s2f - x - gf, u2f - v, kc, cc)
         Fcb = contact_force(s2b + x - gb, u2b + v, kc, cc)
         # actuator velocities (semi-implicit: velocities first, positions with new velocities)
-        u1f += h1 * (-cv * u1f + Fsf + Kv * If)
+        u1f = c1 * u1f + h1 * Fsf + h1Kv * If
         u2f += h2 * (-Fsf - Fcf)
-        u1b += h1 * (-cv * u1b + Fsb + Kv * Ib)
+        u1b = c1 * u1b + h1 * Fsb + h1Kv * Ib
         u2b += h2 * (-Fsb - Fcb)
         # table with exact stick/slip decision
         Fapp = Fcf - Fcb + Fext
