@@ -7,7 +7,8 @@
 * Fig. 14: the PZT pulse train under a held VCM voltage on the three-body plant.
 
 Results are `laws.result.TrackingResult` with the named extra signals in ``signals``.
-SI units throughout.
+SI units throughout. The loops call the plant's `plants.vcm_threebody.advance_states`, which numba's
+cache does not follow: a change there must come with a change of this file (or its cache deleted).
 """
 
 from __future__ import annotations

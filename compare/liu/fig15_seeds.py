@@ -13,7 +13,7 @@ from piezo_smc.compare.report.tables import md_table
 from piezo_smc.discrete.vcm_dsp import SENSOR_NOISE_RMS_M, SampledConfig
 from piezo_smc.plants.liu_paper import FINAL_TOL_M
 
-#: Noise seeds of the default run, forward move only (0.4 CPU-s each; `scripts/liu_statistics.py` runs both
+#: Noise seeds of the default run, forward move only (0.16 CPU-s each; `scripts/liu_statistics.py` runs both
 #: moves on more seeds) [-].
 SEEDS = 4
 #: Simulated time of the default run's seeds [s]: the forward move only (the backward step comes at 2 s).

@@ -193,7 +193,7 @@ C_LAW_COST = 2.5
 #: Expected CPU [s] of the side jobs by name, measured like `_COST_PER_S` (the schematics and the frequency
 #: domain's tables as computed, not as read from the cache: a fresh clone's run queues them early); another
 #: job: `JOB_COST`, a job that runs a `Task`: that task's.
-JOB_COSTS = {"liu-fig15": 11.0, "liu-fig14": 3.2, "liu-fig11": 2.2, "liu-fig13": 2.2, "schematics": 3.5,
+JOB_COSTS = {"liu-fig15": 7.0, "liu-fig14": 2.5, "liu-fig11": 1.6, "liu-fig13": 1.7, "schematics": 3.5,
              "frequency domain": 3.0, "disturbance-sine": 2.0, "disturbance-step-tracking": 1.2,
              "disturbance-sine-tracking": 1.0, "dsp design space": 0.5, "loop gain": 0.5, "disturbance-step-rest": 0.3}
 JOB_COST = 1.5
