@@ -278,24 +278,46 @@ def noise_table(samples: np.ndarray, smooth: bool = True) -> np.ndarray:
         return out
     lo = max(0, nonzero[0] - SPLINE_LEAD)      # before it the spline is 0 to far below rounding
     y, part = y[lo:], out[lo:]
-    part[:, 0] = y[:-1]
     if not smooth or len(y) < 3:
+        part[:, 0] = y[:-1]
         part[:, 1] = np.diff(y)
         return out
-    # second derivatives M at the samples (unit spacing, M = 0 at both ends): the tridiagonal
-    # M[i-1] + 4 M[i] + M[i+1] = 6 (y[i-1] - 2 y[i] + y[i+1]), by LAPACK's dgtsv (scipy's CubicSpline
-    # solves the same spline, to rounding, at 3x the cost: 20 ms of a 10 kHz DSP run's 70)
-    from scipy.linalg import lapack
-    m = len(y) - 2
-    M = np.zeros(len(y))
-    *_, M[1:-1], info = lapack.dgtsv(np.ones(m - 1), np.full(m, 4.0), np.ones(m - 1),
-                                     6.0 * (y[:-2] - 2.0 * y[1:-1] + y[2:]), overwrite_b=True)
-    if info:
-        raise np.linalg.LinAlgError(f"noise_table: dgtsv returned {info}")
-    part[:, 1] = np.diff(y) - (2.0 * M[:-1] + M[1:]) / 6.0
-    part[:, 2] = 0.5 * M[:-1]
-    part[:, 3] = np.diff(M) / 6.0
+    _spline(np.ascontiguousarray(y), part)
     return out
+
+
+@numba.njit(cache=True)
+def _spline(y, part):
+    """`noise_table`'s coefficients of the natural C2 spline through `y` (unit spacing) into `part` (len(y) - 1, 4).
+
+    The second derivatives M at the samples (M = 0 at both ends) solve the tridiagonal
+    M[i-1] + 4 M[i] + M[i+1] = 6 (y[i-1] - 2 y[i] + y[i+1]) by LAPACK dgtsv's elimination and back
+    substitution, its operations in its order (it never interchanges rows here: |4| > |1|), so the same numbers
+    as `scipy.linalg.lapack.dgtsv` and numpy's formulas (tests/test_noise_table.py) in one pass: 0.4 ms
+    instead of 6 ms for a 7.5 s run's 75 000 samples (scipy's CubicSpline solves the same spline at 3x the
+    cost of dgtsv).
+    """
+    n = y.shape[0]
+    m = n - 2
+    d = np.full(m, 4.0)
+    M = np.zeros(n)
+    b = M[1:-1]
+    for i in range(m):
+        b[i] = 6.0 * (y[i] - 2.0 * y[i + 1] + y[i + 2])
+    for i in range(m - 1):                         # elimination (dl = du = 1)
+        fact = 1.0 / d[i]
+        d[i + 1] = d[i + 1] - fact * 1.0
+        b[i + 1] = b[i + 1] - fact * b[i]
+    b[m - 1] = b[m - 1] / d[m - 1]                 # back substitution (the eliminated dl is 0)
+    if m > 1:
+        b[m - 2] = (b[m - 2] - 1.0 * b[m - 1]) / d[m - 2]
+    for i in range(m - 3, -1, -1):
+        b[i] = (b[i] - 1.0 * b[i + 1] - 0.0 * b[i + 2]) / d[i]
+    for i in range(n - 1):
+        part[i, 0] = y[i]
+        part[i, 1] = (y[i + 1] - y[i]) - (2.0 * M[i] + M[i + 1]) / 6.0
+        part[i, 2] = 0.5 * M[i]
+        part[i, 3] = (M[i + 1] - M[i]) / 6.0
 
 
 def noise_values(table: np.ndarray, rate: float, t: np.ndarray) -> np.ndarray:
@@ -338,11 +360,26 @@ def _noise(noise_rms: float, bandwidth_hz: float, seed: int, onset: float, n: in
     rng = np.random.default_rng(seed)
     white = rng.standard_normal(n + 2000)                      # a longer run draws the same prefix
     a = math.exp(-2 * math.pi * bandwidth_hz / rate)
-    from scipy.signal import lfilter
-    colored = lfilter([1 - a], [1, -a], white)[2000:]          # drop the filter's start-up
-    samples = noise_rms * colored / math.sqrt((1 - a) / (1 + a))     # the low-pass's own RMS
-    samples[np.arange(n) < onset * rate] = 0.0
+    samples = _low_passed(white, a, 2000, noise_rms, math.sqrt((1 - a) / (1 + a)), onset * rate)
     return _read_only(noise_table(samples, smooth))
+
+
+@numba.njit(cache=True)
+def _low_passed(white, a, skip, rms, own_rms, first):
+    """`white` through the sensor's first-order low-pass y[k] = a y[k-1] + (1 - a) x[k] (scipy's
+    ``lfilter([1 - a], [1, -a])``: its direct form II transposed, its operations in its order, the same numbers),
+    without its first `skip` samples (the filter's start-up), scaled to `rms` [m] by the low-pass's `own_rms`,
+    zero before the sample index `first` (the noise onset)."""
+    out = np.empty(white.shape[0] - skip)
+    b0, a1, z = 1 - a, -a, 0.0
+    for k in range(white.shape[0]):
+        x = white[k]
+        y = z + b0 * x
+        z = x * 0.0 - y * a1
+        if k >= skip:
+            i = k - skip
+            out[i] = 0.0 if i < first else rms * y / own_rms
+    return out
 
 
 def noise_free_steps(table: np.ndarray, step: float, most: int, rate: float = NOISE_RATE) -> int:
