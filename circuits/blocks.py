@@ -32,6 +32,7 @@ the transfer functions realized by any part values (for the BOM and Monte Carlo)
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -230,13 +231,19 @@ def scales(plant: PlantParams, cs: CircuitSpec) -> Scales:
 
 
 def controller_blocks(plant: PlantParams, gains: SmcDobGains, cs: CircuitSpec = CircuitSpec()) -> list[Block]:
-    """Every op-amp block of the controller and observer, sized from the law's gains."""
+    """Every op-amp block of the controller and observer, sized from the law's gains (a new list of the same
+    frozen blocks for the same arguments: sizing them takes ~16 ms, a run's analog simulations share them)."""
+    return list(_sized_blocks(plant, gains, cs))
+
+
+@functools.lru_cache(maxsize=32)
+def _sized_blocks(plant: PlantParams, gains: SmcDobGains, cs: CircuitSpec) -> tuple[Block, ...]:
     sc = scales(plant, cs)
     G = gains
     w_phi = [G.D * G.C * sc.Tp, (G.D + G.C) * sc.Tp / sc.Td, sc.Tp / (sc.Td * sc.Td)]
     k_volt = G.K / (sc.S * sc.Tp)           # K in V per (V/s^2) of sensor signal, phi scale Tp
     k_dob = G.K_obs / (sc.S * sc.Td * sc.Td)    # m/T_N in the same units, on x'' = Td^2 S x''
-    return [
+    return (
         subtractor(cs),
         differentiator("diff_e1", "first differentiator of e", G, cs),
         differentiator("diff_e2", "second differentiator of e", G, cs),
@@ -252,7 +259,7 @@ def controller_blocks(plant: PlantParams, gains: SmcDobGains, cs: CircuitSpec = 
         inverting_summer("dob_filter", "observer summation with u and first-order g/(s+g)", ("u", "mx"),
                          [1.0, 1.0], lowpass=1 / G.g, cs=cs),
         inverting_summer("output_summer", "output summer u = u_smc + u_hat", ("usmcn", "uhn"), [1.0, 1.0], cs=cs),
-    ]
+    )
 
 
 #: (block, {block input: controller node}, output node) - the wiring of Fig. 2 + Fig. 4.

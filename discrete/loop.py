@@ -57,7 +57,7 @@ from piezo_smc.laws.smc_dob import DesignSpec, design
 from piezo_smc.support.config import ParameterError
 from piezo_smc.support.kernels import rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_row_at,
-                                  noise_sequence, plant_rhs, unseeded)
+                                  noise_sequence, plant_rhs, stacked_tables, unseeded)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 
@@ -698,7 +698,7 @@ def _lockstep_runs(reference, loop: "_Loop", plants: Sequence[PlantParams]) -> l
         return [(_python_law_run(reference, a, loop.nc)[0], 0.0) for a in args]
     S = len(plants)
     lo = max(0, int(ticks * loop.T * NOISE_RATE) - 2)         # the rows the ticks from `ticks` on read
-    noises = np.stack([a[6][lo:] for a in args])
+    noises = stacked_tables([a[6] for a in args], lo, 0)
     s, xc = np.repeat(s0[None], S, 0), np.repeat(xc0[None], S, 0)
     uh, rec = np.empty((S,) + uh0.shape), np.empty((S,) + rec0.shape)       # written before they are read
     uh[:, :ticks], rec[:, :r] = uh0[:ticks], rec0[:r]

@@ -37,7 +37,7 @@ from piezo_smc.laws.result import (OUTPUT_STEP, StartUps, Summary, TrackingResul
 from piezo_smc.laws.smc_dob import DesignSpec, SmcDobGains, blocks, controller, design, without_observer
 from piezo_smc.support.kernels import RK4_HALF_STEPS, RK4_NODES, rk4_stage
 from piezo_smc.plants.pea import (N_STATES, NOISE_RATE, PlantParams, noise_at, noise_free_steps, noise_row_at,
-                                  noise_sequence, plant_rhs, unseeded)
+                                  noise_sequence, plant_rhs, stacked_tables, unseeded)
 
 Reference = Callable[[np.ndarray], np.ndarray]
 #: The ideal loop's RK4 step [s] (a `loop_delay` is a whole number of it).
@@ -338,7 +338,7 @@ def _lanes(members: list[tuple["_Loop", PlantParams]]) -> list[tuple[np.ndarray,
     column = np.array([next(c for c, d in enumerate(distinct) if d is loop) for loop, _ in members])
     xd = np.stack([loop.args[5] for loop in distinct], axis=-1)
     lo = max(0, int(quiet * first.step * NOISE_RATE) - 2)      # the rows the steps from `quiet` on read
-    stacked = np.stack([n[lo:] for n in noises], axis=-1)                 # the seed last: its lane
+    stacked = stacked_tables(noises, lo, -1)                              # the seed last: its lane
     s = np.empty((first.args[0].shape[0] + N_STATES, S))
     rec, u_hist = np.empty((first.n_steps // first.args[11] + 1, 4, S)), np.empty((first.n_steps + 1, S))
     for q, ((loop, _), noise) in enumerate(zip(members, noises)):

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numba
 import numpy as np
@@ -379,6 +379,26 @@ def _low_passed(white, a, skip, rms, own_rms, first):
         if k >= skip:
             i = k - skip
             out[i] = 0.0 if i < first else rms * y / own_rms
+    return out
+
+
+#: Stacks `stacked_tables` keeps (least recently used go first): a batch's lockstep groups (4 of them) for
+#: the next batch of the same seeds, another loop of the same experiment.
+STACK_CACHE = 4
+_STACKS: list[tuple[tuple[np.ndarray, ...], int, int, np.ndarray]] = []
+
+
+def stacked_tables(tables: Sequence[np.ndarray], lo: int, axis: int) -> np.ndarray:
+    """``np.stack([t[lo:] for t in tables], axis)``, the same array again for the same `tables` (by identity:
+    `noise_sequence`'s, shared by the loops of one experiment and seed) from the same row `lo`. Not to be
+    written to (the ensembles' compiled loops read it)."""
+    for i, (held, first, along, out) in enumerate(_STACKS):
+        if first == lo and along == axis and len(held) == len(tables) and all(a is b for a, b in zip(held, tables)):
+            _STACKS.append(_STACKS.pop(i))
+            return out
+    out = np.stack([t[lo:] for t in tables], axis=axis)
+    _STACKS.append((tuple(tables), lo, axis, out))
+    del _STACKS[:-STACK_CACHE]
     return out
 
 
