@@ -76,14 +76,14 @@ def _system_options(plan: Plan, name: str) -> dict[str, Any]:
     return options
 
 
-def _closings(plan: Plan, jobs: list) -> dict[str, "Then"]:
-    """Per system of the plan's scripted experiments' `jobs` (in order): the `Then` writing the markdown closing
-    its section once they are done (`_closing`; the closing also gets its outcomes' summary rows as ``rows``)."""
-    systems = dict.fromkeys(args[0][0].system for _, _, args in jobs)
-    return {name: Then([j for j in jobs if j[2][0][0].system == name],
+def _closings(plan: Plan, scripted: list[Scripted], jobs: list[Job]) -> dict[str, "Then"]:
+    """Per system of the plan's `scripted` experiments (in order) with their `jobs`: the `Then` writing the markdown
+    closing its section once they are done (`_closing`; the closing also gets its outcomes' summary rows as
+    ``rows``)."""
+    return {name: Then([j for e, j in zip(scripted, jobs) if e.system == name],
                        lambda outs, name=name: [(f"{name} closing", _closing, (name, _system_options(plan, name),
                                                                                [r for o in outs for r in o.rows]))])
-            for name in systems}
+            for name in dict.fromkeys(e.system for e in scripted)}
 
 
 def _closing(name: str, options: dict[str, Any], rows: list[dict]) -> str:
@@ -605,7 +605,7 @@ def run_plan(plan: Plan, stage: Path, executor) -> str:
 
     scripted_jobs = [(e.name, _scripted_job, ((e, stage / e.system, _system_options(plan, e.system)),))
                      for e in scripted]
-    closings = _closings(plan, scripted_jobs)            # their rows are their outcomes' (summary.json after these)
+    closings = _closings(plan, scripted, scripted_jobs)     # their rows are their outcomes' (summary.json after these)
 
     def side(circuit: DesignSpec) -> list[Job]:
         return scripted_jobs + frequency_jobs + dsp_jobs + (_verification_jobs(plan, stage, circuit) if verify else [])
