@@ -482,11 +482,11 @@ class _Growth:
     replayed as their seeds finish, a round's shortfall submitted then, so that none runs after the queue."""
 
     def __init__(self, groups: dict[tuple, list[Task]]):
-        self.groups = {k: groups[k] for k in _growing(groups)}
         self.rows: dict[tuple, RunRow] = {}
-        self.seeds = {k: len(ts) for k, ts in self.groups.items()}       # the seed count of the round so far
-        self.submitted = dict(self.seeds)                                 # the seeds queued so far
-        self.rounds = dict.fromkeys(self.groups, 0)                        # rounds replayed (None: done)
+        self.round = {k: groups[k] for k in _growing(groups)}               # the tasks of the round so far
+        self.pending = {k: {_ident(t) for t in ts} for k, ts in self.round.items()}   # theirs not yet run
+        self.submitted = {k: len(ts) for k, ts in self.round.items()}       # the seeds queued so far
+        self.rounds = dict.fromkeys(self.round, 0)                          # rounds replayed (None: done)
 
     def more(self, item, out) -> list[Batch]:
         if not isinstance(item, (Task, Batch)):
@@ -494,7 +494,7 @@ class _Growth:
         pairs = [(item, out)] if isinstance(item, Task) else zip(item.tasks, out)
         self.rows.update((_ident(t), o[0]) for t, o in pairs)
         new: list[Batch] = []
-        for key in self.groups:
+        for key in self.round:
             new += self._round(key)
         return new
 
@@ -503,9 +503,10 @@ class _Growth:
         rounds: the count `ensemble.seeds_needed` gives on all seeds so far, at most `GROWTH_ROUNDS`)."""
         new: list[Batch] = []
         while self.rounds[key] is not None:
-            tasks = self.groups[key] + _more_seeds(self.groups[key], self.seeds[key])
-            if not all(_ident(t) in self.rows for t in tasks):
+            self.pending[key] = {i for i in self.pending[key] if i not in self.rows}
+            if self.pending[key]:
                 break
+            tasks = self.round[key]
             values = [self.rows[_ident(t)].error_pp_m for t in tasks]
             need = ens.seeds_needed(values)
             if need == len(tasks) or self.rounds[key] == GROWTH_ROUNDS:
@@ -515,7 +516,9 @@ class _Growth:
             if want > self.submitted[key]:
                 new += _batched(_more_seeds(tasks, want)[self.submitted[key] - len(tasks):])
                 self.submitted[key] = want
-            self.seeds[key], self.rounds[key] = need, self.rounds[key] + 1
+            self.round[key] = tasks + _more_seeds(tasks, need)
+            self.pending[key] = {_ident(t) for t in self.round[key][len(tasks):]}
+            self.rounds[key] += 1
         return new
 
 
